@@ -1,0 +1,169 @@
+"""Symbolic equality of a derived and a printed expression.
+
+Exact canonical form of ``a - b`` first; where that does not reduce to zero, seeded random
+evaluation at high precision on the physical domain decides. ``Expr.equals`` may answer ``None``:
+that is "unknown", never "equal", so it is not used as a verdict.
+"""
+
+from dataclasses import dataclass, field
+
+import mpmath
+import numpy as np
+import sympy as sp
+
+from . import symbols as S
+
+__all__ = ["Domain", "Comparison", "compare", "PHYSICAL", "sample_point", "evaluate"]
+
+#: Working precision of the random evaluation [decimal digits] and the relative residual above
+#: which two entries are declared different. Round-off at 50 digits is ~1e-45 relative.
+DPS = 50
+REL_TOL = mpmath.mpf("1e-30")
+
+
+@dataclass(frozen=True)
+class Domain:
+    """Box of symbol ranges ``{symbol: (lo, hi)}`` plus an optional constraint on a point."""
+
+    ranges: dict
+    constraint: object = None
+
+    def with_ranges(self, updates):
+        """A copy with the ranges ``{symbol: (lo, hi)}`` added or replaced."""
+        return Domain({**self.ranges, **updates}, self.constraint)
+
+    def with_constraint(self, constraint):
+        return Domain(dict(self.ranges), constraint)
+
+
+# The physical domain: f, D, d > 0, |phi| < pi/2, gains > 0; image quantities in pixels.
+PHYSICAL = Domain({
+    S.f: (200.0, 2000.0), S.D: (0.05, 0.6), S.d: (0.3, 8.0), S.phi: (-1.3, 1.3),
+    S.x_m: (-900.0, 900.0), S.d_m: (5.0, 900.0),
+    S.e1: (-600.0, 600.0), S.e2: (-400.0, 400.0), S.xd1: (-300.0, 300.0), S.xd2: (20.0, 500.0),
+    S.k1: (0.05, 40.0), S.k2: (0.05, 40.0), S.a1: (0.5, 200.0), S.a2: (0.5, 200.0),
+    S.b1: (0.5, 100.0), S.b2: (0.5, 100.0), S.c1: (0.5, 100.0), S.c2: (0.5, 100.0),
+    S.kc1: (0.1, 100.0), S.kc2: (0.1, 100.0),
+    S.v: (-1.5, 1.5), S.omega: (-2.0, 2.0), S.vTx: (-1.5, 1.5), S.vTz: (-1.5, 1.5),
+    S.th[0]: (0.1, 1.0), S.th[1]: (0.1, 1.0), S.th[2]: (-0.1, 0.1), S.th[3]: (0.5, 1.5),
+    S.th[4]: (-0.1, 0.1), S.th[5]: (0.5, 1.5),
+    S.lv: (0.005, 1.0), S.lw: (0.005, 1.0), S.kv: (0.01, 1.0), S.kw: (0.01, 1.0),
+    S.mu_t1: (-1.0, 1.0), S.mu_t2: (-1.0, 1.0),
+})
+
+
+@dataclass
+class Comparison:
+    """Outcome of :func:`compare`. ``equal`` is True, False, or None (could not decide)."""
+
+    equal: object
+    method: str
+    entry: tuple = None
+    point: dict = None
+    derived_value: object = None
+    printed_value: object = None
+    residual: object = None
+    max_residual: float = 0.0
+    points: int = 0
+    notes: list = field(default_factory=list)
+
+    def describe(self):
+        """One line: how equality was decided, or where the two differ."""
+        if self.equal is True:
+            if self.method == "exact":
+                return "equal: a - b simplifies to 0"
+            return (f"equal by evaluation at {self.points} seeded points ({DPS} digits), "
+                    f"max relative residual {self.max_residual:.1e}")
+        if self.equal is False:
+            where = f"entry {self.entry}" if self.entry is not None else "expression"
+            if self.method == "shape":
+                return f"shapes differ: {self.notes[0]}"
+            pt = ", ".join(f"{k}={_fmt(v)}" for k, v in (self.point or {}).items())
+            return (f"{where} differs at {pt}: derived {_fmt(self.derived_value)}, "
+                    f"printed {_fmt(self.printed_value)}")
+        return f"undecided: {'; '.join(self.notes)}"
+
+
+def _fmt(x):
+    if x is None:
+        return "?"
+    try:
+        return f"{float(mpmath.re(x)):.6g}"
+    except (TypeError, ValueError):
+        return str(x)
+
+
+def sample_point(free, domain, rng, max_tries=10_000):
+    """A seeded random point of ``domain`` for the symbols ``free`` (as ``{symbol: mpf}``)."""
+    missing = [s for s in free if s not in domain.ranges]
+    if missing:
+        raise ValueError(f"no domain range for symbol(s) {', '.join(map(str, missing))}")
+    for _ in range(max_tries):
+        point = {s: mpmath.mpf(rng.uniform(*domain.ranges[s])) for s in sorted(free, key=str)}
+        if domain.constraint is None or domain.constraint(point):
+            return point
+    raise ValueError("domain constraint rejected every sampled point")
+
+
+def evaluate(expr, point):
+    """Evaluate ``expr`` at ``point`` with :data:`DPS` digits (mpmath)."""
+    syms = sorted(point, key=str)
+    with mpmath.workdps(DPS):
+        fn = sp.lambdify(syms, expr, modules="mpmath")
+        return fn(*[point[s] for s in syms])
+
+
+def _as_matrix(x):
+    return x if isinstance(x, sp.MatrixBase) else sp.Matrix([[x]])
+
+
+def _exact_zero(diff):
+    diff = sp.sympify(diff)
+    if diff == 0:
+        return True
+    return sp.simplify(diff) == 0
+
+
+def compare(derived, printed, *, domain=PHYSICAL, n=24, seed=0, exact=True):
+    """Decide whether ``derived`` and ``printed`` (expressions or matrices) are equal.
+
+    Parameters
+    ----------
+    derived, printed : sympy.Expr or sympy.Matrix
+    domain : Domain
+        Where the random evaluation samples; every free symbol must have a range.
+    n : int
+        Number of seeded evaluation points per entry.
+    seed : int
+        Seed of ``numpy.random.default_rng``.
+    exact : bool
+        Try the exact canonical form first (skip it for expressions known to be heavy).
+    """
+    a, b = _as_matrix(sp.sympify(derived)), _as_matrix(sp.sympify(printed))
+    if a.shape != b.shape:
+        return Comparison(False, "shape", notes=[f"derived {a.shape}, printed {b.shape}"])
+    rng = np.random.default_rng(seed)
+    undecided_entries = []
+    for idx in np.ndindex(*a.shape):
+        diff = a[idx] - b[idx]
+        if exact and _exact_zero(diff):
+            continue
+        undecided_entries.append(idx)
+    if not undecided_entries:
+        return Comparison(True, "exact")
+    max_res = mpmath.mpf(0)
+    for idx in undecided_entries:
+        free = (a[idx].free_symbols | b[idx].free_symbols)
+        for _ in range(n):
+            point = sample_point(free, domain, rng)
+            with mpmath.workdps(DPS):
+                va, vb = evaluate(a[idx], point), evaluate(b[idx], point)
+                scale = max(abs(va), abs(vb), mpmath.mpf("1e-40"))
+                res = abs(va - vb) / scale
+            if res > REL_TOL:
+                return Comparison(False, "evaluation", entry=tuple(int(i) for i in idx),
+                                  point={str(k): v for k, v in point.items()},
+                                  derived_value=va, printed_value=vb, residual=res,
+                                  points=n)
+            max_res = max(max_res, res)
+    return Comparison(True, "evaluation", max_residual=float(max_res), points=n)

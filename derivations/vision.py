@@ -1,0 +1,314 @@
+"""Section 3: the vision system model, derived from the geometry (pinhole camera on a unicycle).
+
+Every quantity is computed from the geometry or from an earlier derived quantity; the printed
+forms in :mod:`derivations.paper` are only compared with them.
+"""
+
+import functools
+
+import sympy as sp
+
+from . import paper
+from .equality import PHYSICAL, compare
+from .symbols import D, d, d_m, f, omega, phi, v, vTx, vTz, x_m
+from .verdicts import check, from_comparison, show, symbolic
+
+__all__ = [
+    "world_to_camera", "camera_to_world", "features_from_projection", "silhouette_features",
+    "image_jacobian_polar", "robot_polar_jacobian", "target_velocity_map", "target_polar_jacobian",
+    "to_features", "to_polar", "image_jacobian", "target_jacobian", "feedforward_matrix",
+    "direct_feature_rate",
+]
+
+# World quantities as plain symbols: relative position of the target (X, Y) = target - robot,
+# robot heading theta, and the target's world velocity.
+X, Y = sp.symbols("X Y", real=True)
+theta = sp.Symbol("theta", real=True)
+xt_dot, yt_dot = sp.symbols("xdot_T ydot_T", real=True)
+
+# Radius-to-distance ratio of the silhouette model.
+rho = sp.Symbol("rho", positive=True)
+
+
+def world_to_camera(dx, dy, heading):
+    """Camera coordinates ``(x_Tmc, z_Tmc)`` of a world offset: Z along the heading, X to the right."""
+    return (dx * sp.sin(heading) - dy * sp.cos(heading),
+            dx * sp.cos(heading) + dy * sp.sin(heading))
+
+
+def camera_to_world(xc, zc, heading):
+    """Inverse of :func:`world_to_camera` (a rotation, so its transpose)."""
+    return (xc * sp.sin(heading) + zc * sp.cos(heading),
+            -xc * sp.cos(heading) + zc * sp.sin(heading))
+
+
+def _polar_substitution():
+    """World offset (X, Y) written through (d, phi, theta) by (5): x_Tmc = d sin(phi), z_Tmc = d cos(phi)."""
+    wx, wy = camera_to_world(d * sp.sin(phi), d * sp.cos(phi), theta)
+    return {X: wx, Y: wy}
+
+
+@functools.cache
+def features_from_projection():
+    """(3)-(6): x_m from the projected centre, d_m from the two projected end points of the
+    diameter P1, P2 (parallel to the image plane, at the centre's depth), in (phi, d)."""
+    xc, zc = sp.symbols("x_c z_c", real=True)
+    x_centre = f * xc / zc                                          # (3) at the centre
+    x1, x2 = f * (xc - D / 2) / zc, f * (xc + D / 2) / zc           # (3) at P1 and P2
+    xi = sp.Matrix([x_centre, sp.simplify(x2 - x1)])                # (4)
+    return sp.simplify(xi.subs({xc: d * sp.sin(phi), zc: d * sp.cos(phi)}))  # (5) into (4)
+
+
+@functools.cache
+def silhouette_features():
+    """What a pinhole camera really sees of a cylinder of radius D/2: its two tangent lines.
+
+    The occluding edges are at bearings phi +- alpha with sin(alpha) = rho = D / (2 d); the
+    measured centre is the midpoint of the two edge images and the width their difference.
+    Returned in (phi, rho) with d = D / (2 rho).
+    """
+    alpha = sp.asin(rho)
+    left, right = f * sp.tan(phi - alpha), f * sp.tan(phi + alpha)
+    centre = sp.simplify(sp.expand_trig((left + right) / 2))
+    width = sp.simplify(sp.expand_trig(right - left))
+    return sp.Matrix([centre, width])
+
+
+def image_jacobian_polar(xi=None):
+    """(7): J1 = d(xi_1, xi_2) / d(phi, d)."""
+    xi = features_from_projection() if xi is None else xi
+    return sp.simplify(xi.jacobian([phi, d]))
+
+
+@functools.cache
+def _polar_of_world():
+    xc, zc = world_to_camera(X, Y, theta)
+    return sp.atan2(xc, zc), sp.sqrt(xc ** 2 + zc ** 2)
+
+
+def _time_derivative(expr, x_dot, y_dot, theta_dot):
+    return (sp.diff(expr, X) * x_dot + sp.diff(expr, Y) * y_dot + sp.diff(expr, theta) * theta_dot)
+
+
+@functools.cache
+def robot_polar_jacobian():
+    """(9): J2, from the unicycle (1) with the target fixed.
+
+    (phi, d) are functions of the world offset (X, Y) = target - robot and the heading; with
+    x_dot = v cos(theta), y_dot = v sin(theta), theta_dot = omega and a fixed target,
+    X_dot = -v cos(theta), Y_dot = -v sin(theta).
+    """
+    rates = sp.Matrix([_time_derivative(q, -v * sp.cos(theta), -v * sp.sin(theta), omega)
+                       for q in _polar_of_world()])
+    J2 = rates.jacobian([v, omega])
+    return _simplify_polar(J2.subs(_polar_substitution()))
+
+
+def _simplify_polar(expr):
+    """Simplify an expression of (d, phi, theta) on |phi| < pi/2 (so cos(phi) > 0)."""
+    expr = expr.applyfunc(lambda e: sp.simplify(sp.trigsimp(sp.simplify(e))))
+    return expr.applyfunc(sp.simplify)
+
+
+def target_velocity_map():
+    """(10): A, from differentiating (5) in time with the robot fixed."""
+    polar_position = sp.Matrix([d * sp.sin(phi), d * sp.cos(phi)])     # (5)
+    return polar_position.jacobian([phi, d])
+
+
+def target_polar_jacobian():
+    """(11): J0 = A^-1."""
+    return sp.simplify(target_velocity_map().inv())
+
+
+def to_features(expr):
+    """Rewrite an expression of (phi, d) in the image features (x_m, d_m), |phi| < pi/2.
+
+    From (6): tan(phi) = x_m / f and d = f D / (d_m cos(phi)) = D sqrt(f^2 + x_m^2) / d_m.
+    """
+    sub = {phi: sp.atan(x_m / f), d: D * sp.sqrt(f ** 2 + x_m ** 2) / d_m}
+    out = sp.sympify(expr).subs(sub)
+    return out.applyfunc(sp.simplify) if isinstance(out, sp.MatrixBase) else sp.simplify(out)
+
+
+def to_polar(expr):
+    """Rewrite an expression of (x_m, d_m) in (phi, d) through (6)."""
+    xi = features_from_projection()
+    return sp.sympify(expr).subs({x_m: xi[0], d_m: xi[1]})
+
+
+@functools.cache
+def image_jacobian():
+    """(12), (16): J = J1 J2 in the image features."""
+    return to_features(image_jacobian_polar() * robot_polar_jacobian())
+
+
+@functools.cache
+def target_jacobian():
+    """(13), (15): J_T = J1 J0 in the image features."""
+    return to_features(image_jacobian_polar() * target_polar_jacobian())
+
+
+@functools.cache
+def feedforward_matrix():
+    """J^-1 J_T, the feed-forward matrix of (23), in the image features."""
+    return sp.simplify(image_jacobian().inv() * target_jacobian())
+
+
+@functools.cache
+def direct_feature_rate():
+    """xi_dot of a moving target seen from a moving robot, differentiated in world coordinates.
+
+    Returned in (phi, d, theta) with the target's world velocity written through its camera-frame
+    components v_T = (v_Tx, v_Tz) as (10) defines them (robot held still).
+    """
+    xc, zc = world_to_camera(X, Y, theta)
+    xi_world = sp.Matrix([f * xc / zc, f * D / zc])                    # (4)
+    rate = xi_world.applyfunc(lambda q: _time_derivative(
+        q, xt_dot - v * sp.cos(theta), yt_dot - v * sp.sin(theta), omega))
+    wx, wy = camera_to_world(vTx, vTz, theta)
+    return _simplify_polar(rate.subs({xt_dot: wx, yt_dot: wy}).subs(_polar_substitution()))
+
+
+# --------------------------------------------------------------------------- checks
+
+@check("vision.features")
+def check_features(printed=paper.features_6):
+    derived = features_from_projection()
+    cmp = compare(derived, printed)
+    if cmp.equal is not True:
+        return from_comparison("vision.features", "(3)-(6)", "xi (6)", derived, printed, cmp)
+    # Against the true silhouette: width ratio and centre offset in (phi, rho), rho = D/(2d).
+    sil = silhouette_features()
+    model = derived.subs(d, D / (2 * rho))
+    ratio = sp.simplify(sil[1] / model[1])
+    # ratio = 1 <=> cos^2(phi)(1 - cos^2(phi)) + rho^2 (cos^2(phi) - rho^2) = 0 (squared form);
+    # both terms are >= 0 while the target is fully in front (cos^2(phi) > rho^2).
+    c = sp.Symbol("c", positive=True)
+    exact_condition = sp.factor(sp.expand(
+        (c ** 2 - rho ** 2) ** 2 - c ** 2 * (1 - rho ** 2)))
+    rows = []
+    for dist, bearing in ((0.63, 0.0), (1.0, 0.0), (1.0, 0.3), (2.0, 0.5), (0.4, 0.0)):
+        r = D / (2 * dist)
+        num = {rho: r.subs(D, 0.2), phi: bearing, f: 850}
+        width_err = float(ratio.subs(num) - 1)
+        centre_err = float((sil[0] - model[0]).subs(num))
+        rows.append(f"d={dist} m, phi={bearing} rad: d_m error {100 * width_err:+.3f} %, "
+                    f"x_m error {centre_err:+.3f} px")
+    return symbolic(
+        "vision.features", "(3)-(6)", "conditional",
+        "(6) follows from projecting the centre and the diameter end points; a real cylinder's "
+        "silhouette gives it only as D/d -> 0 at phi = 0",
+        derived=show(derived), printed=show(printed), compared=cmp.describe(),
+        silhouette=show(sil),
+        width_ratio=f"silhouette width / d_m = {sp.sstr(ratio)} (rho = D/(2d))",
+        condition=("exact only in the limit rho = D/(2d) -> 0 with phi = 0: the squared form of "
+                   f"ratio = 1 is {sp.sstr(exact_condition)} = 0 with c = cos(phi), i.e. "
+                   "c^2 (1 - c^2) + rho^2 (c^2 - rho^2) = 0, a sum of two terms >= 0 that "
+                   "vanishes only for c = 1 and rho = 0; to first order the d_m error is "
+                   "(sec(phi) - 1) + rho^2/2"),
+        examples="; ".join(rows) + " (D = 0.2 m, f = 850 px)",
+    )
+
+
+@check("vision.J1")
+def check_J1(printed=paper.J1_8):
+    derived = image_jacobian_polar()
+    return from_comparison("vision.J1", "(7)-(8)", "J1 (8)", derived, printed, compare(derived, printed))
+
+
+@check("vision.J2")
+def check_J2(printed=paper.J2_9):
+    derived = robot_polar_jacobian()
+    return from_comparison("vision.J2", "(9)", "J2 (9)", derived, printed, compare(derived, printed),
+                           method="d/dt of (phi, d) = (atan2(x_Tmc, z_Tmc), |(x_Tmc, z_Tmc)|) "
+                                  "along the unicycle (1), target fixed")
+
+
+@check("vision.A")
+def check_A(printed=paper.A_10):
+    derived = target_velocity_map()
+    return from_comparison("vision.A", "(10)", "A (10)", derived, printed, compare(derived, printed))
+
+
+@check("vision.J0")
+def check_J0(printed=paper.J0_11):
+    derived = target_polar_jacobian()
+    return from_comparison("vision.J0", "(11)", "J0 = A^-1 (11)", derived, printed,
+                           compare(derived, printed))
+
+
+@check("vision.JT")
+def check_JT(printed=paper.JT_15):
+    derived = target_jacobian()
+    return from_comparison("vision.JT", "(13), (15)", "J_T (15)", derived, printed,
+                           compare(derived, printed), polar=show(sp.simplify(
+                               image_jacobian_polar() * target_polar_jacobian())))
+
+
+@check("vision.J")
+def check_J(printed=paper.J_16):
+    derived = image_jacobian()
+    return from_comparison("vision.J", "(12), (16)", "J (16)", derived, printed,
+                           compare(derived, printed), polar=show(sp.simplify(
+                               image_jacobian_polar() * robot_polar_jacobian())))
+
+
+@check("vision.model")
+def check_model(J=paper.J_16, JT=paper.JT_15):
+    """(14) with the printed J, J_T against xi_dot differentiated directly in world coordinates."""
+    direct = direct_feature_rate()
+    model = to_polar(J * sp.Matrix([v, omega]) + JT * sp.Matrix([vTx, vTz]))
+    domain = PHYSICAL.with_ranges({theta: (-3.1, 3.1)})
+    cmp = compare(direct, model, domain=domain, exact=False)
+    return from_comparison("vision.model", "(14)", "model xi_dot = J mu + J_T v_T (14), (15), (16)",
+                           direct, model, cmp,
+                           method="features (4) of world positions, differentiated with robot "
+                                  "and target both moving")
+
+
+@check("vision.J_invertible")
+def check_J_invertible(J=None, samples=4000, seed=0):
+    """det J in closed form; where J is singular on the physical domain."""
+    import numpy as np
+
+    from .equality import evaluate, sample_point
+
+    J = image_jacobian() if J is None else J
+    det = sp.factor(sp.simplify(J.det()))
+    ref = "(16), (23)"
+    if det.is_nonzero:
+        return symbolic("vision.J_invertible", ref, "pass",
+                        f"det J = {sp.sstr(det)} never vanishes for a target in view (d_m > 0)",
+                        det=sp.sstr(det),
+                        singular_set="d_m = 0 only (target at infinite distance), outside the domain")
+    rng = np.random.default_rng(seed)
+    free = det.free_symbols
+    last = None
+    for _ in range(samples):
+        point = sample_point(free, PHYSICAL, rng)
+        val = evaluate(det, point)
+        if last is not None and val * last[1] <= 0:
+            return symbolic("vision.J_invertible", ref, "fail",
+                            f"det J = {sp.sstr(det)} changes sign on the physical domain: J is "
+                            "singular there",
+                            det=sp.sstr(det), point_a=_pt(last[0]), point_b=_pt(point))
+        last = (point, val)
+    return symbolic("vision.J_invertible", ref, "inconclusive",
+                    f"det J = {sp.sstr(det)}: no sign change found, but not proved nonzero",
+                    det=sp.sstr(det))
+
+
+def _pt(point):
+    return ", ".join(f"{k}={float(v):.6g}" for k, v in point.items())
+
+
+@check("vision.Jinv_JT")
+def check_Jinv_JT(J=paper.J_16, JT=paper.JT_15):
+    """J^-1 J_T in closed form, from the derived J, J_T, against the one the printed forms give."""
+    derived = feedforward_matrix()
+    printed = sp.simplify(J.inv() * JT)
+    cmp = compare(derived, printed)
+    return from_comparison("vision.Jinv_JT", "(23)", "J^-1 J_T (from (15), (16))", derived, printed,
+                           cmp, closed_form=show(derived),
+                           polar=show(sp.simplify(to_polar(derived))))
