@@ -5,6 +5,7 @@ evaluation at high precision on the physical domain decides. ``Expr.equals`` may
 that is "unknown", never "equal", so it is not used as a verdict.
 """
 
+import functools
 from dataclasses import dataclass, field
 
 import mpmath
@@ -13,7 +14,8 @@ import sympy as sp
 
 from . import symbols as S
 
-__all__ = ["Domain", "Comparison", "compare", "PHYSICAL", "sample_point", "evaluate"]
+__all__ = ["Domain", "Comparison", "compare", "PHYSICAL", "sample_point", "evaluate",
+           "sign_definite"]
 
 #: Working precision of the random evaluation [decimal digits] and the relative residual above
 #: which two entries are declared different. Round-off at 50 digits is ~1e-45 relative.
@@ -105,12 +107,16 @@ def sample_point(free, domain, rng, max_tries=10_000):
     raise ValueError("domain constraint rejected every sampled point")
 
 
+@functools.lru_cache(maxsize=512)
+def _compiled(expr, syms):
+    return sp.lambdify(syms, expr, modules="mpmath")
+
+
 def evaluate(expr, point):
     """Evaluate ``expr`` at ``point`` with :data:`DPS` digits (mpmath)."""
-    syms = sorted(point, key=str)
+    syms = tuple(sorted(point, key=str))
     with mpmath.workdps(DPS):
-        fn = sp.lambdify(syms, expr, modules="mpmath")
-        return fn(*[point[s] for s in syms])
+        return _compiled(sp.sympify(expr), syms)(*[point[s] for s in syms])
 
 
 def _as_matrix(x):
@@ -167,3 +173,26 @@ def compare(derived, printed, *, domain=PHYSICAL, n=24, seed=0, exact=True):
                                   points=n)
             max_res = max(max_res, res)
     return Comparison(True, "evaluation", max_residual=float(max_res), points=n)
+
+
+def sign_definite(expr, domain=PHYSICAL, samples=4000, seed=0):
+    """The sign of ``expr`` on ``domain``: ("positive" | "negative", proof) from the symbols'
+    assumptions, ("sign change", points) from seeded sampling, or ("unknown", note)."""
+    expr = sp.sympify(expr)
+    if expr.is_positive:
+        return "positive", "by the symbols' assumptions"
+    if expr.is_negative:
+        return "negative", "by the symbols' assumptions"
+    rng = np.random.default_rng(seed)
+    seen = {}
+    for _ in range(samples):
+        point = sample_point(expr.free_symbols, domain, rng)
+        value = evaluate(expr, point)
+        key = "positive" if value > 0 else "nonpositive"
+        seen.setdefault(key, point)
+        if len(seen) == 2:
+            pts = "; ".join(
+                f"{k} at " + ", ".join(f"{s}={float(x):.6g}" for s, x in p.items())
+                for k, p in seen.items())
+            return "sign change", pts
+    return "unknown", f"no sign change at {samples} seeded points, not proved"

@@ -9,7 +9,7 @@ import functools
 import sympy as sp
 
 from . import paper
-from .equality import PHYSICAL, compare
+from .equality import PHYSICAL, compare, sign_definite
 from .symbols import D, d, d_m, f, omega, phi, v, vTx, vTz, x_m
 from .verdicts import check, from_comparison, show, symbolic
 
@@ -268,39 +268,23 @@ def check_model(J=paper.J_16, JT=paper.JT_15):
 
 
 @check("vision.J_invertible")
-def check_J_invertible(J=None, samples=4000, seed=0):
+def check_J_invertible(J=None):
     """det J in closed form; where J is singular on the physical domain."""
-    import numpy as np
-
-    from .equality import evaluate, sample_point
-
     J = image_jacobian() if J is None else J
     det = sp.factor(sp.simplify(J.det()))
     ref = "(16), (23)"
-    if det.is_nonzero:
+    sign, info = sign_definite(det)
+    if sign in ("positive", "negative"):
         return symbolic("vision.J_invertible", ref, "pass",
                         f"det J = {sp.sstr(det)} never vanishes for a target in view (d_m > 0)",
                         det=sp.sstr(det),
                         singular_set="d_m = 0 only (target at infinite distance), outside the domain")
-    rng = np.random.default_rng(seed)
-    free = det.free_symbols
-    last = None
-    for _ in range(samples):
-        point = sample_point(free, PHYSICAL, rng)
-        val = evaluate(det, point)
-        if last is not None and val * last[1] <= 0:
-            return symbolic("vision.J_invertible", ref, "fail",
-                            f"det J = {sp.sstr(det)} changes sign on the physical domain: J is "
-                            "singular there",
-                            det=sp.sstr(det), point_a=_pt(last[0]), point_b=_pt(point))
-        last = (point, val)
+    if sign == "sign change":
+        return symbolic("vision.J_invertible", ref, "fail",
+                        f"det J = {sp.sstr(det)} changes sign on the physical domain: J is "
+                        "singular there", det=sp.sstr(det), points=info)
     return symbolic("vision.J_invertible", ref, "inconclusive",
-                    f"det J = {sp.sstr(det)}: no sign change found, but not proved nonzero",
-                    det=sp.sstr(det))
-
-
-def _pt(point):
-    return ", ".join(f"{k}={float(v):.6g}" for k, v in point.items())
+                    f"det J = {sp.sstr(det)}: {info}", det=sp.sstr(det))
 
 
 @check("vision.Jinv_JT")

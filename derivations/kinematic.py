@@ -1,0 +1,322 @@
+"""Sections 4.1-4.3: storage function, passivity of the vision system, kinematic controller.
+
+The gain matrix K(xi_tilde) is the paper's design choice (55); it is taken as printed and the
+consequences are derived from it. In (55) the measured features appear through
+x_m = xi_tilde_1 + xi_d1 and d_m = xi_tilde_2 + xi_d2.
+"""
+
+import mpmath
+import numpy as np
+import sympy as sp
+from sympy.calculus.util import maximum
+
+from . import paper
+from .equality import PHYSICAL, compare, evaluate, sample_point, sign_definite
+from .symbols import (D, d_m, e1, e2, f, kc1, kc2, omega, v, vTx, vTz, x_m, xd1, xd2)
+from .verdicts import check, from_comparison, show, symbolic
+from .vision import feedforward_matrix, image_jacobian, target_jacobian
+
+__all__ = [
+    "PAPER_GAINS", "PAPER_KC", "feature_substitution", "passivity_output", "storage_curl",
+    "storage_line_integral", "kinematic_law", "closed_loop_error_rate", "output_bound",
+]
+
+#: Section 5 numbers (xi_d of experiment 1).
+PAPER_GAINS = {"k1": 0.25, "k2": 15.0, "a1": 70.0, "a2": 100.0, "b1": 20.0, "b2": 30.0,
+               "c1": 30.0, "c2": 20.0}
+PAPER_KC = (70.0, 4.0)
+PAPER_NUMBERS = {"f": 850.0, "D": 0.2, "xi_d1": 0.0, "xi_d2": 270.0}
+
+mu = sp.Matrix([v, omega])
+v_T = sp.Matrix([vTx, vTz])
+xi_tilde = sp.Matrix([e1, e2])
+
+
+def numbers(symbols, values):
+    """``{symbol: value}`` for the symbols named in ``values``."""
+    by_name = {s.name: s for s in symbols}
+    return {by_name[k]: v for k, v in values.items() if k in by_name}
+
+
+def feature_substitution():
+    """x_m = xi_tilde_1 + xi_d1, d_m = xi_tilde_2 + xi_d2."""
+    return {x_m: e1 + xd1, d_m: e2 + xd2}
+
+
+def passivity_output(K=paper.K_55, J=None):
+    """(21): v_xi = J^T K(xi_tilde) xi_tilde, with the derived J."""
+    J = image_jacobian() if J is None else J
+    return J.T * K * xi_tilde
+
+
+def storage_curl(K=paper.K_55):
+    """d(K11 eta1)/d eta2 - d(K22 eta2)/d eta1: zero iff eta^T K(eta) d eta is exact (19)."""
+    form = (K * xi_tilde).subs(feature_substitution())
+    return sp.together(sp.diff(form[0], e2) - sp.diff(form[1], e1))
+
+
+def storage_is_exact(K=paper.K_55):
+    """Whether the curl of (19)'s integrand vanishes: exactly, or at every seeded point of the
+    domain with d_m = xi_tilde_2 + xi_d2 > 0 (the curl carries sign() terms from |.|)."""
+    curl = storage_curl(K)
+    if curl == 0:
+        return True
+    domain = PHYSICAL.with_constraint(_width_positive)
+    return compare(curl, sp.Integer(0), domain=domain, exact=False).equal is True
+
+
+def _width_positive(point):
+    return point.get(e2, 0) + point.get(xd2, 1) > 1
+
+
+def storage_line_integral(K, point, path, values):
+    """Line integral (19) of eta^T K(eta) d eta from 0 to ``point`` along a polygonal ``path``.
+
+    ``path`` lists the intermediate vertices; ``values`` gives numbers to every other symbol.
+    """
+    form = (K * xi_tilde).subs(feature_substitution()).subs(values)
+    integrand = [sp.lambdify((e1, e2), c, modules="mpmath") for c in form]
+    vertices = [(0, 0), *path, tuple(point)]
+    total = mpmath.mpf(0)
+    with mpmath.workdps(30):
+        for (p0, p1) in zip(vertices[:-1], vertices[1:]):
+            dx = [mpmath.mpf(p1[i]) - p0[i] for i in range(2)]
+
+            def along(s, p0=p0, dx=dx):
+                y = [p0[i] + s * dx[i] for i in range(2)]
+                return integrand[0](*y) * dx[0] + integrand[1](*y) * dx[1]
+            total += mpmath.quad(along, [0, 1])
+    return total
+
+
+def kinematic_law(v_xi, Kc=paper.Kc_23):
+    """(23): mu_ref = -Kc v_xi - J^-1 J_T v_T."""
+    return -Kc * v_xi - feedforward_matrix() * v_T
+
+
+def closed_loop_error_rate(v_xi, Kc=paper.Kc_23):
+    """xi_tilde_dot = J mu_ref + J_T v_T under perfect velocity tracking (14), (23)."""
+    return (image_jacobian() * kinematic_law(v_xi, Kc) + target_jacobian() * v_T).applyfunc(
+        sp.simplify)
+
+
+# --------------------------------------------------------------------------- checks
+
+@check("kinematic.storage")
+def check_storage(K=paper.K_55, point=(60.0, -40.0)):
+    """Is (19) a positive definite function of xi_tilde alone (path independent)?"""
+    ref = "(19), (55)"
+    # Positivity in the features themselves (d_m > 0 is part of the physical domain).
+    positive = [sign_definite(K[i, i], PHYSICAL)[0] for i in range(2)]
+    curl = storage_curl(K)
+    values = numbers(K.free_symbols | {xd1, xd2, f, D},
+                     {**PAPER_GAINS, **PAPER_NUMBERS})
+    if any(p != "positive" for p in positive):
+        return symbolic("kinematic.storage", ref, "fail",
+                        "K(xi_tilde) is not positive definite on the physical domain, so (19) "
+                        "is not a positive definite storage function",
+                        K=show(K), diagonal_sign=", ".join(positive))
+    if storage_is_exact(K):
+        return symbolic("kinematic.storage", ref, "pass",
+                        "eta^T K(eta) d eta is exact and K > 0: (19) is a positive definite "
+                        "function of xi_tilde, independent of the path", K=show(K), curl="0")
+    via_1_first = storage_line_integral(K, point, [(point[0], 0)], values)
+    via_2_first = storage_line_integral(K, point, [(0, point[1])], values)
+    straight = storage_line_integral(K, point, [], values)
+    return symbolic(
+        "kinematic.storage", ref, "fail",
+        "with K from (55) the integrand of (19) is not an exact form: V depends on the "
+        "integration path, so it is not a function of xi_tilde and V_dot = xi~^T K xi~_dot fails",
+        K=show(K), curl=sp.sstr(curl),
+        counterexample=(f"xi_tilde = {point} px, paper gains, xi_d = (0, 270): V = "
+                        f"{mpmath.nstr(via_1_first, 12)} along xi1 then xi2, "
+                        f"{mpmath.nstr(via_2_first, 12)} along xi2 then xi1, "
+                        f"{mpmath.nstr(straight, 12)} along the straight segment"),
+        condition=("(19) is path independent iff d(K11 eta1)/d eta2 = d(K22 eta2)/d eta1; for a "
+                   "diagonal K that holds when K11 depends on eta1 only and K22 on eta2 only"),
+        corrected=("take K11 = K11(xi_tilde_1), K22 = K22(xi_tilde_2), e.g. (55) with d_m and x_m "
+                   "frozen at xi_d; then V = sum_i int_0^xi_i K_ii(s) s ds is positive definite"),
+    )
+
+
+@check("kinematic.passivity_identity")
+def check_passivity_identity(output=None, K=paper.K_55):
+    """(20)-(22): xi~^T K (J mu + J_T v_T) = v_xi^T (mu + J^-1 J_T v_T), and what (22) needs."""
+    ref = "(20)-(22)"
+    v_xi = passivity_output(K) if output is None else output
+    J, JT = image_jacobian(), target_jacobian()
+    lhs = (xi_tilde.T * K * (J * mu + JT * v_T))[0, 0]                 # (20) integrand
+    rhs = (v_xi.T * (mu + J.inv() * JT * v_T))[0, 0]                   # (22) integrand
+    cmp = compare(lhs, rhs)
+    if cmp.equal is not True:
+        return from_comparison("kinematic.passivity_identity", ref,
+                               "supply v_xi^T (mu + J^-1 J_T v_T) of (22)", lhs, rhs, cmp)
+    curl = storage_curl(K)
+    if storage_is_exact(K):
+        return symbolic("kinematic.passivity_identity", ref, "pass",
+                        "xi~^T K xi~_dot = v_xi^T (mu + J^-1 J_T v_T) and (19) is a storage "
+                        "function: (22) holds", compared=cmp.describe())
+    return symbolic(
+        "kinematic.passivity_identity", ref, "conditional",
+        "the identity xi~^T K xi~_dot = v_xi^T (mu + J^-1 J_T v_T) holds, but (22) also needs "
+        "V_dot = xi~^T K xi~_dot, which (55) breaks",
+        compared=cmp.describe(),
+        condition=("K(eta) d eta exact (see kinematic.storage); with (55) the curl is "
+                   f"{sp.sstr(curl)}"),
+        corrected=("with the straight-segment V_line of (19), int_0^T v_xi^T (mu + J^-1 J_T v_T) dt "
+                   "= V_line(T) - V_line(0) + int_0^T (xi~^T K - grad V_line) xi~_dot dt; the last "
+                   "term has no sign"),
+    )
+
+
+@check("kinematic.v_printed")
+def check_v_printed(printed=paper.v_56, K=paper.K_55):
+    """(56) against J^T K(xi_tilde) xi_tilde from (21) and (55), entry by entry."""
+    derived = passivity_output(K)
+    cmp = compare(derived, printed)
+    extra = {}
+    if cmp.equal is False:
+        i = cmp.entry[0]
+        extra["difference"] = f"printed - derived, entry {i}: " + sp.sstr(
+            sp.factor(sp.simplify(printed[i] - derived[i])))
+    return from_comparison("kinematic.v_printed", "(21), (55), (56)", "v_xi (56)", derived,
+                           printed, cmp, **extra)
+
+
+def _group_by_variable(term, variables):
+    """Split a product into {variable: factor} (factors with one variable) and a constant."""
+    groups, const = {}, sp.Integer(1)
+    for factor in sp.Mul.make_args(sp.factor(term)):
+        hit = [x for x in variables if factor.has(x)]
+        if not hit:
+            const *= factor
+        elif len(hit) == 1:
+            groups[hit[0]] = groups.get(hit[0], sp.Integer(1)) * factor
+        else:
+            return None, None
+    return groups, const
+
+
+def _sup_abs(expr, var, positive_only):
+    """sup over the variable's range of |expr| (the variable real, or positive)."""
+    u = sp.Symbol("u", nonnegative=True)
+    branches = [expr.subs(var, u)] if positive_only else [expr.subs(var, u), expr.subs(var, -u)]
+    sups = []
+    for g in branches:
+        g = sp.simplify(g)
+        sups.append(sp.Max(maximum(g, u, sp.Interval(0, sp.oo)),
+                           -sp.calculus.util.minimum(g, u, sp.Interval(0, sp.oo))))
+    return sp.simplify(sp.Max(*sups))
+
+
+def output_bound(v_xi):
+    """A symbolic bound on |v_xi_i| over all features: sum over terms of the product of the
+    sups of the single-variable factors (the coupling x_m = xi_1 + xi_d1 only lowers it)."""
+    variables = (e1, e2, x_m, d_m)
+    bounds = []
+    for entry in v_xi:
+        total = sp.Integer(0)
+        for term in sp.Add.make_args(sp.expand(entry, deep=False, mul=False)):
+            groups, const = _group_by_variable(term, variables)
+            if groups is None:
+                return None
+            b = sp.Abs(const)
+            for var, factor in groups.items():
+                b *= _sup_abs(factor, var, positive_only=(var == d_m))
+            total += b
+        bounds.append(sp.simplify(total))
+    return bounds
+
+
+@check("kinematic.v_bounded")
+def check_v_bounded(output=None, samples=2000, seed=0):
+    """Is v_xi in L_inf over all image features, with a bound?"""
+    ref = "(21), (55), Section 4.2"
+    v_xi = passivity_output() if output is None else output
+    bounds = output_bound(v_xi)
+    if bounds is None:
+        return symbolic("kinematic.v_bounded", ref, "inconclusive",
+                        "v_xi has a term that does not split into single-variable factors")
+    if any(b.has(sp.oo, sp.zoo, sp.nan) for b in bounds):
+        return symbolic("kinematic.v_bounded", ref, "fail",
+                        "v_xi is unbounded over the image features",
+                        bound=sp.sstr(bounds), output=show(v_xi))
+    # The bound must dominate |v_xi| at sampled points (a wrong bound would be caught here).
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    for _ in range(samples):
+        point = sample_point(v_xi.free_symbols | set().union(*(b.free_symbols for b in bounds)),
+                             PHYSICAL, rng)
+        for entry, b in zip(v_xi, bounds):
+            ratio = float(abs(evaluate(entry, point)) / evaluate(b, point))
+            worst = max(worst, ratio)
+            if ratio > 1 + 1e-12:
+                return symbolic("kinematic.v_bounded", ref, "error",
+                                "derived bound violated at a sampled point (derivation bug)",
+                                point=str(point))
+    values = numbers(set().union(*(b.free_symbols for b in bounds)),
+                     {**PAPER_GAINS, **PAPER_NUMBERS})
+    paper_bound = [float(b.subs(values)) for b in bounds]
+    return symbolic(
+        "kinematic.v_bounded", ref, "pass",
+        f"v_xi is bounded for all features: |v_1| <= {paper_bound[0]:.3g}, "
+        f"|v_2| <= {paper_bound[1]:.3g} with the paper's gains",
+        bound=sp.sstr(bounds), paper_bound=str(paper_bound),
+        sampled=f"max |v_i| / bound_i over {samples} seeded points: {worst:.3f}",
+    )
+
+
+@check("kinematic.closed_loop")
+def check_closed_loop(law=None, Kc=paper.Kc_23):
+    """(24): with mu = mu_ref (23) and exact v_T, v^T (mu + J^-1 J_T v_T) = -v^T Kc v <= -lambda_min(Kc) |v|^2."""
+    ref = "(23)-(25)"
+    v_sym = sp.Matrix(sp.symbols("nu_1 nu_2", real=True))
+    mu_ref = kinematic_law(v_sym, Kc) if law is None else law(v_sym)
+    supply = sp.expand((v_sym.T * (mu_ref + feedforward_matrix() * v_T))[0, 0])
+    printed = -(v_sym.T * Kc * v_sym)[0, 0]                            # (24) middle
+    cmp = compare(supply, printed, domain=PHYSICAL.with_ranges(
+        {v_sym[0]: (-1.0, 1.0), v_sym[1]: (-1.0, 1.0)}))
+    if cmp.equal is not True:
+        return from_comparison("kinematic.closed_loop", ref,
+                               "closed-loop supply -v^T Kc v of (24)", supply, printed, cmp)
+    # -v^T Kc v <= -lambda_min(Kc) v^T v: for diagonal Kc, case by case on which entry is smaller.
+    gap_ok = all(
+        sp.simplify(((v_sym.T * Kc * v_sym)[0, 0] - lam * (v_sym.T * v_sym)[0, 0]).subs(case))
+        .is_nonnegative is not False
+        for lam, case in ((kc1, {kc2: kc1 + sp.Symbol("delta", nonnegative=True)}),
+                          (kc2, {kc1: kc2 + sp.Symbol("delta", nonnegative=True)})))
+    rate = closed_loop_error_rate(sp.Matrix(sp.symbols("nu_1 nu_2", real=True)), Kc)
+    return symbolic("kinematic.closed_loop", ref, "pass" if gap_ok else "fail",
+                    "with mu = mu_ref and exact v_T the supply is -v^T Kc v <= -lambda_min(Kc)|v|^2: "
+                    "the controller is strictly input passive",
+                    compared=cmp.describe(),
+                    error_dynamics="xi~_dot = J mu_ref + J_T v_T = " + show(rate)
+                    + " with nu = v_xi: the v_T terms cancel")
+
+
+@check("kinematic.v_zero_implies_error_zero")
+def check_v_zero_implies_error_zero(K=paper.K_55, J=None):
+    """(27)-(28): v_xi = J^T K xi_tilde = 0 forces xi_tilde = 0 where J^T K is nonsingular."""
+    ref = "(27)-(28)"
+    J = image_jacobian() if J is None else J
+    det = sp.factor(sp.simplify((J.T * K).det()))
+    sign, info = sign_definite(det, PHYSICAL)
+    if sign in ("positive", "negative"):
+        return symbolic(
+            "kinematic.v_zero_implies_error_zero", ref, "conditional",
+            "det(J^T K) never vanishes in view, so v_xi = 0 iff xi_tilde = 0; v_xi -> 0 gives "
+            "xi_tilde -> 0 only while the target stays at bounded distance in view",
+            det=sp.sstr(det),
+            condition=("(27) => (28) needs a uniform lower bound on the smallest singular value "
+                       "of J^T K along the trajectory: d_m >= d_min > 0 (bounded distance) and "
+                       "bounded |x_m|, |xi_tilde| (target in the field of view); det -> 0 as "
+                       "d_m -> 0. J itself is never singular on the domain (vision.J_invertible), "
+                       "so the paper's 'singular position' is only the target receding to "
+                       "infinity"))
+    if sign == "sign change":
+        return symbolic("kinematic.v_zero_implies_error_zero", ref, "fail",
+                        "det(J^T K) vanishes on the physical domain: v_xi = 0 does not force "
+                        "xi_tilde = 0", det=sp.sstr(det), points=info)
+    return symbolic("kinematic.v_zero_implies_error_zero", ref, "inconclusive",
+                    "could not decide the sign of det(J^T K)", det=sp.sstr(det))
+
