@@ -177,8 +177,11 @@ def compare(derived, printed, *, domain=PHYSICAL, n=24, seed=0, exact=True):
 
 def sign_definite(expr, domain=PHYSICAL, samples=4000, seed=0):
     """The sign of ``expr`` on ``domain``: ("positive" | "negative", proof) from the symbols'
-    assumptions, ("sign change", points) from seeded sampling, or ("unknown", note)."""
+    assumptions; ("zero", point) or ("sign change", points) from seeded sampling; or
+    ("unknown", note)."""
     expr = sp.sympify(expr)
+    if expr == 0:
+        return "zero", "identically zero"
     if expr.is_positive:
         return "positive", "by the symbols' assumptions"
     if expr.is_negative:
@@ -188,7 +191,9 @@ def sign_definite(expr, domain=PHYSICAL, samples=4000, seed=0):
     for _ in range(samples):
         point = sample_point(expr.free_symbols, domain, rng)
         value = evaluate(expr, point)
-        key = "positive" if value > 0 else "nonpositive"
+        if value == 0:
+            return "zero", ", ".join(f"{s}={float(x):.6g}" for s, x in point.items())
+        key = "positive" if value > 0 else "negative"
         seen.setdefault(key, point)
         if len(seen) == 2:
             pts = "; ".join(

@@ -313,7 +313,7 @@ def check_v_zero_implies_error_zero(K=paper.K_55, J=None):
                        "d_m -> 0. J itself is never singular on the domain (vision.J_invertible), "
                        "so the paper's 'singular position' is only the target receding to "
                        "infinity"))
-    if sign == "sign change":
+    if sign in ("sign change", "zero"):
         return symbolic("kinematic.v_zero_implies_error_zero", ref, "fail",
                         "det(J^T K) vanishes on the physical domain: v_xi = 0 does not force "
                         "xi_tilde = 0", det=sp.sstr(det), points=info)

@@ -37,13 +37,13 @@ def feature_error_bound(v_bound):
 def implication_region(printed, derived, variable, given=None):
     """Where ``printed >= derived`` holds for all values of the other positive symbols.
 
-    Both sides are linear in the remaining norms; the printed bound follows from the derived one
-    exactly where every coefficient of the difference is >= 0. Returns the set of ``variable``
-    (a sympy Set, after substituting ``given``).
+    Both sides are linear in the norms ||w||^2 and V(0); the printed bound follows from the
+    derived one for every trajectory exactly where each coefficient of the difference is >= 0.
+    Returns the set of ``variable`` (a sympy Set, after substituting ``given``).
     """
     diff = sp.expand((printed - derived).subs(given or {}))
-    others = sorted((diff.free_symbols - {variable}), key=str)
-    coefficients = sp.Poly(diff, *others).coeffs() if others else [diff]
+    norms = [s for s in (Nw, V0) if diff.has(s)]
+    coefficients = [diff.coeff(s) for s in norms] + [diff.subs({s: 0 for s in norms})]
     region = sp.Interval.open(0, sp.oo)
     for c in coefficients:
         region = region.intersect(sp.solve_univariate_inequality(

@@ -4,10 +4,22 @@ import sympy as sp
 
 from pvs_verify.verdict import Verdict
 
-__all__ = ["symbolic", "from_comparison", "show", "CHECKS", "check", "run_all"]
+__all__ = ["symbolic", "from_comparison", "show", "CHECKS", "CLAIM_IDS", "check", "registered",
+           "run_all"]
 
 #: id -> check function, filled by the :func:`check` decorator in each section module.
 CHECKS = {}
+
+#: The symbolic claim ids (contract, DESIGN.md), in report order.
+CLAIM_IDS = (
+    "vision.features", "vision.J1", "vision.J2", "vision.A", "vision.J0", "vision.JT", "vision.J",
+    "vision.model", "vision.J_invertible", "vision.Jinv_JT",
+    "kinematic.storage", "kinematic.passivity_identity", "kinematic.v_printed",
+    "kinematic.v_bounded", "kinematic.closed_loop", "kinematic.v_zero_implies_error_zero",
+    "dynamics.model", "dynamics.C_skew", "dynamics.F_pd", "dynamics.closed_loop", "dynamics.Vdot",
+    "dynamics.T_sector",
+    "robustness.eq53", "robustness.eq54", "robustness.gamma",
+)
 
 
 def check(claim_id):
@@ -39,19 +51,34 @@ def from_comparison(claim_id, paper_ref, what, derived, printed, comparison, **d
     if comparison.equal is True:
         summary = f"printed {what} matches the derivation"
     elif comparison.equal is False:
-        summary = f"printed {what} differs from the derivation ({comparison.describe()})"
+        where = f" in entry {comparison.entry}" if comparison.entry is not None else ""
+        summary = f"printed {what} differs from the derivation{where}"
     else:
         summary = f"could not decide whether printed {what} matches the derivation"
     return symbolic(claim_id, paper_ref, status, summary, derived=show(derived),
                     printed=show(printed), compared=comparison.describe(), **detail)
 
 
-def run_all(ids=None):
-    """Run the registered symbolic checks (all of them, or those in ``ids``) in id order."""
-    from . import dynamics, kinematic, robustness, vision  # noqa: F401  (registers the checks)
+def registered():
+    """Import the section modules (which registers their checks) and return the registry."""
+    from . import dynamics, kinematic, robustness, vision  # noqa: F401
 
-    wanted = list(CHECKS) if ids is None else list(ids)
-    unknown = [i for i in wanted if i not in CHECKS]
+    return CHECKS
+
+
+def run_all(ids=None, progress=None):
+    """Run the symbolic checks (all of them, or those in ``ids``) in report order.
+
+    ``progress(i, n, claim_id)`` is called before each check, if given.
+    """
+    checks = registered()
+    wanted = [i for i in CLAIM_IDS if i in checks] if ids is None else list(ids)
+    unknown = [i for i in wanted if i not in checks]
     if unknown:
         raise ValueError(f"unknown check id(s): {', '.join(unknown)}")
-    return [CHECKS[i]() for i in wanted]
+    out = []
+    for n, claim_id in enumerate(wanted):
+        if progress:
+            progress(n, len(wanted), claim_id)
+        out.append(checks[claim_id]())
+    return out

@@ -279,7 +279,7 @@ def check_J_invertible(J=None):
                         f"det J = {sp.sstr(det)} never vanishes for a target in view (d_m > 0)",
                         det=sp.sstr(det),
                         singular_set="d_m = 0 only (target at infinite distance), outside the domain")
-    if sign == "sign change":
+    if sign in ("sign change", "zero"):
         return symbolic("vision.J_invertible", ref, "fail",
                         f"det J = {sp.sstr(det)} changes sign on the physical domain: J is "
                         "singular there", det=sp.sstr(det), points=info)

@@ -1,0 +1,92 @@
+"""Rendering verdicts: the text table, the JSON document (contract) and JUnit XML."""
+
+import json
+import textwrap
+import xml.etree.ElementTree as ET
+
+from . import __version__
+from .verdict import summarize
+
+__all__ = ["render", "to_text", "to_json", "to_junit", "FORMATS"]
+
+FORMATS = ("text", "json", "junit")
+
+
+def _margin(v):
+    if v.margin is None:
+        return ""
+    bound = f" ±{v.error_bound:.1e}" if v.error_bound is not None else ""
+    return f"{v.margin:.3e}{bound}"
+
+
+def to_text(verdicts, verbose=False):
+    """A table (id, paper ref, scenario/variant, status, margin, summary) and a summary."""
+    numeric = any(v.kind == "numeric" for v in verdicts)
+    header = ["id", "paper", *(["scenario/variant", "margin"] if numeric else []), "status",
+              "summary"]
+    rows = []
+    for v in verdicts:
+        cells = [v.id, v.paper_ref]
+        if numeric:
+            where = "/".join(x for x in (v.scenario, v.variant) if x) if v.kind == "numeric" else ""
+            cells += [where, _margin(v)]
+        cells += [v.status, v.summary]
+        rows.append(cells)
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header) - 1)]
+    lines = []
+    for r in [header, *rows]:
+        lines.append("  ".join(str(c).ljust(w) for c, w in zip(r[:-1], widths)) + "  " + r[-1])
+        if r is header:
+            lines.append("  ".join("-" * w for w in widths) + "  " + "-" * 7)
+    counts = summarize(verdicts)
+    lines.append("")
+    lines.append(f"{len(verdicts)} claims: " + ", ".join(
+        f"{n} {s}" for s, n in counts.items() if n))
+    troubled = [v for v in verdicts if v.status != "pass"]
+    if troubled:
+        lines.append("")
+        for v in troubled:
+            lines.append(f"{v.id} [{v.status}] {v.paper_ref}")
+            keys = list(v.detail) if verbose else [
+                k for k in ("corrected", "condition", "difference", "counterexample", "reason")
+                if k in v.detail]
+            for k in keys:
+                text = f"{k}: {v.detail[k]}"
+                lines.extend(textwrap.wrap(text, width=100, initial_indent="    ",
+                                           subsequent_indent="      "))
+    return "\n".join(lines) + "\n"
+
+
+def to_json(verdicts):
+    doc = {"tool": "pvs-verify", "version": __version__,
+           "checks": [v.to_dict() for v in verdicts], "summary": summarize(verdicts)}
+    return json.dumps(doc, indent=2, default=str) + "\n"
+
+
+def to_junit(verdicts):
+    """JUnit XML: one testcase per verdict; fail -> <failure>, error/inconclusive -> <error>."""
+    counts = summarize(verdicts)
+    suite = ET.Element("testsuite", name="pvs-verify", tests=str(len(verdicts)),
+                       failures=str(counts["fail"]),
+                       errors=str(counts["error"] + counts["inconclusive"]))
+    for v in verdicts:
+        name = v.id if v.kind == "symbolic" else f"{v.id}[{v.scenario}/{v.variant}]"
+        case = ET.SubElement(suite, "testcase", classname=f"pvs_verify.{v.kind}", name=name)
+        body = "\n".join(f"{k}: {val}" for k, val in v.detail.items())
+        if v.status == "fail":
+            ET.SubElement(case, "failure", message=v.summary).text = body
+        elif v.status in ("error", "inconclusive"):
+            ET.SubElement(case, "error", message=f"{v.status}: {v.summary}").text = body
+        else:
+            ET.SubElement(case, "system-out").text = f"{v.status}: {v.summary}\n{body}"
+    return ET.tostring(suite, encoding="unicode", xml_declaration=True) + "\n"
+
+
+def render(verdicts, fmt, verbose=False):
+    if fmt == "text":
+        return to_text(verdicts, verbose)
+    if fmt == "json":
+        return to_json(verdicts)
+    if fmt == "junit":
+        return to_junit(verdicts)
+    raise ValueError(f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}")

@@ -1,0 +1,38 @@
+import pytest
+
+from pvs_verify.verdict import Verdict, exit_code, summarize
+
+
+def v(status, kind="symbolic"):
+    return Verdict(id="x", paper_ref="(1)", kind=kind, status=status, summary="s")
+
+
+@pytest.mark.parametrize("statuses, code", [
+    (["pass", "conditional"], 0),
+    (["pass", "fail"], 1),
+    (["pass", "inconclusive"], 3),
+    (["fail", "error"], 3),
+    ([], 0),
+])
+def test_exit_code(statuses, code):
+    assert exit_code([v(s) for s in statuses]) == code
+
+
+def test_bad_status_rejected():
+    with pytest.raises(ValueError, match="status"):
+        v("maybe")
+
+
+def test_bad_kind_rejected():
+    with pytest.raises(ValueError, match="kind"):
+        v("pass", kind="guess")
+
+
+def test_summary_counts_every_status():
+    counts = summarize([v("pass"), v("pass"), v("fail")])
+    assert counts == {"pass": 2, "conditional": 0, "fail": 1, "inconclusive": 0, "error": 0}
+
+
+def test_symbolic_dict_has_no_numeric_fields():
+    d = v("pass").to_dict()
+    assert set(d) == {"id", "paper_ref", "kind", "status", "summary", "detail"}
