@@ -14,7 +14,7 @@ from .symbols import D, d, d_m, f, omega, phi, v, vTx, vTz, x_m
 from .verdicts import check, from_comparison, show, symbolic
 
 __all__ = [
-    "world_to_camera", "camera_to_world", "features_from_projection", "silhouette_features",
+    "world_to_camera", "camera_to_world", "features_in_camera", "features_from_projection", "silhouette_features",
     "image_jacobian_polar", "robot_polar_jacobian", "target_velocity_map", "target_polar_jacobian",
     "to_features", "to_polar", "image_jacobian", "target_jacobian", "feedforward_matrix",
     "direct_feature_rate",
@@ -48,15 +48,23 @@ def _polar_substitution():
     return {X: wx, Y: wy}
 
 
+#: Camera-frame coordinates of the target's centre (x_Tmc, z_Tmc).
+xc, zc = sp.symbols("x_Tmc z_Tmc", real=True)
+
+
 @functools.cache
-def features_from_projection():
-    """(3)-(6): x_m from the projected centre, d_m from the two projected end points of the
-    diameter P1, P2 (parallel to the image plane, at the centre's depth), in (phi, d)."""
-    xc, zc = sp.symbols("x_c z_c", real=True)
+def features_in_camera():
+    """(3)-(4): x_m from the projected centre, d_m from the two projected end points of the
+    diameter P1, P2 (parallel to the image plane, at the centre's depth), in (x_Tmc, z_Tmc)."""
     x_centre = f * xc / zc                                          # (3) at the centre
     x1, x2 = f * (xc - D / 2) / zc, f * (xc + D / 2) / zc           # (3) at P1 and P2
-    xi = sp.Matrix([x_centre, sp.simplify(x2 - x1)])                # (4)
-    return sp.simplify(xi.subs({xc: d * sp.sin(phi), zc: d * sp.cos(phi)}))  # (5) into (4)
+    return sp.Matrix([x_centre, sp.simplify(x2 - x1)])              # (4)
+
+
+@functools.cache
+def features_from_projection():
+    """(6): the features (4) in the relative posture (phi, d), through (5)."""
+    return sp.simplify(features_in_camera().subs({xc: d * sp.sin(phi), zc: d * sp.cos(phi)}))
 
 
 @functools.cache
@@ -82,8 +90,8 @@ def image_jacobian_polar(xi=None):
 
 @functools.cache
 def _polar_of_world():
-    xc, zc = world_to_camera(X, Y, theta)
-    return sp.atan2(xc, zc), sp.sqrt(xc ** 2 + zc ** 2)
+    cx, cz = world_to_camera(X, Y, theta)
+    return sp.atan2(cx, cz), sp.sqrt(cx ** 2 + cz ** 2)
 
 
 def _time_derivative(expr, x_dot, y_dot, theta_dot):
@@ -162,8 +170,8 @@ def direct_feature_rate():
     Returned in (phi, d, theta) with the target's world velocity written through its camera-frame
     components v_T = (v_Tx, v_Tz) as (10) defines them (robot held still).
     """
-    xc, zc = world_to_camera(X, Y, theta)
-    xi_world = sp.Matrix([f * xc / zc, f * D / zc])                    # (4)
+    cx, cz = world_to_camera(X, Y, theta)
+    xi_world = features_in_camera().subs({xc: cx, zc: cz})             # (4)
     rate = xi_world.applyfunc(lambda q: _time_derivative(
         q, xt_dot - v * sp.cos(theta), yt_dot - v * sp.sin(theta), omega))
     wx, wy = camera_to_world(vTx, vTz, theta)

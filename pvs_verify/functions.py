@@ -1,0 +1,110 @@
+"""The casadi Functions of the controller and the plant, built once from the derivations.
+
+Every formula comes from :mod:`derivations` through :func:`pvs_verify.symbolic_bridge.to_casadi`;
+the simulator, the checker and the generated C all use these objects. Parameters are inputs, not
+constants, so one set of Functions serves every scenario and gain set.
+
+Input vectors (all SI, pixels for image quantities):
+
+- ``xi`` = [x_m, d_m] px, ``xi_d`` = [x_d1, x_d2] px, ``v_T`` = [xdot_Tmc, zdot_Tmc] m/s;
+- ``camera`` = [f px, D m];
+- ``gains`` = [k1, k2, a1, a2, b1, b2, c1, c2] of (55); ``Kc`` = [Kc_1, Kc_2] of (23);
+- ``theta`` = [th1..th6] of (29); ``compensation`` = [l_v, k_v, l_omega, k_omega] of (32);
+- ``mu``, ``mu_ref``, ``mu_ref_dot``, ``mu_r`` = [v m/s, omega rad/s] (and their rates).
+"""
+
+import functools
+from types import SimpleNamespace
+
+import casadi as ca
+import sympy as sp
+
+from derivations import dynamics, kinematic, paper, vision
+from derivations import symbols as S
+
+from .symbolic_bridge import to_casadi
+
+__all__ = ["functions", "VARIANTS", "GAIN_NAMES", "COMPENSATION_NAMES"]
+
+VARIANTS = ("proof", "printed")
+GAIN_NAMES = ("k1", "k2", "a1", "a2", "b1", "b2", "c1", "c2")
+COMPENSATION_NAMES = ("l_v", "k_v", "l_omega", "k_omega")
+
+
+# Placeholders for quantities the sympy laws take as inputs: v_xi (23) and mu_ref, its rate (30).
+NU = sp.Matrix(sp.symbols("nu_1 nu_2", real=True))
+REF = sp.Matrix(sp.symbols("v_ref omega_ref vdot_ref omegadot_ref", real=True))
+
+
+def _sym(name, n):
+    return ca.SX.sym(name, n)
+
+
+@functools.cache
+def functions():
+    """Build every Function once; returns a namespace of casadi Functions."""
+    xi, xi_d, v_T = _sym("xi", 2), _sym("xi_d", 2), _sym("v_T", 2)
+    camera, gains, Kc = _sym("camera", 2), _sym("gains", 8), _sym("Kc", 2)
+    theta, comp = _sym("theta", 6), _sym("compensation", 4)
+    mu, mu_ref, mu_ref_dot, mu_r = (_sym(n, 2) for n in ("mu", "mu_ref", "mu_ref_dot", "mu_r"))
+    pose, target = _sym("pose", 3), _sym("target", 2)
+
+    env = {S.x_m: xi[0], S.d_m: xi[1], S.f: camera[0], S.D: camera[1],
+           S.e1: xi[0] - xi_d[0], S.e2: xi[1] - xi_d[1], S.xd1: xi_d[0], S.xd2: xi_d[1],
+           S.vTx: v_T[0], S.vTz: v_T[1], S.kc1: Kc[0], S.kc2: Kc[1],
+           S.v: mu[0], S.omega: mu[1], S.lv: comp[0], S.kv: comp[1], S.lw: comp[2],
+           S.kw: comp[3], S.mu_t1: mu[0] - mu_ref[0], S.mu_t2: mu[1] - mu_ref[1]}
+    env.update(dict(zip(S.kinematic_gains(), ca.vertsplit(gains))))
+    env.update(dict(zip(S.th, ca.vertsplit(theta))))
+
+    ns = SimpleNamespace()
+    # Camera: the paper's features (4) and the true silhouette of the cylinder, from world poses.
+    dx, dy = target[0] - pose[0], target[1] - pose[1]
+    cam_env = {vision.X: dx, vision.Y: dy, vision.theta: pose[2]}
+    cx, cz = (to_casadi(c, cam_env) for c in vision.world_to_camera(vision.X, vision.Y,
+                                                                    vision.theta))
+    feat = to_casadi(vision.features_in_camera(), {**env, vision.xc: cx, vision.zc: cz})
+    ns.features = ca.Function("features", [pose, target, camera], [feat, ca.vertcat(cx, cz)],
+                              ["pose", "target", "camera"], ["xi", "camera_xz"])
+    bearing, dist = ca.atan2(cx, cz), ca.sqrt(cx ** 2 + cz ** 2)
+    sil = to_casadi(vision.silhouette_features(),
+                    {**env, S.phi: bearing, vision.rho: camera[1] / (2 * dist)})
+    ns.silhouette = ca.Function("silhouette", [pose, target, camera], [sil, ca.vertcat(cx, cz)],
+                                ["pose", "target", "camera"], ["xi", "camera_xz"])
+    # Image Jacobians (16), (15) and the feed-forward J^-1 J_T of (23).
+    J = to_casadi(vision.image_jacobian(), env)
+    JT = to_casadi(vision.target_jacobian(), env)
+    ns.image_jacobian = ca.Function("image_jacobian", [xi, camera], [J, JT],
+                                    ["xi", "camera"], ["J", "J_T"])
+    ns.feedforward = ca.Function("feedforward", [xi, camera],
+                                 [to_casadi(vision.feedforward_matrix(), env)],
+                                 ["xi", "camera"], ["Jinv_JT"])
+    K = to_casadi(paper.K_55, env)
+    ns.gain_matrix = ca.Function("gain_matrix", [xi, xi_d, gains], [ca.diag(K)],
+                                 ["xi", "xi_d", "gains"], ["K_diag"])
+    # v_xi: the proof's J^T K xi~ (21), (55), or (56) exactly as printed.
+    outputs = {"proof": to_casadi(kinematic.passivity_output(), env),
+               "printed": to_casadi(paper.v_56, env)}
+    law = {}
+    for variant, v_xi in outputs.items():
+        mu_c = to_casadi(kinematic.kinematic_law(NU, paper.Kc_23),            # (23)
+                         {**env, **dict(zip(NU, ca.vertsplit(v_xi)))})
+        law[variant] = ca.Function(
+            f"kinematic_{variant}", [xi, xi_d, v_T, camera, gains, Kc], [mu_c, v_xi],
+            ["xi", "xi_d", "v_T", "camera", "gains", "Kc"], ["mu_ref", "v_xi"])
+    ns.kinematic = law
+    # Dynamic model (29) and the compensation law (30)-(32).
+    H, C, F = (to_casadi(m, env) for m in (paper.H_29, paper.C_29, paper.F_29))
+    ns.model_matrices = ca.Function("model_matrices", [mu, theta], [H, C, F],
+                                    ["mu", "theta"], ["H", "C", "F"])
+    mu_dot = ca.solve(H, mu_r - C @ mu - F @ mu)                      # (29)
+    ns.dynamics = ca.Function("dynamics", [mu, mu_r, theta], [mu_dot],
+                              ["mu", "mu_r", "theta"], ["mu_dot"])
+    comp_expr = to_casadi(                                                  # (30)
+        dynamics.compensation_law(REF[:2, 0], REF[2:, 0], paper.H_29, paper.C_29, paper.F_29),
+        {**env, **dict(zip(REF, ca.vertsplit(ca.vertcat(mu_ref, mu_ref_dot))))})
+    ns.compensation = ca.Function(
+        "dynamic_compensation", [mu, mu_ref, mu_ref_dot, theta, comp], [comp_expr],
+        ["mu", "mu_ref", "mu_ref_dot", "theta", "compensation"], ["mu_r"])
+    return ns
+

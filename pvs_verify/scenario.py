@@ -1,0 +1,284 @@
+"""Scenarios: the parameter object, its TOML file format (contract) and validation at the boundary.
+
+Every key is optional; the defaults are the paper's Section 5 numbers and experiment 1. Units are
+SI, pixels for image quantities, radians for angles. Every bad value raises :class:`ScenarioError`
+naming the key, which the CLI prints as one line with exit code 2.
+
+Choices the paper does not fix are marked "choice" below and listed in the README.
+"""
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, fields, replace
+
+from derivations.dynamics import PIONEER_PARAMETERS
+from derivations.kinematic import PAPER_GAINS
+
+__all__ = ["Scenario", "Camera", "Robot", "Target", "Controller", "Estimator", "Simulation",
+           "ScenarioError", "load", "from_dict", "to_toml", "validate_initial_geometry",
+           "ROBOT_RADIUS"]
+
+#: Pioneer 3-DX half length [m] (choice): the robot "reaches" the target when d < D/2 + this.
+ROBOT_RADIUS = 0.25
+
+
+class ScenarioError(ValueError):
+    """A bad scenario value: ``key`` is the dotted key, the message says why."""
+
+    def __init__(self, key, reason):
+        super().__init__(f"{key}: {reason}")
+        self.key = key
+
+
+@dataclass(frozen=True)
+class Camera:
+    f: float = 850.0                  # px (paper)
+    D: float = 0.2                    # m (paper: 270 * 0.63 / 850)
+    image_width: float = 640.0        # px (choice): half-FOV atan(320 / 850) = 20.6 deg
+    model: str = "paper"              # "paper" (diameter end points) or "silhouette"
+    noise: float = 0.0                # px, std of Gaussian pixel noise (sampled mode)
+    period: float = 1 / 30            # s, camera frame period (choice: 30 fps)
+    seed: int = 0                     # noise seed
+
+
+@dataclass(frozen=True)
+class Robot:
+    pose: tuple = (0.0, 0.0, 0.0)     # x m, y m, heading rad
+    velocity: tuple = (0.0, 0.0)      # v m/s, omega rad/s at t = 0
+    dynamics: str = "pioneer3dx"      # or "ideal" (mu = mu_ref)
+    parameters: str = "martins2009"   # identified set of (29), see NOTES.md
+    limits: bool = False              # saturate commands at max_v, max_omega (sampled mode)
+    max_v: float = 1.2                # m/s (Pioneer 3-DX specification)
+    max_omega: float = 5.236          # rad/s (300 deg/s, Pioneer 3-DX specification)
+
+
+@dataclass(frozen=True)
+class Target:
+    position: tuple = (1.5, 0.4)      # world m at t = 0
+    velocity: tuple = (0.0, 0.0)      # world m/s, constant part
+    amplitude: float = 0.0            # m, lateral sinusoid (left of the velocity) for curved paths
+    period: float = 20.0              # s, period of that sinusoid
+
+
+@dataclass(frozen=True)
+class Controller:
+    variant: str = "proof"            # "proof" (21) or "printed" (56)
+    xi_d: tuple = (0.0, 270.0)        # px
+    gains: dict = field(default_factory=lambda: dict(PAPER_GAINS))
+    Kc: tuple = (70.0, 4.0)
+    compensation: dict = field(default_factory=lambda: {
+        "l_v": 0.01, "k_v": 0.05, "l_omega": 0.03, "k_omega": 0.12})
+    period: float = 0.1               # s, control period of the sampled mode (choice: 10 Hz)
+
+
+@dataclass(frozen=True)
+class Estimator:
+    kind: str = "exact"               # or "alpha-beta"
+    alpha: float = 0.5                # choice
+    beta: float = 2 * (2 - 0.5) - 4 * math.sqrt(1 - 0.5)   # Kalata's relation for alpha = 0.5
+
+
+@dataclass(frozen=True)
+class Simulation:
+    mode: str = "continuous"          # or "sampled"
+    rtol: float = 1e-9
+    atol: float = 1e-11
+    output_step: float = 0.05         # s
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = "exp1"
+    duration: float = 40.0            # s
+    camera: Camera = field(default_factory=Camera)
+    robot: Robot = field(default_factory=Robot)
+    target: Target = field(default_factory=Target)
+    controller: Controller = field(default_factory=Controller)
+    estimator: Estimator = field(default_factory=Estimator)
+    simulation: Simulation = field(default_factory=Simulation)
+
+    def with_(self, **sections):
+        """A copy with some fields of some sections replaced: ``with_(controller={"variant": ...})``."""
+        updates = {}
+        for name, values in sections.items():
+            current = getattr(self, name)
+            updates[name] = replace(current, **values) if isinstance(values, dict) else values
+        return replace(self, **updates)
+
+    def to_dict(self):
+        return asdict(self)
+
+
+SECTIONS = {"camera": Camera, "robot": Robot, "target": Target, "controller": Controller,
+            "estimator": Estimator, "simulation": Simulation}
+CHOICES = {"camera.model": ("paper", "silhouette"), "robot.dynamics": ("pioneer3dx", "ideal"),
+           "robot.parameters": tuple(PIONEER_PARAMETERS), "controller.variant": ("proof", "printed"),
+           "estimator.kind": ("exact", "alpha-beta"), "simulation.mode": ("continuous", "sampled")}
+VECTORS = {"robot.pose": 3, "robot.velocity": 2, "target.position": 2, "target.velocity": 2,
+           "controller.xi_d": 2, "controller.Kc": 2}
+POSITIVE = {"duration", "camera.f", "camera.D", "camera.image_width", "camera.period",
+            "target.period", "controller.period", "simulation.rtol", "simulation.atol",
+            "simulation.output_step", "robot.max_v", "robot.max_omega", "controller.Kc"}
+NONNEGATIVE = {"camera.noise", "target.amplitude", "camera.seed"}
+
+
+def _number(key, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(key, f"must be a number, got {type(value).__name__} {value!r}")
+    if not math.isfinite(value):
+        raise ScenarioError(key, f"must be finite, got {value}")
+    return float(value)
+
+
+def _check_value(key, value, default):
+    if key in CHOICES:
+        if value not in CHOICES[key]:
+            raise ScenarioError(key, f"must be one of {', '.join(CHOICES[key])}, got {value!r}")
+        return value
+    if key in VECTORS:
+        n = VECTORS[key]
+        if not isinstance(value, (list, tuple)) or len(value) != n:
+            raise ScenarioError(key, f"must be an array of {n} numbers, got {value!r}")
+        out = tuple(_number(f"{key}[{i}]", x) for i, x in enumerate(value))
+        if key in POSITIVE and any(x <= 0 for x in out):
+            raise ScenarioError(key, f"entries must be > 0, got {list(out)}")
+        return out
+    if isinstance(default, dict):
+        if not isinstance(value, dict):
+            raise ScenarioError(key, f"must be a table, got {value!r}")
+        unknown = set(value) - set(default)
+        if unknown:
+            raise ScenarioError(f"{key}.{sorted(unknown)[0]}",
+                                f"unknown key (expected one of {', '.join(default)})")
+        out = dict(default)
+        for k, x in value.items():
+            out[k] = _number(f"{key}.{k}", x)
+            if k.startswith("l_") and out[k] == 0:
+                raise ScenarioError(f"{key}.{k}", "must be nonzero")
+            if not k.startswith("l_") and out[k] <= 0:
+                raise ScenarioError(f"{key}.{k}", f"must be > 0, got {x}")
+        return out
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ScenarioError(key, f"must be true or false, got {value!r}")
+        return value
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ScenarioError(key, f"must be a string, got {value!r}")
+        return value
+    if isinstance(default, int) and not isinstance(default, bool) and key == "camera.seed":
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ScenarioError(key, f"must be a non-negative integer, got {value!r}")
+        return value
+    x = _number(key, value)
+    if key in POSITIVE and x <= 0:
+        raise ScenarioError(key, f"must be > 0, got {value}")
+    if key in NONNEGATIVE and x < 0:
+        raise ScenarioError(key, f"must be >= 0, got {value}")
+    return x
+
+
+def from_dict(doc, base=None):
+    """A validated :class:`Scenario` from a parsed TOML document (a dict)."""
+    base = base or Scenario()
+    if not isinstance(doc, dict):
+        raise ScenarioError("<file>", "must be a TOML table")
+    top = {f.name for f in fields(Scenario)}
+    for key in doc:
+        if key not in top:
+            raise ScenarioError(key, f"unknown key (expected one of {', '.join(sorted(top))})")
+    updates = {}
+    for key in ("name", "duration"):
+        if key in doc:
+            updates[key] = _check_value(key, doc[key], getattr(base, key))
+    for section, cls in SECTIONS.items():
+        if section not in doc:
+            continue
+        table = doc[section]
+        if not isinstance(table, dict):
+            raise ScenarioError(section, f"must be a table, got {table!r}")
+        current = getattr(base, section)
+        known = {f.name for f in fields(cls)}
+        values = {}
+        for k, x in table.items():
+            if k not in known:
+                raise ScenarioError(f"{section}.{k}",
+                                    f"unknown key (expected one of {', '.join(sorted(known))})")
+            values[k] = _check_value(f"{section}.{k}", x, getattr(current, k))
+        updates[section] = replace(current, **values)
+    scenario = replace(base, **updates)
+    _check_consistency(scenario)
+    validate_initial_geometry(scenario)
+    return scenario
+
+
+def _check_consistency(s):
+    e = s.estimator
+    if not (0 < e.alpha < 2):
+        raise ScenarioError("estimator.alpha", f"must be in (0, 2) for a stable filter, got {e.alpha}")
+    if not (0 < e.beta < 4 - 2 * e.alpha):
+        raise ScenarioError("estimator.beta",
+                            f"must be in (0, 4 - 2 alpha) = (0, {4 - 2 * e.alpha:g}) for a stable "
+                            f"filter, got {e.beta}")
+    if s.simulation.output_step > s.duration:
+        raise ScenarioError("simulation.output_step", "must not exceed duration")
+    if s.controller.xi_d[1] <= 0:
+        raise ScenarioError("controller.xi_d", "desired width xi_d[1] must be > 0 px")
+    if abs(s.controller.xi_d[0]) >= s.camera.image_width / 2:
+        raise ScenarioError("controller.xi_d", "desired x_m lies outside the image")
+
+
+def validate_initial_geometry(s):
+    """The target in front of the camera, inside the field of view, not touching the robot."""
+    x, y, heading = s.robot.pose
+    dx, dy = s.target.position[0] - x, s.target.position[1] - y
+    xc = dx * math.sin(heading) - dy * math.cos(heading)
+    zc = dx * math.cos(heading) + dy * math.sin(heading)
+    dist = math.hypot(dx, dy)
+    if dist <= s.camera.D / 2 + ROBOT_RADIUS:
+        raise ScenarioError("target.position", f"robot inside or touching the target at t = 0 "
+                                               f"(distance {dist:.3f} m)")
+    if zc <= 0:
+        raise ScenarioError("target.position", "target behind the camera at t = 0 "
+                                               f"(z_Tmc = {zc:.3f} m)")
+    x_m = s.camera.f * xc / zc
+    if abs(x_m) > s.camera.image_width / 2:
+        raise ScenarioError("target.position",
+                            f"target outside the field of view at t = 0 (x_m = {x_m:.1f} px, "
+                            f"image half-width {s.camera.image_width / 2:g} px)")
+
+
+def load(path, base=None):
+    """Read and validate a scenario TOML file."""
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ScenarioError("<file>", f"no such file: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError("<file>", f"not valid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError("<file>", f"cannot read {path}: {exc}") from None
+    return from_dict(doc, base)
+
+
+def _toml_value(x):
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, str):
+        return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(x, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in x) + "]"
+    if isinstance(x, dict):
+        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in x.items()) + " }"
+    return repr(float(x)) if isinstance(x, float) else str(x)
+
+
+def to_toml(s):
+    """The scenario as a TOML document that :func:`load` reads back to an equal Scenario."""
+    lines = [f"name = {_toml_value(s.name)}", f"duration = {_toml_value(s.duration)}"]
+    for section in SECTIONS:
+        lines.append(f"\n[{section}]")
+        for k, v in asdict(getattr(s, section)).items():
+            lines.append(f"{k} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,278 @@
+"""Simulating a scenario: continuous (the setting of the theorems) or sampled-data (Section 5).
+
+The result mirrors scipy's ``solve_ivp``: ``t``, the signals, ``status``, ``message``, ``success``.
+A run that stops early (target out of view, behind the camera, robot at the target, integration
+failure) ends with a non-zero status and never counts as a success.
+"""
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from derivations.dynamics import PIONEER_PARAMETERS
+
+from . import target as target_motion
+from .closed_loop import (OUTPUT_NAMES, initial_state, parameter_vector, reconstruct_target,
+                          system, world_to_camera_velocity)
+from .functions import COMPENSATION_NAMES, GAIN_NAMES, functions
+from .scenario import ROBOT_RADIUS
+
+__all__ = ["simulate", "Result", "STATUS"]
+
+STATUS = {0: "reached the end of the simulation", 1: "target left the field of view",
+          2: "target behind the camera", 3: "robot reached the target",
+          -1: "integration failed"}
+
+#: Continuous runs are integrated in chunks of this many seconds, checking the geometry between.
+CHUNK = 2.0
+
+
+@dataclass
+class Result:
+    """Trajectories on the output grid (rows = time)."""
+
+    t: np.ndarray
+    state: np.ndarray
+    signals: dict
+    status: int
+    message: str
+    scenario: object
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def success(self):
+        return self.status == 0
+
+    def __getattr__(self, name):
+        signals = self.__dict__.get("signals", {})
+        if name in signals:
+            return signals[name]
+        raise AttributeError(name)
+
+    @property
+    def pose(self):
+        return self.state[:, :3]
+
+    @property
+    def relative(self):
+        """Relative posture (d [m], phi [rad]) of the target from the camera frame coordinates."""
+        xc, zc = self.signals["camera_xz"][:, 0], self.signals["camera_xz"][:, 1]
+        return np.hypot(xc, zc), np.arctan2(xc, zc)
+
+
+def _geometry_status(s, camera_xz, xi):
+    """First grid index where the geometry ends the run, and its status (or None, 0)."""
+    xc, zc = camera_xz[:, 0], camera_xz[:, 1]
+    dist = np.hypot(xc, zc)
+    half = s.camera.image_width / 2
+    bad = {2: zc <= 0, 3: dist <= s.camera.D / 2 + ROBOT_RADIUS,
+           1: (zc > 0) & (np.abs(xi[:, 0]) > half)}
+    first, status = None, 0
+    for code, mask in bad.items():
+        idx = np.flatnonzero(mask)
+        if idx.size and (first is None or idx[0] < first):
+            first, status = int(idx[0]), code
+    return first, status
+
+
+@functools.lru_cache(maxsize=64)
+def _integrator(key, grid, rtol, atol):
+    sys_ = system(*key)
+    dae = {"x": sys_.x, "t": sys_.t, "p": sys_.p, "ode": sys_.ode}
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000}
+    return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(grid), opts)
+
+
+def _signals(sys_, t, X, p_rows):
+    n = len(t)
+    out = sys_.outputs.map(n)(t[None, :], X.T, p_rows.T)
+    return {name: np.asarray(v).T for name, v in zip(OUTPUT_NAMES, out)}
+
+
+def simulate_continuous(s):
+    """Integrate the continuous closed loop with cvodes on the output grid."""
+    key = (s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
+    sys_ = system(*key)
+    dt = s.simulation.output_step
+    n_total = int(round(s.duration / dt))
+    t_all = np.arange(n_total + 1) * dt
+    x = initial_state(s)
+    times, states, status = [0.0], [x], 0
+    per_chunk = max(1, int(round(CHUNK / dt)))
+    k = 0
+    while k < n_total:
+        m = min(per_chunk, n_total - k)
+        grid = tuple(np.arange(1, m + 1) * dt)
+        F = _integrator(key, grid, s.simulation.rtol, s.simulation.atol)
+        p = parameter_vector(s, t0=t_all[k])
+        try:
+            X = np.asarray(F(x0=x, p=p)["xf"]).T
+        except RuntimeError:
+            status = -1
+            break
+        chunk_t = t_all[k + 1:k + m + 1]
+        if not np.all(np.isfinite(X)):
+            status = -1
+            break
+        times.extend(chunk_t)
+        states.extend(X)
+        x = X[-1]
+        k += m
+        # Check the geometry of the chunk just integrated before going on.
+        sig = _signals(sys_, np.asarray(chunk_t) - 0.0, X, np.tile(parameter_vector(s), (m, 1)))
+        first, code = _geometry_status(s, sig["camera_xz"], sig["xi"])
+        if first is not None:
+            status = code
+            cut = len(times) - m + first + 1
+            times, states = times[:cut], states[:cut]
+            break
+    t = np.asarray(times)
+    X = np.asarray(states)
+    signals = _signals(sys_, t, X, np.tile(parameter_vector(s), (len(t), 1)))
+    return Result(t, X, signals, status, STATUS[status], s)
+
+
+# --------------------------------------------------------------------------- sampled data
+
+@functools.lru_cache(maxsize=8)
+def _plant_step(dynamics, period, rtol, atol):
+    """Plant over one camera period with the command held: state pose (+ mu), p = [mu_r, theta]."""
+    fn = functions()
+    n = 5 if dynamics == "pioneer3dx" else 3
+    x, p = ca.SX.sym("x", n), ca.SX.sym("p", 8)
+    mu_cmd, theta = p[0:2], p[2:8]
+    mu = x[3:5] if dynamics == "pioneer3dx" else mu_cmd
+    pose_dot = ca.vertcat(mu[0] * ca.cos(x[2]), mu[0] * ca.sin(x[2]), mu[1])
+    ode = ca.vertcat(pose_dot, fn.dynamics(mu, mu_cmd, theta)) if n == 5 else pose_dot
+    opts = {"abstol": atol, "reltol": rtol}
+    return ca.integrator("plant", "cvodes", {"x": x, "p": p, "ode": ode}, 0.0, period, opts)
+
+
+@functools.cache
+def _sampled_functions(variant):
+    """Features from the world, the kinematic law and mu_ref_dot along the vision model
+    xi_dot = J mu + J_T v_T (14), by automatic differentiation with v_T held."""
+    fn = functions()
+    xi, xi_d, v_T = ca.SX.sym("xi", 2), ca.SX.sym("xi_d", 2), ca.SX.sym("v_T", 2)
+    camera, gains, Kc, mu = (ca.SX.sym(n, k) for n, k in
+                             (("camera", 2), ("gains", 8), ("Kc", 2), ("mu", 2)))
+    mu_ref, v_xi = fn.kinematic[variant](xi, xi_d, v_T, camera, gains, Kc)
+    J, JT = fn.image_jacobian(xi, camera)
+    rate = ca.jtimes(mu_ref, xi, J @ mu + JT @ v_T)
+    return ca.Function("kinematic_step", [xi, xi_d, v_T, camera, gains, Kc, mu],
+                       [mu_ref, v_xi, rate],
+                       ["xi", "xi_d", "v_T", "camera", "gains", "Kc", "mu"],
+                       ["mu_ref", "v_xi", "mu_ref_dot"])
+
+
+@functools.cache
+def _target_function():
+    t, p = ca.SX.sym("t"), ca.SX.sym("p", target_motion.N_PARAMETERS)
+    pos = target_motion.position(t, p)
+    return ca.Function("target", [t, p], [pos, ca.jtimes(pos, t, ca.SX(1.0))])
+
+
+def alpha_beta_step(x, v, z, period, alpha, beta):
+    """One alpha-beta update (paper's ref. [15]): predict, then correct with the residual."""
+    x_pred = x + period * v
+    r = z - x_pred
+    return x_pred + alpha * r, v + beta / period * r
+
+
+def simulate_sampled(s):
+    """Camera frames every ``camera.period``; control every ``controller.period`` (rounded to a
+    whole number of frames), zero-order hold, alpha-beta or exact v_T, noise, velocity limits."""
+    fn = functions()
+    c, cam = s.controller, s.camera
+    Tc = cam.period
+    ratio = max(1, int(round(c.period / Tc)))
+    n = int(round(s.duration / Tc))
+    theta = np.asarray(PIONEER_PARAMETERS[s.robot.parameters], dtype=float)
+    gains = np.array([c.gains[k] for k in GAIN_NAMES])
+    comp = np.array([c.compensation[k] for k in COMPENSATION_NAMES])
+    camera = np.array([cam.f, cam.D])
+    tp = target_motion.parameters(s.target)
+    plant = _plant_step(s.robot.dynamics, Tc, s.simulation.rtol, s.simulation.atol)
+    step = _sampled_functions(c.variant)
+    target_fn = _target_function()
+    measure = fn.features if cam.model == "paper" else fn.silhouette
+    rng = np.random.default_rng(cam.seed)
+    x = initial_state(s)[: 5 if s.robot.dynamics == "pioneer3dx" else 3]
+    est_x = est_v = None
+    mu_cmd = np.zeros(2)
+    rows = {k: [] for k in ("t", "state", "xi", "xi_meas", "mu", "mu_ref", "mu_r", "v_xi", "v_T",
+                            "v_T_used", "target", "camera_xz", "mu_ref_dot")}
+    status = 0
+    mu_ref = v_xi = mu_ref_dot = np.zeros(2)
+    for k in range(n + 1):
+        t = k * Tc
+        pos, vel = (np.asarray(a).ravel() for a in target_fn(t, tp))
+        xi_true, cxz = (np.asarray(a).ravel() for a in measure(x[:3], pos, camera))
+        first, code = _geometry_status(s, cxz[None, :], xi_true[None, :])
+        if first is not None:
+            status = code
+            break
+        xi = xi_true + (rng.normal(0.0, cam.noise, 2) if cam.noise > 0 else 0.0)
+        v_T = np.asarray(world_to_camera_velocity(x[:3], vel)).ravel()
+        if s.estimator.kind == "alpha-beta":
+            z = np.asarray(reconstruct_target(x[:3], xi, camera)).ravel()
+            if est_x is None:
+                est_x, est_v = z, np.zeros(2)
+            else:
+                est_x, est_v = alpha_beta_step(est_x, est_v, z, Tc, s.estimator.alpha,
+                                               s.estimator.beta)
+            v_used = np.asarray(world_to_camera_velocity(x[:3], est_v)).ravel()
+        else:
+            v_used = v_T
+        mu_meas = x[3:5] if s.robot.dynamics == "pioneer3dx" else mu_cmd
+        if k % ratio == 0:
+            out = step(xi, c.xi_d, v_used, camera, gains, c.Kc, mu_meas)
+            mu_ref, v_xi, mu_ref_dot = (np.asarray(a).ravel() for a in out)
+            if s.robot.dynamics == "pioneer3dx":
+                mu_cmd = np.asarray(fn.compensation(mu_meas, mu_ref, mu_ref_dot, theta,
+                                                    comp)).ravel()
+            else:
+                mu_cmd = mu_ref.copy()
+            if s.robot.limits:
+                mu_cmd = np.clip(mu_cmd, [-s.robot.max_v, -s.robot.max_omega],
+                                 [s.robot.max_v, s.robot.max_omega])
+        for name, val in (("t", t), ("state", x.copy()), ("xi", xi_true), ("xi_meas", xi),
+                          ("mu", mu_meas.copy()), ("mu_ref", mu_ref), ("mu_r", mu_cmd.copy()),
+                          ("v_xi", v_xi), ("v_T", v_T), ("v_T_used", v_used), ("target", pos),
+                          ("camera_xz", cxz), ("mu_ref_dot", mu_ref_dot)):
+            rows[name].append(val)
+        if k == n:
+            break
+        try:
+            x = np.asarray(plant(x0=x, p=np.concatenate([mu_cmd, theta]))["xf"]).ravel()
+        except RuntimeError:
+            status = -1
+            break
+        if not np.all(np.isfinite(x)):
+            status = -1
+            break
+    t = np.asarray(rows.pop("t"))
+    state = np.asarray(rows.pop("state"))
+    signals = {k: np.asarray(v).reshape(len(t), -1) for k, v in rows.items()}
+    signals["xi_tilde"] = signals["xi"] - np.asarray(c.xi_d)
+    return Result(t, state, signals, status, STATUS[status], s)
+
+
+def simulate(s):
+    """Run a scenario in its simulation mode."""
+    if s.simulation.mode == "sampled":
+        return simulate_sampled(s)
+    return simulate_continuous(s)
+
+
+def convergence_time(result, tolerance=(5.0, 5.0)):
+    """First time after which |xi~_i| <= tolerance_i [px] until the end (NaN if never)."""
+    err = np.abs(result.signals["xi_tilde"])
+    ok = np.all(err <= np.asarray(tolerance), axis=1)
+    if not ok[-1]:
+        return math.nan
+    bad = np.flatnonzero(~ok)
+    return float(result.t[bad[-1] + 1]) if bad.size else float(result.t[0])
