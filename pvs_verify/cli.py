@@ -22,6 +22,20 @@ exit codes:
 """
 
 
+SIMULATE_HELP = """\
+exit codes:
+  0  the run reached the end of the simulated time
+  1  the run stopped early: target left the view, got behind the camera, or was reached
+  2  usage or input error (bad flag, bad scenario file)
+  3  the integration failed
+
+examples:
+  pvs-verify simulate --experiment 1 --variant printed --plot out/
+  pvs-verify simulate --experiment 3 --mode sampled --estimator alpha-beta
+  pvs-verify simulate --scenario my.toml --format json
+"""
+
+
 class Progress:
     """Progress lines on stderr, only when stderr is a terminal (json/junit stay clean)."""
 
@@ -72,6 +86,22 @@ def build_parser():
     sym.add_argument("--id", action="append", metavar="CLAIM",
                      help="run only this claim id (repeatable); see --list")
     sym.add_argument("--list", action="store_true", help="list the claim ids and exit")
+
+    sim = sub.add_parser(
+        "simulate", help="simulate experiment 1, 2 or 3 (or a scenario file) and plot it",
+        description="Simulate the closed loop: continuous (the setting of the theorems) or "
+                    "sampled-data (camera frames, zero-order hold, alpha-beta filter, noise).",
+        epilog=SIMULATE_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sim.add_argument("--experiment", type=int, choices=(1, 2, 3), default=1,
+                     help="preset of the paper's experiment (default 1)")
+    sim.add_argument("--variant", choices=("proof", "printed"),
+                     help="controller variant: J^T K xi~ (21) or (56) as printed")
+    sim.add_argument("--scenario", metavar="FILE",
+                     help="TOML scenario file; its keys override the experiment preset")
+    sim.add_argument("--mode", choices=("continuous", "sampled"), help="simulation mode")
+    sim.add_argument("--estimator", choices=("exact", "alpha-beta"), help="target velocity source")
+    sim.add_argument("--plot", metavar="DIR", help="write the four figures (PNG) into DIR")
+    sim.add_argument("--format", choices=("text", "json"), default="text")
     return parser
 
 
@@ -93,6 +123,66 @@ def _symbolic(args, out):
     return exit_code(verdicts)
 
 
+def _scenario(args):
+    from .experiments import experiment
+    from .scenario import ScenarioError, from_dict, load
+
+    base = experiment(args.experiment)
+    try:
+        s = load(args.scenario, base) if args.scenario else base
+        overrides = {}
+        if args.variant:
+            overrides.setdefault("controller", {})["variant"] = args.variant
+        if args.mode:
+            overrides.setdefault("simulation", {})["mode"] = args.mode
+        if args.estimator:
+            overrides.setdefault("estimator", {})["kind"] = args.estimator
+        return from_dict(overrides, s) if overrides else s
+    except ScenarioError as exc:
+        where = f"{args.scenario}: " if args.scenario else ""
+        raise UsageError(f"{where}{exc}") from None
+
+
+def _simulate(args, out):
+    import json
+
+    from .simulate import simulate, summary
+
+    s = _scenario(args)
+    start = time.perf_counter()
+    result = simulate(s)
+    info = summary(result)
+    info["wall_time_s"] = round(time.perf_counter() - start, 3)
+    if args.plot:
+        from .plots import plot_run
+
+        info["plots"] = sorted(plot_run(result, args.plot).values())
+    if args.format == "json":
+        out.write(json.dumps(info, indent=2) + "\n")
+    else:
+        out.write(format_summary(info))
+    return {0: 0, -1: 3}.get(result.status, 1)
+
+
+def format_summary(info):
+    lines = [f"{info['scenario']}: variant {info['variant']}, {info['mode']}, dynamics "
+             f"{info['dynamics']}, estimator {info['estimator']}, camera model {info['camera']}",
+             f"status {info['status']}: {info['message']} (t = {info['t_end']:.2f} s of "
+             f"{info['duration']:g} s)",
+             f"final feature error  xi~ = ({info['final_error'][0]:.2f}, "
+             f"{info['final_error'][1]:.2f}) px",
+             f"final posture        d = {info['final_d']:.4f} m, phi = {info['final_phi_deg']:.2f} deg",
+             "time to converge     " + (f"{info['convergence_time']:.2f} s" if
+                                        info["convergence_time"] is not None else "never")
+             + f" (|xi~_i| <= {info['tolerance_px']:g} px to the end)",
+             f"peak commands        |v| = {info['max_v']:.4g} m/s, |omega| = "
+             f"{info['max_omega']:.4g} rad/s",
+             f"wall time            {info['wall_time_s']:.2f} s"]
+    if "plots" in info:
+        lines.append("plots                " + "\n                     ".join(info["plots"]))
+    return "\n".join(lines) + "\n"
+
+
 class UsageError(Exception):
     """A bad flag value or input file: one line on stderr, exit code 2."""
 
@@ -106,6 +196,8 @@ def main(argv=None, out=None):
             if args.command is None:
                 args.id, args.list = None, False
             return _symbolic(args, out)
+        if args.command == "simulate":
+            return _simulate(args, out)
         parser.error(f"unknown command {args.command}")
     except UsageError as exc:
         sys.stderr.write(f"pvs-verify: error: {exc}\n")

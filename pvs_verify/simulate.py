@@ -20,7 +20,7 @@ from .closed_loop import (OUTPUT_NAMES, initial_state, parameter_vector, reconst
 from .functions import COMPENSATION_NAMES, GAIN_NAMES, functions
 from .scenario import ROBOT_RADIUS
 
-__all__ = ["simulate", "Result", "STATUS"]
+__all__ = ["simulate", "Result", "STATUS", "summary", "convergence_time"]
 
 STATUS = {0: "reached the end of the simulation", 1: "target left the field of view",
           2: "target behind the camera", 3: "robot reached the target",
@@ -276,3 +276,21 @@ def convergence_time(result, tolerance=(5.0, 5.0)):
         return math.nan
     bad = np.flatnonzero(~ok)
     return float(result.t[bad[-1] + 1]) if bad.size else float(result.t[0])
+
+
+def summary(result, tolerance=5.0):
+    """The numbers ``pvs-verify simulate`` prints, as a JSON-ready dict."""
+    s = result.scenario
+    d, phi = result.relative
+    conv = convergence_time(result, (tolerance, tolerance))
+    return {
+        "scenario": s.name, "variant": s.controller.variant, "mode": s.simulation.mode,
+        "dynamics": s.robot.dynamics, "estimator": s.estimator.kind, "camera": s.camera.model,
+        "status": result.status, "message": result.message, "success": result.success,
+        "t_end": float(result.t[-1]), "duration": s.duration,
+        "final_error": [float(x) for x in result.signals["xi_tilde"][-1]],
+        "final_d": float(d[-1]), "final_phi_deg": float(np.degrees(phi[-1])),
+        "convergence_time": None if math.isnan(conv) else conv, "tolerance_px": tolerance,
+        "max_v": float(np.abs(result.signals["mu"][:, 0]).max()),
+        "max_omega": float(np.abs(result.signals["mu"][:, 1]).max()),
+    }
