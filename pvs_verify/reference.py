@@ -1,0 +1,81 @@
+"""A plain scipy ``solve_ivp`` + numpy implementation of the continuous closed loop.
+
+It is the baseline of the simulator benchmark and an independent route to the same trajectory:
+the closed loop is assembled in sympy (features, (23), (30) with mu_ref_dot by symbolic
+differentiation, (29)) and turned into one numpy function; no casadi is involved.
+Exact v_T, Pioneer dynamics, the paper's camera model.
+"""
+
+import functools
+
+import numpy as np
+import sympy as sp
+from scipy.integrate import solve_ivp
+
+from derivations import kinematic, paper, vision
+from derivations import symbols as S
+from derivations.dynamics import PIONEER_PARAMETERS, compensation_law
+
+from .functions import COMPENSATION_NAMES, GAIN_NAMES
+
+__all__ = ["numpy_rhs", "solve_reference"]
+
+_px, _py, _th, _v, _w, _t = sp.symbols("px py th v_state w_state t_ref", real=True)
+_target = sp.symbols("tx0 ty0 tvx tvy", real=True)
+
+
+@functools.cache
+def _rhs_expression(variant):
+    # Straight-line target (the amplitude term is left out of this baseline).
+    tx = _target[0] + _target[2] * _t
+    ty = _target[1] + _target[3] * _t
+    cx, cz = vision.world_to_camera(tx - _px, ty - _py, _th)
+    xi = vision.features_in_camera().subs({vision.xc: cx, vision.zc: cz})
+    vx, vz = vision.world_to_camera(_target[2], _target[3], _th)           # (10)
+    v_xi = kinematic.passivity_output() if variant == "proof" else paper.v_56
+    on_features = {S.x_m: xi[0], S.d_m: xi[1], S.e1: xi[0] - S.xd1, S.e2: xi[1] - S.xd2,
+                   S.vTx: vx, S.vTz: vz}
+    mu_ref = kinematic.kinematic_law(v_xi, paper.Kc_23).subs(on_features)  # (23)
+    pose_dot = sp.Matrix([_v * sp.cos(_th), _v * sp.sin(_th), _w])        # (1)
+    mu_ref_dot = mu_ref.jacobian([_px, _py, _th, _t]) * sp.Matrix([*pose_dot, 1])
+    mu = sp.Matrix([_v, _w])
+    mu_r = compensation_law(mu_ref, mu_ref_dot, paper.H_29, paper.C_29, paper.F_29).subs(
+        {S.v: _v, S.omega: _w, S.mu_t1: _v - mu_ref[0], S.mu_t2: _w - mu_ref[1]})     # (30)
+    C = paper.C_29.subs({S.omega: _w})
+    F = paper.F_29.subs({S.v: _v})
+    mu_dot = paper.H_29.inv() * (mu_r - C * mu - F * mu)                   # (29)
+    return sp.Matrix([*pose_dot, *mu_dot])
+
+
+@functools.cache
+def numpy_rhs(variant="proof"):
+    """f(t, y, params) as a numpy function; params in the order of :func:`_param_symbols`."""
+    expr = _rhs_expression(variant)
+    return sp.lambdify((_t, (_px, _py, _th, _v, _w), _param_symbols()), list(expr),
+                       modules="numpy", cse=True)
+
+
+def _param_symbols():
+    return (S.f, S.D, S.xd1, S.xd2, *S.kinematic_gains(), S.kc1, S.kc2, *S.th,
+            S.lv, S.kv, S.lw, S.kw, *_target)
+
+
+def _param_values(s):
+    c = s.controller
+    return (s.camera.f, s.camera.D, *c.xi_d, *[c.gains[k] for k in GAIN_NAMES], *c.Kc,
+            *PIONEER_PARAMETERS[s.robot.parameters],
+            *[c.compensation[k] for k in COMPENSATION_NAMES], *s.target.position,
+            *s.target.velocity)
+
+
+def solve_reference(s, t_eval=None, method="LSODA"):
+    """Integrate scenario ``s`` (straight-line target, exact v_T) with scipy, same tolerances."""
+    if s.target.amplitude != 0 or s.estimator.kind != "exact" or s.robot.dynamics != "pioneer3dx":
+        raise ValueError("the reference loop covers straight-line targets, exact v_T and the "
+                         "Pioneer dynamics only")
+    f = numpy_rhs(s.controller.variant)
+    params = _param_values(s)
+    y0 = np.array([*s.robot.pose, *s.robot.velocity], dtype=float)
+    return solve_ivp(lambda t, y: f(t, y, params), (0.0, s.duration), y0, method=method,
+                     t_eval=t_eval, rtol=s.simulation.rtol, atol=s.simulation.atol)
+

@@ -1,0 +1,82 @@
+import io
+
+import pytest
+
+from pvs_verify.cli import main
+from pvs_verify.scenario import Scenario, ScenarioError, from_dict, load, to_toml
+
+
+@pytest.mark.parametrize("doc, key", [
+    ({"camera": {"fov": 1.0}}, "camera.fov"),
+    ({"cam": {}}, "cam"),
+    ({"camera": {"f": -850.0}}, "camera.f"),
+    ({"camera": {"f": "850"}}, "camera.f"),
+    ({"camera": {"D": 0.0}}, "camera.D"),
+    ({"camera": {"f": float("nan")}}, "camera.f"),
+    ({"controller": {"gains": {"k1": -1.0}}}, "controller.gains.k1"),
+    ({"controller": {"gains": {"k9": 1.0}}}, "controller.gains.k9"),
+    ({"controller": {"Kc": [70.0]}}, "controller.Kc"),
+    ({"controller": {"Kc": [70.0, -4.0]}}, "controller.Kc"),
+    ({"controller": {"variant": "best"}}, "controller.variant"),
+    ({"controller": {"compensation": {"l_v": 0.0}}}, "controller.compensation.l_v"),
+    ({"robot": {"dynamics": "magic"}}, "robot.dynamics"),
+    ({"robot": {"pose": [0.0, 0.0, 3.14159]}}, "target.position"),      # target behind
+    ({"target": {"position": [1.0, 2.0]}}, "target.position"),          # outside the view
+    ({"target": {"position": [0.2, 0.0]}}, "target.position"),          # robot inside target
+    ({"duration": True}, "duration"),
+    ({"simulation": {"mode": "fast"}}, "simulation.mode"),
+])
+def test_bad_values_name_their_key(doc, key):
+    with pytest.raises(ScenarioError) as exc:
+        from_dict(doc)
+    assert exc.value.key == key
+    assert "\n" not in str(exc.value)
+
+
+def test_defaults_are_the_paper_and_experiment_1():
+    s = from_dict({})
+    assert s == Scenario()
+    assert s.camera.f == 850.0 and s.camera.D == 0.2 and s.controller.Kc == (70.0, 4.0)
+    assert s.controller.gains["k2"] == 15.0 and s.controller.xi_d == (0.0, 270.0)
+
+
+def test_toml_round_trip(tmp_path):
+    s = Scenario().with_(target={"velocity": (0.1, 0.02), "amplitude": 0.2},
+                         controller={"variant": "printed"}, estimator={"kind": "alpha-beta"})
+    path = tmp_path / "s.toml"
+    path.write_text(to_toml(s))
+    assert load(path) == s
+
+
+def test_cli_bad_scenario_is_one_line_exit_2(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text('[camera]\nf = -1.0\n')
+    code = main(["simulate", "--scenario", str(path)], out=io.StringIO())
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.strip().count("\n") == 0 and "camera.f: must be > 0" in err
+    assert "Traceback" not in err
+
+
+def test_cli_unreadable_toml_exit_2(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text("[camera\nf = ")
+    assert main(["simulate", "--scenario", str(path)], out=io.StringIO()) == 2
+    assert "not valid TOML" in capsys.readouterr().err
+
+
+def test_cli_simulate_prints_summary_and_plots(tmp_path):
+    out = io.StringIO()
+    code = main(["simulate", "--experiment", "1", "--variant", "printed", "--plot",
+                 str(tmp_path)], out=out)
+    text = out.getvalue()
+    assert code == 0
+    assert "status 0" in text and "time to converge" in text and "px" in text
+    pngs = sorted(p.name for p in tmp_path.iterdir())
+    assert pngs == [f"exp1_printed_{k}.png" for k in
+                    ("commands", "feature_errors", "relative_posture", "trajectories")]
+    assert all((tmp_path / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
+
+
+def test_cli_simulate_early_stop_exit_1():
+    assert main(["simulate", "--experiment", "1"], out=io.StringIO()) == 1
