@@ -177,6 +177,8 @@ def format_summary(info):
              + f" (|xi~_i| <= {info['tolerance_px']:g} px to the end)",
              f"peak commands        |v| = {info['max_v']:.4g} m/s, |omega| = "
              f"{info['max_omega']:.4g} rad/s",
+             "loop at the goal     eigenvalues of d(xi_dot)/d(xi) = "
+             + ", ".join(f"{x:.4g}" for x in info["goal_eigenvalues_per_s"]) + " 1/s",
              f"wall time            {info['wall_time_s']:.2f} s"]
     if "plots" in info:
         lines.append("plots                " + "\n                     ".join(info["plots"]))

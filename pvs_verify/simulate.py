@@ -18,6 +18,7 @@ from . import target as target_motion
 from .closed_loop import (OUTPUT_NAMES, initial_state, parameter_vector, reconstruct_target,
                           system, world_to_camera_velocity)
 from .functions import COMPENSATION_NAMES, GAIN_NAMES, functions
+from .linear import feature_loop_eigenvalues
 from .scenario import ROBOT_RADIUS
 
 __all__ = ["simulate", "Result", "STATUS", "summary", "convergence_time"]
@@ -293,4 +294,5 @@ def summary(result, tolerance=5.0):
         "convergence_time": None if math.isnan(conv) else conv, "tolerance_px": tolerance,
         "max_v": float(np.abs(result.signals["mu"][:, 0]).max()),
         "max_omega": float(np.abs(result.signals["mu"][:, 1]).max()),
+        "goal_eigenvalues_per_s": sorted(float(np.real(x)) for x in feature_loop_eigenvalues(s)),
     }

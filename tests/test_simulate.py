@@ -122,6 +122,17 @@ def test_printed_variant_is_unstable_when_sampled():
     assert r.status == 1 and r.t[-1] < 1.0
 
 
+def test_goal_eigenvalues_explain_the_sampled_instability():
+    from pvs_verify.linear import feature_loop_eigenvalues
+
+    proof = feature_loop_eigenvalues(experiment(1))
+    printed = feature_loop_eigenvalues(experiment(1).with_(controller={"variant": "printed"}))
+    assert np.all(np.real(proof) < 0) and np.abs(proof).max() < 2.0
+    fastest = np.abs(printed).max()
+    assert 4000 < fastest < 6000           # ~ f/D = 4250 times the proof's bearing rate
+    assert fastest * experiment(1).controller.period > 2   # forward Euler at 10 Hz is unstable
+
+
 def test_sampled_proof_matches_continuous_proof():
     """The proof variant's loop is slow, so sampling at 10 Hz changes little."""
     s = experiment(2).with_(duration=20.0)
