@@ -102,6 +102,16 @@ def build_parser():
     sim.add_argument("--estimator", choices=("exact", "alpha-beta"), help="target velocity source")
     sim.add_argument("--plot", metavar="DIR", help="write the four figures (PNG) into DIR")
     sim.add_argument("--format", choices=("text", "json"), default="text")
+
+    cg = sub.add_parser(
+        "codegen", help="write the controller as C99 source and header",
+        description="Generate pvs_controller.c/.h from the casadi Functions the simulator uses "
+                    "(gains and parameters are run-time inputs).",
+        epilog="example:\n  pvs-verify codegen --out build/c\n  gcc -std=c99 -Wall -Wextra "
+               "-Werror -pedantic -O2 -fPIC -shared build/c/pvs_controller.c -o "
+               "build/c/libpvs_controller.so -lm",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    cg.add_argument("--out", required=True, metavar="DIR", help="output folder")
     return parser
 
 
@@ -200,6 +210,12 @@ def main(argv=None, out=None):
             return _symbolic(args, out)
         if args.command == "simulate":
             return _simulate(args, out)
+        if args.command == "codegen":
+            from .codegen import generate
+
+            paths = generate(args.out)
+            out.write("\n".join(paths[k] for k in ("c", "h")) + "\n")
+            return 0
         parser.error(f"unknown command {args.command}")
     except UsageError as exc:
         sys.stderr.write(f"pvs-verify: error: {exc}\n")
