@@ -26,7 +26,10 @@ UNITS = {"xi": "px", "xi_d": "px", "v_T": "m/s (camera frame: x right, z forward
          "Kc": "[Kc_1, Kc_2] of (23)", "mu": "[v m/s, omega rad/s]",
          "mu_ref": "[v m/s, omega rad/s]", "mu_ref_dot": "[m/s^2, rad/s^2]",
          "theta": "[th1..th6] of (29)", "compensation": "[l_v k_v l_omega k_omega] of (32)",
-         "mu_r": "[v_r m/s, omega_r rad/s]", "v_xi": "(21) or (56)"}
+         "mu_r": "[v_r m/s, omega_r rad/s]", "v_xi": "(21) or (56)",
+         "x": "target world position m", "v": "target world velocity m/s",
+         "z": "measured target world position m", "T": "frame period s",
+         "x_next": "m", "v_next": "m/s"}
 
 
 def controller_functions():
@@ -34,7 +37,8 @@ def controller_functions():
     ns = functions()
     chosen = {"pvs_kinematic_proof": ns.kinematic["proof"],
               "pvs_kinematic_printed": ns.kinematic["printed"],
-              "pvs_dynamic_compensation": ns.compensation}
+              "pvs_dynamic_compensation": ns.compensation,
+              "pvs_alpha_beta_step": ns.alpha_beta}
     out = {}
     for name, f in chosen.items():
         out[name] = ca.Function(name, f.sx_in(), f.call(f.sx_in()), f.name_in(), f.name_out())

@@ -106,5 +106,15 @@ def functions():
     ns.compensation = ca.Function(
         "dynamic_compensation", [mu, mu_ref, mu_ref_dot, theta, comp], [comp_expr],
         ["mu", "mu_ref", "mu_ref_dot", "theta", "compensation"], ["mu_r"])
+    # One alpha-beta update (paper's ref. [15], NOTES.md): predict x- = x + T v, v- = v;
+    # residual r = z - x-; correct x = x- + alpha r, v = v- + (beta / T) r.
+    pos, vel, z = _sym("x", 2), _sym("v", 2), _sym("z", 2)
+    period, alpha, beta = _sym("T", 1), _sym("alpha", 1), _sym("beta", 1)
+    predicted = pos + period * vel
+    residual = z - predicted
+    ns.alpha_beta = ca.Function(
+        "alpha_beta_step", [pos, vel, z, period, alpha, beta],
+        [predicted + alpha * residual, vel + beta / period * residual],
+        ["x", "v", "z", "T", "alpha", "beta"], ["x_next", "v_next"])
     return ns
 

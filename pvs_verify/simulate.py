@@ -177,10 +177,9 @@ def _target_function():
 
 
 def alpha_beta_step(x, v, z, period, alpha, beta):
-    """One alpha-beta update (paper's ref. [15]): predict, then correct with the residual."""
-    x_pred = x + period * v
-    r = z - x_pred
-    return x_pred + alpha * r, v + beta / period * r
+    """One alpha-beta update (the casadi Function ``functions().alpha_beta``) on numpy arrays."""
+    x_next, v_next = functions().alpha_beta(x, v, z, period, alpha, beta)
+    return np.asarray(x_next).ravel(), np.asarray(v_next).ravel()
 
 
 def simulate_sampled(s):

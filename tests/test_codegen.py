@@ -37,7 +37,7 @@ def test_header_documents_every_function(library):
 
 
 @pytest.mark.parametrize("name", ["pvs_kinematic_proof", "pvs_kinematic_printed",
-                                  "pvs_dynamic_compensation"])
+                                  "pvs_dynamic_compensation", "pvs_alpha_beta_step"])
 def test_compiled_functions_equal_the_python_ones(library, name):
     py = controller_functions()[name]
     c = ca.external(name, str(library))
@@ -50,6 +50,9 @@ def test_compiled_functions_equal_the_python_ones(library, name):
                     [rng.uniform(-50, 50), rng.uniform(100, 300)], rng.uniform(-1, 1, 2),
                     [rng.uniform(300, 1500), rng.uniform(0.05, 0.5)],
                     rng.uniform(0.1, 100, 8), rng.uniform(1, 100, 2)]
+        elif name == "pvs_alpha_beta_step":
+            args = [rng.uniform(-5, 5, 2), rng.uniform(-1, 1, 2), rng.uniform(-5, 5, 2),
+                    rng.uniform(0.01, 0.1), rng.uniform(0.1, 1.9), rng.uniform(0.01, 0.2)]
         else:
             args = [rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2), rng.uniform(-2, 2, 2),
                     [0.2604, 0.2509, -0.000499, 0.9965, 0.00263, 1.0768],
