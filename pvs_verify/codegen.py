@@ -38,7 +38,8 @@ def controller_functions():
     chosen = {"pvs_kinematic_proof": ns.kinematic["proof"],
               "pvs_kinematic_printed": ns.kinematic["printed"],
               "pvs_dynamic_compensation": ns.compensation,
-              "pvs_alpha_beta_step": ns.alpha_beta}
+              "pvs_alpha_beta_step": ns.alpha_beta,
+              "pvs_step_proof": ns.step["proof"], "pvs_step_printed": ns.step["printed"]}
     out = {}
     for name, f in chosen.items():
         out[name] = ca.Function(name, f.sx_in(), f.call(f.sx_in()), f.name_in(), f.name_out())

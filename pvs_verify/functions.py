@@ -106,6 +106,20 @@ def functions():
     ns.compensation = ca.Function(
         "dynamic_compensation", [mu, mu_ref, mu_ref_dot, theta, comp], [comp_expr],
         ["mu", "mu_ref", "mu_ref_dot", "theta", "compensation"], ["mu_r"])
+    # One controller step per frame: (23), mu_ref_dot along the vision model xi_dot = J mu + J_T v_T
+    # (14) by automatic differentiation with v_T held, and (30).
+    J_fn = ns.image_jacobian
+    ns.step = {}
+    for variant, f in law.items():
+        mu_c, v_xi = f(xi, xi_d, v_T, camera, gains, Kc)
+        J_, JT_ = J_fn(xi, camera)
+        rate = ca.jtimes(mu_c, xi, J_ @ mu + JT_ @ v_T)
+        mu_cmd = ns.compensation(mu, mu_c, rate, theta, comp)
+        ns.step[variant] = ca.Function(
+            f"controller_step_{variant}",
+            [xi, xi_d, v_T, mu, camera, gains, Kc, theta, comp], [mu_cmd, mu_c, rate, v_xi],
+            ["xi", "xi_d", "v_T", "mu", "camera", "gains", "Kc", "theta", "compensation"],
+            ["mu_r", "mu_ref", "mu_ref_dot", "v_xi"])
     # One alpha-beta update (paper's ref. [15], NOTES.md): predict x- = x + T v, v- = v;
     # residual r = z - x-; correct x = x- + alpha r, v = v- + (beta / T) r.
     pos, vel, z = _sym("x", 2), _sym("v", 2), _sym("z", 2)

@@ -153,23 +153,6 @@ def _plant_step(dynamics, period, rtol, atol):
 
 
 @functools.cache
-def _sampled_functions(variant):
-    """Features from the world, the kinematic law and mu_ref_dot along the vision model
-    xi_dot = J mu + J_T v_T (14), by automatic differentiation with v_T held."""
-    fn = functions()
-    xi, xi_d, v_T = ca.SX.sym("xi", 2), ca.SX.sym("xi_d", 2), ca.SX.sym("v_T", 2)
-    camera, gains, Kc, mu = (ca.SX.sym(n, k) for n, k in
-                             (("camera", 2), ("gains", 8), ("Kc", 2), ("mu", 2)))
-    mu_ref, v_xi = fn.kinematic[variant](xi, xi_d, v_T, camera, gains, Kc)
-    J, JT = fn.image_jacobian(xi, camera)
-    rate = ca.jtimes(mu_ref, xi, J @ mu + JT @ v_T)
-    return ca.Function("kinematic_step", [xi, xi_d, v_T, camera, gains, Kc, mu],
-                       [mu_ref, v_xi, rate],
-                       ["xi", "xi_d", "v_T", "camera", "gains", "Kc", "mu"],
-                       ["mu_ref", "v_xi", "mu_ref_dot"])
-
-
-@functools.cache
 def _target_function():
     t, p = ca.SX.sym("t"), ca.SX.sym("p", target_motion.N_PARAMETERS)
     pos = target_motion.position(t, p)
@@ -182,9 +165,13 @@ def alpha_beta_step(x, v, z, period, alpha, beta):
     return np.asarray(x_next).ravel(), np.asarray(v_next).ravel()
 
 
-def simulate_sampled(s):
+def simulate_sampled(s, controller=None):
     """Camera frames every ``camera.period``; control every ``controller.period`` (rounded to a
-    whole number of frames), zero-order hold, alpha-beta or exact v_T, noise, velocity limits."""
+    whole number of frames), zero-order hold, alpha-beta or exact v_T, noise, velocity limits.
+
+    ``controller`` replaces the controller step (same inputs and outputs as
+    ``functions().step[variant]``), e.g. the compiled C loaded with ``casadi.external``.
+    """
     fn = functions()
     c, cam = s.controller, s.camera
     Tc = cam.period
@@ -196,7 +183,7 @@ def simulate_sampled(s):
     camera = np.array([cam.f, cam.D])
     tp = target_motion.parameters(s.target)
     plant = _plant_step(s.robot.dynamics, Tc, s.simulation.rtol, s.simulation.atol)
-    step = _sampled_functions(c.variant)
+    step = controller or fn.step[c.variant]
     target_fn = _target_function()
     measure = fn.features if cam.model == "paper" else fn.silhouette
     rng = np.random.default_rng(cam.seed)
@@ -229,13 +216,9 @@ def simulate_sampled(s):
             v_used = v_T
         mu_meas = x[3:5] if s.robot.dynamics == "pioneer3dx" else mu_cmd
         if k % ratio == 0:
-            out = step(xi, c.xi_d, v_used, camera, gains, c.Kc, mu_meas)
-            mu_ref, v_xi, mu_ref_dot = (np.asarray(a).ravel() for a in out)
-            if s.robot.dynamics == "pioneer3dx":
-                mu_cmd = np.asarray(fn.compensation(mu_meas, mu_ref, mu_ref_dot, theta,
-                                                    comp)).ravel()
-            else:
-                mu_cmd = mu_ref.copy()
+            out = step(xi, c.xi_d, v_used, mu_meas, camera, gains, c.Kc, theta, comp)
+            mu_r, mu_ref, mu_ref_dot, v_xi = (np.asarray(a).ravel() for a in out)
+            mu_cmd = mu_r if s.robot.dynamics == "pioneer3dx" else mu_ref.copy()
             if s.robot.limits:
                 mu_cmd = np.clip(mu_cmd, [-s.robot.max_v, -s.robot.max_omega],
                                  [s.robot.max_v, s.robot.max_omega])
@@ -261,10 +244,12 @@ def simulate_sampled(s):
     return Result(t, state, signals, status, STATUS[status], s)
 
 
-def simulate(s):
-    """Run a scenario in its simulation mode."""
+def simulate(s, controller=None):
+    """Run a scenario in its simulation mode (``controller``: see :func:`simulate_sampled`)."""
     if s.simulation.mode == "sampled":
-        return simulate_sampled(s)
+        return simulate_sampled(s, controller)
+    if controller is not None:
+        raise ValueError("a replacement controller runs in the sampled mode only")
     return simulate_continuous(s)
 
 

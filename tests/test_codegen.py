@@ -36,30 +36,52 @@ def test_header_documents_every_function(library):
     assert "malloc" not in (library.parent / f"{BASENAME}.c").read_text()
 
 
-@pytest.mark.parametrize("name", ["pvs_kinematic_proof", "pvs_kinematic_printed",
-                                  "pvs_dynamic_compensation", "pvs_alpha_beta_step"])
+def random_input(name, rng):
+    """A seeded point of the valid domain for an input, by its name."""
+    draws = {
+        "xi": lambda: [rng.uniform(-320, 320), rng.uniform(20, 600)],
+        "xi_d": lambda: [rng.uniform(-50, 50), rng.uniform(100, 300)],
+        "v_T": lambda: rng.uniform(-1, 1, 2),
+        "camera": lambda: [rng.uniform(300, 1500), rng.uniform(0.05, 0.5)],
+        "gains": lambda: rng.uniform(0.1, 100, 8), "Kc": lambda: rng.uniform(1, 100, 2),
+        "mu": lambda: rng.uniform(-1, 1, 2), "mu_ref": lambda: rng.uniform(-1, 1, 2),
+        "mu_ref_dot": lambda: rng.uniform(-2, 2, 2),
+        "theta": lambda: [0.2604, 0.2509, -0.000499, 0.9965, 0.00263, 1.0768],
+        "compensation": lambda: rng.uniform(0.005, 0.5, 4),
+        "x": lambda: rng.uniform(-5, 5, 2), "v": lambda: rng.uniform(-1, 1, 2),
+        "z": lambda: rng.uniform(-5, 5, 2), "T": lambda: rng.uniform(0.01, 0.1),
+        "alpha": lambda: rng.uniform(0.1, 1.9), "beta": lambda: rng.uniform(0.01, 0.2),
+    }
+    return draws[name]()
+
+
+@pytest.mark.parametrize("name", list(controller_functions()))
 def test_compiled_functions_equal_the_python_ones(library, name):
     py = controller_functions()[name]
     c = ca.external(name, str(library))
     assert [c.name_in(i) for i in range(c.n_in())] == py.name_in()
+    assert [c.name_out(i) for i in range(c.n_out())] == py.name_out()
     rng = np.random.default_rng(11)
     worst = 0.0
     for _ in range(1000):
-        if name.startswith("pvs_kinematic"):
-            args = [[rng.uniform(-320, 320), rng.uniform(20, 600)],
-                    [rng.uniform(-50, 50), rng.uniform(100, 300)], rng.uniform(-1, 1, 2),
-                    [rng.uniform(300, 1500), rng.uniform(0.05, 0.5)],
-                    rng.uniform(0.1, 100, 8), rng.uniform(1, 100, 2)]
-        elif name == "pvs_alpha_beta_step":
-            args = [rng.uniform(-5, 5, 2), rng.uniform(-1, 1, 2), rng.uniform(-5, 5, 2),
-                    rng.uniform(0.01, 0.1), rng.uniform(0.1, 1.9), rng.uniform(0.01, 0.2)]
-        else:
-            args = [rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2), rng.uniform(-2, 2, 2),
-                    [0.2604, 0.2509, -0.000499, 0.9965, 0.00263, 1.0768],
-                    rng.uniform(0.005, 0.5, 4)]
-        for a, b in zip(py(*args) if py.n_out() > 1 else [py(*args)],
-                        c(*args) if c.n_out() > 1 else [c(*args)]):
+        args = [random_input(n, rng) for n in py.name_in()]
+        want, got = py.call(args), c.call(args)
+        for a, b in zip(want, got):
             a, b = np.asarray(a).ravel(), np.asarray(b).ravel()
             rel = np.abs(a - b) / np.maximum(np.abs(a), 1e-300)
             worst = max(worst, rel.max())
     assert worst <= 1e-12
+
+
+@pytest.mark.parametrize("number", [1, 2])
+def test_closed_loop_with_the_compiled_controller_matches(library, number):
+    """Experiment 1 and 2 (sampled, 10 Hz) with pvs_step_proof from the C library in the loop."""
+    from pvs_verify.experiments import experiment
+    from pvs_verify.simulate import simulate
+
+    s = experiment(number).with_(simulation={"mode": "sampled"}, duration=20.0)
+    python = simulate(s)
+    compiled = simulate(s, controller=ca.external("pvs_step_proof", str(library)))
+    assert compiled.status == python.status
+    np.testing.assert_allclose(compiled.state, python.state, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(compiled.mu_r, python.mu_r, rtol=1e-10, atol=1e-14)
