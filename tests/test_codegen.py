@@ -85,3 +85,34 @@ def test_closed_loop_with_the_compiled_controller_matches(library, number):
     assert compiled.status == python.status
     np.testing.assert_allclose(compiled.state, python.state, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(compiled.mu_r, python.mu_r, rtol=1e-10, atol=1e-14)
+
+
+def test_example_program_reproduces_the_python_simulation(library, tmp_path):
+    """examples/closed_loop.c (generated controller + RK4 plant in C) against the Python
+    sampled simulation of experiment 1 at the same 0.1 s period."""
+    import csv
+    from pathlib import Path
+
+    from pvs_verify.experiments import experiment
+    from pvs_verify.simulate import simulate
+
+    root = Path(__file__).resolve().parents[1]
+    exe = tmp_path / "closed_loop"
+    proc = subprocess.run(["gcc", *STRICT, f"-I{library.parent}",
+                           str(root / "examples" / "closed_loop.c"),
+                           str(library.parent / f"{BASENAME}.c"), "-o", str(exe), "-lm"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    run = subprocess.run([str(exe), "30", "0.1"], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    rows = list(csv.DictReader(io.StringIO(run.stdout)))
+    c_state = np.array([[float(r[k]) for k in ("x", "y", "heading", "v", "omega")] for r in rows])
+    s = experiment(1).with_(duration=30.0, camera={"period": 0.1}, controller={"period": 0.1},
+                            simulation={"mode": "sampled"})
+    py = simulate(s)
+    assert py.success and len(rows) == len(py.t) == 301
+    np.testing.assert_allclose([float(r["t"]) for r in rows], py.t, atol=1e-12)
+    # RK4 at 1 ms against cvodes at rtol 1e-9: the two plants agree to ~1e-9.
+    np.testing.assert_allclose(c_state, py.state, rtol=0, atol=1e-8)
+    c_cmd = np.array([[float(r["v_r"]), float(r["omega_r"])] for r in rows])
+    np.testing.assert_allclose(c_cmd, py.mu_r, rtol=0, atol=1e-8)
