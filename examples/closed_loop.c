@@ -1,11 +1,12 @@
 /*
  * Experiment 1's closed loop in C, using only the generated controller (pvs_controller.c).
  *
- * Plant: unicycle (1) with the Pioneer 3-DX velocity dynamics (29), parameters martins2009,
- * integrated by classical Runge-Kutta (RK4) with 1 ms steps; camera: the paper's features (4)
- * of a static cylinder at (1.5, 0.4) m; controller: pvs_step_proof once per control period with
- * the command held in between (zero-order hold), exact (zero) target velocity.
- * Gains: the paper's Section 5. Output: CSV on stdout, one row per control period.
+ * Plant: unicycle (1) with the Pioneer 3-DX velocity dynamics (29), integrated by classical
+ * Runge-Kutta (RK4) with 1 ms steps; camera: the paper's features (4) of a static cylinder;
+ * controller: pvs_step_proof once per control period with the command held in between
+ * (zero-order hold), exact (zero) target velocity. Every number (gains, camera, dynamic
+ * parameters, initial pose, target) comes from pvs_params.h, written by pvs-verify codegen
+ * (default: the paper's Section 5 and experiment 1). Output: CSV on stdout, one row per period.
  *
  * Build and run (see README):
  *   pvs-verify codegen --out build/c
@@ -18,16 +19,9 @@
 #include <stdlib.h>
 
 #include "pvs_controller.h"
+#include "pvs_params.h"
 
 #define WORK 256
-
-static const double THETA[6] = {0.2604, 0.2509, -0.000499, 0.9965, 0.00263, 1.0768};
-static const double CAMERA[2] = {850.0, 0.2};            /* f px, D m */
-static const double GAINS[8] = {0.25, 15.0, 70.0, 100.0, 20.0, 30.0, 30.0, 20.0};
-static const double KC[2] = {70.0, 4.0};
-static const double COMP[4] = {0.01, 0.05, 0.03, 0.12};  /* l_v k_v l_omega k_omega */
-static const double XI_D[2] = {0.0, 270.0};              /* px */
-static const double TARGET[2] = {1.5, 0.4};              /* m */
 
 /* State s = [x, y, heading, v, omega]; (1) and (29) with the command u = [v_r, omega_r]. */
 static void plant(const double s[5], const double u[2], double ds[5]) {
@@ -35,8 +29,8 @@ static void plant(const double s[5], const double u[2], double ds[5]) {
     ds[0] = v * cos(s[2]);
     ds[1] = v * sin(s[2]);
     ds[2] = w;
-    ds[3] = (THETA[2] / THETA[0]) * w * w - (THETA[3] / THETA[0]) * v + u[0] / THETA[0];
-    ds[4] = -(THETA[4] / THETA[1]) * v * w - (THETA[5] / THETA[1]) * w + u[1] / THETA[1];
+    ds[3] = (PVS_THETA[2] / PVS_THETA[0]) * w * w - (PVS_THETA[3] / PVS_THETA[0]) * v + u[0] / PVS_THETA[0];
+    ds[4] = -(PVS_THETA[4] / PVS_THETA[1]) * v * w - (PVS_THETA[5] / PVS_THETA[1]) * w + u[1] / PVS_THETA[1];
 }
 
 static void rk4(double s[5], const double u[2], double h) {
@@ -54,12 +48,12 @@ static void rk4(double s[5], const double u[2], double h) {
 
 /* (4): features of the target centre in the camera frame (x to the right, z forward). */
 static int features(const double s[5], double xi[2]) {
-    const double dx = TARGET[0] - s[0], dy = TARGET[1] - s[1];
+    const double dx = PVS_TARGET[0] - s[0], dy = PVS_TARGET[1] - s[1];
     const double xc = dx * sin(s[2]) - dy * cos(s[2]);
     const double zc = dx * cos(s[2]) + dy * sin(s[2]);
     if (zc <= 0.0) return 1;
-    xi[0] = CAMERA[0] * xc / zc;
-    xi[1] = CAMERA[0] * CAMERA[1] / zc;
+    xi[0] = PVS_CAMERA[0] * xc / zc;
+    xi[1] = PVS_CAMERA[0] * PVS_CAMERA[1] / zc;
     return 0;
 }
 
@@ -72,7 +66,7 @@ int main(int argc, char **argv) {
     const casadi_real *arg[pvs_step_proof_SZ_ARG];
     casadi_real *res[pvs_step_proof_SZ_RES];
     casadi_int sz_arg, sz_res, sz_iw, sz_w;
-    double s[5] = {0.0, 0.0, 0.0, 0.0, 0.0};
+    double s[5] = {PVS_ROBOT_POSE[0], PVS_ROBOT_POSE[1], PVS_ROBOT_POSE[2], 0.0, 0.0};
     double xi[2], v_T[2] = {0.0, 0.0}, mu[2], mu_r[2], mu_ref[2], mu_ref_dot[2], v_xi[2];
     int k, j;
 
@@ -86,8 +80,8 @@ int main(int argc, char **argv) {
         fprintf(stderr, "closed_loop: work array too small (%ld needed)\n", (long)sz_w);
         return 3;
     }
-    arg[0] = xi; arg[1] = XI_D; arg[2] = v_T; arg[3] = mu; arg[4] = CAMERA; arg[5] = GAINS;
-    arg[6] = KC; arg[7] = THETA; arg[8] = COMP;
+    arg[0] = xi; arg[1] = PVS_XI_D; arg[2] = v_T; arg[3] = mu; arg[4] = PVS_CAMERA;
+    arg[5] = PVS_GAINS; arg[6] = PVS_KC; arg[7] = PVS_THETA; arg[8] = PVS_COMPENSATION;
     res[0] = mu_r; res[1] = mu_ref; res[2] = mu_ref_dot; res[3] = v_xi;
 
     printf("t,x,y,heading,v,omega,x_m,d_m,v_r,omega_r\n");

@@ -112,6 +112,8 @@ def build_parser():
                "build/c/libpvs_controller.so -lm",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     cg.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    cg.add_argument("--scenario", metavar="FILE",
+                    help="TOML scenario whose numbers go into pvs_params.h (default: the paper's)")
     return parser
 
 
@@ -212,9 +214,15 @@ def main(argv=None, out=None):
             return _simulate(args, out)
         if args.command == "codegen":
             from .codegen import generate
+            from .scenario import ScenarioError, load
 
-            paths = generate(args.out)
-            out.write("\n".join(paths[k] for k in ("c", "h")) + "\n")
+            try:
+                scenario = load(args.scenario) if args.scenario else None
+            except ScenarioError as exc:
+                raise UsageError(f"{args.scenario}: {exc}") from None
+            origin = f"scenario file {args.scenario}" if args.scenario else "the paper's defaults"
+            paths = generate(args.out, scenario, origin)
+            out.write("\n".join(paths[k] for k in ("c", "h", "params")) + "\n")
             return 0
         parser.error(f"unknown command {args.command}")
     except UsageError as exc:
