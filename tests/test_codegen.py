@@ -116,3 +116,27 @@ def test_example_program_reproduces_the_python_simulation(library, tmp_path):
     np.testing.assert_allclose(c_state, py.state, rtol=0, atol=1e-8)
     c_cmd = np.array([[float(r["v_r"]), float(r["omega_r"])] for r in rows])
     np.testing.assert_allclose(c_cmd, py.mu_r, rtol=0, atol=1e-8)
+
+
+def test_ctypes_call_matches(library):
+    """The plain C ABI: arg/res pointer arrays and a work array, called through ctypes."""
+    import ctypes
+
+    lib = ctypes.CDLL(str(library))
+    py = controller_functions()["pvs_step_printed"]
+    dbl_p = ctypes.POINTER(ctypes.c_double)
+    fn = lib.pvs_step_printed
+    fn.restype = ctypes.c_int
+    fn.argtypes = [ctypes.POINTER(dbl_p), ctypes.POINTER(dbl_p), ctypes.c_void_p, dbl_p,
+                   ctypes.c_int]
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        args = [np.ascontiguousarray(random_input(n, rng), dtype=float).ravel()
+                for n in py.name_in()]
+        outs = [np.zeros(py.numel_out(i)) for i in range(py.n_out())]
+        arg = (dbl_p * len(args))(*[a.ctypes.data_as(dbl_p) for a in args])
+        res = (dbl_p * len(outs))(*[o.ctypes.data_as(dbl_p) for o in outs])
+        work = np.zeros(py.sz_w())
+        assert fn(arg, res, None, work.ctypes.data_as(dbl_p), 0) == 0
+        for o, want in zip(outs, py.call(args)):
+            np.testing.assert_allclose(o, np.asarray(want).ravel(), rtol=1e-12, atol=1e-300)
