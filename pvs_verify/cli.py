@@ -103,6 +103,25 @@ def build_parser():
     sim.add_argument("--plot", metavar="DIR", help="write the four figures (PNG) into DIR")
     sim.add_argument("--format", choices=("text", "json"), default="text")
 
+    chk = sub.add_parser(
+        "check", help="test the paper's inequalities along simulated trajectories",
+        description="Integrate the storage and supply functions along simulated trajectories and "
+                    "test (22), (26), (43), (53), (54), the convergence (28)/(44) and the L2 gain "
+                    "(45), each in the setting the paper states it in.",
+        epilog=EXIT_HELP + "\nexamples:\n  pvs-verify check\n"
+               "  pvs-verify check --experiment 2 --variant proof --verbose\n"
+               "  pvs-verify check --scenario worst.toml --format json",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_output_flags(chk)
+    where = chk.add_mutually_exclusive_group()
+    where.add_argument("--experiment", type=int, choices=(1, 2, 3),
+                       help="one experiment (default: all three)")
+    where.add_argument("--scenario", metavar="FILE", help="TOML scenario file")
+    chk.add_argument("--variant", choices=("proof", "printed"),
+                     help="one controller variant (default: both; with --scenario: the file's)")
+    chk.add_argument("--id", action="append", metavar="CLAIM",
+                     help="only this numeric claim (repeatable)")
+
     cg = sub.add_parser(
         "codegen", help="write the controller as C99 source and header",
         description="Generate pvs_controller.c/.h from the casadi Functions the simulator uses "
@@ -197,6 +216,57 @@ def format_summary(info):
     return "\n".join(lines) + "\n"
 
 
+def check_scenarios(experiment_number=None, scenario_file=None, variant=None):
+    """The scenarios ``pvs-verify check`` runs: presets (all, or one) for both variants (or one),
+    or one scenario file (with its own variant unless one is given)."""
+    from .experiments import EXPERIMENTS
+    from .scenario import ScenarioError, load
+
+    if scenario_file:
+        try:
+            s = load(scenario_file)
+        except ScenarioError as exc:
+            raise UsageError(f"{scenario_file}: {exc}") from None
+        return [s.with_(controller={"variant": variant})] if variant else [s]
+    numbers = [experiment_number] if experiment_number else sorted(EXPERIMENTS)
+    variants = [variant] if variant else ["proof", "printed"]
+    return [EXPERIMENTS[n].with_(controller={"variant": v}) for n in numbers for v in variants]
+
+
+def _check(args, out):
+    from .passivity import NUMERIC_IDS, run_checks
+
+    if args.id:
+        unknown = [i for i in args.id if i not in NUMERIC_IDS]
+        if unknown:
+            raise UsageError(f"--id: unknown numeric claim id {unknown[0]!r} "
+                             f"(one of {', '.join(NUMERIC_IDS)})")
+    scenarios = check_scenarios(args.experiment, args.scenario, args.variant)
+    progress = Progress()
+    verdicts = run_checks(scenarios, args.id, progress)
+    progress.done()
+    out.write(render(verdicts, args.format, args.verbose))
+    return exit_code(verdicts)
+
+
+def _everything(args, out):
+    """The default run: every symbolic check, then the numeric checks on experiments 1-3 for
+    both variants, in one table."""
+    from derivations.verdicts import CLAIM_IDS, run_all
+
+    from .passivity import run_checks
+
+    progress = Progress()
+    scenarios = check_scenarios()
+    n = len(CLAIM_IDS) + len(scenarios)
+    verdicts = run_all(progress=lambda i, _n, label: progress(i, n, label))
+    verdicts += run_checks(scenarios, progress=lambda i, _n, label: progress(
+        len(CLAIM_IDS) + i, n, label))
+    progress.done()
+    out.write(render(verdicts, args.format, args.verbose))
+    return exit_code(verdicts)
+
+
 class UsageError(Exception):
     """A bad flag value or input file: one line on stderr, exit code 2."""
 
@@ -206,10 +276,12 @@ def main(argv=None, out=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        if args.command in (None, "symbolic"):
-            if args.command is None:
-                args.id, args.list = None, False
+        if args.command is None:
+            return _everything(args, out)
+        if args.command == "symbolic":
             return _symbolic(args, out)
+        if args.command == "check":
+            return _check(args, out)
         if args.command == "simulate":
             return _simulate(args, out)
         if args.command == "codegen":

@@ -17,7 +17,8 @@ from derivations.dynamics import PIONEER_PARAMETERS
 from . import target as target_motion
 from .functions import COMPENSATION_NAMES, GAIN_NAMES, functions
 
-__all__ = ["system", "parameter_vector", "initial_state", "PARAMETER_LAYOUT", "OUTPUT_NAMES"]
+__all__ = ["system", "parameter_vector", "initial_state", "PARAMETER_LAYOUT", "OUTPUT_NAMES",
+           "INTEGRAL_NAMES"]
 
 #: Layout of the parameter vector p (name, length).
 PARAMETER_LAYOUT = (("camera", 2), ("xi_d", 2), ("gains", 8), ("Kc", 2), ("theta", 6),
@@ -25,6 +26,8 @@ PARAMETER_LAYOUT = (("camera", 2), ("xi_d", 2), ("gains", 8), ("Kc", 2), ("theta
                     ("observer", 2), ("t0", 1))
 OUTPUT_NAMES = ("xi", "xi_tilde", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_used", "target",
                 "camera_xz", "mu_ref_dot")
+#: Running integrals from 0 to t, integrated with the state (cvodes quadratures).
+INTEGRAL_NAMES = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde", "xi_tilde_sq", "w_sq", "v_w")
 
 
 def _split(p):
@@ -114,8 +117,16 @@ def system(variant="proof", dynamics="pioneer3dx", estimator="exact", camera_mod
         mu_dot = fn.dynamics(mu, mu_r, q["theta"])                                      # (29)
     ode = ca.vertcat(pose_dot, mu_dot, est_dot)
     signals = [xi, xi - q["xi_d"], mu, mu_ref, mu_r, v_xi, v_T, v_used, target, cam_xz, mu_ref_dot]
+    # Integrands of the passivity and L2 inequalities (Section 4), integrated as quadratures.
+    feedforward = fn.feedforward(xi, q["camera"])                       # J^-1 J_T
+    mu_tilde = mu - mu_ref                                              # (31)
+    w = mu_tilde + feedforward @ (v_T - v_used)                         # Section 4.6
+    xi_tilde = xi - q["xi_d"]
+    quad = ca.vertcat(ca.dot(v_xi, mu + feedforward @ v_T), ca.dot(v_xi, v_xi),
+                      ca.dot(mu_tilde, mu_tilde), ca.dot(v_xi, mu_tilde),
+                      ca.dot(xi_tilde, xi_tilde), ca.dot(w, w), ca.dot(v_xi, w))
     return SimpleNamespace(
-        t=t, x=x, p=p, ode=ode, n_state=n_state, variant=variant, dynamics=dynamics,
+        t=t, x=x, p=p, ode=ode, quad=quad, n_state=n_state, variant=variant, dynamics=dynamics,
         estimator=estimator, camera_model=camera_model,
         rhs=ca.Function("closed_loop", [t, x, p], [ode], ["t", "x", "p"], ["x_dot"]),
         outputs=ca.Function("signals", [t, x, p], signals, ["t", "x", "p"], list(OUTPUT_NAMES)))

@@ -5,15 +5,13 @@ import numpy as np
 
 from .functions import GAIN_NAMES, functions
 
-__all__ = ["feature_loop_eigenvalues"]
+__all__ = ["feature_loop_eigenvalues", "feature_loop", "closed_loop_hinf_norm",
+           "velocity_dynamics_passive"]
 
 
-def feature_loop_eigenvalues(s):
-    """Eigenvalues [1/s] of d(xi_dot)/d(xi) at xi_d for xi_dot = J mu_ref(xi), static target.
-
-    The fastest one bounds the sampling period of a stable sampled-data loop: a forward-Euler
-    (zero-order hold) discretisation needs |lambda| T < 2.
-    """
+def feature_loop(s):
+    """(A, B) of xi_dot = J (mu_ref(xi) + w) linearised at xi = xi_d (static target): the
+    kinematic loop with the disturbance w of Section 4.6 entering at the velocity input."""
     fn = functions()
     xi = ca.SX.sym("xi", 2)
     c = s.controller
@@ -22,4 +20,34 @@ def feature_loop_eigenvalues(s):
     mu_ref, _ = fn.kinematic[c.variant](xi, c.xi_d, ca.DM.zeros(2), camera, gains, c.Kc)
     J, _ = fn.image_jacobian(xi, camera)
     A = ca.Function("A", [xi], [ca.jacobian(J @ mu_ref, xi)])(c.xi_d)
-    return np.linalg.eigvals(np.asarray(A))
+    B = fn.image_jacobian(c.xi_d, camera)[0]
+    return np.asarray(A), np.asarray(B)
+
+
+def closed_loop_hinf_norm(s):
+    """H-infinity norm of the linearised kinematic loop from w to xi_tilde (python-control)."""
+    import control
+
+    A, B = feature_loop(s)
+    return float(control.norm(control.ss(A, B, np.eye(2), np.zeros((2, 2))), p="inf"))
+
+
+def velocity_dynamics_passive(s):
+    """python-control's passivity test of (29) linearised at mu = 0, from mu_r to mu:
+    mu_dot = H^-1 (mu_r - F(0) mu) (C(0) = 0)."""
+    import control
+    from derivations.dynamics import PIONEER_PARAMETERS
+
+    th = PIONEER_PARAMETERS[s.robot.parameters]
+    H_inv = np.diag([1 / th[0], 1 / th[1]])
+    F0 = np.diag([th[3], th[5]])
+    return bool(control.ispassive(control.ss(-H_inv @ F0, H_inv, np.eye(2), np.zeros((2, 2)))))
+
+
+def feature_loop_eigenvalues(s):
+    """Eigenvalues [1/s] of d(xi_dot)/d(xi) at xi_d for xi_dot = J mu_ref(xi), static target.
+
+    The fastest one bounds the sampling period of a stable sampled-data loop: a forward-Euler
+    (zero-order hold) discretisation needs |lambda| T < 2.
+    """
+    return np.linalg.eigvals(feature_loop(s)[0])

@@ -46,10 +46,13 @@ def to_text(verdicts, verbose=False):
     if troubled:
         lines.append("")
         for v in troubled:
-            lines.append(f"{v.id} [{v.status}] {v.paper_ref}")
+            where = f" {v.scenario}/{v.variant}" if v.kind == "numeric" else ""
+            lines.append(f"{v.id} [{v.status}] {v.paper_ref}{where}")
             keys = list(v.detail) if verbose else [
-                k for k in ("corrected", "condition", "difference", "counterexample", "reason")
-                if k in v.detail]
+                k for k in ("corrected", "condition", "difference", "counterexample",
+                            "assumption", "reason") if k in v.detail]
+            if v.status == "inconclusive" and "run" in v.detail and not verbose:
+                keys.append("run")
             for k in keys:
                 text = f"{k}: {v.detail[k]}"
                 lines.extend(textwrap.wrap(text, width=100, initial_indent="    ",

@@ -15,7 +15,7 @@ import numpy as np
 from derivations.dynamics import PIONEER_PARAMETERS
 
 from . import target as target_motion
-from .closed_loop import (OUTPUT_NAMES, initial_state, parameter_vector, reconstruct_target,
+from .closed_loop import (INTEGRAL_NAMES, OUTPUT_NAMES, initial_state, parameter_vector, reconstruct_target,
                           system, world_to_camera_velocity)
 from .functions import COMPENSATION_NAMES, GAIN_NAMES, functions
 from .linear import feature_loop_eigenvalues
@@ -82,8 +82,9 @@ def _geometry_status(s, camera_xz, xi):
 @functools.lru_cache(maxsize=64)
 def _integrator(key, grid, rtol, atol):
     sys_ = system(*key)
-    dae = {"x": sys_.x, "t": sys_.t, "p": sys_.p, "ode": sys_.ode}
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000}
+    dae = {"x": sys_.x, "t": sys_.t, "p": sys_.p, "ode": sys_.ode, "quad": sys_.quad}
+    # The quadratures take part in the error control, so the integrals carry the tolerances too.
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000, "quad_err_con": True}
     return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(grid), opts)
 
 
@@ -102,6 +103,7 @@ def simulate_continuous(s):
     t_all = np.arange(n_total + 1) * dt
     x = initial_state(s)
     times, states, status = [0.0], [x], 0
+    integrals, q_end = [np.zeros(len(INTEGRAL_NAMES))], np.zeros(len(INTEGRAL_NAMES))
     per_chunk = max(1, int(round(CHUNK / dt)))
     k = 0
     while k < n_total:
@@ -110,16 +112,19 @@ def simulate_continuous(s):
         F = _integrator(key, grid, s.simulation.rtol, s.simulation.atol)
         p = parameter_vector(s, t0=t_all[k])
         try:
-            X = np.asarray(F(x0=x, p=p)["xf"]).T
+            out = F(x0=x, p=p)
         except RuntimeError:
             status = -1
             break
+        X, Q = np.asarray(out["xf"]).T, np.asarray(out["qf"]).T + q_end
         chunk_t = t_all[k + 1:k + m + 1]
-        if not np.all(np.isfinite(X)):
+        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(Q))):
             status = -1
             break
         times.extend(chunk_t)
         states.extend(X)
+        integrals.extend(Q)
+        q_end = Q[-1]
         x = X[-1]
         k += m
         # Check the geometry of the chunk just integrated before going on.
@@ -128,12 +133,14 @@ def simulate_continuous(s):
         if first is not None:
             status = code
             cut = len(times) - m + first + 1
-            times, states = times[:cut], states[:cut]
+            times, states, integrals = times[:cut], states[:cut], integrals[:cut]
             break
     t = np.asarray(times)
     X = np.asarray(states)
     signals = _signals(sys_, t, X, np.tile(parameter_vector(s), (len(t), 1)))
-    return Result(t, X, signals, status, STATUS[status], s)
+    Q = np.asarray(integrals)
+    return Result(t, X, signals, status, STATUS[status], s,
+                  extra={"integrals": {n: Q[:, i] for i, n in enumerate(INTEGRAL_NAMES)}})
 
 
 # --------------------------------------------------------------------------- sampled data

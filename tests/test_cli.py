@@ -87,3 +87,36 @@ def test_console_script_is_installed():
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["checks"][0]["status"] == "pass"
+
+
+def test_check_json_has_margins_and_bounds():
+    code, text = run(["check", "--experiment", "2", "--variant", "proof", "--format", "json",
+                      "--id", "ineq.26", "--id", "conv.error"])
+    doc = json.loads(text)
+    assert code == 1                                     # conv.error fails for the proof variant
+    by_id = {c["id"]: c for c in doc["checks"]}
+    assert set(by_id) == {"ineq.26", "conv.error"}
+    for c in doc["checks"]:
+        assert c["kind"] == "numeric" and c["scenario"] == "exp2" and c["variant"] == "proof"
+        assert isinstance(c["margin"], float) and isinstance(c["error_bound"], float)
+    assert by_id["ineq.26"]["status"] == "pass"
+
+
+def test_check_unknown_id_and_bad_scenario_exit_2(tmp_path, capsys):
+    assert run(["check", "--id", "ineq.99"])[0] == 2
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[robot]\ndynamics = 3\n")
+    assert run(["check", "--scenario", str(bad)])[0] == 2
+    err = capsys.readouterr().err
+    assert "robot.dynamics: must be one of" in err and "Traceback" not in err
+
+
+def test_default_run_reports_symbolic_and_numeric_verdicts():
+    code, text = run(["--format", "json"])
+    doc = json.loads(text)
+    kinds = {c["kind"] for c in doc["checks"]}
+    assert kinds == {"symbolic", "numeric"}
+    scenarios = {(c["scenario"], c["variant"]) for c in doc["checks"] if c["kind"] == "numeric"}
+    assert scenarios == {(f"exp{n}", v) for n in (1, 2, 3) for v in ("proof", "printed")}
+    # exp1/proof loses the target, so some verdicts stay inconclusive: exit code 3.
+    assert doc["summary"]["inconclusive"] > 0 and code == 3

@@ -1,0 +1,133 @@
+"""The inequality checker: V(0), the verdict logic on curves that violate or satisfy each
+inequality, and the verdicts on real trajectories."""
+
+import types
+
+import numpy as np
+import pytest
+
+from derivations import kinematic, paper
+from pvs_verify.closed_loop import INTEGRAL_NAMES
+from pvs_verify.experiments import experiment
+from pvs_verify.passivity import (NUMERIC_IDS, _margins, _verdict, check_scenario,
+                                  storage_at_start)
+
+
+def test_storage_at_start_matches_the_symbolic_line_integral():
+    s = experiment(1)
+    e0 = (-226.6666666666667, 113.33333333333333 - 270.0)
+    value, err = storage_at_start(s, e0)
+    values = kinematic.numbers(paper.K_55.free_symbols | {kinematic.xd1, kinematic.xd2},
+                               {**kinematic.PAPER_GAINS, **kinematic.PAPER_NUMBERS})
+    exact = kinematic.storage_line_integral(paper.K_55, e0, [], values)
+    assert err < 1e-12 * value
+    assert abs(value - float(exact)) < 1e-10 * value
+
+
+def test_storage_at_start_handles_the_sign_change_of_x_m():
+    s = experiment(1).with_(controller={"xi_d": (50.0, 270.0)})
+    value, err = storage_at_start(s, (-120.0, -60.0))       # x_m crosses 0 at r = 5/12
+    values = kinematic.numbers(paper.K_55.free_symbols | {kinematic.xd1, kinematic.xd2},
+                               {**kinematic.PAPER_GAINS, **kinematic.PAPER_NUMBERS,
+                                "xi_d1": 50.0})
+    # The same straight segment, split where |x_m| has its kink so mpmath integrates smooth parts.
+    exact = kinematic.storage_line_integral(paper.K_55, (-120.0, -60.0), [(-50.0, -25.0)], values)
+    assert abs(value - float(exact)) < 1e-10 * value
+
+
+def fake_result(integrals, n=5, success=True):
+    s = experiment(2)
+    xi = np.tile([0.0, 170.0], (n, 1)) + np.linspace(10, 0, n)[:, None]
+    return types.SimpleNamespace(
+        scenario=s, t=np.linspace(0, 4, n), status=0 if success else 1, success=success,
+        message="reached the end of the simulation" if success else "target left the field of view",
+        signals={"xi": xi}, extra={"integrals": integrals})
+
+
+def curves_for(values):
+    base = {k: np.zeros(5) for k in INTEGRAL_NAMES}
+    base.update({k: np.asarray(v, dtype=float) for k, v in values.items()})
+    return base
+
+
+V0, EPS = 1.0, 4.0
+# For each inequality: integrals that violate it, and integrals that satisfy it with margin.
+CASES = {
+    "ineq.22": ({"supply": [0, -0.5, -1.5, -2, -2]}, {"supply": [0, -0.1, -0.2, -0.3, -0.3]}),
+    "ineq.26": ({"v_sq": [0, 0.1, 0.5, 1, 1]}, {"v_sq": [0, 0.01, 0.02, 0.1, 0.1]}),
+    "ineq.43": ({"v_sq": [0, 1, 2, 3, 3], "mu_tilde_sq": [0, 0, 0, 0, 0]},
+                {"v_sq": [0, 0.1, 0.1, 0.1, 0.1], "mu_tilde_sq": [0, 1, 1, 1, 1]}),
+    "ineq.53": ({"v_sq": [0, 1, 2, 3, 3]}, {"v_sq": [0, 0.1, 0.2, 0.2, 0.2]}),
+    "ineq.53.corrected": ({"v_sq": [0, 1, 2, 3, 3]}, {"v_sq": [0, 0.1, 0.2, 0.2, 0.2]}),
+    "ineq.54": ({"xi_tilde_sq": [0, 10, 20, 30, 30]}, {"xi_tilde_sq": [0, 0.1, 0.2, 0.3, 0.3]}),
+    "ineq.54.corrected": ({"xi_tilde_sq": [0, 1e12, 2e12, 3e12, 3e12]},
+                          {"xi_tilde_sq": [0, 1, 2, 3, 3]}),
+}
+
+
+@pytest.mark.parametrize("claim_id", list(CASES))
+def test_each_inequality_fails_on_a_violating_trajectory_and_passes_on_a_good_one(claim_id):
+    bad, good = CASES[claim_id]
+    for values, want in ((bad, "fail"), (good, "pass")):
+        r = fake_result(curves_for(values))
+        curves, _ = _margins(r, V0, EPS)
+        v = _verdict(claim_id, r.scenario, "test", curves[claim_id], curves[claim_id], 0.0, r, {})
+        assert v.status == want, (claim_id, want, v.margin)
+        assert v.kind == "numeric" and v.error_bound == 0.0
+
+
+def test_margin_inside_the_error_bound_is_inconclusive():
+    r = fake_result(curves_for({"v_sq": [0, 0.1, 0.2, 0.25 - 1e-9, 0.25 - 1e-9]}))
+    fine, _ = _margins(r, V0, EPS)
+    coarse = {k: c - 1e-6 for k, c in fine.items()}           # the minimum moves by 1e-6
+    v = _verdict("ineq.26", r.scenario, "test", coarse["ineq.26"], fine["ineq.26"], 0.0, r, {})
+    assert v.margin == pytest.approx(1e-9) and v.error_bound == pytest.approx(1e-6)
+    assert v.status == "inconclusive"
+
+
+def test_an_incomplete_run_never_passes():
+    r = fake_result(curves_for({"v_sq": [0, 0.01, 0.02, 0.03, 0.03]}), success=False)
+    curves, _ = _margins(r, V0, EPS)
+    v = _verdict("ineq.26", r.scenario, "test", curves["ineq.26"], curves["ineq.26"], 0.0, r, {})
+    assert v.status == "inconclusive" and "stopped" in v.summary
+
+
+@pytest.fixture(scope="module")
+def exp2_verdicts():
+    return {variant: {v.id: v for v in check_scenario(experiment(2).with_(
+        controller={"variant": variant}))} for variant in ("proof", "printed")}
+
+
+def test_every_numeric_id_is_checked(exp2_verdicts):
+    assert sorted(exp2_verdicts["proof"]) == sorted(NUMERIC_IDS)
+
+
+@pytest.mark.parametrize("claim_id", ["ineq.22", "ineq.26", "ineq.43", "ineq.53"])
+def test_printed_variant_violates_the_passivity_bounds(exp2_verdicts, claim_id):
+    """(56) is not J^T K xi~: the identity behind (22) fails, and so do the bounds on it."""
+    v = exp2_verdicts["printed"][claim_id]
+    assert v.status == "fail" and v.margin < -1e3 * v.error_bound
+    assert "not the passive output" in v.detail["assumption"]
+
+
+@pytest.mark.parametrize("claim_id", ["ineq.22", "ineq.26", "ineq.43", "ineq.53",
+                                      "ineq.53.corrected", "ineq.54", "ineq.54.corrected",
+                                      "l2.gain"])
+def test_proof_variant_satisfies_them_on_experiment_2(exp2_verdicts, claim_id):
+    v = exp2_verdicts["proof"][claim_id]
+    assert v.status == "pass" and v.margin > v.error_bound >= 0
+
+
+def test_convergence_verdicts(exp2_verdicts):
+    assert exp2_verdicts["proof"]["conv.error"].status == "fail"      # ~148 px left after 60 s
+    assert exp2_verdicts["printed"]["conv.error"].status == "pass"
+
+
+def test_l2_gain_reports_the_linearised_norm_and_passivity(exp2_verdicts):
+    d = exp2_verdicts["proof"]["l2.gain"].detail
+    assert "H-infinity norm" in d["hinf"] and "passive = True" in d["velocity_dynamics"]
+
+
+def test_exp1_proof_run_stops_so_nothing_passes():
+    verdicts = check_scenario(experiment(1), ids=["ineq.22", "conv.error"])
+    assert [v.status for v in verdicts] == ["inconclusive", "fail"]
