@@ -122,6 +122,32 @@ def build_parser():
     chk.add_argument("--id", action="append", metavar="CLAIM",
                      help="only this numeric claim (repeatable)")
 
+    sw = sub.add_parser(
+        "sweep", help="check random scenarios, or search for a counterexample",
+        description="Check N random scenarios (target distance 0.8-2.5 m and bearing +-0.3 rad "
+                    "at t = 0, speed 0-0.15 m/s, heading +-0.6 rad, lateral sinusoid 0-0.3 m, "
+                    "gains and Kc scaled by 0.5-2): counts per claim and status, the worst "
+                    "margins, and each worst case as a scenario file. With --search, minimise one "
+                    "claim's margin by differential evolution instead.",
+        epilog=EXIT_HELP + "\nexamples:\n  pvs-verify sweep --n 20 --seed 1 --out sweep/\n"
+               "  pvs-verify check --scenario sweep/worst_ineq.22.toml\n"
+               "  pvs-verify sweep --search ineq.22 --variant printed --out search/\n"
+               "  pvs-verify sweep --n 100 --dask tcp://127.0.0.1:8786",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    sw.add_argument("--n", type=int, default=10, help="number of random scenarios (default 10)")
+    sw.add_argument("--seed", type=int, default=0)
+    sw.add_argument("--variant", choices=("proof", "printed"), default="proof")
+    sw.add_argument("--scenario", metavar="FILE", help="base scenario (default: experiment 1)")
+    sw.add_argument("--duration", type=float, help="simulated time per scenario [s]")
+    sw.add_argument("--out", metavar="DIR", help="write worst_<id>.toml files here")
+    sw.add_argument("--workers", type=int, help="local processes (default: all cores)")
+    sw.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler instead")
+    sw.add_argument("--id", action="append", metavar="CLAIM", help="only this claim (repeatable)")
+    sw.add_argument("--search", metavar="CLAIM",
+                    help="minimise this claim's margin (differential evolution)")
+    sw.add_argument("--maxiter", type=int, default=5, help="generations of the search")
+    sw.add_argument("--format", choices=("text", "json"), default="text")
+
     cg = sub.add_parser(
         "codegen", help="write the controller as C99 source and header",
         description="Generate pvs_controller.c/.h from the casadi Functions the simulator uses "
@@ -249,6 +275,71 @@ def _check(args, out):
     return exit_code(verdicts)
 
 
+def _sweep(args, out):
+    import json
+
+    from .passivity import NUMERIC_IDS
+    from .scenario import ScenarioError, load
+    from .sweep import run_sweep, search, write_worst_cases
+
+    if args.n < 1:
+        raise UsageError(f"--n: must be >= 1, got {args.n}")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers: must be >= 1, got {args.workers}")
+    if args.duration is not None and not args.duration > 0:
+        raise UsageError(f"--duration: must be > 0, got {args.duration}")
+    for claim in (args.id or []) + ([args.search] if args.search else []):
+        if claim not in NUMERIC_IDS:
+            raise UsageError(f"unknown numeric claim id {claim!r} (one of {', '.join(NUMERIC_IDS)})")
+    try:
+        base = load(args.scenario) if args.scenario else None
+    except ScenarioError as exc:
+        raise UsageError(f"{args.scenario}: {exc}") from None
+    from .scenario import Scenario
+
+    base = (base or Scenario()).with_(controller={"variant": args.variant})
+    if args.duration:
+        base = base.with_(duration=args.duration)
+    if args.search:
+        margin, scenario, evals = search(args.search, base, seed=args.seed, maxiter=args.maxiter,
+                                         out_dir=args.out)
+        info = {"claim": args.search, "margin": margin, "evaluations": evals,
+                "scenario": scenario.to_dict()}
+        if args.format == "json":
+            out.write(json.dumps(info, indent=2, default=str) + "\n")
+        else:
+            out.write(f"search {args.search} ({evals} scenarios checked): lowest margin "
+                      f"{margin:.4e}" + (" -> counterexample" if margin < 0 else "") + "\n")
+            if args.out:
+                out.write(f"written: {args.out}/counterexample_{args.search}.toml\n")
+        return 1 if margin < 0 else 0
+    result = run_sweep(args.n, args.seed, base, args.id, args.workers, args.dask)
+    paths = write_worst_cases(result, args.out) if args.out else {}
+    rows = []
+    for claim, counts in result.counts.items():
+        worst = result.worst.get(claim)
+        rows.append({"id": claim, **counts,
+                     "worst_margin": worst[0] if worst else None,
+                     "worst_error_bound": worst[1] if worst else None,
+                     "worst_status": worst[2] if worst else None,
+                     "worst_scenario": paths.get(claim)})
+    if args.format == "json":
+        out.write(json.dumps({"n": args.n, "seed": args.seed, "variant": args.variant,
+                              "claims": rows, "errors": result.errors}, indent=2) + "\n")
+    else:
+        out.write(f"{args.n} random scenarios, seed {args.seed}, variant {args.variant}\n")
+        out.write(f"{'id':<18} {'pass':>5} {'fail':>5} {'incon':>5} {'error':>5}  worst margin\n")
+        for r in rows:
+            wm = "" if r["worst_margin"] is None else (
+                f"{r['worst_margin']:.3e} ±{r['worst_error_bound']:.1e} ({r['worst_status']})"
+                + (f" -> {r['worst_scenario']}" if r["worst_scenario"] else ""))
+            out.write(f"{r['id']:<18} {r['pass']:>5} {r['fail']:>5} {r['inconclusive']:>5} "
+                      f"{r['error']:>5}  {wm}\n")
+        for name, err in result.errors:
+            out.write(f"error in {name}: {err}\n")
+    return 1 if any(r["fail"] for r in rows) else (3 if result.errors else 0)
+
+
 def _everything(args, out):
     """The default run: every symbolic check, then the numeric checks on experiments 1-3 for
     both variants, in one table."""
@@ -282,6 +373,8 @@ def main(argv=None, out=None):
             return _symbolic(args, out)
         if args.command == "check":
             return _check(args, out)
+        if args.command == "sweep":
+            return _sweep(args, out)
         if args.command == "simulate":
             return _simulate(args, out)
         if args.command == "codegen":
