@@ -8,8 +8,10 @@ largest change of the margin curve when the run is repeated at 100x tighter tole
 quadrature error of V(0); a margin inside its bound is ``inconclusive``.
 """
 
+import functools
 import math
 
+import casadi as ca
 import numpy as np
 from scipy.integrate import quad
 
@@ -86,18 +88,30 @@ def storage_at_start(s, xi_tilde0):
     return value, err
 
 
-def lambda_min_M(result):
-    """lambda_min(M(t)), M = K^T J J^T K, on the output grid (2x2, closed form)."""
+@functools.cache
+def _lambda_function():
+    """lambda_min(M) of M = K^T J J^T K = A^T A, A = J^T K, without cancellation:
+    lambda_max from the trace, lambda_min = det(A)^2 / lambda_max."""
     fn = functions()
+    xi, xi_d, gains, camera = (ca.SX.sym(n, k) for n, k in
+                               (("xi", 2), ("xi_d", 2), ("gains", 8), ("camera", 2)))
+    K = ca.diag(fn.gain_matrix(xi, xi_d, gains))
+    J = fn.image_jacobian(xi, camera)[0]
+    A = J.T @ K
+    M = A.T @ A
+    half_trace = (M[0, 0] + M[1, 1]) / 2
+    lam_max = half_trace + ca.sqrt(((M[0, 0] - M[1, 1]) / 2) ** 2 + M[0, 1] ** 2)
+    return ca.Function("lambda_min_M", [xi, xi_d, gains, camera], [ca.det(A) ** 2 / lam_max])
+
+
+def lambda_min_M(result):
+    """lambda_min(M(t)), M = K^T J J^T K, on the output grid."""
     s = result.scenario
-    xi, gains = result.signals["xi"], _gains(s)
-    camera = [s.camera.f, s.camera.D]
-    out = np.empty(len(xi))
-    for i, x in enumerate(xi):
-        K = np.diag(np.asarray(fn.gain_matrix(x, s.controller.xi_d, gains)).ravel())
-        J = np.asarray(fn.image_jacobian(x, camera)[0])
-        out[i] = np.linalg.eigvalsh(K.T @ J @ J.T @ K)[0]
-    return out
+    xi = np.asarray(result.signals["xi"], dtype=float)
+    f = _lambda_function().map(len(xi))
+    out = f(xi.T, np.asarray(s.controller.xi_d, dtype=float), _gains(s),
+            [s.camera.f, s.camera.D])
+    return np.asarray(out).ravel()
 
 
 def _margins(result, V0, eps):

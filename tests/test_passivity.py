@@ -131,3 +131,19 @@ def test_l2_gain_reports_the_linearised_norm_and_passivity(exp2_verdicts):
 def test_exp1_proof_run_stops_so_nothing_passes():
     verdicts = check_scenario(experiment(1), ids=["ineq.22", "conv.error"])
     assert [v.status for v in verdicts] == ["inconclusive", "fail"]
+
+
+def test_lambda_min_M_matches_numpy_eigenvalues():
+    from pvs_verify.functions import functions
+    from pvs_verify.passivity import lambda_min_M
+    from pvs_verify.simulate import simulate
+
+    r = simulate(experiment(2).with_(duration=5.0, simulation={"output_step": 0.5}))
+    fn, s = functions(), r.scenario
+    gains = [s.controller.gains[k] for k in ("k1", "k2", "a1", "a2", "b1", "b2", "c1", "c2")]
+    for x, lam in zip(r.xi, lambda_min_M(r)):
+        K = np.diag(np.asarray(fn.gain_matrix(x, s.controller.xi_d, gains)).ravel())
+        J = np.asarray(fn.image_jacobian(x, [s.camera.f, s.camera.D])[0])
+        A = J.T @ K
+        want = np.linalg.svd(A, compute_uv=False)[-1] ** 2      # smallest singular value^2
+        assert lam == pytest.approx(want, rel=1e-9)
