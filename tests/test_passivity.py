@@ -147,3 +147,17 @@ def test_lambda_min_M_matches_numpy_eigenvalues():
         A = J.T @ K
         want = np.linalg.svd(A, compute_uv=False)[-1] ** 2      # smallest singular value^2
         assert lam == pytest.approx(want, rel=1e-9)
+
+
+def test_proof_variant_violates_22_where_the_storage_is_path_dependent():
+    """Sweep seed 1, scenario 37 (found by `pvs-verify sweep --n 40 --seed 1`): with perfect
+    velocity tracking and exact v_T the supply is -int v^T Kc v, and it exceeds the
+    straight-segment V(0) by 68 %: (19) is not a storage function for K of (55)."""
+    from pvs_verify.scenario import Scenario
+    from pvs_verify.sweep import random_scenario
+
+    s = random_scenario(Scenario(), 1, 37)
+    v = check_scenario(s, ["ineq.22"])[0]
+    assert s.controller.variant == "proof"
+    assert v.status == "fail" and v.margin < -1e6 * v.error_bound
+    assert "kinematic.storage" in v.detail["assumption"]
