@@ -18,6 +18,7 @@ from .vision import feedforward_matrix, image_jacobian, target_jacobian
 
 __all__ = [
     "PAPER_GAINS", "PAPER_KC", "feature_substitution", "passivity_output", "storage_curl",
+    "repaired_gain_matrix",
     "storage_line_integral", "kinematic_law", "closed_loop_error_rate", "output_bound",
 ]
 
@@ -41,6 +42,13 @@ def numbers(symbols, values):
 def feature_substitution():
     """x_m = xi_tilde_1 + xi_d1, d_m = xi_tilde_2 + xi_d2."""
     return {x_m: e1 + xd1, d_m: e2 + xd2}
+
+
+def repaired_gain_matrix():
+    """K of (55) with the measured features frozen at the goal (x_m -> xi_d1, d_m -> xi_d2):
+    K11 then depends on xi_tilde_1 alone and K22 on xi_tilde_2 alone, so eta^T K(eta) d eta is
+    exact and (19) is a storage function (the repair kinematic.storage proposes)."""
+    return paper.K_55.subs({x_m: xd1, d_m: xd2})
 
 
 def passivity_output(K=paper.K_55, J=None):

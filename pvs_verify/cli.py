@@ -94,7 +94,7 @@ def build_parser():
         epilog=SIMULATE_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     sim.add_argument("--experiment", type=int, choices=(1, 2, 3), default=1,
                      help="preset of the paper's experiment (default 1)")
-    sim.add_argument("--variant", choices=("proof", "printed"),
+    sim.add_argument("--variant", choices=("proof", "printed", "repaired"),
                      help="controller variant: J^T K xi~ (21) or (56) as printed")
     sim.add_argument("--scenario", metavar="FILE",
                      help="TOML scenario file; its keys override the experiment preset")
@@ -117,7 +117,7 @@ def build_parser():
     where.add_argument("--experiment", type=int, choices=(1, 2, 3),
                        help="one experiment (default: all three)")
     where.add_argument("--scenario", metavar="FILE", help="TOML scenario file")
-    chk.add_argument("--variant", choices=("proof", "printed"),
+    chk.add_argument("--variant", choices=("proof", "printed", "repaired"),
                      help="one controller variant (default: both; with --scenario: the file's)")
     chk.add_argument("--id", action="append", metavar="CLAIM",
                      help="only this numeric claim (repeatable)")
@@ -136,7 +136,7 @@ def build_parser():
         formatter_class=argparse.RawDescriptionHelpFormatter)
     sw.add_argument("--n", type=int, default=10, help="number of random scenarios (default 10)")
     sw.add_argument("--seed", type=int, default=0)
-    sw.add_argument("--variant", choices=("proof", "printed"), default="proof")
+    sw.add_argument("--variant", choices=("proof", "printed", "repaired"), default="proof")
     sw.add_argument("--scenario", metavar="FILE", help="base scenario (default: experiment 1)")
     sw.add_argument("--duration", type=float, help="simulated time per scenario [s]")
     sw.add_argument("--out", metavar="DIR", help="write worst_<id>.toml files here")

@@ -26,7 +26,9 @@ from .symbolic_bridge import to_casadi
 
 __all__ = ["functions", "VARIANTS", "GAIN_NAMES", "COMPENSATION_NAMES"]
 
-VARIANTS = ("proof", "printed")
+#: proof: v_xi = J^T K xi~ with K of (55); printed: (56); repaired: J^T K_r xi~ with K_r of
+#: (55) frozen at the goal features, for which (19) is a storage function (not the paper's).
+VARIANTS = ("proof", "printed", "repaired")
 GAIN_NAMES = ("k1", "k2", "a1", "a2", "b1", "b2", "c1", "c2")
 COMPENSATION_NAMES = ("l_v", "k_v", "l_omega", "k_omega")
 
@@ -79,12 +81,17 @@ def functions():
     ns.feedforward = ca.Function("feedforward", [xi, camera],
                                  [to_casadi(vision.feedforward_matrix(), env)],
                                  ["xi", "camera"], ["Jinv_JT"])
-    K = to_casadi(paper.K_55, env)
-    ns.gain_matrix = ca.Function("gain_matrix", [xi, xi_d, gains], [ca.diag(K)],
-                                 ["xi", "xi_d", "gains"], ["K_diag"])
-    # v_xi: the proof's J^T K xi~ (21), (55), or (56) exactly as printed.
+    # K(xi~) of each variant: (55) for proof and printed, (55) frozen at xi_d for repaired.
+    K_sym = {"proof": paper.K_55, "printed": paper.K_55,
+             "repaired": kinematic.repaired_gain_matrix()}
+    ns.gain_matrix = {
+        variant: ca.Function("gain_matrix", [xi, xi_d, gains], [ca.diag(to_casadi(K, env))],
+                             ["xi", "xi_d", "gains"], ["K_diag"])
+        for variant, K in K_sym.items()}
+    # v_xi: the proof's J^T K xi~ (21), (55), (56) exactly as printed, or the repaired form.
     outputs = {"proof": to_casadi(kinematic.passivity_output(), env),
-               "printed": to_casadi(paper.v_56, env)}
+               "printed": to_casadi(paper.v_56, env),
+               "repaired": to_casadi(kinematic.passivity_output(K_sym["repaired"]), env)}
     law = {}
     for variant, v_xi in outputs.items():
         mu_c = to_casadi(kinematic.kinematic_law(NU, paper.Kc_23),            # (23)

@@ -40,7 +40,8 @@ SETTINGS = {
 ASSUMPTIONS = {
     "ineq.22": "(19) is a storage function with V_dot = xi~^T K xi~_dot; with K of (55) it is "
                "not (kinematic.storage): V depends on the path, so the supply integral is not "
-               "bounded by the straight-segment V(0)",
+               "bounded by the straight-segment V(0). Repair: K frozen at the goal features "
+               "(--variant repaired), for which (19) is a storage function",
     "ineq.26": "follows from (22) and (24); fails with it",
     "ineq.43": "follows from (22) and (41); fails with (22)",
     "ineq.53": "(53) as printed needs eps >= 2 (robustness.eq53) and (22)",
@@ -73,9 +74,10 @@ def storage_at_start(s, xi_tilde0):
     xi_d = np.asarray(s.controller.xi_d, dtype=float)
     e0 = np.asarray(xi_tilde0, dtype=float)
     gains = _gains(s)
+    gain = fn.gain_matrix[s.controller.variant]
 
     def integrand(r):
-        k = np.asarray(fn.gain_matrix(xi_d + r * e0, xi_d, gains)).ravel()
+        k = np.asarray(gain(xi_d + r * e0, xi_d, gains)).ravel()
         return r * float(k @ (e0 * e0))
 
     points = []
@@ -89,13 +91,13 @@ def storage_at_start(s, xi_tilde0):
 
 
 @functools.cache
-def _lambda_function():
+def _lambda_function(variant):
     """lambda_min(M) of M = K^T J J^T K = A^T A, A = J^T K, without cancellation:
     lambda_max from the trace, lambda_min = det(A)^2 / lambda_max."""
     fn = functions()
     xi, xi_d, gains, camera = (ca.SX.sym(n, k) for n, k in
                                (("xi", 2), ("xi_d", 2), ("gains", 8), ("camera", 2)))
-    K = ca.diag(fn.gain_matrix(xi, xi_d, gains))
+    K = ca.diag(fn.gain_matrix[variant](xi, xi_d, gains))
     J = fn.image_jacobian(xi, camera)[0]
     A = J.T @ K
     M = A.T @ A
@@ -108,7 +110,7 @@ def lambda_min_M(result):
     """lambda_min(M(t)), M = K^T J J^T K, on the output grid."""
     s = result.scenario
     xi = np.asarray(result.signals["xi"], dtype=float)
-    f = _lambda_function().map(len(xi))
+    f = _lambda_function(s.controller.variant).map(len(xi))
     out = f(xi.T, np.asarray(s.controller.xi_d, dtype=float), _gains(s),
             [s.camera.f, s.camera.D])
     return np.asarray(out).ravel()

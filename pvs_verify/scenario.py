@@ -62,7 +62,7 @@ class Target:
 
 @dataclass(frozen=True)
 class Controller:
-    variant: str = "proof"            # "proof" (21) or "printed" (56)
+    variant: str = "proof"            # "proof" (21), "printed" (56), or "repaired" (see functions)
     xi_d: tuple = (0.0, 270.0)        # px
     gains: dict = field(default_factory=lambda: dict(PAPER_GAINS))
     Kc: tuple = (70.0, 4.0)
@@ -112,7 +112,7 @@ class Scenario:
 SECTIONS = {"camera": Camera, "robot": Robot, "target": Target, "controller": Controller,
             "estimator": Estimator, "simulation": Simulation}
 CHOICES = {"camera.model": ("paper", "silhouette"), "robot.dynamics": ("pioneer3dx", "ideal"),
-           "robot.parameters": tuple(PIONEER_PARAMETERS), "controller.variant": ("proof", "printed"),
+           "robot.parameters": tuple(PIONEER_PARAMETERS), "controller.variant": ("proof", "printed", "repaired"),
            "estimator.kind": ("exact", "alpha-beta"), "simulation.mode": ("continuous", "sampled")}
 VECTORS = {"robot.pose": 3, "robot.velocity": 2, "target.position": 2, "target.velocity": 2,
            "controller.xi_d": 2, "controller.Kc": 2}

@@ -142,7 +142,7 @@ def test_lambda_min_M_matches_numpy_eigenvalues():
     fn, s = functions(), r.scenario
     gains = [s.controller.gains[k] for k in ("k1", "k2", "a1", "a2", "b1", "b2", "c1", "c2")]
     for x, lam in zip(r.xi, lambda_min_M(r)):
-        K = np.diag(np.asarray(fn.gain_matrix(x, s.controller.xi_d, gains)).ravel())
+        K = np.diag(np.asarray(fn.gain_matrix[s.controller.variant](x, s.controller.xi_d, gains)).ravel())
         J = np.asarray(fn.image_jacobian(x, [s.camera.f, s.camera.D])[0])
         A = J.T @ K
         want = np.linalg.svd(A, compute_uv=False)[-1] ** 2      # smallest singular value^2
@@ -161,3 +161,14 @@ def test_proof_variant_violates_22_where_the_storage_is_path_dependent():
     assert s.controller.variant == "proof"
     assert v.status == "fail" and v.margin < -1e6 * v.error_bound
     assert "kinematic.storage" in v.detail["assumption"]
+
+
+def test_repaired_controller_satisfies_22_on_the_counterexample():
+    """The same scenario with K frozen at the goal features (kinematic.repaired_gain_matrix):
+    (19) is then a storage function and (22) holds with margin."""
+    from pvs_verify.scenario import Scenario
+    from pvs_verify.sweep import random_scenario
+
+    s = random_scenario(Scenario(), 1, 37).with_(controller={"variant": "repaired"})
+    v = check_scenario(s, ["ineq.22"])[0]
+    assert v.status == "pass" and v.margin > 1e3 * v.error_bound

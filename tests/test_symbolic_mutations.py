@@ -103,6 +103,7 @@ def test_wrong_formula_fails(claim_id, run):
 # Where the paper's claim fails, the same check passes on the derived (right) statement.
 RIGHT = {
     "kinematic.storage": lambda: kinematic.check_storage(EXACT_K),
+    "kinematic.storage-repaired": lambda: kinematic.check_storage(kinematic.repaired_gain_matrix()),
     "kinematic.passivity_identity": lambda: kinematic.check_passivity_identity(
         output=kinematic.passivity_output(EXACT_K), K=EXACT_K),
     "kinematic.v_printed": lambda: kinematic.check_v_printed(kinematic.passivity_output()),
