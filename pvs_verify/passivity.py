@@ -67,27 +67,49 @@ def _gains(s):
 def storage_at_start(s, xi_tilde0):
     """V(0) = int_0^1 r xi~0^T K(xi_d + r xi~0) xi~0 dr (19) on the straight segment.
 
-    Returns (value, absolute error estimate) from adaptive Gauss-Kronrod quadrature with a
-    break point where x_m changes sign (|x_m| is not smooth there).
+    Returns (value, absolute error estimate). The integrand is analytic on each piece between
+    the break points (r = 0, 1, and where x_m changes sign, since |x_m| has a kink there), so
+    Gauss-Legendre rules of 40 and 80 nodes per piece (pieces graded towards 0) give the value and
+    the error estimate in vectorised evaluations; adaptive Gauss-Kronrod takes over if they
+    disagree beyond 1e-13.
     """
     fn = functions()
     xi_d = np.asarray(s.controller.xi_d, dtype=float)
     e0 = np.asarray(xi_tilde0, dtype=float)
     gains = _gains(s)
     gain = fn.gain_matrix[s.controller.variant]
+    # K11 has poles at r = +-i sqrt(c1)/|xi~0_1| (c1 + x_m^2), close to r = 0: grade the pieces
+    # towards 0 so each is far from its poles relative to its length.
+    breaks = {0.0, 1.0, 1 / 256, 1 / 64, 1 / 16, 1 / 4}
+    if e0[0] != 0 and 0 < -xi_d[0] / e0[0] < 1:
+        breaks.add(-xi_d[0] / e0[0])
+    breaks = sorted(breaks)
 
     def integrand(r):
-        k = np.asarray(gain(xi_d + r * e0, xi_d, gains)).ravel()
-        return r * float(k @ (e0 * e0))
+        r = np.atleast_1d(r)
+        xi = xi_d[:, None] + e0[:, None] * r[None, :]
+        k = np.asarray(_mapped(gain, r.size)(xi, xi_d, gains)).reshape(2, -1)
+        return r * (k.T @ (e0 * e0))
 
-    points = []
-    if e0[0] != 0:
-        r0 = -xi_d[0] / e0[0]
-        if 0 < r0 < 1:
-            points.append(r0)
-    value, err = quad(integrand, 0.0, 1.0, points=points or None, epsabs=0.0, epsrel=1e-13,
-                      limit=200)
+    def gauss(n):
+        x, w = np.polynomial.legendre.leggauss(n)
+        total = 0.0
+        for a, b in zip(breaks[:-1], breaks[1:]):
+            total += (b - a) / 2 * float(w @ integrand((b - a) / 2 * x + (a + b) / 2))
+        return total
+
+    coarse, value = gauss(40), gauss(80)
+    err = abs(value - coarse)
+    if err <= 1e-13 * abs(value):
+        return value, err
+    value, err = quad(lambda r: float(integrand(r)[0]), 0.0, 1.0, points=breaks[1:-1],
+                      epsabs=0.0, epsrel=1e-13, limit=200)
     return value, err
+
+
+@functools.lru_cache(maxsize=64)
+def _mapped(fn, n):
+    return fn.map(n)
 
 
 @functools.cache
@@ -110,7 +132,7 @@ def lambda_min_M(result):
     """lambda_min(M(t)), M = K^T J J^T K, on the output grid."""
     s = result.scenario
     xi = np.asarray(result.signals["xi"], dtype=float)
-    f = _lambda_function(s.controller.variant).map(len(xi))
+    f = _mapped(_lambda_function(s.controller.variant), len(xi))
     out = f(xi.T, np.asarray(s.controller.xi_d, dtype=float), _gains(s),
             [s.camera.f, s.camera.D])
     return np.asarray(out).ravel()
@@ -187,6 +209,7 @@ def check_scenario(s, ids=None):
     eps = min(s.controller.Kc)
     out = []
     wanted = set(ids) if ids else None
+    storage = {}                      # V(0) depends only on xi~(0) and K: shared by the settings
 
     def want(i):
         return wanted is None or i in wanted
@@ -199,7 +222,10 @@ def check_scenario(s, ids=None):
             continue
         sc = s.with_(**SETTINGS[setting])
         coarse, fine = _run_pair(sc)
-        V0, V0_err = storage_at_start(sc, fine.signals["xi_tilde"][0])
+        e0 = tuple(fine.signals["xi_tilde"][0])
+        if e0 not in storage:
+            storage[e0] = storage_at_start(sc, e0)
+        V0, V0_err = storage[e0]
         c_curves, _ = _margins(coarse, V0, eps)
         f_curves, lam = _margins(fine, V0, eps)
         j = int(np.argmin(lam))

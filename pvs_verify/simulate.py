@@ -88,59 +88,83 @@ def _integrator(key, grid, rtol, atol):
     return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(grid), opts)
 
 
+@functools.lru_cache(maxsize=256)
+def _mapped(fn, n):
+    return fn.map(n)
+
+
 def _signals(sys_, t, X, p_rows):
-    n = len(t)
-    out = sys_.outputs.map(n)(t[None, :], X.T, p_rows.T)
+    out = _mapped(sys_.outputs, len(t))(np.asarray(t)[None, :], X.T, p_rows.T)
     return {name: np.asarray(v).T for name, v in zip(OUTPUT_NAMES, out)}
 
 
 def simulate_continuous(s):
-    """Integrate the continuous closed loop with cvodes on the output grid."""
+    """Integrate the continuous closed loop with cvodes on the output grid.
+
+    One integrator call covers the whole grid; the geometry is checked afterwards and the run cut
+    at the first point where it ends the run. If that call fails (the loop may run into a
+    singularity after the target was already lost), the run is integrated again in chunks of
+    :data:`CHUNK` seconds, checking the geometry between them, to find where it stops.
+    """
     key = (s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
     sys_ = system(*key)
     dt = s.simulation.output_step
     n_total = int(round(s.duration / dt))
     t_all = np.arange(n_total + 1) * dt
-    x = initial_state(s)
+    x0, p = initial_state(s), parameter_vector(s)
+    n_q = len(INTEGRAL_NAMES)
+    F = _integrator(key, tuple(t_all[1:]), s.simulation.rtol, s.simulation.atol)
+    try:
+        out = F(x0=x0, p=p)
+        X, Q = np.asarray(out["xf"]).T, np.asarray(out["qf"]).T
+        whole = bool(np.all(np.isfinite(X)) and np.all(np.isfinite(Q)))
+    except RuntimeError:
+        whole = False
+    if whole:
+        t, X, Q = t_all, np.vstack([x0, X]), np.vstack([np.zeros(n_q), Q])
+        status = 0
+    else:
+        t, X, Q, status = _chunked(s, key, sys_, t_all, x0)
+    signals = _signals(sys_, t, X, np.tile(p, (len(t), 1)))
+    first, code = _geometry_status(s, signals["camera_xz"], signals["xi"])
+    if first is not None:
+        status = code
+        t, X, Q = t[:first + 1], X[:first + 1], Q[:first + 1]
+        signals = {k: v[:first + 1] for k, v in signals.items()}
+    return Result(t, X, signals, status, STATUS[status], s,
+                  extra={"integrals": {n: Q[:, i] for i, n in enumerate(INTEGRAL_NAMES)}})
+
+
+def _chunked(s, key, sys_, t_all, x):
+    """The run in chunks, stopping at the first chunk whose geometry or integration fails."""
+    dt = s.simulation.output_step
+    n_total = len(t_all) - 1
     times, states, status = [0.0], [x], 0
     integrals, q_end = [np.zeros(len(INTEGRAL_NAMES))], np.zeros(len(INTEGRAL_NAMES))
     per_chunk = max(1, int(round(CHUNK / dt)))
     k = 0
     while k < n_total:
         m = min(per_chunk, n_total - k)
-        grid = tuple(np.arange(1, m + 1) * dt)
-        F = _integrator(key, grid, s.simulation.rtol, s.simulation.atol)
-        p = parameter_vector(s, t0=t_all[k])
+        F = _integrator(key, tuple(np.arange(1, m + 1) * dt), s.simulation.rtol,
+                        s.simulation.atol)
         try:
-            out = F(x0=x, p=p)
+            out = F(x0=x, p=parameter_vector(s, t0=t_all[k]))
         except RuntimeError:
             status = -1
             break
         X, Q = np.asarray(out["xf"]).T, np.asarray(out["qf"]).T + q_end
-        chunk_t = t_all[k + 1:k + m + 1]
         if not (np.all(np.isfinite(X)) and np.all(np.isfinite(Q))):
             status = -1
             break
+        chunk_t = t_all[k + 1:k + m + 1]
         times.extend(chunk_t)
         states.extend(X)
         integrals.extend(Q)
-        q_end = Q[-1]
-        x = X[-1]
-        k += m
-        # Check the geometry of the chunk just integrated before going on.
-        sig = _signals(sys_, np.asarray(chunk_t) - 0.0, X, np.tile(parameter_vector(s), (m, 1)))
-        first, code = _geometry_status(s, sig["camera_xz"], sig["xi"])
-        if first is not None:
-            status = code
-            cut = len(times) - m + first + 1
-            times, states, integrals = times[:cut], states[:cut], integrals[:cut]
-            break
-    t = np.asarray(times)
-    X = np.asarray(states)
-    signals = _signals(sys_, t, X, np.tile(parameter_vector(s), (len(t), 1)))
-    Q = np.asarray(integrals)
-    return Result(t, X, signals, status, STATUS[status], s,
-                  extra={"integrals": {n: Q[:, i] for i, n in enumerate(INTEGRAL_NAMES)}})
+        q_end, x, k = Q[-1], X[-1], k + m
+        sig = _signals(sys_, chunk_t, X, np.tile(parameter_vector(s), (m, 1)))
+        if _geometry_status(s, sig["camera_xz"], sig["xi"])[0] is not None:
+            break                                      # the caller cuts at the exact point
+    return np.asarray(times), np.asarray(states), np.asarray(integrals), status
 
 
 # --------------------------------------------------------------------------- sampled data
