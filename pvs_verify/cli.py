@@ -6,6 +6,7 @@ incomplete).
 """
 
 import argparse
+import os
 import sys
 import time
 
@@ -147,6 +148,17 @@ def build_parser():
                     help="minimise this claim's margin (differential evolution)")
     sw.add_argument("--maxiter", type=int, default=5, help="generations of the search")
     sw.add_argument("--format", choices=("text", "json"), default="text")
+
+    rp = sub.add_parser(
+        "report", help="write a self-contained HTML report of every verdict, with figures",
+        description="Run every check on the paper's defaults and write DIR/report.html: the "
+                    "verdict table, the derived against the printed formulas (MathML), the "
+                    "figures of experiments 1-3 for both variants, and a sweep's worst cases.",
+        epilog=EXIT_HELP + "\nexample:\n  pvs-verify sweep --n 20 --out sweep/\n"
+               "  pvs-verify report --out report/ --sweep sweep/",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    rp.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    rp.add_argument("--sweep", metavar="DIR", help="a sweep's --out folder (its sweep.json)")
 
     cg = sub.add_parser(
         "codegen", help="write the controller as C99 source and header",
@@ -323,9 +335,14 @@ def _sweep(args, out):
                      "worst_error_bound": worst[1] if worst else None,
                      "worst_status": worst[2] if worst else None,
                      "worst_scenario": paths.get(claim)})
+    doc = {"n": args.n, "seed": args.seed, "variant": args.variant, "claims": rows,
+           "errors": result.errors}
+    if args.out:
+        from .atomic import write_text
+
+        write_text(os.path.join(args.out, "sweep.json"), json.dumps(doc, indent=2) + "\n")
     if args.format == "json":
-        out.write(json.dumps({"n": args.n, "seed": args.seed, "variant": args.variant,
-                              "claims": rows, "errors": result.errors}, indent=2) + "\n")
+        out.write(json.dumps(doc, indent=2) + "\n")
     else:
         out.write(f"{args.n} random scenarios, seed {args.seed}, variant {args.variant}\n")
         out.write(f"{'id':<18} {'pass':>5} {'fail':>5} {'incon':>5} {'error':>5}  worst margin\n")
@@ -338,6 +355,32 @@ def _sweep(args, out):
         for name, err in result.errors:
             out.write(f"error in {name}: {err}\n")
     return 1 if any(r["fail"] for r in rows) else (3 if result.errors else 0)
+
+
+def _report(args, out):
+    from derivations.verdicts import CLAIM_IDS, run_all
+
+    from .passivity import run_checks
+    from .report import write_report
+    from .simulate import simulate
+
+    if args.sweep and not os.path.isfile(os.path.join(args.sweep, "sweep.json")):
+        raise UsageError(f"--sweep: no sweep.json in {args.sweep} (write one with "
+                         "pvs-verify sweep --out DIR)")
+    progress = Progress()
+    scenarios = check_scenarios()
+    n = len(CLAIM_IDS) + 2 * len(scenarios)
+    verdicts = run_all(progress=lambda i, _n, label: progress(i, n, label))
+    verdicts += run_checks(scenarios, progress=lambda i, _n, label: progress(
+        len(CLAIM_IDS) + i, n, label))
+    results = []
+    for i, s in enumerate(scenarios):
+        progress(len(CLAIM_IDS) + len(scenarios) + i, n, f"figures {s.name}/{s.controller.variant}")
+        results.append(simulate(s))
+    path = write_report(args.out, verdicts, results, args.sweep)
+    progress.done()
+    out.write(path + "\n")
+    return exit_code(verdicts)
 
 
 def _everything(args, out):
@@ -375,6 +418,8 @@ def main(argv=None, out=None):
             return _check(args, out)
         if args.command == "sweep":
             return _sweep(args, out)
+        if args.command == "report":
+            return _report(args, out)
         if args.command == "simulate":
             return _simulate(args, out)
         if args.command == "codegen":
