@@ -39,6 +39,9 @@ def formula_mathml(text):
             expr = sp.Matrix(expr)
         except (ValueError, TypeError):
             return None
+    # Show the feature errors as the paper writes them (xi with a tilde).
+    expr = expr.subs({x: sp.Symbol(x.name.replace("xitilde", "\u03be\u0303"))
+                      for x in expr.free_symbols if x.name.startswith("xitilde")})
     try:
         body = sp.mathml(expr, printer="presentation")
     except Exception:  # noqa: BLE001  (a printer gap is a display fallback, not an error)
