@@ -20,7 +20,7 @@ from .simulate import simulate
 from .verdict import Verdict
 
 __all__ = ["storage_at_start", "check_scenario", "SETTINGS", "CONVERGENCE_TOLERANCE",
-           "lambda_min_M", "NUMERIC_IDS", "run_checks"]
+           "lambda_min_M", "NUMERIC_IDS", "run_checks", "inequality_sides", "trajectory_sides"]
 
 #: Numeric claim ids (the contract's, plus the corrected statements), in report order.
 NUMERIC_IDS = ("ineq.22", "ineq.26", "ineq.43", "ineq.53", "ineq.53.corrected", "ineq.54",
@@ -138,20 +138,35 @@ def lambda_min_M(result):
     return np.asarray(out).ravel()
 
 
-def _margins(result, V0, eps):
-    """Margin curves (rhs - lhs over the grid) of every inequality the run supports."""
+def inequality_sides(result, V0, eps):
+    """(left side, right side) over the grid of every inequality, in the form lhs <= rhs."""
     q = result.extra["integrals"]
     lam = np.minimum.accumulate(lambda_min_M(result))
-    curves = {
-        "ineq.22": q["supply"] + V0,                                             # (22)
-        "ineq.26": V0 / eps - q["v_sq"],                                         # (26)
-        "ineq.43": V0 + np.sqrt(q["v_sq"] * q["mu_tilde_sq"]) - eps * q["v_sq"],  # (43)
-        "ineq.53": q["w_sq"] / eps ** 2 + V0 - q["v_sq"],                        # (53)
-        "ineq.53.corrected": q["w_sq"] / eps ** 2 + 2 * V0 / eps - q["v_sq"],
-        "ineq.54": q["w_sq"] / (lam * eps ** 2) + V0 - q["xi_tilde_sq"],         # (54)
-        "ineq.54.corrected": (q["w_sq"] / eps ** 2 + 2 * V0 / eps) / lam - q["xi_tilde_sq"],
+    sides = {
+        "ineq.22": (-V0 * np.ones_like(q["supply"]), q["supply"]),              # (22), >= -V(0)
+        "ineq.26": (q["v_sq"], V0 / eps * np.ones_like(q["v_sq"])),             # (26)
+        "ineq.43": (eps * q["v_sq"], V0 + np.sqrt(q["v_sq"] * q["mu_tilde_sq"])),  # (43)
+        "ineq.53": (q["v_sq"], q["w_sq"] / eps ** 2 + V0),                      # (53)
+        "ineq.53.corrected": (q["v_sq"], q["w_sq"] / eps ** 2 + 2 * V0 / eps),
+        "ineq.54": (q["xi_tilde_sq"], q["w_sq"] / (lam * eps ** 2) + V0),       # (54)
+        "ineq.54.corrected": (q["xi_tilde_sq"], (q["w_sq"] / eps ** 2 + 2 * V0 / eps) / lam),
     }
-    return curves, lam
+    return sides, lam
+
+
+def _margins(result, V0, eps):
+    """Margin curves (rhs - lhs over the grid) of every inequality the run supports."""
+    sides, lam = inequality_sides(result, V0, eps)
+    return {k: rhs - lhs for k, (lhs, rhs) in sides.items()}, lam
+
+
+def trajectory_sides(s, setting):
+    """Simulate ``s`` in ``setting`` (a key of SETTINGS); returns (result, V(0), sides, lambda)."""
+    sc = s.with_(**SETTINGS[setting])
+    result = simulate(sc)
+    V0, _ = storage_at_start(sc, result.signals["xi_tilde"][0])
+    sides, lam = inequality_sides(result, V0, min(sc.controller.Kc))
+    return result, V0, sides, lam
 
 
 def _run_pair(s):

@@ -2,23 +2,26 @@
 
 import os
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from .atomic import atomic_path
 
-from .atomic import atomic_path  # noqa: E402
-
-__all__ = ["plot_run", "FIGURES"]
+__all__ = ["plot_run", "FIGURES", "inequality_figure"]
 
 FIGURES = ("feature_errors", "commands", "trajectories", "relative_posture")
+
+
+def _figure(rows, figsize):
+    """A figure outside pyplot (no global backend, no window), with ``rows`` stacked axes."""
+    fig = Figure(figsize=figsize)
+    axes = fig.subplots(rows, 1, sharex=True) if rows > 1 else fig.subplots()
+    return fig, axes
 
 
 def _save(fig, path):
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
 
 
 def plot_run(result, out_dir, prefix=None):
@@ -31,7 +34,7 @@ def plot_run(result, out_dir, prefix=None):
     t = result.t
     paths = {}
 
-    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+    fig, ax = _figure(2, (7, 5))
     ax[0].plot(t, result.xi_tilde[:, 0])
     ax[0].set_ylabel(r"$\tilde\xi_1 = x_m - \xi_{d1}$ [px]")
     ax[1].plot(t, result.xi_tilde[:, 1], color="C1")
@@ -41,7 +44,7 @@ def plot_run(result, out_dir, prefix=None):
     paths["feature_errors"] = os.path.join(out_dir, f"{prefix}_feature_errors.png")
     _save(fig, paths["feature_errors"])
 
-    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+    fig, ax = _figure(2, (7, 5))
     for i, (label, unit) in enumerate((("v", "m/s"), (r"\omega", "rad/s"))):
         ax[i].plot(t, result.mu_ref[:, i], label=rf"${label}_{{ref}}$ (23)")
         ax[i].plot(t, result.mu_r[:, i], "--", label=rf"${label}_r$ (30)")
@@ -53,7 +56,7 @@ def plot_run(result, out_dir, prefix=None):
     paths["commands"] = os.path.join(out_dir, f"{prefix}_commands.png")
     _save(fig, paths["commands"])
 
-    fig, ax = plt.subplots(figsize=(6, 5))
+    fig, ax = _figure(1, (6, 5))
     pose, tgt = result.pose, result.target
     ax.plot(pose[:, 0], pose[:, 1], label="robot")
     ax.plot(tgt[:, 0], tgt[:, 1], "--", label="target")
@@ -71,7 +74,7 @@ def plot_run(result, out_dir, prefix=None):
     _save(fig, paths["trajectories"])
 
     d, phi = result.relative
-    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+    fig, ax = _figure(2, (7, 5))
     ax[0].plot(t, d)
     ax[0].set_ylabel("d [m]")
     ax[1].plot(t, np.degrees(phi), color="C1")
@@ -81,3 +84,18 @@ def plot_run(result, out_dir, prefix=None):
     paths["relative_posture"] = os.path.join(out_dir, f"{prefix}_relative_posture.png")
     _save(fig, paths["relative_posture"])
     return paths
+
+
+def inequality_figure(t, lhs, rhs, title, labels=("left side", "right side")):
+    """Both sides of an inequality lhs <= rhs over T, as a pyplot figure (shown inline in a
+    notebook)."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(t, lhs, label=labels[0])
+    ax.plot(t, rhs, "--", label=labels[1])
+    ax.set_xlabel("T [s]")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,74 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 3. Dynamic compensation (Sections 4.4-4.5)
+#
+# The Pioneer's velocity dynamics (29) $H\dot\mu + C(\mu)\mu + F(\mu)\mu = \mu_r$ are
+# compensated by (30)
+# $$\mu_r = H\dot\mu_{ref} + C(\mu)\mu_{ref} + F(\mu)\mu_{ref} - T(\tilde\mu),$$
+# giving the closed loop (33) and, with $V = \tfrac12\tilde\mu^T H\tilde\mu$ (34),
+# $\dot V = -\tilde\mu^T F\tilde\mu - \tilde\mu^T T(\tilde\mu)$ (35). The cascade with the
+# kinematic loop gives (43):
+# $$\lambda_{min}(K_c)\|\nu_{\tilde\xi}\|^2_{2T} \le V(0) + \|\nu_{\tilde\xi}\|_{2T}\|\tilde\mu\|_{2T}.$$
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+import sympy as sp
+from IPython.display import display
+
+from derivations import dynamics, paper
+from derivations.symbols import kv, lv, mu_t1
+from derivations.verdicts import run_all
+from pvs_verify.experiments import experiment
+from pvs_verify.passivity import trajectory_sides
+from pvs_verify.plots import inequality_figure
+
+# %%
+H, C, F = dynamics.model_matrices()
+display(H, C, F)
+for v in run_all(["dynamics.model", "dynamics.C_skew", "dynamics.F_pd", "dynamics.closed_loop",
+                  "dynamics.Vdot", "dynamics.T_sector"]):
+    print(f"{v.id:22s} {v.status:12s} {v.summary}")
+    for key in ("condition", "parameter_sets"):
+        if key in v.detail:
+            print(f"    {key}: {v.detail[key]}")
+
+# %% [markdown]
+# $\tilde\mu^T T(\tilde\mu)/\|\tilde\mu\|^2$ decays to 0: a sector gain $K_T > 0$ exists only on
+# a bounded set of velocity errors.
+
+# %%
+ratio = sp.lambdify(mu_t1, (paper.T_32[0] / mu_t1).subs({lv: 0.01, kv: 0.05}))
+v_err = np.linspace(-1, 1, 401)
+v_err = v_err[v_err != 0]
+fig, ax = plt.subplots(figsize=(7, 3))
+ax.plot(v_err, ratio(v_err))
+ax.set_xlabel("v~ [m/s]")
+ax.set_ylabel("v~ T_1(v~) / v~^2")
+plt.show()
+
+# %% [markdown]
+# ## (43) along experiment 3 with the Pioneer dynamics
+
+# %%
+result, V0, sides, _ = trajectory_sides(experiment(3), "dynamic")
+lhs, rhs = sides["ineq.43"]
+inequality_figure(result.t, lhs, rhs, f"(43): experiment 3, proof variant, V(0) = {V0:.3e}")
+fig, ax = plt.subplots(figsize=(7, 3))
+ax.plot(result.t, result.mu[:, 1] - result.mu_ref[:, 1], label="omega~")
+ax.plot(result.t, result.mu[:, 0] - result.mu_ref[:, 0], label="v~")
+ax.set_xlabel("t [s]")
+ax.legend()
+plt.show()
