@@ -29,6 +29,8 @@ NUMERIC_IDS = ("ineq.22", "ineq.26", "ineq.43", "ineq.53", "ineq.53.corrected", 
 #: conv.error: |xi_tilde_i(T_end)| must be below this [px].
 CONVERGENCE_TOLERANCE = 1.0
 TIGHTEN = 100.0
+#: No error bound is below the double-precision resolution of the margin itself.
+ROUNDING = 1e-13
 
 #: The setting each inequality is stated in (Sections 4.2-4.6).
 SETTINGS = {
@@ -99,7 +101,8 @@ def storage_at_start(s, xi_tilde0):
         return total
 
     coarse, value = gauss(40), gauss(80)
-    err = abs(value - coarse)
+    # Floor: the rounding of summing a few hundred terms in double precision.
+    err = max(abs(value - coarse), 64 * np.finfo(float).eps * abs(value))
     if err <= 1e-13 * abs(value):
         return value, err
     value, err = quad(lambda r: float(integrand(r)[0]), 0.0, 1.0, points=breaks[1:-1],
@@ -196,6 +199,7 @@ def _verdict(claim_id, s, setting, coarse_curve, fine_curve, bound_extra, result
     i = int(np.nanargmin(fine_curve))
     margin = float(fine_curve[i])
     bound = abs(margin - float(np.nanmin(coarse_curve))) + bound_extra
+    bound = max(bound, ROUNDING * abs(margin))
     base = dict(statement=STATEMENTS.get(claim_id, ""), setting=setting,
                 worst_time=f"{result.t[i]:.3f} s", run=f"status {result.status}: {result.message} "
                 f"at t = {result.t[-1]:.2f} s", **detail)
@@ -269,7 +273,7 @@ def _convergence(s, coarse, fine, detail):
     err = np.abs(fine.signals["xi_tilde"][-1]).max()
     err_c = np.abs(coarse.signals["xi_tilde"][-1]).max()
     margin = CONVERGENCE_TOLERANCE - err
-    bound = abs(err - err_c)
+    bound = max(abs(err - err_c), ROUNDING * abs(margin))
     d = dict(detail, statement=f"max_i |xi~_i(T_end)| <= {CONVERGENCE_TOLERANCE:g} px",
              final_error=f"{fine.signals['xi_tilde'][-1].round(4).tolist()} px at "
                          f"t = {fine.t[-1]:.2f} s", setting="dynamic",
@@ -303,7 +307,7 @@ def _l2_gain(s, coarse, fine, V0, eps, lam, detail):
 
     emp, emp_c = empirical(q_f), empirical(q_c)
     margin = gamma - emp
-    bound = abs(emp - emp_c) if math.isfinite(emp) else math.inf
+    bound = max(abs(emp - emp_c), ROUNDING * abs(margin)) if math.isfinite(emp) else math.inf
     hinf = closed_loop_hinf_norm(s)
     passive = velocity_dynamics_passive(s)
     d = dict(detail, statement="(45): ||xi~||_2T <= gamma ||w||_2T, gamma = 1/(eps sqrt(lambda_M))",

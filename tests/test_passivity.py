@@ -73,7 +73,7 @@ def test_each_inequality_fails_on_a_violating_trajectory_and_passes_on_a_good_on
         curves, _ = _margins(r, V0, EPS)
         v = _verdict(claim_id, r.scenario, "test", curves[claim_id], curves[claim_id], 0.0, r, {})
         assert v.status == want, (claim_id, want, v.margin)
-        assert v.kind == "numeric" and v.error_bound == 0.0
+        assert v.kind == "numeric" and v.error_bound == pytest.approx(1e-13 * abs(v.margin))
 
 
 def test_margin_inside_the_error_bound_is_inconclusive():
