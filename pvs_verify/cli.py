@@ -23,6 +23,9 @@ exit codes:
 """
 
 
+#: Controller variants (pvs_verify.functions.VARIANTS, repeated here to keep --help light).
+VARIANT_CHOICES = ("proof", "printed", "repaired")
+
 SIMULATE_HELP = """\
 exit codes:
   0  the run reached the end of the simulated time
@@ -95,8 +98,9 @@ def build_parser():
         epilog=SIMULATE_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     sim.add_argument("--experiment", type=int, choices=(1, 2, 3), default=1,
                      help="preset of the paper's experiment (default 1)")
-    sim.add_argument("--variant", choices=("proof", "printed", "repaired"),
-                     help="controller variant: J^T K xi~ (21) or (56) as printed")
+    sim.add_argument("--variant", choices=VARIANT_CHOICES,
+                     help="controller variant: J^T K xi~ (21), (56) as printed, or repaired "
+                          "(K frozen at xi_d)")
     sim.add_argument("--scenario", metavar="FILE",
                      help="TOML scenario file; its keys override the experiment preset")
     sim.add_argument("--mode", choices=("continuous", "sampled"), help="simulation mode")
@@ -118,7 +122,7 @@ def build_parser():
     where.add_argument("--experiment", type=int, choices=(1, 2, 3),
                        help="one experiment (default: all three)")
     where.add_argument("--scenario", metavar="FILE", help="TOML scenario file")
-    chk.add_argument("--variant", choices=("proof", "printed", "repaired"),
+    chk.add_argument("--variant", choices=VARIANT_CHOICES,
                      help="one controller variant (default: both; with --scenario: the file's)")
     chk.add_argument("--id", action="append", metavar="CLAIM",
                      help="only this numeric claim (repeatable)")
@@ -137,7 +141,7 @@ def build_parser():
         formatter_class=argparse.RawDescriptionHelpFormatter)
     sw.add_argument("--n", type=int, default=10, help="number of random scenarios (default 10)")
     sw.add_argument("--seed", type=int, default=0)
-    sw.add_argument("--variant", choices=("proof", "printed", "repaired"), default="proof")
+    sw.add_argument("--variant", choices=VARIANT_CHOICES, default="proof")
     sw.add_argument("--scenario", metavar="FILE", help="base scenario (default: experiment 1)")
     sw.add_argument("--duration", type=float, help="simulated time per scenario [s]")
     sw.add_argument("--out", metavar="DIR", help="write worst_<id>.toml files here")

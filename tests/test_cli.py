@@ -120,3 +120,10 @@ def test_default_run_reports_symbolic_and_numeric_verdicts():
     assert scenarios == {(f"exp{n}", v) for n in (1, 2, 3) for v in ("proof", "printed")}
     # exp1/proof loses the target, so some verdicts stay inconclusive: exit code 3.
     assert doc["summary"]["inconclusive"] > 0 and code == 3
+
+
+def test_cli_variant_choices_match_the_functions():
+    from pvs_verify.cli import VARIANT_CHOICES
+    from pvs_verify.functions import VARIANTS
+
+    assert VARIANT_CHOICES == VARIANTS
