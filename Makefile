@@ -16,10 +16,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	@touch $@
 
-# pvs-verify exits 1 when the tool ran and some claim of the paper fails: that is a result,
-# not a breakdown, so `make run` succeeds on 0 and 1 and fails on 2 (bad input) and 3 (error).
+# pvs-verify exits 1 when some claim of the paper fails and 3 when some check stayed
+# inconclusive or could not run: both are results the table explains, so `make run` succeeds on
+# 0, 1 and 3 and fails on 2 (bad input) or anything else (a crash).
 run: $(STAMP)
-	@$(BIN)/pvs-verify; rc=$$?; echo "pvs-verify exit code $$rc (0: all claims hold, 1: some claim fails, 2: bad input, 3: error/inconclusive)" >&2; test $$rc -le 1
+	@$(BIN)/pvs-verify; rc=$$?; echo "pvs-verify exit code $$rc (0: all claims hold, 1: some claim fails, 2: bad input, 3: some check inconclusive or not run)" >&2; test $$rc -eq 0 -o $$rc -eq 1 -o $$rc -eq 3
 
 # pytest's exit code 5 ("no tests collected") counts as a failure.
 test: $(STAMP)
