@@ -26,6 +26,7 @@ PARAMETER_LAYOUT = (("camera", 2), ("xi_d", 2), ("gains", 8), ("Kc", 2), ("theta
                     ("observer", 2), ("t0", 1))
 OUTPUT_NAMES = ("xi", "xi_tilde", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_used", "target",
                 "camera_xz", "mu_ref_dot")
+GEOMETRY_NAMES = ("xi", "xi_tilde", "camera_xz")
 #: Running integrals from 0 to t, integrated with the state (cvodes quadratures).
 INTEGRAL_NAMES = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde", "xi_tilde_sq", "w_sq", "v_w")
 
@@ -129,7 +130,10 @@ def system(variant="proof", dynamics="pioneer3dx", estimator="exact", camera_mod
         t=t, x=x, p=p, ode=ode, quad=quad, n_state=n_state, variant=variant, dynamics=dynamics,
         estimator=estimator, camera_model=camera_model,
         rhs=ca.Function("closed_loop", [t, x, p], [ode], ["t", "x", "p"], ["x_dot"]),
-        outputs=ca.Function("signals", [t, x, p], signals, ["t", "x", "p"], list(OUTPUT_NAMES)))
+        outputs=ca.Function("signals", [t, x, p], signals, ["t", "x", "p"], list(OUTPUT_NAMES)),
+        # What the geometry checks and the inequality checker need, without the rest.
+        geometry=ca.Function("geometry", [t, x, p], [xi, xi - q["xi_d"], cam_xz],
+                             ["t", "x", "p"], list(GEOMETRY_NAMES)))
 
 
 def initial_state(s):

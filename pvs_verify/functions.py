@@ -24,7 +24,7 @@ from derivations import symbols as S
 
 from .symbolic_bridge import to_casadi
 
-__all__ = ["functions", "VARIANTS", "GAIN_NAMES", "COMPENSATION_NAMES"]
+__all__ = ["functions", "mapped", "VARIANTS", "GAIN_NAMES", "COMPENSATION_NAMES"]
 
 #: proof: v_xi = J^T K xi~ with K of (55); printed: (56); repaired: J^T K_r xi~ with K_r of
 #: (55) frozen at the goal features, for which (19) is a storage function (not the paper's).
@@ -36,6 +36,13 @@ COMPENSATION_NAMES = ("l_v", "k_v", "l_omega", "k_omega")
 # Placeholders for quantities the sympy laws take as inputs: v_xi (23) and mu_ref, its rate (30).
 NU = sp.Matrix(sp.symbols("nu_1 nu_2", real=True))
 REF = sp.Matrix(sp.symbols("v_ref omega_ref vdot_ref omegadot_ref", real=True))
+
+
+@functools.lru_cache(maxsize=256)
+def mapped(fn, n, shared=()):
+    """``fn`` evaluated at n points in one call; inputs whose index is in ``shared`` are passed
+    once for all points (casadi's reduce_in), which saves converting repeated columns."""
+    return fn.map(n, [i in shared for i in range(fn.n_in())], [False] * fn.n_out())
 
 
 def _sym(name, n):

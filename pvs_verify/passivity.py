@@ -15,8 +15,8 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import quad
 
-from .functions import GAIN_NAMES, functions
-from .simulate import simulate
+from .functions import GAIN_NAMES, functions, mapped
+from .simulate import simulate, simulate_continuous
 from .verdict import Verdict
 
 __all__ = ["storage_at_start", "check_scenario", "SETTINGS", "CONVERGENCE_TOLERANCE",
@@ -90,7 +90,7 @@ def storage_at_start(s, xi_tilde0):
     def integrand(r):
         r = np.atleast_1d(r)
         xi = xi_d[:, None] + e0[:, None] * r[None, :]
-        k = np.asarray(_mapped(gain, r.size)(xi, xi_d, gains)).reshape(2, -1)
+        k = np.asarray(mapped(gain, r.size, (1, 2))(xi, xi_d, gains)).reshape(2, -1)
         return r * (k.T @ (e0 * e0))
 
     def gauss(n):
@@ -108,11 +108,6 @@ def storage_at_start(s, xi_tilde0):
     value, err = quad(lambda r: float(integrand(r)[0]), 0.0, 1.0, points=breaks[1:-1],
                       epsabs=0.0, epsrel=1e-13, limit=200)
     return value, err
-
-
-@functools.lru_cache(maxsize=64)
-def _mapped(fn, n):
-    return fn.map(n)
 
 
 @functools.cache
@@ -135,7 +130,7 @@ def lambda_min_M(result):
     """lambda_min(M(t)), M = K^T J J^T K, on the output grid."""
     s = result.scenario
     xi = np.asarray(result.signals["xi"], dtype=float)
-    f = _mapped(_lambda_function(s.controller.variant), len(xi))
+    f = mapped(_lambda_function(s.controller.variant), len(xi), (1, 2, 3))
     out = f(xi.T, np.asarray(s.controller.xi_d, dtype=float), _gains(s),
             [s.camera.f, s.camera.D])
     return np.asarray(out).ravel()
@@ -173,9 +168,11 @@ def trajectory_sides(s, setting):
 
 
 def _run_pair(s):
-    coarse = simulate(s)
-    fine = simulate(s.with_(simulation={"rtol": s.simulation.rtol / TIGHTEN,
-                                        "atol": s.simulation.atol / TIGHTEN}))
+    """The run at its tolerances and at 100x tighter ones (geometry signals only)."""
+    coarse = simulate_continuous(s, full=False)
+    fine = simulate_continuous(s.with_(simulation={"rtol": s.simulation.rtol / TIGHTEN,
+                                                   "atol": s.simulation.atol / TIGHTEN}),
+                               full=False)
     return coarse, fine
 
 

@@ -15,9 +15,9 @@ import numpy as np
 from derivations.dynamics import PIONEER_PARAMETERS
 
 from . import target as target_motion
-from .closed_loop import (INTEGRAL_NAMES, OUTPUT_NAMES, initial_state, parameter_vector, reconstruct_target,
+from .closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, initial_state, parameter_vector, reconstruct_target,
                           system, world_to_camera_velocity)
-from .functions import COMPENSATION_NAMES, GAIN_NAMES, functions
+from .functions import COMPENSATION_NAMES, GAIN_NAMES, functions, mapped
 from .linear import feature_loop_eigenvalues
 from .scenario import ROBOT_RADIUS
 
@@ -88,18 +88,16 @@ def _integrator(key, grid, rtol, atol):
     return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(grid), opts)
 
 
-@functools.lru_cache(maxsize=256)
-def _mapped(fn, n):
-    return fn.map(n)
+def _signals(sys_, t, X, p, full=True):
+    """The output signals at the grid points ``t`` (rows of ``X``), parameters ``p``."""
+    fn, names = (sys_.outputs, OUTPUT_NAMES) if full else (sys_.geometry, GEOMETRY_NAMES)
+    out = mapped(fn, len(t), (2,))(np.asarray(t)[None, :], X.T, p)   # one p for all points
+    return {name: np.asarray(v).T for name, v in zip(names, out)}
 
 
-def _signals(sys_, t, X, p_rows):
-    out = _mapped(sys_.outputs, len(t))(np.asarray(t)[None, :], X.T, p_rows.T)
-    return {name: np.asarray(v).T for name, v in zip(OUTPUT_NAMES, out)}
-
-
-def simulate_continuous(s):
-    """Integrate the continuous closed loop with cvodes on the output grid.
+def simulate_continuous(s, full=True):
+    """Integrate the continuous closed loop with cvodes on the output grid (``full=False``:
+    only the signals of ``closed_loop.GEOMETRY_NAMES``, which is what the checker needs).
 
     One integrator call covers the whole grid; the geometry is checked afterwards and the run cut
     at the first point where it ends the run. If that call fails (the loop may run into a
@@ -125,7 +123,7 @@ def simulate_continuous(s):
         status = 0
     else:
         t, X, Q, status = _chunked(s, key, sys_, t_all, x0)
-    signals = _signals(sys_, t, X, np.tile(p, (len(t), 1)))
+    signals = _signals(sys_, t, X, p, full)
     first, code = _geometry_status(s, signals["camera_xz"], signals["xi"])
     if first is not None:
         status = code
@@ -161,7 +159,7 @@ def _chunked(s, key, sys_, t_all, x):
         states.extend(X)
         integrals.extend(Q)
         q_end, x, k = Q[-1], X[-1], k + m
-        sig = _signals(sys_, chunk_t, X, np.tile(parameter_vector(s), (m, 1)))
+        sig = _signals(sys_, chunk_t, X, parameter_vector(s), full=False)
         if _geometry_status(s, sig["camera_xz"], sig["xi"])[0] is not None:
             break                                      # the caller cuts at the exact point
     return np.asarray(times), np.asarray(states), np.asarray(integrals), status
