@@ -45,19 +45,41 @@ def to_text(verdicts, verbose=False):
     troubled = [v for v in verdicts if v.status != "pass"]
     if troubled:
         lines.append("")
-        for v in troubled:
-            where = f" {v.scenario}/{v.variant}" if v.kind == "numeric" else ""
-            lines.append(f"{v.id} [{v.status}] {v.paper_ref}{where}")
-            keys = list(v.detail) if verbose else [
-                k for k in ("corrected", "condition", "difference", "counterexample",
-                            "assumption", "reason") if k in v.detail]
-            if v.status == "inconclusive" and "run" in v.detail and not verbose:
-                keys.append("run")
-            for k in keys:
-                text = f"{k}: {v.detail[k]}"
-                lines.extend(textwrap.wrap(text, width=100, initial_indent="    ",
-                                           subsequent_indent="      "))
+        lines.extend(_explanations(troubled, verbose))
     return "\n".join(lines) + "\n"
+
+
+def _shown_keys(v, verbose):
+    if verbose:
+        return list(v.detail)
+    keys = [k for k in ("corrected", "condition", "difference", "counterexample", "assumption",
+                        "reason") if k in v.detail]
+    if v.status == "inconclusive" and "run" in v.detail:
+        keys.append("run")
+    return keys
+
+
+def _explanations(troubled, verbose):
+    """Why each non-passing verdict is what it is. Numeric verdicts of one claim with the same
+    explanation are listed once, with every scenario/variant they occur in."""
+    groups = {}
+    for v in troubled:
+        keys = _shown_keys(v, verbose)
+        shown = tuple((k, str(v.detail[k])) for k in keys)
+        if v.kind == "numeric" and not verbose:
+            shown = tuple((k, x) for k, x in shown if k != "run") + (
+                (("run", v.detail["run"].split(" at t = ")[0]),) if "run" in keys else ())
+        group_key = (v.id, v.status, v.paper_ref, shown)
+        where = f"{v.scenario}/{v.variant}" if v.kind == "numeric" else ""
+        groups.setdefault(group_key, []).append(where)
+    lines = []
+    for (claim, status, ref, shown), places in groups.items():
+        where = " " + ", ".join(places) if any(places) else ""
+        lines.append(f"{claim} [{status}] {ref}{where}")
+        for k, x in shown:
+            lines.extend(textwrap.wrap(f"{k}: {x}", width=100, initial_indent="    ",
+                                       subsequent_indent="      "))
+    return lines
 
 
 def to_json(verdicts):

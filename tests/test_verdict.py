@@ -36,3 +36,16 @@ def test_summary_counts_every_status():
 def test_symbolic_dict_has_no_numeric_fields():
     d = v("pass").to_dict()
     assert set(d) == {"id", "paper_ref", "kind", "status", "summary", "detail"}
+
+
+def test_text_groups_identical_numeric_explanations():
+    from pvs_verify.output import to_text
+
+    def numeric(scenario, assumption):
+        return Verdict(id="ineq.22", paper_ref="(22)", kind="numeric", status="fail",
+                       summary="violated", detail={"assumption": assumption}, scenario=scenario,
+                       variant="printed", margin=-1.0, error_bound=1e-9)
+
+    text = to_text([numeric("exp1", "A"), numeric("exp2", "A"), numeric("exp3", "B")])
+    assert "ineq.22 [fail] (22) exp1/printed, exp2/printed\n    assumption: A" in text
+    assert "ineq.22 [fail] (22) exp3/printed\n    assumption: B" in text
