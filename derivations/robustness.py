@@ -95,7 +95,7 @@ def check_eq53(printed52=paper.eq52_rhs, printed53=paper.eq53_rhs, paper_eps=min
     region = implication_region(printed53, bound, eps)
     detail = dict(derived=f"||v||^2 <= {sp.sstr(bound)}", printed=f"||v||^2 <= {sp.sstr(printed53)}",
                   step_52="(52) = (51) + completed square: holds",
-                  corrected=f"||v_xi||_2T^2 <= ||w||_2T^2 / eps^2 + 2 V(0) / eps",
+                  corrected="||v_xi||_2T^2 <= ||w||_2T^2 / eps^2 + 2 V(0) / eps",
                   condition=f"printed (53) follows from the derived bound iff eps in {region}")
     example = _counterexample_53(printed53, mpmath.mpf(1))
     if example:

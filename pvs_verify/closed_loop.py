@@ -111,8 +111,9 @@ def system(variant="proof", dynamics="pioneer3dx", estimator="exact", camera_mod
         mu = mu_state
         pose_dot = unicycle(mu)
         # d/dt mu_ref along the closed loop: mu_ref depends on the pose, the observer and t.
-        depends = ca.vertcat(pose, *( [est] if est is not None else []), t)
-        rates = ca.vertcat(pose_dot, *( [est_dot] if est is not None else []), ca.SX(1.0))
+        observer = [] if est is None else [(est, est_dot)]
+        depends = ca.vertcat(pose, *[e for e, _ in observer], t)
+        rates = ca.vertcat(pose_dot, *[r for _, r in observer], ca.SX(1.0))
         mu_ref_dot = ca.jtimes(mu_ref, depends, rates)
         mu_r = fn.compensation(mu, mu_ref, mu_ref_dot, q["theta"], q["compensation"])   # (30)
         mu_dot = fn.dynamics(mu, mu_r, q["theta"])                                      # (29)
