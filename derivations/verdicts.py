@@ -51,7 +51,8 @@ def from_comparison(claim_id, paper_ref, what, derived, printed, comparison, **d
     if comparison.equal is True:
         summary = f"printed {what} matches the derivation"
     elif comparison.equal is False:
-        where = f" in entry {comparison.entry}" if comparison.entry is not None else ""
+        where = (f" in entry {comparison.entry} (row, column from 0)"
+                 if comparison.entry is not None else "")
         summary = f"printed {what} differs from the derivation{where}"
     else:
         summary = f"could not decide whether printed {what} matches the derivation"
