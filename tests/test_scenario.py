@@ -80,3 +80,15 @@ def test_cli_simulate_prints_summary_and_plots(tmp_path):
 
 def test_cli_simulate_early_stop_exit_1():
     assert main(["simulate", "--experiment", "1"], out=io.StringIO()) == 1
+
+
+def test_the_readme_scenario_example_loads(tmp_path):
+    """The scenario file shown in the README is a valid file with the documented defaults."""
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = readme.split("```toml\n", 1)[1].split("```", 1)[0]
+    path = tmp_path / "readme.toml"
+    path.write_text(block)
+    s = load(path)
+    assert s.camera.f == 850.0 and s.robot.max_omega == 5.236 and s.estimator.beta == 0.1716
