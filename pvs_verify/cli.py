@@ -11,7 +11,7 @@ import sys
 import time
 
 from . import __version__
-from .output import FORMATS, render
+from .output import FORMATS, render, strict_json
 from .verdict import exit_code
 
 EXIT_HELP = """\
@@ -213,7 +213,6 @@ def _scenario(args):
 
 
 def _simulate(args, out):
-    import json
 
     from .simulate import simulate, summary
 
@@ -227,7 +226,7 @@ def _simulate(args, out):
 
         info["plots"] = sorted(plot_run(result, args.plot).values())
     if args.format == "json":
-        out.write(json.dumps(info, indent=2) + "\n")
+        out.write(strict_json(info))
     else:
         out.write(format_summary(info))
     return {0: 0, -1: 3}.get(result.status, 1)
@@ -288,7 +287,6 @@ def _check(args, out):
 
 
 def _sweep(args, out):
-    import json
 
     from .passivity import NUMERIC_IDS
     from .scenario import ScenarioError, load
@@ -318,7 +316,7 @@ def _sweep(args, out):
         info = {"claim": args.search, "margin": margin, "evaluations": evals,
                 "scenario": scenario.to_dict()}
         if args.format == "json":
-            out.write(json.dumps(info, indent=2, default=str) + "\n")
+            out.write(strict_json(info))
         else:
             out.write(f"search {args.search} ({evals} scenarios checked): lowest margin "
                       f"{margin:.4e}" + (" -> counterexample" if margin < 0 else "") + "\n")
@@ -340,9 +338,9 @@ def _sweep(args, out):
     if args.out:
         from .atomic import write_text
 
-        write_text(os.path.join(args.out, "sweep.json"), json.dumps(doc, indent=2) + "\n")
+        write_text(os.path.join(args.out, "sweep.json"), strict_json(doc))
     if args.format == "json":
-        out.write(json.dumps(doc, indent=2) + "\n")
+        out.write(strict_json(doc))
     else:
         out.write(f"{args.n} random scenarios, seed {args.seed}, variant {args.variant}\n")
         out.write(f"{'id':<18} {'pass':>5} {'fail':>5} {'incon':>5} {'error':>5}  worst margin\n")

@@ -1,13 +1,14 @@
 """Rendering verdicts: the text table, the JSON document (contract) and JUnit XML."""
 
 import json
+import math
 import textwrap
 import xml.etree.ElementTree as ET
 
 from . import __version__
 from .verdict import summarize
 
-__all__ = ["render", "to_text", "to_json", "to_junit", "FORMATS"]
+__all__ = ["render", "to_text", "to_json", "to_junit", "strict_json", "FORMATS"]
 
 FORMATS = ("text", "json", "junit")
 
@@ -82,10 +83,26 @@ def _explanations(troubled, verbose):
     return lines
 
 
+def _finite_or_null(x):
+    """Strict JSON has no NaN or Infinity: such a number becomes null."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _finite_or_null(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite_or_null(v) for v in x]
+    return x
+
+
+def strict_json(doc):
+    """``doc`` as strict JSON text (non-finite numbers as null)."""
+    return json.dumps(_finite_or_null(doc), indent=2, default=str, allow_nan=False) + "\n"
+
+
 def to_json(verdicts):
-    doc = {"tool": "pvs-verify", "version": __version__,
-           "checks": [v.to_dict() for v in verdicts], "summary": summarize(verdicts)}
-    return json.dumps(doc, indent=2, default=str) + "\n"
+    return strict_json({"tool": "pvs-verify", "version": __version__,
+                        "checks": [v.to_dict() for v in verdicts],
+                        "summary": summarize(verdicts)})
 
 
 def to_junit(verdicts):

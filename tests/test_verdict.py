@@ -49,3 +49,17 @@ def test_text_groups_identical_numeric_explanations():
     text = to_text([numeric("exp1", "A"), numeric("exp2", "A"), numeric("exp3", "B")])
     assert "ineq.22 [fail] (22) exp1/printed, exp2/printed\n    assumption: A" in text
     assert "ineq.22 [fail] (22) exp3/printed\n    assumption: B" in text
+
+
+def test_json_is_strict_even_with_an_infinite_bound():
+    import json
+
+    from pvs_verify.output import to_json
+
+    v = Verdict(id="l2.gain", paper_ref="(45)", kind="numeric", status="inconclusive",
+                summary="||w|| = 0", scenario="s", variant="proof", margin=float("nan"),
+                error_bound=float("inf"))
+    text = to_json([v])
+    assert "Infinity" not in text and "NaN" not in text
+    check = json.loads(text)["checks"][0]
+    assert check["margin"] is None and check["error_bound"] is None
