@@ -355,10 +355,22 @@ def _sweep(args, out):
     return 1 if any(r["fail"] for r in rows) else (3 if result.errors else 0)
 
 
-def _report(args, out):
+def default_verdicts(progress, extra_steps=0):
+    """Every symbolic verdict, then the numeric ones on experiments 1-3 for both variants (the
+    default run). ``progress`` counts ``extra_steps`` more steps the caller does afterwards."""
     from derivations.verdicts import CLAIM_IDS, run_all
 
     from .passivity import run_checks
+
+    scenarios = check_scenarios()
+    n = len(CLAIM_IDS) + len(scenarios) + extra_steps
+    verdicts = run_all(progress=lambda i, _n, label: progress(i, n, label))
+    verdicts += run_checks(scenarios, progress=lambda i, _n, label: progress(
+        len(CLAIM_IDS) + i, n, label))
+    return verdicts, scenarios, len(CLAIM_IDS) + len(scenarios), n
+
+
+def _report(args, out):
     from .report import write_report
     from .simulate import simulate
 
@@ -366,14 +378,10 @@ def _report(args, out):
         raise UsageError(f"--sweep: no sweep.json in {args.sweep} (write one with "
                          "pvs-verify sweep --out DIR)")
     progress = Progress()
-    scenarios = check_scenarios()
-    n = len(CLAIM_IDS) + 2 * len(scenarios)
-    verdicts = run_all(progress=lambda i, _n, label: progress(i, n, label))
-    verdicts += run_checks(scenarios, progress=lambda i, _n, label: progress(
-        len(CLAIM_IDS) + i, n, label))
+    verdicts, scenarios, done, n = default_verdicts(progress, extra_steps=len(check_scenarios()))
     results = []
     for i, s in enumerate(scenarios):
-        progress(len(CLAIM_IDS) + len(scenarios) + i, n, f"figures {s.name}/{s.controller.variant}")
+        progress(done + i, n, f"figures {s.name}/{s.controller.variant}")
         results.append(simulate(s))
     path = write_report(args.out, verdicts, results, args.sweep)
     progress.done()
@@ -382,18 +390,9 @@ def _report(args, out):
 
 
 def _everything(args, out):
-    """The default run: every symbolic check, then the numeric checks on experiments 1-3 for
-    both variants, in one table."""
-    from derivations.verdicts import CLAIM_IDS, run_all
-
-    from .passivity import run_checks
-
+    """The default run: every symbolic check, then the numeric checks, in one table."""
     progress = Progress()
-    scenarios = check_scenarios()
-    n = len(CLAIM_IDS) + len(scenarios)
-    verdicts = run_all(progress=lambda i, _n, label: progress(i, n, label))
-    verdicts += run_checks(scenarios, progress=lambda i, _n, label: progress(
-        len(CLAIM_IDS) + i, n, label))
+    verdicts = default_verdicts(progress)[0]
     progress.done()
     out.write(render(verdicts, args.format, args.verbose))
     return exit_code(verdicts)

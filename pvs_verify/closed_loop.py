@@ -15,7 +15,7 @@ import numpy as np
 from derivations.dynamics import PIONEER_PARAMETERS
 
 from . import target as target_motion
-from .functions import COMPENSATION_NAMES, GAIN_NAMES, functions
+from .functions import compensation_vector, functions, gain_vector
 
 __all__ = ["system", "parameter_vector", "initial_state", "PARAMETER_LAYOUT", "OUTPUT_NAMES",
            "INTEGRAL_NAMES"]
@@ -45,8 +45,8 @@ def parameter_vector(s, t0=0.0):
     T = s.camera.period
     observer = (s.estimator.alpha / T, s.estimator.beta / T ** 2)   # continuous alpha-beta limit
     return np.concatenate([
-        [s.camera.f, s.camera.D], c.xi_d, [c.gains[k] for k in GAIN_NAMES], c.Kc,
-        PIONEER_PARAMETERS[s.robot.parameters], [c.compensation[k] for k in COMPENSATION_NAMES],
+        [s.camera.f, s.camera.D], c.xi_d, gain_vector(c), c.Kc,
+        PIONEER_PARAMETERS[s.robot.parameters], compensation_vector(c),
         target_motion.parameters(s.target), observer, [t0]]).astype(float)
 
 

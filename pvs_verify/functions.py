@@ -24,7 +24,8 @@ from derivations import symbols as S
 
 from .symbolic_bridge import to_casadi
 
-__all__ = ["functions", "mapped", "VARIANTS", "GAIN_NAMES", "COMPENSATION_NAMES"]
+__all__ = ["functions", "mapped", "gain_vector", "compensation_vector", "VARIANTS", "GAIN_NAMES",
+           "COMPENSATION_NAMES"]
 
 #: proof: v_xi = J^T K xi~ with K of (55); printed: (56); repaired: J^T K_r xi~ with K_r of
 #: (55) frozen at the goal features, for which (19) is a storage function (not the paper's).
@@ -36,6 +37,16 @@ COMPENSATION_NAMES = ("l_v", "k_v", "l_omega", "k_omega")
 # Placeholders for quantities the sympy laws take as inputs: v_xi (23) and mu_ref, its rate (30).
 NU = sp.Matrix(sp.symbols("nu_1 nu_2", real=True))
 REF = sp.Matrix(sp.symbols("v_ref omega_ref vdot_ref omegadot_ref", real=True))
+
+
+def gain_vector(controller):
+    """The ``gains`` input of the Functions: (55)'s gains of a scenario's controller, in order."""
+    return [controller.gains[k] for k in GAIN_NAMES]
+
+
+def compensation_vector(controller):
+    """The ``compensation`` input: [l_v, k_v, l_omega, k_omega] of (32)."""
+    return [controller.compensation[k] for k in COMPENSATION_NAMES]
 
 
 @functools.lru_cache(maxsize=256)

@@ -3,7 +3,7 @@
 import casadi as ca
 import numpy as np
 
-from .functions import GAIN_NAMES, functions
+from .functions import functions, gain_vector
 
 __all__ = ["feature_loop_eigenvalues", "feature_loop", "closed_loop_hinf_norm",
            "velocity_dynamics_passive"]
@@ -16,7 +16,7 @@ def feature_loop(s):
     xi = ca.SX.sym("xi", 2)
     c = s.controller
     camera = [s.camera.f, s.camera.D]
-    gains = [c.gains[k] for k in GAIN_NAMES]
+    gains = gain_vector(c)
     mu_ref, _ = fn.kinematic[c.variant](xi, c.xi_d, ca.DM.zeros(2), camera, gains, c.Kc)
     J, _ = fn.image_jacobian(xi, camera)
     A = ca.Function("A", [xi], [ca.jacobian(J @ mu_ref, xi)])(c.xi_d)

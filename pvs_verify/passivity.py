@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import quad
 
-from .functions import GAIN_NAMES, functions, mapped
+from .functions import functions, gain_vector, mapped
 from .simulate import simulate, simulate_continuous
 from .verdict import Verdict
 
@@ -63,7 +63,7 @@ def assumption(claim_id, variant):
 
 
 def _gains(s):
-    return [s.controller.gains[k] for k in GAIN_NAMES]
+    return gain_vector(s.controller)
 
 
 def storage_at_start(s, xi_tilde0):

@@ -16,7 +16,7 @@ from derivations import kinematic, paper, vision
 from derivations import symbols as S
 from derivations.dynamics import PIONEER_PARAMETERS, compensation_law
 
-from .functions import COMPENSATION_NAMES, GAIN_NAMES
+from .functions import compensation_vector, gain_vector
 
 __all__ = ["numpy_rhs", "solve_reference"]
 
@@ -62,9 +62,9 @@ def _param_symbols():
 
 def _param_values(s):
     c = s.controller
-    return (s.camera.f, s.camera.D, *c.xi_d, *[c.gains[k] for k in GAIN_NAMES], *c.Kc,
+    return (s.camera.f, s.camera.D, *c.xi_d, *gain_vector(c), *c.Kc,
             *PIONEER_PARAMETERS[s.robot.parameters],
-            *[c.compensation[k] for k in COMPENSATION_NAMES], *s.target.position,
+            *compensation_vector(c), *s.target.position,
             *s.target.velocity)
 
 

@@ -17,7 +17,7 @@ from derivations.dynamics import PIONEER_PARAMETERS
 from . import target as target_motion
 from .closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, initial_state, parameter_vector, reconstruct_target,
                           system, world_to_camera_velocity)
-from .functions import COMPENSATION_NAMES, GAIN_NAMES, functions, mapped
+from .functions import compensation_vector, functions, gain_vector, mapped
 from .linear import feature_loop_eigenvalues
 from .scenario import ROBOT_RADIUS
 
@@ -207,8 +207,8 @@ def simulate_sampled(s, controller=None):
     ratio = max(1, int(round(c.period / Tc)))
     n = int(round(s.duration / Tc))
     theta = np.asarray(PIONEER_PARAMETERS[s.robot.parameters], dtype=float)
-    gains = np.array([c.gains[k] for k in GAIN_NAMES])
-    comp = np.array([c.compensation[k] for k in COMPENSATION_NAMES])
+    gains = np.array(gain_vector(c))
+    comp = np.array(compensation_vector(c))
     camera = np.array([cam.f, cam.D])
     tp = target_motion.parameters(s.target)
     plant = _plant_step(s.robot.dynamics, Tc, s.simulation.rtol, s.simulation.atol)

@@ -134,13 +134,13 @@ def test_exp1_proof_run_stops_so_nothing_passes():
 
 
 def test_lambda_min_M_matches_numpy_eigenvalues():
-    from pvs_verify.functions import functions
+    from pvs_verify.functions import functions, gain_vector
     from pvs_verify.passivity import lambda_min_M
     from pvs_verify.simulate import simulate
 
     r = simulate(experiment(2).with_(duration=5.0, simulation={"output_step": 0.5}))
     fn, s = functions(), r.scenario
-    gains = [s.controller.gains[k] for k in ("k1", "k2", "a1", "a2", "b1", "b2", "c1", "c2")]
+    gains = gain_vector(s.controller)
     for x, lam in zip(r.xi, lambda_min_M(r)):
         K = np.diag(np.asarray(fn.gain_matrix[s.controller.variant](x, s.controller.xi_d, gains)).ravel())
         J = np.asarray(fn.image_jacobian(x, [s.camera.f, s.camera.D])[0])
