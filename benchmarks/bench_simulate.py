@@ -1,9 +1,12 @@
 """Benchmark: one experiment-1 run (40 s simulated, continuous mode, rtol 1e-9, atol 1e-11).
 
-Our simulator (casadi cvodes on the closed-loop Functions, one integrator call over the 801-point
-output grid) against the plain scipy ``solve_ivp`` + numpy implementation of the same closed loop
-(:mod:`pvs_verify.reference`), both measured in this run. Build and first-call costs are excluded
-from both (casadi Function build, sympy lambdify); they are reported separately.
+Our simulator's integration (the default ``integrator = "auto"``: the compiled DOP853 of
+:mod:`pvs_verify.native` on the casadi-generated closed loop, state and the 7 integrals, dense
+output on the 801-point grid), casadi's cvodes on the same loop, and the whole
+``simulate_continuous`` call (integration plus the output signals), against the plain scipy
+``solve_ivp`` + numpy implementation of the same closed loop (:mod:`pvs_verify.reference`, state
+only, no integrals), all measured in this run. Build and first-call costs are excluded (C
+compilation, casadi Function build, sympy lambdify); they are reported separately.
 
     .venv/bin/python benchmarks/bench_simulate.py [--repeat N]
 """
@@ -16,7 +19,8 @@ import numpy as np
 from pvs_verify.closed_loop import initial_state, parameter_vector
 from pvs_verify.experiments import experiment
 from pvs_verify.reference import numpy_rhs, solve_reference
-from pvs_verify.simulate import _integrator
+from pvs_verify import native
+from pvs_verify.simulate import _integrator, simulate_continuous
 
 
 def best_of(fn, repeat):
@@ -36,27 +40,42 @@ def main():
     dt, n = s.simulation.output_step, int(round(s.duration / s.simulation.output_step))
     grid = tuple(np.arange(1, n + 1) * dt)
 
-    start = time.perf_counter()
-    F = _integrator((s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model),
-                    grid, s.simulation.rtol, s.simulation.atol)
+    key = (s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
     p, x0 = parameter_vector(s), initial_state(s)
+    t_eval = np.arange(n + 1) * dt
+    rtol, atol = s.simulation.rtol, s.simulation.atol
+    start = time.perf_counter()
+    native.library(key)
+    build_native = time.perf_counter() - start
+    start = time.perf_counter()
+    F = _integrator(key, grid, rtol, atol)
     F(x0=x0, p=p)
     build_casadi = time.perf_counter() - start
     start = time.perf_counter()
     numpy_rhs(s.controller.variant)
     build_numpy = time.perf_counter() - start
 
-    t_ours, X = best_of(lambda: np.asarray(F(x0=x0, p=p)["xf"]), args.repeat)
-    t_eval = np.arange(n + 1) * dt
+    t_ours, (rows, code, stats) = best_of(
+        lambda: native.integrate(key, x0, p, t_eval, rtol, atol, stop_stiff=True), args.repeat)
+    if code != 0:
+        raise SystemExit(f"the compiled integrator stopped with status {code}")
+    X = rows[:, :len(x0)].T
+    t_cvodes, Xc = best_of(lambda: np.asarray(F(x0=x0, p=p)["xf"]), args.repeat)
+    t_sim, _ = best_of(lambda: simulate_continuous(s), args.repeat)
     print(f"experiment 1, {s.duration:g} s simulated, variant {s.controller.variant}, "
-          f"rtol {s.simulation.rtol:g}, atol {s.simulation.atol:g}, best of {args.repeat}")
-    print(f"  casadi cvodes (ours)        {1e3 * t_ours:9.2f} ms   (build {build_casadi:.2f} s)")
+          f"rtol {rtol:g}, atol {atol:g}, best of {args.repeat}")
+    print(f"  ours: compiled DOP853      {1e3 * t_ours:9.3f} ms   (build {build_native:.2f} s: Functions + C, cached on disk; "
+          f"{stats['nsteps']} steps, nfev {stats['nfev']})")
+    print(f"  ours: casadi cvodes        {1e3 * t_cvodes:9.3f} ms   (build {build_casadi:.2f} s; "
+          f"|final state diff| {np.abs(Xc[:, -1] - X[:, -1]).max():.1e})")
+    print(f"  ours: simulate_continuous  {1e3 * t_sim:9.3f} ms   (integration + output signals)")
     for method in ("RK45", "LSODA", "BDF"):
         t_ref, ref = best_of(lambda: solve_reference(s, t_eval=t_eval, method=method),
                              max(1, args.repeat // 2))
         diff = np.abs(ref.y[:, -1] - X[:, -1]).max()
-        print(f"  scipy solve_ivp {method:<6}      {1e3 * t_ref:9.2f} ms   ratio "
-              f"{t_ref / t_ours:6.1f}x   nfev {ref.nfev}   |final state diff| {diff:.1e}"
+        print(f"  scipy solve_ivp {method:<6}     {1e3 * t_ref:9.2f} ms   ratio to ours "
+              f"{t_ref / t_ours:6.1f}x (cvodes {t_ref / t_cvodes:5.1f}x)   nfev {ref.nfev}   "
+              f"|final state diff| {diff:.1e}"
               + (f"   (lambdify {build_numpy:.2f} s)" if method == "RK45" else ""))
 
 

@@ -143,7 +143,8 @@ def inequality_sides(result, V0, eps):
     sides = {
         "ineq.22": (-V0 * np.ones_like(q["supply"]), q["supply"]),              # (22), >= -V(0)
         "ineq.26": (q["v_sq"], V0 / eps * np.ones_like(q["v_sq"])),             # (26)
-        "ineq.43": (eps * q["v_sq"], V0 + np.sqrt(q["v_sq"] * q["mu_tilde_sq"])),  # (43)
+        # Integrals of squares are >= 0; interpolation may leave them at -1e-30 near 0.
+        "ineq.43": (eps * q["v_sq"], V0 + np.sqrt(np.maximum(q["v_sq"] * q["mu_tilde_sq"], 0))),
         "ineq.53": (q["v_sq"], q["w_sq"] / eps ** 2 + V0),                      # (53)
         "ineq.53.corrected": (q["v_sq"], q["w_sq"] / eps ** 2 + 2 * V0 / eps),
         "ineq.54": (q["xi_tilde_sq"], q["w_sq"] / (lam * eps ** 2) + V0),       # (54)

@@ -14,6 +14,7 @@ import numpy as np
 
 from derivations.dynamics import PIONEER_PARAMETERS
 
+from . import native
 from . import target as target_motion
 from .closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, initial_state, parameter_vector, reconstruct_target,
                           system, world_to_camera_velocity)
@@ -96,13 +97,17 @@ def _signals(sys_, t, X, p, full=True):
 
 
 def simulate_continuous(s, full=True):
-    """Integrate the continuous closed loop with cvodes on the output grid (``full=False``:
-    only the signals of ``closed_loop.GEOMETRY_NAMES``, which is what the checker needs).
+    """Integrate the continuous closed loop on the output grid (``full=False``: only the signals
+    of ``closed_loop.GEOMETRY_NAMES``, which is what the checker needs).
 
-    One integrator call covers the whole grid; the geometry is checked afterwards and the run cut
-    at the first point where it ends the run. If that call fails (the loop may run into a
-    singularity after the target was already lost), the run is integrated again in chunks of
-    :data:`CHUNK` seconds, checking the geometry between them, to find where it stops.
+    ``simulation.integrator`` chooses the method: ``dop853`` (explicit Runge-Kutta in compiled
+    C, :mod:`.native`), ``cvodes`` (casadi's BDF), or ``auto``: dop853, switching to cvodes when
+    the loop turns out stiff (Hairer's test; the printed variant near its goal) or no C compiler
+    works here. ``Result.extra["integrator"]`` says which one ran.
+    One call covers the whole grid and the geometry is checked afterwards: the run is cut at the
+    first grid point where it ends the run. A run whose integration fails keeps the grid points
+    reached before (cvodes: integrated again in chunks of :data:`CHUNK` seconds, checking the
+    geometry between them, to find where it stops).
     """
     key = (s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
     sys_ = system(*key)
@@ -110,6 +115,37 @@ def simulate_continuous(s, full=True):
     n_total = int(round(s.duration / dt))
     t_all = np.arange(n_total + 1) * dt
     x0, p = initial_state(s), parameter_vector(s)
+    method = s.simulation.integrator
+    extra = {}
+    if method == "auto" and not native.available():
+        method = "cvodes"
+        extra["note"] = "no working C compiler: cvodes instead of dop853"
+    if method in ("auto", "dop853"):
+        rows, code, stats = native.integrate(key, x0, p, t_all, s.simulation.rtol,
+                                             s.simulation.atol, stop_stiff=method == "auto")
+        extra["stats"] = stats
+        if code == -3:
+            method = "cvodes"
+            extra["note"] = f"stiff at t = {t_all[len(rows) - 1]:.2f} s: cvodes instead of dop853"
+        else:
+            method = "dop853"
+            t, X, Q = t_all[:len(rows)], rows[:, :sys_.n_state], rows[:, sys_.n_state:]
+            status = 0 if code == 0 else -1
+    if method == "cvodes":
+        t, X, Q, status = _cvodes(s, key, sys_, t_all, x0, p)
+    extra["integrator"] = method
+    signals = _signals(sys_, t, X, p, full)
+    first, code = _geometry_status(s, signals["camera_xz"], signals["xi"])
+    if first is not None:
+        status = code
+        t, X, Q = t[:first + 1], X[:first + 1], Q[:first + 1]
+        signals = {k: v[:first + 1] for k, v in signals.items()}
+    extra["integrals"] = {n: Q[:, i] for i, n in enumerate(INTEGRAL_NAMES)}
+    return Result(t, X, signals, status, STATUS[status], s, extra=extra)
+
+
+def _cvodes(s, key, sys_, t_all, x0, p):
+    """cvodes over the whole grid in one call, or in chunks if that call fails."""
     n_q = len(INTEGRAL_NAMES)
     F = _integrator(key, tuple(t_all[1:]), s.simulation.rtol, s.simulation.atol)
     try:
@@ -119,18 +155,8 @@ def simulate_continuous(s, full=True):
     except RuntimeError:
         whole = False
     if whole:
-        t, X, Q = t_all, np.vstack([x0, X]), np.vstack([np.zeros(n_q), Q])
-        status = 0
-    else:
-        t, X, Q, status = _chunked(s, key, sys_, t_all, x0)
-    signals = _signals(sys_, t, X, p, full)
-    first, code = _geometry_status(s, signals["camera_xz"], signals["xi"])
-    if first is not None:
-        status = code
-        t, X, Q = t[:first + 1], X[:first + 1], Q[:first + 1]
-        signals = {k: v[:first + 1] for k, v in signals.items()}
-    return Result(t, X, signals, status, STATUS[status], s,
-                  extra={"integrals": {n: Q[:, i] for i, n in enumerate(INTEGRAL_NAMES)}})
+        return t_all, np.vstack([x0, X]), np.vstack([np.zeros(n_q), Q]), 0
+    return _chunked(s, key, sys_, t_all, x0)
 
 
 def _chunked(s, key, sys_, t_all, x):

@@ -1,0 +1,158 @@
+"""The closed loop integrated in compiled C: casadi generates the right-hand side (state and
+integrals) of ``closed_loop.system``, ``dop853.c`` integrates it with scipy's DOP853 algorithm
+(explicit Runge-Kutta 8(5,3), error-controlled, 7th-order dense output on the output grid).
+
+One shared library per closed-loop structure, compiled with the C compiler (``$CC``, else
+``cc``) on first use and kept in a cache folder (``$PVS_VERIFY_CACHE``, else
+``~/.cache/pvs-verify``) under the hash of its source, so sweep workers and later runs load it
+without compiling. :func:`available` says whether a compiler works on this machine.
+"""
+
+import ctypes
+import functools
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+from scipy.integrate._ivp import dop853_coefficients as dop
+
+from .atomic import atomic_path, write_text
+from .closed_loop import system
+
+__all__ = ["available", "integrate", "library", "NativeError", "MAX_STEPS"]
+
+#: Steps after which a run stops with status -2 (a stiff loop needs many explicit steps).
+MAX_STEPS = 2_000_000
+FLAGS = ("-O3", "-march=native", "-shared", "-fPIC", "-std=c99")
+_DRIVER = Path(__file__).with_name("dop853.c")
+
+
+class NativeError(RuntimeError):
+    """The C integrator could not be built (no compiler, or the compiler failed)."""
+
+
+def _compiler():
+    return os.environ.get("CC") or "cc"
+
+
+def cache_dir():
+    root = os.environ.get("PVS_VERIFY_CACHE") or os.path.join(
+        os.path.expanduser("~"), ".cache", "pvs-verify")
+    return Path(root) / "native"
+
+
+def _table(name, a):
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 1:
+        body = ", ".join(repr(float(v)) for v in a)
+        return f"static const double {name}[{a.size}] = {{{body}}};\n"
+    rows = ",\n    ".join("{" + ", ".join(repr(float(v)) for v in r) + "}" for r in a)
+    return f"static const double {name}[{a.shape[0]}][{a.shape[1]}] = {{\n    {rows}}};\n"
+
+
+def tables():
+    """dop853_tables.h: the coefficients of scipy's DOP853, printed with round-trip precision."""
+    n = dop.N_STAGES
+    return ("/* Generated from scipy.integrate._ivp.dop853_coefficients. */\n"
+            f"#define DOP_STAGES {n}\n#define DOP_STAGES_EXTENDED {dop.N_STAGES_EXTENDED}\n"
+            f"#define DOP_POWER {dop.INTERPOLATOR_POWER}\n"
+            + _table("DOP_A", dop.A) + _table("DOP_B", dop.A[n, :n]) + _table("DOP_C", dop.C)
+            + _table("DOP_E3", dop.E3) + _table("DOP_E5", dop.E5) + _table("DOP_D", dop.D))
+
+
+def _rhs_function(sys_):
+    q = ca.SX.sym("q", sys_.quad.numel())
+    # Common subexpressions shared between the state and the integrand expressions.
+    return ca.Function("pvs_rhs", [sys_.t, ca.vertcat(sys_.x, q), sys_.p],
+                       ca.cse([sys_.ode, sys_.quad]), ["t", "x", "p"], ["x_dot", "q_dot"])
+
+
+def _sources(key):
+    sys_ = system(*key)
+    f = _rhs_function(sys_)
+    cg = ca.CodeGenerator("pvs_system.c", {"with_header": False})
+    cg.add(f)
+    defines = {"PVS_NX": sys_.n_state, "PVS_NQ": sys_.quad.numel(), "PVS_SZ_W": f.sz_w(),
+               "PVS_SZ_IW": f.sz_iw()}
+    return cg.dump(), tables(), _DRIVER.read_text(encoding="utf-8"), defines
+
+
+def _compile(folder, target, system_c, tables_h, driver_c, defines):
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        tmp = Path(tmp)
+        (tmp / "pvs_system.c").write_text(system_c, encoding="utf-8")
+        (tmp / "dop853_tables.h").write_text(tables_h, encoding="utf-8")
+        (tmp / "dop853.c").write_text(driver_c, encoding="utf-8")
+        cmd = [_compiler(), *FLAGS, *(f"-D{k}={v}" for k, v in defines.items()),
+               "-o", str(tmp / "lib.so"), str(tmp / "dop853.c"), str(tmp / "pvs_system.c"), "-lm"]
+        try:
+            run = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        except OSError as exc:
+            raise NativeError(f"C compiler {_compiler()!r} not found: {exc}") from None
+        if run.returncode != 0:
+            raise NativeError(f"compiling the C integrator failed ({' '.join(cmd)}):\n"
+                              f"{run.stderr.strip()}")
+        with atomic_path(target) as out:
+            shutil.copyfile(tmp / "lib.so", out)
+
+
+@functools.cache
+def library(key):
+    """The loaded shared library of closed-loop structure ``key`` (compiled if not cached)."""
+    system_c, tables_h, driver_c, defines = _sources(key)
+    digest = hashlib.sha256("\0".join([system_c, tables_h, driver_c, repr(sorted(
+        defines.items())), _compiler(), " ".join(FLAGS)]).encode()).hexdigest()[:20]
+    folder = cache_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    target = folder / f"closed_loop_{digest}.so"
+    if not target.exists():
+        _compile(folder, target, system_c, tables_h, driver_c, defines)
+        write_text(str(target.with_suffix(".c")), system_c)      # kept for a reader
+    lib = ctypes.CDLL(str(target))
+    fn = lib.pvs_integrate
+    dbl = ctypes.POINTER(ctypes.c_double)
+    fn.argtypes = [dbl, dbl, ctypes.c_int, dbl, ctypes.c_double, ctypes.c_double, ctypes.c_long,
+                   ctypes.c_int, dbl, ctypes.POINTER(ctypes.c_long), ctypes.POINTER(ctypes.c_int)]
+    fn.restype = ctypes.c_int
+    return fn, defines["PVS_NX"] + defines["PVS_NQ"]
+
+
+@functools.cache
+def available():
+    """Whether the C integrator can be built here (tried once per process)."""
+    try:
+        library(("proof", "ideal", "exact", "paper"))
+    except NativeError:
+        return False
+    return True
+
+
+def _ptr(a):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, stop_stiff=False):
+    """Integrate state and integrals (which start at 0) over the increasing grid ``t``.
+
+    Returns (rows, status, stats): ``rows`` has one row per grid point reached (state then
+    integrals), ``status`` 0 (done), -1 (non-finite values or step-size underflow), -2
+    (``max_steps`` reached) or, with ``stop_stiff``, -3 (the loop is stiff: Hairer's test, step
+    size limited by stability, where an explicit method wastes its steps); ``stats`` =
+    {nsteps, nfev, nreject}.
+    """
+    fn, n = library(key)
+    t = np.ascontiguousarray(t, dtype=float)
+    y0 = np.zeros(n)
+    y0[:len(x0)] = x0
+    p = np.ascontiguousarray(p, dtype=float)
+    out = np.empty((len(t), n))
+    stats = (ctypes.c_long * 3)()
+    status = ctypes.c_int(0)
+    k = fn(_ptr(y0), _ptr(p), len(t), _ptr(t), rtol, atol, max_steps, int(stop_stiff), _ptr(out),
+           stats, ctypes.byref(status))
+    return out[:k], status.value, dict(zip(("nsteps", "nfev", "nreject"), stats))
