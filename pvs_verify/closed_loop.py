@@ -25,8 +25,9 @@ PARAMETER_LAYOUT = (("camera", 2), ("xi_d", 2), ("gains", 8), ("Kc", 2), ("theta
                     ("compensation", 4), ("target", target_motion.N_PARAMETERS),
                     ("observer", 2), ("t0", 1))
 OUTPUT_NAMES = ("xi", "xi_tilde", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_used", "target",
-                "camera_xz", "mu_ref_dot")
-GEOMETRY_NAMES = ("xi", "xi_tilde", "camera_xz")
+                "camera_xz", "mu_ref_dot", "lambda_M")
+#: The signals the geometry checks and the inequality checker need (lambda_M: lambda_min(M)).
+GEOMETRY_NAMES = ("xi", "xi_tilde", "camera_xz", "lambda_M")
 #: Running integrals from 0 to t, integrated with the state (cvodes quadratures).
 INTEGRAL_NAMES = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde", "xi_tilde_sq", "w_sq", "v_w")
 
@@ -118,7 +119,9 @@ def system(variant="proof", dynamics="pioneer3dx", estimator="exact", camera_mod
         mu_r = fn.compensation(mu, mu_ref, mu_ref_dot, q["theta"], q["compensation"])   # (30)
         mu_dot = fn.dynamics(mu, mu_r, q["theta"])                                      # (29)
     ode = ca.vertcat(pose_dot, mu_dot, est_dot)
-    signals = [xi, xi - q["xi_d"], mu, mu_ref, mu_r, v_xi, v_T, v_used, target, cam_xz, mu_ref_dot]
+    lam = fn.lambda_min_M[variant](xi, q["xi_d"], q["gains"], q["camera"])
+    signals = [xi, xi - q["xi_d"], mu, mu_ref, mu_r, v_xi, v_T, v_used, target, cam_xz, mu_ref_dot,
+               lam]
     # Integrands of the passivity and L2 inequalities (Section 4), integrated as quadratures.
     feedforward = fn.feedforward(xi, q["camera"])                       # J^-1 J_T
     mu_tilde = mu - mu_ref                                              # (31)
@@ -132,8 +135,7 @@ def system(variant="proof", dynamics="pioneer3dx", estimator="exact", camera_mod
         estimator=estimator, camera_model=camera_model,
         rhs=ca.Function("closed_loop", [t, x, p], [ode], ["t", "x", "p"], ["x_dot"]),
         outputs=ca.Function("signals", [t, x, p], signals, ["t", "x", "p"], list(OUTPUT_NAMES)),
-        # What the geometry checks and the inequality checker need, without the rest.
-        geometry=ca.Function("geometry", [t, x, p], [xi, xi - q["xi_d"], cam_xz],
+        geometry=ca.Function("geometry", [t, x, p], [xi, xi - q["xi_d"], cam_xz, lam],
                              ["t", "x", "p"], list(GEOMETRY_NAMES)))
 
 

@@ -106,6 +106,16 @@ def functions():
         variant: ca.Function("gain_matrix", [xi, xi_d, gains], [ca.diag(to_casadi(K, env))],
                              ["xi", "xi_d", "gains"], ["K_diag"])
         for variant, K in K_sym.items()}
+    # lambda_min(M) of M = K^T J J^T K = A^T A, A = J^T K (Section 4.6), without cancellation:
+    # lambda_max from the trace, lambda_min = det(A)^2 / lambda_max.
+    ns.lambda_min_M = {}
+    for variant, K in ns.gain_matrix.items():
+        A = J.T @ ca.diag(K(xi, xi_d, gains))
+        M = A.T @ A
+        lam_max = (M[0, 0] + M[1, 1]) / 2 + ca.sqrt(((M[0, 0] - M[1, 1]) / 2) ** 2 + M[0, 1] ** 2)
+        ns.lambda_min_M[variant] = ca.Function(
+            "lambda_min_M", [xi, xi_d, gains, camera], [ca.det(A) ** 2 / lam_max],
+            ["xi", "xi_d", "gains", "camera"], ["lambda_M"])
     # v_xi: the proof's J^T K xi~ (21), (55), (56) exactly as printed, or the repaired form.
     outputs = {"proof": to_casadi(kinematic.passivity_output(), env),
                "printed": to_casadi(paper.v_56, env),

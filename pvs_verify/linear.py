@@ -1,5 +1,7 @@
 """Linear analysis of the kinematic loop about the goal xi = xi_d (perfect velocity tracking)."""
 
+import functools
+
 import casadi as ca
 import numpy as np
 
@@ -9,18 +11,24 @@ __all__ = ["feature_loop_eigenvalues", "feature_loop", "closed_loop_hinf_norm",
            "velocity_dynamics_passive"]
 
 
+@functools.cache
+def _loop_matrices(variant):
+    """casadi Function (xi_d, camera, gains, Kc) -> (A, B) of :func:`feature_loop`."""
+    fn = functions()
+    xi, xi_d, camera = ca.SX.sym("xi", 2), ca.SX.sym("xi_d", 2), ca.SX.sym("camera", 2)
+    gains, Kc = ca.SX.sym("gains", 8), ca.SX.sym("Kc", 2)
+    mu_ref, _ = fn.kinematic[variant](xi, xi_d, ca.DM.zeros(2), camera, gains, Kc)
+    J, _ = fn.image_jacobian(xi, camera)
+    A = ca.substitute(ca.jacobian(J @ mu_ref, xi), xi, xi_d)
+    B = ca.substitute(J, xi, xi_d)
+    return ca.Function("feature_loop", [xi_d, camera, gains, Kc], [A, B])
+
+
 def feature_loop(s):
     """(A, B) of xi_dot = J (mu_ref(xi) + w) linearised at xi = xi_d (static target): the
     kinematic loop with the disturbance w of Section 4.6 entering at the velocity input."""
-    fn = functions()
-    xi = ca.SX.sym("xi", 2)
     c = s.controller
-    camera = [s.camera.f, s.camera.D]
-    gains = gain_vector(c)
-    mu_ref, _ = fn.kinematic[c.variant](xi, c.xi_d, ca.DM.zeros(2), camera, gains, c.Kc)
-    J, _ = fn.image_jacobian(xi, camera)
-    A = ca.Function("A", [xi], [ca.jacobian(J @ mu_ref, xi)])(c.xi_d)
-    B = fn.image_jacobian(c.xi_d, camera)[0]
+    A, B = _loop_matrices(c.variant)(c.xi_d, [s.camera.f, s.camera.D], gain_vector(c), c.Kc)
     return np.asarray(A), np.asarray(B)
 
 
@@ -35,10 +43,15 @@ def closed_loop_hinf_norm(s):
 def velocity_dynamics_passive(s):
     """python-control's passivity test of (29) linearised at mu = 0, from mu_r to mu:
     mu_dot = H^-1 (mu_r - F(0) mu) (C(0) = 0)."""
+    return _passive(s.robot.parameters)
+
+
+@functools.cache
+def _passive(parameters):
     import control
     from derivations.dynamics import PIONEER_PARAMETERS
 
-    th = PIONEER_PARAMETERS[s.robot.parameters]
+    th = PIONEER_PARAMETERS[parameters]
     H_inv = np.diag([1 / th[0], 1 / th[1]])
     F0 = np.diag([th[3], th[5]])
     return bool(control.ispassive(control.ss(-H_inv @ F0, H_inv, np.eye(2), np.zeros((2, 2)))))

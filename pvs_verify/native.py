@@ -24,7 +24,7 @@ from scipy.integrate._ivp import dop853_coefficients as dop
 from .atomic import atomic_path, write_text
 from .closed_loop import system
 
-__all__ = ["available", "integrate", "library", "NativeError", "MAX_STEPS"]
+__all__ = ["available", "integrate", "geometry", "library", "NativeError", "MAX_STEPS"]
 
 #: Steps after which a run stops with status -2 (a stiff loop needs many explicit steps).
 MAX_STEPS = 2_000_000
@@ -72,14 +72,41 @@ def _rhs_function(sys_):
                        ca.cse([sys_.ode, sys_.quad]), ["t", "x", "p"], ["x_dot", "q_dot"])
 
 
+_ROWS = """
+/* The geometry signals at every row of an integrated trajectory (rows of `stride` values). */
+CASADI_SYMBOL_EXPORT void pvs_geometry_rows(int n, const casadi_real *t, const casadi_real *rows,
+                                            int stride, const casadi_real *p, casadi_real *out) {
+  casadi_real w[%(sz_w)d + 1];
+  casadi_int iw[%(sz_iw)d + 1];
+  int k;
+  for (k = 0; k < n; ++k) {
+    const casadi_real *arg[3];
+    casadi_real *res[%(n_out)d];
+    casadi_real *o = out + (long)k * %(width)d;
+    arg[0] = t + k; arg[1] = rows + (long)k * stride; arg[2] = p;
+    %(res)s
+    pvs_geometry(arg, res, iw, w, 0);
+  }
+}
+"""
+
+
 def _sources(key):
     sys_ = system(*key)
     f = _rhs_function(sys_)
+    g = sys_.geometry
+    g = ca.Function("pvs_geometry", g.sx_in(), ca.cse(g.call(g.sx_in())), g.name_in(),
+                    g.name_out())
     cg = ca.CodeGenerator("pvs_system.c", {"with_header": False})
     cg.add(f)
+    cg.add(g)
+    offsets = np.cumsum([0] + [g.numel_out(i) for i in range(g.n_out())])
+    rows = _ROWS % {"sz_w": g.sz_w(), "sz_iw": g.sz_iw(), "n_out": g.n_out(),
+                    "width": offsets[-1],
+                    "res": " ".join(f"res[{i}] = o + {o};" for i, o in enumerate(offsets[:-1]))}
     defines = {"PVS_NX": sys_.n_state, "PVS_NQ": sys_.quad.numel(), "PVS_SZ_W": f.sz_w(),
                "PVS_SZ_IW": f.sz_iw()}
-    return cg.dump(), tables(), _DRIVER.read_text(encoding="utf-8"), defines
+    return cg.dump() + rows, tables(), _DRIVER.read_text(encoding="utf-8"), defines
 
 
 def _compile(folder, target, system_c, tables_h, driver_c, defines):
@@ -119,7 +146,10 @@ def library(key):
     fn.argtypes = [dbl, dbl, ctypes.c_int, dbl, ctypes.c_double, ctypes.c_double, ctypes.c_long,
                    ctypes.c_int, dbl, ctypes.POINTER(ctypes.c_long), ctypes.POINTER(ctypes.c_int)]
     fn.restype = ctypes.c_int
-    return fn, defines["PVS_NX"] + defines["PVS_NQ"]
+    rows = lib.pvs_geometry_rows
+    rows.argtypes = [ctypes.c_int, dbl, dbl, ctypes.c_int, dbl, dbl]
+    rows.restype = None
+    return fn, rows, defines["PVS_NX"] + defines["PVS_NQ"]
 
 
 @functools.cache
@@ -145,7 +175,7 @@ def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, stop_stiff=False):
     size limited by stability, where an explicit method wastes its steps); ``stats`` =
     {nsteps, nfev, nreject}.
     """
-    fn, n = library(key)
+    fn, _, n = library(key)
     t = np.ascontiguousarray(t, dtype=float)
     y0 = np.zeros(n)
     y0[:len(x0)] = x0
@@ -156,3 +186,18 @@ def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, stop_stiff=False):
     k = fn(_ptr(y0), _ptr(p), len(t), _ptr(t), rtol, atol, max_steps, int(stop_stiff), _ptr(out),
            stats, ctypes.byref(status))
     return out[:k], status.value, dict(zip(("nsteps", "nfev", "nreject"), stats))
+
+
+def geometry(key, t, rows, p):
+    """``closed_loop.system(*key).geometry`` at every row of ``integrate``'s output, in C:
+    {name: array (rows, size)} for the names of ``closed_loop.GEOMETRY_NAMES``."""
+    _, fn, n = library(key)
+    g = system(*key).geometry
+    sizes = [g.numel_out(i) for i in range(g.n_out())]
+    rows = np.ascontiguousarray(rows, dtype=float)
+    t = np.ascontiguousarray(t, dtype=float)
+    out = np.empty((len(rows), sum(sizes)))
+    fn(len(rows), _ptr(t), _ptr(rows), rows.shape[1], _ptr(np.ascontiguousarray(p, dtype=float)),
+       _ptr(out))
+    split = np.cumsum([0] + sizes)
+    return {name: out[:, a:b] for name, a, b in zip(g.name_out(), split[:-1], split[1:])}

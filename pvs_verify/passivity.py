@@ -66,6 +66,11 @@ def _gains(s):
     return gain_vector(s.controller)
 
 
+@functools.cache
+def _legendre(n):
+    return np.polynomial.legendre.leggauss(n)
+
+
 def storage_at_start(s, xi_tilde0):
     """V(0) = int_0^1 r xi~0^T K(xi_d + r xi~0) xi~0 dr (19) on the straight segment.
 
@@ -94,7 +99,7 @@ def storage_at_start(s, xi_tilde0):
         return r * (k.T @ (e0 * e0))
 
     def gauss(n):
-        x, w = np.polynomial.legendre.leggauss(n)
+        x, w = _legendre(n)
         total = 0.0
         for a, b in zip(breaks[:-1], breaks[1:]):
             total += (b - a) / 2 * float(w @ integrand((b - a) / 2 * x + (a + b) / 2))
@@ -110,30 +115,10 @@ def storage_at_start(s, xi_tilde0):
     return value, err
 
 
-@functools.cache
-def _lambda_function(variant):
-    """lambda_min(M) of M = K^T J J^T K = A^T A, A = J^T K, without cancellation:
-    lambda_max from the trace, lambda_min = det(A)^2 / lambda_max."""
-    fn = functions()
-    xi, xi_d, gains, camera = (ca.SX.sym(n, k) for n, k in
-                               (("xi", 2), ("xi_d", 2), ("gains", 8), ("camera", 2)))
-    K = ca.diag(fn.gain_matrix[variant](xi, xi_d, gains))
-    J = fn.image_jacobian(xi, camera)[0]
-    A = J.T @ K
-    M = A.T @ A
-    half_trace = (M[0, 0] + M[1, 1]) / 2
-    lam_max = half_trace + ca.sqrt(((M[0, 0] - M[1, 1]) / 2) ** 2 + M[0, 1] ** 2)
-    return ca.Function("lambda_min_M", [xi, xi_d, gains, camera], [ca.det(A) ** 2 / lam_max])
-
-
 def lambda_min_M(result):
-    """lambda_min(M(t)), M = K^T J J^T K, on the output grid."""
-    s = result.scenario
-    xi = np.asarray(result.signals["xi"], dtype=float)
-    f = mapped(_lambda_function(s.controller.variant), len(xi), (1, 2, 3))
-    out = f(xi.T, np.asarray(s.controller.xi_d, dtype=float), _gains(s),
-            [s.camera.f, s.camera.D])
-    return np.asarray(out).ravel()
+    """lambda_min(M(t)), M = K^T J J^T K, on the output grid (``functions().lambda_min_M``,
+    evaluated with the run's signals)."""
+    return np.asarray(result.signals["lambda_M"], dtype=float).ravel()
 
 
 def inequality_sides(result, V0, eps):

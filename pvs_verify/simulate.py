@@ -134,7 +134,10 @@ def simulate_continuous(s, full=True):
     if method == "cvodes":
         t, X, Q, status = _cvodes(s, key, sys_, t_all, x0, p)
     extra["integrator"] = method
-    signals = _signals(sys_, t, X, p, full)
+    if method == "dop853" and not full:
+        signals = native.geometry(key, t, rows[:len(t)], p)
+    else:
+        signals = _signals(sys_, t, X, p, full)
     first, code = _geometry_status(s, signals["camera_xz"], signals["xi"])
     if first is not None:
         status = code

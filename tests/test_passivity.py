@@ -9,6 +9,7 @@ import pytest
 from derivations import kinematic, paper
 from pvs_verify.closed_loop import INTEGRAL_NAMES
 from pvs_verify.experiments import experiment
+from pvs_verify.functions import functions, gain_vector
 from pvs_verify.passivity import (NUMERIC_IDS, _margins, _verdict, check_scenario,
                                   storage_at_start)
 
@@ -41,7 +42,14 @@ def fake_result(integrals, n=5, success=True):
     return types.SimpleNamespace(
         scenario=s, t=np.linspace(0, 4, n), status=0 if success else 1, success=success,
         message="reached the end of the simulation" if success else "target left the field of view",
-        signals={"xi": xi}, extra={"integrals": integrals})
+        signals={"xi": xi, "lambda_M": lambda_at(s, xi)}, extra={"integrals": integrals})
+
+
+def lambda_at(s, xi):
+    """lambda_min(M) at the feature rows ``xi``, as the simulator's signals carry it."""
+    fn = functions().lambda_min_M[s.controller.variant]
+    return np.array([float(fn(x, s.controller.xi_d, gain_vector(s.controller),
+                              [s.camera.f, s.camera.D])) for x in xi])
 
 
 def curves_for(values):
