@@ -1,11 +1,16 @@
 """Benchmark: sweep throughput (scenarios of 40 s simulated time, every numeric claim checked).
 
-Ours: ``run_sweep`` on all local cores (each scenario = 3 settings x 2 tolerances = 6 cvodes
-runs with the quadratures, plus V(0) and lambda_min(M)). Baseline, measured in the same run: the
-plain scipy ``solve_ivp`` (RK45) + numpy closed loop of ``pvs_verify.reference`` for the same
-6 runs per scenario, without any integral (so the baseline does less work).
+Ours: ``run_sweep`` on all local cores (each scenario = 3 settings x 2 tolerances = 6 runs of
+the compiled DOP853 with the 7 integrals, plus V(0), lambda_min(M), the H-infinity norm and the
+verdicts), at the default tolerances (rtol 1e-9 and the 100x tighter rerun at 1e-11). The fixed
+cost is building the Functions once (``prepare``, timed) plus starting the workers; two sweeps
+of n and 2n scenarios in the prepared process separate the worker start from the steady rate.
+The 10,000-scenario time is fixed cost + 10,000 / rate.
+Baseline, measured in the same run: the plain scipy ``solve_ivp`` (RK45) + numpy closed loop of
+``pvs_verify.reference`` for the same 6 runs per scenario, without any integral (so the baseline
+does less work), on one core.
 
-    .venv/bin/python benchmarks/bench_sweep.py [--n 20]
+    .venv/bin/python benchmarks/bench_sweep.py [--n 200]
 """
 
 import argparse
@@ -16,19 +21,27 @@ import numpy as np
 
 from pvs_verify.reference import numpy_rhs, solve_reference
 from pvs_verify.scenario import Scenario
-from pvs_verify.sweep import random_scenario, run_sweep
+from pvs_verify.sweep import prepare, random_scenario, run_sweep
 
 GOAL = (10_000, 60.0)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--n", type=int, default=20)
+    ap.add_argument("--n", type=int, default=200)
     args = ap.parse_args()
     base = Scenario()
     start = time.perf_counter()
+    prepare(base)                                      # what every sweep does first, once
+    build = time.perf_counter() - start
+    start = time.perf_counter()
     run_sweep(args.n, 0, base, progress=None)
-    ours = time.perf_counter() - start
+    first = time.perf_counter() - start
+    start = time.perf_counter()
+    run_sweep(2 * args.n, 1, base, progress=None)
+    second = time.perf_counter() - start
+    rate = args.n / max(second - first, 1e-9)          # the fixed cost cancels in the difference
+    fixed = build + max(first - args.n / rate, 0.0)
 
     numpy_rhs("proof")
     start = time.perf_counter()
@@ -42,11 +55,13 @@ def main():
     baseline = (time.perf_counter() - start) / m
 
     cores = os.cpu_count()
-    rate = args.n / ours
-    print(f"sweep of {args.n} scenarios, {base.duration:g} s simulated each, {cores} cores")
-    print(f"  ours      {ours:8.2f} s   {rate:7.2f} scenarios/s   "
-          f"-> 10,000 scenarios in {GOAL[0] / rate:8.0f} s (goal {GOAL[1]:g} s)")
-    print(f"  baseline  {baseline:8.2f} s per scenario on 1 core   {1 / baseline:7.2f} scenarios/s"
+    projected = fixed + GOAL[0] / rate
+    print(f"sweep, {base.duration:g} s simulated per scenario, every numeric claim, {cores} cores")
+    print(f"  ours      {args.n} scenarios in {first:.2f} s, {2 * args.n} in {second:.2f} s   "
+          f"steady {rate:7.2f} scenarios/s, fixed cost {fixed:.2f} s (build {build:.2f} s)")
+    print(f"            -> 10,000 scenarios in {projected:8.0f} s (goal {GOAL[1]:g} s: "
+          f"{'met' if projected <= GOAL[1] else 'NOT met'})")
+    print(f"  baseline  {baseline:8.3f} s per scenario on 1 core   {1 / baseline:7.2f} scenarios/s"
           f"   ratio (ours on {cores} cores / baseline on 1) {rate * baseline:5.1f}x")
 
 

@@ -247,6 +247,9 @@ def format_summary(info):
              f"{info['max_omega']:.4g} rad/s",
              "loop at the goal     eigenvalues of d(xi_dot)/d(xi) = "
              + ", ".join(f"{x:.4g}" for x in info["goal_eigenvalues_per_s"]) + " 1/s",
+             f"integrator           {info['integrator']}"
+             + (f" ({info['integrator_note']})" if info["integrator_note"] else "")
+             + f", rtol {info['rtol']:g}, atol {info['atol']:g}",
              f"wall time            {info['wall_time_s']:.2f} s"]
     if "plots" in info:
         lines.append("plots                " + "\n                     ".join(info["plots"]))

@@ -334,6 +334,10 @@ def summary(result, tolerance=5.0):
         "final_error": [float(x) for x in result.signals["xi_tilde"][-1]],
         "final_d": float(d[-1]), "final_phi_deg": float(np.degrees(phi[-1])),
         "convergence_time": None if math.isnan(conv) else conv, "tolerance_px": tolerance,
+        # continuous: the method that ran and why (auto's switch); sampled: cvodes per frame
+        "integrator": result.extra.get("integrator", "cvodes per camera period"),
+        "integrator_note": result.extra.get("note"), "rtol": s.simulation.rtol,
+        "atol": s.simulation.atol,
         "max_v": float(np.abs(result.signals["mu"][:, 0]).max()),
         "max_omega": float(np.abs(result.signals["mu"][:, 1]).max()),
         "goal_eigenvalues_per_s": sorted(float(np.real(x)) for x in feature_loop_eigenvalues(s)),

@@ -18,7 +18,7 @@ from .passivity import NUMERIC_IDS, check_scenario
 from .scenario import Scenario, ScenarioError, to_toml, validate_initial_geometry
 from .verdict import STATUSES
 
-__all__ = ["random_scenario", "run_sweep", "SweepResult", "search", "SEARCH_SPACE"]
+__all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "search", "SEARCH_SPACE"]
 
 #: Ranges of the random scenarios (robot at the origin, heading along x).
 SPACE = {"distance": (0.8, 2.5), "bearing": (-0.3, 0.3), "speed": (0.0, 0.15),
@@ -85,6 +85,15 @@ def _progress(done, total, stream=sys.stderr):
         stream.flush()
 
 
+def prepare(base):
+    """Check ``base`` once in this process: builds the closed loops, their compiled integrators
+    and every cached Function and import the checker uses, so that forked workers start ready."""
+    try:
+        check_scenario(base)
+    except (RuntimeError, ValueError):
+        pass                              # the sweep reports its own scenarios' errors
+
+
 def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out_dir=None,
               progress=_progress):
     """Check ``n`` random scenarios; count statuses per id and keep the worst margins."""
@@ -100,8 +109,11 @@ def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out
             progress(n, n)
     elif (workers or os.cpu_count() or 1) > 1 and n > 1:
         results = []
-        with ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
-            for i, r in enumerate(pool.map(_check_one, tasks)):
+        workers = workers or os.cpu_count()
+        prepare(base)                        # forked workers inherit what is built here
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            chunk = max(1, min(16, n // (8 * workers)))
+            for i, r in enumerate(pool.map(_check_one, tasks, chunksize=chunk)):
                 results.append(r)
                 if progress:
                     progress(i + 1, n)
