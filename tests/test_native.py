@@ -149,3 +149,19 @@ def test_without_a_compiler_auto_uses_cvodes_and_dop853_says_why(tmp_path, monke
 def test_integrator_key_is_validated():
     with pytest.raises(ScenarioError, match="simulation.integrator"):
         from_dict({"simulation": {"integrator": "euler"}})
+
+
+def test_error_bounds_cover_the_error_against_a_much_tighter_run():
+    """The checker's bound (shift of the margin under a 100x tighter rerun) covers the actual
+    error of the reported margin, measured against the same checks run 100x tighter again."""
+    from pvs_verify.passivity import check_scenario
+
+    ids = ["ineq.22", "ineq.26", "conv.error", "l2.gain"]
+    s = experiment(2).with_(duration=20.0)
+    reported = {v.id: v for v in check_scenario(s, ids)}
+    tighter = {v.id: v for v in check_scenario(
+        s.with_(simulation={"rtol": s.simulation.rtol / 100, "atol": s.simulation.atol / 100}),
+        ids)}
+    for claim_id in ids:
+        v = reported[claim_id]
+        assert abs(v.margin - tighter[claim_id].margin) <= v.error_bound, claim_id
