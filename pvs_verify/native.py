@@ -12,6 +12,7 @@ import ctypes
 import functools
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -128,12 +129,23 @@ def _compile(folder, target, system_c, tables_h, driver_c, defines):
             shutil.copyfile(tmp / "lib.so", out)
 
 
+def _cpu():
+    """The processor the library is built for (-march=native): part of the cache key, so that a
+    cache folder shared between machines never loads code built for another CPU."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            model = next((line for line in fh if line.startswith("model name")), "")
+    except OSError:
+        model = ""
+    return f"{platform.machine()} {platform.processor()} {model.strip()}"
+
+
 @functools.cache
 def library(key):
     """The loaded shared library of closed-loop structure ``key`` (compiled if not cached)."""
     system_c, tables_h, driver_c, defines = _sources(key)
     digest = hashlib.sha256("\0".join([system_c, tables_h, driver_c, repr(sorted(
-        defines.items())), _compiler(), " ".join(FLAGS)]).encode()).hexdigest()[:20]
+        defines.items())), _compiler(), " ".join(FLAGS), _cpu()]).encode()).hexdigest()[:20]
     folder = cache_dir()
     folder.mkdir(parents=True, exist_ok=True)
     target = folder / f"closed_loop_{digest}.so"
