@@ -28,7 +28,8 @@ OUTPUT_NAMES = ("xi", "xi_tilde", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_us
                 "camera_xz", "mu_ref_dot", "lambda_M")
 #: The signals the geometry checks and the inequality checker need (lambda_M: lambda_min(M)).
 GEOMETRY_NAMES = ("xi", "xi_tilde", "camera_xz", "lambda_M")
-#: Running integrals from 0 to t, integrated with the state (cvodes quadratures).
+#: Running integrals from 0 to t, integrated with the state (extra states of the compiled DOP853,
+#: or cvodes quadratures).
 INTEGRAL_NAMES = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde", "xi_tilde_sq", "w_sq", "v_w")
 
 

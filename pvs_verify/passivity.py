@@ -1,7 +1,7 @@
 """Testing the paper's inequalities along simulated trajectories (numeric verdicts).
 
-Every integral is a cvodes quadrature integrated with the state (``closed_loop.INTEGRAL_NAMES``),
-evaluated at every time T of the output grid. V(0) is the line integral (19) along the straight
+Every integral (``closed_loop.INTEGRAL_NAMES``) is integrated with the state by the same
+integrator, and evaluated at every time T of the output grid. V(0) is the line integral (19) along the straight
 segment from 0 to xi_tilde(0) (the integral is path dependent for K of (55), see
 ``kinematic.storage``, so the path is part of the statement). The error bound of a margin is the
 largest change of the margin curve when the run is repeated at 100x tighter tolerances, plus the
