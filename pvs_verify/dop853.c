@@ -27,6 +27,20 @@ static void rhs(double t, const double *y, const double *p, double *dy, long *nf
     ++*nfev;
 }
 
+/* Stages from..to-1 of the tableau: K[s] = f(t + c_s h, y + h sum_j a_sj K[j]); tmp keeps the
+ * argument of the last one (the stiffness test uses it). */
+static void stages(int from, int to, double t, double h, const double *y, const double *p,
+                   double K[][N], double *tmp, long *nfev) {
+    for (int s = from; s < to; ++s) {
+        for (int i = 0; i < N; ++i) {
+            double dy = 0.0;
+            for (int j = 0; j < s; ++j) dy += K[j][i] * DOP_A[s][j];
+            tmp[i] = y[i] + h * dy;
+        }
+        rhs(t + DOP_C[s] * h, tmp, p, K[s], nfev);
+    }
+}
+
 static double rms(const double *v) {
     double s = 0.0;
     for (int i = 0; i < N; ++i) s += v[i] * v[i];
@@ -91,14 +105,7 @@ int pvs_integrate(const double *x0, const double *p, int n_out, const double *t_
             double t_new = t + h;
             if (t_new > t_end) { t_new = t_end; h = t_new - t; h_abs = fabs(h); }
             memcpy(K[0], f, sizeof f);
-            for (int s = 1; s < DOP_STAGES; ++s) {
-                for (int i = 0; i < N; ++i) {
-                    double dy = 0.0;
-                    for (int j = 0; j < s; ++j) dy += K[j][i] * DOP_A[s][j];
-                    tmp[i] = y[i] + h * dy;
-                }
-                rhs(t + DOP_C[s] * h, tmp, p, K[s], &nfev);
-            }
+            stages(1, DOP_STAGES, t, h, y, p, K, tmp, &nfev);
             for (int i = 0; i < N; ++i) {
                 double dy = 0.0;
                 for (int j = 0; j < DOP_STAGES; ++j) dy += K[j][i] * DOP_B[j];
@@ -155,14 +162,7 @@ int pvs_integrate(const double *x0, const double *p, int n_out, const double *t_
         double t_new = t + h;
         if (k < n_out && t_out[k] <= t_new) {
             /* Dense output on [t, t_new]: three extra stages, then the interpolant. */
-            for (int s = DOP_STAGES + 1; s < DOP_STAGES_EXTENDED; ++s) {
-                for (int i = 0; i < N; ++i) {
-                    double dy = 0.0;
-                    for (int j = 0; j < s; ++j) dy += K[j][i] * DOP_A[s][j];
-                    tmp[i] = y[i] + h * dy;
-                }
-                rhs(t + DOP_C[s] * h, tmp, p, K[s], &nfev);
-            }
+            stages(DOP_STAGES + 1, DOP_STAGES_EXTENDED, t, h, y, p, K, tmp, &nfev);
             for (int i = 0; i < N; ++i) {
                 double dy = y_new[i] - y[i];
                 F[0][i] = dy;
