@@ -1,11 +1,17 @@
 """The closed loop integrated in compiled C: casadi generates the right-hand side (state and
-integrals) of ``closed_loop.system``, ``dop853.c`` integrates it with scipy's DOP853 algorithm
-(explicit Runge-Kutta 8(5,3), error-controlled, 7th-order dense output on the output grid).
+integrals) of ``closed_loop.system``, and a compiled driver integrates it on the output grid:
 
-One shared library per closed-loop structure, compiled with the C compiler (``$CC``, else
-``cc``) on first use and kept in a cache folder (``$PVS_VERIFY_CACHE``, else
-``~/.cache/pvs-verify``) under the hash of its source, so sweep workers and later runs load it
-without compiling. :func:`available` says whether a compiler works on this machine.
+- ``dop853`` (``dop853.c``): scipy's DOP853 algorithm (explicit Runge-Kutta 8(5,3),
+  error-controlled, 7th-order dense output), in C;
+- ``lsoda`` (``lsoda_driver.cpp`` around the C++ port of ODEPACK's LSODA in ``lsoda/``):
+  variable-order Adams, switching to BDF where the loop is stiff; Nordsieck interpolation at
+  the grid points. C++.
+
+One shared library per closed-loop structure and method, compiled on first use (``$CC``, else
+``cc``, for dop853; ``$CXX``, else ``c++``, for lsoda) and kept in a cache folder
+(``$PVS_VERIFY_CACHE``, else ``~/.cache/pvs-verify``) under the hash of its sources, flags and
+processor, so sweep workers and later runs load it without compiling. :func:`available` says
+whether a method's compiler works on this machine.
 """
 
 import ctypes
@@ -25,19 +31,31 @@ from scipy.integrate._ivp import dop853_coefficients as dop
 from .atomic import atomic_path, write_text
 from .closed_loop import system
 
-__all__ = ["available", "integrate", "geometry", "library", "NativeError", "MAX_STEPS"]
+__all__ = ["available", "integrate", "geometry", "library", "NativeError", "MAX_STEPS",
+           "METHODS"]
 
 #: Steps after which a run stops with status -2 (a stiff loop needs many explicit steps).
 MAX_STEPS = 2_000_000
-FLAGS = ("-O3", "-march=native", "-shared", "-fPIC", "-std=c99")
-_DRIVER = Path(__file__).with_name("dop853.c")
+METHODS = ("dop853", "lsoda")
+_HERE = Path(__file__).parent
+_OPT = ("-O3", "-march=native", "-shared", "-fPIC")
+# No -std for lsoda: it would apply to the generated C file too (the compilers' defaults,
+# C++14 or newer and C17, are what the port and the generated code need).
+FLAGS = {"dop853": (*_OPT, "-std=c99"), "lsoda": _OPT}
+#: Source files of each driver (relative to the package), copied next to the generated system.
+_DRIVERS = {"dop853": ("dop853.c",), "lsoda": ("lsoda_driver.cpp", "lsoda_port.h", "lsoda/LSODA.h")}
+#: The LSODA port does not depend on the system: compiled once into an object file.
+_PORT = ("lsoda_port.cpp", "lsoda_port.h", "lsoda/LSODA.cpp", "lsoda/LSODA.h", "lsoda/helper.h")
+_STATS = {"dop853": ("nsteps", "nfev", "nreject"), "lsoda": ("nsteps", "nfev", "njev", "method")}
 
 
 class NativeError(RuntimeError):
-    """The C integrator could not be built (no compiler, or the compiler failed)."""
+    """The compiled integrator could not be built (no compiler, or the compiler failed)."""
 
 
-def _compiler():
+def _compiler(method):
+    if method == "lsoda":
+        return os.environ.get("CXX") or "c++"
     return os.environ.get("CC") or "cc"
 
 
@@ -92,7 +110,8 @@ CASADI_SYMBOL_EXPORT void pvs_geometry_rows(int n, const casadi_real *t, const c
 """
 
 
-def _sources(key):
+def _sources(key, method):
+    """{file name: text} of the library of ``key`` and ``method``, and its macros."""
     sys_ = system(*key)
     f = _rhs_function(sys_)
     g = sys_.geometry
@@ -107,26 +126,56 @@ def _sources(key):
                     "res": " ".join(f"res[{i}] = o + {o};" for i, o in enumerate(offsets[:-1]))}
     defines = {"PVS_NX": sys_.n_state, "PVS_NQ": sys_.quad.numel(), "PVS_SZ_W": f.sz_w(),
                "PVS_SZ_IW": f.sz_iw()}
-    return cg.dump() + rows, tables(), _DRIVER.read_text(encoding="utf-8"), defines
+    files = {"pvs_system.c": cg.dump() + rows}
+    files.update(_read(_DRIVERS[method]))
+    if method == "dop853":
+        files["dop853_tables.h"] = tables()
+    return files, defines
 
 
-def _compile(folder, target, system_c, tables_h, driver_c, defines):
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
-        tmp = Path(tmp)
-        (tmp / "pvs_system.c").write_text(system_c, encoding="utf-8")
-        (tmp / "dop853_tables.h").write_text(tables_h, encoding="utf-8")
-        (tmp / "dop853.c").write_text(driver_c, encoding="utf-8")
-        cmd = [_compiler(), *FLAGS, *(f"-D{k}={v}" for k, v in defines.items()),
-               "-o", str(tmp / "lib.so"), str(tmp / "dop853.c"), str(tmp / "pvs_system.c"), "-lm"]
+def _read(names):
+    return {name: (_HERE / name).read_text(encoding="utf-8") for name in names}
+
+
+def _compile(target, compiler, files, args):
+    """Write ``files`` to a temporary folder beside ``target``, run ``compiler *args`` there
+    (``{tmp}`` in an argument is that folder) and move its output ``out`` to ``target``."""
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        for name, text in files.items():
+            (Path(tmp) / name).parent.mkdir(parents=True, exist_ok=True)
+            (Path(tmp) / name).write_text(text, encoding="utf-8")
+        cmd = [compiler, *(a.format(tmp=tmp) for a in args)]
         try:
             run = subprocess.run(cmd, capture_output=True, text=True, check=False)
         except OSError as exc:
-            raise NativeError(f"C compiler {_compiler()!r} not found: {exc}") from None
+            raise NativeError(f"compiler {compiler!r} not found: {exc}") from None
         if run.returncode != 0:
-            raise NativeError(f"compiling the C integrator failed ({' '.join(cmd)}):\n"
-                              f"{run.stderr.strip()}")
+            raise NativeError(f"compiling failed ({' '.join(cmd)}):\n{run.stderr.strip()}")
         with atomic_path(target) as out:
-            shutil.copyfile(tmp / "lib.so", out)
+            shutil.copyfile(Path(tmp) / "out", out)
+
+
+def _digest(*parts):
+    return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:20]
+
+
+def _folder():
+    folder = cache_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+@functools.cache
+def _port_object():
+    """The LSODA port compiled to an object file (once per machine and compiler)."""
+    files = _read(_PORT)
+    flags = ("-O3", "-march=native", "-fPIC", "-c")
+    digest = _digest(*files, *files.values(), _compiler("lsoda"), *flags, _cpu())
+    target = _folder() / f"lsoda_port_{digest}.o"
+    if not target.exists():
+        _compile(target, _compiler("lsoda"), files, (*flags, "-o", "{tmp}/out",
+                                                     "{tmp}/lsoda_port.cpp"))
+    return target
 
 
 def _cpu():
@@ -141,22 +190,34 @@ def _cpu():
 
 
 @functools.cache
-def library(key):
-    """The loaded shared library of closed-loop structure ``key`` (compiled if not cached)."""
-    system_c, tables_h, driver_c, defines = _sources(key)
-    digest = hashlib.sha256("\0".join([system_c, tables_h, driver_c, repr(sorted(
-        defines.items())), _compiler(), " ".join(FLAGS), _cpu()]).encode()).hexdigest()[:20]
-    folder = cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
-    target = folder / f"closed_loop_{digest}.so"
+def library(key, method="dop853"):
+    """The loaded shared library of closed-loop structure ``key`` integrated by ``method``
+    (compiled if not cached)."""
+    if method not in METHODS:
+        raise ValueError(f"unknown compiled method {method!r}; expected one of {METHODS}")
+    files, defines = _sources(key, method)
+    port = (str(_port_object()),) if method == "lsoda" else ()
+    digest = _digest(*files, *files.values(), *port, repr(sorted(defines.items())),
+                     _compiler(method), *FLAGS[method], _cpu())
+    target = _folder() / f"closed_loop_{method}_{digest}.so"
     if not target.exists():
-        _compile(folder, target, system_c, tables_h, driver_c, defines)
-        write_text(str(target.with_suffix(".c")), system_c)      # kept for a reader
+        # The generated system is C whichever language the driver is in.
+        _compile(target, _compiler(method), files, (
+            *FLAGS[method], *(f"-D{k}={v}" for k, v in defines.items()), "-o", "{tmp}/out",
+            f"{{tmp}}/{_DRIVERS[method][0]}", *port, "-x", "c", "{tmp}/pvs_system.c", "-lm"))
+        write_text(str(target.with_suffix(".c")), files["pvs_system.c"])   # kept for a reader
     lib = ctypes.CDLL(str(target))
-    fn = lib.pvs_integrate
     dbl = ctypes.POINTER(ctypes.c_double)
-    fn.argtypes = [dbl, dbl, ctypes.c_int, dbl, ctypes.c_double, ctypes.c_double, ctypes.c_long,
-                   ctypes.c_int, dbl, ctypes.POINTER(ctypes.c_long), ctypes.POINTER(ctypes.c_int)]
+    if method == "dop853":
+        fn = lib.pvs_integrate
+        fn.argtypes = [dbl, dbl, ctypes.c_int, dbl, ctypes.c_double, ctypes.c_double,
+                       ctypes.c_long, ctypes.c_int, dbl, ctypes.POINTER(ctypes.c_long),
+                       ctypes.POINTER(ctypes.c_int)]
+    else:
+        fn = lib.pvs_integrate_lsoda
+        fn.argtypes = [dbl, dbl, ctypes.c_int, dbl, ctypes.c_double, ctypes.c_double,
+                       ctypes.c_long, dbl, ctypes.POINTER(ctypes.c_long),
+                       ctypes.POINTER(ctypes.c_int)]
     fn.restype = ctypes.c_int
     rows = lib.pvs_geometry_rows
     rows.argtypes = [ctypes.c_int, dbl, dbl, ctypes.c_int, dbl, dbl]
@@ -165,10 +226,10 @@ def library(key):
 
 
 @functools.cache
-def available():
-    """Whether the C integrator can be built here (tried once per process)."""
+def available(method="dop853"):
+    """Whether ``method``'s compiled integrator can be built here (tried once per process)."""
     try:
-        library(("proof", "ideal", "exact", "paper"))
+        library(("proof", "ideal", "exact", "paper"), method)
     except NativeError:
         return False
     return True
@@ -178,32 +239,40 @@ def _ptr(a):
     return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
 
-def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, stop_stiff=False):
+def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, stop_stiff=False,
+              method="dop853"):
     """Integrate state and integrals (which start at 0) over the increasing grid ``t``.
 
     Returns (rows, status, stats): ``rows`` has one row per grid point reached (state then
-    integrals), ``status`` 0 (done), -1 (non-finite values or step-size underflow), -2
-    (``max_steps`` reached) or, with ``stop_stiff``, -3 (the loop is stiff: Hairer's test, step
-    size limited by stability, where an explicit method wastes its steps); ``stats`` =
-    {nsteps, nfev, nreject}.
+    integrals), ``status`` 0 (done), -1 (non-finite values, step-size underflow, or LSODA's
+    repeated error-test or corrector failures), -2 (``max_steps`` reached) or, for dop853 with
+    ``stop_stiff``, -3 (the loop is stiff: Hairer's test, step size limited by stability, where
+    an explicit method wastes its steps); ``stats`` = {nsteps, nfev, nreject} (dop853) or
+    {nsteps, nfev, njev, method} (lsoda; method of the last step, "adams" or "bdf").
     """
-    fn, _, n = library(key)
+    fn, _, n = library(key, method)
     t = np.ascontiguousarray(t, dtype=float)
     y0 = np.zeros(n)
     y0[:len(x0)] = x0
     p = np.ascontiguousarray(p, dtype=float)
     out = np.empty((len(t), n))
-    stats = (ctypes.c_long * 3)()
+    stats = (ctypes.c_long * 4)()
     status = ctypes.c_int(0)
-    k = fn(_ptr(y0), _ptr(p), len(t), _ptr(t), rtol, atol, max_steps, int(stop_stiff), _ptr(out),
-           stats, ctypes.byref(status))
-    return out[:k], status.value, dict(zip(("nsteps", "nfev", "nreject"), stats))
+    common = (_ptr(y0), _ptr(p), len(t), _ptr(t), rtol, atol, max_steps)
+    if method == "dop853":
+        k = fn(*common, int(stop_stiff), _ptr(out), stats, ctypes.byref(status))
+    else:
+        k = fn(*common, _ptr(out), stats, ctypes.byref(status))
+    info = dict(zip(_STATS[method], stats))
+    if method == "lsoda":
+        info["method"] = {1: "adams", 2: "bdf"}.get(info["method"], "none")
+    return out[:k], status.value, info
 
 
-def geometry(key, t, rows, p):
+def geometry(key, t, rows, p, method="dop853"):
     """``closed_loop.system(*key).geometry`` at every row of ``integrate``'s output, in C:
     {name: array (rows, size)} for the names of ``closed_loop.GEOMETRY_NAMES``."""
-    _, fn, n = library(key)
+    _, fn, n = library(key, method)
     g = system(*key).geometry
     sizes = [g.numel_out(i) for i in range(g.n_out())]
     rows = np.ascontiguousarray(rows, dtype=float)

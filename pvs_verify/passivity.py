@@ -98,14 +98,19 @@ def storage_at_start(s, xi_tilde0):
         k = np.asarray(mapped(gain, r.size, (1, 2))(xi, xi_d, gains)).reshape(2, -1)
         return r * (k.T @ (e0 * e0))
 
-    def gauss(n):
-        x, w = _legendre(n)
-        total = 0.0
-        for a, b in zip(breaks[:-1], breaks[1:]):
-            total += (b - a) / 2 * float(w @ integrand((b - a) / 2 * x + (a + b) / 2))
-        return total
+    def gauss(*orders):
+        """Composite Gauss-Legendre sums of every order, from one vectorised evaluation."""
+        nodes, weights, owner = [], [], []
+        for k, n in enumerate(orders):
+            x, w = _legendre(n)
+            for a, b in zip(breaks[:-1], breaks[1:]):
+                nodes.append((b - a) / 2 * x + (a + b) / 2)
+                weights.append((b - a) / 2 * w)
+                owner.append(np.full(n, k))
+        values = np.concatenate(weights) * integrand(np.concatenate(nodes))
+        return np.bincount(np.concatenate(owner), values, minlength=len(orders))
 
-    coarse, value = gauss(40), gauss(80)
+    coarse, value = (float(v) for v in gauss(40, 80))
     # Floor: the rounding of summing a few hundred terms in double precision.
     err = max(abs(value - coarse), 64 * np.finfo(float).eps * abs(value))
     if err <= 1e-13 * abs(value):

@@ -81,7 +81,7 @@ class Estimator:
 @dataclass(frozen=True)
 class Simulation:
     mode: str = "continuous"          # or "sampled"
-    integrator: str = "auto"          # continuous mode: "auto", "dop853" (compiled C), "cvodes"
+    integrator: str = "auto"          # continuous mode: "auto", "dop853", "lsoda" (compiled), "cvodes"
     rtol: float = 1e-9
     atol: float = 1e-11
     output_step: float = 0.05         # s
@@ -115,7 +115,7 @@ SECTIONS = {"camera": Camera, "robot": Robot, "target": Target, "controller": Co
 CHOICES = {"camera.model": ("paper", "silhouette"), "robot.dynamics": ("pioneer3dx", "ideal"),
            "robot.parameters": tuple(PIONEER_PARAMETERS), "controller.variant": ("proof", "printed", "repaired"),
            "estimator.kind": ("exact", "alpha-beta"), "simulation.mode": ("continuous", "sampled"),
-           "simulation.integrator": ("auto", "dop853", "cvodes")}
+           "simulation.integrator": ("auto", "dop853", "lsoda", "cvodes")}
 VECTORS = {"robot.pose": 3, "robot.velocity": 2, "target.position": 2, "target.velocity": 2,
            "controller.xi_d": 2, "controller.Kc": 2}
 POSITIVE = {"duration", "camera.f", "camera.D", "camera.image_width", "camera.period",

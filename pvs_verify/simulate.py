@@ -96,6 +96,20 @@ def _signals(sys_, t, X, p, full=True):
     return {name: np.asarray(v).T for name, v in zip(names, out)}
 
 
+def _method(requested):
+    """The integrator that runs for ``simulation.integrator = requested``, and the note that
+    says why when it is not the one asked for. ``auto`` is lsoda, else (no C++ compiler)
+    dop853 with the switch to cvodes on stiffness (returned as "auto"), else (no C compiler)
+    cvodes."""
+    if requested != "auto":
+        return requested, {}
+    if native.available("lsoda"):
+        return "lsoda", {}
+    if native.available("dop853"):
+        return "auto", {"note": "no working C++ compiler: dop853 instead of lsoda"}
+    return "cvodes", {"note": "no working C compiler: cvodes instead of lsoda"}
+
+
 def simulate_continuous(s, full=True):
     """Integrate the continuous closed loop on the output grid (``full=False``: only the signals
     of ``closed_loop.GEOMETRY_NAMES``, which is what the checker needs).
@@ -115,27 +129,25 @@ def simulate_continuous(s, full=True):
     n_total = int(round(s.duration / dt))
     t_all = np.arange(n_total + 1) * dt
     x0, p = initial_state(s), parameter_vector(s)
-    method = s.simulation.integrator
-    extra = {}
-    if method == "auto" and not native.available():
-        method = "cvodes"
-        extra["note"] = "no working C compiler: cvodes instead of dop853"
-    if method in ("auto", "dop853"):
+    method, extra = _method(s.simulation.integrator)
+    if method in ("auto", "dop853", "lsoda"):
+        compiled = "dop853" if method == "auto" else method
         rows, code, stats = native.integrate(key, x0, p, t_all, s.simulation.rtol,
-                                             s.simulation.atol, stop_stiff=method == "auto")
+                                             s.simulation.atol, stop_stiff=method == "auto",
+                                             method=compiled)
         extra["stats"] = stats
         if code == -3:
             method = "cvodes"
             extra["note"] = f"stiff at t = {t_all[len(rows) - 1]:.2f} s: cvodes instead of dop853"
         else:
-            method = "dop853"
+            method = compiled
             t, X, Q = t_all[:len(rows)], rows[:, :sys_.n_state], rows[:, sys_.n_state:]
             status = 0 if code == 0 else -1
     if method == "cvodes":
         t, X, Q, status = _cvodes(s, key, sys_, t_all, x0, p)
     extra["integrator"] = method
-    if method == "dop853" and not full:
-        signals = native.geometry(key, t, rows[:len(t)], p)
+    if method != "cvodes" and not full:
+        signals = native.geometry(key, t, rows[:len(t)], p, method)
     else:
         signals = _signals(sys_, t, X, p, full)
     first, code = _geometry_status(s, signals["camera_xz"], signals["xi"])

@@ -1,5 +1,6 @@
-"""The compiled DOP853 integrator: same algorithm as scipy's, accurate against cvodes, honest
-statuses, stiffness switch, compile cache, and the fallback without a C compiler."""
+"""The compiled integrators: DOP853 is the same algorithm as scipy's; DOP853 and LSODA are
+accurate against cvodes, report honest statuses, are compiled once into the cache; auto picks
+LSODA, else DOP853 with the stiffness switch to cvodes, else cvodes, and says why."""
 
 import numpy as np
 import pytest
@@ -13,6 +14,8 @@ from pvs_verify.scenario import ScenarioError, from_dict
 from pvs_verify.simulate import _signals, simulate_continuous
 
 pytestmark = pytest.mark.skipif(not native.available(), reason="no working C compiler")
+needs_cxx = pytest.mark.skipif(not native.available("lsoda"), reason="no working C++ compiler")
+METHODS = [pytest.param("dop853", id="dop853"), pytest.param("lsoda", id="lsoda", marks=needs_cxx)]
 
 
 def key_of(s):
@@ -44,12 +47,13 @@ def test_same_algorithm_as_scipy_dop853():
     assert np.max(np.abs(rows - expected) / scale) < 100
 
 
-def test_agrees_with_cvodes_to_the_tolerance():
+@pytest.mark.parametrize("method", METHODS)
+def test_agrees_with_cvodes_to_the_tolerance(method):
     for setting in SETTINGS:
         s = scenario(setting, 3, simulation={"rtol": 1e-10, "atol": 1e-12})
-        a = simulate_continuous(s.with_(simulation={"integrator": "dop853"}), full=False)
+        a = simulate_continuous(s.with_(simulation={"integrator": method}), full=False)
         b = simulate_continuous(s.with_(simulation={"integrator": "cvodes"}), full=False)
-        assert a.extra["integrator"] == "dop853" and b.extra["integrator"] == "cvodes"
+        assert a.extra["integrator"] == method and b.extra["integrator"] == "cvodes"
         assert a.status == b.status == 0
         np.testing.assert_allclose(a.state, b.state, rtol=1e-7, atol=1e-8)
         for name in a.extra["integrals"]:
@@ -57,46 +61,84 @@ def test_agrees_with_cvodes_to_the_tolerance():
                                        rtol=1e-6, atol=1e-9)
 
 
-def test_error_decreases_with_the_tolerance():
-    """The error control works: against a 1e-13 reference, each 100x tighter tolerance cuts the
-    final-state error, and it stays near the requested size."""
+@pytest.mark.parametrize("method", METHODS)
+def test_error_decreases_with_the_tolerance(method):
+    """The error control works: against a 1e-13 reference (DOP853), each 100x tighter tolerance
+    cuts the error over the grid, and it stays near the requested size."""
     s = scenario("dynamic", 2)
     key, x0, p = key_of(s), initial_state(s), parameter_vector(s)
     t = np.arange(0, 20.0001, 0.05)
     ref = native.integrate(key, x0, p, t, 1e-13, 1e-15)[0]
     errors = []
     for rtol in (1e-5, 1e-7, 1e-9):
-        rows = native.integrate(key, x0, p, t, rtol, rtol * 1e-2)[0]
+        rows = native.integrate(key, x0, p, t, rtol, rtol * 1e-2, method=method)[0]
         errors.append(np.max(np.abs(rows - ref) / (np.abs(ref) + 1e-2)))
     assert errors[0] > errors[1] > errors[2]
     assert errors[2] < 1e-7
 
 
-def test_geometry_rows_match_the_casadi_signals():
+@pytest.mark.parametrize("method", METHODS)
+def test_geometry_rows_match_the_casadi_signals(method):
     s = scenario("estimated", 3)
-    r = simulate_continuous(s.with_(simulation={"integrator": "dop853"}), full=False)
+    r = simulate_continuous(s.with_(simulation={"integrator": method}), full=False)
+    assert r.extra["integrator"] == method
     ref = _signals(system(*key_of(s)), r.t, r.state, parameter_vector(s), full=False)
     for name, value in ref.items():
         np.testing.assert_allclose(r.signals[name], value, rtol=1e-12, atol=1e-12)
 
 
-def test_step_size_underflow_is_a_failure_with_the_rows_reached():
+@pytest.mark.parametrize("method", METHODS)
+def test_unreachable_accuracy_is_a_failure_with_the_rows_reached(method):
+    """dop853: step-size underflow; lsoda: "too much accuracy requested"."""
     s = scenario("kinematic", 1)
     rows, status, _ = native.integrate(key_of(s), initial_state(s), parameter_vector(s),
-                                       np.arange(0, 5.0001, 0.05), 1e-300, 1e-300)
+                                       np.arange(0, 5.0001, 0.05), 1e-300, 1e-300, method=method)
     assert status == -1 and len(rows) >= 1
     np.testing.assert_array_equal(rows[0, :3], initial_state(s))
 
 
-def test_step_limit_is_reported():
+@pytest.mark.parametrize("method", METHODS)
+def test_step_limit_is_reported(method):
     s = scenario("dynamic", 2)
     rows, status, stats = native.integrate(key_of(s), initial_state(s), parameter_vector(s),
                                            np.arange(0, 40.0001, 0.05), 1e-9, 1e-11,
-                                           max_steps=10)
+                                           max_steps=10, method=method)
     assert status == -2 and stats["nsteps"] == 10 and len(rows) < 801
 
 
-def test_stiff_printed_variant_switches_to_cvodes():
+def _without(monkeypatch, tmp_path, *variables):
+    """Point the compilers named by ``variables`` (CC, CXX) at nothing, with a fresh cache."""
+    monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path))
+    for name in variables:
+        monkeypatch.setenv(name, str(tmp_path / "no-such-compiler"))
+    native.library.cache_clear()
+    native.available.cache_clear()
+    native._port_object.cache_clear()
+
+
+@pytest.fixture
+def fresh_caches():
+    yield
+    native.library.cache_clear()
+    native.available.cache_clear()
+    native._port_object.cache_clear()
+
+
+@needs_cxx
+def test_auto_is_lsoda_which_runs_the_stiff_printed_variant_with_bdf():
+    s = experiment(1).with_(controller={"variant": "printed"}, duration=10.0)
+    r = simulate_continuous(s)
+    assert r.extra["integrator"] == "lsoda" and "note" not in r.extra and r.success
+    assert r.extra["stats"]["method"] == "bdf"                   # LSODA found it stiff
+    forced = simulate_continuous(s.with_(simulation={"integrator": "dop853"}))
+    assert forced.extra["integrator"] == "dop853" and forced.success   # slow but correct
+    np.testing.assert_allclose(forced.state[-1], r.state[-1], rtol=1e-6, atol=1e-8)
+
+
+def test_without_cxx_auto_is_dop853_switching_to_cvodes_when_stiff(tmp_path, monkeypatch,
+                                                                    fresh_caches):
+    _without(monkeypatch, tmp_path, "CXX")
+    assert native.available() and not native.available("lsoda")
     s = experiment(1).with_(controller={"variant": "printed"}, duration=10.0)
     rows, status, _ = native.integrate(key_of(s), initial_state(s), parameter_vector(s),
                                        np.arange(0, 10.0001, 0.05), 1e-9, 1e-11,
@@ -105,45 +147,39 @@ def test_stiff_printed_variant_switches_to_cvodes():
     r = simulate_continuous(s)
     assert r.extra["integrator"] == "cvodes" and "stiff" in r.extra["note"]
     proof = simulate_continuous(s.with_(controller={"variant": "proof"}))
-    assert proof.extra["integrator"] == "dop853" and "note" not in proof.extra
-    forced = simulate_continuous(s.with_(simulation={"integrator": "dop853"}))
-    assert forced.extra["integrator"] == "dop853" and forced.success   # slow but correct
-    np.testing.assert_allclose(forced.state[-1], r.state[-1], rtol=1e-6, atol=1e-8)
+    assert proof.extra["integrator"] == "dop853" and "C++" in proof.extra["note"]
+    with pytest.raises(native.NativeError, match="not found"):
+        simulate_continuous(s.with_(simulation={"integrator": "lsoda"}))
 
 
-def test_compiled_once_into_the_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path))
+@pytest.mark.parametrize("method", METHODS)
+def test_compiled_once_into_the_cache(tmp_path, monkeypatch, fresh_caches, method):
+    _without(monkeypatch, tmp_path)
+    key = ("repaired", "ideal", "exact", "paper")
+    native.library(key, method)
+    built = sorted((tmp_path / "native").glob("*.[so]*"))
+    assert len(built) == (1 if method == "dop853" else 2)     # lsoda: + the port's object file
+    stamps = [b.stat().st_mtime_ns for b in built]
     native.library.cache_clear()
-    try:
-        native.library(("repaired", "ideal", "exact", "paper"))
-        built = sorted((tmp_path / "native").glob("*.so"))
-        assert len(built) == 1
-        stamp = built[0].stat().st_mtime_ns
-        native.library.cache_clear()
-        native.library(("repaired", "ideal", "exact", "paper"))
-        assert built[0].stat().st_mtime_ns == stamp                       # loaded, not rebuilt
-        assert built[0].with_suffix(".c").read_text().count("pvs_rhs") >= 1
-    finally:
-        native.library.cache_clear()
+    native._port_object.cache_clear()
+    native.library(key, method)
+    assert [b.stat().st_mtime_ns for b in built] == stamps       # loaded, not rebuilt
+    assert sorted((tmp_path / "native").glob("*.[so]*")) == built
+    source = next((tmp_path / "native").glob("closed_loop_*.c"))
+    assert source.read_text().count("pvs_rhs") >= 1
 
 
-def test_without_a_compiler_auto_uses_cvodes_and_dop853_says_why(tmp_path, monkeypatch):
-    monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path))
-    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
-    native.library.cache_clear()
-    native.available.cache_clear()
-    try:
-        with pytest.raises(native.NativeError, match="not found"):
-            native.library(("proof", "ideal", "exact", "paper"))
-        assert not native.available()
-        s = experiment(2).with_(duration=2.0)
-        r = simulate_continuous(s)
-        assert r.extra["integrator"] == "cvodes" and "compiler" in r.extra["note"]
-        with pytest.raises(native.NativeError):
-            simulate_continuous(s.with_(simulation={"integrator": "dop853"}))
-    finally:
-        native.library.cache_clear()
-        native.available.cache_clear()
+def test_without_a_compiler_auto_uses_cvodes_and_dop853_says_why(tmp_path, monkeypatch,
+                                                                  fresh_caches):
+    _without(monkeypatch, tmp_path, "CC", "CXX")
+    with pytest.raises(native.NativeError, match="not found"):
+        native.library(("proof", "ideal", "exact", "paper"))
+    assert not native.available() and not native.available("lsoda")
+    s = experiment(2).with_(duration=2.0)
+    r = simulate_continuous(s)
+    assert r.extra["integrator"] == "cvodes" and "compiler" in r.extra["note"]
+    with pytest.raises(native.NativeError):
+        simulate_continuous(s.with_(simulation={"integrator": "dop853"}))
 
 
 def test_integrator_key_is_validated():
@@ -151,13 +187,14 @@ def test_integrator_key_is_validated():
         from_dict({"simulation": {"integrator": "euler"}})
 
 
-def test_error_bounds_cover_the_error_against_a_much_tighter_run():
+@pytest.mark.parametrize("method", METHODS)
+def test_error_bounds_cover_the_error_against_a_much_tighter_run(method):
     """The checker's bound (shift of the margin under a 100x tighter rerun) covers the actual
     error of the reported margin, measured against the same checks run 100x tighter again."""
     from pvs_verify.passivity import check_scenario
 
-    ids = ["ineq.22", "ineq.26", "conv.error", "l2.gain"]
-    s = experiment(2).with_(duration=20.0)
+    ids = ["ineq.22", "ineq.26", "ineq.43", "conv.error", "ineq.53", "l2.gain"]
+    s = experiment(2).with_(duration=20.0, simulation={"integrator": method})
     reported = {v.id: v for v in check_scenario(s, ids)}
     tighter = {v.id: v for v in check_scenario(
         s.with_(simulation={"rtol": s.simulation.rtol / 100, "atol": s.simulation.atol / 100}),
