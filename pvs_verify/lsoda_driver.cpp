@@ -4,7 +4,8 @@
  *
  * Compiled by pvs_verify/native.py together with the casadi-generated system (function pvs_rhs:
  * (t, x, p) -> (x_dot, q_dot)) and the macros PVS_NX (states), PVS_NQ (integrals), PVS_SZ_W,
- * PVS_SZ_IW (casadi work sizes). The integrals q are integrated as extra states and take part in
+ * PVS_SZ_IW, PVS_JAC_SZ_W, PVS_JAC_SZ_IW (casadi work sizes; pvs_jacobian: the dense Jacobian
+ * of both, column-major). The integrals q are integrated as extra states and take part in
  * the error control. A multistep method's local error involves only derivatives of the solution,
  * so a fast but settled mode (the alpha-beta observer's, |lambda| = 12 1/s) does not hold its
  * step down as it holds an explicit Runge-Kutta method's.
@@ -18,6 +19,7 @@
 
 typedef long long pvs_int;
 extern "C" int pvs_rhs(const double **arg, double **res, pvs_int *iw, double *w, int mem);
+extern "C" int pvs_jacobian(const double **arg, double **res, pvs_int *iw, double *w, int mem);
 
 namespace {
 
@@ -36,18 +38,30 @@ void rhs(double t, double *y, double *dy, void *data) {
     ++pr->nfev;
 }
 
+/* The analytic Jacobian (casadi), for LSODA's BDF iteration, in place of N difference
+ * quotients. */
+void jacobian(double t, double *y, double *jac, void *data) {
+    Problem *pr = static_cast<Problem *>(data);
+    double w[PVS_JAC_SZ_W + 1];
+    pvs_int iw[PVS_JAC_SZ_IW + 1];
+    const double *arg[3] = {&t, y, pr->p};
+    double *res[1] = {jac};
+    pvs_jacobian(arg, res, iw, w, 0);
+}
+
 }  // namespace
 
 /* Integrate from t_out[0] with state x0 (length N) to every t_out[k], k < n_out (increasing).
  * out receives n_out rows of N values (LSODA's Nordsieck interpolation at each t_out[k]).
- * stats: nsteps, nfev (Jacobian columns included), njev, method of the last step (1 Adams,
- * 2 BDF). Returns the number of rows written; *status is 0 (done), -1 (non-finite state or
+ * stats: nsteps, nfev, njev (analytic Jacobians), method of the last step (1 Adams, 2 BDF).
+ * Returns the number of rows written; *status is 0 (done), -1 (non-finite state or
  * LSODA failed: repeated error-test or corrector failures, step-size underflow), -2 (max_steps
  * reached). */
 extern "C" int pvs_integrate_lsoda(const double *x0, const double *p, int n_out,
                                    const double *t_out, double rtol, double atol, long max_steps,
                                    double *out, long *stats, int *status) {
     LSODA solver;
+    solver.jacobian = jacobian;
     Problem pr{p, 0};
     std::vector<double> y(x0, x0 + N), yout(N + 1);
     int istate = 1, k = 1;

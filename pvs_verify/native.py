@@ -23,6 +23,7 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
+from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
@@ -110,6 +111,15 @@ CASADI_SYMBOL_EXPORT void pvs_geometry_rows(int n, const casadi_real *t, const c
 """
 
 
+def _jacobian_function(f):
+    """d(x_dot, q_dot)/d(x, q) of the right-hand side ``f``, dense and column-major (the
+    columns of the integrals are zero: nothing depends on them)."""
+    t, y, p = f.sx_in()
+    jac = ca.jacobian(ca.vertcat(*f.call([t, y, p])), y)
+    return ca.Function("pvs_jacobian", [t, y, p], [ca.densify(ca.cse(jac))], ["t", "x", "p"],
+                       ["jac"])
+
+
 def _sources(key, method):
     """{file name: text} of the library of ``key`` and ``method``, and its macros."""
     sys_ = system(*key)
@@ -120,12 +130,18 @@ def _sources(key, method):
     cg = ca.CodeGenerator("pvs_system.c", {"with_header": False})
     cg.add(f)
     cg.add(g)
+    jac = None
+    if method == "lsoda":
+        jac = _jacobian_function(f)
+        cg.add(jac)
     offsets = np.cumsum([0] + [g.numel_out(i) for i in range(g.n_out())])
     rows = _ROWS % {"sz_w": g.sz_w(), "sz_iw": g.sz_iw(), "n_out": g.n_out(),
                     "width": offsets[-1],
                     "res": " ".join(f"res[{i}] = o + {o};" for i, o in enumerate(offsets[:-1]))}
     defines = {"PVS_NX": sys_.n_state, "PVS_NQ": sys_.quad.numel(), "PVS_SZ_W": f.sz_w(),
                "PVS_SZ_IW": f.sz_iw()}
+    if jac is not None:
+        defines.update(PVS_JAC_SZ_W=jac.sz_w(), PVS_JAC_SZ_IW=jac.sz_iw())
     files = {"pvs_system.c": cg.dump() + rows}
     files.update(_read(_DRIVERS[method]))
     if method == "dop853":
@@ -192,7 +208,8 @@ def _cpu():
 @functools.cache
 def library(key, method="dop853"):
     """The loaded shared library of closed-loop structure ``key`` integrated by ``method``
-    (compiled if not cached)."""
+    (compiled if not cached): its ``integrate`` and ``geometry_rows`` entry points, the row width
+    ``n`` (state and integrals) and the layout of the geometry signals."""
     if method not in METHODS:
         raise ValueError(f"unknown compiled method {method!r}; expected one of {METHODS}")
     files, defines = _sources(key, method)
@@ -207,22 +224,24 @@ def library(key, method="dop853"):
             f"{{tmp}}/{_DRIVERS[method][0]}", *port, "-x", "c", "{tmp}/pvs_system.c", "-lm"))
         write_text(str(target.with_suffix(".c")), files["pvs_system.c"])   # kept for a reader
     lib = ctypes.CDLL(str(target))
-    dbl = ctypes.POINTER(ctypes.c_double)
+    dbl = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+    longs = ctypes.POINTER(ctypes.c_long)
+    head = [dbl, dbl, ctypes.c_int, dbl, ctypes.c_double, ctypes.c_double, ctypes.c_long]
     if method == "dop853":
         fn = lib.pvs_integrate
-        fn.argtypes = [dbl, dbl, ctypes.c_int, dbl, ctypes.c_double, ctypes.c_double,
-                       ctypes.c_long, ctypes.c_int, dbl, ctypes.POINTER(ctypes.c_long),
-                       ctypes.POINTER(ctypes.c_int)]
+        fn.argtypes = [*head, ctypes.c_int, dbl, longs, ctypes.POINTER(ctypes.c_int)]
     else:
         fn = lib.pvs_integrate_lsoda
-        fn.argtypes = [dbl, dbl, ctypes.c_int, dbl, ctypes.c_double, ctypes.c_double,
-                       ctypes.c_long, dbl, ctypes.POINTER(ctypes.c_long),
-                       ctypes.POINTER(ctypes.c_int)]
+        fn.argtypes = [*head, dbl, longs, ctypes.POINTER(ctypes.c_int)]
     fn.restype = ctypes.c_int
     rows = lib.pvs_geometry_rows
     rows.argtypes = [ctypes.c_int, dbl, dbl, ctypes.c_int, dbl, dbl]
     rows.restype = None
-    return fn, rows, defines["PVS_NX"] + defines["PVS_NQ"]
+    g = system(*key).geometry
+    split = np.cumsum([0] + [g.numel_out(i) for i in range(g.n_out())])
+    return SimpleNamespace(integrate=fn, geometry_rows=rows,
+                           n=defines["PVS_NX"] + defines["PVS_NQ"],
+                           geometry_names=tuple(g.name_out()), geometry_split=split)
 
 
 @functools.cache
@@ -233,10 +252,6 @@ def available(method="dop853"):
     except NativeError:
         return False
     return True
-
-
-def _ptr(a):
-    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
 
 def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, stop_stiff=False,
@@ -250,19 +265,19 @@ def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, stop_stiff=False,
     an explicit method wastes its steps); ``stats`` = {nsteps, nfev, nreject} (dop853) or
     {nsteps, nfev, njev, method} (lsoda; method of the last step, "adams" or "bdf").
     """
-    fn, _, n = library(key, method)
+    lib = library(key, method)
     t = np.ascontiguousarray(t, dtype=float)
-    y0 = np.zeros(n)
+    y0 = np.zeros(lib.n)
     y0[:len(x0)] = x0
     p = np.ascontiguousarray(p, dtype=float)
-    out = np.empty((len(t), n))
+    out = np.empty((len(t), lib.n))
     stats = (ctypes.c_long * 4)()
     status = ctypes.c_int(0)
-    common = (_ptr(y0), _ptr(p), len(t), _ptr(t), rtol, atol, max_steps)
+    common = (y0, p, len(t), t, rtol, atol, max_steps)
     if method == "dop853":
-        k = fn(*common, int(stop_stiff), _ptr(out), stats, ctypes.byref(status))
+        k = lib.integrate(*common, int(stop_stiff), out, stats, ctypes.byref(status))
     else:
-        k = fn(*common, _ptr(out), stats, ctypes.byref(status))
+        k = lib.integrate(*common, out, stats, ctypes.byref(status))
     info = dict(zip(_STATS[method], stats))
     if method == "lsoda":
         info["method"] = {1: "adams", 2: "bdf"}.get(info["method"], "none")
@@ -272,13 +287,11 @@ def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, stop_stiff=False,
 def geometry(key, t, rows, p, method="dop853"):
     """``closed_loop.system(*key).geometry`` at every row of ``integrate``'s output, in C:
     {name: array (rows, size)} for the names of ``closed_loop.GEOMETRY_NAMES``."""
-    _, fn, n = library(key, method)
-    g = system(*key).geometry
-    sizes = [g.numel_out(i) for i in range(g.n_out())]
+    lib = library(key, method)
     rows = np.ascontiguousarray(rows, dtype=float)
-    t = np.ascontiguousarray(t, dtype=float)
-    out = np.empty((len(rows), sum(sizes)))
-    fn(len(rows), _ptr(t), _ptr(rows), rows.shape[1], _ptr(np.ascontiguousarray(p, dtype=float)),
-       _ptr(out))
-    split = np.cumsum([0] + sizes)
-    return {name: out[:, a:b] for name, a, b in zip(g.name_out(), split[:-1], split[1:])}
+    split = lib.geometry_split
+    out = np.empty((len(rows), split[-1]))
+    lib.geometry_rows(len(rows), np.ascontiguousarray(t, dtype=float), rows, rows.shape[1],
+                      np.ascontiguousarray(p, dtype=float), out)
+    return {name: out[:, a:b]
+            for name, a, b in zip(lib.geometry_names, split[:-1], split[1:])}

@@ -202,3 +202,28 @@ def test_error_bounds_cover_the_error_against_a_much_tighter_run(method):
     for claim_id in ids:
         v = reported[claim_id]
         assert abs(v.margin - tighter[claim_id].margin) <= v.error_bound, claim_id
+
+
+def test_lsoda_jacobian_matches_central_differences():
+    """The analytic Jacobian LSODA's BDF iteration uses is that of the right-hand side."""
+    s = scenario("estimated", 3)
+    sys_ = system(*key_of(s))
+    f = native._rhs_function(sys_)
+    jac = native._jacobian_function(f)
+    p = parameter_vector(s)
+    rng = np.random.default_rng(4)
+    y = np.concatenate([initial_state(s) + rng.normal(0, 0.05, sys_.n_state),
+                        rng.normal(0, 1, sys_.quad.numel())])
+
+    def rhs(v):
+        return np.concatenate([np.asarray(a).ravel() for a in f(1.3, v, p)])
+
+    step = 1e-6 * np.maximum(1.0, np.abs(y))
+    fd = np.column_stack([(rhs(y + e) - rhs(y - e)) / (2 * e[i])
+                          for i, e in enumerate(np.diag(step))])
+    analytic = np.asarray(jac(1.3, y, p))
+    np.testing.assert_allclose(analytic, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+    assert np.all(analytic[:, sys_.n_state:] == 0)          # nothing depends on the integrals
+    wrong = analytic.copy()
+    wrong[np.unravel_index(np.argmax(np.abs(wrong)), wrong.shape)] *= -1   # a flipped entry fails
+    assert not np.allclose(wrong, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())

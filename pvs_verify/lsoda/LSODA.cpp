@@ -1651,7 +1651,16 @@ void LSODA::prja(const size_t neq, vector<double> &y, LSODA_ODE_SYSTEM_TYPE f,
         fprintf(stderr, "[prja] miter != 2\n");
         return;
     }
-    if (miter == 2)
+    if (miter == 2 && jacobian)
+    {
+        /* pvs-verify: the analytic Jacobian, scaled as the difference quotients below. */
+        jacobian_values.resize(n * n);
+        (*jacobian)(tn_, &y[1], jacobian_values.data(), _data);
+        for (j = 1; j <= n; j++)
+            for (i = 1; i <= n; i++)
+                wm_[i][j] = -hl0 * jacobian_values[(j - 1) * n + (i - 1)];
+    }
+    else if (miter == 2)
     {
         fac = vmnorm(n, savf, ewt);
         r0 = 1000. * fabs(h_) * ETA * ((double)n) * fac;
@@ -1669,6 +1678,9 @@ void LSODA::prja(const size_t neq, vector<double> &y, LSODA_ODE_SYSTEM_TYPE f,
             y[j] = yj;
         }
         nfe += n;
+    }
+    if (miter == 2)
+    {
         /*
            Compute norm of Jacobian.
         */

@@ -31,6 +31,9 @@ using namespace std;
 /* ----------------------------------------------------------------------------*/
 typedef void (*LSODA_ODE_SYSTEM_TYPE)(double t, double *y, double *dydt, void *);
 
+/* pvs-verify: the Jacobian df/dy at (t, y), written column-major into jac (neq x neq). */
+typedef void (*LSODA_JACOBIAN_TYPE)(double t, double *y, double *jac, void *);
+
 class LSODA
 {
 
@@ -156,6 +159,10 @@ private:
 
 public:
     void *param = nullptr;
+
+    /* pvs-verify: when set, prja uses this Jacobian instead of finite differences. */
+    LSODA_JACOBIAN_TYPE jacobian = nullptr;
+    vector<double> jacobian_values;
 };
 
 #endif /* end of include guard: LSODE_H */
