@@ -62,6 +62,7 @@ extern "C" int pvs_integrate_lsoda(const double *x0, const double *p, int n_out,
                                    double *out, long *stats, int *status) {
     LSODA solver;
     solver.jacobian = jacobian;
+    solver.coupled = PVS_NX;                    /* the PVS_NQ integrals feed nothing back */
     Problem pr{p, 0};
     std::vector<double> y(x0, x0 + N), yout(N + 1);
     int istate = 1, k = 1;

@@ -43,6 +43,11 @@ _OPT = ("-O3", "-march=native", "-shared", "-fPIC")
 # No -std for lsoda: it would apply to the generated C file too (the compilers' defaults,
 # C++14 or newer and C17, are what the port and the generated code need).
 FLAGS = {"dop853": (*_OPT, "-std=c99"), "lsoda": _OPT}
+#: The LSODA port alone may reassociate sums (its dot products and eliminations then vectorise:
+#: ~20% faster runs); this changes the rounding of its linear algebra only, and no flag here
+#: assumes finite values, so non-finite states are still caught.
+PORT_FLAGS = ("-O3", "-march=native", "-fPIC", "-fno-math-errno", "-fno-trapping-math",
+              "-fassociative-math", "-fno-signed-zeros")
 #: Source files of each driver (relative to the package), copied next to the generated system.
 _DRIVERS = {"dop853": ("dop853.c",), "lsoda": ("lsoda_driver.cpp", "lsoda_port.h", "lsoda/LSODA.h")}
 #: The LSODA port does not depend on the system: compiled once into an object file.
@@ -185,7 +190,7 @@ def _folder():
 def _port_object():
     """The LSODA port compiled to an object file (once per machine and compiler)."""
     files = _read(_PORT)
-    flags = ("-O3", "-march=native", "-fPIC", "-c")
+    flags = (*PORT_FLAGS, "-c")
     digest = _digest(*files, *files.values(), _compiler("lsoda"), *flags, _cpu())
     target = _folder() / f"lsoda_port_{digest}.o"
     if not target.exists():

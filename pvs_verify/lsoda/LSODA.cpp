@@ -1693,7 +1693,7 @@ void LSODA::prja(const size_t neq, vector<double> &y, LSODA_ODE_SYSTEM_TYPE f,
         /*
            Do LU decomposition on P.
         */
-        dgefa(wm_, n, ipvt, &ier);
+        dgefa(wm_, coupled ? coupled : n, ipvt, &ier);   /* pvs-verify: leading block */
         if (ier != 0)
             ierpj = 1;
         return;
@@ -1943,7 +1943,14 @@ void LSODA::solsy(vector<double> &y)
         printf("solsy -- miter != 2\n");
         return;
     }
-    if (miter == 2)
+    if (miter == 2 && coupled)
+    {
+        /* pvs-verify: [P11 0; P21 I] x = y: x1 = P11^-1 y1, then x2 = y2 - P21 x1. */
+        dgesl(wm_, coupled, ipvt, y, 0);
+        for (size_t i = coupled + 1; i <= n; i++)
+            y[i] -= ddot1(wm_[i], y, coupled);
+    }
+    else if (miter == 2)
         dgesl(wm_, n, ipvt, y, 0);
     return;
 }

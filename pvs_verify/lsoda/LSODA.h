@@ -163,6 +163,10 @@ public:
     /* pvs-verify: when set, prja uses this Jacobian instead of finite differences. */
     LSODA_JACOBIAN_TYPE jacobian = nullptr;
     vector<double> jacobian_values;
+    /* pvs-verify: when nonzero, components coupled+1..neq are integrals (nothing depends on
+     * them): P = I - h el0 J is block lower triangular, so only its leading coupled x coupled
+     * block is factorised, and the integrals' corrections follow by substitution. */
+    size_t coupled = 0;
 };
 
 #endif /* end of include guard: LSODE_H */
