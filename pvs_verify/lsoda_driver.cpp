@@ -63,6 +63,10 @@ extern "C" int pvs_integrate_lsoda(const double *x0, const double *p, int n_out,
     LSODA solver;
     solver.jacobian = jacobian;
     solver.coupled = PVS_NX;                    /* the PVS_NQ integrals feed nothing back */
+    /* The fast modes that make a loop stiff (velocity loop, observer) last the whole run; LSODA
+     * switching back to Adams there ends up with stability-limited Adams steps (measured: 9,000
+     * to 17,000 steps instead of 1,700-2,000 on 5% of random scenarios). */
+    solver.stay_bdf = true;
     Problem pr{p, 0};
     std::vector<double> y(x0, x0 + N), yout(N + 1);
     int istate = 1, k = 1;

@@ -2028,6 +2028,8 @@ void LSODA::methodswitch(double dsm, double pnorm, double *pdh, double *rh)
         l = nq + 1;
         return;
     } /* end if ( meth_ == 1 )   */
+    if (stay_bdf)
+        return; /* pvs-verify: no switch back to Adams */
 
     /*
        We are currently using a bdf method, considering switching to Adams.

@@ -167,6 +167,8 @@ public:
      * them): P = I - h el0 J is block lower triangular, so only its leading coupled x coupled
      * block is factorised, and the integrals' corrections follow by substitution. */
     size_t coupled = 0;
+    /* pvs-verify: once switched to BDF, stay with it (never back to Adams). */
+    bool stay_bdf = false;
 };
 
 #endif /* end of include guard: LSODE_H */
