@@ -1,6 +1,7 @@
 """Linear analysis of the kinematic loop about the goal xi = xi_d (perfect velocity tracking)."""
 
 import functools
+import math
 
 import casadi as ca
 import numpy as np
@@ -33,11 +34,15 @@ def feature_loop(s):
 
 
 def closed_loop_hinf_norm(s):
-    """H-infinity norm of the linearised kinematic loop from w to xi_tilde (python-control)."""
+    """H-infinity norm of the linearised kinematic loop from w to xi_tilde (python-control's
+    L-infinity norm, ``linfnorm``; infinite with poles on or near the imaginary axis, as in
+    ``control.norm``, whose other checks this skips)."""
     import control
 
     A, B = feature_loop(s)
-    return float(control.norm(control.ss(A, B, np.eye(2), np.zeros((2, 2))), p="inf"))
+    if np.any(np.isclose(np.linalg.eigvals(A).real, 0.0)):
+        return math.inf
+    return float(control.linfnorm(control.ss(A, B, np.eye(2), np.zeros((2, 2))))[0])
 
 
 def velocity_dynamics_passive(s):

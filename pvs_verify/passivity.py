@@ -126,26 +126,31 @@ def lambda_min_M(result):
     return np.asarray(result.signals["lambda_M"], dtype=float).ravel()
 
 
-def inequality_sides(result, V0, eps):
-    """(left side, right side) over the grid of every inequality, in the form lhs <= rhs."""
+def inequality_sides(result, V0, eps, ids=None):
+    """(left side, right side) over the grid of every inequality (or of those in ``ids``), in
+    the form lhs <= rhs."""
     q = result.extra["integrals"]
     lam = np.minimum.accumulate(lambda_min_M(result))
-    sides = {
-        "ineq.22": (-V0 * np.ones_like(q["supply"]), q["supply"]),              # (22), >= -V(0)
-        "ineq.26": (q["v_sq"], V0 / eps * np.ones_like(q["v_sq"])),             # (26)
+    ones = np.ones_like(q["supply"])
+    forms = {
+        "ineq.22": lambda: (-V0 * ones, q["supply"]),                           # (22), >= -V(0)
+        "ineq.26": lambda: (q["v_sq"], V0 / eps * ones),                        # (26)
         # Integrals of squares are >= 0; interpolation may leave them at -1e-30 near 0.
-        "ineq.43": (eps * q["v_sq"], V0 + np.sqrt(np.maximum(q["v_sq"] * q["mu_tilde_sq"], 0))),
-        "ineq.53": (q["v_sq"], q["w_sq"] / eps ** 2 + V0),                      # (53)
-        "ineq.53.corrected": (q["v_sq"], q["w_sq"] / eps ** 2 + 2 * V0 / eps),
-        "ineq.54": (q["xi_tilde_sq"], q["w_sq"] / (lam * eps ** 2) + V0),       # (54)
-        "ineq.54.corrected": (q["xi_tilde_sq"], (q["w_sq"] / eps ** 2 + 2 * V0 / eps) / lam),
+        "ineq.43": lambda: (eps * q["v_sq"],
+                            V0 + np.sqrt(np.maximum(q["v_sq"] * q["mu_tilde_sq"], 0))),
+        "ineq.53": lambda: (q["v_sq"], q["w_sq"] / eps ** 2 + V0),              # (53)
+        "ineq.53.corrected": lambda: (q["v_sq"], q["w_sq"] / eps ** 2 + 2 * V0 / eps),
+        "ineq.54": lambda: (q["xi_tilde_sq"], q["w_sq"] / (lam * eps ** 2) + V0),   # (54)
+        "ineq.54.corrected": lambda: (q["xi_tilde_sq"],
+                                      (q["w_sq"] / eps ** 2 + 2 * V0 / eps) / lam),
     }
-    return sides, lam
+    return {k: form() for k, form in forms.items() if ids is None or k in ids}, lam
 
 
-def _margins(result, V0, eps):
-    """Margin curves (rhs - lhs over the grid) of every inequality the run supports."""
-    sides, lam = inequality_sides(result, V0, eps)
+def _margins(result, V0, eps, ids=None):
+    """Margin curves (rhs - lhs over the grid) of every inequality the run supports (or of
+    those in ``ids``)."""
+    sides, lam = inequality_sides(result, V0, eps, ids)
     return {k: rhs - lhs for k, (lhs, rhs) in sides.items()}, lam
 
 
@@ -233,8 +238,8 @@ def check_scenario(s, ids=None):
         if e0 not in storage:
             storage[e0] = storage_at_start(sc, e0)
         V0, V0_err = storage[e0]
-        c_curves, _ = _margins(coarse, V0, eps)
-        f_curves, lam = _margins(fine, V0, eps)
+        c_curves, _ = _margins(coarse, V0, eps, ineqs)
+        f_curves, lam = _margins(fine, V0, eps, ineqs)
         j = int(np.argmin(lam))
         detail = {"V0": f"{V0:.6e} (straight segment, quadrature error {V0_err:.1e})",
                   "eps": f"lambda_min(Kc) = {eps:g}",

@@ -5,6 +5,7 @@ whatever the order or the machine its scenarios run on; each worst case is writt
 file that ``pvs-verify check --scenario`` reproduces exactly.
 """
 
+import gc
 import math
 import os
 import sys
@@ -87,11 +88,15 @@ def _progress(done, total, stream=sys.stderr):
 
 def prepare(base):
     """Check ``base`` once in this process: builds the closed loops, their compiled integrators
-    and every cached Function and import the checker uses, so that forked workers start ready."""
+    and every cached Function and import the checker uses, so that forked workers start ready.
+    What it built lives as long as the process (some 180,000 objects, most of them the sympy
+    derivations): ``gc.freeze`` keeps the collector from scanning them again in every full
+    collection (measured: 0.66 -> 0.05 ms of collection per scenario)."""
     try:
         check_scenario(base)
     except (RuntimeError, ValueError):
         pass                              # the sweep reports its own scenarios' errors
+    gc.freeze()
 
 
 def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out_dir=None,

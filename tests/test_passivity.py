@@ -180,3 +180,22 @@ def test_repaired_controller_satisfies_22_on_the_counterexample():
     s = random_scenario(Scenario(), 1, 37).with_(controller={"variant": "repaired"})
     v = check_scenario(s, ["ineq.22"])[0]
     assert v.status == "pass" and v.margin > 1e3 * v.error_bound
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_hinf_norm_is_python_controls_and_the_peak_gain(n):
+    """The H-infinity norm of the linearised loop is control.norm's, and the largest singular
+    value of G(j omega) over a dense grid reaches it (from below, within the grid's resolution)."""
+    import control
+
+    from pvs_verify.linear import closed_loop_hinf_norm, feature_loop
+
+    s = experiment(n)
+    A, B = feature_loop(s)
+    assert np.all(np.linalg.eigvals(A).real < 0)
+    value = closed_loop_hinf_norm(s)
+    assert value == pytest.approx(control.norm(control.ss(A, B, np.eye(2), np.zeros((2, 2))),
+                                               p="inf"), rel=1e-9)
+    peak = max(np.linalg.svd(np.linalg.solve(1j * w * np.eye(2) - A, B), compute_uv=False)[0]
+               for w in np.concatenate([[0.0], np.logspace(-4, 4, 4001)]))
+    assert peak <= value * (1 + 1e-6) and peak >= value * (1 - 1e-3)
