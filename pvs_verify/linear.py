@@ -40,7 +40,7 @@ def closed_loop_hinf_norm(s):
     import control
 
     A, B = feature_loop(s)
-    if np.any(np.isclose(np.linalg.eigvals(A).real, 0.0)):
+    if np.any(np.abs(np.linalg.eigvals(A).real) <= 1e-8):       # np.isclose(., 0)
         return math.inf
     return float(control.linfnorm(control.ss(A, B, np.eye(2), np.zeros((2, 2))))[0])
 

@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import quad
 
+from . import native
 from .functions import functions, gain_vector, mapped
 from .simulate import simulate, simulate_continuous
 from .verdict import Verdict
@@ -92,11 +93,17 @@ def storage_at_start(s, xi_tilde0):
         breaks.add(-xi_d[0] / e0[0])
     breaks = sorted(breaks)
 
+    compiled = native.preferred()
+    key = (s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
+
     def integrand(r):
         r = np.atleast_1d(r)
         xi = xi_d[:, None] + e0[:, None] * r[None, :]
-        k = np.asarray(mapped(gain, r.size, (1, 2))(xi, xi_d, gains)).reshape(2, -1)
-        return r * (k.T @ (e0 * e0))
+        if compiled:                       # the same Function, compiled with the closed loop
+            k = native.gain_diagonal(key, xi.T, xi_d, gains, compiled)
+        else:
+            k = np.asarray(mapped(gain, r.size, (1, 2))(xi, xi_d, gains)).reshape(2, -1).T
+        return r * (k @ (e0 * e0))
 
     def gauss(*orders):
         """Composite Gauss-Legendre sums of every order, from one vectorised evaluation."""

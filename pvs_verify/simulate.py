@@ -103,9 +103,10 @@ def _method(requested):
     cvodes."""
     if requested != "auto":
         return requested, {}
-    if native.available("lsoda"):
+    method = native.preferred()
+    if method == "lsoda":
         return "lsoda", {}
-    if native.available("dop853"):
+    if method == "dop853":
         return "auto", {"note": "no working C++ compiler: dop853 instead of lsoda"}
     return "cvodes", {"note": "no working C compiler: cvodes instead of lsoda"}
 

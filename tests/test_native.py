@@ -227,3 +227,25 @@ def test_lsoda_jacobian_matches_central_differences():
     wrong = analytic.copy()
     wrong[np.unravel_index(np.argmax(np.abs(wrong)), wrong.shape)] *= -1   # a flipped entry fails
     assert not np.allclose(wrong, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+
+
+@pytest.mark.parametrize("variant", ["proof", "repaired", "printed"])
+def test_compiled_gain_diagonal_is_the_casadi_gain_matrix(variant, monkeypatch):
+    """K (55) evaluated in C at the storage integral's nodes equals the casadi Function, and
+    V(0) is the same with or without the compiled path."""
+    from pvs_verify.functions import functions, gain_vector
+    from pvs_verify.passivity import storage_at_start
+
+    s = scenario("kinematic", 2, controller={"variant": variant})
+    rng = np.random.default_rng(7)
+    xi = np.column_stack([rng.uniform(-300, 300, 50), rng.uniform(40, 400, 50)])
+    xi_d, gains = np.asarray(s.controller.xi_d), gain_vector(s.controller)
+    compiled = native.gain_diagonal(key_of(s), xi, xi_d, gains)
+    expected = np.column_stack([np.asarray(functions().gain_matrix[variant](x, xi_d, gains))
+                                .ravel() for x in xi]).T
+    np.testing.assert_allclose(compiled, expected, rtol=1e-13, atol=0)
+    e0 = (-120.0, -60.0)
+    with_c = storage_at_start(s, e0)
+    monkeypatch.setattr(native, "preferred", lambda: None)
+    without = storage_at_start(s, e0)
+    assert with_c[0] == pytest.approx(without[0], rel=1e-14)
