@@ -14,6 +14,8 @@ Input vectors (all SI, pixels for image quantities):
 """
 
 import functools
+import json
+from pathlib import Path
 from types import SimpleNamespace
 
 import casadi as ca
@@ -22,9 +24,11 @@ import sympy as sp
 from derivations import dynamics, kinematic, paper, vision
 from derivations import symbols as S
 
+from . import cache
+from .atomic import write_text
 from .symbolic_bridge import to_casadi
 
-__all__ = ["functions", "mapped", "gain_vector", "compensation_vector", "VARIANTS", "GAIN_NAMES",
+__all__ = ["functions", "build_functions", "mapped", "gain_vector", "compensation_vector", "VARIANTS", "GAIN_NAMES",
            "COMPENSATION_NAMES"]
 
 #: proof: v_xi = J^T K xi~ with K of (55); printed: (56); repaired: J^T K_r xi~ with K_r of
@@ -60,9 +64,41 @@ def _sym(name, n):
     return ca.SX.sym(name, n)
 
 
+def _sources_digest():
+    """Hash of everything the Functions are built from: the derivations, this module, the
+    sympy-to-casadi bridge, and the sympy and casadi versions."""
+    import derivations
+
+    here = Path(__file__).parent
+    files = sorted(Path(derivations.__file__).parent.glob("*.py")) + [
+        here / "functions.py", here / "symbolic_bridge.py"]
+    return cache.digest(*(f.read_text(encoding="utf-8") for f in files), sp.__version__,
+                        ca.__version__)
+
+
 @functools.cache
 def functions():
-    """Build every Function once; returns a namespace of casadi Functions."""
+    """Every Function, built once per machine: loaded from the cache folder
+    (:mod:`pvs_verify.cache`, entry named by the hash of the derivations and this module), else
+    derived from sympy (:func:`build_functions`, some seconds) and stored there."""
+    path = cache.folder("functions") / f"functions_{_sources_digest()}.json"
+    try:
+        stored = json.loads(path.read_text(encoding="utf-8"))
+        return SimpleNamespace(**{
+            name: ca.Function.deserialize(v) if isinstance(v, str)
+            else {k: ca.Function.deserialize(f) for k, f in v.items()}
+            for name, v in stored.items()})
+    except (OSError, ValueError, RuntimeError, AttributeError):
+        pass                                    # missing or unreadable: build it again
+    ns = build_functions()
+    write_text(str(path), json.dumps({
+        name: v.serialize() if isinstance(v, ca.Function)
+        else {k: f.serialize() for k, f in v.items()} for name, v in vars(ns).items()}))
+    return ns
+
+
+def build_functions():
+    """Derive every Function from the sympy model; returns a namespace of casadi Functions."""
     xi, xi_d, v_T = _sym("xi", 2), _sym("xi_d", 2), _sym("v_T", 2)
     camera, gains, Kc = _sym("camera", 2), _sym("gains", 8), _sym("Kc", 2)
     theta, comp = _sym("theta", 6), _sym("compensation", 4)

@@ -16,7 +16,6 @@ whether a method's compiler works on this machine.
 
 import ctypes
 import functools
-import hashlib
 import os
 import platform
 import shutil
@@ -29,6 +28,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as dop
 
+from . import cache
 from .atomic import atomic_path, write_text
 from .closed_loop import system
 from .functions import functions
@@ -65,12 +65,6 @@ def _compiler(method):
     if method == "lsoda":
         return os.environ.get("CXX") or "c++"
     return os.environ.get("CC") or "cc"
-
-
-def cache_dir():
-    root = os.environ.get("PVS_VERIFY_CACHE") or os.path.join(
-        os.path.expanduser("~"), ".cache", "pvs-verify")
-    return Path(root) / "native"
 
 
 def _table(name, a):
@@ -190,23 +184,13 @@ def _compile(target, compiler, files, args):
             shutil.copyfile(Path(tmp) / "out", out)
 
 
-def _digest(*parts):
-    return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:20]
-
-
-def _folder():
-    folder = cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
-    return folder
-
-
 @functools.cache
 def _port_object():
     """The LSODA port compiled to an object file (once per machine and compiler)."""
     files = _read(_PORT)
     flags = (*PORT_FLAGS, "-c")
-    digest = _digest(*files, *files.values(), _compiler("lsoda"), *flags, _cpu())
-    target = _folder() / f"lsoda_port_{digest}.o"
+    digest = cache.digest(*files, *files.values(), _compiler("lsoda"), *flags, _cpu())
+    target = cache.folder("native") / f"lsoda_port_{digest}.o"
     if not target.exists():
         _compile(target, _compiler("lsoda"), files, (*flags, "-o", "{tmp}/out",
                                                      "{tmp}/lsoda_port.cpp"))
@@ -233,9 +217,9 @@ def library(key, method="dop853"):
         raise ValueError(f"unknown compiled method {method!r}; expected one of {METHODS}")
     files, defines = _sources(key, method)
     port = (str(_port_object()),) if method == "lsoda" else ()
-    digest = _digest(*files, *files.values(), *port, repr(sorted(defines.items())),
+    digest = cache.digest(*files, *files.values(), *port, repr(sorted(defines.items())),
                      _compiler(method), *FLAGS[method], _cpu())
-    target = _folder() / f"closed_loop_{method}_{digest}.so"
+    target = cache.folder("native") / f"closed_loop_{method}_{digest}.so"
     if not target.exists():
         # The generated system is C whichever language the driver is in.
         _compile(target, _compiler(method), files, (

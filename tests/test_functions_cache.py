@@ -1,0 +1,68 @@
+"""The casadi Functions are derived once per machine and loaded from the cache folder after: the
+loaded ones compute what freshly derived ones compute, and a missing, unreadable or outdated
+entry is derived again."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from pvs_verify import functions as fmod
+
+
+def _flat(ns):
+    for name, v in sorted(vars(ns).items()):
+        if isinstance(v, ca.Function):
+            yield name, v
+        else:
+            for k, f in sorted(v.items()):
+                yield f"{name}[{k}]", f
+
+
+@pytest.fixture
+def cache_root(tmp_path, monkeypatch):
+    monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path))
+    fmod.functions.cache_clear()
+    yield tmp_path
+    fmod.functions.cache_clear()
+
+
+def test_loaded_functions_compute_what_derived_ones_compute(cache_root):
+    derived = fmod.functions()                                   # derives and stores
+    assert len(list((cache_root / "functions").glob("functions_*.json"))) == 1
+    fmod.functions.cache_clear()
+    loaded = fmod.functions()
+    rng = np.random.default_rng(11)
+    pairs = list(zip(_flat(derived), _flat(loaded)))
+    assert len(pairs) == sum(1 for _ in _flat(derived)) >= 20
+    for (name, a), (name_b, b) in pairs:
+        assert name == name_b and a.name_in() == b.name_in() and a.name_out() == b.name_out()
+        assert a.n_instructions() == b.n_instructions(), name
+        args = [rng.uniform(0.5, 2.0, a.size_in(i)) for i in range(a.n_in())]
+        for x, y in zip(a.call(args), b.call(args)):
+            np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=name)
+
+
+def test_a_stored_entry_is_loaded_not_derived(cache_root, monkeypatch):
+    fmod.functions()
+    fmod.functions.cache_clear()
+
+    def fail():
+        raise AssertionError("derived again")
+
+    monkeypatch.setattr(fmod, "build_functions", fail)
+    assert isinstance(fmod.functions().features, ca.Function)
+
+
+def test_an_unreadable_entry_is_derived_again(cache_root):
+    fmod.functions()
+    (entry,) = (cache_root / "functions").glob("functions_*.json")
+    entry.write_text("{not json")
+    fmod.functions.cache_clear()
+    assert isinstance(fmod.functions().features, ca.Function)
+    assert entry.read_text().startswith('{"')                    # rewritten
+
+
+def test_the_entry_name_follows_the_sources(monkeypatch):
+    before = fmod._sources_digest()
+    monkeypatch.setattr(ca, "__version__", ca.__version__ + "-other")
+    assert fmod._sources_digest() != before
