@@ -1,20 +1,23 @@
 """Benchmark: sweep throughput (scenarios of 40 s simulated time, every numeric claim checked).
 
 Ours: ``run_sweep`` on all local cores (each scenario = 3 settings x 2 tolerances = 6 runs of
-the compiled DOP853 with the 7 integrals, plus V(0), lambda_min(M), the H-infinity norm and the
-verdicts), at the default tolerances (rtol 1e-9 and the 100x tighter rerun at 1e-11). The fixed
-cost is building the Functions once (``prepare``, timed) plus starting the workers; two sweeps
-of n and 2n scenarios in the prepared process separate the worker start from the steady rate.
-The 10,000-scenario time is fixed cost + 10,000 / rate.
+the compiled integrator with the 7 integrals, plus V(0), lambda_min(M), the H-infinity norm and
+the verdicts), at the default tolerances (rtol 1e-9 and the 100x tighter rerun at 1e-11). The
+fixed cost is building the Functions once (``prepare``, timed) plus starting the workers; pairs
+of sweeps of n and 2n scenarios in the prepared process separate the worker start from the
+steady rate, ``--repeat`` times (different seeds); the 10,000-scenario time is fixed cost +
+10,000 / median rate. The machine's CPU steal (time the hypervisor gave to other guests, from
+/proc/stat) over the measured sweeps is printed with the result: it slows every figure here.
 Baseline, measured in the same run: the plain scipy ``solve_ivp`` (RK45) + numpy closed loop of
 ``pvs_verify.reference`` for the same 6 runs per scenario, without any integral (so the baseline
 does less work), on one core.
 
-    .venv/bin/python benchmarks/bench_sweep.py [--n 200]
+    .venv/bin/python benchmarks/bench_sweep.py [--n 300] [--repeat 3]
 """
 
 import argparse
 import os
+import statistics
 import time
 
 import numpy as np
@@ -26,22 +29,47 @@ from pvs_verify.sweep import prepare, random_scenario, run_sweep
 GOAL = (10_000, 60.0)
 
 
+def cpu_times():
+    """(busy, steal) jiffies of all CPUs from /proc/stat, or None where there is none."""
+    try:
+        with open("/proc/stat", encoding="ascii") as fh:
+            fields = [int(v) for v in fh.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    steal = fields[7] if len(fields) > 7 else 0
+    return sum(fields[:3]) + sum(fields[5:7]) + steal, steal
+
+
+def steal_fraction(before, after):
+    if before is None or after is None or after[0] == before[0]:
+        return float("nan")
+    return (after[1] - before[1]) / (after[0] - before[0])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--n", type=int, default=300)
+    ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     base = Scenario()
     start = time.perf_counter()
     prepare(base)                                      # what every sweep does first, once
     build = time.perf_counter() - start
-    start = time.perf_counter()
-    run_sweep(args.n, 0, base, progress=None)
-    first = time.perf_counter() - start
-    start = time.perf_counter()
-    run_sweep(2 * args.n, 1, base, progress=None)
-    second = time.perf_counter() - start
-    rate = args.n / max(second - first, 1e-9)          # the fixed cost cancels in the difference
-    fixed = build + max(first - args.n / rate, 0.0)
+    rates, starts = [], []
+    cpu0 = cpu_times()
+    for r in range(args.repeat):
+        start = time.perf_counter()
+        run_sweep(args.n, 2 * r, base, progress=None)
+        first = time.perf_counter() - start
+        start = time.perf_counter()
+        run_sweep(2 * args.n, 2 * r + 1, base, progress=None)
+        second = time.perf_counter() - start
+        rate = args.n / max(second - first, 1e-9)      # the worker start cancels in the difference
+        rates.append(rate)
+        starts.append(max(first - args.n / rate, 0.0))
+    steal = steal_fraction(cpu0, cpu_times())
+    rate = statistics.median(rates)
+    fixed = build + statistics.median(starts)
 
     numpy_rhs("proof")
     start = time.perf_counter()
@@ -57,10 +85,12 @@ def main():
     cores = os.cpu_count()
     projected = fixed + GOAL[0] / rate
     print(f"sweep, {base.duration:g} s simulated per scenario, every numeric claim, {cores} cores")
-    print(f"  ours      {args.n} scenarios in {first:.2f} s, {2 * args.n} in {second:.2f} s   "
-          f"steady {rate:7.2f} scenarios/s, fixed cost {fixed:.2f} s (build {build:.2f} s)")
+    print(f"  ours      steady {rate:7.2f} scenarios/s (median of {len(rates)}: "
+          f"{', '.join(f'{r:.1f}' for r in rates)}), fixed cost {fixed:.2f} s "
+          f"(build {build:.2f} s)")
     print(f"            -> 10,000 scenarios in {projected:8.0f} s (goal {GOAL[1]:g} s: "
-          f"{'met' if projected <= GOAL[1] else 'NOT met'})")
+          f"{'met' if projected <= GOAL[1] else 'NOT met'}); CPU steal during the sweeps "
+          f"{100 * steal:.0f}%")
     print(f"  baseline  {baseline:8.3f} s per scenario on 1 core   {1 / baseline:7.2f} scenarios/s"
           f"   ratio (ours on {cores} cores / baseline on 1) {rate * baseline:5.1f}x")
 
