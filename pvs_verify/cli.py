@@ -232,6 +232,15 @@ def _simulate(args, out):
     return {0: 0, -1: 3}.get(result.status, 1)
 
 
+def _steps(info):
+    """The compiled integrator's step count (and, for LSODA, its method at the end)."""
+    stats = info.get("integrator_stats")
+    if not stats:
+        return ""
+    method = f", {stats['method']} at the end" if "method" in stats else ""
+    return f"; {stats['nsteps']} steps{method}"
+
+
 def format_summary(info):
     lines = [f"{info['scenario']}: variant {info['variant']}, {info['mode']}, dynamics "
              f"{info['dynamics']}, estimator {info['estimator']}, camera model {info['camera']}",
@@ -249,7 +258,7 @@ def format_summary(info):
              + ", ".join(f"{x:.4g}" for x in info["goal_eigenvalues_per_s"]) + " 1/s",
              f"integrator           {info['integrator']}"
              + (f" ({info['integrator_note']})" if info["integrator_note"] else "")
-             + f", rtol {info['rtol']:g}, atol {info['atol']:g}",
+             + f", rtol {info['rtol']:g}, atol {info['atol']:g}" + _steps(info),
              f"wall time            {info['wall_time_s']:.2f} s"]
     if "plots" in info:
         lines.append("plots                " + "\n                     ".join(info["plots"]))

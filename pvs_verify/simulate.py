@@ -349,7 +349,9 @@ def summary(result, tolerance=5.0):
         "convergence_time": None if math.isnan(conv) else conv, "tolerance_px": tolerance,
         # continuous: the method that ran and why (auto's switch); sampled: cvodes per frame
         "integrator": result.extra.get("integrator", "cvodes per camera period"),
-        "integrator_note": result.extra.get("note"), "rtol": s.simulation.rtol,
+        "integrator_note": result.extra.get("note"),
+        "integrator_stats": result.extra.get("stats") if result.extra.get("integrator") in (
+            "dop853", "lsoda") else None, "rtol": s.simulation.rtol,
         "atol": s.simulation.atol,
         "max_v": float(np.abs(result.signals["mu"][:, 0]).max()),
         "max_omega": float(np.abs(result.signals["mu"][:, 1]).max()),
