@@ -41,7 +41,7 @@ __all__ = ["available", "integrate", "geometry", "gain_diagonal", "library", "Na
 MAX_STEPS = 2_000_000
 METHODS = ("dop853", "lsoda")
 _HERE = Path(__file__).parent
-_OPT = ("-O3", "-march=native", "-shared", "-fPIC")
+_OPT = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC")
 # No -std for lsoda: it would apply to the generated C file too (the compilers' defaults,
 # C++14 or newer and C17, are what the port and the generated code need).
 FLAGS = {"dop853": (*_OPT, "-std=c99"), "lsoda": _OPT}
