@@ -66,18 +66,16 @@ class Result:
 
 
 def _geometry_status(s, camera_xz, xi):
-    """First grid index where the geometry ends the run, and its status (or None, 0)."""
+    """First grid index where the geometry ends the run, and its status (or None, 0): 2 behind
+    the camera, 3 collision, 1 out of the image; at one index, in that order."""
     xc, zc = camera_xz[:, 0], camera_xz[:, 1]
-    dist = np.hypot(xc, zc)
-    half = s.camera.image_width / 2
-    bad = {2: zc <= 0, 3: dist <= s.camera.D / 2 + ROBOT_RADIUS,
-           1: (zc > 0) & (np.abs(xi[:, 0]) > half)}
-    first, status = None, 0
-    for code, mask in bad.items():
-        idx = np.flatnonzero(mask)
-        if idx.size and (first is None or idx[0] < first):
-            first, status = int(idx[0]), code
-    return first, status
+    reach = s.camera.D / 2 + ROBOT_RADIUS
+    behind, near = zc <= 0, np.hypot(xc, zc) <= reach
+    bad = behind | near | (np.abs(xi[:, 0]) > s.camera.image_width / 2)
+    if not bad.any():
+        return None, 0
+    k = int(np.argmax(bad))
+    return k, 2 if behind[k] else 3 if near[k] else 1
 
 
 @functools.lru_cache(maxsize=64)

@@ -188,3 +188,24 @@ def test_target_reaching_the_robot_is_a_clear_status_not_a_crash():
     assert r.status == 3 and not r.success
     assert r.message == "robot reached the target"
     assert np.abs(r.mu_r[:, 0]).max() <= 1.2
+
+
+def test_geometry_status_finds_the_first_bad_point_and_its_cause():
+    from pvs_verify.scenario import Scenario
+    from pvs_verify.simulate import _geometry_status
+
+    s = Scenario()
+    half = s.camera.image_width / 2
+    n = 6
+    cam = np.tile([0.0, 2.0], (n, 1))
+    xi = np.tile([0.0, 100.0], (n, 1))
+    assert _geometry_status(s, cam, xi) == (None, 0)
+    out = xi.copy()
+    out[4, 0] = half + 1                                     # out of the image at 4
+    assert _geometry_status(s, cam, out) == (4, 1)
+    near = cam.copy()
+    near[3] = [0.0, 0.01]                                    # collision at 3, before it
+    assert _geometry_status(s, near, out) == (3, 3)
+    behind = near.copy()
+    behind[3] = [0.0, -0.01]                                 # behind the camera and close: 2 first
+    assert _geometry_status(s, behind, out) == (3, 2)
