@@ -7,7 +7,8 @@ fixed cost is building the Functions once (``prepare``, timed) plus starting the
 of sweeps of n and 2n scenarios in the prepared process separate the worker start from the
 steady rate, ``--repeat`` times (different seeds); the 10,000-scenario time is fixed cost +
 10,000 / median rate. The machine's CPU steal (time the hypervisor gave to other guests, from
-/proc/stat) over the measured sweeps is printed with the result: it slows every figure here.
+/proc/stat) over the measured sweeps is printed with the result: it slows every figure here
+(the goal is judged on the measured rate; the steal-corrected time is printed as an estimate).
 Baseline, measured in the same run: the plain scipy ``solve_ivp`` (RK45) + numpy closed loop of
 ``pvs_verify.reference`` for the same 6 runs per scenario, without any integral (so the baseline
 does less work), on one core.
@@ -91,6 +92,9 @@ def main():
     print(f"            -> 10,000 scenarios in {projected:8.0f} s (goal {GOAL[1]:g} s: "
           f"{'met' if projected <= GOAL[1] else 'NOT met'}); CPU steal during the sweeps "
           f"{100 * steal:.0f}%")
+    if steal == steal and steal > 0.02:               # an estimate, never the verdict above
+        print(f"            (estimate with the stolen CPU time given back, rate / (1 - steal): "
+              f"{fixed + GOAL[0] * (1 - steal) / rate:.0f} s)")
     print(f"  baseline  {baseline:8.3f} s per scenario on 1 core   {1 / baseline:7.2f} scenarios/s"
           f"   ratio (ours on {cores} cores / baseline on 1) {rate * baseline:5.1f}x")
 
