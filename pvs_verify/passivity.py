@@ -49,7 +49,8 @@ ASSUMPTIONS = {
     "ineq.43": "follows from (22) and (41); fails with (22)",
     "ineq.53": "(53) as printed needs eps >= 2 (robustness.eq53) and (22)",
     "ineq.54": "(54) as printed divides ||w||^2 but not V(0) by lambda_min(M) "
-               "(robustness.eq54); lambda_min(M) ~ 1e-9 here",
+               "(robustness.eq54); with lambda_min(M) << 1 (lambda_M above) the V(0) term is "
+               "far too small",
     "l2.gain": "(45) has no bias term; the derived bound carries 2 V(0)/(eps lambda_M)",
 }
 
