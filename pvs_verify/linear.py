@@ -27,9 +27,17 @@ def _loop_matrices(variant):
 
 def feature_loop(s):
     """(A, B) of xi_dot = J (mu_ref(xi) + w) linearised at xi = xi_d (static target): the
-    kinematic loop with the disturbance w of Section 4.6 entering at the velocity input."""
+    kinematic loop with the disturbance w of Section 4.6 entering at the velocity input
+    (the same Function compiled with the closed loop where a compiler works)."""
+    from . import native
+
     c = s.controller
-    A, B = _loop_matrices(c.variant)(c.xi_d, [s.camera.f, s.camera.D], gain_vector(c), c.Kc)
+    args = (c.xi_d, [s.camera.f, s.camera.D], gain_vector(c), c.Kc)
+    compiled = native.preferred()
+    if compiled:
+        key = (c.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
+        return native.feature_loop(key, *args, method=compiled)
+    A, B = _loop_matrices(c.variant)(*args)
     return np.asarray(A), np.asarray(B)
 
 

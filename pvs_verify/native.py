@@ -32,8 +32,10 @@ from . import cache
 from .atomic import atomic_path, write_text
 from .closed_loop import system
 from .functions import functions
+from .linear import _loop_matrices
 
-__all__ = ["available", "integrate", "geometry", "gain_diagonal", "library", "NativeError",
+__all__ = ["available", "integrate", "geometry", "gain_diagonal", "feature_loop", "library",
+           "NativeError",
            "MAX_STEPS", "preferred",
            "METHODS"]
 
@@ -140,10 +142,14 @@ def _sources(key, method):
                     g.name_out())
     k = functions().gain_matrix[key[0]]
     k = ca.Function("pvs_gain", k.sx_in(), ca.cse(k.call(k.sx_in())), k.name_in(), k.name_out())
+    loop = _loop_matrices(key[0])
+    loop = ca.Function("pvs_feature_loop", loop.sx_in(),
+                       [ca.densify(e) for e in ca.cse(loop.call(loop.sx_in()))])
     cg = ca.CodeGenerator("pvs_system.c", {"with_header": False})
     cg.add(f)
     cg.add(g)
     cg.add(k)
+    cg.add(loop)
     jac = None
     if method == "lsoda":
         jac = _jacobian_function(f)
@@ -155,7 +161,8 @@ def _sources(key, method):
     # The checker's signals at every row of a trajectory (t and rows strided, p shared), and the
     # diagonal of K (55) at the nodes of the storage integral (xi strided, xi_d, gains shared).
     files = {"pvs_system.c": cg.dump() + _rows_loop(g, (True, True, False))
-             + _rows_loop(k, (True, False, False))}
+             + _rows_loop(k, (True, False, False))
+             + _rows_loop(loop, (False, False, False, False))}
     files.update(_read(_DRIVERS[method]))
     if method == "dop853":
         files["dop853_tables.h"] = tables()
@@ -243,9 +250,12 @@ def library(key, method="dop853"):
     gain = lib.pvs_gain_rows
     gain.argtypes = [ctypes.c_int, dbl, ctypes.c_int, dbl, dbl, dbl]
     gain.restype = None
+    loop = lib.pvs_feature_loop_rows
+    loop.argtypes = [ctypes.c_int, dbl, dbl, dbl, dbl, dbl]
+    loop.restype = None
     g = system(*key).geometry
     split = np.cumsum([0] + [g.numel_out(i) for i in range(g.n_out())])
-    return SimpleNamespace(integrate=fn, geometry_rows=rows, gain_rows=gain,
+    return SimpleNamespace(integrate=fn, geometry_rows=rows, gain_rows=gain, feature_loop=loop,
                            n=defines["PVS_NX"] + defines["PVS_NQ"],
                            geometry_names=tuple(g.name_out()), geometry_split=split)
 
@@ -318,3 +328,12 @@ def gain_diagonal(key, xi, xi_d, gains, method="dop853"):
     lib.gain_rows(len(xi), xi, 2, np.ascontiguousarray(xi_d, dtype=float),
                   np.ascontiguousarray(gains, dtype=float), out)
     return out
+
+
+def feature_loop(key, xi_d, camera, gains, Kc, method="dop853"):
+    """(A, B) of ``linear.feature_loop`` for the variant ``key[0]``, in C."""
+    lib = library(key, method)
+    out = np.empty(8)
+    lib.feature_loop(1, *(np.ascontiguousarray(a, dtype=float) for a in (xi_d, camera, gains, Kc)),
+                     out)
+    return out[:4].reshape(2, 2, order="F"), out[4:].reshape(2, 2, order="F")

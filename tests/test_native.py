@@ -249,3 +249,21 @@ def test_compiled_gain_diagonal_is_the_casadi_gain_matrix(variant, monkeypatch):
     monkeypatch.setattr(native, "preferred", lambda: None)
     without = storage_at_start(s, e0)
     assert with_c[0] == pytest.approx(without[0], rel=1e-14)
+
+
+@pytest.mark.parametrize("variant", ["proof", "repaired", "printed"])
+def test_compiled_feature_loop_is_the_casadi_linearisation(variant, monkeypatch):
+    """(A, B) of the loop linearised at the goal, in C, equal the casadi Function's; the
+    H-infinity norm is the same either way."""
+    from pvs_verify import linear
+
+    s = scenario("estimated", 3, controller={"variant": variant})
+    A, B = linear.feature_loop(s)
+    c = s.controller
+    A2, B2 = linear._loop_matrices(variant)(c.xi_d, [s.camera.f, s.camera.D],
+                                            linear.gain_vector(c), c.Kc)
+    np.testing.assert_allclose(A, np.asarray(A2), rtol=1e-14, atol=0)
+    np.testing.assert_allclose(B, np.asarray(B2), rtol=1e-14, atol=0)
+    hinf = linear.closed_loop_hinf_norm(s)
+    monkeypatch.setattr(native, "preferred", lambda: None)
+    assert linear.closed_loop_hinf_norm(s) == pytest.approx(hinf, rel=1e-12)
