@@ -3,9 +3,9 @@
 Ours: ``run_sweep`` on all local cores (each scenario = 3 settings x 2 tolerances = 6 runs of
 the compiled integrator with the 7 integrals, plus V(0), lambda_min(M), the H-infinity norm and
 the verdicts), at the default tolerances (rtol 1e-9 and the 100x tighter rerun at 1e-11). The
-fixed cost is building the Functions once (``prepare``, timed) plus starting the workers; pairs
-of sweeps of n and 2n scenarios in the prepared process separate the worker start from the
-steady rate, ``--repeat`` times (different seeds); the 10,000-scenario time is fixed cost +
+fixed cost is building the Functions once (``prepare``, timed); then ``--repeat`` sweeps of n
+scenarios (seeds 0, 1, ...) in the prepared process, each timed whole (starting its workers
+included, so the rate is a little pessimistic); the 10,000-scenario time is fixed cost +
 10,000 / median rate. The machine's CPU steal (time the hypervisor gave to other guests, from
 /proc/stat) over the measured sweeps is printed with the result: it slows every figure here
 (the goal is judged on the measured rate; the steal-corrected time is printed as an estimate).
@@ -13,7 +13,7 @@ Baseline, measured in the same run: the plain scipy ``solve_ivp`` (RK45) + numpy
 ``pvs_verify.reference`` for the same 6 runs per scenario, without any integral (so the baseline
 does less work), on one core.
 
-    .venv/bin/python benchmarks/bench_sweep.py [--n 300] [--repeat 3]
+    .venv/bin/python benchmarks/bench_sweep.py [--n 600] [--repeat 3]
 """
 
 import argparse
@@ -49,28 +49,22 @@ def steal_fraction(before, after):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--n", type=int, default=300)
+    ap.add_argument("--n", type=int, default=600)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     base = Scenario()
     start = time.perf_counter()
     prepare(base)                                      # what every sweep does first, once
     build = time.perf_counter() - start
-    rates, starts = [], []
+    rates = []
     cpu0 = cpu_times()
     for r in range(args.repeat):
         start = time.perf_counter()
-        run_sweep(args.n, 2 * r, base, progress=None)
-        first = time.perf_counter() - start
-        start = time.perf_counter()
-        run_sweep(2 * args.n, 2 * r + 1, base, progress=None)
-        second = time.perf_counter() - start
-        rate = args.n / max(second - first, 1e-9)      # the worker start cancels in the difference
-        rates.append(rate)
-        starts.append(max(first - args.n / rate, 0.0))
+        run_sweep(args.n, r, base, progress=None)
+        rates.append(args.n / (time.perf_counter() - start))   # worker start included
     steal = steal_fraction(cpu0, cpu_times())
     rate = statistics.median(rates)
-    fixed = build + statistics.median(starts)
+    fixed = build
 
     numpy_rhs("proof")
     start = time.perf_counter()
@@ -86,9 +80,8 @@ def main():
     cores = os.cpu_count()
     projected = fixed + GOAL[0] / rate
     print(f"sweep, {base.duration:g} s simulated per scenario, every numeric claim, {cores} cores")
-    print(f"  ours      steady {rate:7.2f} scenarios/s (median of {len(rates)}: "
-          f"{', '.join(f'{r:.1f}' for r in rates)}), fixed cost {fixed:.2f} s "
-          f"(build {build:.2f} s)")
+    print(f"  ours      {rate:7.2f} scenarios/s (median of {len(rates)} sweeps of {args.n}: "
+          f"{', '.join(f'{r:.1f}' for r in rates)}), fixed cost {fixed:.2f} s (build)")
     print(f"            -> 10,000 scenarios in {projected:8.0f} s (goal {GOAL[1]:g} s: "
           f"{'met' if projected <= GOAL[1] else 'NOT met'}); CPU steal during the sweeps "
           f"{100 * steal:.0f}%")
