@@ -61,6 +61,7 @@ extern "C" int pvs_integrate_lsoda(const double *x0, const double *p, int n_out,
                                    const double *t_out, double rtol, double atol, long max_steps,
                                    double *out, long *stats, int *status) {
     LSODA solver;
+    pvs_lsoda_zero_counters(solver);
     solver.jacobian = jacobian;
     solver.coupled = PVS_NX;                    /* the PVS_NQ integrals feed nothing back */
     /* The fast modes that make a loop stiff (velocity loop, observer) last the whole run; LSODA
@@ -73,7 +74,7 @@ extern "C" int pvs_integrate_lsoda(const double *x0, const double *p, int n_out,
     double t = t_out[0];
     *status = 0;
     for (int i = 0; i < N; ++i) out[i] = x0[i];
-    long steps = 0;                         /* the solver's counters are set by its first call */
+    long steps = 0;
     for (; k < n_out; ++k) {
         long left = max_steps - steps;
         if (left <= 0) { *status = -2; break; }
@@ -91,7 +92,7 @@ extern "C" int pvs_integrate_lsoda(const double *x0, const double *p, int n_out,
     }
     stats[0] = steps;
     stats[1] = pr.nfev;
-    stats[2] = steps ? pvs_lsoda_jacobians(solver) : 0;
-    stats[3] = steps ? pvs_lsoda_method(solver) : 0;
+    stats[2] = pvs_lsoda_jacobians(solver);
+    stats[3] = pvs_lsoda_method(solver);
     return k;
 }

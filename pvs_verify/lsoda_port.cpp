@@ -27,6 +27,7 @@ static std::ostream pvs_quiet(nullptr);
 
 #include "lsoda_port.h"
 
+void pvs_lsoda_zero_counters(LSODA &solver) { solver.nst = solver.nje = solver.mused = 0; }
 long pvs_lsoda_steps(const LSODA &solver) { return (long)solver.nst; }
 long pvs_lsoda_jacobians(const LSODA &solver) { return (long)solver.nje; }
 int pvs_lsoda_method(const LSODA &solver) { return (int)solver.mused; }

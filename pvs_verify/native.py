@@ -34,22 +34,21 @@ from .closed_loop import system
 from .functions import functions
 from .linear import _loop_matrices
 
-__all__ = ["available", "integrate", "geometry", "gain_diagonal", "feature_loop", "library",
-           "NativeError",
-           "MAX_STEPS", "preferred",
-           "METHODS"]
+__all__ = ["available", "preferred", "integrate", "geometry", "gain_diagonal", "feature_loop",
+           "library", "NativeError", "MAX_STEPS", "METHODS"]
 
 #: Steps after which a run stops with status -2 (a stiff loop needs many explicit steps).
 MAX_STEPS = 2_000_000
 METHODS = ("dop853", "lsoda")
 _HERE = Path(__file__).parent
+# errno is never read: -fno-math-errno lets sqrt compile to one instruction.
 _OPT = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC")
 # No -std for lsoda: it would apply to the generated C file too (the compilers' defaults,
 # C++14 or newer and C17, are what the port and the generated code need).
 FLAGS = {"dop853": (*_OPT, "-std=c99"), "lsoda": _OPT}
-#: The LSODA port alone may reassociate sums (its dot products and eliminations then vectorise:
-#: ~20% faster runs); this changes the rounding of its linear algebra only, and no flag here
-#: assumes finite values, so non-finite states are still caught.
+#: The LSODA port alone may reassociate sums (measured: 2-4% faster runs); this changes the
+#: rounding of its linear algebra only, and no flag here assumes finite values, so non-finite
+#: states are still caught.
 PORT_FLAGS = ("-O3", "-march=native", "-fPIC", "-fno-math-errno", "-fno-trapping-math",
               "-fassociative-math", "-fno-signed-zeros")
 #: Source files of each driver (relative to the package), copied next to the generated system.
@@ -218,14 +217,15 @@ def _cpu():
 @functools.cache
 def library(key, method="dop853"):
     """The loaded shared library of closed-loop structure ``key`` integrated by ``method``
-    (compiled if not cached): its ``integrate`` and ``geometry_rows`` entry points, the row width
-    ``n`` (state and integrals) and the layout of the geometry signals."""
+    (compiled if not cached): its entry points ``integrate``, ``geometry_rows``, ``gain_rows``
+    and ``feature_loop``, the row width ``n`` (state and integrals) and the layout of the
+    geometry signals."""
     if method not in METHODS:
         raise ValueError(f"unknown compiled method {method!r}; expected one of {METHODS}")
     files, defines = _sources(key, method)
     port = (str(_port_object()),) if method == "lsoda" else ()
     digest = cache.digest(*files, *files.values(), *port, repr(sorted(defines.items())),
-                     _compiler(method), *FLAGS[method], _cpu())
+                          _compiler(method), *FLAGS[method], _cpu())
     target = cache.folder("native") / f"closed_loop_{method}_{digest}.so"
     if not target.exists():
         # The generated system is C whichever language the driver is in.
