@@ -447,6 +447,16 @@ def main(argv=None, out=None):
     except UsageError as exc:
         sys.stderr.write(f"pvs-verify: error: {exc}\n")
         return 2
+    except RuntimeError as exc:
+        # A scenario asking for a compiled integrator this machine cannot build is an input
+        # error (auto falls back instead); native is loaded whenever its error was raised.
+        native = sys.modules.get("pvs_verify.native")
+        if native is None or not isinstance(exc, native.NativeError):
+            raise
+        sys.stderr.write("pvs-verify: error: simulation.integrator: the compiled integrator "
+                         f"cannot be built here ({str(exc).splitlines()[0]}); use \"auto\" or "
+                         "\"cvodes\"\n")
+        return 2
     return 0
 
 

@@ -267,3 +267,17 @@ def test_compiled_feature_loop_is_the_casadi_linearisation(variant, monkeypatch)
     hinf = linear.closed_loop_hinf_norm(s)
     monkeypatch.setattr(native, "preferred", lambda: None)
     assert linear.closed_loop_hinf_norm(s) == pytest.approx(hinf, rel=1e-12)
+
+
+def test_cli_names_a_requested_integrator_that_cannot_be_built(tmp_path, monkeypatch, capsys,
+                                                               fresh_caches):
+    from pvs_verify.cli import main
+
+    _without(monkeypatch, tmp_path, "CXX")
+    path = tmp_path / "s.toml"
+    path.write_text('duration = 1.0\n[simulation]\nintegrator = "lsoda"\n')
+    assert main(["simulate", "--scenario", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "simulation.integrator" in err and "not found" in err
+    path.write_text('duration = 1.0\n[simulation]\nintegrator = "auto"\n')
+    assert main(["simulate", "--scenario", str(path)]) == 0          # auto falls back
