@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from pvs_verify.closed_loop import initial_state, parameter_vector
+from pvs_verify.closed_loop import initial_state, parameter_vector, structure
 from pvs_verify.experiments import experiment
 from pvs_verify.reference import numpy_rhs, solve_reference
 from pvs_verify import native
@@ -40,7 +40,7 @@ def main():
     dt, n = s.simulation.output_step, int(round(s.duration / s.simulation.output_step))
     grid = tuple(np.arange(1, n + 1) * dt)
 
-    key = (s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
+    key = structure(s)
     p, x0 = parameter_vector(s), initial_state(s)
     t_eval = np.arange(n + 1) * dt
     rtol, atol = s.simulation.rtol, s.simulation.atol

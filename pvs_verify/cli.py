@@ -213,7 +213,6 @@ def _scenario(args):
 
 
 def _simulate(args, out):
-
     from .simulate import simulate, summary
 
     s = _scenario(args)
@@ -299,7 +298,6 @@ def _check(args, out):
 
 
 def _sweep(args, out):
-
     from .passivity import NUMERIC_IDS
     from .scenario import ScenarioError, load
     from .sweep import run_sweep, search, write_worst_cases

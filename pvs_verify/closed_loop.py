@@ -17,8 +17,8 @@ from derivations.dynamics import PIONEER_PARAMETERS
 from . import target as target_motion
 from .functions import compensation_vector, functions, gain_vector
 
-__all__ = ["system", "parameter_vector", "initial_state", "PARAMETER_LAYOUT", "OUTPUT_NAMES",
-           "INTEGRAL_NAMES"]
+__all__ = ["system", "structure", "parameter_vector", "initial_state", "PARAMETER_LAYOUT",
+           "OUTPUT_NAMES", "INTEGRAL_NAMES"]
 
 #: Layout of the parameter vector p (name, length).
 PARAMETER_LAYOUT = (("camera", 2), ("xi_d", 2), ("gains", 8), ("Kc", 2), ("theta", 6),
@@ -28,8 +28,8 @@ OUTPUT_NAMES = ("xi", "xi_tilde", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_us
                 "camera_xz", "mu_ref_dot", "lambda_M")
 #: The signals the geometry checks and the inequality checker need (lambda_M: lambda_min(M)).
 GEOMETRY_NAMES = ("xi", "xi_tilde", "camera_xz", "lambda_M")
-#: Running integrals from 0 to t, integrated with the state (extra states of the compiled DOP853,
-#: or cvodes quadratures).
+#: Running integrals from 0 to t, integrated with the state (extra states of the compiled
+#: integrators, or cvodes quadratures).
 INTEGRAL_NAMES = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde", "xi_tilde_sq", "w_sq", "v_w")
 
 
@@ -39,6 +39,12 @@ def _split(p):
         out[name] = p[i:i + n]
         i += n
     return out
+
+
+def structure(s):
+    """The structural choices of a Scenario that select its :func:`system` (and compiled
+    library): (variant, dynamics, estimator, camera model)."""
+    return (s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
 
 
 def parameter_vector(s, t0=0.0):

@@ -28,8 +28,8 @@ from . import cache
 from .atomic import write_text
 from .symbolic_bridge import to_casadi
 
-__all__ = ["functions", "build_functions", "mapped", "gain_vector", "compensation_vector", "VARIANTS", "GAIN_NAMES",
-           "COMPENSATION_NAMES"]
+__all__ = ["functions", "build_functions", "mapped", "gain_vector", "compensation_vector",
+           "VARIANTS", "GAIN_NAMES", "COMPENSATION_NAMES"]
 
 #: proof: v_xi = J^T K xi~ with K of (55); printed: (56); repaired: J^T K_r xi~ with K_r of
 #: (55) frozen at the goal features, for which (19) is a storage function (not the paper's).

@@ -30,13 +30,13 @@ def feature_loop(s):
     kinematic loop with the disturbance w of Section 4.6 entering at the velocity input
     (the same Function compiled with the closed loop where a compiler works)."""
     from . import native
+    from .closed_loop import structure
 
     c = s.controller
     args = (c.xi_d, [s.camera.f, s.camera.D], gain_vector(c), c.Kc)
     compiled = native.preferred()
     if compiled:
-        key = (c.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
-        return native.feature_loop(key, *args, method=compiled)
+        return native.feature_loop(structure(s), *args, method=compiled)
     A, B = _loop_matrices(c.variant)(*args)
     return np.asarray(A), np.asarray(B)
 

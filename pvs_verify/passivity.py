@@ -16,6 +16,7 @@ import numpy as np
 from scipy.integrate import quad
 
 from . import native
+from .closed_loop import structure
 from .functions import functions, gain_vector, mapped
 from .simulate import simulate, simulate_continuous
 from .verdict import Verdict
@@ -95,7 +96,7 @@ def storage_at_start(s, xi_tilde0):
     breaks = sorted(breaks)
 
     compiled = native.preferred()
-    key = (s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
+    key = structure(s)
 
     def integrand(r):
         r = np.atleast_1d(r)

@@ -16,8 +16,9 @@ from derivations.dynamics import PIONEER_PARAMETERS
 
 from . import native
 from . import target as target_motion
-from .closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, initial_state, parameter_vector, reconstruct_target,
-                          system, world_to_camera_velocity)
+from .closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, initial_state,
+                          parameter_vector, reconstruct_target, structure, system,
+                          world_to_camera_velocity)
 from .functions import compensation_vector, functions, gain_vector, mapped
 from .linear import feature_loop_eigenvalues
 from .scenario import ROBOT_RADIUS
@@ -95,51 +96,48 @@ def _signals(sys_, t, X, p, full=True):
 
 
 def _method(requested):
-    """The integrator that runs for ``simulation.integrator = requested``, and the note that
-    says why when it is not the one asked for. ``auto`` is lsoda, else (no C++ compiler)
-    dop853 with the switch to cvodes on stiffness (returned as "auto"), else (no C compiler)
-    cvodes."""
+    """(method, switch to cvodes when stiff, note) for ``simulation.integrator = requested``.
+    ``auto`` is lsoda, else (no C++ compiler) dop853 with the switch to cvodes on stiffness,
+    else (no C compiler) cvodes; the note says why when it is not lsoda."""
     if requested != "auto":
-        return requested, {}
+        return requested, False, {}
     method = native.preferred()
     if method == "lsoda":
-        return "lsoda", {}
+        return "lsoda", False, {}
     if method == "dop853":
-        return "auto", {"note": "no working C++ compiler: dop853 instead of lsoda"}
-    return "cvodes", {"note": "no working C compiler: cvodes instead of lsoda"}
+        return "dop853", True, {"note": "no working C++ compiler: dop853 instead of lsoda"}
+    return "cvodes", False, {"note": "no working C compiler: cvodes instead of lsoda"}
 
 
 def simulate_continuous(s, full=True):
     """Integrate the continuous closed loop on the output grid (``full=False``: only the signals
     of ``closed_loop.GEOMETRY_NAMES``, which is what the checker needs).
 
-    ``simulation.integrator`` chooses the method: ``dop853`` (explicit Runge-Kutta in compiled
-    C, :mod:`.native`), ``cvodes`` (casadi's BDF), or ``auto``: dop853, switching to cvodes when
-    the loop turns out stiff (Hairer's test; the printed variant near its goal) or no C compiler
-    works here. ``Result.extra["integrator"]`` says which one ran.
+    ``simulation.integrator`` chooses the method: ``lsoda`` (Adams/BDF, compiled C++) or
+    ``dop853`` (explicit Runge-Kutta, compiled C; :mod:`.native`), ``cvodes`` (casadi's BDF), or
+    ``auto`` (:func:`_method`: lsoda, else dop853 switching to cvodes when the loop turns out
+    stiff, else cvodes). ``Result.extra["integrator"]`` says which one ran.
     One call covers the whole grid and the geometry is checked afterwards: the run is cut at the
     first grid point where it ends the run. A run whose integration fails keeps the grid points
     reached before (cvodes: integrated again in chunks of :data:`CHUNK` seconds, checking the
     geometry between them, to find where it stops).
     """
-    key = (s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
+    key = structure(s)
     sys_ = system(*key)
     dt = s.simulation.output_step
     n_total = int(round(s.duration / dt))
     t_all = np.arange(n_total + 1) * dt
     x0, p = initial_state(s), parameter_vector(s)
-    method, extra = _method(s.simulation.integrator)
-    if method in ("auto", "dop853", "lsoda"):
-        compiled = "dop853" if method == "auto" else method
+    method, stop_stiff, extra = _method(s.simulation.integrator)
+    if method in native.METHODS:
         rows, code, stats = native.integrate(key, x0, p, t_all, s.simulation.rtol,
-                                             s.simulation.atol, stop_stiff=method == "auto",
-                                             method=compiled)
+                                             s.simulation.atol, stop_stiff=stop_stiff,
+                                             method=method)
         extra["stats"] = stats
         if code == -3:
             method = "cvodes"
             extra["note"] = f"stiff at t = {t_all[len(rows) - 1]:.2f} s: cvodes instead of dop853"
         else:
-            method = compiled
             t, X, Q = t_all[:len(rows)], rows[:, :sys_.n_state], rows[:, sys_.n_state:]
             status = 0 if code == 0 else -1
     if method == "cvodes":
@@ -348,8 +346,8 @@ def summary(result, tolerance=5.0):
         # continuous: the method that ran and why (auto's switch); sampled: cvodes per frame
         "integrator": result.extra.get("integrator", "cvodes per camera period"),
         "integrator_note": result.extra.get("note"),
-        "integrator_stats": result.extra.get("stats") if result.extra.get("integrator") in (
-            "dop853", "lsoda") else None, "rtol": s.simulation.rtol,
+        "integrator_stats": result.extra.get("stats") if result.extra.get("integrator") in
+        native.METHODS else None, "rtol": s.simulation.rtol,
         "atol": s.simulation.atol,
         "max_v": float(np.abs(result.signals["mu"][:, 0]).max()),
         "max_omega": float(np.abs(result.signals["mu"][:, 1]).max()),

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from pvs_verify import native
-from pvs_verify.closed_loop import initial_state, parameter_vector, system
+from pvs_verify.closed_loop import initial_state, parameter_vector, structure, system
 from pvs_verify.experiments import experiment
 from pvs_verify.passivity import SETTINGS
 from pvs_verify.scenario import ScenarioError, from_dict
@@ -18,8 +18,7 @@ needs_cxx = pytest.mark.skipif(not native.available("lsoda"), reason="no working
 METHODS = [pytest.param("dop853", id="dop853"), pytest.param("lsoda", id="lsoda", marks=needs_cxx)]
 
 
-def key_of(s):
-    return (s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
+key_of = structure
 
 
 def scenario(setting="estimated", n=2, **sections):
