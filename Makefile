@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml
 # inconclusive or could not run: both are results the table explains, so `make run` succeeds on
 # 0, 1 and 3 and fails on 2 (bad input) or anything else (a crash).
 run: $(STAMP)
-	@$(BIN)/pvs-verify; rc=$$?; echo "pvs-verify exit code $$rc (0: all claims hold, 1: some claim fails, 2: bad input, 3: some check inconclusive or not run)" >&2; test $$rc -eq 0 -o $$rc -eq 1 -o $$rc -eq 3
+	@$(BIN)/pvs-verify; rc=$$?; echo "pvs-verify exit code $$rc (0: all claims hold, 1: some claim fails, 2: bad input, 3: some check inconclusive or not run, 4: internal error)" >&2; test $$rc -eq 0 -o $$rc -eq 1 -o $$rc -eq 3
 
 # pytest's exit code 5 ("no tests collected") counts as a failure.
 test: $(STAMP)

@@ -22,6 +22,36 @@ CLAIM_IDS = (
 )
 
 
+#: The paper's equations behind each symbolic claim (for a verdict of a check that raised).
+PAPER_REFS = {
+    "vision.features": "(3)-(6)",
+    "vision.J1": "(7)-(8)",
+    "vision.J2": "(9)",
+    "vision.A": "(10)",
+    "vision.J0": "(11)",
+    "vision.JT": "(13), (15)",
+    "vision.J": "(12), (16)",
+    "vision.model": "(14)",
+    "vision.J_invertible": "(16), (23)",
+    "vision.Jinv_JT": "(23)",
+    "kinematic.storage": "(19), (55)",
+    "kinematic.passivity_identity": "(20)-(22)",
+    "kinematic.v_printed": "(21), (55), (56)",
+    "kinematic.v_bounded": "(21), (55), Section 4.2",
+    "kinematic.closed_loop": "(23)-(25)",
+    "kinematic.v_zero_implies_error_zero": "(27)-(28)",
+    "dynamics.model": "(29), [21]",
+    "dynamics.C_skew": "(29), (35)",
+    "dynamics.F_pd": "(29), (35), (37)",
+    "dynamics.closed_loop": "(30)-(33)",
+    "dynamics.Vdot": "(34)-(35)",
+    "dynamics.T_sector": "(32), (37)-(38)",
+    "robustness.eq53": "(49)-(53)",
+    "robustness.eq54": "(53)-(54)",
+    "robustness.gamma": "(45), (54)",
+}
+
+
 def check(claim_id):
     """Register a symbolic check under its contract id."""
     def register(fn):
@@ -81,5 +111,17 @@ def run_all(ids=None, progress=None):
     for n, claim_id in enumerate(wanted):
         if progress:
             progress(n, len(wanted), claim_id)
-        out.append(checks[claim_id]())
+        out.append(_run_one(claim_id, checks[claim_id]))
     return out
+
+
+def _run_one(claim_id, check_fn):
+    """The check's Verdict; a check that raises is an ``error`` verdict naming the exception
+    (the claim could not be decided), never a crash of the whole run."""
+    try:
+        return check_fn()
+    except Exception as exc:    # noqa: BLE001 - any failure inside sympy is reported, not raised
+        first = (str(exc).splitlines() or [""])[0]
+        return Verdict(id=claim_id, paper_ref=PAPER_REFS.get(claim_id, ""), kind="symbolic",
+                       status="error", summary=f"the check raised {type(exc).__name__}; no verdict",
+                       detail={"reason": f"{type(exc).__name__}: {first}"})

@@ -2,17 +2,20 @@
 
 Exit codes (contract): 0 every verdict is pass or conditional; 1 some claim fails; 2 usage or
 input error; 3 some check could not run (error) or stayed inconclusive (3 wins over 1: the run is
-incomplete).
+incomplete); 4 internal error (a bug or an unexpected fault: one line, never a result); 130
+interrupted.
 """
 
 import argparse
+import io
 import os
 import sys
 import time
+import traceback
 
 from . import __version__
 from .output import FORMATS, render, strict_json
-from .verdict import exit_code
+from .verdict import STATUSES, exit_code, exit_code_of
 
 EXIT_HELP = """\
 exit codes:
@@ -20,7 +23,13 @@ exit codes:
   1  some claim of the paper fails (the table says which, and the corrected form)
   2  usage or input error (bad flag, bad scenario file)
   3  some check could not run (error) or stayed inconclusive
+  4  internal error (a bug or an unexpected fault; --debug shows the traceback)
 """
+
+#: Exit code of an internal error (contract: one documented code, never a result code).
+EXIT_INTERNAL = 4
+#: Exit code of a run stopped by SIGINT/SIGTERM (the shell's 128 + SIGINT).
+EXIT_INTERRUPTED = 130
 
 
 #: Controller variants (pvs_verify.functions.VARIANTS, repeated here to keep --help light).
@@ -32,6 +41,7 @@ exit codes:
   1  the run stopped early: target left the view, got behind the camera, or was reached
   2  usage or input error (bad flag, bad scenario file)
   3  the integration failed
+  4  internal error (a bug or an unexpected fault; --debug shows the traceback)
 """
 
 
@@ -61,11 +71,16 @@ class Progress:
             self.stream.write(f"\r\033[Kdone in {time.perf_counter() - self.start:.1f} s\n")
 
 
-def _add_output_flags(p):
-    p.add_argument("--format", choices=FORMATS, default="text",
-                   help="text table (default), JSON per the contract, or JUnit XML; on stdout")
-    p.add_argument("-v", "--verbose", action="store_true",
-                   help="show every detail of every non-passing verdict")
+def _add_output_flags(p, formats=FORMATS, verbose=True):
+    """--format (and -v): their defaults are None so that the same flag given before the
+    subcommand applies when it is not repeated after it (resolved in :func:`_resolve_flags`)."""
+    p.add_argument("--format", choices=formats, default=None,
+                   help="text (default), " + ", ".join(formats[1:]) + "; on stdout")
+    if verbose:
+        p.add_argument("-v", "--verbose", action="store_true", default=None,
+                       help="show every detail of every non-passing verdict")
+    p.add_argument("--debug", action="store_true", default=None,
+                   help="on an internal error, print the full traceback")
 
 
 def build_parser():
@@ -77,7 +92,13 @@ def build_parser():
         epilog=EXIT_HELP + "\nexample:\n  pvs-verify --format json > verdicts.json",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"pvs-verify {__version__}")
-    _add_output_flags(parser)
+    parser.add_argument("--format", dest="top_format", choices=FORMATS, default=None,
+                        help="text table (default), JSON per the contract, or JUnit XML; on "
+                             "stdout (also applies to a subcommand given after it)")
+    parser.add_argument("-v", "--verbose", dest="top_verbose", action="store_true",
+                        help="show every detail of every non-passing verdict")
+    parser.add_argument("--debug", dest="top_debug", action="store_true",
+                        help="on an internal error, print the full traceback")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     sym = _subcommand(
@@ -108,7 +129,7 @@ def build_parser():
     sim.add_argument("--mode", choices=("continuous", "sampled"), help="simulation mode")
     sim.add_argument("--estimator", choices=("exact", "alpha-beta"), help="target velocity source")
     sim.add_argument("--plot", metavar="DIR", help="write the four figures (PNG) into DIR")
-    sim.add_argument("--format", choices=("text", "json"), default="text")
+    _add_output_flags(sim, ("text", "json"), verbose=False)
 
     chk = _subcommand(
         sub, "check", "test the paper's inequalities along simulated trajectories",
@@ -149,7 +170,7 @@ def build_parser():
     sw.add_argument("--search", metavar="CLAIM",
                     help="minimise this claim's margin (differential evolution)")
     sw.add_argument("--maxiter", type=int, default=5, help="generations of the search")
-    sw.add_argument("--format", choices=("text", "json"), default="text")
+    _add_output_flags(sw, ("text", "json"), verbose=False)
 
     rp = _subcommand(
         sub, "report", "write a self-contained HTML report of every verdict, with figures",
@@ -159,6 +180,7 @@ def build_parser():
         ["pvs-verify sweep --n 20 --out sweep/", "pvs-verify report --out report/ --sweep sweep/"])
     rp.add_argument("--out", required=True, metavar="DIR", help="output folder")
     rp.add_argument("--sweep", metavar="DIR", help="a sweep's --out folder (its sweep.json)")
+    _add_output_flags(rp, ("text",), verbose=False)
 
     cg = _subcommand(
         sub, "codegen", "write the controller as C99 source and header",
@@ -171,7 +193,28 @@ def build_parser():
     cg.add_argument("--out", required=True, metavar="DIR", help="output folder")
     cg.add_argument("--scenario", metavar="FILE",
                     help="TOML scenario whose numbers go into pvs_params.h (default: the paper's)")
+    _add_output_flags(cg, ("text",), verbose=False)
     return parser
+
+
+def _resolve_flags(parser, args):
+    """A top-level --format/-v/--debug applies to the subcommand unless it repeats the flag;
+    a format the subcommand does not offer is a usage error."""
+    sub_format = getattr(args, "format", None)
+    fmt = sub_format or args.top_format or "text"
+    if args.command is not None and sub_format is None and args.top_format:
+        offered = _FORMATS_OF.get(args.command, FORMATS)
+        if fmt not in offered:
+            parser.error(f"--format {fmt}: {args.command} writes {' or '.join(offered)}")
+    args.format = fmt
+    args.verbose = bool(getattr(args, "verbose", None) or args.top_verbose)
+    args.debug = bool(getattr(args, "debug", None) or args.top_debug)
+    return args
+
+
+#: Output formats of the subcommands that do not write verdict tables.
+_FORMATS_OF = {"simulate": ("text", "json"), "sweep": ("text", "json"), "report": ("text",),
+               "codegen": ("text",)}
 
 
 def _symbolic(args, out):
@@ -304,6 +347,8 @@ def _sweep(args, out):
 
     if args.n < 1:
         raise UsageError(f"--n: must be >= 1, got {args.n}")
+    if args.seed < 0:
+        raise UsageError(f"--seed: must be >= 0, got {args.seed}")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers: must be >= 1, got {args.workers}")
     if args.duration is not None and not args.duration > 0:
@@ -362,7 +407,9 @@ def _sweep(args, out):
                       f"{r['error']:>5}  {wm}\n")
         for name, err in result.errors:
             out.write(f"error in {name}: {err}\n")
-    return 1 if any(r["fail"] for r in rows) else (3 if result.errors else 0)
+    # The rule of every command: undecided or not run wins over fail.
+    seen = {status for r in rows for status in STATUSES if r.get(status)}
+    return exit_code_of(seen | ({"error"} if result.errors else set()))
 
 
 def default_verdicts(progress, extra_steps=0):
@@ -412,50 +459,65 @@ class UsageError(Exception):
     """A bad flag value or input file: one line on stderr, exit code 2."""
 
 
+def _codegen(args, out):
+    from .codegen import generate
+    from .scenario import ScenarioError, load
+
+    try:
+        scenario = load(args.scenario) if args.scenario else None
+    except ScenarioError as exc:
+        raise UsageError(f"{args.scenario}: {exc}") from None
+    origin = f"scenario file {args.scenario}" if args.scenario else "the paper's defaults"
+    paths = generate(args.out, scenario, origin)
+    out.write("\n".join(paths[k] for k in ("c", "h", "params")) + "\n")
+    return 0
+
+
+#: Subcommand -> handler(args, out) -> exit code; None is the default run.
+COMMANDS = {None: _everything, "symbolic": _symbolic, "check": _check, "sweep": _sweep,
+            "report": _report, "simulate": _simulate, "codegen": _codegen}
+
+
+def _native_error(exc):
+    """A scenario asking for a compiled integrator this machine cannot build is an input error
+    (``auto`` falls back instead); native is loaded whenever its error was raised."""
+    native = sys.modules.get("pvs_verify.native")
+    return native is not None and isinstance(exc, native.NativeError)
+
+
 def main(argv=None, out=None):
+    """Run the command line; returns the exit code. The command's output is held until it has
+    finished, so an internal error or an interruption never leaves a partial JSON or JUnit
+    document on stdout."""
     out = out or sys.stdout
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = _resolve_flags(parser, parser.parse_args(argv))
+    buffer = io.StringIO()
     try:
-        if args.command is None:
-            return _everything(args, out)
-        if args.command == "symbolic":
-            return _symbolic(args, out)
-        if args.command == "check":
-            return _check(args, out)
-        if args.command == "sweep":
-            return _sweep(args, out)
-        if args.command == "report":
-            return _report(args, out)
-        if args.command == "simulate":
-            return _simulate(args, out)
-        if args.command == "codegen":
-            from .codegen import generate
-            from .scenario import ScenarioError, load
-
-            try:
-                scenario = load(args.scenario) if args.scenario else None
-            except ScenarioError as exc:
-                raise UsageError(f"{args.scenario}: {exc}") from None
-            origin = f"scenario file {args.scenario}" if args.scenario else "the paper's defaults"
-            paths = generate(args.out, scenario, origin)
-            out.write("\n".join(paths[k] for k in ("c", "h", "params")) + "\n")
-            return 0
-        parser.error(f"unknown command {args.command}")
+        code = COMMANDS[args.command](args, buffer)
     except UsageError as exc:
         sys.stderr.write(f"pvs-verify: error: {exc}\n")
         return 2
-    except RuntimeError as exc:
-        # A scenario asking for a compiled integrator this machine cannot build is an input
-        # error (auto falls back instead); native is loaded whenever its error was raised.
-        native = sys.modules.get("pvs_verify.native")
-        if native is None or not isinstance(exc, native.NativeError):
-            raise
-        sys.stderr.write("pvs-verify: error: simulation.integrator: the compiled integrator "
-                         f"cannot be built here ({str(exc).splitlines()[0]}); use \"auto\" or "
-                         "\"cvodes\"\n")
-        return 2
-    return 0
+    except KeyboardInterrupt:
+        sys.stderr.write("pvs-verify: interrupted\n")
+        return EXIT_INTERRUPTED
+    except Exception as exc:    # noqa: BLE001 - a crash is reported, never a result code
+        if _native_error(exc):
+            sys.stderr.write("pvs-verify: error: simulation.integrator: the compiled integrator "
+                             f"cannot be built here ({str(exc).splitlines()[0]}); use \"auto\" "
+                             "or \"cvodes\"\n")
+            return 2
+        if args.debug:
+            traceback.print_exc(file=sys.stderr)
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        first = (str(exc).splitlines() or [""])[0]
+        sys.stderr.write(f"pvs-verify: internal error: {type(exc).__name__}: {first} (at "
+                         f"{os.path.basename(where.filename)}:{where.lineno}"
+                         + ("" if args.debug else "; run again with --debug for the traceback")
+                         + ")\n")
+        return EXIT_INTERNAL
+    out.write(buffer.getvalue())
+    return code
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 from dataclasses import asdict, dataclass, field
 
-__all__ = ["Verdict", "STATUSES", "exit_code", "summarize"]
+__all__ = ["Verdict", "STATUSES", "exit_code", "exit_code_of", "summarize"]
 
 #: Allowed statuses, in order of severity for the exit code.
 STATUSES = ("pass", "conditional", "fail", "inconclusive", "error")
@@ -52,7 +52,12 @@ def summarize(verdicts):
 
 def exit_code(verdicts):
     """0 all pass/conditional; 1 some fail; 3 some error or inconclusive (contract)."""
-    statuses = {v.status for v in verdicts}
+    return exit_code_of(v.status for v in verdicts)
+
+
+def exit_code_of(statuses):
+    """The exit code of a run whose verdicts have these statuses (the rule of every command)."""
+    statuses = set(statuses)
     if statuses & {"error", "inconclusive"}:
         return 3
     if "fail" in statuses:

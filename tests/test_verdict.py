@@ -63,3 +63,12 @@ def test_json_is_strict_even_with_an_infinite_bound():
     assert "Infinity" not in text and "NaN" not in text
     check = json.loads(text)["checks"][0]
     assert check["margin"] is None and check["error_bound"] is None
+
+
+@pytest.mark.parametrize("statuses, code", [
+    ({"pass"}, 0), ({"pass", "conditional"}, 0), ({"pass", "fail"}, 1),
+    ({"inconclusive"}, 3), ({"fail", "inconclusive"}, 3), ({"fail", "error"}, 3), (set(), 0)])
+def test_exit_code_rule_shared_by_every_command(statuses, code):
+    from pvs_verify.verdict import exit_code_of
+
+    assert exit_code_of(statuses) == code

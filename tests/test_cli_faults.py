@@ -1,0 +1,122 @@
+"""The command line under faults: a crash is exit 4 with one line, never a result code; a check
+that raises is an `error` verdict; top-level flags reach the subcommand."""
+
+import io
+import json
+import subprocess
+import sys
+
+import pytest
+
+from pvs_verify import cli
+from pvs_verify.cli import main
+
+
+def run(argv):
+    out = io.StringIO()
+    code = main(argv, out=out)
+    return code, out.getvalue()
+
+
+def _boom(args, out):
+    out.write('{"tool": "pvs-verify", "checks": [')      # a partial document
+    raise ZeroDivisionError("division by zero somewhere deep")
+
+
+def test_an_unexpected_exception_is_exit_4_with_one_line_and_no_partial_output(monkeypatch,
+                                                                               capsys):
+    monkeypatch.setitem(cli.COMMANDS, "symbolic", _boom)
+    code, text = run(["symbolic", "--format", "json"])
+    err = capsys.readouterr().err
+    assert code == cli.EXIT_INTERNAL == 4
+    assert text == ""                                    # nothing half-written on stdout
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith("pvs-verify: internal error: ZeroDivisionError: division by zero")
+    assert "--debug" in err
+
+
+def test_debug_prints_the_traceback(monkeypatch, capsys):
+    monkeypatch.setitem(cli.COMMANDS, "symbolic", _boom)
+    assert run(["--debug", "symbolic"])[0] == 4
+    assert "Traceback" in capsys.readouterr().err
+
+
+def test_interrupt_is_130_with_one_line(monkeypatch, capsys):
+    def interrupted(args, out):
+        raise KeyboardInterrupt
+    monkeypatch.setitem(cli.COMMANDS, None, interrupted)
+    assert run([])[0] == 130
+    assert capsys.readouterr().err == "pvs-verify: interrupted\n"
+
+
+def test_a_symbolic_check_that_raises_is_an_error_verdict_and_exit_3(monkeypatch):
+    from derivations import verdicts
+
+    checks = verdicts.registered()
+
+    def broken():
+        raise TypeError("cannot determine truth value of Relational")
+    monkeypatch.setitem(checks, "vision.J1", broken)
+    code, text = run(["symbolic", "--id", "vision.J1", "--id", "vision.J2", "--format", "json"])
+    doc = json.loads(text)
+    assert code == 3
+    first, second = doc["checks"]
+    assert first["id"] == "vision.J1" and first["status"] == "error"
+    assert first["paper_ref"] == "(7)-(8)"
+    assert "TypeError: cannot determine truth value" in first["detail"]["reason"]
+    assert second["status"] == "pass"
+
+
+def test_paper_refs_of_errors_match_the_checks(symbolic_verdicts):
+    from derivations.verdicts import CLAIM_IDS, PAPER_REFS
+
+    assert set(PAPER_REFS) == set(CLAIM_IDS)
+    assert {i: v.paper_ref for i, v in symbolic_verdicts.items()} == PAPER_REFS
+
+
+def test_top_level_format_applies_to_the_subcommand():
+    code, text = run(["--format", "json", "symbolic", "--id", "vision.J1"])
+    assert code == 0 and json.loads(text)["checks"][0]["id"] == "vision.J1"
+    # A flag after the subcommand wins over one before it.
+    code, text = run(["--format", "json", "symbolic", "--format", "text", "--id", "vision.J1"])
+    assert text.startswith("id ")
+
+
+def test_top_level_verbose_applies_to_the_subcommand():
+    quiet = run(["symbolic", "--id", "robustness.eq53"])[1]
+    loud = run(["-v", "symbolic", "--id", "robustness.eq53"])[1]
+    assert "step_52" in loud and "step_52" not in quiet
+
+
+def test_a_format_the_subcommand_does_not_write_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--format", "junit", "simulate"])
+    assert exc.value.code == 2
+    assert "simulate writes text or json" in capsys.readouterr().err
+
+
+def test_negative_seed_is_exit_2(capsys):
+    assert run(["sweep", "--seed", "-1"])[0] == 2
+    assert "--seed: must be >= 0" in capsys.readouterr().err
+
+
+def test_unwritable_cache_falls_back_with_a_note(tmp_path):
+    # A real process: the cache root is chosen once per process.
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    env = {"PVS_VERIFY_CACHE": str(blocker / "cache"), "PATH": "/usr/bin:/bin",
+           "TMPDIR": str(tmp_path)}
+    proc = subprocess.run([sys.executable, "-m", "pvs_verify.cli", "simulate", "--format",
+                           "json"], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 1, proc.stderr          # experiment 1 / proof loses the target
+    assert "is not writable; using" in proc.stderr and "Traceback" not in proc.stderr
+    assert json.loads(proc.stdout)["status"] == 1
+    assert (tmp_path / f"pvs-verify-cache-{__import__('os').getuid()}" / "functions").is_dir()
+
+
+def test_cache_follows_xdg_cache_home(tmp_path, monkeypatch):
+    from pvs_verify import cache
+
+    monkeypatch.delenv("PVS_VERIFY_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert cache.root() == tmp_path / "pvs-verify"
