@@ -1,7 +1,7 @@
 """Sections 4.4-4.5: the velocity-based dynamic model (29) and the dynamic compensation (30)-(40).
 
 The paper does not print H, C(mu), F(mu); they come from its reference [21] (Martins,
-Sarcinelli-Filho, Carelli 2017) as NOTES.md gives them, together with the scalar model they must
+Sarcinelli-Filho, Carelli 2017) as ``docs/conventions.md`` gives them, together with the scalar model they must
 reproduce and the two identified Pioneer 3-DX parameter sets.
 """
 
@@ -15,7 +15,7 @@ from .verdicts import check, from_comparison, show, symbolic
 __all__ = ["PIONEER_PARAMETERS", "PIONEER_MAX_SPEED", "model_matrices", "compensation_law",
            "sector_gain"]
 
-#: Identified Pioneer 3-DX parameters theta_1..theta_6 (NOTES.md).
+#: Identified Pioneer 3-DX parameters theta_1..theta_6 (sources in docs/conventions.md).
 PIONEER_PARAMETERS = {
     "martins2009": (0.2604, 0.2509, -0.000499, 0.9965, 0.00263, 1.0768),   # with laser
     "martins2018": (0.5338, 0.2168, -0.0134, 0.9560, -0.0843, 1.0590),     # without laser
@@ -37,7 +37,7 @@ def model_matrices():
 
     H is the input gain's inverse; C collects the terms skew in (v, omega); F the rest.
     """
-    # Scalar model (NOTES.md): v_dot = th3/th1 w^2 - th4/th1 v + v_r/th1,
+    # Scalar model (docs/conventions.md): v_dot = th3/th1 w^2 - th4/th1 v + v_r/th1,
     #                          w_dot = -th5/th2 v w - th6/th2 w + w_r/th2.
     H = sp.diag(th[0], th[1])
     drift = -(H * paper.scalar_model_29).applyfunc(sp.expand)   # C mu + F mu

@@ -5,7 +5,7 @@ run the paper's controller "as printed" (the ``printed`` variant of v_xi, (56)).
 make a check pass: a printed formula that differs from the derivation is reported as a failure of
 the paper's claim, with the derived form.
 
-Equation numbers follow ``shared/paper/NOTES.md``; (55) and (56) are unlabelled in the text.
+Equation numbers follow ``docs/conventions.md``; (55) and (56) are unlabelled in the text.
 """
 
 import sympy as sp
@@ -79,7 +79,7 @@ v_56 = sp.Matrix([
 Kc_23 = sp.diag(kc1, kc2)
 
 # (29): H mu_dot + C(mu) mu + F(mu) mu = mu_r. The paper does not print H, C, F; these are the
-# forms of its reference [21] as given in NOTES.md, with the scalar model they must reproduce.
+# forms of its reference [21] as given in docs/conventions.md, with the scalar model they must reproduce.
 H_29 = sp.diag(th[0], th[1])
 C_29 = sp.Matrix([[0, -th[2] * omega], [th[2] * omega, 0]])
 F_29 = sp.Matrix([[th[3], 0], [0, th[5] + (th[4] - th[2]) * v]])

@@ -1,6 +1,6 @@
 """The sympy symbols shared by every derivation, with the assumptions of the physical domain.
 
-Conventions (``shared/paper/NOTES.md``): world frame with the robot pose ``(x, y, theta)``,
+Conventions (``docs/conventions.md``): world frame with the robot pose ``(x, y, theta)``,
 heading counter-clockwise from the world x axis; camera at the mid-axle point C with the optical
 axis ``Z_mc`` along the heading and ``X_mc`` to the robot's right; ``phi`` is the target's bearing
 from the optical axis (positive to the right) and ``d`` the distance from C to the target's centre.

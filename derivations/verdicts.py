@@ -10,7 +10,7 @@ __all__ = ["symbolic", "from_comparison", "show", "CHECKS", "CLAIM_IDS", "check"
 #: id -> check function, filled by the :func:`check` decorator in each section module.
 CHECKS = {}
 
-#: The symbolic claim ids (contract, DESIGN.md), in report order.
+#: The symbolic claim ids (contract: never renamed), in report order.
 CLAIM_IDS = (
     "vision.features", "vision.J1", "vision.J2", "vision.A", "vision.J0", "vision.JT", "vision.J",
     "vision.model", "vision.J_invertible", "vision.Jinv_JT",

@@ -191,7 +191,7 @@ def build_functions():
             [xi, xi_d, v_T, mu, camera, gains, Kc, theta, comp], [mu_cmd, mu_c, rate, v_xi],
             ["xi", "xi_d", "v_T", "mu", "camera", "gains", "Kc", "theta", "compensation"],
             ["mu_r", "mu_ref", "mu_ref_dot", "v_xi"])
-    # One alpha-beta update (paper's ref. [15], NOTES.md): predict x- = x + T v, v- = v;
+    # One alpha-beta update (paper's ref. [15], docs/conventions.md): predict x- = x + T v, v- = v;
     # residual r = z - x-; correct x = x- + alpha r, v = v- + (beta / T) r.
     pos, vel, z = _sym("x", 2), _sym("v", 2), _sym("z", 2)
     period, alpha, beta = _sym("T", 1), _sym("alpha", 1), _sym("beta", 1)

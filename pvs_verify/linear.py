@@ -8,8 +8,8 @@ import numpy as np
 
 from .functions import functions, gain_vector
 
-__all__ = ["feature_loop_eigenvalues", "feature_loop", "closed_loop_hinf_norm",
-           "velocity_dynamics_passive"]
+__all__ = ["feature_loop_eigenvalues", "feature_loop", "hinf_norm", "closed_loop_hinf_norm",
+           "passive_state_output", "velocity_dynamics_passive"]
 
 
 @functools.cache
@@ -41,33 +41,80 @@ def feature_loop(s):
     return np.asarray(A), np.asarray(B)
 
 
-def closed_loop_hinf_norm(s):
-    """H-infinity norm of the linearised kinematic loop from w to xi_tilde (python-control's
-    L-infinity norm, ``linfnorm``; infinite with poles on or near the imaginary axis, as in
-    ``control.norm``, whose other checks this skips)."""
-    import control
+def hinf_norm(A, B, rtol=1e-10):
+    """H-infinity norm of the stable system x_dot = A x + B w, y = x (C = I, D = 0).
 
-    A, B = feature_loop(s)
-    if np.any(np.abs(np.linalg.eigvals(A).real) <= 1e-8):       # np.isclose(., 0)
+    The two-step level-set iteration of Bruinsma & Steinbuch, "A fast algorithm to compute the
+    H-infinity-norm of a transfer function matrix", Systems & Control Letters 14 (1990) 287-293,
+    after Boyd, Balakrishnan & Kabamba (1989): gamma exceeds sigma_max(G(j w)) at some w iff the
+    Hamiltonian [[A, B B^T / gamma], [-C^T C / gamma, -A^T]] has an eigenvalue j w. Each step
+    raises the lower bound to the peak of sigma_max(G) at the midpoints of the imaginary
+    eigenvalues' intervals; it stops when (1 + 2 rtol) times the bound has none.
+
+    Returns ``inf`` when A has an eigenvalue on (within 1e-8 of) the imaginary axis.
+    """
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    n = A.shape[0]
+    poles = np.linalg.eigvals(A)
+    if np.any(np.abs(poles.real) <= 1e-8):
         return math.inf
-    return float(control.linfnorm(control.ss(A, B, np.eye(2), np.zeros((2, 2))))[0])
+
+    def gain(w):
+        return np.linalg.svd(np.linalg.solve(1j * w * np.eye(n) - A, B), compute_uv=False)[0]
+
+    # Initial lower bound: G at 0 and at the poles' frequencies (Bruinsma & Steinbuch, step 1).
+    candidates = [0.0, *np.abs(poles)]
+    lower = max(gain(w) for w in candidates)
+    for _ in range(100):
+        gamma = (1 + 2 * rtol) * lower
+        H = np.block([[A, B @ B.T / gamma], [-np.eye(n) / gamma, -A.T]])
+        lam = np.linalg.eigvals(H)
+        on_axis = np.sort(lam[np.abs(lam.real) <= 1e-9 * max(1.0, np.abs(lam).max())].imag)
+        on_axis = on_axis[on_axis >= 0]
+        if len(on_axis) < 2:
+            return float(lower)
+        mids = (on_axis[:-1] + on_axis[1:]) / 2
+        lower = max(lower, max(gain(w) for w in mids))
+    raise RuntimeError("H-infinity norm iteration did not converge in 100 steps")
+
+
+def closed_loop_hinf_norm(s):
+    """H-infinity norm of the linearised kinematic loop from w to xi_tilde (:func:`hinf_norm`;
+    infinite with poles on or near the imaginary axis)."""
+    return hinf_norm(*feature_loop(s))
+
+
+def passive_state_output(A, B):
+    """Whether x_dot = A x + B u, y = x (square, B invertible) is passive.
+
+    By the Kalman-Yakubovich-Popov lemma the system is passive iff some P = P^T > 0 has
+    A^T P + P A <= 0 and P B = C^T = I (Willems, "Dissipative dynamical systems", Arch. Rational
+    Mech. Anal. 45 (1972); Khalil, Nonlinear Systems, 3rd ed., Lemma 6.4). With C = I the second
+    condition fixes P = B^-1, so the test is exact: B^-1 symmetric positive definite and
+    A^T B^-1 + B^-1 A negative semidefinite.
+    """
+    P = np.linalg.inv(np.asarray(B, dtype=float))
+    A = np.asarray(A, dtype=float)
+    tol = 1e-12 * max(1.0, np.abs(P).max(), np.abs(A).max())
+    if np.abs(P - P.T).max() > tol or np.linalg.eigvalsh((P + P.T) / 2).min() <= 0:
+        return False
+    return bool(np.linalg.eigvalsh(A.T @ P + P @ A).max() <= tol * np.abs(A.T @ P).max())
 
 
 def velocity_dynamics_passive(s):
-    """python-control's passivity test of (29) linearised at mu = 0, from mu_r to mu:
-    mu_dot = H^-1 (mu_r - F(0) mu) (C(0) = 0)."""
+    """Passivity of (29) linearised at mu = 0, from mu_r to mu: mu_dot = H^-1 (mu_r - F(0) mu)
+    (C(0) = 0), by :func:`passive_state_output`."""
     return _passive(s.robot.parameters)
 
 
 @functools.cache
 def _passive(parameters):
-    import control
     from derivations.dynamics import PIONEER_PARAMETERS
 
     th = PIONEER_PARAMETERS[parameters]
     H_inv = np.diag([1 / th[0], 1 / th[1]])
     F0 = np.diag([th[3], th[5]])
-    return bool(control.ispassive(control.ss(-H_inv @ F0, H_inv, np.eye(2), np.zeros((2, 2)))))
+    return passive_state_output(-H_inv @ F0, H_inv)
 
 
 def feature_loop_eigenvalues(s):

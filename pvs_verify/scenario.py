@@ -11,6 +11,8 @@ import math
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 
+import tomli_w
+
 from derivations.dynamics import PIONEER_PARAMETERS
 from derivations.kinematic import PAPER_GAINS
 
@@ -46,7 +48,7 @@ class Robot:
     pose: tuple = (0.0, 0.0, 0.0)     # x m, y m, heading rad
     velocity: tuple = (0.0, 0.0)      # v m/s, omega rad/s at t = 0
     dynamics: str = "pioneer3dx"      # or "ideal" (mu = mu_ref)
-    parameters: str = "martins2009"   # identified set of (29), see NOTES.md
+    parameters: str = "martins2009"   # identified set of (29), see docs/conventions.md
     limits: bool = False              # saturate commands at max_v, max_omega (sampled mode)
     max_v: float = 1.2                # m/s (Pioneer 3-DX specification)
     max_omega: float = 5.236          # rad/s (300 deg/s, Pioneer 3-DX specification)
@@ -264,23 +266,8 @@ def load(path, base=None):
     return from_dict(doc, base)
 
 
-def _toml_value(x):
-    if isinstance(x, bool):
-        return "true" if x else "false"
-    if isinstance(x, str):
-        return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(x, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in x) + "]"
-    if isinstance(x, dict):
-        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in x.items()) + " }"
-    return repr(float(x)) if isinstance(x, float) else str(x)
-
-
 def to_toml(s):
     """The scenario as a TOML document that :func:`load` reads back to an equal Scenario."""
-    lines = [f"name = {_toml_value(s.name)}", f"duration = {_toml_value(s.duration)}"]
-    for section in SECTIONS:
-        lines.append(f"\n[{section}]")
-        for k, v in asdict(getattr(s, section)).items():
-            lines.append(f"{k} = {_toml_value(v)}")
-    return "\n".join(lines) + "\n"
+    doc = {"name": s.name, "duration": s.duration}
+    doc.update({section: asdict(getattr(s, section)) for section in SECTIONS})
+    return tomli_w.dumps(doc)

@@ -1,4 +1,4 @@
-"""The Verdict record every check returns (a contract, see DESIGN.md)."""
+"""The Verdict record every check returns (a contract: its fields are what scripts rely on)."""
 
 from dataclasses import asdict, dataclass, field
 

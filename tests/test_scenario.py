@@ -92,3 +92,11 @@ def test_the_readme_scenario_example_loads(tmp_path):
     path.write_text(block)
     s = load(path)
     assert s.camera.f == 850.0 and s.robot.max_omega == 5.236 and s.estimator.beta == 0.1716
+
+
+def test_toml_round_trip_of_a_name_with_newline_and_quotes(tmp_path):
+    # A newline or quote in a string once produced invalid TOML.
+    s = Scenario(name='line one\nline "two" \\ three')
+    path = tmp_path / "s.toml"
+    path.write_text(to_toml(s))
+    assert load(path) == s
