@@ -1,24 +1,34 @@
-# Two entry points (see README):
-#   make run   create .venv if needed, install, run `pvs-verify` on the paper's defaults
-#   make test  create .venv if needed, install, run the whole test suite
+# Entry points (see README):
+#   make run     create .venv if needed, install, run `pvs-verify` on the paper's defaults
+#   make test    create .venv if needed, install, run the whole test suite
+#   make test-quick   a fast, representative part of the suite (CI runs it on other Pythons)
+# PYTHON chooses the interpreter (default python3); a .venv made by another Python version is
+# rebuilt, with a note.
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
-STAMP  := $(VENV)/.installed
+PYVER  := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)
+STAMP  := $(VENV)/.installed-$(PYVER)
+QUICK  := tests/test_cli.py tests/test_cli_faults.py tests/test_scenario.py tests/test_verdict.py \
+          tests/test_equality.py tests/test_linear.py tests/test_native.py tests/test_codegen.py
 
-.PHONY: run test install clean
+.PHONY: run test test-quick statuses install clean
 
 install: $(STAMP)
 
 $(STAMP): pyproject.toml
-	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	@test -n "$(PYVER)" || { echo "make: '$(PYTHON)' is not a working Python; set PYTHON=/path/to/python3.11 (or newer)" >&2; exit 1; }
+	@if [ -x $(BIN)/python ] && [ "$$($(BIN)/python -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)" != "$(PYVER)" ]; then \
+	  echo "make: $(VENV) was made by another Python version; rebuilding it with $(PYTHON) ($(PYVER))" >&2; rm -rf $(VENV); fi
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || { echo "make: '$(PYTHON) -m venv' failed: install python3-venv (Debian/Ubuntu: apt-get install python3-venv)" >&2; exit 1; }
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	@rm -f $(VENV)/.installed-*
 	@touch $@
 
 # pvs-verify exits 1 when some claim of the paper fails and 3 when some check stayed
 # inconclusive or could not run: both are results the table explains, so `make run` succeeds on
-# 0, 1 and 3 and fails on 2 (bad input) or anything else (a crash).
+# 0, 1 and 3 and fails on 2 (bad input), 4 (internal error) or anything else.
 run: $(STAMP)
 	@$(BIN)/pvs-verify; rc=$$?; echo "pvs-verify exit code $$rc (0: all claims hold, 1: some claim fails, 2: bad input, 3: some check inconclusive or not run, 4: internal error)" >&2; test $$rc -eq 0 -o $$rc -eq 1 -o $$rc -eq 3
 
@@ -26,5 +36,12 @@ run: $(STAMP)
 test: $(STAMP)
 	@$(BIN)/python -m pytest; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
 
+test-quick: $(STAMP)
+	@$(BIN)/python -m pytest -q $(QUICK); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
+
+# The default run's verdict statuses as JSON lines (CI compares them across Pythons).
+statuses: $(STAMP)
+	@$(BIN)/pvs-verify --format json > $(VENV)/default-run.json; rc=$$?; test $$rc -eq 0 -o $$rc -eq 1 -o $$rc -eq 3
+
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache
+	rm -rf $(VENV) .venv-* build *.egg-info .pytest_cache

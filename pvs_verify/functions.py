@@ -64,7 +64,7 @@ def _sym(name, n):
     return ca.SX.sym(name, n)
 
 
-def _sources_digest():
+def sources_digest():
     """Hash of everything the Functions are built from: the derivations, this module, the
     sympy-to-casadi bridge, and the sympy and casadi versions."""
     import derivations
@@ -81,7 +81,7 @@ def functions():
     """Every Function, built once per machine: loaded from the cache folder
     (:mod:`pvs_verify.cache`, entry named by the hash of the derivations and this module), else
     derived from sympy (:func:`build_functions`, some seconds) and stored there."""
-    path = cache.folder("functions") / f"functions_{_sources_digest()}.json"
+    path = cache.folder("functions") / f"functions_{sources_digest()}.json"
     try:
         stored = json.loads(path.read_text(encoding="utf-8"))
         return SimpleNamespace(**{

@@ -1,24 +1,28 @@
 """The closed loop integrated in compiled C: casadi generates the right-hand side (state and
-integrals) of ``closed_loop.system``, and a compiled driver integrates it on the output grid:
+integrals) of ``closed_loop.system`` and its Jacobian, and a compiled driver integrates it on the
+output grid. The methods (:data:`METHODS`), all our own C in ``csrc/``:
 
-- ``dop853`` (``dop853.c``): scipy's DOP853 algorithm (explicit Runge-Kutta 8(5,3),
-  error-controlled, 7th-order dense output), in C;
-- ``lsoda`` (``lsoda_driver.cpp`` around the C++ port of ODEPACK's LSODA in ``lsoda/``):
-  variable-order Adams, switching to BDF where the loop is stiff; Nordsieck interpolation at
-  the grid points. C++.
+- ``dop853``: the explicit Runge-Kutta method of Dormand and Prince of order 8(5,3) with 7th-order
+  dense output (Hairer, Norsett & Wanner), for non-stiff loops;
+- ``bdf``: variable-order (1-5) NDF/BDF in backward-difference form (Shampine & Reichelt,
+  "The MATLAB ODE suite", 1997) with casadi's analytic Jacobian, for stiff loops and the
+  default.
 
 One shared library per closed-loop structure and method, compiled on first use (``$CC``, else
-``cc``, for dop853; ``$CXX``, else ``c++``, for lsoda) and kept in a cache folder
-(``$PVS_VERIFY_CACHE``, else ``~/.cache/pvs-verify``) under the hash of its sources, flags and
-processor, so sweep workers and later runs load it without compiling. :func:`available` says
-whether a method's compiler works on this machine.
+``cc``) and kept in the cache folder (:mod:`.cache`) under the hash of its inputs (the
+structure's key, the C sources, the casadi and sympy derivation digest, flags and processor), so
+sweep workers and later runs load it without compiling. :func:`available` says whether a
+method's compiler works on this machine. Every status code and its message is in
+``csrc/pvs_status.h`` (:data:`STATUS_MESSAGES`).
 """
 
 import ctypes
 import functools
 import os
 import platform
+import re
 import shutil
+import string
 import subprocess
 import tempfile
 from pathlib import Path
@@ -26,7 +30,7 @@ from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
-from scipy.integrate._ivp import dop853_coefficients as dop
+from scipy.integrate import DOP853
 
 from . import cache
 from .atomic import atomic_path, write_text
@@ -35,36 +39,44 @@ from .functions import functions
 from .linear import _loop_matrices
 
 __all__ = ["available", "preferred", "integrate", "geometry", "gain_diagonal", "feature_loop",
-           "library", "NativeError", "MAX_STEPS", "METHODS"]
+           "library", "NativeError", "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "tables"]
 
-#: Steps after which a run stops with status -2 (a stiff loop needs many explicit steps).
+#: Steps after which a run stops with PVS_MAX_STEPS (a stiff loop needs many explicit steps).
 MAX_STEPS = 2_000_000
-METHODS = ("dop853", "lsoda")
-_HERE = Path(__file__).parent
+#: Compiled methods, in the order ``auto`` prefers them (``simulate`` resolves ``auto``).
+METHODS = ("bdf", "dop853")
+_CSRC = Path(__file__).parent / "csrc"
 # errno is never read: -fno-math-errno lets sqrt compile to one instruction.
-_OPT = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC")
-# No -std for lsoda: it would apply to the generated C file too (the compilers' defaults,
-# C++14 or newer and C17, are what the port and the generated code need).
-FLAGS = {"dop853": (*_OPT, "-std=c99"), "lsoda": _OPT}
-#: The LSODA port alone may reassociate sums (measured: 2-4% faster runs); this changes the
-#: rounding of its linear algebra only, and no flag here assumes finite values, so non-finite
-#: states are still caught.
-PORT_FLAGS = ("-O3", "-march=native", "-fPIC", "-fno-math-errno", "-fno-trapping-math",
-              "-fassociative-math", "-fno-signed-zeros")
-#: Source files of each driver (relative to the package), copied next to the generated system.
-_DRIVERS = {"dop853": ("dop853.c",), "lsoda": ("lsoda_driver.cpp", "lsoda_port.h", "lsoda/LSODA.h")}
-#: The LSODA port does not depend on the system: compiled once into an object file.
-_PORT = ("lsoda_port.cpp", "lsoda_port.h", "lsoda/LSODA.cpp", "lsoda/LSODA.h", "lsoda/helper.h")
-_STATS = {"dop853": ("nsteps", "nfev", "nreject"), "lsoda": ("nsteps", "nfev", "njev", "method")}
+FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC", "-std=c99")
+#: C sources of each driver, copied next to the generated system.
+_DRIVERS = {"dop853": ("dop853.c", "pvs_status.h"), "bdf": ("bdf.c", "pvs_status.h")}
+_ENTRY = {"dop853": "pvs_integrate", "bdf": "pvs_integrate_bdf"}
+_STATS = {"dop853": ("nsteps", "nfev", "nreject"),
+          "bdf": ("nsteps", "nfev", "njev", "nlu", "nreject", "order")}
+#: Methods that need the Jacobian of the right-hand side compiled with it.
+_NEEDS_JACOBIAN = {"bdf"}
+
+
+def _status_table():
+    """{code: (name, message)} read from csrc/pvs_status.h, the one table of status codes."""
+    table = {}
+    pattern = re.compile(r"#define (PVS_\w+) (-?\d+)\s*/\* (.*?) \*/")
+    for match in pattern.finditer((_CSRC / "pvs_status.h").read_text(encoding="utf-8")):
+        table[int(match.group(2))] = (match.group(1), match.group(3))
+    return table
+
+
+#: {status code: message} of the compiled integrators.
+STATUS_MESSAGES = {code: message for code, (_, message) in _status_table().items()}
+#: {name: status code}, e.g. ``STATUS["PVS_MAX_STEPS"] == -2``.
+STATUS = {name: code for code, (name, _) in _status_table().items()}
 
 
 class NativeError(RuntimeError):
     """The compiled integrator could not be built (no compiler, or the compiler failed)."""
 
 
-def _compiler(method):
-    if method == "lsoda":
-        return os.environ.get("CXX") or "c++"
+def _compiler():
     return os.environ.get("CC") or "cc"
 
 
@@ -78,13 +90,23 @@ def _table(name, a):
 
 
 def tables():
-    """dop853_tables.h: the coefficients of scipy's DOP853, printed with round-trip precision."""
-    n = dop.N_STAGES
-    return ("/* Generated from scipy.integrate._ivp.dop853_coefficients. */\n"
-            f"#define DOP_STAGES {n}\n#define DOP_STAGES_EXTENDED {dop.N_STAGES_EXTENDED}\n"
-            f"#define DOP_POWER {dop.INTERPOLATOR_POWER}\n"
-            + _table("DOP_A", dop.A) + _table("DOP_B", dop.A[n, :n]) + _table("DOP_C", dop.C)
-            + _table("DOP_E3", dop.E3) + _table("DOP_E5", dop.E5) + _table("DOP_D", dop.D))
+    """dop853_tables.h: the coefficients of the Dormand-Prince 8(5,3) method and of its dense
+    output, from the public class attributes of ``scipy.integrate.DOP853``, printed with
+    round-trip precision. Stage 13 is f(t + h, y_new) (weights B); stages 14-16 are the dense
+    output's extra stages."""
+    n = DOP853.n_stages
+    extended = n + 1 + len(DOP853.C_EXTRA)
+    A = np.zeros((extended, extended))
+    A[:n, :n] = DOP853.A
+    A[n, :n] = DOP853.B
+    A[n + 1:, :] = DOP853.A_EXTRA
+    C = np.concatenate([DOP853.C, [1.0], DOP853.C_EXTRA])
+    return ("/* Written by pvs_verify.native.tables from scipy.integrate.DOP853's attributes. */\n"
+            f"#define DOP_STAGES {n}\n#define DOP_STAGES_EXTENDED {extended}\n"
+            f"#define DOP_POWER {DOP853.D.shape[0] + 3}\n"
+            + _table("DOP_A", A) + _table("DOP_B", DOP853.B) + _table("DOP_C", C)
+            + _table("DOP_E3", DOP853.E3) + _table("DOP_E5", DOP853.E5)
+            + _table("DOP_D", DOP853.D))
 
 
 def _rhs_function(sys_):
@@ -95,32 +117,18 @@ def _rhs_function(sys_):
 
 
 def _rows_loop(fn, strided):
-    """C source of ``<fn>_rows(n, args..., out)``: casadi Function ``fn`` at n points. Input i
-    is a pointer with a row stride (``strided[i]``) or one array shared by all points; the
-    outputs of point k are written one after another from ``out + k * width``."""
-    name = fn.name()
+    """C source of ``<fn>_rows(n, args..., out)`` (template ``csrc/rows.c.in``): casadi
+    Function ``fn`` at n points; input i is strided per row when ``strided[i]``."""
     params, args = [], []
     for i, per_row in enumerate(strided):
         params.append(f"const casadi_real *a{i}" + (f", int s{i}" if per_row else ""))
         args.append(f"arg[{i}] = a{i}" + (f" + (long)k * s{i};" if per_row else ";"))
     offsets = np.cumsum([0] + [fn.numel_out(i) for i in range(fn.n_out())])
-    res = " ".join(f"res[{i}] = o + {o};" for i, o in enumerate(offsets[:-1]))
-    return f"""
-/* {name} at each of n points (generated by pvs_verify.native._rows_loop). */
-CASADI_SYMBOL_EXPORT void {name}_rows(int n, {", ".join(params)}, casadi_real *out) {{
-  casadi_real w[{fn.sz_w()} + 1];
-  casadi_int iw[{fn.sz_iw()} + 1];
-  int k;
-  for (k = 0; k < n; ++k) {{
-    const casadi_real *arg[{fn.n_in()}];
-    casadi_real *res[{fn.n_out()}];
-    casadi_real *o = out + (long)k * {offsets[-1]};
-    {" ".join(args)}
-    {res}
-    {name}(arg, res, iw, w, 0);
-  }}
-}}
-"""
+    template = string.Template((_CSRC / "rows.c.in").read_text(encoding="utf-8"))
+    return template.substitute(
+        name=fn.name(), params=", ".join(params), args=" ".join(args),
+        res=" ".join(f"res[{i}] = o + {o};" for i, o in enumerate(offsets[:-1])),
+        sz_w=fn.sz_w(), sz_iw=fn.sz_iw(), n_in=fn.n_in(), n_out=fn.n_out(), width=offsets[-1])
 
 
 def _jacobian_function(f):
@@ -145,31 +153,38 @@ def _sources(key, method):
     loop = ca.Function("pvs_feature_loop", loop.sx_in(),
                        [ca.densify(e) for e in ca.cse(loop.call(loop.sx_in()))])
     cg = ca.CodeGenerator("pvs_system.c", {"with_header": False})
-    cg.add(f)
-    cg.add(g)
-    cg.add(k)
-    cg.add(loop)
-    jac = None
-    if method == "lsoda":
-        jac = _jacobian_function(f)
-        cg.add(jac)
+    for fn in (f, g, k, loop):
+        cg.add(fn)
     defines = {"PVS_NX": sys_.n_state, "PVS_NQ": sys_.quad.numel(), "PVS_SZ_W": f.sz_w(),
                "PVS_SZ_IW": f.sz_iw()}
-    if jac is not None:
+    if method in _NEEDS_JACOBIAN:
+        jac = _jacobian_function(f)
+        cg.add(jac)
         defines.update(PVS_JAC_SZ_W=jac.sz_w(), PVS_JAC_SZ_IW=jac.sz_iw())
     # The checker's signals at every row of a trajectory (t and rows strided, p shared), and the
     # diagonal of K (55) at the nodes of the storage integral (xi strided, xi_d, gains shared).
     files = {"pvs_system.c": cg.dump() + _rows_loop(g, (True, True, False))
              + _rows_loop(k, (True, False, False))
              + _rows_loop(loop, (False, False, False, False))}
-    files.update(_read(_DRIVERS[method]))
+    files.update({name: (_CSRC / name).read_text(encoding="utf-8") for name in _DRIVERS[method]})
     if method == "dop853":
         files["dop853_tables.h"] = tables()
     return files, defines
 
 
-def _read(names):
-    return {name: (_HERE / name).read_text(encoding="utf-8") for name in names}
+def _input_digest(key, method):
+    """The cache name of a library: a hash of what it is built from (the structure, the method,
+    the derivation digest of the casadi Functions, the modules that turn them into the closed
+    loop and into C, the C sources, casadi's version, compiler, flags and processor), so that a
+    cached library is loaded without generating its C first."""
+    from .functions import sources_digest
+
+    here = Path(__file__).parent
+    texts = [(here / name).read_text(encoding="utf-8")
+             for name in ("closed_loop.py", "native.py", "linear.py")]
+    texts += [path.read_text(encoding="utf-8") for path in sorted(_CSRC.iterdir())]
+    return cache.digest(repr(tuple(key)), method, sources_digest(), *texts, ca.__version__,
+                        _compiler(), *FLAGS, _cpu())
 
 
 def _compile(target, compiler, files, args):
@@ -190,19 +205,6 @@ def _compile(target, compiler, files, args):
             shutil.copyfile(Path(tmp) / "out", out)
 
 
-@functools.cache
-def _port_object():
-    """The LSODA port compiled to an object file (once per machine and compiler)."""
-    files = _read(_PORT)
-    flags = (*PORT_FLAGS, "-c")
-    digest = cache.digest(*files, *files.values(), _compiler("lsoda"), *flags, _cpu())
-    target = cache.folder("native") / f"lsoda_port_{digest}.o"
-    if not target.exists():
-        _compile(target, _compiler("lsoda"), files, (*flags, "-o", "{tmp}/out",
-                                                     "{tmp}/lsoda_port.cpp"))
-    return target
-
-
 def _cpu():
     """The processor the library is built for (-march=native): part of the cache key, so that a
     cache folder shared between machines never loads code built for another CPU."""
@@ -215,34 +217,27 @@ def _cpu():
 
 
 @functools.cache
-def library(key, method="dop853"):
+def library(key, method="bdf"):
     """The loaded shared library of closed-loop structure ``key`` integrated by ``method``
     (compiled if not cached): its entry points ``integrate``, ``geometry_rows``, ``gain_rows``
     and ``feature_loop``, the row width ``n`` (state and integrals) and the layout of the
     geometry signals."""
     if method not in METHODS:
         raise ValueError(f"unknown compiled method {method!r}; expected one of {METHODS}")
-    files, defines = _sources(key, method)
-    port = (str(_port_object()),) if method == "lsoda" else ()
-    digest = cache.digest(*files, *files.values(), *port, repr(sorted(defines.items())),
-                          _compiler(method), *FLAGS[method], _cpu())
-    target = cache.folder("native") / f"closed_loop_{method}_{digest}.so"
+    target = cache.folder("native") / f"closed_loop_{method}_{_input_digest(key, method)}.so"
     if not target.exists():
-        # The generated system is C whichever language the driver is in.
-        _compile(target, _compiler(method), files, (
-            *FLAGS[method], *(f"-D{k}={v}" for k, v in defines.items()), "-o", "{tmp}/out",
-            f"{{tmp}}/{_DRIVERS[method][0]}", *port, "-x", "c", "{tmp}/pvs_system.c", "-lm"))
+        files, defines = _sources(key, method)
+        _compile(target, _compiler(), files, (
+            *FLAGS, *(f"-D{k}={v}" for k, v in defines.items()), "-o", "{tmp}/out",
+            f"{{tmp}}/{_DRIVERS[method][0]}", "{tmp}/pvs_system.c", "-lm"))
         write_text(str(target.with_suffix(".c")), files["pvs_system.c"])   # kept for a reader
     lib = ctypes.CDLL(str(target))
     dbl = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
     longs = ctypes.POINTER(ctypes.c_long)
-    head = [dbl, dbl, ctypes.c_int, dbl, ctypes.c_double, ctypes.c_double, ctypes.c_long]
-    if method == "dop853":
-        fn = lib.pvs_integrate
-        fn.argtypes = [*head, ctypes.c_int, dbl, longs, ctypes.POINTER(ctypes.c_int)]
-    else:
-        fn = lib.pvs_integrate_lsoda
-        fn.argtypes = [*head, dbl, longs, ctypes.POINTER(ctypes.c_int)]
+    fn = getattr(lib, _ENTRY[method])
+    fn.argtypes = [dbl, dbl, ctypes.c_int, dbl, ctypes.c_double, ctypes.c_double, ctypes.c_long,
+                   *([ctypes.c_int] if method == "dop853" else []), dbl, longs,
+                   ctypes.POINTER(ctypes.c_int)]
     fn.restype = ctypes.c_int
     rows = lib.pvs_geometry_rows
     rows.argtypes = [ctypes.c_int, dbl, ctypes.c_int, dbl, ctypes.c_int, dbl, dbl]
@@ -253,15 +248,16 @@ def library(key, method="dop853"):
     loop = lib.pvs_feature_loop_rows
     loop.argtypes = [ctypes.c_int, dbl, dbl, dbl, dbl, dbl]
     loop.restype = None
-    g = system(*key).geometry
+    sys_ = system(*key)
+    g = sys_.geometry
     split = np.cumsum([0] + [g.numel_out(i) for i in range(g.n_out())])
     return SimpleNamespace(integrate=fn, geometry_rows=rows, gain_rows=gain, feature_loop=loop,
-                           n=defines["PVS_NX"] + defines["PVS_NQ"],
+                           n=sys_.n_state + sys_.quad.numel(),
                            geometry_names=tuple(g.name_out()), geometry_split=split)
 
 
 @functools.cache
-def available(method="dop853"):
+def available(method="bdf"):
     """Whether ``method``'s compiled integrator can be built here (tried once per process)."""
     try:
         library(("proof", "ideal", "exact", "paper"), method)
@@ -271,21 +267,19 @@ def available(method="dop853"):
 
 
 def preferred():
-    """The compiled method ``auto`` uses: lsoda, else dop853 (no C++ compiler), else None (no C
-    compiler)."""
-    return next((m for m in ("lsoda", "dop853") if available(m)), None)
+    """The compiled method ``auto`` uses: the first of :data:`METHODS` that builds here (all
+    need only a C compiler), else None."""
+    return next((m for m in METHODS if available(m)), None)
 
 
-def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, stop_stiff=False,
-              method="dop853"):
+def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, stop_stiff=False, method="bdf"):
     """Integrate state and integrals (which start at 0) over the increasing grid ``t``.
 
     Returns (rows, status, stats): ``rows`` has one row per grid point reached (state then
-    integrals), ``status`` 0 (done), -1 (non-finite values, step-size underflow, or LSODA's
-    repeated error-test or corrector failures), -2 (``max_steps`` reached) or, for dop853 with
-    ``stop_stiff``, -3 (the loop is stiff: Hairer's test, step size limited by stability, where
-    an explicit method wastes its steps); ``stats`` = {nsteps, nfev, nreject} (dop853) or
-    {nsteps, nfev, njev, method} (lsoda; method of the last step, "adams" or "bdf").
+    integrals); ``status`` is a code of :data:`STATUS_MESSAGES` (0 done; PVS_STIFF only for
+    dop853 with ``stop_stiff``, Hairer's stiffness test); ``stats`` are the method's counters:
+    {nsteps, nfev, nreject} (dop853) or {nsteps, nfev, njev, nlu, nreject, order} (bdf; the
+    order of the last step).
     """
     lib = library(key, method)
     t = np.ascontiguousarray(t, dtype=float)
@@ -293,20 +287,15 @@ def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, stop_stiff=False,
     y0[:len(x0)] = x0
     p = np.ascontiguousarray(p, dtype=float)
     out = np.empty((len(t), lib.n))
-    stats = (ctypes.c_long * 4)()
+    stats = (ctypes.c_long * 6)()
     status = ctypes.c_int(0)
-    common = (y0, p, len(t), t, rtol, atol, max_steps)
-    if method == "dop853":
-        k = lib.integrate(*common, int(stop_stiff), out, stats, ctypes.byref(status))
-    else:
-        k = lib.integrate(*common, out, stats, ctypes.byref(status))
-    info = dict(zip(_STATS[method], stats))
-    if method == "lsoda":
-        info["method"] = {1: "adams", 2: "bdf"}.get(info["method"], "none")
-    return out[:k], status.value, info
+    extra = (int(stop_stiff),) if method == "dop853" else ()
+    k = lib.integrate(y0, p, len(t), t, rtol, atol, max_steps, *extra, out, stats,
+                      ctypes.byref(status))
+    return out[:k], status.value, dict(zip(_STATS[method], stats))
 
 
-def geometry(key, t, rows, p, method="dop853"):
+def geometry(key, t, rows, p, method="bdf"):
     """``closed_loop.system(*key).geometry`` at every row of ``integrate``'s output, in C:
     {name: array (rows, size)} for the names of ``closed_loop.GEOMETRY_NAMES``."""
     lib = library(key, method)
@@ -319,7 +308,7 @@ def geometry(key, t, rows, p, method="dop853"):
             for name, a, b in zip(lib.geometry_names, split[:-1], split[1:])}
 
 
-def gain_diagonal(key, xi, xi_d, gains, method="dop853"):
+def gain_diagonal(key, xi, xi_d, gains, method="bdf"):
     """diag K(xi) of the variant ``key[0]`` (``functions().gain_matrix``) at the points ``xi``
     (array (n, 2)), in C: array (n, 2)."""
     lib = library(key, method)
@@ -330,7 +319,7 @@ def gain_diagonal(key, xi, xi_d, gains, method="dop853"):
     return out
 
 
-def feature_loop(key, xi_d, camera, gains, Kc, method="dop853"):
+def feature_loop(key, xi_d, camera, gains, Kc, method="bdf"):
     """(A, B) of ``linear.feature_loop`` for the variant ``key[0]``, in C."""
     lib = library(key, method)
     out = np.empty(8)

@@ -63,6 +63,6 @@ def test_an_unreadable_entry_is_derived_again(cache_root):
 
 
 def test_the_entry_name_follows_the_sources(monkeypatch):
-    before = fmod._sources_digest()
+    before = fmod.sources_digest()
     monkeypatch.setattr(ca, "__version__", ca.__version__ + "-other")
-    assert fmod._sources_digest() != before
+    assert fmod.sources_digest() != before

@@ -1,10 +1,15 @@
-/* Dormand-Prince 8(5,3) with 7th-order dense output (Hairer, Norsett, Wanner, Solving ODEs I,
- * Sec. II.10), the same algorithm, error norm, step-size controller and initial-step rule as
- * scipy.integrate.DOP853, in C around a casadi-generated right-hand side.
+/* The explicit Runge-Kutta method of Dormand and Prince of order 8 with the error estimators of
+ * orders 5 and 3 and the dense output of order 7: E. Hairer, S. P. Norsett, G. Wanner, Solving
+ * Ordinary Differential Equations I, 2nd ed., Springer 1993, Sec. II.5 (the method
+ * and the combined error estimate err = err5^2 / sqrt(err5^2 + 0.01 err3^2)), Sec. II.6 (its
+ * continuous extension) and Sec. II.4 (the starting step size); step-size control with safety
+ * 0.9 and factors in [0.2, 10]; the stiffness test of Sec. IV.2 (h |lambda| estimated from the
+ * last two stages). Written in C around a casadi-generated right-hand side.
  *
  * Compiled by pvs_verify/native.py together with
  *   - the casadi-generated system (function pvs_rhs: (t, x, p) -> (x_dot, q_dot)),
- *   - dop853_tables.h, the coefficient tables written from scipy's dop853_coefficients,
+ *   - dop853_tables.h, the coefficient tables (written from the public attributes of
+ *     scipy.integrate.DOP853, which hold the method's published coefficients),
  * and the macros PVS_NX (states), PVS_NQ (integrals), PVS_SZ_W, PVS_SZ_IW (casadi work sizes).
  * The integrals q are integrated as extra states and take part in the error control.
  */
@@ -12,6 +17,7 @@
 #include <string.h>
 
 #include "dop853_tables.h"
+#include "pvs_status.h"
 
 #define N (PVS_NX + PVS_NQ)
 
@@ -55,16 +61,17 @@ static int finite(const double *v) {
 
 /* Integrate from t_out[0] with state x0 (length N) to every t_out[k], k < n_out (increasing).
  * out receives n_out rows of N values. stats: nsteps, nfev, nreject.
- * Returns the number of rows written; *status is 0 (done), -1 (non-finite state or step-size
- * underflow), -2 (max_steps reached), -3 (stiff: with stop_stiff, Hairer's test of DOP853,
- * h |lambda| > 6.1 on 15 accepted steps with fewer than 6 in a row below it). */
+ * Returns the number of rows written; *status is one of pvs_status.h: PVS_STIFF with
+ * stop_stiff when h |lambda| > 6.1 on 15 accepted steps with fewer than 6 in a row below it;
+ * PVS_NONFINITE when the start is not finite, or when the step size fell below the rounding
+ * limit while retrying non-finite stages, else PVS_STEP_UNDERFLOW. */
 int pvs_integrate(const double *x0, const double *p, int n_out, const double *t_out,
                   double rtol, double atol, long max_steps, int stop_stiff, double *out,
                   long *stats, int *status) {
     double y[N], y_new[N], f[N], f_new[N], K[DOP_STAGES_EXTENDED][N], tmp[N], scale[N];
     double e5[N], e3[N], F[DOP_POWER][N];
     long nsteps = 0, nfev = 0, nreject = 0;
-    int stiff_count = 0, nonstiff_count = 0;
+    int stiff_count = 0, nonstiff_count = 0, last_nonfinite = 0;
     double t = t_out[0], t_end = t_out[n_out - 1];
     int k = 1;
     *status = 0;
@@ -73,7 +80,7 @@ int pvs_integrate(const double *x0, const double *p, int n_out, const double *t_
     if (n_out == 1) goto done;
 
     rhs(t, y, p, f, &nfev);
-    if (!finite(f)) { *status = -1; goto done; }
+    if (!finite(f)) { *status = PVS_NONFINITE; goto done; }
     /* Initial step (Hairer's rule, as scipy's select_initial_step, order 7). */
     double h_abs;
     {
@@ -95,12 +102,15 @@ int pvs_integrate(const double *x0, const double *p, int n_out, const double *t_
     }
 
     while (k < n_out) {
-        if (nsteps >= max_steps) { *status = -2; break; }
+        if (nsteps >= max_steps) { *status = PVS_MAX_STEPS; break; }
         double min_step = 10 * fabs(nextafter(t, INFINITY) - t);
         int accepted = 0, rejected = 0;
         double h = 0.0, err = 0.0;
         while (!accepted) {
-            if (h_abs < min_step) { *status = -1; goto done; }
+            if (h_abs < min_step) {
+                *status = last_nonfinite ? PVS_NONFINITE : PVS_STEP_UNDERFLOW;
+                goto done;
+            }
             h = h_abs;
             double t_new = t + h;
             if (t_new > t_end) { t_new = t_end; h = t_new - t; h_abs = fabs(h); }
@@ -116,6 +126,7 @@ int pvs_integrate(const double *x0, const double *p, int n_out, const double *t_
             if (!finite(y_new) || !finite(f_new)) {
                 h_abs *= 0.2;                    /* treat as a failed step, try smaller */
                 rejected = 1;
+                last_nonfinite = 1;
                 ++nreject;
                 continue;
             }
@@ -132,6 +143,7 @@ int pvs_integrate(const double *x0, const double *p, int n_out, const double *t_
                 n5 += e5[i] * e5[i];
                 n3 += e3[i] * e3[i];
             }
+            last_nonfinite = 0;
             err = (n5 == 0.0 && n3 == 0.0) ? 0.0 : fabs(h) * n5 / sqrt((n5 + 0.01 * n3) * N);
             if (err < 1.0) {
                 double factor = err == 0.0 ? 10.0 : fmin(10.0, 0.9 * pow(err, -1.0 / 8.0));
@@ -154,7 +166,7 @@ int pvs_integrate(const double *x0, const double *p, int n_out, const double *t_
             }
             if (den > 0.0 && fabs(h) * sqrt(num / den) > 6.1) {
                 nonstiff_count = 0;
-                if (++stiff_count == 15 && stop_stiff) { *status = -3; goto done; }
+                if (++stiff_count == 15 && stop_stiff) { *status = PVS_STIFF; goto done; }
             } else if (++nonstiff_count == 6) {
                 stiff_count = 0;
             }
