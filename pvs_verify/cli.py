@@ -275,12 +275,12 @@ def _simulate(args, out):
 
 
 def _steps(info):
-    """The compiled integrator's step count (and, for LSODA, its method at the end)."""
+    """The compiled integrator's step count (and, for bdf, its order at the end)."""
     stats = info.get("integrator_stats")
     if not stats:
         return ""
-    method = f", {stats['method']} at the end" if "method" in stats else ""
-    return f"; {stats['nsteps']} steps{method}"
+    order = f", order {stats['order']} at the end" if "order" in stats else ""
+    return f"; {stats['nsteps']} steps{order}"
 
 
 def format_summary(info):

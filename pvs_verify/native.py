@@ -41,7 +41,7 @@ from .linear import _loop_matrices
 __all__ = ["available", "preferred", "integrate", "geometry", "gain_diagonal", "feature_loop",
            "library", "NativeError", "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "tables"]
 
-#: Steps after which a run stops with PVS_MAX_STEPS (a stiff loop needs many explicit steps).
+#: Steps after which a run stops with PVS_MAX_STEPS.
 MAX_STEPS = 2_000_000
 #: Compiled methods, in the order ``auto`` prefers them (``simulate`` resolves ``auto``).
 METHODS = ("bdf", "dop853")
@@ -51,7 +51,7 @@ FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC", "-std=c9
 #: C sources of each driver, copied next to the generated system.
 _DRIVERS = {"dop853": ("dop853.c", "pvs_status.h"), "bdf": ("bdf.c", "pvs_status.h")}
 _ENTRY = {"dop853": "pvs_integrate", "bdf": "pvs_integrate_bdf"}
-_STATS = {"dop853": ("nsteps", "nfev", "nreject"),
+_STATS = {"dop853": ("nsteps", "nfev", "nreject", "stiff"),
           "bdf": ("nsteps", "nfev", "njev", "nlu", "nreject", "order")}
 #: Methods that need the Jacobian of the right-hand side compiled with it.
 _NEEDS_JACOBIAN = {"bdf"}
@@ -236,8 +236,7 @@ def library(key, method="bdf"):
     longs = ctypes.POINTER(ctypes.c_long)
     fn = getattr(lib, _ENTRY[method])
     fn.argtypes = [dbl, dbl, ctypes.c_int, dbl, ctypes.c_double, ctypes.c_double, ctypes.c_long,
-                   *([ctypes.c_int] if method == "dop853" else []), dbl, longs,
-                   ctypes.POINTER(ctypes.c_int)]
+                   dbl, longs, ctypes.POINTER(ctypes.c_int)]
     fn.restype = ctypes.c_int
     rows = lib.pvs_geometry_rows
     rows.argtypes = [ctypes.c_int, dbl, ctypes.c_int, dbl, ctypes.c_int, dbl, dbl]
@@ -272,14 +271,14 @@ def preferred():
     return next((m for m in METHODS if available(m)), None)
 
 
-def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, stop_stiff=False, method="bdf"):
+def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, method="bdf"):
     """Integrate state and integrals (which start at 0) over the increasing grid ``t``.
 
     Returns (rows, status, stats): ``rows`` has one row per grid point reached (state then
-    integrals); ``status`` is a code of :data:`STATUS_MESSAGES` (0 done; PVS_STIFF only for
-    dop853 with ``stop_stiff``, Hairer's stiffness test); ``stats`` are the method's counters:
-    {nsteps, nfev, nreject} (dop853) or {nsteps, nfev, njev, nlu, nreject, order} (bdf; the
-    order of the last step).
+    integrals); ``status`` is a code of :data:`STATUS_MESSAGES` (0: done); ``stats`` are the
+    method's counters: {nsteps, nfev, nreject, stiff} (dop853; stiff is 1 once its stiffness
+    test fired) or {nsteps, nfev, njev, nlu, nreject, order} (bdf; the order of the last
+    step).
     """
     lib = library(key, method)
     t = np.ascontiguousarray(t, dtype=float)
@@ -289,9 +288,7 @@ def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, stop_stiff=False, 
     out = np.empty((len(t), lib.n))
     stats = (ctypes.c_long * 6)()
     status = ctypes.c_int(0)
-    extra = (int(stop_stiff),) if method == "dop853" else ()
-    k = lib.integrate(y0, p, len(t), t, rtol, atol, max_steps, *extra, out, stats,
-                      ctypes.byref(status))
+    k = lib.integrate(y0, p, len(t), t, rtol, atol, max_steps, out, stats, ctypes.byref(status))
     return out[:k], status.value, dict(zip(_STATS[method], stats))
 
 

@@ -7,7 +7,9 @@ naming the key, which the CLI prints as one line with exit code 2.
 Choices the paper does not fix are marked "choice" below and listed in the README.
 """
 
+import functools
 import math
+import sys
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 
@@ -83,7 +85,7 @@ class Estimator:
 @dataclass(frozen=True)
 class Simulation:
     mode: str = "continuous"          # or "sampled"
-    integrator: str = "auto"          # continuous mode: "auto", "dop853", "lsoda" (compiled), "cvodes"
+    integrator: str = "auto"          # continuous mode: "auto", "bdf", "dop853" (compiled), "cvodes"
     rtol: float = 1e-9
     atol: float = 1e-11
     output_step: float = 0.05         # s
@@ -117,7 +119,9 @@ SECTIONS = {"camera": Camera, "robot": Robot, "target": Target, "controller": Co
 CHOICES = {"camera.model": ("paper", "silhouette"), "robot.dynamics": ("pioneer3dx", "ideal"),
            "robot.parameters": tuple(PIONEER_PARAMETERS), "controller.variant": ("proof", "printed", "repaired"),
            "estimator.kind": ("exact", "alpha-beta"), "simulation.mode": ("continuous", "sampled"),
-           "simulation.integrator": ("auto", "dop853", "lsoda", "cvodes")}
+           "simulation.integrator": ("auto", "bdf", "dop853", "cvodes")}
+#: Values that earlier versions wrote, read as their replacement with a one-line note.
+ALIASES = {"simulation.integrator": {"lsoda": "bdf"}}
 VECTORS = {"robot.pose": 3, "robot.velocity": 2, "target.position": 2, "target.velocity": 2,
            "controller.xi_d": 2, "controller.Kc": 2}
 POSITIVE = {"duration", "camera.f", "camera.D", "camera.image_width", "camera.period",
@@ -134,7 +138,18 @@ def _number(key, value):
     return float(value)
 
 
+@functools.cache
+def _note_alias(key, old, new):
+    """Once per process: an old value is read as its replacement."""
+    sys.stderr.write(f"pvs-verify: note: {key} = {old!r} is read as {new!r} (the compiled "
+                     f"LSODA port was replaced by our own BDF method; see CHANGELOG.md)\n")
+
+
 def _check_value(key, value, default):
+    if value in ALIASES.get(key, {}):
+        new = ALIASES[key][value]
+        _note_alias(key, value, new)
+        value = new
     if key in CHOICES:
         if value not in CHOICES[key]:
             raise ScenarioError(key, f"must be one of {', '.join(CHOICES[key])}, got {value!r}")

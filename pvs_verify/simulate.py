@@ -96,27 +96,25 @@ def _signals(sys_, t, X, p, full=True):
 
 
 def _method(requested):
-    """(method, switch to cvodes when stiff, note) for ``simulation.integrator = requested``.
-    ``auto`` is lsoda, else (no C++ compiler) dop853 with the switch to cvodes on stiffness,
-    else (no C compiler) cvodes; the note says why when it is not lsoda."""
+    """(method, note) for ``simulation.integrator = requested``: the one place ``auto`` is
+    resolved. ``auto`` is the first compiled method of ``native.METHODS`` that builds here
+    (bdf), else cvodes (no working C compiler), with a note saying why."""
     if requested != "auto":
-        return requested, False, {}
+        return requested, {}
     method = native.preferred()
-    if method == "lsoda":
-        return "lsoda", False, {}
-    if method == "dop853":
-        return "dop853", True, {"note": "no working C++ compiler: dop853 instead of lsoda"}
-    return "cvodes", False, {"note": "no working C compiler: cvodes instead of lsoda"}
+    if method is not None:
+        return method, {}
+    return "cvodes", {"note": "no working C compiler: cvodes instead of bdf"}
 
 
 def simulate_continuous(s, full=True):
     """Integrate the continuous closed loop on the output grid (``full=False``: only the signals
     of ``closed_loop.GEOMETRY_NAMES``, which is what the checker needs).
 
-    ``simulation.integrator`` chooses the method: ``lsoda`` (Adams/BDF, compiled C++) or
-    ``dop853`` (explicit Runge-Kutta, compiled C; :mod:`.native`), ``cvodes`` (casadi's BDF), or
-    ``auto`` (:func:`_method`: lsoda, else dop853 switching to cvodes when the loop turns out
-    stiff, else cvodes). ``Result.extra["integrator"]`` says which one ran.
+    ``simulation.integrator`` chooses the method: ``bdf`` (variable-order NDF/BDF) or ``dop853``
+    (explicit Runge-Kutta), both compiled C (:mod:`.native`), ``cvodes`` (casadi's BDF), or
+    ``auto`` (:func:`_method`: bdf, else cvodes). ``Result.extra["integrator"]`` says which one
+    ran; a compiled run that stops early says why in ``Result.message``.
     One call covers the whole grid and the geometry is checked afterwards: the run is cut at the
     first grid point where it ends the run. A run whose integration fails keeps the grid points
     reached before (cvodes: integrated again in chunks of :data:`CHUNK` seconds, checking the
@@ -128,19 +126,19 @@ def simulate_continuous(s, full=True):
     n_total = int(round(s.duration / dt))
     t_all = np.arange(n_total + 1) * dt
     x0, p = initial_state(s), parameter_vector(s)
-    method, stop_stiff, extra = _method(s.simulation.integrator)
+    method, extra = _method(s.simulation.integrator)
+    message = None
     if method in native.METHODS:
         rows, code, stats = native.integrate(key, x0, p, t_all, s.simulation.rtol,
-                                             s.simulation.atol, stop_stiff=stop_stiff,
-                                             method=method)
+                                             s.simulation.atol, method=method)
         extra["stats"] = stats
-        if code == -3:
-            method = "cvodes"
-            extra["note"] = f"stiff at t = {t_all[len(rows) - 1]:.2f} s: cvodes instead of dop853"
-        else:
-            t, X, Q = t_all[:len(rows)], rows[:, :sys_.n_state], rows[:, sys_.n_state:]
-            status = 0 if code == 0 else -1
-    if method == "cvodes":
+        if stats.get("stiff"):
+            extra["note"] = "the loop is stiff: bdf takes far fewer steps here"
+        t, X, Q = t_all[:len(rows)], rows[:, :sys_.n_state], rows[:, sys_.n_state:]
+        status = 0 if code == 0 else -1
+        if code != 0:
+            message = f"{STATUS[-1]}: {native.STATUS_MESSAGES[code]} (integrator status {code})"
+    else:
         t, X, Q, status = _cvodes(s, key, sys_, t_all, x0, p)
     extra["integrator"] = method
     if method != "cvodes" and not full:
@@ -149,11 +147,11 @@ def simulate_continuous(s, full=True):
         signals = _signals(sys_, t, X, p, full)
     first, code = _geometry_status(s, signals["camera_xz"], signals["xi"])
     if first is not None:
-        status = code
+        status, message = code, None
         t, X, Q = t[:first + 1], X[:first + 1], Q[:first + 1]
         signals = {k: v[:first + 1] for k, v in signals.items()}
     extra["integrals"] = {n: Q[:, i] for i, n in enumerate(INTEGRAL_NAMES)}
-    return Result(t, X, signals, status, STATUS[status], s, extra=extra)
+    return Result(t, X, signals, status, message or STATUS[status], s, extra=extra)
 
 
 def _cvodes(s, key, sys_, t_all, x0, p):

@@ -1,6 +1,9 @@
-"""The compiled integrators: DOP853 is the same algorithm as scipy's; DOP853 and LSODA are
-accurate against cvodes, report honest statuses, are compiled once into the cache; auto picks
-LSODA, else DOP853 with the stiffness switch to cvodes, else cvodes, and says why."""
+"""The compiled integrators (our own C): DOP853 takes the steps of scipy's; BDF and DOP853 agree
+with cvodes on every setting, their error falls with the tolerance, a perturbed coefficient
+breaks that agreement, every status code is produced with its own message, they are compiled
+once into the cache; auto is BDF, else (no C compiler) cvodes, and says why."""
+
+import shutil
 
 import numpy as np
 import pytest
@@ -14,8 +17,7 @@ from pvs_verify.scenario import ScenarioError, from_dict
 from pvs_verify.simulate import _signals, simulate_continuous
 
 pytestmark = pytest.mark.skipif(not native.available(), reason="no working C compiler")
-needs_cxx = pytest.mark.skipif(not native.available("lsoda"), reason="no working C++ compiler")
-METHODS = [pytest.param("dop853", id="dop853"), pytest.param("lsoda", id="lsoda", marks=needs_cxx)]
+METHODS = list(native.METHODS)
 
 
 key_of = structure
@@ -32,7 +34,7 @@ def test_same_algorithm_as_scipy_dop853():
     key = key_of(s)
     x0, p = initial_state(s), parameter_vector(s)
     t = np.arange(0, 10.0001, 0.05)
-    rows, status, stats = native.integrate(key, x0, p, t, 1e-8, 1e-10)
+    rows, status, stats = native.integrate(key, x0, p, t, 1e-8, 1e-10, method="dop853")
     assert status == 0 and len(rows) == len(t)
     f = native._rhs_function(system(*key))
     ref = solve_ivp(lambda tt, y: np.concatenate([np.asarray(a).ravel() for a in f(tt, y, p)]),
@@ -46,18 +48,57 @@ def test_same_algorithm_as_scipy_dop853():
     assert np.max(np.abs(rows - expected) / scale) < 100
 
 
+def _disagreement(method, setting):
+    """Largest difference from cvodes (experiment 3 at rtol 1e-10), in units of rtol 1e-7 and
+    atol 1e-8 for the state and rtol 1e-6, atol 1e-9 for the integrals (1 = at the limit)."""
+    s = scenario(setting, 3, simulation={"rtol": 1e-10, "atol": 1e-12})
+    a = simulate_continuous(s.with_(simulation={"integrator": method}), full=False)
+    b = simulate_continuous(s.with_(simulation={"integrator": "cvodes"}), full=False)
+    assert a.extra["integrator"] == method and b.extra["integrator"] == "cvodes"
+    assert b.status == 0
+    if a.status != 0 or len(a.t) != len(b.t):
+        return np.inf
+    worst = np.max(np.abs(a.state - b.state) / (1e-8 + 1e-7 * np.abs(b.state)))
+    for name, ref in b.extra["integrals"].items():
+        worst = max(worst, np.max(np.abs(a.extra["integrals"][name] - ref)
+                                  / (1e-9 + 1e-6 * np.abs(ref))))
+    return worst
+
+
+@pytest.mark.parametrize("setting", list(SETTINGS))
 @pytest.mark.parametrize("method", METHODS)
-def test_agrees_with_cvodes_to_the_tolerance(method):
-    for setting in SETTINGS:
-        s = scenario(setting, 3, simulation={"rtol": 1e-10, "atol": 1e-12})
-        a = simulate_continuous(s.with_(simulation={"integrator": method}), full=False)
-        b = simulate_continuous(s.with_(simulation={"integrator": "cvodes"}), full=False)
-        assert a.extra["integrator"] == method and b.extra["integrator"] == "cvodes"
-        assert a.status == b.status == 0
-        np.testing.assert_allclose(a.state, b.state, rtol=1e-7, atol=1e-8)
-        for name in a.extra["integrals"]:
-            np.testing.assert_allclose(a.extra["integrals"][name], b.extra["integrals"][name],
-                                       rtol=1e-6, atol=1e-9)
+def test_agrees_with_cvodes_to_the_tolerance(method, setting):
+    assert _disagreement(method, setting) <= 1
+
+
+@pytest.mark.parametrize("method, source, original, perturbed", [
+    # BDF: one coefficient of gamma_k = sum 1/j in the corrector (Shampine & Reichelt).
+    ("bdf", "bdf.c", "s.gamma[j - 1] + 1.0 / j", "s.gamma[j - 1] + 1.001 / j"),
+    # DOP853: the weight of the 8th-order solution's last stage, perturbed by 1e-4.
+    ("dop853", None, None, None)])
+def test_a_perturbed_coefficient_breaks_the_agreement(method, source, original, perturbed,
+                                                      tmp_path, monkeypatch, fresh_caches):
+    monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path / "cache"))
+    native.library.cache_clear()
+    if source:
+        csrc = tmp_path / "csrc"
+        shutil.copytree(native._CSRC, csrc)
+        text = (csrc / source).read_text()
+        assert original in text
+        (csrc / source).write_text(text.replace(original, perturbed))
+        monkeypatch.setattr(native, "_CSRC", csrc)
+    else:
+        tables = native.tables
+
+        def perturbed_tables():
+            text = tables()
+            head, rest = text.split("static const double DOP_B[12] = {", 1)
+            values, tail = rest.split("}", 1)
+            b = [float(x) for x in values.split(",")]
+            b[-1] *= 1 + 1e-4
+            return head + "static const double DOP_B[12] = {" + ", ".join(map(repr, b)) + "}" + tail
+        monkeypatch.setattr(native, "tables", perturbed_tables)
+    assert _disagreement(method, "estimated") > 1
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -67,7 +108,7 @@ def test_error_decreases_with_the_tolerance(method):
     s = scenario("dynamic", 2)
     key, x0, p = key_of(s), initial_state(s), parameter_vector(s)
     t = np.arange(0, 20.0001, 0.05)
-    ref = native.integrate(key, x0, p, t, 1e-13, 1e-15)[0]
+    ref = native.integrate(key, x0, p, t, 1e-13, 1e-15, method="dop853")[0]
     errors = []
     for rtol in (1e-5, 1e-7, 1e-9):
         rows = native.integrate(key, x0, p, t, rtol, rtol * 1e-2, method=method)[0]
@@ -87,13 +128,22 @@ def test_geometry_rows_match_the_casadi_signals(method):
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_unreachable_accuracy_is_a_failure_with_the_rows_reached(method):
-    """dop853: step-size underflow; lsoda: "too much accuracy requested"."""
+def test_unreachable_accuracy_is_step_underflow_with_the_rows_reached(method):
     s = scenario("kinematic", 1)
     rows, status, _ = native.integrate(key_of(s), initial_state(s), parameter_vector(s),
                                        np.arange(0, 5.0001, 0.05), 1e-300, 1e-300, method=method)
-    assert status == -1 and len(rows) >= 1
+    assert status == native.STATUS["PVS_STEP_UNDERFLOW"] and len(rows) >= 1
     np.testing.assert_array_equal(rows[0, :3], initial_state(s))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_non_finite_start_is_reported(method):
+    s = scenario("kinematic", 1)
+    x0 = initial_state(s).copy()
+    x0[0] = np.nan
+    rows, status, _ = native.integrate(key_of(s), x0, parameter_vector(s),
+                                       np.arange(0, 1.0001, 0.05), 1e-9, 1e-11, method=method)
+    assert status == native.STATUS["PVS_NONFINITE"] and len(rows) == 1
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -102,17 +152,28 @@ def test_step_limit_is_reported(method):
     rows, status, stats = native.integrate(key_of(s), initial_state(s), parameter_vector(s),
                                            np.arange(0, 40.0001, 0.05), 1e-9, 1e-11,
                                            max_steps=10, method=method)
-    assert status == -2 and stats["nsteps"] == 10 and len(rows) < 801
+    assert status == native.STATUS["PVS_MAX_STEPS"] and stats["nsteps"] == 10
+    assert len(rows) < 801
+
+
+def test_every_status_has_its_own_message_and_simulate_reports_it():
+    assert set(native.STATUS) == {"PVS_DONE", "PVS_NONFINITE", "PVS_MAX_STEPS",
+                                  "PVS_STEP_UNDERFLOW"}
+    messages = list(native.STATUS_MESSAGES.values())
+    assert len(set(messages)) == len(messages) and all(messages)
+    s = scenario("kinematic", 1, simulation={"rtol": 1e-300, "atol": 1e-300}, duration=2.0)
+    r = simulate_continuous(s)
+    assert r.status == -1 and not r.success
+    assert native.STATUS_MESSAGES[native.STATUS["PVS_STEP_UNDERFLOW"]] in r.message
 
 
 def _without(monkeypatch, tmp_path, *variables):
-    """Point the compilers named by ``variables`` (CC, CXX) at nothing, with a fresh cache."""
+    """Point the compilers named by ``variables`` (CC) at nothing, with a fresh cache."""
     monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path))
     for name in variables:
         monkeypatch.setenv(name, str(tmp_path / "no-such-compiler"))
     native.library.cache_clear()
     native.available.cache_clear()
-    native._port_object.cache_clear()
 
 
 @pytest.fixture
@@ -120,35 +181,32 @@ def fresh_caches():
     yield
     native.library.cache_clear()
     native.available.cache_clear()
-    native._port_object.cache_clear()
 
 
-@needs_cxx
-def test_auto_is_lsoda_which_runs_the_stiff_printed_variant_with_bdf():
+def test_auto_is_bdf_which_runs_the_stiff_printed_variant_in_few_steps():
     s = experiment(1).with_(controller={"variant": "printed"}, duration=10.0)
     r = simulate_continuous(s)
-    assert r.extra["integrator"] == "lsoda" and "note" not in r.extra and r.success
-    assert r.extra["stats"]["method"] == "bdf"                   # LSODA found it stiff
+    assert r.extra["integrator"] == "bdf" and "note" not in r.extra and r.success
     forced = simulate_continuous(s.with_(simulation={"integrator": "dop853"}))
     assert forced.extra["integrator"] == "dop853" and forced.success   # slow but correct
+    assert forced.extra["stats"]["stiff"] == 1 and "stiff" in forced.extra["note"]
+    assert r.extra["stats"]["nsteps"] * 5 < forced.extra["stats"]["nsteps"]
     np.testing.assert_allclose(forced.state[-1], r.state[-1], rtol=1e-6, atol=1e-8)
 
 
-def test_without_cxx_auto_is_dop853_switching_to_cvodes_when_stiff(tmp_path, monkeypatch,
-                                                                    fresh_caches):
-    _without(monkeypatch, tmp_path, "CXX")
-    assert native.available() and not native.available("lsoda")
-    s = experiment(1).with_(controller={"variant": "printed"}, duration=10.0)
-    rows, status, _ = native.integrate(key_of(s), initial_state(s), parameter_vector(s),
-                                       np.arange(0, 10.0001, 0.05), 1e-9, 1e-11,
-                                       stop_stiff=True)
-    assert status == -3
-    r = simulate_continuous(s)
-    assert r.extra["integrator"] == "cvodes" and "stiff" in r.extra["note"]
-    proof = simulate_continuous(s.with_(controller={"variant": "proof"}))
-    assert proof.extra["integrator"] == "dop853" and "C++" in proof.extra["note"]
-    with pytest.raises(native.NativeError, match="not found"):
-        simulate_continuous(s.with_(simulation={"integrator": "lsoda"}))
+def test_lsoda_in_an_old_scenario_file_is_read_as_bdf_with_a_note(tmp_path):
+    import subprocess
+    import sys
+
+    path = tmp_path / "old.toml"
+    path.write_text('[simulation]\nintegrator = "lsoda"\n')
+    # A fresh process: the note is printed once per process.
+    code = ("import sys; from pvs_verify.scenario import load; "
+            "print(load(sys.argv[1]).simulation.integrator); load(sys.argv[1])")
+    proc = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout == "bdf\n"
+    assert proc.stderr.count("simulation.integrator = 'lsoda' is read as 'bdf'") == 1
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -156,24 +214,23 @@ def test_compiled_once_into_the_cache(tmp_path, monkeypatch, fresh_caches, metho
     _without(monkeypatch, tmp_path)
     key = ("repaired", "ideal", "exact", "paper")
     native.library(key, method)
-    built = sorted((tmp_path / "native").glob("*.[so]*"))
-    assert len(built) == (1 if method == "dop853" else 2)     # lsoda: + the port's object file
+    built = sorted((tmp_path / "native").glob("*.so"))
+    assert len(built) == 1
     stamps = [b.stat().st_mtime_ns for b in built]
     native.library.cache_clear()
-    native._port_object.cache_clear()
     native.library(key, method)
     assert [b.stat().st_mtime_ns for b in built] == stamps       # loaded, not rebuilt
-    assert sorted((tmp_path / "native").glob("*.[so]*")) == built
+    assert sorted((tmp_path / "native").glob("*.so")) == built
     source = next((tmp_path / "native").glob("closed_loop_*.c"))
     assert source.read_text().count("pvs_rhs") >= 1
 
 
-def test_without_a_compiler_auto_uses_cvodes_and_dop853_says_why(tmp_path, monkeypatch,
-                                                                  fresh_caches):
-    _without(monkeypatch, tmp_path, "CC", "CXX")
+def test_without_a_compiler_auto_uses_cvodes_and_says_why(tmp_path, monkeypatch,
+                                                           fresh_caches):
+    _without(monkeypatch, tmp_path, "CC")
     with pytest.raises(native.NativeError, match="not found"):
         native.library(("proof", "ideal", "exact", "paper"))
-    assert not native.available() and not native.available("lsoda")
+    assert not any(native.available(m) for m in native.METHODS)
     s = experiment(2).with_(duration=2.0)
     r = simulate_continuous(s)
     assert r.extra["integrator"] == "cvodes" and "compiler" in r.extra["note"]
@@ -203,8 +260,8 @@ def test_error_bounds_cover_the_error_against_a_much_tighter_run(method):
         assert abs(v.margin - tighter[claim_id].margin) <= v.error_bound, claim_id
 
 
-def test_lsoda_jacobian_matches_central_differences():
-    """The analytic Jacobian LSODA's BDF iteration uses is that of the right-hand side."""
+def test_bdf_jacobian_matches_central_differences():
+    """The analytic Jacobian of the BDF's Newton iteration is that of the right-hand side."""
     s = scenario("estimated", 3)
     sys_ = system(*key_of(s))
     f = native._rhs_function(sys_)
@@ -272,9 +329,9 @@ def test_cli_names_a_requested_integrator_that_cannot_be_built(tmp_path, monkeyp
                                                                fresh_caches):
     from pvs_verify.cli import main
 
-    _without(monkeypatch, tmp_path, "CXX")
+    _without(monkeypatch, tmp_path, "CC")
     path = tmp_path / "s.toml"
-    path.write_text('duration = 1.0\n[simulation]\nintegrator = "lsoda"\n')
+    path.write_text('duration = 1.0\n[simulation]\nintegrator = "bdf"\n')
     assert main(["simulate", "--scenario", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "simulation.integrator" in err and "not found" in err

@@ -60,18 +60,18 @@ static int finite(const double *v) {
 }
 
 /* Integrate from t_out[0] with state x0 (length N) to every t_out[k], k < n_out (increasing).
- * out receives n_out rows of N values. stats: nsteps, nfev, nreject.
- * Returns the number of rows written; *status is one of pvs_status.h: PVS_STIFF with
- * stop_stiff when h |lambda| > 6.1 on 15 accepted steps with fewer than 6 in a row below it;
- * PVS_NONFINITE when the start is not finite, or when the step size fell below the rounding
- * limit while retrying non-finite stages, else PVS_STEP_UNDERFLOW. */
+ * out receives n_out rows of N values. stats: nsteps, nfev, nreject, stiff (1 once the
+ * stiffness test found h |lambda| > 6.1 on 15 accepted steps with fewer than 6 in a row below
+ * it: a stiff method would need far fewer steps). Returns the number of rows written; *status
+ * is one of pvs_status.h: PVS_NONFINITE when the start is not finite, or when the step size
+ * fell below the rounding limit while retrying non-finite stages, else PVS_STEP_UNDERFLOW. */
 int pvs_integrate(const double *x0, const double *p, int n_out, const double *t_out,
-                  double rtol, double atol, long max_steps, int stop_stiff, double *out,
+                  double rtol, double atol, long max_steps, double *out,
                   long *stats, int *status) {
     double y[N], y_new[N], f[N], f_new[N], K[DOP_STAGES_EXTENDED][N], tmp[N], scale[N];
     double e5[N], e3[N], F[DOP_POWER][N];
     long nsteps = 0, nfev = 0, nreject = 0;
-    int stiff_count = 0, nonstiff_count = 0, last_nonfinite = 0;
+    int stiff_count = 0, nonstiff_count = 0, last_nonfinite = 0, stiff = 0;
     double t = t_out[0], t_end = t_out[n_out - 1];
     int k = 1;
     *status = 0;
@@ -166,7 +166,7 @@ int pvs_integrate(const double *x0, const double *p, int n_out, const double *t_
             }
             if (den > 0.0 && fabs(h) * sqrt(num / den) > 6.1) {
                 nonstiff_count = 0;
-                if (++stiff_count == 15 && stop_stiff) { *status = PVS_STIFF; goto done; }
+                if (++stiff_count == 15) stiff = 1;
             } else if (++nonstiff_count == 6) {
                 stiff_count = 0;
             }
@@ -209,5 +209,6 @@ done:
     stats[0] = nsteps;
     stats[1] = nfev;
     stats[2] = nreject;
+    stats[3] = stiff;
     return k;
 }

@@ -5,6 +5,5 @@
 #define PVS_DONE 0                 /* reached the end of the grid */
 #define PVS_NONFINITE -1           /* non-finite values in the solution or its derivative */
 #define PVS_MAX_STEPS -2           /* step limit reached */
-#define PVS_STIFF -3               /* the loop is stiff: the explicit method stopped to hand over */
-#define PVS_STEP_UNDERFLOW -4      /* step size fell below the rounding limit of t */
+#define PVS_STEP_UNDERFLOW -3      /* step size fell below the rounding limit of t */
 #endif
