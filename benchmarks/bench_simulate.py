@@ -1,8 +1,8 @@
 """Benchmark: one experiment-1 run (40 s simulated, continuous mode, rtol 1e-9, atol 1e-11).
 
 Our simulator's compiled integrators (:mod:`pvs_verify.native` on the casadi-generated closed
-loop, state and the 7 integrals, output on the 801-point grid): DOP853, and LSODA, which the
-default ``integrator = "auto"`` runs; casadi's cvodes on the same loop, and the whole
+loop, state and the 7 integrals, output on the 801-point grid): every method of
+``native.METHODS`` (bdf, which the default ``integrator = "auto"`` runs, and dop853); casadi's cvodes on the same loop, and the whole
 ``simulate_continuous`` call (integration plus the output signals), against the plain scipy
 ``solve_ivp`` + numpy implementation of the same closed loop (:mod:`pvs_verify.reference`, state
 only, no integrals), all measured in this run. Build and first-call costs are excluded (C
@@ -44,12 +44,11 @@ def main():
     p, x0 = parameter_vector(s), initial_state(s)
     t_eval = np.arange(n + 1) * dt
     rtol, atol = s.simulation.rtol, s.simulation.atol
-    start = time.perf_counter()
-    native.library(key)
-    build_native = time.perf_counter() - start
-    start = time.perf_counter()
-    native.library(key, "lsoda")
-    build_lsoda = time.perf_counter() - start
+    builds = {}
+    for method in native.METHODS:
+        start = time.perf_counter()
+        native.library(key, method)
+        builds[method] = time.perf_counter() - start
     start = time.perf_counter()
     F = _integrator(key, grid, rtol, atol)
     F(x0=x0, p=p)
@@ -58,35 +57,33 @@ def main():
     numpy_rhs(s.controller.variant)
     build_numpy = time.perf_counter() - start
 
-    t_ours, (rows, code, stats) = best_of(
-        lambda: native.integrate(key, x0, p, t_eval, rtol, atol, stop_stiff=True), args.repeat)
-    if code != 0:
-        raise SystemExit(f"the compiled integrator stopped with status {code}")
-    X = rows[:, :len(x0)].T
-    t_lsoda, (rows_l, code_l, stats_l) = best_of(
-        lambda: native.integrate(key, x0, p, t_eval, rtol, atol, method="lsoda"), args.repeat)
-    if code_l != 0:
-        raise SystemExit(f"the compiled LSODA stopped with status {code_l}")
+    runs = {}
+    for method in native.METHODS:
+        elapsed, (rows, code, stats) = best_of(
+            lambda: native.integrate(key, x0, p, t_eval, rtol, atol, method=method), args.repeat)
+        if code != 0:
+            raise SystemExit(f"the compiled {method} stopped: {native.STATUS_MESSAGES[code]}")
+        runs[method] = (elapsed, rows, stats)
+    X = runs["dop853"][1][:, :len(x0)].T
     t_cvodes, Xc = best_of(lambda: np.asarray(F(x0=x0, p=p)["xf"]), args.repeat)
     t_sim, _ = best_of(lambda: simulate_continuous(s), args.repeat)
     print(f"experiment 1, {s.duration:g} s simulated, variant {s.controller.variant}, "
           f"rtol {rtol:g}, atol {atol:g}, best of {args.repeat}")
-    print(f"  ours: compiled DOP853      {1e3 * t_ours:9.3f} ms   (build {build_native:.2f} s: "
-          f"Functions + C, cached on disk; {stats['nsteps']} steps, nfev {stats['nfev']})")
-    print(f"  ours: compiled LSODA       {1e3 * t_lsoda:9.3f} ms   (build {build_lsoda:.2f} s; "
-          f"{stats_l['nsteps']} steps, nfev {stats_l['nfev']}, {stats_l['njev']} Jacobians, "
-          f"{stats_l['method']}; |final state diff| "
-          f"{np.abs(rows_l[-1, :len(x0)] - X[:, -1]).max():.1e})")
+    for method, (elapsed, rows, stats) in runs.items():
+        counters = ", ".join(f"{k} {v}" for k, v in stats.items())
+        print(f"  ours: compiled {method:<11} {1e3 * elapsed:9.3f} ms   (build {builds[method]:.2f} s: "
+              f"Functions + C, cached on disk; {counters}; |final state diff| "
+              f"{np.abs(rows[-1, :len(x0)] - X[:, -1]).max():.1e})")
     print(f"  ours: casadi cvodes        {1e3 * t_cvodes:9.3f} ms   (build {build_casadi:.2f} s; "
           f"|final state diff| {np.abs(Xc[:, -1] - X[:, -1]).max():.1e})")
-    print(f"  ours: simulate_continuous  {1e3 * t_sim:9.3f} ms   (auto: LSODA + output signals)")
+    print(f"  ours: simulate_continuous  {1e3 * t_sim:9.3f} ms   (auto: bdf + output signals)")
     for method in ("RK45", "LSODA", "BDF"):
         t_ref, ref = best_of(lambda: solve_reference(s, t_eval=t_eval, method=method),
                              max(1, args.repeat // 2))
         diff = np.abs(ref.y[:, -1] - X[:, -1]).max()
-        print(f"  scipy solve_ivp {method:<6}     {1e3 * t_ref:9.2f} ms   ratio to DOP853 "
-              f"{t_ref / t_ours:6.1f}x, LSODA {t_ref / t_lsoda:6.1f}x, cvodes "
-              f"{t_ref / t_cvodes:5.1f}x   nfev {ref.nfev}   "
+        ratios = ", ".join(f"{m} {t_ref / runs[m][0]:6.1f}x" for m in runs)
+        print(f"  scipy solve_ivp {method:<6}     {1e3 * t_ref:9.2f} ms   ratio to {ratios}, "
+              f"cvodes {t_ref / t_cvodes:5.1f}x   nfev {ref.nfev}   "
               f"|final state diff| {diff:.1e}"
               + (f"   (lambdify {build_numpy:.2f} s)" if method == "RK45" else ""))
 

@@ -27,7 +27,7 @@ from pvs_verify.reference import numpy_rhs, solve_reference
 from pvs_verify.scenario import Scenario
 from pvs_verify.sweep import prepare, random_scenario, run_sweep
 
-GOAL = (10_000, 60.0)
+GOAL = (10_000, 30.0)
 
 
 def cpu_times():

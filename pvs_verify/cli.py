@@ -376,7 +376,8 @@ def _sweep(args, out):
             out.write(f"search {args.search} ({evals} scenarios checked): lowest margin "
                       f"{margin:.4e}" + (" -> counterexample" if margin < 0 else "") + "\n")
             if args.out:
-                out.write(f"written: {args.out}/counterexample_{args.search}.toml\n")
+                out.write("written: " + os.path.join(args.out, f"counterexample_{args.search}.toml")
+                          + "\n")
         return 1 if margin < 0 else 0
     result = run_sweep(args.n, args.seed, base, args.id, args.workers, args.dask)
     paths = write_worst_cases(result, args.out) if args.out else {}

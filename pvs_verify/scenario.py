@@ -146,7 +146,7 @@ def _note_alias(key, old, new):
 
 
 def _check_value(key, value, default):
-    if value in ALIASES.get(key, {}):
+    if isinstance(value, str) and value in ALIASES.get(key, {}):
         new = ALIASES[key][value]
         _note_alias(key, value, new)
         value = new
