@@ -15,6 +15,7 @@ import traceback
 
 from . import __version__
 from .output import FORMATS, render, strict_json
+from .progress import Progress
 from .verdict import STATUSES, exit_code, exit_code_of
 
 EXIT_HELP = """\
@@ -50,25 +51,6 @@ def _subcommand(sub, name, summary, description, examples, exits=EXIT_HELP):
     epilog = exits + "\nexamples:\n" + "".join(f"  {e}\n" for e in examples)
     return sub.add_parser(name, help=summary, description=description, epilog=epilog,
                           formatter_class=argparse.RawDescriptionHelpFormatter)
-
-
-class Progress:
-    """Progress lines on stderr, only when stderr is a terminal (json/junit stay clean)."""
-
-    def __init__(self, stream=None):
-        self.stream = stream or sys.stderr
-        self.live = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.start = time.perf_counter()
-
-    def __call__(self, i, n, label):
-        if self.live:
-            self.stream.write(f"\r\033[K[{i + 1}/{n}] {label} "
-                              f"({time.perf_counter() - self.start:.1f} s)")
-            self.stream.flush()
-
-    def done(self):
-        if self.live:
-            self.stream.write(f"\r\033[Kdone in {time.perf_counter() - self.start:.1f} s\n")
 
 
 def _add_output_flags(p, formats=FORMATS, verbose=True):

@@ -8,7 +8,6 @@ file that ``pvs-verify check --scenario`` reproduces exactly.
 import gc
 import math
 import os
-import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
@@ -16,6 +15,7 @@ import numpy as np
 
 from .atomic import write_text
 from .passivity import NUMERIC_IDS, check_scenario
+from .progress import Progress
 from .scenario import Scenario, ScenarioError, to_toml, validate_initial_geometry
 from .verdict import STATUSES
 
@@ -76,16 +76,6 @@ class SweepResult:
     n: int = 0
 
 
-def _progress(done, total, stream=sys.stderr):
-    if hasattr(stream, "isatty") and stream.isatty():
-        width = 30
-        filled = int(width * done / total)
-        stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} scenarios")
-        if done == total:
-            stream.write("\n")
-        stream.flush()
-
-
 def prepare(base):
     """Check ``base`` once in this process: builds the closed loops, their compiled integrators
     and every cached Function and import the checker uses, so that forked workers start ready.
@@ -100,9 +90,13 @@ def prepare(base):
 
 
 def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out_dir=None,
-              progress=_progress):
-    """Check ``n`` random scenarios; count statuses per id and keep the worst margins."""
+              progress=True):
+    """Check ``n`` random scenarios; count statuses per id and keep the worst margins.
+    ``progress``: True for the progress bar on a terminal (:class:`.progress.Progress`), None
+    for none, or a callable ``progress(done, total)``."""
     base = base or Scenario()
+    bar = Progress(unit="scenario") if progress is True else None
+    progress = bar if bar is not None else progress
     tasks = [(base, seed, i, ids) for i in range(n)]
     if dask_address:
         from distributed import Client
@@ -139,6 +133,8 @@ def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out
             if v.margin is not None and math.isfinite(v.margin) and (
                     v.id not in worst or v.margin < worst[v.id][0]):
                 worst[v.id] = (v.margin, v.error_bound, v.status, s)
+    if bar is not None:
+        bar.done()
     result = SweepResult(counts, worst, errors, n)
     if out_dir:
         write_worst_cases(result, out_dir)
