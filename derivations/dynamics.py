@@ -70,7 +70,7 @@ def check_model(H=paper.H_29, C=paper.C_29, F=paper.F_29):
     scalar = paper.scalar_model_29 + sp.Matrix([v_r / th[0], w_r / th[1]])
     derived = model_matrices()
     domain = PHYSICAL.with_ranges({v_r: (-1.0, 1.0), w_r: (-1.0, 1.0)})
-    return from_comparison("dynamics.model", "(29), [21]", "H, C(mu), F(mu)", scalar, mu_dot,
+    return from_comparison("dynamics.model", "H, C(mu), F(mu)", scalar, mu_dot,
                            compare(scalar, mu_dot, domain=domain),
                            derived_matrices=show(sp.Matrix.hstack(*derived)))
 
@@ -79,17 +79,16 @@ def check_model(H=paper.H_29, C=paper.C_29, F=paper.F_29):
 def check_C_skew(C=paper.C_29):
     residual = (C + C.T).applyfunc(sp.simplify)
     cmp = compare(residual, sp.zeros(2, 2))
-    return from_comparison("dynamics.C_skew", "(29), (35)", "C(mu) + C(mu)^T = 0", residual,
+    return from_comparison("dynamics.C_skew", "C(mu) + C(mu)^T = 0", residual,
                            sp.zeros(2, 2), cmp)
 
 
 @check("dynamics.F_pd")
 def check_F_pd(F=paper.F_29, parameters=PIONEER_PARAMETERS, max_speed=PIONEER_MAX_SPEED):
     """F(mu) symmetric positive definite: on which speeds, for both Pioneer parameter sets."""
-    ref = "(29), (35), (37)"
     sym = (F - F.T).applyfunc(sp.simplify)
     if sym != sp.zeros(2, 2):
-        return symbolic("dynamics.F_pd", ref, "fail", "F(mu) is not symmetric",
+        return symbolic("dynamics.F_pd", "fail", "F(mu) is not symmetric",
                         F=show(F), asymmetry=show(sym))
     minors = [sp.expand(F[0, 0]), sp.expand(F.det())]
     rows, ok = [], True
@@ -107,10 +106,10 @@ def check_F_pd(F=paper.F_29, parameters=PIONEER_PARAMETERS, max_speed=PIONEER_MA
     condition = (f"F > 0 iff {sp.sstr(minors[0])} > 0 and {sp.sstr(minors[1])} > 0, a condition "
                  "on the speed v")
     if not ok:
-        return symbolic("dynamics.F_pd", ref, "fail",
+        return symbolic("dynamics.F_pd", "fail",
                         "F(mu) loses positive definiteness within the robot's speed range",
                         condition=condition, parameter_sets="; ".join(rows))
-    return symbolic("dynamics.F_pd", ref, "conditional",
+    return symbolic("dynamics.F_pd", "conditional",
                     f"F(mu) > 0 only on a range of v; both Pioneer sets satisfy it for |v| <= "
                     f"{max_speed} m/s", condition=condition, parameter_sets="; ".join(rows))
 
@@ -125,7 +124,7 @@ def check_closed_loop(law=compensation_law, closed_loop=paper.closed_loop_33):
     derived = (H * (mu_dot - mu_ref_dot)).subs({mu_t1: v - mu_ref[0], mu_t2: omega - mu_ref[1]})
     printed = closed_loop(mu_tilde).subs({mu_t1: v - mu_ref[0], mu_t2: omega - mu_ref[1]})
     domain = PHYSICAL.with_ranges({s: (-1.0, 1.0) for s in (*mu_ref, *mu_ref_dot)})
-    return from_comparison("dynamics.closed_loop", "(30)-(33)", "closed loop (33)",
+    return from_comparison("dynamics.closed_loop", "closed loop (33)",
                            derived.applyfunc(sp.expand), printed.applyfunc(sp.expand),
                            compare(derived, printed, domain=domain),
                            note="(30) prints H r_dot_ref^c: read as H mu_dot_ref^c, the only "
@@ -141,9 +140,9 @@ def check_Vdot(printed=None):
     printed = paper.Vdot_35(mu_tilde) if printed is None else printed
     cmp = compare(derived, sp.expand(printed))
     if cmp.equal is not True:
-        return from_comparison("dynamics.Vdot", "(34)-(35)", "V_dot (35)", derived, printed, cmp)
+        return from_comparison("dynamics.Vdot", "V_dot (35)", derived, printed, cmp)
     skew_term = sp.expand((mu_tilde.T * C * mu_tilde)[0, 0])
-    return symbolic("dynamics.Vdot", "(34)-(35)", "conditional",
+    return symbolic("dynamics.Vdot", "conditional",
                     "(35) holds, the C term vanishes; V_dot < 0 for mu~ != 0 needs F(mu) > 0 "
                     "(a speed condition, see dynamics.F_pd)",
                     compared=cmp.describe(), skew_term=f"mu~^T C mu~ = {sp.sstr(skew_term)}",
@@ -155,7 +154,6 @@ def check_Vdot(printed=None):
 @check("dynamics.T_sector")
 def check_T_sector(T=paper.T_32, compensation=PAPER_COMPENSATION):
     """mu~^T T(mu~) >= lambda_min(K_T) mu~^T mu~: on what domain, with what K_T."""
-    ref = "(32), (37)-(38)"
     x = sp.Symbol("x", real=True)
     X = sp.Symbol("X", positive=True)
     rows, statuses = [], []
@@ -179,15 +177,15 @@ def check_T_sector(T=paper.T_32, compensation=PAPER_COMPENSATION):
                     f"{float(decreasing.subs(X, 1)) < 0}); kappa on |mu~| <= X is "
                     f"{sp.sstr(sector_gain(l_gain, k_gain, X))}; paper gains: {examples}")
     if "fail" in statuses:
-        return symbolic("dynamics.T_sector", ref, "fail",
+        return symbolic("dynamics.T_sector", "fail",
                         "T(mu~) does not lie in a sector [kappa, .] with kappa > 0 near 0",
                         components="; ".join(rows))
     if all(s == "global" for s in statuses):
-        return symbolic("dynamics.T_sector", ref, "pass",
+        return symbolic("dynamics.T_sector", "pass",
                         "a constant K_T > 0 exists on the whole velocity-error space",
                         components="; ".join(rows))
     return symbolic(
-        "dynamics.T_sector", ref, "conditional",
+        "dynamics.T_sector", "conditional",
         "K_T > 0 exists only on a bounded domain |mu~_i| <= X_i (tanh saturates): "
         "K_T = diag(l_i tanh(k_i X_i / l_i) / X_i)",
         components="; ".join(rows),

@@ -113,26 +113,25 @@ def closed_loop_error_rate(v_xi, Kc=paper.Kc_23):
 @check("kinematic.storage")
 def check_storage(K=paper.K_55, point=(60.0, -40.0)):
     """Is (19) a positive definite function of xi_tilde alone (path independent)?"""
-    ref = "(19), (55)"
     # Positivity in the features themselves (d_m > 0 is part of the physical domain).
     positive = [sign_definite(K[i, i], PHYSICAL)[0] for i in range(2)]
     curl = storage_curl(K)
     values = numbers(K.free_symbols | {xd1, xd2, f, D},
                      {**PAPER_GAINS, **PAPER_NUMBERS})
     if any(p != "positive" for p in positive):
-        return symbolic("kinematic.storage", ref, "fail",
+        return symbolic("kinematic.storage", "fail",
                         "K(xi_tilde) is not positive definite on the physical domain, so (19) "
                         "is not a positive definite storage function",
                         K=show(K), diagonal_sign=", ".join(positive))
     if storage_is_exact(K):
-        return symbolic("kinematic.storage", ref, "pass",
+        return symbolic("kinematic.storage", "pass",
                         "eta^T K(eta) d eta is exact and K > 0: (19) is a positive definite "
                         "function of xi_tilde, independent of the path", K=show(K), curl="0")
     via_1_first = storage_line_integral(K, point, [(point[0], 0)], values)
     via_2_first = storage_line_integral(K, point, [(0, point[1])], values)
     straight = storage_line_integral(K, point, [], values)
     return symbolic(
-        "kinematic.storage", ref, "fail",
+        "kinematic.storage", "fail",
         "with K from (55) the integrand of (19) is not an exact form: V depends on the "
         "integration path, so it is not a function of xi_tilde and V_dot = xi~^T K xi~_dot fails",
         K=show(K), curl=sp.sstr(curl),
@@ -150,22 +149,21 @@ def check_storage(K=paper.K_55, point=(60.0, -40.0)):
 @check("kinematic.passivity_identity")
 def check_passivity_identity(output=None, K=paper.K_55):
     """(20)-(22): xi~^T K (J mu + J_T v_T) = v_xi^T (mu + J^-1 J_T v_T), and what (22) needs."""
-    ref = "(20)-(22)"
     v_xi = passivity_output(K) if output is None else output
     J, JT = image_jacobian(), target_jacobian()
     lhs = (xi_tilde.T * K * (J * mu + JT * v_T))[0, 0]                 # (20) integrand
     rhs = (v_xi.T * (mu + J.inv() * JT * v_T))[0, 0]                   # (22) integrand
     cmp = compare(lhs, rhs)
     if cmp.equal is not True:
-        return from_comparison("kinematic.passivity_identity", ref,
+        return from_comparison("kinematic.passivity_identity",
                                "supply v_xi^T (mu + J^-1 J_T v_T) of (22)", lhs, rhs, cmp)
     curl = storage_curl(K)
     if storage_is_exact(K):
-        return symbolic("kinematic.passivity_identity", ref, "pass",
+        return symbolic("kinematic.passivity_identity", "pass",
                         "xi~^T K xi~_dot = v_xi^T (mu + J^-1 J_T v_T) and (19) is a storage "
                         "function: (22) holds", compared=cmp.describe())
     return symbolic(
-        "kinematic.passivity_identity", ref, "conditional",
+        "kinematic.passivity_identity", "conditional",
         "the identity xi~^T K xi~_dot = v_xi^T (mu + J^-1 J_T v_T) holds, but (22) also needs "
         "V_dot = xi~^T K xi~_dot, which (55) breaks",
         compared=cmp.describe(),
@@ -187,7 +185,7 @@ def check_v_printed(printed=paper.v_56, K=paper.K_55):
         i = cmp.entry[0]
         extra["difference"] = f"printed - derived, entry {i}: " + sp.sstr(
             sp.factor(sp.simplify(printed[i] - derived[i])))
-    return from_comparison("kinematic.v_printed", "(21), (55), (56)", "v_xi (56)", derived,
+    return from_comparison("kinematic.v_printed", "v_xi (56)", derived,
                            printed, cmp, **extra)
 
 
@@ -239,14 +237,13 @@ def output_bound(v_xi):
 @check("kinematic.v_bounded")
 def check_v_bounded(output=None, samples=2000, seed=0):
     """Is v_xi in L_inf over all image features, with a bound?"""
-    ref = "(21), (55), Section 4.2"
     v_xi = passivity_output() if output is None else output
     bounds = output_bound(v_xi)
     if bounds is None:
-        return symbolic("kinematic.v_bounded", ref, "inconclusive",
+        return symbolic("kinematic.v_bounded", "inconclusive",
                         "v_xi has a term that does not split into single-variable factors")
     if any(b.has(sp.oo, sp.zoo, sp.nan) for b in bounds):
-        return symbolic("kinematic.v_bounded", ref, "fail",
+        return symbolic("kinematic.v_bounded", "fail",
                         "v_xi is unbounded over the image features",
                         bound=sp.sstr(bounds), output=show(v_xi))
     # The bound must dominate |v_xi| at sampled points (a wrong bound would be caught here).
@@ -259,14 +256,14 @@ def check_v_bounded(output=None, samples=2000, seed=0):
             ratio = float(abs(evaluate(entry, point)) / evaluate(b, point))
             worst = max(worst, ratio)
             if ratio > 1 + 1e-12:
-                return symbolic("kinematic.v_bounded", ref, "error",
+                return symbolic("kinematic.v_bounded", "error",
                                 "derived bound violated at a sampled point (derivation bug)",
                                 point=str(point))
     values = numbers(set().union(*(b.free_symbols for b in bounds)),
                      {**PAPER_GAINS, **PAPER_NUMBERS})
     paper_bound = [float(b.subs(values)) for b in bounds]
     return symbolic(
-        "kinematic.v_bounded", ref, "pass",
+        "kinematic.v_bounded", "pass",
         f"v_xi is bounded for all features: |v_1| <= {paper_bound[0]:.3g}, "
         f"|v_2| <= {paper_bound[1]:.3g} with the paper's gains",
         bound=sp.sstr(bounds), paper_bound=str(paper_bound),
@@ -277,7 +274,6 @@ def check_v_bounded(output=None, samples=2000, seed=0):
 @check("kinematic.closed_loop")
 def check_closed_loop(law=None, Kc=paper.Kc_23):
     """(24): with mu = mu_ref (23) and exact v_T, v^T (mu + J^-1 J_T v_T) = -v^T Kc v <= -lambda_min(Kc) |v|^2."""
-    ref = "(23)-(25)"
     v_sym = sp.Matrix(sp.symbols("nu_1 nu_2", real=True))
     mu_ref = kinematic_law(v_sym, Kc) if law is None else law(v_sym)
     supply = sp.expand((v_sym.T * (mu_ref + feedforward_matrix() * v_T))[0, 0])
@@ -285,7 +281,7 @@ def check_closed_loop(law=None, Kc=paper.Kc_23):
     cmp = compare(supply, printed, domain=PHYSICAL.with_ranges(
         {v_sym[0]: (-1.0, 1.0), v_sym[1]: (-1.0, 1.0)}))
     if cmp.equal is not True:
-        return from_comparison("kinematic.closed_loop", ref,
+        return from_comparison("kinematic.closed_loop",
                                "closed-loop supply -v^T Kc v of (24)", supply, printed, cmp)
     # -v^T Kc v <= -lambda_min(Kc) v^T v: for diagonal Kc, case by case on which entry is smaller.
     gap_ok = all(
@@ -294,7 +290,7 @@ def check_closed_loop(law=None, Kc=paper.Kc_23):
         for lam, case in ((kc1, {kc2: kc1 + sp.Symbol("delta", nonnegative=True)}),
                           (kc2, {kc1: kc2 + sp.Symbol("delta", nonnegative=True)})))
     rate = closed_loop_error_rate(sp.Matrix(sp.symbols("nu_1 nu_2", real=True)), Kc)
-    return symbolic("kinematic.closed_loop", ref, "pass" if gap_ok else "fail",
+    return symbolic("kinematic.closed_loop", "pass" if gap_ok else "fail",
                     "with mu = mu_ref and exact v_T the supply is -v^T Kc v <= -lambda_min(Kc)|v|^2: "
                     "the controller is strictly input passive",
                     compared=cmp.describe(),
@@ -305,13 +301,12 @@ def check_closed_loop(law=None, Kc=paper.Kc_23):
 @check("kinematic.v_zero_implies_error_zero")
 def check_v_zero_implies_error_zero(K=paper.K_55, J=None):
     """(27)-(28): v_xi = J^T K xi_tilde = 0 forces xi_tilde = 0 where J^T K is nonsingular."""
-    ref = "(27)-(28)"
     J = image_jacobian() if J is None else J
     det = sp.factor(sp.simplify((J.T * K).det()))
     sign, info = sign_definite(det, PHYSICAL)
     if sign in ("positive", "negative"):
         return symbolic(
-            "kinematic.v_zero_implies_error_zero", ref, "conditional",
+            "kinematic.v_zero_implies_error_zero", "conditional",
             "det(J^T K) never vanishes in view, so v_xi = 0 iff xi_tilde = 0; v_xi -> 0 gives "
             "xi_tilde -> 0 only while the target stays at bounded distance in view",
             det=sp.sstr(det),
@@ -322,9 +317,9 @@ def check_v_zero_implies_error_zero(K=paper.K_55, J=None):
                        "so the paper's 'singular position' is only the target receding to "
                        "infinity"))
     if sign in ("sign change", "zero"):
-        return symbolic("kinematic.v_zero_implies_error_zero", ref, "fail",
+        return symbolic("kinematic.v_zero_implies_error_zero", "fail",
                         "det(J^T K) vanishes on the physical domain: v_xi = 0 does not force "
                         "xi_tilde = 0", det=sp.sstr(det), points=info)
-    return symbolic("kinematic.v_zero_implies_error_zero", ref, "inconclusive",
+    return symbolic("kinematic.v_zero_implies_error_zero", "inconclusive",
                     "could not decide the sign of det(J^T K)", det=sp.sstr(det))
 

@@ -83,14 +83,13 @@ def _counterexample_53(printed_rhs, epsilon):
 
 @check("robustness.eq53")
 def check_eq53(printed52=paper.eq52_rhs, printed53=paper.eq53_rhs, paper_eps=min(PAPER_KC)):
-    ref = "(49)-(53)"
     rhs52, bound = completed_square_bound()
     if sp.expand(printed52 - rhs52) != 0:
-        return symbolic("robustness.eq53", ref, "fail",
+        return symbolic("robustness.eq53", "fail",
                         "(52) is not (51) plus the completed square",
                         derived=show(rhs52), printed=show(sp.expand(printed52)))
     if sp.expand(printed53 - bound) == 0:
-        return symbolic("robustness.eq53", ref, "pass", "(53) follows from (52)",
+        return symbolic("robustness.eq53", "pass", "(53) follows from (52)",
                         derived=show(bound))
     region = implication_region(printed53, bound, eps)
     detail = dict(derived=f"||v||^2 <= {sp.sstr(bound)}", printed=f"||v||^2 <= {sp.sstr(printed53)}",
@@ -101,13 +100,13 @@ def check_eq53(printed52=paper.eq52_rhs, printed53=paper.eq53_rhs, paper_eps=min
     if example:
         detail["counterexample"] = example + " (so (51) alone does not give (53) for eps < 2)"
     if region == sp.EmptySet:
-        return symbolic("robustness.eq53", ref, "fail",
+        return symbolic("robustness.eq53", "fail",
                         "(53) does not follow from (52) for any eps", **detail)
     holds_for_paper = bool(region.contains(paper_eps))
     detail["paper"] = (f"eps = lambda_min(Kc) = {paper_eps:g}: "
                        f"{'inside' if holds_for_paper else 'outside'} that range")
     return symbolic(
-        "robustness.eq53", ref, "conditional" if holds_for_paper else "fail",
+        "robustness.eq53", "conditional" if holds_for_paper else "fail",
         "(52) is right, but simplifying it gives 2 V(0)/eps, not V(0): printed (53) holds only "
         "for eps = lambda_min(Kc) >= 2" + (" (the paper's eps = 4 is)" if holds_for_paper else ""),
         **detail)
@@ -115,17 +114,16 @@ def check_eq53(printed52=paper.eq52_rhs, printed53=paper.eq53_rhs, paper_eps=min
 
 @check("robustness.eq54")
 def check_eq54(printed53=paper.eq53_rhs, printed54=paper.eq54_rhs, paper_eps=min(PAPER_KC)):
-    ref = "(53)-(54)"
     v_xi = passivity_output()
     K, J = paper.K_55, image_jacobian()
     M = K.T * J * J.T * K
     quad = sp.expand((v_xi.T * v_xi)[0, 0] - (xi_tilde.T * M * xi_tilde)[0, 0])
     if quad != 0 and sp.simplify(quad) != 0:
-        return symbolic("robustness.eq54", ref, "fail", "||v_xi||^2 != xi~^T M xi~",
+        return symbolic("robustness.eq54", "fail", "||v_xi||^2 != xi~^T M xi~",
                         residual=sp.sstr(quad))
     derived = feature_error_bound(printed53)
     if sp.expand(printed54 - derived) == 0:
-        return symbolic("robustness.eq54", ref, "pass", "(54) follows from (53)",
+        return symbolic("robustness.eq54", "pass", "(54) follows from (53)",
                         derived=show(derived))
     region = implication_region(printed54, derived, lam)
     corrected_chain = feature_error_bound(completed_square_bound()[1])
@@ -140,10 +138,10 @@ def check_eq54(printed53=paper.eq53_rhs, printed54=paper.eq54_rhs, paper_eps=min
         paper=(f"paper's gains at xi~ = 0, xi_d = (0, 270) px: lambda_min(M) = {lam_goal:.3e}"),
     )
     if region == sp.EmptySet:
-        return symbolic("robustness.eq54", ref, "fail", "(54) does not follow from (53)", **detail)
+        return symbolic("robustness.eq54", "fail", "(54) does not follow from (53)", **detail)
     holds = bool(region.contains(lam_goal))
     return symbolic(
-        "robustness.eq54", ref, "conditional" if holds else "fail",
+        "robustness.eq54", "conditional" if holds else "fail",
         "dividing (53) by lambda_min(M) divides V(0) too: printed (54) needs lambda_min(M) >= 1, "
         f"and the paper's gains give {lam_goal:.2e}" if not holds else
         "printed (54) follows for the paper's gains", **detail)
@@ -151,17 +149,16 @@ def check_eq54(printed53=paper.eq53_rhs, printed54=paper.eq54_rhs, paper_eps=min
 
 @check("robustness.gamma")
 def check_gamma(printed=paper.gamma_printed):
-    ref = "(45), (54)"
     bound = feature_error_bound(completed_square_bound()[1])
     gamma_sq = sp.Poly(bound, Nw).coeffs()[0]
     bias = sp.expand(bound - gamma_sq * Nw)
     derived = sp.sqrt(gamma_sq)
     if sp.simplify(derived - printed) != 0:
-        return symbolic("robustness.gamma", ref, "fail",
+        return symbolic("robustness.gamma", "fail",
                         f"gamma differs from the derived {sp.sstr(derived)}",
                         derived=sp.sstr(derived), printed=sp.sstr(printed))
     return symbolic(
-        "robustness.gamma", ref, "conditional",
+        "robustness.gamma", "conditional",
         "gamma = 1/(eps sqrt(lambda_min(M))) is right, with a bias term (45) omits and "
         "lambda_min(M) taken as its infimum along the trajectory",
         derived=sp.sstr(derived), printed=sp.sstr(printed),

@@ -22,7 +22,7 @@ CLAIM_IDS = (
 )
 
 
-#: The paper's equations behind each symbolic claim (for a verdict of a check that raised).
+#: The paper's equations behind each symbolic claim: the one place its reference is written.
 PAPER_REFS = {
     "vision.features": "(3)-(6)",
     "vision.J1": "(7)-(8)",
@@ -70,12 +70,13 @@ def show(expr):
     return sp.sstr(expr)
 
 
-def symbolic(claim_id, paper_ref, status, summary, **detail):
-    return Verdict(id=claim_id, paper_ref=paper_ref, kind="symbolic", status=status,
+def symbolic(claim_id, status, summary, **detail):
+    """A symbolic Verdict; its paper reference is the claim's entry of :data:`PAPER_REFS`."""
+    return Verdict(id=claim_id, paper_ref=PAPER_REFS[claim_id], kind="symbolic", status=status,
                    summary=summary, detail={k: v for k, v in detail.items() if v is not None})
 
 
-def from_comparison(claim_id, paper_ref, what, derived, printed, comparison, **detail):
+def from_comparison(claim_id, what, derived, printed, comparison, **detail):
     """A pass/fail/inconclusive Verdict for "printed ``what`` equals the derived one"."""
     status = {True: "pass", False: "fail", None: "inconclusive"}[comparison.equal]
     if comparison.equal is True:
@@ -86,7 +87,7 @@ def from_comparison(claim_id, paper_ref, what, derived, printed, comparison, **d
         summary = f"printed {what} differs from the derivation{where}"
     else:
         summary = f"could not decide whether printed {what} matches the derivation"
-    return symbolic(claim_id, paper_ref, status, summary, derived=show(derived),
+    return symbolic(claim_id, status, summary, derived=show(derived),
                     printed=show(printed), compared=comparison.describe(), **detail)
 
 
@@ -122,6 +123,5 @@ def _run_one(claim_id, check_fn):
         return check_fn()
     except Exception as exc:    # noqa: BLE001 - any failure inside sympy is reported, not raised
         first = (str(exc).splitlines() or [""])[0]
-        return Verdict(id=claim_id, paper_ref=PAPER_REFS.get(claim_id, ""), kind="symbolic",
-                       status="error", summary=f"the check raised {type(exc).__name__}; no verdict",
-                       detail={"reason": f"{type(exc).__name__}: {first}"})
+        return symbolic(claim_id, "error", f"the check raised {type(exc).__name__}; no verdict",
+                        reason=f"{type(exc).__name__}: {first}")

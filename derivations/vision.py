@@ -185,7 +185,7 @@ def check_features(printed=paper.features_6):
     derived = features_from_projection()
     cmp = compare(derived, printed)
     if cmp.equal is not True:
-        return from_comparison("vision.features", "(3)-(6)", "xi (6)", derived, printed, cmp)
+        return from_comparison("vision.features", "xi (6)", derived, printed, cmp)
     # Against the true silhouette: width ratio and centre offset in (phi, rho), rho = D/(2d).
     sil = silhouette_features()
     model = derived.subs(d, D / (2 * rho))
@@ -204,7 +204,7 @@ def check_features(printed=paper.features_6):
         rows.append(f"d={dist} m, phi={bearing} rad: d_m error {100 * width_err:+.3f} %, "
                     f"x_m error {centre_err:+.3f} px")
     return symbolic(
-        "vision.features", "(3)-(6)", "conditional",
+        "vision.features", "conditional",
         "(6) follows from projecting the centre and the diameter end points; a real cylinder's "
         "silhouette gives it only as D/d -> 0 at phi = 0",
         derived=show(derived), printed=show(printed), compared=cmp.describe(),
@@ -222,13 +222,13 @@ def check_features(printed=paper.features_6):
 @check("vision.J1")
 def check_J1(printed=paper.J1_8):
     derived = image_jacobian_polar()
-    return from_comparison("vision.J1", "(7)-(8)", "J1 (8)", derived, printed, compare(derived, printed))
+    return from_comparison("vision.J1", "J1 (8)", derived, printed, compare(derived, printed))
 
 
 @check("vision.J2")
 def check_J2(printed=paper.J2_9):
     derived = robot_polar_jacobian()
-    return from_comparison("vision.J2", "(9)", "J2 (9)", derived, printed, compare(derived, printed),
+    return from_comparison("vision.J2", "J2 (9)", derived, printed, compare(derived, printed),
                            method="d/dt of (phi, d) = (atan2(x_Tmc, z_Tmc), |(x_Tmc, z_Tmc)|) "
                                   "along the unicycle (1), target fixed")
 
@@ -236,20 +236,20 @@ def check_J2(printed=paper.J2_9):
 @check("vision.A")
 def check_A(printed=paper.A_10):
     derived = target_velocity_map()
-    return from_comparison("vision.A", "(10)", "A (10)", derived, printed, compare(derived, printed))
+    return from_comparison("vision.A", "A (10)", derived, printed, compare(derived, printed))
 
 
 @check("vision.J0")
 def check_J0(printed=paper.J0_11):
     derived = target_polar_jacobian()
-    return from_comparison("vision.J0", "(11)", "J0 = A^-1 (11)", derived, printed,
+    return from_comparison("vision.J0", "J0 = A^-1 (11)", derived, printed,
                            compare(derived, printed))
 
 
 @check("vision.JT")
 def check_JT(printed=paper.JT_15):
     derived = target_jacobian()
-    return from_comparison("vision.JT", "(13), (15)", "J_T (15)", derived, printed,
+    return from_comparison("vision.JT", "J_T (15)", derived, printed,
                            compare(derived, printed), polar=show(sp.simplify(
                                image_jacobian_polar() * target_polar_jacobian())))
 
@@ -257,7 +257,7 @@ def check_JT(printed=paper.JT_15):
 @check("vision.J")
 def check_J(printed=paper.J_16):
     derived = image_jacobian()
-    return from_comparison("vision.J", "(12), (16)", "J (16)", derived, printed,
+    return from_comparison("vision.J", "J (16)", derived, printed,
                            compare(derived, printed), polar=show(sp.simplify(
                                image_jacobian_polar() * robot_polar_jacobian())))
 
@@ -269,7 +269,7 @@ def check_model(J=paper.J_16, JT=paper.JT_15):
     model = to_polar(J * sp.Matrix([v, omega]) + JT * sp.Matrix([vTx, vTz]))
     domain = PHYSICAL.with_ranges({theta: (-3.1, 3.1)})
     cmp = compare(direct, model, domain=domain, exact=False)
-    return from_comparison("vision.model", "(14)", "model xi_dot = J mu + J_T v_T (14), (15), (16)",
+    return from_comparison("vision.model", "model xi_dot = J mu + J_T v_T (14), (15), (16)",
                            direct, model, cmp,
                            method="features (4) of world positions, differentiated with robot "
                                   "and target both moving")
@@ -280,18 +280,17 @@ def check_J_invertible(J=None):
     """det J in closed form; where J is singular on the physical domain."""
     J = image_jacobian() if J is None else J
     det = sp.factor(sp.simplify(J.det()))
-    ref = "(16), (23)"
     sign, info = sign_definite(det)
     if sign in ("positive", "negative"):
-        return symbolic("vision.J_invertible", ref, "pass",
+        return symbolic("vision.J_invertible", "pass",
                         f"det J = {sp.sstr(det)} never vanishes for a target in view (d_m > 0)",
                         det=sp.sstr(det),
                         singular_set="d_m = 0 only (target at infinite distance), outside the domain")
     if sign in ("sign change", "zero"):
-        return symbolic("vision.J_invertible", ref, "fail",
+        return symbolic("vision.J_invertible", "fail",
                         f"det J = {sp.sstr(det)} changes sign on the physical domain: J is "
                         "singular there", det=sp.sstr(det), points=info)
-    return symbolic("vision.J_invertible", ref, "inconclusive",
+    return symbolic("vision.J_invertible", "inconclusive",
                     f"det J = {sp.sstr(det)}: {info}", det=sp.sstr(det))
 
 
@@ -301,6 +300,6 @@ def check_Jinv_JT(J=paper.J_16, JT=paper.JT_15):
     derived = feedforward_matrix()
     printed = sp.simplify(J.inv() * JT)
     cmp = compare(derived, printed)
-    return from_comparison("vision.Jinv_JT", "(23)", "J^-1 J_T (from (15), (16))", derived, printed,
+    return from_comparison("vision.Jinv_JT", "J^-1 J_T (from (15), (16))", derived, printed,
                            cmp, closed_form=show(derived),
                            polar=show(sp.simplify(to_polar(derived))))

@@ -54,10 +54,14 @@ def _subcommand(sub, name, summary, description, examples, exits=EXIT_HELP):
 
 
 def _add_output_flags(p, formats=FORMATS, verbose=True):
-    """--format (and -v): their defaults are None so that the same flag given before the
-    subcommand applies when it is not repeated after it (resolved in :func:`_resolve_flags`)."""
-    p.add_argument("--format", choices=formats, default=None,
-                   help="text (default), " + ", ".join(formats[1:]) + "; on stdout")
+    """--format (where a subcommand has more than text), -v and --debug. Their defaults are
+    None so that the same flag given before the subcommand applies when it is not repeated
+    after it (:func:`_resolve_flags`); ``formats`` is kept as the subcommand's default
+    ``offered_formats``, what a top-level --format is checked against."""
+    p.set_defaults(offered_formats=formats)
+    if len(formats) > 1:
+        p.add_argument("--format", choices=formats, default=None,
+                       help="text (default), " + ", ".join(formats[1:]) + "; on stdout")
     if verbose:
         p.add_argument("-v", "--verbose", action="store_true", default=None,
                        help="show every detail of every non-passing verdict")
@@ -184,19 +188,13 @@ def _resolve_flags(parser, args):
     a format the subcommand does not offer is a usage error."""
     sub_format = getattr(args, "format", None)
     fmt = sub_format or args.top_format or "text"
-    if args.command is not None and sub_format is None and args.top_format:
-        offered = _FORMATS_OF.get(args.command, FORMATS)
-        if fmt not in offered:
-            parser.error(f"--format {fmt}: {args.command} writes {' or '.join(offered)}")
+    offered = getattr(args, "offered_formats", FORMATS)
+    if fmt not in offered:
+        parser.error(f"--format {fmt}: {args.command} writes {' or '.join(offered)}")
     args.format = fmt
     args.verbose = bool(getattr(args, "verbose", None) or args.top_verbose)
     args.debug = bool(getattr(args, "debug", None) or args.top_debug)
     return args
-
-
-#: Output formats of the subcommands that do not write verdict tables.
-_FORMATS_OF = {"simulate": ("text", "json"), "sweep": ("text", "json"), "report": ("text",),
-               "codegen": ("text",)}
 
 
 def _symbolic(args, out):

@@ -39,7 +39,8 @@ from .functions import functions
 from .linear import _loop_matrices
 
 __all__ = ["available", "preferred", "integrate", "geometry", "gain_diagonal", "feature_loop",
-           "library", "NativeError", "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "tables"]
+           "library", "NativeError", "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES",
+           "tables"]
 
 #: Steps after which a run stops with PVS_MAX_STEPS.
 MAX_STEPS = 2_000_000
@@ -66,10 +67,11 @@ def _status_table():
     return table
 
 
+_STATUSES = _status_table()
 #: {status code: message} of the compiled integrators.
-STATUS_MESSAGES = {code: message for code, (_, message) in _status_table().items()}
-#: {name: status code}, e.g. ``STATUS["PVS_MAX_STEPS"] == -2``.
-STATUS = {name: code for code, (name, _) in _status_table().items()}
+STATUS_MESSAGES = {code: message for code, (_, message) in _STATUSES.items()}
+#: {name: status code}, e.g. ``STATUS_CODES["PVS_MAX_STEPS"] == -2``.
+STATUS_CODES = {name: code for code, (name, _) in _STATUSES.items()}
 
 
 class NativeError(RuntimeError):

@@ -67,7 +67,7 @@ def test_a_symbolic_check_that_raises_is_an_error_verdict_and_exit_3(monkeypatch
     assert second["status"] == "pass"
 
 
-def test_paper_refs_of_errors_match_the_checks(symbolic_verdicts):
+def test_every_claim_has_one_paper_ref_that_its_verdict_carries(symbolic_verdicts):
     from derivations.verdicts import CLAIM_IDS, PAPER_REFS
 
     assert set(PAPER_REFS) == set(CLAIM_IDS)

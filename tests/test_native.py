@@ -132,7 +132,7 @@ def test_unreachable_accuracy_is_step_underflow_with_the_rows_reached(method):
     s = scenario("kinematic", 1)
     rows, status, _ = native.integrate(key_of(s), initial_state(s), parameter_vector(s),
                                        np.arange(0, 5.0001, 0.05), 1e-300, 1e-300, method=method)
-    assert status == native.STATUS["PVS_STEP_UNDERFLOW"] and len(rows) >= 1
+    assert status == native.STATUS_CODES["PVS_STEP_UNDERFLOW"] and len(rows) >= 1
     np.testing.assert_array_equal(rows[0, :3], initial_state(s))
 
 
@@ -143,7 +143,7 @@ def test_non_finite_start_is_reported(method):
     x0[0] = np.nan
     rows, status, _ = native.integrate(key_of(s), x0, parameter_vector(s),
                                        np.arange(0, 1.0001, 0.05), 1e-9, 1e-11, method=method)
-    assert status == native.STATUS["PVS_NONFINITE"] and len(rows) == 1
+    assert status == native.STATUS_CODES["PVS_NONFINITE"] and len(rows) == 1
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -152,19 +152,19 @@ def test_step_limit_is_reported(method):
     rows, status, stats = native.integrate(key_of(s), initial_state(s), parameter_vector(s),
                                            np.arange(0, 40.0001, 0.05), 1e-9, 1e-11,
                                            max_steps=10, method=method)
-    assert status == native.STATUS["PVS_MAX_STEPS"] and stats["nsteps"] == 10
+    assert status == native.STATUS_CODES["PVS_MAX_STEPS"] and stats["nsteps"] == 10
     assert len(rows) < 801
 
 
 def test_every_status_has_its_own_message_and_simulate_reports_it():
-    assert set(native.STATUS) == {"PVS_DONE", "PVS_NONFINITE", "PVS_MAX_STEPS",
+    assert set(native.STATUS_CODES) == {"PVS_DONE", "PVS_NONFINITE", "PVS_MAX_STEPS",
                                   "PVS_STEP_UNDERFLOW"}
     messages = list(native.STATUS_MESSAGES.values())
     assert len(set(messages)) == len(messages) and all(messages)
     s = scenario("kinematic", 1, simulation={"rtol": 1e-300, "atol": 1e-300}, duration=2.0)
     r = simulate_continuous(s)
     assert r.status == -1 and not r.success
-    assert native.STATUS_MESSAGES[native.STATUS["PVS_STEP_UNDERFLOW"]] in r.message
+    assert native.STATUS_MESSAGES[native.STATUS_CODES["PVS_STEP_UNDERFLOW"]] in r.message
 
 
 def _without(monkeypatch, tmp_path, *variables):

@@ -212,7 +212,7 @@ int pvs_integrate_bdf(const double *x0, const double *p, int n_out, const double
     while (k < n_out) {
         if (s.nsteps >= max_steps) { *status = PVS_MAX_STEPS; break; }
         double min_step = 10 * fabs(nextafter(t, INFINITY) - t);
-        double t_new, err;
+        double t_new, err, safety = 0.9;
         int iterations = 0;
         for (;;) {
             if (h < min_step) {
@@ -294,7 +294,8 @@ int pvs_integrate_bdf(const double *x0, const double *p, int n_out, const double
                 ++s.nreject;
                 continue;
             }
-            double safety = 0.9 * (2 * NEWTON_MAXITER + 1) / (2 * NEWTON_MAXITER + iterations);
+            /* Fewer Newton iterations allow a bolder next step. */
+            safety = 0.9 * (2 * NEWTON_MAXITER + 1) / (2 * NEWTON_MAXITER + iterations);
             for (int i = 0; i < N; ++i) scale[i] = atol + rtol * fabs(y[i]);
             err = s.errconst[order] * rms_scaled(d, scale);
             if (err > 1.0) {
@@ -349,7 +350,6 @@ int pvs_integrate_bdf(const double *x0, const double *p, int n_out, const double
         if (fm > best) { best = fm; change = -1; }
         if (fp > best) { best = fp; change = 1; }
         order += change;
-        double safety = 0.9 * (2 * NEWTON_MAXITER + 1) / (2 * NEWTON_MAXITER + iterations);
         double factor = fmin(MAX_FACTOR, safety * best);
         rescale(D, order, factor);
         h *= factor;
