@@ -17,9 +17,9 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from derivations import kinematic, paper, vision
-from derivations import symbols as S
-from derivations.dynamics import compensation_law
+from pvs_verify.derivations import kinematic, paper, vision
+from pvs_verify.derivations import symbols as S
+from pvs_verify.derivations.dynamics import compensation_law
 from pvs_verify.codegen import BASENAME, generate
 from pvs_verify.functions import functions
 

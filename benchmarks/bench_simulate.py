@@ -20,7 +20,7 @@ from pvs_verify.closed_loop import initial_state, parameter_vector, structure
 from pvs_verify.experiments import experiment
 from pvs_verify.reference import numpy_rhs, solve_reference
 from pvs_verify import native
-from pvs_verify.simulate import _integrator, simulate_continuous
+from pvs_verify.simulation import _integrator, simulate_continuous
 
 
 def best_of(fn, repeat):

@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -29,8 +31,7 @@ import numpy as np
 import sympy as sp
 from IPython.display import display
 
-from derivations import paper, vision
-from derivations.verdicts import run_all
+from pvs_verify import paper, symbolic_verdicts, vision
 
 # %% [markdown]
 # ## Features, $J_1$, $J_2$, $A$, $J_0$: derived and printed
@@ -54,7 +55,7 @@ for name, derived, printed in pairs:
 # robot in world coordinates and compares with $J\mu + J_T v_T$.
 
 # %%
-for v in run_all(["vision.features", "vision.J1", "vision.J2", "vision.A", "vision.J0",
+for v in symbolic_verdicts(["vision.features", "vision.J1", "vision.J2", "vision.A", "vision.J0",
                   "vision.JT", "vision.J", "vision.model", "vision.J_invertible",
                   "vision.Jinv_JT"]):
     print(f"{v.id:22s} {v.status:12s} {v.summary}")

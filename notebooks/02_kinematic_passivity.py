@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -25,19 +27,14 @@
 # %%
 import matplotlib.pyplot as plt
 
-from derivations import kinematic, paper
-from derivations.verdicts import run_all
-from pvs_verify.experiments import experiment
-from pvs_verify.passivity import check_scenario, trajectory_sides
-from pvs_verify.plots import inequality_figure
-from pvs_verify.scenario import Scenario
-from pvs_verify.sweep import random_scenario
+from pvs_verify import (Scenario, check_scenario, experiment, inequality_figure, kinematic,
+                        paper, random_scenario, symbolic_verdicts, trajectory_sides)
 
 # %% [markdown]
 # ## The symbolic steps
 
 # %%
-for v in run_all(["kinematic.storage", "kinematic.passivity_identity", "kinematic.v_printed",
+for v in symbolic_verdicts(["kinematic.storage", "kinematic.passivity_identity", "kinematic.v_printed",
                   "kinematic.v_bounded", "kinematic.closed_loop",
                   "kinematic.v_zero_implies_error_zero"]):
     print(f"{v.id:36s} {v.status:12s} {v.summary}")

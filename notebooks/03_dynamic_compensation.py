@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -28,17 +30,15 @@ import numpy as np
 import sympy as sp
 from IPython.display import display
 
-from derivations import dynamics, paper
-from derivations.symbols import kv, lv, mu_t1
-from derivations.verdicts import run_all
-from pvs_verify.experiments import experiment
-from pvs_verify.passivity import trajectory_sides
-from pvs_verify.plots import inequality_figure
+from pvs_verify import (dynamics, experiment, inequality_figure, paper, symbolic_verdicts,
+                        symbols, trajectory_sides)
+
+kv, lv, mu_t1 = symbols.kv, symbols.lv, symbols.mu_t1
 
 # %%
 H, C, F = dynamics.model_matrices()
 display(H, C, F)
-for v in run_all(["dynamics.model", "dynamics.C_skew", "dynamics.F_pd", "dynamics.closed_loop",
+for v in symbolic_verdicts(["dynamics.model", "dynamics.C_skew", "dynamics.F_pd", "dynamics.closed_loop",
                   "dynamics.Vdot", "dynamics.T_sector"]):
     print(f"{v.id:22s} {v.status:12s} {v.summary}")
     for key in ("condition", "parameter_sets"):

@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -24,12 +26,8 @@
 import matplotlib.pyplot as plt
 import numpy as np
 
-from derivations import robustness
-from derivations.verdicts import run_all
-from pvs_verify.experiments import experiment
-from pvs_verify.linear import closed_loop_hinf_norm
-from pvs_verify.passivity import trajectory_sides
-from pvs_verify.plots import inequality_figure
+from pvs_verify import (closed_loop_hinf_norm, experiment, inequality_figure, robustness,
+                        symbolic_verdicts, trajectory_sides)
 
 # %% [markdown]
 # ## The algebra, step by step
@@ -38,7 +36,7 @@ from pvs_verify.plots import inequality_figure
 rhs52, bound = robustness.completed_square_bound()
 print("(51) + completed square:", rhs52)
 print("solved for ||v||^2:     ", bound)
-for v in run_all(["robustness.eq53", "robustness.eq54", "robustness.gamma"]):
+for v in symbolic_verdicts(["robustness.eq53", "robustness.eq54", "robustness.gamma"]):
     print(f"\n{v.id} [{v.status}] {v.summary}")
     for key in ("derived", "printed", "corrected", "condition", "paper", "bias"):
         if key in v.detail:

@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -24,10 +26,7 @@ import tempfile
 
 from IPython.display import Image, display
 
-from pvs_verify.experiments import experiment
-from pvs_verify.passivity import check_scenario
-from pvs_verify.plots import plot_run
-from pvs_verify.simulate import simulate, summary
+from pvs_verify import check_scenario, experiment, plot_run, simulate, summary
 
 # %%
 figures = tempfile.mkdtemp()

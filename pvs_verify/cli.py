@@ -15,8 +15,9 @@ import traceback
 
 from . import __version__
 from .output import FORMATS, render, strict_json
+from .choices import Estimator, Mode, Variant
 from .progress import Progress
-from .verdict import STATUSES, exit_code, exit_code_of
+from .verdict import exit_code, exit_code_of
 
 EXIT_HELP = """\
 exit codes:
@@ -33,8 +34,8 @@ EXIT_INTERNAL = 4
 EXIT_INTERRUPTED = 130
 
 
-#: Controller variants (pvs_verify.functions.VARIANTS, repeated here to keep --help light).
-VARIANT_CHOICES = ("proof", "printed", "repaired")
+#: Controller variants (the typed values of :mod:`.choices`, a light module).
+VARIANT_CHOICES = tuple(Variant)
 
 SIMULATE_EXITS = """\
 exit codes:
@@ -112,8 +113,8 @@ def build_parser():
                           "(K frozen at xi_d)")
     sim.add_argument("--scenario", metavar="FILE",
                      help="TOML scenario file; its keys override the experiment preset")
-    sim.add_argument("--mode", choices=("continuous", "sampled"), help="simulation mode")
-    sim.add_argument("--estimator", choices=("exact", "alpha-beta"), help="target velocity source")
+    sim.add_argument("--mode", choices=tuple(Mode), help="simulation mode")
+    sim.add_argument("--estimator", choices=tuple(Estimator), help="target velocity source")
     sim.add_argument("--plot", metavar="DIR", help="write the four figures (PNG) into DIR")
     _add_output_flags(sim, ("text", "json"), verbose=False)
 
@@ -146,7 +147,7 @@ def build_parser():
          "pvs-verify sweep --n 100 --dask tcp://127.0.0.1:8786"])
     sw.add_argument("--n", type=int, default=10, help="number of random scenarios (default 10)")
     sw.add_argument("--seed", type=int, default=0)
-    sw.add_argument("--variant", choices=VARIANT_CHOICES, default="proof")
+    sw.add_argument("--variant", choices=VARIANT_CHOICES, default=Variant.PROOF)
     sw.add_argument("--scenario", metavar="FILE", help="base scenario (default: experiment 1)")
     sw.add_argument("--duration", type=float, help="simulated time per scenario [s]")
     sw.add_argument("--out", metavar="DIR", help="write worst_<id>.toml files here")
@@ -197,19 +198,35 @@ def _resolve_flags(parser, args):
     return args
 
 
+class UsageError(Exception):
+    """A bad flag value or input file: one line on stderr, exit code 2."""
+
+
+def _load(path, base=None):
+    """A scenario file (on ``base``), a bad one being a usage error."""
+    from .scenario import ScenarioError, load
+
+    try:
+        return load(path, base)
+    except ScenarioError as exc:
+        raise UsageError(f"{path}: {exc}") from None
+
+
+def _known(ids, known, flag, what, hint):
+    unknown = [i for i in ids or [] if i not in known]
+    if unknown:
+        raise UsageError(f"{flag}: unknown {what} {unknown[0]!r} ({hint})")
+
+
 def _symbolic(args, out):
-    from derivations.verdicts import CLAIM_IDS, run_all
+    from .derivations.checks import CLAIM_IDS, run_all
 
     if args.list:
         out.write("\n".join(CLAIM_IDS) + "\n")
         return 0
-    ids = args.id
-    if ids:
-        unknown = [i for i in ids if i not in CLAIM_IDS]
-        if unknown:
-            raise UsageError(f"--id: unknown claim id {unknown[0]!r} (see pvs-verify symbolic --list)")
+    _known(args.id, CLAIM_IDS, "--id", "claim id", "see pvs-verify symbolic --list")
     progress = Progress()
-    verdicts = run_all(ids, progress=progress)
+    verdicts = run_all(args.id, progress=progress)
     progress.done()
     out.write(render(verdicts, args.format, args.verbose))
     return exit_code(verdicts)
@@ -217,18 +234,18 @@ def _symbolic(args, out):
 
 def _scenario(args):
     from .experiments import experiment
-    from .scenario import ScenarioError, from_dict, load
+    from .scenario import ScenarioError, from_dict
 
-    base = experiment(args.experiment)
+    s = _load(args.scenario, experiment(args.experiment)) if args.scenario else experiment(
+        args.experiment)
+    overrides = {}
+    if args.variant:
+        overrides.setdefault("controller", {})["variant"] = args.variant
+    if args.mode:
+        overrides.setdefault("simulation", {})["mode"] = args.mode
+    if args.estimator:
+        overrides.setdefault("estimator", {})["kind"] = args.estimator
     try:
-        s = load(args.scenario, base) if args.scenario else base
-        overrides = {}
-        if args.variant:
-            overrides.setdefault("controller", {})["variant"] = args.variant
-        if args.mode:
-            overrides.setdefault("simulation", {})["mode"] = args.mode
-        if args.estimator:
-            overrides.setdefault("estimator", {})["kind"] = args.estimator
         return from_dict(overrides, s) if overrides else s
     except ScenarioError as exc:
         where = f"{args.scenario}: " if args.scenario else ""
@@ -236,7 +253,8 @@ def _scenario(args):
 
 
 def _simulate(args, out):
-    from .simulate import simulate, summary
+    from .output import format_simulation
+    from .simulation import exit_code_of_run, simulate, summary
 
     s = _scenario(args)
     start = time.perf_counter()
@@ -247,72 +265,18 @@ def _simulate(args, out):
         from .plots import plot_run
 
         info["plots"] = sorted(plot_run(result, args.plot).values())
-    if args.format == "json":
-        out.write(strict_json(info))
-    else:
-        out.write(format_summary(info))
-    return {0: 0, -1: 3}.get(result.status, 1)
-
-
-def _steps(info):
-    """The compiled integrator's step count (and, for bdf, its order at the end)."""
-    stats = info.get("integrator_stats")
-    if not stats:
-        return ""
-    order = f", order {stats['order']} at the end" if "order" in stats else ""
-    return f"; {stats['nsteps']} steps{order}"
-
-
-def format_summary(info):
-    lines = [f"{info['scenario']}: variant {info['variant']}, {info['mode']}, dynamics "
-             f"{info['dynamics']}, estimator {info['estimator']}, camera model {info['camera']}",
-             f"status {info['status']}: {info['message']} (t = {info['t_end']:.2f} s of "
-             f"{info['duration']:g} s)",
-             f"final feature error  xi~ = ({info['final_error'][0]:.2f}, "
-             f"{info['final_error'][1]:.2f}) px",
-             f"final posture        d = {info['final_d']:.4f} m, phi = {info['final_phi_deg']:.2f} deg",
-             "time to converge     " + (f"{info['convergence_time']:.2f} s" if
-                                        info["convergence_time"] is not None else "never")
-             + f" (|xi~_i| <= {info['tolerance_px']:g} px to the end)",
-             f"peak commands        |v| = {info['max_v']:.4g} m/s, |omega| = "
-             f"{info['max_omega']:.4g} rad/s",
-             "loop at the goal     eigenvalues of d(xi_dot)/d(xi) = "
-             + ", ".join(f"{x:.4g}" for x in info["goal_eigenvalues_per_s"]) + " 1/s",
-             f"integrator           {info['integrator']}"
-             + (f" ({info['integrator_note']})" if info["integrator_note"] else "")
-             + f", rtol {info['rtol']:g}, atol {info['atol']:g}" + _steps(info),
-             f"wall time            {info['wall_time_s']:.2f} s"]
-    if "plots" in info:
-        lines.append("plots                " + "\n                     ".join(info["plots"]))
-    return "\n".join(lines) + "\n"
-
-
-def check_scenarios(experiment_number=None, scenario_file=None, variant=None):
-    """The scenarios ``pvs-verify check`` runs: presets (all, or one) for both variants (or one),
-    or one scenario file (with its own variant unless one is given)."""
-    from .experiments import EXPERIMENTS
-    from .scenario import ScenarioError, load
-
-    if scenario_file:
-        try:
-            s = load(scenario_file)
-        except ScenarioError as exc:
-            raise UsageError(f"{scenario_file}: {exc}") from None
-        return [s.with_(controller={"variant": variant})] if variant else [s]
-    numbers = [experiment_number] if experiment_number else sorted(EXPERIMENTS)
-    variants = [variant] if variant else ["proof", "printed"]
-    return [EXPERIMENTS[n].with_(controller={"variant": v}) for n in numbers for v in variants]
+    out.write(strict_json(info) if args.format == "json" else format_simulation(info))
+    return exit_code_of_run(result)
 
 
 def _check(args, out):
-    from .passivity import NUMERIC_IDS, run_checks
+    from .numeric_claims import NUMERIC_IDS
+    from .passivity import run_checks
+    from .runs import check_scenarios
 
-    if args.id:
-        unknown = [i for i in args.id if i not in NUMERIC_IDS]
-        if unknown:
-            raise UsageError(f"--id: unknown numeric claim id {unknown[0]!r} "
-                             f"(one of {', '.join(NUMERIC_IDS)})")
-    scenarios = check_scenarios(args.experiment, args.scenario, args.variant)
+    _known(args.id, NUMERIC_IDS, "--id", "numeric claim id", "one of " + ", ".join(NUMERIC_IDS))
+    scenario = _load(args.scenario) if args.scenario else None
+    scenarios = check_scenarios(args.experiment, scenario, args.variant)
     progress = Progress()
     verdicts = run_checks(scenarios, args.id, progress)
     progress.done()
@@ -321,28 +285,24 @@ def _check(args, out):
 
 
 def _sweep(args, out):
-    from .passivity import NUMERIC_IDS
-    from .scenario import ScenarioError, load
+    from .numeric_claims import NUMERIC_IDS
+    from .output import format_search, format_sweep
+    from .runs import sweep_document, sweep_statuses
+    from .scenario import Scenario
     from .sweep import run_sweep, search, write_worst_cases
 
-    if args.n < 1:
-        raise UsageError(f"--n: must be >= 1, got {args.n}")
-    if args.seed < 0:
-        raise UsageError(f"--seed: must be >= 0, got {args.seed}")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers: must be >= 1, got {args.workers}")
+    for flag, value, low in (("--n", args.n, 1), ("--seed", args.seed, 0),
+                             ("--workers", args.workers, 1)):
+        if value is not None and value < low:
+            raise UsageError(f"{flag}: must be >= {low}, got {value}")
     if args.duration is not None and not args.duration > 0:
         raise UsageError(f"--duration: must be > 0, got {args.duration}")
-    for claim in (args.id or []) + ([args.search] if args.search else []):
-        if claim not in NUMERIC_IDS:
-            raise UsageError(f"unknown numeric claim id {claim!r} (one of {', '.join(NUMERIC_IDS)})")
-    try:
-        base = load(args.scenario) if args.scenario else None
-    except ScenarioError as exc:
-        raise UsageError(f"{args.scenario}: {exc}") from None
-    from .scenario import Scenario
-
-    base = (base or Scenario()).with_(controller={"variant": args.variant})
+    hint = "one of " + ", ".join(NUMERIC_IDS)
+    _known(args.id, NUMERIC_IDS, "--id", "numeric claim id", hint)
+    _known([args.search] if args.search else [], NUMERIC_IDS, "--search", "numeric claim id",
+           hint)
+    base = (_load(args.scenario) if args.scenario else Scenario()).with_(
+        controller={"variant": args.variant})
     if args.duration:
         base = base.with_(duration=args.duration)
     if args.search:
@@ -350,73 +310,31 @@ def _sweep(args, out):
                                          out_dir=args.out)
         info = {"claim": args.search, "margin": margin, "evaluations": evals,
                 "scenario": scenario.to_dict()}
-        if args.format == "json":
-            out.write(strict_json(info))
-        else:
-            out.write(f"search {args.search} ({evals} scenarios checked): lowest margin "
-                      f"{margin:.4e}" + (" -> counterexample" if margin < 0 else "") + "\n")
-            if args.out:
-                out.write("written: " + os.path.join(args.out, f"counterexample_{args.search}.toml")
-                          + "\n")
+        path = os.path.join(args.out, f"counterexample_{args.search}.toml") if args.out else None
+        out.write(strict_json(info) if args.format == "json" else format_search(info, path))
         return 1 if margin < 0 else 0
     result = run_sweep(args.n, args.seed, base, args.id, args.workers, args.dask)
     paths = write_worst_cases(result, args.out) if args.out else {}
-    rows = []
-    for claim, counts in result.counts.items():
-        worst = result.worst.get(claim)
-        rows.append({"id": claim, **counts,
-                     "worst_margin": worst[0] if worst else None,
-                     "worst_error_bound": worst[1] if worst else None,
-                     "worst_status": worst[2] if worst else None,
-                     "worst_scenario": paths.get(claim)})
-    doc = {"n": args.n, "seed": args.seed, "variant": args.variant, "claims": rows,
-           "errors": result.errors}
+    doc = sweep_document(result, args.n, args.seed, args.variant, paths)
     if args.out:
         from .atomic import write_text
 
         write_text(os.path.join(args.out, "sweep.json"), strict_json(doc))
-    if args.format == "json":
-        out.write(strict_json(doc))
-    else:
-        out.write(f"{args.n} random scenarios, seed {args.seed}, variant {args.variant}\n")
-        out.write(f"{'id':<18} {'pass':>5} {'fail':>5} {'incon':>5} {'error':>5}  worst margin\n")
-        for r in rows:
-            wm = "" if r["worst_margin"] is None else (
-                f"{r['worst_margin']:.3e} ±{r['worst_error_bound']:.1e} ({r['worst_status']})"
-                + (f" -> {r['worst_scenario']}" if r["worst_scenario"] else ""))
-            out.write(f"{r['id']:<18} {r['pass']:>5} {r['fail']:>5} {r['inconclusive']:>5} "
-                      f"{r['error']:>5}  {wm}\n")
-        for name, err in result.errors:
-            out.write(f"error in {name}: {err}\n")
-    # The rule of every command: undecided or not run wins over fail.
-    seen = {status for r in rows for status in STATUSES if r.get(status)}
-    return exit_code_of(seen | ({"error"} if result.errors else set()))
-
-
-def default_verdicts(progress, extra_steps=0):
-    """Every symbolic verdict, then the numeric ones on experiments 1-3 for both variants (the
-    default run). ``progress`` counts ``extra_steps`` more steps the caller does afterwards."""
-    from derivations.verdicts import CLAIM_IDS, run_all
-
-    from .passivity import run_checks
-
-    scenarios = check_scenarios()
-    n = len(CLAIM_IDS) + len(scenarios) + extra_steps
-    verdicts = run_all(progress=lambda i, _n, label: progress(i, n, label))
-    verdicts += run_checks(scenarios, progress=lambda i, _n, label: progress(
-        len(CLAIM_IDS) + i, n, label))
-    return verdicts, scenarios, len(CLAIM_IDS) + len(scenarios), n
+    out.write(strict_json(doc) if args.format == "json" else format_sweep(doc))
+    return exit_code_of(sweep_statuses(doc))   # the rule of every command
 
 
 def _report(args, out):
     from .report import write_report
-    from .simulate import simulate
+    from .runs import check_scenarios, default_verdicts
+    from .simulation import simulate
 
     if args.sweep and not os.path.isfile(os.path.join(args.sweep, "sweep.json")):
         raise UsageError(f"--sweep: no sweep.json in {args.sweep} (write one with "
                          "pvs-verify sweep --out DIR)")
     progress = Progress()
-    verdicts, scenarios, done, n = default_verdicts(progress, extra_steps=len(check_scenarios()))
+    verdicts, scenarios, done, n = default_verdicts(progress,
+                                                  extra_steps=len(check_scenarios()))
     results = []
     for i, s in enumerate(scenarios):
         progress(done + i, n, f"figures {s.name}/{s.controller.variant}")
@@ -429,6 +347,8 @@ def _report(args, out):
 
 def _everything(args, out):
     """The default run: every symbolic check, then the numeric checks, in one table."""
+    from .runs import default_verdicts
+
     progress = Progress()
     verdicts = default_verdicts(progress)[0]
     progress.done()
@@ -436,18 +356,10 @@ def _everything(args, out):
     return exit_code(verdicts)
 
 
-class UsageError(Exception):
-    """A bad flag value or input file: one line on stderr, exit code 2."""
-
-
 def _codegen(args, out):
     from .codegen import generate
-    from .scenario import ScenarioError, load
 
-    try:
-        scenario = load(args.scenario) if args.scenario else None
-    except ScenarioError as exc:
-        raise UsageError(f"{args.scenario}: {exc}") from None
+    scenario = _load(args.scenario) if args.scenario else None
     origin = f"scenario file {args.scenario}" if args.scenario else "the paper's defaults"
     paths = generate(args.out, scenario, origin)
     out.write("\n".join(paths[k] for k in ("c", "h", "params")) + "\n")

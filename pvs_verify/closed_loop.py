@@ -1,24 +1,32 @@
-"""The continuous closed loop as one casadi ODE: unicycle (1), dynamic model (29), camera (4),
-kinematic law (23), dynamic compensation (30) with mu_ref_dot by automatic differentiation along
-the closed loop, and the target-velocity source (exact, or a continuous alpha-beta observer).
+"""The continuous closed loop as one casadi ODE, and the object that carries it for a scenario.
 
-One system is built per structural choice (variant, dynamics, estimator, camera model) and cached;
-all numbers enter as the parameter vector, so sweeps reuse the same compiled objects.
+:func:`system` assembles, once per :class:`~pvs_verify.choices.Structure`, the unicycle (1), the
+dynamic model (29), the camera (4), the kinematic law (23), the dynamic compensation (30) with
+mu_ref_dot by automatic differentiation along the closed loop, and the target-velocity source
+(exact, or a continuous alpha-beta observer). Every formula is a Function of
+:mod:`pvs_verify.functions`; all numbers enter as the parameter vector, so sweeps reuse the same
+compiled objects.
+
+:func:`build` turns a scenario into a :class:`ClosedLoop`: the system, its initial state, its
+parameter vector and output grid, built once and handed down to the integrators and the checker.
+:func:`parameters` is the one conversion of a scenario's numbers into the Functions' inputs.
 """
 
 import functools
+from dataclasses import dataclass, replace
 from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
 
-from derivations.dynamics import PIONEER_PARAMETERS
-
 from . import target as target_motion
-from .functions import compensation_vector, functions, gain_vector
+from .choices import CameraModel, Structure
+from .functions import functions
+from .numbers import COMPENSATION_NAMES, GAIN_NAMES, PIONEER_PARAMETERS
 
-__all__ = ["system", "structure", "parameter_vector", "initial_state", "PARAMETER_LAYOUT",
-           "OUTPUT_NAMES", "INTEGRAL_NAMES"]
+__all__ = ["ClosedLoop", "build", "system", "structure", "parameters", "parameter_vector",
+           "initial_state", "PARAMETER_LAYOUT", "OUTPUT_NAMES", "GEOMETRY_NAMES",
+           "INTEGRAL_NAMES"]
 
 #: Layout of the parameter vector p (name, length).
 PARAMETER_LAYOUT = (("camera", 2), ("xi_d", 2), ("gains", 8), ("Kc", 2), ("theta", 6),
@@ -33,6 +41,45 @@ GEOMETRY_NAMES = ("xi", "xi_tilde", "camera_xz", "lambda_M")
 INTEGRAL_NAMES = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde", "xi_tilde_sq", "w_sq", "v_w")
 
 
+def structure(s):
+    """The structural choices of a Scenario that select its :func:`system` (and compiled
+    library)."""
+    return Structure(s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
+
+
+def parameters(s, t0=0.0):
+    """A scenario's numbers as the named inputs of the Functions (the one place a scenario is
+    turned into vectors).
+
+    Parameters
+    ----------
+    s : Scenario
+    t0 : float
+        Time offset [s] of the target motion (a run started at t0).
+
+    Returns
+    -------
+    dict of numpy arrays
+        One entry per name of :data:`PARAMETER_LAYOUT`: camera [f px, D m], xi_d [px], gains of
+        (55), Kc of (23), theta of (29), compensation of (32), target motion, the continuous
+        alpha-beta observer gains (alpha / T, beta / T^2) and t0.
+    """
+    c, e, T = s.controller, s.estimator, s.camera.period
+    parts = {"camera": [s.camera.f, s.camera.D], "xi_d": c.xi_d,
+             "gains": [c.gains[k] for k in GAIN_NAMES], "Kc": c.Kc,
+             "theta": PIONEER_PARAMETERS[s.robot.parameters],
+             "compensation": [c.compensation[k] for k in COMPENSATION_NAMES],
+             "target": target_motion.parameters(s.target),
+             "observer": [e.alpha / T, e.beta / T ** 2], "t0": [t0]}
+    return {name: np.asarray(parts[name], dtype=float).reshape(n)
+            for name, n in PARAMETER_LAYOUT}
+
+
+def parameter_vector(s, t0=0.0):
+    """The numeric parameter vector p of a Scenario: :func:`parameters` in layout order."""
+    return np.concatenate(list(parameters(s, t0).values()))
+
+
 def _split(p):
     out, i = {}, 0
     for name, n in PARAMETER_LAYOUT:
@@ -41,83 +88,43 @@ def _split(p):
     return out
 
 
-def structure(s):
-    """The structural choices of a Scenario that select its :func:`system` (and compiled
-    library): (variant, dynamics, estimator, camera model)."""
-    return (s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
-
-
-def parameter_vector(s, t0=0.0):
-    """The numeric parameter vector of a Scenario (and a time offset ``t0``)."""
-    c = s.controller
-    T = s.camera.period
-    observer = (s.estimator.alpha / T, s.estimator.beta / T ** 2)   # continuous alpha-beta limit
-    return np.concatenate([
-        [s.camera.f, s.camera.D], c.xi_d, gain_vector(c), c.Kc,
-        PIONEER_PARAMETERS[s.robot.parameters], compensation_vector(c),
-        target_motion.parameters(s.target), observer, [t0]]).astype(float)
-
-
-def camera_to_world(pose, xc, zc):
-    """World position of a camera-frame point (x to the right, z along the heading)."""
-    th = pose[2]
-    return ca.vertcat(pose[0] + xc * ca.sin(th) + zc * ca.cos(th),
-                      pose[1] - xc * ca.cos(th) + zc * ca.sin(th))
-
-
-def world_to_camera_velocity(pose, vw):
-    """(10): a world velocity expressed in the camera frame, robot held still."""
-    th = pose[2]
-    return ca.vertcat(vw[0] * ca.sin(th) - vw[1] * ca.cos(th), vw[0] * ca.cos(th) + vw[1] * ca.sin(th))
-
-
-def reconstruct_target(pose, xi, camera):
-    """Target centre in the world from the features by inverting (4): z = f D / d_m, x = x_m D / d_m."""
-    zc = camera[0] * camera[1] / xi[1]
-    xc = xi[0] * camera[1] / xi[1]
-    return camera_to_world(pose, xc, zc)
-
-
 @functools.cache
-def system(variant="proof", dynamics="pioneer3dx", estimator="exact", camera_model="paper"):
-    """The closed loop: ``ode`` Function (t, x, p) -> x_dot and ``outputs`` (t, x, p) -> signals."""
+def system(key=Structure()):
+    """The closed loop of a :class:`~pvs_verify.choices.Structure`: ``rhs`` (t, x, p) -> x_dot,
+    ``outputs`` (t, x, p) -> the signals of :data:`OUTPUT_NAMES`, ``geometry`` (the signals of
+    :data:`GEOMETRY_NAMES`), and the integrands ``quad`` of :data:`INTEGRAL_NAMES`."""
+    key = Structure(*key)
+    variant, dynamics, estimator, camera_model = key
     fn = functions()
-    n_state = 3 + (2 if dynamics == "pioneer3dx" else 0) + (4 if estimator == "alpha-beta" else 0)
+    n_state = 3 + dynamics.n_states + estimator.n_states
     t, x = ca.SX.sym("t"), ca.SX.sym("x", n_state)
     p = ca.SX.sym("p", sum(n for _, n in PARAMETER_LAYOUT))
     q = _split(p)
     pose = x[0:3]
-    i = 3
-    mu_state = None
-    if dynamics == "pioneer3dx":
-        mu_state, i = x[i:i + 2], i + 2
-    est = x[i:i + 4] if estimator == "alpha-beta" else None
+    mu_state = x[3:3 + dynamics.n_states] if dynamics.n_states else None
+    est = x[3 + dynamics.n_states:] if estimator.n_states else None
 
     tau = t + q["t0"]
     target = target_motion.position(tau, q["target"])
     v_world = ca.jtimes(target, t, ca.SX(1.0))                          # exact dp/dt
-    camera_fn = fn.features if camera_model == "paper" else fn.silhouette
+    camera_fn = fn.silhouette if camera_model is CameraModel.SILHOUETTE else fn.features
     xi, cam_xz = camera_fn(pose, target, q["camera"])
-    v_T = world_to_camera_velocity(pose, v_world)
+    v_T = fn.world_to_camera(pose, v_world)                             # (10)
     if est is not None:
-        z = reconstruct_target(pose, xi, q["camera"])
-        residual = z - est[0:2]
+        residual = fn.reconstruct_target(pose, xi, q["camera"]) - est[0:2]
         est_dot = ca.vertcat(est[2:4] + q["observer"][0] * residual, q["observer"][1] * residual)
-        v_used = world_to_camera_velocity(pose, est[2:4])
+        v_used = fn.world_to_camera(pose, est[2:4])
     else:
         est_dot, v_used = ca.SX(0, 1), v_T
     mu_ref, v_xi = fn.kinematic[variant](xi, q["xi_d"], v_used, q["camera"], q["gains"], q["Kc"])
 
-    def unicycle(mu):                                                   # (1)
-        return ca.vertcat(mu[0] * ca.cos(pose[2]), mu[0] * ca.sin(pose[2]), mu[1])
-
     if mu_state is None:
         mu, mu_dot = mu_ref, ca.SX(0, 1)
-        pose_dot = unicycle(mu)
+        pose_dot = fn.unicycle(pose, mu)                                # (1)
         mu_ref_dot, mu_r = ca.SX.zeros(2), mu_ref
     else:
         mu = mu_state
-        pose_dot = unicycle(mu)
+        pose_dot = fn.unicycle(pose, mu)                                # (1)
         # d/dt mu_ref along the closed loop: mu_ref depends on the pose, the observer and t.
         observer = [] if est is None else [(est, est_dot)]
         depends = ca.vertcat(pose, *[e for e, _ in observer], t)
@@ -138,8 +145,7 @@ def system(variant="proof", dynamics="pioneer3dx", estimator="exact", camera_mod
                       ca.dot(mu_tilde, mu_tilde), ca.dot(v_xi, mu_tilde),
                       ca.dot(xi_tilde, xi_tilde), ca.dot(w, w), ca.dot(v_xi, w))
     return SimpleNamespace(
-        t=t, x=x, p=p, ode=ode, quad=quad, n_state=n_state, variant=variant, dynamics=dynamics,
-        estimator=estimator, camera_model=camera_model,
+        t=t, x=x, p=p, ode=ode, quad=quad, n_state=n_state, structure=key,
         rhs=ca.Function("closed_loop", [t, x, p], [ode], ["t", "x", "p"], ["x_dot"]),
         outputs=ca.Function("signals", [t, x, p], signals, ["t", "x", "p"], list(OUTPUT_NAMES)),
         geometry=ca.Function("geometry", [t, x, p], [xi, xi - q["xi_d"], cam_xz, lam],
@@ -150,8 +156,69 @@ def initial_state(s):
     """Robot pose, then (v, omega) with the Pioneer dynamics, then the observer (target at its
     reconstructed position, velocity 0) with the alpha-beta estimator."""
     parts = [list(s.robot.pose)]
-    if s.robot.dynamics == "pioneer3dx":
+    if s.robot.dynamics.n_states:
         parts.append(list(s.robot.velocity))
-    if s.estimator.kind == "alpha-beta":
+    if s.estimator.kind.n_states:
         parts.append([*s.target.position, 0.0, 0.0])
     return np.concatenate(parts).astype(float)
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoop:
+    """One scenario's closed loop, built once (:func:`build`) and handed to the integrators and
+    the checker.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    structure : Structure
+        Selects :attr:`system` (and the compiled library).
+    system : types.SimpleNamespace
+        :func:`system` of the structure.
+    x0 : ndarray
+        Initial state (:func:`initial_state`).
+    parts : dict
+        The scenario's numbers by input name (:func:`parameters`).
+    p : ndarray
+        The parameter vector (``parts`` in layout order).
+    grid : ndarray
+        Output times 0, dt, ..., duration [s].
+    rtol, atol : float
+        Tolerances of the integration.
+    """
+
+    scenario: object
+    structure: Structure
+    system: SimpleNamespace
+    x0: np.ndarray
+    parts: dict
+    p: np.ndarray
+    grid: np.ndarray
+    rtol: float
+    atol: float
+
+    @property
+    def n_state(self):
+        return self.system.n_state
+
+    def tightened(self, factor):
+        """The same loop with both tolerances divided by ``factor``."""
+        return replace(self, rtol=self.rtol / factor, atol=self.atol / factor)
+
+    def starting_at(self, t0):
+        """The parameter vector of the loop restarted at time ``t0`` [s]."""
+        p = self.p.copy()
+        p[-1] = t0
+        return p
+
+
+def build(s):
+    """The :class:`ClosedLoop` of scenario ``s`` (continuous mode)."""
+    key = structure(s)
+    dt = s.simulation.output_step
+    n_total = int(round(s.duration / dt))
+    parts = parameters(s)
+    return ClosedLoop(scenario=s, structure=key, system=system(key), x0=initial_state(s),
+                      parts=parts, p=np.concatenate(list(parts.values())),
+                      grid=np.arange(n_total + 1) * dt, rtol=s.simulation.rtol,
+                      atol=s.simulation.atol)

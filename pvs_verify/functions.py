@@ -1,8 +1,10 @@
 """The casadi Functions of the controller and the plant, built once from the derivations.
 
-Every formula comes from :mod:`derivations` through :func:`pvs_verify.symbolic_bridge.to_casadi`;
-the simulator, the checker and the generated C all use these objects. Parameters are inputs, not
-constants, so one set of Functions serves every scenario and gain set.
+Every formula comes from :mod:`pvs_verify.derivations` through
+:func:`pvs_verify.symbolic_bridge.to_casadi`; the simulator, the checker and the generated C all
+use these objects, and no formula is typed again in casadi. Parameters are inputs, not
+constants, so one set of Functions serves every scenario and gain set. Loading them from the
+cache needs neither sympy nor the derivations; building them does.
 
 Input vectors (all SI, pixels for image quantities):
 
@@ -10,47 +12,28 @@ Input vectors (all SI, pixels for image quantities):
 - ``camera`` = [f px, D m];
 - ``gains`` = [k1, k2, a1, a2, b1, b2, c1, c2] of (55); ``Kc`` = [Kc_1, Kc_2] of (23);
 - ``theta`` = [th1..th6] of (29); ``compensation`` = [l_v, k_v, l_omega, k_omega] of (32);
-- ``mu``, ``mu_ref``, ``mu_ref_dot``, ``mu_r`` = [v m/s, omega rad/s] (and their rates).
+- ``mu``, ``mu_ref``, ``mu_ref_dot``, ``mu_r`` = [v m/s, omega rad/s] (and their rates);
+- ``pose`` = [x m, y m, theta rad] (world), ``target`` = [x m, y m] (world).
+
+Functions keyed by controller are dicts over :class:`pvs_verify.choices.Variant`.
 """
 
 import functools
+import importlib.metadata
 import json
 from pathlib import Path
 from types import SimpleNamespace
 
 import casadi as ca
-import sympy as sp
-
-from derivations import dynamics, kinematic, paper, vision
-from derivations import symbols as S
 
 from . import cache
 from .atomic import write_text
-from .symbolic_bridge import to_casadi
+from .choices import Variant
 
-__all__ = ["functions", "build_functions", "mapped", "gain_vector", "compensation_vector",
-           "VARIANTS", "GAIN_NAMES", "COMPENSATION_NAMES"]
+__all__ = ["functions", "build_functions", "load", "store", "load_or_build", "entry_path",
+           "sources_digest", "mapped"]
 
-#: proof: v_xi = J^T K xi~ with K of (55); printed: (56); repaired: J^T K_r xi~ with K_r of
-#: (55) frozen at the goal features, for which (19) is a storage function (not the paper's).
-VARIANTS = ("proof", "printed", "repaired")
-GAIN_NAMES = ("k1", "k2", "a1", "a2", "b1", "b2", "c1", "c2")
-COMPENSATION_NAMES = ("l_v", "k_v", "l_omega", "k_omega")
-
-
-# Placeholders for quantities the sympy laws take as inputs: v_xi (23) and mu_ref, its rate (30).
-NU = sp.Matrix(sp.symbols("nu_1 nu_2", real=True))
-REF = sp.Matrix(sp.symbols("v_ref omega_ref vdot_ref omegadot_ref", real=True))
-
-
-def gain_vector(controller):
-    """The ``gains`` input of the Functions: (55)'s gains of a scenario's controller, in order."""
-    return [controller.gains[k] for k in GAIN_NAMES]
-
-
-def compensation_vector(controller):
-    """The ``compensation`` input: [l_v, k_v, l_omega, k_omega] of (32)."""
-    return [controller.compensation[k] for k in COMPENSATION_NAMES]
+_KEYED = ("gain_matrix", "lambda_min_M", "kinematic", "step", "feature_loop")
 
 
 @functools.lru_cache(maxsize=256)
@@ -65,45 +48,90 @@ def _sym(name, n):
 
 
 def sources_digest():
-    """Hash of everything the Functions are built from: the derivations, this module, the
-    sympy-to-casadi bridge, and the sympy and casadi versions."""
-    import derivations
-
+    """Hash of everything the Functions are built from: the derivations, the choices, this
+    module, the sympy-to-casadi bridge, and the sympy and casadi versions (read without
+    importing sympy)."""
     here = Path(__file__).parent
-    files = sorted(Path(derivations.__file__).parent.glob("*.py")) + [
-        here / "functions.py", here / "symbolic_bridge.py"]
-    return cache.digest(*(f.read_text(encoding="utf-8") for f in files), sp.__version__,
-                        ca.__version__)
+    files = sorted((here / "derivations").glob("*.py")) + [
+        here / name for name in ("functions.py", "symbolic_bridge.py", "choices.py",
+                                 "numbers.py")]
+    return cache.digest(*(f.read_text(encoding="utf-8") for f in files),
+                        importlib.metadata.version("sympy"), ca.__version__)
+
+
+def entry_path():
+    """The cache entry of the Functions: ``<cache>/functions/functions_<sources_digest>.json``."""
+    return cache.folder("functions") / f"functions_{sources_digest()}.json"
+
+
+def functions():
+    """Every Function, built once per machine and loaded once per process for each cache
+    entry (:func:`entry_path`; :func:`load_or_build`).
+
+    Returns
+    -------
+    types.SimpleNamespace
+        casadi Functions by name; those of ``_KEYED`` are dicts keyed by
+        :class:`~pvs_verify.choices.Variant`.
+    """
+    return _functions_at(str(entry_path()))
 
 
 @functools.cache
-def functions():
-    """Every Function, built once per machine: loaded from the cache folder
-    (:mod:`pvs_verify.cache`, entry named by the hash of the derivations and this module), else
-    derived from sympy (:func:`build_functions`, some seconds) and stored there."""
-    path = cache.folder("functions") / f"functions_{sources_digest()}.json"
+def _functions_at(path):
+    return load_or_build(path)
+
+
+def load(path):
+    """The Functions stored at ``path`` (``OSError``/``ValueError``/``RuntimeError`` if it is
+    missing or unreadable)."""
+    stored = json.loads(Path(path).read_text(encoding="utf-8"))
     try:
-        stored = json.loads(path.read_text(encoding="utf-8"))
         return SimpleNamespace(**{
-            name: ca.Function.deserialize(v) if isinstance(v, str)
-            else {k: ca.Function.deserialize(f) for k, f in v.items()}
-            for name, v in stored.items()})
-    except (OSError, ValueError, RuntimeError, AttributeError):
+            name: {Variant(k): ca.Function.deserialize(f) for k, f in v.items()}
+            if name in _KEYED else ca.Function.deserialize(v) for name, v in stored.items()})
+    except (AttributeError, KeyError, TypeError, NotImplementedError) as exc:
+        raise ValueError(f"not a stored set of Functions: {exc}") from None
+
+
+def store(ns, path):
+    """Write the Functions ``ns`` to ``path`` (atomically; its folder is created)."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_text(str(path), json.dumps({
+        name: {str(k): f.serialize() for k, f in v.items()} if name in _KEYED
+        else v.serialize() for name, v in vars(ns).items()}))
+
+
+def load_or_build(path):
+    """The Functions stored at ``path``; if that entry is missing or unreadable, derived from
+    sympy (:func:`build_functions`, some seconds) and stored there."""
+    try:
+        return load(path)
+    except (OSError, ValueError, RuntimeError):
         pass                                    # missing or unreadable: build it again
     ns = build_functions()
-    write_text(str(path), json.dumps({
-        name: v.serialize() if isinstance(v, ca.Function)
-        else {k: f.serialize() for k, f in v.items()} for name, v in vars(ns).items()}))
+    store(ns, path)
     return ns
 
 
 def build_functions():
     """Derive every Function from the sympy model; returns a namespace of casadi Functions."""
+    import sympy as sp
+
+    from .derivations import controllers, dynamics, kinematic, paper, vision
+    from .derivations import symbols as S
+    from .symbolic_bridge import to_casadi
+
+    # Placeholders for quantities the sympy laws take as inputs: v_xi (23), mu_ref and its rate
+    # (30).
+    nu = sp.Matrix(sp.symbols("nu_1 nu_2", real=True))
+    ref = sp.Matrix(sp.symbols("v_ref omega_ref vdot_ref omegadot_ref", real=True))
+
     xi, xi_d, v_T = _sym("xi", 2), _sym("xi_d", 2), _sym("v_T", 2)
     camera, gains, Kc = _sym("camera", 2), _sym("gains", 8), _sym("Kc", 2)
     theta, comp = _sym("theta", 6), _sym("compensation", 4)
     mu, mu_ref, mu_ref_dot, mu_r = (_sym(n, 2) for n in ("mu", "mu_ref", "mu_ref_dot", "mu_r"))
-    pose, target = _sym("pose", 3), _sym("target", 2)
+    pose, target, vec = _sym("pose", 3), _sym("target", 2), _sym("vector", 2)
 
     env = {S.x_m: xi[0], S.d_m: xi[1], S.f: camera[0], S.D: camera[1],
            S.e1: xi[0] - xi_d[0], S.e2: xi[1] - xi_d[1], S.xd1: xi_d[0], S.xd2: xi_d[1],
@@ -114,11 +142,24 @@ def build_functions():
     env.update(dict(zip(S.th, ca.vertsplit(theta))))
 
     ns = SimpleNamespace()
+    # The unicycle (1) and the frames: a world vector in the camera frame ((10) for a velocity)
+    # and a camera-frame point in the world.
+    heading = {vision.theta: pose[2]}
+    ns.unicycle = ca.Function(
+        "unicycle", [pose, mu], [to_casadi(vision.unicycle(vision.theta, S.v, S.omega),
+                                           {**env, **heading})], ["pose", "mu"], ["pose_dot"])
+    to_cam = vision.world_to_camera(vision.X, vision.Y, vision.theta)
+    ns.world_to_camera = ca.Function(
+        "world_to_camera", [pose, vec],
+        [ca.vertcat(*(to_casadi(c, {**heading, vision.X: vec[0], vision.Y: vec[1]})
+                      for c in to_cam))], ["pose", "vector"], ["camera_vector"])
+    to_world = vision.camera_to_world(vision.xc, vision.zc, vision.theta)
+    ns.camera_to_world = ca.Function(
+        "camera_to_world", [pose, vec],
+        [pose[0:2] + ca.vertcat(*(to_casadi(c, {**heading, vision.xc: vec[0], vision.zc: vec[1]})
+                                  for c in to_world))], ["pose", "camera_point"], ["world_point"])
     # Camera: the paper's features (4) and the true silhouette of the cylinder, from world poses.
-    dx, dy = target[0] - pose[0], target[1] - pose[1]
-    cam_env = {vision.X: dx, vision.Y: dy, vision.theta: pose[2]}
-    cx, cz = (to_casadi(c, cam_env) for c in vision.world_to_camera(vision.X, vision.Y,
-                                                                    vision.theta))
+    cx, cz = ca.vertsplit(ns.world_to_camera(pose, target - pose[0:2]))
     feat = to_casadi(vision.features_in_camera(), {**env, vision.xc: cx, vision.zc: cz})
     ns.features = ca.Function("features", [pose, target, camera], [feat, ca.vertcat(cx, cz)],
                               ["pose", "target", "camera"], ["xi", "camera_xz"])
@@ -127,6 +168,15 @@ def build_functions():
                     {**env, S.phi: bearing, vision.rho: camera[1] / (2 * dist)})
     ns.silhouette = ca.Function("silhouette", [pose, target, camera], [sil, ca.vertcat(cx, cz)],
                                 ["pose", "target", "camera"], ["xi", "camera_xz"])
+    # The target's centre in the world from the features: (4) solved for (x_Tmc, z_Tmc).
+    feat_sym = vision.features_in_camera()
+    centre = sp.solve([sp.Eq(S.x_m, feat_sym[0]), sp.Eq(S.d_m, feat_sym[1])],
+                      [vision.xc, vision.zc], dict=True)[0]
+    ns.reconstruct_target = ca.Function(
+        "reconstruct_target", [pose, xi, camera],
+        [ns.camera_to_world(pose, to_casadi(sp.Matrix([centre[vision.xc], centre[vision.zc]]),
+                                            env))],
+        ["pose", "xi", "camera"], ["target"])
     # Image Jacobians (16), (15) and the feed-forward J^-1 J_T of (23).
     J = to_casadi(vision.image_jacobian(), env)
     JT = to_casadi(vision.target_jacobian(), env)
@@ -135,13 +185,12 @@ def build_functions():
     ns.feedforward = ca.Function("feedforward", [xi, camera],
                                  [to_casadi(vision.feedforward_matrix(), env)],
                                  ["xi", "camera"], ["Jinv_JT"])
-    # K(xi~) of each variant: (55) for proof and printed, (55) frozen at xi_d for repaired.
-    K_sym = {"proof": paper.K_55, "printed": paper.K_55,
-             "repaired": kinematic.repaired_gain_matrix()}
+    # K(xi~) and v_xi of each variant (derivations.controllers).
     ns.gain_matrix = {
-        variant: ca.Function("gain_matrix", [xi, xi_d, gains], [ca.diag(to_casadi(K, env))],
+        variant: ca.Function("gain_matrix", [xi, xi_d, gains],
+                             [ca.diag(to_casadi(controllers.gain_matrix(variant.gain), env))],
                              ["xi", "xi_d", "gains"], ["K_diag"])
-        for variant, K in K_sym.items()}
+        for variant in Variant}
     # lambda_min(M) of M = K^T J J^T K = A^T A, A = J^T K (Section 4.6), without cancellation:
     # lambda_max from the trace, lambda_min = det(A)^2 / lambda_max.
     ns.lambda_min_M = {}
@@ -152,18 +201,26 @@ def build_functions():
         ns.lambda_min_M[variant] = ca.Function(
             "lambda_min_M", [xi, xi_d, gains, camera], [ca.det(A) ** 2 / lam_max],
             ["xi", "xi_d", "gains", "camera"], ["lambda_M"])
-    # v_xi: the proof's J^T K xi~ (21), (55), (56) exactly as printed, or the repaired form.
-    outputs = {"proof": to_casadi(kinematic.passivity_output(), env),
-               "printed": to_casadi(paper.v_56, env),
-               "repaired": to_casadi(kinematic.passivity_output(K_sym["repaired"]), env)}
     law = {}
-    for variant, v_xi in outputs.items():
-        mu_c = to_casadi(kinematic.kinematic_law(NU, paper.Kc_23),            # (23)
-                         {**env, **dict(zip(NU, ca.vertsplit(v_xi)))})
+    for variant in Variant:
+        v_xi = to_casadi(controllers.passivity_output(variant), env)
+        mu_c = to_casadi(kinematic.kinematic_law(nu, paper.Kc_23),            # (23)
+                         {**env, **dict(zip(nu, ca.vertsplit(v_xi)))})
         law[variant] = ca.Function(
             f"kinematic_{variant}", [xi, xi_d, v_T, camera, gains, Kc], [mu_c, v_xi],
             ["xi", "xi_d", "v_T", "camera", "gains", "Kc"], ["mu_ref", "v_xi"])
     ns.kinematic = law
+    # The kinematic loop xi_dot = J (mu_ref(xi) + w) linearised at xi = xi_d (static target):
+    # (A, B) with A = d(J mu_ref)/d(xi), B = J, both at xi_d.
+    ns.feature_loop = {}
+    for variant, f in law.items():
+        mu_c, _ = f(xi, xi_d, ca.DM.zeros(2), camera, gains, Kc)
+        J_, _ = ns.image_jacobian(xi, camera)
+        A_loop = ca.substitute(ca.jacobian(J_ @ mu_c, xi), xi, xi_d)
+        B_loop = ca.substitute(J_, xi, xi_d)
+        ns.feature_loop[variant] = ca.Function(
+            "feature_loop", [xi_d, camera, gains, Kc], [A_loop, B_loop],
+            ["xi_d", "camera", "gains", "Kc"], ["A", "B"])
     # Dynamic model (29) and the compensation law (30)-(32).
     H, C, F = (to_casadi(m, env) for m in (paper.H_29, paper.C_29, paper.F_29))
     ns.model_matrices = ca.Function("model_matrices", [mu, theta], [H, C, F],
@@ -172,8 +229,8 @@ def build_functions():
     ns.dynamics = ca.Function("dynamics", [mu, mu_r, theta], [mu_dot],
                               ["mu", "mu_r", "theta"], ["mu_dot"])
     comp_expr = to_casadi(                                                  # (30)
-        dynamics.compensation_law(REF[:2, 0], REF[2:, 0], paper.H_29, paper.C_29, paper.F_29),
-        {**env, **dict(zip(REF, ca.vertsplit(ca.vertcat(mu_ref, mu_ref_dot))))})
+        dynamics.compensation_law(ref[:2, 0], ref[2:, 0], paper.H_29, paper.C_29, paper.F_29),
+        {**env, **dict(zip(ref, ca.vertsplit(ca.vertcat(mu_ref, mu_ref_dot))))})
     ns.compensation = ca.Function(
         "dynamic_compensation", [mu, mu_ref, mu_ref_dot, theta, comp], [comp_expr],
         ["mu", "mu_ref", "mu_ref_dot", "theta", "compensation"], ["mu_r"])
@@ -202,4 +259,3 @@ def build_functions():
         [predicted + alpha * residual, vel + beta / period * residual],
         ["x", "v", "z", "T", "alpha", "beta"], ["x_next", "v_next"])
     return ns
-

@@ -3,41 +3,38 @@
 import functools
 import math
 
-import casadi as ca
 import numpy as np
 
-from .functions import functions, gain_vector
+from . import native
+from .closed_loop import ClosedLoop, build
+from .functions import functions
+from .numbers import PIONEER_PARAMETERS
 
 __all__ = ["feature_loop_eigenvalues", "feature_loop", "hinf_norm", "closed_loop_hinf_norm",
            "passive_state_output", "velocity_dynamics_passive"]
 
 
-@functools.cache
-def _loop_matrices(variant):
-    """casadi Function (xi_d, camera, gains, Kc) -> (A, B) of :func:`feature_loop`."""
-    fn = functions()
-    xi, xi_d, camera = ca.SX.sym("xi", 2), ca.SX.sym("xi_d", 2), ca.SX.sym("camera", 2)
-    gains, Kc = ca.SX.sym("gains", 8), ca.SX.sym("Kc", 2)
-    mu_ref, _ = fn.kinematic[variant](xi, xi_d, ca.DM.zeros(2), camera, gains, Kc)
-    J, _ = fn.image_jacobian(xi, camera)
-    A = ca.substitute(ca.jacobian(J @ mu_ref, xi), xi, xi_d)
-    B = ca.substitute(J, xi, xi_d)
-    return ca.Function("feature_loop", [xi_d, camera, gains, Kc], [A, B])
-
-
-def feature_loop(s):
+def feature_loop(s, compiled=True):
     """(A, B) of xi_dot = J (mu_ref(xi) + w) linearised at xi = xi_d (static target): the
-    kinematic loop with the disturbance w of Section 4.6 entering at the velocity input
-    (the same Function compiled with the closed loop where a compiler works)."""
-    from . import native
-    from .closed_loop import structure
+    kinematic loop with the disturbance w of Section 4.6 entering at the velocity input.
 
-    c = s.controller
-    args = (c.xi_d, [s.camera.f, s.camera.D], gain_vector(c), c.Kc)
-    compiled = native.preferred()
-    if compiled:
-        return native.feature_loop(structure(s), *args, method=compiled)
-    A, B = _loop_matrices(c.variant)(*args)
+    Parameters
+    ----------
+    s : Scenario or ClosedLoop
+    compiled : bool
+        Evaluate the Function (``functions().feature_loop``) in the C compiled with the closed
+        loop where a compiler works (True), or with casadi (False); both give the same numbers.
+
+    Returns
+    -------
+    (ndarray (2, 2), ndarray (2, 2))
+    """
+    loop = s if isinstance(s, ClosedLoop) else build(s)
+    method = native.preferred() if compiled else None
+    if method:
+        return native.feature_loop(loop, method)
+    A, B = functions().feature_loop[loop.structure.variant](
+        *(loop.parts[k] for k in ("xi_d", "camera", "gains", "Kc")))
     return np.asarray(A), np.asarray(B)
 
 
@@ -78,10 +75,10 @@ def hinf_norm(A, B, rtol=1e-10):
     raise RuntimeError("H-infinity norm iteration did not converge in 100 steps")
 
 
-def closed_loop_hinf_norm(s):
-    """H-infinity norm of the linearised kinematic loop from w to xi_tilde (:func:`hinf_norm`;
-    infinite with poles on or near the imaginary axis)."""
-    return hinf_norm(*feature_loop(s))
+def closed_loop_hinf_norm(s, compiled=True):
+    """H-infinity norm of the linearised kinematic loop from w to xi_tilde (:func:`hinf_norm` of
+    :func:`feature_loop`; infinite with poles on or near the imaginary axis)."""
+    return hinf_norm(*feature_loop(s, compiled))
 
 
 def passive_state_output(A, B):
@@ -109,8 +106,6 @@ def velocity_dynamics_passive(s):
 
 @functools.cache
 def _passive(parameters):
-    from derivations.dynamics import PIONEER_PARAMETERS
-
     th = PIONEER_PARAMETERS[parameters]
     H_inv = np.diag([1 / th[0], 1 / th[1]])
     F0 = np.diag([th[3], th[5]])

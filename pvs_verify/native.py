@@ -10,10 +10,15 @@ output grid. The methods (:data:`METHODS`), all our own C in ``csrc/``:
 
 One shared library per closed-loop structure and method, compiled on first use (``$CC``, else
 ``cc``) and kept in the cache folder (:mod:`.cache`) under the hash of its inputs (the
-structure's key, the C sources, the casadi and sympy derivation digest, flags and processor), so
+structure, the C sources, the casadi and sympy derivation digest, flags and processor), so
 sweep workers and later runs load it without compiling. :func:`available` says whether a
 method's compiler works on this machine. Every status code and its message is in
 ``csrc/pvs_status.h`` (:data:`STATUS_MESSAGES`).
+
+``$PVS_VERIFY_CSRC`` names another folder of C sources to build from (for work on the
+integrators: a changed file there gives a library of its own); a ``dop853_tables.h`` in it
+replaces the generated coefficient table. Everything cached in this process is keyed by what it
+was built from (compiler, cache folder, sources), so changing one of them needs no reset.
 """
 
 import ctypes
@@ -34,35 +39,45 @@ from scipy.integrate import DOP853
 
 from . import cache
 from .atomic import atomic_path, write_text
+from .choices import COMPILED_METHODS, CameraModel, Dynamics, Estimator, Integrator, Structure
+from .choices import Variant
 from .closed_loop import system
-from .functions import functions
-from .linear import _loop_matrices
+from .functions import functions, sources_digest
 
 __all__ = ["available", "preferred", "integrate", "geometry", "gain_diagonal", "feature_loop",
-           "library", "NativeError", "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES",
-           "tables"]
+           "library", "build", "right_hand_side", "jacobian", "sources_folder", "NativeError",
+           "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables"]
 
 #: Steps after which a run stops with PVS_MAX_STEPS.
 MAX_STEPS = 2_000_000
 #: Compiled methods, in the order ``auto`` prefers them (``simulate`` resolves ``auto``).
-METHODS = ("bdf", "dop853")
-_CSRC = Path(__file__).parent / "csrc"
+METHODS = COMPILED_METHODS
+_PACKAGE_CSRC = Path(__file__).parent / "csrc"
 # errno is never read: -fno-math-errno lets sqrt compile to one instruction.
 FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC", "-std=c99")
 #: C sources of each driver, copied next to the generated system.
-_DRIVERS = {"dop853": ("dop853.c", "pvs_status.h"), "bdf": ("bdf.c", "pvs_status.h")}
-_ENTRY = {"dop853": "pvs_integrate", "bdf": "pvs_integrate_bdf"}
-_STATS = {"dop853": ("nsteps", "nfev", "nreject", "stiff"),
-          "bdf": ("nsteps", "nfev", "njev", "nlu", "nreject", "order")}
+_DRIVERS = {Integrator.DOP853: ("dop853.c", "pvs_status.h"),
+            Integrator.BDF: ("bdf.c", "pvs_status.h")}
+_ENTRY = {Integrator.DOP853: "pvs_integrate", Integrator.BDF: "pvs_integrate_bdf"}
+_STATS = {Integrator.DOP853: ("nsteps", "nfev", "nreject", "stiff"),
+          Integrator.BDF: ("nsteps", "nfev", "njev", "nlu", "nreject", "order")}
 #: Methods that need the Jacobian of the right-hand side compiled with it.
-_NEEDS_JACOBIAN = {"bdf"}
+_NEEDS_JACOBIAN = {Integrator.BDF}
+#: The structure :func:`available` builds to try a method's compiler.
+_PROBE = Structure(Variant.PROOF, Dynamics.IDEAL, Estimator.EXACT, CameraModel.PAPER)
+
+
+def sources_folder():
+    """The folder of C sources the libraries are built from: ``$PVS_VERIFY_CSRC``, else the
+    package's ``csrc``."""
+    return Path(os.environ.get("PVS_VERIFY_CSRC") or _PACKAGE_CSRC)
 
 
 def _status_table():
     """{code: (name, message)} read from csrc/pvs_status.h, the one table of status codes."""
     table = {}
     pattern = re.compile(r"#define (PVS_\w+) (-?\d+)\s*/\* (.*?) \*/")
-    for match in pattern.finditer((_CSRC / "pvs_status.h").read_text(encoding="utf-8")):
+    for match in pattern.finditer((_PACKAGE_CSRC / "pvs_status.h").read_text(encoding="utf-8")):
         table[int(match.group(2))] = (match.group(1), match.group(3))
     return table
 
@@ -111,7 +126,9 @@ def tables():
             + _table("DOP_D", DOP853.D))
 
 
-def _rhs_function(sys_):
+def right_hand_side(sys_):
+    """The compiled right-hand side: (t, [x; q], p) -> (x_dot, q_dot) of a closed-loop
+    :func:`~pvs_verify.closed_loop.system`, state then integrals (which nothing depends on)."""
     q = ca.SX.sym("q", sys_.quad.numel())
     # Common subexpressions shared between the state and the integrand expressions.
     return ca.Function("pvs_rhs", [sys_.t, ca.vertcat(sys_.x, q), sys_.p],
@@ -126,14 +143,14 @@ def _rows_loop(fn, strided):
         params.append(f"const casadi_real *a{i}" + (f", int s{i}" if per_row else ""))
         args.append(f"arg[{i}] = a{i}" + (f" + (long)k * s{i};" if per_row else ";"))
     offsets = np.cumsum([0] + [fn.numel_out(i) for i in range(fn.n_out())])
-    template = string.Template((_CSRC / "rows.c.in").read_text(encoding="utf-8"))
+    template = string.Template((sources_folder() / "rows.c.in").read_text(encoding="utf-8"))
     return template.substitute(
         name=fn.name(), params=", ".join(params), args=" ".join(args),
         res=" ".join(f"res[{i}] = o + {o};" for i, o in enumerate(offsets[:-1])),
         sz_w=fn.sz_w(), sz_iw=fn.sz_iw(), n_in=fn.n_in(), n_out=fn.n_out(), width=offsets[-1])
 
 
-def _jacobian_function(f):
+def jacobian(f):
     """d(x_dot, q_dot)/d(x, q) of the right-hand side ``f``, dense and column-major (the
     columns of the integrals are zero: nothing depends on them)."""
     t, y, p = f.sx_in()
@@ -144,14 +161,14 @@ def _jacobian_function(f):
 
 def _sources(key, method):
     """{file name: text} of the library of ``key`` and ``method``, and its macros."""
-    sys_ = system(*key)
-    f = _rhs_function(sys_)
+    sys_ = system(key)
+    f = right_hand_side(sys_)
     g = sys_.geometry
     g = ca.Function("pvs_geometry", g.sx_in(), ca.cse(g.call(g.sx_in())), g.name_in(),
                     g.name_out())
-    k = functions().gain_matrix[key[0]]
+    k = functions().gain_matrix[key.variant]
     k = ca.Function("pvs_gain", k.sx_in(), ca.cse(k.call(k.sx_in())), k.name_in(), k.name_out())
-    loop = _loop_matrices(key[0])
+    loop = functions().feature_loop[key.variant]
     loop = ca.Function("pvs_feature_loop", loop.sx_in(),
                        [ca.densify(e) for e in ca.cse(loop.call(loop.sx_in()))])
     cg = ca.CodeGenerator("pvs_system.c", {"with_header": False})
@@ -160,7 +177,7 @@ def _sources(key, method):
     defines = {"PVS_NX": sys_.n_state, "PVS_NQ": sys_.quad.numel(), "PVS_SZ_W": f.sz_w(),
                "PVS_SZ_IW": f.sz_iw()}
     if method in _NEEDS_JACOBIAN:
-        jac = _jacobian_function(f)
+        jac = jacobian(f)
         cg.add(jac)
         defines.update(PVS_JAC_SZ_W=jac.sz_w(), PVS_JAC_SZ_IW=jac.sz_iw())
     # The checker's signals at every row of a trajectory (t and rows strided, p shared), and the
@@ -168,9 +185,12 @@ def _sources(key, method):
     files = {"pvs_system.c": cg.dump() + _rows_loop(g, (True, True, False))
              + _rows_loop(k, (True, False, False))
              + _rows_loop(loop, (False, False, False, False))}
-    files.update({name: (_CSRC / name).read_text(encoding="utf-8") for name in _DRIVERS[method]})
-    if method == "dop853":
-        files["dop853_tables.h"] = tables()
+    csrc = sources_folder()
+    files.update({name: (csrc / name).read_text(encoding="utf-8") for name in _DRIVERS[method]})
+    if method is Integrator.DOP853:
+        given = csrc / "dop853_tables.h"
+        files["dop853_tables.h"] = (given.read_text(encoding="utf-8") if given.exists()
+                                    else tables())
     return files, defines
 
 
@@ -179,13 +199,11 @@ def _input_digest(key, method):
     the derivation digest of the casadi Functions, the modules that turn them into the closed
     loop and into C, the C sources, casadi's version, compiler, flags and processor), so that a
     cached library is loaded without generating its C first."""
-    from .functions import sources_digest
-
     here = Path(__file__).parent
-    texts = [(here / name).read_text(encoding="utf-8")
-             for name in ("closed_loop.py", "native.py", "linear.py")]
-    texts += [path.read_text(encoding="utf-8") for path in sorted(_CSRC.iterdir())]
-    return cache.digest(repr(tuple(key)), method, sources_digest(), *texts, ca.__version__,
+    texts = [(here / name).read_text(encoding="utf-8") for name in ("closed_loop.py", "native.py")]
+    texts += [path.read_text(encoding="utf-8") for path in sorted(sources_folder().iterdir())
+              if path.is_file()]
+    return cache.digest("/".join(key), str(method), sources_digest(), *texts, ca.__version__,
                         _compiler(), *FLAGS, _cpu())
 
 
@@ -218,14 +236,13 @@ def _cpu():
     return f"{platform.machine()} {platform.processor()} {model.strip()}"
 
 
-@functools.cache
-def library(key, method="bdf"):
-    """The loaded shared library of closed-loop structure ``key`` integrated by ``method``
-    (compiled if not cached): its entry points ``integrate``, ``geometry_rows``, ``gain_rows``
-    and ``feature_loop``, the row width ``n`` (state and integrals) and the layout of the
-    geometry signals."""
+def build(key, method=Integrator.BDF):
+    """The shared library of closed-loop structure ``key`` integrated by ``method``: its path in
+    the cache folder, compiled first if it is not there (:class:`NativeError` if that fails)."""
+    key, method = Structure(*key), Integrator(method)
     if method not in METHODS:
-        raise ValueError(f"unknown compiled method {method!r}; expected one of {METHODS}")
+        raise ValueError(f"unknown compiled method {method!r}; expected one of "
+                         f"{', '.join(METHODS)}")
     target = cache.folder("native") / f"closed_loop_{method}_{_input_digest(key, method)}.so"
     if not target.exists():
         files, defines = _sources(key, method)
@@ -233,7 +250,22 @@ def library(key, method="bdf"):
             *FLAGS, *(f"-D{k}={v}" for k, v in defines.items()), "-o", "{tmp}/out",
             f"{{tmp}}/{_DRIVERS[method][0]}", "{tmp}/pvs_system.c", "-lm"))
         write_text(str(target.with_suffix(".c")), files["pvs_system.c"])   # kept for a reader
-    lib = ctypes.CDLL(str(target))
+    return target
+
+
+def library(key, method=Integrator.BDF):
+    """The loaded shared library of closed-loop structure ``key`` integrated by ``method``
+    (:func:`build`): its entry points ``integrate``, ``geometry_rows``, ``gain_rows`` and
+    ``feature_loop``, the row width ``n`` (state and integrals) and the layout of the geometry
+    signals. Loaded once per process for each compiler, cache folder and source folder."""
+    key, method = Structure(*key), Integrator(method)
+    return _library(key, method, _compiler(), str(cache.root()), str(sources_folder()))
+
+
+@functools.cache
+def _library(key, method, compiler, cache_root, csrc):
+    path = str(build(key, method))
+    lib = ctypes.CDLL(path)
     dbl = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
     longs = ctypes.POINTER(ctypes.c_long)
     fn = getattr(lib, _ENTRY[method])
@@ -249,19 +281,25 @@ def library(key, method="bdf"):
     loop = lib.pvs_feature_loop_rows
     loop.argtypes = [ctypes.c_int, dbl, dbl, dbl, dbl, dbl]
     loop.restype = None
-    sys_ = system(*key)
+    sys_ = system(key)
     g = sys_.geometry
     split = np.cumsum([0] + [g.numel_out(i) for i in range(g.n_out())])
     return SimpleNamespace(integrate=fn, geometry_rows=rows, gain_rows=gain, feature_loop=loop,
                            n=sys_.n_state + sys_.quad.numel(),
-                           geometry_names=tuple(g.name_out()), geometry_split=split)
+                           geometry_names=tuple(g.name_out()), geometry_split=split,
+                           method=method, stats=_STATS[method])
+
+
+def available(method=Integrator.BDF):
+    """Whether ``method``'s compiled integrator can be built here (tried once per process for
+    each compiler, cache folder and source folder)."""
+    return _available(Integrator(method), _compiler(), str(cache.root()), str(sources_folder()))
 
 
 @functools.cache
-def available(method="bdf"):
-    """Whether ``method``'s compiled integrator can be built here (tried once per process)."""
+def _available(method, compiler, cache_root, csrc):
     try:
-        library(("proof", "ideal", "exact", "paper"), method)
+        library(_PROBE, method)
     except NativeError:
         return False
     return True
@@ -273,55 +311,62 @@ def preferred():
     return next((m for m in METHODS if available(m)), None)
 
 
-def integrate(key, x0, p, t, rtol, atol, max_steps=MAX_STEPS, method="bdf"):
-    """Integrate state and integrals (which start at 0) over the increasing grid ``t``.
+def integrate(loop, method=Integrator.BDF, max_steps=MAX_STEPS, grid=None):
+    """Integrate a :class:`~pvs_verify.closed_loop.ClosedLoop`'s state and integrals (which
+    start at 0) over its grid (or ``grid``), at its tolerances.
 
-    Returns (rows, status, stats): ``rows`` has one row per grid point reached (state then
-    integrals); ``status`` is a code of :data:`STATUS_MESSAGES` (0: done); ``stats`` are the
-    method's counters: {nsteps, nfev, nreject, stiff} (dop853; stiff is 1 once its stiffness
-    test fired) or {nsteps, nfev, njev, nlu, nreject, order} (bdf; the order of the last
-    step).
+    Returns
+    -------
+    rows : ndarray
+        One row per grid point reached: state, then integrals.
+    status : int
+        A code of :data:`STATUS_MESSAGES` (0: done).
+    stats : dict
+        The method's counters: {nsteps, nfev, nreject, stiff} (dop853; stiff is 1 once its
+        stiffness test fired) or {nsteps, nfev, njev, nlu, nreject, order} (bdf; the order of
+        the last step).
     """
-    lib = library(key, method)
-    t = np.ascontiguousarray(t, dtype=float)
+    lib = library(loop.structure, method)
+    t = np.ascontiguousarray(loop.grid if grid is None else grid, dtype=float)
     y0 = np.zeros(lib.n)
-    y0[:len(x0)] = x0
-    p = np.ascontiguousarray(p, dtype=float)
+    y0[:len(loop.x0)] = loop.x0
+    p = np.ascontiguousarray(loop.p, dtype=float)
     out = np.empty((len(t), lib.n))
     stats = (ctypes.c_long * 6)()
     status = ctypes.c_int(0)
-    k = lib.integrate(y0, p, len(t), t, rtol, atol, max_steps, out, stats, ctypes.byref(status))
-    return out[:k], status.value, dict(zip(_STATS[method], stats))
+    k = lib.integrate(y0, p, len(t), t, loop.rtol, loop.atol, max_steps, out, stats,
+                      ctypes.byref(status))
+    return out[:k], status.value, dict(zip(lib.stats, stats))
 
 
-def geometry(key, t, rows, p, method="bdf"):
-    """``closed_loop.system(*key).geometry`` at every row of ``integrate``'s output, in C:
+def geometry(loop, t, rows, method=Integrator.BDF):
+    """``loop.system.geometry`` at every row of :func:`integrate`'s output, in C:
     {name: array (rows, size)} for the names of ``closed_loop.GEOMETRY_NAMES``."""
-    lib = library(key, method)
+    lib = library(loop.structure, method)
     rows = np.ascontiguousarray(rows, dtype=float)
     split = lib.geometry_split
     out = np.empty((len(rows), split[-1]))
     lib.geometry_rows(len(rows), np.ascontiguousarray(t, dtype=float), 1, rows, rows.shape[1],
-                      np.ascontiguousarray(p, dtype=float), out)
+                      np.ascontiguousarray(loop.p, dtype=float), out)
     return {name: out[:, a:b]
             for name, a, b in zip(lib.geometry_names, split[:-1], split[1:])}
 
 
-def gain_diagonal(key, xi, xi_d, gains, method="bdf"):
-    """diag K(xi) of the variant ``key[0]`` (``functions().gain_matrix``) at the points ``xi``
-    (array (n, 2)), in C: array (n, 2)."""
-    lib = library(key, method)
+def gain_diagonal(loop, xi, method=Integrator.BDF):
+    """diag K(xi) of the loop's controller (``functions().gain_matrix``) at the points ``xi``
+    (array (n, 2)), with the loop's xi_d and gains, in C: array (n, 2)."""
+    lib = library(loop.structure, method)
     xi = np.ascontiguousarray(xi, dtype=float)
     out = np.empty((len(xi), 2))
-    lib.gain_rows(len(xi), xi, 2, np.ascontiguousarray(xi_d, dtype=float),
-                  np.ascontiguousarray(gains, dtype=float), out)
+    lib.gain_rows(len(xi), xi, 2, np.ascontiguousarray(loop.parts["xi_d"]),
+                  np.ascontiguousarray(loop.parts["gains"]), out)
     return out
 
 
-def feature_loop(key, xi_d, camera, gains, Kc, method="bdf"):
-    """(A, B) of ``linear.feature_loop`` for the variant ``key[0]``, in C."""
-    lib = library(key, method)
+def feature_loop(loop, method=Integrator.BDF):
+    """(A, B) of ``functions().feature_loop`` for the loop's controller and numbers, in C."""
+    lib = library(loop.structure, method)
     out = np.empty(8)
-    lib.feature_loop(1, *(np.ascontiguousarray(a, dtype=float) for a in (xi_d, camera, gains, Kc)),
-                     out)
+    lib.feature_loop(1, *(np.ascontiguousarray(loop.parts[name])
+                          for name in ("xi_d", "camera", "gains", "Kc")), out)
     return out[:4].reshape(2, 2, order="F"), out[4:].reshape(2, 2, order="F")

@@ -1,4 +1,5 @@
-"""Rendering verdicts: the text table, the JSON document (contract) and JUnit XML."""
+"""Rendering results: the verdicts' text table, JSON document (contract) and JUnit XML, and the
+text of a simulation, a sweep and a search."""
 
 import json
 import math
@@ -8,7 +9,8 @@ import xml.etree.ElementTree as ET
 from . import __version__
 from .verdict import summarize
 
-__all__ = ["render", "to_text", "to_json", "to_junit", "strict_json", "FORMATS"]
+__all__ = ["render", "to_text", "to_json", "to_junit", "strict_json", "FORMATS",
+           "format_simulation", "format_sweep", "format_search"]
 
 FORMATS = ("text", "json", "junit")
 
@@ -132,3 +134,59 @@ def render(verdicts, fmt, verbose=False):
     if fmt == "junit":
         return to_junit(verdicts)
     raise ValueError(f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}")
+
+
+def _steps(info):
+    """The compiled integrator's step count (and, for bdf, its order at the end)."""
+    stats = info.get("integrator_stats")
+    if not stats:
+        return ""
+    order = f", order {stats['order']} at the end" if "order" in stats else ""
+    return f"; {stats['nsteps']} steps{order}"
+
+
+def format_simulation(info):
+    """The text ``pvs-verify simulate`` prints for a run's ``simulate.summary`` (with its wall
+    time and, if written, its plots)."""
+    lines = [f"{info['scenario']}: variant {info['variant']}, {info['mode']}, dynamics "
+             f"{info['dynamics']}, estimator {info['estimator']}, camera model {info['camera']}",
+             f"status {info['status']}: {info['message']} (t = {info['t_end']:.2f} s of "
+             f"{info['duration']:g} s)",
+             f"final feature error  xi~ = ({info['final_error'][0]:.2f}, "
+             f"{info['final_error'][1]:.2f}) px",
+             f"final posture        d = {info['final_d']:.4f} m, phi = {info['final_phi_deg']:.2f} deg",
+             "time to converge     " + (f"{info['convergence_time']:.2f} s" if
+                                        info["convergence_time"] is not None else "never")
+             + f" (|xi~_i| <= {info['tolerance_px']:g} px to the end)",
+             f"peak commands        |v| = {info['max_v']:.4g} m/s, |omega| = "
+             f"{info['max_omega']:.4g} rad/s",
+             "loop at the goal     eigenvalues of d(xi_dot)/d(xi) = "
+             + ", ".join(f"{x:.4g}" for x in info["goal_eigenvalues_per_s"]) + " 1/s",
+             f"integrator           {info['integrator']}"
+             + (f" ({info['integrator_note']})" if info["integrator_note"] else "")
+             + f", rtol {info['rtol']:g}, atol {info['atol']:g}" + _steps(info),
+             f"wall time            {info['wall_time_s']:.2f} s"]
+    if "plots" in info:
+        lines.append("plots                " + "\n                     ".join(info["plots"]))
+    return "\n".join(lines) + "\n"
+
+
+def format_sweep(doc):
+    """The text table of a sweep document (:func:`pvs_verify.runs.sweep_document`)."""
+    lines = [f"{doc['n']} random scenarios, seed {doc['seed']}, variant {doc['variant']}",
+             f"{'id':<18} {'pass':>5} {'fail':>5} {'incon':>5} {'error':>5}  worst margin"]
+    for r in doc["claims"]:
+        wm = "" if r["worst_margin"] is None else (
+            f"{r['worst_margin']:.3e} ±{r['worst_error_bound']:.1e} ({r['worst_status']})"
+            + (f" -> {r['worst_scenario']}" if r["worst_scenario"] else ""))
+        lines.append(f"{r['id']:<18} {r['pass']:>5} {r['fail']:>5} {r['inconclusive']:>5} "
+                     f"{r['error']:>5}  {wm}")
+    lines += [f"error in {name}: {err}" for name, err in doc["errors"]]
+    return "\n".join(lines) + "\n"
+
+
+def format_search(info, path=None):
+    """The text of ``pvs-verify sweep --search``: the lowest margin found, and the file."""
+    text = (f"search {info['claim']} ({info['evaluations']} scenarios checked): lowest margin "
+            f"{info['margin']:.4e}" + (" -> counterexample" if info["margin"] < 0 else "") + "\n")
+    return text + (f"written: {path}\n" if path else "")

@@ -12,11 +12,11 @@ import numpy as np
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from derivations import kinematic, paper, vision
-from derivations import symbols as S
-from derivations.dynamics import PIONEER_PARAMETERS, compensation_law
-
-from .functions import compensation_vector, gain_vector
+from .choices import Dynamics, Estimator, Variant
+from .closed_loop import parameters
+from .derivations import controllers, kinematic, paper, vision
+from .derivations import symbols as S
+from .derivations.dynamics import compensation_law
 
 __all__ = ["numpy_rhs", "solve_reference"]
 
@@ -32,11 +32,11 @@ def _rhs_expression(variant):
     cx, cz = vision.world_to_camera(tx - _px, ty - _py, _th)
     xi = vision.features_in_camera().subs({vision.xc: cx, vision.zc: cz})
     vx, vz = vision.world_to_camera(_target[2], _target[3], _th)           # (10)
-    v_xi = kinematic.passivity_output() if variant == "proof" else paper.v_56
+    v_xi = controllers.passivity_output(variant)
     on_features = {S.x_m: xi[0], S.d_m: xi[1], S.e1: xi[0] - S.xd1, S.e2: xi[1] - S.xd2,
                    S.vTx: vx, S.vTz: vz}
     mu_ref = kinematic.kinematic_law(v_xi, paper.Kc_23).subs(on_features)  # (23)
-    pose_dot = sp.Matrix([_v * sp.cos(_th), _v * sp.sin(_th), _w])        # (1)
+    pose_dot = vision.unicycle(_th, _v, _w)                               # (1)
     mu_ref_dot = mu_ref.jacobian([_px, _py, _th, _t]) * sp.Matrix([*pose_dot, 1])
     mu = sp.Matrix([_v, _w])
     mu_r = compensation_law(mu_ref, mu_ref_dot, paper.H_29, paper.C_29, paper.F_29).subs(
@@ -48,7 +48,7 @@ def _rhs_expression(variant):
 
 
 @functools.cache
-def numpy_rhs(variant="proof"):
+def numpy_rhs(variant=Variant.PROOF):
     """f(t, y, params) as a numpy function; params in the order of :func:`_param_symbols`."""
     expr = _rhs_expression(variant)
     return sp.lambdify((_t, (_px, _py, _th, _v, _w), _param_symbols()), list(expr),
@@ -61,16 +61,15 @@ def _param_symbols():
 
 
 def _param_values(s):
-    c = s.controller
-    return (s.camera.f, s.camera.D, *c.xi_d, *gain_vector(c), *c.Kc,
-            *PIONEER_PARAMETERS[s.robot.parameters],
-            *compensation_vector(c), *s.target.position,
-            *s.target.velocity)
+    n = parameters(s)
+    return (*n["camera"], *n["xi_d"], *n["gains"], *n["Kc"], *n["theta"], *n["compensation"],
+            *n["target"][:4])
 
 
 def solve_reference(s, t_eval=None, method="LSODA"):
     """Integrate scenario ``s`` (straight-line target, exact v_T) with scipy, same tolerances."""
-    if s.target.amplitude != 0 or s.estimator.kind != "exact" or s.robot.dynamics != "pioneer3dx":
+    if (s.target.amplitude != 0 or s.estimator.kind is not Estimator.EXACT
+            or s.robot.dynamics is not Dynamics.PIONEER3DX):
         raise ValueError("the reference loop covers straight-line targets, exact v_T and the "
                          "Pioneer dynamics only")
     f = numpy_rhs(s.controller.variant)

@@ -13,18 +13,19 @@ import sys
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 
+import numpy as np
 import tomli_w
 
-from derivations.dynamics import PIONEER_PARAMETERS
-from derivations.kinematic import PAPER_GAINS
+from . import choices
+from .choices import CameraModel, Dynamics, Integrator, Mode, Variant
+from .geometry import STOP_MESSAGES, first_stop
+
+from .numbers import (PAPER_CAMERA, PAPER_COMPENSATION, PAPER_GAINS, PAPER_KC, PAPER_XI_D,
+                      PIONEER_MAX_SPEED, PIONEER_MAX_TURN_RATE, PIONEER_PARAMETERS)
 
 __all__ = ["Scenario", "Camera", "Robot", "Target", "Controller", "Estimator", "Simulation",
            "ScenarioError", "load", "from_dict", "to_toml", "validate_initial_geometry",
-           "ROBOT_RADIUS"]
-
-#: Pioneer 3-DX half length [m] (choice): the robot "reaches" the target when d < D/2 + this.
-ROBOT_RADIUS = 0.25
-
+           "SECTIONS", "CHOICES"]
 
 class ScenarioError(ValueError):
     """A bad scenario value: ``key`` is the dotted key, the message says why."""
@@ -34,26 +35,39 @@ class ScenarioError(ValueError):
         self.key = key
 
 
+def _typed(section, **kinds):
+    """Turn the named fields of a section into their typed values (a ``ValueError`` names the
+    allowed ones), however the section was made: from a file, ``with_`` or the constructor."""
+    for name, kind in kinds.items():
+        object.__setattr__(section, name, kind(getattr(section, name)))
+
+
 @dataclass(frozen=True)
 class Camera:
-    f: float = 850.0                  # px (paper)
-    D: float = 0.2                    # m (paper: 270 * 0.63 / 850)
+    f: float = PAPER_CAMERA["f"]      # px (paper)
+    D: float = PAPER_CAMERA["D"]      # m (paper: 270 * 0.63 / 850)
     image_width: float = 640.0        # px (choice): half-FOV atan(320 / 850) = 20.6 deg
-    model: str = "paper"              # "paper" (diameter end points) or "silhouette"
+    model: CameraModel = CameraModel.PAPER    # "paper" (diameter end points) or "silhouette"
     noise: float = 0.0                # px, std of Gaussian pixel noise (sampled mode)
     period: float = 1 / 30            # s, camera frame period (choice: 30 fps)
     seed: int = 0                     # noise seed
+
+    def __post_init__(self):
+        _typed(self, model=CameraModel)
 
 
 @dataclass(frozen=True)
 class Robot:
     pose: tuple = (0.0, 0.0, 0.0)     # x m, y m, heading rad
     velocity: tuple = (0.0, 0.0)      # v m/s, omega rad/s at t = 0
-    dynamics: str = "pioneer3dx"      # or "ideal" (mu = mu_ref)
+    dynamics: Dynamics = Dynamics.PIONEER3DX  # or "ideal" (mu = mu_ref)
     parameters: str = "martins2009"   # identified set of (29), see docs/conventions.md
     limits: bool = False              # saturate commands at max_v, max_omega (sampled mode)
-    max_v: float = 1.2                # m/s (Pioneer 3-DX specification)
-    max_omega: float = 5.236          # rad/s (300 deg/s, Pioneer 3-DX specification)
+    max_v: float = PIONEER_MAX_SPEED          # m/s (Pioneer 3-DX specification)
+    max_omega: float = PIONEER_MAX_TURN_RATE  # rad/s (300 deg/s, Pioneer 3-DX specification)
+
+    def __post_init__(self):
+        _typed(self, dynamics=Dynamics)
 
 
 @dataclass(frozen=True)
@@ -66,29 +80,37 @@ class Target:
 
 @dataclass(frozen=True)
 class Controller:
-    variant: str = "proof"            # "proof" (21), "printed" (56), or "repaired" (see functions)
-    xi_d: tuple = (0.0, 270.0)        # px
+    variant: Variant = Variant.PROOF  # "proof" (21), "printed" (56), or "repaired" (see choices)
+    xi_d: tuple = PAPER_XI_D          # px
     gains: dict = field(default_factory=lambda: dict(PAPER_GAINS))
-    Kc: tuple = (70.0, 4.0)
-    compensation: dict = field(default_factory=lambda: {
-        "l_v": 0.01, "k_v": 0.05, "l_omega": 0.03, "k_omega": 0.12})
+    Kc: tuple = PAPER_KC
+    compensation: dict = field(default_factory=lambda: dict(PAPER_COMPENSATION))
     period: float = 0.1               # s, control period of the sampled mode (choice: 10 Hz)
+
+    def __post_init__(self):
+        _typed(self, variant=Variant)
 
 
 @dataclass(frozen=True)
 class Estimator:
-    kind: str = "exact"               # or "alpha-beta"
+    kind: choices.Estimator = choices.Estimator.EXACT   # or "alpha-beta"
     alpha: float = 0.5                # choice
     beta: float = 2 * (2 - 0.5) - 4 * math.sqrt(1 - 0.5)   # Kalata's relation for alpha = 0.5
+
+    def __post_init__(self):
+        _typed(self, kind=choices.Estimator)
 
 
 @dataclass(frozen=True)
 class Simulation:
-    mode: str = "continuous"          # or "sampled"
-    integrator: str = "auto"          # continuous mode: "auto", "bdf", "dop853" (compiled), "cvodes"
+    mode: Mode = Mode.CONTINUOUS      # or "sampled"
+    integrator: Integrator = Integrator.AUTO  # continuous: "auto", "bdf", "dop853", "cvodes"
     rtol: float = 1e-9
     atol: float = 1e-11
     output_step: float = 0.05         # s
+
+    def __post_init__(self):
+        _typed(self, mode=Mode, integrator=Integrator)
 
 
 @dataclass(frozen=True)
@@ -116,10 +138,12 @@ class Scenario:
 
 SECTIONS = {"camera": Camera, "robot": Robot, "target": Target, "controller": Controller,
             "estimator": Estimator, "simulation": Simulation}
-CHOICES = {"camera.model": ("paper", "silhouette"), "robot.dynamics": ("pioneer3dx", "ideal"),
-           "robot.parameters": tuple(PIONEER_PARAMETERS), "controller.variant": ("proof", "printed", "repaired"),
-           "estimator.kind": ("exact", "alpha-beta"), "simulation.mode": ("continuous", "sampled"),
-           "simulation.integrator": ("auto", "bdf", "dop853", "cvodes")}
+#: The allowed values of each key with a fixed set of them (the typed values of
+#: :mod:`.choices`, and the identified parameter sets).
+CHOICES = {"camera.model": tuple(CameraModel), "robot.dynamics": tuple(Dynamics),
+           "robot.parameters": tuple(PIONEER_PARAMETERS), "controller.variant": tuple(Variant),
+           "estimator.kind": tuple(choices.Estimator), "simulation.mode": tuple(Mode),
+           "simulation.integrator": tuple(Integrator)}
 #: Values that earlier versions wrote, read as their replacement with a one-line note.
 ALIASES = {"simulation.integrator": {"lsoda": "bdf"}}
 VECTORS = {"robot.pose": 3, "robot.velocity": 2, "target.position": 2, "target.velocity": 2,
@@ -248,23 +272,23 @@ def _check_consistency(s):
 
 
 def validate_initial_geometry(s):
-    """The target in front of the camera, inside the field of view, not touching the robot."""
-    x, y, heading = s.robot.pose
-    dx, dy = s.target.position[0] - x, s.target.position[1] - y
-    xc = dx * math.sin(heading) - dy * math.cos(heading)
-    zc = dx * math.cos(heading) + dy * math.sin(heading)
-    dist = math.hypot(dx, dy)
-    if dist <= s.camera.D / 2 + ROBOT_RADIUS:
-        raise ScenarioError("target.position", f"robot inside or touching the target at t = 0 "
-                                               f"(distance {dist:.3f} m)")
-    if zc <= 0:
-        raise ScenarioError("target.position", "target behind the camera at t = 0 "
-                                               f"(z_Tmc = {zc:.3f} m)")
-    x_m = s.camera.f * xc / zc
-    if abs(x_m) > s.camera.image_width / 2:
-        raise ScenarioError("target.position",
-                            f"target outside the field of view at t = 0 (x_m = {x_m:.1f} px, "
-                            f"image half-width {s.camera.image_width / 2:g} px)")
+    """The target in front of the camera, inside the field of view, not touching the robot at
+    t = 0: the simulator's stop rule (:func:`pvs_verify.geometry.first_stop`) on the features the
+    scenario's camera model measures (casadi, loaded here so that importing this module stays
+    light)."""
+    from .functions import functions
+
+    fn = functions()
+    measure = fn.features if s.camera.model is CameraModel.PAPER else fn.silhouette
+    xi, camera_xz = (np.asarray(a, dtype=float).ravel() for a in measure(
+        s.robot.pose, s.target.position, [s.camera.f, s.camera.D]))
+    row, code = first_stop(camera_xz, xi, s.camera.D, s.camera.image_width)
+    if row is None:
+        return
+    dist = float(np.hypot(*camera_xz))
+    reason = {2: f"z_Tmc = {camera_xz[1]:.3f} m", 3: f"distance {dist:.3f} m",
+              1: f"x_m = {xi[0]:.1f} px, image half-width {s.camera.image_width / 2:g} px"}[code]
+    raise ScenarioError("target.position", f"{STOP_MESSAGES[code]} at t = 0 ({reason})")
 
 
 def load(path, base=None):

@@ -66,7 +66,7 @@ def test_bad_format_exits_2(capsys):
 
 
 def test_list_prints_every_id():
-    from derivations.verdicts import CLAIM_IDS
+    from pvs_verify.derivations.checks import CLAIM_IDS
 
     code, text = run(["symbolic", "--list"])
     assert code == 0 and text.split() == list(CLAIM_IDS)
@@ -123,7 +123,8 @@ def test_default_run_reports_symbolic_and_numeric_verdicts():
 
 
 def test_cli_variant_choices_match_the_functions():
+    from pvs_verify.choices import Variant
     from pvs_verify.cli import VARIANT_CHOICES
-    from pvs_verify.functions import VARIANTS
+    from pvs_verify.functions import functions
 
-    assert VARIANT_CHOICES == VARIANTS
+    assert VARIANT_CHOICES == tuple(Variant) == tuple(functions().kinematic)

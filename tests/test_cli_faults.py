@@ -50,13 +50,11 @@ def test_interrupt_is_130_with_one_line(monkeypatch, capsys):
 
 
 def test_a_symbolic_check_that_raises_is_an_error_verdict_and_exit_3(monkeypatch):
-    from derivations import verdicts
-
-    checks = verdicts.registered()
+    from pvs_verify.derivations import checks
 
     def broken():
         raise TypeError("cannot determine truth value of Relational")
-    monkeypatch.setitem(checks, "vision.J1", broken)
+    monkeypatch.setitem(checks.CHECKS, "vision.J1", broken)
     code, text = run(["symbolic", "--id", "vision.J1", "--id", "vision.J2", "--format", "json"])
     doc = json.loads(text)
     assert code == 3
@@ -68,7 +66,8 @@ def test_a_symbolic_check_that_raises_is_an_error_verdict_and_exit_3(monkeypatch
 
 
 def test_every_claim_has_one_paper_ref_that_its_verdict_carries(symbolic_verdicts):
-    from derivations.verdicts import CLAIM_IDS, PAPER_REFS
+    from pvs_verify.derivations.checks import CLAIM_IDS
+    from pvs_verify.derivations.claims import PAPER_REFS
 
     assert set(PAPER_REFS) == set(CLAIM_IDS)
     assert {i: v.paper_ref for i, v in symbolic_verdicts.items()} == PAPER_REFS

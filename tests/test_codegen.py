@@ -77,7 +77,7 @@ def test_compiled_functions_equal_the_python_ones(library, name):
 def test_closed_loop_with_the_compiled_controller_matches(library, number):
     """Experiment 1 and 2 (sampled, 10 Hz) with pvs_step_proof from the C library in the loop."""
     from pvs_verify.experiments import experiment
-    from pvs_verify.simulate import simulate
+    from pvs_verify.simulation import simulate
 
     s = experiment(number).with_(simulation={"mode": "sampled"}, duration=20.0)
     python = simulate(s)
@@ -94,7 +94,7 @@ def test_example_program_reproduces_the_python_simulation(library, tmp_path):
     from pathlib import Path
 
     from pvs_verify.experiments import experiment
-    from pvs_verify.simulate import simulate
+    from pvs_verify.simulation import simulate
 
     root = Path(__file__).resolve().parents[1]
     exe = tmp_path / "closed_loop"

@@ -19,18 +19,14 @@ def _flat(ns):
 
 
 @pytest.fixture
-def cache_root(tmp_path, monkeypatch):
-    monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path))
-    fmod.functions.cache_clear()
-    yield tmp_path
-    fmod.functions.cache_clear()
+def entry(tmp_path):
+    return tmp_path / "functions" / "functions_test.json"
 
 
-def test_loaded_functions_compute_what_derived_ones_compute(cache_root):
-    derived = fmod.functions()                                   # derives and stores
-    assert len(list((cache_root / "functions").glob("functions_*.json"))) == 1
-    fmod.functions.cache_clear()
-    loaded = fmod.functions()
+def test_loaded_functions_compute_what_derived_ones_compute(entry):
+    derived = fmod.load_or_build(entry)                          # derives and stores
+    assert entry.exists()
+    loaded = fmod.load(entry)
     rng = np.random.default_rng(11)
     pairs = list(zip(_flat(derived), _flat(loaded)))
     assert len(pairs) == sum(1 for _ in _flat(derived)) >= 20
@@ -42,24 +38,25 @@ def test_loaded_functions_compute_what_derived_ones_compute(cache_root):
             np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=name)
 
 
-def test_a_stored_entry_is_loaded_not_derived(cache_root, monkeypatch):
-    fmod.functions()
-    fmod.functions.cache_clear()
+def test_a_stored_entry_is_loaded_not_derived(entry, monkeypatch):
+    fmod.store(fmod.functions(), entry)
 
     def fail():
         raise AssertionError("derived again")
 
     monkeypatch.setattr(fmod, "build_functions", fail)
-    assert isinstance(fmod.functions().features, ca.Function)
+    assert isinstance(fmod.load_or_build(entry).features, ca.Function)
 
 
-def test_an_unreadable_entry_is_derived_again(cache_root):
-    fmod.functions()
-    (entry,) = (cache_root / "functions").glob("functions_*.json")
+def test_an_unreadable_entry_is_derived_again(entry):
+    entry.parent.mkdir(parents=True)
     entry.write_text("{not json")
-    fmod.functions.cache_clear()
-    assert isinstance(fmod.functions().features, ca.Function)
+    assert isinstance(fmod.load_or_build(entry).features, ca.Function)
     assert entry.read_text().startswith('{"')                    # rewritten
+    entry.write_text('{"features": 3}')                          # valid JSON, not Functions
+    with pytest.raises(ValueError):
+        fmod.load(entry)
+    assert isinstance(fmod.load_or_build(entry).features, ca.Function)
 
 
 def test_the_entry_name_follows_the_sources(monkeypatch):

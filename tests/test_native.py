@@ -3,6 +3,7 @@ with cvodes on every setting, their error falls with the tolerance, a perturbed 
 breaks that agreement, every status code is produced with its own message, they are compiled
 once into the cache; auto is BDF, else (no C compiler) cvodes, and says why."""
 
+import dataclasses
 import shutil
 
 import numpy as np
@@ -10,33 +11,38 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from pvs_verify import native
-from pvs_verify.closed_loop import initial_state, parameter_vector, structure, system
+from pvs_verify.closed_loop import build
 from pvs_verify.experiments import experiment
-from pvs_verify.passivity import SETTINGS
+from pvs_verify.functions import functions
+from pvs_verify.numeric_claims import SETTINGS
 from pvs_verify.scenario import ScenarioError, from_dict
-from pvs_verify.simulate import _signals, simulate_continuous
+from pvs_verify.simulation import signals, simulate_continuous
 
 pytestmark = pytest.mark.skipif(not native.available(), reason="no working C compiler")
 METHODS = list(native.METHODS)
 
 
-key_of = structure
-
-
 def scenario(setting="estimated", n=2, **sections):
-    return experiment(n).with_(**SETTINGS[setting], **sections)
+    return experiment(n).with_(**SETTINGS[setting].overrides, **sections)
+
+
+def loop_of(s, rtol=None, atol=None, x0=None):
+    """The scenario's closed loop, at other tolerances or from another initial state."""
+    loop = build(s)
+    changes = {k: v for k, v in (("rtol", rtol), ("atol", atol), ("x0", x0)) if v is not None}
+    return dataclasses.replace(loop, **changes)
 
 
 def test_same_algorithm_as_scipy_dop853():
     """Same tableau, error norm, controller and initial step: the step counts agree and the
     dense output on the grid agrees with scipy's to well within the tolerance."""
     s = scenario("estimated", 2)
-    key = key_of(s)
-    x0, p = initial_state(s), parameter_vector(s)
+    loop = loop_of(s, 1e-8, 1e-10)
+    p = loop.p
     t = np.arange(0, 10.0001, 0.05)
-    rows, status, stats = native.integrate(key, x0, p, t, 1e-8, 1e-10, method="dop853")
+    rows, status, stats = native.integrate(loop, "dop853", grid=t)
     assert status == 0 and len(rows) == len(t)
-    f = native._rhs_function(system(*key))
+    f = native.right_hand_side(loop.system)
     ref = solve_ivp(lambda tt, y: np.concatenate([np.asarray(a).ravel() for a in f(tt, y, p)]),
                     (0, 10.0), rows[0], method="DOP853", rtol=1e-8, atol=1e-10,
                     dense_output=True)
@@ -77,27 +83,22 @@ def test_agrees_with_cvodes_to_the_tolerance(method, setting):
     # DOP853: the weight of the 8th-order solution's last stage, perturbed by 1e-4.
     ("dop853", None, None, None)])
 def test_a_perturbed_coefficient_breaks_the_agreement(method, source, original, perturbed,
-                                                      tmp_path, monkeypatch, fresh_caches):
+                                                      tmp_path, monkeypatch):
     monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path / "cache"))
-    native.library.cache_clear()
+    csrc = tmp_path / "csrc"
+    shutil.copytree(native.sources_folder(), csrc)
     if source:
-        csrc = tmp_path / "csrc"
-        shutil.copytree(native._CSRC, csrc)
         text = (csrc / source).read_text()
         assert original in text
         (csrc / source).write_text(text.replace(original, perturbed))
-        monkeypatch.setattr(native, "_CSRC", csrc)
     else:
-        tables = native.tables
-
-        def perturbed_tables():
-            text = tables()
-            head, rest = text.split("static const double DOP_B[12] = {", 1)
-            values, tail = rest.split("}", 1)
-            b = [float(x) for x in values.split(",")]
-            b[-1] *= 1 + 1e-4
-            return head + "static const double DOP_B[12] = {" + ", ".join(map(repr, b)) + "}" + tail
-        monkeypatch.setattr(native, "tables", perturbed_tables)
+        head, rest = native.tables().split("static const double DOP_B[12] = {", 1)
+        values, tail = rest.split("}", 1)
+        b = [float(x) for x in values.split(",")]
+        b[-1] *= 1 + 1e-4
+        (csrc / "dop853_tables.h").write_text(
+            head + "static const double DOP_B[12] = {" + ", ".join(map(repr, b)) + "}" + tail)
+    monkeypatch.setenv("PVS_VERIFY_CSRC", str(csrc))
     assert _disagreement(method, "estimated") > 1
 
 
@@ -105,13 +106,11 @@ def test_a_perturbed_coefficient_breaks_the_agreement(method, source, original, 
 def test_error_decreases_with_the_tolerance(method):
     """The error control works: against a 1e-13 reference (DOP853), each 100x tighter tolerance
     cuts the error over the grid, and it stays near the requested size."""
-    s = scenario("dynamic", 2)
-    key, x0, p = key_of(s), initial_state(s), parameter_vector(s)
-    t = np.arange(0, 20.0001, 0.05)
-    ref = native.integrate(key, x0, p, t, 1e-13, 1e-15, method="dop853")[0]
+    s = scenario("dynamic", 2, duration=20.0)
+    ref = native.integrate(loop_of(s, 1e-13, 1e-15), "dop853")[0]
     errors = []
     for rtol in (1e-5, 1e-7, 1e-9):
-        rows = native.integrate(key, x0, p, t, rtol, rtol * 1e-2, method=method)[0]
+        rows = native.integrate(loop_of(s, rtol, rtol * 1e-2), method)[0]
         errors.append(np.max(np.abs(rows - ref) / (np.abs(ref) + 1e-2)))
     assert errors[0] > errors[1] > errors[2]
     assert errors[2] < 1e-7
@@ -122,7 +121,7 @@ def test_geometry_rows_match_the_casadi_signals(method):
     s = scenario("estimated", 3)
     r = simulate_continuous(s.with_(simulation={"integrator": method}), full=False)
     assert r.extra["integrator"] == method
-    ref = _signals(system(*key_of(s)), r.t, r.state, parameter_vector(s), full=False)
+    ref = signals(build(s), r.t, r.state, full=False)
     for name, value in ref.items():
         np.testing.assert_allclose(r.signals[name], value, rtol=1e-12, atol=1e-12)
 
@@ -130,28 +129,25 @@ def test_geometry_rows_match_the_casadi_signals(method):
 @pytest.mark.parametrize("method", METHODS)
 def test_unreachable_accuracy_is_step_underflow_with_the_rows_reached(method):
     s = scenario("kinematic", 1)
-    rows, status, _ = native.integrate(key_of(s), initial_state(s), parameter_vector(s),
-                                       np.arange(0, 5.0001, 0.05), 1e-300, 1e-300, method=method)
+    loop = loop_of(s.with_(duration=5.0), 1e-300, 1e-300)
+    rows, status, _ = native.integrate(loop, method)
     assert status == native.STATUS_CODES["PVS_STEP_UNDERFLOW"] and len(rows) >= 1
-    np.testing.assert_array_equal(rows[0, :3], initial_state(s))
+    np.testing.assert_array_equal(rows[0, :3], loop.x0)
 
 
 @pytest.mark.parametrize("method", METHODS)
 def test_non_finite_start_is_reported(method):
     s = scenario("kinematic", 1)
-    x0 = initial_state(s).copy()
+    x0 = build(s).x0.copy()
     x0[0] = np.nan
-    rows, status, _ = native.integrate(key_of(s), x0, parameter_vector(s),
-                                       np.arange(0, 1.0001, 0.05), 1e-9, 1e-11, method=method)
+    rows, status, _ = native.integrate(loop_of(s.with_(duration=1.0), x0=x0), method)
     assert status == native.STATUS_CODES["PVS_NONFINITE"] and len(rows) == 1
 
 
 @pytest.mark.parametrize("method", METHODS)
 def test_step_limit_is_reported(method):
     s = scenario("dynamic", 2)
-    rows, status, stats = native.integrate(key_of(s), initial_state(s), parameter_vector(s),
-                                           np.arange(0, 40.0001, 0.05), 1e-9, 1e-11,
-                                           max_steps=10, method=method)
+    rows, status, stats = native.integrate(loop_of(s.with_(duration=40.0)), method, max_steps=10)
     assert status == native.STATUS_CODES["PVS_MAX_STEPS"] and stats["nsteps"] == 10
     assert len(rows) < 801
 
@@ -172,15 +168,6 @@ def _without(monkeypatch, tmp_path, *variables):
     monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path))
     for name in variables:
         monkeypatch.setenv(name, str(tmp_path / "no-such-compiler"))
-    native.library.cache_clear()
-    native.available.cache_clear()
-
-
-@pytest.fixture
-def fresh_caches():
-    yield
-    native.library.cache_clear()
-    native.available.cache_clear()
 
 
 def test_auto_is_bdf_which_runs_the_stiff_printed_variant_in_few_steps():
@@ -210,23 +197,22 @@ def test_lsoda_in_an_old_scenario_file_is_read_as_bdf_with_a_note(tmp_path):
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_compiled_once_into_the_cache(tmp_path, monkeypatch, fresh_caches, method):
+def test_compiled_once_into_the_cache(tmp_path, monkeypatch, method):
     _without(monkeypatch, tmp_path)
     key = ("repaired", "ideal", "exact", "paper")
-    native.library(key, method)
+    path = native.build(key, method)
     built = sorted((tmp_path / "native").glob("*.so"))
-    assert len(built) == 1
+    assert built == [path]
     stamps = [b.stat().st_mtime_ns for b in built]
-    native.library.cache_clear()
-    native.library(key, method)
-    assert [b.stat().st_mtime_ns for b in built] == stamps       # loaded, not rebuilt
+    assert native.build(key, method) == path
+    assert [b.stat().st_mtime_ns for b in built] == stamps       # found, not rebuilt
+    assert native.library(key, method).n == 3 + 7
     assert sorted((tmp_path / "native").glob("*.so")) == built
     source = next((tmp_path / "native").glob("closed_loop_*.c"))
     assert source.read_text().count("pvs_rhs") >= 1
 
 
-def test_without_a_compiler_auto_uses_cvodes_and_says_why(tmp_path, monkeypatch,
-                                                           fresh_caches):
+def test_without_a_compiler_auto_uses_cvodes_and_says_why(tmp_path, monkeypatch):
     _without(monkeypatch, tmp_path, "CC")
     with pytest.raises(native.NativeError, match="not found"):
         native.library(("proof", "ideal", "exact", "paper"))
@@ -263,12 +249,13 @@ def test_error_bounds_cover_the_error_against_a_much_tighter_run(method):
 def test_bdf_jacobian_matches_central_differences():
     """The analytic Jacobian of the BDF's Newton iteration is that of the right-hand side."""
     s = scenario("estimated", 3)
-    sys_ = system(*key_of(s))
-    f = native._rhs_function(sys_)
-    jac = native._jacobian_function(f)
-    p = parameter_vector(s)
+    loop = build(s)
+    sys_ = loop.system
+    f = native.right_hand_side(sys_)
+    jac = native.jacobian(f)
+    p = loop.p
     rng = np.random.default_rng(4)
-    y = np.concatenate([initial_state(s) + rng.normal(0, 0.05, sys_.n_state),
+    y = np.concatenate([loop.x0 + rng.normal(0, 0.05, sys_.n_state),
                         rng.normal(0, 1, sys_.quad.numel())])
 
     def rhs(v):
@@ -289,21 +276,20 @@ def test_bdf_jacobian_matches_central_differences():
 def test_compiled_gain_diagonal_is_the_casadi_gain_matrix(variant, monkeypatch):
     """K (55) evaluated in C at the storage integral's nodes equals the casadi Function, and
     V(0) is the same with or without the compiled path."""
-    from pvs_verify.functions import functions, gain_vector
     from pvs_verify.passivity import storage_at_start
 
     s = scenario("kinematic", 2, controller={"variant": variant})
+    loop = build(s)
     rng = np.random.default_rng(7)
     xi = np.column_stack([rng.uniform(-300, 300, 50), rng.uniform(40, 400, 50)])
-    xi_d, gains = np.asarray(s.controller.xi_d), gain_vector(s.controller)
-    compiled = native.gain_diagonal(key_of(s), xi, xi_d, gains)
+    xi_d, gains = loop.parts["xi_d"], loop.parts["gains"]
+    compiled = native.gain_diagonal(loop, xi)
     expected = np.column_stack([np.asarray(functions().gain_matrix[variant](x, xi_d, gains))
                                 .ravel() for x in xi]).T
     np.testing.assert_allclose(compiled, expected, rtol=1e-13, atol=0)
     e0 = (-120.0, -60.0)
-    with_c = storage_at_start(s, e0)
-    monkeypatch.setattr(native, "preferred", lambda: None)
-    without = storage_at_start(s, e0)
+    with_c = storage_at_start(loop, e0)
+    without = storage_at_start(loop, e0, compiled=False)
     assert with_c[0] == pytest.approx(without[0], rel=1e-14)
 
 
@@ -315,18 +301,14 @@ def test_compiled_feature_loop_is_the_casadi_linearisation(variant, monkeypatch)
 
     s = scenario("estimated", 3, controller={"variant": variant})
     A, B = linear.feature_loop(s)
-    c = s.controller
-    A2, B2 = linear._loop_matrices(variant)(c.xi_d, [s.camera.f, s.camera.D],
-                                            linear.gain_vector(c), c.Kc)
-    np.testing.assert_allclose(A, np.asarray(A2), rtol=1e-14, atol=0)
-    np.testing.assert_allclose(B, np.asarray(B2), rtol=1e-14, atol=0)
+    A2, B2 = linear.feature_loop(s, compiled=False)       # functions().feature_loop in casadi
+    np.testing.assert_allclose(A, A2, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(B, B2, rtol=1e-14, atol=0)
     hinf = linear.closed_loop_hinf_norm(s)
-    monkeypatch.setattr(native, "preferred", lambda: None)
-    assert linear.closed_loop_hinf_norm(s) == pytest.approx(hinf, rel=1e-12)
+    assert linear.closed_loop_hinf_norm(s, compiled=False) == pytest.approx(hinf, rel=1e-12)
 
 
-def test_cli_names_a_requested_integrator_that_cannot_be_built(tmp_path, monkeypatch, capsys,
-                                                               fresh_caches):
+def test_cli_names_a_requested_integrator_that_cannot_be_built(tmp_path, monkeypatch, capsys):
     from pvs_verify.cli import main
 
     _without(monkeypatch, tmp_path, "CC")

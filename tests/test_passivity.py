@@ -6,11 +6,13 @@ import types
 import numpy as np
 import pytest
 
-from derivations import kinematic, paper
+from pvs_verify.derivations import kinematic, paper
+from pvs_verify.numbers import PAPER_GAINS
 from pvs_verify.closed_loop import INTEGRAL_NAMES
 from pvs_verify.experiments import experiment
-from pvs_verify.functions import functions, gain_vector
-from pvs_verify.passivity import (NUMERIC_IDS, _margins, _verdict, check_scenario,
+from pvs_verify.closed_loop import parameters
+from pvs_verify.functions import functions
+from pvs_verify.passivity import (NUMERIC_IDS, check_scenario, inequality_verdict, margins,
                                   storage_at_start)
 
 
@@ -19,7 +21,7 @@ def test_storage_at_start_matches_the_symbolic_line_integral():
     e0 = (-226.6666666666667, 113.33333333333333 - 270.0)
     value, err = storage_at_start(s, e0)
     values = kinematic.numbers(paper.K_55.free_symbols | {kinematic.xd1, kinematic.xd2},
-                               {**kinematic.PAPER_GAINS, **kinematic.PAPER_NUMBERS})
+                               {**PAPER_GAINS, **kinematic.PAPER_NUMBERS})
     exact = kinematic.storage_line_integral(paper.K_55, e0, [], values)
     assert err < 1e-12 * value
     assert abs(value - float(exact)) < 1e-10 * value
@@ -29,7 +31,7 @@ def test_storage_at_start_handles_the_sign_change_of_x_m():
     s = experiment(1).with_(controller={"xi_d": (50.0, 270.0)})
     value, err = storage_at_start(s, (-120.0, -60.0))       # x_m crosses 0 at r = 5/12
     values = kinematic.numbers(paper.K_55.free_symbols | {kinematic.xd1, kinematic.xd2},
-                               {**kinematic.PAPER_GAINS, **kinematic.PAPER_NUMBERS,
+                               {**PAPER_GAINS, **kinematic.PAPER_NUMBERS,
                                 "xi_d1": 50.0})
     # The same straight segment, split where |x_m| has its kink so mpmath integrates smooth parts.
     exact = kinematic.storage_line_integral(paper.K_55, (-120.0, -60.0), [(-50.0, -25.0)], values)
@@ -48,8 +50,8 @@ def fake_result(integrals, n=5, success=True):
 def lambda_at(s, xi):
     """lambda_min(M) at the feature rows ``xi``, as the simulator's signals carry it."""
     fn = functions().lambda_min_M[s.controller.variant]
-    return np.array([float(fn(x, s.controller.xi_d, gain_vector(s.controller),
-                              [s.camera.f, s.camera.D])) for x in xi])
+    n = parameters(s)
+    return np.array([float(fn(x, n["xi_d"], n["gains"], n["camera"])) for x in xi])
 
 
 def curves_for(values):
@@ -78,25 +80,25 @@ def test_each_inequality_fails_on_a_violating_trajectory_and_passes_on_a_good_on
     bad, good = CASES[claim_id]
     for values, want in ((bad, "fail"), (good, "pass")):
         r = fake_result(curves_for(values))
-        curves, _ = _margins(r, V0, EPS)
-        v = _verdict(claim_id, r.scenario, "test", curves[claim_id], curves[claim_id], 0.0, r, {})
+        curves, _ = margins(r, V0, EPS)
+        v = inequality_verdict(claim_id, r.scenario, curves[claim_id], curves[claim_id], 0.0, r, {})
         assert v.status == want, (claim_id, want, v.margin)
         assert v.kind == "numeric" and v.error_bound == pytest.approx(1e-13 * abs(v.margin))
 
 
 def test_margin_inside_the_error_bound_is_inconclusive():
     r = fake_result(curves_for({"v_sq": [0, 0.1, 0.2, 0.25 - 1e-9, 0.25 - 1e-9]}))
-    fine, _ = _margins(r, V0, EPS)
+    fine, _ = margins(r, V0, EPS)
     coarse = {k: c - 1e-6 for k, c in fine.items()}           # the minimum moves by 1e-6
-    v = _verdict("ineq.26", r.scenario, "test", coarse["ineq.26"], fine["ineq.26"], 0.0, r, {})
+    v = inequality_verdict("ineq.26", r.scenario, coarse["ineq.26"], fine["ineq.26"], 0.0, r, {})
     assert v.margin == pytest.approx(1e-9) and v.error_bound == pytest.approx(1e-6)
     assert v.status == "inconclusive"
 
 
 def test_an_incomplete_run_never_passes():
     r = fake_result(curves_for({"v_sq": [0, 0.01, 0.02, 0.03, 0.03]}), success=False)
-    curves, _ = _margins(r, V0, EPS)
-    v = _verdict("ineq.26", r.scenario, "test", curves["ineq.26"], curves["ineq.26"], 0.0, r, {})
+    curves, _ = margins(r, V0, EPS)
+    v = inequality_verdict("ineq.26", r.scenario, curves["ineq.26"], curves["ineq.26"], 0.0, r, {})
     assert v.status == "inconclusive" and "stopped" in v.summary
 
 
@@ -142,13 +144,12 @@ def test_exp1_proof_run_stops_so_nothing_passes():
 
 
 def test_lambda_min_M_matches_numpy_eigenvalues():
-    from pvs_verify.functions import functions, gain_vector
     from pvs_verify.passivity import lambda_min_M
-    from pvs_verify.simulate import simulate
+    from pvs_verify.simulation import simulate
 
     r = simulate(experiment(2).with_(duration=5.0, simulation={"output_step": 0.5}))
     fn, s = functions(), r.scenario
-    gains = gain_vector(s.controller)
+    gains = parameters(s)["gains"]
     for x, lam in zip(r.xi, lambda_min_M(r)):
         K = np.diag(np.asarray(fn.gain_matrix[s.controller.variant](x, s.controller.xi_d, gains)).ravel())
         J = np.asarray(fn.image_jacobian(x, [s.camera.f, s.camera.D])[0])

@@ -38,10 +38,10 @@ class Collector(html.parser.HTMLParser):
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    from derivations.verdicts import run_all
+    from pvs_verify.derivations.checks import run_all
     from pvs_verify.experiments import experiment
     from pvs_verify.passivity import check_scenario
-    from pvs_verify.simulate import simulate
+    from pvs_verify.simulation import simulate
 
     verdicts = run_all(["vision.J", "kinematic.v_printed", "robustness.eq53"])
     s = experiment(2).with_(duration=10.0)

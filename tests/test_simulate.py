@@ -7,7 +7,7 @@ import pytest
 from pvs_verify.experiments import experiment
 from pvs_verify.functions import functions
 from pvs_verify.scenario import Scenario, ScenarioError, from_dict
-from pvs_verify.simulate import alpha_beta_step, convergence_time, simulate
+from pvs_verify.simulation import alpha_beta_step, convergence_time, simulate
 
 PAPER = dict(k1=0.25, k2=15.0, a1=70.0, a2=100.0, b1=20.0, b2=30.0, c1=30.0, c2=20.0)
 THETA = np.array([0.2604, 0.2509, -0.000499, 0.9965, 0.00263, 1.0768])
@@ -191,11 +191,14 @@ def test_target_reaching_the_robot_is_a_clear_status_not_a_crash():
 
 
 def test_geometry_status_finds_the_first_bad_point_and_its_cause():
+    from pvs_verify.geometry import first_stop
     from pvs_verify.scenario import Scenario
-    from pvs_verify.simulate import _geometry_status
 
     s = Scenario()
     half = s.camera.image_width / 2
+
+    def _geometry_status(s, cam, xi):
+        return first_stop(cam, xi, s.camera.D, s.camera.image_width)
     n = 6
     cam = np.tile([0.0, 2.0], (n, 1))
     xi = np.tile([0.0, 100.0], (n, 1))

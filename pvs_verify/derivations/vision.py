@@ -11,10 +11,10 @@ import sympy as sp
 from . import paper
 from .equality import PHYSICAL, compare, sign_definite
 from .symbols import D, d, d_m, f, omega, phi, v, vTx, vTz, x_m
-from .verdicts import check, from_comparison, show, symbolic
+from .claims import check, from_comparison, show, symbolic
 
 __all__ = [
-    "world_to_camera", "camera_to_world", "features_in_camera", "features_from_projection", "silhouette_features",
+    "unicycle", "world_to_camera", "camera_to_world", "features_in_camera", "features_from_projection", "silhouette_features",
     "image_jacobian_polar", "robot_polar_jacobian", "target_velocity_map", "target_polar_jacobian",
     "to_features", "to_polar", "image_jacobian", "target_jacobian", "feedforward_matrix",
     "direct_feature_rate",
@@ -28,6 +28,11 @@ xt_dot, yt_dot = sp.symbols("xdot_T ydot_T", real=True)
 
 # Radius-to-distance ratio of the silhouette model.
 rho = sp.Symbol("rho", positive=True)
+
+
+def unicycle(heading, v_, omega_):
+    """(1): the unicycle, world-frame pose rates (x_dot, y_dot, theta_dot) of the robot."""
+    return sp.Matrix([v_ * sp.cos(heading), v_ * sp.sin(heading), omega_])
 
 
 def world_to_camera(dx, dy, heading):
@@ -106,8 +111,8 @@ def robot_polar_jacobian():
     x_dot = v cos(theta), y_dot = v sin(theta), theta_dot = omega and a fixed target,
     X_dot = -v cos(theta), Y_dot = -v sin(theta).
     """
-    rates = sp.Matrix([_time_derivative(q, -v * sp.cos(theta), -v * sp.sin(theta), omega)
-                       for q in _polar_of_world()])
+    x_dot, y_dot, theta_dot = unicycle(theta, v, omega)
+    rates = sp.Matrix([_time_derivative(q, -x_dot, -y_dot, theta_dot) for q in _polar_of_world()])
     J2 = rates.jacobian([v, omega])
     return _simplify_polar(J2.subs(_polar_substitution()))
 
@@ -303,3 +308,8 @@ def check_Jinv_JT(J=paper.J_16, JT=paper.JT_15):
     return from_comparison("vision.Jinv_JT", "J^-1 J_T (from (15), (16))", derived, printed,
                            cmp, closed_form=show(derived),
                            polar=show(sp.simplify(to_polar(derived))))
+
+
+#: This section's checks in report order (read by :mod:`.checks`).
+CHECKS = (check_features, check_J1, check_J2, check_A, check_J0, check_JT, check_J, check_model,
+          check_J_invertible, check_Jinv_JT)

@@ -8,9 +8,10 @@ import mpmath
 import sympy as sp
 
 from . import paper
-from .kinematic import PAPER_GAINS, PAPER_KC, PAPER_NUMBERS, numbers, passivity_output, xi_tilde
+from ..numbers import PAPER_CAMERA, PAPER_GAINS, PAPER_KC
+from .kinematic import numbers, passivity_output, xi_tilde
 from .symbols import d_m, x_m
-from .verdicts import check, show, symbolic
+from .claims import check, show, symbolic
 from .vision import image_jacobian
 
 __all__ = ["completed_square_bound", "feature_error_bound", "implication_region",
@@ -56,8 +57,7 @@ def paper_lambda_M(xi_error=(0.0, 0.0), xi_d=(0.0, 270.0)):
     K = paper.K_55
     J = image_jacobian()
     M = K.T * J * J.T * K
-    values = numbers(M.free_symbols, {**PAPER_GAINS, "f": PAPER_NUMBERS["f"],
-                                      "D": PAPER_NUMBERS["D"]})
+    values = numbers(M.free_symbols, {**PAPER_GAINS, **PAPER_CAMERA})
     point = {x_m: xi_error[0] + xi_d[0], d_m: xi_error[1] + xi_d[1],
              xi_tilde[0]: xi_error[0], xi_tilde[1]: xi_error[1]}
     Mn = sp.Matrix(M.subs(values).subs(point)).evalf(30)
@@ -168,3 +168,6 @@ def check_gamma(printed=paper.gamma_printed):
                    "(d_m bounded away from 0) and bounded |xi~|, since K_ii ~ 1/|xi~_i|"),
     )
 
+
+#: This section's checks in report order (read by :mod:`.checks`).
+CHECKS = (check_eq53, check_eq54, check_gamma)

@@ -10,21 +10,10 @@ import sympy as sp
 from . import paper
 from .equality import PHYSICAL, compare
 from .symbols import kv, kw, lv, lw, mu_t1, mu_t2, omega, th, v
-from .verdicts import check, from_comparison, show, symbolic
+from ..numbers import PAPER_COMPENSATION, PIONEER_MAX_SPEED, PIONEER_PARAMETERS
+from .claims import check, from_comparison, show, symbolic
 
-__all__ = ["PIONEER_PARAMETERS", "PIONEER_MAX_SPEED", "model_matrices", "compensation_law",
-           "sector_gain"]
-
-#: Identified Pioneer 3-DX parameters theta_1..theta_6 (sources in docs/conventions.md).
-PIONEER_PARAMETERS = {
-    "martins2009": (0.2604, 0.2509, -0.000499, 0.9965, 0.00263, 1.0768),   # with laser
-    "martins2018": (0.5338, 0.2168, -0.0134, 0.9560, -0.0843, 1.0590),     # without laser
-}
-#: Pioneer 3-DX top translational speed [m/s] (manufacturer's specification).
-PIONEER_MAX_SPEED = 1.2
-
-#: Section 5 compensation gains l_v, k_v, l_omega, k_omega.
-PAPER_COMPENSATION = {"l_v": 0.01, "k_v": 0.05, "l_omega": 0.03, "k_omega": 0.12}
+__all__ = ["model_matrices", "compensation_law", "sector_gain"]
 
 mu = sp.Matrix([v, omega])
 mu_tilde = sp.Matrix([mu_t1, mu_t2])
@@ -192,3 +181,7 @@ def check_T_sector(T=paper.T_32, compensation=PAPER_COMPENSATION):
         condition=("mu~ stays in a bounded set, which (36) mu~ in L_inf supplies: take X_i from "
                    "the bound on V(0); globally only K_T = 0, and then (39)-(40) still hold "
                    "with lambda_min(F) alone"))
+
+
+#: This section's checks in report order (read by :mod:`.checks`).
+CHECKS = (check_model, check_C_skew, check_F_pd, check_closed_loop, check_Vdot, check_T_sector)

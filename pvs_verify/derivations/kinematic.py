@@ -10,23 +10,21 @@ import numpy as np
 import sympy as sp
 from sympy.calculus.util import maximum
 
+from ..numbers import PAPER_CAMERA, PAPER_GAINS, PAPER_XI_D
 from . import paper
 from .equality import PHYSICAL, compare, evaluate, sample_point, sign_definite
 from .symbols import (D, d_m, e1, e2, f, kc1, kc2, omega, v, vTx, vTz, x_m, xd1, xd2)
-from .verdicts import check, from_comparison, show, symbolic
+from .claims import check, from_comparison, show, symbolic
 from .vision import feedforward_matrix, image_jacobian, target_jacobian
 
 __all__ = [
-    "PAPER_GAINS", "PAPER_KC", "feature_substitution", "passivity_output", "storage_curl",
+    "PAPER_NUMBERS", "feature_substitution", "passivity_output", "storage_curl",
     "repaired_gain_matrix",
     "storage_line_integral", "kinematic_law", "closed_loop_error_rate", "output_bound",
 ]
 
-#: Section 5 numbers (xi_d of experiment 1).
-PAPER_GAINS = {"k1": 0.25, "k2": 15.0, "a1": 70.0, "a2": 100.0, "b1": 20.0, "b2": 30.0,
-               "c1": 30.0, "c2": 20.0}
-PAPER_KC = (70.0, 4.0)
-PAPER_NUMBERS = {"f": 850.0, "D": 0.2, "xi_d1": 0.0, "xi_d2": 270.0}
+#: Section 5 numbers by symbol name (xi_d of experiment 1).
+PAPER_NUMBERS = {**PAPER_CAMERA, "xi_d1": PAPER_XI_D[0], "xi_d2": PAPER_XI_D[1]}
 
 mu = sp.Matrix([v, omega])
 v_T = sp.Matrix([vTx, vTz])
@@ -323,3 +321,7 @@ def check_v_zero_implies_error_zero(K=paper.K_55, J=None):
     return symbolic("kinematic.v_zero_implies_error_zero", "inconclusive",
                     "could not decide the sign of det(J^T K)", det=sp.sstr(det))
 
+
+#: This section's checks in report order (read by :mod:`.checks`).
+CHECKS = (check_storage, check_passivity_identity, check_v_printed, check_v_bounded,
+          check_closed_loop, check_v_zero_implies_error_zero)

@@ -12,22 +12,20 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from derivations.dynamics import PIONEER_PARAMETERS
-
 from . import native
 from . import target as target_motion
-from .closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, initial_state,
-                          parameter_vector, reconstruct_target, structure, system,
-                          world_to_camera_velocity)
-from .functions import compensation_vector, functions, gain_vector, mapped
+from .choices import CameraModel, Dynamics, Estimator, Integrator, Mode
+from .closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, ClosedLoop, build,
+                          initial_state, parameters, system)
+from .functions import functions, mapped
+from .geometry import STOP_MESSAGES, first_stop
 from .linear import feature_loop_eigenvalues
-from .scenario import ROBOT_RADIUS
 
-__all__ = ["simulate", "Result", "STATUS", "summary", "convergence_time"]
+__all__ = ["simulate", "simulate_continuous", "simulate_sampled", "signals", "resolve_method",
+           "Result", "STATUS", "summary", "convergence_time", "alpha_beta_step",
+           "exit_code_of_run"]
 
-STATUS = {0: "reached the end of the simulation", 1: "target left the field of view",
-          2: "target behind the camera", 3: "robot reached the target",
-          -1: "integration failed"}
+STATUS = {0: "reached the end of the simulation", **STOP_MESSAGES, -1: "integration failed"}
 
 #: Continuous runs are integrated in chunks of this many seconds, checking the geometry between.
 CHUNK = 2.0
@@ -66,111 +64,117 @@ class Result:
         return np.hypot(xc, zc), np.arctan2(xc, zc)
 
 
-def _geometry_status(s, camera_xz, xi):
-    """First grid index where the geometry ends the run, and its status (or None, 0): 2 behind
-    the camera, 3 collision, 1 out of the image; at one index, in that order."""
-    xc, zc = camera_xz[:, 0], camera_xz[:, 1]
-    reach = s.camera.D / 2 + ROBOT_RADIUS
-    behind, near = zc <= 0, np.hypot(xc, zc) <= reach
-    bad = behind | near | (np.abs(xi[:, 0]) > s.camera.image_width / 2)
-    if not bad.any():
-        return None, 0
-    k = int(np.argmax(bad))
-    return k, 2 if behind[k] else 3 if near[k] else 1
+def _stop(s, sig):
+    """:func:`pvs_verify.geometry.first_stop` on a run's signals."""
+    return first_stop(sig["camera_xz"], sig["xi"], s.camera.D, s.camera.image_width)
 
 
 @functools.lru_cache(maxsize=64)
 def _integrator(key, grid, rtol, atol):
-    sys_ = system(*key)
+    sys_ = system(key)
     dae = {"x": sys_.x, "t": sys_.t, "p": sys_.p, "ode": sys_.ode, "quad": sys_.quad}
     # The quadratures take part in the error control, so the integrals carry the tolerances too.
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000, "quad_err_con": True}
     return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(grid), opts)
 
 
-def _signals(sys_, t, X, p, full=True):
-    """The output signals at the grid points ``t`` (rows of ``X``), parameters ``p``."""
+def signals(loop, t, X, full=True):
+    """The output signals of a :class:`~pvs_verify.closed_loop.ClosedLoop` at the times ``t``
+    (rows of the states ``X``): every one of ``closed_loop.OUTPUT_NAMES``, or with
+    ``full=False`` those of ``GEOMETRY_NAMES``. Returns {name: array (len(t), size)}."""
+    sys_ = loop.system
     fn, names = (sys_.outputs, OUTPUT_NAMES) if full else (sys_.geometry, GEOMETRY_NAMES)
-    out = mapped(fn, len(t), (2,))(np.asarray(t)[None, :], X.T, p)   # one p for all points
+    out = mapped(fn, len(t), (2,))(np.asarray(t)[None, :], np.asarray(X).T, loop.p)
     return {name: np.asarray(v).T for name, v in zip(names, out)}
 
 
-def _method(requested):
-    """(method, note) for ``simulation.integrator = requested``: the one place ``auto`` is
+def resolve_method(requested):
+    """(method, extra) for ``simulation.integrator = requested``: the one place ``auto`` is
     resolved. ``auto`` is the first compiled method of ``native.METHODS`` that builds here
-    (bdf), else cvodes (no working C compiler), with a note saying why."""
-    if requested != "auto":
+    (bdf), else cvodes (no working C compiler), with a note in ``extra`` saying why."""
+    requested = Integrator(requested)
+    if requested is not Integrator.AUTO:
         return requested, {}
     method = native.preferred()
     if method is not None:
         return method, {}
-    return "cvodes", {"note": "no working C compiler: cvodes instead of bdf"}
+    return Integrator.CVODES, {"note": "no working C compiler: cvodes instead of bdf"}
 
 
-def simulate_continuous(s, full=True):
-    """Integrate the continuous closed loop on the output grid (``full=False``: only the signals
-    of ``closed_loop.GEOMETRY_NAMES``, which is what the checker needs).
+def simulate_continuous(loop, full=True):
+    """Integrate the continuous closed loop on its output grid.
 
+    Parameters
+    ----------
+    loop : ClosedLoop or Scenario
+        The loop (:func:`pvs_verify.closed_loop.build`), or a scenario to build it from.
+    full : bool
+        False: only the signals of ``closed_loop.GEOMETRY_NAMES``, which is what the checker
+        needs.
+
+    Returns
+    -------
+    Result
+        ``extra["integrator"]`` says which method ran (:func:`resolve_method`),
+        ``extra["integrals"]`` holds the running integrals of ``INTEGRAL_NAMES``; a compiled
+        run that stops early says why in ``message``.
+
+    Notes
+    -----
     ``simulation.integrator`` chooses the method: ``bdf`` (variable-order NDF/BDF) or ``dop853``
     (explicit Runge-Kutta), both compiled C (:mod:`.native`), ``cvodes`` (casadi's BDF), or
-    ``auto`` (:func:`_method`: bdf, else cvodes). ``Result.extra["integrator"]`` says which one
-    ran; a compiled run that stops early says why in ``Result.message``.
-    One call covers the whole grid and the geometry is checked afterwards: the run is cut at the
-    first grid point where it ends the run. A run whose integration fails keeps the grid points
-    reached before (cvodes: integrated again in chunks of :data:`CHUNK` seconds, checking the
-    geometry between them, to find where it stops).
+    ``auto``. One call covers the whole grid and the geometry is checked afterwards: the run is
+    cut at the first grid point where it ends the run. A run whose integration fails keeps the
+    grid points reached before (cvodes: integrated again in chunks of :data:`CHUNK` seconds,
+    checking the geometry between them, to find where it stops).
     """
-    key = structure(s)
-    sys_ = system(*key)
-    dt = s.simulation.output_step
-    n_total = int(round(s.duration / dt))
-    t_all = np.arange(n_total + 1) * dt
-    x0, p = initial_state(s), parameter_vector(s)
-    method, extra = _method(s.simulation.integrator)
+    if not isinstance(loop, ClosedLoop):
+        loop = build(loop)
+    s = loop.scenario
+    method, extra = resolve_method(s.simulation.integrator)
     message = None
-    if method in native.METHODS:
-        rows, code, stats = native.integrate(key, x0, p, t_all, s.simulation.rtol,
-                                             s.simulation.atol, method=method)
+    n = loop.n_state
+    if method.compiled:
+        rows, code, stats = native.integrate(loop, method)
         extra["stats"] = stats
         if stats.get("stiff"):
             extra["note"] = "the loop is stiff: bdf takes far fewer steps here"
-        t, X, Q = t_all[:len(rows)], rows[:, :sys_.n_state], rows[:, sys_.n_state:]
+        t, X, Q = loop.grid[:len(rows)], rows[:, :n], rows[:, n:]
         status = 0 if code == 0 else -1
         if code != 0:
             message = f"{STATUS[-1]}: {native.STATUS_MESSAGES[code]} (integrator status {code})"
+        sig = native.geometry(loop, t, rows, method) if not full else signals(loop, t, X)
     else:
-        t, X, Q, status = _cvodes(s, key, sys_, t_all, x0, p)
+        t, X, Q, status = _cvodes(loop)
+        sig = signals(loop, t, X, full)
     extra["integrator"] = method
-    if method != "cvodes" and not full:
-        signals = native.geometry(key, t, rows[:len(t)], p, method)
-    else:
-        signals = _signals(sys_, t, X, p, full)
-    first, code = _geometry_status(s, signals["camera_xz"], signals["xi"])
+    first, code = _stop(s, sig)
     if first is not None:
         status, message = code, None
         t, X, Q = t[:first + 1], X[:first + 1], Q[:first + 1]
-        signals = {k: v[:first + 1] for k, v in signals.items()}
-    extra["integrals"] = {n: Q[:, i] for i, n in enumerate(INTEGRAL_NAMES)}
-    return Result(t, X, signals, status, message or STATUS[status], s, extra=extra)
+        sig = {k: v[:first + 1] for k, v in sig.items()}
+    extra["integrals"] = {name: Q[:, i] for i, name in enumerate(INTEGRAL_NAMES)}
+    return Result(t, X, sig, status, message or STATUS[status], s, extra=extra)
 
 
-def _cvodes(s, key, sys_, t_all, x0, p):
+def _cvodes(loop):
     """cvodes over the whole grid in one call, or in chunks if that call fails."""
     n_q = len(INTEGRAL_NAMES)
-    F = _integrator(key, tuple(t_all[1:]), s.simulation.rtol, s.simulation.atol)
+    F = _integrator(loop.structure, tuple(loop.grid[1:]), loop.rtol, loop.atol)
     try:
-        out = F(x0=x0, p=p)
+        out = F(x0=loop.x0, p=loop.p)
         X, Q = np.asarray(out["xf"]).T, np.asarray(out["qf"]).T
         whole = bool(np.all(np.isfinite(X)) and np.all(np.isfinite(Q)))
     except RuntimeError:
         whole = False
     if whole:
-        return t_all, np.vstack([x0, X]), np.vstack([np.zeros(n_q), Q]), 0
-    return _chunked(s, key, sys_, t_all, x0)
+        return loop.grid, np.vstack([loop.x0, X]), np.vstack([np.zeros(n_q), Q]), 0
+    return _chunked(loop)
 
 
-def _chunked(s, key, sys_, t_all, x):
+def _chunked(loop):
     """The run in chunks, stopping at the first chunk whose geometry or integration fails."""
+    s, t_all, x = loop.scenario, loop.grid, loop.x0
     dt = s.simulation.output_step
     n_total = len(t_all) - 1
     times, states, status = [0.0], [x], 0
@@ -179,10 +183,9 @@ def _chunked(s, key, sys_, t_all, x):
     k = 0
     while k < n_total:
         m = min(per_chunk, n_total - k)
-        F = _integrator(key, tuple(np.arange(1, m + 1) * dt), s.simulation.rtol,
-                        s.simulation.atol)
+        F = _integrator(loop.structure, tuple(np.arange(1, m + 1) * dt), loop.rtol, loop.atol)
         try:
-            out = F(x0=x, p=parameter_vector(s, t0=t_all[k]))
+            out = F(x0=x, p=loop.starting_at(t_all[k]))
         except RuntimeError:
             status = -1
             break
@@ -195,8 +198,7 @@ def _chunked(s, key, sys_, t_all, x):
         states.extend(X)
         integrals.extend(Q)
         q_end, x, k = Q[-1], X[-1], k + m
-        sig = _signals(sys_, chunk_t, X, parameter_vector(s), full=False)
-        if _geometry_status(s, sig["camera_xz"], sig["xi"])[0] is not None:
+        if _stop(s, signals(loop, chunk_t, X, full=False))[0] is not None:
             break                                      # the caller cuts at the exact point
     return np.asarray(times), np.asarray(states), np.asarray(integrals), status
 
@@ -207,12 +209,12 @@ def _chunked(s, key, sys_, t_all, x):
 def _plant_step(dynamics, period, rtol, atol):
     """Plant over one camera period with the command held: state pose (+ mu), p = [mu_r, theta]."""
     fn = functions()
-    n = 5 if dynamics == "pioneer3dx" else 3
+    n = 3 + dynamics.n_states
     x, p = ca.SX.sym("x", n), ca.SX.sym("p", 8)
     mu_cmd, theta = p[0:2], p[2:8]
-    mu = x[3:5] if dynamics == "pioneer3dx" else mu_cmd
-    pose_dot = ca.vertcat(mu[0] * ca.cos(x[2]), mu[0] * ca.sin(x[2]), mu[1])
-    ode = ca.vertcat(pose_dot, fn.dynamics(mu, mu_cmd, theta)) if n == 5 else pose_dot
+    mu = x[3:5] if dynamics.n_states else mu_cmd
+    pose_dot = fn.unicycle(x[0:3], mu)                                  # (1)
+    ode = ca.vertcat(pose_dot, fn.dynamics(mu, mu_cmd, theta)) if dynamics.n_states else pose_dot
     opts = {"abstol": atol, "reltol": rtol}
     return ca.integrator("plant", "cvodes", {"x": x, "p": p, "ode": ode}, 0.0, period, opts)
 
@@ -242,17 +244,17 @@ def simulate_sampled(s, controller=None):
     Tc = cam.period
     ratio = max(1, int(round(c.period / Tc)))
     n = int(round(s.duration / Tc))
-    theta = np.asarray(PIONEER_PARAMETERS[s.robot.parameters], dtype=float)
-    gains = np.array(gain_vector(c))
-    comp = np.array(compensation_vector(c))
-    camera = np.array([cam.f, cam.D])
-    tp = target_motion.parameters(s.target)
+    numbers = parameters(s)
+    theta, gains, comp, camera, Kc, xi_d = (numbers[k] for k in (
+        "theta", "gains", "compensation", "camera", "Kc", "xi_d"))
+    tp = numbers["target"]
     plant = _plant_step(s.robot.dynamics, Tc, s.simulation.rtol, s.simulation.atol)
     step = controller or fn.step[c.variant]
     target_fn = _target_function()
-    measure = fn.features if cam.model == "paper" else fn.silhouette
+    measure = fn.silhouette if cam.model is CameraModel.SILHOUETTE else fn.features
+    dynamic = s.robot.dynamics is Dynamics.PIONEER3DX
     rng = np.random.default_rng(cam.seed)
-    x = initial_state(s)[: 5 if s.robot.dynamics == "pioneer3dx" else 3]
+    x = initial_state(s)[:3 + s.robot.dynamics.n_states]
     est_x = est_v = None
     mu_cmd = np.zeros(2)
     rows = {k: [] for k in ("t", "state", "xi", "xi_meas", "mu", "mu_ref", "mu_r", "v_xi", "v_T",
@@ -263,27 +265,27 @@ def simulate_sampled(s, controller=None):
         t = k * Tc
         pos, vel = (np.asarray(a).ravel() for a in target_fn(t, tp))
         xi_true, cxz = (np.asarray(a).ravel() for a in measure(x[:3], pos, camera))
-        first, code = _geometry_status(s, cxz[None, :], xi_true[None, :])
+        first, code = first_stop(cxz, xi_true, cam.D, cam.image_width)
         if first is not None:
             status = code
             break
         xi = xi_true + (rng.normal(0.0, cam.noise, 2) if cam.noise > 0 else 0.0)
-        v_T = np.asarray(world_to_camera_velocity(x[:3], vel)).ravel()
-        if s.estimator.kind == "alpha-beta":
-            z = np.asarray(reconstruct_target(x[:3], xi, camera)).ravel()
+        v_T = np.asarray(fn.world_to_camera(x[:3], vel)).ravel()
+        if s.estimator.kind is Estimator.ALPHA_BETA:
+            z = np.asarray(fn.reconstruct_target(x[:3], xi, camera)).ravel()
             if est_x is None:
                 est_x, est_v = z, np.zeros(2)
             else:
                 est_x, est_v = alpha_beta_step(est_x, est_v, z, Tc, s.estimator.alpha,
                                                s.estimator.beta)
-            v_used = np.asarray(world_to_camera_velocity(x[:3], est_v)).ravel()
+            v_used = np.asarray(fn.world_to_camera(x[:3], est_v)).ravel()
         else:
             v_used = v_T
-        mu_meas = x[3:5] if s.robot.dynamics == "pioneer3dx" else mu_cmd
+        mu_meas = x[3:5] if dynamic else mu_cmd
         if k % ratio == 0:
-            out = step(xi, c.xi_d, v_used, mu_meas, camera, gains, c.Kc, theta, comp)
+            out = step(xi, xi_d, v_used, mu_meas, camera, gains, Kc, theta, comp)
             mu_r, mu_ref, mu_ref_dot, v_xi = (np.asarray(a).ravel() for a in out)
-            mu_cmd = mu_r if s.robot.dynamics == "pioneer3dx" else mu_ref.copy()
+            mu_cmd = mu_r if dynamic else mu_ref.copy()
             if s.robot.limits:
                 mu_cmd = np.clip(mu_cmd, [-s.robot.max_v, -s.robot.max_omega],
                                  [s.robot.max_v, s.robot.max_omega])
@@ -304,18 +306,24 @@ def simulate_sampled(s, controller=None):
             break
     t = np.asarray(rows.pop("t"))
     state = np.asarray(rows.pop("state"))
-    signals = {k: np.asarray(v).reshape(len(t), -1) for k, v in rows.items()}
-    signals["xi_tilde"] = signals["xi"] - np.asarray(c.xi_d)
-    return Result(t, state, signals, status, STATUS[status], s)
+    sig = {k: np.asarray(v).reshape(len(t), -1) for k, v in rows.items()}
+    sig["xi_tilde"] = sig["xi"] - xi_d
+    return Result(t, state, sig, status, STATUS[status], s)
 
 
 def simulate(s, controller=None):
     """Run a scenario in its simulation mode (``controller``: see :func:`simulate_sampled`)."""
-    if s.simulation.mode == "sampled":
+    if s.simulation.mode is Mode.SAMPLED:
         return simulate_sampled(s, controller)
     if controller is not None:
         raise ValueError("a replacement controller runs in the sampled mode only")
     return simulate_continuous(s)
+
+
+def exit_code_of_run(result):
+    """``pvs-verify simulate``'s exit code: 0 reached the end, 1 stopped early by the geometry,
+    3 the integration failed."""
+    return {0: 0, -1: 3}.get(result.status, 1)
 
 
 def convergence_time(result, tolerance=(5.0, 5.0)):

@@ -1,6 +1,0 @@
-"""Symbolic derivations (sympy) of the paper's models, one module per paper section.
-
-``vision`` (Section 3), ``kinematic`` (4.1-4.3), ``dynamics`` (4.4-4.5), ``robustness`` (4.6);
-``paper`` holds the printed forms, ``equality`` the symbolic-equality helper, ``verdicts`` the
-registry of checks (:func:`derivations.verdicts.run_all`).
-"""
