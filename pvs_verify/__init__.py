@@ -28,7 +28,7 @@ Every name is imported on first use, so ``import pvs_verify`` loads neither casa
 
 import importlib
 
-__version__ = "0.1.0"
+from .version import __version__
 
 #: Public name -> (module, attribute); attribute None: the module itself.
 _API = {

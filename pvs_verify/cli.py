@@ -13,7 +13,7 @@ import sys
 import time
 import traceback
 
-from . import __version__
+from .version import __version__
 from .output import FORMATS, render, strict_json
 from .choices import Estimator, Mode, Variant
 from .progress import Progress

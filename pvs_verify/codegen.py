@@ -13,7 +13,7 @@ import re
 
 import casadi as ca
 
-from . import __version__
+from .version import __version__
 from .atomic import write_text
 from .choices import Variant
 from .closed_loop import parameters

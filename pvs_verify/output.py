@@ -6,7 +6,7 @@ import math
 import textwrap
 import xml.etree.ElementTree as ET
 
-from . import __version__
+from .version import __version__
 from .verdict import summarize
 
 __all__ = ["render", "to_text", "to_json", "to_junit", "strict_json", "FORMATS",

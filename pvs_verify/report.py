@@ -10,7 +10,7 @@ import tempfile
 
 import sympy as sp
 
-from . import __version__
+from .version import __version__
 from .atomic import write_text
 from .verdict import summarize
 
