@@ -47,9 +47,62 @@ exit codes:
 """
 
 
-def _subcommand(sub, name, summary, description, examples, exits=EXIT_HELP):
-    """A subcommand whose --help ends with its exit codes and real examples."""
-    epilog = exits + "\nexamples:\n" + "".join(f"  {e}\n" for e in examples)
+#: Each subcommand's one-line summary, description, examples (and exit codes, if not
+#: :data:`EXIT_HELP`).
+SUBCOMMANDS = {
+    "symbolic": (
+        "derive the models with sympy and check every printed formula",
+        "Derive J1, J2, J0, J, J_T and the proof steps from the geometry and compare them with "
+        "the paper's printed formulas.",
+        ["pvs-verify symbolic", "pvs-verify symbolic --id kinematic.v_printed --verbose",
+         "pvs-verify symbolic --format json"]),
+    "simulate": (
+        "simulate experiment 1, 2 or 3 (or a scenario file) and plot it",
+        "Simulate the closed loop: continuous (the setting of the theorems) or sampled-data "
+        "(camera frames, zero-order hold, alpha-beta filter, noise).",
+        ["pvs-verify simulate --experiment 1 --variant printed --plot out/",
+         "pvs-verify simulate --experiment 3 --mode sampled --estimator alpha-beta",
+         "pvs-verify simulate --scenario my.toml --format json"],
+        SIMULATE_EXITS),
+    "check": (
+        "test the paper's inequalities along simulated trajectories",
+        "Integrate the storage and supply functions along simulated trajectories and test (22), "
+        "(26), (43), (53), (54), the convergence (28)/(44) and the L2 gain (45), each in the "
+        "setting the paper states it in.",
+        ["pvs-verify check", "pvs-verify check --experiment 2 --variant proof --verbose",
+         "pvs-verify check --scenario worst.toml --format json"]),
+    "sweep": (
+        "check random scenarios, or search for a counterexample",
+        "Check N random scenarios (target distance 0.8-2.5 m and bearing +-0.3 rad at t = 0, "
+        "speed 0-0.15 m/s, heading +-0.6 rad, lateral sinusoid 0-0.3 m, gains and Kc scaled by "
+        "0.5-2): counts per claim and status, the worst margins, and each worst case as a "
+        "scenario file. With --search, minimise one claim's margin by differential evolution.",
+        ["pvs-verify sweep --n 20 --seed 1 --out sweep/",
+         "pvs-verify check --scenario sweep/worst_ineq.22.toml",
+         "pvs-verify sweep --search ineq.22 --variant printed --out search/",
+         "pvs-verify sweep --n 100 --dask tcp://127.0.0.1:8786"]),
+    "report": (
+        "write a self-contained HTML report of every verdict, with figures",
+        "Run every check on the paper's defaults and write DIR/report.html: the verdict table, "
+        "the derived against the printed formulas (MathML), the figures of experiments 1-3 for "
+        "both variants, and a sweep's worst cases.",
+        ["pvs-verify sweep --n 20 --out sweep/", "pvs-verify report --out report/ --sweep sweep/"]),
+    "codegen": (
+        "write the controller as C99 source and header",
+        "Generate pvs_controller.c/.h and pvs_params.h from the casadi Functions the simulator "
+        "uses (gains and parameters are run-time inputs).",
+        ["pvs-verify codegen --out build/c",
+         "gcc -std=c99 -Wall -Wextra -Werror -pedantic -O2 -fPIC -shared "
+         "build/c/pvs_controller.c -o build/c/libpvs_controller.so -lm"],
+        "exit codes:\n  0  written\n  2  usage or input error\n"),
+}
+
+
+def _subcommand(sub, name):
+    """The subcommand ``name`` of :data:`SUBCOMMANDS`, whose --help ends with its exit codes and
+    real examples."""
+    summary, description, examples, *exits = SUBCOMMANDS[name]
+    epilog = (exits or [EXIT_HELP])[0] + "\nexamples:\n" + "".join(f"  {e}\n" for e in examples)
     return sub.add_parser(name, help=summary, description=description, epilog=epilog,
                           formatter_class=argparse.RawDescriptionHelpFormatter)
 
@@ -88,24 +141,13 @@ def build_parser():
                         help="on an internal error, print the full traceback")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    sym = _subcommand(
-        sub, "symbolic", "derive the models with sympy and check every printed formula",
-        "Derive J1, J2, J0, J, J_T and the proof steps from the geometry and compare them with "
-        "the paper's printed formulas.",
-        ["pvs-verify symbolic", "pvs-verify symbolic --id kinematic.v_printed --verbose",
-         "pvs-verify symbolic --format json"])
+    sym = _subcommand(sub, "symbolic")
     _add_output_flags(sym)
     sym.add_argument("--id", action="append", metavar="CLAIM",
                      help="run only this claim id (repeatable); see --list")
     sym.add_argument("--list", action="store_true", help="list the claim ids and exit")
 
-    sim = _subcommand(
-        sub, "simulate", "simulate experiment 1, 2 or 3 (or a scenario file) and plot it",
-        "Simulate the closed loop: continuous (the setting of the theorems) or sampled-data "
-        "(camera frames, zero-order hold, alpha-beta filter, noise).",
-        ["pvs-verify simulate --experiment 1 --variant printed --plot out/",
-         "pvs-verify simulate --experiment 3 --mode sampled --estimator alpha-beta",
-         "pvs-verify simulate --scenario my.toml --format json"], exits=SIMULATE_EXITS)
+    sim = _subcommand(sub, "simulate")
     sim.add_argument("--experiment", type=int, choices=(1, 2, 3), default=1,
                      help="preset of the paper's experiment (default 1)")
     sim.add_argument("--variant", choices=VARIANT_CHOICES,
@@ -118,13 +160,7 @@ def build_parser():
     sim.add_argument("--plot", metavar="DIR", help="write the four figures (PNG) into DIR")
     _add_output_flags(sim, ("text", "json"), verbose=False)
 
-    chk = _subcommand(
-        sub, "check", "test the paper's inequalities along simulated trajectories",
-        "Integrate the storage and supply functions along simulated trajectories and test (22), "
-        "(26), (43), (53), (54), the convergence (28)/(44) and the L2 gain (45), each in the "
-        "setting the paper states it in.",
-        ["pvs-verify check", "pvs-verify check --experiment 2 --variant proof --verbose",
-         "pvs-verify check --scenario worst.toml --format json"])
+    chk = _subcommand(sub, "check")
     _add_output_flags(chk)
     where = chk.add_mutually_exclusive_group()
     where.add_argument("--experiment", type=int, choices=(1, 2, 3),
@@ -135,16 +171,7 @@ def build_parser():
     chk.add_argument("--id", action="append", metavar="CLAIM",
                      help="only this numeric claim (repeatable)")
 
-    sw = _subcommand(
-        sub, "sweep", "check random scenarios, or search for a counterexample",
-        "Check N random scenarios (target distance 0.8-2.5 m and bearing +-0.3 rad at t = 0, "
-        "speed 0-0.15 m/s, heading +-0.6 rad, lateral sinusoid 0-0.3 m, gains and Kc scaled by "
-        "0.5-2): counts per claim and status, the worst margins, and each worst case as a "
-        "scenario file. With --search, minimise one claim's margin by differential evolution.",
-        ["pvs-verify sweep --n 20 --seed 1 --out sweep/",
-         "pvs-verify check --scenario sweep/worst_ineq.22.toml",
-         "pvs-verify sweep --search ineq.22 --variant printed --out search/",
-         "pvs-verify sweep --n 100 --dask tcp://127.0.0.1:8786"])
+    sw = _subcommand(sub, "sweep")
     sw.add_argument("--n", type=int, default=10, help="number of random scenarios (default 10)")
     sw.add_argument("--seed", type=int, default=0)
     sw.add_argument("--variant", choices=VARIANT_CHOICES, default=Variant.PROOF)
@@ -159,24 +186,12 @@ def build_parser():
     sw.add_argument("--maxiter", type=int, default=5, help="generations of the search")
     _add_output_flags(sw, ("text", "json"), verbose=False)
 
-    rp = _subcommand(
-        sub, "report", "write a self-contained HTML report of every verdict, with figures",
-        "Run every check on the paper's defaults and write DIR/report.html: the verdict table, "
-        "the derived against the printed formulas (MathML), the figures of experiments 1-3 for "
-        "both variants, and a sweep's worst cases.",
-        ["pvs-verify sweep --n 20 --out sweep/", "pvs-verify report --out report/ --sweep sweep/"])
+    rp = _subcommand(sub, "report")
     rp.add_argument("--out", required=True, metavar="DIR", help="output folder")
     rp.add_argument("--sweep", metavar="DIR", help="a sweep's --out folder (its sweep.json)")
     _add_output_flags(rp, ("text",), verbose=False)
 
-    cg = _subcommand(
-        sub, "codegen", "write the controller as C99 source and header",
-        "Generate pvs_controller.c/.h and pvs_params.h from the casadi Functions the simulator "
-        "uses (gains and parameters are run-time inputs).",
-        ["pvs-verify codegen --out build/c",
-         "gcc -std=c99 -Wall -Wextra -Werror -pedantic -O2 -fPIC -shared "
-         "build/c/pvs_controller.c -o build/c/libpvs_controller.so -lm"],
-        exits="exit codes:\n  0  written\n  2  usage or input error\n")
+    cg = _subcommand(sub, "codegen")
     cg.add_argument("--out", required=True, metavar="DIR", help="output folder")
     cg.add_argument("--scenario", metavar="FILE",
                     help="TOML scenario whose numbers go into pvs_params.h (default: the paper's)")

@@ -224,47 +224,43 @@ def check_features(printed=paper.features_6):
     )
 
 
-@check("vision.J1")
-def check_J1(printed=paper.J1_8):
-    derived = image_jacobian_polar()
-    return from_comparison("vision.J1", "J1 (8)", derived, printed, compare(derived, printed))
+def _matches(claim_id, what, derived, printed, **detail):
+    """The verdict of "printed ``what`` equals the derived one", compared entry by entry."""
+    return from_comparison(claim_id, what, derived, printed, compare(derived, printed), **detail)
 
 
-@check("vision.J2")
-def check_J2(printed=paper.J2_9):
-    derived = robot_polar_jacobian()
-    return from_comparison("vision.J2", "J2 (9)", derived, printed, compare(derived, printed),
-                           method="d/dt of (phi, d) = (atan2(x_Tmc, z_Tmc), |(x_Tmc, z_Tmc)|) "
-                                  "along the unicycle (1), target fixed")
+def _printed_equals(claim_id, what, derive, printed, **detail):
+    """A check that the printed form ``printed`` equals ``derive()``; called with another
+    ``printed``, it checks that one instead."""
+    @check(claim_id)
+    def run(printed=printed):
+        return _matches(claim_id, what, derive(), printed, **detail)
+
+    run.__name__ = run.__qualname__ = "check_" + claim_id.split(".", 1)[1]
+    return run
 
 
-@check("vision.A")
-def check_A(printed=paper.A_10):
-    derived = target_velocity_map()
-    return from_comparison("vision.A", "A (10)", derived, printed, compare(derived, printed))
-
-
-@check("vision.J0")
-def check_J0(printed=paper.J0_11):
-    derived = target_polar_jacobian()
-    return from_comparison("vision.J0", "J0 = A^-1 (11)", derived, printed,
-                           compare(derived, printed))
+check_J1 = _printed_equals("vision.J1", "J1 (8)", image_jacobian_polar, paper.J1_8)
+check_J2 = _printed_equals(
+    "vision.J2", "J2 (9)", robot_polar_jacobian, paper.J2_9,
+    method="d/dt of (phi, d) = (atan2(x_Tmc, z_Tmc), |(x_Tmc, z_Tmc)|) along the unicycle (1), "
+           "target fixed")
+check_A = _printed_equals("vision.A", "A (10)", target_velocity_map, paper.A_10)
+check_J0 = _printed_equals("vision.J0", "J0 = A^-1 (11)", target_polar_jacobian, paper.J0_11)
 
 
 @check("vision.JT")
 def check_JT(printed=paper.JT_15):
     derived = target_jacobian()
-    return from_comparison("vision.JT", "J_T (15)", derived, printed,
-                           compare(derived, printed), polar=show(sp.simplify(
-                               image_jacobian_polar() * target_polar_jacobian())))
+    polar = sp.simplify(image_jacobian_polar() * target_polar_jacobian())
+    return _matches("vision.JT", "J_T (15)", derived, printed, polar=show(polar))
 
 
 @check("vision.J")
 def check_J(printed=paper.J_16):
     derived = image_jacobian()
-    return from_comparison("vision.J", "J (16)", derived, printed,
-                           compare(derived, printed), polar=show(sp.simplify(
-                               image_jacobian_polar() * robot_polar_jacobian())))
+    polar = sp.simplify(image_jacobian_polar() * robot_polar_jacobian())
+    return _matches("vision.J", "J (16)", derived, printed, polar=show(polar))
 
 
 @check("vision.model")
