@@ -16,11 +16,13 @@ import time
 
 import numpy as np
 
-from pvs_verify.closed_loop import initial_state, parameter_vector, structure
+import casadi as ca
+
+from pvs_verify import native
+from pvs_verify.closed_loop import build
 from pvs_verify.experiments import experiment
 from pvs_verify.reference import numpy_rhs, solve_reference
-from pvs_verify import native
-from pvs_verify.simulation import _integrator, simulate_continuous
+from pvs_verify.simulation import simulate_continuous
 
 
 def best_of(fn, repeat):
@@ -40,17 +42,21 @@ def main():
     dt, n = s.simulation.output_step, int(round(s.duration / s.simulation.output_step))
     grid = tuple(np.arange(1, n + 1) * dt)
 
-    key = structure(s)
-    p, x0 = parameter_vector(s), initial_state(s)
-    t_eval = np.arange(n + 1) * dt
-    rtol, atol = s.simulation.rtol, s.simulation.atol
+    loop = build(s)
+    key, p, x0 = loop.structure, loop.p, loop.x0
+    t_eval = loop.grid
+    rtol, atol = loop.rtol, loop.atol
     builds = {}
     for method in native.METHODS:
         start = time.perf_counter()
         native.library(key, method)
         builds[method] = time.perf_counter() - start
     start = time.perf_counter()
-    F = _integrator(key, grid, rtol, atol)
+    sys_ = loop.system
+    F = ca.integrator("closed_loop", "cvodes", {"x": sys_.x, "t": sys_.t, "p": sys_.p,
+                                                "ode": sys_.ode, "quad": sys_.quad},
+                      0.0, list(grid), {"abstol": atol, "reltol": rtol, "max_num_steps": 200000,
+                                        "quad_err_con": True})
     F(x0=x0, p=p)
     build_casadi = time.perf_counter() - start
     start = time.perf_counter()
@@ -60,13 +66,13 @@ def main():
     runs = {}
     for method in native.METHODS:
         elapsed, (rows, code, stats) = best_of(
-            lambda: native.integrate(key, x0, p, t_eval, rtol, atol, method=method), args.repeat)
+            lambda: native.integrate(loop, method), args.repeat)
         if code != 0:
             raise SystemExit(f"the compiled {method} stopped: {native.STATUS_MESSAGES[code]}")
         runs[method] = (elapsed, rows, stats)
     X = runs["dop853"][1][:, :len(x0)].T
     t_cvodes, Xc = best_of(lambda: np.asarray(F(x0=x0, p=p)["xf"]), args.repeat)
-    t_sim, _ = best_of(lambda: simulate_continuous(s), args.repeat)
+    t_sim, _ = best_of(lambda: simulate_continuous(loop), args.repeat)
     print(f"experiment 1, {s.duration:g} s simulated, variant {s.controller.variant}, "
           f"rtol {rtol:g}, atol {atol:g}, best of {args.repeat}")
     for method, (elapsed, rows, stats) in runs.items():

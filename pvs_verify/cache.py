@@ -20,10 +20,6 @@ import platformdirs
 __all__ = ["root", "folder", "digest"]
 
 
-def _configured():
-    return Path(os.environ.get("PVS_VERIFY_CACHE") or platformdirs.user_cache_dir("pvs-verify"))
-
-
 def _writable(path):
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -35,7 +31,9 @@ def _writable(path):
 
 
 @functools.cache
-def _root(configured):
+def _root(variable, xdg_cache_home, home):
+    """The cache root for these values of the variables that choose it (computed once each)."""
+    configured = Path(variable or platformdirs.user_cache_dir("pvs-verify"))
     if _writable(configured):
         return configured
     fallback = Path(tempfile.gettempdir()) / f"pvs-verify-cache-{os.getuid()}"
@@ -48,7 +46,8 @@ def _root(configured):
 
 def root():
     """The cache root in use (the configured one, or the temporary fallback)."""
-    return _root(_configured())
+    env = os.environ
+    return _root(env.get("PVS_VERIFY_CACHE"), env.get("XDG_CACHE_HOME"), env.get("HOME"))
 
 
 def folder(kind):

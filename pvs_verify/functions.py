@@ -66,7 +66,7 @@ def entry_path():
 
 def functions():
     """Every Function, built once per machine and loaded once per process for each cache
-    entry (:func:`entry_path`; :func:`load_or_build`).
+    folder (:func:`entry_path`; :func:`load_or_build`).
 
     Returns
     -------
@@ -74,12 +74,12 @@ def functions():
         casadi Functions by name; those of ``_KEYED`` are dicts keyed by
         :class:`~pvs_verify.choices.Variant`.
     """
-    return _functions_at(str(entry_path()))
+    return _functions_in(cache.root())
 
 
 @functools.cache
-def _functions_at(path):
-    return load_or_build(path)
+def _functions_in(cache_root):
+    return load_or_build(entry_path())
 
 
 def load(path):

@@ -258,12 +258,12 @@ def library(key, method=Integrator.BDF):
     (:func:`build`): its entry points ``integrate``, ``geometry_rows``, ``gain_rows`` and
     ``feature_loop``, the row width ``n`` (state and integrals) and the layout of the geometry
     signals. Loaded once per process for each compiler, cache folder and source folder."""
-    key, method = Structure(*key), Integrator(method)
-    return _library(key, method, _compiler(), str(cache.root()), str(sources_folder()))
+    return _library(key, method, _compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
 
 
 @functools.cache
 def _library(key, method, compiler, cache_root, csrc):
+    key, method = Structure(*key), Integrator(method)
     path = str(build(key, method))
     lib = ctypes.CDLL(path)
     dbl = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
@@ -293,7 +293,7 @@ def _library(key, method, compiler, cache_root, csrc):
 def available(method=Integrator.BDF):
     """Whether ``method``'s compiled integrator can be built here (tried once per process for
     each compiler, cache folder and source folder)."""
-    return _available(Integrator(method), _compiler(), str(cache.root()), str(sources_folder()))
+    return _available(method, _compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
 
 
 @functools.cache
