@@ -150,3 +150,10 @@ def test_every_readme_command_works_as_written(tmp_path):
                             + "\n  printed:\n    " + "\n    ".join(
                                 (proc.stdout + proc.stderr).splitlines()[:60]))
     assert not failures, "\n\n".join(failures)
+
+
+def test_the_api_example_shown_is_the_file_that_runs():
+    """The README shows examples/api.py verbatim (its output is checked with the commands)."""
+    example = (ROOT / "examples" / "api.py").read_text(encoding="utf-8")
+    assert "```python\n" + example + "```" in (ROOT / "README.md").read_text(encoding="utf-8")
+
