@@ -111,8 +111,8 @@ def system(key=Structure()):
     xi, cam_xz = camera_fn(pose, target, q["camera"])
     v_T = fn.world_to_camera(pose, v_world)                             # (10)
     if est is not None:
-        residual = fn.reconstruct_target(pose, xi, q["camera"]) - est[0:2]
-        est_dot = ca.vertcat(est[2:4] + q["observer"][0] * residual, q["observer"][1] * residual)
+        z = fn.reconstruct_target(pose, xi, q["camera"])
+        est_dot = ca.vertcat(*fn.observer(est[0:2], est[2:4], z, q["observer"]))
         v_used = fn.world_to_camera(pose, est[2:4])
     else:
         est_dot, v_used = ca.SX(0, 1), v_T

@@ -118,7 +118,7 @@ def build_functions():
     """Derive every Function from the sympy model; returns a namespace of casadi Functions."""
     import sympy as sp
 
-    from .derivations import controllers, dynamics, kinematic, paper, vision
+    from .derivations import controllers, dynamics, estimator, kinematic, paper, vision
     from .derivations import symbols as S
     from .symbolic_bridge import to_casadi
 
@@ -248,14 +248,20 @@ def build_functions():
             [xi, xi_d, v_T, mu, camera, gains, Kc, theta, comp], [mu_cmd, mu_c, rate, v_xi],
             ["xi", "xi_d", "v_T", "mu", "camera", "gains", "Kc", "theta", "compensation"],
             ["mu_r", "mu_ref", "mu_ref_dot", "v_xi"])
-    # One alpha-beta update (paper's ref. [15], docs/conventions.md): predict x- = x + T v, v- = v;
-    # residual r = z - x-; correct x = x- + alpha r, v = v- + (beta / T) r.
+    # The alpha-beta filter (derivations.estimator): one frame, and the continuous observer.
     pos, vel, z = _sym("x", 2), _sym("v", 2), _sym("z", 2)
-    period, alpha, beta = _sym("T", 1), _sym("alpha", 1), _sym("beta", 1)
-    predicted = pos + period * vel
-    residual = z - predicted
+    period, alpha, beta, gains_obs = _sym("T", 1), _sym("alpha", 1), _sym("beta", 1), _sym("l", 2)
+    xs, vs, zs = (sp.Matrix(sp.symbols(f"{n}_1 {n}_2", real=True)) for n in "xvz")
+    Ts, alphas, betas, l1, l2 = sp.symbols("T alpha beta l_1 l_2", real=True)
+    ab_env = {**dict(zip(xs, ca.vertsplit(pos))), **dict(zip(vs, ca.vertsplit(vel))),
+              **dict(zip(zs, ca.vertsplit(z))), Ts: period, alphas: alpha, betas: beta,
+              l1: gains_obs[0], l2: gains_obs[1]}
     ns.alpha_beta = ca.Function(
         "alpha_beta_step", [pos, vel, z, period, alpha, beta],
-        [predicted + alpha * residual, vel + beta / period * residual],
+        [to_casadi(e, ab_env) for e in estimator.alpha_beta_step(xs, vs, zs, Ts, alphas, betas)],
         ["x", "v", "z", "T", "alpha", "beta"], ["x_next", "v_next"])
+    ns.observer = ca.Function(
+        "observer", [pos, vel, z, gains_obs],
+        [to_casadi(e, ab_env) for e in estimator.continuous_observer(xs, vs, zs, l1, l2)],
+        ["x", "v", "z", "gains"], ["x_dot", "v_dot"])
     return ns

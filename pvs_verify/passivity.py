@@ -232,10 +232,8 @@ def check_scenario(s, ids=None):
                   "tolerances": f"rtol {loop.rtol:g}, atol {loop.atol:g}; "
                                 f"bound from a rerun at {TIGHTEN:g}x tighter"}
         for claim in claims:
-            if claim.id == "conv.error":
-                out.append(_convergence(sc, coarse, fine, detail))
-            elif claim.id == "l2.gain":
-                out.append(_l2_gain(loop, coarse, fine, eps, lam, detail))
+            if claim.id in _OWN_RULES:
+                out.append(_OWN_RULES[claim.id](loop, coarse, fine, eps, lam, detail))
             else:
                 out.append(inequality_verdict(
                     claim.id, sc, c_curves[claim.id], f_curves[claim.id],
@@ -243,8 +241,8 @@ def check_scenario(s, ids=None):
     return out
 
 
-def _convergence(s, coarse, fine, detail):
-    claim = BY_ID["conv.error"]
+def _convergence(loop, coarse, fine, eps, lam, detail):
+    claim, s = BY_ID["conv.error"], loop.scenario
     err = np.abs(fine.signals["xi_tilde"][-1]).max()
     err_c = np.abs(coarse.signals["xi_tilde"][-1]).max()
     margin = CONVERGENCE_TOLERANCE - err
@@ -285,6 +283,10 @@ def _l2_gain(loop, coarse, fine, eps, lam, detail):
                                  f"empirical gain {emp:.3e} exceeds gamma = {gamma:.3e}",
                                  f"empirical gain {emp:.3e} <= gamma = {gamma:.3e}")
     return _numeric(claim, s, status, summary, d, margin, bound)
+
+
+#: The claims without two sides (``NumericClaim.sides`` None) and their rules.
+_OWN_RULES = {"conv.error": _convergence, "l2.gain": _l2_gain}
 
 
 def run_checks(scenarios, ids=None, progress=None):

@@ -1,0 +1,23 @@
+"""The target-velocity estimate: the alpha-beta filter (the paper's reference [15]; Kalata,
+"The tracking index", IEEE Trans. Aerosp. Electron. Syst. 20 (1984)) on the target position
+reconstructed from the features, and its continuous-time limit, which the continuous closed loop
+integrates.
+"""
+
+__all__ = ["alpha_beta_step", "continuous_observer"]
+
+
+def alpha_beta_step(x, v, z, period, alpha, beta):
+    """One frame: predict x- = x + T v, v- = v; residual r = z - x-; correct x = x- + alpha r,
+    v = v- + (beta / T) r. Returns (x_next, v_next)."""
+    predicted = x + period * v
+    residual = z - predicted
+    return predicted + alpha * residual, v + beta / period * residual
+
+
+def continuous_observer(x, v, z, l_position, l_velocity):
+    """The filter's limit for small T: x_dot = v + l1 (z - x), v_dot = l2 (z - x), with
+    l1 = alpha / T and l2 = beta / T^2. Returns (x_dot, v_dot)."""
+    residual = z - x
+    return v + l_position * residual, l_velocity * residual
+
