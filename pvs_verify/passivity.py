@@ -3,10 +3,13 @@
 Every integral (``closed_loop.INTEGRAL_NAMES``) is integrated with the state by the same
 integrator, and evaluated at every time T of the output grid. V(0) is the line integral (19)
 along the straight segment from 0 to xi_tilde(0) (the integral is path dependent for K of (55),
-see ``kinematic.storage``, so the path is part of the statement). The error bound of a margin
-is the largest change of the margin curve when the run is repeated at 100x tighter tolerances,
-plus the quadrature error of V(0); a margin inside its bound is ``inconclusive``. What each
-claim states is the table :data:`pvs_verify.numeric_claims.CLAIMS`.
+see ``kinematic.storage``, so the path is part of the statement). The margin comes from the run
+at the scenario's tolerances; its error bound is the change of the margin's minimum when the run
+is repeated at 100x looser tolerances (which bounds the error of the looser run, and so amply
+that of the verdict's run), plus the quadrature error of V(0). Where a margin lies inside that
+bound, the setting is run again at 100x tighter tolerances and the verdict and bound come from
+that pair instead; a margin inside its bound then is ``inconclusive``. What each claim states is
+the table :data:`pvs_verify.numeric_claims.CLAIMS`.
 """
 
 import functools
@@ -27,10 +30,14 @@ __all__ = ["storage_at_start", "check_scenario", "run_checks", "inequality_sides
            "trajectory_sides", "inequality_verdict", "decide", "lambda_min_M", "NUMERIC_IDS",
            "SETTINGS", "CONVERGENCE_TOLERANCE", "TIGHTEN"]
 
-#: The error bound comes from a rerun at tolerances this many times tighter.
+#: The error bound comes from a rerun at tolerances this many times looser (and, where the
+#: verdict stays undecided, the verdict from one this many times tighter).
 TIGHTEN = 100.0
-#: No error bound is below the double-precision resolution of the margin itself.
-ROUNDING = 1e-13
+#: No error bound is below this times the size of what the margin is computed from: the
+#: double-precision rounding of the running integrals, accumulated over the steps (measured:
+#: DOP853 runs of experiment 2 at rtol 1e-9 and 1e-11, whose tolerance errors are far smaller,
+#: differ by 7e-13 of the (22) margin).
+ROUNDING = 1e-12
 
 
 @functools.cache
@@ -176,15 +183,18 @@ def _run_detail(claim, run, detail):
                 run=f"status {run.status}: {run.message} at t = {run.t[-1]:.2f} s")
 
 
-def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, result, detail=None):
+def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, result, detail=None,
+                       scale=None):
     """Verdict of an inequality from the margin curve of the fine run; the bound is how much
     the minimum moved between the two tolerances, plus ``bound_extra`` (the propagated
-    quadrature error of V(0))."""
+    quadrature error of V(0)), and never below the rounding of the margin: :data:`ROUNDING`
+    times the larger of |margin| and ``scale`` (the size of the two sides it is the difference
+    of, where they cancel)."""
     claim = BY_ID[claim_id]
     i = int(np.nanargmin(fine_curve))
     margin = float(fine_curve[i])
     bound = abs(margin - float(np.nanmin(coarse_curve))) + bound_extra
-    bound = max(bound, ROUNDING * abs(margin))
+    bound = max(bound, ROUNDING * max(abs(margin), 0.0 if scale is None else scale[i]))
     d = _run_detail(claim, result, detail or {})
     d["worst_time"] = f"{result.t[i]:.3f} s"
     status, summary = decide(margin, bound, result,
@@ -215,29 +225,60 @@ def check_scenario(s, ids=None):
     storage = {}                      # V(0) depends only on xi~(0) and K: shared by the settings
     for setting, claims in by_setting(ids).items():
         loop = build(s.with_(**SETTINGS[setting].overrides))
-        sc = loop.scenario
-        coarse = simulate_continuous(loop, full=False)
-        fine = simulate_continuous(loop.tightened(TIGHTEN), full=False)
+        # The verdict comes from the run at the scenario's tolerances; its error bound from a
+        # rerun at TIGHTEN x looser ones, which bounds the error of that looser run and so, more
+        # than amply, of the verdict's run. Where a verdict stays undecided (its margin inside
+        # that bound) or the looser run fails, the pair moves down: the verdict from a run at
+        # TIGHTEN x tighter tolerances, the bound from its difference to the scenario's run.
+        fine = simulate_continuous(loop, full=False)
         e0 = tuple(fine.signals["xi_tilde"][0])
         if e0 not in storage:
             storage[e0] = storage_at_start(loop, e0)
-        V0, V0_err = storage[e0]
-        wanted = [c.id for c in claims]
-        c_curves, _ = margins(coarse, V0, eps, wanted)
-        f_curves, lam = margins(fine, V0, eps, wanted)
-        j = int(np.argmin(lam))
-        detail = {"V0": f"{V0:.6e} (straight segment, quadrature error {V0_err:.1e})",
-                  "eps": f"lambda_min(Kc) = {eps:g}",
-                  "lambda_M": f"inf lambda_min(M) = {lam[-1]:.3e} at t = {fine.t[j]:.2f} s",
-                  "tolerances": f"rtol {loop.rtol:g}, atol {loop.atol:g}; "
-                                f"bound from a rerun at {TIGHTEN:g}x tighter"}
-        for claim in claims:
-            if claim.id in _OWN_RULES:
-                out.append(_OWN_RULES[claim.id](loop, coarse, fine, eps, lam, detail))
-            else:
-                out.append(inequality_verdict(
-                    claim.id, sc, c_curves[claim.id], f_curves[claim.id],
-                    claim.coefficient(eps, lam[-1]) * V0_err, fine, detail))
+        coarse = simulate_continuous(loop.tightened(1 / TIGHTEN), full=False)
+        verdicts = _setting_verdicts(loop, claims, coarse, fine, storage[e0], eps, "looser")
+        if coarse.status == -1 or any(_undecided(v) for v in verdicts):
+            tighter = simulate_continuous(loop.tightened(TIGHTEN), full=False)
+            verdicts = _setting_verdicts(loop, claims, fine, tighter, storage[e0], eps,
+                                         "tighter")
+        out.extend(verdicts)
+    return out
+
+
+def _undecided(v):
+    """A verdict whose margin lies inside its error bound (a finer run may decide it)."""
+    return (v.status == "inconclusive" and v.margin is not None and math.isfinite(v.margin)
+            and abs(v.margin) <= v.error_bound)
+
+
+def _setting_verdicts(loop, claims, coarse, fine, storage, eps, rerun):
+    """The verdicts of one setting's ``claims`` from the margins of the run ``fine`` (the
+    verdict) and ``coarse`` (the bound)."""
+    V0, V0_err = storage
+    wanted = [c.id for c in claims]
+    c_curves, _ = margins(coarse, V0, eps, wanted)
+    sides, lam = inequality_sides(fine, V0, eps, wanted)
+    f_curves = {k: rhs - lhs for k, (lhs, rhs) in sides.items()}
+    j = int(np.argmin(lam))
+    f, c = fine.extra, coarse.extra
+    detail = {"V0": f"{V0:.6e} (straight segment, quadrature error {V0_err:.1e})",
+              "eps": f"lambda_min(Kc) = {eps:g}",
+              "lambda_M": f"inf lambda_min(M) = {lam[-1]:.3e} at t = {fine.t[j]:.2f} s",
+              "tolerances": (
+                  f"verdict at rtol {f['rtol']:g}, atol {f['atol']:g}; bound from a rerun at "
+                  f"{TIGHTEN:g}x looser tolerances (rtol {c['rtol']:g})" if rerun == "looser" else
+                  f"undecided at rtol {c['rtol']:g}: verdict from a rerun at {TIGHTEN:g}x tighter "
+                  f"tolerances (rtol {f['rtol']:g}, atol {f['atol']:g}), bound from the change "
+                  "between the two")}
+    out = []
+    for claim in claims:
+        if claim.id in _OWN_RULES:
+            out.append(_OWN_RULES[claim.id](loop, coarse, fine, eps, lam, detail))
+        else:
+            lhs, rhs = sides[claim.id]
+            out.append(inequality_verdict(
+                claim.id, fine.scenario, c_curves[claim.id], f_curves[claim.id],
+                claim.coefficient(eps, lam[-1]) * V0_err, fine, detail,
+                scale=np.maximum(np.abs(lhs), np.abs(rhs))))
     return out
 
 

@@ -18,23 +18,59 @@ from .derivations import controllers, kinematic, paper, vision
 from .derivations import symbols as S
 from .derivations.dynamics import compensation_law
 
-__all__ = ["numpy_rhs", "solve_reference"]
+__all__ = ["numpy_rhs", "solve_reference", "kinematic_expression", "kinematic_rhs",
+           "kinematic_parameters"]
 
 _px, _py, _th, _v, _w, _t = sp.symbols("px py th v_state w_state t_ref", real=True)
 _target = sp.symbols("tx0 ty0 tvx tvy", real=True)
 
 
-@functools.cache
-def _rhs_expression(variant):
-    # Straight-line target (the amplitude term is left out of this baseline).
+def _on_features():
+    """Features and v_T of a straight-line target (the amplitude term is left out of this
+    baseline) as functions of the pose and t."""
     tx = _target[0] + _target[2] * _t
     ty = _target[1] + _target[3] * _t
     cx, cz = vision.world_to_camera(tx - _px, ty - _py, _th)
     xi = vision.features_in_camera().subs({vision.xc: cx, vision.zc: cz})
     vx, vz = vision.world_to_camera(_target[2], _target[3], _th)           # (10)
+    return {S.x_m: xi[0], S.d_m: xi[1], S.e1: xi[0] - S.xd1, S.e2: xi[1] - S.xd2,
+            S.vTx: vx, S.vTz: vz}
+
+
+@functools.cache
+def kinematic_expression(variant=Variant.PROOF):
+    """The kinematic loop (ideal robot, exact v_T): pose rates (1) with mu = mu_ref (23), and
+    the integrands of (22) and (26), v_xi^T (mu + J^-1 J_T v_T) and ||v_xi||^2, as one sympy
+    vector in (t, [x, y, theta, supply, v_sq], params) with the params of
+    :func:`kinematic_parameters`."""
+    on_features = _on_features()
     v_xi = controllers.passivity_output(variant)
-    on_features = {S.x_m: xi[0], S.d_m: xi[1], S.e1: xi[0] - S.xd1, S.e2: xi[1] - S.xd2,
-                   S.vTx: vx, S.vTz: vz}
+    mu_ref = kinematic.kinematic_law(v_xi, paper.Kc_23)                   # (23)
+    v_T = sp.Matrix([S.vTx, S.vTz])
+    supply = (v_xi.T * (mu_ref + vision.feedforward_matrix() * v_T))[0, 0]
+    v_sq = (v_xi.T * v_xi)[0, 0]
+    pose_dot = vision.unicycle(_th, mu_ref[0], mu_ref[1])                 # (1)
+    return sp.Matrix([*pose_dot, supply, v_sq]).subs(on_features)
+
+
+def kinematic_rhs(variant=Variant.PROOF, modules="numpy"):
+    """:func:`kinematic_expression` as a function f(t, y, params) of ``modules`` (e.g.
+    "numpy", or "jax" for the benchmark against diffrax)."""
+    params = (S.f, S.D, S.xd1, S.xd2, *S.kinematic_gains(), S.kc1, S.kc2, *_target)
+    return sp.lambdify((_t, (_px, _py, _th, sp.Symbol("q1"), sp.Symbol("q2")), params),
+                       list(kinematic_expression(variant)), modules=modules, cse=True)
+
+
+def kinematic_parameters(s):
+    """The numbers of :func:`kinematic_rhs`'s params for scenario ``s``."""
+    n = parameters(s)
+    return (*n["camera"], *n["xi_d"], *n["gains"], *n["Kc"], *n["target"][:4])
+
+
+@functools.cache
+def _rhs_expression(variant):
+    on_features = _on_features()
+    v_xi = controllers.passivity_output(variant)
     mu_ref = kinematic.kinematic_law(v_xi, paper.Kc_23).subs(on_features)  # (23)
     pose_dot = vision.unicycle(_th, _v, _w)                               # (1)
     mu_ref_dot = mu_ref.jacobian([_px, _py, _th, _t]) * sp.Matrix([*pose_dot, 1])

@@ -147,7 +147,7 @@ def simulate_continuous(loop, full=True):
     else:
         t, X, Q, status = _cvodes(loop)
         sig = signals(loop, t, X, full)
-    extra["integrator"] = method
+    extra.update(integrator=method, rtol=loop.rtol, atol=loop.atol)
     first, code = _stop(s, sig)
     if first is not None:
         status, message = code, None

@@ -12,7 +12,7 @@ from pvs_verify.closed_loop import INTEGRAL_NAMES
 from pvs_verify.experiments import experiment
 from pvs_verify.closed_loop import parameters
 from pvs_verify.functions import functions
-from pvs_verify.passivity import (NUMERIC_IDS, check_scenario, inequality_verdict, margins,
+from pvs_verify.passivity import (NUMERIC_IDS, ROUNDING, check_scenario, inequality_verdict, margins,
                                   storage_at_start)
 
 
@@ -83,7 +83,7 @@ def test_each_inequality_fails_on_a_violating_trajectory_and_passes_on_a_good_on
         curves, _ = margins(r, V0, EPS)
         v = inequality_verdict(claim_id, r.scenario, curves[claim_id], curves[claim_id], 0.0, r, {})
         assert v.status == want, (claim_id, want, v.margin)
-        assert v.kind == "numeric" and v.error_bound == pytest.approx(1e-13 * abs(v.margin))
+        assert v.kind == "numeric" and v.error_bound == pytest.approx(ROUNDING * abs(v.margin))
 
 
 def test_margin_inside_the_error_bound_is_inconclusive():
@@ -168,7 +168,9 @@ def test_proof_variant_violates_22_where_the_storage_is_path_dependent():
     s = random_scenario(Scenario(), 1, 37)
     v = check_scenario(s, ["ineq.22"])[0]
     assert s.controller.variant == "proof"
-    assert v.status == "fail" and v.margin < -1e6 * v.error_bound
+    # The bound is the change to a 100x looser rerun (an overestimate of the verdict's error):
+    # the violation is still 1e5 times larger.
+    assert v.status == "fail" and v.margin < -1e4 * v.error_bound
     assert "kinematic.storage" in v.detail["assumption"]
 
 
@@ -200,3 +202,18 @@ def test_hinf_norm_is_python_controls_and_the_peak_gain(n):
     peak = max(np.linalg.svd(np.linalg.solve(1j * w * np.eye(2) - A, B), compute_uv=False)[0]
                for w in np.concatenate([[0.0], np.logspace(-4, 4, 4001)]))
     assert peak <= value * (1 + 1e-6) and peak >= value * (1 - 1e-3)
+
+
+def test_an_undecided_margin_is_refined_at_tighter_tolerances_and_never_passes():
+    """The target starts at the goal and stays there: every integral is 0, so the (22) and (26)
+    margins are 0, inside any bound. The setting is run again 100x tighter, and the verdicts
+    stay inconclusive; a decided scenario keeps the looser pair."""
+    at_goal = experiment(1).with_(target={"position": (850 * 0.2 / 270, 0.0)}, duration=5.0)
+    for v in check_scenario(at_goal, ["ineq.22", "ineq.26"]):
+        assert v.status == "inconclusive" and abs(v.margin) <= v.error_bound
+        assert v.detail["tolerances"].startswith("undecided at rtol 1e-09: verdict from a rerun "
+                                                 "at 100x tighter tolerances (rtol 1e-11")
+    (decided,) = check_scenario(experiment(2).with_(duration=5.0), ["ineq.26"])
+    assert decided.status == "pass" and "100x looser tolerances (rtol 1e-07)" in \
+        decided.detail["tolerances"]
+
