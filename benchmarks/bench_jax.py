@@ -1,6 +1,7 @@
 """Benchmark: ours against the peer a Python user would pick for fast ensembles, JAX with
 diffrax (``vmap`` over scenarios), on the same work: the kinematic (22)/(26) check, two runs per
-scenario (rtol 1e-9/atol 1e-11 and 100x tighter), 40 s simulated, output every 0.05 s.
+scenario (rtol 1e-9/atol 1e-11 for the verdict and 100x looser for its error bound, as our
+checker does on a decided verdict), 40 s simulated, output every 0.05 s.
 
 Ours: ``check_scenario(s, ["ineq.22", "ineq.26"])`` per scenario (the compiled BDF with the
 integrals, V(0), margins, error bounds and verdicts included), on one core, and ``run_sweep`` on
@@ -13,7 +14,7 @@ random scenarios of the sweep otherwise. Needs the ``bench`` extra; without it, 
 exits 0.
 
     pip install -e '.[bench]'
-    .venv/bin/python benchmarks/bench_jax.py [--n 200] [--repeat 3]
+    .venv/bin/python benchmarks/bench_jax.py [--n 1000] [--repeat 3]
 """
 
 import argparse
@@ -78,7 +79,7 @@ def timed(fn, repeat):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     try:
@@ -93,7 +94,7 @@ def main():
     base = ss[0]
     t_all = timed(lambda: run_sweep(args.n, 0, base.with_(target={"amplitude": 0.0}), IDS,
                                     progress=None), args.repeat)
-    tolerances = [(1e-9, 1e-11), (1e-11, 1e-13)]
+    tolerances = [(1e-9, 1e-11), (1e-7, 1e-9)]          # the checker's pair
     cores = os.cpu_count()
     print(f"kinematic (22)/(26) check, 2 runs per scenario, 40 s simulated, n = {args.n}, "
           f"median of {args.repeat}")
