@@ -24,7 +24,7 @@ from .choices import CameraModel, Structure
 from .functions import functions
 from .numbers import COMPENSATION_NAMES, GAIN_NAMES, PIONEER_PARAMETERS
 
-__all__ = ["ClosedLoop", "build", "system", "structure", "parameters", "parameter_vector",
+__all__ = ["ClosedLoop", "build", "system", "plant", "structure", "parameters", "parameter_vector",
            "initial_state", "PARAMETER_LAYOUT", "OUTPUT_NAMES", "GEOMETRY_NAMES",
            "INTEGRAL_NAMES"]
 
@@ -150,6 +150,19 @@ def system(key=Structure()):
         outputs=ca.Function("signals", [t, x, p], signals, ["t", "x", "p"], list(OUTPUT_NAMES)),
         geometry=ca.Function("geometry", [t, x, p], [xi, xi - q["xi_d"], cam_xz, lam],
                              ["t", "x", "p"], list(GEOMETRY_NAMES)))
+
+
+@functools.cache
+def plant(dynamics):
+    """The robot alone with its command held, for the sampled-data loop: state pose (1) (and
+    (v, omega) with the dynamic model (29)), p = [mu_r (2), theta (6)]. Returns (x, p, ode)."""
+    fn = functions()
+    x, p = ca.SX.sym("x", 3 + dynamics.n_states), ca.SX.sym("p", 8)
+    mu_cmd, theta = p[0:2], p[2:8]
+    mu = x[3:5] if dynamics.n_states else mu_cmd
+    pose_dot = fn.unicycle(x[0:3], mu)                                  # (1)
+    ode = ca.vertcat(pose_dot, fn.dynamics(mu, mu_cmd, theta)) if dynamics.n_states else pose_dot
+    return SimpleNamespace(x=x, p=p, ode=ode)
 
 
 def initial_state(s):

@@ -15,6 +15,7 @@ import numpy as np
 from . import native
 from . import target as target_motion
 from .choices import CameraModel, Dynamics, Estimator, Integrator, Mode
+from . import closed_loop
 from .closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, ClosedLoop, build,
                           initial_state, parameters, system)
 from .functions import functions, mapped
@@ -207,23 +208,11 @@ def _chunked(loop):
 
 @functools.lru_cache(maxsize=8)
 def _plant_step(dynamics, period, rtol, atol):
-    """Plant over one camera period with the command held: state pose (+ mu), p = [mu_r, theta]."""
-    fn = functions()
-    n = 3 + dynamics.n_states
-    x, p = ca.SX.sym("x", n), ca.SX.sym("p", 8)
-    mu_cmd, theta = p[0:2], p[2:8]
-    mu = x[3:5] if dynamics.n_states else mu_cmd
-    pose_dot = fn.unicycle(x[0:3], mu)                                  # (1)
-    ode = ca.vertcat(pose_dot, fn.dynamics(mu, mu_cmd, theta)) if dynamics.n_states else pose_dot
+    """cvodes over one camera period of :func:`closed_loop.plant` with the command held."""
+    plant = closed_loop.plant(dynamics)
     opts = {"abstol": atol, "reltol": rtol}
-    return ca.integrator("plant", "cvodes", {"x": x, "p": p, "ode": ode}, 0.0, period, opts)
-
-
-@functools.cache
-def _target_function():
-    t, p = ca.SX.sym("t"), ca.SX.sym("p", target_motion.N_PARAMETERS)
-    pos = target_motion.position(t, p)
-    return ca.Function("target", [t, p], [pos, ca.jtimes(pos, t, ca.SX(1.0))])
+    return ca.integrator("plant", "cvodes", {"x": plant.x, "p": plant.p, "ode": plant.ode}, 0.0,
+                         period, opts)
 
 
 def alpha_beta_step(x, v, z, period, alpha, beta):
@@ -250,7 +239,7 @@ def simulate_sampled(s, controller=None):
     tp = numbers["target"]
     plant = _plant_step(s.robot.dynamics, Tc, s.simulation.rtol, s.simulation.atol)
     step = controller or fn.step[c.variant]
-    target_fn = _target_function()
+    target_fn = target_motion.function()
     measure = fn.silhouette if cam.model is CameraModel.SILHOUETTE else fn.features
     dynamic = s.robot.dynamics is Dynamics.PIONEER3DX
     rng = np.random.default_rng(cam.seed)

@@ -2,12 +2,13 @@
 sinusoid (a curved path with varying speed and heading), as casadi expressions of time.
 Its velocity is taken by automatic differentiation where it is used."""
 
+import functools
 import math
 
 import casadi as ca
 import numpy as np
 
-__all__ = ["position", "parameters", "N_PARAMETERS"]
+__all__ = ["position", "parameters", "function", "N_PARAMETERS"]
 
 #: [x0, y0, vx, vy, amplitude, period]
 N_PARAMETERS = 6
@@ -30,4 +31,14 @@ def position(t, p):
     nx, ny = _normal(p[2], p[3])
     s = p[4] * ca.sin(2 * math.pi * t / p[5])
     return ca.vertcat(p[0] + p[2] * t + s * nx, p[1] + p[3] * t + s * ny)
+
+
+@functools.cache
+def function():
+    """casadi Function (t, p) -> (position, velocity) of the target, the velocity by automatic
+    differentiation."""
+    t, p = ca.SX.sym("t"), ca.SX.sym("p", N_PARAMETERS)
+    pos = position(t, p)
+    return ca.Function("target", [t, p], [pos, ca.jtimes(pos, t, ca.SX(1.0))], ["t", "p"],
+                       ["position", "velocity"])
 
