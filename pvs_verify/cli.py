@@ -227,6 +227,37 @@ def _load(path, base=None):
         raise UsageError(f"{path}: {exc}") from None
 
 
+def _writable(flag, path):
+    """An output folder that cannot be written is a usage error, found before computing."""
+    from .destinations import DestinationError, ensure_writable_folder
+
+    if path is not None:
+        try:
+            ensure_writable_folder(path)
+        except DestinationError as exc:
+            raise UsageError(f"{flag}: {exc}") from None
+
+
+def _reachable(address, timeout=3.0):
+    """A Dask scheduler address that does not answer is a usage error, found in seconds."""
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        host = port = None
+    if not host or not port:
+        raise UsageError(f"--dask: {address!r} is not a scheduler address (tcp://HOST:PORT)")
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise UsageError(f"--dask: no scheduler answers at {address} within {timeout:g} s "
+                         f"({exc.strerror or exc})") from None
+
+
 def _known(ids, known, flag, what, hint):
     unknown = [i for i in ids or [] if i not in known]
     if unknown:
@@ -272,6 +303,7 @@ def _simulate(args, out):
     from .simulation import exit_code_of_run, simulate, summary
 
     s = _scenario(args)
+    _writable("--plot", args.plot)
     start = time.perf_counter()
     result = simulate(s)
     info = summary(result)
@@ -318,6 +350,9 @@ def _sweep(args, out):
            hint)
     base = (_load(args.scenario) if args.scenario else Scenario()).with_(
         controller={"variant": args.variant})
+    _writable("--out", args.out)
+    if args.dask:
+        _reachable(args.dask)
     if args.duration:
         base = base.with_(duration=args.duration)
     if args.search:
@@ -347,6 +382,7 @@ def _report(args, out):
     if args.sweep and not os.path.isfile(os.path.join(args.sweep, "sweep.json")):
         raise UsageError(f"--sweep: no sweep.json in {args.sweep} (write one with "
                          "pvs-verify sweep --out DIR)")
+    _writable("--out", args.out)
     progress = Progress()
     verdicts, scenarios, done, n = default_verdicts(progress,
                                                   extra_steps=len(check_scenarios()))
@@ -375,6 +411,7 @@ def _codegen(args, out):
     from .codegen import generate
 
     scenario = _load(args.scenario) if args.scenario else None
+    _writable("--out", args.out)
     origin = f"scenario file {args.scenario}" if args.scenario else "the paper's defaults"
     paths = generate(args.out, scenario, origin)
     out.write("\n".join(paths[k] for k in ("c", "h", "params")) + "\n")

@@ -25,7 +25,7 @@ from .numbers import (PAPER_CAMERA, PAPER_COMPENSATION, PAPER_GAINS, PAPER_KC, P
 
 __all__ = ["Scenario", "Camera", "Robot", "Target", "Controller", "Estimator", "Simulation",
            "ScenarioError", "load", "from_dict", "to_toml", "validate_initial_geometry",
-           "SECTIONS", "CHOICES"]
+           "SECTIONS", "CHOICES", "MAX_GRID_POINTS"]
 
 class ScenarioError(ValueError):
     """A bad scenario value: ``key`` is the dotted key, the message says why."""
@@ -144,6 +144,9 @@ CHOICES = {"camera.model": tuple(CameraModel), "robot.dynamics": tuple(Dynamics)
            "robot.parameters": tuple(PIONEER_PARAMETERS), "controller.variant": tuple(Variant),
            "estimator.kind": tuple(choices.Estimator), "simulation.mode": tuple(Mode),
            "simulation.integrator": tuple(Integrator)}
+#: Most points of a run's grid (output points, or camera frames in the sampled mode): each
+#: costs some hundred bytes of trajectories and signals, so 10^6 stay within half a GiB.
+MAX_GRID_POINTS = 1_000_000
 #: Values that earlier versions wrote, read as their replacement with a one-line note.
 ALIASES = {"simulation.integrator": {"lsoda": "bdf"}}
 VECTORS = {"robot.pose": 3, "robot.velocity": 2, "target.position": 2, "target.velocity": 2,
@@ -265,6 +268,14 @@ def _check_consistency(s):
                             f"filter, got {e.beta}")
     if s.simulation.output_step > s.duration:
         raise ScenarioError("simulation.output_step", "must not exceed duration")
+    step, keys = ((s.simulation.output_step, "duration / simulation.output_step")
+                  if s.simulation.mode is Mode.CONTINUOUS else
+                  (s.camera.period, "duration / camera.period"))
+    points = s.duration / step
+    if points > MAX_GRID_POINTS:
+        raise ScenarioError(keys, f"{points:.3g} grid points; at most {MAX_GRID_POINTS:,} "
+                                  f"(about {MAX_GRID_POINTS * 512 / 2 ** 30:.1f} GiB of "
+                                  "trajectories): shorten the run or coarsen the step")
     if s.controller.xi_d[1] <= 0:
         raise ScenarioError("controller.xi_d", "desired width xi_d[1] must be > 0 px")
     if abs(s.controller.xi_d[0]) >= s.camera.image_width / 2:

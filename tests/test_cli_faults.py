@@ -119,3 +119,67 @@ def test_cache_follows_xdg_cache_home(tmp_path, monkeypatch):
     monkeypatch.delenv("PVS_VERIFY_CACHE", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     assert cache.root() == tmp_path / "pvs-verify"
+
+
+@pytest.mark.parametrize("argv", [
+    ["codegen", "--out", "{file}"], ["codegen", "--out", "{file}/sub"],
+    ["simulate", "--plot", "{file}"], ["sweep", "--n", "1", "--out", "{file}/x"],
+    ["sweep", "--search", "ineq.22", "--out", "{file}"], ["report", "--out", "{file}"],
+    ["codegen", "--out", "/proc/pvs-verify-test"]])
+def test_an_unwritable_output_folder_is_one_line_and_exit_2_before_computing(
+        argv, tmp_path, monkeypatch, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("not a folder")
+    argv = [a.replace("{file}", str(afile)) for a in argv]
+
+    def no_computing(*args, **kwargs):
+        raise AssertionError("computed before checking the output folder")
+    for module, name in (("pvs_verify.runs", "default_verdicts"), ("pvs_verify.sweep", "run_sweep"),
+                         ("pvs_verify.sweep", "search"), ("pvs_verify.simulation", "simulate"),
+                         ("pvs_verify.codegen", "generate")):
+        monkeypatch.setattr(f"{module}.{name}", no_computing)
+    code, out = run(argv)
+    err = capsys.readouterr().err
+    assert code == 2 and out == ""
+    assert err.startswith("pvs-verify: error: --") and err.count("\n") == 1
+
+
+def test_a_writable_output_folder_is_created(tmp_path):
+    from pvs_verify.destinations import ensure_writable_folder
+
+    ensure_writable_folder(tmp_path / "a" / "b")
+    assert (tmp_path / "a" / "b").is_dir() and not list((tmp_path / "a" / "b").iterdir())
+
+
+def test_an_unreachable_dask_scheduler_is_exit_2_within_seconds(capsys):
+    import socket
+    import time
+
+    with socket.socket() as s:                   # a port that nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    start = time.perf_counter()
+    code, _ = run(["sweep", "--n", "2", "--dask", f"tcp://127.0.0.1:{port}"])
+    assert code == 2 and time.perf_counter() - start < 10
+    assert "--dask: no scheduler answers" in capsys.readouterr().err
+    assert run(["sweep", "--n", "2", "--dask", "not an address"])[0] == 2
+
+
+@pytest.mark.parametrize("doc, keys", [
+    ("duration = 1e9\n", "duration / simulation.output_step"),
+    ("[simulation]\noutput_step = 1e-9\n", "duration / simulation.output_step"),
+    ("duration = 1e6\n[simulation]\nmode = \"sampled\"\noutput_step = 10.0\n",
+     "duration / camera.period")])
+def test_a_grid_too_large_for_memory_is_exit_2_naming_the_keys(doc, keys, tmp_path, capsys):
+    path = tmp_path / "big.toml"
+    path.write_text(doc)
+    assert run(["simulate", "--scenario", str(path)])[0] == 2
+    err = capsys.readouterr().err
+    assert keys in err and "at most 1,000,000" in err and err.count("\n") == 1
+
+
+def test_the_grid_limit_admits_a_grid_at_the_limit():
+    from pvs_verify.scenario import MAX_GRID_POINTS, from_dict
+
+    s = from_dict({"duration": MAX_GRID_POINTS * 0.05})
+    assert s.duration / s.simulation.output_step <= MAX_GRID_POINTS
