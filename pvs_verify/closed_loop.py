@@ -226,7 +226,19 @@ class ClosedLoop:
 
 
 def build(s):
-    """The :class:`ClosedLoop` of scenario ``s`` (continuous mode)."""
+    """The :class:`ClosedLoop` of a scenario in the continuous mode, built once.
+
+    Parameters
+    ----------
+    s : Scenario
+
+    Returns
+    -------
+    ClosedLoop
+        The system of its structure (unicycle (1), camera (4), kinematic law (23), dynamics
+        (29) with compensation (30), target-velocity source), initial state, parameters and
+        output grid, at the scenario's tolerances.
+    """
     key = structure(s)
     dt = s.simulation.output_step
     n_total = int(round(s.duration / dt))

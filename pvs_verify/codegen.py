@@ -105,8 +105,22 @@ def parameters_header(scenario, origin):
 
 
 def generate(out_dir, scenario=None, origin="the paper's defaults"):
-    """Write ``pvs_controller.c``, ``pvs_controller.h`` and ``pvs_params.h`` (the scenario's
-    numbers) into ``out_dir``; returns their paths."""
+    """Write the controller as C99: ``pvs_controller.c``, ``pvs_controller.h`` and
+    ``pvs_params.h`` (the scenario's numbers).
+
+    Parameters
+    ----------
+    out_dir : str
+    scenario : Scenario, optional
+        Whose numbers go into ``pvs_params.h`` (default: the paper's).
+    origin : str
+        Where the numbers come from, for the header's comment.
+
+    Returns
+    -------
+    dict
+        Paths by kind: "c", "h", "params".
+    """
     from .scenario import Scenario
 
     scenario = scenario or Scenario()

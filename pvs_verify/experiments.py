@@ -32,7 +32,22 @@ EXPERIMENTS = {
 
 
 def experiment(number):
-    """The preset Scenario of experiment 1, 2 or 3."""
+    """The preset Scenario of one of the paper's experiments (Section 5).
+
+    Parameters
+    ----------
+    number : int
+        1, 2 or 3.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ValueError
+        For any other number.
+    """
     try:
         return EXPERIMENTS[int(number)]
     except (KeyError, ValueError):

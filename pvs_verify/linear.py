@@ -48,7 +48,16 @@ def hinf_norm(A, B, rtol=1e-10):
     raises the lower bound to the peak of sigma_max(G) at the midpoints of the imaginary
     eigenvalues' intervals; it stops when (1 + 2 rtol) times the bound has none.
 
-    Returns ``inf`` when A has an eigenvalue on (within 1e-8 of) the imaginary axis.
+    Parameters
+    ----------
+    A, B : array (n, n)
+    rtol : float
+        Relative accuracy of the result.
+
+    Returns
+    -------
+    float
+        The norm; ``inf`` when A has an eigenvalue on (within 1e-8 of) the imaginary axis.
     """
     A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
     n = A.shape[0]
@@ -76,8 +85,20 @@ def hinf_norm(A, B, rtol=1e-10):
 
 
 def closed_loop_hinf_norm(s, compiled=True):
-    """H-infinity norm of the linearised kinematic loop from w to xi_tilde (:func:`hinf_norm` of
-    :func:`feature_loop`; infinite with poles on or near the imaginary axis)."""
+    """H-infinity norm of the kinematic loop linearised at the goal, from w to xi~ (Section 4.6).
+
+    Parameters
+    ----------
+    s : Scenario or ClosedLoop
+    compiled : bool
+        See :func:`feature_loop`.
+
+    Returns
+    -------
+    float
+        :func:`hinf_norm` of :func:`feature_loop`; infinite with poles on or near the
+        imaginary axis.
+    """
     return hinf_norm(*feature_loop(s, compiled))
 
 

@@ -127,6 +127,20 @@ def to_junit(verdicts):
 
 
 def render(verdicts, fmt, verbose=False):
+    """Verdicts rendered for a person or a program.
+
+    Parameters
+    ----------
+    verdicts : list of Verdict
+    fmt : str
+        "text" (a table and a summary), "json" (the contract's document) or "junit" (XML).
+    verbose : bool
+        Text only: every detail of every non-passing verdict.
+
+    Returns
+    -------
+    str
+    """
     if fmt == "text":
         return to_text(verdicts, verbose)
     if fmt == "json":

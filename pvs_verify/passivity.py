@@ -139,7 +139,21 @@ def margins(result, V0, eps, ids=None):
 
 
 def trajectory_sides(s, setting):
-    """Simulate ``s`` in ``setting`` (a key of SETTINGS); returns (result, V(0), sides, lambda)."""
+    """Both sides of every inequality of one setting along a simulated run.
+
+    Parameters
+    ----------
+    s : Scenario
+    setting : str
+        A key of :data:`SETTINGS`: "kinematic" ((22), (26)), "dynamic" ((43)) or
+        "estimated" ((53), (54)).
+
+    Returns
+    -------
+    (Result, float, dict, ndarray)
+        The run, V(0) (19), {claim id: (lhs, rhs)} over the grid, and the running infimum of
+        lambda_min(M).
+    """
     loop = build(s.with_(**SETTINGS[setting].overrides))
     result = simulate(loop.scenario)
     V0, _ = storage_at_start(loop, result.signals["xi_tilde"][0])
@@ -235,11 +249,11 @@ def check_scenario(s, ids=None):
         if e0 not in storage:
             storage[e0] = storage_at_start(loop, e0)
         coarse = simulate_continuous(loop.tightened(1 / TIGHTEN), full=False)
-        verdicts = _setting_verdicts(loop, claims, coarse, fine, storage[e0], eps, "looser")
+        verdicts = _setting_verdicts(loop, claims, coarse, fine, storage[e0], eps)
         if coarse.status == -1 or any(_undecided(v) for v in verdicts):
             tighter = simulate_continuous(loop.tightened(TIGHTEN), full=False)
             verdicts = _setting_verdicts(loop, claims, fine, tighter, storage[e0], eps,
-                                         "tighter")
+                                         refined=True)
         out.extend(verdicts)
     return out
 
@@ -250,9 +264,9 @@ def _undecided(v):
             and abs(v.margin) <= v.error_bound)
 
 
-def _setting_verdicts(loop, claims, coarse, fine, storage, eps, rerun):
+def _setting_verdicts(loop, claims, coarse, fine, storage, eps, refined=False):
     """The verdicts of one setting's ``claims`` from the margins of the run ``fine`` (the
-    verdict) and ``coarse`` (the bound)."""
+    verdict) and ``coarse`` (the bound); ``refined``: the pair is the tighter one."""
     V0, V0_err = storage
     wanted = [c.id for c in claims]
     c_curves, _ = margins(coarse, V0, eps, wanted)
@@ -265,7 +279,7 @@ def _setting_verdicts(loop, claims, coarse, fine, storage, eps, rerun):
               "lambda_M": f"inf lambda_min(M) = {lam[-1]:.3e} at t = {fine.t[j]:.2f} s",
               "tolerances": (
                   f"verdict at rtol {f['rtol']:g}, atol {f['atol']:g}; bound from a rerun at "
-                  f"{TIGHTEN:g}x looser tolerances (rtol {c['rtol']:g})" if rerun == "looser" else
+                  f"{TIGHTEN:g}x looser tolerances (rtol {c['rtol']:g})" if not refined else
                   f"undecided at rtol {c['rtol']:g}: verdict from a rerun at {TIGHTEN:g}x tighter "
                   f"tolerances (rtol {f['rtol']:g}, atol {f['atol']:g}), bound from the change "
                   "between the two")}
@@ -331,7 +345,20 @@ _OWN_RULES = {"conv.error": _convergence, "l2.gain": _l2_gain}
 
 
 def run_checks(scenarios, ids=None, progress=None):
-    """Numeric verdicts for every scenario in turn; ``progress(i, n, label)`` before each."""
+    """Numeric verdicts for every scenario in turn (:func:`check_scenario`).
+
+    Parameters
+    ----------
+    scenarios : list of Scenario
+    ids : iterable of str, optional
+        Numeric claim ids; default all.
+    progress : callable, optional
+        ``progress(i, n, label)`` before each scenario.
+
+    Returns
+    -------
+    list of Verdict
+    """
     out = []
     for i, sc in enumerate(scenarios):
         if progress:

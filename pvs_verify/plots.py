@@ -25,7 +25,20 @@ def _save(fig, path):
 
 
 def plot_run(result, out_dir, prefix=None):
-    """Write the four figures of ``result`` into ``out_dir``; returns their paths."""
+    """Write the four figures of a run (features, posture, velocities, path) as PNG.
+
+    Parameters
+    ----------
+    result : Result
+    out_dir : str
+    prefix : str, optional
+        File name prefix (default ``<scenario>_<variant>``).
+
+    Returns
+    -------
+    dict
+        Paths by figure name.
+    """
     os.makedirs(out_dir, exist_ok=True)
     s = result.scenario
     prefix = prefix or f"{s.name}_{s.controller.variant}"
@@ -88,7 +101,22 @@ def plot_run(result, out_dir, prefix=None):
 
 def inequality_figure(t, lhs, rhs, title, labels=("left side", "right side")):
     """Both sides of an inequality lhs <= rhs over T, as a pyplot figure (shown inline in a
-    notebook)."""
+    notebook).
+
+    Parameters
+    ----------
+    t : array
+        The times T [s] of the grid.
+    lhs, rhs : array
+        The two sides at every T (``trajectory_sides``).
+    title : str
+    labels : (str, str)
+        Legend entries of the two sides.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 3.5))

@@ -143,7 +143,22 @@ dynamics compensation</i>: every claim checked, {len(verdicts)} verdicts: {summa
 
 
 def write_report(out_dir, verdicts, results, sweep_dir=None):
-    """Write ``out_dir/report.html`` (atomically) with the figures of ``results``."""
+    """Write ``out_dir/report.html`` (atomically), self-contained, with the figures.
+
+    Parameters
+    ----------
+    out_dir : str
+    verdicts : list of Verdict
+    results : list of Result
+        The runs whose figures go in.
+    sweep_dir : str, optional
+        A sweep's ``--out`` folder (its ``sweep.json``) for the worst cases.
+
+    Returns
+    -------
+    str
+        The report's path.
+    """
     from .plots import plot_run
 
     os.makedirs(out_dir, exist_ok=True)

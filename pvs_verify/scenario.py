@@ -225,7 +225,25 @@ def _check_value(key, value, default):
 
 
 def from_dict(doc, base=None):
-    """A validated :class:`Scenario` from a parsed TOML document (a dict)."""
+    """A validated :class:`Scenario` from a parsed TOML document.
+
+    Parameters
+    ----------
+    doc : dict
+        Sections and keys as in a scenario file.
+    base : Scenario, optional
+        The scenario whose values ``doc`` overrides (default: the paper's defaults).
+
+    Returns
+    -------
+    Scenario
+        Choices typed (:mod:`pvs_verify.choices`), the geometry at t = 0 checked.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the first bad key.
+    """
     base = base or Scenario()
     if not isinstance(doc, dict):
         raise ScenarioError("<file>", "must be a TOML table")
@@ -303,7 +321,25 @@ def validate_initial_geometry(s):
 
 
 def load(path, base=None):
-    """Read and validate a scenario TOML file."""
+    """Read and validate a scenario TOML file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file (format: README, "Scenario files").
+    base : Scenario, optional
+        The scenario whose values the file's keys override (default: the paper's defaults,
+        experiment 1).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        Naming the key and the reason, for a missing, unreadable or invalid file.
+    """
     try:
         with open(path, "rb") as fh:
             doc = tomllib.load(fh)
@@ -317,7 +353,16 @@ def load(path, base=None):
 
 
 def to_toml(s):
-    """The scenario as a TOML document that :func:`load` reads back to an equal Scenario."""
+    """The scenario as a TOML document that :func:`load` reads back to an equal Scenario.
+
+    Parameters
+    ----------
+    s : Scenario
+
+    Returns
+    -------
+    str
+    """
     doc = {"name": s.name, "duration": s.duration}
     doc.update({section: asdict(getattr(s, section)) for section in SECTIONS})
     return tomli_w.dumps(doc)

@@ -301,7 +301,20 @@ def simulate_sampled(s, controller=None):
 
 
 def simulate(s, controller=None):
-    """Run a scenario in its simulation mode (``controller``: see :func:`simulate_sampled`)."""
+    """Run a scenario in its simulation mode.
+
+    Parameters
+    ----------
+    s : Scenario
+    controller : casadi.Function, optional
+        Replaces the controller step in the sampled mode (:func:`simulate_sampled`).
+
+    Returns
+    -------
+    Result
+        Trajectories, signals, status and message (0: reached the end; 1-3: the geometry
+        ended the run; -1: the integration failed).
+    """
     if s.simulation.mode is Mode.SAMPLED:
         return simulate_sampled(s, controller)
     if controller is not None:
@@ -316,7 +329,20 @@ def exit_code_of_run(result):
 
 
 def convergence_time(result, tolerance=(5.0, 5.0)):
-    """First time after which |xi~_i| <= tolerance_i [px] until the end (NaN if never)."""
+    """The time after which the feature error stays small, (28).
+
+    Parameters
+    ----------
+    result : Result
+    tolerance : (float, float)
+        Bounds on |xi~_1|, |xi~_2| [px].
+
+    Returns
+    -------
+    float
+        First time [s] after which |xi~_i| <= tolerance_i to the end of the run; NaN if the
+        error is above it at the end.
+    """
     err = np.abs(result.signals["xi_tilde"])
     ok = np.all(err <= np.asarray(tolerance), axis=1)
     if not ok[-1]:
@@ -326,7 +352,21 @@ def convergence_time(result, tolerance=(5.0, 5.0)):
 
 
 def summary(result, tolerance=5.0):
-    """The numbers ``pvs-verify simulate`` prints, as a JSON-ready dict."""
+    """The numbers ``pvs-verify simulate`` prints, as a JSON-ready dict.
+
+    Parameters
+    ----------
+    result : Result
+    tolerance : float
+        Feature error [px] for the convergence time.
+
+    Returns
+    -------
+    dict
+        Status, final feature error [px], final posture (d [m], phi [deg]), convergence time
+        [s], peak commands [m/s, rad/s], goal eigenvalues of the kinematic loop [1/s], and the
+        integrator with its counters.
+    """
     s = result.scenario
     d, phi = result.relative
     conv = convergence_time(result, (tolerance, tolerance))

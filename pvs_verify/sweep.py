@@ -46,7 +46,20 @@ def _scenario_from(base, name, distance, bearing, speed, direction, amplitude, p
 
 
 def random_scenario(base, seed, index):
-    """Scenario ``index`` of the sweep with ``seed`` (target in view at t = 0)."""
+    """Scenario ``index`` of the sweep with ``seed``.
+
+    Parameters
+    ----------
+    base : Scenario
+    seed, index : int
+        The draw comes from ``numpy.random.default_rng([seed, index])``: the same whatever the
+        order or machine.
+
+    Returns
+    -------
+    Scenario
+        Named ``sweep-<seed>-<index>``, target in view at t = 0.
+    """
     rng = np.random.default_rng([seed, index])
     u = {k: rng.uniform(*v) for k, v in SPACE.items() if k != "gain_scale"}
     lo, hi = SPACE["gain_scale"]
@@ -91,9 +104,32 @@ def prepare(base):
 
 def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out_dir=None,
               progress=True):
-    """Check ``n`` random scenarios; count statuses per id and keep the worst margins.
-    ``progress``: True for the progress bar on a terminal (:class:`.progress.Progress`), None
-    for none, or a callable ``progress(done, total)``."""
+    """Check ``n`` random scenarios; count statuses per claim and keep the worst margins.
+
+    Parameters
+    ----------
+    n : int
+        Number of scenarios (:func:`random_scenario` ``(base, seed, i)``, i < n).
+    seed : int
+    base : Scenario, optional
+        Gains, variant and duration of every scenario (default: the paper's).
+    ids : iterable of str, optional
+        Numeric claim ids; default all.
+    workers : int, optional
+        Local processes (default: all cores).
+    dask_address : str, optional
+        A Dask scheduler to run on instead.
+    out_dir : str, optional
+        Write each claim's worst case there as ``worst_<id>.toml``.
+    progress : True, None or callable
+        True: the progress bar on a terminal; None: none; or ``progress(done, total)``.
+
+    Returns
+    -------
+    SweepResult
+        ``counts`` {id: {status: n}}, ``worst`` {id: (margin, bound, status, Scenario)},
+        ``errors`` [(name, reason)].
+    """
     base = base or Scenario()
     bar = Progress(unit="scenario") if progress is True else None
     progress = bar if bar is not None else progress
@@ -159,8 +195,24 @@ SEARCH_SPACE = ("distance", "bearing", "speed", "direction", "amplitude", "perio
 
 
 def search(claim_id, base=None, seed=0, maxiter=5, popsize=6, out_dir=None):
-    """Minimise the margin of ``claim_id`` over :data:`SEARCH_SPACE` with scipy's differential
-    evolution; returns (margin, Scenario, evaluations) and writes ``counterexample_<id>.toml``."""
+    """Minimise one claim's margin over :data:`SEARCH_SPACE` by differential evolution.
+
+    Parameters
+    ----------
+    claim_id : str
+        A numeric claim id.
+    base : Scenario, optional
+    seed : int
+    maxiter, popsize : int
+        Of scipy's ``differential_evolution``.
+    out_dir : str, optional
+        Write the best scenario there as ``counterexample_<id>.toml``.
+
+    Returns
+    -------
+    (float, Scenario, int)
+        The lowest margin, its scenario, and the number of scenarios checked.
+    """
     from scipy.optimize import differential_evolution
 
     base = base or Scenario()

@@ -51,7 +51,18 @@ def summarize(verdicts):
 
 
 def exit_code(verdicts):
-    """0 all pass/conditional; 1 some fail; 3 some error or inconclusive (contract)."""
+    """The command-line exit code of a list of verdicts.
+
+    Parameters
+    ----------
+    verdicts : list of Verdict
+
+    Returns
+    -------
+    int
+        0 every verdict pass or conditional; 1 some fail; 3 some error or inconclusive (3 wins
+        over 1).
+    """
     return exit_code_of(v.status for v in verdicts)
 
 

@@ -160,3 +160,14 @@ def test_notebooks_import_only_from_the_face():
             if isinstance(node, ast.Import):
                 assert all(a.name == "pvs_verify" or not a.name.startswith("pvs_verify")
                            for a in node.names), path.name
+
+
+def test_every_public_function_documents_its_parameters():
+    import inspect
+
+    import pvs_verify as pv
+
+    missing = [name for name in pv.__all__ if inspect.isfunction(getattr(pv, name))
+               and inspect.signature(getattr(pv, name)).parameters
+               and "Parameters\n" not in (inspect.getdoc(getattr(pv, name)) or "")]
+    assert missing == []
