@@ -80,6 +80,8 @@ SUBCOMMANDS = {
         ["pvs-verify sweep --n 20 --seed 1 --out sweep/",
          "pvs-verify check --scenario sweep/worst_ineq.22.toml",
          "pvs-verify sweep --search ineq.22 --variant printed --out search/",
+         "pvs-verify sweep --n 1000 --out big/   (Ctrl-C keeps what is done)",
+         "pvs-verify sweep --resume big/",
          "pvs-verify sweep --n 100 --dask tcp://127.0.0.1:8786"]),
     "report": (
         "write a self-contained HTML report of every verdict, with figures",
@@ -172,9 +174,12 @@ def build_parser():
                      help="only this numeric claim (repeatable)")
 
     sw = _subcommand(sub, "sweep")
-    sw.add_argument("--n", type=int, default=10, help="number of random scenarios (default 10)")
-    sw.add_argument("--seed", type=int, default=0)
-    sw.add_argument("--variant", choices=VARIANT_CHOICES, default=Variant.PROOF)
+    sw.add_argument("--n", type=int, help="number of random scenarios (default 10)")
+    sw.add_argument("--seed", type=int, help="seed of the random scenarios (default 0)")
+    sw.add_argument("--resume", metavar="DIR",
+                    help="continue the interrupted sweep whose --out folder is DIR (its n, "
+                         "seed, variant, claims and base scenario are stored there)")
+    sw.add_argument("--variant", choices=VARIANT_CHOICES, help="controller (default proof)")
     sw.add_argument("--scenario", metavar="FILE", help="base scenario (default: experiment 1)")
     sw.add_argument("--duration", type=float, help="simulated time per scenario [s]")
     sw.add_argument("--out", metavar="DIR", help="write worst_<id>.toml files here")
@@ -215,6 +220,10 @@ def _resolve_flags(parser, args):
 
 class UsageError(Exception):
     """A bad flag value or input file: one line on stderr, exit code 2."""
+
+
+class Interrupted(Exception):
+    """SIGINT or SIGTERM stopped a command after keeping what was done: one line, exit 130."""
 
 
 def _load(path, base=None):
@@ -336,8 +345,13 @@ def _sweep(args, out):
     from .output import format_search, format_sweep
     from .runs import sweep_document, sweep_statuses
     from .scenario import Scenario
-    from .sweep import run_sweep, search, write_worst_cases
+    from .sweep import SweepInterrupted, run_sweep, search, write_worst_cases
 
+    if args.resume:
+        _resume_arguments(args)
+    args.variant = args.variant or Variant.PROOF
+    args.n = 10 if args.n is None else args.n
+    args.seed = 0 if args.seed is None else args.seed
     for flag, value, low in (("--n", args.n, 1), ("--seed", args.seed, 0),
                              ("--workers", args.workers, 1)):
         if value is not None and value < low:
@@ -348,7 +362,8 @@ def _sweep(args, out):
     _known(args.id, NUMERIC_IDS, "--id", "numeric claim id", hint)
     _known([args.search] if args.search else [], NUMERIC_IDS, "--search", "numeric claim id",
            hint)
-    base = (_load(args.scenario) if args.scenario else Scenario()).with_(
+    base = args.base if args.resume else (
+        _load(args.scenario) if args.scenario else Scenario()).with_(
         controller={"variant": args.variant})
     _writable("--out", args.out)
     if args.dask:
@@ -363,7 +378,13 @@ def _sweep(args, out):
         path = os.path.join(args.out, f"counterexample_{args.search}.toml") if args.out else None
         out.write(strict_json(info) if args.format == "json" else format_search(info, path))
         return 1 if margin < 0 else 0
-    result = run_sweep(args.n, args.seed, base, args.id, args.workers, args.dask)
+    try:
+        result = run_sweep(args.n, args.seed, base, args.id, args.workers, args.dask,
+                           out_dir=args.out, resume=bool(args.resume))
+    except SweepInterrupted as exc:
+        kept = (f"kept in {exc.journal}; continue with: pvs-verify sweep --resume {args.out}"
+                if exc.journal else "nothing kept (no --out folder)")
+        raise Interrupted(f"{exc.done} of {exc.n} scenarios done, {kept}") from None
     paths = write_worst_cases(result, args.out) if args.out else {}
     doc = sweep_document(result, args.n, args.seed, args.variant, paths)
     if args.out:
@@ -372,6 +393,31 @@ def _sweep(args, out):
         write_text(os.path.join(args.out, "sweep.json"), strict_json(doc))
     out.write(strict_json(doc) if args.format == "json" else format_sweep(doc))
     return exit_code_of(sweep_statuses(doc))   # the rule of every command
+
+
+def _resume_arguments(args):
+    """``--resume DIR``: the sweep's own settings from its journal; a conflicting flag is a
+    usage error."""
+    from .sweep import JournalError, resume_settings
+
+    if args.search or args.scenario:
+        raise UsageError("--resume: continues a sweep as it was started; --search and "
+                         "--scenario do not apply")
+    if args.out not in (None, args.resume):
+        raise UsageError(f"--resume {args.resume}: writes into that folder, not --out {args.out}")
+    try:
+        n, seed, base, ids = resume_settings(args.resume)
+    except JournalError as exc:
+        raise UsageError(f"--resume: {exc}") from None
+    for flag, given, stored in (("--n", args.n, n), ("--seed", args.seed, seed),
+                                ("--id", args.id, ids),
+                                ("--variant", args.variant, base.controller.variant),
+                                ("--duration", args.duration, base.duration)):
+        if given is not None and given != stored:
+            raise UsageError(f"{flag} {given} conflicts with the sweep in {args.resume} "
+                             f"({flag} {stored})")
+    args.n, args.seed, args.id, args.out, args.base = n, seed, ids, args.resume, base
+    args.variant, args.duration = base.controller.variant, None
 
 
 def _report(args, out):
@@ -443,6 +489,9 @@ def main(argv=None, out=None):
     except UsageError as exc:
         sys.stderr.write(f"pvs-verify: error: {exc}\n")
         return 2
+    except Interrupted as exc:
+        sys.stderr.write(f"pvs-verify: interrupted: {exc}\n")
+        return EXIT_INTERRUPTED
     except KeyboardInterrupt:
         sys.stderr.write("pvs-verify: interrupted\n")
         return EXIT_INTERRUPTED

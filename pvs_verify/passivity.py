@@ -166,12 +166,15 @@ def decide(margin, bound, run, failed, passed, stopped_fails=False):
 
     error if the integration failed; fail if ``stopped_fails`` and the run stopped early; fail
     below -bound (summary ``failed``); inconclusive inside the bound, or if the run stopped
-    early; else pass (summary ``passed``). A margin that is not finite is inconclusive.
+    early; else pass (summary ``passed``). A NaN (a fault in the run) is an error, an infinite
+    margin inconclusive: neither is ever a pass.
     """
     if run.status == -1:
         return "error", "integration failed; no verdict"
     if stopped_fails and not run.success:
         return "fail", f"no convergence: {run.message} at t = {run.t[-1]:.2f} s"
+    if math.isnan(margin) or math.isnan(bound):
+        return "error", "NaN in the run's signals; no verdict"
     if not math.isfinite(margin):
         return "inconclusive", "the margin is not finite on this run"
     if margin < -bound:
@@ -211,6 +214,12 @@ def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, resul
     bound = max(bound, ROUNDING * max(abs(margin), 0.0 if scale is None else scale[i]))
     d = _run_detail(claim, result, detail or {})
     d["worst_time"] = f"{result.t[i]:.3f} s"
+    nan = np.flatnonzero(np.isnan(fine_curve)) if np.isnan(fine_curve).any() else \
+        np.flatnonzero(np.isnan(coarse_curve))
+    if nan.size:                     # a fault in the run: nothing it computed decides anything
+        t_nan = result.t[min(nan[0], len(result.t) - 1)]
+        return _numeric(claim, s, "error", f"NaN in the run's integrals or signals from t = "
+                        f"{t_nan:.2f} s; no verdict", d, margin, math.inf)
     status, summary = decide(margin, bound, result,
                              f"violated at t = {result.t[i]:.2f} s by {-margin:.3e}",
                              f"holds at every T of the grid, min margin at t = "
@@ -300,7 +309,7 @@ def _convergence(loop, coarse, fine, eps, lam, detail):
     claim, s = BY_ID["conv.error"], loop.scenario
     err = np.abs(fine.signals["xi_tilde"][-1]).max()
     err_c = np.abs(coarse.signals["xi_tilde"][-1]).max()
-    margin = CONVERGENCE_TOLERANCE - err
+    margin = CONVERGENCE_TOLERANCE - err          # NaN on a faulty run: decide says so
     bound = max(abs(err - err_c), ROUNDING * abs(margin))
     d = _run_detail(claim, fine, detail)
     d["final_error"] = (f"{fine.signals['xi_tilde'][-1].round(4).tolist()} px at "

@@ -2,13 +2,21 @@
 
 A scenario is drawn from ``numpy.random.default_rng([seed, index])``, so the sweep is the same
 whatever the order or the machine its scenarios run on; each worst case is written as a scenario
-file that ``pvs-verify check --scenario`` reproduces exactly.
+file that ``pvs-verify check --scenario`` reproduces exactly. With an output folder every
+finished scenario is journaled as it finishes (``journal.jsonl``), so an interrupted sweep
+loses nothing and ``resume`` continues it.
 """
 
 import gc
+import json
 import math
+import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor
+import signal
+import threading
+import tomllib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,10 +24,12 @@ import numpy as np
 from .atomic import write_text
 from .passivity import NUMERIC_IDS, check_scenario
 from .progress import Progress
-from .scenario import Scenario, ScenarioError, to_toml, validate_initial_geometry
+from .scenario import Scenario, ScenarioError, from_dict, to_toml, validate_initial_geometry
 from .verdict import STATUSES
 
-__all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "search", "SEARCH_SPACE"]
+__all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepInterrupted", "Journal",
+           "JournalError", "JOURNAL", "check_index", "summarize", "resume_settings", "search",
+           "SEARCH_SPACE"]
 
 #: Ranges of the random scenarios (robot at the origin, heading along x).
 SPACE = {"distance": (0.8, 2.5), "bearing": (-0.3, 0.3), "speed": (0.0, 0.15),
@@ -71,14 +81,29 @@ def random_scenario(base, seed, index):
     return s
 
 
-def _check_one(args):
-    base, seed, index, ids = args
+def check_index(base, seed, index, ids=None):
+    """Scenario ``index`` of the sweep checked: a journal record ``{"index", "verdicts",
+    "error"}``, each verdict as [id, status, margin, error_bound]. A scenario that cannot be
+    checked is recorded with the reason, never dropped."""
     s = random_scenario(base, seed, index)
     try:
         verdicts = check_scenario(s, ids)
-    except (RuntimeError, ValueError) as exc:        # a run that cannot be checked is recorded
-        return s, [], f"{type(exc).__name__}: {exc}"
-    return s, verdicts, None
+    except (RuntimeError, ValueError) as exc:
+        return {"index": index, "verdicts": [], "error": f"{s.name}: {type(exc).__name__}: {exc}"}
+    return {"index": index, "error": None,
+            "verdicts": [[v.id, v.status, v.margin, v.error_bound] for v in verdicts]}
+
+
+def _check_chunk(args):
+    base, seed, indices, ids = args
+    return [check_index(base, seed, i, ids) for i in indices]
+
+
+def _ignore_interrupts():
+    """Workers leave Ctrl-C to the parent, which stops them, and end quietly on its SIGTERM
+    (no traceback from each)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 @dataclass
@@ -102,8 +127,81 @@ def prepare(base):
     gc.freeze()
 
 
+class SweepInterrupted(Exception):
+    """SIGINT or SIGTERM stopped the sweep; ``done`` of ``n`` scenarios are in the journal."""
+
+    def __init__(self, done, n, journal):
+        super().__init__(f"{done} of {n} scenarios done")
+        self.done, self.n, self.journal = done, n, journal
+
+
+class JournalError(ValueError):
+    """A journal that cannot be resumed (missing, unreadable, or made by another sweep)."""
+
+
+JOURNAL = "journal.jsonl"
+
+
+class Journal:
+    """The finished scenarios of a sweep, one JSON line each after a first line of metadata
+    (n, seed, claim ids, the base scenario). Each line is written whole and flushed, so an
+    interrupted sweep keeps every finished scenario; a line cut by a crash is ignored."""
+
+    def __init__(self, path, meta, records):
+        self.path, self.meta, self.records = path, meta, records
+
+    @classmethod
+    def start(cls, out_dir, meta):
+        os.makedirs(out_dir, exist_ok=True)
+        path = os.path.join(out_dir, JOURNAL)
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write(json.dumps(meta) + "\n")
+        return cls(path, meta, {})
+
+    @classmethod
+    def read(cls, out_dir):
+        path = os.path.join(out_dir, JOURNAL)
+        try:
+            with open(path, encoding="utf-8") as fh:
+                lines = fh.read().splitlines()
+        except OSError as exc:
+            raise JournalError(f"no sweep to resume in {out_dir} ({exc.strerror})") from None
+        try:
+            meta = json.loads(lines[0])
+            meta["n"], meta["seed"], meta["base"]      # noqa: B018 - the keys must be there
+        except (IndexError, ValueError, KeyError, TypeError):
+            raise JournalError(f"{path} is not a sweep journal") from None
+        records = {}
+        for line in lines[1:]:
+            try:
+                record = json.loads(line)
+                records[int(record["index"])] = record
+            except (ValueError, KeyError, TypeError):
+                continue                                  # a line cut by a crash
+        return cls(path, meta, records)
+
+    def append(self, record):
+        self.records[record["index"]] = record
+        with open(self.path, "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(record) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+def _meta(n, seed, base, ids):
+    return {"kind": "pvs-verify sweep", "n": n, "seed": seed,
+            "ids": None if ids is None else list(ids), "base": to_toml(base)}
+
+
+def resume_settings(out_dir):
+    """(n, seed, base Scenario, ids) of the sweep journaled in ``out_dir``."""
+    meta = Journal.read(out_dir).meta
+    base = from_dict(tomllib.loads(meta["base"]))
+    return meta["n"], meta["seed"], base, meta["ids"]
+
+
 def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out_dir=None,
-              progress=True):
+              progress=True, resume=False):
     """Check ``n`` random scenarios; count statuses per claim and keep the worst margins.
 
     Parameters
@@ -120,61 +218,153 @@ def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out
     dask_address : str, optional
         A Dask scheduler to run on instead.
     out_dir : str, optional
-        Write each claim's worst case there as ``worst_<id>.toml``.
+        Journal every finished scenario in ``out_dir/journal.jsonl`` as it finishes, and write
+        each claim's worst case there as ``worst_<id>.toml``.
     progress : True, None or callable
         True: the progress bar on a terminal; None: none; or ``progress(done, total)``.
+    resume : bool
+        Continue the sweep journaled in ``out_dir`` (same n, seed, base and ids), checking only
+        the scenarios it has not finished.
 
     Returns
     -------
     SweepResult
         ``counts`` {id: {status: n}}, ``worst`` {id: (margin, bound, status, Scenario)},
-        ``errors`` [(name, reason)].
+        ``errors`` [(name, reason)]; the same for a resumed sweep as for one run through.
+
+    Raises
+    ------
+    SweepInterrupted
+        On SIGINT or SIGTERM: the workers are stopped, the finished scenarios are in the
+        journal.
     """
     base = base or Scenario()
+    meta = _meta(n, seed, base, ids)
+    journal = None
+    if out_dir and resume:
+        journal = Journal.read(out_dir)
+        if (journal.meta["n"], journal.meta["seed"], journal.meta["ids"],
+                journal.meta["base"]) != (n, seed, meta["ids"], meta["base"]):
+            raise JournalError(f"{journal.path} holds another sweep")
+    elif out_dir:
+        journal = Journal.start(out_dir, meta)
+    records = dict(journal.records) if journal else {}
+    todo = [i for i in range(n) if i not in records]
     bar = Progress(unit="scenario") if progress is True else None
     progress = bar if bar is not None else progress
-    tasks = [(base, seed, i, ids) for i in range(n)]
-    if dask_address:
-        from distributed import Client
 
-        with Client(dask_address) as client:
-            futures = client.map(_check_one, tasks, pure=False)
-            results = client.gather(futures)
+    def finished(record):
+        records[record["index"]] = record
+        if journal:
+            journal.append(record)
         if progress:
-            progress(n, n)
-    elif (workers or os.cpu_count() or 1) > 1 and n > 1:
-        results = []
-        workers = workers or os.cpu_count()
-        prepare(base)                        # forked workers inherit what is built here
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            chunk = max(1, min(16, n // (8 * workers)))
-            for i, r in enumerate(pool.map(_check_one, tasks, chunksize=chunk)):
-                results.append(r)
-                if progress:
-                    progress(i + 1, n)
-    else:
-        results = []
-        for i, task in enumerate(tasks):
-            results.append(_check_one(task))
-            if progress:
-                progress(i + 1, n)
-    wanted = list(ids) if ids else list(NUMERIC_IDS)
-    counts = {i: {s: 0 for s in STATUSES} for i in wanted}
-    worst, errors = {}, []
-    for s, verdicts, err in results:
-        if err:
-            errors.append((s.name, err))
-        for v in verdicts:
-            counts[v.id][v.status] += 1
-            if v.margin is not None and math.isfinite(v.margin) and (
-                    v.id not in worst or v.margin < worst[v.id][0]):
-                worst[v.id] = (v.margin, v.error_bound, v.status, s)
-    if bar is not None:
-        bar.done()
-    result = SweepResult(counts, worst, errors, n)
+            progress(len(records), n)
+
+    previous = signal.getsignal(signal.SIGTERM)
+    in_main = threading.current_thread() is threading.main_thread()
+    if in_main:
+        signal.signal(signal.SIGTERM, _terminate)
+    try:
+        _run(todo, base, seed, ids, workers, dask_address, finished)
+    except KeyboardInterrupt:
+        raise SweepInterrupted(len(records), n, journal.path if journal else None) from None
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
+        if bar is not None:
+            bar.done()
+    result = summarize(records, n, seed, base, ids)
     if out_dir:
         write_worst_cases(result, out_dir)
     return result
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _run(todo, base, seed, ids, workers, dask_address, finished):
+    """Check the scenarios ``todo``, calling ``finished(record)`` as each one is done."""
+    if not todo:
+        return
+    if dask_address:
+        from distributed import Client, as_completed
+
+        with Client(dask_address) as client:
+            futures = client.map(check_index, [base] * len(todo), [seed] * len(todo), todo,
+                                 [ids] * len(todo), pure=False)
+            try:
+                for future in as_completed(futures):
+                    finished(future.result())
+            finally:
+                client.cancel(futures)
+        return
+    workers = workers or os.cpu_count() or 1
+    if workers == 1 or len(todo) == 1:
+        for i in todo:
+            finished(check_index(base, seed, i, ids))
+        return
+    prepare(base)                        # forked workers inherit what is built here
+    size = max(1, min(16, len(todo) // (8 * workers)))
+    lost = _local([todo[k:k + size] for k in range(0, len(todo), size)], base, seed, ids,
+                  workers, finished)
+    # A worker died (killed, out of memory, a crash in C) and took the pool down: the scenarios
+    # not finished are checked again in order on one worker, so that the one running when it
+    # dies again is known; it is recorded as an error, never dropped and never a pass.
+    singles = [i for chunk in lost for i in chunk]
+    while singles:
+        lost = _local([[i] for i in singles], base, seed, ids, 1, finished)
+        if not lost:
+            return
+        culprit = lost[0][0]
+        finished({"index": culprit, "verdicts": [],
+                  "error": f"sweep-{seed}-{culprit}: the worker process checking it died"})
+        singles = [chunk[0] for chunk in lost[1:]]
+
+
+def _local(chunks, base, seed, ids, workers, finished):
+    """Check ``chunks`` (lists of indices) on a pool of forked workers; returns the chunks lost
+    because a worker died (the pool breaks and every unfinished chunk is given back)."""
+    lost = []
+    context = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(workers, mp_context=context, initializer=_ignore_interrupts) as pool:
+        futures = {pool.submit(_check_chunk, (base, seed, chunk, ids)): chunk
+                   for chunk in chunks}
+        try:
+            for future in as_completed(futures):
+                try:
+                    records = future.result()
+                except BrokenProcessPool:
+                    lost.append(futures[future])
+                    continue
+                for record in records:
+                    finished(record)
+        except BaseException:
+            for child in multiprocessing.active_children():
+                child.terminate()        # stop the workers at once, finished work is kept
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+    return sorted(lost)
+
+
+def summarize(records, n, seed, base, ids=None):
+    """The :class:`SweepResult` of journal records, in index order (the worst case of a claim
+    is the first scenario with its lowest margin, whatever the order they finished in)."""
+    wanted = list(ids) if ids else list(NUMERIC_IDS)
+    counts = {i: {s: 0 for s in STATUSES} for i in wanted}
+    worst, errors = {}, []
+    for index in sorted(records):
+        record = records[index]
+        if record["error"]:
+            errors.append((f"sweep-{seed}-{index}", record["error"]))
+        for claim, status, margin, bound in record["verdicts"]:
+            counts[claim][status] += 1
+            if margin is not None and math.isfinite(margin) and (
+                    claim not in worst or margin < worst[claim][0]):
+                worst[claim] = (margin, bound, status, index)
+    worst = {claim: (m, b, st, random_scenario(base, seed, index))
+             for claim, (m, b, st, index) in worst.items()}
+    return SweepResult(counts, worst, errors, n)
 
 
 def write_worst_cases(result, out_dir):

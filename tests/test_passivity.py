@@ -217,3 +217,33 @@ def test_an_undecided_margin_is_refined_at_tighter_tolerances_and_never_passes()
     assert decided.status == "pass" and "100x looser tolerances (rtol 1e-07)" in \
         decided.detail["tolerances"]
 
+
+@pytest.mark.parametrize("claim_id", ["ineq.22", "ineq.26", "ineq.54"])
+def test_a_nan_in_the_run_is_an_error_never_a_pass(claim_id):
+    """A NaN in one integral at one grid point (a fault) would be skipped by a NaN-ignoring
+    minimum and the rest could pass: it is an error instead."""
+    good = curves_for({"v_sq": [0, 0.01, 0.02, 0.03, 0.03], "supply": [0, 0, 0, 0, 0]})
+    r = fake_result(good)
+    curves, _ = margins(r, V0, EPS)
+    assert inequality_verdict(claim_id, r.scenario, curves[claim_id], curves[claim_id], 0.0,
+                              r).status == "pass"
+    bad = {k: v.copy() for k, v in good.items()}
+    for name in ("v_sq", "supply", "xi_tilde_sq"):
+        bad[name][2] = np.nan
+    curves_bad, _ = margins(fake_result(bad), V0, EPS)
+    v = inequality_verdict(claim_id, r.scenario, curves_bad[claim_id], curves[claim_id], 0.0, r)
+    assert v.status == "error" and "NaN" in v.summary and "t = 2.00 s" in v.summary
+    v = inequality_verdict(claim_id, r.scenario, curves[claim_id], curves_bad[claim_id], 0.0, r)
+    assert v.status == "error"
+
+
+def test_decide_never_passes_a_nan_or_infinite_margin():
+    from pvs_verify.passivity import decide
+
+    run = types.SimpleNamespace(status=0, success=True, t=np.array([0.0, 1.0]), message="ok")
+    assert decide(1.0, 0.1, run, "f", "p") == ("pass", "p")
+    assert decide(float("nan"), 0.1, run, "f", "p")[0] == "error"
+    assert decide(1.0, float("nan"), run, "f", "p")[0] == "error"
+    assert decide(float("inf"), 0.1, run, "f", "p")[0] == "inconclusive"
+    assert decide(-1.0, 0.1, run, "f", "p") == ("fail", "f")
+

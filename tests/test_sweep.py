@@ -61,3 +61,123 @@ def test_sweep_on_a_dask_local_cluster_matches_the_local_run():
     local = run_sweep(2, 4, BASE, IDS, workers=1, progress=None)
     assert remote.counts == local.counts
     assert {k: v[0] for k, v in remote.worst.items()} == {k: v[0] for k, v in local.worst.items()}
+
+
+def _sweep_cmd(out, *extra):
+    import sys
+
+    return [sys.executable, "-m", "pvs_verify.cli", "sweep", "--duration", "10", "--workers",
+            "2", "--out", str(out), *extra]
+
+
+def _normalised(path, folder):
+    return (path / "sweep.json").read_text().replace(str(folder), "DIR")
+
+
+def test_sigterm_keeps_the_finished_scenarios_and_resume_gives_the_uninterrupted_sweep(tmp_path):
+    """A real SIGTERM to a real sweep: exit 130, one line with the count, the journal keeps
+    what was done; --resume finishes it with the sweep.json of a sweep run straight through."""
+    import signal
+    import subprocess
+    import time
+
+    cut, whole = tmp_path / "cut", tmp_path / "whole"
+    proc = subprocess.Popen(_sweep_cmd(cut, "--n", "3000", "--seed", "5"),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    journal = cut / "journal.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and (
+            not journal.exists() or journal.read_text().count("\n") < 60):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.count("\n") == 1 and "interrupted:" in err and "of 3000 scenarios done" in err
+    done = int(err.split("interrupted: ")[1].split(" of")[0])
+    assert 60 <= done < 3000 and journal.read_text().count("\n") == done + 1
+    assert not (cut / "sweep.json").exists()
+    resumed = subprocess.run(_sweep_cmd(cut)[:4] + ["--resume", str(cut)],
+                             capture_output=True, text=True, timeout=300)
+    straight = subprocess.run(_sweep_cmd(whole, "--n", "3000", "--seed", "5"),
+                              capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == straight.returncode != 130
+    assert _normalised(cut, cut) == _normalised(whole, whole)
+
+
+def test_resume_refuses_a_conflicting_sweep_and_a_missing_journal(tmp_path, capsys):
+    assert main(["sweep", "--n", "2", "--seed", "3", "--duration", "5", "--workers", "1",
+                 "--id", "ineq.26", "--out", str(tmp_path)], out=io.StringIO()) == 0
+    capsys.readouterr()
+    for argv, words in ((["--n", "3"], "--n 3 conflicts"), (["--seed", "4"], "--seed 4"),
+                        (["--variant", "printed"], "--variant printed"),
+                        (["--duration", "6"], "--duration 6.0 conflicts"),
+                        (["--search", "ineq.22"], "--search")):
+        assert main(["sweep", "--resume", str(tmp_path), *argv], out=io.StringIO()) == 2
+        assert words in capsys.readouterr().err
+    assert main(["sweep", "--resume", str(tmp_path / "none")], out=io.StringIO()) == 2
+    assert "no sweep to resume" in capsys.readouterr().err
+    assert main(["sweep", "--resume", str(tmp_path)], out=io.StringIO()) == 0   # all done
+
+
+def test_a_journal_line_cut_by_a_crash_is_ignored(tmp_path):
+    from pvs_verify.sweep import Journal
+
+    run_sweep(3, 2, BASE, IDS, workers=1, out_dir=tmp_path, progress=None)
+    path = tmp_path / "journal.jsonl"
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines[:-1]) + "\n" + lines[-1][: len(lines[-1]) // 2])
+    assert sorted(Journal.read(tmp_path).records) == [0, 1]
+    again = run_sweep(3, 2, BASE, IDS, workers=1, out_dir=tmp_path, progress=None, resume=True)
+    fresh = run_sweep(3, 2, BASE, IDS, workers=1, progress=None)
+    assert again.counts == fresh.counts
+    assert {k: v[:3] for k, v in again.worst.items()} == {k: v[:3] for k, v in fresh.worst.items()}
+
+
+def test_a_dask_sweep_survives_losing_a_worker():
+    """One worker process is killed (SIGKILL) after the third result: the scheduler runs its
+    tasks again elsewhere and the sweep ends with the local run's results."""
+    import os
+    import signal
+
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
+                                  dashboard_address=None, processes=True) as cluster, \
+            distributed.Client(cluster) as client:
+        pids = list(client.run(os.getpid).values())
+        killed = []
+
+        def kill_one(done, total):
+            if done == 3 and not killed:
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
+
+        remote = run_sweep(12, 6, BASE, IDS, dask_address=cluster.scheduler_address,
+                           progress=kill_one)
+    local = run_sweep(12, 6, BASE, IDS, workers=1, progress=None)
+    assert killed and remote.counts == local.counts
+    assert {k: v[:3] for k, v in remote.worst.items()} == {k: v[:3] for k, v in local.worst.items()}
+    assert sum(remote.counts["ineq.22"].values()) == 12
+
+
+def test_a_local_worker_that_dies_is_an_error_for_its_scenario_never_a_pass(monkeypatch):
+    """Scenario 2 kills the worker process checking it (as an out-of-memory kill would): it is
+    recorded as an error with the reason, and every other scenario as in a run without it."""
+    import os
+
+    from pvs_verify import sweep
+
+    real = sweep.check_scenario
+
+    def dies_on_2(s, ids=None):
+        if s.name.endswith("-2"):
+            os._exit(9)
+        return real(s, ids)
+
+    monkeypatch.setattr(sweep, "check_scenario", dies_on_2)     # inherited by forked workers
+    broken = run_sweep(6, 8, BASE, IDS, workers=2, progress=None)
+    monkeypatch.setattr(sweep, "check_scenario", real)
+    whole = run_sweep(6, 8, BASE, IDS, workers=1, progress=None)
+    assert broken.errors == [("sweep-8-2", "sweep-8-2: the worker process checking it died")]
+    for claim, counts in broken.counts.items():
+        assert sum(counts.values()) == 5
+        assert all(counts[s] <= whole.counts[claim][s] for s in counts)
