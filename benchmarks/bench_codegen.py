@@ -15,13 +15,11 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
-import sympy as sp
 
-from pvs_verify.derivations import kinematic, paper, vision
-from pvs_verify.derivations import symbols as S
-from pvs_verify.derivations.dynamics import compensation_law
+from pvs_verify.choices import Variant
 from pvs_verify.codegen import BASENAME, generate
 from pvs_verify.functions import functions
+from pvs_verify.reference import numpy_step as reference_step
 
 HERE = Path(__file__).resolve().parent
 ARGS = ([-100.0, 200.0], [0.0, 270.0], [0.05, 0.1], [0.1, 0.05], [850.0, 0.2],
@@ -30,20 +28,10 @@ ARGS = ([-100.0, 200.0], [0.0, 270.0], [0.05, 0.1], [0.1, 0.05], [850.0, 0.2],
 
 
 def numpy_step():
-    """The proof variant's step as one numpy function of the features and parameters."""
-    mu = sp.Matrix([S.v, S.omega])
-    v_T = sp.Matrix([S.vTx, S.vTz])
-    mu_ref = kinematic.kinematic_law(kinematic.passivity_output(), paper.Kc_23).subs(
-        {S.e1: S.x_m - S.xd1, S.e2: S.d_m - S.xd2})
-    xi_rate = vision.image_jacobian() * mu + vision.target_jacobian() * v_T       # (14)
-    mu_ref_dot = mu_ref.jacobian([S.x_m, S.d_m]) * xi_rate
-    mu_r = compensation_law(mu_ref, mu_ref_dot, paper.H_29, paper.C_29, paper.F_29).subs(
-        {S.mu_t1: S.v - mu_ref[0], S.mu_t2: S.omega - mu_ref[1]})
-    args = (S.x_m, S.d_m, S.xd1, S.xd2, S.vTx, S.vTz, S.v, S.omega, S.f, S.D,
-            *S.kinematic_gains(), S.kc1, S.kc2, *S.th, S.lv, S.kv, S.lw, S.kw)
-    fn = sp.lambdify(args, list(mu_r), modules="numpy", cse=True)
-    flat = [x for a in ARGS for x in a]
-    return lambda: fn(*flat)
+    """The proof variant's step as one numpy function (``reference.numpy_step``)."""
+    step = reference_step(Variant.PROOF)
+    flat = step.flatten(*ARGS)
+    return lambda: step.lambdified(*flat)
 
 
 def per_call(fn, n):

@@ -18,6 +18,7 @@ exits 0.
 """
 
 import argparse
+import importlib.util
 import os
 import statistics
 import time
@@ -82,10 +83,7 @@ def main():
     ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
-    try:
-        import diffrax  # noqa: F401
-        import jax  # noqa: F401
-    except ImportError:
+    if not all(importlib.util.find_spec(name) for name in ("jax", "diffrax")):
         print("JAX/diffrax not installed (pip install -e '.[bench]'): comparison skipped")
         return
     ss = scenarios(args.n)

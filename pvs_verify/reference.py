@@ -19,7 +19,7 @@ from .derivations import symbols as S
 from .derivations.dynamics import compensation_law
 
 __all__ = ["numpy_rhs", "solve_reference", "kinematic_expression", "kinematic_rhs",
-           "kinematic_parameters"]
+           "kinematic_parameters", "numpy_step"]
 
 _px, _py, _th, _v, _w, _t = sp.symbols("px py th v_state w_state t_ref", real=True)
 _target = sp.symbols("tx0 ty0 tvx tvy", real=True)
@@ -113,4 +113,33 @@ def solve_reference(s, t_eval=None, method="LSODA"):
     y0 = np.array([*s.robot.pose, *s.robot.velocity], dtype=float)
     return solve_ivp(lambda t, y: f(t, y, params), (0.0, s.duration), y0, method=method,
                      t_eval=t_eval, rtol=s.simulation.rtol, atol=s.simulation.atol)
+
+
+@functools.cache
+def numpy_step(variant=Variant.PROOF):
+    """One controller step of ``variant`` assembled in sympy and lambdified to numpy, with the
+    arguments of the generated ``pvs_step_<variant>`` (xi, xi_d, v_T, mu, camera, gains, Kc,
+    theta, compensation): (23), mu_ref_dot = d mu_ref/d xi (J mu + J_T v_T) along (14), and
+    (30). Returns f(*args) -> mu_r (array of 2). An independent route to the generated C."""
+    mu = sp.Matrix([S.v, S.omega])
+    v_T = sp.Matrix([S.vTx, S.vTz])
+    mu_ref = kinematic.kinematic_law(controllers.passivity_output(variant), paper.Kc_23).subs(
+        {S.e1: S.x_m - S.xd1, S.e2: S.d_m - S.xd2})
+    xi_rate = vision.image_jacobian() * mu + vision.target_jacobian() * v_T        # (14)
+    mu_ref_dot = mu_ref.jacobian([S.x_m, S.d_m]) * xi_rate
+    mu_r = compensation_law(mu_ref, mu_ref_dot, paper.H_29, paper.C_29, paper.F_29).subs(
+        {S.mu_t1: S.v - mu_ref[0], S.mu_t2: S.omega - mu_ref[1]})                  # (30)
+    groups = ((S.x_m, S.d_m), (S.xd1, S.xd2), (S.vTx, S.vTz), (S.v, S.omega), (S.f, S.D),
+              S.kinematic_gains(), (S.kc1, S.kc2), S.th, (S.lv, S.kv, S.lw, S.kw))
+    fn = sp.lambdify([sym for group in groups for sym in group], list(mu_r), modules="numpy",
+                     cse=True)
+
+    def flatten(*args):
+        return [float(x) for a in args for x in np.ravel(a)]
+
+    def step(*args):
+        return np.array(fn(*flatten(*args)), dtype=float)
+
+    step.flatten, step.lambdified = flatten, fn     # for timing the numpy evaluation alone
+    return step
 
