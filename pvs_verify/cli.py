@@ -373,11 +373,15 @@ def _sweep(args, out):
     if args.search:
         margin, scenario, evals = search(args.search, base, seed=args.seed, maxiter=args.maxiter,
                                          out_dir=args.out)
+        from .passivity import check_scenario
+
+        (verdict,) = check_scenario(scenario, [args.search])     # certifies a fail
         info = {"claim": args.search, "margin": margin, "evaluations": evals,
+                "status": verdict.status, "certified": verdict.detail.get("certified"),
                 "scenario": scenario.to_dict()}
         path = os.path.join(args.out, f"counterexample_{args.search}.toml") if args.out else None
         out.write(strict_json(info) if args.format == "json" else format_search(info, path))
-        return 1 if margin < 0 else 0
+        return exit_code([verdict])
     try:
         result = run_sweep(args.n, args.seed, base, args.id, args.workers, args.dask,
                            out_dir=args.out, resume=bool(args.resume))

@@ -195,6 +195,11 @@ def format_sweep(doc):
             + (f" -> {r['worst_scenario']}" if r["worst_scenario"] else ""))
         lines.append(f"{r['id']:<18} {r['pass']:>5} {r['fail']:>5} {r['inconclusive']:>5} "
                      f"{r['error']:>5}  {wm}")
+    certified = [f"{r['id']} {r['certified']['confirmed']} of {r['certified']['checked']}"
+                 for r in doc["claims"] if r.get("certified", {}).get("checked")]
+    if certified:
+        lines.append("fails certified by an independent run (worst case and a seeded sample): "
+                     + ", ".join(certified))
     lines += [f"error in {name}: {err}" for name, err in doc["errors"]]
     return "\n".join(lines) + "\n"
 
@@ -203,4 +208,6 @@ def format_search(info, path=None):
     """The text of ``pvs-verify sweep --search``: the lowest margin found, and the file."""
     text = (f"search {info['claim']} ({info['evaluations']} scenarios checked): lowest margin "
             f"{info['margin']:.4e}" + (" -> counterexample" if info["margin"] < 0 else "") + "\n")
+    if info.get("certified"):
+        text += f"{info['status']}: {info['certified']}\n"
     return text + (f"written: {path}\n" if path else "")

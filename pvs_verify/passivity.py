@@ -12,6 +12,7 @@ that pair instead; a margin inside its bound then is ``inconclusive``. What each
 the table :data:`pvs_verify.numeric_claims.CLAIMS`.
 """
 
+import dataclasses
 import functools
 import math
 
@@ -19,6 +20,7 @@ import numpy as np
 from scipy.integrate import quad
 
 from . import native
+from .choices import Integrator
 from .closed_loop import ClosedLoop, build
 from .functions import functions, mapped
 from .linear import closed_loop_hinf_norm, velocity_dynamics_passive
@@ -26,10 +28,15 @@ from .numeric_claims import (BY_ID, CONVERGENCE_TOLERANCE, NUMERIC_IDS, SETTINGS
 from .simulation import simulate, simulate_continuous
 from .verdict import Verdict
 
-__all__ = ["storage_at_start", "check_scenario", "run_checks", "inequality_sides", "margins",
+__all__ = ["storage_at_start", "check_scenario", "run_checks", "certify_fails",
+           "independent_method", "CERTIFY", "inequality_sides", "margins",
            "trajectory_sides", "inequality_verdict", "decide", "lambda_min_M", "NUMERIC_IDS",
            "SETTINGS", "CONVERGENCE_TOLERANCE", "TIGHTEN"]
 
+#: A fail is confirmed by an independent method at tolerances this many times tighter (down to
+#: :data:`FINEST`, the tightest that double precision supports).
+CERTIFY = 1000.0
+FINEST = (1e-13, 1e-15)
 #: The error bound comes from a rerun at tolerances this many times looser (and, where the
 #: verdict stays undecided, the verdict from one this many times tighter).
 TIGHTEN = 100.0
@@ -227,7 +234,7 @@ def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, resul
     return _numeric(claim, s, status, summary, d, margin, bound)
 
 
-def check_scenario(s, ids=None):
+def check_scenario(s, ids=None, certify=True):
     """Every numeric verdict for scenario ``s`` (its variant, gains and target), each in the
     setting its inequality is stated in.
 
@@ -236,6 +243,9 @@ def check_scenario(s, ids=None):
     s : Scenario
     ids : iterable of str, optional
         Claim ids of :data:`NUMERIC_IDS`; default all.
+    certify : bool
+        Confirm every ``fail`` by an independent run (:func:`certify_fails`); a fail it does
+        not confirm is ``inconclusive``. Sweeps certify a sample instead.
 
     Returns
     -------
@@ -263,7 +273,59 @@ def check_scenario(s, ids=None):
             tighter = simulate_continuous(loop.tightened(TIGHTEN), full=False)
             verdicts = _setting_verdicts(loop, claims, fine, tighter, storage[e0], eps,
                                          refined=True)
+            fine = tighter
+        if certify:
+            verdicts = certify_fails(loop, claims, verdicts, fine, storage[e0], eps)
         out.extend(verdicts)
+    return out
+
+
+def independent_method(method):
+    """The integrator that confirms a verdict of ``method``: the other compiled method, or for
+    cvodes a compiled one where a compiler works (else cvodes again, which is said)."""
+    method = Integrator(method)
+    if method is Integrator.BDF:
+        return Integrator.DOP853
+    if method is Integrator.DOP853:
+        return Integrator.BDF
+    return Integrator.DOP853 if native.available(Integrator.DOP853) else Integrator.CVODES
+
+
+def certify_fails(loop, claims, verdicts, run, storage, eps):
+    """Every ``fail`` of one setting confirmed, or not, by rerunning its trajectory with
+    :func:`independent_method` at :data:`CERTIFY` x tighter tolerances (at most
+    :data:`FINEST`): confirmed if the claim fails there too (its margin below the rounding
+    floor). The verdict's detail says ``certified``: by what, with both margins; a fail not
+    confirmed becomes ``inconclusive`` with the reason."""
+    failed = {v.id for v in verdicts if v.status == "fail"}
+    if not failed:
+        return verdicts
+    method = independent_method(run.extra["integrator"])
+    sc = loop.scenario.with_(simulation={"integrator": method})
+    tolerances = (max(run.extra["rtol"] / CERTIFY, FINEST[0]),
+                  max(run.extra["atol"] / CERTIFY, FINEST[1]))
+    check = dataclasses.replace(build(sc), rtol=tolerances[0], atol=tolerances[1])
+    again = simulate_continuous(check, full=False)
+    redone = {v.id: v for v in _setting_verdicts(check, [c for c in claims if c.id in failed],
+                                                 again, again, storage, eps)}
+    how = (f"{method} at rtol {tolerances[0]:g}, atol {tolerances[1]:g}"
+           + ("" if method != run.extra["integrator"] else
+              " (the same method: no other works here)"))
+    out = []
+    for v in verdicts:
+        if v.id not in failed:
+            out.append(v)
+            continue
+        w = redone[v.id]
+        text = f"{how}: margin {w.margin:.6e} (this verdict's run: {v.margin:.6e})"
+        if w.status == "fail":
+            out.append(dataclasses.replace(v, detail={**v.detail,
+                                                      "certified": "confirmed by " + text}))
+        else:
+            out.append(dataclasses.replace(
+                v, status="inconclusive",
+                summary=f"fail not confirmed by an independent run ({how}): {w.summary}",
+                detail={**v.detail, "certified": f"not confirmed ({w.status}) by " + text}))
     return out
 
 

@@ -73,11 +73,14 @@ def sweep_document(result, n, seed, variant, paths=None):
     rows = []
     for claim, counts in result.counts.items():
         worst = result.worst.get(claim)
+        confirmed, checked, fails = result.certified.get(claim, (0, 0, 0))
         rows.append({"id": claim, **counts,
                      "worst_margin": worst[0] if worst else None,
                      "worst_error_bound": worst[1] if worst else None,
                      "worst_status": worst[2] if worst else None,
-                     "worst_scenario": paths.get(claim)})
+                     "worst_scenario": paths.get(claim),
+                     "certified": {"confirmed": confirmed, "checked": checked,
+                                   "fails": fails}})
     return {"n": n, "seed": seed, "variant": variant, "claims": rows, "errors": result.errors}
 
 

@@ -29,6 +29,7 @@ from .verdict import STATUSES
 
 __all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepInterrupted", "Journal",
            "JournalError", "JOURNAL", "check_index", "summarize", "resume_settings", "search",
+           "certify_sample", "CERTIFY_SAMPLE",
            "SEARCH_SPACE"]
 
 #: Ranges of the random scenarios (robot at the origin, heading along x).
@@ -87,7 +88,7 @@ def check_index(base, seed, index, ids=None):
     checked is recorded with the reason, never dropped."""
     s = random_scenario(base, seed, index)
     try:
-        verdicts = check_scenario(s, ids)
+        verdicts = check_scenario(s, ids, certify=False)   # a sample is certified at the end
     except (RuntimeError, ValueError) as exc:
         return {"index": index, "verdicts": [], "error": f"{s.name}: {type(exc).__name__}: {exc}"}
     return {"index": index, "error": None,
@@ -112,6 +113,11 @@ class SweepResult:
     worst: dict                 # id -> (margin, error_bound, status, Scenario)
     errors: list = field(default_factory=list)
     n: int = 0
+    certified: dict = field(default_factory=dict)   # id -> (confirmed, checked, fails)
+
+
+#: Fails of each claim certified by an independent run, besides its worst case.
+CERTIFY_SAMPLE = 20
 
 
 def prepare(base):
@@ -274,9 +280,43 @@ def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out
         if bar is not None:
             bar.done()
     result = summarize(records, n, seed, base, ids)
+    certify_sample(result, records, base, seed)
     if out_dir:
         write_worst_cases(result, out_dir)
     return result
+
+
+def certify_sample(result, records, base, seed, sample=CERTIFY_SAMPLE):
+    """Certify each claim's worst case and a seeded sample of up to ``sample`` of its other
+    fails by an independent run (``passivity.certify_fails``); a fail not confirmed is counted
+    ``inconclusive``. Fills ``result.certified`` with (confirmed, checked, fails) per claim."""
+    for claim, counts in result.counts.items():
+        fails = sorted(index for index, record in records.items()
+                       for cid, status, _, _ in record["verdicts"]
+                       if cid == claim and status == "fail")
+        if not fails:
+            continue
+        rng = np.random.default_rng([seed, len(fails), CERTIFY_SAMPLE])
+        chosen = set(rng.choice(fails, size=min(sample, len(fails)), replace=False).tolist())
+        worst = result.worst.get(claim)
+        worst_index = _index_of(worst[3]) if worst and worst[2] == "fail" else None
+        if worst_index is not None:
+            chosen.add(worst_index)
+        confirmed = 0
+        for index in sorted(chosen):
+            (v,) = check_scenario(random_scenario(base, seed, index), [claim])
+            if v.status == "fail":
+                confirmed += 1
+                continue
+            counts["fail"] -= 1
+            counts[v.status] += 1
+            if index == worst_index:
+                result.worst[claim] = (v.margin, v.error_bound, v.status, worst[3])
+        result.certified[claim] = (confirmed, len(chosen), len(fails))
+
+
+def _index_of(scenario):
+    return int(scenario.name.rsplit("-", 1)[1])
 
 
 def _terminate(signum, frame):

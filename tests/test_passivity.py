@@ -12,6 +12,7 @@ from pvs_verify.closed_loop import INTEGRAL_NAMES
 from pvs_verify.experiments import experiment
 from pvs_verify.closed_loop import parameters
 from pvs_verify.functions import functions
+from pvs_verify.numeric_claims import SETTINGS
 from pvs_verify.passivity import (NUMERIC_IDS, ROUNDING, check_scenario, inequality_verdict, margins,
                                   storage_at_start)
 
@@ -247,3 +248,42 @@ def test_decide_never_passes_a_nan_or_infinite_margin():
     assert decide(float("inf"), 0.1, run, "f", "p")[0] == "inconclusive"
     assert decide(-1.0, 0.1, run, "f", "p") == ("fail", "f")
 
+
+
+def test_every_fail_is_confirmed_by_an_independent_method_at_tighter_tolerances():
+    verdicts = check_scenario(experiment(2).with_(controller={"variant": "printed"}),
+                              ["ineq.22", "ineq.26", "ineq.43"])
+    for v in verdicts:
+        assert v.status == "fail"
+        certified = v.detail["certified"]
+        assert certified.startswith("confirmed by dop853 at rtol 1e-12, atol 1e-14: margin -")
+        assert f"(this verdict's run: {v.margin:.6e})" in certified
+
+
+def test_a_fail_the_independent_run_does_not_confirm_becomes_inconclusive():
+    """A pass of (26) relabelled as a fail (as a numerical artefact would be) is not confirmed
+    by the independent run: the certification makes it inconclusive and says why."""
+    import dataclasses
+
+    from pvs_verify.closed_loop import build
+    from pvs_verify.numeric_claims import BY_ID
+    from pvs_verify.passivity import certify_fails
+    from pvs_verify.simulation import simulate_continuous
+
+    s = experiment(2).with_(**SETTINGS["kinematic"].overrides)
+    (passed,) = check_scenario(s, ["ineq.26"])
+    assert passed.status == "pass"
+    loop = build(s)
+    run = simulate_continuous(loop, full=False)
+    storage = storage_at_start(loop, run.signals["xi_tilde"][0])
+    forged = dataclasses.replace(passed, status="fail")
+    (v,) = certify_fails(loop, [BY_ID["ineq.26"]], [forged], run, storage, 4.0)
+    assert v.status == "inconclusive" and v.summary.startswith("fail not confirmed")
+    assert v.detail["certified"].startswith("not confirmed (pass) by dop853")
+
+
+def test_without_a_second_method_the_certificate_says_so():
+    from pvs_verify.passivity import independent_method
+
+    assert independent_method("bdf") == "dop853" and independent_method("dop853") == "bdf"
+    assert independent_method("cvodes") == "dop853"

@@ -168,10 +168,10 @@ def test_a_local_worker_that_dies_is_an_error_for_its_scenario_never_a_pass(monk
 
     real = sweep.check_scenario
 
-    def dies_on_2(s, ids=None):
+    def dies_on_2(s, ids=None, **options):
         if s.name.endswith("-2"):
             os._exit(9)
-        return real(s, ids)
+        return real(s, ids, **options)
 
     monkeypatch.setattr(sweep, "check_scenario", dies_on_2)     # inherited by forked workers
     broken = run_sweep(6, 8, BASE, IDS, workers=2, progress=None)
@@ -181,3 +181,16 @@ def test_a_local_worker_that_dies_is_an_error_for_its_scenario_never_a_pass(monk
     for claim, counts in broken.counts.items():
         assert sum(counts.values()) == 5
         assert all(counts[s] <= whole.counts[claim][s] for s in counts)
+
+
+def test_a_sweep_certifies_its_worst_fails_and_a_sample_and_reports_k_of_n(tmp_path):
+    import json
+
+    out = io.StringIO()
+    main(["sweep", "--n", "8", "--seed", "1", "--duration", "10", "--workers", "1", "--id",
+          "conv.error", "--out", str(tmp_path)], out=out)
+    (row,) = json.loads((tmp_path / "sweep.json").read_text())["claims"]
+    c = row["certified"]
+    assert c["fails"] == row["fail"] > 0 and c["checked"] == min(row["fail"], 21)
+    assert c["confirmed"] == c["checked"]
+    assert f"conv.error {c['confirmed']} of {c['checked']}" in out.getvalue()
