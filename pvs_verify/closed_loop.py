@@ -198,6 +198,9 @@ class ClosedLoop:
         Output times 0, dt, ..., duration [s].
     rtol, atol : float
         Tolerances of the integration.
+    resolved : (Integrator, dict) or None
+        The method ``simulation.integrator`` resolves to and its note, once resolved
+        (``simulation.resolve_method``); None: resolved at every run.
     """
 
     scenario: object
@@ -209,6 +212,7 @@ class ClosedLoop:
     grid: np.ndarray
     rtol: float
     atol: float
+    resolved: tuple = None
 
     @property
     def n_state(self):

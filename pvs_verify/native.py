@@ -311,7 +311,7 @@ def preferred():
     return next((m for m in METHODS if available(m)), None)
 
 
-def integrate(loop, method=Integrator.BDF, max_steps=MAX_STEPS, grid=None):
+def integrate(loop, method=Integrator.BDF, max_steps=MAX_STEPS, grid=None, lib=None):
     """Integrate a :class:`~pvs_verify.closed_loop.ClosedLoop`'s state and integrals (which
     start at 0) over its grid (or ``grid``), at its tolerances.
 
@@ -325,8 +325,10 @@ def integrate(loop, method=Integrator.BDF, max_steps=MAX_STEPS, grid=None):
         The method's counters: {nsteps, nfev, nreject, stiff} (dop853; stiff is 1 once its
         stiffness test fired) or {nsteps, nfev, njev, nlu, nreject, order} (bdf; the order of
         the last step).
+
+    ``lib``: the :func:`library` of the loop and method, where the caller has it already.
     """
-    lib = library(loop.structure, method)
+    lib = lib or library(loop.structure, method)
     t = np.ascontiguousarray(loop.grid if grid is None else grid, dtype=float)
     y0 = np.zeros(lib.n)
     y0[:len(loop.x0)] = loop.x0
@@ -339,10 +341,10 @@ def integrate(loop, method=Integrator.BDF, max_steps=MAX_STEPS, grid=None):
     return out[:k], status.value, dict(zip(lib.stats, stats))
 
 
-def geometry(loop, t, rows, method=Integrator.BDF):
+def geometry(loop, t, rows, method=Integrator.BDF, lib=None):
     """``loop.system.geometry`` at every row of :func:`integrate`'s output, in C:
     {name: array (rows, size)} for the names of ``closed_loop.GEOMETRY_NAMES``."""
-    lib = library(loop.structure, method)
+    lib = lib or library(loop.structure, method)
     rows = np.ascontiguousarray(rows, dtype=float)
     split = lib.geometry_split
     out = np.empty((len(rows), split[-1]))

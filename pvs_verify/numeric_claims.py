@@ -63,6 +63,8 @@ class NumericClaim:
     needs_passive_output : bool
         Built on the identity behind (22): when v_xi is not the passive output, that is the
         assumption that breaks.
+    uses_lambda_M : bool
+        The sides need lambda_min(M) along the run (not only the integrals).
     """
 
     id: str
@@ -73,6 +75,7 @@ class NumericClaim:
     coefficient: object = None
     assumption: str = ""
     needs_passive_output: bool = False
+    uses_lambda_M: bool = False
 
     def assumption_for(self, variant):
         """The assumption that breaks when this claim fails for ``variant``."""
@@ -117,12 +120,12 @@ CLAIMS = (
                  lambda eps, lam: 2 / eps, _A53, True),
     NumericClaim("ineq.54", "(54)", "||xi~||_2T^2 <= ||w||_2T^2 / (lambda_M eps^2) + V(0)", _E,
                  lambda q, V0, eps, lam: (q["xi_tilde_sq"], q["w_sq"] / (lam * eps ** 2) + V0),
-                 lambda eps, lam: 1.0, _A54),
+                 lambda eps, lam: 1.0, _A54, uses_lambda_M=True),
     NumericClaim("ineq.54.corrected", "(54) corrected",
                  "||xi~||_2T^2 <= (||w||_2T^2 / eps^2 + 2 V(0) / eps) / lambda_M", _E,
                  lambda q, V0, eps, lam: (q["xi_tilde_sq"],
                                           (q["w_sq"] / eps ** 2 + 2 * V0 / eps) / lam),
-                 lambda eps, lam: 2 / (eps * lam), _A54),
+                 lambda eps, lam: 2 / (eps * lam), _A54, uses_lambda_M=True),
     NumericClaim("conv.error", "(28), (44)", f"max_i |xi~_i(T_end)| <= {CONVERGENCE_TOLERANCE:g} px", _D,
                  assumption="the target must stay in view (bounded d_m, x_m) for (27) => (28)"),
     NumericClaim("l2.gain", "(45)",

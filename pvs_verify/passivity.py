@@ -21,14 +21,15 @@ from scipy.integrate import quad
 
 from . import native
 from .choices import Integrator
-from .closed_loop import ClosedLoop, build
+from .closed_loop import INTEGRAL_NAMES, ClosedLoop, build
 from .functions import functions, mapped
 from .linear import closed_loop_hinf_norm, velocity_dynamics_passive
 from .numeric_claims import (BY_ID, CONVERGENCE_TOLERANCE, NUMERIC_IDS, SETTINGS, by_setting)
-from .simulation import simulate, simulate_continuous
+from .simulation import resolve_method, simulate, simulate_continuous
 from .verdict import Verdict
 
 __all__ = ["storage_at_start", "check_scenario", "run_checks", "certify_fails",
+           "minimum_between_grid_points", "hidden_dip",
            "independent_method", "CERTIFY", "inequality_sides", "margins",
            "trajectory_sides", "inequality_verdict", "decide", "lambda_min_M", "NUMERIC_IDS",
            "SETTINGS", "CONVERGENCE_TOLERANCE", "TIGHTEN"]
@@ -208,19 +209,28 @@ def _run_detail(claim, run, detail):
 
 
 def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, result, detail=None,
-                       scale=None):
+                       scale=None, between=None):
     """Verdict of an inequality from the margin curve of the fine run; the bound is how much
     the minimum moved between the two tolerances, plus ``bound_extra`` (the propagated
     quadrature error of V(0)), and never below the rounding of the margin: :data:`ROUNDING`
     times the larger of |margin| and ``scale`` (the size of the two sides it is the difference
-    of, where they cancel)."""
+    of, where they cancel). ``between(tolerance)``: (margin, time, how, unresolved) of the
+    minimum between the grid points (:func:`minimum_between_grid_points`), used where it is
+    lower; what it leaves unresolved is added to the bound."""
     claim = BY_ID[claim_id]
     i = int(np.nanargmin(fine_curve))
-    margin = float(fine_curve[i])
-    bound = abs(margin - float(np.nanmin(coarse_curve))) + bound_extra
-    bound = max(bound, ROUNDING * max(abs(margin), 0.0 if scale is None else scale[i]))
+    grid_margin = float(fine_curve[i])
+    bound = abs(grid_margin - float(np.nanmin(coarse_curve))) + bound_extra
+    bound = max(bound, ROUNDING * max(abs(grid_margin), 0.0 if scale is None else scale[i]))
+    margin, worst, how = (grid_margin, float(result.t[i]), "at the grid points")
+    if between is not None and not np.isnan(fine_curve).any():
+        low, when, how, unresolved = between(bound)
+        if low < margin:
+            margin, worst = low, when
+        bound += unresolved
     d = _run_detail(claim, result, detail or {})
-    d["worst_time"] = f"{result.t[i]:.3f} s"
+    d["worst_time"] = f"{worst:.3f} s"
+    d["minimum"] = how
     nan = np.flatnonzero(np.isnan(fine_curve)) if np.isnan(fine_curve).any() else \
         np.flatnonzero(np.isnan(coarse_curve))
     if nan.size:                     # a fault in the run: nothing it computed decides anything
@@ -228,13 +238,120 @@ def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, resul
         return _numeric(claim, s, "error", f"NaN in the run's integrals or signals from t = "
                         f"{t_nan:.2f} s; no verdict", d, margin, math.inf)
     status, summary = decide(margin, bound, result,
-                             f"violated at t = {result.t[i]:.2f} s by {-margin:.3e}",
-                             f"holds at every T of the grid, min margin at t = "
-                             f"{result.t[i]:.2f} s")
+                             f"violated at t = {worst:.2f} s by {-margin:.3e}",
+                             f"holds at every T of the grid, min margin at t = {worst:.2f} s")
     return _numeric(claim, s, status, summary, d, margin, bound)
 
 
-def check_scenario(s, ids=None, certify=True):
+#: Sub-steps of an output interval re-integrated to find a minimum between grid points, and
+#: the most intervals re-integrated per claim.
+SUBSTEPS = 64
+MAX_REFINED = 16
+#: The method of those pieces: a one-step method at full order from its first step (a
+#: multistep one would restart at order 1 on every piece).
+PIECES = Integrator.DOP853
+#: Dips smaller than this fraction of the margin are added to its bound, not integrated.
+RESOLUTION = 1e-6
+
+
+def _lower_bounds(curve):
+    """Per output interval, how low the margin can be between its end points: the lower end
+    point minus h^2 |m''| / 8, |m''| h^2 estimated from the second differences around it
+    (taken twice, for safety)."""
+    d2 = np.abs(np.diff(curve, 2))
+    around = np.concatenate([[d2[0]], d2, [d2[-1]]])
+    return np.minimum(curve[:-1], curve[1:]) - 2 * np.maximum(around[:-1], around[1:]) / 8
+
+
+def hidden_dip(curve):
+    """How far below its lowest grid value the margin could reach between grid points
+    (:func:`_lower_bounds`)."""
+    if len(curve) < 3:
+        return 0.0
+    return max(0.0, float(np.nanmin(curve)) - float(np.nanmin(_lower_bounds(curve))))
+
+
+def _dense_if_it_matters(dense, curve, t, tolerance=0.0):
+    """The grid minimum where no dip between grid points could change the status (a pass with
+    room for the deepest possible dip, or a fail), else :func:`minimum_between_grid_points`."""
+    i = int(np.nanargmin(curve))
+    margin = float(curve[i])
+    if margin < -tolerance:
+        return (margin, float(t[i]), "at the grid points; a dip between them can only deepen "
+                "the fail", 0.0)
+    # The deepest possible dip anywhere, h^2 max|m''| / 8 (twice, for safety), is a cheap
+    # bound on hidden_dip; the interval-by-interval one only where that does not suffice.
+    dip = float(np.max(np.abs(np.diff(curve, 2)))) / 4 if len(curve) > 2 else 0.0
+    if margin - dip <= tolerance:
+        dip = hidden_dip(curve)
+    if margin - dip > tolerance:
+        return (margin, float(t[i]), f"at the grid points; a dip between them (at most "
+                f"{dip:.1e}) cannot change the status", 0.0)
+    return dense(tolerance)
+
+
+def minimum_between_grid_points(loop, run, claim, V0, eps, curve, tolerance=0.0):
+    """The margin's minimum between the output grid points (dense output of the compiled
+    integrators on a finer grid, by :data:`PIECES`).
+
+    An interval can hide a dip of at most h^2 |m''| / 8 below its lower end point; |m''| h^2 is
+    estimated from the second differences of the margin around it (taken twice, for safety).
+    Every interval whose end points minus that dip reach more than ``tolerance`` (the margin's
+    error bound) and :data:`RESOLUTION` of the margin below the lowest value found is
+    integrated again from its left end point, on
+    :data:`SUBSTEPS` sub-steps, at the run's tolerances (at most :data:`MAX_REFINED`, lowest
+    first); what the others could still hide below it is returned as ``unresolved``.
+
+    Returns
+    -------
+    (float, float, str, float)
+        The minimum, its time [s], how it was found (for the verdict's detail), and the depth
+        that the intervals not integrated again could still hide below it.
+    """
+    t = run.t
+    i = int(np.nanargmin(curve))
+    best = (float(curve[i]), float(t[i]))
+    method = run.extra.get("integrator")
+    if method is None or not Integrator(method).compiled or len(t) < 3:
+        return (*best, "at the grid points (no dense output on this run)", 0.0)
+    method = PIECES
+    h = t[1] - t[0]
+    lower = _lower_bounds(curve)
+    at = dataclasses.replace(loop, rtol=run.extra["rtol"], atol=run.extra["atol"])
+    Q = np.column_stack([run.extra["integrals"][name] for name in INTEGRAL_NAMES])
+    lam_grid = np.minimum.accumulate(lambda_min_M(run))
+    sub_t = np.linspace(0.0, h, SUBSTEPS + 1)
+    # A dip within the bound, or within RESOLUTION of the margin, is not worth integrating:
+    # it is added to the bound instead.
+    threshold = max(tolerance, RESOLUTION * abs(best[0]))
+    refined, done = 0, np.zeros(len(lower), dtype=bool)
+    for k in np.argsort(lower)[:MAX_REFINED]:
+        if not lower[k] < best[0] - threshold:
+            break
+        done[k] = True
+        piece = dataclasses.replace(at, x0=run.state[k], p=at.starting_at(t[k]))
+        rows, status, _ = native.integrate(piece, PIECES, grid=sub_t)
+        if status != 0:
+            continue
+        q = {name: Q[k, j] + rows[:, at.n_state + j] for j, name in enumerate(INTEGRAL_NAMES)}
+        lam = lam_grid[k]
+        if claim.uses_lambda_M:
+            geo = native.geometry(piece, sub_t[:len(rows)], rows, PIECES)
+            lam = np.minimum(lam, np.minimum.accumulate(geo["lambda_M"].ravel()))
+        lhs, rhs = claim.sides(q, V0, eps, lam)
+        sub = rhs - lhs
+        j = int(np.nanargmin(sub))
+        refined += 1
+        if sub[j] < best[0]:
+            best = (float(sub[j]), float(t[k] + sub_t[j]))
+    unresolved = max(0.0, best[0] - float(np.min(lower[~done], initial=np.inf)))
+    how = (f"between grid points: {refined} output interval(s) re-integrated on {SUBSTEPS} "
+           "sub-steps" if refined else "at the grid points; no interval can hide a dip beyond "
+           "the error bound")
+    return (*best, how, unresolved)
+
+
+def check_scenario(s, ids=None, certify=True, dense=True):
     """Every numeric verdict for scenario ``s`` (its variant, gains and target), each in the
     setting its inequality is stated in.
 
@@ -246,6 +363,11 @@ def check_scenario(s, ids=None, certify=True):
     certify : bool
         Confirm every ``fail`` by an independent run (:func:`certify_fails`); a fail it does
         not confirm is ``inconclusive``. Sweeps certify a sample instead.
+    dense : bool
+        Find each margin's minimum between the grid points too
+        (:func:`minimum_between_grid_points`); False: only where the dip the intervals could
+        hide (:func:`hidden_dip`) could change the status. Sweeps check their scenarios with
+        False and recheck their worst cases with True.
 
     Returns
     -------
@@ -258,6 +380,7 @@ def check_scenario(s, ids=None, certify=True):
     storage = {}                      # V(0) depends only on xi~(0) and K: shared by the settings
     for setting, claims in by_setting(ids).items():
         loop = build(s.with_(**SETTINGS[setting].overrides))
+        loop = dataclasses.replace(loop, resolved=resolve_method(s.simulation.integrator))
         # The verdict comes from the run at the scenario's tolerances; its error bound from a
         # rerun at TIGHTEN x looser ones, which bounds the error of that looser run and so, more
         # than amply, of the verdict's run. Where a verdict stays undecided (its margin inside
@@ -268,11 +391,11 @@ def check_scenario(s, ids=None, certify=True):
         if e0 not in storage:
             storage[e0] = storage_at_start(loop, e0)
         coarse = simulate_continuous(loop.tightened(1 / TIGHTEN), full=False)
-        verdicts = _setting_verdicts(loop, claims, coarse, fine, storage[e0], eps)
+        verdicts = _setting_verdicts(loop, claims, coarse, fine, storage[e0], eps, dense=dense)
         if coarse.status == -1 or any(_undecided(v) for v in verdicts):
             tighter = simulate_continuous(loop.tightened(TIGHTEN), full=False)
             verdicts = _setting_verdicts(loop, claims, fine, tighter, storage[e0], eps,
-                                         refined=True)
+                                         refined=True, dense=dense)
             fine = tighter
         if certify:
             verdicts = certify_fails(loop, claims, verdicts, fine, storage[e0], eps)
@@ -335,7 +458,7 @@ def _undecided(v):
             and abs(v.margin) <= v.error_bound)
 
 
-def _setting_verdicts(loop, claims, coarse, fine, storage, eps, refined=False):
+def _setting_verdicts(loop, claims, coarse, fine, storage, eps, refined=False, dense=True):
     """The verdicts of one setting's ``claims`` from the margins of the run ``fine`` (the
     verdict) and ``coarse`` (the bound); ``refined``: the pair is the tighter one."""
     V0, V0_err = storage
@@ -360,10 +483,15 @@ def _setting_verdicts(loop, claims, coarse, fine, storage, eps, refined=False):
             out.append(_OWN_RULES[claim.id](loop, coarse, fine, eps, lam, detail))
         else:
             lhs, rhs = sides[claim.id]
+            between = functools.partial(minimum_between_grid_points, loop, fine, claim, V0,
+                                        eps, f_curves[claim.id])
+            if not dense:
+                between = functools.partial(_dense_if_it_matters, between, f_curves[claim.id],
+                                            fine.t)
             out.append(inequality_verdict(
                 claim.id, fine.scenario, c_curves[claim.id], f_curves[claim.id],
                 claim.coefficient(eps, lam[-1]) * V0_err, fine, detail,
-                scale=np.maximum(np.abs(lhs), np.abs(rhs))))
+                scale=np.maximum(np.abs(lhs), np.abs(rhs)), between=between))
     return out
 
 

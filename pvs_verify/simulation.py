@@ -132,11 +132,13 @@ def simulate_continuous(loop, full=True):
     if not isinstance(loop, ClosedLoop):
         loop = build(loop)
     s = loop.scenario
-    method, extra = resolve_method(s.simulation.integrator)
+    method, extra = loop.resolved or resolve_method(s.simulation.integrator)
+    extra = dict(extra)
     message = None
     n = loop.n_state
     if method.compiled:
-        rows, code, stats = native.integrate(loop, method)
+        lib = native.library(loop.structure, method)
+        rows, code, stats = native.integrate(loop, method, lib=lib)
         extra["stats"] = stats
         if stats.get("stiff"):
             extra["note"] = "the loop is stiff: bdf takes far fewer steps here"
@@ -144,7 +146,7 @@ def simulate_continuous(loop, full=True):
         status = 0 if code == 0 else -1
         if code != 0:
             message = f"{STATUS[-1]}: {native.STATUS_MESSAGES[code]} (integrator status {code})"
-        sig = native.geometry(loop, t, rows, method) if not full else signals(loop, t, X)
+        sig = native.geometry(loop, t, rows, method, lib) if not full else signals(loop, t, X)
     else:
         t, X, Q, status = _cvodes(loop)
         sig = signals(loop, t, X, full)

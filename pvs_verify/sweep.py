@@ -29,7 +29,7 @@ from .verdict import STATUSES
 
 __all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepInterrupted", "Journal",
            "JournalError", "JOURNAL", "check_index", "summarize", "resume_settings", "search",
-           "certify_sample", "CERTIFY_SAMPLE",
+           "finalize", "CERTIFY_SAMPLE",
            "SEARCH_SPACE"]
 
 #: Ranges of the random scenarios (robot at the origin, heading along x).
@@ -88,7 +88,9 @@ def check_index(base, seed, index, ids=None):
     checked is recorded with the reason, never dropped."""
     s = random_scenario(base, seed, index)
     try:
-        verdicts = check_scenario(s, ids, certify=False)   # a sample is certified at the end
+        # Grid minima with the hidden dip in the bound, no certification: the worst cases and a
+        # sample of the fails are checked in full at the end (finalize).
+        verdicts = check_scenario(s, ids, certify=False, dense=False)
     except (RuntimeError, ValueError) as exc:
         return {"index": index, "verdicts": [], "error": f"{s.name}: {type(exc).__name__}: {exc}"}
     return {"index": index, "error": None,
@@ -155,6 +157,7 @@ class Journal:
 
     def __init__(self, path, meta, records):
         self.path, self.meta, self.records = path, meta, records
+        self._file = None
 
     @classmethod
     def start(cls, out_dir, meta):
@@ -187,11 +190,18 @@ class Journal:
         return cls(path, meta, records)
 
     def append(self, record):
+        """Add one finished scenario: one line written whole and flushed to the system, so
+        that it survives the process being stopped or killed at any moment."""
         self.records[record["index"]] = record
-        with open(self.path, "a", encoding="utf-8") as fh:
-            fh.write(json.dumps(record) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
+        if self._file is None:
+            self._file = open(self.path, "a", encoding="utf-8")   # noqa: SIM115 - kept open
+        self._file.write(json.dumps(record) + "\n")
+        self._file.flush()
+
+    def close(self):
+        if self._file is not None:
+            self._file.close()
+            self._file = None
 
 
 def _meta(n, seed, base, ids):
@@ -277,42 +287,46 @@ def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out
     finally:
         if in_main:
             signal.signal(signal.SIGTERM, previous)
+        if journal:
+            journal.close()
         if bar is not None:
             bar.done()
     result = summarize(records, n, seed, base, ids)
-    certify_sample(result, records, base, seed)
+    finalize(result, records, base, seed)
     if out_dir:
         write_worst_cases(result, out_dir)
     return result
 
 
-def certify_sample(result, records, base, seed, sample=CERTIFY_SAMPLE):
-    """Certify each claim's worst case and a seeded sample of up to ``sample`` of its other
-    fails by an independent run (``passivity.certify_fails``); a fail not confirmed is counted
-    ``inconclusive``. Fills ``result.certified`` with (confirmed, checked, fails) per claim."""
+def finalize(result, records, base, seed, sample=CERTIFY_SAMPLE):
+    """Check each claim's worst case and a seeded sample of up to ``sample`` of its other fails
+    in full: the minimum between grid points and the certification of a fail by an
+    independent run (``passivity.check_scenario``). Their statuses replace the sweep's (a fail
+    not confirmed is counted ``inconclusive``), the worst cases carry the full margins, and
+    ``result.certified`` holds (confirmed, checked, fails) per claim."""
     for claim, counts in result.counts.items():
-        fails = sorted(index for index, record in records.items()
-                       for cid, status, _, _ in record["verdicts"]
-                       if cid == claim and status == "fail")
-        if not fails:
-            continue
-        rng = np.random.default_rng([seed, len(fails), CERTIFY_SAMPLE])
-        chosen = set(rng.choice(fails, size=min(sample, len(fails)), replace=False).tolist())
+        status_of = {index: status for index, record in records.items()
+                     for cid, status, _, _ in record["verdicts"] if cid == claim}
+        fails = sorted(index for index, status in status_of.items() if status == "fail")
+        chosen = set()
+        if fails:
+            rng = np.random.default_rng([seed, len(fails), CERTIFY_SAMPLE])
+            chosen = set(rng.choice(fails, size=min(sample, len(fails)),
+                                    replace=False).tolist())
         worst = result.worst.get(claim)
-        worst_index = _index_of(worst[3]) if worst and worst[2] == "fail" else None
-        if worst_index is not None:
+        worst_index = _index_of(worst[3]) if worst else None
+        if worst_index is not None and status_of.get(worst_index) == "fail":
             chosen.add(worst_index)
         confirmed = 0
-        for index in sorted(chosen):
+        for index in sorted(chosen | ({worst_index} - {None})):
             (v,) = check_scenario(random_scenario(base, seed, index), [claim])
-            if v.status == "fail":
-                confirmed += 1
-                continue
-            counts["fail"] -= 1
+            counts[status_of[index]] -= 1
             counts[v.status] += 1
+            confirmed += index in chosen and v.status == "fail"
             if index == worst_index:
                 result.worst[claim] = (v.margin, v.error_bound, v.status, worst[3])
-        result.certified[claim] = (confirmed, len(chosen), len(fails))
+        if chosen:
+            result.certified[claim] = (confirmed, len(chosen), len(fails))
 
 
 def _index_of(scenario):

@@ -14,7 +14,7 @@ from pvs_verify.closed_loop import parameters
 from pvs_verify.functions import functions
 from pvs_verify.numeric_claims import SETTINGS
 from pvs_verify.passivity import (NUMERIC_IDS, ROUNDING, check_scenario, inequality_verdict, margins,
-                                  storage_at_start)
+                                  storage_at_start, trajectory_sides)
 
 
 def test_storage_at_start_matches_the_symbolic_line_integral():
@@ -287,3 +287,28 @@ def test_without_a_second_method_the_certificate_says_so():
 
     assert independent_method("bdf") == "dop853" and independent_method("dop853") == "bdf"
     assert independent_method("cvodes") == "dop853"
+
+
+def test_the_minimum_between_grid_points_is_found_and_matches_a_fine_grid_run():
+    """(43) for the printed controller of experiment 2 dips lowest between the 0.05 s grid
+    points near t = 0.07 s: the dense minimum is below the grid one and equals the minimum of a
+    run with a 64x finer output grid."""
+    s = experiment(2).with_(controller={"variant": "printed"})
+    (dense,) = check_scenario(s, ["ineq.43"], certify=False)
+    (grid,) = check_scenario(s, ["ineq.43"], certify=False, dense=False)
+    assert dense.detail["minimum"].startswith("between grid points: ")
+    assert grid.detail["minimum"].startswith("at the grid points; a dip between them can only")
+    assert dense.margin < grid.margin - 1e-3 and dense.status == grid.status == "fail"
+    fine = s.with_(duration=0.5, simulation={"output_step": 0.05 / 64},
+                   **SETTINGS["dynamic"].overrides)
+    result, V0, sides, _ = trajectory_sides(fine, "dynamic")
+    lhs, rhs = sides["ineq.43"]
+    assert dense.margin == pytest.approx(float(np.min(rhs - lhs)), rel=1e-6)
+    assert float(dense.detail["worst_time"].split()[0]) == pytest.approx(
+        result.t[int(np.argmin(rhs - lhs))], abs=0.05 / 64)
+
+
+def test_a_pass_with_room_for_any_dip_keeps_its_grid_minimum_in_the_fast_mode():
+    (v,) = check_scenario(experiment(2), ["ineq.26"], certify=False, dense=False)
+    assert v.status == "pass"
+    assert v.detail["minimum"].startswith("at the grid points; a dip between them (at most ")
