@@ -105,14 +105,19 @@ def _figures(figures):
 def _sweep_section(sweep):
     if not sweep:
         return "<p>No sweep given (<code>pvs-verify report --sweep DIR</code>).</p>"
+    def certified(r):
+        c = r.get("certified") or {}
+        return f"{c['confirmed']} of {c['checked']}" if c.get("checked") else ""
+
     rows = "".join(
         f"<tr><td>{_cell(r['id'])}</td><td>{r['pass']}</td><td>{r['fail']}</td>"
         f"<td>{r['inconclusive']}</td><td>{r['error']}</td><td>{_cell(r.get('worst_margin'))}</td>"
-        f"<td>{_cell(r.get('worst_scenario'))}</td></tr>" for r in sweep["claims"])
+        f"<td>{_cell(r.get('worst_scenario'))}</td><td>{_cell(certified(r))}</td></tr>"
+        for r in sweep["claims"])
     return (f"<p>{sweep['n']} random scenarios, seed {sweep['seed']}, variant "
             f"{_cell(sweep['variant'])}.</p><table><tr><th>id</th><th>pass</th><th>fail</th>"
-            f"<th>inconclusive</th><th>error</th><th>worst margin</th><th>scenario file</th></tr>"
-            f"{rows}</table>")
+            f"<th>inconclusive</th><th>error</th><th>worst margin</th><th>scenario file</th>"
+            f"<th>fails certified</th></tr>{rows}</table>")
 
 
 def render_html(verdicts, figures, sweep=None):
