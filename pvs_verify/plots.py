@@ -6,15 +6,16 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .atomic import atomic_path
+from .numeric_claims import CONVERGENCE_TOLERANCE
 
-__all__ = ["plot_run", "FIGURES", "inequality_figure"]
+__all__ = ["plot_run", "run_figures", "FIGURES", "inequality_figure"]
 
 FIGURES = ("feature_errors", "commands", "trajectories", "relative_posture")
 
 
 def _figure(rows, figsize):
     """A figure outside pyplot (no global backend, no window), with ``rows`` stacked axes."""
-    fig = Figure(figsize=figsize)
+    fig = Figure(figsize=figsize, layout="constrained")     # no label cut at an edge
     axes = fig.subplots(rows, 1, sharex=True) if rows > 1 else fig.subplots()
     return fig, axes
 
@@ -25,7 +26,7 @@ def _save(fig, path):
 
 
 def plot_run(result, out_dir, prefix=None):
-    """Write the four figures of a run (features, posture, velocities, path) as PNG.
+    """Write the four figures of a run (:func:`run_figures`) as PNG.
 
     Parameters
     ----------
@@ -42,32 +43,64 @@ def plot_run(result, out_dir, prefix=None):
     os.makedirs(out_dir, exist_ok=True)
     s = result.scenario
     prefix = prefix or f"{s.name}_{s.controller.variant}"
+    paths = {}
+    for name, fig in run_figures(result).items():
+        paths[name] = os.path.join(out_dir, f"{prefix}_{name}.png")
+        _save(fig, paths[name])
+    return paths
+
+
+def run_figures(result):
+    """The paper's four kinds of figure of a run, as matplotlib Figures (no pyplot): feature
+    errors with the field of view and the convergence tolerance, commands, trajectories and
+    relative posture; every axis labelled with its quantity and unit.
+
+    Parameters
+    ----------
+    result : Result
+
+    Returns
+    -------
+    dict
+        Figure by name (:data:`FIGURES`).
+    """
+    s = result.scenario
     title = (f"{s.name}, variant {s.controller.variant}, {s.simulation.mode}, "
              f"estimator {s.estimator.kind}: {result.message}")
     t = result.t
-    paths = {}
+    figures = {}
 
     fig, ax = _figure(2, (7, 5))
     ax[0].plot(t, result.xi_tilde[:, 0])
-    ax[0].set_ylabel(r"$\tilde\xi_1 = x_m - \xi_{d1}$ [px]")
+    ax[0].set_ylabel("bearing error\n" + r"$\tilde\xi_1 = x_m - \xi_{d1}$ [px]")
+    half = s.camera.image_width / 2
+    xd1 = s.controller.xi_d[0]
+    for edge in (-half - xd1, half - xd1):          # x_m = +-half: the target leaves the view
+        ax[0].axhline(edge, color="0.5", ls="-.", lw=0.8)
+    ax[0].text(0.01, 0.02, f"dash-dot: edges of the field of view (x_m = \u00b1{half:g} px)",
+               transform=ax[0].transAxes, fontsize=7, color="0.35")
     ax[1].plot(t, result.xi_tilde[:, 1], color="C1")
-    ax[1].set_ylabel(r"$\tilde\xi_2 = d_m - \xi_{d2}$ [px]")
+    ax[1].set_ylabel("width error\n" + r"$\tilde\xi_2 = d_m - \xi_{d2}$ [px]")
     ax[1].set_xlabel("t [s]")
+    for a in ax:                                    # the convergence tolerance of conv.error
+        for level in (-CONVERGENCE_TOLERANCE, CONVERGENCE_TOLERANCE):
+            a.axhline(level, color="C2", ls=":", lw=0.8)
+    ax[1].text(0.01, 0.02, f"dotted: convergence tolerance \u00b1{CONVERGENCE_TOLERANCE:g} px",
+               transform=ax[1].transAxes, fontsize=7, color="C2")
     fig.suptitle("Image feature errors\n" + title, fontsize=9)
-    paths["feature_errors"] = os.path.join(out_dir, f"{prefix}_feature_errors.png")
-    _save(fig, paths["feature_errors"])
+    figures["feature_errors"] = fig
 
     fig, ax = _figure(2, (7, 5))
-    for i, (label, unit) in enumerate((("v", "m/s"), (r"\omega", "rad/s"))):
+    for i, (label, name, unit) in enumerate((("v", "linear velocity", "m/s"),
+                                             (r"\omega", "angular velocity", "rad/s"))):
         ax[i].plot(t, result.mu_ref[:, i], label=rf"${label}_{{ref}}$ (23)")
         ax[i].plot(t, result.mu_r[:, i], "--", label=rf"${label}_r$ (30)")
         ax[i].plot(t, result.mu[:, i], ":", label=rf"${label}$ (robot)")
-        ax[i].set_ylabel(f"[{unit}]")
+        ax[i].set_ylabel(f"{name} ${label}$ [{unit}]")
         ax[i].legend(fontsize=8)
     ax[1].set_xlabel("t [s]")
     fig.suptitle("Control commands\n" + title, fontsize=9)
-    paths["commands"] = os.path.join(out_dir, f"{prefix}_commands.png")
-    _save(fig, paths["commands"])
+    figures["commands"] = fig
 
     fig, ax = _figure(1, (6, 5))
     pose, tgt = result.pose, result.target
@@ -83,25 +116,25 @@ def plot_run(result, out_dir, prefix=None):
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(fontsize=8)
     fig.suptitle("Trajectories\n" + title, fontsize=9)
-    paths["trajectories"] = os.path.join(out_dir, f"{prefix}_trajectories.png")
-    _save(fig, paths["trajectories"])
+    figures["trajectories"] = fig
 
     d, phi = result.relative
     fig, ax = _figure(2, (7, 5))
     ax[0].plot(t, d)
-    ax[0].set_ylabel("d [m]")
+    ax[0].set_ylabel("distance d [m]")
     ax[1].plot(t, np.degrees(phi), color="C1")
-    ax[1].set_ylabel(r"$\varphi$ [deg]")
+    ax[1].set_ylabel(r"bearing $\varphi$ [deg]")
     ax[1].set_xlabel("t [s]")
     fig.suptitle("Relative posture\n" + title, fontsize=9)
-    paths["relative_posture"] = os.path.join(out_dir, f"{prefix}_relative_posture.png")
-    _save(fig, paths["relative_posture"])
-    return paths
+    figures["relative_posture"] = fig
+    return figures
 
 
-def inequality_figure(t, lhs, rhs, title, labels=("left side", "right side")):
+def inequality_figure(t, lhs, rhs, title, labels=("left side", "right side"),
+                      ylabel="value of each side"):
     """Both sides of an inequality lhs <= rhs over T, as a pyplot figure (shown inline in a
-    notebook).
+    notebook). Sides that span more than three decades are drawn on a log scale (when both are
+    positive) and a spike at T = 0 that would flatten the rest is clipped, which the axis says.
 
     Parameters
     ----------
@@ -112,6 +145,8 @@ def inequality_figure(t, lhs, rhs, title, labels=("left side", "right side")):
     title : str
     labels : (str, str)
         Legend entries of the two sides.
+    ylabel : str
+        The quantity the sides are, with its unit.
 
     Returns
     -------
@@ -119,11 +154,23 @@ def inequality_figure(t, lhs, rhs, title, labels=("left side", "right side")):
     """
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    lhs, rhs = np.asarray(lhs, dtype=float), np.asarray(rhs, dtype=float)
+    fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
     ax.plot(t, lhs, label=labels[0])
     ax.plot(t, rhs, "--", label=labels[1])
     ax.set_xlabel("T [s]")
+    both = np.concatenate([lhs, rhs])
+    positive = both[both > 0]
+    if positive.size == both.size and positive.max() > 1e3 * positive.min():
+        ax.set_yscale("log")
+        ylabel += " (log scale)"
+    elif len(t) > 20:
+        rest = np.concatenate([lhs[len(t) // 20:], rhs[len(t) // 20:]])
+        span = rest.max() - rest.min()
+        if span > 0 and (both.max() > rest.max() + 10 * span or both.min() < rest.min() - 10 * span):
+            ax.set_ylim(rest.min() - 0.1 * span, rest.max() + 0.1 * span)
+            ylabel += " (clipped: a spike near T = 0 is off the axis)"
+    ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
-    fig.tight_layout()
     return fig

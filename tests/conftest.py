@@ -7,3 +7,30 @@ def symbolic_verdicts():
     from pvs_verify.derivations.checks import run_all
 
     return {v.id: v for v in run_all()}
+
+
+@pytest.fixture(scope="session")
+def chromium():
+    """Debian's chromium for the browser tests: found, or installed here with apt-get where the
+    tests run as root with apt (as on the project's CI machine); else the test is skipped with
+    the reason."""
+    import os
+    import shutil
+    import subprocess
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser:
+        return browser
+    if os.geteuid() != 0 or not shutil.which("apt-get"):
+        pytest.skip("no chromium, and apt-get as root is not available to install it")
+    try:
+        proc = subprocess.run(["apt-get", "install", "-y", "--no-install-recommends", "chromium"],
+                              capture_output=True, text=True, timeout=900,
+                              env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"})
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        pytest.skip(f"installing chromium failed: {exc}")
+    browser = shutil.which("chromium")
+    if proc.returncode != 0 or not browser:
+        pytest.skip("installing chromium with apt-get failed: "
+                    + (proc.stderr.strip().splitlines() or ["?"])[-1])
+    return browser

@@ -90,14 +90,83 @@ def test_report_cli_rejects_a_missing_sweep(tmp_path, capsys):
     assert "no sweep.json" in capsys.readouterr().err
 
 
-def test_report_opens_in_a_headless_browser(report):
-    browser = shutil.which("chromium") or shutil.which("chromium-browser")
-    if not browser:
-        pytest.skip("no chromium on this machine (Debian package chromium)")
+def test_report_opens_in_a_headless_browser(report, chromium):
     _, path = report
-    proc = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu",
+    proc = subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu",
                            "--disable-background-networking", "--disable-component-update",
                            "--no-first-run", "--disable-sync", "--dump-dom", f"file://{path}"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert 'id="verdicts"' in proc.stdout and "kinematic.v_printed" in proc.stdout
+
+
+@pytest.mark.parametrize("width", [800, 1400])
+def test_report_screenshots_at_two_widths(report, chromium, width, tmp_path):
+    """Rendered by a real browser at 800 and 1400 px (the screenshots are kept in the test's
+    folder for a person to look at)."""
+    import struct
+
+    _, path = report
+    shot = tmp_path / f"report_{width}.png"
+    proc = subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu",
+                           "--hide-scrollbars", "--no-first-run", f"--window-size={width},1800",
+                           f"--screenshot={shot}", f"file://{path}"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and shot.exists(), proc.stderr[-2000:]
+    head = shot.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n"
+    assert struct.unpack(">II", head[16:24]) == (width, 1800)
+
+
+def test_report_reads_as_a_document(report):
+    """Opening summary generated from the verdicts, claims with their verdicts, collapsible
+    details, rendered math (no "varphi", no raw Abs( in the summary), provenance, viewport."""
+    verdicts, path = report
+    text = open(path, encoding="utf-8").read()
+    opening = text[text.index('<table id="summary">'):text.index("<h2>Claims</h2>")]
+    for v in verdicts:
+        assert f'href="#claim-{v.id}"' in opening and f'<section id="claim-{v.id}">' in text
+    assert "corrected statement" in opening and "Abs(" not in opening
+    assert "varphi" not in text and "\u03c6" in text
+    assert text.count("<details>") >= len(verdicts)
+    assert '<meta name="viewport"' in text and ".scroll" in text
+    for word in ("pvs-verify 0.1.0", "python", "sympy", "casadi", "numpy", "UTC"):
+        assert word in text[:text.index("<h2>")]
+    assert "-1.000e-04" in text                        # the sweep's worst margin, formatted
+
+
+def test_report_claim_summary_counts_the_runs():
+    from pvs_verify.report import claim_summaries
+
+    def numeric(status, scenario):
+        return Verdict(id="ineq.22", paper_ref="(22)", kind="numeric", status=status,
+                       summary="s", scenario=scenario, variant="proof", margin=-1.0,
+                       error_bound=0.1)
+    (c,) = claim_summaries([numeric("pass", "exp1"), numeric("fail", "exp2"),
+                            numeric("fail", "exp3")])
+    assert c["status"] == "fail" and c["words"] == ("fail on 2 of 3, pass on 1 of 3 "
+                                                   "(exp2/proof, exp3/proof)")
+    assert c["statement"].startswith("int_0^T v_xi^T")
+
+
+def test_pretty_typesets_the_ascii_notation():
+    from pvs_verify.report import pretty
+
+    assert pretty("||xi~||_2T^2 <= V(0) / eps") == \
+        "\u2016\u03be\u0303\u2016<sub>2T</sub><sup>2</sup> \u2264 V(0) / \u03b5"
+    assert pretty("a < b & c") == "a &lt; b &amp; c"
+
+
+def test_every_figure_axis_is_labelled():
+    from pvs_verify.experiments import experiment
+    from pvs_verify.plots import inequality_figure, run_figures
+    from pvs_verify.simulation import simulate
+
+    r = simulate(experiment(1).with_(duration=5.0))
+    for name, fig in run_figures(r).items():
+        for ax in fig.axes:
+            assert ax.get_ylabel(), name
+        assert fig.axes[-1].get_xlabel(), name
+    t = [0.0, 1.0, 2.0]
+    fig = inequality_figure(t, [1.0, 10.0, 1e5], [2.0, 20.0, 2e5], "wide")
+    assert fig.axes[0].get_yscale() == "log" and "log scale" in fig.axes[0].get_ylabel()
