@@ -2,6 +2,7 @@
 #   make run     create .venv if needed, install, run `pvs-verify` on the paper's defaults
 #   make test    create .venv if needed, install, run the whole test suite
 #   make test-quick   a fast, representative part of the suite (CI runs it on other Pythons)
+#   make lab     install JupyterLab into .venv (the `lab` extra) and open the notebooks
 # PYTHON chooses the interpreter (default python3); a .venv made by another Python version is
 # rebuilt, with a note.
 PYTHON ?= python3
@@ -12,7 +13,7 @@ STAMP  := $(VENV)/.installed-$(PYVER)
 QUICK  := tests/test_cli.py tests/test_cli_faults.py tests/test_scenario.py tests/test_verdict.py \
           tests/test_equality.py tests/test_linear.py tests/test_native.py tests/test_codegen.py
 
-.PHONY: run test test-quick statuses install clean
+.PHONY: run test test-quick statuses install clean lab
 
 install: $(STAMP)
 
@@ -42,6 +43,11 @@ test-quick: $(STAMP)
 # The default run's verdict statuses as JSON lines (CI compares them across Pythons).
 statuses: $(STAMP)
 	@$(BIN)/pvs-verify --format json > $(VENV)/default-run.json; rc=$$?; test $$rc -eq 0 -o $$rc -eq 1 -o $$rc -eq 3
+
+# JupyterLab on the notebooks (installed once into .venv from the `lab` extra).
+lab: $(STAMP)
+	@$(BIN)/python -c 'import jupyterlab' 2>/dev/null || $(BIN)/python -m pip install --quiet -e '.[lab,test]'
+	$(BIN)/jupyter lab notebooks/
 
 clean:
 	rm -rf $(VENV) .venv-* build *.egg-info .pytest_cache

@@ -29,9 +29,9 @@
 import matplotlib.pyplot as plt
 import numpy as np
 import sympy as sp
-from IPython.display import display
+from IPython.display import Markdown, Math, display
 
-from pvs_verify import paper, symbolic_verdicts, vision
+from pvs_verify import paper, symbolic_verdicts, verdict_table, vision
 
 # %% [markdown]
 # ## Features, $J_1$, $J_2$, $A$, $J_0$: derived and printed
@@ -45,9 +45,8 @@ pairs = [("xi (6)", vision.features_from_projection(), paper.features_6),
          ("J_T (15)", vision.target_jacobian(), paper.JT_15),
          ("J (16)", vision.image_jacobian(), paper.J_16)]
 for name, derived, printed in pairs:
-    print(name)
-    display(sp.Eq(sp.Symbol("derived"), derived, evaluate=False))
-    display(sp.Eq(sp.Symbol("printed"), printed, evaluate=False))
+    display(Markdown(f"**{name}**, derived (left) and as printed (right):"))
+    display(Math(sp.latex(derived) + r"\qquad" + sp.latex(printed)))
 
 # %% [markdown]
 # ## Verdicts
@@ -55,17 +54,16 @@ for name, derived, printed in pairs:
 # robot in world coordinates and compares with $J\mu + J_T v_T$.
 
 # %%
-for v in symbolic_verdicts(["vision.features", "vision.J1", "vision.J2", "vision.A", "vision.J0",
-                  "vision.JT", "vision.J", "vision.model", "vision.J_invertible",
-                  "vision.Jinv_JT"]):
-    print(f"{v.id:22s} {v.status:12s} {v.summary}")
+display(verdict_table(symbolic_verdicts([
+    "vision.features", "vision.J1", "vision.J2", "vision.A", "vision.J0", "vision.JT", "vision.J",
+    "vision.model", "vision.J_invertible", "vision.Jinv_JT"])))
 
 # %% [markdown]
 # $J$ is never singular for a target in view, and the feed-forward of (23) is simple:
 
 # %%
-display(sp.factor(vision.image_jacobian().det()))
-display(vision.feedforward_matrix())
+display(Math(r"\det J = " + sp.latex(sp.factor(vision.image_jacobian().det()))))
+display(Math(r"J^{-1} J_T = " + sp.latex(vision.feedforward_matrix())))
 
 # %% [markdown]
 # ## What a camera really sees of a cylinder
@@ -79,8 +77,8 @@ ratio = sp.lambdify((vision.rho, vision.phi), sp.simplify(sil[1] / model[1]))
 d = np.linspace(0.4, 3.0, 200)
 fig, ax = plt.subplots(figsize=(7, 3.5))
 for bearing in (0.0, 0.15, 0.3):
-    ax.plot(d, 100 * (ratio(0.1 / d, bearing) - 1), label=f"phi = {bearing} rad")
+    ax.plot(d, 100 * (ratio(0.1 / d, bearing) - 1), label=rf"$\varphi$ = {bearing} rad")
 ax.set_xlabel("distance d [m] (D = 0.2 m)")
-ax.set_ylabel("silhouette width / d_m - 1 [%]")
+ax.set_ylabel(r"width error: silhouette / $d_m$ - 1 [%]")
 ax.legend()
 plt.show()

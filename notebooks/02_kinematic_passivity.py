@@ -26,29 +26,31 @@
 
 # %%
 import matplotlib.pyplot as plt
+import sympy as sp
+from IPython.display import Math, display
 
 from pvs_verify import (Scenario, check_scenario, experiment, inequality_figure, kinematic,
-                        paper, random_scenario, symbolic_verdicts, trajectory_sides)
+                        paper, random_scenario, symbolic_verdicts, trajectory_sides,
+                        verdict_table)
 
 # %% [markdown]
 # ## The symbolic steps
 
 # %%
-for v in symbolic_verdicts(["kinematic.storage", "kinematic.passivity_identity", "kinematic.v_printed",
-                  "kinematic.v_bounded", "kinematic.closed_loop",
-                  "kinematic.v_zero_implies_error_zero"]):
-    print(f"{v.id:36s} {v.status:12s} {v.summary}")
-    for key in ("counterexample", "difference", "condition", "corrected"):
-        if key in v.detail:
-            print(f"    {key}: {v.detail[key]}")
+display(verdict_table(symbolic_verdicts([
+    "kinematic.storage", "kinematic.passivity_identity", "kinematic.v_printed",
+    "kinematic.v_bounded", "kinematic.closed_loop", "kinematic.v_zero_implies_error_zero"]),
+    details=("counterexample", "difference", "condition", "corrected")))
 
 # %% [markdown]
 # The integrand of (19) is not an exact form for $K$ of (55): its curl does not vanish, so $V$
 # depends on the path. Freezing the features in $K$ at the goal repairs it:
 
 # %%
-print("curl with (55):   ", kinematic.storage_curl(paper.K_55) != 0)
-print("curl, repaired K: ", kinematic.storage_curl(kinematic.repaired_gain_matrix()))
+curl = kinematic.storage_curl(paper.K_55)
+display(Math(r"\text{curl with } K \text{ of (55)} = " + sp.latex(curl)))
+display(Math(r"\text{curl with the repaired } K = "
+             + sp.latex(kinematic.storage_curl(kinematic.repaired_gain_matrix()))))
 
 # %% [markdown]
 # ## (22) and (26) along experiment 2 (perfect velocity tracking, exact $v_T$)
@@ -57,7 +59,10 @@ print("curl, repaired K: ", kinematic.storage_curl(kinematic.repaired_gain_matri
 result, V0, sides, lam = trajectory_sides(experiment(2), "kinematic")
 for claim in ("ineq.22", "ineq.26"):
     lhs, rhs = sides[claim]
-    inequality_figure(result.t, lhs, rhs, f"{claim}: experiment 2, proof variant, V(0) = {V0:.3e}")
+    labels = {"ineq.22": ("-V(0)", "supply: int v_xi^T (mu + J^-1 J_T v_T) dt"),
+              "ineq.26": ("int ||v_xi||^2 dt", "V(0) / lambda_min(Kc)")}[claim]
+    inequality_figure(result.t, lhs, rhs, f"{claim}: experiment 2, proof variant, V(0) = {V0:.3e}",
+                      labels=labels, ylabel="storage units [px^2]")
 plt.show()
 
 # %% [markdown]
@@ -69,10 +74,10 @@ plt.show()
 s = random_scenario(Scenario(), 1, 37)
 for variant in ("proof", "repaired"):
     sc = s.with_(controller={"variant": variant})
-    v = check_scenario(sc, ["ineq.22"])[0]
-    print(f"{variant:9s} {v.status:5s} margin {v.margin:+.3e} +- {v.error_bound:.1e}")
+    display(verdict_table(check_scenario(sc, ["ineq.22"]), details=("certified",)))
     result, V0, sides, _ = trajectory_sides(sc, "kinematic")
     lhs, rhs = sides["ineq.22"]
     inequality_figure(result.t, lhs, rhs, f"(22), sweep-1-37, {variant}",
-                      labels=("-V(0)", "int supply dt"))
+                      labels=("-V(0)", "supply: int v_xi^T (mu + J^-1 J_T v_T) dt"),
+                      ylabel="storage units [px^2]")
 plt.show()

@@ -28,22 +28,19 @@
 import matplotlib.pyplot as plt
 import numpy as np
 import sympy as sp
-from IPython.display import display
+from IPython.display import Math, display
 
 from pvs_verify import (dynamics, experiment, inequality_figure, paper, symbolic_verdicts,
-                        symbols, trajectory_sides)
+                        symbols, trajectory_sides, verdict_table)
 
 kv, lv, mu_t1 = symbols.kv, symbols.lv, symbols.mu_t1
 
 # %%
 H, C, F = dynamics.model_matrices()
-display(H, C, F)
-for v in symbolic_verdicts(["dynamics.model", "dynamics.C_skew", "dynamics.F_pd", "dynamics.closed_loop",
-                  "dynamics.Vdot", "dynamics.T_sector"]):
-    print(f"{v.id:22s} {v.status:12s} {v.summary}")
-    for key in ("condition", "parameter_sets"):
-        if key in v.detail:
-            print(f"    {key}: {v.detail[key]}")
+display(Math(f"H = {sp.latex(H)},\\quad C(\\mu) = {sp.latex(C)},\\quad F(\\mu) = {sp.latex(F)}"))
+display(verdict_table(symbolic_verdicts([
+    "dynamics.model", "dynamics.C_skew", "dynamics.F_pd", "dynamics.closed_loop",
+    "dynamics.Vdot", "dynamics.T_sector"]), details=("condition", "parameter_sets")))
 
 # %% [markdown]
 # $\tilde\mu^T T(\tilde\mu)/\|\tilde\mu\|^2$ decays to 0: a sector gain $K_T > 0$ exists only on
@@ -55,8 +52,8 @@ v_err = np.linspace(-1, 1, 401)
 v_err = v_err[v_err != 0]
 fig, ax = plt.subplots(figsize=(7, 3))
 ax.plot(v_err, ratio(v_err))
-ax.set_xlabel("v~ [m/s]")
-ax.set_ylabel("v~ T_1(v~) / v~^2")
+ax.set_xlabel(r"velocity error $\tilde v$ [m/s]")
+ax.set_ylabel(r"sector gain $\tilde v\, T_1(\tilde v) / \tilde v^2$ [1]")
 plt.show()
 
 # %% [markdown]
@@ -65,10 +62,13 @@ plt.show()
 # %%
 result, V0, sides, _ = trajectory_sides(experiment(3), "dynamic")
 lhs, rhs = sides["ineq.43"]
-inequality_figure(result.t, lhs, rhs, f"(43): experiment 3, proof variant, V(0) = {V0:.3e}")
-fig, ax = plt.subplots(figsize=(7, 3))
-ax.plot(result.t, result.mu[:, 1] - result.mu_ref[:, 1], label="omega~")
-ax.plot(result.t, result.mu[:, 0] - result.mu_ref[:, 0], label="v~")
-ax.set_xlabel("t [s]")
-ax.legend()
+inequality_figure(result.t, lhs, rhs, f"(43): experiment 3, proof variant, V(0) = {V0:.3e}",
+                  labels=("eps ||v_xi||^2", "V(0) + ||v_xi|| ||mu~||"),
+                  ylabel="storage units [px^2]")
+fig, ax = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True, layout="constrained")
+ax[0].plot(result.t, result.mu[:, 0] - result.mu_ref[:, 0])
+ax[0].set_ylabel(r"$\tilde v = v - v_{ref}$ [m/s]")
+ax[1].plot(result.t, result.mu[:, 1] - result.mu_ref[:, 1], color="C1")
+ax[1].set_ylabel(r"$\tilde\omega = \omega - \omega_{ref}$ [rad/s]")
+ax[1].set_xlabel("t [s]")
 plt.show()

@@ -26,7 +26,7 @@ import tempfile
 
 from IPython.display import Image, display
 
-from pvs_verify import check_scenario, experiment, plot_run, simulate, summary
+from pvs_verify import check_scenario, experiment, plot_run, simulate, summary, verdict_table
 
 # %%
 figures = tempfile.mkdtemp()
@@ -35,10 +35,9 @@ for number in (1, 2, 3):
         s = experiment(number).with_(controller={"variant": variant})
         result = simulate(s)
         info = summary(result)
-        verdict = check_scenario(s, ["conv.error"])[0]
         print(f"experiment {number}, {variant}: {info['message']} at t = {info['t_end']:.1f} s, "
-              f"final error {info['final_error'][0]:.1f}, {info['final_error'][1]:.1f} px; "
-              f"conv.error (28)/(44): {verdict.status} ({verdict.summary})")
+              f"final error {info['final_error'][0]:.1f}, {info['final_error'][1]:.1f} px")
+        display(verdict_table(check_scenario(s, ["conv.error"]), details=("certified",)))
         for path in plot_run(result, figures).values():
             display(Image(filename=path))
 

@@ -63,6 +63,7 @@ _API = {
     "render": ("output", "render"), "write_report": ("report", "write_report"),
     "generate_c": ("codegen", "generate"), "plot_run": ("plots", "plot_run"),
     "inequality_figure": ("plots", "inequality_figure"),
+    "verdict_table": ("display", "verdict_table"), "run_figures": ("plots", "run_figures"),
     # the sympy derivations
     "vision": ("derivations.vision", None), "kinematic": ("derivations.kinematic", None),
     "dynamics": ("derivations.dynamics", None), "robustness": ("derivations.robustness", None),

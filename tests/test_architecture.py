@@ -30,6 +30,7 @@ LAYERS = (
     ("simulation", {"simulation"}),
     ("checker", {"passivity"}),
     ("runs", {"sweep", "runs", "plots", "output", "report"}),
+    ("notebook display", {"display"}),
     ("command line", {"cli"}),
 )
 

@@ -3,7 +3,6 @@
 import html.parser
 import io
 import json
-import shutil
 import subprocess
 
 import pytest
