@@ -82,3 +82,11 @@ ax.set_xlabel("distance d [m] (D = 0.2 m)")
 ax.set_ylabel(r"width error: silhouette / $d_m$ - 1 [%]")
 ax.legend()
 plt.show()
+
+# %% [markdown]
+# ## What we found
+# Every matrix of Section 3 derived from the geometry equals the printed one: $J_1$, $J_2$,
+# $A$, $J_0$, $J_T$, $J$ and the model (14). $J$ is never singular for a target in view, so the
+# feed-forward $J^{-1}J_T$ of (23) exists. The features (6) are those of two end points of a
+# diameter; a real cylinder's silhouette gives a width that differs by the percentages plotted,
+# vanishing only for a far target straight ahead.

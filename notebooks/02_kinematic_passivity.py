@@ -53,6 +53,55 @@ display(Math(r"\text{curl with the repaired } K = "
              + sp.latex(kinematic.storage_curl(kinematic.repaired_gain_matrix()))))
 
 # %% [markdown]
+# ### Worked: two integration paths of (19), two values of $V$
+# Take $\tilde\xi = (60, -40)$ px with the paper's gains and $\xi_d = (0, 270)$ px, and integrate
+# $\eta^T K(\eta)\,d\eta$ from 0 along two polygonal paths: first along $\tilde\xi_1$ then
+# $\tilde\xi_2$, and the reverse. For a storage function both would be $V(\tilde\xi)$.
+
+# %%
+import numpy as np
+
+from pvs_verify import numbers, symbols
+
+values = kinematic.numbers(paper.K_55.free_symbols | {symbols.xd1, symbols.xd2, symbols.f,
+                                                      symbols.D},
+                           {**numbers.PAPER_GAINS, **kinematic.PAPER_NUMBERS})
+end = (60.0, -40.0)
+paths = {r"$\tilde\xi_1$ first": [(end[0], 0.0)], r"$\tilde\xi_2$ first": [(0.0, end[1])],
+         r"$\mathrm{the\ straight\ segment}$": []}
+V = {name: float(kinematic.storage_line_integral(paper.K_55, end, via, values))
+     for name, via in paths.items()}
+for name, value in V.items():
+    display(Math(r"V \text{ along }" + name.replace("$", "") + rf" = {value:.6e}\ \mathrm{{px^2}}"))
+scale = np.linspace(0.05, 1.0, 20)
+fig, ax = plt.subplots(figsize=(7, 3.2), layout="constrained")
+for name, via in paths.items():
+    ax.plot(scale * end[0], [float(kinematic.storage_line_integral(
+        paper.K_55, (k * end[0], k * end[1]), [(k * v[0], k * v[1]) for v in via], values))
+        for k in scale], label=name)
+ax.set_xlabel(r"end point $\tilde\xi_1$ [px] (with $\tilde\xi_2 = -\tilde\xi_1 \cdot 2/3$)")
+ax.set_ylabel("V at the end point [px^2]")
+ax.legend(fontsize=8)
+plt.show()
+
+# %% [markdown]
+# ### Worked: the factor $f/D$ in (56)
+# (56) should be $J^T K\tilde\xi$ written out. Entry (1, 0) of the difference, derived minus
+# printed, divided by the printed term, is a ratio of $f$ and $D$:
+
+# %%
+derived, printed = sp.expand(kinematic.passivity_output()[1]), sp.expand(paper.v_56[1])
+display(Math(r"\nu^{derived}_{\tilde\xi,2} - \nu^{(56)}_{\tilde\xi,2} = "
+             + sp.latex(sp.factor(derived - printed))))
+f, D = symbols.f, symbols.D
+ratios = {sp.simplify(a / b) for a in sp.Add.make_args(derived)
+          for b in sp.Add.make_args(printed)}
+(ratio,) = [r for r in ratios if r != 1 and r.free_symbols <= {f, D}]
+display(Math(r"\frac{\text{derived term}}{\text{printed term}} = " + sp.latex(ratio)
+             + rf" = \frac{{0.2\ \mathrm{{m}}}}{{850\ \mathrm{{px}}}}"
+             + rf" = 1/{float(1 / ratio.subs({f: 850, D: 0.2})):.0f}"))
+
+# %% [markdown]
 # ## (22) and (26) along experiment 2 (perfect velocity tracking, exact $v_T$)
 
 # %%
@@ -81,3 +130,14 @@ for variant in ("proof", "repaired"):
                       labels=("-V(0)", "supply: int v_xi^T (mu + J^-1 J_T v_T) dt"),
                       ylabel="storage units [px^2]")
 plt.show()
+
+# %% [markdown]
+# ## What we found
+# The identity behind (22) holds only if (19) is a function of $\tilde\xi$, and with $K$ of
+# (55) it is not: its integrand has a non-zero curl, two paths to the same point give different
+# $V$, and on random trajectories of the proof's own controller the supply integral falls below
+# $-V(0)$ (sweep-1-37 above; 965 of 10,000 in the README's sweep). Freezing the features in $K$
+# at the goal makes the form exact, and (22) then holds on the same trajectory. The explicit
+# (56) is not $J^T K\tilde\xi$: one term of its second entry carries $D$ where $f$ belongs, a
+# factor $f/D = 4250$.
+

@@ -72,3 +72,10 @@ ax[1].plot(result.t, result.mu[:, 1] - result.mu_ref[:, 1], color="C1")
 ax[1].set_ylabel(r"$\tilde\omega = \omega - \omega_{ref}$ [rad/s]")
 ax[1].set_xlabel("t [s]")
 plt.show()
+
+# %% [markdown]
+# ## What we found
+# $H$, $C$ and $F$ of (29) reproduce the scalar model of the paper's reference [21]; $C$ is
+# skew, $F > 0$ only on a range of speeds (both identified Pioneer sets satisfy it for
+# $|v| \le 1.2$ m/s), and the saturating $T$ of (32) gives a sector gain only on bounded
+# velocity errors: (30)-(40) hold under those conditions, and (43) holds along experiment 3.

@@ -50,6 +50,24 @@ display(verdict_table(symbolic_verdicts(["robustness.eq53", "robustness.eq54",
                       details=("corrected", "condition", "paper", "bias")))
 
 # %% [markdown]
+# ### Worked: where printed (53) follows from the derivation
+# The derivation gives $N_v \le N_w/\varepsilon^2 + 2V_0/\varepsilon$; the paper prints
+# $N_v \le N_w/\varepsilon^2 + V_0$. The printed bound follows from the derived one iff
+# $2V_0/\varepsilon \le V_0$, i.e. $\varepsilon \ge 2$ (the paper's $\varepsilon = 4$ is inside):
+
+# %%
+eps_values = np.linspace(0.5, 6, 200)
+fig, ax = plt.subplots(figsize=(7, 3.2), layout="constrained")
+ax.plot(eps_values, 2 / eps_values, label="derived: 2 V(0) / eps")
+ax.plot(eps_values, np.ones_like(eps_values), "--", label="printed (53): V(0)")
+ax.axvline(2, color="0.5", lw=0.8)
+ax.axvline(4, color="C2", lw=0.8, ls=":")
+ax.set_xlabel(r"$\varepsilon = \lambda_{min}(K_c)$ [1/s]")
+ax.set_ylabel("V(0) term of the bound [in units of V(0)]")
+ax.legend(fontsize=8)
+plt.show()
+
+# %% [markdown]
 # ## Along experiment 2 with the alpha-beta estimate
 
 # %%
@@ -79,3 +97,12 @@ ax.set_xlabel("T [s]")
 ax.set_ylabel(r"L2 gain $\|\tilde\xi\|_{2T} / \|w\|_{2T}$ [px / (m/s)] (log)")
 ax.legend(fontsize=8)
 plt.show()
+
+# %% [markdown]
+# ## What we found
+# (52) is (51) with the square completed, but solving it for $N_v$ gives $2V_0/\varepsilon$,
+# not $V_0$: printed (53) needs $\varepsilon \ge 2$. (54) divides $N_w$ by $\lambda_M$ but not
+# $V_0$; with $\lambda_M$ as small as 1e-9 the printed bound is far too small, and it fails on
+# 44 of 10,000 random trajectories while the corrected form holds on all. $\gamma$ is right
+# with a bias term that (45) omits; it is 600-2000 times the linearised $H_\infty$ norm.
+

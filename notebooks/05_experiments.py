@@ -48,3 +48,10 @@ for number in (1, 2, 3):
 result = simulate(experiment(1).with_(controller={"variant": "printed"},
                                       simulation={"mode": "sampled"}))
 print(summary(result)["message"], "at t =", result.t[-1], "s")
+
+# %% [markdown]
+# ## What we found
+# With the paper's gains the proof's controller does not converge: 148-158 px of bearing error
+# are left after 60 s, and in experiment 1 the target leaves the view. The printed (56)
+# converges in the continuous loop, but its goal eigenvalue is about -5042 1/s, so sampled at
+# the 10 Hz a camera allows it diverges.
