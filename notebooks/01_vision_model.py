@@ -29,27 +29,67 @@
 import matplotlib.pyplot as plt
 import numpy as np
 import sympy as sp
-from IPython.display import Markdown, Math, display
+from IPython.display import Math, display
 
 from pvs_verify import paper, symbolic_verdicts, verdict_table, vision
 
 # %% [markdown]
-# ## Features, $J_1$, $J_2$, $A$, $J_0$: derived and printed
+# ## The derivation, step by step
+# Each step below is computed by `pv.vision` from the previous one; the paper's printed form
+# (`pv.paper`) is shown beside it, and the verdict of the comparison after it.
+#
+# **Step 1, (3)-(4).** A pinhole camera of focal length $f$ maps a point $(x, z)$ of the camera
+# frame to the image coordinate $f x / z$. The centre of the target gives $x_m$; the two end
+# points of the diameter, parallel to the image plane at the centre's depth, give the width $d_m$:
 
 # %%
-pairs = [("xi (6)", vision.features_from_projection(), paper.features_6),
-         ("J1 (8)", vision.image_jacobian_polar(), paper.J1_8),
-         ("J2 (9)", vision.robot_polar_jacobian(), paper.J2_9),
-         ("A (10)", vision.target_velocity_map(), paper.A_10),
-         ("J0 (11)", vision.target_polar_jacobian(), paper.J0_11),
-         ("J_T (15)", vision.target_jacobian(), paper.JT_15),
-         ("J (16)", vision.image_jacobian(), paper.J_16)]
-for name, derived, printed in pairs:
-    display(Markdown(f"**{name}**, derived (left) and as printed (right):"))
-    display(Math(sp.latex(derived) + r"\qquad" + sp.latex(printed)))
+display(Math(r"\xi(x_{Tmc}, z_{Tmc}) = " + sp.latex(vision.features_in_camera())))
 
 # %% [markdown]
-# ## Verdicts
+# **Step 2, (5)-(6).** In the relative posture, the centre is at $x_{Tmc} = d\sin\varphi$,
+# $z_{Tmc} = d\cos\varphi$:
+
+# %%
+def compare_step(claim, derived, printed, name):
+    display(Math(name + r"_{derived} = " + sp.latex(derived) + r"\qquad " + name
+                 + r"_{printed} = " + sp.latex(printed)))
+    display(verdict_table(symbolic_verdicts([claim])))
+
+
+compare_step("vision.features", vision.features_from_projection(), paper.features_6, r"\xi")
+
+# %% [markdown]
+# **Step 3, (7)-(8).** $J_1 = \partial(\xi_1, \xi_2)/\partial(\varphi, d)$:
+
+# %%
+compare_step("vision.J1", vision.image_jacobian_polar(), paper.J1_8, "J_1")
+
+# %% [markdown]
+# **Step 4, (9).** With the target fixed, the unicycle (1) moves $(\varphi, d)$ at
+# $[\dot\varphi, \dot d]^T = J_2 [v, \omega]^T$; $J_2$ comes from differentiating
+# $\varphi = \operatorname{atan2}(x_{Tmc}, z_{Tmc})$ and $d = |(x_{Tmc}, z_{Tmc})|$ along (1):
+
+# %%
+compare_step("vision.J2", vision.robot_polar_jacobian(), paper.J2_9, "J_2")
+
+# %% [markdown]
+# **Step 5, (10)-(11).** With the robot fixed, the target's velocity in the camera frame is
+# $v_T = A[\dot\varphi, \dot d]^T$, and $J_0 = A^{-1}$:
+
+# %%
+compare_step("vision.A", vision.target_velocity_map(), paper.A_10, "A")
+compare_step("vision.J0", vision.target_polar_jacobian(), paper.J0_11, "J_0")
+
+# %% [markdown]
+# **Step 6, (12)-(16).** In the image features, $J = J_1 J_2$ and $J_T = J_1 J_0$, and
+# $\dot\xi = J\mu + J_T v_T$ (14):
+
+# %%
+compare_step("vision.J", vision.image_jacobian(), paper.J_16, "J")
+compare_step("vision.JT", vision.target_jacobian(), paper.JT_15, "J_T")
+
+# %% [markdown]
+# ## All the verdicts of Section 3
 # The direct check of (14) differentiates the features of a moving target seen from a moving
 # robot in world coordinates and compares with $J\mu + J_T v_T$.
 
