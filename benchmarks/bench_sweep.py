@@ -2,7 +2,9 @@
 
 Ours: ``run_sweep`` on all local cores (each scenario = 3 settings x 2 tolerances = 6 runs of
 the compiled integrator with the 7 integrals, plus V(0), lambda_min(M), the H-infinity norm and
-the verdicts), at the default tolerances (rtol 1e-9 and the 100x tighter rerun at 1e-11). The
+the verdicts), at the default tolerances (rtol 1e-9, the 100x looser rerun for the bound, and
+the 100x tighter one where a verdict is undecided), plus the sweep's final full check of its worst
+cases and a sample of its fails. The
 fixed cost is building the Functions once (``prepare``, timed); then ``--repeat`` sweeps of n
 scenarios (seeds 0, 1, ...) in the prepared process, each timed whole (starting its workers
 included, so the rate is a little pessimistic); the 10,000-scenario time is fixed cost +

@@ -24,7 +24,7 @@ from .choices import CameraModel, Structure
 from .functions import functions
 from .numbers import COMPENSATION_NAMES, GAIN_NAMES, PIONEER_PARAMETERS
 
-__all__ = ["ClosedLoop", "build", "system", "plant", "structure", "parameters", "parameter_vector",
+__all__ = ["ClosedLoop", "build", "loop_of", "system", "plant", "structure", "parameters", "parameter_vector",
            "initial_state", "PARAMETER_LAYOUT", "OUTPUT_NAMES", "GEOMETRY_NAMES",
            "INTEGRAL_NAMES"]
 
@@ -227,6 +227,12 @@ class ClosedLoop:
         p = self.p.copy()
         p[-1] = t0
         return p
+
+
+def loop_of(s):
+    """``s`` itself if it is a :class:`ClosedLoop`, else the loop of the scenario ``s``
+    (:func:`build`): for the functions that accept either."""
+    return s if isinstance(s, ClosedLoop) else build(s)
 
 
 def build(s):

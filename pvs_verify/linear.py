@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from . import native
-from .closed_loop import ClosedLoop, build
+from .closed_loop import loop_of
 from .functions import functions
 from .numbers import PIONEER_PARAMETERS
 
@@ -29,7 +29,7 @@ def feature_loop(s, compiled=True):
     -------
     (ndarray (2, 2), ndarray (2, 2))
     """
-    loop = s if isinstance(s, ClosedLoop) else build(s)
+    loop = loop_of(s)
     method = native.preferred() if compiled else None
     if method:
         return native.feature_loop(loop, method)

@@ -21,11 +21,11 @@ from scipy.integrate import quad
 
 from . import native
 from .choices import Integrator
-from .closed_loop import INTEGRAL_NAMES, ClosedLoop, build
+from .closed_loop import INTEGRAL_NAMES, build, loop_of
 from .functions import functions, mapped
 from .linear import closed_loop_hinf_norm, velocity_dynamics_passive
 from .numeric_claims import (BY_ID, CONVERGENCE_TOLERANCE, NUMERIC_IDS, SETTINGS, by_setting)
-from .simulation import resolve_method, simulate, simulate_continuous
+from .simulation import resolve_method, simulate_continuous
 from .verdict import Verdict
 
 __all__ = ["storage_at_start", "check_scenario", "run_checks", "certify_fails",
@@ -79,7 +79,7 @@ def storage_at_start(loop, xi_tilde0, compiled=True):
     the error estimate in vectorised evaluations; adaptive Gauss-Kronrod takes over if they
     disagree beyond 1e-13.
     """
-    loop = loop if isinstance(loop, ClosedLoop) else build(loop)
+    loop = loop_of(loop)
     xi_d, gains = loop.parts["xi_d"], loop.parts["gains"]
     e0 = np.asarray(xi_tilde0, dtype=float)
     gain = functions().gain_matrix[loop.structure.variant]
@@ -163,7 +163,7 @@ def trajectory_sides(s, setting):
         lambda_min(M).
     """
     loop = build(s.with_(**SETTINGS[setting].overrides))
-    result = simulate(loop.scenario)
+    result = simulate_continuous(loop)
     V0, _ = storage_at_start(loop, result.signals["xi_tilde"][0])
     sides, lam = inequality_sides(result, V0, min(loop.scenario.controller.Kc))
     return result, V0, sides, lam
@@ -424,10 +424,10 @@ def certify_fails(loop, claims, verdicts, run, storage, eps):
     if not failed:
         return verdicts
     method = independent_method(run.extra["integrator"])
-    sc = loop.scenario.with_(simulation={"integrator": method})
     tolerances = (max(run.extra["rtol"] / CERTIFY, FINEST[0]),
                   max(run.extra["atol"] / CERTIFY, FINEST[1]))
-    check = dataclasses.replace(build(sc), rtol=tolerances[0], atol=tolerances[1])
+    check = dataclasses.replace(loop, rtol=tolerances[0], atol=tolerances[1],
+                                resolved=(method, {}))
     again = simulate_continuous(check, full=False)
     redone = {v.id: v for v in _setting_verdicts(check, [c for c in claims if c.id in failed],
                                                  again, again, storage, eps)}

@@ -18,6 +18,7 @@ import tempfile
 import sympy as sp
 
 from .atomic import write_text
+from .numeric_claims import BY_ID
 from .verdict import summarize
 from .version import __version__
 
@@ -130,8 +131,6 @@ def claim_summaries(verdicts):
     """One record per claim (in report order) for the opening summary: id, paper reference,
     overall status (the most severe), what it says in words, and the corrected statement
     where the derivation gives one."""
-    from .numeric_claims import BY_ID
-
     groups = {}
     for v in verdicts:
         groups.setdefault(v.id, []).append(v)

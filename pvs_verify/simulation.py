@@ -16,8 +16,8 @@ from . import native
 from . import target as target_motion
 from .choices import CameraModel, Dynamics, Estimator, Integrator, Mode
 from . import closed_loop
-from .closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, ClosedLoop, build,
-                          initial_state, parameters, system)
+from .closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, initial_state, loop_of,
+                          parameters, system)
 from .functions import functions, mapped
 from .geometry import STOP_MESSAGES, first_stop
 from .linear import feature_loop_eigenvalues
@@ -129,8 +129,7 @@ def simulate_continuous(loop, full=True):
     grid points reached before (cvodes: integrated again in chunks of :data:`CHUNK` seconds,
     checking the geometry between them, to find where it stops).
     """
-    if not isinstance(loop, ClosedLoop):
-        loop = build(loop)
+    loop = loop_of(loop)
     s = loop.scenario
     method, extra = loop.resolved or resolve_method(s.simulation.integrator)
     extra = dict(extra)

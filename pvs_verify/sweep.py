@@ -116,6 +116,7 @@ class SweepResult:
     errors: list = field(default_factory=list)
     n: int = 0
     certified: dict = field(default_factory=dict)   # id -> (confirmed, checked, fails)
+    worst_index: dict = field(default_factory=dict)  # id -> index of the worst scenario
 
 
 #: Fails of each claim certified by an independent run, besides its worst case.
@@ -177,9 +178,10 @@ class Journal:
             raise JournalError(f"no sweep to resume in {out_dir} ({exc.strerror})") from None
         try:
             meta = json.loads(lines[0])
-            meta["n"], meta["seed"], meta["base"]      # noqa: B018 - the keys must be there
-        except (IndexError, ValueError, KeyError, TypeError):
-            raise JournalError(f"{path} is not a sweep journal") from None
+        except (IndexError, ValueError):
+            meta = None
+        if not isinstance(meta, dict) or not {"n", "seed", "ids", "base"} <= set(meta):
+            raise JournalError(f"{path} is not a sweep journal")
         records = {}
         for line in lines[1:]:
             try:
@@ -314,7 +316,7 @@ def finalize(result, records, base, seed, sample=CERTIFY_SAMPLE):
             chosen = set(rng.choice(fails, size=min(sample, len(fails)),
                                     replace=False).tolist())
         worst = result.worst.get(claim)
-        worst_index = _index_of(worst[3]) if worst else None
+        worst_index = result.worst_index.get(claim)
         if worst_index is not None and status_of.get(worst_index) == "fail":
             chosen.add(worst_index)
         confirmed = 0
@@ -327,10 +329,6 @@ def finalize(result, records, base, seed, sample=CERTIFY_SAMPLE):
                 result.worst[claim] = (v.margin, v.error_bound, v.status, worst[3])
         if chosen:
             result.certified[claim] = (confirmed, len(chosen), len(fails))
-
-
-def _index_of(scenario):
-    return int(scenario.name.rsplit("-", 1)[1])
 
 
 def _terminate(signum, frame):
@@ -416,9 +414,10 @@ def summarize(records, n, seed, base, ids=None):
             if margin is not None and math.isfinite(margin) and (
                     claim not in worst or margin < worst[claim][0]):
                 worst[claim] = (margin, bound, status, index)
+    indices = {claim: index for claim, (_, _, _, index) in worst.items()}
     worst = {claim: (m, b, st, random_scenario(base, seed, index))
              for claim, (m, b, st, index) in worst.items()}
-    return SweepResult(counts, worst, errors, n)
+    return SweepResult(counts, worst, errors, n, worst_index=indices)
 
 
 def write_worst_cases(result, out_dir):

@@ -28,6 +28,48 @@ def test_paired_and_committed_without_outputs(name):
             assert cell.outputs == [] and cell.execution_count is None, "outputs committed"
 
 
+def raw_sympy_text(outputs):
+    """Plain-text outputs (printed, or shown without a rendered form) that hold sympy syntax."""
+    found = []
+    for o in outputs:
+        data = o.get("data", {})
+        if o.output_type == "stream":
+            text = o.get("text", "")
+        elif "text/latex" in data or "text/html" in data:
+            continue
+        else:
+            text = data.get("text/plain", "")
+        if "Abs(" in text or "**" in text:
+            found.append(text[:200])
+    return found
+
+
+def unlabelled_axes(fig):
+    """The axes of a figure without a y label, and the bottom one if it has no x label."""
+    axes = [a for a in fig.axes if a.get_visible()]
+    missing = [f"axis {i}: no y label" for i, a in enumerate(axes) if not a.get_ylabel()]
+    if axes and not axes[-1].get_xlabel():
+        missing.append("bottom axis: no x label")
+    return missing
+
+
+def test_the_output_checks_fail_on_raw_sympy_and_an_unlabelled_axis():
+    from matplotlib.figure import Figure
+
+    stream = nbformat.v4.new_output("stream", name="stdout", text="Abs(xitilde_1)**2\n")
+    plain = nbformat.v4.new_output("display_data", data={"text/plain": "k1**2"})
+    rendered = nbformat.v4.new_output("display_data", data={"text/plain": "Abs(x)",
+                                                            "text/latex": "$|x|$"})
+    assert raw_sympy_text([stream, plain, rendered]) == ["Abs(xitilde_1)**2\n", "k1**2"]
+    fig = Figure()
+    top, bottom = fig.subplots(2, 1)
+    top.set_ylabel("a [m]")
+    assert unlabelled_axes(fig) == ["axis 1: no y label", "bottom axis: no x label"]
+    bottom.set_ylabel("b [s]")
+    bottom.set_xlabel("t [s]")
+    assert unlabelled_axes(fig) == []
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_notebook_executes_and_shows_figures(name, tmp_path, monkeypatch):
     # The kernel's inline backend renders figures to PNG outputs (non-interactive, no screen).
@@ -44,12 +86,7 @@ def test_notebook_executes_and_shows_figures(name, tmp_path, monkeypatch):
               and "text/html" in o.get("data", {}) and "<th>status</th>" in o.data["text/html"]]
     assert any("<b>pass</b>" in h or "<b>fail</b>" in h for h in tables), \
         "the notebook shows no verdict table"
-    # Verdicts and formulas are rendered, never raw sympy text.
-    for o in outputs:
-        text = o.get("text", "") if o.output_type == "stream" else \
-            o.get("data", {}).get("text/plain", "") if "text/latex" not in o.get("data", {}) \
-            and "text/html" not in o.get("data", {}) else ""
-        assert "Abs(" not in text and "**" not in text, text[:200]
+    assert raw_sympy_text(outputs) == []          # verdicts and formulas are rendered
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -63,11 +100,7 @@ def test_every_figure_axis_of_a_notebook_is_labelled(name, monkeypatch):
 
     def show(*args, **kwargs):
         for number in plt.get_fignums():
-            fig = plt.figure(number)
-            axes = [a for a in fig.axes if a.get_visible()]
-            for ax in axes:
-                assert ax.get_ylabel(), f"{name}: an axis without a y label"
-            assert axes[-1].get_xlabel(), f"{name}: the bottom axis has no x label"
+            assert unlabelled_axes(plt.figure(number)) == [], name
         plt.close("all")
 
     monkeypatch.setattr(plt, "show", show)
