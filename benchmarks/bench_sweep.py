@@ -5,17 +5,18 @@ the compiled integrator with the 7 integrals, plus V(0), lambda_min(M), the H-in
 the verdicts), at the default tolerances (rtol 1e-9, the 100x looser rerun for the bound, and
 the 100x tighter one where a verdict is undecided), plus the sweep's final full check of its worst
 cases and a sample of its fails. The
-fixed cost is building the Functions once (``prepare``, timed); then ``--repeat`` sweeps of n
-scenarios (seeds 0, 1, ...) in the prepared process, each timed whole (starting its workers
-included, so the rate is a little pessimistic); the 10,000-scenario time is fixed cost +
-10,000 / median rate. The machine's CPU steal (time the hypervisor gave to other guests, from
+fixed costs are building the Functions once (``prepare``, timed) and that final check, which
+checks at most 21 scenarios per claim whatever n is (timed inside each sweep, median); then
+``--repeat`` sweeps of n scenarios (seeds 0, 1, ...) in the prepared process, each timed whole
+(starting its workers included, so the rate is a little pessimistic) less its final check; the
+10,000-scenario time is fixed costs + 10,000 / median rate. The machine's CPU steal (time the hypervisor gave to other guests, from
 /proc/stat) over the measured sweeps is printed with the result: it slows every figure here
 (the goal is judged on the measured rate; the steal-corrected time is printed as an estimate).
 Baseline, measured in the same run: the plain scipy ``solve_ivp`` (RK45) + numpy closed loop of
 ``pvs_verify.reference`` for the same 6 runs per scenario, without any integral (so the baseline
 does less work), on one core.
 
-    .venv/bin/python benchmarks/bench_sweep.py [--n 600] [--repeat 3]
+    .venv/bin/python benchmarks/bench_sweep.py [--n 2000] [--repeat 3]
 """
 
 import argparse
@@ -27,6 +28,7 @@ import numpy as np
 
 from pvs_verify.reference import numpy_rhs, solve_reference
 from pvs_verify.scenario import Scenario
+from pvs_verify import sweep
 from pvs_verify.sweep import prepare, random_scenario, run_sweep
 
 GOAL = (10_000, 30.0)
@@ -51,22 +53,33 @@ def steal_fraction(before, after):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--n", type=int, default=600)
+    ap.add_argument("--n", type=int, default=2000)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     base = Scenario()
     start = time.perf_counter()
     prepare(base)                                      # what every sweep does first, once
     build = time.perf_counter() - start
-    rates = []
+    rates, finals = [], []
+    final_check = sweep.finalize
+
+    def timed_final_check(*a, **k):
+        start = time.perf_counter()
+        final_check(*a, **k)
+        finals.append(time.perf_counter() - start)
+
+    sweep.finalize = timed_final_check
     cpu0 = cpu_times()
     for r in range(args.repeat):
         start = time.perf_counter()
         run_sweep(args.n, r, base, progress=None)
-        rates.append(args.n / (time.perf_counter() - start))   # worker start included
+        elapsed = time.perf_counter() - start              # worker start included
+        rates.append(args.n / (elapsed - finals[-1]))
     steal = steal_fraction(cpu0, cpu_times())
+    sweep.finalize = final_check
     rate = statistics.median(rates)
-    fixed = build
+    final = statistics.median(finals)
+    fixed = build + final
 
     numpy_rhs("proof")
     start = time.perf_counter()
@@ -83,7 +96,8 @@ def main():
     projected = fixed + GOAL[0] / rate
     print(f"sweep, {base.duration:g} s simulated per scenario, every numeric claim, {cores} cores")
     print(f"  ours      {rate:7.2f} scenarios/s (median of {len(rates)} sweeps of {args.n}: "
-          f"{', '.join(f'{r:.1f}' for r in rates)}), fixed cost {fixed:.2f} s (build)")
+          f"{', '.join(f'{r:.1f}' for r in rates)}), fixed cost {fixed:.2f} s (build {build:.2f} s, "
+          f"final check of the worst cases and sampled fails {final:.2f} s)")
     print(f"            -> 10,000 scenarios in {projected:8.0f} s (goal {GOAL[1]:g} s: "
           f"{'met' if projected <= GOAL[1] else 'NOT met'}); CPU steal during the sweeps "
           f"{100 * steal:.0f}%")

@@ -218,12 +218,13 @@ def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, resul
     minimum between the grid points (:func:`minimum_between_grid_points`), used where it is
     lower; what it leaves unresolved is added to the bound."""
     claim = BY_ID[claim_id]
-    i = int(np.nanargmin(fine_curve))
+    fine_nan = bool(np.isnan(fine_curve).any())
+    i = int(np.nanargmin(fine_curve) if fine_nan else np.argmin(fine_curve))
     grid_margin = float(fine_curve[i])
     bound = abs(grid_margin - float(np.nanmin(coarse_curve))) + bound_extra
     bound = max(bound, ROUNDING * max(abs(grid_margin), 0.0 if scale is None else scale[i]))
     margin, worst, how = (grid_margin, float(result.t[i]), "at the grid points")
-    if between is not None and not np.isnan(fine_curve).any():
+    if between is not None and not fine_nan:
         low, when, how, unresolved = between(bound)
         if low < margin:
             margin, worst = low, when
@@ -231,8 +232,7 @@ def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, resul
     d = _run_detail(claim, result, detail or {})
     d["worst_time"] = f"{worst:.3f} s"
     d["minimum"] = how
-    nan = np.flatnonzero(np.isnan(fine_curve)) if np.isnan(fine_curve).any() else \
-        np.flatnonzero(np.isnan(coarse_curve))
+    nan = np.flatnonzero(np.isnan(fine_curve if fine_nan else coarse_curve))
     if nan.size:                     # a fault in the run: nothing it computed decides anything
         t_nan = result.t[min(nan[0], len(result.t) - 1)]
         return _numeric(claim, s, "error", f"NaN in the run's integrals or signals from t = "
@@ -273,8 +273,9 @@ def hidden_dip(curve):
 
 def _dense_if_it_matters(dense, curve, t, tolerance=0.0):
     """The grid minimum where no dip between grid points could change the status (a pass with
-    room for the deepest possible dip, or a fail), else :func:`minimum_between_grid_points`."""
-    i = int(np.nanargmin(curve))
+    room for the deepest possible dip, or a fail), else :func:`minimum_between_grid_points`.
+    ``curve`` holds no NaN (:func:`inequality_verdict` asks only then)."""
+    i = int(np.argmin(curve))
     margin = float(curve[i])
     if margin < -tolerance:
         return (margin, float(t[i]), "at the grid points; a dip between them can only deepen "
@@ -351,7 +352,7 @@ def minimum_between_grid_points(loop, run, claim, V0, eps, curve, tolerance=0.0)
     return (*best, how, unresolved)
 
 
-def check_scenario(s, ids=None, certify=True, dense=True):
+def check_scenario(s, ids=None, certify=True, dense=True, details=True):
     """Every numeric verdict for scenario ``s`` (its variant, gains and target), each in the
     setting its inequality is stated in.
 
@@ -368,6 +369,10 @@ def check_scenario(s, ids=None, certify=True, dense=True):
         (:func:`minimum_between_grid_points`); False: only where the dip the intervals could
         hide (:func:`hidden_dip`) could change the status. Sweeps check their scenarios with
         False and recheck their worst cases with True.
+    details : bool
+        False: leave out the details that decide nothing (the H-infinity norm of the
+        linearised loop and the passivity of the linearised velocity dynamics in ``l2.gain``),
+        which a sweep does not keep.
 
     Returns
     -------
@@ -378,9 +383,10 @@ def check_scenario(s, ids=None, certify=True, dense=True):
     eps = min(s.controller.Kc)
     out = []
     storage = {}                      # V(0) depends only on xi~(0) and K: shared by the settings
+    resolved = resolve_method(s.simulation.integrator)
     for setting, claims in by_setting(ids).items():
-        loop = build(s.with_(**SETTINGS[setting].overrides))
-        loop = dataclasses.replace(loop, resolved=resolve_method(s.simulation.integrator))
+        loop = dataclasses.replace(build(s.with_(**SETTINGS[setting].overrides)),
+                                   resolved=resolved)
         # The verdict comes from the run at the scenario's tolerances; its error bound from a
         # rerun at TIGHTEN x looser ones, which bounds the error of that looser run and so, more
         # than amply, of the verdict's run. Where a verdict stays undecided (its margin inside
@@ -391,11 +397,12 @@ def check_scenario(s, ids=None, certify=True, dense=True):
         if e0 not in storage:
             storage[e0] = storage_at_start(loop, e0)
         coarse = simulate_continuous(loop.tightened(1 / TIGHTEN), full=False)
-        verdicts = _setting_verdicts(loop, claims, coarse, fine, storage[e0], eps, dense=dense)
+        verdicts = _setting_verdicts(loop, claims, coarse, fine, storage[e0], eps, dense=dense,
+                                     details=details)
         if coarse.status == -1 or any(_undecided(v) for v in verdicts):
             tighter = simulate_continuous(loop.tightened(TIGHTEN), full=False)
             verdicts = _setting_verdicts(loop, claims, fine, tighter, storage[e0], eps,
-                                         refined=True, dense=dense)
+                                         refined=True, dense=dense, details=details)
             fine = tighter
         if certify:
             verdicts = certify_fails(loop, claims, verdicts, fine, storage[e0], eps)
@@ -458,9 +465,11 @@ def _undecided(v):
             and abs(v.margin) <= v.error_bound)
 
 
-def _setting_verdicts(loop, claims, coarse, fine, storage, eps, refined=False, dense=True):
+def _setting_verdicts(loop, claims, coarse, fine, storage, eps, refined=False, dense=True,
+                      details=True):
     """The verdicts of one setting's ``claims`` from the margins of the run ``fine`` (the
-    verdict) and ``coarse`` (the bound); ``refined``: the pair is the tighter one."""
+    verdict) and ``coarse`` (the bound); ``refined``: the pair is the tighter one; ``dense``,
+    ``details``: as in :func:`check_scenario`."""
     V0, V0_err = storage
     wanted = [c.id for c in claims]
     c_curves, _ = margins(coarse, V0, eps, wanted)
@@ -480,7 +489,7 @@ def _setting_verdicts(loop, claims, coarse, fine, storage, eps, refined=False, d
     out = []
     for claim in claims:
         if claim.id in _OWN_RULES:
-            out.append(_OWN_RULES[claim.id](loop, coarse, fine, eps, lam, detail))
+            out.append(_OWN_RULES[claim.id](loop, coarse, fine, eps, lam, detail, details))
         else:
             lhs, rhs = sides[claim.id]
             between = functools.partial(minimum_between_grid_points, loop, fine, claim, V0,
@@ -495,7 +504,7 @@ def _setting_verdicts(loop, claims, coarse, fine, storage, eps, refined=False, d
     return out
 
 
-def _convergence(loop, coarse, fine, eps, lam, detail):
+def _convergence(loop, coarse, fine, eps, lam, detail, details=True):
     claim, s = BY_ID["conv.error"], loop.scenario
     err = np.abs(fine.signals["xi_tilde"][-1]).max()
     err_c = np.abs(coarse.signals["xi_tilde"][-1]).max()
@@ -512,7 +521,7 @@ def _convergence(loop, coarse, fine, eps, lam, detail):
     return _numeric(claim, s, status, summary, d, margin, bound)
 
 
-def _l2_gain(loop, coarse, fine, eps, lam, detail):
+def _l2_gain(loop, coarse, fine, eps, lam, detail, details=True):
     claim, s = BY_ID["l2.gain"], loop.scenario
     q_f, q_c = fine.extra["integrals"], coarse.extra["integrals"]
     gamma = 1 / (eps * math.sqrt(lam[-1]))
@@ -525,11 +534,12 @@ def _l2_gain(loop, coarse, fine, eps, lam, detail):
     bound = max(abs(emp - emp_c), ROUNDING * abs(margin)) if math.isfinite(emp) else math.inf
     d = _run_detail(claim, fine, detail)
     d.update(gamma=f"{gamma:.4e}",
-             empirical=f"||xi~||_2T / ||w||_2T = {emp:.4e} at T = {fine.t[-1]:.2f} s",
-             hinf=f"H-infinity norm of the kinematic loop linearised at the goal (w -> xi~): "
-                  f"{closed_loop_hinf_norm(loop):.4e}",
-             velocity_dynamics=f"linearised (29) at mu = 0, mu_r -> mu: passive = "
-                               f"{velocity_dynamics_passive(s)}")
+             empirical=f"||xi~||_2T / ||w||_2T = {emp:.4e} at T = {fine.t[-1]:.2f} s")
+    if details:
+        d.update(hinf=f"H-infinity norm of the kinematic loop linearised at the goal "
+                      f"(w -> xi~): {closed_loop_hinf_norm(loop):.4e}",
+                 velocity_dynamics=f"linearised (29) at mu = 0, mu_r -> mu: passive = "
+                                   f"{velocity_dynamics_passive(s)}")
     if not math.isfinite(emp) and fine.status != -1:
         status, summary = "inconclusive", "||w|| = 0 on the run: the gain is not exercised"
     else:

@@ -88,9 +88,10 @@ def check_index(base, seed, index, ids=None):
     checked is recorded with the reason, never dropped."""
     s = random_scenario(base, seed, index)
     try:
-        # Grid minima with the hidden dip in the bound, no certification: the worst cases and a
-        # sample of the fails are checked in full at the end (finalize).
-        verdicts = check_scenario(s, ids, certify=False, dense=False)
+        # Grid minima with the hidden dip in the bound, no certification, no details (a record
+        # keeps none): the worst cases and a sample of the fails are checked in full at the end
+        # (finalize).
+        verdicts = check_scenario(s, ids, certify=False, dense=False, details=False)
     except (RuntimeError, ValueError) as exc:
         return {"index": index, "verdicts": [], "error": f"{s.name}: {type(exc).__name__}: {exc}"}
     return {"index": index, "error": None,

@@ -194,3 +194,16 @@ def test_a_sweep_certifies_its_worst_fails_and_a_sample_and_reports_k_of_n(tmp_p
     assert c["fails"] == row["fail"] > 0 and c["checked"] == min(row["fail"], 21)
     assert c["confirmed"] == c["checked"]
     assert f"conv.error {c['confirmed']} of {c['checked']}" in out.getvalue()
+
+
+def test_a_sweep_record_is_the_full_check_without_the_details_that_decide_nothing():
+    s = random_scenario(BASE, 5, 2)
+    ids = ["ineq.22", "l2.gain"]
+    full = check_scenario(s, ids, certify=False, dense=False)
+    brief = check_scenario(s, ids, certify=False, dense=False, details=False)
+    assert [(v.id, v.status, v.margin, v.error_bound) for v in brief] == \
+        [(v.id, v.status, v.margin, v.error_bound) for v in full]
+    l2_full, l2_brief = full[1].detail, brief[1].detail
+    assert "hinf" in l2_full and "velocity_dynamics" in l2_full
+    assert "hinf" not in l2_brief and "velocity_dynamics" not in l2_brief
+    assert set(l2_brief) == set(l2_full) - {"hinf", "velocity_dynamics"}
