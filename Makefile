@@ -3,6 +3,7 @@
 #   make test    create .venv if needed, install, run the whole test suite
 #   make test-quick   a fast, representative part of the suite (CI runs it on other Pythons)
 #   make lab     install JupyterLab into .venv (the `lab` extra) and open the notebooks
+#   make test-lowest  the declared lower bounds of the dependencies, tested (CI runs it)
 # PYTHON chooses the interpreter (default python3); a .venv made by another Python version is
 # rebuilt, with a note.
 PYTHON ?= python3
@@ -13,7 +14,8 @@ STAMP  := $(VENV)/.installed-$(PYVER)
 QUICK  := tests/test_cli.py tests/test_cli_faults.py tests/test_scenario.py tests/test_verdict.py \
           tests/test_equality.py tests/test_linear.py tests/test_native.py tests/test_codegen.py
 
-.PHONY: run test test-quick statuses install clean lab
+.PHONY: run test test-quick statuses install clean lab test-lowest test-lowest-runtime \
+        test-lowest-reference
 
 install: $(STAMP)
 
@@ -48,6 +50,33 @@ statuses: $(STAMP)
 lab: $(STAMP)
 	@$(BIN)/python -c 'import jupyterlab' 2>/dev/null || $(BIN)/python -m pip install --quiet -e '.[lab,test]'
 	$(BIN)/jupyter lab notebooks/
+
+# The lower bounds that pyproject.toml declares, installed and tested (.ci/lower_bounds.py pins
+# them): the project's dependencies and test tools at their lowest in one fresh venv (the suite
+# but the README test, which makes its own venvs at the newest versions, and the default run
+# whose statuses CI compares with .venv's), the tests' independent
+# references (python-control, slycot, cvxopt) at theirs in another (slycot's lowest wheel needs
+# numpy 2, above numpy's own lower bound). Old releases print deprecation warnings of their
+# own: not shown.
+LOWEST := .venv-lowest
+test-lowest: test-lowest-runtime test-lowest-reference
+
+test-lowest-runtime:
+	@rm -rf $(LOWEST)
+	$(PYTHON) -m venv $(LOWEST)
+	$(PYTHON) .ci/lower_bounds.py runtime $(LOWEST)
+	$(LOWEST)/bin/python -m pip install --quiet --upgrade pip
+	$(LOWEST)/bin/python -m pip install --quiet -c $(LOWEST)/constraints.txt -r $(LOWEST)/requirements.txt -e .
+	@$(LOWEST)/bin/python -m pytest -q -p no:warnings --ignore=tests/test_readme.py; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
+	@$(LOWEST)/bin/pvs-verify --format json > $(LOWEST)/default-run.json; rc=$$?; test $$rc -eq 0 -o $$rc -eq 1 -o $$rc -eq 3
+
+test-lowest-reference:
+	@rm -rf $(LOWEST)-reference
+	$(PYTHON) -m venv $(LOWEST)-reference
+	$(PYTHON) .ci/lower_bounds.py reference $(LOWEST)-reference
+	$(LOWEST)-reference/bin/python -m pip install --quiet --upgrade pip
+	$(LOWEST)-reference/bin/python -m pip install --quiet -c $(LOWEST)-reference/constraints.txt -e '.[test]'
+	@$(LOWEST)-reference/bin/python -m pytest -q -p no:warnings tests/test_linear.py tests/test_passivity.py -k python_control; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
 
 clean:
 	rm -rf $(VENV) .venv-* build *.egg-info .pytest_cache

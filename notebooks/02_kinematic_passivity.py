@@ -34,16 +34,61 @@ from pvs_verify import (Scenario, check_scenario, experiment, inequality_figure,
                         verdict_table)
 
 # %% [markdown]
-# ## The symbolic steps
+# ## The derivation, step by step
+# Throughout, $\tilde\xi = \xi - \xi_d$ with $\xi_d$ constant, so $\dot{\tilde\xi} = \dot\xi$, and
+# the features in $K$ are $x_m = \tilde\xi_1 + \xi_{d1}$, $d_m = \tilde\xi_2 + \xi_{d2}$.
+#
+# **Step 1, (19)-(20).** If (19) defines a function $V(\tilde\xi)$, its time derivative is the
+# integrand at the end point times $\dot{\tilde\xi}$, and with the model (14):
+# $$\dot V = \tilde\xi^T K(\tilde\xi)\dot{\tilde\xi} = \tilde\xi^T K (J\mu + J_T v_T).$$
+# That "if" is the point of the next section.
+#
+# **Step 2, (21)-(22).** Factoring $J$ out, $\dot V = (J^T K\tilde\xi)^T(\mu + J^{-1}J_T v_T) =
+# \nu_{\tilde\xi}^T(\mu + J^{-1}J_T v_T)$, so $\nu_{\tilde\xi} = J^T K\tilde\xi$ is the passive
+# output, and integrating from 0 to $T$ with $V(T) \ge 0$ gives (22). With the derived $J$ and
+# $K$ of (55):
 
 # %%
-display(verdict_table(symbolic_verdicts([
-    "kinematic.storage", "kinematic.passivity_identity", "kinematic.v_printed",
-    "kinematic.v_bounded", "kinematic.closed_loop", "kinematic.v_zero_implies_error_zero"]),
-    details=("counterexample", "difference", "condition", "corrected")))
+nu = kinematic.passivity_output()
+display(Math(r"\nu_{\tilde\xi} = J^T K(\tilde\xi)\,\tilde\xi = " + sp.latex(nu)))
+display(verdict_table(symbolic_verdicts(["kinematic.passivity_identity", "kinematic.v_printed"]),
+                      details=("difference",)))
 
 # %% [markdown]
-# The integrand of (19) is not an exact form for $K$ of (55): its curl does not vanish, so $V$
+# **Step 3, (23)-(24).** With perfect velocity tracking $\mu = \mu_{ref}$ and the law (23),
+# $\mu_{ref} = -K_c\nu_{\tilde\xi} - J^{-1}J_T v_T$, the target's motion cancels and the supply of
+# (22) becomes $-\nu^T K_c\nu$. The closed loop in the features:
+
+# %%
+nu_sym = sp.Matrix(sp.symbols("nu_1 nu_2", real=True))
+display(Math(r"\mu_{ref} = " + sp.latex(kinematic.kinematic_law(nu_sym))))
+display(Math(r"\dot{\tilde\xi} = J\mu_{ref} + J_T v_T = "
+             + sp.latex(kinematic.closed_loop_error_rate(nu_sym))))
+display(verdict_table(symbolic_verdicts(["kinematic.closed_loop"])))
+
+# %% [markdown]
+# **Step 4, (25)-(26).** Then $\dot V = -\nu^T K_c\nu \le -\lambda_{min}(K_c)\|\nu\|^2$, and
+# integrating, $\lambda_{min}(K_c)\int_0^T\|\nu\|^2 dt \le V(0) - V(T) \le V(0)$, which is (26).
+# It bounds $\nu$, not $\tilde\xi$: the error goes to zero only if $\nu \to 0$ forces it, and
+# if $\nu$ is bounded (so that $\nu \in L_2$ gives $\nu \to 0$):
+
+# %%
+display(verdict_table(symbolic_verdicts(["kinematic.v_zero_implies_error_zero",
+                                         "kinematic.v_bounded"]),
+                      details=("condition", "counterexample")))
+
+# %% [markdown]
+# ## Is (19) a storage function?
+# Everything above rests on $V$ being a function of $\tilde\xi$ alone:
+
+# %%
+display(verdict_table(symbolic_verdicts(["kinematic.storage"]),
+                      details=("counterexample", "corrected")))
+
+# %% [markdown]
+# The integrand of (19) is an exact form only if its curl
+# $\partial(K_{11}\eta_1)/\partial\eta_2 - \partial(K_{22}\eta_2)/\partial\eta_1$ vanishes. For
+# $K$ of (55) it does not, because $K_{11}$ depends on $d_m$ and $K_{22}$ on $x_m$, so $V$
 # depends on the path. Freezing the features in $K$ at the goal repairs it:
 
 # %%
@@ -72,7 +117,9 @@ paths = {r"$\tilde\xi_1$ first": [(end[0], 0.0)], r"$\tilde\xi_2$ first": [(0.0,
 V = {name: float(kinematic.storage_line_integral(paper.K_55, end, via, values))
      for name, via in paths.items()}
 for name, value in V.items():
-    display(Math(r"V \text{ along }" + name.replace("$", "") + rf" = {value:.6e}\ \mathrm{{px^2}}"))
+    mantissa, exponent = f"{value:.6e}".split("e")
+    display(Math(r"V \text{ along }" + name.replace("$", "").replace(" first", r"\text{ first}")
+                 + rf" = {mantissa}\times 10^{{{int(exponent)}}}"))
 scale = np.linspace(0.05, 1.0, 20)
 fig, ax = plt.subplots(figsize=(7, 3.2), layout="constrained")
 for name, via in paths.items():

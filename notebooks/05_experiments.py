@@ -16,17 +16,82 @@
 # %% [markdown]
 # # 5. Experiments 1-3 (Section 5), both controller variants
 #
-# `proof`: $\nu_{\tilde\xi} = J^T K(\tilde\xi)\tilde\xi$, the controller the proof is about;
-# `printed`: (56) as printed. The paper's four kinds of figure: feature errors (Figs. 7, 11,
-# 15), commands (8, 12, 16), trajectories (9, 13, 17), relative posture (10, 14, 18).
-# Continuous loop with the Pioneer dynamics and exact $v_T$.
+# The paper's control objective (Section 4) is
+#
+# $$\lim_{t\to\infty}\tilde\xi(t) = 0,\qquad \tilde\xi = \xi - \xi_d,$$
+#
+# and Section 5 reports three experiments with a real Pioneer 3-DX: a static target with
+# $\xi_d = (0, 270)$ px (experiment 1), and a target moving along a straight line (2) and along
+# a curve (3) with $\xi_d = (0, 170)$ px, all with the gains
+# $k_1 = 0.25, k_2 = 15, a_1 = 70, a_2 = 100, b_1 = 20, c_1 = 30, b_2 = 30, c_2 = 20$,
+# $K_c = \mathrm{diag}(70, 4)$. It states that in all three the robot reaches and keeps the
+# desired posture relative to the target. Its figures are missing from our copy, so we rerun
+# the experiments in simulation, with two controllers:
+#
+# - `proof`: $\nu_{\tilde\xi} = J^T K(\tilde\xi)\tilde\xi$ with $K$ of (55), the controller the
+#   proof is about;
+# - `printed`: $\nu_{\tilde\xi}$ as (56) prints it (with the $f/D$ slip of notebook 2).
+#
+# The loop is continuous, with the Pioneer dynamics (29), the compensation (30) and the exact
+# target velocity, unless said otherwise.
 
 # %%
 import tempfile
 
-from IPython.display import Image, display
+import matplotlib.pyplot as plt
+import numpy as np
+import sympy as sp
+from IPython.display import Image, Math, display
 
-from pvs_verify import check_scenario, experiment, plot_run, simulate, summary, verdict_table
+from pvs_verify import (check_scenario, experiment, feature_loop, kinematic, numbers, paper,
+                        plot_run, simulate, summary, symbols, verdict_table)
+
+# %%
+def sci(x, digits=3):
+    """x in LaTeX scientific notation: 1.23 \\times 10^{-4}."""
+    mantissa, exponent = f"{x:.{digits - 1}e}".split("e")
+    return mantissa if int(exponent) == 0 else rf"{mantissa}\times 10^{{{int(exponent)}}}"
+
+
+# %% [markdown]
+# ## Step 1: the gain matrix (55) far from the goal and at it
+# $K$ of (55) divides each gain by the size of the error it acts on and by the features
+# $x_m$, $d_m$:
+
+# %%
+display(Math(r"K(\tilde\xi) = " + sp.latex(paper.K_55) + r"\quad (55)"))
+values = kinematic.numbers(paper.K_55.free_symbols, numbers.PAPER_GAINS)
+start = experiment(1)
+xi0 = simulate(start.with_(duration=0.1)).signals["xi_tilde"][0]
+rows = []
+for label, error in (("at the start of experiment 1", xi0), ("at the goal", (0.0, 0.0))):
+    point = {symbols.e1: error[0], symbols.e2: error[1], symbols.x_m: error[0] + 0.0,
+             symbols.d_m: error[1] + 270.0}                    # xi = xi~ + xi_d, xi_d = (0, 270)
+    K = paper.K_55.subs(values).subs(point)
+    display(Math(rf"K \text{{ {label}, }} \tilde\xi = ({error[0]:.1f}, {error[1]:.1f})\ \mathrm{{px}}:"
+                 rf"\quad \mathrm{{diag}}\,K = ({sci(float(K[0, 0]))},\ {sci(float(K[1, 1]))})"))
+
+# %% [markdown]
+# ## Step 2: the loop linearised at the goal
+# Near the goal the feature loop is $\dot{\tilde\xi} \approx A\tilde\xi$. Its eigenvalues set
+# the speed of convergence, and for a loop sampled with period $T_s$ and a zero-order hold
+# (forward Euler), stability needs $|\lambda| T_s < 2$:
+
+# %%
+for variant in ("proof", "printed"):
+    A, _ = feature_loop(experiment(1).with_(controller={"variant": variant}))
+    lam = np.linalg.eigvals(A)
+    fastest = float(np.max(np.abs(lam)))
+    display(Math(rf"\text{{{variant}}}:\ \lambda(A) = " + ",\\ ".join(f"{v.real:.4g}" for v in lam)
+                 + rf"\ \mathrm{{s^{{-1}}}},\qquad T_s < 2/|\lambda|_{{max}} = "
+                 rf"{1e3 * 2 / fastest:.4g}\ \mathrm{{ms}}"))
+
+# %% [markdown]
+# ## The three experiments: verdicts and figures
+# The check `conv.error` asks that $|\tilde\xi_i| \le 1$ px at the end of the run. For each
+# experiment and controller: the verdict, then the paper's four kinds of figure: feature errors
+# (the paper's Figs. 7, 11, 15), commands (8, 12, 16), trajectories (9, 13, 17) and relative
+# posture (10, 14, 18).
 
 # %%
 figures = tempfile.mkdtemp()
@@ -35,23 +100,43 @@ for number in (1, 2, 3):
         s = experiment(number).with_(controller={"variant": variant})
         result = simulate(s)
         info = summary(result)
-        print(f"experiment {number}, {variant}: {info['message']} at t = {info['t_end']:.1f} s, "
-              f"final error {info['final_error'][0]:.1f}, {info['final_error'][1]:.1f} px")
+        display(Math(rf"\text{{experiment {number}, {variant}: {info['message']} at }} t = "
+                     rf"{info['t_end']:.1f}\ \mathrm{{s}},\ \tilde\xi(t_{{end}}) = "
+                     rf"({info['final_error'][0]:.1f}, {info['final_error'][1]:.1f})\ \mathrm{{px}}"))
         display(verdict_table(check_scenario(s, ["conv.error"]), details=("certified",)))
         for path in plot_run(result, figures).values():
             display(Image(filename=path))
 
 # %% [markdown]
-# The printed controller converges in the continuous loop only: sampled at 10 Hz it diverges.
+# ## Worked: the printed controller at camera rate
+# The fastest eigenvalue of the printed controller allows a control period below a
+# millisecond; a camera at 30 fps with control at 10 Hz gives 100 ms. In the sampled loop the
+# feature error of experiment 1 grows instead of decaying:
 
 # %%
-result = simulate(experiment(1).with_(controller={"variant": "printed"},
-                                      simulation={"mode": "sampled"}))
-print(summary(result)["message"], "at t =", result.t[-1], "s")
+continuous = simulate(experiment(1).with_(controller={"variant": "printed"}))
+sampled = simulate(experiment(1).with_(controller={"variant": "printed"},
+                                       simulation={"mode": "sampled"}))
+display(Math(r"\text{sampled at 10 Hz: " + summary(sampled)["message"]
+             + rf" at }} t = {sampled.t[-1]:.2f}\ \mathrm{{s}}"))
+fig, ax = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True, layout="constrained")
+for k, name in enumerate((r"$\tilde\xi_1 = x_m - x_{m,d}$ [px]", r"$\tilde\xi_2 = d_m - d_{m,d}$ [px]")):
+    ax[k].plot(continuous.t, continuous.signals["xi_tilde"][:, k], label="continuous")
+    ax[k].plot(sampled.t, sampled.signals["xi_tilde"][:, k], ".-", ms=3,
+               label="sampled, 10 Hz control")
+    ax[k].set_ylabel(name)
+ax[0].set_xlim(0, max(3.0, 1.5 * sampled.t[-1]))
+ax[0].legend(fontsize=8)
+ax[1].set_xlabel("t [s]")
+plt.show()
 
 # %% [markdown]
 # ## What we found
-# With the paper's gains the proof's controller does not converge: 148-158 px of bearing error
-# are left after 60 s, and in experiment 1 the target leaves the view. The printed (56)
-# converges in the continuous loop, but its goal eigenvalue is about -5042 1/s, so sampled at
-# the 10 Hz a camera allows it diverges.
+# With the paper's gains the proof's controller does not reach the objective: $K$ of (55) makes
+# the bearing gain about $1/\tilde\xi_1^2$ small far from the goal, so 148-158 px of bearing
+# error are left after 60 s, and in experiment 1 the target leaves the view. Near the goal the
+# proof's loop is slow but well behaved (eigenvalues about -1.2 and -1.3 1/s). The printed
+# (56) converges in the continuous loop, but its fastest eigenvalue at the goal is about
+# -5042 1/s: it would need a control period below 0.4 ms, and sampled at the 10 Hz a camera
+# allows, it diverges within a fraction of a second. Neither controller reproduces the
+# experiments the paper reports with the gains it prints.

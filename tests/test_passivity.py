@@ -190,7 +190,8 @@ def test_repaired_controller_satisfies_22_on_the_counterexample():
 def test_hinf_norm_is_python_controls_and_the_peak_gain(n):
     """The H-infinity norm of the linearised loop is control.norm's, and the largest singular
     value of G(j omega) over a dense grid reaches it (from below, within the grid's resolution)."""
-    import control
+    control = pytest.importorskip("control")
+    pytest.importorskip("slycot")
 
     from pvs_verify.linear import closed_loop_hinf_norm, feature_loop
 
