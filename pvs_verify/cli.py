@@ -55,7 +55,8 @@ SUBCOMMANDS = {
         "Derive J1, J2, J0, J, J_T and the proof steps from the geometry and compare them with "
         "the paper's printed formulas.",
         ["pvs-verify symbolic", "pvs-verify symbolic --id kinematic.v_printed --verbose",
-         "pvs-verify symbolic --format json"]),
+         "pvs-verify symbolic --format json",
+         "pvs-verify symbolic --scenario examples/user_controller.toml"]),
     "simulate": (
         "simulate experiment 1, 2 or 3 (or a scenario file) and plot it",
         "Simulate the closed loop: continuous (the setting of the theorems) or sampled-data "
@@ -148,6 +149,9 @@ def build_parser():
     sym.add_argument("--id", action="append", metavar="CLAIM",
                      help="run only this claim id (repeatable); see --list")
     sym.add_argument("--list", action="store_true", help="list the claim ids and exit")
+    sym.add_argument("--scenario", metavar="FILE",
+                     help="a scenario file with a user's controller (controller.K11, K22, ...): "
+                          "re-derive the claims of (19)-(24) for it")
 
     sim = _subcommand(sub, "simulate")
     sim.add_argument("--experiment", type=int, choices=(1, 2, 3), default=1,
@@ -226,14 +230,19 @@ class Interrupted(Exception):
     """SIGINT or SIGTERM stopped a command after keeping what was done: one line, exit 130."""
 
 
-def _load(path, base=None):
-    """A scenario file (on ``base``), a bad one being a usage error."""
+def _load(path, base=None, custom=False):
+    """A scenario file (on ``base``), a bad one being a usage error; so is a user's controller
+    where only ``symbolic`` takes one (``custom`` False)."""
     from .scenario import ScenarioError, load
 
     try:
-        return load(path, base)
+        s = load(path, base)
     except ScenarioError as exc:
         raise UsageError(f"{path}: {exc}") from None
+    if s.controller.custom and not custom:
+        raise UsageError(f"{path}: controller.K11: a user's controller is checked symbolically "
+                         f"so far: pvs-verify symbolic --scenario {path}")
+    return s
 
 
 def _writable(flag, path):
@@ -279,9 +288,21 @@ def _symbolic(args, out):
     if args.list:
         out.write("\n".join(CLAIM_IDS) + "\n")
         return 0
-    _known(args.id, CLAIM_IDS, "--id", "claim id", "see pvs-verify symbolic --list")
-    progress = Progress()
-    verdicts = run_all(args.id, progress=progress)
+    scenario = _load(args.scenario, custom=True) if args.scenario else None
+    if scenario is not None and scenario.controller.custom:
+        from .derivations import custom
+
+        _known(args.id, custom.CLAIMS, "--id", "claim id for a user's controller",
+               "re-derived for it: " + ", ".join(custom.CLAIMS))
+        progress = Progress()
+        verdicts = custom.verdicts(scenario, args.id, progress=progress)
+        if args.format == "text":
+            out.write(f"controller {scenario.controller.label} of {args.scenario}: the claims "
+                      "of (19)-(24) re-derived for its K\n")
+    else:
+        _known(args.id, CLAIM_IDS, "--id", "claim id", "see pvs-verify symbolic --list")
+        progress = Progress()
+        verdicts = run_all(args.id, progress=progress)
     progress.done()
     out.write(render(verdicts, args.format, args.verbose))
     return exit_code(verdicts)

@@ -23,6 +23,7 @@ from . import target as target_motion
 from .choices import CameraModel, Structure
 from .functions import functions
 from .numbers import COMPENSATION_NAMES, GAIN_NAMES, PIONEER_PARAMETERS
+from .scenario import ScenarioError
 
 __all__ = ["ClosedLoop", "build", "loop_of", "system", "plant", "structure", "parameters", "parameter_vector",
            "initial_state", "PARAMETER_LAYOUT", "OUTPUT_NAMES", "GEOMETRY_NAMES",
@@ -44,7 +45,16 @@ INTEGRAL_NAMES = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde", "xi_tilde_sq", 
 def structure(s):
     """The structural choices of a Scenario that select its :func:`system` (and compiled
     library)."""
+    _built_in(s)
     return Structure(s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
+
+
+def _built_in(s):
+    """A user's controller is not simulated yet: refuse it rather than run the built-in one."""
+    if s.controller.custom:
+        raise ScenarioError("controller.K11", "a user's controller is checked symbolically so "
+                            "far (pvs-verify symbolic --scenario FILE, pv.custom_verdicts); the "
+                            "numeric checks and the simulator do not take it yet")
 
 
 def parameters(s, t0=0.0):
@@ -64,6 +74,7 @@ def parameters(s, t0=0.0):
         (55), Kc of (23), theta of (29), compensation of (32), target motion, the continuous
         alpha-beta observer gains (alpha / T, beta / T^2) and t0.
     """
+    _built_in(s)
     c, e, T = s.controller, s.estimator, s.camera.period
     parts = {"camera": [s.camera.f, s.camera.D], "xi_d": c.xi_d,
              "gains": [c.gains[k] for k in GAIN_NAMES], "Kc": c.Kc,

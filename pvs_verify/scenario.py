@@ -18,10 +18,11 @@ import tomli_w
 
 from . import choices
 from .choices import CameraModel, Dynamics, Integrator, Mode, Variant
+from .expressions import ExpressionError
+from .expressions import check as check_formula
 from .geometry import STOP_MESSAGES, first_stop
-
-from .numbers import (PAPER_CAMERA, PAPER_COMPENSATION, PAPER_GAINS, PAPER_KC, PAPER_XI_D,
-                      PIONEER_MAX_SPEED, PIONEER_MAX_TURN_RATE, PIONEER_PARAMETERS)
+from .numbers import (FORMULA_NAMES, GAIN_KEYS, OUTPUT_KEYS, PAPER_CAMERA, PAPER_COMPENSATION,
+                      PAPER_GAINS, PAPER_KC, PAPER_XI_D, PIONEER_MAX_SPEED, PIONEER_MAX_TURN_RATE, PIONEER_PARAMETERS)
 
 __all__ = ["Scenario", "Camera", "Robot", "Target", "Controller", "Estimator", "Simulation",
            "ScenarioError", "load", "from_dict", "to_toml", "validate_initial_geometry",
@@ -86,9 +87,34 @@ class Controller:
     Kc: tuple = PAPER_KC
     compensation: dict = field(default_factory=lambda: dict(PAPER_COMPENSATION))
     period: float = 0.1               # s, control period of the sampled mode (choice: 10 Hz)
+    # A user's controller (README, "Your own controller"): formulas of K and of v_xi, and the
+    # name its verdicts carry; empty: the variant's built-in K and v_xi.
+    K11: str = ""
+    K22: str = ""
+    K12: str = ""
+    K21: str = ""
+    v_xi_1: str = ""
+    v_xi_2: str = ""
+    name: str = ""
 
     def __post_init__(self):
         _typed(self, variant=Variant)
+
+    @property
+    def formulas(self):
+        """{key: formula} of the user's K and v_xi entries that are given."""
+        return {k: getattr(self, k) for k in (*GAIN_KEYS, *OUTPUT_KEYS) if getattr(self, k)}
+
+    @property
+    def custom(self):
+        """Whether the controller is a user's (a K formula is given)."""
+        return any(getattr(self, k) for k in GAIN_KEYS)
+
+    @property
+    def label(self):
+        """The variant name its verdicts carry: the built-in variant's, or for a user's
+        controller its ``name`` (default ``custom``)."""
+        return (self.name or "custom") if self.custom else str(self.variant)
 
 
 @dataclass(frozen=True)
@@ -193,6 +219,8 @@ def _check_value(key, value, default):
         if not isinstance(value, dict):
             raise ScenarioError(key, f"must be a table, got {value!r}")
         unknown = set(value) - set(default)
+        if key == "controller.gains":
+            unknown = {k for k in unknown if not k.isidentifier() or k in FORMULA_NAMES}
         if unknown:
             raise ScenarioError(f"{key}.{sorted(unknown)[0]}",
                                 f"unknown key (expected one of {', '.join(default)})")
@@ -294,10 +322,42 @@ def _check_consistency(s):
         raise ScenarioError(keys, f"{points:.3g} grid points; at most {MAX_GRID_POINTS:,} "
                                   f"(about {MAX_GRID_POINTS * 512 / 2 ** 30:.1f} GiB of "
                                   "trajectories): shorten the run or coarsen the step")
+    _check_controller(s.controller)
     if s.controller.xi_d[1] <= 0:
         raise ScenarioError("controller.xi_d", "desired width xi_d[1] must be > 0 px")
     if abs(s.controller.xi_d[0]) >= s.camera.image_width / 2:
         raise ScenarioError("controller.xi_d", "desired x_m lies outside the image")
+
+
+def _check_controller(c):
+    """A user's controller: K11 and K22 together, v_xi entries both or neither and only with K,
+    variant proof, every formula inside the whitelist (:mod:`pvs_verify.expressions`), and
+    gain names other than the paper's only for it."""
+    extra = [k for k in c.gains if k not in PAPER_GAINS]
+    if not c.custom:
+        if extra:
+            raise ScenarioError(f"controller.gains.{extra[0]}",
+                                f"unknown key (expected one of {', '.join(PAPER_GAINS)}; other "
+                                "gain names only with a user's K11, K22)")
+        for key in (*OUTPUT_KEYS, "name"):
+            if getattr(c, key):
+                raise ScenarioError(f"controller.{key}", "only with a user's K11 and K22")
+        return
+    for key in ("K11", "K22"):
+        if not getattr(c, key):
+            raise ScenarioError(f"controller.{key}", "missing: a user's K needs K11 and K22")
+    if bool(c.v_xi_1) != bool(c.v_xi_2):
+        missing = "v_xi_2" if c.v_xi_1 else "v_xi_1"
+        raise ScenarioError(f"controller.{missing}", "missing: give v_xi_1 and v_xi_2, or neither")
+    if c.variant is not Variant.PROOF:
+        raise ScenarioError("controller.variant", f"must be 'proof' with a user's K (v_xi = "
+                            f"J^T K xi~ or the given v_xi), got {str(c.variant)!r}")
+    names = (*FORMULA_NAMES, *c.gains)
+    for key, text in c.formulas.items():
+        try:
+            check_formula(text, names)
+        except ExpressionError as exc:
+            raise ScenarioError(f"controller.{key}", str(exc)) from None
 
 
 def validate_initial_geometry(s):
@@ -365,4 +425,7 @@ def to_toml(s):
     """
     doc = {"name": s.name, "duration": s.duration}
     doc.update({section: asdict(getattr(s, section)) for section in SECTIONS})
+    for key in (*GAIN_KEYS, *OUTPUT_KEYS, "name"):      # a built-in controller writes none
+        if not doc["controller"][key]:
+            del doc["controller"][key]
     return tomli_w.dumps(doc)

@@ -16,13 +16,13 @@ PACKAGE = ROOT / "pvs_verify"
 #: The layers of ARCHITECTURE.md, lowest first. A new module must be placed here.
 LAYERS = (
     ("leaves", {"version", "numbers", "choices", "geometry", "atomic", "cache", "progress",
-                "destinations",
+                "destinations", "expressions",
                 "verdict", "target", "symbolic_bridge"}),
     ("derivations", {"derivations", "derivations.symbols", "derivations.equality",
                      "derivations.paper", "derivations.claims", "derivations.vision",
                      "derivations.kinematic", "derivations.dynamics", "derivations.robustness",
                      "derivations.controllers", "derivations.estimator",
-                     "derivations.checks"}),
+                     "derivations.checks", "derivations.custom"}),
     ("functions", {"functions"}),
     ("model", {"closed_loop", "scenario", "numeric_claims"}),
     ("integrators", {"native", "experiments", "codegen", "reference"}),

@@ -109,13 +109,23 @@ def closed_loop_error_rate(v_xi, Kc=paper.Kc_23):
 # --------------------------------------------------------------------------- checks
 
 @check("kinematic.storage")
-def check_storage(K=paper.K_55, point=(60.0, -40.0)):
-    """Is (19) a positive definite function of xi_tilde alone (path independent)?"""
-    # Positivity in the features themselves (d_m > 0 is part of the physical domain).
-    positive = [sign_definite(K[i, i], PHYSICAL)[0] for i in range(2)]
+def check_storage(K=paper.K_55, point=(60.0, -40.0), values=None, what="K from (55)"):
+    """Is (19) a positive definite function of xi_tilde alone (path independent)?
+
+    ``values``: {name: number} of the gains and of f, D, xi_d1, xi_d2 for the worked
+    counterexample (default the paper's); ``what`` names K in the summary."""
+    # Positivity in the features themselves (d_m > 0 is part of the physical domain); for a
+    # K with off-diagonal entries, of its symmetric part (leading minors).
+    if K[0, 1] == 0 and K[1, 0] == 0:
+        positive = [sign_definite(K[i, i], PHYSICAL)[0] for i in range(2)]
+    else:
+        sym = (K + K.T) / 2
+        positive = [sign_definite(sym[0, 0], PHYSICAL)[0],
+                    sign_definite(sp.together(sym.det()), PHYSICAL)[0]]
     curl = storage_curl(K)
-    values = numbers(K.free_symbols | {xd1, xd2, f, D},
-                     {**PAPER_GAINS, **PAPER_NUMBERS})
+    paper_numbers = values is None
+    given = {**PAPER_GAINS, **PAPER_NUMBERS} if paper_numbers else values
+    values = numbers(K.free_symbols | {xd1, xd2, f, D}, given)
     if any(p != "positive" for p in positive):
         return symbolic("kinematic.storage", "fail",
                         "K(xi_tilde) is not positive definite on the physical domain, so (19) "
@@ -130,10 +140,14 @@ def check_storage(K=paper.K_55, point=(60.0, -40.0)):
     straight = storage_line_integral(K, point, [], values)
     return symbolic(
         "kinematic.storage", "fail",
-        "with K from (55) the integrand of (19) is not an exact form: V depends on the "
+        f"with {what} the integrand of (19) is not an exact form: V depends on the "
         "integration path, so it is not a function of xi_tilde and V_dot = xi~^T K xi~_dot fails",
         K=show(K), curl=sp.sstr(curl),
-        counterexample=(f"xi_tilde = {point} px, paper gains, xi_d = (0, 270): V = "
+        counterexample=(f"xi_tilde = {point} px, "
+                        + ("paper gains, xi_d = (0, 270)" if paper_numbers else
+                           f"the scenario's gains, xi_d = ({given['xi_d1']:g}, "
+                           f"{given['xi_d2']:g})")
+                        + ": V = "
                         f"{mpmath.nstr(via_1_first, 12)} along xi1 then xi2, "
                         f"{mpmath.nstr(via_2_first, 12)} along xi2 then xi1, "
                         f"{mpmath.nstr(straight, 12)} along the straight segment"),
@@ -145,7 +159,7 @@ def check_storage(K=paper.K_55, point=(60.0, -40.0)):
 
 
 @check("kinematic.passivity_identity")
-def check_passivity_identity(output=None, K=paper.K_55):
+def check_passivity_identity(output=None, K=paper.K_55, what="(55)"):
     """(20)-(22): xi~^T K (J mu + J_T v_T) = v_xi^T (mu + J^-1 J_T v_T), and what (22) needs."""
     v_xi = passivity_output(K) if output is None else output
     J, JT = image_jacobian(), target_jacobian()
@@ -163,9 +177,9 @@ def check_passivity_identity(output=None, K=paper.K_55):
     return symbolic(
         "kinematic.passivity_identity", "conditional",
         "the identity xi~^T K xi~_dot = v_xi^T (mu + J^-1 J_T v_T) holds, but (22) also needs "
-        "V_dot = xi~^T K xi~_dot, which (55) breaks",
+        f"V_dot = xi~^T K xi~_dot, which {what} breaks",
         compared=cmp.describe(),
-        condition=("K(eta) d eta exact (see kinematic.storage); with (55) the curl is "
+        condition=(f"K(eta) d eta exact (see kinematic.storage); with {what} the curl is "
                    f"{sp.sstr(curl)}"),
         corrected=("with the straight-segment V_line of (19), int_0^T v_xi^T (mu + J^-1 J_T v_T) dt "
                    "= V_line(T) - V_line(0) + int_0^T (xi~^T K - grad V_line) xi~_dot dt; the last "
@@ -233,8 +247,9 @@ def output_bound(v_xi):
 
 
 @check("kinematic.v_bounded")
-def check_v_bounded(output=None, samples=2000, seed=0):
-    """Is v_xi in L_inf over all image features, with a bound?"""
+def check_v_bounded(output=None, samples=2000, seed=0, values=None):
+    """Is v_xi in L_inf over all image features, with a bound? ``values``: {name: number} of
+    the gains and the camera the bound is evaluated with (default the paper's)."""
     v_xi = passivity_output() if output is None else output
     bounds = output_bound(v_xi)
     if bounds is None:
@@ -257,13 +272,14 @@ def check_v_bounded(output=None, samples=2000, seed=0):
                 return symbolic("kinematic.v_bounded", "error",
                                 "derived bound violated at a sampled point (derivation bug)",
                                 point=str(point))
+    whose = "the paper's" if values is None else "the scenario's"
     values = numbers(set().union(*(b.free_symbols for b in bounds)),
-                     {**PAPER_GAINS, **PAPER_NUMBERS})
+                     {**PAPER_GAINS, **PAPER_NUMBERS} if values is None else values)
     paper_bound = [float(b.subs(values)) for b in bounds]
     return symbolic(
         "kinematic.v_bounded", "pass",
         f"v_xi is bounded for all features: |v_1| <= {paper_bound[0]:.3g}, "
-        f"|v_2| <= {paper_bound[1]:.3g} with the paper's gains",
+        f"|v_2| <= {paper_bound[1]:.3g} with {whose} gains",
         bound=sp.sstr(bounds), paper_bound=str(paper_bound),
         sampled=f"max |v_i| / bound_i over {samples} seeded points: {worst:.3f}",
     )
