@@ -10,8 +10,9 @@ name.
 """
 
 import enum
+import hashlib
 
-__all__ = ["Gain", "Output", "Variant", "Dynamics", "Estimator", "CameraModel", "Mode",
+__all__ = ["Gain", "Output", "Variant", "UserLaw", "Dynamics", "Estimator", "CameraModel", "Mode",
            "Integrator", "Structure", "COMPILED_METHODS"]
 
 
@@ -52,6 +53,29 @@ class Variant(enum.StrEnum):
     def is_passive_output(self):
         """Whether v_xi is the passive output J^T K xi~, the identity behind (22)."""
         return self.output is Output.PASSIVE
+
+
+class UserLaw(str):
+    """A user's controller as a structural choice beside the :class:`Variant` members: the
+    formulas of K (and of v_xi, if given) and the values of the gains the user named, under a
+    name ``user_<digest>`` of all three (the key of its Functions and compiled libraries). Its
+    ``label`` (the verdicts' variant) takes no part in the name."""
+
+    def __new__(cls, formulas, own_gains=None, label="custom"):
+        formulas = {k: str(v) for k, v in sorted(dict(formulas).items())}
+        own_gains = {k: float(v) for k, v in sorted(dict(own_gains or {}).items())}
+        text = repr((sorted(formulas.items()), sorted(own_gains.items())))
+        law = super().__new__(cls, "user_" + hashlib.sha256(text.encode()).hexdigest()[:16])
+        law.formulas, law.own_gains, law.label = formulas, own_gains, str(label)
+        return law
+
+    def __reduce__(self):
+        return (UserLaw, (self.formulas, self.own_gains, self.label))
+
+    @property
+    def is_passive_output(self):
+        """Whether v_xi is J^T K xi~ (no v_xi of the user's own)."""
+        return "v_xi_1" not in self.formulas
 
 
 class Dynamics(enum.StrEnum):
@@ -112,13 +136,14 @@ COMPILED_METHODS = (Integrator.BDF, Integrator.DOP853)
 
 class Structure(tuple):
     """The structural choices that select one closed-loop system (and compiled library):
-    (variant, dynamics, estimator, camera model)."""
+    (variant or :class:`UserLaw`, dynamics, estimator, camera model)."""
 
     __slots__ = ()
 
     def __new__(cls, variant=Variant.PROOF, dynamics=Dynamics.PIONEER3DX,
                 estimator=Estimator.EXACT, camera_model=CameraModel.PAPER):
-        return super().__new__(cls, (Variant(variant), Dynamics(dynamics), Estimator(estimator),
+        law = variant if isinstance(variant, UserLaw) else Variant(variant)
+        return super().__new__(cls, (law, Dynamics(dynamics), Estimator(estimator),
                                      CameraModel(camera_model)))
 
     def __getnewargs__(self):

@@ -239,9 +239,13 @@ def _load(path, base=None, custom=False):
         s = load(path, base)
     except ScenarioError as exc:
         raise UsageError(f"{path}: {exc}") from None
-    if s.controller.custom and not custom:
-        raise UsageError(f"{path}: controller.K11: a user's controller is checked symbolically "
-                         f"so far: pvs-verify symbolic --scenario {path}")
+    if not custom:
+        from .closed_loop import structure
+
+        try:
+            structure(s)               # a user's K the numeric commands cannot take yet
+        except ScenarioError as exc:
+            raise UsageError(f"{path}: {exc}") from None
     return s
 
 

@@ -45,16 +45,18 @@ INTEGRAL_NAMES = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde", "xi_tilde_sq", 
 def structure(s):
     """The structural choices of a Scenario that select its :func:`system` (and compiled
     library)."""
-    _built_in(s)
-    return Structure(s.controller.variant, s.robot.dynamics, s.estimator.kind, s.camera.model)
+    _diagonal(s)
+    return Structure(s.controller.law, s.robot.dynamics, s.estimator.kind, s.camera.model)
 
 
-def _built_in(s):
-    """A user's controller is not simulated yet: refuse it rather than run the built-in one."""
-    if s.controller.custom:
-        raise ScenarioError("controller.K11", "a user's controller is checked symbolically so "
-                            "far (pvs-verify symbolic --scenario FILE, pv.custom_verdicts); the "
-                            "numeric checks and the simulator do not take it yet")
+def _diagonal(s):
+    """A user's K with off-diagonal entries is checked symbolically only: the storage integral
+    and lambda_min(M) of the numeric checks take diag K. Refused rather than run without them."""
+    for key in ("K12", "K21"):
+        if getattr(s.controller, key):
+            raise ScenarioError(f"controller.{key}", "a K with off-diagonal entries is checked "
+                                "symbolically so far (pvs-verify symbolic --scenario FILE); the "
+                                "numeric checks and the simulator take a diagonal K")
 
 
 def parameters(s, t0=0.0):
@@ -74,7 +76,7 @@ def parameters(s, t0=0.0):
         (55), Kc of (23), theta of (29), compensation of (32), target motion, the continuous
         alpha-beta observer gains (alpha / T, beta / T^2) and t0.
     """
-    _built_in(s)
+    _diagonal(s)
     c, e, T = s.controller, s.estimator, s.camera.period
     parts = {"camera": [s.camera.f, s.camera.D], "xi_d": c.xi_d,
              "gains": [c.gains[k] for k in GAIN_NAMES], "Kc": c.Kc,

@@ -15,7 +15,8 @@ Input vectors (all SI, pixels for image quantities):
 - ``mu``, ``mu_ref``, ``mu_ref_dot``, ``mu_r`` = [v m/s, omega rad/s] (and their rates);
 - ``pose`` = [x m, y m, theta rad] (world), ``target`` = [x m, y m] (world).
 
-Functions keyed by controller are dicts over :class:`pvs_verify.choices.Variant`.
+Functions keyed by controller are dicts over :class:`pvs_verify.choices.Variant`; a user's
+controller (:class:`pvs_verify.choices.UserLaw`) gets its own on first use, cached apart.
 """
 
 import functools
@@ -28,12 +29,29 @@ import casadi as ca
 
 from . import cache
 from .atomic import write_text
-from .choices import Variant
+from .choices import UserLaw, Variant
 
 __all__ = ["functions", "build_functions", "load", "store", "load_or_build", "entry_path",
-           "sources_digest", "mapped"]
+           "sources_digest", "mapped", "user_functions"]
 
 _KEYED = ("gain_matrix", "lambda_min_M", "kinematic", "step", "feature_loop")
+
+
+class _ByController(dict):
+    """The Functions of one kind (one of ``_KEYED``) keyed by controller: the
+    :class:`~pvs_verify.choices.Variant` members, and a :class:`~pvs_verify.choices.UserLaw`'s,
+    built (or loaded from the cache) on first use (:func:`user_functions`)."""
+
+    def __init__(self, kind, items=()):
+        super().__init__(items)
+        self.kind = kind
+
+    def __missing__(self, law):
+        if not isinstance(law, UserLaw):
+            raise KeyError(law)
+        fn = getattr(user_functions(law), self.kind)
+        self[law] = fn
+        return fn
 
 
 @functools.lru_cache(maxsize=256)
@@ -88,7 +106,8 @@ def load(path):
     stored = json.loads(Path(path).read_text(encoding="utf-8"))
     try:
         return SimpleNamespace(**{
-            name: {Variant(k): ca.Function.deserialize(f) for k, f in v.items()}
+            name: _ByController(name, {Variant(k): ca.Function.deserialize(f)
+                                       for k, f in v.items()})
             if name in _KEYED else ca.Function.deserialize(v) for name, v in stored.items()})
     except (AttributeError, KeyError, TypeError, NotImplementedError) as exc:
         raise ValueError(f"not a stored set of Functions: {exc}") from None
@@ -98,8 +117,8 @@ def store(ns, path):
     """Write the Functions ``ns`` to ``path`` (atomically; its folder is created)."""
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     write_text(str(path), json.dumps({
-        name: {str(k): f.serialize() for k, f in v.items()} if name in _KEYED
-        else v.serialize() for name, v in vars(ns).items()}))
+        name: {str(k): f.serialize() for k, f in v.items() if isinstance(k, Variant)}
+        if name in _KEYED else v.serialize() for name, v in vars(ns).items()}))
 
 
 def load_or_build(path):
@@ -114,32 +133,43 @@ def load_or_build(path):
     return ns
 
 
+def _inputs():
+    """The symbolic inputs of the Functions (casadi SX) and ``env``, the map from the
+    derivations' sympy symbols to them."""
+    from .derivations import symbols as S
+
+    x = SimpleNamespace(
+        xi=_sym("xi", 2), xi_d=_sym("xi_d", 2), v_T=_sym("v_T", 2), camera=_sym("camera", 2),
+        gains=_sym("gains", 8), Kc=_sym("Kc", 2), theta=_sym("theta", 6),
+        comp=_sym("compensation", 4),
+        **{n: _sym(n, 2) for n in ("mu", "mu_ref", "mu_ref_dot", "mu_r")})
+    xi, xi_d, v_T, camera, Kc, mu, mu_ref = (x.xi, x.xi_d, x.v_T, x.camera, x.Kc, x.mu,
+                                             x.mu_ref)
+    comp = x.comp
+    x.env = {S.x_m: xi[0], S.d_m: xi[1], S.f: camera[0], S.D: camera[1],
+             S.e1: xi[0] - xi_d[0], S.e2: xi[1] - xi_d[1], S.xd1: xi_d[0], S.xd2: xi_d[1],
+             S.vTx: v_T[0], S.vTz: v_T[1], S.kc1: Kc[0], S.kc2: Kc[1],
+             S.v: mu[0], S.omega: mu[1], S.lv: comp[0], S.kv: comp[1], S.lw: comp[2],
+             S.kw: comp[3], S.mu_t1: mu[0] - mu_ref[0], S.mu_t2: mu[1] - mu_ref[1]}
+    x.env.update(dict(zip(S.kinematic_gains(), ca.vertsplit(x.gains))))
+    x.env.update(dict(zip(S.th, ca.vertsplit(x.theta))))
+    return x
+
+
 def build_functions():
     """Derive every Function from the sympy model; returns a namespace of casadi Functions."""
     import sympy as sp
 
-    from .derivations import controllers, dynamics, estimator, kinematic, paper, vision
+    from .derivations import controllers, dynamics, estimator, paper, vision
     from .derivations import symbols as S
     from .symbolic_bridge import to_casadi
 
-    # Placeholders for quantities the sympy laws take as inputs: v_xi (23), mu_ref and its rate
-    # (30).
-    nu = sp.Matrix(sp.symbols("nu_1 nu_2", real=True))
+    # Placeholders for quantities the sympy laws take as inputs: mu_ref and its rate (30).
     ref = sp.Matrix(sp.symbols("v_ref omega_ref vdot_ref omegadot_ref", real=True))
-
-    xi, xi_d, v_T = _sym("xi", 2), _sym("xi_d", 2), _sym("v_T", 2)
-    camera, gains, Kc = _sym("camera", 2), _sym("gains", 8), _sym("Kc", 2)
-    theta, comp = _sym("theta", 6), _sym("compensation", 4)
-    mu, mu_ref, mu_ref_dot, mu_r = (_sym(n, 2) for n in ("mu", "mu_ref", "mu_ref_dot", "mu_r"))
+    x = _inputs()
+    xi, camera, theta, comp, env = x.xi, x.camera, x.theta, x.comp, x.env
+    mu, mu_ref, mu_ref_dot, mu_r = x.mu, x.mu_ref, x.mu_ref_dot, x.mu_r
     pose, target, vec = _sym("pose", 3), _sym("target", 2), _sym("vector", 2)
-
-    env = {S.x_m: xi[0], S.d_m: xi[1], S.f: camera[0], S.D: camera[1],
-           S.e1: xi[0] - xi_d[0], S.e2: xi[1] - xi_d[1], S.xd1: xi_d[0], S.xd2: xi_d[1],
-           S.vTx: v_T[0], S.vTz: v_T[1], S.kc1: Kc[0], S.kc2: Kc[1],
-           S.v: mu[0], S.omega: mu[1], S.lv: comp[0], S.kv: comp[1], S.lw: comp[2],
-           S.kw: comp[3], S.mu_t1: mu[0] - mu_ref[0], S.mu_t2: mu[1] - mu_ref[1]}
-    env.update(dict(zip(S.kinematic_gains(), ca.vertsplit(gains))))
-    env.update(dict(zip(S.th, ca.vertsplit(theta))))
 
     ns = SimpleNamespace()
     # The unicycle (1) and the frames: a world vector in the camera frame ((10) for a velocity)
@@ -185,42 +215,6 @@ def build_functions():
     ns.feedforward = ca.Function("feedforward", [xi, camera],
                                  [to_casadi(vision.feedforward_matrix(), env)],
                                  ["xi", "camera"], ["Jinv_JT"])
-    # K(xi~) and v_xi of each variant (derivations.controllers).
-    ns.gain_matrix = {
-        variant: ca.Function("gain_matrix", [xi, xi_d, gains],
-                             [ca.diag(to_casadi(controllers.gain_matrix(variant.gain), env))],
-                             ["xi", "xi_d", "gains"], ["K_diag"])
-        for variant in Variant}
-    # lambda_min(M) of M = K^T J J^T K = A^T A, A = J^T K (Section 4.6), without cancellation:
-    # lambda_max from the trace, lambda_min = det(A)^2 / lambda_max.
-    ns.lambda_min_M = {}
-    for variant, K in ns.gain_matrix.items():
-        A = J.T @ ca.diag(K(xi, xi_d, gains))
-        M = A.T @ A
-        lam_max = (M[0, 0] + M[1, 1]) / 2 + ca.sqrt(((M[0, 0] - M[1, 1]) / 2) ** 2 + M[0, 1] ** 2)
-        ns.lambda_min_M[variant] = ca.Function(
-            "lambda_min_M", [xi, xi_d, gains, camera], [ca.det(A) ** 2 / lam_max],
-            ["xi", "xi_d", "gains", "camera"], ["lambda_M"])
-    law = {}
-    for variant in Variant:
-        v_xi = to_casadi(controllers.passivity_output(variant), env)
-        mu_c = to_casadi(kinematic.kinematic_law(nu, paper.Kc_23),            # (23)
-                         {**env, **dict(zip(nu, ca.vertsplit(v_xi)))})
-        law[variant] = ca.Function(
-            f"kinematic_{variant}", [xi, xi_d, v_T, camera, gains, Kc], [mu_c, v_xi],
-            ["xi", "xi_d", "v_T", "camera", "gains", "Kc"], ["mu_ref", "v_xi"])
-    ns.kinematic = law
-    # The kinematic loop xi_dot = J (mu_ref(xi) + w) linearised at xi = xi_d (static target):
-    # (A, B) with A = d(J mu_ref)/d(xi), B = J, both at xi_d.
-    ns.feature_loop = {}
-    for variant, f in law.items():
-        mu_c, _ = f(xi, xi_d, ca.DM.zeros(2), camera, gains, Kc)
-        J_, _ = ns.image_jacobian(xi, camera)
-        A_loop = ca.substitute(ca.jacobian(J_ @ mu_c, xi), xi, xi_d)
-        B_loop = ca.substitute(J_, xi, xi_d)
-        ns.feature_loop[variant] = ca.Function(
-            "feature_loop", [xi_d, camera, gains, Kc], [A_loop, B_loop],
-            ["xi_d", "camera", "gains", "Kc"], ["A", "B"])
     # Dynamic model (29) and the compensation law (30)-(32).
     H, C, F = (to_casadi(m, env) for m in (paper.H_29, paper.C_29, paper.F_29))
     ns.model_matrices = ca.Function("model_matrices", [mu, theta], [H, C, F],
@@ -234,20 +228,6 @@ def build_functions():
     ns.compensation = ca.Function(
         "dynamic_compensation", [mu, mu_ref, mu_ref_dot, theta, comp], [comp_expr],
         ["mu", "mu_ref", "mu_ref_dot", "theta", "compensation"], ["mu_r"])
-    # One controller step per frame: (23), mu_ref_dot along the vision model xi_dot = J mu + J_T v_T
-    # (14) by automatic differentiation with v_T held, and (30).
-    J_fn = ns.image_jacobian
-    ns.step = {}
-    for variant, f in law.items():
-        mu_c, v_xi = f(xi, xi_d, v_T, camera, gains, Kc)
-        J_, JT_ = J_fn(xi, camera)
-        rate = ca.jtimes(mu_c, xi, J_ @ mu + JT_ @ v_T)
-        mu_cmd = ns.compensation(mu, mu_c, rate, theta, comp)
-        ns.step[variant] = ca.Function(
-            f"controller_step_{variant}",
-            [xi, xi_d, v_T, mu, camera, gains, Kc, theta, comp], [mu_cmd, mu_c, rate, v_xi],
-            ["xi", "xi_d", "v_T", "mu", "camera", "gains", "Kc", "theta", "compensation"],
-            ["mu_r", "mu_ref", "mu_ref_dot", "v_xi"])
     # The alpha-beta filter (derivations.estimator): one frame, and the continuous observer.
     pos, vel, z = _sym("x", 2), _sym("v", 2), _sym("z", 2)
     period, alpha, beta, gains_obs = _sym("T", 1), _sym("alpha", 1), _sym("beta", 1), _sym("l", 2)
@@ -264,4 +244,90 @@ def build_functions():
         "observer", [pos, vel, z, gains_obs],
         [to_casadi(e, ab_env) for e in estimator.continuous_observer(xs, vs, zs, l1, l2)],
         ["x", "v", "z", "gains"], ["x_dot", "v_dot"])
+    # K(xi~), v_xi and the laws built on them, for each variant (derivations.controllers).
+    for kind in _KEYED:
+        setattr(ns, kind, _ByController(kind))
+    for variant in Variant:
+        one = _controller_functions(str(variant), controllers.gain_matrix(variant.gain),
+                                    controllers.passivity_output(variant), ns, x)
+        for kind in _KEYED:
+            getattr(ns, kind)[variant] = getattr(one, kind)
     return ns
+
+
+def _controller_functions(name, K, v_xi, base, x):
+    """The Functions of one controller, K (2x2) and v_xi (2x1) as sympy: ``gain_matrix``
+    (diag K), ``lambda_min_M``, ``kinematic`` (23), ``feature_loop`` (linearised at the goal)
+    and ``step`` (one controller step with (30)); ``base`` holds the Functions they call
+    (image Jacobians, compensation), ``x`` the inputs (:func:`_inputs`)."""
+    import sympy as sp
+
+    from .derivations import kinematic, paper
+    from .symbolic_bridge import to_casadi
+
+    nu = sp.Matrix(sp.symbols("nu_1 nu_2", real=True))       # v_xi as the input of (23)
+    xi, xi_d, v_T, camera, gains, Kc = x.xi, x.xi_d, x.v_T, x.camera, x.gains, x.Kc
+    env = x.env
+    one = SimpleNamespace()
+    one.gain_matrix = ca.Function("gain_matrix", [xi, xi_d, gains],
+                                  [ca.diag(to_casadi(sp.Matrix(K), env))],
+                                  ["xi", "xi_d", "gains"], ["K_diag"])
+    # lambda_min(M) of M = K^T J J^T K = A^T A, A = J^T K (Section 4.6), without cancellation:
+    # lambda_max from the trace, lambda_min = det(A)^2 / lambda_max.
+    J, _ = base.image_jacobian(xi, camera)
+    A = J.T @ ca.diag(one.gain_matrix(xi, xi_d, gains))
+    M = A.T @ A
+    lam_max = (M[0, 0] + M[1, 1]) / 2 + ca.sqrt(((M[0, 0] - M[1, 1]) / 2) ** 2 + M[0, 1] ** 2)
+    one.lambda_min_M = ca.Function(
+        "lambda_min_M", [xi, xi_d, gains, camera], [ca.det(A) ** 2 / lam_max],
+        ["xi", "xi_d", "gains", "camera"], ["lambda_M"])
+    v = to_casadi(sp.Matrix(v_xi), env)
+    mu_c = to_casadi(kinematic.kinematic_law(nu, paper.Kc_23),                # (23)
+                     {**env, **dict(zip(nu, ca.vertsplit(v)))})
+    law = ca.Function(f"kinematic_{name}", [xi, xi_d, v_T, camera, gains, Kc], [mu_c, v],
+                      ["xi", "xi_d", "v_T", "camera", "gains", "Kc"], ["mu_ref", "v_xi"])
+    one.kinematic = law
+    # The kinematic loop xi_dot = J (mu_ref(xi) + w) linearised at xi = xi_d (static target):
+    # (A, B) with A = d(J mu_ref)/d(xi), B = J, both at xi_d.
+    mu_0, _ = law(xi, xi_d, ca.DM.zeros(2), camera, gains, Kc)
+    one.feature_loop = ca.Function(
+        "feature_loop", [xi_d, camera, gains, Kc],
+        [ca.substitute(ca.jacobian(J @ mu_0, xi), xi, xi_d), ca.substitute(J, xi, xi_d)],
+        ["xi_d", "camera", "gains", "Kc"], ["A", "B"])
+    # One controller step per frame: (23), mu_ref_dot along the vision model xi_dot = J mu + J_T v_T
+    # (14) by automatic differentiation with v_T held, and (30).
+    mu_ref, v_out = law(xi, xi_d, v_T, camera, gains, Kc)
+    J_, JT_ = base.image_jacobian(xi, camera)
+    rate = ca.jtimes(mu_ref, xi, J_ @ x.mu + JT_ @ v_T)
+    mu_cmd = base.compensation(x.mu, mu_ref, rate, x.theta, x.comp)
+    one.step = ca.Function(
+        f"controller_step_{name}",
+        [xi, xi_d, v_T, x.mu, camera, gains, Kc, x.theta, x.comp],
+        [mu_cmd, mu_ref, rate, v_out],
+        ["xi", "xi_d", "v_T", "mu", "camera", "gains", "Kc", "theta", "compensation"],
+        ["mu_r", "mu_ref", "mu_ref_dot", "v_xi"])
+    return one
+
+
+def user_functions(law):
+    """The Functions of ``_KEYED`` for a user's controller (a :class:`UserLaw`): built from
+    its formulas once per machine (cached apart from the built-in ones, under the law's name)
+    and loaded once per process."""
+    return _user_functions_in(law, cache.root())
+
+
+@functools.cache
+def _user_functions_in(law, cache_root):
+    path = cache.folder("functions") / f"{law}_{sources_digest()}.json"
+    try:
+        stored = json.loads(Path(path).read_text(encoding="utf-8"))
+        return SimpleNamespace(**{k: ca.Function.deserialize(stored[k]) for k in _KEYED})
+    except (OSError, ValueError, KeyError, RuntimeError, TypeError):
+        pass                                    # missing or unreadable: build it again
+    from .derivations.custom import law_matrices
+
+    K, v_xi = law_matrices(law)
+    one = _controller_functions(str(law), K, v_xi, functions(), _inputs())
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_text(str(path), json.dumps({k: getattr(one, k).serialize() for k in _KEYED}))
+    return one

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .choices import Dynamics, Estimator
+from .choices import Dynamics, Estimator, UserLaw
 
 __all__ = ["Setting", "NumericClaim", "SETTINGS", "CLAIMS", "BY_ID", "NUMERIC_IDS", "by_setting",
            "CONVERGENCE_TOLERANCE"]
@@ -81,6 +81,8 @@ class NumericClaim:
         """The assumption that breaks when this claim fails for ``variant``."""
         if self.needs_passive_output and not variant.is_passive_output:
             return _NOT_PASSIVE
+        if isinstance(variant, UserLaw) and self.assumption is _A22:
+            return _A22_USER
         return self.assumption
 
 
@@ -92,6 +94,9 @@ _A22 = ("(19) is a storage function with V_dot = xi~^T K xi~_dot; with K of (55)
         "(kinematic.storage): V depends on the path, so the supply integral is not bounded by "
         "the straight-segment V(0). Repair: K frozen at the goal features (--variant repaired), "
         "for which (19) is a storage function")
+_A22_USER = ("(19) is a storage function with V_dot = xi~^T K xi~_dot for this K: see "
+             "kinematic.storage of pvs-verify symbolic --scenario FILE (path independence and "
+             "positive definiteness of eta^T K(eta) d eta)")
 _A53 = "(53) as printed needs eps >= 2 (robustness.eq53) and (22)"
 _A54 = ("(54) as printed divides ||w||^2 but not V(0) by lambda_min(M) (robustness.eq54); with "
         "lambda_min(M) << 1 (lambda_M above) the V(0) term is far too small")

@@ -197,9 +197,9 @@ def decide(margin, bound, run, failed, passed, stopped_fails=False):
 
 def _numeric(claim, s, status, summary, detail, margin, bound):
     if status == "fail" and "assumption" not in detail:
-        detail["assumption"] = claim.assumption_for(s.controller.variant)
+        detail["assumption"] = claim.assumption_for(s.controller.law)
     return Verdict(id=claim.id, paper_ref=claim.ref, kind="numeric", status=status,
-                   summary=summary, detail=detail, scenario=s.name, variant=s.controller.variant,
+                   summary=summary, detail=detail, scenario=s.name, variant=s.controller.label,
                    margin=float(margin), error_bound=float(bound))
 
 
@@ -571,6 +571,6 @@ def run_checks(scenarios, ids=None, progress=None):
     out = []
     for i, sc in enumerate(scenarios):
         if progress:
-            progress(i, len(scenarios), f"check {sc.name}/{sc.controller.variant}")
+            progress(i, len(scenarios), f"check {sc.name}/{sc.controller.label}")
         out.extend(check_scenario(sc, ids))
     return out

@@ -42,7 +42,7 @@ def plot_run(result, out_dir, prefix=None):
     """
     os.makedirs(out_dir, exist_ok=True)
     s = result.scenario
-    prefix = prefix or f"{s.name}_{s.controller.variant}"
+    prefix = prefix or f"{s.name}_{s.controller.label}"
     paths = {}
     for name, fig in run_figures(result).items():
         paths[name] = os.path.join(out_dir, f"{prefix}_{name}.png")
@@ -65,7 +65,7 @@ def run_figures(result):
         Figure by name (:data:`FIGURES`).
     """
     s = result.scenario
-    title = (f"{s.name}, variant {s.controller.variant}, {s.simulation.mode}, "
+    title = (f"{s.name}, variant {s.controller.label}, {s.simulation.mode}, "
              f"estimator {s.estimator.kind}: {result.message}")
     t = result.t
     figures = {}

@@ -322,7 +322,7 @@ def write_report(out_dir, verdicts, results, sweep_dir=None, command=None):
             paths = plot_run(r, tmp)
             s = r.scenario
             for kind, path in sorted(paths.items()):
-                figures.append((f"{s.name} {s.controller.variant}: {kind.replace('_', ' ')}",
+                figures.append((f"{s.name} {s.controller.label}: {kind.replace('_', ' ')}",
                                 path))
         sweep = None
         if sweep_dir:

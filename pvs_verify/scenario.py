@@ -111,6 +111,15 @@ class Controller:
         return any(getattr(self, k) for k in GAIN_KEYS)
 
     @property
+    def law(self):
+        """The structural choice of the controller: its :class:`~pvs_verify.choices.Variant`,
+        or for a user's controller its :class:`~pvs_verify.choices.UserLaw`."""
+        if not self.custom:
+            return self.variant
+        return choices.UserLaw(self.formulas, {k: v for k, v in self.gains.items()
+                                               if k not in PAPER_GAINS}, self.label)
+
+    @property
     def label(self):
         """The variant name its verdicts carry: the built-in variant's, or for a user's
         controller its ``name`` (default ``custom``)."""

@@ -239,7 +239,7 @@ def simulate_sampled(s, controller=None):
         "theta", "gains", "compensation", "camera", "Kc", "xi_d"))
     tp = numbers["target"]
     plant = _plant_step(s.robot.dynamics, Tc, s.simulation.rtol, s.simulation.atol)
-    step = controller or fn.step[c.variant]
+    step = controller or fn.step[c.law]
     target_fn = target_motion.function()
     measure = fn.silhouette if cam.model is CameraModel.SILHOUETTE else fn.features
     dynamic = s.robot.dynamics is Dynamics.PIONEER3DX
@@ -372,7 +372,7 @@ def summary(result, tolerance=5.0):
     d, phi = result.relative
     conv = convergence_time(result, (tolerance, tolerance))
     return {
-        "scenario": s.name, "variant": s.controller.variant, "mode": s.simulation.mode,
+        "scenario": s.name, "variant": s.controller.label, "mode": s.simulation.mode,
         "dynamics": s.robot.dynamics, "estimator": s.estimator.kind, "camera": s.camera.model,
         "status": result.status, "message": result.message, "success": result.success,
         "t_end": float(result.t[-1]), "duration": s.duration,

@@ -127,4 +127,5 @@ def test_cli_variant_choices_match_the_functions():
     from pvs_verify.cli import VARIANT_CHOICES
     from pvs_verify.functions import functions
 
-    assert VARIANT_CHOICES == tuple(Variant) == tuple(functions().kinematic)
+    built_in = tuple(k for k in functions().kinematic if isinstance(k, Variant))  # not users'
+    assert VARIANT_CHOICES == tuple(Variant) == built_in

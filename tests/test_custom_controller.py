@@ -125,7 +125,7 @@ def test_a_users_own_gains_are_taken_at_their_values():
     assert v.status == "pass" and v.variant == "mine"
 
 
-def test_symbolic_cli_takes_a_users_controller_and_other_commands_refuse_it(tmp_path):
+def test_symbolic_cli_takes_a_users_controller_and_bad_input_is_one_line(tmp_path):
     good = tmp_path / "mine.toml"
     good.write_text('[controller]\nname = "frozen"\nK11 = "k1/((a1 + Abs(xi_tilde_1))*(b1 + '
                     'xi_d2))"\nK22 = "k2/((a2 + Abs(xi_tilde_2))*(b2 + xi_d2**2))"\n')
@@ -133,20 +133,93 @@ def test_symbolic_cli_takes_a_users_controller_and_other_commands_refuse_it(tmp_
     assert code == 0 and "controller frozen of" in out and "kinematic.storage" in out
     code, _, err = _run("symbolic", "--scenario", str(good), "--id", "vision.J1")
     assert code == 2 and "re-derived for it: kinematic.storage" in err
-    for command in (["check", "--scenario", str(good)], ["simulate", "--scenario", str(good)]):
-        code, _, err = _run(*command)
-        assert code == 2 and "checked symbolically so far" in err and err.count("\n") == 1
     bad = tmp_path / "bad.toml"
     bad.write_text('[controller]\nK11 = "__import__(\'os\')"\nK22 = "k2"\n')
-    code, _, err = _run("symbolic", "--scenario", str(bad))
-    assert code == 2 and "controller.K11: calling '__import__' is not allowed" in err
-    assert err.count("\n") == 1
+    for command in (["symbolic"], ["check"], ["simulate"], ["sweep"],
+                    ["codegen", "--out", str(tmp_path / "c")]):
+        code, _, err = _run(*command, "--scenario", str(bad))
+        assert code == 2 and "controller.K11: calling '__import__' is not allowed" in err
+        assert err.count("\n") == 1
 
 
-def test_the_numeric_layer_refuses_a_users_controller_instead_of_running_the_built_in_one():
+def test_an_off_diagonal_k_is_refused_by_the_numeric_commands_not_run_without_it(tmp_path):
     from pvs_verify.closed_loop import build, parameters
 
-    s = from_dict({"controller": K55})
+    s = from_dict({"controller": {**K55, "K12": "k1/(1 + xi_tilde_1**2)"}})
     for fn in (build, parameters):
-        with pytest.raises(ScenarioError, match="checked symbolically so far"):
+        with pytest.raises(ScenarioError, match="controller.K12: a K with off-diagonal"):
             fn(s)
+    path = tmp_path / "off.toml"
+    path.write_text("[controller]\n" + "".join(f'{k} = "{v}"\n' for k, v in K55.items())
+                    + 'K21 = "k2/(1 + xi_tilde_2**2)"\n')
+    for command in ("check", "simulate"):
+        code, _, err = _run(command, "--scenario", str(path))
+        assert code == 2 and "controller.K21: a K with off-diagonal entries" in err
+    code, _, _ = _run("symbolic", "--scenario", str(path), "--id", "kinematic.closed_loop")
+    assert code == 0
+
+
+def test_k_of_55_typed_in_gives_the_proof_variants_numeric_verdicts_bit_for_bit():
+    from pvs_verify.experiments import experiment
+    from pvs_verify.passivity import check_scenario
+
+    ids = ["ineq.22", "ineq.26", "conv.error"]
+    base = experiment(2).with_(duration=15.0)
+    typed = base.with_(controller={**K55, "name": "typed"})
+    mine, built_in = check_scenario(typed, ids), check_scenario(base, ids)
+    assert [v.variant for v in mine] == ["typed"] * 3
+    assert [(v.id, v.status, v.margin, v.error_bound) for v in mine] == \
+        [(v.id, v.status, v.margin, v.error_bound) for v in built_in]
+
+
+def test_frozen_k_typed_in_is_the_repaired_variant_in_simulation_sampled_loop_and_sweep():
+    import numpy as np
+
+    from pvs_verify.experiments import experiment
+    from pvs_verify.scenario import load
+    from pvs_verify.simulation import simulate
+    from pvs_verify.sweep import run_sweep
+
+    user = load("examples/user_controller.toml", experiment(1).with_(duration=5.0))
+    repaired = experiment(1).with_(duration=5.0, controller={"variant": "repaired"})
+    for mode in ("continuous", "sampled"):
+        a = simulate(user.with_(simulation={"mode": mode}))
+        b = simulate(repaired.with_(simulation={"mode": mode}))
+        assert np.array_equal(a.state, b.state) and a.status == b.status
+    ids = ["ineq.22", "conv.error"]
+    mine = run_sweep(3, 4, user.with_(duration=10.0), ids, workers=1, progress=None)
+    theirs = run_sweep(3, 4, repaired.with_(duration=10.0), ids, workers=1, progress=None)
+    assert mine.counts == theirs.counts
+    assert {k: v[:3] for k, v in mine.worst.items()} == {k: v[:3] for k, v in theirs.worst.items()}
+
+
+def test_codegen_writes_a_users_controller_strict_warning_clean(tmp_path):
+    import shutil
+    import subprocess
+
+    from pvs_verify.codegen import generate
+    from pvs_verify.scenario import load
+
+    paths = generate(tmp_path, load("examples/user_controller.toml"))
+    header = open(paths["h"], encoding="utf-8").read()
+    assert "pvs_step_user" in header and "'frozen-K'" in header
+    assert "K11 = k1/((a1 + Abs(xi_tilde_1))*(b1 + xi_d2)*(c1 + xi_d1**2))" in header
+    if shutil.which("gcc") is None:
+        pytest.skip("no gcc to compile the generated C")
+    proc = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2",
+                           "-c", paths["c"], "-o", str(tmp_path / "c.o")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+
+
+def test_the_readme_example_of_a_users_controller_loads_as_the_example_file(tmp_path):
+    from pathlib import Path
+
+    from pvs_verify.scenario import load
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    blocks = [b.split("```", 1)[0] for b in readme.split("```toml\n")[1:]]
+    (block,) = [b for b in blocks if "K11 =" in b]
+    (tmp_path / "mine.toml").write_text(block)
+    shown, example = load(tmp_path / "mine.toml"), load("examples/user_controller.toml")
+    assert shown.controller == example.controller and shown.controller.label == "frozen-K"

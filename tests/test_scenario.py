@@ -87,7 +87,8 @@ def test_the_readme_scenario_example_loads(tmp_path):
     from pathlib import Path
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    block = readme.split("```toml\n", 1)[1].split("```", 1)[0]
+    blocks = [b.split("```", 1)[0] for b in readme.split("```toml\n")[1:]]
+    (block,) = [b for b in blocks if "[simulation]" in b]
     path = tmp_path / "readme.toml"
     path.write_text(block)
     s = load(path)

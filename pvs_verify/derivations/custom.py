@@ -18,8 +18,8 @@ from ..numbers import PAPER_GAINS
 from . import kinematic, symbols
 from .checks import run_all
 
-__all__ = ["CLAIMS", "UserController", "formula_symbols", "user_controller", "checks",
-           "verdicts"]
+__all__ = ["CLAIMS", "UserController", "formula_symbols", "law_matrices", "user_controller",
+           "checks", "verdicts"]
 
 #: The symbolic claims re-derived for a user's controller, in report order.
 CLAIMS = ("kinematic.storage", "kinematic.passivity_identity", "kinematic.v_bounded",
@@ -56,25 +56,33 @@ class UserController:
         return f"the scenario's K ({self.label})"
 
 
+def law_matrices(law):
+    """(K, v_xi) of a :class:`~pvs_verify.choices.UserLaw` as sympy matrices (2x2, 2x1), its own
+    gains at their values; v_xi is J^T K xi~ (21) unless the law gives one."""
+    names = formula_symbols([*PAPER_GAINS, *law.own_gains])
+    own = {names[k]: v for k, v in law.own_gains.items()}
+
+    def parse(key):
+        text = law.formulas.get(key)
+        return to_sympy(text, names).subs(own) if text else sp.Integer(0)
+
+    K = sp.ImmutableMatrix([[parse("K11"), parse("K12")], [parse("K21"), parse("K22")]])
+    v_xi = (sp.ImmutableMatrix([parse("v_xi_1"), parse("v_xi_2")])
+            if not law.is_passive_output
+            else sp.ImmutableMatrix(kinematic.passivity_output(sp.Matrix(K))))
+    return K, v_xi
+
+
 def user_controller(controller, camera):
     """The :class:`UserController` of a scenario's ``controller`` section (with a user's K) and
     ``camera`` section."""
     if not controller.custom:
         raise ValueError("the controller has no user K (controller.K11, controller.K22)")
-    names = formula_symbols(controller.gains)
-    own = {names[k]: v for k, v in controller.gains.items() if k not in PAPER_GAINS}
-
-    def parse(key):
-        text = getattr(controller, key)
-        return to_sympy(text, names).subs(own) if text else sp.Integer(0)
-
-    K = sp.ImmutableMatrix([[parse("K11"), parse("K12")], [parse("K21"), parse("K22")]])
-    given = bool(controller.v_xi_1)
-    v_xi = (sp.ImmutableMatrix([parse("v_xi_1"), parse("v_xi_2")]) if given
-            else sp.ImmutableMatrix(kinematic.passivity_output(sp.Matrix(K))))
+    law = controller.law
+    K, v_xi = law_matrices(law)
     values = {**controller.gains, "f": camera.f, "D": camera.D,
               "xi_d1": controller.xi_d[0], "xi_d2": controller.xi_d[1]}
-    return UserController(controller.label, K, v_xi, given, values)
+    return UserController(controller.label, K, v_xi, not law.is_passive_output, values)
 
 
 def checks(uc):
