@@ -14,7 +14,8 @@ Scenarios: :class:`Scenario`, :func:`load_scenario`, :func:`from_dict`, :func:`t
 :class:`Estimator`, :class:`CameraModel`, :class:`Mode`, :class:`Integrator`).
 Running: :func:`build_loop`, :func:`simulate`, :func:`summary`, :func:`convergence_time`, and
 the casadi Functions of every formula (:func:`functions.functions`).
-Checking: :func:`symbolic_verdicts`, :func:`custom_verdicts` (a user's controller),
+Checking: :func:`symbolic_verdicts`, :func:`controller_verdicts` (the claims of (19)-(24)
+for one controller, a user's or a built-in one),
 :func:`check_scenario`, :func:`run_checks`,
 :func:`default_verdicts`, :func:`storage_at_start`, :func:`trajectory_sides`,
 :data:`NUMERIC_CLAIMS`, :data:`CLAIM_IDS`, :data:`NUMERIC_IDS`; sweeps :func:`run_sweep`,
@@ -48,7 +49,7 @@ _API = {
     "functions": ("functions", None),
     # checking
     "symbolic_verdicts": ("derivations.checks", "run_all"),
-    "custom_verdicts": ("derivations.custom", "verdicts"),
+    "controller_verdicts": ("derivations.controller_claims", "verdicts"),
     "CLAIM_IDS": ("derivations.checks", "CLAIM_IDS"),
     "check_scenario": ("passivity", "check_scenario"), "run_checks": ("passivity", "run_checks"),
     "storage_at_start": ("passivity", "storage_at_start"),

@@ -152,6 +152,8 @@ def build_parser():
     sym.add_argument("--scenario", metavar="FILE",
                      help="a scenario file with a user's controller (controller.K11, K22, ...): "
                           "re-derive the claims of (19)-(24) for it")
+    sym.add_argument("--variant", choices=VARIANT_CHOICES,
+                     help="re-derive the claims of (19)-(24) for this built-in controller")
 
     sim = _subcommand(sub, "simulate")
     sim.add_argument("--experiment", type=int, choices=(1, 2, 3), default=1,
@@ -293,16 +295,21 @@ def _symbolic(args, out):
         out.write("\n".join(CLAIM_IDS) + "\n")
         return 0
     scenario = _load(args.scenario, custom=True) if args.scenario else None
-    if scenario is not None and scenario.controller.custom:
-        from .derivations import custom
+    if args.variant:
+        from .scenario import Scenario
 
-        _known(args.id, custom.CLAIMS, "--id", "claim id for a user's controller",
-               "re-derived for it: " + ", ".join(custom.CLAIMS))
+        scenario = (scenario or Scenario()).with_(controller={"variant": args.variant})
+    if scenario is not None and (scenario.controller.custom or args.variant):
+        from .derivations import controller_claims
+
+        _known(args.id, controller_claims.CLAIMS, "--id", "claim id for one controller",
+               "re-derived for it: " + ", ".join(controller_claims.CLAIMS))
         progress = Progress()
-        verdicts = custom.verdicts(scenario, args.id, progress=progress)
+        verdicts = controller_claims.verdicts(scenario, args.id, progress=progress)
         if args.format == "text":
-            out.write(f"controller {scenario.controller.label} of {args.scenario}: the claims "
-                      "of (19)-(24) re-derived for its K\n")
+            where = f" of {args.scenario}" if args.scenario else ""
+            out.write(f"controller {scenario.controller.label}{where}: the claims of (19)-(24) "
+                      "re-derived for its K and v_xi\n")
     else:
         _known(args.id, CLAIM_IDS, "--id", "claim id", "see pvs-verify symbolic --list")
         progress = Progress()

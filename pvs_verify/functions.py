@@ -248,8 +248,7 @@ def build_functions():
     for kind in _KEYED:
         setattr(ns, kind, _ByController(kind))
     for variant in Variant:
-        one = _controller_functions(str(variant), controllers.gain_matrix(variant.gain),
-                                    controllers.passivity_output(variant), ns, x)
+        one = _controller_functions(str(variant), *controllers.matrices(variant), ns, x)
         for kind in _KEYED:
             getattr(ns, kind)[variant] = getattr(one, kind)
     return ns
@@ -324,10 +323,9 @@ def _user_functions_in(law, cache_root):
         return SimpleNamespace(**{k: ca.Function.deserialize(stored[k]) for k in _KEYED})
     except (OSError, ValueError, KeyError, RuntimeError, TypeError):
         pass                                    # missing or unreadable: build it again
-    from .derivations.custom import law_matrices
+    from .derivations.controllers import matrices
 
-    K, v_xi = law_matrices(law)
-    one = _controller_functions(str(law), K, v_xi, functions(), _inputs())
+    one = _controller_functions(str(law), *matrices(law), functions(), _inputs())
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     write_text(str(path), json.dumps({k: getattr(one, k).serialize() for k in _KEYED}))
     return one

@@ -22,7 +22,7 @@ LAYERS = (
                      "derivations.paper", "derivations.claims", "derivations.vision",
                      "derivations.kinematic", "derivations.dynamics", "derivations.robustness",
                      "derivations.controllers", "derivations.estimator",
-                     "derivations.checks", "derivations.custom"}),
+                     "derivations.checks", "derivations.controller_claims"}),
     ("functions", {"functions"}),
     ("model", {"closed_loop", "scenario", "numeric_claims"}),
     ("integrators", {"native", "experiments", "codegen", "reference"}),

@@ -8,14 +8,14 @@ import pytest
 import sympy as sp
 
 from pvs_verify.cli import main
-from pvs_verify.derivations import custom, paper, symbols
+from pvs_verify.derivations import controller_claims, controllers, paper, symbols
 from pvs_verify.derivations.checks import run_all
 from pvs_verify.expressions import ExpressionError, check, to_sympy
 from pvs_verify.scenario import ScenarioError, from_dict
 
 K55 = {"K11": "k1/((a1 + Abs(xi_tilde_1))*(b1 + d_m)*(c1 + x_m**2))",
        "K22": "k2/((a2 + Abs(xi_tilde_2))*(b2 + d_m**2)*(c2 + Abs(x_m)))"}
-NAMES = custom.formula_symbols(["k1", "g"])
+NAMES = controllers.formula_symbols(["k1", "g"])
 
 
 def _run(*argv):
@@ -88,10 +88,10 @@ def test_the_scenario_validates_a_users_controller_key_by_key():
 
 def test_k_of_55_typed_in_reproduces_the_built_in_verdicts():
     s = from_dict({"controller": K55})
-    uc = custom.user_controller(s.controller, s.camera)
+    uc = controller_claims.controller(s)
     assert uc.K == sp.ImmutableMatrix(paper.K_55)
-    mine = custom.verdicts(s)
-    built_in = run_all(custom.CLAIMS)
+    mine = controller_claims.verdicts(s)
+    built_in = run_all(controller_claims.CLAIMS)
     assert [v.variant for v in mine] == ["custom"] * 4
     assert [(v.id, v.status) for v in mine] == [(v.id, v.status) for v in built_in]
     storage, base = mine[0].detail, built_in[0].detail
@@ -110,7 +110,7 @@ def test_k_of_55_typed_in_reproduces_the_built_in_verdicts():
 ])
 def test_a_flawed_controller_is_rejected_with_the_reason(controller, claim, says):
     s = from_dict({"controller": controller})
-    (v,) = custom.verdicts(s, [claim])
+    (v,) = controller_claims.verdicts(s, [claim])
     assert v.status == "fail" and says in v.summary, v.summary
 
 
@@ -118,10 +118,10 @@ def test_a_users_own_gains_are_taken_at_their_values():
     s = from_dict({"controller": {"K11": "g1/(1 + Abs(xi_tilde_1))",
                                   "K22": "g2*k2/(1 + xi_tilde_2**2)",
                                   "gains": {"g1": 2.0, "g2": 3.0}, "name": "mine"}})
-    uc = custom.user_controller(s.controller, s.camera)
+    uc = controller_claims.controller(s)
     assert sp.simplify(uc.K[0, 0] - 2 / (1 + sp.Abs(symbols.e1))) == 0
     assert uc.K[1, 1].has(symbols.k2) and not uc.K[1, 1].free_symbols & {NAMES["g"]}
-    (v,) = custom.verdicts(s, ["kinematic.storage"])
+    (v,) = controller_claims.verdicts(s, ["kinematic.storage"])
     assert v.status == "pass" and v.variant == "mine"
 
 
@@ -131,6 +131,8 @@ def test_symbolic_cli_takes_a_users_controller_and_bad_input_is_one_line(tmp_pat
                     'xi_d2))"\nK22 = "k2/((a2 + Abs(xi_tilde_2))*(b2 + xi_d2**2))"\n')
     code, out, _ = _run("symbolic", "--scenario", str(good), "--id", "kinematic.storage")
     assert code == 0 and "controller frozen of" in out and "kinematic.storage" in out
+    code, out, _ = _run("symbolic", "--variant", "repaired", "--id", "kinematic.v_bounded")
+    assert code == 1 and "controller repaired:" in out and "unbounded" in out
     code, _, err = _run("symbolic", "--scenario", str(good), "--id", "vision.J1")
     assert code == 2 and "re-derived for it: kinematic.storage" in err
     bad = tmp_path / "bad.toml"
