@@ -57,20 +57,21 @@ class Variant(enum.StrEnum):
 
 class UserLaw(str):
     """A user's controller as a structural choice beside the :class:`Variant` members: the
-    formulas of K (and of v_xi, if given) and the values of the gains the user named, under a
-    name ``user_<digest>`` of all three (the key of its Functions and compiled libraries). Its
-    ``label`` (the verdicts' variant) takes no part in the name."""
+    formulas of K (and of v_xi, if given) and the names of the gains the user declared (in
+    declared order: after the paper's eight, they make its ``gains`` input), under a name
+    ``user_<digest>`` of both (the key of its Functions and compiled libraries). Its ``label``
+    (the verdicts' variant) takes no part in the name, nor do the gains' values (inputs)."""
 
-    def __new__(cls, formulas, own_gains=None, label="custom"):
+    def __new__(cls, formulas, gain_names=(), label="custom"):
         formulas = {k: str(v) for k, v in sorted(dict(formulas).items())}
-        own_gains = {k: float(v) for k, v in sorted(dict(own_gains or {}).items())}
-        text = repr((sorted(formulas.items()), sorted(own_gains.items())))
+        gain_names = tuple(str(n) for n in gain_names)
+        text = repr((sorted(formulas.items()), gain_names))
         law = super().__new__(cls, "user_" + hashlib.sha256(text.encode()).hexdigest()[:16])
-        law.formulas, law.own_gains, law.label = formulas, own_gains, str(label)
+        law.formulas, law.gain_names, law.label = formulas, gain_names, str(label)
         return law
 
     def __reduce__(self):
-        return (UserLaw, (self.formulas, self.own_gains, self.label))
+        return (UserLaw, (self.formulas, self.gain_names, self.label))
 
     @property
     def is_passive_output(self):

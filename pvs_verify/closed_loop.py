@@ -20,19 +20,33 @@ import casadi as ca
 import numpy as np
 
 from . import target as target_motion
-from .choices import CameraModel, Structure
+from .choices import CameraModel, Structure, UserLaw
 from .functions import functions
 from .numbers import COMPENSATION_NAMES, GAIN_NAMES, PIONEER_PARAMETERS
 from .scenario import ScenarioError
 
-__all__ = ["ClosedLoop", "build", "loop_of", "system", "plant", "structure", "parameters", "parameter_vector",
-           "initial_state", "PARAMETER_LAYOUT", "OUTPUT_NAMES", "GEOMETRY_NAMES",
+__all__ = ["ClosedLoop", "build", "loop_of", "system", "plant", "structure", "parameters",
+           "parameter_vector", "initial_state", "PARAMETER_LAYOUT", "layout", "gain_names", "OUTPUT_NAMES", "GEOMETRY_NAMES",
            "INTEGRAL_NAMES"]
 
-#: Layout of the parameter vector p (name, length).
+#: Layout of the parameter vector p (name, length) of the built-in controllers; a user's
+#: controller has its own gains after the paper's eight (:func:`layout`).
 PARAMETER_LAYOUT = (("camera", 2), ("xi_d", 2), ("gains", 8), ("Kc", 2), ("theta", 6),
                     ("compensation", 4), ("target", target_motion.N_PARAMETERS),
                     ("observer", 2), ("t0", 1))
+
+
+def layout(law):
+    """The parameter layout of a controller (a Variant or a UserLaw): :data:`PARAMETER_LAYOUT`
+    with ``gains`` of length 8 plus the user's own gains."""
+    extra = len(law.gain_names) if isinstance(law, UserLaw) else 0
+    return tuple((name, n + extra if name == "gains" else n) for name, n in PARAMETER_LAYOUT)
+
+
+def gain_names(law):
+    """The names of a controller's ``gains`` input, in order: the paper's eight, then a
+    user's own in declared order."""
+    return (*GAIN_NAMES, *(law.gain_names if isinstance(law, UserLaw) else ()))
 OUTPUT_NAMES = ("xi", "xi_tilde", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_used", "target",
                 "camera_xz", "mu_ref_dot", "lambda_M")
 #: The signals the geometry checks and the inequality checker need (lambda_M: lambda_min(M)).
@@ -79,13 +93,13 @@ def parameters(s, t0=0.0):
     _diagonal(s)
     c, e, T = s.controller, s.estimator, s.camera.period
     parts = {"camera": [s.camera.f, s.camera.D], "xi_d": c.xi_d,
-             "gains": [c.gains[k] for k in GAIN_NAMES], "Kc": c.Kc,
+             "gains": [c.gains[k] for k in gain_names(c.law)], "Kc": c.Kc,
              "theta": PIONEER_PARAMETERS[s.robot.parameters],
              "compensation": [c.compensation[k] for k in COMPENSATION_NAMES],
              "target": target_motion.parameters(s.target),
              "observer": [e.alpha / T, e.beta / T ** 2], "t0": [t0]}
     return {name: np.asarray(parts[name], dtype=float).reshape(n)
-            for name, n in PARAMETER_LAYOUT}
+            for name, n in layout(c.law)}
 
 
 def parameter_vector(s, t0=0.0):
@@ -93,9 +107,9 @@ def parameter_vector(s, t0=0.0):
     return np.concatenate(list(parameters(s, t0).values()))
 
 
-def _split(p):
+def _split(p, law):
     out, i = {}, 0
-    for name, n in PARAMETER_LAYOUT:
+    for name, n in layout(law):
         out[name] = p[i:i + n]
         i += n
     return out
@@ -111,8 +125,8 @@ def system(key=Structure()):
     fn = functions()
     n_state = 3 + dynamics.n_states + estimator.n_states
     t, x = ca.SX.sym("t"), ca.SX.sym("x", n_state)
-    p = ca.SX.sym("p", sum(n for _, n in PARAMETER_LAYOUT))
-    q = _split(p)
+    p = ca.SX.sym("p", sum(n for _, n in layout(variant)))
+    q = _split(p, variant)
     pose = x[0:3]
     mu_state = x[3:3 + dynamics.n_states] if dynamics.n_states else None
     est = x[3 + dynamics.n_states:] if estimator.n_states else None

@@ -16,9 +16,9 @@ import casadi as ca
 from .version import __version__
 from .atomic import write_text
 from .choices import UserLaw, Variant
-from .closed_loop import parameters
+from .closed_loop import gain_names, parameters
 from .functions import functions
-from .numbers import COMPENSATION_NAMES, GAIN_NAMES
+from .numbers import COMPENSATION_NAMES
 
 __all__ = ["generate", "controller_functions", "BASENAME", "UNITS"]
 
@@ -76,10 +76,8 @@ def _documentation(fns, origin, law=None):
         lines += [f" *   {key} = {text.replace('*/', '* /')}" for key, text in law.formulas.items()]
         if law.is_passive_output:
             lines.append(" *   v_xi = J^T K xi_tilde (21)")
-        lines += [f" *   gain {name} = {value!r} (built in as a constant)"
-                  for name, value in law.own_gains.items()]
-        lines += [" *   its gains input is the paper's k1 k2 a1 a2 b1 b2 c1 c2, as for the others.",
-                  " *"]
+        lines += [" *   its gains input: " + " ".join(gain_names(law))
+                  + " (the paper's eight, then the user's own in declared order)", " *"]
     for name, f in fns.items():
         sz_arg, sz_res, sz_iw, sz_w = f.sz_arg(), f.sz_res(), f.sz_iw(), f.sz_w()
         lines.append(f" * {name}: work sizes arg {sz_arg}, res {sz_res}, iw {sz_iw}, w {sz_w}")
@@ -107,7 +105,8 @@ def parameters_header(scenario, origin):
              "#ifndef PVS_PARAMS_H", "#define PVS_PARAMS_H",
              _c_array("PVS_CAMERA", numbers["camera"], "f px, D m"),
              _c_array("PVS_XI_D", numbers["xi_d"], "px"),
-             _c_array("PVS_GAINS", numbers["gains"], " ".join(GAIN_NAMES)),
+             _c_array("PVS_GAINS", numbers["gains"],
+                      " ".join(gain_names(scenario.controller.law))),
              _c_array("PVS_KC", numbers["Kc"], "Kc_1, Kc_2"),
              _c_array("PVS_THETA", numbers["theta"], f"theta1..6, {scenario.robot.parameters}"),
              _c_array("PVS_COMPENSATION", numbers["compensation"], " ".join(COMPENSATION_NAMES)),

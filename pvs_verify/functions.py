@@ -133,14 +133,16 @@ def load_or_build(path):
     return ns
 
 
-def _inputs():
+def _inputs(gain_names=()):
     """The symbolic inputs of the Functions (casadi SX) and ``env``, the map from the
-    derivations' sympy symbols to them."""
+    derivations' sympy symbols to them; ``gain_names``: a user's own gains, after the paper's
+    eight in the ``gains`` input."""
     from .derivations import symbols as S
+    from .derivations.controllers import formula_symbols
 
     x = SimpleNamespace(
         xi=_sym("xi", 2), xi_d=_sym("xi_d", 2), v_T=_sym("v_T", 2), camera=_sym("camera", 2),
-        gains=_sym("gains", 8), Kc=_sym("Kc", 2), theta=_sym("theta", 6),
+        gains=_sym("gains", 8 + len(gain_names)), Kc=_sym("Kc", 2), theta=_sym("theta", 6),
         comp=_sym("compensation", 4),
         **{n: _sym(n, 2) for n in ("mu", "mu_ref", "mu_ref_dot", "mu_r")})
     xi, xi_d, v_T, camera, Kc, mu, mu_ref = (x.xi, x.xi_d, x.v_T, x.camera, x.Kc, x.mu,
@@ -151,7 +153,9 @@ def _inputs():
              S.vTx: v_T[0], S.vTz: v_T[1], S.kc1: Kc[0], S.kc2: Kc[1],
              S.v: mu[0], S.omega: mu[1], S.lv: comp[0], S.kv: comp[1], S.lw: comp[2],
              S.kw: comp[3], S.mu_t1: mu[0] - mu_ref[0], S.mu_t2: mu[1] - mu_ref[1]}
-    x.env.update(dict(zip(S.kinematic_gains(), ca.vertsplit(x.gains))))
+    own = formula_symbols(gain_names)
+    x.env.update(dict(zip([*S.kinematic_gains(), *(own[n] for n in gain_names)],
+                          ca.vertsplit(x.gains))))
     x.env.update(dict(zip(S.th, ca.vertsplit(x.theta))))
     return x
 
@@ -325,7 +329,7 @@ def _user_functions_in(law, cache_root):
         pass                                    # missing or unreadable: build it again
     from .derivations.controllers import matrices
 
-    one = _controller_functions(str(law), *matrices(law), functions(), _inputs())
+    one = _controller_functions(str(law), *matrices(law), functions(), _inputs(law.gain_names))
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     write_text(str(path), json.dumps({k: getattr(one, k).serialize() for k in _KEYED}))
     return one

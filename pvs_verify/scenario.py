@@ -116,8 +116,8 @@ class Controller:
         or for a user's controller its :class:`~pvs_verify.choices.UserLaw`."""
         if not self.custom:
             return self.variant
-        return choices.UserLaw(self.formulas, {k: v for k, v in self.gains.items()
-                                               if k not in PAPER_GAINS}, self.label)
+        return choices.UserLaw(self.formulas, tuple(k for k in self.gains
+                                                    if k not in PAPER_GAINS), self.label)
 
     @property
     def label(self):

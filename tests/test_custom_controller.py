@@ -225,3 +225,32 @@ def test_the_readme_example_of_a_users_controller_loads_as_the_example_file(tmp_
     (tmp_path / "mine.toml").write_text(block)
     shown, example = load(tmp_path / "mine.toml"), load("examples/user_controller.toml")
     assert shown.controller == example.controller and shown.controller.label == "frozen-K"
+
+
+def test_a_users_own_gains_are_run_time_inputs_in_declared_order(tmp_path):
+    from pvs_verify.closed_loop import gain_names, parameters
+    from pvs_verify.codegen import generate
+    from pvs_verify.experiments import experiment
+    from pvs_verify.passivity import check_scenario
+
+    frozen = {"K11": "k1/((a1 + Abs(xi_tilde_1))*(b1 + xi_d2)*(c1 + xi_d1**2))",
+              "K22": "k2/((a2 + Abs(xi_tilde_2))*(b2 + xi_d2**2)*(c2 + Abs(xi_d1)))"}
+    scaled = {"K11": f"g_v*({frozen['K11']})", "K22": f"g_w*({frozen['K22']})"}
+    base = experiment(1).with_(duration=10.0)
+    paper = base.controller.gains
+    one = base.with_(controller={**scaled, "gains": {**paper, "g_w": 1.0, "g_v": 1.0}})
+    two = base.with_(controller={**scaled, "gains": {**paper, "g_w": 1.0, "g_v": 2.0}})
+    assert one.controller.law == two.controller.law               # one law, values are inputs
+    assert gain_names(one.controller.law)[-2:] == ("g_w", "g_v")  # declared order
+    assert list(parameters(two)["gains"][-2:]) == [1.0, 2.0]
+    ids = ["ineq.26", "conv.error"]
+    repaired = base.with_(controller={"variant": "repaired"})
+    unit = [(v.status, v.margin) for v in check_scenario(one, ids)]
+    assert unit == [(v.status, v.margin) for v in check_scenario(repaired, ids)]
+    doubled = base.with_(controller={"variant": "repaired",
+                                     "gains": {**base.controller.gains,
+                                               "k1": 2 * base.controller.gains["k1"]}})
+    assert [v.margin for v in check_scenario(two, ids)] == \
+        [v.margin for v in check_scenario(doubled, ids)]
+    header = open(generate(tmp_path, two)["params"], encoding="utf-8").read()
+    assert "k1 k2 a1 a2 b1 b2 c1 c2 g_w g_v" in header

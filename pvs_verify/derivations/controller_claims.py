@@ -16,7 +16,7 @@ from ..choices import Variant
 from ..numbers import PAPER_GAINS
 from . import kinematic
 from .checks import run_all
-from .controllers import matrices
+from .controllers import formula_symbols, matrices
 
 __all__ = ["CLAIMS", "Controller", "controller", "checks", "verdicts"]
 
@@ -47,6 +47,10 @@ def controller(s):
     (:func:`.controllers.matrices`), with the scenario's gains, camera and goal."""
     c = s.controller
     K, v_xi = matrices(c.law)
+    if c.custom:                          # a user's own gains are taken at their values
+        names = formula_symbols(c.gains)
+        own = {names[k]: c.gains[k] for k in c.law.gain_names}
+        K, v_xi = K.subs(own), v_xi.subs(own)
     values = {**c.gains, "f": s.camera.f, "D": s.camera.D, "xi_d1": c.xi_d[0],
               "xi_d2": c.xi_d[1]}
     if values == {**PAPER_GAINS, **kinematic.PAPER_NUMBERS}:

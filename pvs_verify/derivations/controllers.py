@@ -61,13 +61,13 @@ def formula_symbols(gain_names):
 
 def law_matrices(law):
     """(K, v_xi) of a :class:`~pvs_verify.choices.UserLaw` as sympy matrices (2x2, 2x1), its own
-    gains at their values; v_xi is J^T K xi~ (21) unless the law gives one."""
-    names = formula_symbols([*PAPER_GAINS, *law.own_gains])
-    own = {names[k]: v for k, v in law.own_gains.items()}
+    gains as positive symbols (:func:`formula_symbols`); v_xi is J^T K xi~ (21) unless the law
+    gives one."""
+    names = formula_symbols([*PAPER_GAINS, *law.gain_names])
 
     def parse(key):
         text = law.formulas.get(key)
-        return to_sympy(text, names).subs(own) if text else sp.Integer(0)
+        return to_sympy(text, names) if text else sp.Integer(0)
 
     K = sp.ImmutableMatrix([[parse("K11"), parse("K12")], [parse("K21"), parse("K22")]])
     v_xi = (sp.ImmutableMatrix([parse("v_xi_1"), parse("v_xi_2")])
