@@ -96,8 +96,12 @@ SUBCOMMANDS = {
         "uses (gains and parameters are run-time inputs).",
         ["pvs-verify codegen --out build/c",
          "gcc -std=c99 -Wall -Wextra -Werror -pedantic -O2 -fPIC -shared "
-         "build/c/pvs_controller.c -o build/c/libpvs_controller.so -lm"],
-        "exit codes:\n  0  written\n  2  usage or input error\n"),
+         "build/c/pvs_controller.c -o build/c/libpvs_controller.so -lm",
+         "pvs-verify codegen --out build/c --cortex-m4"],
+        "exit codes:\n  0  written (and with --cortex-m4: it builds and calls nothing outside "
+        "math.h)\n  1  --cortex-m4: the object calls a function outside math.h and the "
+        "compiler's helpers\n  2  usage or input error (also: no arm-none-eabi-gcc for "
+        "--cortex-m4)\n  4  internal error\n"),
 }
 
 
@@ -206,6 +210,9 @@ def build_parser():
     cg.add_argument("--out", required=True, metavar="DIR", help="output folder")
     cg.add_argument("--scenario", metavar="FILE",
                     help="TOML scenario whose numbers go into pvs_params.h (default: the paper's)")
+    cg.add_argument("--cortex-m4", action="store_true",
+                    help="also build it for a Cortex-M4 (arm-none-eabi-gcc, -Os, warnings as "
+                         "errors) and report its flash size, stack use and outside symbols")
     _add_output_flags(cg, ("text",), verbose=False)
     return parser
 
@@ -494,10 +501,24 @@ def _codegen(args, out):
 
     scenario = _load(args.scenario) if args.scenario else None
     _writable("--out", args.out)
+    if args.cortex_m4:
+        from .embedded import EmbeddedError, compiler
+
+        try:
+            compiler()
+        except EmbeddedError as exc:
+            raise UsageError(f"--cortex-m4: {exc}") from None
     origin = f"scenario file {args.scenario}" if args.scenario else "the paper's defaults"
     paths = generate(args.out, scenario, origin)
     out.write("\n".join(paths[k] for k in ("c", "h", "params")) + "\n")
-    return 0
+    if not args.cortex_m4:
+        return 0
+    from .embedded import build
+    from .output import format_embedded
+
+    report = build(paths["c"])
+    out.write(format_embedded(report))
+    return 1 if report["disallowed"] else 0
 
 
 #: Subcommand -> handler(args, out) -> exit code; None is the default run.

@@ -10,7 +10,7 @@ from .version import __version__
 from .verdict import summarize
 
 __all__ = ["render", "to_text", "to_json", "to_junit", "strict_json", "FORMATS",
-           "format_simulation", "format_sweep", "format_search"]
+           "format_simulation", "format_sweep", "format_search", "format_embedded"]
 
 FORMATS = ("text", "json", "junit")
 
@@ -211,3 +211,20 @@ def format_search(info, path=None):
     if info.get("certified"):
         text += f"{info['status']}: {info['certified']}\n"
     return text + (f"written: {path}\n" if path else "")
+
+
+def format_embedded(report):
+    """The text form of :func:`pvs_verify.embedded.build`'s report."""
+    frames = sorted(report["stack"].items(), key=lambda kv: -kv[1])
+    largest = ", ".join(f"{name} {size} B" for name, size in frames[:3])
+    math = [s for s in report["undefined"] if not s.startswith("__")]
+    helpers = [s for s in report["undefined"] if s.startswith("__")]
+    lines = [f"cortex-m4 object     {report['object']}",
+             f"flags                {' '.join(report['flags'])}",
+             f"flash                {report['flash']:,} bytes (text + data); static RAM "
+             f"{report['ram']:,} bytes",
+             f"largest stack frames {largest} (the work arrays are the caller's)",
+             f"calls                {', '.join(math) or 'nothing'} (math.h); "
+             f"{len(helpers)} compiler runtime helper(s)",
+             "outside the contract " + (", ".join(report["disallowed"]) or "nothing")]
+    return "\n".join(lines) + "\n"

@@ -14,13 +14,40 @@ def chromium():
     """Debian's chromium for the browser tests: found, or installed here with apt-get where the
     tests run as root with apt (as on the project's CI machine); else the test is skipped with
     the reason."""
+    return debian_tool(("chromium", "chromium-browser"), ("chromium",))
+
+
+@pytest.fixture(scope="session")
+def arm_gcc():
+    """Debian's arm-none-eabi-gcc (with newlib's math.h) for the embedded build of the generated
+    C: found, or installed with apt-get as root; else the test is skipped with the reason."""
+    return debian_tool(("arm-none-eabi-gcc",), ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi"))
+
+
+def debian_tool(commands, packages):
+    """The path of the first of ``commands`` found, installing ``packages`` with apt-get first
+    where the tests run as root with apt; else skip the test with the reason."""
     import os
     import shutil
     import subprocess
 
-    browser = shutil.which("chromium") or shutil.which("chromium-browser")
-    if browser:
-        return browser
+    def found():
+        return next((shutil.which(c) for c in commands if shutil.which(c)), None)
+
+    if found():
+        return found()
+    if os.geteuid() != 0 or not shutil.which("apt-get"):
+        pytest.skip(f"no {commands[0]}, and apt-get as root is not available to install it")
+    try:
+        proc = subprocess.run(["apt-get", "install", "-y", "--no-install-recommends", *packages],
+                              capture_output=True, text=True, timeout=900,
+                              env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"})
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        pytest.skip(f"installing {' '.join(packages)} failed: {exc}")
+    if proc.returncode != 0 or not found():
+        pytest.skip(f"installing {' '.join(packages)} with apt-get failed: "
+                    + (proc.stderr.strip().splitlines() or ["?"])[-1])
+    return found()
     if os.geteuid() != 0 or not shutil.which("apt-get"):
         pytest.skip("no chromium, and apt-get as root is not available to install it")
     try:

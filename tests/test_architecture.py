@@ -25,7 +25,7 @@ LAYERS = (
                      "derivations.checks", "derivations.controller_claims"}),
     ("functions", {"functions"}),
     ("model", {"closed_loop", "scenario", "numeric_claims"}),
-    ("integrators", {"native", "experiments", "codegen", "reference"}),
+    ("integrators", {"native", "experiments", "codegen", "reference", "embedded"}),
     ("analysis", {"linear"}),
     ("simulation", {"simulation"}),
     ("checker", {"passivity"}),
