@@ -46,7 +46,8 @@ from .functions import functions, sources_digest
 
 __all__ = ["available", "preferred", "integrate", "geometry", "gain_diagonal", "feature_loop",
            "library", "build", "right_hand_side", "jacobian", "sources_folder", "NativeError",
-           "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables"]
+           "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "compiler",
+           "compile_files"]
 
 #: Steps after which a run stops with PVS_MAX_STEPS.
 MAX_STEPS = 2_000_000
@@ -93,7 +94,8 @@ class NativeError(RuntimeError):
     """The compiled integrator could not be built (no compiler, or the compiler failed)."""
 
 
-def _compiler():
+def compiler():
+    """The C compiler command: ``$CC``, else ``cc``."""
     return os.environ.get("CC") or "cc"
 
 
@@ -204,10 +206,10 @@ def _input_digest(key, method):
     texts += [path.read_text(encoding="utf-8") for path in sorted(sources_folder().iterdir())
               if path.is_file()]
     return cache.digest("/".join(key), str(method), sources_digest(), *texts, ca.__version__,
-                        _compiler(), *FLAGS, _cpu())
+                        compiler(), *FLAGS, _cpu())
 
 
-def _compile(target, compiler, files, args):
+def compile_files(target, compiler, files, args):
     """Write ``files`` to a temporary folder beside ``target``, run ``compiler *args`` there
     (``{tmp}`` in an argument is that folder) and move its output ``out`` to ``target``."""
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
@@ -246,7 +248,7 @@ def build(key, method=Integrator.BDF):
     target = cache.folder("native") / f"closed_loop_{method}_{_input_digest(key, method)}.so"
     if not target.exists():
         files, defines = _sources(key, method)
-        _compile(target, _compiler(), files, (
+        compile_files(target, compiler(), files, (
             *FLAGS, *(f"-D{k}={v}" for k, v in defines.items()), "-o", "{tmp}/out",
             f"{{tmp}}/{_DRIVERS[method][0]}", "{tmp}/pvs_system.c", "-lm"))
         write_text(str(target.with_suffix(".c")), files["pvs_system.c"])   # kept for a reader
@@ -258,7 +260,7 @@ def library(key, method=Integrator.BDF):
     (:func:`build`): its entry points ``integrate``, ``geometry_rows``, ``gain_rows`` and
     ``feature_loop``, the row width ``n`` (state and integrals) and the layout of the geometry
     signals. Loaded once per process for each compiler, cache folder and source folder."""
-    return _library(key, method, _compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
+    return _library(key, method, compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
 
 
 @functools.cache
@@ -293,7 +295,7 @@ def _library(key, method, compiler, cache_root, csrc):
 def available(method=Integrator.BDF):
     """Whether ``method``'s compiled integrator can be built here (tried once per process for
     each compiler, cache folder and source folder)."""
-    return _available(method, _compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
+    return _available(method, compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
 
 
 @functools.cache

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from . import native
+from . import native, sampled_compiled
 from . import target as target_motion
 from .choices import CameraModel, Dynamics, Estimator, Integrator, Mode
 from . import closed_loop
@@ -222,13 +222,20 @@ def alpha_beta_step(x, v, z, period, alpha, beta):
     return np.asarray(x_next).ravel(), np.asarray(v_next).ravel()
 
 
-def simulate_sampled(s, controller=None):
+def simulate_sampled(s, controller=None, compiled=False):
     """Camera frames every ``camera.period``; control every ``controller.period`` (rounded to a
     whole number of frames), zero-order hold, alpha-beta or exact v_T, noise, velocity limits.
 
     ``controller`` replaces the controller step (same inputs and outputs as
     ``functions().step[variant]``), e.g. the compiled C loaded with ``casadi.external``.
+    ``compiled``: the whole loop in C (:mod:`pvs_verify.sampled_compiled`, about 60x faster;
+    the plant by RK4 instead of cvodes, so equal to this loop within the plant's integration
+    error); this Python loop is the reference.
     """
+    if compiled:
+        if controller is not None:
+            raise ValueError("a replacement controller runs in the Python sampled loop only")
+        return _compiled_result(s)
     fn = functions()
     c, cam = s.controller, s.camera
     Tc = cam.period
@@ -301,7 +308,17 @@ def simulate_sampled(s, controller=None):
     return Result(t, state, sig, status, STATUS[status], s)
 
 
-def simulate(s, controller=None):
+def _compiled_result(s):
+    run = sampled_compiled.run(s)
+    status, t = run.pop("status"), run.pop("t")
+    state = run.pop("state")
+    run.pop("stop")
+    sig = dict(run, xi_tilde=run["xi"] - np.asarray(s.controller.xi_d))
+    return Result(t, state, sig, status, STATUS[status], s,
+                  extra={"loop": f"compiled (RK4, {sampled_compiled.SUBSTEPS} steps per frame)"})
+
+
+def simulate(s, controller=None, compiled=False):
     """Run a scenario in its simulation mode.
 
     Parameters
@@ -309,6 +326,8 @@ def simulate(s, controller=None):
     s : Scenario
     controller : casadi.Function, optional
         Replaces the controller step in the sampled mode (:func:`simulate_sampled`).
+    compiled : bool
+        The sampled mode's loop in C (:func:`simulate_sampled`).
 
     Returns
     -------
@@ -317,7 +336,7 @@ def simulate(s, controller=None):
         ended the run; -1: the integration failed).
     """
     if s.simulation.mode is Mode.SAMPLED:
-        return simulate_sampled(s, controller)
+        return simulate_sampled(s, controller, compiled)
     if controller is not None:
         raise ValueError("a replacement controller runs in the sampled mode only")
     return simulate_continuous(s)
