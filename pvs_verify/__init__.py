@@ -19,7 +19,7 @@ for one controller, a user's or a built-in one),
 :func:`check_scenario`, :func:`run_checks`,
 :func:`default_verdicts`, :func:`storage_at_start`, :func:`trajectory_sides`,
 :data:`NUMERIC_CLAIMS`, :data:`CLAIM_IDS`, :data:`NUMERIC_IDS`; sweeps :func:`run_sweep`,
-:func:`search`, :func:`random_scenario`; linear analysis :func:`feature_loop`,
+:func:`search`, :func:`random_scenario`; the repair :func:`repair`, :func:`load_spec`; linear analysis :func:`feature_loop`,
 :func:`hinf_norm`, :func:`closed_loop_hinf_norm`. Output: :func:`render`, :func:`write_report`,
 :func:`generate_c`, :func:`plot_run`, :func:`inequality_figure`. The sympy derivations, one module
 per paper section: :mod:`vision`, :mod:`kinematic`, :mod:`dynamics`, :mod:`robustness`, the
@@ -50,6 +50,7 @@ _API = {
     # checking
     "symbolic_verdicts": ("derivations.checks", "run_all"),
     "controller_verdicts": ("derivations.controller_claims", "verdicts"),
+    "repair": ("repair", "repair"), "load_spec": ("repair", "load_spec"),
     "CLAIM_IDS": ("derivations.checks", "CLAIM_IDS"),
     "check_scenario": ("passivity", "check_scenario"), "run_checks": ("passivity", "run_checks"),
     "storage_at_start": ("passivity", "storage_at_start"),

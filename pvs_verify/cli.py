@@ -90,6 +90,18 @@ SUBCOMMANDS = {
         "the derived against the printed formulas (MathML), the figures of experiments 1-3 for "
         "both variants, and a sweep's worst cases.",
         ["pvs-verify sweep --n 20 --out sweep/", "pvs-verify report --out report/ --sweep sweep/"]),
+    "repair": (
+        "search gains for a controller that meets a specification at camera rate, then "
+        "prove and test it",
+        "Decide the proof obligations of the structure symbolically, search its gains by "
+        "differential evolution for the performance spec on experiments 1-3 in the sampled "
+        "mode, confirm the best on a seeded sweep with the gains fixed, and write the "
+        "controller as a scenario, its verdicts, generated C and figures.",
+        ["pvs-verify repair --out repair/",
+         "pvs-verify repair --spec my_spec.toml --scenario my_controller.toml --out repair/"],
+        "exit codes:\n  0  the spec is met\n  1  it is not met (the binding requirements are "
+        "listed)\n  2  usage or input error (bad spec or scenario)\n  4  internal error\n"
+        "  130  interrupted\n"),
     "codegen": (
         "write the controller as C99 source and header",
         "Generate pvs_controller.c/.h and pvs_params.h from the casadi Functions the simulator "
@@ -204,6 +216,18 @@ def build_parser():
     rp = _subcommand(sub, "report")
     rp.add_argument("--out", required=True, metavar="DIR", help="output folder")
     rp.add_argument("--sweep", metavar="DIR", help="a sweep's --out folder (its sweep.json)")
+    _add_output_flags(rp, ("text",), verbose=False)
+
+    rp = _subcommand(sub, "repair")
+    rp.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    rp.add_argument("--spec", metavar="FILE", help="TOML specification (default: the README's)")
+    rp.add_argument("--scenario", metavar="FILE",
+                    help="the base scenario (and, with structure.controller = \"scenario\", "
+                         "the controller searched)")
+    rp.add_argument("--n", type=int, metavar="N",
+                    help="scenarios of the robustness sweep (default: the spec's, 1000)")
+    rp.add_argument("--workers", type=int, metavar="N",
+                    help="local processes of the robustness sweep (default: all cores)")
     _add_output_flags(rp, ("text",), verbose=False)
 
     cg = _subcommand(sub, "codegen")
@@ -496,6 +520,35 @@ def _everything(args, out):
     return exit_code(verdicts)
 
 
+def _repair(args, out):
+    from .output import format_repair
+    from .repair import SpecError, load_spec, repair, write_outputs, structure_base
+
+    for flag, value in (("--n", args.n), ("--workers", args.workers)):
+        if value is not None and value < 1:
+            raise UsageError(f"{flag}: must be >= 1, got {value}")
+    try:
+        spec = load_spec(args.spec)
+        scenario = _load(args.scenario, custom=False) if args.scenario else None
+        structure_base(spec, scenario)
+    except SpecError as exc:
+        raise UsageError(f"--spec: {exc}") from None
+    if args.n is not None:
+        spec["robustness"]["n"] = args.n
+    _writable("--out", args.out)
+    progress = Progress()
+    try:
+        result = repair(spec, scenario, progress=lambda d, t, stage: progress(d, t, stage),
+                        workers=args.workers)
+    except SpecError as exc:
+        raise UsageError(f"--spec: {exc}") from None
+    finally:
+        progress.done()
+    paths = write_outputs(result, args.out, spec)
+    out.write(format_repair(result, spec, paths))
+    return 0 if result.met else 1
+
+
 def _codegen(args, out):
     from .codegen import generate
 
@@ -523,7 +576,7 @@ def _codegen(args, out):
 
 #: Subcommand -> handler(args, out) -> exit code; None is the default run.
 COMMANDS = {None: _everything, "symbolic": _symbolic, "check": _check, "sweep": _sweep,
-            "report": _report, "simulate": _simulate, "codegen": _codegen}
+            "report": _report, "simulate": _simulate, "codegen": _codegen, "repair": _repair}
 
 
 def _native_error(exc):

@@ -10,7 +10,8 @@ from .version import __version__
 from .verdict import summarize
 
 __all__ = ["render", "to_text", "to_json", "to_junit", "strict_json", "FORMATS",
-           "format_simulation", "format_sweep", "format_search", "format_embedded"]
+           "format_simulation", "format_sweep", "format_search", "format_embedded",
+           "format_repair"]
 
 FORMATS = ("text", "json", "junit")
 
@@ -227,4 +228,34 @@ def format_embedded(report):
              f"calls                {', '.join(math) or 'nothing'} (math.h); "
              f"{len(helpers)} compiler runtime helper(s)",
              "outside the contract " + (", ".join(report["disallowed"]) or "nothing")]
+    return "\n".join(lines) + "\n"
+
+
+def format_repair(result, spec, paths):
+    """The text form of a :class:`pvs_verify.repair.RepairResult` and its files."""
+    p = spec["performance"]
+    searched = spec["search"]["gains"]
+    gains = ", ".join(f"{k} = {result.scenario.controller.gains[k]:.4g}" for k in searched)
+    lines = [f"repair of the {spec['structure']['controller']} structure: spec "
+             + ("MET" if result.met else "NOT met"),
+             f"searched gains       {gains} ({result.candidates} candidates)",
+             "proof obligations    " + ", ".join(f"{v.id} {v.status}" for v in result.proof),
+             f"performance          {p['camera_fps']:g} fps, {p['control_hz']:g} Hz, "
+             f"{p['noise_px']:g} px noise: |xi~| <= {p['error_px']:g} px from "
+             f"{p['settle_s']:g} s, |v| <= {p['max_v']:g} m/s, |omega| <= {p['max_omega']:g} "
+             "rad/s"]
+    for number, r in result.performance.items():
+        lines.append(f"  experiment {number}       {'met' if r['met'] else 'NOT met'}: "
+                     f"{r['message']}; |xi~| <= {r['settle_error']:.2f} px after "
+                     f"{p['settle_s']:g} s, |v| <= {r['max_v']:.3f} m/s, |omega| <= "
+                     f"{r['max_omega']:.3f} rad/s")
+    if result.robustness:
+        rb, n = result.robustness, spec["robustness"]["n"]
+        fails = ", ".join(f"{c} {k}" for c, k in rb["fails"].items())
+        lines.append(f"robustness           {n} scenarios, gains fixed: fails {fails}; "
+                     f"performance met on {100 * rb['performance_met']:.1f}%")
+    lines += [f"binding              {b}" for b in result.binding] or ["binding              none"]
+    lines += [f"wrote                {paths['toml']}", f"                     {paths['json']}",
+              f"                     {paths['c_c']}"]
+    lines += [f"                     {v}" for k, v in paths.items() if k.startswith("figure")]
     return "\n".join(lines) + "\n"

@@ -8,7 +8,7 @@ from matplotlib.figure import Figure
 from .atomic import atomic_path
 from .numeric_claims import CONVERGENCE_TOLERANCE
 
-__all__ = ["plot_run", "run_figures", "FIGURES", "inequality_figure"]
+__all__ = ["plot_run", "run_figures", "FIGURES", "inequality_figure", "comparison_figure"]
 
 FIGURES = ("feature_errors", "commands", "trajectories", "relative_posture")
 
@@ -174,3 +174,31 @@ def inequality_figure(t, lhs, rhs, title, labels=("left side", "right side"),
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
     return fig
+
+
+def comparison_figure(runs, path, title, spec):
+    """Feature errors and commands of several runs of one experiment side by side ({label:
+    Result}), with the performance spec drawn in (``spec``: error_px from settle_s on, max_v,
+    max_omega); written as PNG to ``path``, which is returned."""
+    fig, axes = _figure(4, (8, 8.5))
+    rows = ((r"$\tilde\xi_1$ [px]", "xi_tilde", 0, spec["error_px"]),
+            (r"$\tilde\xi_2$ [px]", "xi_tilde", 1, spec["error_px"]),
+            ("v command [m/s]", "mu_r", 0, spec["max_v"]),
+            (r"$\omega$ command [rad/s]", "mu_r", 1, spec["max_omega"]))
+    for ax, (label, name, i, limit) in zip(axes, rows):
+        for k, (who, run) in enumerate(runs.items()):
+            ax.plot(run.t, run.signals[name][:, i], color=f"C{k}", lw=1.0,
+                    label=f"{who}: {run.message}")
+        if name == "xi_tilde":
+            ax.hlines([-limit, limit], spec["settle_s"], max(r.t[-1] for r in runs.values()),
+                      colors="0.4", linestyles="--", lw=0.8)
+            ax.axvline(spec["settle_s"], color="0.6", lw=0.6)
+        else:
+            ax.axhline(limit, color="0.4", ls="--", lw=0.8)
+            ax.axhline(-limit, color="0.4", ls="--", lw=0.8)
+        ax.set_ylabel(label)
+    axes[0].set_title(title)
+    axes[0].legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("t [s]")
+    _save(fig, path)
+    return path

@@ -56,7 +56,7 @@ def _scenario_from(base, name, distance, bearing, speed, direction, amplitude, p
                       controller={"gains": gains, "Kc": Kc})
 
 
-def random_scenario(base, seed, index):
+def random_scenario(base, seed, index, fixed_gains=False):
     """Scenario ``index`` of the sweep with ``seed``.
 
     Parameters
@@ -65,6 +65,9 @@ def random_scenario(base, seed, index):
     seed, index : int
         The draw comes from ``numpy.random.default_rng([seed, index])``: the same whatever the
         order or machine.
+    fixed_gains : bool
+        Keep the base's gains and Kc (the same poses and target paths are drawn; the gain
+        scales drawn are not applied): a sweep of one controller, as the repair confirms.
 
     Returns
     -------
@@ -76,17 +79,19 @@ def random_scenario(base, seed, index):
     lo, hi = SPACE["gain_scale"]
     scales = np.exp(rng.uniform(math.log(lo), math.log(hi), 8))
     kc_scales = np.exp(rng.uniform(math.log(lo), math.log(hi), 2))
+    if fixed_gains:
+        scales = kc_scales = None
     s = _scenario_from(base, f"sweep-{seed}-{index}", u["distance"], u["bearing"], u["speed"],
                        u["direction"], u["amplitude"], u["period"], scales, kc_scales)
     validate_initial_geometry(s)
     return s
 
 
-def check_index(base, seed, index, ids=None):
+def check_index(base, seed, index, ids=None, fixed_gains=False):
     """Scenario ``index`` of the sweep checked: a journal record ``{"index", "verdicts",
     "error"}``, each verdict as [id, status, margin, error_bound]. A scenario that cannot be
     checked is recorded with the reason, never dropped."""
-    s = random_scenario(base, seed, index)
+    s = random_scenario(base, seed, index, fixed_gains)
     try:
         # Grid minima with the hidden dip in the bound, no certification, no details (a record
         # keeps none): the worst cases and a sample of the fails are checked in full at the end
@@ -99,8 +104,8 @@ def check_index(base, seed, index, ids=None):
 
 
 def _check_chunk(args):
-    base, seed, indices, ids = args
-    return [check_index(base, seed, i, ids) for i in indices]
+    base, seed, indices, ids, fixed_gains = args
+    return [check_index(base, seed, i, ids, fixed_gains) for i in indices]
 
 
 def _ignore_interrupts():
@@ -207,9 +212,10 @@ class Journal:
             self._file = None
 
 
-def _meta(n, seed, base, ids):
+def _meta(n, seed, base, ids, fixed_gains=False):
     return {"kind": "pvs-verify sweep", "n": n, "seed": seed,
-            "ids": None if ids is None else list(ids), "base": to_toml(base)}
+            "ids": None if ids is None else list(ids), "base": to_toml(base),
+            **({"fixed_gains": True} if fixed_gains else {})}
 
 
 def resume_settings(out_dir):
@@ -220,7 +226,7 @@ def resume_settings(out_dir):
 
 
 def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out_dir=None,
-              progress=True, resume=False):
+              progress=True, resume=False, fixed_gains=False):
     """Check ``n`` random scenarios; count statuses per claim and keep the worst margins.
 
     Parameters
@@ -244,6 +250,9 @@ def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out
     resume : bool
         Continue the sweep journaled in ``out_dir`` (same n, seed, base and ids), checking only
         the scenarios it has not finished.
+    fixed_gains : bool
+        Every scenario keeps the base's gains (:func:`random_scenario`): a sweep of one
+        controller over poses and target paths.
 
     Returns
     -------
@@ -258,12 +267,13 @@ def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out
         journal.
     """
     base = base or Scenario()
-    meta = _meta(n, seed, base, ids)
+    meta = _meta(n, seed, base, ids, fixed_gains)
     journal = None
     if out_dir and resume:
         journal = Journal.read(out_dir)
-        if (journal.meta["n"], journal.meta["seed"], journal.meta["ids"],
-                journal.meta["base"]) != (n, seed, meta["ids"], meta["base"]):
+        if (journal.meta["n"], journal.meta["seed"], journal.meta["ids"], journal.meta["base"],
+                journal.meta.get("fixed_gains", False)) != (n, seed, meta["ids"], meta["base"],
+                                                            fixed_gains):
             raise JournalError(f"{journal.path} holds another sweep")
     elif out_dir:
         journal = Journal.start(out_dir, meta)
@@ -284,7 +294,7 @@ def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out
     if in_main:
         signal.signal(signal.SIGTERM, _terminate)
     try:
-        _run(todo, base, seed, ids, workers, dask_address, finished)
+        _run(todo, base, seed, ids, workers, dask_address, finished, fixed_gains)
     except KeyboardInterrupt:
         raise SweepInterrupted(len(records), n, journal.path if journal else None) from None
     finally:
@@ -294,14 +304,14 @@ def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out
             journal.close()
         if bar is not None:
             bar.done()
-    result = summarize(records, n, seed, base, ids)
-    finalize(result, records, base, seed)
+    result = summarize(records, n, seed, base, ids, fixed_gains)
+    finalize(result, records, base, seed, fixed_gains=fixed_gains)
     if out_dir:
         write_worst_cases(result, out_dir)
     return result
 
 
-def finalize(result, records, base, seed, sample=CERTIFY_SAMPLE):
+def finalize(result, records, base, seed, sample=CERTIFY_SAMPLE, fixed_gains=False):
     """Check each claim's worst case and a seeded sample of up to ``sample`` of its other fails
     in full: the minimum between grid points and the certification of a fail by an
     independent run (``passivity.check_scenario``). Their statuses replace the sweep's (a fail
@@ -322,7 +332,7 @@ def finalize(result, records, base, seed, sample=CERTIFY_SAMPLE):
             chosen.add(worst_index)
         confirmed = 0
         for index in sorted(chosen | ({worst_index} - {None})):
-            (v,) = check_scenario(random_scenario(base, seed, index), [claim])
+            (v,) = check_scenario(random_scenario(base, seed, index, fixed_gains), [claim])
             counts[status_of[index]] -= 1
             counts[v.status] += 1
             confirmed += index in chosen and v.status == "fail"
@@ -336,7 +346,7 @@ def _terminate(signum, frame):
     raise KeyboardInterrupt
 
 
-def _run(todo, base, seed, ids, workers, dask_address, finished):
+def _run(todo, base, seed, ids, workers, dask_address, finished, fixed_gains=False):
     """Check the scenarios ``todo``, calling ``finished(record)`` as each one is done."""
     if not todo:
         return
@@ -345,7 +355,7 @@ def _run(todo, base, seed, ids, workers, dask_address, finished):
 
         with Client(dask_address) as client:
             futures = client.map(check_index, [base] * len(todo), [seed] * len(todo), todo,
-                                 [ids] * len(todo), pure=False)
+                                 [ids] * len(todo), [fixed_gains] * len(todo), pure=False)
             try:
                 for future in as_completed(futures):
                     finished(future.result())
@@ -355,18 +365,18 @@ def _run(todo, base, seed, ids, workers, dask_address, finished):
     workers = workers or os.cpu_count() or 1
     if workers == 1 or len(todo) == 1:
         for i in todo:
-            finished(check_index(base, seed, i, ids))
+            finished(check_index(base, seed, i, ids, fixed_gains))
         return
     prepare(base)                        # forked workers inherit what is built here
     size = max(1, min(16, len(todo) // (8 * workers)))
     lost = _local([todo[k:k + size] for k in range(0, len(todo), size)], base, seed, ids,
-                  workers, finished)
+                  workers, finished, fixed_gains)
     # A worker died (killed, out of memory, a crash in C) and took the pool down: the scenarios
     # not finished are checked again in order on one worker, so that the one running when it
     # dies again is known; it is recorded as an error, never dropped and never a pass.
     singles = [i for chunk in lost for i in chunk]
     while singles:
-        lost = _local([[i] for i in singles], base, seed, ids, 1, finished)
+        lost = _local([[i] for i in singles], base, seed, ids, 1, finished, fixed_gains)
         if not lost:
             return
         culprit = lost[0][0]
@@ -375,13 +385,13 @@ def _run(todo, base, seed, ids, workers, dask_address, finished):
         singles = [chunk[0] for chunk in lost[1:]]
 
 
-def _local(chunks, base, seed, ids, workers, finished):
+def _local(chunks, base, seed, ids, workers, finished, fixed_gains=False):
     """Check ``chunks`` (lists of indices) on a pool of forked workers; returns the chunks lost
     because a worker died (the pool breaks and every unfinished chunk is given back)."""
     lost = []
     context = multiprocessing.get_context("fork")
     with ProcessPoolExecutor(workers, mp_context=context, initializer=_ignore_interrupts) as pool:
-        futures = {pool.submit(_check_chunk, (base, seed, chunk, ids)): chunk
+        futures = {pool.submit(_check_chunk, (base, seed, chunk, ids, fixed_gains)): chunk
                    for chunk in chunks}
         try:
             for future in as_completed(futures):
@@ -400,7 +410,7 @@ def _local(chunks, base, seed, ids, workers, finished):
     return sorted(lost)
 
 
-def summarize(records, n, seed, base, ids=None):
+def summarize(records, n, seed, base, ids=None, fixed_gains=False):
     """The :class:`SweepResult` of journal records, in index order (the worst case of a claim
     is the first scenario with its lowest margin, whatever the order they finished in)."""
     wanted = list(ids) if ids else list(NUMERIC_IDS)
@@ -416,7 +426,7 @@ def summarize(records, n, seed, base, ids=None):
                     claim not in worst or margin < worst[claim][0]):
                 worst[claim] = (margin, bound, status, index)
     indices = {claim: index for claim, (_, _, _, index) in worst.items()}
-    worst = {claim: (m, b, st, random_scenario(base, seed, index))
+    worst = {claim: (m, b, st, random_scenario(base, seed, index, fixed_gains))
              for claim, (m, b, st, index) in worst.items()}
     return SweepResult(counts, worst, errors, n, worst_index=indices)
 

@@ -30,7 +30,7 @@ LAYERS = (
     ("analysis", {"linear"}),
     ("simulation", {"simulation"}),
     ("checker", {"passivity"}),
-    ("runs", {"sweep", "runs", "plots", "output", "report"}),
+    ("runs", {"sweep", "runs", "plots", "output", "report", "repair"}),
     ("notebook display", {"display"}),
     ("command line", {"cli"}),
 )

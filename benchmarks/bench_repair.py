@@ -1,0 +1,54 @@
+"""Benchmark: wall time of ``pvs-verify repair`` on its defaults (the README's spec: 2 gains,
+differential evolution with 16 random scenarios in the objective, the 1,000-scenario
+confirmation), goal at most 30 minutes on this 2-core machine.
+
+Baseline, measured in the same run: one candidate of the same search with the Python
+reference sampled loop instead of the compiled one (experiments 1-3 and the 16 scenarios),
+times the number of candidates the repair ran: what the search alone would cost without the
+compiled loop (a projection from one measured candidate, said so).
+
+    .venv/bin/python benchmarks/bench_repair.py
+"""
+
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+GOAL = 30 * 60.0
+
+
+def main():
+    with tempfile.TemporaryDirectory() as out:
+        start = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "pvs_verify.cli", "repair", "--out", out],
+                              capture_output=True, text=True)
+        wall = time.perf_counter() - start
+        doc = json.loads((Path(out) / "repair.json").read_text())
+    print(proc.stdout.splitlines()[0] if proc.stdout else proc.stderr.strip())
+
+    from pvs_verify.repair import at_camera_rate, load_spec, structure_base
+    from pvs_verify.simulation import simulate
+    from pvs_verify.sweep import random_scenario
+
+    spec = load_spec(None)
+    base = structure_base(spec)
+    runs = [at_camera_rate(base, spec, n) for n in spec["performance"]["experiments"]]
+    runs += [at_camera_rate(random_scenario(base, 1_000_003, i, fixed_gains=True), spec)
+             for i in range(spec["search"]["scenarios"])]
+    start = time.perf_counter()
+    for s in runs:
+        simulate(s)
+    python_candidate = time.perf_counter() - start
+    projected = python_candidate * doc["candidates"]
+    print(f"  ours      {wall:8.1f} s wall, exit {proc.returncode} ({doc['candidates']} candidates, "
+          f"{spec['robustness']['n']} scenarios confirmed; goal {GOAL / 60:g} min: "
+          f"{'met' if wall <= GOAL else 'NOT met'})")
+    print(f"  baseline  {python_candidate:8.2f} s per candidate with the Python sampled loop -> "
+          f"{projected / 60:.0f} min for the search alone (projected)   ratio {projected / wall:.0f}x")
+
+
+if __name__ == "__main__":
+    main()

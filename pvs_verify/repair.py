@@ -1,0 +1,453 @@
+"""``pvs-verify repair``: search the gains of a controller structure for one that meets a stated
+specification at camera rate, then prove and test it.
+
+A specification (TOML; every key has the default of :data:`DEFAULT_SPEC`, README "pvs-verify
+repair") states:
+
+- the structure searched: a built-in variant, or the controller of a scenario file (a user's K);
+- the proof obligations: claims of (19)-(24) (:mod:`pvs_verify.derivations.controller_claims`),
+  decided symbolically for the structure: each must ``pass``; a structure that fails one is
+  reported with the reason, and no gain makes up for it;
+- the performance at camera rate: experiments 1-3 in the sampled mode (camera fps, control
+  rate with zero-order hold, pixel noise, alpha-beta estimate, Pioneer 3-DX dynamics, the
+  robot's command limits), judged on the true features: the target stays in view, every
+  |xi~_i| <= error_px from settle_s on, |v| <= max_v and |omega| <= max_omega;
+- the robustness: a seeded sweep of n random scenarios of the sweep's family with the gains
+  held fixed, where every listed numeric inequality is ``pass`` or ``inconclusive`` and the
+  performance holds on at least ``share`` of them.
+
+The search is scipy's differential evolution (seeded) over log10 factors of the listed gains,
+minimising the sum of the performance violations on experiments 1-3 and, averaged, on
+``search.scenarios`` random scenarios of the family (seeded apart from the confirmation's),
+0 when all are met; each candidate is run by the compiled sampled loop
+(:mod:`pvs_verify.sampled_compiled`).
+"""
+
+import copy
+import dataclasses
+import json
+import math
+import tomllib
+
+import numpy as np
+
+from .atomic import write_text
+from .choices import Variant
+from .experiments import experiment
+from .numeric_claims import NUMERIC_IDS
+from .scenario import Scenario, to_toml
+from .simulation import simulate
+from .sweep import random_scenario, run_sweep
+
+__all__ = ["DEFAULT_SPEC", "SpecError", "load_spec", "spec_from", "performance", "violation",
+           "obligations", "search", "confirm", "repair", "RepairResult", "write_outputs",
+           "at_camera_rate", "experiments_performance", "structure_base", "with_gains"]
+
+#: Every key of a repair specification, with its default.
+DEFAULT_SPEC = {
+    "structure": {"controller": "repaired"},
+    "proof": {"claims": ["kinematic.storage", "kinematic.passivity_identity",
+                         "kinematic.v_bounded", "kinematic.closed_loop"]},
+    "performance": {"experiments": [1, 2, 3], "camera_fps": 30.0, "control_hz": 10.0,
+                    "noise_px": 1.0, "settle_s": 15.0, "error_px": 5.0, "max_v": 0.7,
+                    "max_omega": 1.5, "seed": 0},
+    "search": {"gains": ["k1", "k2"], "decades": 3.0, "seed": 0, "maxiter": 12, "popsize": 6,
+               "scenarios": 16},
+    "robustness": {"n": 1000, "seed": 0, "share": 0.99,
+                   "claims": ["ineq.22", "ineq.26", "ineq.43", "ineq.53.corrected",
+                              "ineq.54.corrected"]},
+}
+
+
+#: Seed offset of the random scenarios in the search's objective (apart from any confirmation
+#: sweep's seed, so that the confirmation tests scenarios the search did not see).
+_TRAINING_SEED = 1_000_003
+
+
+class SpecError(ValueError):
+    """A bad specification: ``key`` and a one-line message."""
+
+    def __init__(self, key, message):
+        super().__init__(f"{key}: {message}")
+
+
+def _typed(key, value, default):
+    if isinstance(default, bool) or default is None:
+        return value
+    if isinstance(default, list):
+        if not isinstance(value, list) or not value:
+            raise SpecError(key, f"must be a non-empty array, got {value!r}")
+        return [_typed(f"{key}[{i}]", v, default[0]) for i, v in enumerate(value)]
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise SpecError(key, f"must be a string, got {value!r}")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise SpecError(key, f"must be a non-negative integer, got {value!r}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise SpecError(key, f"must be a finite number, got {value!r}")
+    if value <= 0 and not key.endswith("seed"):
+        raise SpecError(key, f"must be > 0, got {value!r}")
+    return float(value)
+
+
+def spec_from(doc):
+    """A full specification from a parsed TOML document (missing keys take their defaults).
+
+    Raises
+    ------
+    SpecError
+        Naming the first bad key (unknown section or key, wrong type, out of range).
+    """
+    if not isinstance(doc, dict):
+        raise SpecError("<file>", "must be a TOML table")
+    spec = copy.deepcopy(DEFAULT_SPEC)
+    for section, table in doc.items():
+        if section not in DEFAULT_SPEC:
+            raise SpecError(section, f"unknown section (expected one of "
+                                     f"{', '.join(DEFAULT_SPEC)})")
+        if not isinstance(table, dict):
+            raise SpecError(section, f"must be a table, got {table!r}")
+        for key, value in table.items():
+            if key not in DEFAULT_SPEC[section]:
+                raise SpecError(f"{section}.{key}", "unknown key (expected one of "
+                                f"{', '.join(DEFAULT_SPEC[section])})")
+            spec[section][key] = _typed(f"{section}.{key}", value, DEFAULT_SPEC[section][key])
+    _check(spec)
+    return spec
+
+
+def _check(spec):
+    from .derivations.controller_claims import CLAIMS
+
+    controller = spec["structure"]["controller"]
+    if controller not in (*map(str, Variant), "scenario"):
+        raise SpecError("structure.controller", f"must be one of {', '.join(map(str, Variant))} "
+                        f"or 'scenario', got {controller!r}")
+    for claim in spec["proof"]["claims"]:
+        if claim not in CLAIMS:
+            raise SpecError("proof.claims", f"unknown claim {claim!r} (one of "
+                            f"{', '.join(CLAIMS)})")
+    for claim in spec["robustness"]["claims"]:
+        if claim not in NUMERIC_IDS:
+            raise SpecError("robustness.claims", f"unknown claim {claim!r}")
+    for n in spec["performance"]["experiments"]:
+        if n not in (1, 2, 3):
+            raise SpecError("performance.experiments", f"experiments are 1, 2, 3; got {n!r}")
+    if not 0 < spec["robustness"]["share"] <= 1:
+        raise SpecError("robustness.share", "must be in (0, 1]")
+    if spec["search"]["popsize"] < 2:
+        raise SpecError("search.popsize", "must be at least 2")
+
+
+def load_spec(path):
+    """A repair specification from a TOML file.
+
+    Parameters
+    ----------
+    path : str or None
+        The file; None: the defaults (:data:`DEFAULT_SPEC`).
+
+    Returns
+    -------
+    dict
+        Every section and key, the file's values over the defaults (:func:`spec_from`).
+
+    Raises
+    ------
+    SpecError
+        A file that cannot be read or parsed, or a bad key or value.
+    """
+    if path is None:
+        return spec_from({})
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except OSError as exc:
+        raise SpecError(str(path), f"cannot read: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(str(path), f"not valid TOML: {exc}") from None
+    return spec_from(doc)
+
+
+def structure_base(spec, scenario=None):
+    """The controller section searched: the built-in variant of the spec, or the controller of
+    ``scenario`` (``structure.controller = "scenario"``), on the paper's defaults otherwise."""
+    base = scenario or Scenario()
+    name = spec["structure"]["controller"]
+    if name == "scenario":
+        if scenario is None:
+            raise SpecError("structure.controller", "'scenario' needs --scenario FILE")
+        return base
+    return base.with_(controller={"variant": name})
+
+
+def _unknown_gains(spec, base):
+    names = spec["search"]["gains"]
+    missing = [g for g in names if g not in base.controller.gains]
+    if missing:
+        raise SpecError("search.gains", f"no gain {missing[0]!r} in the controller (its gains: "
+                        f"{', '.join(base.controller.gains)})")
+
+
+def at_camera_rate(s, spec, number=None):
+    """Scenario ``s`` (or experiment ``number`` with ``s``'s controller) in the sampled mode of
+    the performance spec."""
+    p = spec["performance"]
+    if number is not None:
+        controller = dataclasses.asdict(s.controller)
+        controller.pop("xi_d")                       # the experiment's goal
+        s = experiment(number).with_(controller=controller)
+    return s.with_(simulation={"mode": "sampled"},
+                   camera={"period": 1.0 / p["camera_fps"], "noise": p["noise_px"],
+                           "seed": p["seed"]},
+                   controller={"period": 1.0 / p["control_hz"]},
+                   estimator={"kind": "alpha-beta"},
+                   robot={"dynamics": "pioneer3dx", "limits": True})
+
+
+def performance(s, spec):
+    """The performance requirements on one sampled run of scenario ``s`` (already at camera
+    rate): {in_view, settle_error [px], max_v [m/s], max_omega [rad/s], met, message}."""
+    p = spec["performance"]
+    run = simulate(s, compiled=True)
+    err = np.abs(run.signals["xi_tilde"])
+    late = run.t >= p["settle_s"]
+    settle = float(err[late].max()) if late.any() else math.inf
+    cmd = np.abs(run.signals["mu_r"])
+    max_v, max_w = (float(cmd[:, i].max()) if len(cmd) else 0.0 for i in range(2))
+    in_view = run.status == 0
+    met = (in_view and settle <= p["error_px"] and max_v <= p["max_v"]
+           and max_w <= p["max_omega"])
+    return {"in_view": in_view, "settle_error": settle, "max_v": max_v, "max_omega": max_w,
+            "met": bool(met), "message": run.message, "t_end": float(run.t[-1]),
+            "duration": s.duration}
+
+
+def violation(record, spec):
+    """How far one run is from the performance spec: 0 iff met; each requirement adds its
+    relative excess, a run that stops early 10 plus the share of the time it missed."""
+    p = spec["performance"]
+    v = 0.0
+    if not record["in_view"]:
+        v += 10.0 + 10.0 * (1.0 - record["t_end"] / record["duration"])
+    if math.isfinite(record["settle_error"]):
+        v += max(0.0, record["settle_error"] / p["error_px"] - 1.0)
+    else:
+        v += 10.0
+    v += max(0.0, record["max_v"] / p["max_v"] - 1.0)
+    v += max(0.0, record["max_omega"] / p["max_omega"] - 1.0)
+    return v
+
+
+def with_gains(base, spec, x):
+    """``base`` with the searched gains multiplied by 10**x."""
+    gains = dict(base.controller.gains)
+    for name, exponent in zip(spec["search"]["gains"], x):
+        gains[name] = float(gains[name] * 10.0 ** exponent)
+    return base.with_(controller={"gains": gains})
+
+
+def experiments_performance(s, spec):
+    """{experiment: :func:`performance`} of ``s``'s controller on the spec's experiments."""
+    return {n: performance(at_camera_rate(s, spec, n), spec)
+            for n in spec["performance"]["experiments"]}
+
+
+def obligations(s, spec):
+    """The verdicts of the spec's proof obligations for ``s``'s controller (symbolic)."""
+    from .derivations.controller_claims import verdicts
+
+    return verdicts(s, spec["proof"]["claims"])
+
+
+def search(base, spec, progress=None):
+    """Differential evolution over log10 factors of the spec's gains, minimising the summed
+    :func:`violation` over the experiments plus its mean over ``search.scenarios`` random
+    scenarios of the family; stops at a candidate that meets them all.
+
+    Returns
+    -------
+    (Scenario, float, int)
+        The best candidate that meets the spec on the experiments (lowest mean violation on
+        the random scenarios), or if none does the lowest overall; its violation on the
+        experiments (0: met); the number of candidates run.
+    """
+    from scipy.optimize import differential_evolution
+
+    _unknown_gains(spec, base)
+    sp = spec["search"]
+    bounds = [(-sp["decades"], sp["decades"])] * len(sp["gains"])
+    seen = {"n": 0, "best": (math.inf, math.inf, None), "met": (math.inf, None)}
+    total = (sp["maxiter"] + 1) * sp["popsize"] * len(bounds)
+
+    def objective(x):
+        s = with_gains(base, spec, x)
+        on_experiments = sum(violation(r, spec)
+                             for r in experiments_performance(s, spec).values())
+        family = 0.0
+        for i in range(sp["scenarios"]):          # the family, seeded apart from the sweep's
+            rs = random_scenario(s, _TRAINING_SEED + sp["seed"], i, fixed_gains=True)
+            family += violation(performance(at_camera_rate(rs, spec), spec), spec)
+        family /= max(1, sp["scenarios"])
+        seen["n"] += 1
+        if on_experiments + family < sum(seen["best"][:2]):
+            seen["best"] = (on_experiments, family, np.array(x))
+        if on_experiments == 0.0 and family < seen["met"][0]:
+            seen["met"] = (family, np.array(x))
+        if progress:
+            progress(seen["n"], total)
+        return on_experiments + family
+
+    def done(intermediate_result=None, *args):
+        return seen["met"][0] == 0.0
+
+    differential_evolution(objective, bounds, seed=sp["seed"], maxiter=sp["maxiter"],
+                           popsize=sp["popsize"], polish=False, tol=0.0, callback=done,
+                           init="sobol" if len(bounds) > 1 else "latinhypercube")
+    if seen["met"][1] is not None:
+        return with_gains(base, spec, seen["met"][1]), 0.0, seen["n"]
+    on_experiments, _, x = seen["best"]
+    return with_gains(base, spec, x), on_experiments, seen["n"]
+
+
+def confirm(s, spec, progress=None, workers=None):
+    """The robustness spec on controller ``s``: a sweep with its gains fixed (numeric claims)
+    and the performance on the same scenarios at camera rate.
+
+    Returns
+    -------
+    dict
+        ``counts`` {claim: {status: n}}, ``fails`` {claim: n}, ``performance_met`` (share),
+        ``performance_failures`` [scenario names] and ``met``.
+    """
+    r = spec["robustness"]
+    result = run_sweep(r["n"], r["seed"], s, r["claims"], workers=workers, progress=progress,
+                       fixed_gains=True)
+    failures = []
+    for i in range(r["n"]):
+        rs = random_scenario(s, r["seed"], i, fixed_gains=True)
+        if not performance(at_camera_rate(rs, spec), spec)["met"]:
+            failures.append(rs.name)
+    share = 1.0 - len(failures) / r["n"]
+    fails = {c: counts.get("fail", 0) + counts.get("error", 0)
+             for c, counts in result.counts.items()}
+    return {"counts": result.counts, "fails": fails, "performance_met": share,
+            "performance_failures": failures,
+            "met": all(v == 0 for v in fails.values()) and share >= r["share"]}
+
+
+@dataclasses.dataclass
+class RepairResult:
+    """What a repair found: the best scenario, the proof obligations' verdicts, the
+    performance per experiment, the robustness (None if not reached) and which requirements
+    bind (empty: the spec is met)."""
+
+    scenario: Scenario
+    proof: list
+    performance: dict
+    violation: float
+    candidates: int
+    robustness: dict = None
+    binding: list = dataclasses.field(default_factory=list)
+
+    @property
+    def met(self):
+        return not self.binding
+
+
+def repair(spec, scenario=None, progress=None, workers=None):
+    """Search, prove and test a controller for ``spec`` (:func:`load_spec`).
+
+    Parameters
+    ----------
+    spec : dict
+    scenario : Scenario, optional
+        Its controller is the structure when ``structure.controller = "scenario"``; its other
+        sections are the base of the search.
+    progress : callable, optional
+        ``progress(done, total, stage)``.
+    workers : int, optional
+        Local processes of the robustness sweep.
+
+    Returns
+    -------
+    RepairResult
+    """
+    base = structure_base(spec, scenario)
+    _unknown_gains(spec, base)
+    stage = (lambda name: (lambda d, t: progress(d, t, name))) if progress else (lambda name: None)
+    proof = obligations(base, spec)
+    binding = [f"{v.id}: {v.status}: {v.summary}" for v in proof if v.status != "pass"]
+    best, value, n = search(base, spec, stage("search"))
+    perf = experiments_performance(best, spec)
+    for number, record in perf.items():
+        if not record["met"]:
+            binding.append(f"performance on experiment {number}: " + _why(record, spec))
+    robustness = None
+    if value == 0.0:
+        robustness = confirm(best, spec, stage("robustness"), workers)
+        for claim, k in robustness["fails"].items():
+            if k:
+                binding.append(f"robustness: {claim} fails on {k} of "
+                               f"{spec['robustness']['n']} scenarios")
+        if robustness["performance_met"] < spec["robustness"]["share"]:
+            binding.append(f"robustness: the performance holds on "
+                           f"{100 * robustness['performance_met']:.1f}% of the scenarios, "
+                           f"below {100 * spec['robustness']['share']:g}%")
+    else:
+        binding.append("robustness: not run, no candidate met the performance spec")
+    return RepairResult(best.with_(name="repaired"), proof, perf, value, n, robustness, binding)
+
+
+def _why(record, spec):
+    p = spec["performance"]
+    parts = []
+    if not record["in_view"]:
+        parts.append(f"{record['message']} at t = {record['t_end']:.1f} s")
+    if record["settle_error"] > p["error_px"]:
+        parts.append(f"|xi~| up to {record['settle_error']:.1f} px after {p['settle_s']:g} s "
+                     f"(spec {p['error_px']:g} px)")
+    if record["max_v"] > p["max_v"]:
+        parts.append(f"|v| up to {record['max_v']:.3f} m/s (spec {p['max_v']:g})")
+    if record["max_omega"] > p["max_omega"]:
+        parts.append(f"|omega| up to {record['max_omega']:.3f} rad/s (spec {p['max_omega']:g})")
+    return "; ".join(parts)
+
+
+def write_outputs(result, out_dir, spec):
+    """``repaired.toml`` (the best controller as a scenario that ``check`` and ``simulate``
+    reproduce), ``repair.json`` (proof, performance, robustness, binding requirements), the
+    generated C in ``c/`` and the side-by-side figures; returns {kind: path}."""
+    from pathlib import Path
+
+    from .codegen import generate
+    from .plots import comparison_figure
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"toml": str(out / "repaired.toml"), "json": str(out / "repair.json")}
+    write_text(paths["toml"], to_toml(result.scenario))
+    doc = {"met": result.met, "binding": result.binding, "violation": result.violation,
+           "candidates": result.candidates, "gains": result.scenario.controller.gains,
+           "proof": [v.to_dict() for v in result.proof],
+           "performance": {str(k): v for k, v in result.performance.items()},
+           "robustness": result.robustness, "spec": spec}
+    write_text(paths["json"], json.dumps(doc, indent=2, default=str) + "\n")
+    paths.update({f"c_{k}": v for k, v in generate(str(out / "c"), result.scenario,
+                                                     f"repair of {out_dir}").items()})
+    paper = Scenario()                              # the paper's controller and gains
+    for number in spec["performance"]["experiments"]:
+        runs = {"the paper's controller": simulate(at_camera_rate(paper, spec, number),
+                                                   compiled=True),
+                "repaired": simulate(at_camera_rate(result.scenario, spec, number),
+                                     compiled=True)}
+        paths[f"figure_{number}"] = comparison_figure(
+            runs, str(out / f"experiment{number}.png"),
+            f"experiment {number} at {spec['performance']['camera_fps']:g} fps, "
+            f"{spec['performance']['control_hz']:g} Hz control",
+            spec["performance"])
+    return paths
+
