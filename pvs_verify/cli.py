@@ -228,6 +228,8 @@ def build_parser():
                     help="scenarios of the robustness sweep (default: the spec's, 1000)")
     rp.add_argument("--workers", type=int, metavar="N",
                     help="local processes of the robustness sweep (default: all cores)")
+    rp.add_argument("--resume", action="store_true",
+                    help="continue the repair journaled in --out (same spec and scenario)")
     _add_output_flags(rp, ("text",), verbose=False)
 
     cg = _subcommand(sub, "codegen")
@@ -536,13 +538,26 @@ def _repair(args, out):
     if args.n is not None:
         spec["robustness"]["n"] = args.n
     _writable("--out", args.out)
+    from .sweep import JournalError, SweepInterrupted
+
+    import signal
+
+    from .sweep import stop_on_sigterm
+
     progress = Progress()
+    previous = signal.signal(signal.SIGTERM, stop_on_sigterm)
     try:
         result = repair(spec, scenario, progress=lambda d, t, stage: progress(d, t, stage),
-                        workers=args.workers)
+                        workers=args.workers, out_dir=args.out, resume=args.resume)
     except SpecError as exc:
         raise UsageError(f"--spec: {exc}") from None
+    except JournalError as exc:
+        raise UsageError(f"--resume: {exc}") from None
+    except (KeyboardInterrupt, SweepInterrupted):
+        raise Interrupted(f"the work done is kept in {args.out}; continue with the same "
+                          "command and --resume") from None
     finally:
+        signal.signal(signal.SIGTERM, previous)
         progress.done()
     paths = write_outputs(result, args.out, spec)
     out.write(format_repair(result, spec, paths))

@@ -37,9 +37,9 @@ from .experiments import experiment
 from .numeric_claims import NUMERIC_IDS
 from .scenario import Scenario, to_toml
 from .simulation import simulate
-from .sweep import random_scenario, run_sweep
+from .sweep import Journal, JournalError, random_scenario, run_sweep
 
-__all__ = ["DEFAULT_SPEC", "SpecError", "load_spec", "spec_from", "performance", "violation",
+__all__ = ["DEFAULT_SPEC", "SpecError", "JournalError", "load_spec", "spec_from", "performance", "violation",
            "obligations", "search", "confirm", "repair", "RepairResult", "write_outputs",
            "at_camera_rate", "experiments_performance", "structure_base", "with_gains"]
 
@@ -263,10 +263,14 @@ def obligations(s, spec):
     return verdicts(s, spec["proof"]["claims"])
 
 
-def search(base, spec, progress=None):
+def search(base, spec, progress=None, journal=None):
     """Differential evolution over log10 factors of the spec's gains, minimising the summed
     :func:`violation` over the experiments plus its mean over ``search.scenarios`` random
     scenarios of the family; stops at a candidate that meets them all.
+
+    ``journal``: a :class:`~pvs_verify.sweep.Journal` that keeps every candidate run; the
+    candidates it holds already are not run again (the search is seeded, so a resumed
+    search asks for them in the same order).
 
     Returns
     -------
@@ -283,7 +287,7 @@ def search(base, spec, progress=None):
     seen = {"n": 0, "best": (math.inf, math.inf, None), "met": (math.inf, None)}
     total = (sp["maxiter"] + 1) * sp["popsize"] * len(bounds)
 
-    def objective(x):
+    def evaluate(x):
         s = with_gains(base, spec, x)
         on_experiments = sum(violation(r, spec)
                              for r in experiments_performance(s, spec).values())
@@ -291,7 +295,17 @@ def search(base, spec, progress=None):
         for i in range(sp["scenarios"]):          # the family, seeded apart from the sweep's
             rs = random_scenario(s, _TRAINING_SEED + sp["seed"], i, fixed_gains=True)
             family += violation(performance(at_camera_rate(rs, spec), spec), spec)
-        family /= max(1, sp["scenarios"])
+        return on_experiments, family / max(1, sp["scenarios"])
+
+    def objective(x):
+        kept = journal.records.get(seen["n"]) if journal else None
+        if kept is not None and kept["x"] == [float(v) for v in x]:
+            on_experiments, family = kept["experiments"], kept["family"]
+        else:
+            on_experiments, family = evaluate(x)
+            if journal:
+                journal.append({"index": seen["n"], "x": [float(v) for v in x],
+                                "experiments": on_experiments, "family": family})
         seen["n"] += 1
         if on_experiments + family < sum(seen["best"][:2]):
             seen["best"] = (on_experiments, family, np.array(x))
@@ -313,9 +327,12 @@ def search(base, spec, progress=None):
     return with_gains(base, spec, x), on_experiments, seen["n"]
 
 
-def confirm(s, spec, progress=None, workers=None):
+def confirm(s, spec, progress=None, workers=None, out_dir=None, resume=False):
     """The robustness spec on controller ``s``: a sweep with its gains fixed (numeric claims)
     and the performance on the same scenarios at camera rate.
+
+    ``out_dir``: journal the sweep there (``robustness/``) and the performance runs
+    (``performance/``), and with ``resume`` continue them.
 
     Returns
     -------
@@ -323,14 +340,28 @@ def confirm(s, spec, progress=None, workers=None):
         ``counts`` {claim: {status: n}}, ``fails`` {claim: n}, ``performance_met`` (share),
         ``performance_failures`` [scenario names] and ``met``.
     """
+    import os
+
     r = spec["robustness"]
+    sweep_dir = os.path.join(out_dir, "robustness") if out_dir else None
     result = run_sweep(r["n"], r["seed"], s, r["claims"], workers=workers, progress=progress,
-                       fixed_gains=True)
+                       fixed_gains=True, out_dir=sweep_dir,
+                       resume=bool(resume and sweep_dir and os.path.exists(
+                           os.path.join(sweep_dir, "journal.jsonl"))))
+    journal = _journal(os.path.join(out_dir, "performance") if out_dir else None,
+                       {"kind": "pvs-verify repair performance", "n": r["n"],
+                        "seed": r["seed"], "ids": None, "base": to_toml(s)}, resume)
     failures = []
     for i in range(r["n"]):
         rs = random_scenario(s, r["seed"], i, fixed_gains=True)
-        if not performance(at_camera_rate(rs, spec), spec)["met"]:
+        kept = journal.records.get(i) if journal else None
+        met = kept["met"] if kept else performance(at_camera_rate(rs, spec), spec)["met"]
+        if journal and not kept:
+            journal.append({"index": i, "met": bool(met)})
+        if not met:
             failures.append(rs.name)
+    if journal:
+        journal.close()
     share = 1.0 - len(failures) / r["n"]
     fails = {c: counts.get("fail", 0) + counts.get("error", 0)
              for c, counts in result.counts.items()}
@@ -358,7 +389,22 @@ class RepairResult:
         return not self.binding
 
 
-def repair(spec, scenario=None, progress=None, workers=None):
+def _journal(folder, meta, resume):
+    """A :class:`~pvs_verify.sweep.Journal` in ``folder`` (None: none): continued with
+    ``resume`` when it holds the same work (``meta``), else started anew."""
+    if folder is None:
+        return None
+    import os
+
+    if resume and os.path.exists(os.path.join(folder, "journal.jsonl")):
+        journal = Journal.read(folder)
+        if {k: journal.meta.get(k) for k in meta} != meta:
+            raise JournalError(f"{journal.path} holds other work than this repair")
+        return journal
+    return Journal.start(folder, meta)
+
+
+def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resume=False):
     """Search, prove and test a controller for ``spec`` (:func:`load_spec`).
 
     Parameters
@@ -371,24 +417,43 @@ def repair(spec, scenario=None, progress=None, workers=None):
         ``progress(done, total, stage)``.
     workers : int, optional
         Local processes of the robustness sweep.
+    out_dir : str, optional
+        Journal the work there as it is done (``search/``, ``robustness/``,
+        ``performance/``), so that an interrupted repair keeps what it did.
+    resume : bool
+        Continue the repair journaled in ``out_dir`` (the same spec and base), running only
+        what it has not done.
 
     Returns
     -------
     RepairResult
     """
+    import os
+
+    if resume and not (out_dir and os.path.exists(os.path.join(out_dir, "search",
+                                                               "journal.jsonl"))):
+        raise JournalError(f"no repair to resume in {out_dir}")
     base = structure_base(spec, scenario)
     _unknown_gains(spec, base)
     stage = (lambda name: (lambda d, t: progress(d, t, name))) if progress else (lambda name: None)
     proof = obligations(base, spec)
     binding = [f"{v.id}: {v.status}: {v.summary}" for v in proof if v.status != "pass"]
-    best, value, n = search(base, spec, stage("search"))
+    journal = _journal(os.path.join(out_dir, "search") if out_dir else None,
+                       {"kind": "pvs-verify repair search", "n": 0,
+                        "seed": spec["search"]["seed"], "ids": None, "base": to_toml(base),
+                        "spec": spec}, resume)
+    try:
+        best, value, n = search(base, spec, stage("search"), journal)
+    finally:
+        if journal:
+            journal.close()
     perf = experiments_performance(best, spec)
     for number, record in perf.items():
         if not record["met"]:
             binding.append(f"performance on experiment {number}: " + _why(record, spec))
     robustness = None
     if value == 0.0:
-        robustness = confirm(best, spec, stage("robustness"), workers)
+        robustness = confirm(best, spec, stage("robustness"), workers, out_dir, resume)
         for claim, k in robustness["fails"].items():
             if k:
                 binding.append(f"robustness: {claim} fails on {k} of "

@@ -28,7 +28,8 @@ from .scenario import Scenario, ScenarioError, from_dict, to_toml, validate_init
 from .verdict import STATUSES
 
 __all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepInterrupted", "Journal",
-           "JournalError", "JOURNAL", "check_index", "summarize", "resume_settings", "search",
+           "JournalError", "JOURNAL", "check_index", "stop_on_sigterm", "summarize",
+           "resume_settings", "search",
            "finalize", "CERTIFY_SAMPLE",
            "SEARCH_SPACE"]
 
@@ -292,7 +293,7 @@ def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out
     previous = signal.getsignal(signal.SIGTERM)
     in_main = threading.current_thread() is threading.main_thread()
     if in_main:
-        signal.signal(signal.SIGTERM, _terminate)
+        signal.signal(signal.SIGTERM, stop_on_sigterm)
     try:
         _run(todo, base, seed, ids, workers, dask_address, finished, fixed_gains)
     except KeyboardInterrupt:
@@ -342,7 +343,9 @@ def finalize(result, records, base, seed, sample=CERTIFY_SAMPLE, fixed_gains=Fal
             result.certified[claim] = (confirmed, len(chosen), len(fails))
 
 
-def _terminate(signum, frame):
+def stop_on_sigterm(signum, frame):
+    """A SIGTERM handler that stops long work as Ctrl-C does (KeyboardInterrupt), so that what
+    is journaled is kept and the command says so."""
     raise KeyboardInterrupt
 
 

@@ -46,6 +46,10 @@ def test_a_bad_spec_file_is_exit_2_in_one_line(tmp_path, capsys):
                 out=io.StringIO()) == 2
     err = capsys.readouterr().err
     assert "search.gains: no gain 'k9'" in err and err.count("\n") == 1
+    assert main(["repair", "--out", str(tmp_path / "empty"), "--resume"],
+                out=io.StringIO()) == 2
+    err = capsys.readouterr().err
+    assert "--resume: no repair to resume in" in err and err.count("\n") == 1
 
 
 def test_a_spec_that_cannot_be_met_is_reported_not_met_with_what_binds(tmp_path):
@@ -78,3 +82,67 @@ def test_a_spec_that_can_be_met_is_met_and_its_toml_reproduces_it(tmp_path):
     ids = ["ineq.26", "conv.error"]
     assert [(v.status, v.margin) for v in check_scenario(again, ids)] == \
         [(v.status, v.margin) for v in check_scenario(result.scenario, ids)]
+
+
+def test_an_interrupted_repair_keeps_its_work_and_resumes_to_the_same_result(tmp_path,
+                                                                            monkeypatch):
+    from pvs_verify import repair as repair_module
+
+    spec = spec_from(_spec(robustness={"n": 4}))
+    whole = repair(spec)
+    calls = {"n": 0}
+    real = repair_module.performance
+
+    def interrupting(s, sp):
+        calls["n"] += 1
+        if calls["n"] == 40:
+            raise KeyboardInterrupt
+        return real(s, sp)
+
+    monkeypatch.setattr(repair_module, "performance", interrupting)
+    out = tmp_path / "r"
+    with pytest.raises(KeyboardInterrupt):
+        repair(spec, out_dir=str(out))
+    kept = (out / "search" / "journal.jsonl").read_text().splitlines()
+    assert len(kept) > 1                                   # meta + finished candidates
+    calls["n"] = -10**9                                    # no more interruptions
+    resumed = repair(spec, out_dir=str(out), resume=True)
+    assert resumed.scenario.controller == whole.scenario.controller
+    assert resumed.binding == whole.binding and resumed.candidates == whole.candidates
+    runs_after = calls["n"] + 10**9
+    per_candidate = len(spec["performance"]["experiments"]) + spec["search"]["scenarios"]
+    assert runs_after < whole.candidates * per_candidate      # the kept ones were not rerun
+    other = spec_from(_spec(robustness={"n": 4}, search={"seed": 1}))
+    with pytest.raises(repair_module.JournalError, match="other work"):
+        repair(other, out_dir=str(out), resume=True)
+
+
+def test_sigterm_stops_the_command_with_exit_130_and_resume_finishes_it(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text("[search]\nmaxiter = 4\npopsize = 4\nscenarios = 4\n[robustness]\nn = 4\n"
+                    "share = 0.5\n[proof]\nclaims = ['kinematic.storage']\n")
+    out = tmp_path / "r"
+    cmd = [sys.executable, "-m", "pvs_verify.cli", "repair", "--spec", str(spec), "--out",
+           str(out)]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)
+    journal = out / "search" / "journal.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and (
+            not journal.exists() or len(journal.read_text().splitlines()) < 3):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "--resume" in err and err.count("\n") == 1
+    done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=300,
+                          env=env)
+    assert done.returncode in (0, 1), done.stderr
+    assert "repair of the repaired structure" in done.stdout
