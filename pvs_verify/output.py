@@ -254,6 +254,13 @@ def format_repair(result, spec, paths):
         fails = ", ".join(f"{c} {k}" for c, k in rb["fails"].items())
         lines.append(f"robustness           {n} scenarios, gains fixed: fails {fails}; "
                      f"performance met on {100 * rb['performance_met']:.1f}%")
+    by_scenario = {}
+    for v in result.verdicts:
+        by_scenario.setdefault(v.scenario, []).append(v.status)
+    for name, statuses in by_scenario.items():
+        counts = ", ".join(f"{statuses.count(st)} {st}" for st in dict.fromkeys(statuses))
+        lines.append(f"check {name:<15}{len(statuses)} numeric claims: {counts} "
+                     "(continuous mode; all in repair.json)")
     lines += [f"binding              {b}" for b in result.binding] or ["binding              none"]
     lines += [f"wrote                {paths['toml']}", f"                     {paths['json']}",
               f"                     {paths['c_c']}"]

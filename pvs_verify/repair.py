@@ -40,7 +40,7 @@ from .simulation import simulate
 from .sweep import Journal, JournalError, random_scenario, run_sweep
 
 __all__ = ["DEFAULT_SPEC", "SpecError", "JournalError", "load_spec", "spec_from", "performance", "violation",
-           "obligations", "search", "confirm", "repair", "RepairResult", "write_outputs",
+           "obligations", "candidate", "search", "confirm", "repair", "RepairResult", "write_outputs",
            "at_camera_rate", "experiments_performance", "structure_base", "with_gains"]
 
 #: Every key of a repair specification, with its default.
@@ -263,14 +263,32 @@ def obligations(s, spec):
     return verdicts(s, spec["proof"]["claims"])
 
 
-def search(base, spec, progress=None, journal=None):
+def candidate(base, spec, x):
+    """(violation on the experiments, mean violation on the search's random scenarios) of the
+    gains 10**x times the base's."""
+    sp = spec["search"]
+    s = with_gains(base, spec, x)
+    on_experiments = sum(violation(r, spec) for r in experiments_performance(s, spec).values())
+    family = 0.0
+    for i in range(sp["scenarios"]):              # the family, seeded apart from the sweep's
+        rs = random_scenario(s, _TRAINING_SEED + sp["seed"], i, fixed_gains=True)
+        family += violation(performance(at_camera_rate(rs, spec), spec), spec)
+    return on_experiments, family / max(1, sp["scenarios"])
+
+
+def _candidate_args(args):
+    return candidate(*args)
+
+
+def search(base, spec, progress=None, journal=None, workers=None):
     """Differential evolution over log10 factors of the spec's gains, minimising the summed
     :func:`violation` over the experiments plus its mean over ``search.scenarios`` random
-    scenarios of the family; stops at a candidate that meets them all.
+    scenarios of the family; stops after the generation where a candidate meets them all.
 
-    ``journal``: a :class:`~pvs_verify.sweep.Journal` that keeps every candidate run; the
-    candidates it holds already are not run again (the search is seeded, so a resumed
-    search asks for them in the same order).
+    Each generation's candidates are run together: on ``workers`` local processes (default
+    all cores), the ones ``journal`` (a :class:`~pvs_verify.sweep.Journal`) holds already
+    taken from it, and every new one added to it (the search is seeded, so a resumed search
+    asks for the kept candidates in the same order).
 
     Returns
     -------
@@ -279,6 +297,10 @@ def search(base, spec, progress=None, journal=None):
         the random scenarios), or if none does the lowest overall; its violation on the
         experiments (0: met); the number of candidates run.
     """
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
     from scipy.optimize import differential_evolution
 
     _unknown_gains(spec, base)
@@ -286,41 +308,54 @@ def search(base, spec, progress=None, journal=None):
     bounds = [(-sp["decades"], sp["decades"])] * len(sp["gains"])
     seen = {"n": 0, "best": (math.inf, math.inf, None), "met": (math.inf, None)}
     total = (sp["maxiter"] + 1) * sp["popsize"] * len(bounds)
+    workers = workers or os.cpu_count() or 1
+    candidate(base, spec, np.zeros(len(bounds)))    # builds what the forked workers inherit
 
-    def evaluate(x):
-        s = with_gains(base, spec, x)
-        on_experiments = sum(violation(r, spec)
-                             for r in experiments_performance(s, spec).values())
-        family = 0.0
-        for i in range(sp["scenarios"]):          # the family, seeded apart from the sweep's
-            rs = random_scenario(s, _TRAINING_SEED + sp["seed"], i, fixed_gains=True)
-            family += violation(performance(at_camera_rate(rs, spec), spec), spec)
-        return on_experiments, family / max(1, sp["scenarios"])
-
-    def objective(x):
-        kept = journal.records.get(seen["n"]) if journal else None
-        if kept is not None and kept["x"] == [float(v) for v in x]:
-            on_experiments, family = kept["experiments"], kept["family"]
-        else:
-            on_experiments, family = evaluate(x)
-            if journal:
-                journal.append({"index": seen["n"], "x": [float(v) for v in x],
-                                "experiments": on_experiments, "family": family})
-        seen["n"] += 1
-        if on_experiments + family < sum(seen["best"][:2]):
-            seen["best"] = (on_experiments, family, np.array(x))
-        if on_experiments == 0.0 and family < seen["met"][0]:
-            seen["met"] = (family, np.array(x))
+    def generation(pool, xs):
+        """The objective of each of ``xs``, in order (DE's ``workers`` map: it evaluates the
+        candidates itself, from the journal or in the pool)."""
+        xs = [[float(v) for v in x] for x in xs]
+        first = seen["n"]
+        kept = {i: journal.records.get(first + i) if journal else None
+                for i in range(len(xs))}
+        todo = [i for i, x in enumerate(xs) if not (kept[i] and kept[i]["x"] == x)]
+        args = [(base, spec, xs[i]) for i in todo]
+        fresh = dict(zip(todo, pool.map(_candidate_args, args) if pool else
+                         map(_candidate_args, args)))
+        values = []
+        for i, x in enumerate(xs):
+            on_experiments, family = fresh[i] if i in fresh else (kept[i]["experiments"],
+                                                                  kept[i]["family"])
+            if journal and i in fresh:
+                journal.append({"index": first + i, "x": x, "experiments": on_experiments,
+                                "family": family})
+            seen["n"] += 1
+            if on_experiments + family < sum(seen["best"][:2]):
+                seen["best"] = (on_experiments, family, np.array(x))
+            if on_experiments == 0.0 and family < seen["met"][0]:
+                seen["met"] = (family, np.array(x))
+            values.append(on_experiments + family)
         if progress:
             progress(seen["n"], total)
-        return on_experiments + family
+        return values
 
     def done(intermediate_result=None, *args):
         return seen["met"][0] == 0.0
 
-    differential_evolution(objective, bounds, seed=sp["seed"], maxiter=sp["maxiter"],
-                           popsize=sp["popsize"], polish=False, tol=0.0, callback=done,
-                           init="sobol" if len(bounds) > 1 else "latinhypercube")
+    def unused(x):                   # the objective DE holds; generation() evaluates instead
+        raise AssertionError("evaluated through the generation map")
+
+    context = multiprocessing.get_context("fork")
+    pool = ProcessPoolExecutor(workers, mp_context=context) if workers > 1 else None
+    try:
+        differential_evolution(unused, bounds, seed=sp["seed"], maxiter=sp["maxiter"],
+                               popsize=sp["popsize"], polish=False, tol=0.0, callback=done,
+                               init="sobol" if len(bounds) > 1 else "latinhypercube",
+                               updating="deferred",
+                               workers=lambda _func, xs: generation(pool, list(xs)))
+    finally:
+        if pool:
+            pool.shutdown(cancel_futures=True)
     if seen["met"][1] is not None:
         return with_gains(base, spec, seen["met"][1]), 0.0, seen["n"]
     on_experiments, _, x = seen["best"]
@@ -373,8 +408,9 @@ def confirm(s, spec, progress=None, workers=None, out_dir=None, resume=False):
 @dataclasses.dataclass
 class RepairResult:
     """What a repair found: the best scenario, the proof obligations' verdicts, the
-    performance per experiment, the robustness (None if not reached) and which requirements
-    bind (empty: the spec is met)."""
+    performance per experiment, the robustness (None if not reached), which requirements
+    bind (empty: the spec is met), and the numeric verdicts of the best controller on the
+    experiments (continuous mode, as ``pvs-verify check``)."""
 
     scenario: Scenario
     proof: list
@@ -383,6 +419,7 @@ class RepairResult:
     candidates: int
     robustness: dict = None
     binding: list = dataclasses.field(default_factory=list)
+    verdicts: list = dataclasses.field(default_factory=list)
 
     @property
     def met(self):
@@ -416,7 +453,7 @@ def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resum
     progress : callable, optional
         ``progress(done, total, stage)``.
     workers : int, optional
-        Local processes of the robustness sweep.
+        Local processes of the search and of the robustness sweep (default all cores).
     out_dir : str, optional
         Journal the work there as it is done (``search/``, ``robustness/``,
         ``performance/``), so that an interrupted repair keeps what it did.
@@ -443,7 +480,7 @@ def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resum
                         "seed": spec["search"]["seed"], "ids": None, "base": to_toml(base),
                         "spec": spec}, resume)
     try:
-        best, value, n = search(base, spec, stage("search"), journal)
+        best, value, n = search(base, spec, stage("search"), journal, workers)
     finally:
         if journal:
             journal.close()
@@ -464,7 +501,15 @@ def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resum
                            f"below {100 * spec['robustness']['share']:g}%")
     else:
         binding.append("robustness: not run, no candidate met the performance spec")
-    return RepairResult(best.with_(name="repaired"), proof, perf, value, n, robustness, binding)
+    from .passivity import check_scenario
+
+    best = best.with_(name="repaired")
+    verdicts = []
+    for number in spec["performance"]["experiments"]:
+        controller = dataclasses.asdict(best.controller)
+        controller.pop("xi_d")
+        verdicts += check_scenario(experiment(number).with_(controller=controller))
+    return RepairResult(best, proof, perf, value, n, robustness, binding, verdicts)
 
 
 def _why(record, spec):
@@ -498,6 +543,7 @@ def write_outputs(result, out_dir, spec):
     doc = {"met": result.met, "binding": result.binding, "violation": result.violation,
            "candidates": result.candidates, "gains": result.scenario.controller.gains,
            "proof": [v.to_dict() for v in result.proof],
+           "verdicts": [v.to_dict() for v in result.verdicts],
            "performance": {str(k): v for k, v in result.performance.items()},
            "robustness": result.robustness, "spec": spec}
     write_text(paths["json"], json.dumps(doc, indent=2, default=str) + "\n")
