@@ -37,7 +37,7 @@ from .experiments import experiment
 from .numeric_claims import NUMERIC_IDS
 from .scenario import Scenario, to_toml
 from .simulation import simulate
-from .sweep import Journal, JournalError, random_scenario, run_sweep
+from .sweep import Journal, JournalError, ignore_interrupts, random_scenario, run_sweep
 
 __all__ = ["DEFAULT_SPEC", "SpecError", "JournalError", "load_spec", "spec_from", "performance", "violation",
            "obligations", "candidate", "search", "confirm", "repair", "RepairResult", "write_outputs",
@@ -299,7 +299,7 @@ def search(base, spec, progress=None, journal=None, workers=None):
     """
     import multiprocessing
     import os
-    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     from scipy.optimize import differential_evolution
 
@@ -319,16 +319,30 @@ def search(base, spec, progress=None, journal=None, workers=None):
         kept = {i: journal.records.get(first + i) if journal else None
                 for i in range(len(xs))}
         todo = [i for i, x in enumerate(xs) if not (kept[i] and kept[i]["x"] == x)]
-        args = [(base, spec, xs[i]) for i in todo]
-        fresh = dict(zip(todo, pool.map(_candidate_args, args) if pool else
-                         map(_candidate_args, args)))
+        fresh = {}
+
+        def finished(i, value):                 # journaled as soon as it is done
+            fresh[i] = value
+            if journal:
+                journal.append({"index": first + i, "x": xs[i], "experiments": value[0],
+                                "family": value[1]})
+
+        if pool:
+            futures = {pool.submit(_candidate_args, (base, spec, xs[i])): i for i in todo}
+            try:
+                for future in as_completed(futures):
+                    finished(futures[future], future.result())
+            except BaseException:
+                for future in futures:
+                    future.cancel()
+                raise
+        else:
+            for i in todo:
+                finished(i, candidate(base, spec, xs[i]))
         values = []
         for i, x in enumerate(xs):
             on_experiments, family = fresh[i] if i in fresh else (kept[i]["experiments"],
                                                                   kept[i]["family"])
-            if journal and i in fresh:
-                journal.append({"index": first + i, "x": x, "experiments": on_experiments,
-                                "family": family})
             seen["n"] += 1
             if on_experiments + family < sum(seen["best"][:2]):
                 seen["best"] = (on_experiments, family, np.array(x))
@@ -346,16 +360,22 @@ def search(base, spec, progress=None, journal=None, workers=None):
         raise AssertionError("evaluated through the generation map")
 
     context = multiprocessing.get_context("fork")
-    pool = ProcessPoolExecutor(workers, mp_context=context) if workers > 1 else None
+    pool = (ProcessPoolExecutor(workers, mp_context=context, initializer=ignore_interrupts)
+            if workers > 1 else None)
     try:
         differential_evolution(unused, bounds, seed=sp["seed"], maxiter=sp["maxiter"],
                                popsize=sp["popsize"], polish=False, tol=0.0, callback=done,
                                init="sobol" if len(bounds) > 1 else "latinhypercube",
                                updating="deferred",
                                workers=lambda _func, xs: generation(pool, list(xs)))
+    except BaseException:
+        if pool:                                      # stop the workers at once
+            for child in multiprocessing.active_children():
+                child.terminate()
+        raise
     finally:
         if pool:
-            pool.shutdown(cancel_futures=True)
+            pool.shutdown(wait=False, cancel_futures=True)
     if seen["met"][1] is not None:
         return with_gains(base, spec, seen["met"][1]), 0.0, seen["n"]
     on_experiments, _, x = seen["best"]

@@ -28,7 +28,8 @@ from .scenario import Scenario, ScenarioError, from_dict, to_toml, validate_init
 from .verdict import STATUSES
 
 __all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepInterrupted", "Journal",
-           "JournalError", "JOURNAL", "check_index", "stop_on_sigterm", "summarize",
+           "JournalError", "JOURNAL", "check_index", "stop_on_sigterm", "ignore_interrupts",
+           "summarize",
            "resume_settings", "search",
            "finalize", "CERTIFY_SAMPLE",
            "SEARCH_SPACE"]
@@ -109,7 +110,7 @@ def _check_chunk(args):
     return [check_index(base, seed, i, ids, fixed_gains) for i in indices]
 
 
-def _ignore_interrupts():
+def ignore_interrupts():
     """Workers leave Ctrl-C to the parent, which stops them, and end quietly on its SIGTERM
     (no traceback from each)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -393,7 +394,7 @@ def _local(chunks, base, seed, ids, workers, finished, fixed_gains=False):
     because a worker died (the pool breaks and every unfinished chunk is given back)."""
     lost = []
     context = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(workers, mp_context=context, initializer=_ignore_interrupts) as pool:
+    with ProcessPoolExecutor(workers, mp_context=context, initializer=ignore_interrupts) as pool:
         futures = {pool.submit(_check_chunk, (base, seed, chunk, ids, fixed_gains)): chunk
                    for chunk in chunks}
         try:

@@ -101,12 +101,12 @@ def test_an_interrupted_repair_keeps_its_work_and_resumes_to_the_same_result(tmp
 
     monkeypatch.setattr(repair_module, "performance", interrupting)
     out = tmp_path / "r"
-    with pytest.raises(KeyboardInterrupt):
-        repair(spec, out_dir=str(out))
+    with pytest.raises(KeyboardInterrupt):                 # one process: the calls are counted
+        repair(spec, out_dir=str(out), workers=1)
     kept = (out / "search" / "journal.jsonl").read_text().splitlines()
     assert len(kept) > 1                                   # meta + finished candidates
     calls["n"] = -10**9                                    # no more interruptions
-    resumed = repair(spec, out_dir=str(out), resume=True)
+    resumed = repair(spec, out_dir=str(out), resume=True, workers=1)
     assert resumed.scenario.controller == whole.scenario.controller
     assert resumed.binding == whole.binding and resumed.candidates == whole.candidates
     runs_after = calls["n"] + 10**9
