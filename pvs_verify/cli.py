@@ -538,28 +538,35 @@ def _repair(args, out):
     if args.n is not None:
         spec["robustness"]["n"] = args.n
     _writable("--out", args.out)
-    from .sweep import JournalError, SweepInterrupted
-
     import signal
 
-    from .sweep import stop_on_sigterm
+    from .sweep import JournalError, SweepInterrupted, stop_on_sigterm, stopping
 
     progress = Progress()
-    previous = signal.signal(signal.SIGTERM, stop_on_sigterm)
+    stopping.clear()
+    previous = {sig: signal.signal(sig, stop_on_sigterm) for sig in (signal.SIGTERM,
+                                                                     signal.SIGINT)}
+    interrupted = Interrupted(f"the work done is kept in {args.out}; continue with the same "
+                              "command and --resume")
     try:
         result = repair(spec, scenario, progress=lambda d, t, stage: progress(d, t, stage),
                         workers=args.workers, out_dir=args.out, resume=args.resume)
+        progress.done()
+        paths = write_outputs(result, args.out, spec)
     except SpecError as exc:
         raise UsageError(f"--spec: {exc}") from None
     except JournalError as exc:
         raise UsageError(f"--resume: {exc}") from None
     except (KeyboardInterrupt, SweepInterrupted):
-        raise Interrupted(f"the work done is kept in {args.out}; continue with the same "
-                          "command and --resume") from None
+        raise interrupted from None
+    except Exception:
+        if stopping.is_set():            # the stop, turned into another exception in C code
+            raise interrupted from None
+        raise
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         progress.done()
-    paths = write_outputs(result, args.out, spec)
     out.write(format_repair(result, spec, paths))
     return 0 if result.met else 1
 

@@ -329,13 +329,8 @@ def search(base, spec, progress=None, journal=None, workers=None):
 
         if pool:
             futures = {pool.submit(_candidate_args, (base, spec, xs[i])): i for i in todo}
-            try:
-                for future in as_completed(futures):
-                    finished(futures[future], future.result())
-            except BaseException:
-                for future in futures:
-                    future.cancel()
-                raise
+            for future in as_completed(futures):
+                finished(futures[future], future.result())
         else:
             for i in todo:
                 finished(i, candidate(base, spec, xs[i]))
@@ -369,13 +364,13 @@ def search(base, spec, progress=None, journal=None, workers=None):
                                updating="deferred",
                                workers=lambda _func, xs: generation(pool, list(xs)))
     except BaseException:
-        if pool:                                      # stop the workers at once
-            for child in multiprocessing.active_children():
-                child.terminate()
+        if pool:            # the pending candidates dropped, the running ones (< 1 s) finish
+            pool.shutdown(wait=True, cancel_futures=True)
+            pool = None
         raise
     finally:
         if pool:
-            pool.shutdown(wait=False, cancel_futures=True)
+            pool.shutdown()
     if seen["met"][1] is not None:
         return with_gains(base, spec, seen["met"][1]), 0.0, seen["n"]
     on_experiments, _, x = seen["best"]

@@ -28,7 +28,8 @@ from .scenario import Scenario, ScenarioError, from_dict, to_toml, validate_init
 from .verdict import STATUSES
 
 __all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepInterrupted", "Journal",
-           "JournalError", "JOURNAL", "check_index", "stop_on_sigterm", "ignore_interrupts",
+           "JournalError", "JOURNAL", "check_index", "stop_on_sigterm", "stopping",
+           "ignore_interrupts",
            "summarize",
            "resume_settings", "search",
            "finalize", "CERTIFY_SAMPLE",
@@ -344,9 +345,15 @@ def finalize(result, records, base, seed, sample=CERTIFY_SAMPLE, fixed_gains=Fal
             result.certified[claim] = (confirmed, len(chosen), len(fails))
 
 
+#: Set once a stop was asked for (:func:`stop_on_sigterm`): an exception raised while the
+#: work unwinds (a C extension may turn the interruption into another one) is that stop.
+stopping = threading.Event()
+
+
 def stop_on_sigterm(signum, frame):
-    """A SIGTERM handler that stops long work as Ctrl-C does (KeyboardInterrupt), so that what
-    is journaled is kept and the command says so."""
+    """A SIGTERM (or SIGINT) handler that stops long work as Ctrl-C does (KeyboardInterrupt),
+    so that what is journaled is kept and the command says so; it sets :data:`stopping`."""
+    stopping.set()
     raise KeyboardInterrupt
 
 
