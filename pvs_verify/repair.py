@@ -348,8 +348,8 @@ def search(base, spec, progress=None, journal=None, workers=None):
             progress(seen["n"], total)
         return values
 
-    def done(intermediate_result=None, *args):
-        return seen["met"][0] == 0.0
+    def done(*args, **kwargs):           # scipy >= 1.12: (intermediate_result); older: (xk,
+        return seen["met"][0] == 0.0     # convergence=...)
 
     def unused(x):                   # the objective DE holds; generation() evaluates instead
         raise AssertionError("evaluated through the generation map")
