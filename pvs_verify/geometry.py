@@ -7,7 +7,7 @@ outside the image (1); at one index, in that order.
 
 import numpy as np
 
-__all__ = ["ROBOT_RADIUS", "STOP_MESSAGES", "first_stop"]
+__all__ = ["ROBOT_RADIUS", "STOP_MESSAGES", "first_stop", "stop_conditions"]
 
 #: Pioneer 3-DX half length [m] (choice): the robot "reaches" the target when d < D/2 + this.
 ROBOT_RADIUS = 0.25
@@ -15,6 +15,14 @@ ROBOT_RADIUS = 0.25
 #: Status code of each way the geometry ends a run, and its message.
 STOP_MESSAGES = {1: "target left the field of view", 2: "target behind the camera",
                  3: "robot reached the target"}
+
+
+def stop_conditions(xc, zc, x_m, D, image_width):
+    """The three ways the geometry ends a run, as (behind, near, out) of the target centre
+    (xc, zc) in the camera frame [m] and its image x-coordinate x_m [px]: elementwise on numpy
+    arrays, or as casadi expressions (the compiled sampled loop); a row's code is 2 if behind,
+    else 3 if near, else 1 if out (:data:`STOP_MESSAGES`)."""
+    return zc <= 0, (xc ** 2 + zc ** 2) ** 0.5 <= D / 2 + ROBOT_RADIUS, abs(x_m) > image_width / 2
 
 
 def first_stop(camera_xz, xi, D, image_width):
@@ -37,9 +45,9 @@ def first_stop(camera_xz, xi, D, image_width):
         The first bad row and its code of :data:`STOP_MESSAGES`, or (None, 0).
     """
     camera_xz, xi = np.atleast_2d(camera_xz), np.atleast_2d(xi)
-    xc, zc = camera_xz[:, 0], camera_xz[:, 1]
-    behind, near = zc <= 0, np.hypot(xc, zc) <= D / 2 + ROBOT_RADIUS
-    bad = behind | near | (np.abs(xi[:, 0]) > image_width / 2)
+    behind, near, out = stop_conditions(camera_xz[:, 0], camera_xz[:, 1], xi[:, 0], D,
+                                        image_width)
+    bad = behind | near | out
     if not bad.any():
         return None, 0
     k = int(np.argmax(bad))

@@ -41,7 +41,7 @@ from .sweep import Journal, JournalError, ignore_interrupts, random_scenario, ru
 
 __all__ = ["DEFAULT_SPEC", "SpecError", "JournalError", "load_spec", "spec_from", "performance", "violation",
            "obligations", "candidate", "search", "confirm", "repair", "RepairResult", "write_outputs",
-           "at_camera_rate", "experiments_performance", "structure_base", "with_gains"]
+           "at_camera_rate", "on_experiment", "experiments_performance", "structure_base", "with_gains"]
 
 #: Every key of a repair specification, with its default.
 DEFAULT_SPEC = {
@@ -72,8 +72,6 @@ class SpecError(ValueError):
 
 
 def _typed(key, value, default):
-    if isinstance(default, bool) or default is None:
-        return value
     if isinstance(default, list):
         if not isinstance(value, list) or not value:
             raise SpecError(key, f"must be a non-empty array, got {value!r}")
@@ -197,15 +195,20 @@ def at_camera_rate(s, spec, number=None):
     the performance spec."""
     p = spec["performance"]
     if number is not None:
-        controller = dataclasses.asdict(s.controller)
-        controller.pop("xi_d")                       # the experiment's goal
-        s = experiment(number).with_(controller=controller)
+        s = on_experiment(s, number)
     return s.with_(simulation={"mode": "sampled"},
                    camera={"period": 1.0 / p["camera_fps"], "noise": p["noise_px"],
                            "seed": p["seed"]},
                    controller={"period": 1.0 / p["control_hz"]},
                    estimator={"kind": "alpha-beta"},
                    robot={"dynamics": "pioneer3dx", "limits": True})
+
+
+def on_experiment(s, number):
+    """Experiment ``number`` (its scene and goal xi_d) with the rest of ``s``'s controller."""
+    controller = dataclasses.asdict(s.controller)
+    controller.pop("xi_d")
+    return experiment(number).with_(controller=controller)
 
 
 def performance(s, spec):
@@ -276,10 +279,6 @@ def candidate(base, spec, x):
     return on_experiments, family / max(1, sp["scenarios"])
 
 
-def _candidate_args(args):
-    return candidate(*args)
-
-
 def search(base, spec, progress=None, journal=None, workers=None):
     """Differential evolution over log10 factors of the spec's gains, minimising the summed
     :func:`violation` over the experiments plus its mean over ``search.scenarios`` random
@@ -328,7 +327,7 @@ def search(base, spec, progress=None, journal=None, workers=None):
                                 "family": value[1]})
 
         if pool:
-            futures = {pool.submit(_candidate_args, (base, spec, xs[i])): i for i in todo}
+            futures = {pool.submit(candidate, base, spec, xs[i]): i for i in todo}
             for future in as_completed(futures):
                 finished(futures[future], future.result())
         else:
@@ -521,9 +520,7 @@ def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resum
     best = best.with_(name="repaired")
     verdicts = []
     for number in spec["performance"]["experiments"]:
-        controller = dataclasses.asdict(best.controller)
-        controller.pop("xi_d")
-        verdicts += check_scenario(experiment(number).with_(controller=controller))
+        verdicts += check_scenario(on_experiment(best, number))
     return RepairResult(best, proof, perf, value, n, robustness, binding, verdicts)
 
 

@@ -21,7 +21,7 @@ from . import target as target_motion
 from .choices import CameraModel, Dynamics, Estimator
 from .closed_loop import initial_state, parameters, plant, structure
 from .functions import functions, sources_digest
-from .geometry import ROBOT_RADIUS
+from .geometry import stop_conditions
 from .native import compile_files, compiler as c_compiler
 
 __all__ = ["SUBSTEPS", "ROW_NAMES", "run", "frame_function"]
@@ -70,9 +70,7 @@ def frame_function(s):
     pos, vel = target_motion.function()(t, tp)
     measure = fn.silhouette if s.camera.model is CameraModel.SILHOUETTE else fn.features
     xi_true, cxz = measure(x[0:3], pos, camera)
-    behind = cxz[1] <= 0
-    near = ca.sqrt(cxz[0] ** 2 + cxz[1] ** 2) <= camera[1] / 2 + ROBOT_RADIUS
-    out = ca.fabs(xi_true[0]) > width / 2
+    behind, near, out = stop_conditions(cxz[0], cxz[1], xi_true[0], camera[1], width)
     stop = ca.if_else(behind, 2, ca.if_else(near, 3, ca.if_else(out, 1, 0)))
     xi = xi_true + noise
     v_T = fn.world_to_camera(x[0:3], vel)
