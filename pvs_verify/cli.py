@@ -585,7 +585,7 @@ def _codegen(args, out):
             raise UsageError(f"--cortex-m4: {exc}") from None
     origin = f"scenario file {args.scenario}" if args.scenario else "the paper's defaults"
     paths = generate(args.out, scenario, origin)
-    out.write("\n".join(paths[k] for k in ("c", "h", "params")) + "\n")
+    out.write("\n".join(paths[k] for k in ("c", "h", "params", "program")) + "\n")
     if not args.cortex_m4:
         return 0
     from .embedded import build

@@ -261,6 +261,9 @@ def format_repair(result, spec, paths):
         counts = ", ".join(f"{statuses.count(st)} {st}" for st in dict.fromkeys(statuses))
         lines.append(f"check {name:<15}{len(statuses)} numeric claims: {counts} "
                      "(continuous mode; all in repair.json)")
+    for number, r in result.c_closed_loop.items():
+        verdict = {True: "reproduced", False: "NOT reproduced", None: "not decided"}[r["agree"]]
+        lines.append(f"{f'C closed loop exp{number}':<21}{verdict}: {r['message']}")
     lines += [f"binding              {b}" for b in result.binding] or ["binding              none"]
     lines += [f"wrote                {paths['toml']}", f"                     {paths['json']}",
               f"                     {paths['c_c']}"]

@@ -434,6 +434,9 @@ class RepairResult:
     robustness: dict = None
     binding: list = dataclasses.field(default_factory=list)
     verdicts: list = dataclasses.field(default_factory=list)
+    #: {experiment: record of :func:`pvs_verify.c_closed_loop.reproduce`}, filled by
+    #: :func:`write_outputs` (the C is part of the outputs).
+    c_closed_loop: dict = dataclasses.field(default_factory=dict)
 
     @property
     def met(self):
@@ -541,10 +544,13 @@ def _why(record, spec):
 
 def write_outputs(result, out_dir, spec):
     """``repaired.toml`` (the best controller as a scenario that ``check`` and ``simulate``
-    reproduce), ``repair.json`` (proof, performance, robustness, binding requirements), the
-    generated C in ``c/`` and the side-by-side figures; returns {kind: path}."""
+    reproduce), the generated C in ``c/`` and its closed loop on each experiment reproduced in
+    C (``c/experimentN/``; a closed loop that differs from the Python one binds), ``repair.json``
+    (proof, performance, robustness, C, binding requirements) and the side-by-side figures;
+    returns {kind: path}."""
     from pathlib import Path
 
+    from .c_closed_loop import reproduce_generated
     from .codegen import generate
     from .plots import comparison_figure
 
@@ -552,15 +558,24 @@ def write_outputs(result, out_dir, spec):
     out.mkdir(parents=True, exist_ok=True)
     paths = {"toml": str(out / "repaired.toml"), "json": str(out / "repair.json")}
     write_text(paths["toml"], to_toml(result.scenario))
+    paths.update({f"c_{k}": v for k, v in generate(str(out / "c"), result.scenario,
+                                                     f"repair of {out_dir}").items()})
+    for number in spec["performance"]["experiments"]:
+        record = reproduce_generated(at_camera_rate(result.scenario, spec, number),
+                                     out / "c" / f"experiment{number}",
+                                     f"repair of {out_dir}, experiment {number}")
+        result.c_closed_loop[number] = record
+        if record["agree"] is False:
+            result.binding.append(f"C: experiment {number}'s closed loop in C: "
+                                  f"{record['message']}")
     doc = {"met": result.met, "binding": result.binding, "violation": result.violation,
            "candidates": result.candidates, "gains": result.scenario.controller.gains,
            "proof": [v.to_dict() for v in result.proof],
            "verdicts": [v.to_dict() for v in result.verdicts],
            "performance": {str(k): v for k, v in result.performance.items()},
-           "robustness": result.robustness, "spec": spec}
+           "robustness": result.robustness,
+           "c_closed_loop": {str(k): v for k, v in result.c_closed_loop.items()}, "spec": spec}
     write_text(paths["json"], json.dumps(doc, indent=2, default=str) + "\n")
-    paths.update({f"c_{k}": v for k, v in generate(str(out / "c"), result.scenario,
-                                                     f"repair of {out_dir}").items()})
     paper = Scenario()                              # the paper's controller and gains
     for number in spec["performance"]["experiments"]:
         runs = {"the paper's controller": simulate(at_camera_rate(paper, spec, number),

@@ -29,7 +29,7 @@ LAYERS = (
                      "sampled_compiled"}),
     ("analysis", {"linear"}),
     ("simulation", {"simulation"}),
-    ("checker", {"passivity"}),
+    ("checker", {"passivity", "c_closed_loop"}),
     ("runs", {"sweep", "runs", "plots", "output", "report", "repair"}),
     ("notebook display", {"display"}),
     ("command line", {"cli"}),

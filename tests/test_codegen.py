@@ -87,19 +87,17 @@ def test_closed_loop_with_the_compiled_controller_matches(library, number):
     np.testing.assert_allclose(compiled.mu_r, python.mu_r, rtol=1e-10, atol=1e-14)
 
 
-def test_example_program_reproduces_the_python_simulation(library, tmp_path):
-    """examples/closed_loop.c (generated controller + RK4 plant in C) against the Python
-    sampled simulation of experiment 1 at the same 0.1 s period."""
+def test_closed_loop_program_reproduces_the_python_simulation(library, tmp_path):
+    """pvs_closed_loop.c (generated controller + RK4 plant in C) against the Python sampled
+    simulation of experiment 1 at the same 0.1 s period, row by row."""
     import csv
-    from pathlib import Path
 
     from pvs_verify.experiments import experiment
     from pvs_verify.simulation import simulate
 
-    root = Path(__file__).resolve().parents[1]
     exe = tmp_path / "closed_loop"
     proc = subprocess.run(["gcc", *STRICT, f"-I{library.parent}",
-                           str(root / "examples" / "closed_loop.c"),
+                           str(library.parent / "pvs_closed_loop.c"),
                            str(library.parent / f"{BASENAME}.c"), "-o", str(exe), "-lm"],
                           capture_output=True, text=True)
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr
@@ -116,6 +114,56 @@ def test_example_program_reproduces_the_python_simulation(library, tmp_path):
     np.testing.assert_allclose(c_state, py.state, rtol=0, atol=1e-8)
     c_cmd = np.array([[float(r["v_r"]), float(r["omega_r"])] for r in rows])
     np.testing.assert_allclose(c_cmd, py.mu_r, rtol=0, atol=1e-8)
+
+
+USER_K = {"K11": "k1/(a1 + xi_tilde_1**2 + xi_tilde_2**2)**1.5",
+          "K22": "k2/(a1 + xi_tilde_1**2 + xi_tilde_2**2)**1.5",
+          "gains": {"k1": 3e5, "k2": 3e6, "a1": 100.0}}
+
+
+@pytest.mark.parametrize("number, controller", [
+    (1, {"variant": "proof"}),            # the geometry ends this run: the C ends it too
+    (2, {"variant": "repaired", "gains": {"k1": 0.8, "k2": 115.0}}),
+    (3, {"variant": "printed", "period": 0.01}),
+    (2, {"variant": "proof", **USER_K, "name": "radial"}),
+])
+def test_each_controller_s_closed_loop_is_reproduced_in_c(tmp_path, number, controller):
+    """The scenario's own controller (PVS_STEP), a moving target, the robot's limits."""
+    from pvs_verify.c_closed_loop import reproduce_generated
+    from pvs_verify.experiments import experiment
+
+    gains = {**experiment(number).controller.gains, **controller.pop("gains", {})}
+    s = experiment(number).with_(controller={**controller, "gains": gains},
+                                 robot={"limits": True}, duration=25.0)
+    record = reproduce_generated(s, tmp_path)
+    assert record["agree"] is True, record["message"]
+    assert record["rows"][0] == record["rows"][1] > 0
+    assert record["state_error"] < 1e-7
+    law = s.controller.law
+    step = "pvs_step_user" if s.controller.custom else f"pvs_step_{law}"
+    assert f"#define PVS_STEP {step}\n" in (tmp_path / "pvs_params.h").read_text()
+
+
+def test_a_closed_loop_that_differs_in_c_is_reported_as_differing(tmp_path):
+    """The check can fail: the C run with another gain in pvs_params.h, and a program that
+    does not build warning-free."""
+    from pvs_verify import c_closed_loop
+    from pvs_verify.codegen import generate
+    from pvs_verify.experiments import experiment
+
+    s = experiment(2).with_(duration=10.0)
+    generate(str(tmp_path), s)
+    params = tmp_path / "pvs_params.h"
+    text = params.read_text()
+    k1 = repr(float(s.controller.gains["k1"]))
+    params.write_text(text.replace(f"PVS_GAINS[8] = {{{k1},", f"PVS_GAINS[8] = {{{k1}1,"))
+    assert params.read_text() != text
+    record = c_closed_loop.reproduce(s, tmp_path)
+    assert record["agree"] is False and record["state_error"] > c_closed_loop.TOLERANCE
+    program = tmp_path / "pvs_closed_loop.c"
+    program.write_text(program.read_text().replace("int k, j;", "int k, j, unused;"))
+    with pytest.raises(c_closed_loop.ClosedLoopError, match="unused"):
+        c_closed_loop.build(tmp_path)
 
 
 def test_ctypes_call_matches(library):

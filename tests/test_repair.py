@@ -76,6 +76,11 @@ def test_a_spec_that_can_be_met_is_met_and_its_toml_reproduces_it(tmp_path):
     from pvs_verify.repair import write_outputs
 
     paths = write_outputs(result, tmp_path, spec)
+    # The repaired controller's closed loop, reproduced in C on each experiment.
+    assert result.met, result.binding
+    assert sorted(result.c_closed_loop) == spec["performance"]["experiments"]
+    assert all(r["agree"] is True for r in result.c_closed_loop.values())
+    assert "#define PVS_STEP pvs_step_repaired" in (tmp_path / "c" / "pvs_params.h").read_text()
     again = load(paths["toml"])
     assert again.controller == result.scenario.controller
     assert experiments_performance(again, spec) == result.performance
@@ -146,3 +151,23 @@ def test_sigterm_stops_the_command_with_exit_130_and_resume_finishes_it(tmp_path
                           env=env)
     assert done.returncode in (0, 1), done.stderr
     assert "repair of the repaired structure" in done.stdout
+
+
+def test_a_closed_loop_not_reproduced_in_c_binds(tmp_path, monkeypatch):
+    """The C requirement can fail: a C run that differs from the Python one is a binding
+    requirement of the result (and of repair.json)."""
+    from pvs_verify import c_closed_loop
+    from pvs_verify.repair import RepairResult, write_outputs
+
+    spec = spec_from(_spec(performance={"experiments": [2]}))
+    monkeypatch.setattr(c_closed_loop, "reproduce", lambda s, folder: {
+        "agree": False, "message": "state differs by 0.5"})
+    from pvs_verify.scenario import Scenario
+
+    result = RepairResult(Scenario(), [], {}, 0.0, 0)
+    assert result.met
+    write_outputs(result, tmp_path, spec)
+    assert not result.met
+    assert result.binding == ["C: experiment 2's closed loop in C: state differs by 0.5"]
+    doc = json.loads((tmp_path / "repair.json").read_text())
+    assert doc["met"] is False and doc["c_closed_loop"]["2"]["agree"] is False
