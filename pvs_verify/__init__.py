@@ -20,7 +20,7 @@ for one controller, a user's or a built-in one),
 :func:`default_verdicts`, :func:`storage_at_start`, :func:`trajectory_sides`,
 :data:`NUMERIC_CLAIMS`, :data:`CLAIM_IDS`, :data:`NUMERIC_IDS`; sweeps :func:`run_sweep`,
 :func:`search`, :func:`random_scenario`; the repair :func:`repair`, :func:`load_spec`; linear analysis :func:`feature_loop`,
-:func:`hinf_norm`, :func:`closed_loop_hinf_norm`. Output: :func:`render`, :func:`write_report`,
+:func:`hinf_norm`, :func:`closed_loop_hinf_norm`. Output: :func:`render`, :func:`write_report`, :func:`make_report`,
 :func:`generate_c`, :func:`plot_run`, :func:`inequality_figure`. The sympy derivations, one module
 per paper section: :mod:`vision`, :mod:`kinematic`, :mod:`dynamics`, :mod:`robustness`, the
 printed forms :mod:`paper` and the shared :mod:`symbols`.
@@ -65,6 +65,7 @@ _API = {
     "Verdict": ("verdict", "Verdict"), "exit_code": ("verdict", "exit_code"),
     # output
     "render": ("output", "render"), "write_report": ("report", "write_report"),
+    "make_report": ("report", "make_report"),
     "generate_c": ("codegen", "generate"), "plot_run": ("plots", "plot_run"),
     "inequality_figure": ("plots", "inequality_figure"),
     "verdict_table": ("display", "verdict_table"), "run_figures": ("plots", "run_figures"),

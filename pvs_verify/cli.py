@@ -7,6 +7,7 @@ interrupted.
 """
 
 import argparse
+import contextlib
 import io
 import os
 import sys
@@ -88,8 +89,10 @@ SUBCOMMANDS = {
         "write a self-contained HTML report of every verdict, with figures",
         "Run every check on the paper's defaults and write DIR/report.html: the verdict table, "
         "the derived against the printed formulas (MathML), the figures of experiments 1-3 for "
-        "both variants, and a sweep's worst cases.",
-        ["pvs-verify sweep --n 20 --out sweep/", "pvs-verify report --out report/ --sweep sweep/"]),
+        "both variants, and a sweep's worst cases. Each step is journaled in DIR/work as it "
+        "finishes: stopped, the same command with --resume continues.",
+        ["pvs-verify sweep --n 20 --out sweep/", "pvs-verify report --out report/ --sweep sweep/",
+         "pvs-verify report --out report/ --resume"]),
     "repair": (
         "search gains for a controller that meets a specification at camera rate, then "
         "prove and test it",
@@ -216,6 +219,8 @@ def build_parser():
     rp = _subcommand(sub, "report")
     rp.add_argument("--out", required=True, metavar="DIR", help="output folder")
     rp.add_argument("--sweep", metavar="DIR", help="a sweep's --out folder (its sweep.json)")
+    rp.add_argument("--resume", action="store_true",
+                    help="continue the report journaled in --out (DIR/work) after a stop")
     _add_output_flags(rp, ("text",), verbose=False)
 
     rp = _subcommand(sub, "repair")
@@ -490,25 +495,49 @@ def _resume_arguments(args):
 
 
 def _report(args, out):
-    from .report import write_report
-    from .runs import check_scenarios, default_verdicts
-    from .simulation import simulate
+    from .report import make_report
+    from .sweep import JournalError
 
     if args.sweep and not os.path.isfile(os.path.join(args.sweep, "sweep.json")):
         raise UsageError(f"--sweep: no sweep.json in {args.sweep} (write one with "
                          "pvs-verify sweep --out DIR)")
     _writable("--out", args.out)
     progress = Progress()
-    verdicts, scenarios, done, n = default_verdicts(progress,
-                                                  extra_steps=len(check_scenarios()))
-    results = []
-    for i, s in enumerate(scenarios):
-        progress(done + i, n, f"figures {s.name}/{s.controller.variant}")
-        results.append(simulate(s))
-    path = write_report(args.out, verdicts, results, args.sweep)
-    progress.done()
+    try:
+        with _stoppable(args.out):
+            path, verdicts = make_report(args.out, args.sweep, progress, resume=args.resume)
+    except JournalError as exc:
+        raise UsageError(f"--resume: {exc}") from None
+    finally:
+        progress.done()
     out.write(path + "\n")
     return exit_code(verdicts)
+
+
+@contextlib.contextmanager
+def _stoppable(out_dir):
+    """SIGTERM and SIGINT stop the long work inside (they set ``sweep.stopping``): exit 130 in
+    one line saying that the work done is kept in ``out_dir`` and how to continue."""
+    import signal
+
+    from .sweep import SweepInterrupted, stop_on_sigterm, stopping
+
+    stopping.clear()
+    previous = {sig: signal.signal(sig, stop_on_sigterm) for sig in (signal.SIGTERM,
+                                                                     signal.SIGINT)}
+    interrupted = Interrupted(f"the work done is kept in {out_dir}; continue with the same "
+                              "command and --resume")
+    try:
+        yield
+    except (KeyboardInterrupt, SweepInterrupted):
+        raise interrupted from None
+    except Exception:
+        if stopping.is_set():            # the stop, turned into another exception in C code
+            raise interrupted from None
+        raise
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _everything(args, out):
@@ -525,6 +554,7 @@ def _everything(args, out):
 def _repair(args, out):
     from .output import format_repair
     from .repair import SpecError, load_spec, repair, write_outputs, structure_base
+    from .sweep import JournalError
 
     for flag, value in (("--n", args.n), ("--workers", args.workers)):
         if value is not None and value < 1:
@@ -538,34 +568,18 @@ def _repair(args, out):
     if args.n is not None:
         spec["robustness"]["n"] = args.n
     _writable("--out", args.out)
-    import signal
-
-    from .sweep import JournalError, SweepInterrupted, stop_on_sigterm, stopping
-
     progress = Progress()
-    stopping.clear()
-    previous = {sig: signal.signal(sig, stop_on_sigterm) for sig in (signal.SIGTERM,
-                                                                     signal.SIGINT)}
-    interrupted = Interrupted(f"the work done is kept in {args.out}; continue with the same "
-                              "command and --resume")
     try:
-        result = repair(spec, scenario, progress=lambda d, t, stage: progress(d, t, stage),
-                        workers=args.workers, out_dir=args.out, resume=args.resume)
-        progress.done()
-        paths = write_outputs(result, args.out, spec)
+        with _stoppable(args.out):
+            result = repair(spec, scenario, progress=lambda d, t, stage: progress(d, t, stage),
+                            workers=args.workers, out_dir=args.out, resume=args.resume)
+            progress.done()
+            paths = write_outputs(result, args.out, spec)
     except SpecError as exc:
         raise UsageError(f"--spec: {exc}") from None
     except JournalError as exc:
         raise UsageError(f"--resume: {exc}") from None
-    except (KeyboardInterrupt, SweepInterrupted):
-        raise interrupted from None
-    except Exception:
-        if stopping.is_set():            # the stop, turned into another exception in C code
-            raise interrupted from None
-        raise
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
         progress.done()
     out.write(format_repair(result, spec, paths))
     return 0 if result.met else 1

@@ -37,7 +37,7 @@ from .experiments import experiment
 from .numeric_claims import NUMERIC_IDS
 from .scenario import Scenario, to_toml
 from .simulation import simulate
-from .sweep import Journal, JournalError, ignore_interrupts, random_scenario, run_sweep
+from .sweep import JournalError, ignore_interrupts, open_journal, random_scenario, run_sweep
 
 __all__ = ["DEFAULT_SPEC", "SpecError", "JournalError", "load_spec", "spec_from", "performance", "violation",
            "obligations", "candidate", "search", "confirm", "repair", "RepairResult", "write_outputs",
@@ -397,9 +397,9 @@ def confirm(s, spec, progress=None, workers=None, out_dir=None, resume=False):
                        fixed_gains=True, out_dir=sweep_dir,
                        resume=bool(resume and sweep_dir and os.path.exists(
                            os.path.join(sweep_dir, "journal.jsonl"))))
-    journal = _journal(os.path.join(out_dir, "performance") if out_dir else None,
-                       {"kind": "pvs-verify repair performance", "n": r["n"],
-                        "seed": r["seed"], "ids": None, "base": to_toml(s)}, resume)
+    journal = open_journal(os.path.join(out_dir, "performance") if out_dir else None,
+                           {"kind": "pvs-verify repair performance", "n": r["n"],
+                            "seed": r["seed"], "base": to_toml(s)}, resume, "repair")
     failures = []
     for i in range(r["n"]):
         rs = random_scenario(s, r["seed"], i, fixed_gains=True)
@@ -443,21 +443,6 @@ class RepairResult:
         return not self.binding
 
 
-def _journal(folder, meta, resume):
-    """A :class:`~pvs_verify.sweep.Journal` in ``folder`` (None: none): continued with
-    ``resume`` when it holds the same work (``meta``), else started anew."""
-    if folder is None:
-        return None
-    import os
-
-    if resume and os.path.exists(os.path.join(folder, "journal.jsonl")):
-        journal = Journal.read(folder)
-        if {k: journal.meta.get(k) for k in meta} != meta:
-            raise JournalError(f"{journal.path} holds other work than this repair")
-        return journal
-    return Journal.start(folder, meta)
-
-
 def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resume=False):
     """Search, prove and test a controller for ``spec`` (:func:`load_spec`).
 
@@ -492,10 +477,9 @@ def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resum
     stage = (lambda name: (lambda d, t: progress(d, t, name))) if progress else (lambda name: None)
     proof = obligations(base, spec)
     binding = [f"{v.id}: {v.status}: {v.summary}" for v in proof if v.status != "pass"]
-    journal = _journal(os.path.join(out_dir, "search") if out_dir else None,
-                       {"kind": "pvs-verify repair search", "n": 0,
-                        "seed": spec["search"]["seed"], "ids": None, "base": to_toml(base),
-                        "spec": spec}, resume)
+    journal = open_journal(os.path.join(out_dir, "search") if out_dir else None,
+                           {"kind": "pvs-verify repair search", "seed": spec["search"]["seed"],
+                            "base": to_toml(base), "spec": spec}, resume, "repair")
     try:
         best, value, n = search(base, spec, stage("search"), journal, workers)
     finally:

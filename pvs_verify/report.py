@@ -22,7 +22,7 @@ from .numeric_claims import BY_ID
 from .verdict import summarize
 from .version import __version__
 
-__all__ = ["write_report", "render_html", "formula_mathml", "pretty", "claim_summaries",
+__all__ = ["write_report", "make_report", "report_steps", "WORK", "render_html", "formula_mathml", "pretty", "claim_summaries",
            "provenance"]
 
 STYLE = """
@@ -294,6 +294,25 @@ integrator.</p>
 """
 
 
+def _run_figures(result, folder):
+    """A run's figures as PNG files in ``folder``, as [(caption, path)]."""
+    from .plots import plot_run
+
+    s = result.scenario
+    return [(f"{s.name} {s.controller.label}: {kind.replace('_', ' ')}", path)
+            for kind, path in sorted(plot_run(result, folder).items())]
+
+
+def _write_html(out_dir, verdicts, figures, sweep_dir, command):
+    sweep = None
+    if sweep_dir:
+        with open(os.path.join(sweep_dir, "sweep.json"), encoding="utf-8") as fh:
+            sweep = json.load(fh)
+    path = os.path.join(out_dir, "report.html")
+    write_text(path, render_html(verdicts, figures, sweep, provenance(command)))
+    return path
+
+
 def write_report(out_dir, verdicts, results, sweep_dir=None, command=None):
     """Write ``out_dir/report.html`` (atomically), self-contained, with the figures.
 
@@ -313,22 +332,88 @@ def write_report(out_dir, verdicts, results, sweep_dir=None, command=None):
     str
         The report's path.
     """
-    from .plots import plot_run
-
     os.makedirs(out_dir, exist_ok=True)
-    figures = []
     with tempfile.TemporaryDirectory() as tmp:
-        for r in results:
-            paths = plot_run(r, tmp)
-            s = r.scenario
-            for kind, path in sorted(paths.items()):
-                figures.append((f"{s.name} {s.controller.label}: {kind.replace('_', ' ')}",
-                                path))
-        sweep = None
-        if sweep_dir:
-            with open(os.path.join(sweep_dir, "sweep.json"), encoding="utf-8") as fh:
-                sweep = json.load(fh)
-        text = render_html(verdicts, figures, sweep, provenance(command))
-    path = os.path.join(out_dir, "report.html")
-    write_text(path, text)
-    return path
+        figures = [f for i, r in enumerate(results)
+                   for f in _run_figures(r, os.path.join(tmp, str(i)))]
+        return _write_html(out_dir, verdicts, figures, sweep_dir, command)
+
+
+#: The folder of ``--out`` where :func:`make_report` journals its steps.
+WORK = "work"
+
+
+def report_steps():
+    """The steps of the default run's report, in order: ("symbolic", claim id), then
+    ("check", scenario) and ("figures", scenario) for each scenario of ``check``."""
+    from .derivations.checks import CLAIM_IDS
+    from .runs import check_scenarios
+
+    scenarios = check_scenarios()
+    return ([("symbolic", cid) for cid in CLAIM_IDS] + [("check", s) for s in scenarios]
+            + [("figures", s) for s in scenarios])
+
+
+def make_report(out_dir, sweep_dir=None, progress=None, resume=False, command=None):
+    """Compute the default run's verdicts and figures and write ``out_dir/report.html``, each
+    step journaled as it finishes (``out_dir/work/journal.jsonl``, the figures' PNG in
+    ``out_dir/work/``): a run stopped at any moment (:data:`pvs_verify.sweep.stopping`, or an
+    exception) keeps the finished steps, and ``resume`` continues with the rest, giving the
+    report of an uninterrupted run.
+
+    Parameters
+    ----------
+    out_dir : str
+    sweep_dir : str, optional
+        A sweep's ``--out`` folder whose worst cases go in.
+    progress : callable, optional
+        ``progress(i, n, label)`` before each step.
+    resume : bool
+        Continue the journal in ``out_dir`` (a journal of other work is ``JournalError``).
+    command : str, optional
+        For the provenance.
+
+    Returns
+    -------
+    (str, list of Verdict)
+        The report's path and its verdicts.
+    """
+    from .derivations.checks import run_all
+    from .passivity import check_scenario
+    from .simulation import simulate
+    from .sweep import Journal, SweepInterrupted, open_journal, stopping
+    from .verdict import Verdict
+
+    work = os.path.join(out_dir, WORK)
+    steps = report_steps()
+    journal = open_journal(work, {"kind": "pvs-verify report", "version": __version__,
+                                  "steps": [f"{k} {_step_name(x)}" for k, x in steps]},
+                           resume, "report")
+    try:
+        for index, (kind, item) in enumerate(steps):
+            if index in journal.records:
+                continue
+            if stopping.is_set():
+                raise SweepInterrupted(len(journal.records), len(steps), work)
+            if progress:
+                progress(index, len(steps), f"{kind} {_step_name(item)}")
+            if kind == "symbolic":
+                record = {"verdicts": [v.to_dict() for v in run_all([item])]}
+            elif kind == "check":
+                record = {"verdicts": [v.to_dict() for v in check_scenario(item)]}
+            else:
+                folder = os.path.join(work, f"figures-{index}")
+                record = {"figures": [[c, os.path.relpath(f, work)]
+                                      for c, f in _run_figures(simulate(item), folder)]}
+            journal.append({"index": index, **record})
+    finally:
+        journal.close()
+    records = Journal.read(work).records           # as a resumed run reads them
+    records = [records[i] for i in range(len(steps))]
+    verdicts = [Verdict(**d) for r in records for d in r.get("verdicts", ())]
+    figures = [(c, os.path.join(work, f)) for r in records for c, f in r.get("figures", ())]
+    return _write_html(out_dir, verdicts, figures, sweep_dir, command), verdicts
+
+
+def _step_name(item):
+    return item if isinstance(item, str) else f"{item.name}/{item.controller.label}"

@@ -28,7 +28,7 @@ from .scenario import Scenario, ScenarioError, from_dict, to_toml, validate_init
 from .verdict import STATUSES
 
 __all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepInterrupted", "Journal",
-           "JournalError", "JOURNAL", "check_index", "stop_on_sigterm", "stopping",
+           "JournalError", "JOURNAL", "open_journal", "check_index", "stop_on_sigterm", "stopping",
            "ignore_interrupts",
            "summarize",
            "resume_settings", "search",
@@ -161,9 +161,11 @@ JOURNAL = "journal.jsonl"
 
 
 class Journal:
-    """The finished scenarios of a sweep, one JSON line each after a first line of metadata
-    (n, seed, claim ids, the base scenario). Each line is written whole and flushed, so an
-    interrupted sweep keeps every finished scenario; a line cut by a crash is ignored."""
+    """The finished steps of long work (a sweep's scenarios, a repair's candidates, a report's
+    checks), one JSON line each with its ``index`` after a first line of metadata (its
+    ``kind``, and what makes the work the same: for a sweep n, seed, claim ids, the base
+    scenario). Each line is written whole and flushed, so interrupted work keeps every finished
+    step; a line cut by a crash is ignored."""
 
     def __init__(self, path, meta, records):
         self.path, self.meta, self.records = path, meta, records
@@ -184,13 +186,13 @@ class Journal:
             with open(path, encoding="utf-8") as fh:
                 lines = fh.read().splitlines()
         except OSError as exc:
-            raise JournalError(f"no sweep to resume in {out_dir} ({exc.strerror})") from None
+            raise JournalError(f"nothing to resume in {out_dir} ({exc.strerror})") from None
         try:
             meta = json.loads(lines[0])
         except (IndexError, ValueError):
             meta = None
-        if not isinstance(meta, dict) or not {"n", "seed", "ids", "base"} <= set(meta):
-            raise JournalError(f"{path} is not a sweep journal")
+        if not isinstance(meta, dict) or not str(meta.get("kind", "")).startswith("pvs-verify"):
+            raise JournalError(f"{path} is not a pvs-verify journal")
         records = {}
         for line in lines[1:]:
             try:
@@ -215,6 +217,20 @@ class Journal:
             self._file = None
 
 
+def open_journal(folder, meta, resume, what):
+    """A :class:`Journal` in ``folder`` (None: none): continued with ``resume`` when it holds
+    the same work (every key of ``meta`` equal), else started anew; ``what`` names the work in
+    the error (``JournalError``) when the journal holds another."""
+    if folder is None:
+        return None
+    if resume and os.path.exists(os.path.join(folder, JOURNAL)):
+        journal = Journal.read(folder)
+        if {k: journal.meta.get(k) for k in meta} != meta:
+            raise JournalError(f"{journal.path} holds other work than this {what}")
+        return journal
+    return Journal.start(folder, meta)
+
+
 def _meta(n, seed, base, ids, fixed_gains=False):
     return {"kind": "pvs-verify sweep", "n": n, "seed": seed,
             "ids": None if ids is None else list(ids), "base": to_toml(base),
@@ -223,7 +239,12 @@ def _meta(n, seed, base, ids, fixed_gains=False):
 
 def resume_settings(out_dir):
     """(n, seed, base Scenario, ids) of the sweep journaled in ``out_dir``."""
-    meta = Journal.read(out_dir).meta
+    if not os.path.exists(os.path.join(out_dir, JOURNAL)):
+        raise JournalError(f"no sweep to resume in {out_dir} (no {JOURNAL})")
+    journal = Journal.read(out_dir)
+    meta = journal.meta
+    if meta.get("kind") != "pvs-verify sweep" or not {"n", "seed", "ids", "base"} <= set(meta):
+        raise JournalError(f"{journal.path} is not a sweep journal")
     base = from_dict(tomllib.loads(meta["base"]))
     return meta["n"], meta["seed"], base, meta["ids"]
 

@@ -3,6 +3,7 @@
 import html.parser
 import io
 import json
+import re
 import subprocess
 
 import pytest
@@ -169,3 +170,85 @@ def test_every_figure_axis_is_labelled():
     t = [0.0, 1.0, 2.0]
     fig = inequality_figure(t, [1.0, 10.0, 1e5], [2.0, 20.0, 2e5], "wide")
     assert fig.axes[0].get_yscale() == "log" and "log scale" in fig.axes[0].get_ylabel()
+
+
+def _small_steps():
+    from pvs_verify.experiments import experiment
+
+    s = experiment(2).with_(duration=6.0)
+    return [("symbolic", "vision.J"), ("symbolic", "kinematic.v_printed"), ("check", s),
+            ("figures", s)]
+
+
+def _without_provenance(html_text):
+    return re.sub(r'<p class="provenance">.*?</p>', "", html_text, flags=re.S)
+
+
+def test_an_interrupted_report_keeps_its_steps_and_resumes_to_the_same_report(tmp_path,
+                                                                              monkeypatch):
+    from pvs_verify import passivity, report as report_module
+    from pvs_verify.report import make_report
+    from pvs_verify.sweep import JournalError, SweepInterrupted, stopping
+
+    monkeypatch.setattr(report_module, "report_steps", _small_steps)
+    whole_path, whole = make_report(str(tmp_path / "whole"))
+    real = passivity.check_scenario
+
+    def stop_before(*args, **kwargs):
+        stopping.set()                    # as SIGTERM does: the running step is not kept
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(passivity, "check_scenario", stop_before)
+    out = tmp_path / "stopped"
+    with pytest.raises(KeyboardInterrupt):
+        make_report(str(out))
+    lines = (out / "work" / "journal.jsonl").read_text().splitlines()
+    assert len(lines) == 1 + 2             # the metadata and the two symbolic steps
+    assert not (out / "report.html").exists()
+    with pytest.raises(SweepInterrupted):   # still stopping: nothing more is done
+        make_report(str(out), resume=True)
+    stopping.clear()
+    monkeypatch.setattr(passivity, "check_scenario", real)
+    ran = []
+    path, resumed = make_report(str(out), resume=True,
+                                progress=lambda i, n, label: ran.append(label))
+    assert ran == ["check exp2/proof", "figures exp2/proof"]    # only what was not kept
+    assert [v.to_dict() for v in resumed] == [v.to_dict() for v in whole]
+    assert _without_provenance(open(path).read()) == _without_provenance(open(whole_path).read())
+    # A journal of other work is refused; without --resume the work starts anew.
+    monkeypatch.setattr(report_module, "report_steps", lambda: _small_steps()[:2])
+    with pytest.raises(JournalError, match="other work than this report"):
+        make_report(str(out), resume=True)
+    assert len(make_report(str(out))[1]) == 2
+
+
+def test_sigterm_stops_the_report_with_exit_130_and_resume_finishes_it(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "r"
+    cmd = [sys.executable, "-m", "pvs_verify.cli", "report", "--out", str(out)]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)
+    journal = out / "work" / "journal.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and (
+            not journal.exists() or len(journal.read_text().splitlines()) < 5):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "--resume" in err and err.count("\n") == 1
+    kept = len(journal.read_text().splitlines())
+    assert kept >= 5 and not (out / "report.html").exists()
+    done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=300,
+                          env=env)
+    assert done.returncode == 3, done.stderr          # the default run's verdicts
+    assert done.stdout == f"{out / 'report.html'}\n"
+    from pvs_verify.report import report_steps
+
+    assert len(journal.read_text().splitlines()) == 1 + len(report_steps())
