@@ -254,3 +254,52 @@ def test_a_users_own_gains_are_run_time_inputs_in_declared_order(tmp_path):
         [v.margin for v in check_scenario(doubled, ids)]
     header = open(generate(tmp_path, two)["params"], encoding="utf-8").read()
     assert "k1 k2 a1 a2 b1 b2 c1 c2 g_w g_v" in header
+
+
+#: K a function of one weighted norm of xi~: exact, and its v_xi bounded over all features.
+RADIAL = {"K11": "k1/(s1**2*(a1 + (xi_tilde_1/s1)**2 + (xi_tilde_2/s2)**2)**1.5)",
+          "K22": "k1/(s2**2*(a1 + (xi_tilde_1/s1)**2 + (xi_tilde_2/s2)**2)**1.5)",
+          "gains": {"s1": 100.0, "s2": 50.0}, "name": "radial"}
+
+
+def test_a_radial_k_passes_every_obligation_with_a_bound_that_holds_on_a_dense_grid():
+    import numpy as np
+
+    from pvs_verify.derivations import kinematic
+    from pvs_verify.derivations.symbols import D, a1, e1, e2, f, k1, xd1, xd2
+
+    s = from_dict({"controller": RADIAL})
+    mine = controller_claims.verdicts(s)
+    assert [v.status for v in mine] == ["pass"] * 4, [v.summary for v in mine]
+    bounded = mine[2]
+    assert bounded.detail["method"] == "polar: one elliptic radius of xi~"
+    assert "|v_1| <= 0.214, |v_2| <= 0.0778" in bounded.summary
+    # Independently of the sampled check inside: |v_xi| on a grid of 2.25 million features.
+    uc = controller_claims.controller(s)
+    bounds, coupled = kinematic.polar_output_bound(sp.Matrix(uc.v_xi))
+    values = {k1: 0.25, a1: 70.0, f: 850.0, D: 0.2, xd1: 0.0, xd2: 270.0}
+    E1, E2 = np.meshgrid(np.linspace(-3000, 3000, 1501), np.linspace(-269, 5000, 1501))
+    for entry, bound in zip(coupled, bounds):
+        worst = np.abs(sp.lambdify((e1, e2), entry.subs(values), "numpy")(E1, E2)).max()
+        assert worst <= float(bound.subs(values))
+        assert worst >= 0.3 * float(bound.subs(values))            # and not vacuous
+
+
+def test_the_polar_bound_fails_where_it_should():
+    """A K decaying too slowly is not called bounded (undecided), and a wrong bound is caught
+    by the sampled points (the check reports it instead of passing)."""
+    from unittest import mock
+
+    from pvs_verify.derivations import kinematic
+
+    slow = {**RADIAL, "K11": RADIAL["K11"].replace("**1.5", "**1.0"),
+            "K22": RADIAL["K22"].replace("**1.5", "**1.0")}
+    (v,) = controller_claims.verdicts(from_dict({"controller": slow}), ["kinematic.v_bounded"])
+    assert v.status == "inconclusive" and "elliptic radius" in v.summary
+    real = kinematic._sup_radial
+    with mock.patch.object(kinematic, "_sup_radial",
+                           lambda n, c0, ex: None if real(n, c0, ex) is None
+                           else real(n, c0, ex) / 4):
+        (v,) = controller_claims.verdicts(from_dict({"controller": RADIAL}),
+                                          ["kinematic.v_bounded"])
+    assert v.status == "error" and "bound violated" in v.summary

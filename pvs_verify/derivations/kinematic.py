@@ -246,15 +246,103 @@ def output_bound(v_xi):
     return bounds
 
 
+def _radial_base(base):
+    """(c0, c1, c2) where ``base`` = c0 + c1 xi~1^2 + c2 xi~2^2 with c0 >= 0 and c1, c2 > 0
+    free of xi~ (an elliptic radius), else None."""
+    try:
+        poly = sp.Poly(sp.expand(base), e1, e2)
+    except sp.PolynomialError:
+        return None
+    terms = dict(poly.terms())
+    if not set(terms) <= {(0, 0), (2, 0), (0, 2)}:
+        return None
+    c0, c1, c2 = (sp.sympify(terms.get(k, 0)) for k in ((0, 0), (2, 0), (0, 2)))
+    if c1.is_positive and c2.is_positive and c0.is_nonnegative:
+        return c0, c1, c2
+    return None
+
+
+def _sup_radial(n, c0, ex):
+    """sup over rho >= 0 of rho^n (c0 + rho^2)^ex (n >= 0), or None where it is infinite."""
+    half = sp.Rational(n, 2)
+    ex = sp.nsimplify(ex, rational=True)      # 1.5 of a user's formula compared exactly as 3/2
+    if ex >= 0:
+        return sp.Integer(1) if n == 0 and ex == 0 else None
+    m = -ex
+    if half > m or (n == 0 and c0 == 0) or (0 < half < m and c0 == 0):
+        return None
+    if n == 0:
+        return c0 ** ex
+    if half == m:
+        return sp.Integer(1)                      # (rho^2 / (c0 + rho^2))^m < 1, -> 1
+    t_star = half * c0 / (m - half)                # where d/dt [t^(n/2) (c0 + t)^ex] = 0
+    return t_star ** half * (c0 + t_star) ** ex
+
+
+def polar_output_bound(v_xi):
+    """A bound on |v_xi_i| over all features for an output whose xi~-dependence, once the
+    features are written as x_m = xi~1 + xi_d1, d_m = xi~2 + xi_d2, is polynomial times powers
+    of one elliptic radius c0 + c1 xi~1^2 + c2 xi~2^2 (a K that is a function of a weighted norm
+    of xi~, e.g. k/(a + (xi~1/s1)^2 + (xi~2/s2)^2)^1.5): with u_i = sqrt(c_i) xi~i and
+    rho = |u|, each term c xi~1^p xi~2^q (c0 + rho^2)^e is at most
+    |c| c1^(-p/2) c2^(-q/2) sup_rho rho^(p+q) (c0 + rho^2)^e, and the sum of those bounds the
+    entry. Returns (bounds, coupled entries), or None where the form does not apply or a term's
+    sup is infinite (undecided: the sum may still be bounded)."""
+    coupled = [sp.expand(entry.subs(feature_substitution()), power_exp=False)
+               for entry in v_xi]
+    base = None
+    parsed = []
+    for entry in coupled:
+        terms = []
+        for term in sp.Add.make_args(entry):
+            const, p, q, ex = sp.Integer(1), 0, 0, sp.Integer(0)
+            for factor in sp.Mul.make_args(term):
+                b, e = factor.as_base_exp()
+                if not factor.has(e1, e2):
+                    const *= factor
+                elif b in (e1, e2) and e.is_Integer and e > 0:
+                    p, q = (p + int(e), q) if b == e1 else (p, q + int(e))
+                else:
+                    # A power of the radius, maybe expanded (an integer power): factor it back.
+                    radial = _radial_base(b)
+                    k = 1
+                    if radial is None:
+                        rb, k = sp.factor(b).as_base_exp()
+                        radial = _radial_base(rb) if k.is_Integer else None
+                    if radial is None or (base is not None and radial != base):
+                        return None
+                    base, ex = radial, ex + e * k
+            terms.append((const, p, q, ex))
+        parsed.append(terms)
+    if base is None:
+        return None
+    c0, c1, c2 = base
+    bounds = []
+    for terms in parsed:
+        total = sp.Integer(0)
+        for const, p, q, ex in terms:
+            sup = _sup_radial(p + q, c0, ex)
+            if sup is None:
+                return None
+            total += sp.Abs(const) * c1 ** sp.Rational(-p, 2) * c2 ** sp.Rational(-q, 2) * sup
+        bounds.append(total)
+    return bounds, sp.Matrix(coupled)
+
+
 @check("kinematic.v_bounded")
 def check_v_bounded(output=None, samples=2000, seed=0, values=None):
     """Is v_xi in L_inf over all image features, with a bound? ``values``: {name: number} of
     the gains and the camera the bound is evaluated with (default the paper's)."""
     v_xi = passivity_output() if output is None else output
-    bounds = output_bound(v_xi)
+    bounds, method = output_bound(v_xi), "single-variable factors"
     if bounds is None:
-        return symbolic("kinematic.v_bounded", "inconclusive",
-                        "v_xi has a term that does not split into single-variable factors")
+        polar = polar_output_bound(v_xi)
+        if polar is None:
+            return symbolic("kinematic.v_bounded", "inconclusive",
+                            "v_xi has a term that neither splits into single-variable factors "
+                            "nor is polynomial times one elliptic radius of xi~ with a finite "
+                            "sup")
+        (bounds, v_xi), method = polar, "polar: one elliptic radius of xi~"
     if any(b.has(sp.oo, sp.zoo, sp.nan) for b in bounds):
         return symbolic("kinematic.v_bounded", "fail",
                         "v_xi is unbounded over the image features",
@@ -280,7 +368,7 @@ def check_v_bounded(output=None, samples=2000, seed=0, values=None):
         "kinematic.v_bounded", "pass",
         f"v_xi is bounded for all features: |v_1| <= {paper_bound[0]:.3g}, "
         f"|v_2| <= {paper_bound[1]:.3g} with {whose} gains",
-        bound=sp.sstr(bounds), paper_bound=str(paper_bound),
+        bound=sp.sstr(bounds), paper_bound=str(paper_bound), method=method,
         sampled=f"max |v_i| / bound_i over {samples} seeded points: {worst:.3f}",
     )
 
