@@ -23,7 +23,6 @@ from . import target as target_motion
 from .choices import CameraModel, Structure, UserLaw
 from .functions import functions
 from .numbers import COMPENSATION_NAMES, GAIN_NAMES, PIONEER_PARAMETERS
-from .scenario import ScenarioError
 
 __all__ = ["ClosedLoop", "build", "loop_of", "system", "plant", "structure", "parameters",
            "parameter_vector", "initial_state", "PARAMETER_LAYOUT", "layout", "gain_names", "OUTPUT_NAMES", "GEOMETRY_NAMES",
@@ -59,18 +58,7 @@ INTEGRAL_NAMES = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde", "xi_tilde_sq", 
 def structure(s):
     """The structural choices of a Scenario that select its :func:`system` (and compiled
     library)."""
-    _diagonal(s)
     return Structure(s.controller.law, s.robot.dynamics, s.estimator.kind, s.camera.model)
-
-
-def _diagonal(s):
-    """A user's K with off-diagonal entries is checked symbolically only: the storage integral
-    and lambda_min(M) of the numeric checks take diag K. Refused rather than run without them."""
-    for key in ("K12", "K21"):
-        if getattr(s.controller, key):
-            raise ScenarioError(f"controller.{key}", "a K with off-diagonal entries is checked "
-                                "symbolically so far (pvs-verify symbolic --scenario FILE); the "
-                                "numeric checks and the simulator take a diagonal K")
 
 
 def parameters(s, t0=0.0):
@@ -90,7 +78,6 @@ def parameters(s, t0=0.0):
         (55), Kc of (23), theta of (29), compensation of (32), target motion, the continuous
         alpha-beta observer gains (alpha / T, beta / T^2) and t0.
     """
-    _diagonal(s)
     c, e, T = s.controller, s.estimator, s.camera.period
     parts = {"camera": [s.camera.f, s.camera.D], "xi_d": c.xi_d,
              "gains": [c.gains[k] for k in gain_names(c.law)], "Kc": c.Kc,

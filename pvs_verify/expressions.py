@@ -150,8 +150,10 @@ def to_sympy(text, symbols):
 
     def build(node):
         if isinstance(node, ast.Constant):
+            # A decimal as the exact number written (1.5 -> 3/2), so that exact identities
+            # (a curl that vanishes, a sup at a rational power) stay exact.
             return sp.Integer(node.value) if isinstance(node.value, int) else \
-                sp.Float(repr(node.value))
+                sp.Rational(repr(node.value))
         if isinstance(node, ast.Name):
             return symbols[node.id]
         if isinstance(node, ast.BinOp):

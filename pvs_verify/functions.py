@@ -260,7 +260,7 @@ def build_functions():
 
 def _controller_functions(name, K, v_xi, base, x):
     """The Functions of one controller, K (2x2) and v_xi (2x1) as sympy: ``gain_matrix``
-    (diag K), ``lambda_min_M``, ``kinematic`` (23), ``feature_loop`` (linearised at the goal)
+    (K, dense), ``lambda_min_M``, ``kinematic`` (23), ``feature_loop`` (linearised at the goal)
     and ``step`` (one controller step with (30)); ``base`` holds the Functions they call
     (image Jacobians, compensation), ``x`` the inputs (:func:`_inputs`)."""
     import sympy as sp
@@ -272,13 +272,14 @@ def _controller_functions(name, K, v_xi, base, x):
     xi, xi_d, v_T, camera, gains, Kc = x.xi, x.xi_d, x.v_T, x.camera, x.gains, x.Kc
     env = x.env
     one = SimpleNamespace()
+    # K, dense (column major: K11, K21, K12, K22), off-diagonal entries included.
     one.gain_matrix = ca.Function("gain_matrix", [xi, xi_d, gains],
-                                  [ca.diag(to_casadi(sp.Matrix(K), env))],
-                                  ["xi", "xi_d", "gains"], ["K_diag"])
+                                  [ca.densify(to_casadi(sp.Matrix(K), env))],
+                                  ["xi", "xi_d", "gains"], ["K"])
     # lambda_min(M) of M = K^T J J^T K = A^T A, A = J^T K (Section 4.6), without cancellation:
     # lambda_max from the trace, lambda_min = det(A)^2 / lambda_max.
     J, _ = base.image_jacobian(xi, camera)
-    A = J.T @ ca.diag(one.gain_matrix(xi, xi_d, gains))
+    A = J.T @ one.gain_matrix(xi, xi_d, gains)
     M = A.T @ A
     lam_max = (M[0, 0] + M[1, 1]) / 2 + ca.sqrt(((M[0, 0] - M[1, 1]) / 2) ** 2 + M[0, 1] ** 2)
     one.lambda_min_M = ca.Function(

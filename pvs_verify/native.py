@@ -44,7 +44,7 @@ from .choices import Variant
 from .closed_loop import system
 from .functions import functions, sources_digest
 
-__all__ = ["available", "preferred", "integrate", "geometry", "gain_diagonal", "feature_loop",
+__all__ = ["available", "preferred", "integrate", "geometry", "gain_matrices", "feature_loop",
            "library", "build", "right_hand_side", "jacobian", "sources_folder", "NativeError",
            "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "compiler",
            "compile_files"]
@@ -182,8 +182,9 @@ def _sources(key, method):
         jac = jacobian(f)
         cg.add(jac)
         defines.update(PVS_JAC_SZ_W=jac.sz_w(), PVS_JAC_SZ_IW=jac.sz_iw())
-    # The checker's signals at every row of a trajectory (t and rows strided, p shared), and the
-    # diagonal of K (55) at the nodes of the storage integral (xi strided, xi_d, gains shared).
+    # The checker's signals at every row of a trajectory (t and rows strided, p shared), and K
+    # (4 entries, column major) at the nodes of the storage integral (xi strided, xi_d, gains
+    # shared).
     files = {"pvs_system.c": cg.dump() + _rows_loop(g, (True, True, False))
              + _rows_loop(k, (True, False, False))
              + _rows_loop(loop, (False, False, False, False))}
@@ -356,12 +357,13 @@ def geometry(loop, t, rows, method=Integrator.BDF, lib=None):
             for name, a, b in zip(lib.geometry_names, split[:-1], split[1:])}
 
 
-def gain_diagonal(loop, xi, method=Integrator.BDF):
-    """diag K(xi) of the loop's controller (``functions().gain_matrix``) at the points ``xi``
-    (array (n, 2)), with the loop's xi_d and gains, in C: array (n, 2)."""
+def gain_matrices(loop, xi, method=Integrator.BDF):
+    """K(xi) of the loop's controller (``functions().gain_matrix``) at the points ``xi``
+    (array (n, 2)), with the loop's xi_d and gains, in C: array (n, 4), each row K11, K21, K12,
+    K22 (column major)."""
     lib = library(loop.structure, method)
     xi = np.ascontiguousarray(xi, dtype=float)
-    out = np.empty((len(xi), 2))
+    out = np.empty((len(xi), 4))
     lib.gain_rows(len(xi), xi, 2, np.ascontiguousarray(loop.parts["xi_d"]),
                   np.ascontiguousarray(loop.parts["gains"]), out)
     return out

@@ -234,8 +234,9 @@ def format_embedded(report):
 def format_repair(result, spec, paths):
     """The text form of a :class:`pvs_verify.repair.RepairResult` and its files."""
     p = spec["performance"]
-    searched = spec["search"]["gains"]
-    gains = ", ".join(f"{k} = {result.scenario.controller.gains[k]:.4g}" for k in searched)
+    from .repair import searched_values
+
+    gains = ", ".join(f"{k} = {v:.4g}" for k, v in searched_values(result.scenario, spec).items())
     lines = [f"repair of the {spec['structure']['controller']} structure: spec "
              + ("MET" if result.met else "NOT met"),
              f"searched gains       {gains} ({result.candidates} candidates)",

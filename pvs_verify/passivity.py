@@ -96,10 +96,12 @@ def storage_at_start(loop, xi_tilde0, compiled=True):
         r = np.atleast_1d(r)
         xi = xi_d[:, None] + e0[:, None] * r[None, :]
         if method:                         # the same Function, compiled with the closed loop
-            k = native.gain_diagonal(loop, xi.T, method)
+            k = native.gain_matrices(loop, xi.T, method)
         else:
-            k = np.asarray(mapped(gain, r.size, (1, 2))(xi, xi_d, gains)).reshape(2, -1).T
-        return r * (k @ (e0 * e0))
+            # n 2x2 blocks side by side -> one row of K11, K21, K12, K22 per point.
+            k = np.asarray(mapped(gain, r.size, (1, 2))(xi, xi_d, gains)).T.reshape(-1, 4)
+        # xi~0^T K xi~0 from K's entries K11, K21, K12, K22 (column major).
+        return r * (k @ np.array([e0[0] * e0[0], e0[0] * e0[1], e0[1] * e0[0], e0[1] * e0[1]]))
 
     def gauss(*orders):
         """Composite Gauss-Legendre sums of every order, from one vectorised evaluation."""

@@ -34,6 +34,7 @@ import numpy as np
 from .atomic import write_text
 from .choices import Variant
 from .experiments import experiment
+from .numbers import COMPENSATION_NAMES
 from .numeric_claims import NUMERIC_IDS
 from .scenario import Scenario, to_toml
 from .simulation import simulate
@@ -41,18 +42,36 @@ from .sweep import JournalError, ignore_interrupts, open_journal, random_scenari
 
 __all__ = ["DEFAULT_SPEC", "SpecError", "JournalError", "load_spec", "spec_from", "performance", "violation",
            "obligations", "candidate", "search", "confirm", "repair", "RepairResult", "write_outputs",
-           "at_camera_rate", "on_experiment", "experiments_performance", "structure_base", "with_gains"]
+           "at_camera_rate", "on_experiment", "experiments_performance", "structure_base", "with_gains",
+           "searched_values", "OTHER_PARAMETERS",
+           "STRUCTURES", "SEARCH_GAINS",
+           "REQUIREMENTS", "missed"]
+
+#: Structures besides the built-in variants, as a user's controller (formulas, own gains):
+#: ``radial``, K = k1 diag(1/s1^2, 1/s2^2) / (a1 + (xi~1/s1)^2 + (xi~2/s2)^2)^1.5, a function
+#: of one weighted norm of xi~ (examples/radial_controller.toml): (19) is a storage function
+#: of xi~ and v_xi is bounded over all features, so it meets the proof obligations.
+STRUCTURES = {
+    "radial": {"K11": "k1/(s1**2*(a1 + (xi_tilde_1/s1)**2 + (xi_tilde_2/s2)**2)**1.5)",
+               "K22": "k1/(s2**2*(a1 + (xi_tilde_1/s1)**2 + (xi_tilde_2/s2)**2)**1.5)",
+               "gains": {"s1": 100.0, "s2": 50.0}, "name": "radial"},
+}
+
+#: The gains a search scales where the spec names none: for ``radial`` its K's, Kc_1 and the
+#: velocity compensation's; for the others the paper's k1, k2.
+SEARCH_GAINS = {"radial": ["k1", "a1", "s1", "s2", "Kc_1", "l_v", "k_v"]}
+_OTHER_SEARCH_GAINS = ["k1", "k2"]
 
 #: Every key of a repair specification, with its default.
 DEFAULT_SPEC = {
-    "structure": {"controller": "repaired"},
+    "structure": {"controller": "radial"},
     "proof": {"claims": ["kinematic.storage", "kinematic.passivity_identity",
                          "kinematic.v_bounded", "kinematic.closed_loop"]},
     "performance": {"experiments": [1, 2, 3], "camera_fps": 30.0, "control_hz": 10.0,
                     "noise_px": 1.0, "settle_s": 15.0, "error_px": 5.0, "max_v": 0.7,
                     "max_omega": 1.5, "seed": 0},
-    "search": {"gains": ["k1", "k2"], "decades": 3.0, "seed": 0, "maxiter": 12, "popsize": 6,
-               "scenarios": 16},
+    "search": {"gains": SEARCH_GAINS["radial"], "decades": 3.0, "seed": 0, "maxiter": 12, "popsize": 6,
+               "scenarios": 16, "margin": 0.1},
     "robustness": {"n": 1000, "seed": 0, "share": 0.99,
                    "claims": ["ineq.22", "ineq.26", "ineq.43", "ineq.53.corrected",
                               "ineq.54.corrected"]},
@@ -86,7 +105,10 @@ def _typed(key, value, default):
         return value
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise SpecError(key, f"must be a finite number, got {value!r}")
-    if value <= 0 and not key.endswith("seed"):
+    if key.endswith(("seed", "margin")):
+        if value < 0:
+            raise SpecError(key, f"must be >= 0, got {value!r}")
+    elif value <= 0:
         raise SpecError(key, f"must be > 0, got {value!r}")
     return float(value)
 
@@ -113,6 +135,9 @@ def spec_from(doc):
                 raise SpecError(f"{section}.{key}", "unknown key (expected one of "
                                 f"{', '.join(DEFAULT_SPEC[section])})")
             spec[section][key] = _typed(f"{section}.{key}", value, DEFAULT_SPEC[section][key])
+    if "gains" not in doc.get("search", {}):
+        spec["search"]["gains"] = list(SEARCH_GAINS.get(spec["structure"]["controller"],
+                                                        _OTHER_SEARCH_GAINS))
     _check(spec)
     return spec
 
@@ -121,9 +146,10 @@ def _check(spec):
     from .derivations.controller_claims import CLAIMS
 
     controller = spec["structure"]["controller"]
-    if controller not in (*map(str, Variant), "scenario"):
-        raise SpecError("structure.controller", f"must be one of {', '.join(map(str, Variant))} "
-                        f"or 'scenario', got {controller!r}")
+    if controller not in (*STRUCTURES, *map(str, Variant), "scenario"):
+        raise SpecError("structure.controller", "must be one of "
+                        f"{', '.join([*STRUCTURES, *map(str, Variant)])} or 'scenario', got "
+                        f"{controller!r}")
     for claim in spec["proof"]["claims"]:
         if claim not in CLAIMS:
             raise SpecError("proof.claims", f"unknown claim {claim!r} (one of "
@@ -136,6 +162,8 @@ def _check(spec):
             raise SpecError("performance.experiments", f"experiments are 1, 2, 3; got {n!r}")
     if not 0 < spec["robustness"]["share"] <= 1:
         raise SpecError("robustness.share", "must be in (0, 1]")
+    if not 0 <= spec["search"]["margin"] < 1:
+        raise SpecError("search.margin", "must be in [0, 1)")
     if spec["search"]["popsize"] < 2:
         raise SpecError("search.popsize", "must be at least 2")
 
@@ -179,15 +207,24 @@ def structure_base(spec, scenario=None):
         if scenario is None:
             raise SpecError("structure.controller", "'scenario' needs --scenario FILE")
         return base
+    if name in STRUCTURES:
+        preset = STRUCTURES[name]
+        return base.with_(controller={**preset, "gains": {**base.controller.gains,
+                                                          **preset["gains"]}})
     return base.with_(controller={"variant": name})
+
+
+#: Parameters besides K's gains that a search may scale: Kc of (23) and the compensation of (32).
+OTHER_PARAMETERS = ("Kc_1", "Kc_2", *COMPENSATION_NAMES)
 
 
 def _unknown_gains(spec, base):
     names = spec["search"]["gains"]
-    missing = [g for g in names if g not in base.controller.gains]
+    known = (*base.controller.gains, *OTHER_PARAMETERS)
+    missing = [g for g in names if g not in known]
     if missing:
         raise SpecError("search.gains", f"no gain {missing[0]!r} in the controller (its gains: "
-                        f"{', '.join(base.controller.gains)})")
+                        f"{', '.join(known)})")
 
 
 def at_camera_rate(s, spec, number=None):
@@ -229,28 +266,57 @@ def performance(s, spec):
             "duration": s.duration}
 
 
-def violation(record, spec):
-    """How far one run is from the performance spec: 0 iff met; each requirement adds its
-    relative excess, a run that stops early 10 plus the share of the time it missed."""
+#: The performance requirements of a run, by the name a report counts their misses under.
+REQUIREMENTS = ("in view", "|xi~| settled", "|v|", "|omega|")
+
+
+def missed(record, spec):
+    """The :data:`REQUIREMENTS` one run (a :func:`performance` record) misses."""
     p = spec["performance"]
+    return [name for name, miss in zip(REQUIREMENTS, (
+        not record["in_view"], record["settle_error"] > p["error_px"],
+        record["max_v"] > p["max_v"], record["max_omega"] > p["max_omega"])) if miss]
+
+
+def violation(record, spec, margin=0.0):
+    """How far one run is from the performance spec: 0 iff met; each requirement adds its
+    relative excess, a run that stops early 10 plus the share of the time it missed.
+    ``margin``: the search's aim inside the spec (each bound times 1 - margin), so that gains
+    found on a few scenarios keep room on the others; the spec itself is judged at 0."""
+    p, inside = spec["performance"], 1.0 - margin
     v = 0.0
     if not record["in_view"]:
         v += 10.0 + 10.0 * (1.0 - record["t_end"] / record["duration"])
     if math.isfinite(record["settle_error"]):
-        v += max(0.0, record["settle_error"] / p["error_px"] - 1.0)
+        v += max(0.0, record["settle_error"] / (inside * p["error_px"]) - 1.0)
     else:
         v += 10.0
-    v += max(0.0, record["max_v"] / p["max_v"] - 1.0)
-    v += max(0.0, record["max_omega"] / p["max_omega"] - 1.0)
+    v += max(0.0, record["max_v"] / (inside * p["max_v"]) - 1.0)
+    v += max(0.0, record["max_omega"] / (inside * p["max_omega"]) - 1.0)
     return v
 
 
 def with_gains(base, spec, x):
-    """``base`` with the searched gains multiplied by 10**x."""
-    gains = dict(base.controller.gains)
+    """``base`` with the searched gains (of K, or Kc_1, Kc_2, or a compensation parameter)
+    multiplied by 10**x."""
+    c = base.controller
+    gains, Kc, comp = dict(c.gains), list(c.Kc), dict(c.compensation)
     for name, exponent in zip(spec["search"]["gains"], x):
-        gains[name] = float(gains[name] * 10.0 ** exponent)
-    return base.with_(controller={"gains": gains})
+        factor = 10.0 ** exponent
+        if name in ("Kc_1", "Kc_2"):
+            Kc[int(name[-1]) - 1] = float(Kc[int(name[-1]) - 1] * factor)
+        elif name in comp:
+            comp[name] = float(comp[name] * factor)
+        else:
+            gains[name] = float(gains[name] * factor)
+    return base.with_(controller={"gains": gains, "Kc": tuple(Kc), "compensation": comp})
+
+
+def searched_values(s, spec):
+    """{name: value} of the searched gains in scenario ``s``."""
+    c = s.controller
+    values = {**c.gains, "Kc_1": c.Kc[0], "Kc_2": c.Kc[1], **c.compensation}
+    return {name: values[name] for name in spec["search"]["gains"]}
 
 
 def experiments_performance(s, spec):
@@ -267,16 +333,19 @@ def obligations(s, spec):
 
 
 def candidate(base, spec, x):
-    """(violation on the experiments, mean violation on the search's random scenarios) of the
-    gains 10**x times the base's."""
+    """(violation on the experiments, mean violation on the search's random scenarios, whether
+    the experiments meet the spec) of the gains 10**x times the base's; the violations are
+    measured against the search's aim (``search.margin`` inside the spec), the last against the
+    spec itself."""
     sp = spec["search"]
     s = with_gains(base, spec, x)
-    on_experiments = sum(violation(r, spec) for r in experiments_performance(s, spec).values())
+    records = experiments_performance(s, spec).values()
+    on_experiments = sum(violation(r, spec, sp["margin"]) for r in records)
     family = 0.0
     for i in range(sp["scenarios"]):              # the family, seeded apart from the sweep's
         rs = random_scenario(s, _TRAINING_SEED + sp["seed"], i, fixed_gains=True)
-        family += violation(performance(at_camera_rate(rs, spec), spec), spec)
-    return on_experiments, family / max(1, sp["scenarios"])
+        family += violation(performance(at_camera_rate(rs, spec), spec), spec, sp["margin"])
+    return on_experiments, family / max(1, sp["scenarios"]), all(r["met"] for r in records)
 
 
 def search(base, spec, progress=None, journal=None, workers=None):
@@ -324,7 +393,7 @@ def search(base, spec, progress=None, journal=None, workers=None):
             fresh[i] = value
             if journal:
                 journal.append({"index": first + i, "x": xs[i], "experiments": value[0],
-                                "family": value[1]})
+                                "family": value[1], "met": value[2]})
 
         if pool:
             futures = {pool.submit(candidate, base, spec, xs[i]): i for i in todo}
@@ -335,13 +404,13 @@ def search(base, spec, progress=None, journal=None, workers=None):
                 finished(i, candidate(base, spec, xs[i]))
         values = []
         for i, x in enumerate(xs):
-            on_experiments, family = fresh[i] if i in fresh else (kept[i]["experiments"],
-                                                                  kept[i]["family"])
+            on_experiments, family, met = fresh[i] if i in fresh else (
+                kept[i]["experiments"], kept[i]["family"], kept[i]["met"])
             seen["n"] += 1
             if on_experiments + family < sum(seen["best"][:2]):
                 seen["best"] = (on_experiments, family, np.array(x))
-            if on_experiments == 0.0 and family < seen["met"][0]:
-                seen["met"] = (family, np.array(x))
+            if met and on_experiments + family < seen["met"][0]:
+                seen["met"] = (on_experiments + family, np.array(x))
             values.append(on_experiments + family)
         if progress:
             progress(seen["n"], total)
@@ -387,7 +456,8 @@ def confirm(s, spec, progress=None, workers=None, out_dir=None, resume=False):
     -------
     dict
         ``counts`` {claim: {status: n}}, ``fails`` {claim: n}, ``performance_met`` (share),
-        ``performance_failures`` [scenario names] and ``met``.
+        ``performance_failures`` [scenario names], ``performance_missed`` {requirement of
+        :data:`REQUIREMENTS`: scenarios that miss it} and ``met``.
     """
     import os
 
@@ -400,22 +470,26 @@ def confirm(s, spec, progress=None, workers=None, out_dir=None, resume=False):
     journal = open_journal(os.path.join(out_dir, "performance") if out_dir else None,
                            {"kind": "pvs-verify repair performance", "n": r["n"],
                             "seed": r["seed"], "base": to_toml(s)}, resume, "repair")
-    failures = []
+    failures, missing = [], dict.fromkeys(REQUIREMENTS, 0)
     for i in range(r["n"]):
         rs = random_scenario(s, r["seed"], i, fixed_gains=True)
         kept = journal.records.get(i) if journal else None
-        met = kept["met"] if kept else performance(at_camera_rate(rs, spec), spec)["met"]
-        if journal and not kept:
-            journal.append({"index": i, "met": bool(met)})
-        if not met:
+        if kept is None:
+            kept = {"index": i, "missed": missed(performance(at_camera_rate(rs, spec), spec),
+                                                 spec)}
+            if journal:
+                journal.append(kept)
+        if kept["missed"]:
             failures.append(rs.name)
+            for name in kept["missed"]:
+                missing[name] += 1
     if journal:
         journal.close()
     share = 1.0 - len(failures) / r["n"]
     fails = {c: counts.get("fail", 0) + counts.get("error", 0)
              for c, counts in result.counts.items()}
     return {"counts": result.counts, "fails": fails, "performance_met": share,
-            "performance_failures": failures,
+            "performance_failures": failures, "performance_missed": missing,
             "met": all(v == 0 for v in fails.values()) and share >= r["share"]}
 
 
@@ -499,7 +573,9 @@ def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resum
         if robustness["performance_met"] < spec["robustness"]["share"]:
             binding.append(f"robustness: the performance holds on "
                            f"{100 * robustness['performance_met']:.1f}% of the scenarios, "
-                           f"below {100 * spec['robustness']['share']:g}%")
+                           f"below {100 * spec['robustness']['share']:g}% (missed: "
+                           + ", ".join(f"{name} on {k}" for name, k in
+                                       robustness["performance_missed"].items() if k) + ")")
     else:
         binding.append("robustness: not run, no candidate met the performance spec")
     from .passivity import check_scenario
@@ -554,6 +630,7 @@ def write_outputs(result, out_dir, spec):
                                   f"{record['message']}")
     doc = {"met": result.met, "binding": result.binding, "violation": result.violation,
            "candidates": result.candidates, "gains": result.scenario.controller.gains,
+           "searched": searched_values(result.scenario, spec),
            "proof": [v.to_dict() for v in result.proof],
            "verdicts": [v.to_dict() for v in result.verdicts],
            "performance": {str(k): v for k, v in result.performance.items()},

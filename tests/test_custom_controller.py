@@ -37,8 +37,8 @@ def test_formulas_are_built_from_the_checked_tree_without_evaluating_text(monkey
     expr = to_sympy("k1/(1 + Abs(xi_tilde_1))**2 - sqrt(d_m)*2.5 + Max(x_m, g, 3)", NAMES)
     e1, d_m, x_m = symbols.e1, symbols.d_m, symbols.x_m
     k1, g = NAMES["k1"], NAMES["g"]
-    assert expr == symbols.k1 / (1 + sp.Abs(e1)) ** 2 - sp.sqrt(d_m) * sp.Float("2.5") \
-        + sp.Max(x_m, g, 3)
+    assert expr == symbols.k1 / (1 + sp.Abs(e1)) ** 2 - sp.sqrt(d_m) * sp.Rational(5, 2) \
+        + sp.Max(x_m, g, 3)                      # a decimal read as the exact number written
     assert k1 is symbols.k1 and g.is_positive
 
 
@@ -144,21 +144,46 @@ def test_symbolic_cli_takes_a_users_controller_and_bad_input_is_one_line(tmp_pat
         assert err.count("\n") == 1
 
 
-def test_an_off_diagonal_k_is_refused_by_the_numeric_commands_not_run_without_it(tmp_path):
-    from pvs_verify.closed_loop import build, parameters
+#: An exact K with off-diagonal entries: K = g(q) [[1, c], [c, 1]], q = xi~^T [[1, c], [c, 1]] xi~,
+#: so xi~^T K dxi~ = g(q) dq / 2 and V(xi~) = k1 (1 - (1 + q / s^2)^(-1/2)) in closed form.
+_Q = "(xi_tilde_1**2 + 2*c*xi_tilde_1*xi_tilde_2 + xi_tilde_2**2)"
+_G = f"k1/(s**2*(1 + {_Q}/s**2)**1.5)"
+COUPLED = {"K11": _G, "K22": _G, "K12": f"c*{_G}", "K21": f"c*{_G}", "name": "coupled"}
 
-    s = from_dict({"controller": {**K55, "K12": "k1/(1 + xi_tilde_1**2)"}})
-    for fn in (build, parameters):
-        with pytest.raises(ScenarioError, match="controller.K12: a K with off-diagonal"):
-            fn(s)
-    path = tmp_path / "off.toml"
-    path.write_text("[controller]\n" + "".join(f'{k} = "{v}"\n' for k, v in K55.items())
-                    + 'K21 = "k2/(1 + xi_tilde_2**2)"\n')
-    for command in ("check", "simulate"):
-        code, _, err = _run(command, "--scenario", str(path))
-        assert code == 2 and "controller.K21: a K with off-diagonal entries" in err
-    code, _, _ = _run("symbolic", "--scenario", str(path), "--id", "kinematic.closed_loop")
-    assert code == 0
+
+def _coupled(**gains):
+    from pvs_verify.experiments import experiment
+
+    base = experiment(2).with_(duration=10.0)
+    return base.with_(controller={**COUPLED, "gains": {**base.controller.gains, "k1": 20.0,
+                                                       "s": 60.0, "c": 0.3, **gains}})
+
+
+def test_an_off_diagonal_k_runs_through_the_numeric_checks_with_its_off_diagonal_entries():
+    from pvs_verify.passivity import check_scenario, storage_at_start
+
+    s = _coupled()
+    assert [v.status for v in controller_claims.verdicts(s)] == ["pass"] * 4
+    e0 = (-120.0, 40.0)
+    q0 = e0[0] ** 2 + 2 * 0.3 * e0[0] * e0[1] + e0[1] ** 2
+    closed_form = 20.0 * (1 - (1 + q0 / 60.0 ** 2) ** -0.5)
+    for compiled in (True, False):
+        value, err = storage_at_start(s, e0, compiled=compiled)
+        assert abs(value - closed_form) <= max(err, 1e-12 * closed_form)
+    # Without its off-diagonal entries the same K gives another V: the entries are used.
+    diag_only = s.with_(controller={"K12": "", "K21": ""})
+    assert abs(storage_at_start(diag_only, e0)[0] - closed_form) > 0.5
+    by_id = {v.id: v for v in check_scenario(s, ["ineq.22", "ineq.26", "conv.error"])}
+    # An exact storage: (22) holds with equality, so its margin is zero within its bound.
+    assert by_id["ineq.22"].status in ("pass", "inconclusive")
+    assert abs(by_id["ineq.22"].margin) <= by_id["ineq.22"].error_bound
+    assert by_id["ineq.26"].status == "pass" and by_id["conv.error"].status == "pass"
+
+
+def test_an_off_diagonal_k_that_is_not_positive_definite_fails_the_storage_claim():
+    # |c| > 1: [[1, c], [c, 1]] is indefinite, and so is K.
+    (v,) = controller_claims.verdicts(_coupled(c=1.5), ["kinematic.storage"])
+    assert v.status == "fail" and "not positive definite" in v.summary
 
 
 def test_k_of_55_typed_in_gives_the_proof_variants_numeric_verdicts_bit_for_bit():

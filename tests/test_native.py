@@ -273,8 +273,9 @@ def test_bdf_jacobian_matches_central_differences():
 
 
 @pytest.mark.parametrize("variant", ["proof", "repaired", "printed"])
-def test_compiled_gain_diagonal_is_the_casadi_gain_matrix(variant, monkeypatch):
-    """K (55) evaluated in C at the storage integral's nodes equals the casadi Function, and
+def test_compiled_gain_matrices_are_the_casadi_gain_matrix(variant, monkeypatch):
+    """K evaluated in C at the storage integral's nodes equals the casadi Function (all four
+    entries, column major), and
     V(0) is the same with or without the compiled path."""
     from pvs_verify.passivity import storage_at_start
 
@@ -283,9 +284,10 @@ def test_compiled_gain_diagonal_is_the_casadi_gain_matrix(variant, monkeypatch):
     rng = np.random.default_rng(7)
     xi = np.column_stack([rng.uniform(-300, 300, 50), rng.uniform(40, 400, 50)])
     xi_d, gains = loop.parts["xi_d"], loop.parts["gains"]
-    compiled = native.gain_diagonal(loop, xi)
-    expected = np.column_stack([np.asarray(functions().gain_matrix[variant](x, xi_d, gains))
-                                .ravel() for x in xi]).T
+    compiled = native.gain_matrices(loop, xi)
+    expected = np.array([np.asarray(functions().gain_matrix[variant](x, xi_d, gains))
+                         .ravel(order="F") for x in xi])
+    assert expected.shape == (50, 4) and not expected[:, 1:3].any()     # (55) is diagonal
     np.testing.assert_allclose(compiled, expected, rtol=1e-13, atol=0)
     e0 = (-120.0, -60.0)
     with_c = storage_at_start(loop, e0)

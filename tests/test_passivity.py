@@ -152,7 +152,7 @@ def test_lambda_min_M_matches_numpy_eigenvalues():
     fn, s = functions(), r.scenario
     gains = parameters(s)["gains"]
     for x, lam in zip(r.xi, lambda_min_M(r)):
-        K = np.diag(np.asarray(fn.gain_matrix[s.controller.variant](x, s.controller.xi_d, gains)).ravel())
+        K = np.asarray(fn.gain_matrix[s.controller.variant](x, s.controller.xi_d, gains))
         J = np.asarray(fn.image_jacobian(x, [s.camera.f, s.camera.D])[0])
         A = J.T @ K
         want = np.linalg.svd(A, compute_uv=False)[-1] ** 2      # smallest singular value^2

@@ -54,7 +54,8 @@ def test_a_bad_spec_file_is_exit_2_in_one_line(tmp_path, capsys):
 
 def test_a_spec_that_cannot_be_met_is_reported_not_met_with_what_binds(tmp_path):
     path = tmp_path / "spec.toml"
-    path.write_text("[search]\nmaxiter = 2\npopsize = 3\nscenarios = 0\n"
+    path.write_text("[structure]\ncontroller = 'repaired'\n"
+                    "[search]\nmaxiter = 2\npopsize = 3\nscenarios = 0\n"
                     "[robustness]\nn = 6\n")
     out = io.StringIO()
     assert main(["repair", "--spec", str(path), "--out", str(tmp_path / "o")], out=out) == 1
@@ -67,7 +68,8 @@ def test_a_spec_that_cannot_be_met_is_reported_not_met_with_what_binds(tmp_path)
 
 def test_a_spec_that_can_be_met_is_met_and_its_toml_reproduces_it(tmp_path):
     # Without the v_xi bound, and with the robot's own speed limit as the command bound.
-    spec = spec_from(_spec(proof={"claims": ["kinematic.storage",
+    spec = spec_from(_spec(structure={"controller": "repaired"},
+                           proof={"claims": ["kinematic.storage",
                                              "kinematic.passivity_identity"]},
                            performance={"max_v": 1.3}))
     result = repair(spec)
@@ -150,7 +152,7 @@ def test_sigterm_stops_the_command_with_exit_130_and_resume_finishes_it(tmp_path
     done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=300,
                           env=env)
     assert done.returncode in (0, 1), done.stderr
-    assert "repair of the repaired structure" in done.stdout
+    assert "repair of the radial structure" in done.stdout
 
 
 def test_a_closed_loop_not_reproduced_in_c_binds(tmp_path, monkeypatch):
@@ -159,7 +161,7 @@ def test_a_closed_loop_not_reproduced_in_c_binds(tmp_path, monkeypatch):
     from pvs_verify import c_closed_loop
     from pvs_verify.repair import RepairResult, write_outputs
 
-    spec = spec_from(_spec(performance={"experiments": [2]}))
+    spec = spec_from(_spec(structure={"controller": "repaired"}, performance={"experiments": [2]}))
     monkeypatch.setattr(c_closed_loop, "reproduce", lambda s, folder: {
         "agree": False, "message": "state differs by 0.5"})
     from pvs_verify.scenario import Scenario
@@ -171,3 +173,44 @@ def test_a_closed_loop_not_reproduced_in_c_binds(tmp_path, monkeypatch):
     assert result.binding == ["C: experiment 2's closed loop in C: state differs by 0.5"]
     doc = json.loads((tmp_path / "repair.json").read_text())
     assert doc["met"] is False and doc["c_closed_loop"]["2"]["agree"] is False
+
+
+def test_the_radial_structure_is_the_examples_controller_and_meets_its_obligations():
+    from pvs_verify.repair import STRUCTURES, obligations, structure_base
+
+    example = load("examples/radial_controller.toml").controller
+    base = structure_base(spec_from({}))
+    preset = STRUCTURES["radial"]
+    assert (base.controller.K11, base.controller.K22) == (example.K11, example.K22) \
+        == (preset["K11"], preset["K22"])
+    assert {k: base.controller.gains[k] for k in ("s1", "s2")} == preset["gains"]
+    spec = spec_from({})
+    assert spec["search"]["gains"] == ["k1", "a1", "s1", "s2", "Kc_1", "l_v", "k_v"]
+    assert spec_from({"structure": {"controller": "repaired"}})["search"]["gains"] == ["k1", "k2"]
+    assert [v.status for v in obligations(base, spec)] == ["pass"] * 4
+
+
+def test_kc_and_the_compensation_are_searched_like_gains():
+    from pvs_verify.repair import searched_values, with_gains
+    from pvs_verify.scenario import Scenario
+
+    spec = spec_from({"search": {"gains": ["k1", "Kc_2", "l_omega"]}})
+    s = with_gains(Scenario(), spec, [1.0, -1.0, 0.5])
+    paper = Scenario().controller
+    assert s.controller.gains["k1"] == pytest.approx(10 * paper.gains["k1"])
+    assert s.controller.Kc == pytest.approx((paper.Kc[0], paper.Kc[1] / 10))
+    assert s.controller.compensation["l_omega"] == pytest.approx(
+        10 ** 0.5 * paper.compensation["l_omega"])
+    assert list(searched_values(s, spec)) == ["k1", "Kc_2", "l_omega"]
+    with pytest.raises(SpecError, match="no gain 'Kc_3'"):
+        repair(spec_from({"search": {"gains": ["Kc_3"]}}))
+
+
+def test_the_requirements_a_run_misses_are_named():
+    from pvs_verify.repair import missed
+
+    spec = spec_from({})
+    ok = {"in_view": True, "settle_error": 4.9, "max_v": 0.69, "max_omega": 1.4}
+    assert missed(ok, spec) == []
+    bad = {"in_view": False, "settle_error": 5.1, "max_v": 0.71, "max_omega": 1.4}
+    assert missed(bad, spec) == ["in view", "|xi~| settled", "|v|"]

@@ -49,7 +49,7 @@ def controller(s):
     K, v_xi = matrices(c.law)
     if c.custom:                          # a user's own gains are taken at their values
         names = formula_symbols(c.gains)
-        own = {names[k]: c.gains[k] for k in c.law.gain_names}
+        own = {names[k]: sp.Rational(repr(float(c.gains[k]))) for k in c.law.gain_names}
         K, v_xi = K.subs(own), v_xi.subs(own)
     values = {**c.gains, "f": s.camera.f, "D": s.camera.D, "xi_d1": c.xi_d[0],
               "xi_d2": c.xi_d[1]}

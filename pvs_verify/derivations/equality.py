@@ -175,10 +175,45 @@ def compare(derived, printed, *, domain=PHYSICAL, n=24, seed=0, exact=True):
     return Comparison(True, "evaluation", max_residual=float(max_res), points=n)
 
 
+def _positive_quadratic(base):
+    """Whether ``base`` = c + x^T Q x in its two real symbols of unknown sign is proved > 0:
+    no linear terms, c > 0 and Q positive definite (Q11 > 0 and det Q > 0), each by the
+    symbols' assumptions."""
+    real = sorted((s for s in base.free_symbols if s.is_real and not s.is_positive), key=str)
+    if len(real) != 2:
+        return False
+    try:
+        poly = sp.Poly(sp.expand(base), *real)
+    except sp.PolynomialError:
+        return False
+    terms = dict(poly.terms())
+    if not set(terms) <= {(0, 0), (2, 0), (1, 1), (0, 2)}:
+        return False
+    c, a, b, d = (sp.sympify(terms.get(k, 0)) for k in ((0, 0), (2, 0), (1, 1), (0, 2)))
+    return bool(c.is_positive and a.is_positive and (4 * a * d - b ** 2).is_positive)
+
+
+def _positive_by_factors(expr, refactor=True):
+    """Whether every factor of ``expr`` is proved positive: by the symbols' assumptions, or as a
+    real power of c + a positive definite quadratic form in two real symbols (a base that is a
+    product of such powers multiplied out is factored back once)."""
+    for factor in sp.Mul.make_args(sp.factor_terms(expr)):
+        if factor.is_positive:
+            continue
+        base, exponent = factor.as_base_exp()
+        if not exponent.is_real:
+            return False
+        if _positive_quadratic(base):
+            continue
+        if not (refactor and _positive_by_factors(sp.factor(base), refactor=False)):
+            return False
+    return True
+
+
 def sign_definite(expr, domain=PHYSICAL, samples=4000, seed=0):
     """The sign of ``expr`` on ``domain``: ("positive" | "negative", proof) from the symbols'
-    assumptions; ("zero", point) or ("sign change", points) from seeded sampling; or
-    ("unknown", note)."""
+    assumptions or its factors; ("zero", point), ("not real", point) or ("sign change",
+    points) from seeded sampling; or ("unknown", note)."""
     expr = sp.sympify(expr)
     if expr == 0:
         return "zero", "identically zero"
@@ -186,11 +221,17 @@ def sign_definite(expr, domain=PHYSICAL, samples=4000, seed=0):
         return "positive", "by the symbols' assumptions"
     if expr.is_negative:
         return "negative", "by the symbols' assumptions"
+    if _positive_by_factors(expr):
+        return "positive", ("by the factors: each positive by the symbols' assumptions or a "
+                            "power of c + a positive definite quadratic form")
     rng = np.random.default_rng(seed)
     seen = {}
     for _ in range(samples):
         point = sample_point(expr.free_symbols, domain, rng)
         value = evaluate(expr, point)
+        if getattr(value, "imag", 0) != 0:       # e.g. a negative base to a fractional power
+            return "not real", ", ".join(f"{s}={float(x):.6g}" for s, x in point.items())
+        value = getattr(value, "real", value)
         if value == 0:
             return "zero", ", ".join(f"{s}={float(x):.6g}" for s, x in point.items())
         key = "positive" if value > 0 else "negative"

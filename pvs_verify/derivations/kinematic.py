@@ -126,10 +126,15 @@ def check_storage(K=paper.K_55, point=(60.0, -40.0), values=None, what="K from (
     paper_numbers = values is None
     given = {**PAPER_GAINS, **PAPER_NUMBERS} if paper_numbers else values
     values = numbers(K.free_symbols | {xd1, xd2, f, D}, given)
-    if any(p != "positive" for p in positive):
+    if any(p not in ("positive", "unknown") for p in positive):
         return symbolic("kinematic.storage", "fail",
                         "K(xi_tilde) is not positive definite on the physical domain, so (19) "
                         "is not a positive definite storage function",
+                        K=show(K), diagonal_sign=", ".join(positive))
+    if "unknown" in positive:
+        return symbolic("kinematic.storage", "inconclusive",
+                        "K(xi_tilde) > 0 is not proved (no sign change at the seeded points of "
+                        "the physical domain), so (19) is not proved positive definite",
                         K=show(K), diagonal_sign=", ".join(positive))
     if storage_is_exact(K):
         return symbolic("kinematic.storage", "pass",
@@ -247,18 +252,19 @@ def output_bound(v_xi):
 
 
 def _radial_base(base):
-    """(c0, c1, c2) where ``base`` = c0 + c1 xi~1^2 + c2 xi~2^2 with c0 >= 0 and c1, c2 > 0
-    free of xi~ (an elliptic radius), else None."""
+    """(c0, a, b, d) where ``base`` = c0 + a xi~1^2 + b xi~1 xi~2 + d xi~2^2 with c0 >= 0 and a
+    positive definite form (a > 0, 4ad - b^2 > 0), coefficients free of xi~ (an elliptic
+    radius), else None."""
     try:
         poly = sp.Poly(sp.expand(base), e1, e2)
     except sp.PolynomialError:
         return None
     terms = dict(poly.terms())
-    if not set(terms) <= {(0, 0), (2, 0), (0, 2)}:
+    if not set(terms) <= {(0, 0), (2, 0), (1, 1), (0, 2)}:
         return None
-    c0, c1, c2 = (sp.sympify(terms.get(k, 0)) for k in ((0, 0), (2, 0), (0, 2)))
-    if c1.is_positive and c2.is_positive and c0.is_nonnegative:
-        return c0, c1, c2
+    c0, a, b, d = (sp.sympify(terms.get(k, 0)) for k in ((0, 0), (2, 0), (1, 1), (0, 2)))
+    if a.is_positive and (4 * a * d - b ** 2).is_positive and c0.is_nonnegative:
+        return c0, a, b, d
     return None
 
 
@@ -282,41 +288,69 @@ def _sup_radial(n, c0, ex):
 def polar_output_bound(v_xi):
     """A bound on |v_xi_i| over all features for an output whose xi~-dependence, once the
     features are written as x_m = xi~1 + xi_d1, d_m = xi~2 + xi_d2, is polynomial times powers
-    of one elliptic radius c0 + c1 xi~1^2 + c2 xi~2^2 (a K that is a function of a weighted norm
-    of xi~, e.g. k/(a + (xi~1/s1)^2 + (xi~2/s2)^2)^1.5): with u_i = sqrt(c_i) xi~i and
-    rho = |u|, each term c xi~1^p xi~2^q (c0 + rho^2)^e is at most
-    |c| c1^(-p/2) c2^(-q/2) sup_rho rho^(p+q) (c0 + rho^2)^e, and the sum of those bounds the
-    entry. Returns (bounds, coupled entries), or None where the form does not apply or a term's
+    of one elliptic radius c0 + rho^2, rho^2 = xi~^T Q xi~ with Q > 0 (a K that is a function of
+    a weighted norm of xi~, e.g. k/(a + (xi~1/s1)^2 + (xi~2/s2)^2)^1.5): each term
+    c xi~1^p xi~2^q (c0 + rho^2)^e is at most |c| w sup_rho rho^(p+q) (c0 + rho^2)^e, with
+    w = Q11^(-p/2) Q22^(-q/2) for a diagonal Q and lambda_min(Q)^(-(p+q)/2) otherwise, and the
+    sum of those bounds the entry. Returns (bounds, coupled entries), or None where the form does not apply or a term's
     sup is infinite (undecided: the sum may still be bounded)."""
-    coupled = [sp.expand(entry.subs(feature_substitution()), power_exp=False)
-               for entry in v_xi]
-    base = None
+    coupled = [entry.subs(feature_substitution()) for entry in v_xi]
+    state = {"base": None}
+
+    def radius_power(factor):
+        """(scale, exponent) with factor = scale * B^exponent, B the one radius (normalised:
+        its xi~1^2 coefficient 1), or None."""
+        b, e = factor.as_base_exp()
+        radial, k = _radial_base(b), 1
+        if radial is None:                         # multiplied out: factor it back
+            rb, k = sp.factor(b).as_base_exp()
+            radial = _radial_base(rb) if k.is_Integer else None
+        if radial is None:
+            return None
+        c0, a, b2, d = radial
+        normal = (c0 / a, sp.Integer(1), b2 / a, d / a)
+        if state["base"] is not None and normal != state["base"]:
+            return None
+        state["base"] = normal
+        return a ** (e * k), e * k
+
+    def split(product):
+        """(const, p, q, radius exponent) of a product c xi~1^p xi~2^q B^e, or None."""
+        const, p, q, ex = sp.Integer(1), 0, 0, sp.Integer(0)
+        for factor in sp.Mul.make_args(product):
+            b, e = factor.as_base_exp()
+            if not factor.has(e1, e2):
+                const *= factor
+            elif b in (e1, e2) and e.is_Integer and e > 0:
+                p, q = (p + int(e), q) if b == e1 else (p, q + int(e))
+            else:
+                power = radius_power(factor)
+                if power is None:
+                    return None
+                const, ex = const * power[0], ex + power[1]
+        return const, p, q, ex
+
     parsed = []
     for entry in coupled:
+        # The numerator multiplied out into monomials; the denominator kept as factors (sympy
+        # writes B^(3/2) as B*sqrt(B): multiplying it out would hide the radius).
+        num, den = sp.fraction(sp.together(entry))
+        below = split(den)
+        if below is None or below[1] or below[2]:
+            return None
         terms = []
-        for term in sp.Add.make_args(entry):
-            const, p, q, ex = sp.Integer(1), 0, 0, sp.Integer(0)
-            for factor in sp.Mul.make_args(term):
-                b, e = factor.as_base_exp()
-                if not factor.has(e1, e2):
-                    const *= factor
-                elif b in (e1, e2) and e.is_Integer and e > 0:
-                    p, q = (p + int(e), q) if b == e1 else (p, q + int(e))
-                else:
-                    # A power of the radius, maybe expanded (an integer power): factor it back.
-                    radial = _radial_base(b)
-                    k = 1
-                    if radial is None:
-                        rb, k = sp.factor(b).as_base_exp()
-                        radial = _radial_base(rb) if k.is_Integer else None
-                    if radial is None or (base is not None and radial != base):
-                        return None
-                    base, ex = radial, ex + e * k
-            terms.append((const, p, q, ex))
+        for term in sp.Add.make_args(sp.expand(num)):
+            above = split(term)
+            if above is None:
+                return None
+            terms.append((above[0] / below[0], above[1], above[2], above[3] - below[3]))
         parsed.append(terms)
+    base = state["base"]
     if base is None:
         return None
-    c0, c1, c2 = base
+    c0, a, b, d = base
+    # rho^2 = xi~^T Q xi~ >= lambda_min(Q) |xi~|^2; without a cross term each axis apart.
+    lam = (a + d) / 2 - sp.sqrt(((a - d) / 2) ** 2 + b ** 2 / 4)
     bounds = []
     for terms in parsed:
         total = sp.Integer(0)
@@ -324,7 +358,9 @@ def polar_output_bound(v_xi):
             sup = _sup_radial(p + q, c0, ex)
             if sup is None:
                 return None
-            total += sp.Abs(const) * c1 ** sp.Rational(-p, 2) * c2 ** sp.Rational(-q, 2) * sup
+            weight = (a ** sp.Rational(-p, 2) * d ** sp.Rational(-q, 2) if b == 0
+                      else lam ** sp.Rational(-(p + q), 2))
+            total += sp.Abs(const) * weight * sup
         bounds.append(total)
     return bounds, sp.Matrix(coupled)
 
