@@ -1,9 +1,10 @@
-"""Benchmark: wall time of ``pvs-verify repair`` on its defaults (the README's spec: 2 gains,
-differential evolution with 16 random scenarios in the objective, the 1,000-scenario
-confirmation), goal at most 30 minutes on this 2-core machine.
+"""Benchmark: wall time of ``pvs-verify repair`` on its defaults (the README's spec: the radial
+structure's 7 gains, differential evolution with 32 random scenarios in the objective, the
+1,000-scenario confirmation, the C closed loops), goal at most 30 minutes on this 2-core
+machine.
 
 Baseline, measured in the same run: one candidate of the same search with the Python
-reference sampled loop instead of the compiled one (experiments 1-3 and the 16 scenarios),
+reference sampled loop instead of the compiled one (experiments 1-3 and the 32 scenarios),
 times the number of candidates the repair ran: what the search alone would cost without the
 compiled loop (a projection from one measured candidate, said so).
 

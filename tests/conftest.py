@@ -61,3 +61,23 @@ def debian_tool(commands, packages):
         pytest.skip("installing chromium with apt-get failed: "
                     + (proc.stderr.strip().splitlines() or ["?"])[-1])
     return browser
+
+
+def sigterm_after(cmd, journal, lines, timeout=120):
+    """Start ``cmd`` (unbuffered), send it SIGTERM once ``journal`` has ``lines`` lines, and
+    return (exit code, stderr)."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and (
+            not journal.exists() or len(journal.read_text().splitlines()) < lines):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=timeout)
+    return proc.returncode, err

@@ -32,6 +32,8 @@ def _spec(**sections):
     ({"proof": {"claims": ["vision.J1"]}}, "proof.claims: unknown claim"),
     ({"structure": {"controller": "magic"}}, "structure.controller: must be one of"),
     ({"search": {"gains": "k1"}}, "search.gains: must be a non-empty array"),
+    ({"search": {"margin": 1.0}}, "search.margin: must be in [0, 1)"),
+    ({"search": {"margin": -0.1}}, "search.margin: must be >= 0"),
 ])
 def test_a_bad_spec_names_the_key(doc, says):
     with pytest.raises(SpecError) as info:
@@ -125,11 +127,10 @@ def test_an_interrupted_repair_keeps_its_work_and_resumes_to_the_same_result(tmp
 
 
 def test_sigterm_stops_the_command_with_exit_130_and_resume_finishes_it(tmp_path):
-    import os
-    import signal
     import subprocess
     import sys
-    import time
+
+    from conftest import sigterm_after
 
     spec = tmp_path / "spec.toml"
     spec.write_text("[search]\nmaxiter = 4\npopsize = 4\nscenarios = 4\n[robustness]\nn = 4\n"
@@ -137,20 +138,10 @@ def test_sigterm_stops_the_command_with_exit_130_and_resume_finishes_it(tmp_path
     out = tmp_path / "r"
     cmd = [sys.executable, "-m", "pvs_verify.cli", "repair", "--spec", str(spec), "--out",
            str(out)]
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env)
-    journal = out / "search" / "journal.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and (
-            not journal.exists() or len(journal.read_text().splitlines()) < 3):
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
+    code, err = sigterm_after(cmd, out / "search" / "journal.jsonl", 3)
+    assert code == 130, err
     assert "--resume" in err and err.count("\n") == 1
-    done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=300,
-                          env=env)
+    done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=300)
     assert done.returncode in (0, 1), done.stderr
     assert "repair of the radial structure" in done.stdout
 

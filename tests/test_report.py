@@ -223,30 +223,20 @@ def test_an_interrupted_report_keeps_its_steps_and_resumes_to_the_same_report(tm
 
 
 def test_sigterm_stops_the_report_with_exit_130_and_resume_finishes_it(tmp_path):
-    import os
-    import signal
     import subprocess
     import sys
-    import time
+
+    from conftest import sigterm_after
 
     out = tmp_path / "r"
     cmd = [sys.executable, "-m", "pvs_verify.cli", "report", "--out", str(out)]
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env)
     journal = out / "work" / "journal.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and (
-            not journal.exists() or len(journal.read_text().splitlines()) < 5):
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
+    code, err = sigterm_after(cmd, journal, 5)
+    assert code == 130, err
     assert "--resume" in err and err.count("\n") == 1
     kept = len(journal.read_text().splitlines())
     assert kept >= 5 and not (out / "report.html").exists()
-    done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=300,
-                          env=env)
+    done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=300)
     assert done.returncode == 3, done.stderr          # the default run's verdicts
     assert done.stdout == f"{out / 'report.html'}\n"
     from pvs_verify.report import report_steps

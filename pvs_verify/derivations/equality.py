@@ -15,7 +15,7 @@ import sympy as sp
 from . import symbols as S
 
 __all__ = ["Domain", "Comparison", "compare", "PHYSICAL", "sample_point", "evaluate",
-           "sign_definite"]
+           "quadratic_form", "sign_definite"]
 
 #: Working precision of the random evaluation [decimal digits] and the relative residual above
 #: which two entries are declared different. Round-off at 50 digits is ~1e-45 relative.
@@ -180,17 +180,24 @@ def _positive_quadratic(base):
     no linear terms, c > 0 and Q positive definite (Q11 > 0 and det Q > 0), each by the
     symbols' assumptions."""
     real = sorted((s for s in base.free_symbols if s.is_real and not s.is_positive), key=str)
-    if len(real) != 2:
+    form = quadratic_form(base, *real) if len(real) == 2 else None
+    if form is None:
         return False
+    c, a, b, d = form
+    return bool(c.is_positive and a.is_positive and (4 * a * d - b ** 2).is_positive)
+
+
+def quadratic_form(expr, x, y):
+    """(c, a, b, d) where ``expr`` = c + a x^2 + b x y + d y^2 (coefficients free of x, y),
+    else None."""
     try:
-        poly = sp.Poly(sp.expand(base), *real)
+        poly = sp.Poly(sp.expand(expr), x, y)
     except sp.PolynomialError:
-        return False
+        return None
     terms = dict(poly.terms())
     if not set(terms) <= {(0, 0), (2, 0), (1, 1), (0, 2)}:
-        return False
-    c, a, b, d = (sp.sympify(terms.get(k, 0)) for k in ((0, 0), (2, 0), (1, 1), (0, 2)))
-    return bool(c.is_positive and a.is_positive and (4 * a * d - b ** 2).is_positive)
+        return None
+    return tuple(sp.sympify(terms.get(k, 0)) for k in ((0, 0), (2, 0), (1, 1), (0, 2)))
 
 
 def _positive_by_factors(expr, refactor=True):

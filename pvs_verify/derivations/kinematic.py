@@ -12,7 +12,8 @@ from sympy.calculus.util import maximum
 
 from ..numbers import PAPER_CAMERA, PAPER_GAINS, PAPER_XI_D
 from . import paper
-from .equality import PHYSICAL, compare, evaluate, sample_point, sign_definite
+from .equality import (PHYSICAL, compare, evaluate, quadratic_form, sample_point,
+                       sign_definite)
 from .symbols import (D, d_m, e1, e2, f, kc1, kc2, omega, v, vTx, vTz, x_m, xd1, xd2)
 from .claims import check, from_comparison, show, symbolic
 from .vision import feedforward_matrix, image_jacobian, target_jacobian
@@ -255,14 +256,10 @@ def _radial_base(base):
     """(c0, a, b, d) where ``base`` = c0 + a xi~1^2 + b xi~1 xi~2 + d xi~2^2 with c0 >= 0 and a
     positive definite form (a > 0, 4ad - b^2 > 0), coefficients free of xi~ (an elliptic
     radius), else None."""
-    try:
-        poly = sp.Poly(sp.expand(base), e1, e2)
-    except sp.PolynomialError:
+    form = quadratic_form(base, e1, e2)
+    if form is None:
         return None
-    terms = dict(poly.terms())
-    if not set(terms) <= {(0, 0), (2, 0), (1, 1), (0, 2)}:
-        return None
-    c0, a, b, d = (sp.sympify(terms.get(k, 0)) for k in ((0, 0), (2, 0), (1, 1), (0, 2)))
+    c0, a, b, d = form
     if a.is_positive and (4 * a * d - b ** 2).is_positive and c0.is_nonnegative:
         return c0, a, b, d
     return None
