@@ -553,7 +553,8 @@ def _everything(args, out):
 
 def _repair(args, out):
     from .output import format_repair
-    from .repair import SpecError, load_spec, repair, write_outputs, structure_base
+    from .repair import (SpecError, for_structure, load_spec, repair, structure_base,
+                         structures, write_outputs)
     from .sweep import JournalError
 
     for flag, value in (("--n", args.n), ("--workers", args.workers)):
@@ -562,7 +563,8 @@ def _repair(args, out):
     try:
         spec = load_spec(args.spec)
         scenario = _load(args.scenario, custom=False) if args.scenario else None
-        structure_base(spec, scenario)
+        for name in structures(spec):
+            structure_base(for_structure(spec, name), scenario)
     except SpecError as exc:
         raise UsageError(f"--spec: {exc}") from None
     if args.n is not None:

@@ -234,11 +234,13 @@ def format_embedded(report):
 def format_repair(result, spec, paths):
     """The text form of a :class:`pvs_verify.repair.RepairResult` and its files."""
     p = spec["performance"]
-    from .repair import searched_values
+    from .repair import for_structure, searched_values
 
+    spec = for_structure(spec, result.structure or None)
     gains = ", ".join(f"{k} = {v:.4g}" for k, v in searched_values(result.scenario, spec).items())
     lines = [f"repair of the {spec['structure']['controller']} structure: spec "
              + ("MET" if result.met else "NOT met"),
+             *(f"structure {name:<11}{outcome}" for name, outcome in result.structures),
              f"searched gains       {gains} ({result.candidates} candidates)",
              "proof obligations    " + ", ".join(f"{v.id} {v.status}" for v in result.proof),
              f"performance          {p['camera_fps']:g} fps, {p['control_hz']:g} Hz, "

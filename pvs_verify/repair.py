@@ -45,7 +45,8 @@ __all__ = ["DEFAULT_SPEC", "SpecError", "JournalError", "load_spec", "spec_from"
            "at_camera_rate", "on_experiment", "experiments_performance", "structure_base", "with_gains",
            "searched_values", "OTHER_PARAMETERS",
            "STRUCTURES", "SEARCH_GAINS",
-           "REQUIREMENTS", "missed"]
+           "REQUIREMENTS", "missed",
+           "structures", "for_structure"]
 
 #: Structures besides the built-in variants, as a user's controller (formulas, own gains):
 #: ``radial``, K = k1 diag(1/s1^2, 1/s2^2) / (a1 + (xi~1/s1)^2 + (xi~2/s2)^2)^1.5, a function
@@ -134,22 +135,46 @@ def spec_from(doc):
             if key not in DEFAULT_SPEC[section]:
                 raise SpecError(f"{section}.{key}", "unknown key (expected one of "
                                 f"{', '.join(DEFAULT_SPEC[section])})")
+            if (section, key) == ("structure", "controller") and isinstance(value, list):
+                value = [_typed(f"structure.controller[{i}]", v, "")
+                         for i, v in enumerate(value)]           # several: the best is kept
+                if not value or len(set(value)) != len(value):
+                    raise SpecError("structure.controller", "a list of structures must be "
+                                    "non-empty, each named once")
+                spec[section][key] = value
+                continue
             spec[section][key] = _typed(f"{section}.{key}", value, DEFAULT_SPEC[section][key])
     if "gains" not in doc.get("search", {}):
-        spec["search"]["gains"] = list(SEARCH_GAINS.get(spec["structure"]["controller"],
-                                                        _OTHER_SEARCH_GAINS))
+        spec["search"]["gains"] = None                  # each structure's own (SEARCH_GAINS)
     _check(spec)
-    return spec
+    return for_structure(spec) if isinstance(spec["structure"]["controller"], str) else spec
+
+
+def structures(spec):
+    """The structures a spec names: one, or several to choose the best from."""
+    controller = spec["structure"]["controller"]
+    return [controller] if isinstance(controller, str) else list(controller)
+
+
+def for_structure(spec, name=None):
+    """The spec for one structure (default: its only one), with that structure's default
+    search gains where the spec names none."""
+    out = copy.deepcopy(spec)
+    name = name or structures(spec)[0]
+    out["structure"]["controller"] = name
+    if out["search"]["gains"] is None:
+        out["search"]["gains"] = list(SEARCH_GAINS.get(name, _OTHER_SEARCH_GAINS))
+    return out
 
 
 def _check(spec):
     from .derivations.controller_claims import CLAIMS
 
-    controller = spec["structure"]["controller"]
-    if controller not in (*STRUCTURES, *map(str, Variant), "scenario"):
-        raise SpecError("structure.controller", "must be one of "
-                        f"{', '.join([*STRUCTURES, *map(str, Variant)])} or 'scenario', got "
-                        f"{controller!r}")
+    for controller in structures(spec):
+        if controller not in (*STRUCTURES, *map(str, Variant), "scenario"):
+            raise SpecError("structure.controller", "must be one of "
+                            f"{', '.join([*STRUCTURES, *map(str, Variant)])} or 'scenario' (or "
+                            f"a list of them), got {controller!r}")
     for claim in spec["proof"]["claims"]:
         if claim not in CLAIMS:
             raise SpecError("proof.claims", f"unknown claim {claim!r} (one of "
@@ -511,6 +536,10 @@ class RepairResult:
     #: {experiment: record of :func:`pvs_verify.c_closed_loop.reproduce`}, filled by
     #: :func:`write_outputs` (the C is part of the outputs).
     c_closed_loop: dict = dataclasses.field(default_factory=dict)
+    #: The structure searched; where the spec named several, each one's outcome
+    #: [(name, outcome)] (:func:`repair`).
+    structure: str = ""
+    structures: list = dataclasses.field(default_factory=list)
 
     @property
     def met(self):
@@ -518,7 +547,11 @@ class RepairResult:
 
 
 def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resume=False):
-    """Search, prove and test a controller for ``spec`` (:func:`load_spec`).
+    """Search, prove and test a controller for ``spec`` (:func:`load_spec`); where the spec
+    names several structures, each in turn (journaled in ``out_dir/<structure>/``): one that
+    fails a proof obligation is rejected with the reason and not searched, and the result is
+    the best of the others (:func:`_rank`), with every structure's outcome in
+    ``RepairResult.structures``.
 
     Parameters
     ----------
@@ -543,6 +576,10 @@ def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resum
     """
     import os
 
+    names = structures(spec)
+    if len(names) > 1:
+        return _best_structure(spec, names, scenario, progress, workers, out_dir, resume)
+    spec = for_structure(spec)
     if resume and not (out_dir and os.path.exists(os.path.join(out_dir, "search",
                                                                "journal.jsonl"))):
         raise JournalError(f"no repair to resume in {out_dir}")
@@ -584,7 +621,50 @@ def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resum
     verdicts = []
     for number in spec["performance"]["experiments"]:
         verdicts += check_scenario(on_experiment(best, number))
-    return RepairResult(best, proof, perf, value, n, robustness, binding, verdicts)
+    return RepairResult(best, proof, perf, value, n, robustness, binding, verdicts,
+                        structure=spec["structure"]["controller"])
+
+
+def _rank(result):
+    """Sort key of a structure's result, best first: the spec met; then the proof obligations
+    passed; then the experiments met; then the family's performance share; then the
+    violation on the experiments."""
+    share = result.robustness["performance_met"] if result.robustness else -1.0
+    return (not result.met, sum(v.status != "pass" for v in result.proof),
+            result.violation > 0, -share, result.violation)
+
+
+def _best_structure(spec, names, scenario, progress, workers, out_dir, resume):
+    import os
+
+    def searched(name):                       # one structure's repair, in its own folder
+        folder = os.path.join(out_dir, name) if out_dir else None
+        again = resume and bool(folder) and os.path.exists(
+            os.path.join(folder, "search", "journal.jsonl"))
+        return repair(for_structure(spec, name), scenario, progress, workers, folder, again)
+
+    outcomes, results = [], []
+    for name in names:                        # every structure's gains known before any work
+        one = for_structure(spec, name)
+        _unknown_gains(one, structure_base(one, scenario))
+    for name in names:
+        one = for_structure(spec, name)
+        proof = obligations(structure_base(one, scenario), one)
+        failed = [f"{v.id} {v.status}" for v in proof if v.status != "pass"]
+        if failed:
+            outcomes.append((name, "rejected, not searched: " + ", ".join(failed)))
+            continue
+        result = searched(name)
+        share = (f"performance on {100 * result.robustness['performance_met']:.1f}% of the "
+                 "family" if result.robustness else "experiments not met")
+        outcomes.append((name, ("spec met" if result.met else "spec NOT met") + f"; {share}"))
+        results.append((name, result))
+    if not results:                 # every one rejected: the first searched, to say how far
+        results.append((names[0], searched(names[0])))
+    name, best = min(results, key=lambda nr: _rank(nr[1]))
+    best.structure = name
+    best.structures = outcomes
+    return best
 
 
 def _why(record, spec):
@@ -614,6 +694,7 @@ def write_outputs(result, out_dir, spec):
     from .codegen import generate
     from .plots import comparison_figure
 
+    spec = for_structure(spec, result.structure or None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"toml": str(out / "repaired.toml"), "json": str(out / "repair.json")}
@@ -628,7 +709,9 @@ def write_outputs(result, out_dir, spec):
         if record["agree"] is False:
             result.binding.append(f"C: experiment {number}'s closed loop in C: "
                                   f"{record['message']}")
-    doc = {"met": result.met, "binding": result.binding, "violation": result.violation,
+    doc = {"met": result.met, "structure": result.structure,
+           "structures": [{"structure": n, "outcome": o} for n, o in result.structures],
+           "binding": result.binding, "violation": result.violation,
            "candidates": result.candidates, "gains": result.scenario.controller.gains,
            "searched": searched_values(result.scenario, spec),
            "proof": [v.to_dict() for v in result.proof],

@@ -205,3 +205,55 @@ def test_the_requirements_a_run_misses_are_named():
     assert missed(ok, spec) == []
     bad = {"in_view": False, "settle_error": 5.1, "max_v": 0.71, "max_omega": 1.4}
     assert missed(bad, spec) == ["in view", "|xi~| settled", "|v|"]
+
+
+def test_several_structures_are_searched_and_the_best_is_kept(tmp_path):
+    """A structure that fails an obligation is rejected unsearched, with the reason; of the
+    others the one that passes every obligation wins over one that does not."""
+    path = tmp_path / "spec.toml"
+    path.write_text("[structure]\ncontroller = ['printed', 'repaired', 'radial']\n"
+                    "[search]\nmaxiter = 1\npopsize = 2\nscenarios = 0\n[robustness]\nn = 4\n")
+    out = io.StringIO()
+    code = main(["repair", "--spec", str(path), "--out", str(tmp_path / "o")], out=out)
+    text = out.getvalue()
+    assert code == 1 and text.startswith("repair of the radial structure: spec NOT met")
+    assert "structure printed    rejected, not searched: kinematic.storage fail" in text
+    assert "structure repaired   rejected, not searched: kinematic.v_bounded fail" in text
+    assert "structure radial     spec NOT met" in text
+    doc = json.loads((tmp_path / "o" / "repair.json").read_text())
+    assert doc["structure"] == "radial"
+    assert [s["structure"] for s in doc["structures"]] == ["printed", "repaired", "radial"]
+    assert (tmp_path / "o" / "radial" / "search" / "journal.jsonl").exists()
+    assert not (tmp_path / "o" / "printed").exists()
+    # Without the v_xi obligation both are searched, and the ranking decides.
+    path.write_text(path.read_text() + "[proof]\nclaims = ['kinematic.storage']\n")
+    out = io.StringIO()
+    main(["repair", "--spec", str(path), "--out", str(tmp_path / "p")], out=out)
+    text = out.getvalue()
+    assert "structure repaired   spec NOT met" in text and "structure radial     spec" in text
+    assert (tmp_path / "p" / "repaired" / "search" / "journal.jsonl").exists()
+
+
+@pytest.mark.parametrize("controller, says", [
+    ("['radial', 'radial']", "each named once"), ("[]", "must be non-empty"),
+    ("['radial', 'magic']", "or a list of them), got 'magic'"),
+])
+def test_a_bad_list_of_structures_is_exit_2(tmp_path, capsys, controller, says):
+    path = tmp_path / "spec.toml"
+    path.write_text(f"[structure]\ncontroller = {controller}\n")
+    assert main(["repair", "--spec", str(path), "--out", str(tmp_path / "o")],
+                out=io.StringIO()) == 2
+    err = capsys.readouterr().err
+    assert says in err and err.count("\n") == 1
+
+
+def test_when_every_structure_fails_an_obligation_the_first_is_searched_and_not_met(tmp_path):
+    from pvs_verify.repair import repair
+
+    spec = spec_from(_spec(structure={"controller": ["printed", "repaired"]},
+                           search={"maxiter": 1, "popsize": 2, "scenarios": 0}))
+    result = repair(spec)
+    assert not result.met and result.structure == "printed"
+    assert [n for n, _ in result.structures] == ["printed", "repaired"]
+    assert all(o.startswith("rejected") for _, o in result.structures)
+    assert any(b.startswith("kinematic.storage: fail") for b in result.binding)
