@@ -50,7 +50,7 @@ _API = {
     # checking
     "symbolic_verdicts": ("derivations.checks", "run_all"),
     "controller_verdicts": ("derivations.controller_claims", "verdicts"),
-    "repair": ("repair", "repair"), "load_spec": ("repair", "load_spec"),
+    "repair": ("repair", "repair"), "load_spec": ("repair_spec", "load_spec"),
     "CLAIM_IDS": ("derivations.checks", "CLAIM_IDS"),
     "check_scenario": ("passivity", "check_scenario"), "run_checks": ("passivity", "run_checks"),
     "storage_at_start": ("passivity", "storage_at_start"),

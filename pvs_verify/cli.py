@@ -553,8 +553,8 @@ def _everything(args, out):
 
 def _repair(args, out):
     from .output import format_repair
-    from .repair import (SpecError, for_structure, load_spec, repair, structure_base,
-                         structures, write_outputs)
+    from .repair import repair, write_outputs
+    from .repair_spec import SpecError, for_structure, load_spec, structure_base, structures
     from .sweep import JournalError
 
     for flag, value in (("--n", args.n), ("--workers", args.workers)):

@@ -234,7 +234,7 @@ def format_embedded(report):
 def format_repair(result, spec, paths):
     """The text form of a :class:`pvs_verify.repair.RepairResult` and its files."""
     p = spec["performance"]
-    from .repair import for_structure, searched_values
+    from .repair_spec import for_structure, searched_values
 
     spec = for_structure(spec, result.structure or None)
     gains = ", ".join(f"{k} = {v:.4g}" for k, v in searched_values(result.scenario, spec).items())

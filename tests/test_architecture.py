@@ -30,7 +30,7 @@ LAYERS = (
     ("analysis", {"linear"}),
     ("simulation", {"simulation"}),
     ("checker", {"passivity", "c_closed_loop"}),
-    ("runs", {"sweep", "runs", "plots", "output", "report", "repair"}),
+    ("runs", {"sweep", "runs", "plots", "output", "report", "repair", "repair_spec"}),
     ("notebook display", {"display"}),
     ("command line", {"cli"}),
 )

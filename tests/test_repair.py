@@ -9,7 +9,8 @@ import pytest
 
 from pvs_verify.cli import main
 from pvs_verify.passivity import check_scenario
-from pvs_verify.repair import SpecError, experiments_performance, repair, spec_from
+from pvs_verify.repair import experiments_performance, repair
+from pvs_verify.repair_spec import SpecError, spec_from
 from pvs_verify.scenario import load
 
 #: A small search and sweep, so that a test takes seconds.
@@ -167,7 +168,8 @@ def test_a_closed_loop_not_reproduced_in_c_binds(tmp_path, monkeypatch):
 
 
 def test_the_radial_structure_is_the_examples_controller_and_meets_its_obligations():
-    from pvs_verify.repair import STRUCTURES, obligations, structure_base
+    from pvs_verify.repair import obligations
+    from pvs_verify.repair_spec import STRUCTURES, structure_base
 
     example = load("examples/radial_controller.toml").controller
     base = structure_base(spec_from({}))
@@ -182,7 +184,7 @@ def test_the_radial_structure_is_the_examples_controller_and_meets_its_obligatio
 
 
 def test_kc_and_the_compensation_are_searched_like_gains():
-    from pvs_verify.repair import searched_values, with_gains
+    from pvs_verify.repair_spec import searched_values, with_gains
     from pvs_verify.scenario import Scenario
 
     spec = spec_from({"search": {"gains": ["k1", "Kc_2", "l_omega"]}})
