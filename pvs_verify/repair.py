@@ -291,7 +291,8 @@ def confirm(s, spec, progress=None, workers=None, out_dir=None, resume=False):
 
 @dataclasses.dataclass
 class RepairResult:
-    """What a repair found: the best scenario, the proof obligations' verdicts, the
+    """What a repair found: the best scenario, the proof obligations' verdicts (for the
+    controller found, with its gains), the
     performance per experiment, the robustness (None if not reached), which requirements
     bind (empty: the spec is met), and the numeric verdicts of the best controller on the
     experiments (continuous mode, as ``pvs-verify check``)."""
@@ -389,10 +390,15 @@ def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resum
     from .passivity import check_scenario
 
     best = best.with_(name="repaired")
+    # The obligations again, for the controller found: its own gains (s1, s2, ...) enter the
+    # symbolic claims at their values, and the bound of v_xi is the one of its gains.
+    final = obligations(best, spec)
+    binding += [f"{v.id}: {v.status} with the gains found: {v.summary}" for v, first
+                in zip(final, proof) if v.status != "pass" and first.status == "pass"]
     verdicts = []
     for number in spec["performance"]["experiments"]:
         verdicts += check_scenario(on_experiment(best, number))
-    return RepairResult(best, proof, perf, value, n, robustness, binding, verdicts,
+    return RepairResult(best, final, perf, value, n, robustness, binding, verdicts,
                         structure=spec["structure"]["controller"])
 
 

@@ -259,3 +259,32 @@ def test_when_every_structure_fails_an_obligation_the_first_is_searched_and_not_
     assert [n for n, _ in result.structures] == ["printed", "repaired"]
     assert all(o.startswith("rejected") for _, o in result.structures)
     assert any(b.startswith("kinematic.storage: fail") for b in result.binding)
+
+
+def test_the_obligations_are_decided_again_for_the_gains_found(monkeypatch):
+    from pvs_verify import repair as repair_module
+    from pvs_verify.repair import obligations
+    from pvs_verify.repair_spec import structure_base
+
+    spec = spec_from(_spec(search={"maxiter": 1, "popsize": 2, "scenarios": 0},
+                           robustness={"n": 2}))
+    result = repair(spec)
+    found = obligations(result.scenario, spec)
+    assert [v.to_dict() for v in result.proof] == [v.to_dict() for v in found]
+    at_base = obligations(structure_base(spec), spec)
+    assert found[2].summary != at_base[2].summary        # the bound of the gains found
+    # Where the gains found break an obligation the base passed, it binds.
+    real = repair_module.obligations
+    calls = []
+
+    def second_fails(s, sp):
+        calls.append(s)
+        verdicts = real(s, sp)
+        if len(calls) == 2:
+            import dataclasses
+            verdicts[0] = dataclasses.replace(verdicts[0], status="fail", summary="broken")
+        return verdicts
+
+    monkeypatch.setattr(repair_module, "obligations", second_fails)
+    result = repair(spec)
+    assert "kinematic.storage: fail with the gains found: broken" in result.binding
