@@ -179,12 +179,72 @@ for variant in ("proof", "repaired"):
 plt.show()
 
 # %% [markdown]
+# ## A $K$ that keeps both: one weighted norm of $\tilde\xi$
+# Freezing $K$ at the goal makes (19) exact but gives up the bound on $\nu_{\tilde\xi}$ that
+# the feature denominators of (55) bought. A gain matrix that depends on $\tilde\xi$ only
+# through one weighted norm keeps both:
+# $$K = \frac{k_1}{(a_1 + q)^{3/2}}\,\mathrm{diag}\!\left(\frac{1}{s_1^2}, \frac{1}{s_2^2}\right),
+# \qquad q = \left(\frac{\tilde\xi_1}{s_1}\right)^2 + \left(\frac{\tilde\xi_2}{s_2}\right)^2 .$$
+# Then $\eta^T K(\eta)\,d\eta = \tfrac{k_1}{2}(a_1+q)^{-3/2}\,dq$ is exact, so (19) is
+# $V = k_1\,(a_1^{-1/2} - (a_1+q)^{-1/2})$, positive definite. Written in $\tilde\xi$ alone
+# ($x_m = \tilde\xi_1 + \xi_{d1}$, $d_m = \tilde\xi_2 + \xi_{d2}$), every term of
+# $\nu_{\tilde\xi} = J^T K\tilde\xi$ is a polynomial of degree at most 3 over
+# $(a_1+q)^{3/2}$, so with $u_i = \tilde\xi_i/s_i$ and $\rho = |u|$ each term is at most
+# $|c|\, s_1^p s_2^q \sup_\rho \rho^{p+q}(a_1+\rho^2)^{-3/2}$, a closed form. This is the
+# `radial` structure of `pvs-verify repair`.
+
+# %%
+from pvs_verify import controller_verdicts, from_dict
+from pvs_verify.derivations import symbols as S
+from pvs_verify.derivations.controller_claims import controller
+from pvs_verify.repair_spec import STRUCTURES
+
+radial = from_dict({"controller": STRUCTURES["radial"]})
+display(verdict_table(controller_verdicts(radial)))
+uc = controller(radial)
+display(Math(r"\text{curl of } \eta^T K \, d\eta = "
+             + sp.latex(sp.simplify(kinematic.storage_curl(sp.Matrix(uc.K))))))
+bounds, coupled = kinematic.polar_output_bound(sp.Matrix(uc.v_xi))
+numbers = {S.k1: 0.25, S.a1: 70.0, S.f: 850.0, S.D: 0.2, S.xd1: 0.0, S.xd2: 270.0}
+display(Math(r"|\nu_1| \le " + sp.latex(sp.N(bounds[0].subs(numbers), 4)) + r",\quad |\nu_2| \le "
+             + sp.latex(sp.N(bounds[1].subs(numbers), 4))))
+
+# %% [markdown]
+# The largest $|\nu_i|$ over all directions at each distance $|\tilde\xi|$ (the paper's $k_1$,
+# $a_1$; $s_1 = 100$, $s_2 = 50$ px), against the bound: it grows with the distance and levels
+# off (a cubic over the radius cubed tends to a constant along each direction), below the bound
+# at every distance; the bound, a sum of per-term sups, is 2.3 and 2.7 times the largest value.
+
+# %%
+import numpy as np
+
+radius = np.geomspace(1, 1e4, 200)
+angle = np.linspace(0, 2 * np.pi, 721)
+R, A = np.meshgrid(radius, angle)
+E1, E2 = R * np.cos(A), R * np.sin(A)
+inside = E2 + 270.0 > 0                          # d_m > 0
+fig, ax = plt.subplots(figsize=(7, 3.8), layout="constrained")
+for i, (entry, bound) in enumerate(zip(coupled, bounds)):
+    f_i = sp.lambdify((S.e1, S.e2), entry.subs(numbers), "numpy")
+    worst = np.where(inside, np.abs(f_i(E1, E2)), 0.0).max(axis=0)
+    line, = ax.loglog(radius, worst, label=f"max |v_{i + 1}| over directions")
+    ax.axhline(float(bound.subs(numbers)), ls="--", color=line.get_color(),
+               label=f"bound of v_{i + 1}")
+ax.set_xlabel("|xi~| [px]")
+ax.set_ylabel("|v_xi,i| [v_xi units]")
+ax.set_title("radial K: the passive output is bounded over all features")
+ax.legend(fontsize=8)
+plt.show()
+
+# %% [markdown]
 # ## What we found
 # The identity behind (22) holds only if (19) is a function of $\tilde\xi$, and with $K$ of
 # (55) it is not: its integrand has a non-zero curl, two paths to the same point give different
 # $V$, and on random trajectories of the proof's own controller the supply integral falls below
 # $-V(0)$ (sweep-1-37 above; 965 of 10,000 in the README's sweep). Freezing the features in $K$
-# at the goal makes the form exact, and (22) then holds on the same trajectory. The explicit
+# at the goal makes the form exact, and (22) then holds on the same trajectory, but
+# $\nu_{\tilde\xi}$ is then unbounded; a $K$ of one weighted norm of $\tilde\xi$ is both exact
+# and bounded (all four claims pass). The explicit
 # (56) is not $J^T K\tilde\xi$: one term of its second entry carries $D$ where $f$ belongs, a
 # factor $f/D = 4250$.
 
