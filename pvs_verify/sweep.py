@@ -50,8 +50,9 @@ def _scenario_from(base, name, distance, bearing, speed, direction, amplitude, p
     c = base.controller
     gains = dict(c.gains)
     Kc = c.Kc
-    if gain_scales is not None:
-        gains = {k: float(v * g) for (k, v), g in zip(c.gains.items(), gain_scales)}
+    if gain_scales is not None:               # one scale per gain, the user's own ones too
+        gains = {k: float(v * g) for (k, v), g in zip(c.gains.items(), gain_scales,
+                                                      strict=True)}
     if kc_scales is not None:
         Kc = tuple(float(k * g) for k, g in zip(c.Kc, kc_scales))
     return base.with_(name=name, target={"position": target, "velocity": velocity,
@@ -82,6 +83,11 @@ def random_scenario(base, seed, index, fixed_gains=False):
     lo, hi = SPACE["gain_scale"]
     scales = np.exp(rng.uniform(math.log(lo), math.log(hi), 8))
     kc_scales = np.exp(rng.uniform(math.log(lo), math.log(hi), 2))
+    # A user's own gains (declared after the paper's eight) drawn last, so that the paper's
+    # draws are the same with or without them.
+    own = len(base.controller.gains) - 8
+    if own > 0:
+        scales = np.concatenate([scales, np.exp(rng.uniform(math.log(lo), math.log(hi), own))])
     if fixed_gains:
         scales = kc_scales = None
     s = _scenario_from(base, f"sweep-{seed}-{index}", u["distance"], u["bearing"], u["speed"],

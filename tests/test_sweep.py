@@ -207,3 +207,23 @@ def test_a_sweep_record_is_the_full_check_without_the_details_that_decide_nothin
     assert "hinf" in l2_full and "velocity_dynamics" in l2_full
     assert "hinf" not in l2_brief and "velocity_dynamics" not in l2_brief
     assert set(l2_brief) == set(l2_full) - {"hinf", "velocity_dynamics"}
+
+
+def test_a_sweep_scales_a_users_own_gains_too_and_the_papers_draws_stay():
+    """A user's own gains are drawn after the paper's, so the paper's draws do not move; each
+    scenario of a user's controller runs (its own gains were once dropped: every scenario an
+    error)."""
+    from pvs_verify.scenario import Scenario, from_dict
+    from pvs_verify.sweep import check_index, random_scenario
+
+    mine = from_dict({"controller": {
+        "K11": "k1/(s1**2*(a1 + (xi_tilde_1/s1)**2 + (xi_tilde_2/s2)**2)**1.5)",
+        "K22": "k1/(s2**2*(a1 + (xi_tilde_1/s1)**2 + (xi_tilde_2/s2)**2)**1.5)",
+        "gains": {"s1": 100.0, "s2": 50.0}}})
+    for i in range(3):
+        a, b = random_scenario(Scenario(), 5, i), random_scenario(mine, 5, i)
+        assert {k: b.controller.gains[k] for k in a.controller.gains} == a.controller.gains
+        assert b.controller.Kc == a.controller.Kc and b.target == a.target
+        assert 50.0 <= b.controller.gains["s1"] <= 200.0 and b.controller.gains["s1"] != 100.0
+    record = check_index(mine.with_(duration=5.0), 5, 0, ["ineq.26"])
+    assert record["error"] is None and record["verdicts"][0][1] == "pass"
