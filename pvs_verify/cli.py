@@ -662,5 +662,18 @@ def main(argv=None, out=None):
     return code
 
 
+def run():
+    """The process entry point (the ``pvs-verify`` script, ``python -m pvs_verify.cli``): exits
+    with :func:`main`'s code. An interrupted command ends the process at once with 130, its
+    output flushed: Python's own shutdown would turn a KeyboardInterrupt that some extension
+    saw unhandled into a death by SIGINT (-2), and the exit code must mean one thing."""
+    code = main()
+    if code == EXIT_INTERRUPTED:
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

@@ -183,3 +183,19 @@ def test_the_grid_limit_admits_a_grid_at_the_limit():
 
     s = from_dict({"duration": MAX_GRID_POINTS * 0.05})
     assert s.duration / s.simulation.output_step <= MAX_GRID_POINTS
+
+
+def test_the_process_entry_exits_with_mains_code_and_ends_at_once_when_interrupted(monkeypatch):
+    from pvs_verify import cli
+
+    ended = []
+    monkeypatch.setattr(cli.os, "_exit", lambda code: ended.append(code))
+    for code in (0, 1, 2, 3, 4):
+        monkeypatch.setattr(cli, "main", lambda code=code: code)
+        with pytest.raises(SystemExit) as exit_:
+            cli.run()
+        assert exit_.value.code == code and not ended
+    monkeypatch.setattr(cli, "main", lambda: cli.EXIT_INTERRUPTED)
+    with pytest.raises(SystemExit):           # reached only because _exit is replaced here
+        cli.run()
+    assert ended == [130]
