@@ -194,14 +194,12 @@ plt.show()
 # `radial` structure of `pvs-verify repair`.
 
 # %%
-from pvs_verify import controller_verdicts, from_dict
-from pvs_verify.derivations import symbols as S
-from pvs_verify.derivations.controller_claims import controller
-from pvs_verify.repair_spec import STRUCTURES
+from pvs_verify import STRUCTURES, controller_matrices, controller_verdicts, from_dict
+from pvs_verify import symbols as S
 
 radial = from_dict({"controller": STRUCTURES["radial"]})
 display(verdict_table(controller_verdicts(radial)))
-uc = controller(radial)
+uc = controller_matrices(radial)
 display(Math(r"\text{curl of } \eta^T K \, d\eta = "
              + sp.latex(sp.simplify(kinematic.storage_curl(sp.Matrix(uc.K))))))
 bounds, coupled = kinematic.polar_output_bound(sp.Matrix(uc.v_xi))

@@ -15,11 +15,13 @@ Scenarios: :class:`Scenario`, :func:`load_scenario`, :func:`from_dict`, :func:`t
 Running: :func:`build_loop`, :func:`simulate`, :func:`summary`, :func:`convergence_time`, and
 the casadi Functions of every formula (:func:`functions.functions`).
 Checking: :func:`symbolic_verdicts`, :func:`controller_verdicts` (the claims of (19)-(24)
-for one controller, a user's or a built-in one),
+for one controller, a user's or a built-in one), :func:`controller_matrices` (its K and v_xi
+as sympy),
 :func:`check_scenario`, :func:`run_checks`,
 :func:`default_verdicts`, :func:`storage_at_start`, :func:`trajectory_sides`,
 :data:`NUMERIC_CLAIMS`, :data:`CLAIM_IDS`, :data:`NUMERIC_IDS`; sweeps :func:`run_sweep`,
-:func:`search`, :func:`random_scenario`; the repair :func:`repair`, :func:`load_spec`; linear analysis :func:`feature_loop`,
+:func:`search`, :func:`random_scenario`; the repair :func:`repair`, :func:`load_spec`,
+:data:`STRUCTURES` (its named structures); linear analysis :func:`feature_loop`,
 :func:`hinf_norm`, :func:`closed_loop_hinf_norm`. Output: :func:`render`, :func:`write_report`, :func:`make_report`,
 :func:`generate_c`, :func:`plot_run`, :func:`inequality_figure`. The sympy derivations, one module
 per paper section: :mod:`vision`, :mod:`kinematic`, :mod:`dynamics`, :mod:`robustness`, the
@@ -50,7 +52,9 @@ _API = {
     # checking
     "symbolic_verdicts": ("derivations.checks", "run_all"),
     "controller_verdicts": ("derivations.controller_claims", "verdicts"),
+    "controller_matrices": ("derivations.controller_claims", "controller"),
     "repair": ("repair", "repair"), "load_spec": ("repair_spec", "load_spec"),
+    "STRUCTURES": ("repair_spec", "STRUCTURES"),
     "CLAIM_IDS": ("derivations.checks", "CLAIM_IDS"),
     "check_scenario": ("passivity", "check_scenario"), "run_checks": ("passivity", "run_checks"),
     "storage_at_start": ("passivity", "storage_at_start"),

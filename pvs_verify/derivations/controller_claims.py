@@ -44,7 +44,19 @@ class Controller:
 
 def controller(s):
     """The :class:`Controller` of a scenario: its built-in variant's or its user's (K, v_xi)
-    (:func:`.controllers.matrices`), with the scenario's gains, camera and goal."""
+    (:func:`.controllers.matrices`), with the scenario's gains, camera and goal.
+
+    Parameters
+    ----------
+    s : Scenario
+
+    Returns
+    -------
+    Controller
+        ``label``, ``K`` (2x2) and ``v_xi`` (2x1) as sympy (a user's own gains at their exact
+        decimal values, the paper's gain names as symbols), ``values`` {name: number} of the
+        gains, f, D and xi_d (None: the paper's), ``what`` (K's name in summaries).
+    """
     c = s.controller
     K, v_xi = matrices(c.law)
     if c.custom:                          # a user's own gains are taken at their values
