@@ -11,6 +11,7 @@ difference above :data:`TOLERANCE` is a different closed loop, not integration e
 
 import csv
 import io
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -115,14 +116,14 @@ def reproduce(s, c_dir, exe=None):
 
 def reproduce_generated(s, folder, origin="a reproduction"):
     """:func:`reproduce` with the C generated for ``s`` into ``folder`` first; a program that
-    does not build (no compiler, or a warning) is ``agree`` False with the compiler's words,
-    except a missing compiler, which is ``agree`` None (not decided)."""
+    does not build (a warning counts) or fails to run is ``agree`` False with the compiler's or
+    the program's words; without a C compiler it is ``agree`` None (not decided)."""
     generate(str(folder), s, origin)
+    if shutil.which(compiler()) is None:
+        return {"agree": None, "message": f"not run: no C compiler {compiler()!r} here"}
     try:
         return reproduce(s, folder)
     except ClosedLoopError as exc:
         lines = str(exc).splitlines()
-        missing = "not found" in lines[0]
         said = next((ln for ln in lines[1:] if "error" in ln or "warning" in ln), lines[-1])
-        return {"agree": None if missing else False,
-                "message": ("not run: " if missing else "did not build: ") + said.strip()[:300]}
+        return {"agree": False, "message": "did not build or run: " + said.strip()[:300]}

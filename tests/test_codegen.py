@@ -188,3 +188,27 @@ def test_ctypes_call_matches(library):
         assert fn(arg, res, None, work.ctypes.data_as(dbl_p), 0) == 0
         for o, want in zip(outs, py.call(args)):
             np.testing.assert_allclose(o, np.asarray(want).ravel(), rtol=1e-12, atol=1e-300)
+
+
+def test_reproduce_generated_says_not_decided_without_a_compiler_and_not_reproduced_on_a_warning(
+        tmp_path, monkeypatch):
+    from pvs_verify import c_closed_loop
+    from pvs_verify.experiments import experiment
+
+    s = experiment(2).with_(duration=2.0)
+    monkeypatch.setenv("CC", "no-such-cc")
+    record = c_closed_loop.reproduce_generated(s, tmp_path / "a")
+    assert record["agree"] is None and "no C compiler 'no-such-cc'" in record["message"]
+    monkeypatch.delenv("CC")
+    real = c_closed_loop.generate
+
+    def with_a_warning(folder, *args):
+        paths = real(folder, *args)
+        program = tmp_path / "b" / "pvs_closed_loop.c"
+        program.write_text(program.read_text().replace("int k, j;", "int k, j, unused;"))
+        return paths
+
+    monkeypatch.setattr(c_closed_loop, "generate", with_a_warning)
+    record = c_closed_loop.reproduce_generated(s, tmp_path / "b")
+    assert record["agree"] is False and record["message"].startswith("did not build or run: ")
+    assert "unused" in record["message"]

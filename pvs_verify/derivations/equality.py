@@ -15,7 +15,7 @@ import sympy as sp
 from . import symbols as S
 
 __all__ = ["Domain", "Comparison", "compare", "PHYSICAL", "sample_point", "evaluate",
-           "quadratic_form", "sign_definite"]
+           "quadratic_form", "positive_definite", "sign_definite"]
 
 #: Working precision of the random evaluation [decimal digits] and the relative residual above
 #: which two entries are declared different. Round-off at 50 digits is ~1e-45 relative.
@@ -184,7 +184,13 @@ def _positive_quadratic(base):
     if form is None:
         return False
     c, a, b, d = form
-    return bool(c.is_positive and a.is_positive and (4 * a * d - b ** 2).is_positive)
+    return bool(c.is_positive and positive_definite(a, b, d))
+
+
+def positive_definite(a, b, d):
+    """Whether a x^2 + b x y + d y^2 is proved positive definite (a > 0 and 4ad - b^2 > 0, by
+    the symbols' assumptions)."""
+    return bool(a.is_positive and (4 * a * d - b ** 2).is_positive)
 
 
 def quadratic_form(expr, x, y):

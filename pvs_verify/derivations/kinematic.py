@@ -12,8 +12,8 @@ from sympy.calculus.util import maximum
 
 from ..numbers import PAPER_CAMERA, PAPER_GAINS, PAPER_XI_D
 from . import paper
-from .equality import (PHYSICAL, compare, evaluate, quadratic_form, sample_point,
-                       sign_definite)
+from .equality import (PHYSICAL, compare, evaluate, positive_definite, quadratic_form,
+                       sample_point, sign_definite)
 from .symbols import (D, d_m, e1, e2, f, kc1, kc2, omega, v, vTx, vTz, x_m, xd1, xd2)
 from .claims import check, from_comparison, show, symbolic
 from .vision import feedforward_matrix, image_jacobian, target_jacobian
@@ -260,7 +260,7 @@ def _radial_base(base):
     if form is None:
         return None
     c0, a, b, d = form
-    if a.is_positive and (4 * a * d - b ** 2).is_positive and c0.is_nonnegative:
+    if positive_definite(a, b, d) and c0.is_nonnegative:
         return c0, a, b, d
     return None
 
