@@ -105,6 +105,16 @@ SUBCOMMANDS = {
         "exit codes:\n  0  the spec is met\n  1  it is not met (the binding requirements are "
         "listed)\n  2  usage or input error (bad spec or scenario)\n  4  internal error\n"
         "  130  interrupted\n"),
+    "cache": (
+        "show where the cache of compiled code and derived Functions is, what it holds, or "
+        "clear it",
+        "The cache folder holds what pvs-verify builds once per machine: the compiled closed "
+        "loops (native), the compiled sampled loops (sampled) and the casadi Functions derived "
+        "from the sympy model (functions). Every entry is keyed by everything it is built from "
+        "and checked against its digest when loaded; --clear removes them all (they are built "
+        "again when next needed).",
+        ["pvs-verify cache", "pvs-verify cache --clear", "pvs-verify cache --format json"],
+        "exit codes:\n  0  shown (or cleared)\n  2  usage error\n  4  internal error\n"),
     "codegen": (
         "write the controller as C99 source and header",
         "Generate pvs_controller.c/.h and pvs_params.h from the casadi Functions the simulator "
@@ -208,6 +218,7 @@ def build_parser():
     sw.add_argument("--scenario", metavar="FILE", help="base scenario (default: experiment 1)")
     sw.add_argument("--duration", type=float, help="simulated time per scenario [s]")
     sw.add_argument("--out", metavar="DIR", help="write worst_<id>.toml files here")
+    _add_overwrite(sw)
     sw.add_argument("--workers", type=int, help="local processes (default: all cores)")
     sw.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler instead")
     sw.add_argument("--id", action="append", metavar="CLAIM", help="only this claim (repeatable)")
@@ -221,6 +232,7 @@ def build_parser():
     rp.add_argument("--sweep", metavar="DIR", help="a sweep's --out folder (its sweep.json)")
     rp.add_argument("--resume", action="store_true",
                     help="continue the report journaled in --out (DIR/work) after a stop")
+    _add_overwrite(rp)
     _add_output_flags(rp, ("text",), verbose=False)
 
     rp = _subcommand(sub, "repair")
@@ -235,7 +247,12 @@ def build_parser():
                     help="local processes of the robustness sweep (default: all cores)")
     rp.add_argument("--resume", action="store_true",
                     help="continue the repair journaled in --out (same spec and scenario)")
+    _add_overwrite(rp)
     _add_output_flags(rp, ("text",), verbose=False)
+
+    ca_ = _subcommand(sub, "cache")
+    ca_.add_argument("--clear", action="store_true", help="remove every entry")
+    _add_output_flags(ca_, ("text", "json"), verbose=False)
 
     cg = _subcommand(sub, "codegen")
     cg.add_argument("--out", required=True, metavar="DIR", help="output folder")
@@ -246,6 +263,12 @@ def build_parser():
                          "errors) and report its flash size, stack use and outside symbols")
     _add_output_flags(cg, ("text",), verbose=False)
     return parser
+
+
+def _add_overwrite(p):
+    p.add_argument("--overwrite", action="store_true",
+                   help="discard the finished work journaled in the output folder and start "
+                        "again (without it, a folder holding a journal is refused)")
 
 
 def _resolve_flags(parser, args):
@@ -453,8 +476,10 @@ def _sweep(args, out):
         out.write(strict_json(info) if args.format == "json" else format_search(info, path))
         return exit_code([verdict])
     try:
-        result = run_sweep(args.n, args.seed, base, args.id, args.workers, args.dask,
-                           out_dir=args.out, resume=bool(args.resume))
+        with _workspace(args.out, bool(args.resume), args.overwrite,
+                        f"pvs-verify sweep --resume {args.out}"):
+            result = run_sweep(args.n, args.seed, base, args.id, args.workers, args.dask,
+                               out_dir=args.out, resume=bool(args.resume))
     except SweepInterrupted as exc:
         kept = (f"kept in {exc.journal}; continue with: pvs-verify sweep --resume {args.out}"
                 if exc.journal else "nothing kept (no --out folder)")
@@ -472,7 +497,8 @@ def _sweep(args, out):
 def _resume_arguments(args):
     """``--resume DIR``: the sweep's own settings from its journal; a conflicting flag is a
     usage error."""
-    from .sweep import JournalError, resume_settings
+    from .journal import JournalError
+    from .sweep import resume_settings
 
     if args.search or args.scenario:
         raise UsageError("--resume: continues a sweep as it was started; --search and "
@@ -495,8 +521,8 @@ def _resume_arguments(args):
 
 
 def _report(args, out):
+    from .journal import JournalError
     from .report import make_report
-    from .sweep import JournalError
 
     if args.sweep and not os.path.isfile(os.path.join(args.sweep, "sweep.json")):
         raise UsageError(f"--sweep: no sweep.json in {args.sweep} (write one with "
@@ -504,7 +530,8 @@ def _report(args, out):
     _writable("--out", args.out)
     progress = Progress()
     try:
-        with _stoppable(args.out):
+        with _workspace(args.out, args.resume, args.overwrite, "--resume"), \
+                _stoppable(args.out):
             path, verdicts = make_report(args.out, args.sweep, progress, resume=args.resume)
     except JournalError as exc:
         raise UsageError(f"--resume: {exc}") from None
@@ -512,6 +539,22 @@ def _report(args, out):
         progress.done()
     out.write(path + "\n")
     return exit_code(verdicts)
+
+
+@contextlib.contextmanager
+def _workspace(out_dir, resume, overwrite, resume_command):
+    """The output folder of long work held for this command (:func:`journal.workspace`): a
+    folder holding finished work without --resume or --overwrite, or written by another
+    process, is a usage error, found before computing."""
+    from .journal import JournalError, workspace
+
+    with contextlib.ExitStack() as stack:
+        if out_dir is not None:
+            try:
+                stack.enter_context(workspace(out_dir, resume, overwrite, resume_command))
+            except JournalError as exc:
+                raise UsageError(str(exc)) from None
+        yield
 
 
 @contextlib.contextmanager
@@ -554,8 +597,8 @@ def _everything(args, out):
 def _repair(args, out):
     from .output import format_repair
     from .repair import repair, write_outputs
+    from .journal import JournalError
     from .repair_spec import SpecError, for_structure, load_spec, structure_base, structures
-    from .sweep import JournalError
 
     for flag, value in (("--n", args.n), ("--workers", args.workers)):
         if value is not None and value < 1:
@@ -572,7 +615,8 @@ def _repair(args, out):
     _writable("--out", args.out)
     progress = Progress()
     try:
-        with _stoppable(args.out):
+        with _workspace(args.out, args.resume, args.overwrite, "--resume"), \
+                _stoppable(args.out):
             result = repair(spec, scenario, progress=lambda d, t, stage: progress(d, t, stage),
                             workers=args.workers, out_dir=args.out, resume=args.resume)
             progress.done()
@@ -612,9 +656,23 @@ def _codegen(args, out):
     return 1 if report["disallowed"] else 0
 
 
+def _cache(args, out):
+    from . import cache
+    from .output import format_cache
+
+    freed = cache.clear() if args.clear else None
+    doc = {"folder": str(cache.root()),
+           "kinds": {kind: {"entries": n, "bytes": size}
+                     for kind, (n, size) in cache.contents().items()},
+           **({"freed_bytes": freed} if args.clear else {})}
+    out.write(strict_json(doc) if args.format == "json" else format_cache(doc))
+    return 0
+
+
 #: Subcommand -> handler(args, out) -> exit code; None is the default run.
 COMMANDS = {None: _everything, "symbolic": _symbolic, "check": _check, "sweep": _sweep,
-            "report": _report, "simulate": _simulate, "codegen": _codegen, "repair": _repair}
+            "report": _report, "simulate": _simulate, "codegen": _codegen, "repair": _repair,
+            "cache": _cache}
 
 
 def _native_error(exc):
@@ -622,6 +680,19 @@ def _native_error(exc):
     (``auto`` falls back instead); native is loaded whenever its error was raised."""
     native = sys.modules.get("pvs_verify.native")
     return native is not None and isinstance(exc, native.NativeError)
+
+
+def _journal_write_error(exc):
+    """A journal line that could not be written (a full disk): one line, exit 4."""
+    journal = sys.modules.get("pvs_verify.journal")
+    return journal is not None and isinstance(exc, journal.JournalWriteError)
+
+
+def _entry_error(exc):
+    """A cache entry that fails its check again after it was built again: the documented
+    internal-error exit, in one line."""
+    cache = sys.modules.get("pvs_verify.cache")
+    return cache is not None and isinstance(exc, cache.EntryError)
 
 
 def main(argv=None, out=None):
@@ -644,6 +715,9 @@ def main(argv=None, out=None):
         sys.stderr.write("pvs-verify: interrupted\n")
         return EXIT_INTERRUPTED
     except Exception as exc:    # noqa: BLE001 - a crash is reported, never a result code
+        if _entry_error(exc) or _journal_write_error(exc):
+            sys.stderr.write(f"pvs-verify: error: {str(exc).splitlines()[0]}\n")
+            return EXIT_INTERNAL
         if _native_error(exc):
             sys.stderr.write("pvs-verify: error: simulation.integrator: the compiled integrator "
                              f"cannot be built here ({str(exc).splitlines()[0]}); use \"auto\" "

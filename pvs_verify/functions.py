@@ -20,7 +20,6 @@ controller (:class:`pvs_verify.choices.UserLaw`) gets its own on first use, cach
 """
 
 import functools
-import importlib.metadata
 import json
 from pathlib import Path
 from types import SimpleNamespace
@@ -32,7 +31,7 @@ from .atomic import write_text
 from .choices import UserLaw, Variant
 
 __all__ = ["functions", "build_functions", "load", "store", "load_or_build", "entry_path",
-           "sources_digest", "mapped", "user_functions"]
+           "entry_key", "mapped", "user_functions"]
 
 _KEYED = ("gain_matrix", "lambda_min_M", "kinematic", "step", "feature_loop")
 
@@ -65,21 +64,15 @@ def _sym(name, n):
     return ca.SX.sym(name, n)
 
 
-def sources_digest():
-    """Hash of everything the Functions are built from: the derivations, the choices, this
-    module, the sympy-to-casadi bridge, and the sympy and casadi versions (read without
-    importing sympy)."""
-    here = Path(__file__).parent
-    files = sorted((here / "derivations").glob("*.py")) + [
-        here / name for name in ("functions.py", "symbolic_bridge.py", "choices.py",
-                                 "numbers.py")]
-    return cache.digest(*(f.read_text(encoding="utf-8") for f in files),
-                        importlib.metadata.version("sympy"), ca.__version__)
+def entry_key():
+    """The cache key of the Functions (:func:`pvs_verify.cache.key`): every file of the package,
+    which holds the derivations, and the versions of sympy and casadi among others."""
+    return cache.key("functions")
 
 
 def entry_path():
-    """The cache entry of the Functions: ``<cache>/functions/functions_<sources_digest>.json``."""
-    return cache.folder("functions") / f"functions_{sources_digest()}.json"
+    """The cache entry of the Functions: ``<cache>/functions/functions_<entry_key>.json``."""
+    return cache.folder("functions") / f"functions_{entry_key()}.json"
 
 
 def functions():
@@ -100,10 +93,20 @@ def _functions_in(cache_root):
     return load_or_build(entry_path())
 
 
-def load(path):
+#: The item of a stored set of Functions that names its cache key.
+_KEY_ITEM = "pvs_entry_key"
+
+
+def load(path, key=None):
     """The Functions stored at ``path`` (``OSError``/``ValueError``/``RuntimeError`` if it is
-    missing or unreadable)."""
+    missing or unreadable; :class:`pvs_verify.cache.Unusable` if ``key`` is given and the entry
+    names another)."""
     stored = json.loads(Path(path).read_text(encoding="utf-8"))
+    if not isinstance(stored, dict):
+        raise ValueError("not a stored set of Functions")
+    named = stored.pop(_KEY_ITEM, None)
+    if key is not None and named != key:
+        raise cache.Unusable("it is the entry of another build")
     try:
         return SimpleNamespace(**{
             name: _ByController(name, {Variant(k): ca.Function.deserialize(f)
@@ -113,24 +116,25 @@ def load(path):
         raise ValueError(f"not a stored set of Functions: {exc}") from None
 
 
-def store(ns, path):
-    """Write the Functions ``ns`` to ``path`` (atomically; its folder is created)."""
+def store(ns, path, key=None):
+    """Write the Functions ``ns`` to ``path`` (atomically; its folder is created), naming
+    ``key`` in it when given."""
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    write_text(str(path), json.dumps({
-        name: {str(k): f.serialize() for k, f in v.items() if isinstance(k, Variant)}
-        if name in _KEYED else v.serialize() for name, v in vars(ns).items()}))
+    items = {name: {str(k): f.serialize() for k, f in v.items() if isinstance(k, Variant)}
+             if name in _KEYED else v.serialize() for name, v in vars(ns).items()}
+    if key is not None:
+        items[_KEY_ITEM] = key
+    write_text(str(path), json.dumps(items))
 
 
-def load_or_build(path):
-    """The Functions stored at ``path``; if that entry is missing or unreadable, derived from
-    sympy (:func:`build_functions`, some seconds) and stored there."""
-    try:
-        return load(path)
-    except (OSError, ValueError, RuntimeError):
-        pass                                    # missing or unreadable: build it again
-    ns = build_functions()
-    store(ns, path)
-    return ns
+def load_or_build(path, key=None):
+    """The Functions stored at ``path`` under ``key`` (default :func:`entry_key`), checked
+    against the digest sealed at their build (:func:`pvs_verify.cache.load_entry`); if that
+    entry is missing, unreadable or fails its check, derived from sympy
+    (:func:`build_functions`, some seconds) and stored there."""
+    key = key or entry_key()
+    return cache.load_entry(Path(path), key, lambda p: store(build_functions(), p, key),
+                            lambda p, fresh: load(p, key))
 
 
 def _inputs(gain_names=()):
@@ -322,15 +326,21 @@ def user_functions(law):
 
 @functools.cache
 def _user_functions_in(law, cache_root):
-    path = cache.folder("functions") / f"{law}_{sources_digest()}.json"
-    try:
-        stored = json.loads(Path(path).read_text(encoding="utf-8"))
-        return SimpleNamespace(**{k: ca.Function.deserialize(stored[k]) for k in _KEYED})
-    except (OSError, ValueError, KeyError, RuntimeError, TypeError):
-        pass                                    # missing or unreadable: build it again
-    from .derivations.controllers import matrices
+    key = cache.key("user functions", law)
+    path = cache.folder("functions") / f"{law}_{key}.json"
 
-    one = _controller_functions(str(law), *matrices(law), functions(), _inputs(law.gain_names))
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    write_text(str(path), json.dumps({k: getattr(one, k).serialize() for k in _KEYED}))
-    return one
+    def build(p):
+        from .derivations.controllers import matrices
+
+        one = _controller_functions(str(law), *matrices(law), functions(),
+                                    _inputs(law.gain_names))
+        write_text(str(p), json.dumps({**{k: getattr(one, k).serialize() for k in _KEYED},
+                                       _KEY_ITEM: key}))
+
+    def load_one(p, fresh):
+        stored = json.loads(Path(p).read_text(encoding="utf-8"))
+        if stored.get(_KEY_ITEM) != key:
+            raise cache.Unusable("it is the entry of another build")
+        return SimpleNamespace(**{k: ca.Function.deserialize(stored[k]) for k in _KEYED})
+
+    return cache.load_entry(path, key, build, load_one)

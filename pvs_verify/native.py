@@ -9,9 +9,11 @@ output grid. The methods (:data:`METHODS`), all our own C in ``csrc/``:
   default.
 
 One shared library per closed-loop structure and method, compiled on first use (``$CC``, else
-``cc``) and kept in the cache folder (:mod:`.cache`) under the hash of its inputs (the
-structure, the C sources, the casadi and sympy derivation digest, flags and processor), so
-sweep workers and later runs load it without compiling. :func:`available` says whether a
+``cc``) and kept in the cache folder (:mod:`.cache`) under a key of everything it is built from
+(every file of the package, the versions, the structure, compiler, flags and processor), so
+sweep workers and later runs load it without compiling; it is loaded only once its content
+matches the digest sealed at its build and it names itself by that key
+(``pvs_library_key()``), else built once more. :func:`available` says whether a
 method's compiler works on this machine. Every status code and its message is in
 ``csrc/pvs_status.h`` (:data:`STATUS_MESSAGES`).
 
@@ -42,12 +44,13 @@ from .atomic import atomic_path, write_text
 from .choices import COMPILED_METHODS, CameraModel, Dynamics, Estimator, Integrator, Structure
 from .choices import Variant
 from .closed_loop import system
-from .functions import functions, sources_digest
+from .functions import functions
 
 __all__ = ["available", "preferred", "integrate", "geometry", "gain_matrices", "feature_loop",
            "library", "build", "right_hand_side", "jacobian", "sources_folder", "NativeError",
            "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "compiler",
-           "compile_files"]
+           "compile_files", "entry", "unavailable", "load_checked", "identity_source",
+           "compiler_identity"]
 
 #: Steps after which a run stops with PVS_MAX_STEPS.
 MAX_STEPS = 2_000_000
@@ -197,17 +200,55 @@ def _sources(key, method):
     return files, defines
 
 
-def _input_digest(key, method):
-    """The cache name of a library: a hash of what it is built from (the structure, the method,
-    the derivation digest of the casadi Functions, the modules that turn them into the closed
-    loop and into C, the C sources, casadi's version, compiler, flags and processor), so that a
-    cached library is loaded without generating its C first."""
-    here = Path(__file__).parent
-    texts = [(here / name).read_text(encoding="utf-8") for name in ("closed_loop.py", "native.py")]
-    texts += [path.read_text(encoding="utf-8") for path in sorted(sources_folder().iterdir())
-              if path.is_file()]
-    return cache.digest("/".join(key), str(method), sources_digest(), *texts, ca.__version__,
-                        compiler(), *FLAGS, _cpu())
+def _input_key(key, method):
+    """The cache key of a library (:func:`pvs_verify.cache.key`: every file of the package and
+    the versions that generate code) with the structure, the method, the C sources when
+    ``$PVS_VERIFY_CSRC`` names others, the compiler (its command and what it says of its
+    version), the flags and the processor, so that a cached library is loaded without
+    generating its C first."""
+    given = os.environ.get("PVS_VERIFY_CSRC")
+    texts = ([path.read_text(encoding="utf-8") for path in sorted(Path(given).iterdir())
+              if path.is_file()] if given else [])
+    return cache.key("/".join(key), method, *texts, compiler_identity(compiler()), *FLAGS,
+                     _cpu())
+
+
+@functools.cache
+def compiler_identity(command):
+    """``command --version``'s first line (part of a library's key), or the command alone where
+    it does not answer (building with it then says why)."""
+    try:
+        run = subprocess.run([command, "--version"], capture_output=True, text=True,
+                             timeout=30, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return command
+    return f"{command}: {(run.stdout.splitlines() or [''])[0]}"
+
+
+def identity_source(entry_key):
+    """C source of ``pvs_library_key()``, which a library exports so that its loader can check
+    it is the build of ``entry_key`` (and not another file put under its name)."""
+    return f'\nconst char *pvs_library_key(void) {{ return "{entry_key}"; }}\n'
+
+
+def load_checked(path, entry_key, fresh):
+    """``ctypes.CDLL`` of the library at ``path`` once it names itself ``entry_key``
+    (:class:`pvs_verify.cache.Unusable` if not); ``fresh``: load a private copy (an earlier
+    load in this process holds the name)."""
+    where = cache.private_copy(path) if fresh else path
+    try:
+        lib = ctypes.CDLL(str(where))
+    finally:
+        if fresh:
+            shutil.rmtree(Path(where).parent, ignore_errors=True)
+    try:
+        named = lib.pvs_library_key
+    except AttributeError:
+        raise cache.Unusable("it does not say which build it is") from None
+    named.restype = ctypes.c_char_p
+    if named() != entry_key.encode():
+        raise cache.Unusable("it is the build of another entry")
+    return lib
 
 
 def compile_files(target, compiler, files, args):
@@ -239,21 +280,45 @@ def _cpu():
     return f"{platform.machine()} {platform.processor()} {model.strip()}"
 
 
-def build(key, method=Integrator.BDF):
-    """The shared library of closed-loop structure ``key`` integrated by ``method``: its path in
-    the cache folder, compiled first if it is not there (:class:`NativeError` if that fails)."""
-    key, method = Structure(*key), Integrator(method)
+def _check_method(method):
     if method not in METHODS:
         raise ValueError(f"unknown compiled method {method!r}; expected one of "
                          f"{', '.join(METHODS)}")
-    target = cache.folder("native") / f"closed_loop_{method}_{_input_digest(key, method)}.so"
-    if not target.exists():
-        files, defines = _sources(key, method)
-        compile_files(target, compiler(), files, (
-            *FLAGS, *(f"-D{k}={v}" for k, v in defines.items()), "-o", "{tmp}/out",
-            f"{{tmp}}/{_DRIVERS[method][0]}", "{tmp}/pvs_system.c", "-lm"))
-        write_text(str(target.with_suffix(".c")), files["pvs_system.c"])   # kept for a reader
-    return target
+
+
+def entry(key, method=Integrator.BDF):
+    """(path, key) of the cache entry of closed-loop structure ``key``'s library for
+    ``method``."""
+    key, method = Structure(*key), Integrator(method)
+    _check_method(method)
+    entry_key = _input_key(key, method)
+    return cache.folder("native") / f"closed_loop_{method}_{entry_key}.so", entry_key
+
+
+def _compile(key, method, target, entry_key):
+    files, defines = _sources(key, method)
+    files["pvs_system.c"] += identity_source(entry_key)
+    compile_files(target, compiler(), files, (
+        *FLAGS, *(f"-D{k}={v}" for k, v in defines.items()), "-o", "{tmp}/out",
+        f"{{tmp}}/{_DRIVERS[method][0]}", "{tmp}/pvs_system.c", "-lm"))
+    write_text(str(target.with_suffix(".c")), files["pvs_system.c"])   # kept for a reader
+
+
+def build(key, method=Integrator.BDF):
+    """The shared library of closed-loop structure ``key`` integrated by ``method``: its path in
+    the cache folder, compiled first if it is not there or fails its check
+    (:func:`pvs_verify.cache.load_entry`; :class:`NativeError` if compiling fails)."""
+    return _checked(key, method)[1]
+
+
+def _checked(key, method):
+    """(loaded ctypes library, path) of the library of ``key`` and ``method``."""
+    key, method = Structure(*key), Integrator(method)
+    target, entry_key = entry(key, method)
+    lib = cache.load_entry(target, entry_key,
+                           lambda path: _compile(key, method, path, entry_key),
+                           lambda path, fresh: load_checked(path, entry_key, fresh))
+    return lib, target
 
 
 def library(key, method=Integrator.BDF):
@@ -267,8 +332,7 @@ def library(key, method=Integrator.BDF):
 @functools.cache
 def _library(key, method, compiler, cache_root, csrc):
     key, method = Structure(*key), Integrator(method)
-    path = str(build(key, method))
-    lib = ctypes.CDLL(path)
+    lib, _ = _checked(key, method)
     dbl = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
     longs = ctypes.POINTER(ctypes.c_long)
     fn = getattr(lib, _ENTRY[method])
@@ -301,11 +365,23 @@ def available(method=Integrator.BDF):
 
 @functools.cache
 def _available(method, compiler, cache_root, csrc):
+    return _unavailable(method, compiler, cache_root, csrc) is None
+
+
+def unavailable(method=Integrator.BDF):
+    """Why ``method``'s compiled integrator cannot be used here (one line), or None."""
+    return _unavailable(method, compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
+
+
+@functools.cache
+def _unavailable(method, compiler, cache_root, csrc):
     try:
         library(_PROBE, method)
     except NativeError:
-        return False
-    return True
+        return "no working C compiler"
+    except cache.EntryError as exc:
+        return str(exc)
+    return None
 
 
 def preferred():

@@ -11,7 +11,7 @@ from .verdict import summarize
 
 __all__ = ["render", "to_text", "to_json", "to_junit", "strict_json", "FORMATS",
            "format_simulation", "format_sweep", "format_search", "format_embedded",
-           "format_repair"]
+           "format_repair", "format_cache"]
 
 FORMATS = ("text", "json", "junit")
 
@@ -228,6 +228,29 @@ def format_embedded(report):
              f"calls                {', '.join(math) or 'nothing'} (math.h); "
              f"{len(helpers)} compiler runtime helper(s)",
              "outside the contract " + (", ".join(report["disallowed"]) or "nothing")]
+    return "\n".join(lines) + "\n"
+
+
+def _bytes(n):
+    """A size in B, kB or MB (decimal, 3 significant digits)."""
+    for unit, scale in (("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n} B"
+
+
+def format_cache(doc):
+    """The text of ``pvs-verify cache``: the folder, then entries and size per kind."""
+    lines = []
+    if "freed_bytes" in doc:
+        lines.append(f"cleared: {_bytes(doc['freed_bytes'])} freed")
+    lines.append(f"cache folder {doc['folder']}")
+    total = 0
+    for kind, row in doc["kinds"].items():
+        total += row["bytes"]
+        lines.append(f"  {kind:<10} {row['entries']:>4} entries  {_bytes(row['bytes']):>9}")
+    lines.append(f"  {'total':<10} {sum(r['entries'] for r in doc['kinds'].values()):>4} entries"
+                 f"  {_bytes(total):>9}")
     return "\n".join(lines) + "\n"
 
 

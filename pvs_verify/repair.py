@@ -35,7 +35,9 @@ from .repair_spec import (for_structure, searched_values, structure_base, struct
                           unknown_gains, with_gains)
 from .scenario import Scenario, to_toml
 from .simulation import simulate
-from .sweep import JournalError, ignore_interrupts, open_journal, random_scenario, run_sweep
+from .journal import JournalError, open_journal
+from .processes import pool_options
+from .sweep import random_scenario, run_sweep
 
 __all__ = ["performance", "violation", "obligations", "candidate", "search", "confirm", "repair",
            "RepairResult", "write_outputs", "at_camera_rate", "on_experiment",
@@ -219,7 +221,7 @@ def search(base, spec, progress=None, journal=None, workers=None):
         raise AssertionError("evaluated through the generation map")
 
     context = multiprocessing.get_context("fork")
-    pool = (ProcessPoolExecutor(workers, mp_context=context, initializer=ignore_interrupts)
+    pool = (ProcessPoolExecutor(workers, mp_context=context, **pool_options())
             if workers > 1 else None)
     try:
         differential_evolution(unused, bounds, seed=sp["seed"], maxiter=sp["maxiter"],
@@ -239,6 +241,17 @@ def search(base, spec, progress=None, journal=None, workers=None):
         return with_gains(base, spec, seen["met"][1]), 0.0, seen["n"]
     on_experiments, _, x = seen["best"]
     return with_gains(base, spec, x), on_experiments, seen["n"]
+
+
+def _number(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _candidate_record(record):
+    """Whether a journal record is a search candidate: its point, its violations, met."""
+    return (isinstance(record.get("x"), list) and all(_number(v) for v in record["x"])
+            and _number(record.get("experiments")) and _number(record.get("family"))
+            and isinstance(record.get("met"), bool))
 
 
 def confirm(s, spec, progress=None, workers=None, out_dir=None, resume=False):
@@ -265,7 +278,10 @@ def confirm(s, spec, progress=None, workers=None, out_dir=None, resume=False):
                            os.path.join(sweep_dir, "journal.jsonl"))))
     journal = open_journal(os.path.join(out_dir, "performance") if out_dir else None,
                            {"kind": "pvs-verify repair performance", "n": r["n"],
-                            "seed": r["seed"], "base": to_toml(s)}, resume, "repair")
+                            "seed": r["seed"], "base": to_toml(s)}, resume, "repair",
+                           lambda record: record["index"] < r["n"] and isinstance(
+                               record.get("missed"), list) and set(record["missed"]) <= set(
+                               REQUIREMENTS))
     failures, missing = [], dict.fromkeys(REQUIREMENTS, 0)
     for i in range(r["n"]):
         rs = random_scenario(s, r["seed"], i, fixed_gains=True)
@@ -362,7 +378,8 @@ def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resum
     binding = [f"{v.id}: {v.status}: {v.summary}" for v in proof if v.status != "pass"]
     journal = open_journal(os.path.join(out_dir, "search") if out_dir else None,
                            {"kind": "pvs-verify repair search", "seed": spec["search"]["seed"],
-                            "base": to_toml(base), "spec": spec}, resume, "repair")
+                            "base": to_toml(base), "spec": spec}, resume, "repair",
+                           _candidate_record)
     try:
         best, value, n = search(base, spec, stage("search"), journal, workers)
     finally:

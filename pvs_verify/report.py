@@ -381,14 +381,16 @@ def make_report(out_dir, sweep_dir=None, progress=None, resume=False, command=No
     from .derivations.checks import run_all
     from .passivity import check_scenario
     from .simulation import simulate
-    from .sweep import Journal, SweepInterrupted, open_journal, stopping
+    from .journal import Journal, open_journal
+    from .sweep import SweepInterrupted, stopping
     from .verdict import Verdict
 
     work = os.path.join(out_dir, WORK)
     steps = report_steps()
+    accept = _accepts(len(steps))
     journal = open_journal(work, {"kind": "pvs-verify report", "version": __version__,
                                   "steps": [f"{k} {_step_name(x)}" for k, x in steps]},
-                           resume, "report")
+                           resume, "report", accept)
     try:
         for index, (kind, item) in enumerate(steps):
             if index in journal.records:
@@ -408,11 +410,28 @@ def make_report(out_dir, sweep_dir=None, progress=None, resume=False, command=No
             journal.append({"index": index, **record})
     finally:
         journal.close()
-    records = Journal.read(work).records           # as a resumed run reads them
+    records = Journal.read(work, accept, warn=False).records   # as a resumed run reads them
     records = [records[i] for i in range(len(steps))]
     verdicts = [Verdict(**d) for r in records for d in r.get("verdicts", ())]
     figures = [(c, os.path.join(work, f)) for r in records for c, f in r.get("figures", ())]
     return _write_html(out_dir, verdicts, figures, sweep_dir, command), verdicts
+
+
+def _accepts(n):
+    """Whether a journal record is a step of a report of ``n`` steps: verdicts that are
+    verdicts, or figures as [caption, file] pairs."""
+    from .verdict import Verdict
+
+    def accept(record):
+        if record["index"] >= n:
+            return False
+        if "verdicts" in record:          # a record that is not a Verdict raises: not accepted
+            return isinstance(record["verdicts"], list) and all(
+                isinstance(Verdict(**d), Verdict) for d in record["verdicts"])
+        return isinstance(record.get("figures"), list) and all(
+            isinstance(f, list) and len(f) == 2 and all(isinstance(x, str) for x in f)
+            for f in record["figures"])
+    return accept
 
 
 def _step_name(item):

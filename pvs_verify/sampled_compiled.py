@@ -11,7 +11,7 @@ so a run agrees with the reference loop to the plant's integration error
 (``tests/test_sampled_compiled.py``).
 """
 
-import hashlib
+import shutil
 
 import casadi as ca
 import numpy as np
@@ -20,9 +20,13 @@ from . import cache
 from . import target as target_motion
 from .choices import CameraModel, Dynamics, Estimator
 from .closed_loop import initial_state, parameters, plant, structure
-from .functions import functions, sources_digest
+from .functions import functions
 from .geometry import stop_conditions
-from .native import compile_files, compiler as c_compiler
+from .native import compile_files, compiler as c_compiler, compiler_identity, identity_source
+from .native import load_checked
+
+#: Compiler flags of the sampled loop.
+FLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
 
 __all__ = ["SUBSTEPS", "ROW_NAMES", "run", "frame_function"]
 
@@ -123,25 +127,37 @@ _LOADED = {}
 
 def _library(s, frames):
     """The compiled run of ``frames + 1`` frames for scenario ``s``'s structure: a casadi
-    Function loaded from a shared library, built into the cache folder once."""
+    Function loaded from a shared library, built into the cache folder once (keyed by
+    :func:`pvs_verify.cache.key` and checked when loaded: :func:`pvs_verify.cache.load_entry`)."""
     compiler = c_compiler()
     text = _structure_text(s)
-    key = (text, frames, cache.root(), compiler)
-    if key in _LOADED:
-        return _LOADED[key]
+    loaded = (text, frames, cache.root(), compiler)
+    if loaded in _LOADED:
+        return _LOADED[loaded]
     name = "pvs_sampled_run"
-    digest = hashlib.sha256("\0".join([text, str(frames), sources_digest(), ca.__version__,
-                                       compiler, str(SUBSTEPS)]).encode()).hexdigest()[:20]
-    target = cache.folder("sampled") / f"sampled_{digest}.so"
-    if not target.exists():
+    entry_key = cache.key("sampled", text, frames, compiler_identity(compiler), *FLAGS,
+                          SUBSTEPS)
+    target = cache.folder("sampled") / f"sampled_{entry_key}.so"
+
+    def build(path):
         run_fn = frame_function(s).mapaccum(name, frames + 1, [0], [0])
         cg = ca.CodeGenerator("pvs_sampled.c", {"with_header": False})
         cg.add(run_fn)
-        compile_files(target, compiler, {"pvs_sampled.c": cg.dump()},
-                 ("-O2", "-fPIC", "-shared", "-std=c99", "-o", "{tmp}/out",
-                  "{tmp}/pvs_sampled.c", "-lm"))
-    _LOADED[key] = ca.external(name, str(target))
-    return _LOADED[key]
+        compile_files(path, compiler, {"pvs_sampled.c": cg.dump() + identity_source(entry_key)},
+                      (*FLAGS, "-o", "{tmp}/out", "{tmp}/pvs_sampled.c", "-lm"))
+
+    def load(path, fresh):
+        load_checked(path, entry_key, fresh)          # names itself: then casadi loads it
+        if not fresh:
+            return ca.external(name, str(path))
+        copy = cache.private_copy(path)
+        try:
+            return ca.external(name, str(copy))
+        finally:
+            shutil.rmtree(copy.parent, ignore_errors=True)
+
+    _LOADED[loaded] = cache.load_entry(target, entry_key, build, load)
+    return _LOADED[loaded]
 
 
 def _structure_text(s):

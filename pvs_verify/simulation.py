@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from . import native, sampled_compiled
+from .cache import EntryError
 from . import target as target_motion
 from .choices import CameraModel, Dynamics, Estimator, Integrator, Mode
 from . import closed_loop
@@ -99,7 +100,8 @@ def resolve_method(requested):
     method = native.preferred()
     if method is not None:
         return method, {}
-    return Integrator.CVODES, {"note": "no working C compiler: cvodes instead of bdf"}
+    why = native.unavailable(native.METHODS[0])
+    return Integrator.CVODES, {"note": f"{why}: cvodes instead of {native.METHODS[0]}"}
 
 
 def simulate_continuous(loop, full=True):
@@ -135,8 +137,16 @@ def simulate_continuous(loop, full=True):
     extra = dict(extra)
     message = None
     n = loop.n_state
+    lib = None
     if method.compiled:
-        lib = native.library(loop.structure, method)
+        try:
+            lib = native.library(loop.structure, method)
+        except (native.NativeError, EntryError) as exc:
+            if s.simulation.integrator is not Integrator.AUTO:
+                raise
+            method = Integrator.CVODES          # auto: this loop's library cannot be used
+            extra["note"] = f"{str(exc).splitlines()[0]}: cvodes instead"
+    if lib is not None:
         rows, code, stats = native.integrate(loop, method, lib=lib)
         extra["stats"] = stats
         if stats.get("stiff"):

@@ -13,6 +13,7 @@ import math
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import tomllib
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -22,15 +23,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .atomic import write_text
+from .journal import JOURNAL, Journal, JournalError
 from .passivity import NUMERIC_IDS, check_scenario
+from .processes import pool_options
 from .progress import Progress
 from .scenario import Scenario, ScenarioError, from_dict, to_toml, validate_initial_geometry
 from .verdict import STATUSES
 
-__all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepInterrupted", "Journal",
-           "JournalError", "JOURNAL", "open_journal", "check_index", "stop_on_sigterm", "stopping",
-           "ignore_interrupts",
-           "summarize",
+__all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepInterrupted",
+           "check_index", "stop_on_sigterm", "stopping", "accepts",
+                      "summarize",
            "resume_settings", "search",
            "finalize", "CERTIFY_SAMPLE",
            "SEARCH_SPACE"]
@@ -117,13 +119,6 @@ def _check_chunk(args):
     return [check_index(base, seed, i, ids, fixed_gains) for i in indices]
 
 
-def ignore_interrupts():
-    """Workers leave Ctrl-C to the parent, which stops them, and end quietly on its SIGTERM
-    (no traceback from each)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-
-
 @dataclass
 class SweepResult:
     counts: dict
@@ -159,99 +154,44 @@ class SweepInterrupted(Exception):
         self.done, self.n, self.journal = done, n, journal
 
 
-class JournalError(ValueError):
-    """A journal that cannot be resumed (missing, unreadable, or made by another sweep)."""
-
-
-JOURNAL = "journal.jsonl"
-
-
-class Journal:
-    """The finished steps of long work (a sweep's scenarios, a repair's candidates, a report's
-    checks), one JSON line each with its ``index`` after a first line of metadata (its
-    ``kind``, and what makes the work the same: for a sweep n, seed, claim ids, the base
-    scenario). Each line is written whole and flushed, so interrupted work keeps every finished
-    step; a line cut by a crash is ignored."""
-
-    def __init__(self, path, meta, records):
-        self.path, self.meta, self.records = path, meta, records
-        self._file = None
-
-    @classmethod
-    def start(cls, out_dir, meta):
-        os.makedirs(out_dir, exist_ok=True)
-        path = os.path.join(out_dir, JOURNAL)
-        with open(path, "w", encoding="utf-8") as fh:
-            fh.write(json.dumps(meta) + "\n")
-        return cls(path, meta, {})
-
-    @classmethod
-    def read(cls, out_dir):
-        path = os.path.join(out_dir, JOURNAL)
-        try:
-            with open(path, encoding="utf-8") as fh:
-                lines = fh.read().splitlines()
-        except OSError as exc:
-            raise JournalError(f"nothing to resume in {out_dir} ({exc.strerror})") from None
-        try:
-            meta = json.loads(lines[0])
-        except (IndexError, ValueError):
-            meta = None
-        if not isinstance(meta, dict) or not str(meta.get("kind", "")).startswith("pvs-verify"):
-            raise JournalError(f"{path} is not a pvs-verify journal")
-        records = {}
-        for line in lines[1:]:
-            try:
-                record = json.loads(line)
-                records[int(record["index"])] = record
-            except (ValueError, KeyError, TypeError):
-                continue                                  # a line cut by a crash
-        return cls(path, meta, records)
-
-    def append(self, record):
-        """Add one finished scenario: one line written whole and flushed to the system, so
-        that it survives the process being stopped or killed at any moment."""
-        self.records[record["index"]] = record
-        if self._file is None:
-            self._file = open(self.path, "a", encoding="utf-8")   # noqa: SIM115 - kept open
-        self._file.write(json.dumps(record) + "\n")
-        self._file.flush()
-
-    def close(self):
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-
-
-def open_journal(folder, meta, resume, what):
-    """A :class:`Journal` in ``folder`` (None: none): continued with ``resume`` when it holds
-    the same work (every key of ``meta`` equal), else started anew; ``what`` names the work in
-    the error (``JournalError``) when the journal holds another."""
-    if folder is None:
-        return None
-    if resume and os.path.exists(os.path.join(folder, JOURNAL)):
-        journal = Journal.read(folder)
-        if {k: journal.meta.get(k) for k in meta} != meta:
-            raise JournalError(f"{journal.path} holds other work than this {what}")
-        return journal
-    return Journal.start(folder, meta)
-
-
 def _meta(n, seed, base, ids, fixed_gains=False):
     return {"kind": "pvs-verify sweep", "n": n, "seed": seed,
             "ids": None if ids is None else list(ids), "base": to_toml(base),
             **({"fixed_gains": True} if fixed_gains else {})}
 
 
+def accepts(n, ids=None):
+    """Whether a journal record is one of a sweep of ``n`` scenarios checking ``ids`` (default
+    all numeric claims): its index in range, its error a reason or None, each verdict
+    [id, status, margin, bound] of a claim checked."""
+    wanted = set(ids or NUMERIC_IDS)
+
+    def number(x):
+        return x is None or (isinstance(x, (int, float)) and not isinstance(x, bool))
+
+    def accept(record):
+        verdicts = record.get("verdicts")
+        return (record["index"] < n and isinstance(verdicts, list)
+                and (record.get("error") is None or isinstance(record["error"], str))
+                and "error" in record
+                and all(isinstance(v, list) and len(v) == 4 and v[0] in wanted
+                        and v[1] in STATUSES and number(v[2]) and number(v[3])
+                        for v in verdicts))
+    return accept
+
+
 def resume_settings(out_dir):
     """(n, seed, base Scenario, ids) of the sweep journaled in ``out_dir``."""
     if not os.path.exists(os.path.join(out_dir, JOURNAL)):
         raise JournalError(f"no sweep to resume in {out_dir} (no {JOURNAL})")
-    journal = Journal.read(out_dir)
-    meta = journal.meta
+    meta = Journal.read_meta(out_dir)
     if meta.get("kind") != "pvs-verify sweep" or not {"n", "seed", "ids", "base"} <= set(meta):
-        raise JournalError(f"{journal.path} is not a sweep journal")
-    base = from_dict(tomllib.loads(meta["base"]))
+        raise JournalError(f"{os.path.join(out_dir, JOURNAL)} is not a sweep journal")
+    try:
+        base = from_dict(tomllib.loads(meta["base"]))
+    except (tomllib.TOMLDecodeError, ScenarioError, TypeError) as exc:
+        raise JournalError(f"{os.path.join(out_dir, JOURNAL)}: its base scenario cannot be "
+                           f"read ({exc})") from None
     return meta["n"], meta["seed"], base, meta["ids"]
 
 
@@ -300,7 +240,7 @@ def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out
     meta = _meta(n, seed, base, ids, fixed_gains)
     journal = None
     if out_dir and resume:
-        journal = Journal.read(out_dir)
+        journal = Journal.read(out_dir, accepts(n, ids))
         if (journal.meta["n"], journal.meta["seed"], journal.meta["ids"], journal.meta["base"],
                 journal.meta.get("fixed_gains", False)) != (n, seed, meta["ids"], meta["base"],
                                                             fixed_gains):
@@ -413,13 +353,18 @@ def _run(todo, base, seed, ids, workers, dask_address, finished, fixed_gains=Fal
     # not finished are checked again in order on one worker, so that the one running when it
     # dies again is known; it is recorded as an error, never dropped and never a pass.
     singles = [i for chunk in lost for i in chunk]
+    if singles:
+        sys.stderr.write(f"pvs-verify: warning: a worker process died; the {len(singles)} "
+                         "scenarios not finished are checked again one at a time (one whose "
+                         "worker dies again is an error)\n")
     while singles:
         lost = _local([[i] for i in singles], base, seed, ids, 1, finished, fixed_gains)
         if not lost:
             return
         culprit = lost[0][0]
         finished({"index": culprit, "verdicts": [],
-                  "error": f"sweep-{seed}-{culprit}: the worker process checking it died"})
+                  "error": f"sweep-{seed}-{culprit}: the worker process checking it died, "
+                           "also when checked again alone"})
         singles = [chunk[0] for chunk in lost[1:]]
 
 
@@ -428,7 +373,7 @@ def _local(chunks, base, seed, ids, workers, finished, fixed_gains=False):
     because a worker died (the pool breaks and every unfinished chunk is given back)."""
     lost = []
     context = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(workers, mp_context=context, initializer=ignore_interrupts) as pool:
+    with ProcessPoolExecutor(workers, mp_context=context, **pool_options()) as pool:
         futures = {pool.submit(_check_chunk, (base, seed, chunk, ids, fixed_gains)): chunk
                    for chunk in chunks}
         try:

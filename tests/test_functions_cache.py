@@ -39,7 +39,10 @@ def test_loaded_functions_compute_what_derived_ones_compute(entry):
 
 
 def test_a_stored_entry_is_loaded_not_derived(entry, monkeypatch):
-    fmod.store(fmod.functions(), entry)
+    from pvs_verify import cache
+
+    fmod.store(fmod.functions(), entry, fmod.entry_key())
+    cache.seal(entry, fmod.entry_key())
 
     def fail():
         raise AssertionError("derived again")
@@ -59,7 +62,10 @@ def test_an_unreadable_entry_is_derived_again(entry):
     assert isinstance(fmod.load_or_build(entry).features, ca.Function)
 
 
-def test_the_entry_name_follows_the_sources(monkeypatch):
-    before = fmod.sources_digest()
-    monkeypatch.setattr(ca, "__version__", ca.__version__ + "-other")
-    assert fmod.sources_digest() != before
+def test_an_entry_sealed_for_another_key_is_derived_again(entry, monkeypatch):
+    from pvs_verify import cache
+
+    fmod.store(fmod.functions(), entry, "another key")
+    cache.seal(entry, "another key")
+    assert isinstance(fmod.load_or_build(entry).features, ca.Function)
+    assert cache.sealed(entry, fmod.entry_key()) is None

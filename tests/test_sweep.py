@@ -177,7 +177,8 @@ def test_a_local_worker_that_dies_is_an_error_for_its_scenario_never_a_pass(monk
     broken = run_sweep(6, 8, BASE, IDS, workers=2, progress=None)
     monkeypatch.setattr(sweep, "check_scenario", real)
     whole = run_sweep(6, 8, BASE, IDS, workers=1, progress=None)
-    assert broken.errors == [("sweep-8-2", "sweep-8-2: the worker process checking it died")]
+    assert broken.errors == [("sweep-8-2", "sweep-8-2: the worker process checking it died, "
+                                           "also when checked again alone")]
     for claim, counts in broken.counts.items():
         assert sum(counts.values()) == 5
         assert all(counts[s] <= whole.counts[claim][s] for s in counts)

@@ -1,0 +1,242 @@
+"""Journals of long work, and the output folder they live in.
+
+A :class:`Journal` holds the finished steps of long work (a sweep's scenarios, a repair's
+candidates and runs, a report's checks), one JSON line each, after a first line of metadata
+that says what the work is. Each line is written whole and flushed, so interrupted work keeps
+every finished step and ``--resume`` continues it. What is finished is never discarded or
+mixed:
+
+- a journal is never started over an existing one (:class:`JournalExists`); the command line
+  refuses to run where ``--out`` holds one unless ``--resume`` or ``--overwrite`` is given
+  (:func:`workspace`);
+- one writer per folder at a time: :func:`workspace` holds a lock on the folder
+  (``.pvs-verify.lock``, released when the process ends, however it ends); a second writer is
+  :class:`FolderBusy`, naming the holder's pid;
+- lines that cannot be decoded, are not records, or that the work does not accept (an index
+  out of range) are skipped and counted in one warning line: never a crash, never a step;
+- an append that fails (a full disk) takes back what it wrote, so the journal stays readable to
+  its last whole line, and raises :class:`JournalWriteError`.
+"""
+
+import contextlib
+import errno
+import fcntl
+import glob
+import json
+import os
+import sys
+
+__all__ = ["Journal", "JournalError", "JournalExists", "JournalWriteError", "FolderBusy",
+           "JOURNAL", "LOCK", "open_journal", "workspace", "journals_in"]
+
+JOURNAL = "journal.jsonl"
+#: The lock file of an output folder being written.
+LOCK = ".pvs-verify.lock"
+#: How deep under an output folder its command writes journals (repair: <structure>/search/).
+_DEPTH = 3
+
+
+class JournalError(ValueError):
+    """A journal that cannot be resumed (missing, unreadable, or made by other work)."""
+
+
+class JournalExists(JournalError):
+    """A journal where new work would start: finished work that would be lost."""
+
+
+class FolderBusy(JournalError):
+    """An output folder that another process is writing."""
+
+
+class JournalWriteError(OSError):
+    """A journal line that could not be written (the disk is full, say); the journal holds the
+    work up to its last whole line."""
+
+
+def _is_index(value):
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+class Journal:
+    """The finished steps of one piece of long work (see the module's text)."""
+
+    def __init__(self, path, meta, records, skipped=0):
+        self.path, self.meta, self.records, self.skipped = path, meta, records, skipped
+        self._fd = None
+
+    @classmethod
+    def start(cls, out_dir, meta):
+        """A new journal in ``out_dir`` holding ``meta``; :class:`JournalExists` if there is
+        one already."""
+        os.makedirs(out_dir, exist_ok=True)
+        path = os.path.join(out_dir, JOURNAL)
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            raise JournalExists(f"{path} holds finished work; resume it, or remove it to start "
+                                "again") from None
+        journal = cls(path, meta, {})
+        journal._fd = fd
+        journal._write(json.dumps(meta) + "\n")
+        return journal
+
+    @staticmethod
+    def _lines(out_dir, whole):
+        """(path, meta, lines after the first) of the journal in ``out_dir`` (``whole``
+        False: the first line alone)."""
+        path = os.path.join(out_dir, JOURNAL)
+        try:
+            with open(path, "rb") as fh:
+                lines = fh.read().split(b"\n") if whole else [fh.readline()]
+        except OSError as exc:
+            raise JournalError(f"nothing to resume in {out_dir} ({exc.strerror})") from None
+        try:
+            meta = json.loads(lines[0].decode("utf-8"))
+        except ValueError:
+            meta = None
+        if not isinstance(meta, dict) or not str(meta.get("kind", "")).startswith("pvs-verify"):
+            raise JournalError(f"{path} is not a pvs-verify journal")
+        return path, meta, lines[1:]
+
+    @classmethod
+    def read_meta(cls, out_dir):
+        """The first line of the journal in ``out_dir``: what its work is."""
+        return cls._lines(out_dir, False)[1]
+
+    @classmethod
+    def read(cls, out_dir, accept=None, warn=True):
+        """The journal in ``out_dir``; ``accept(record)`` says whether a record (a dict with
+        an ``index`` >= 0) belongs to this work. Lines that are not such records are skipped
+        and counted (:attr:`skipped`), with ``warn`` in one warning line on stderr."""
+        path, meta, body = cls._lines(out_dir, True)
+        if body and body[-1] == b"":
+            body.pop()                                 # the newline that ends the last line
+        records, skipped = {}, 0
+        for line in body:
+            try:
+                record = json.loads(line.decode("utf-8"))
+                ok = (isinstance(record, dict) and _is_index(record.get("index"))
+                      and (accept is None or accept(record)))
+            except (ValueError, KeyError, TypeError, IndexError):
+                ok = False
+            if not ok:
+                skipped += 1
+                continue
+            records[record["index"]] = record
+        if skipped and warn:
+            sys.stderr.write(f"pvs-verify: warning: {path}: {skipped} line"
+                             f"{'s' * (skipped != 1)} skipped (not UTF-8, not a record of this "
+                             "work, or cut by a crash); their work is done again\n")
+        return cls(path, meta, records, skipped)
+
+    def _write(self, text):
+        data = text.encode("utf-8")
+        size = os.fstat(self._fd).st_size
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(self._fd, view):]
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, size)           # no half line left behind
+            raise JournalWriteError(exc.errno, f"cannot write the journal {self.path} "
+                                    f"({exc.strerror}); it keeps the work finished before")
+
+    def append(self, record):
+        """Add one finished step: one line written whole to the system, so that it survives
+        the process being stopped or killed at any moment."""
+        if self._fd is None:
+            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
+        self._write(json.dumps(record) + "\n")
+        self.records[record["index"]] = record
+
+    def close(self):
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+def open_journal(folder, meta, resume, what, accept=None):
+    """A :class:`Journal` in ``folder`` (None: none): continued with ``resume`` when it holds
+    the same work (every key of ``meta`` equal), else started (:class:`JournalExists` where
+    one is there); ``what`` names the work in the error when the journal holds another;
+    ``accept`` as in :meth:`Journal.read`."""
+    if folder is None:
+        return None
+    if resume and os.path.exists(os.path.join(folder, JOURNAL)):
+        journal = Journal.read(folder, accept)
+        if {k: journal.meta.get(k) for k in meta} != meta:
+            raise JournalError(f"{journal.path} holds other work than this {what}")
+        return journal
+    return Journal.start(folder, meta)
+
+
+def journals_in(out_dir):
+    """The pvs-verify journals in ``out_dir`` and in the folders under it that a command writes
+    (up to three levels), sorted."""
+    found = []
+    for depth in range(_DEPTH):
+        pattern = os.path.join(glob.escape(str(out_dir)), *["*"] * depth, JOURNAL)
+        for path in glob.glob(pattern):
+            try:
+                with open(path, "rb") as fh:
+                    first = json.loads(fh.readline().decode("utf-8"))
+            except (OSError, ValueError):
+                continue
+            if isinstance(first, dict) and str(first.get("kind", "")).startswith("pvs-verify"):
+                found.append(path)
+    return sorted(found)
+
+
+@contextlib.contextmanager
+def _lock(out_dir):
+    os.makedirs(out_dir, exist_ok=True)
+    path = os.path.join(out_dir, LOCK)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                raise
+            holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
+            raise FolderBusy(f"{out_dir} is being written by another pvs-verify process "
+                             f"(pid {holder}); wait for it to finish, or choose another "
+                             "folder") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)                                   # releases the lock
+
+
+@contextlib.contextmanager
+def workspace(out_dir, resume, overwrite, resume_flag="--resume"):
+    """Hold ``out_dir`` for one command's long work: locked against a second writer
+    (:class:`FolderBusy`), and refused (:class:`JournalExists`) where it holds journals of
+    finished work unless ``resume`` (continue them) or ``overwrite`` (remove them first: the
+    one explicit way to discard work) is given. ``resume_flag`` is how the error names the
+    way to continue."""
+    if resume and overwrite:
+        raise JournalError("--overwrite discards the work that --resume would continue: give "
+                           "one of them")
+    with _lock(out_dir):
+        found = journals_in(out_dir)
+        if found and not (resume or overwrite):
+            steps = sum(_lines(p) for p in found)
+            where = ", ".join(os.path.relpath(p, out_dir) for p in found)
+            raise JournalExists(f"{out_dir} holds finished work ({where}: {steps} steps); "
+                                f"continue it with {resume_flag}, or discard it with "
+                                "--overwrite")
+        if overwrite:
+            for path in found:
+                os.unlink(path)
+        yield
+
+
+def _lines(path):
+    try:
+        with open(path, "rb") as fh:
+            return max(0, sum(1 for _ in fh) - 1)
+    except OSError:
+        return 0

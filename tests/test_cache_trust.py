@@ -1,0 +1,321 @@
+"""The cache is trusted only as far as it is checked: every entry is keyed by every file of the
+package (no list kept by hand) and the versions, loaded only when its content matches the
+digest sealed at its build and it names itself by its key, and built again otherwise; the cache
+folder is private to the user or not used."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import pvs_verify
+from pvs_verify import cache, native
+from pvs_verify.cli import main
+
+PROBE = ("proof", "ideal", "exact", "paper")
+
+
+@pytest.fixture
+def fresh_cache(tmp_path, monkeypatch):
+    """A private, empty cache folder for this test (the root is chosen once per value)."""
+    folder = tmp_path / "cache"
+    folder.mkdir(mode=0o700)
+    monkeypatch.setenv("PVS_VERIFY_CACHE", str(folder))
+    return folder
+
+
+# ------------------------------------------------------------------------------------- keys
+
+def test_an_edit_to_any_file_of_the_package_changes_every_key(tmp_path):
+    """Each file of a copy of the package, edited in turn, changes the digest every key starts
+    from; so do a new file and a removed one."""
+    copies = []
+    for top in cache._package_roots():
+        shutil.copytree(top, tmp_path / top.name,
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        copies.append(tmp_path / top.name)
+    before = cache.source_digest(copies)
+    files = cache.source_files(copies)
+    assert len(files) > 40 and any(name.endswith("target.py") for name, _ in files)
+    assert any(name.endswith(".c") for name, _ in files)
+    for name, path in files:
+        original = path.read_bytes()
+        path.write_bytes(original + b"\n")
+        assert cache.source_digest(copies) != before, name
+        path.write_bytes(original)
+    assert cache.source_digest(copies) == before
+    extra = copies[0] / "new_module.py"
+    extra.write_text("x = 1\n")
+    assert cache.source_digest(copies) != before
+    extra.unlink()
+    files[0][1].unlink()
+    assert cache.source_digest(copies) != before
+
+
+def test_every_module_of_the_project_that_builds_an_entry_is_a_file_the_key_covers():
+    """Whatever the layout: every module of this repository loaded once the closed loops, the
+    sampled loop and the Functions are built is one of the files the key hashes."""
+    from pvs_verify import closed_loop, functions, sampled_compiled   # noqa: F401 - loaded
+
+    native.library(PROBE)
+    repo = Path(pvs_verify.__file__).resolve().parents[1]
+    covered = {path.resolve() for _, path in cache.source_files()}
+    loaded = {Path(m.__file__).resolve() for m in list(sys.modules.values())
+              if getattr(m, "__file__", None)}
+    ours = {p for p in loaded if repo in p.parents and "tests" not in p.relative_to(repo).parts
+            and ".venv" not in p.relative_to(repo).parts}
+    assert ours and ours <= covered, sorted(map(str, ours - covered))
+
+
+def test_an_edit_to_the_target_motion_in_a_copy_of_the_package_names_another_library(
+        tmp_path):
+    """The case that was stale: target.py is compiled into every closed loop."""
+    copy = tmp_path / "site"
+    for top in cache._package_roots():
+        shutil.copytree(top, copy / top.name,
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    code = ("import pvs_verify, pvs_verify.native as n, pvs_verify.sampled_compiled as s;"
+            "print(pvs_verify.__file__); print(n.entry(('proof','pioneer3dx','exact','paper'))[1])")
+    env = {**os.environ, "PYTHONPATH": str(copy), "PVS_VERIFY_CACHE": str(tmp_path / "c")}
+
+    def key():
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             env=env, timeout=120, check=True, cwd=tmp_path).stdout.split()
+        assert out[0].startswith(str(copy))          # the copy is the package imported
+        return out[1]
+
+    before = key()
+    target = copy / "pvs_verify" / "target.py"
+    target.write_text(target.read_text() + "\n# edited\n")
+    assert key() != before
+
+
+def test_the_key_follows_the_versions_and_the_compiler(monkeypatch):
+    before = native.entry(PROBE)[1]
+    monkeypatch.setattr(cache, "_versions", lambda: ["another casadi"])
+    cache._installed_digest.cache_clear()
+    try:
+        assert native.entry(PROBE)[1] != before
+    finally:
+        monkeypatch.undo()
+        cache._installed_digest.cache_clear()
+    assert native.entry(PROBE)[1] == before
+    monkeypatch.setattr(native, "compiler_identity", lambda command: "another compiler")
+    assert native.entry(PROBE)[1] != before
+
+
+# --------------------------------------------------------------------------- verified loads
+
+def _simulate(env):
+    proc = subprocess.run([sys.executable, "-m", "pvs_verify.cli", "simulate", "--experiment",
+                           "2", "--format", "json"], capture_output=True, text=True, env=env,
+                          timeout=600)
+    return proc
+
+
+def _numbers(proc):
+    """The run's output without its wall time."""
+    doc = json.loads(proc.stdout)
+    doc.pop("wall_time_s")
+    return doc
+
+
+@pytest.fixture(scope="module")
+def built_cache(tmp_path_factory):
+    """A cache holding what ``simulate --experiment 2`` builds, and that run's output."""
+    folder = tmp_path_factory.mktemp("built") / "cache"
+    folder.mkdir(mode=0o700)
+    proc = _simulate({**os.environ, "PVS_VERIFY_CACHE": str(folder)})
+    assert proc.returncode == 0, proc.stderr
+    return folder, _numbers(proc)
+
+
+def _corrupt_truncated(path, other):
+    path.write_bytes(path.read_bytes()[:path.stat().st_size // 2])
+
+
+def _corrupt_empty(path, other):
+    path.write_bytes(b"")
+
+
+def _corrupt_random(path, other):
+    import numpy as np
+
+    path.write_bytes(np.random.default_rng(5).bytes(path.stat().st_size))
+
+
+def _corrupt_other_build_resealed(path, other):
+    """A valid library of another structure put under the name, its digest rewritten to match:
+    only the library's own key tells it apart."""
+    key = Path(f"{path}.sha256").read_text().split()[1]
+    shutil.copyfile(other, path)
+    cache.seal(path, key)
+
+
+def _corrupt_other_build(path, other):
+    shutil.copyfile(other, path)
+
+
+@pytest.mark.parametrize("corrupt", [_corrupt_truncated, _corrupt_empty, _corrupt_random,
+                                     _corrupt_other_build, _corrupt_other_build_resealed],
+                         ids=lambda f: f.__name__[len("_corrupt_"):])
+def test_a_damaged_or_foreign_library_is_built_again_and_the_numbers_are_unchanged(
+        corrupt, built_cache, tmp_path):
+    folder, expected = built_cache
+    copy = tmp_path / "cache"
+    shutil.copytree(folder, copy)
+    from pvs_verify.closed_loop import structure
+    from pvs_verify.experiments import experiment
+
+    library = copy / "native" / native.entry(structure(experiment(2)))[0].name
+    assert library.exists()
+    other = native.build(PROBE)                    # a valid library of another structure
+    corrupt(library, other)
+    proc = _simulate({**os.environ, "PVS_VERIFY_CACHE": str(copy)})
+    assert proc.returncode == 0, proc.stderr       # no signal death, no internal error
+    assert _numbers(proc) == expected
+    assert proc.stderr.count("building it again") == 1, proc.stderr
+    assert f"cache entry {library} was not used" in proc.stderr
+    # Sealed again: the next run loads it without building.
+    assert cache.sealed(library, Path(f"{library}.sha256").read_text().split()[1]) is None
+
+
+def test_a_corrupted_functions_entry_is_derived_again_and_the_numbers_are_unchanged(
+        built_cache, tmp_path):
+    folder, expected = built_cache
+    copy = tmp_path / "cache"
+    shutil.copytree(folder, copy)
+    (entry,) = (copy / "functions").glob("functions_*.json")
+    data = bytearray(entry.read_bytes())
+    data[len(data) // 2] ^= 0x01                   # one bit flipped inside a serialized Function
+    entry.write_bytes(bytes(data))
+    proc = _simulate({**os.environ, "PVS_VERIFY_CACHE": str(copy)})
+    assert proc.returncode == 0, proc.stderr
+    assert _numbers(proc) == expected
+    assert "functions" in proc.stderr and "building it again" in proc.stderr
+
+
+def _garbage_compiler(monkeypatch):
+    """Every build writes a file that is not a library."""
+    def garbage(target, compiler, files, args):
+        Path(target).write_bytes(b"not a shared library")
+
+    monkeypatch.setattr(native, "compile_files", garbage)
+
+
+def test_a_library_that_fails_again_after_its_rebuild_is_one_error(fresh_cache, monkeypatch):
+    _garbage_compiler(monkeypatch)
+    with pytest.raises(cache.EntryError, match="built again, does not load"):
+        native.build(("printed", "ideal", "exact", "paper"))
+
+
+def test_auto_falls_back_to_cvodes_with_a_note_where_the_rebuild_fails(fresh_cache, monkeypatch):
+    from pvs_verify.experiments import experiment
+    from pvs_verify.simulation import simulate_continuous
+
+    _garbage_compiler(monkeypatch)
+    s = experiment(2).with_(duration=2.0)
+    r = simulate_continuous(s)
+    assert r.extra["integrator"] == "cvodes" and "does not load" in r.extra["note"]
+    assert r.success
+
+
+def test_a_compiled_method_asked_for_whose_rebuild_fails_is_exit_4_in_one_line(
+        fresh_cache, monkeypatch, tmp_path, capsys):
+    _garbage_compiler(monkeypatch)
+    path = tmp_path / "s.toml"
+    path.write_text('duration = 2.0\n[simulation]\nintegrator = "bdf"\n')
+    assert main(["simulate", "--scenario", str(path)]) == 4
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "built again, does not load" in err
+    assert "Traceback" not in err
+
+
+def test_a_sealed_entry_that_does_not_match_is_said_why():
+    missing = Path("/nonexistent/entry.so")
+    assert cache.sealed(missing, "k") == "no digest beside it"
+
+
+# ----------------------------------------------------------------------------- the folder
+
+@pytest.fixture
+def choose_again(monkeypatch, tmp_path):
+    """The root chosen afresh, the temporary folder under ``tmp_path``."""
+    import tempfile
+
+    cache._root.cache_clear()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    yield tmp_path / "tmp"
+    cache._root.cache_clear()
+
+
+def _unusable_default(monkeypatch, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.delenv("PVS_VERIFY_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(blocker))
+
+
+def test_a_fallback_that_is_a_link_into_another_users_folder_is_not_used(
+        choose_again, monkeypatch, tmp_path, capsys):
+    if os.geteuid() != 0:
+        pytest.skip("making a folder owned by another user needs root")
+    _unusable_default(monkeypatch, tmp_path)
+    theirs = tmp_path / "theirs"
+    theirs.mkdir()
+    os.chown(theirs, 4321, 4321)
+    (choose_again / f"pvs-verify-cache-{os.getuid()}").symlink_to(theirs)
+    used = cache.root()
+    assert used.parent == choose_again and used.name.startswith("pvs-verify-cache-")
+    assert not used.is_symlink() and used.stat().st_mode & 0o777 == 0o700
+    err = capsys.readouterr().err
+    assert "everything compiles again" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("mode", [0o775, 0o757])
+def test_a_default_folder_others_can_write_is_not_used(choose_again, monkeypatch, tmp_path,
+                                                       mode, capsys):
+    monkeypatch.delenv("PVS_VERIFY_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    default = tmp_path / "xdg" / "pvs-verify"
+    default.mkdir(parents=True)
+    default.chmod(mode)
+    used = cache.root()
+    assert used == choose_again / f"pvs-verify-cache-{os.getuid()}"
+    assert "not a private folder" in capsys.readouterr().err
+
+
+def test_the_default_folder_is_made_private(choose_again, monkeypatch, tmp_path):
+    monkeypatch.delenv("PVS_VERIFY_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache.root() == tmp_path / "xdg" / "pvs-verify"
+    assert cache.root().stat().st_mode & 0o777 == 0o700
+
+
+def test_a_shared_cache_named_by_the_variable_is_used_with_a_warning(choose_again, monkeypatch,
+                                                                     tmp_path, capsys):
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    shared.chmod(0o777)
+    monkeypatch.setenv("PVS_VERIFY_CACHE", str(shared))
+    assert cache.root() == shared
+    err = capsys.readouterr().err
+    assert "warning" in err and "can be written by others" in err and err.count("\n") == 1
+
+
+def test_the_cache_command_shows_and_clears(fresh_cache, capsys):
+    native.build(PROBE)
+    assert main(["cache"]) == 0
+    text = capsys.readouterr().out
+    assert str(fresh_cache) in text and "native" in text and " 1 entries" in text
+    assert main(["cache", "--format", "json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["kinds"]["native"]["entries"] == 1 and doc["kinds"]["native"]["bytes"] > 1000
+    assert main(["cache", "--clear"]) == 0
+    text = capsys.readouterr().out
+    assert "freed" in text and not (fresh_cache / "native").exists()
