@@ -16,7 +16,7 @@ PACKAGE = ROOT / "pvs_verify"
 #: The layers of ARCHITECTURE.md, lowest first. A new module must be placed here.
 LAYERS = (
     ("leaves", {"version", "numbers", "choices", "geometry", "atomic", "cache", "progress",
-                "destinations", "expressions",
+                "destinations", "expressions", "journal", "processes",
                 "verdict", "target", "symbolic_bridge"}),
     ("derivations", {"derivations", "derivations.symbols", "derivations.equality",
                      "derivations.paper", "derivations.claims", "derivations.vision",
