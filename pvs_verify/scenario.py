@@ -1,8 +1,9 @@
 """Scenarios: the parameter object, its TOML file format (contract) and validation at the boundary.
 
 Every key is optional; the defaults are the paper's Section 5 numbers and experiment 1. Units are
-SI, pixels for image quantities, radians for angles. Every bad value raises :class:`ScenarioError`
-naming the key, which the CLI prints as one line with exit code 2.
+SI, pixels for image quantities, radians for angles. Every number must lie in its range of
+:data:`pvs_verify.ranges.RANGES`. Every bad value raises :class:`ScenarioError` naming the key,
+which the CLI prints as one line with exit code 2.
 
 Choices the paper does not fix are marked "choice" below and listed in the README.
 """
@@ -23,6 +24,8 @@ from .expressions import check as check_formula
 from .geometry import STOP_MESSAGES, first_stop
 from .numbers import (FORMULA_NAMES, GAIN_KEYS, OUTPUT_KEYS, PAPER_CAMERA, PAPER_COMPENSATION,
                       PAPER_GAINS, PAPER_KC, PAPER_XI_D, PIONEER_MAX_SPEED, PIONEER_MAX_TURN_RATE, PIONEER_PARAMETERS)
+from .ranges import RangeError, number, shown
+from .ranges import check as check_range
 
 __all__ = ["Scenario", "Camera", "Robot", "Target", "Controller", "Estimator", "Simulation",
            "ScenarioError", "load", "from_dict", "to_toml", "validate_initial_geometry",
@@ -186,18 +189,15 @@ MAX_GRID_POINTS = 1_000_000
 ALIASES = {"simulation.integrator": {"lsoda": "bdf"}}
 VECTORS = {"robot.pose": 3, "robot.velocity": 2, "target.position": 2, "target.velocity": 2,
            "controller.xi_d": 2, "controller.Kc": 2}
-POSITIVE = {"duration", "camera.f", "camera.D", "camera.image_width", "camera.period",
-            "target.period", "controller.period", "simulation.rtol", "simulation.atol",
-            "simulation.output_step", "robot.max_v", "robot.max_omega", "controller.Kc"}
-NONNEGATIVE = {"camera.noise", "target.amplitude", "camera.seed"}
 
 
 def _number(key, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(key, f"must be a number, got {type(value).__name__} {value!r}")
-    if not math.isfinite(value):
-        raise ScenarioError(key, f"must be finite, got {value}")
-    return float(value)
+    """A number in the range of ``key`` (:data:`pvs_verify.ranges.RANGES`), as a float (an int
+    for an integer range)."""
+    try:
+        return check_range(key, value)
+    except RangeError as exc:
+        raise ScenarioError(key, exc.reason) from None
 
 
 @functools.cache
@@ -214,19 +214,17 @@ def _check_value(key, value, default):
         value = new
     if key in CHOICES:
         if value not in CHOICES[key]:
-            raise ScenarioError(key, f"must be one of {', '.join(CHOICES[key])}, got {value!r}")
+            raise ScenarioError(key, f"must be one of {', '.join(CHOICES[key])}, got "
+                                     f"{shown(value)}")
         return value
     if key in VECTORS:
         n = VECTORS[key]
         if not isinstance(value, (list, tuple)) or len(value) != n:
-            raise ScenarioError(key, f"must be an array of {n} numbers, got {value!r}")
-        out = tuple(_number(f"{key}[{i}]", x) for i, x in enumerate(value))
-        if key in POSITIVE and any(x <= 0 for x in out):
-            raise ScenarioError(key, f"entries must be > 0, got {list(out)}")
-        return out
+            raise ScenarioError(key, f"must be an array of {n} numbers, got {shown(value)}")
+        return tuple(_number(f"{key}[{i}]", x) for i, x in enumerate(value))
     if isinstance(default, dict):
         if not isinstance(value, dict):
-            raise ScenarioError(key, f"must be a table, got {value!r}")
+            raise ScenarioError(key, f"must be a table, got {shown(value)}")
         unknown = set(value) - set(default)
         if key == "controller.gains":
             unknown = {k for k in unknown if not k.isidentifier() or k in FORMULA_NAMES}
@@ -236,29 +234,16 @@ def _check_value(key, value, default):
         out = dict(default)
         for k, x in value.items():
             out[k] = _number(f"{key}.{k}", x)
-            if k.startswith("l_") and out[k] == 0:
-                raise ScenarioError(f"{key}.{k}", "must be nonzero")
-            if not k.startswith("l_") and out[k] <= 0:
-                raise ScenarioError(f"{key}.{k}", f"must be > 0, got {x}")
         return out
     if isinstance(default, bool):
         if not isinstance(value, bool):
-            raise ScenarioError(key, f"must be true or false, got {value!r}")
+            raise ScenarioError(key, f"must be true or false, got {shown(value)}")
         return value
     if isinstance(default, str):
         if not isinstance(value, str):
-            raise ScenarioError(key, f"must be a string, got {value!r}")
+            raise ScenarioError(key, f"must be a string, got {shown(value)}")
         return value
-    if isinstance(default, int) and not isinstance(default, bool) and key == "camera.seed":
-        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-            raise ScenarioError(key, f"must be a non-negative integer, got {value!r}")
-        return value
-    x = _number(key, value)
-    if key in POSITIVE and x <= 0:
-        raise ScenarioError(key, f"must be > 0, got {value}")
-    if key in NONNEGATIVE and x < 0:
-        raise ScenarioError(key, f"must be >= 0, got {value}")
-    return x
+    return _number(key, value)
 
 
 def from_dict(doc, base=None):
@@ -297,7 +282,7 @@ def from_dict(doc, base=None):
             continue
         table = doc[section]
         if not isinstance(table, dict):
-            raise ScenarioError(section, f"must be a table, got {table!r}")
+            raise ScenarioError(section, f"must be a table, got {shown(table)}")
         current = getattr(base, section)
         known = {f.name for f in fields(cls)}
         values = {}
@@ -314,13 +299,11 @@ def from_dict(doc, base=None):
 
 
 def _check_consistency(s):
-    e = s.estimator
-    if not (0 < e.alpha < 2):
-        raise ScenarioError("estimator.alpha", f"must be in (0, 2) for a stable filter, got {e.alpha}")
+    e = s.estimator                   # alpha in (0, 2) and beta > 0: their ranges
     if not (0 < e.beta < 4 - 2 * e.alpha):
         raise ScenarioError("estimator.beta",
-                            f"must be in (0, 4 - 2 alpha) = (0, {4 - 2 * e.alpha:g}) for a stable "
-                            f"filter, got {e.beta}")
+                            f"must be in (0, 4 - 2 alpha) = (0, {number(4 - 2 * e.alpha)}) for a "
+                            f"stable filter, got {number(e.beta)}")
     if s.simulation.output_step > s.duration:
         raise ScenarioError("simulation.output_step", "must not exceed duration")
     step, keys = ((s.simulation.output_step, "duration / simulation.output_step")
@@ -330,10 +313,10 @@ def _check_consistency(s):
     if points > MAX_GRID_POINTS:
         raise ScenarioError(keys, f"{points:.3g} grid points; at most {MAX_GRID_POINTS:,} "
                                   f"(about {MAX_GRID_POINTS * 512 / 2 ** 30:.1f} GiB of "
-                                  "trajectories): shorten the run or coarsen the step")
+                                  f"trajectories), so duration <= "
+                                  f"{number(MAX_GRID_POINTS * step)} s at this step: shorten the "
+                                  "run or coarsen the step")
     _check_controller(s.controller)
-    if s.controller.xi_d[1] <= 0:
-        raise ScenarioError("controller.xi_d", "desired width xi_d[1] must be > 0 px")
     if abs(s.controller.xi_d[0]) >= s.camera.image_width / 2:
         raise ScenarioError("controller.xi_d", "desired x_m lies outside the image")
 
@@ -384,8 +367,10 @@ def validate_initial_geometry(s):
     if row is None:
         return
     dist = float(np.hypot(*camera_xz))
-    reason = {2: f"z_Tmc = {camera_xz[1]:.3f} m", 3: f"distance {dist:.3f} m",
-              1: f"x_m = {xi[0]:.1f} px, image half-width {s.camera.image_width / 2:g} px"}[code]
+    reason = {2: f"z_Tmc = {number(round(camera_xz[1], 3))} m",
+              3: f"distance {number(round(dist, 3))} m",
+              1: f"x_m = {number(round(xi[0], 1))} px, image half-width "
+                 f"{number(s.camera.image_width / 2)} px"}[code]
     raise ScenarioError("target.position", f"{STOP_MESSAGES[code]} at t = 0 ({reason})")
 
 

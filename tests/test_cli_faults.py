@@ -166,8 +166,8 @@ def test_an_unreachable_dask_scheduler_is_exit_2_within_seconds(capsys):
 
 
 @pytest.mark.parametrize("doc, keys", [
-    ("duration = 1e9\n", "duration / simulation.output_step"),
-    ("[simulation]\noutput_step = 1e-9\n", "duration / simulation.output_step"),
+    ("duration = 1e6\n", "duration / simulation.output_step"),
+    ("[simulation]\noutput_step = 1e-5\n", "duration / simulation.output_step"),
     ("duration = 1e6\n[simulation]\nmode = \"sampled\"\noutput_step = 10.0\n",
      "duration / camera.period")])
 def test_a_grid_too_large_for_memory_is_exit_2_naming_the_keys(doc, keys, tmp_path, capsys):

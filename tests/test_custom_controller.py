@@ -78,7 +78,8 @@ def test_the_scenario_validates_a_users_controller_key_by_key():
            ({**K55, "v_xi_1": "xi_tilde_1"}, "controller.v_xi_2: missing"),
            ({"v_xi_1": "1", "v_xi_2": "1"}, "controller.v_xi_1: only with a user's K11"),
            ({"gains": {"g": 1.0}}, "controller.gains.g: unknown key"),
-           ({**K55, "gains": {"g": -1.0}}, "controller.gains.g: must be > 0"),
+           ({**K55, "gains": {"g": -1.0}},
+            "controller.gains.g: must be a number in [1e-12, 1e+12]"),
            ({**K55, "gains": {"x_m": 1.0}}, "controller.gains.x_m: unknown key")]
     for controller, says in bad:
         with pytest.raises(ScenarioError) as info:

@@ -93,7 +93,8 @@ def test_cli_check_never_passes_an_incomplete_run(tmp_path, capsys, doc):
 
 
 @pytest.mark.parametrize("doc, statuses", [
-    # integration failure: cvodes cannot meet the tolerance
+    # integration failure: no integrator meets the tolerance (below the range a file may give,
+    # pvs_verify.ranges, so set on the Scenario)
     ({"simulation": {"rtol": 1e-300, "atol": 1e-300}}, {"error"}),
     # target at the edge of the view: it leaves at once
     ({"target": {"position": [1.5, -0.56]}}, {"inconclusive", "fail"}),
@@ -101,7 +102,8 @@ def test_cli_check_never_passes_an_incomplete_run(tmp_path, capsys, doc):
 def test_numerical_edge_cases_never_pass(doc, statuses):
     from pvs_verify.passivity import check_scenario
 
-    s = from_dict({"duration": 5.0, **doc})
+    s = from_dict({"duration": 5.0, **{k: v for k, v in doc.items() if k != "simulation"}})
+    s = s.with_(simulation=doc.get("simulation", {}))
     verdicts = check_scenario(s, ["ineq.22", "ineq.26", "conv.error"])
     assert {v.status for v in verdicts} <= statuses | {"fail"}
     assert all(v.status != "pass" for v in verdicts)

@@ -16,7 +16,7 @@ from pvs_verify.scenario import Scenario, ScenarioError, from_dict, load, to_tom
     ({"controller": {"gains": {"k1": -1.0}}}, "controller.gains.k1"),
     ({"controller": {"gains": {"k9": 1.0}}}, "controller.gains.k9"),
     ({"controller": {"Kc": [70.0]}}, "controller.Kc"),
-    ({"controller": {"Kc": [70.0, -4.0]}}, "controller.Kc"),
+    ({"controller": {"Kc": [70.0, -4.0]}}, "controller.Kc[1]"),
     ({"controller": {"variant": "best"}}, "controller.variant"),
     ({"controller": {"compensation": {"l_v": 0.0}}}, "controller.compensation.l_v"),
     ({"robot": {"dynamics": "magic"}}, "robot.dynamics"),
@@ -54,7 +54,8 @@ def test_cli_bad_scenario_is_one_line_exit_2(tmp_path, capsys):
     code = main(["simulate", "--scenario", str(path)], out=io.StringIO())
     err = capsys.readouterr().err
     assert code == 2
-    assert err.strip().count("\n") == 0 and "camera.f: must be > 0" in err
+    assert err.strip().count("\n") == 0
+    assert "camera.f: must be a number in [1, 1000000] px, got -1" in err
     assert "Traceback" not in err
 
 
