@@ -6,11 +6,12 @@ is a :class:`SpecError` naming it), and the base scenario and gain vector of a s
 
 import copy
 import math
-import tomllib
 
 from .choices import Variant
+from .inputs import InputError, read_toml
 from .numbers import COMPENSATION_NAMES
 from .numeric_claims import NUMERIC_IDS
+from .ranges import shown
 from .scenario import Scenario
 
 __all__ = ["DEFAULT_SPEC", "STRUCTURES", "SEARCH_GAINS", "OTHER_PARAMETERS", "SpecError",
@@ -56,26 +57,34 @@ class SpecError(ValueError):
         super().__init__(f"{key}: {message}")
 
 
+def _finite(x):
+    """Whether a number is a finite float (an integer too large for a float is not)."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
+
+
 def _typed(key, value, default):
     if isinstance(default, list):
         if not isinstance(value, list) or not value:
-            raise SpecError(key, f"must be a non-empty array, got {value!r}")
+            raise SpecError(key, f"must be a non-empty array, got {shown(value)}")
         return [_typed(f"{key}[{i}]", v, default[0]) for i, v in enumerate(value)]
     if isinstance(default, str):
         if not isinstance(value, str):
-            raise SpecError(key, f"must be a string, got {value!r}")
+            raise SpecError(key, f"must be a string, got {shown(value)}")
         return value
     if isinstance(default, int):
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-            raise SpecError(key, f"must be a non-negative integer, got {value!r}")
+            raise SpecError(key, f"must be a non-negative integer, got {shown(value)}")
         return value
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise SpecError(key, f"must be a finite number, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not _finite(value):
+        raise SpecError(key, f"must be a finite number, got {shown(value)}")
     if key.endswith(("seed", "margin")):
         if value < 0:
-            raise SpecError(key, f"must be >= 0, got {value!r}")
+            raise SpecError(key, f"must be >= 0, got {shown(value)}")
     elif value <= 0:
-        raise SpecError(key, f"must be > 0, got {value!r}")
+        raise SpecError(key, f"must be > 0, got {shown(value)}")
     return float(value)
 
 
@@ -179,12 +188,9 @@ def load_spec(path):
     if path is None:
         return spec_from({})
     try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except OSError as exc:
-        raise SpecError(str(path), f"cannot read: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(str(path), f"not valid TOML: {exc}") from None
+        doc = read_toml(path)
+    except InputError as exc:
+        raise SpecError(str(path), str(exc)) from None
     return spec_from(doc)
 
 

@@ -11,7 +11,6 @@ Choices the paper does not fix are marked "choice" below and listed in the READM
 import functools
 import math
 import sys
-import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
@@ -22,6 +21,7 @@ from .choices import CameraModel, Dynamics, Integrator, Mode, Variant
 from .expressions import ExpressionError
 from .expressions import check as check_formula
 from .geometry import STOP_MESSAGES, first_stop
+from .inputs import InputError, read_toml
 from .numbers import (FORMULA_NAMES, GAIN_KEYS, OUTPUT_KEYS, PAPER_CAMERA, PAPER_COMPENSATION,
                       PAPER_GAINS, PAPER_KC, PAPER_XI_D, PIONEER_MAX_SPEED, PIONEER_MAX_TURN_RATE, PIONEER_PARAMETERS)
 from .ranges import RangeError, number, shown
@@ -392,17 +392,14 @@ def load(path, base=None):
     Raises
     ------
     ScenarioError
-        Naming the key and the reason, for a missing, unreadable or invalid file.
+        Naming the key and the reason, for a missing, unreadable or invalid file (one that is
+        not a regular file or is larger than :data:`pvs_verify.inputs.MAX_INPUT_BYTES`
+        included).
     """
     try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ScenarioError("<file>", f"no such file: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError("<file>", f"not valid TOML: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError("<file>", f"cannot read {path}: {exc}") from None
+        doc = read_toml(path)
+    except InputError as exc:
+        raise ScenarioError("<file>", str(exc)) from None
     return from_dict(doc, base)
 
 

@@ -16,7 +16,7 @@ PACKAGE = ROOT / "pvs_verify"
 #: The layers of ARCHITECTURE.md, lowest first. A new module must be placed here.
 LAYERS = (
     ("leaves", {"version", "numbers", "choices", "geometry", "atomic", "cache", "progress",
-                "destinations", "expressions", "journal", "processes", "ranges",
+                "destinations", "expressions", "journal", "processes", "ranges", "inputs",
                 "verdict", "target", "symbolic_bridge"}),
     ("derivations", {"derivations", "derivations.symbols", "derivations.equality",
                      "derivations.paper", "derivations.claims", "derivations.vision",

@@ -29,6 +29,8 @@ def _spec(**sections):
     ({"search": {"bogus": 1}}, "search.bogus: unknown key"),
     ({"nonsense": {}}, "nonsense: unknown section"),
     ({"performance": {"max_v": -1.0}}, "performance.max_v: must be > 0"),
+    ({"performance": {"max_v": 10 ** 1900}},
+     "performance.max_v: must be a finite number, got an integer of 1901 digits"),
     ({"performance": {"experiments": [4]}}, "experiments are 1, 2, 3"),
     ({"proof": {"claims": ["vision.J1"]}}, "proof.claims: unknown claim"),
     ({"structure": {"controller": "magic"}}, "structure.controller: must be one of"),
