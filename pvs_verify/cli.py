@@ -18,6 +18,8 @@ from .version import __version__
 from .output import FORMATS, render, strict_json
 from .choices import Estimator, Mode, Variant
 from .progress import Progress
+from .ranges import RangeError, number, range_of
+from .ranges import check as check_range
 from .verdict import exit_code, exit_code_of
 
 EXIT_HELP = """\
@@ -130,6 +132,68 @@ SUBCOMMANDS = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are a :class:`UsageError` (one line on stderr, exit
+    code 2, as every usage error): the problem and where the help is (``see pvs-verify sweep
+    --help``) instead of argparse's usage lines. Its subcommands' parsers are its kind too; an
+    argument no parser knows is reported by the subcommand it was given to."""
+
+    def error(self, message):
+        problem = " ".join(_clipped(word) for word in str(message).split())
+        raise UsageError(f"{problem} (see {self.prog} --help)")
+
+    def parse_args(self, args=None, namespace=None):
+        args, extra = self.parse_known_args(args, namespace)
+        if extra:
+            commands = getattr(self, "commands", {})
+            commands.get(getattr(args, "command", None), self).error(
+                f"unrecognized arguments: {' '.join(extra)}")
+        return args
+
+
+def _clipped(text, width=40):
+    """A user's word as a message quotes it: cut to ``width`` characters."""
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
+def _choice(values):
+    """``type`` and ``choices`` of a flag taking one of ``values`` (typed members of
+    :mod:`.choices`, or words): the member itself, and a bad word refused with the words a user
+    types (argparse would list the members' reprs)."""
+    def parse(text):
+        for value in values:
+            if text == value:
+                return value
+        raise argparse.ArgumentTypeError(f"invalid choice: {_clipped(repr(text))} (choose from "
+                                         f"{', '.join(values)})")
+    return {"type": parse, "choices": values}
+
+
+def _add_number(p, flag, help, **kwargs):
+    """A numeric flag: its value parsed and checked against its range in
+    :data:`pvs_verify.ranges.RANGES` while the arguments are parsed (before any computing), the
+    range stated at the end of its help."""
+    r = range_of(flag)
+
+    def parse(text):
+        try:
+            value = int(text) if r.integer else float(text)
+        except ValueError:
+            digits = text.strip().lstrip("+-")
+            if not (r.integer and digits.isdigit()):
+                raise argparse.ArgumentTypeError(
+                    f"invalid {'int' if r.integer else 'float'} value: "
+                    f"{_clipped(repr(text))}") from None
+            # More digits than int() converts: an integer of that many digits all the same.
+            value = (-1 if text.strip().startswith("-") else 1) * 10 ** (len(digits) - 1)
+        try:
+            return check_range(flag, value)
+        except RangeError as exc:
+            raise argparse.ArgumentTypeError(exc.reason) from None
+    p.add_argument(flag, type=parse, **kwargs,
+                   help=f"{help}; {r.interval}{' ' + r.unit if r.unit else ''}")
+
+
 def _subcommand(sub, name):
     """The subcommand ``name`` of :data:`SUBCOMMANDS`, whose --help ends with its exit codes and
     real examples."""
@@ -146,7 +210,7 @@ def _add_output_flags(p, formats=FORMATS, verbose=True):
     ``offered_formats``, what a top-level --format is checked against."""
     p.set_defaults(offered_formats=formats)
     if len(formats) > 1:
-        p.add_argument("--format", choices=formats, default=None,
+        p.add_argument("--format", **_choice(formats), default=None,
                        help="text (default), " + ", ".join(formats[1:]) + "; on stdout")
     if verbose:
         p.add_argument("-v", "--verbose", action="store_true", default=None,
@@ -156,7 +220,7 @@ def _add_output_flags(p, formats=FORMATS, verbose=True):
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pvs-verify",
         description="Check, claim by claim, the paper 'Passivity based visual servoing of mobile "
                     "robots with dynamics compensation'. With no subcommand: every check on the "
@@ -164,7 +228,7 @@ def build_parser():
         epilog=EXIT_HELP + "\nexample:\n  pvs-verify --format json > verdicts.json",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"pvs-verify {__version__}")
-    parser.add_argument("--format", dest="top_format", choices=FORMATS, default=None,
+    parser.add_argument("--format", dest="top_format", **_choice(FORMATS), default=None,
                         help="text table (default), JSON per the contract, or JUnit XML; on "
                              "stdout (also applies to a subcommand given after it)")
     parser.add_argument("-v", "--verbose", dest="top_verbose", action="store_true",
@@ -172,6 +236,7 @@ def build_parser():
     parser.add_argument("--debug", dest="top_debug", action="store_true",
                         help="on an internal error, print the full traceback")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser.commands = sub.choices
 
     sym = _subcommand(sub, "symbolic")
     _add_output_flags(sym)
@@ -181,50 +246,51 @@ def build_parser():
     sym.add_argument("--scenario", metavar="FILE",
                      help="a scenario file with a user's controller (controller.K11, K22, ...): "
                           "re-derive the claims of (19)-(24) for it")
-    sym.add_argument("--variant", choices=VARIANT_CHOICES,
+    sym.add_argument("--variant", **_choice(VARIANT_CHOICES),
                      help="re-derive the claims of (19)-(24) for this built-in controller")
 
     sim = _subcommand(sub, "simulate")
-    sim.add_argument("--experiment", type=int, choices=(1, 2, 3), default=1,
-                     help="preset of the paper's experiment (default 1)")
-    sim.add_argument("--variant", choices=VARIANT_CHOICES,
+    _add_number(sim, "--experiment", "preset of the paper's experiment (default 1)", default=1,
+                metavar="N")
+    sim.add_argument("--variant", **_choice(VARIANT_CHOICES),
                      help="controller variant: J^T K xi~ (21), (56) as printed, or repaired "
                           "(K frozen at xi_d)")
     sim.add_argument("--scenario", metavar="FILE",
                      help="TOML scenario file; its keys override the experiment preset")
-    sim.add_argument("--mode", choices=tuple(Mode), help="simulation mode")
-    sim.add_argument("--estimator", choices=tuple(Estimator), help="target velocity source")
+    sim.add_argument("--mode", **_choice(tuple(Mode)), help="simulation mode")
+    sim.add_argument("--estimator", **_choice(tuple(Estimator)), help="target velocity source")
     sim.add_argument("--plot", metavar="DIR", help="write the four figures (PNG) into DIR")
     _add_output_flags(sim, ("text", "json"), verbose=False)
 
     chk = _subcommand(sub, "check")
     _add_output_flags(chk)
     where = chk.add_mutually_exclusive_group()
-    where.add_argument("--experiment", type=int, choices=(1, 2, 3),
-                       help="one experiment (default: all three)")
+    _add_number(where, "--experiment", "one experiment (default: all three)", metavar="N")
     where.add_argument("--scenario", metavar="FILE", help="TOML scenario file")
-    chk.add_argument("--variant", choices=VARIANT_CHOICES,
+    chk.add_argument("--variant", **_choice(VARIANT_CHOICES),
                      help="one controller variant (default: both; with --scenario: the file's)")
     chk.add_argument("--id", action="append", metavar="CLAIM",
                      help="only this numeric claim (repeatable)")
 
     sw = _subcommand(sub, "sweep")
-    sw.add_argument("--n", type=int, help="number of random scenarios (default 10)")
-    sw.add_argument("--seed", type=int, help="seed of the random scenarios (default 0)")
+    _add_number(sw, "--n", "number of random scenarios (default 10)", metavar="N")
+    _add_number(sw, "--seed", "seed of the random scenarios (default 0)", metavar="SEED")
     sw.add_argument("--resume", metavar="DIR",
                     help="continue the interrupted sweep whose --out folder is DIR (its n, "
                          "seed, variant, claims and base scenario are stored there)")
-    sw.add_argument("--variant", choices=VARIANT_CHOICES, help="controller (default proof)")
+    sw.add_argument("--variant", **_choice(VARIANT_CHOICES), help="controller (default proof)")
     sw.add_argument("--scenario", metavar="FILE", help="base scenario (default: experiment 1)")
-    sw.add_argument("--duration", type=float, help="simulated time per scenario [s]")
+    _add_number(sw, "--duration", "simulated time per scenario (at most the grid limit of "
+                                  "the base scenario)", metavar="SECONDS")
     sw.add_argument("--out", metavar="DIR", help="write worst_<id>.toml files here")
     _add_overwrite(sw)
-    sw.add_argument("--workers", type=int, help="local processes (default: all cores)")
+    _add_number(sw, "--workers", "local processes (default: all cores)", metavar="K")
     sw.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler instead")
     sw.add_argument("--id", action="append", metavar="CLAIM", help="only this claim (repeatable)")
     sw.add_argument("--search", metavar="CLAIM",
                     help="minimise this claim's margin (differential evolution)")
-    sw.add_argument("--maxiter", type=int, default=5, help="generations of the search")
+    _add_number(sw, "--maxiter", "generations of the search (default 5)", default=5,
+                metavar="G")
     _add_output_flags(sw, ("text", "json"), verbose=False)
 
     rp = _subcommand(sub, "report")
@@ -241,10 +307,10 @@ def build_parser():
     rp.add_argument("--scenario", metavar="FILE",
                     help="the base scenario (and, with structure.controller = \"scenario\", "
                          "the controller searched)")
-    rp.add_argument("--n", type=int, metavar="N",
-                    help="scenarios of the robustness sweep (default: the spec's, 1000)")
-    rp.add_argument("--workers", type=int, metavar="N",
-                    help="local processes of the robustness sweep (default: all cores)")
+    _add_number(rp, "--n", "scenarios of the robustness sweep (default: the spec's, 1000)",
+                metavar="N")
+    _add_number(rp, "--workers", "local processes of the robustness sweep (default: all "
+                                 "cores)", metavar="K")
     rp.add_argument("--resume", action="store_true",
                     help="continue the repair journaled in --out (same spec and scenario)")
     _add_overwrite(rp)
@@ -278,7 +344,8 @@ def _resolve_flags(parser, args):
     fmt = sub_format or args.top_format or "text"
     offered = getattr(args, "offered_formats", FORMATS)
     if fmt not in offered:
-        parser.error(f"--format {fmt}: {args.command} writes {' or '.join(offered)}")
+        parser.commands.get(args.command, parser).error(
+            f"--format {fmt}: {args.command} writes {' or '.join(offered)}")
     args.format = fmt
     args.verbose = bool(getattr(args, "verbose", None) or args.top_verbose)
     args.debug = bool(getattr(args, "debug", None) or args.top_debug)
@@ -286,7 +353,8 @@ def _resolve_flags(parser, args):
 
 
 class UsageError(Exception):
-    """A bad flag value or input file: one line on stderr, exit code 2."""
+    """A bad flag (argparse's own errors too), flag value or input file: one line on stderr,
+    exit code 2."""
 
 
 class Interrupted(Exception):
@@ -437,7 +505,7 @@ def _sweep(args, out):
     from .numeric_claims import NUMERIC_IDS
     from .output import format_search, format_sweep
     from .runs import sweep_document, sweep_statuses
-    from .scenario import Scenario
+    from .scenario import Scenario, ScenarioError, from_dict
     from .sweep import SweepInterrupted, run_sweep, search, write_worst_cases
 
     if args.resume:
@@ -445,12 +513,6 @@ def _sweep(args, out):
     args.variant = args.variant or Variant.PROOF
     args.n = 10 if args.n is None else args.n
     args.seed = 0 if args.seed is None else args.seed
-    for flag, value, low in (("--n", args.n, 1), ("--seed", args.seed, 0),
-                             ("--workers", args.workers, 1)):
-        if value is not None and value < low:
-            raise UsageError(f"{flag}: must be >= {low}, got {value}")
-    if args.duration is not None and not args.duration > 0:
-        raise UsageError(f"--duration: must be > 0, got {args.duration}")
     hint = "one of " + ", ".join(NUMERIC_IDS)
     _known(args.id, NUMERIC_IDS, "--id", "numeric claim id", hint)
     _known([args.search] if args.search else [], NUMERIC_IDS, "--search", "numeric claim id",
@@ -458,11 +520,14 @@ def _sweep(args, out):
     base = args.base if args.resume else (
         _load(args.scenario) if args.scenario else Scenario()).with_(
         controller={"variant": args.variant})
+    if args.duration is not None:           # in its range already; the grid limit is the base's
+        try:
+            base = from_dict({"duration": args.duration}, base)
+        except ScenarioError as exc:
+            raise UsageError(f"--duration {number(args.duration)}: {exc}") from None
     _writable("--out", args.out)
     if args.dask:
         _reachable(args.dask)
-    if args.duration:
-        base = base.with_(duration=args.duration)
     if args.search:
         margin, scenario, evals = search(args.search, base, seed=args.seed, maxiter=args.maxiter,
                                          out_dir=args.out)
@@ -514,10 +579,20 @@ def _resume_arguments(args):
                                 ("--variant", args.variant, base.controller.variant),
                                 ("--duration", args.duration, base.duration)):
         if given is not None and given != stored:
-            raise UsageError(f"{flag} {given} conflicts with the sweep in {args.resume} "
-                             f"({flag} {stored})")
+            raise UsageError(f"{flag} {_said(given)} conflicts with the sweep in {args.resume} "
+                             f"({flag} {_said(stored)})")
     args.n, args.seed, args.id, args.out, args.base = n, seed, ids, args.resume, base
     args.variant, args.duration = base.controller.variant, None
+
+
+def _said(value):
+    """A flag's value as a message says it: a number to 6 significant digits, a list of words
+    joined."""
+    if value is None:
+        return "not given"
+    if isinstance(value, (int, float)):
+        return number(value)
+    return " ".join(value) if isinstance(value, list) else str(value)
 
 
 def _report(args, out):
@@ -600,9 +675,6 @@ def _repair(args, out):
     from .journal import JournalError
     from .repair_spec import SpecError, for_structure, load_spec, structure_base, structures
 
-    for flag, value in (("--n", args.n), ("--workers", args.workers)):
-        if value is not None and value < 1:
-            raise UsageError(f"{flag}: must be >= 1, got {value}")
     try:
         spec = load_spec(args.spec)
         scenario = _load(args.scenario, custom=False) if args.scenario else None
@@ -695,19 +767,26 @@ def _entry_error(exc):
     return cache is not None and isinstance(exc, cache.EntryError)
 
 
+def _usage_error(exc):
+    sys.stderr.write(f"pvs-verify: error: {exc}\n")
+    return 2
+
+
 def main(argv=None, out=None):
     """Run the command line; returns the exit code. The command's output is held until it has
     finished, so an internal error or an interruption never leaves a partial JSON or JUnit
     document on stdout."""
     out = out or sys.stdout
     parser = build_parser()
-    args = _resolve_flags(parser, parser.parse_args(argv))
+    try:
+        args = _resolve_flags(parser, parser.parse_args(argv))
+    except UsageError as exc:
+        return _usage_error(exc)
     buffer = io.StringIO()
     try:
         code = COMMANDS[args.command](args, buffer)
     except UsageError as exc:
-        sys.stderr.write(f"pvs-verify: error: {exc}\n")
-        return 2
+        return _usage_error(exc)
     except Interrupted as exc:
         sys.stderr.write(f"pvs-verify: interrupted: {exc}\n")
         return EXIT_INTERRUPTED

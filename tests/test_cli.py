@@ -59,9 +59,7 @@ def test_unknown_claim_id_is_a_usage_error(capsys):
 
 
 def test_bad_format_exits_2(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["--format", "xml"])
-    assert exc.value.code == 2
+    assert run(["--format", "xml"])[0] == 2
     assert "invalid choice" in capsys.readouterr().err
 
 

@@ -88,15 +88,13 @@ def test_top_level_verbose_applies_to_the_subcommand():
 
 
 def test_a_format_the_subcommand_does_not_write_is_a_usage_error(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["--format", "junit", "simulate"])
-    assert exc.value.code == 2
+    assert run(["--format", "junit", "simulate"])[0] == 2
     assert "simulate writes text or json" in capsys.readouterr().err
 
 
 def test_negative_seed_is_exit_2(capsys):
     assert run(["sweep", "--seed", "-1"])[0] == 2
-    assert "--seed: must be >= 0" in capsys.readouterr().err
+    assert "--seed: must be an integer in [0, 1e+18], got -1" in capsys.readouterr().err
 
 
 def test_unwritable_cache_falls_back_with_a_note(tmp_path):

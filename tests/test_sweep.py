@@ -110,7 +110,7 @@ def test_resume_refuses_a_conflicting_sweep_and_a_missing_journal(tmp_path, caps
     capsys.readouterr()
     for argv, words in ((["--n", "3"], "--n 3 conflicts"), (["--seed", "4"], "--seed 4"),
                         (["--variant", "printed"], "--variant printed"),
-                        (["--duration", "6"], "--duration 6.0 conflicts"),
+                        (["--duration", "6"], "--duration 6 conflicts"),
                         (["--search", "ineq.22"], "--search")):
         assert main(["sweep", "--resume", str(tmp_path), *argv], out=io.StringIO()) == 2
         assert words in capsys.readouterr().err
