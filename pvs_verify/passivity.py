@@ -538,8 +538,7 @@ def _l2_gain(loop, coarse, fine, eps, lam, detail, details=True):
     d.update(gamma=f"{gamma:.4e}",
              empirical=f"||xi~||_2T / ||w||_2T = {emp:.4e} at T = {fine.t[-1]:.2f} s")
     if details:
-        d.update(hinf=f"H-infinity norm of the kinematic loop linearised at the goal "
-                      f"(w -> xi~): {closed_loop_hinf_norm(loop):.4e}",
+        d.update(hinf=_hinf_detail(loop),
                  velocity_dynamics=f"linearised (29) at mu = 0, mu_r -> mu: passive = "
                                    f"{velocity_dynamics_passive(s)}")
     if not math.isfinite(emp) and fine.status != -1:
@@ -549,6 +548,16 @@ def _l2_gain(loop, coarse, fine, eps, lam, detail, details=True):
                                  f"empirical gain {emp:.3e} exceeds gamma = {gamma:.3e}",
                                  f"empirical gain {emp:.3e} <= gamma = {gamma:.3e}")
     return _numeric(claim, s, status, summary, d, margin, bound)
+
+
+def _hinf_detail(loop):
+    """The H-infinity norm of the linearised loop, a detail of ``l2.gain`` that decides nothing:
+    where its iteration does not converge (poles decades apart, as with f = 1 px) it says so."""
+    what = "H-infinity norm of the kinematic loop linearised at the goal (w -> xi~)"
+    try:
+        return f"{what}: {closed_loop_hinf_norm(loop):.4e}"
+    except RuntimeError as exc:
+        return f"{what}: not computed ({exc})"
 
 
 #: The claims without two sides (``NumericClaim.sides`` None) and their rules.
