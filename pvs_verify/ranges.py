@@ -114,7 +114,7 @@ RANGES = {
     # stay within 2 GB (and take some 40 minutes at 400 scenarios/s).
     "--n": Range(1, 1_000_000, "scenarios", integer=True),
     "--seed": _SEED,
-    "--workers": Range(1, 1024, "processes", integer=True),
+    "--workers": Range(1, 256, "processes", integer=True),     # the pool forks them all at once
     "--maxiter": Range(1, 1000, "generations", integer=True),
 }
 
