@@ -164,10 +164,11 @@ def open_journal(folder, meta, resume, what, accept=None):
     if folder is None:
         return None
     if resume and os.path.exists(os.path.join(folder, JOURNAL)):
-        journal = Journal.read(folder, accept)
-        if {k: journal.meta.get(k) for k in meta} != meta:
-            raise JournalError(f"{journal.path} holds other work than this {what}")
-        return journal
+        held = Journal.read_meta(folder)
+        if {k: held.get(k) for k in meta} != meta:
+            raise JournalError(f"{os.path.join(folder, JOURNAL)} holds other work than this "
+                               f"{what}")
+        return Journal.read(folder, accept)
     return Journal.start(folder, meta)
 
 

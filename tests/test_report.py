@@ -188,7 +188,8 @@ def test_an_interrupted_report_keeps_its_steps_and_resumes_to_the_same_report(tm
                                                                               monkeypatch):
     from pvs_verify import passivity, report as report_module
     from pvs_verify.report import make_report
-    from pvs_verify.sweep import JournalError, SweepInterrupted, stopping
+    from pvs_verify.journal import JournalError, JournalExists
+    from pvs_verify.sweep import SweepInterrupted, stopping
 
     monkeypatch.setattr(report_module, "report_steps", _small_steps)
     whole_path, whole = make_report(str(tmp_path / "whole"))
@@ -215,10 +216,14 @@ def test_an_interrupted_report_keeps_its_steps_and_resumes_to_the_same_report(tm
     assert ran == ["check exp2/proof", "figures exp2/proof"]    # only what was not kept
     assert [v.to_dict() for v in resumed] == [v.to_dict() for v in whole]
     assert _without_provenance(open(path).read()) == _without_provenance(open(whole_path).read())
-    # A journal of other work is refused; without --resume the work starts anew.
+    # A journal of other work is refused; without resume the finished work is not discarded
+    # either; once it is removed (what --overwrite does), the work starts anew.
     monkeypatch.setattr(report_module, "report_steps", lambda: _small_steps()[:2])
     with pytest.raises(JournalError, match="other work than this report"):
         make_report(str(out), resume=True)
+    with pytest.raises(JournalExists):
+        make_report(str(out))
+    (out / "work" / "journal.jsonl").unlink()
     assert len(make_report(str(out))[1]) == 2
 
 
