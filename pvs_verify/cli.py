@@ -183,6 +183,9 @@ def build_parser():
                           "re-derive the claims of (19)-(24) for it")
     sym.add_argument("--variant", choices=VARIANT_CHOICES,
                      help="re-derive the claims of (19)-(24) for this built-in controller")
+    sym.add_argument("--budget", type=float, metavar="SECONDS",
+                     help="seconds of symbolic work each claim on a user's formulas may take "
+                          "(default 120); past it the claim is inconclusive")
 
     sim = _subcommand(sub, "simulate")
     sim.add_argument("--experiment", type=int, choices=(1, 2, 3), default=1,
@@ -365,8 +368,12 @@ def _symbolic(args, out):
 
         _known(args.id, controller_claims.CLAIMS, "--id", "claim id for one controller",
                "re-derived for it: " + ", ".join(controller_claims.CLAIMS))
+        budget = controller_claims.BUDGET if args.budget is None else args.budget
+        if not 0 < budget <= 86400:
+            raise UsageError(f"--budget: must be > 0 and at most 86400 s, got {budget:.6g}")
         progress = Progress()
-        verdicts = controller_claims.verdicts(scenario, args.id, progress=progress)
+        verdicts = controller_claims.verdicts(scenario, args.id, progress=progress,
+                                              budget=budget)
         if args.format == "text":
             where = f" of {args.scenario}" if args.scenario else ""
             out.write(f"controller {scenario.controller.label}{where}: the claims of (19)-(24) "

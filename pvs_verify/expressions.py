@@ -1,26 +1,50 @@
 """A user's formulas (a controller's gain matrix and passive output, written as text in a
-scenario file) read against a whitelist.
+scenario file) read against a whitelist, and decided or refused.
 
 The text is parsed by Python's :mod:`ast`, every node is checked against the whitelist below,
 and only then is the sympy expression built, node by node, from the checked tree. User text is
 never evaluated (no ``eval``, no ``sympy.parse_expr``/``sympify`` on it). Importing this module
 loads no sympy; :func:`to_sympy` does.
+
+What is refused, in one line naming the reason (:class:`ExpressionError`):
+
+- what the whitelist does not hold (names, calls, operators), and formulas beyond
+  :data:`MAX_LENGTH` characters, :data:`MAX_NODES` nodes or :data:`MAX_DEPTH` levels;
+- a number written with more than :data:`MAX_DIGITS` digits, and any constant (written, or
+  computed from written ones) whose magnitude is outside what a double holds
+  (:data:`MAGNITUDE`: 1e-300 to 1e300, or zero);
+- a power whose exponent is not a number of magnitude at most :data:`MAX_EXPONENT`: the
+  exponent must fold to an exact number (``x**(1/3)``, ``x**(2**3)``; not ``x**k1``), and the
+  check is made again after sympy's automatic evaluation (``(x**4)**8`` is ``x**32``);
+- after that evaluation (:func:`judge`), a formula that is not finite (``1/0``,
+  ``k1/(x_m - x_m)``) or not real (``k1*sqrt(-1)``) whatever the point, and one of more than
+  :data:`MAX_TERMS` terms.
+
+Decimals are read exactly as written (``0.1000000000000000000001`` is that number, not the
+nearest double; ``1e-310`` is refused, not read as 0), so that exact identities (a curl that
+vanishes, a sup at a rational power) stay exact.
 """
 
 import ast
-import math
+from fractions import Fraction
 
-__all__ = ["FUNCTIONS", "ExpressionError", "check", "to_sympy"]
+__all__ = ["FUNCTIONS", "ExpressionError", "check", "to_sympy", "judge", "literal", "short",
+           "MAX_LENGTH", "MAX_NODES", "MAX_DEPTH", "MAX_EXPONENT", "MAX_DIGITS", "MAGNITUDE",
+           "MAX_TERMS"]
 
 #: The functions a formula may call, with their number of arguments (None: two or more).
 FUNCTIONS = {"Abs": 1, "sqrt": 1, "exp": 1, "log": 1, "tanh": 1, "atan": 1, "sin": 1, "cos": 1,
              "Min": None, "Max": None}
-#: Limits that keep a formula small: characters, tree nodes, nesting depth, and the largest
-#: constant exponent (a constant power is expanded exactly by sympy).
+#: Limits that keep a formula small and decidable: characters, tree nodes, nesting depth, the
+#: largest exponent (a constant power is expanded exactly by sympy), the digits of a written
+#: number, the magnitude of every constant (what a double holds) and the terms once evaluated.
 MAX_LENGTH = 2000
 MAX_NODES = 400
 MAX_DEPTH = 40
 MAX_EXPONENT = 16
+MAX_DIGITS = 40
+MAGNITUDE = (Fraction(1, 10 ** 300), Fraction(10 ** 300))
+MAX_TERMS = 5000
 
 _BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
 _UNARY = {ast.USub: "-", ast.UAdd: "+"}
@@ -49,23 +73,27 @@ def check(text, names):
     ------
     ExpressionError
         Naming what is not allowed (an unknown name, an attribute, a call of another function,
-        a string, ...), in one line.
+        a string, a number out of range, an exponent that is not a small number, ...), in one
+        line.
     """
     names = set(names)
     if not isinstance(text, str):
-        raise ExpressionError(f"must be a formula in a string, got {text!r}")
+        raise ExpressionError(f"must be a formula in a string, got {type(text).__name__}")
     if not text.strip():
         raise ExpressionError("is empty")
     if len(text) > MAX_LENGTH:
         raise ExpressionError(f"is {len(text)} characters long; at most {MAX_LENGTH}")
+    source = text.strip()
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        tree = ast.parse(source, mode="eval")
     except SyntaxError as exc:
         raise ExpressionError(f"is not a formula: {exc.msg} at column {exc.offset}") from None
+    except ValueError as exc:                # e.g. an integer literal too long to convert
+        raise ExpressionError(f"is not a formula: {exc}") from None
     count = sum(1 for _ in ast.walk(tree))
     if count > MAX_NODES:
         raise ExpressionError(f"has {count} terms and operators; at most {MAX_NODES}")
-    _check_node(tree.body, names, 0)
+    _check_node(tree.body, names, 0, source)
     return tree
 
 
@@ -73,15 +101,57 @@ def _allowed(names):
     return ", ".join(sorted(names)) + "; functions " + ", ".join(FUNCTIONS)
 
 
-def _check_node(node, names, depth):
+def short(value):
+    """An exact number in at most 6 significant digits, whatever its size."""
+    value = Fraction(value)
+    if value == 0:
+        return "0"
+    low, high = MAGNITUDE
+    if low <= abs(value) <= high:
+        return f"{float(value):.6g}"
+    sign, value = "-" if value < 0 else "", abs(value)
+    exponent = len(str(value.numerator)) - len(str(value.denominator))
+    scaled = value / Fraction(10) ** exponent
+    while scaled >= 10:
+        scaled, exponent = scaled / 10, exponent + 1
+    while scaled < 1:
+        scaled, exponent = scaled * 10, exponent - 1
+    mantissa = f"{float(scaled):.6g}"
+    if mantissa == "10":                      # rounded up to the next power of ten
+        mantissa, exponent = "1", exponent + 1
+    return f"{sign}{mantissa}e{exponent}"
+
+
+def literal(node, source):
+    """The exact value of a number written in ``source`` (a checked :class:`ast.Constant`):
+    an int as it is, a decimal as the digits written (not the nearest double)."""
+    value = node.value
+    if isinstance(value, int):
+        return Fraction(value)
+    written = ast.get_source_segment(source, node) or repr(value)
+    return Fraction(written.replace("_", ""))
+
+
+def _in_range(value, what):
+    low, high = MAGNITUDE
+    if value != 0 and not low <= abs(value) <= high:
+        raise ExpressionError(f"{what} {short(value)} is outside what a double holds "
+                              f"({short(low)} to {short(high)} in magnitude, or 0)")
+
+
+def _check_node(node, names, depth, source):
     if depth > MAX_DEPTH:
         raise ExpressionError(f"is nested more than {MAX_DEPTH} levels deep")
     if isinstance(node, ast.Constant):
         value = node.value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ExpressionError(f"{value!r} is not a number")
-        if not math.isfinite(value) or abs(value) > 1e300:
-            raise ExpressionError(f"the constant {value!r} is not a finite number")
+        written = ast.get_source_segment(source, node) or ""
+        digits = sum(ch.isdigit() for ch in written.lower().split("e")[0])
+        if digits > MAX_DIGITS:
+            raise ExpressionError(f"a number is written with {digits} digits; at most "
+                                  f"{MAX_DIGITS}")
+        _in_range(literal(node, source), "the number")
         return
     if isinstance(node, ast.Name):
         if node.id not in names:
@@ -92,18 +162,23 @@ def _check_node(node, names, depth):
         if type(node.op) not in _BINARY:
             raise ExpressionError(f"the operator {type(node.op).__name__} is not allowed "
                                   "(only + - * / **)")
+        _check_node(node.left, names, depth + 1, source)
+        _check_node(node.right, names, depth + 1, source)
         if isinstance(node.op, ast.Pow):
-            exponent = _constant(node.right)
-            if exponent is not None and abs(exponent) > MAX_EXPONENT:
-                raise ExpressionError(f"the constant exponent {exponent!r} is larger than "
+            exponent = _fold(node.right, source)
+            if exponent is None:
+                raise ExpressionError(f"the exponent of {ast.unparse(node)[:60]!r} is not a "
+                                      f"number (an exponent is a number of magnitude at most "
+                                      f"{MAX_EXPONENT})")
+            if abs(exponent) > MAX_EXPONENT:
+                raise ExpressionError(f"the exponent {short(exponent)} is larger than "
                                       f"{MAX_EXPONENT}")
-        _check_node(node.left, names, depth + 1)
-        _check_node(node.right, names, depth + 1)
+        _fold(node, source)                 # a constant part is computed once, within range
         return
     if isinstance(node, ast.UnaryOp):
         if type(node.op) not in _UNARY:
             raise ExpressionError(f"the operator {type(node.op).__name__} is not allowed")
-        _check_node(node.operand, names, depth + 1)
+        _check_node(node.operand, names, depth + 1, source)
         return
     if isinstance(node, ast.Call):
         if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
@@ -119,27 +194,58 @@ def _check_node(node, names, depth):
                                   f"{arity if arity else 'two or more'} argument(s), "
                                   f"got {len(node.args)}")
         for arg in node.args:
-            _check_node(arg, names, depth + 1)
+            _check_node(arg, names, depth + 1, source)
         return
     raise ExpressionError(f"{ast.unparse(node)!r} is not allowed ({type(node).__name__}); a "
                           "formula has numbers, names, + - * / **, parentheses and calls of "
                           + ", ".join(FUNCTIONS))
 
 
-def _constant(node):
-    """The value of a numeric constant, possibly negated, else None."""
-    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
-        value = _constant(node.operand)
-        return None if value is None else -value
-    if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) \
-            and not isinstance(node.value, bool):
-        return node.value
-    return None
+def _fold(node, source):
+    """The exact value of a part of a checked tree made of numbers, + - * / and powers with a
+    whole exponent, or None where it holds anything else (a name, a call, a fractional power).
+    A division by zero, a negative number to a fractional power, and a value outside
+    :data:`MAGNITUDE` are refused; a power is computed only once its exponent is known to be
+    small."""
+    if isinstance(node, ast.Constant):
+        return literal(node, source)
+    if isinstance(node, ast.UnaryOp):
+        value = _fold(node.operand, source)
+        return None if value is None else (-value if isinstance(node.op, ast.USub) else value)
+    if not isinstance(node, ast.BinOp):
+        return None
+    left, right = _fold(node.left, source), _fold(node.right, source)
+    if left is None or right is None:
+        return None
+    shown = ast.unparse(node)[:60]
+    if isinstance(node.op, ast.Pow):
+        if abs(right) > MAX_EXPONENT:
+            raise ExpressionError(f"the exponent {short(right)} is larger than {MAX_EXPONENT}")
+        if left == 0 and right < 0:
+            raise ExpressionError(f"{shown!r} divides by zero: the formula is not finite")
+        if right.denominator != 1:
+            if left < 0:
+                raise ExpressionError(f"{shown!r} is not real")
+            return None                        # irrational in general: sympy evaluates it
+        value = left ** int(right)
+    elif isinstance(node.op, ast.Div):
+        if right == 0:
+            raise ExpressionError(f"{shown!r} divides by zero: the formula is not finite")
+        value = left / right
+    elif isinstance(node.op, ast.Mult):
+        value = left * right
+    elif isinstance(node.op, ast.Add):
+        value = left + right
+    else:
+        value = left - right
+    _in_range(value, "the constant")
+    return value
 
 
 def to_sympy(text, symbols):
     """The sympy expression of ``text``, checked by :func:`check` against the names of
-    ``symbols`` ({name: sympy.Symbol}) and built from the checked tree."""
+    ``symbols`` ({name: sympy.Symbol}), built from the checked tree, and judged after sympy's
+    automatic evaluation (:func:`judge`)."""
     import sympy as sp
 
     functions = {"Abs": sp.Abs, "sqrt": sp.sqrt, "exp": sp.exp, "log": sp.log, "tanh": sp.tanh,
@@ -147,13 +253,13 @@ def to_sympy(text, symbols):
     operators = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
                  ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
                  ast.Pow: lambda a, b: a ** b}
+    tree = check(text, symbols)
+    source = text.strip()
 
     def build(node):
         if isinstance(node, ast.Constant):
-            # A decimal as the exact number written (1.5 -> 3/2), so that exact identities
-            # (a curl that vanishes, a sup at a rational power) stay exact.
-            return sp.Integer(node.value) if isinstance(node.value, int) else \
-                sp.Rational(repr(node.value))
+            value = literal(node, source)          # the exact number written (1.5 -> 3/2)
+            return sp.Rational(value.numerator, value.denominator)
         if isinstance(node, ast.Name):
             return symbols[node.id]
         if isinstance(node, ast.BinOp):
@@ -163,4 +269,38 @@ def to_sympy(text, symbols):
             return -value if isinstance(node.op, ast.USub) else value
         return functions[node.func.id](*(build(a) for a in node.args))   # a checked ast.Call
 
-    return build(check(text, symbols).body)
+    return judge(build(tree.body))
+
+
+def judge(expr):
+    """``expr`` (a formula built by :func:`to_sympy`) once sympy's automatic evaluation has
+    left it finite, real, with small exponents, constants a double holds and at most
+    :data:`MAX_TERMS` terms; else :class:`ExpressionError` saying which."""
+    import sympy as sp
+
+    if expr.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
+        raise ExpressionError("is not finite at any point (once simplified it divides by zero: "
+                              f"{sp.sstr(expr)[:60]})")
+    if expr.has(sp.I):
+        raise ExpressionError("is not real at any point (once simplified it holds the imaginary "
+                              f"unit: {sp.sstr(expr)[:60]})")
+    terms = sum(1 for _ in sp.preorder_traversal(expr))
+    if terms > MAX_TERMS:
+        raise ExpressionError(f"has {terms} terms once simplified; at most {MAX_TERMS}")
+    for power in expr.atoms(sp.Pow):
+        exponent = power.exp
+        if not exponent.is_Rational or abs(exponent) > MAX_EXPONENT:
+            shown = (short(Fraction(int(exponent.p), int(exponent.q))) if exponent.is_Rational
+                     else sp.sstr(exponent)[:40])
+            raise ExpressionError(f"the exponent {shown} (once simplified) is not a number of "
+                                  f"magnitude at most {MAX_EXPONENT}")
+    for number in expr.atoms(sp.Rational):
+        _in_range(Fraction(int(number.p), int(number.q)), "the constant (once simplified)")
+    for part in sp.preorder_traversal(expr):          # exp(1000), log(0), sqrt(2) - 2, ...
+        if part.is_number and not part.is_Rational:
+            value = part.evalf(30)
+            if not (value.is_real and value.is_finite):
+                raise ExpressionError(f"{sp.sstr(part)[:40]} is not a finite real number")
+            if value != 0:
+                _in_range(Fraction(str(abs(value))), f"{sp.sstr(part)[:40]} =")
+    return expr

@@ -20,6 +20,7 @@ from . import choices
 from .choices import CameraModel, Dynamics, Integrator, Mode, Variant
 from .expressions import ExpressionError
 from .expressions import check as check_formula
+from .expressions import to_sympy
 from .geometry import STOP_MESSAGES, first_stop
 from .numbers import (FORMULA_NAMES, GAIN_KEYS, OUTPUT_KEYS, PAPER_CAMERA, PAPER_COMPENSATION,
                       PAPER_GAINS, PAPER_KC, PAPER_XI_D, PIONEER_MAX_SPEED, PIONEER_MAX_TURN_RATE, PIONEER_PARAMETERS)
@@ -364,7 +365,15 @@ def _check_controller(c):
     names = (*FORMULA_NAMES, *c.gains)
     for key, text in c.formulas.items():
         try:
-            check_formula(text, names)
+            check_formula(text, names)        # the whitelist, before sympy is loaded
+        except ExpressionError as exc:
+            raise ScenarioError(f"controller.{key}", str(exc)) from None
+    from .derivations.controllers import formula_symbols
+
+    symbols = formula_symbols(list(c.gains))
+    for key, text in c.formulas.items():
+        try:
+            to_sympy(text, symbols)           # decided after sympy's automatic evaluation
         except ExpressionError as exc:
             raise ScenarioError(f"controller.{key}", str(exc)) from None
 

@@ -403,6 +403,10 @@ def summarize(records, n, seed, base, ids=None, fixed_gains=False):
         record = records[index]
         if record["error"]:
             errors.append((f"sweep-{seed}-{index}", record["error"]))
+            checked = {claim for claim, *_ in record["verdicts"]}
+            for claim in wanted:              # not checked: an error for each claim it had
+                if claim not in checked:
+                    counts[claim]["error"] += 1
         for claim, status, margin, bound in record["verdicts"]:
             counts[claim][status] += 1
             if margin is not None and math.isfinite(margin) and (

@@ -180,8 +180,9 @@ def test_a_local_worker_that_dies_is_an_error_for_its_scenario_never_a_pass(monk
     assert broken.errors == [("sweep-8-2", "sweep-8-2: the worker process checking it died, "
                                            "also when checked again alone")]
     for claim, counts in broken.counts.items():
-        assert sum(counts.values()) == 5
-        assert all(counts[s] <= whole.counts[claim][s] for s in counts)
+        assert sum(counts.values()) == 6                  # the lost one is an error for each
+        assert counts["error"] == whole.counts[claim]["error"] + 1
+        assert all(counts[s] <= whole.counts[claim][s] for s in counts if s != "error")
 
 
 def test_a_sweep_certifies_its_worst_fails_and_a_sample_and_reports_k_of_n(tmp_path):

@@ -14,11 +14,17 @@ import sympy as sp
 
 from ..choices import Variant
 from ..numbers import PAPER_GAINS
+from ..processes import within
 from . import kinematic
 from .checks import run_all
+from .claims import symbolic
 from .controllers import formula_symbols, matrices
 
-__all__ = ["CLAIMS", "Controller", "controller", "checks", "verdicts"]
+__all__ = ["CLAIMS", "Controller", "controller", "checks", "verdicts", "BUDGET"]
+
+#: Seconds of symbolic work each claim on a user's formulas may take (``pvs-verify symbolic
+#: --budget``); past it, the claim is inconclusive and says so.
+BUDGET = 120.0
 
 #: The symbolic claims re-derived for a user's controller, in report order.
 CLAIMS = ("kinematic.storage", "kinematic.passivity_identity", "kinematic.v_bounded",
@@ -71,10 +77,12 @@ def controller(s):
     return Controller(c.label, K, v_xi, values, what)
 
 
-def checks(uc):
+def checks(uc, budget=None):
     """{claim id: check} of :data:`CLAIMS` for a :class:`Controller`, for
     :func:`pvs_verify.derivations.checks.run_all` (``checks=``); each verdict carries the
-    controller's label as its variant."""
+    controller's label as its variant. ``budget``: seconds each check may take, run in a child
+    process (:func:`pvs_verify.processes.within`); past it the verdict is ``inconclusive``
+    (None: no limit, in this process)."""
     K, v_xi = sp.Matrix(uc.K), sp.Matrix(uc.v_xi)
     bound = {
         "kinematic.storage": functools.partial(kinematic.check_storage, K, values=uc.values,
@@ -86,16 +94,24 @@ def checks(uc):
         "kinematic.closed_loop": kinematic.check_closed_loop,
     }
 
-    def labelled(fn):
+    def labelled(claim, fn):
         @functools.wraps(fn)
         def run():
-            return dataclasses.replace(fn(), variant=uc.label)
+            if budget is None:
+                return dataclasses.replace(fn(), variant=uc.label)
+            done, verdict = within(budget, fn)
+            if not done:
+                verdict = symbolic(claim, "inconclusive",
+                                   f"not decided: the symbolic work on {uc.what} did not "
+                                   f"finish within the budget of {budget:g} s",
+                                   condition="more time (pvs-verify symbolic --budget SECONDS)")
+            return dataclasses.replace(verdict, variant=uc.label)
         return run
 
-    return {claim: labelled(fn) for claim, fn in bound.items()}
+    return {claim: labelled(claim, fn) for claim, fn in bound.items()}
 
 
-def verdicts(s, ids=None, progress=None):
+def verdicts(s, ids=None, progress=None, budget=BUDGET):
     """The claims of :data:`CLAIMS` re-derived for a scenario's controller: a user's (its
     ``K11``, ``K22``, ... formulas) or its built-in variant's.
 
@@ -106,6 +122,9 @@ def verdicts(s, ids=None, progress=None):
         Claim ids of :data:`CLAIMS`; default all of them.
     progress : callable, optional
         ``progress(i, n, claim_id)``, called before each check.
+    budget : float or None
+        Seconds of symbolic work per claim on a user's formulas (default :data:`BUDGET`);
+        past it the claim is ``inconclusive`` and says why. None: no limit.
 
     Returns
     -------
@@ -113,4 +132,4 @@ def verdicts(s, ids=None, progress=None):
         Under the contract's ids, each with the controller's label as its variant.
     """
     return run_all(list(ids) if ids else list(CLAIMS), progress=progress,
-                   checks=checks(controller(s)))
+                   checks=checks(controller(s), budget if s.controller.custom else None))

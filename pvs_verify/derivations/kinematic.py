@@ -109,20 +109,66 @@ def closed_loop_error_rate(v_xi, Kc=paper.Kc_23):
 
 # --------------------------------------------------------------------------- checks
 
+def definiteness(K):
+    """The signs that decide whether K(xi_tilde) > 0 on the physical domain (d_m > 0 is part of
+    it): of K11 and K22 for a diagonal K, else of the leading minors of its symmetric part
+    (:func:`~.equality.sign_definite`'s words: "positive" for each when it is proved)."""
+    if K[0, 1] == 0 and K[1, 0] == 0:
+        return [sign_definite(K[i, i], PHYSICAL)[0] for i in range(2)]
+    sym = (K + K.T) / 2
+    return [sign_definite(sym[0, 0], PHYSICAL)[0],
+            sign_definite(sp.together(sym.det()), PHYSICAL)[0]]
+
+
+def non_finite_point(K, samples=400, seed=3):
+    """A point of the physical domain where an entry of K is not finite (its denominator
+    vanishes: found where it is zero at a seeded point, or between two seeded points where it
+    changes sign, by bisection), as text; None where none is found."""
+    for entry in K:
+        if entry == 0:
+            continue
+        den = sp.denom(sp.together(entry))
+        if den.is_number:
+            continue
+        word, where = sign_definite(den, PHYSICAL, samples=samples, seed=seed)
+        if word == "zero":
+            return where
+        if word == "sign change":
+            return _bisect_zero(den, seed, samples)
+    return None
+
+
+def _bisect_zero(den, seed, samples):
+    """A point between two seeded points of opposite sign of ``den`` where it is (nearly) zero."""
+    rng = np.random.default_rng(seed)
+    values = []
+    for _ in range(samples):
+        point = sample_point(den.free_symbols, PHYSICAL, rng)
+        values.append((point, getattr(evaluate(den, point), "real", 0)))
+    a = next(p for p, v in values if v > 0)
+    b = next(p for p, v in values if v < 0)
+    for _ in range(80):
+        m = {n: (a[n] + b[n]) / 2 for n in a}
+        if getattr(evaluate(den, m), "real", 0) > 0:
+            a = m
+        else:
+            b = m
+    return ", ".join(f"{n}={float(a[n]):.6g}" for n in sorted(a, key=str))
+
+
 @check("kinematic.storage")
 def check_storage(K=paper.K_55, point=(60.0, -40.0), values=None, what="K from (55)"):
     """Is (19) a positive definite function of xi_tilde alone (path independent)?
 
     ``values``: {name: number} of the gains and of f, D, xi_d1, xi_d2 for the worked
     counterexample (default the paper's); ``what`` names K in the summary."""
-    # Positivity in the features themselves (d_m > 0 is part of the physical domain); for a
-    # K with off-diagonal entries, of its symmetric part (leading minors).
-    if K[0, 1] == 0 and K[1, 0] == 0:
-        positive = [sign_definite(K[i, i], PHYSICAL)[0] for i in range(2)]
-    else:
-        sym = (K + K.T) / 2
-        positive = [sign_definite(sym[0, 0], PHYSICAL)[0],
-                    sign_definite(sp.together(sym.det()), PHYSICAL)[0]]
+    singular = non_finite_point(K)
+    if singular:
+        return symbolic("kinematic.storage", "fail",
+                        f"K(xi_tilde) is not finite at {singular}, a point of the physical "
+                        "domain, so (19) is not a storage function there", K=show(K),
+                        point=singular)
+    positive = definiteness(K)
     curl = storage_curl(K)
     paper_numbers = values is None
     given = {**PAPER_GAINS, **PAPER_NUMBERS} if paper_numbers else values
@@ -176,6 +222,15 @@ def check_passivity_identity(output=None, K=paper.K_55, what="(55)"):
         return from_comparison("kinematic.passivity_identity",
                                "supply v_xi^T (mu + J^-1 J_T v_T) of (22)", lhs, rhs, cmp)
     curl = storage_curl(K)
+    signs = definiteness(K)
+    if any(word != "positive" for word in signs):
+        return symbolic(
+            "kinematic.passivity_identity", "conditional",
+            "the identity xi~^T K xi~_dot = v_xi^T (mu + J^-1 J_T v_T) holds, but (22) also "
+            f"needs (19) to be a storage function, and {what} is not proved positive definite",
+            compared=cmp.describe(),
+            condition=("K(xi_tilde) > 0 on the physical domain (see kinematic.storage); the "
+                       f"signs that decide it: {', '.join(signs)}"))
     if storage_is_exact(K):
         return symbolic("kinematic.passivity_identity", "pass",
                         "xi~^T K xi~_dot = v_xi^T (mu + J^-1 J_T v_T) and (19) is a storage "
