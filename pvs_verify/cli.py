@@ -296,9 +296,11 @@ class Interrupted(Exception):
     """SIGINT or SIGTERM stopped a command after keeping what was done: one line, exit 130."""
 
 
-def _load(path, base=None, custom=False):
+def _load(path, base=None, custom=False, gain_scale=None):
     """A scenario file (on ``base``), a bad one being a usage error; so is a user's controller
-    where only ``symbolic`` takes one (``custom`` False)."""
+    where only ``symbolic`` takes one (``custom`` False), and for the numeric commands a user's
+    controller that is not finite somewhere on the physical domain (:mod:`.domain_scan`, with
+    a sweep's ``gain_scale``)."""
     from .scenario import ScenarioError, load
 
     try:
@@ -307,11 +309,15 @@ def _load(path, base=None, custom=False):
         raise UsageError(f"{path}: {exc}") from None
     if not custom:
         from .closed_loop import structure
+        from .domain_scan import scan
 
         try:
             structure(s)               # a user's K the numeric commands cannot take yet
         except ScenarioError as exc:
             raise UsageError(f"{path}: {exc}") from None
+        problem = scan(s, gain_scale)
+        if problem:
+            raise UsageError(f"{path}: {problem}")
     return s
 
 
@@ -462,8 +468,11 @@ def _sweep(args, out):
     _known(args.id, NUMERIC_IDS, "--id", "numeric claim id", hint)
     _known([args.search] if args.search else [], NUMERIC_IDS, "--search", "numeric claim id",
            hint)
+    from .sweep import SPACE
+
     base = args.base if args.resume else (
-        _load(args.scenario) if args.scenario else Scenario()).with_(
+        _load(args.scenario, gain_scale=SPACE["gain_scale"]) if args.scenario
+        else Scenario()).with_(
         controller={"variant": args.variant})
     _writable("--out", args.out)
     if args.dask:

@@ -197,6 +197,14 @@ def decide(margin, bound, run, failed, passed, stopped_fails=False):
     return "pass", passed
 
 
+def _features_at(result, k):
+    """", at x_m = ... px, d_m = ... px": the features at row ``k`` of a run, where known."""
+    xi = result.signals.get("xi") if isinstance(result.signals, dict) else None
+    if xi is None or len(xi) <= k or not np.all(np.isfinite(xi[k])):
+        return ""
+    return f", at x_m = {xi[k][0]:.6g} px, d_m = {xi[k][1]:.6g} px"
+
+
 def _numeric(claim, s, status, summary, detail, margin, bound):
     if status == "fail" and "assumption" not in detail:
         detail["assumption"] = claim.assumption_for(s.controller.law)
@@ -221,6 +229,11 @@ def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, resul
     lower; what it leaves unresolved is added to the bound."""
     claim = BY_ID[claim_id]
     fine_nan = bool(np.isnan(fine_curve).any())
+    if np.isnan(fine_curve).all() or np.isnan(coarse_curve).all():
+        d = _run_detail(claim, result, detail or {})
+        where = _features_at(result, 0)
+        return _numeric(claim, s, "error", "NaN in the run's integrals or signals from t = "
+                        f"{result.t[0]:.2f} s{where}; no verdict", d, math.nan, math.inf)
     i = int(np.nanargmin(fine_curve) if fine_nan else np.argmin(fine_curve))
     grid_margin = float(fine_curve[i])
     bound = abs(grid_margin - float(np.nanmin(coarse_curve))) + bound_extra
@@ -236,9 +249,10 @@ def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, resul
     d["minimum"] = how
     nan = np.flatnonzero(np.isnan(fine_curve if fine_nan else coarse_curve))
     if nan.size:                     # a fault in the run: nothing it computed decides anything
-        t_nan = result.t[min(nan[0], len(result.t) - 1)]
+        k = min(nan[0], len(result.t) - 1)
         return _numeric(claim, s, "error", f"NaN in the run's integrals or signals from t = "
-                        f"{t_nan:.2f} s; no verdict", d, margin, math.inf)
+                        f"{result.t[k]:.2f} s{_features_at(result, k)}; no verdict", d, margin,
+                        math.inf)
     status, summary = decide(margin, bound, result,
                              f"violated at t = {worst:.2f} s by {-margin:.3e}",
                              f"holds at every T of the grid, min margin at t = {worst:.2f} s")

@@ -24,7 +24,7 @@ LAYERS = (
                      "derivations.controllers", "derivations.estimator",
                      "derivations.checks", "derivations.controller_claims"}),
     ("functions", {"functions"}),
-    ("model", {"closed_loop", "scenario", "numeric_claims"}),
+    ("model", {"closed_loop", "scenario", "numeric_claims", "domain_scan"}),
     ("integrators", {"native", "experiments", "codegen", "reference", "embedded",
                      "sampled_compiled"}),
     ("analysis", {"linear"}),

@@ -120,21 +120,25 @@ def definiteness(K):
             sign_definite(sp.together(sym.det()), PHYSICAL)[0]]
 
 
-def non_finite_point(K, samples=400, seed=3):
-    """A point of the physical domain where an entry of K is not finite (its denominator
-    vanishes: found where it is zero at a seeded point, or between two seeded points where it
-    changes sign, by bisection), as text; None where none is found."""
+def undefined_point(K, samples=400, seed=3):
+    """("not real" | "not finite", point as text) for a point of the physical domain where an
+    entry of K is not real (found at a seeded point) or not finite (its denominator vanishes:
+    at a seeded point, or by bisection between two seeded points where it changes sign); None
+    where none is found."""
     for entry in K:
         if entry == 0:
             continue
+        word, where = sign_definite(entry, PHYSICAL, samples=samples, seed=seed)
+        if word == "not real":
+            return "not real", where
         den = sp.denom(sp.together(entry))
         if den.is_number:
             continue
         word, where = sign_definite(den, PHYSICAL, samples=samples, seed=seed)
         if word == "zero":
-            return where
+            return "not finite", where
         if word == "sign change":
-            return _bisect_zero(den, seed, samples)
+            return "not finite", _bisect_zero(den, seed, samples)
     return None
 
 
@@ -162,12 +166,13 @@ def check_storage(K=paper.K_55, point=(60.0, -40.0), values=None, what="K from (
 
     ``values``: {name: number} of the gains and of f, D, xi_d1, xi_d2 for the worked
     counterexample (default the paper's); ``what`` names K in the summary."""
-    singular = non_finite_point(K)
-    if singular:
+    undefined = undefined_point(K)
+    if undefined:
+        what, where = undefined
         return symbolic("kinematic.storage", "fail",
-                        f"K(xi_tilde) is not finite at {singular}, a point of the physical "
+                        f"K(xi_tilde) is {what} at {where}, a point of the physical "
                         "domain, so (19) is not a storage function there", K=show(K),
-                        point=singular)
+                        point=where)
     positive = definiteness(K)
     curl = storage_curl(K)
     paper_numbers = values is None
