@@ -7,6 +7,7 @@ naming the key, which the CLI prints as one line with exit code 2.
 Choices the paper does not fix are marked "choice" below and listed in the README.
 """
 
+import ast
 import functools
 import math
 import sys
@@ -365,9 +366,14 @@ def _check_controller(c):
     names = (*FORMULA_NAMES, *c.gains)
     for key, text in c.formulas.items():
         try:
-            check_formula(text, names)        # the whitelist, before sympy is loaded
+            tree = check_formula(text, names)        # the whitelist, before sympy is loaded
         except ExpressionError as exc:
             raise ScenarioError(f"controller.{key}", str(exc)) from None
+        camera = sorted({n.id for n in ast.walk(tree) if isinstance(n, ast.Name)} & {"f", "D"})
+        if key in GAIN_KEYS and camera:
+            raise ScenarioError(f"controller.{key}", f"uses {' and '.join(camera)}: an entry of "
+                                "K takes the features, the goal and the gains, not the "
+                                "camera's f and D (v_xi may use them)")
     from .derivations.controllers import formula_symbols
 
     symbols = formula_symbols(list(c.gains))
