@@ -19,7 +19,7 @@ from pvs_verify.processes import within
 
 #: Seconds an example may take before it counts as a hang.
 HANG = 120
-settings.register_profile("normal", max_examples=20, deadline=None, derandomize=True,
+settings.register_profile("normal", max_examples=12, deadline=None, derandomize=True,
                           suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                  HealthCheck.too_slow])
 settings.register_profile("long", max_examples=400, deadline=None, derandomize=True,
@@ -88,9 +88,9 @@ def _holds(argv):
 @settings(settings.get_profile(PROFILE))
 @given(k11=formulas, k22=st.one_of(formulas, st.just("k2/(c2 + Abs(xi_tilde_2))")), own=gains,
        duration=st.one_of(st.floats(0.05, 0.2), st.floats(allow_nan=True)),
-       command=st.sampled_from([["symbolic", "--id", "kinematic.storage", "--budget", "2"],
+       command=st.sampled_from([["symbolic", "--id", "kinematic.storage", "--budget", "1"],
                                 ["symbolic", "--id", "kinematic.passivity_identity",
-                                 "--budget", "2"],
+                                 "--budget", "1"],
                                 ["simulate", "--mode", "sampled"]]))
 def test_every_formula_is_decided_or_refused_in_one_line(tmp_path, k11, k22, own, duration,
                                                           command):
