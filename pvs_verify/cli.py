@@ -248,6 +248,9 @@ def build_parser():
                           "re-derive the claims of (19)-(24) for it")
     sym.add_argument("--variant", **_choice(VARIANT_CHOICES),
                      help="re-derive the claims of (19)-(24) for this built-in controller")
+    sym.add_argument("--budget", type=float, metavar="SECONDS",
+                     help="seconds of symbolic work each claim on a user's formulas may take "
+                          "(default 120); past it the claim is inconclusive")
 
     sim = _subcommand(sub, "simulate")
     _add_number(sim, "--experiment", "preset of the paper's experiment (default 1)", default=1,
@@ -361,9 +364,11 @@ class Interrupted(Exception):
     """SIGINT or SIGTERM stopped a command after keeping what was done: one line, exit 130."""
 
 
-def _load(path, base=None, custom=False):
+def _load(path, base=None, custom=False, gain_scale=None):
     """A scenario file (on ``base``), a bad one being a usage error; so is a user's controller
-    where only ``symbolic`` takes one (``custom`` False)."""
+    where only ``symbolic`` takes one (``custom`` False), and for the numeric commands a user's
+    controller that is not finite somewhere on the physical domain (:mod:`.domain_scan`, with
+    a sweep's ``gain_scale``)."""
     from .scenario import ScenarioError, load
 
     try:
@@ -372,11 +377,15 @@ def _load(path, base=None, custom=False):
         raise UsageError(f"{path}: {exc}") from None
     if not custom:
         from .closed_loop import structure
+        from .domain_scan import scan
 
         try:
             structure(s)               # a user's K the numeric commands cannot take yet
         except ScenarioError as exc:
             raise UsageError(f"{path}: {exc}") from None
+        problem = scan(s, gain_scale)
+        if problem:
+            raise UsageError(f"{path}: {problem}")
     return s
 
 
@@ -433,8 +442,12 @@ def _symbolic(args, out):
 
         _known(args.id, controller_claims.CLAIMS, "--id", "claim id for one controller",
                "re-derived for it: " + ", ".join(controller_claims.CLAIMS))
+        budget = controller_claims.BUDGET if args.budget is None else args.budget
+        if not 0 < budget <= 86400:
+            raise UsageError(f"--budget: must be > 0 and at most 86400 s, got {budget:.6g}")
         progress = Progress()
-        verdicts = controller_claims.verdicts(scenario, args.id, progress=progress)
+        verdicts = controller_claims.verdicts(scenario, args.id, progress=progress,
+                                              budget=budget)
         if args.format == "text":
             where = f" of {args.scenario}" if args.scenario else ""
             out.write(f"controller {scenario.controller.label}{where}: the claims of (19)-(24) "
@@ -517,8 +530,11 @@ def _sweep(args, out):
     _known(args.id, NUMERIC_IDS, "--id", "numeric claim id", hint)
     _known([args.search] if args.search else [], NUMERIC_IDS, "--search", "numeric claim id",
            hint)
+    from .sweep import SPACE
+
     base = args.base if args.resume else (
-        _load(args.scenario) if args.scenario else Scenario()).with_(
+        _load(args.scenario, gain_scale=SPACE["gain_scale"]) if args.scenario
+        else Scenario()).with_(
         controller={"variant": args.variant})
     if args.duration is not None:           # in its range already; the grid limit is the base's
         try:

@@ -8,6 +8,7 @@ which the CLI prints as one line with exit code 2.
 Choices the paper does not fix are marked "choice" below and listed in the README.
 """
 
+import ast
 import functools
 import math
 import sys
@@ -20,6 +21,7 @@ from . import choices
 from .choices import CameraModel, Dynamics, Integrator, Mode, Variant
 from .expressions import ExpressionError
 from .expressions import check as check_formula
+from .expressions import to_sympy
 from .geometry import STOP_MESSAGES, first_stop
 from .inputs import InputError, read_toml
 from .numbers import (FORMULA_NAMES, GAIN_KEYS, OUTPUT_KEYS, PAPER_CAMERA, PAPER_COMPENSATION,
@@ -347,7 +349,20 @@ def _check_controller(c):
     names = (*FORMULA_NAMES, *c.gains)
     for key, text in c.formulas.items():
         try:
-            check_formula(text, names)
+            tree = check_formula(text, names)        # the whitelist, before sympy is loaded
+        except ExpressionError as exc:
+            raise ScenarioError(f"controller.{key}", str(exc)) from None
+        camera = sorted({n.id for n in ast.walk(tree) if isinstance(n, ast.Name)} & {"f", "D"})
+        if key in GAIN_KEYS and camera:
+            raise ScenarioError(f"controller.{key}", f"uses {' and '.join(camera)}: an entry of "
+                                "K takes the features, the goal and the gains, not the "
+                                "camera's f and D (v_xi may use them)")
+    from .derivations.controllers import formula_symbols
+
+    symbols = formula_symbols(list(c.gains))
+    for key, text in c.formulas.items():
+        try:
+            to_sympy(text, symbols)           # decided after sympy's automatic evaluation
         except ExpressionError as exc:
             raise ScenarioError(f"controller.{key}", str(exc)) from None
 
