@@ -248,9 +248,9 @@ def build_parser():
                           "re-derive the claims of (19)-(24) for it")
     sym.add_argument("--variant", **_choice(VARIANT_CHOICES),
                      help="re-derive the claims of (19)-(24) for this built-in controller")
-    sym.add_argument("--budget", type=float, metavar="SECONDS",
-                     help="seconds of symbolic work each claim on a user's formulas may take "
-                          "(default 120); past it the claim is inconclusive")
+    _add_number(sym, "--budget", metavar="SECONDS",
+                help="seconds of symbolic work each claim on a user's formulas may take "
+                     "(default 120); past it the claim is inconclusive")
 
     sim = _subcommand(sub, "simulate")
     _add_number(sim, "--experiment", "preset of the paper's experiment (default 1)", default=1,
@@ -443,8 +443,6 @@ def _symbolic(args, out):
         _known(args.id, controller_claims.CLAIMS, "--id", "claim id for one controller",
                "re-derived for it: " + ", ".join(controller_claims.CLAIMS))
         budget = controller_claims.BUDGET if args.budget is None else args.budget
-        if not 0 < budget <= 86400:
-            raise UsageError(f"--budget: must be > 0 and at most 86400 s, got {budget:.6g}")
         progress = Progress()
         verdicts = controller_claims.verdicts(scenario, args.id, progress=progress,
                                               budget=budget)

@@ -116,6 +116,8 @@ RANGES = {
     "--seed": _SEED,
     "--workers": Range(1, 256, "processes", integer=True),     # the pool forks them all at once
     "--maxiter": Range(1, 1000, "generations", integer=True),
+    # Seconds of symbolic work per claim on a user's formulas (symbolic): up to a day.
+    "--budget": Range(0.0, 86400.0, "s", low_open=True),
 }
 
 

@@ -334,7 +334,8 @@ def test_a_scenario_over_1_mb_is_refused_and_one_of_1_mb_is_read(tmp_path, capsy
 def _flag_cases():
     argv_of = {"--experiment": [["simulate"], ["check"]], "--duration": [["sweep"]],
                "--n": [["sweep"], ["repair", "--out", "OUT"]], "--seed": [["sweep"]],
-               "--workers": [["sweep"], ["repair", "--out", "OUT"]], "--maxiter": [["sweep"]]}
+               "--workers": [["sweep"], ["repair", "--out", "OUT"]], "--maxiter": [["sweep"]],
+               "--budget": [["symbolic"]]}
     assert set(argv_of) == set(FLAGS)
     cases = []
     for flag, argvs in argv_of.items():
