@@ -182,9 +182,12 @@ def test_an_off_diagonal_k_runs_through_the_numeric_checks_with_its_off_diagonal
 
 
 def test_an_off_diagonal_k_that_is_not_positive_definite_fails_the_storage_claim():
-    # |c| > 1: [[1, c], [c, 1]] is indefinite, and so is K.
+    # |c| > 1: [[1, c], [c, 1]] is indefinite, and so is K; q = xi~^T [[1, c], [c, 1]] xi~
+    # then takes values below -s^2, where (1 + q/s^2)^1.5 is not real: the point is given.
     (v,) = controller_claims.verdicts(_coupled(c=1.5), ["kinematic.storage"])
-    assert v.status == "fail" and "not positive definite" in v.summary
+    assert v.status == "fail" and "K(xi_tilde) is not real at" in v.summary
+    x1, x2 = (float(p.split("=")[1]) for p in v.detail["point"].split(", ")[1:])
+    assert x1 ** 2 + 2 * 1.5 * x1 * x2 + x2 ** 2 < 0         # q < 0 there: indefinite
 
 
 def test_k_of_55_typed_in_gives_the_proof_variants_numeric_verdicts_bit_for_bit():
