@@ -28,7 +28,9 @@ vanishes, a sup at a rational power) stay exact.
 import ast
 from fractions import Fraction
 
-__all__ = ["FUNCTIONS", "ExpressionError", "check", "to_sympy", "judge", "literal", "short",
+from .ranges import number as short
+
+__all__ = ["FUNCTIONS", "ExpressionError", "check", "to_sympy", "judge", "literal",
            "MAX_LENGTH", "MAX_NODES", "MAX_DEPTH", "MAX_EXPONENT", "MAX_DIGITS", "MAGNITUDE",
            "MAX_TERMS"]
 
@@ -99,27 +101,6 @@ def check(text, names):
 
 def _allowed(names):
     return ", ".join(sorted(names)) + "; functions " + ", ".join(FUNCTIONS)
-
-
-def short(value):
-    """An exact number in at most 6 significant digits, whatever its size."""
-    value = Fraction(value)
-    if value == 0:
-        return "0"
-    low, high = MAGNITUDE
-    if low <= abs(value) <= high:
-        return f"{float(value):.6g}"
-    sign, value = "-" if value < 0 else "", abs(value)
-    exponent = len(str(value.numerator)) - len(str(value.denominator))
-    scaled = value / Fraction(10) ** exponent
-    while scaled >= 10:
-        scaled, exponent = scaled / 10, exponent + 1
-    while scaled < 1:
-        scaled, exponent = scaled * 10, exponent - 1
-    mantissa = f"{float(scaled):.6g}"
-    if mantissa == "10":                      # rounded up to the next power of ten
-        mantissa, exponent = "1", exponent + 1
-    return f"{sign}{mantissa}e{exponent}"
 
 
 def literal(node, source):

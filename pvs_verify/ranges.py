@@ -12,6 +12,7 @@ Also here: how an error message shows a number (at most 6 significant digits) or
 
 import fnmatch
 import math
+from fractions import Fraction
 from dataclasses import dataclass
 
 __all__ = ["Range", "RANGES", "RangeError", "range_of", "check", "number", "shown"]
@@ -152,7 +153,12 @@ def check(key, value):
 
 def number(x):
     """A number as a message shows it: at most 6 significant digits (whole numbers below 10^7
-    in full, ``1e+12`` above), an integer too large for a float by its count of digits."""
+    in full, ``1e+12`` above), an integer too large for a float by its count of digits, an
+    exact fraction of any size as mantissa and power of ten (``1e-400``)."""
+    if isinstance(x, Fraction):
+        if x.denominator != 1 or abs(x) > 1e300:
+            return _fraction(x)
+        x = x.numerator
     if isinstance(x, int) and not isinstance(x, bool):
         try:
             x = float(x)
@@ -163,6 +169,23 @@ def number(x):
     if math.isfinite(x) and x == int(x) and abs(x) < 1e7:
         return str(int(x))
     return f"{x:.6g}"
+
+
+def _fraction(value):
+    """An exact number in at most 6 significant digits, whatever its size."""
+    if 1e-300 <= abs(value) <= 1e300:
+        return f"{float(value):.6g}"
+    sign, value = "-" if value < 0 else "", abs(value)
+    exponent = len(str(value.numerator)) - len(str(value.denominator))
+    scaled = value / Fraction(10) ** exponent
+    while scaled >= 10:
+        scaled, exponent = scaled / 10, exponent + 1
+    while scaled < 1:
+        scaled, exponent = scaled * 10, exponent - 1
+    mantissa = f"{float(scaled):.6g}"
+    if mantissa == "10":                      # rounded up to the next power of ten
+        mantissa, exponent = "1", exponent + 1
+    return f"{sign}{mantissa}e{exponent}"
 
 
 def shown(value, width=60, depth=0):
