@@ -194,23 +194,44 @@ def _alive(pid):
     return "Z" not in state.split()[1]
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-def test_no_worker_outlives_a_sweep_killed_with_sigkill(tmp_path):
-    out = tmp_path / "k"
-    proc = subprocess.Popen([sys.executable, "-m", "pvs_verify.cli", "sweep", "--n", "3000",
-                             "--duration", "5", "--workers", "2", "--id", "ineq.22", "--out",
-                             str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+def _kill_once_working(cmd, journal, lines):
+    """Start ``cmd``; once it has two live children and ``journal`` holds ``lines`` lines,
+    kill it with SIGKILL; returns the children seen."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 240
     workers = []
     while time.monotonic() < deadline:
         workers = [p for p in _children(proc.pid) if _alive(p)]
-        if (len(workers) >= 2 and (out / "journal.jsonl").exists()
-                and (out / "journal.jsonl").read_text().count("\n") > 3):
+        if (len(workers) >= 2 and journal.exists()
+                and journal.read_text().count("\n") >= lines):
             break
         time.sleep(0.1)
-    assert len(workers) >= 2, "the sweep's workers did not start"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    return workers
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_no_worker_outlives_a_sweep_killed_with_sigkill(tmp_path):
+    out = tmp_path / "k"
+    workers = _kill_once_working(
+        [sys.executable, "-m", "pvs_verify.cli", "sweep", "--n", "3000", "--duration", "5",
+         "--workers", "2", "--id", "ineq.22", "--out", str(out)], out / "journal.jsonl", 4)
+    assert len(workers) >= 2, "the sweep's workers did not start"
+    time.sleep(5)
+    assert not [p for p in workers if _alive(p)]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_no_worker_outlives_a_repair_killed_with_sigkill(tmp_path):
+    spec = tmp_path / "spec.toml"
+    spec.write_text("[search]\nmaxiter = 20\npopsize = 8\nscenarios = 2\n[robustness]\n"
+                    "n = 4\n[proof]\nclaims = ['kinematic.storage']\n")
+    out = tmp_path / "r"
+    workers = _kill_once_working(
+        [sys.executable, "-m", "pvs_verify.cli", "repair", "--spec", str(spec), "--workers", "2",
+         "--out", str(out)], out / "search" / "journal.jsonl", 3)
+    assert len(workers) >= 2, "the repair's search pool did not start"
     time.sleep(5)
     assert not [p for p in workers if _alive(p)]
 
