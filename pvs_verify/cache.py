@@ -22,6 +22,7 @@ identifies itself by its key. An entry that fails either check, or fails to load
 more; one that fails again is an :class:`EntryError`.
 """
 
+import atexit
 import contextlib
 import fcntl
 import functools
@@ -96,9 +97,10 @@ def _root(variable, xdg_cache_home, home):
         reason = "is not writable"
     else:
         configured = Path(platformdirs.user_cache_dir("pvs-verify"))
-        if _writable(configured) and _private(configured):
+        writable = _writable(configured)
+        if writable and _private(configured):
             return configured
-        reason = ("is not writable" if not _writable(configured) else
+        reason = ("is not writable" if not writable else
                   "is not a private folder of this user (a link, another owner, or writable "
                   "by others)")
     fallback = Path(tempfile.gettempdir()) / f"pvs-verify-cache-{os.getuid()}"
@@ -107,6 +109,8 @@ def _root(variable, xdg_cache_home, home):
               "PVS_VERIFY_CACHE to choose another)")
         return fallback
     fresh = Path(tempfile.mkdtemp(prefix="pvs-verify-cache-"))
+    creator = os.getpid()                 # forked workers share it; its maker removes it
+    atexit.register(lambda: os.getpid() == creator and shutil.rmtree(fresh, ignore_errors=True))
     _note(f"note: cache folder {configured} {reason}, and {fallback} is not a private folder of "
           f"this user; using {fresh} for this run, so everything compiles again (set "
           "PVS_VERIFY_CACHE to choose another)")
@@ -136,9 +140,9 @@ def _package_roots():
     here = Path(__file__).resolve().parent
     roots = [here]
     for name in SOURCE_PACKAGES[1:]:
-        for candidate in (here.parent / name, here / name):
-            if candidate.is_dir() and candidate not in roots:
-                roots.append(candidate)
+        candidate = here.parent / name          # a package beside this one (one inside it is
+        if candidate.is_dir() and (candidate / "__init__.py").exists():    # hashed with it)
+            roots.append(candidate)
     return roots
 
 
@@ -226,12 +230,13 @@ def sealed(path, entry_key):
 def _building(path):
     """One builder of ``path`` at a time on this machine (others wait, then find it built)."""
     Path(path).parent.mkdir(parents=True, exist_ok=True, mode=0o700)
-    with open(f"{path}.lock", "a+") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
+    # Read-only is enough for flock, so a shared cache's lock made by another user works too.
+    fd = os.open(f"{path}.lock", os.O_RDONLY | os.O_CREAT, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)                                  # releases the lock
 
 
 _LOAD_ERRORS = (OSError, ValueError, RuntimeError, TypeError, KeyError, Unusable)
@@ -260,17 +265,22 @@ def load_entry(path, entry_key, build, load):
     The loaded entry. An entry that is missing is built; one that fails its check or its load
     is built again once, with a one-line note; one that fails again raises :class:`EntryError`.
     """
-    problem = None
+    problem, tried = None, False
     if path.exists():
         problem = sealed(path, entry_key)
         if problem is None:
+            tried = True
             try:
                 return load(path, False)
             except _LOAD_ERRORS as exc:
                 problem = f"it does not load ({_first_line(exc)})"
     with _building(path):
-        if problem is None and path.exists() and sealed(path, entry_key) is None:
-            return load(path, False)               # another process built it meanwhile
+        if not tried and path.exists() and sealed(path, entry_key) is None:
+            tried = True                    # built meanwhile by another process, or sealed
+            try:                            # between our check and its seal
+                return load(path, False)
+            except _LOAD_ERRORS as exc:
+                problem = f"it does not load ({_first_line(exc)})"
         if problem is not None:
             _note(f"note: cache entry {path} was not used: {problem}; building it again")
         build(path)
@@ -279,7 +289,7 @@ def load_entry(path, entry_key, build, load):
     if again is not None:
         raise EntryError(f"cache entry {path}, built again, fails its check: {again}")
     try:
-        return load(path, problem is not None)
+        return load(path, tried)
     except _LOAD_ERRORS as exc:
         raise EntryError(f"cache entry {path}, built again, does not load: "
                          f"{_first_line(exc)}") from None
@@ -290,11 +300,17 @@ def _first_line(exc):
 
 
 def private_copy(path):
-    """A copy of ``path`` under a fresh private name (for a shared library the dynamic loader
-    must load anew); the caller removes it once loaded."""
-    folder_ = tempfile.mkdtemp(prefix="pvs-verify-load-")
+    """A copy of ``path`` under a fresh name in a new folder beside it, in the cache folder
+    (for a shared library the dynamic loader must load anew; the cache folder is known to
+    allow loading, where a temporary folder may not); the caller removes the folder once the
+    copy is loaded."""
+    folder_ = tempfile.mkdtemp(prefix=".load-", dir=Path(path).parent)
     copy = Path(folder_) / Path(path).name
-    shutil.copyfile(path, copy)
+    try:
+        shutil.copyfile(path, copy)
+    except BaseException:
+        shutil.rmtree(folder_, ignore_errors=True)
+        raise
     return copy
 
 
@@ -307,9 +323,12 @@ def contents():
         base = root() / kind
         if base.is_dir():
             for path in base.iterdir():
-                if path.is_file():
-                    size += path.stat().st_size
-                    entries += path.suffix not in (".sha256", ".lock", ".c")
+                try:
+                    if path.is_file():
+                        size += path.stat().st_size
+                        entries += path.suffix not in (".sha256", ".lock", ".c")
+                except FileNotFoundError:
+                    continue                     # removed meanwhile by another process
         out[kind] = (entries, size)
     return out
 

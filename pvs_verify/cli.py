@@ -517,6 +517,7 @@ def _sweep(args, out):
     from .output import format_search, format_sweep
     from .runs import sweep_document, sweep_statuses
     from .scenario import Scenario, ScenarioError, from_dict
+    from .journal import JournalError
     from .sweep import SweepInterrupted, run_sweep, search, write_worst_cases
 
     if args.resume:
@@ -556,9 +557,11 @@ def _sweep(args, out):
         return exit_code([verdict])
     try:
         with _workspace(args.out, bool(args.resume), args.overwrite,
-                        f"pvs-verify sweep --resume {args.out}"):
+                        f"pvs-verify sweep --resume {args.out}", "sweep"):
             result = run_sweep(args.n, args.seed, base, args.id, args.workers, args.dask,
                                out_dir=args.out, resume=bool(args.resume))
+    except JournalError as exc:
+        raise UsageError(str(exc)) from None
     except SweepInterrupted as exc:
         kept = (f"kept in {exc.journal}; continue with: pvs-verify sweep --resume {args.out}"
                 if exc.journal else "nothing kept (no --out folder)")
@@ -619,7 +622,7 @@ def _report(args, out):
     _writable("--out", args.out)
     progress = Progress()
     try:
-        with _workspace(args.out, args.resume, args.overwrite, "--resume"), \
+        with _workspace(args.out, args.resume, args.overwrite, "--resume", "report"), \
                 _stoppable(args.out):
             path, verdicts = make_report(args.out, args.sweep, progress, resume=args.resume)
     except JournalError as exc:
@@ -631,16 +634,17 @@ def _report(args, out):
 
 
 @contextlib.contextmanager
-def _workspace(out_dir, resume, overwrite, resume_command):
+def _workspace(out_dir, resume, overwrite, resume_command, command):
     """The output folder of long work held for this command (:func:`journal.workspace`): a
     folder holding finished work without --resume or --overwrite, or written by another
     process, is a usage error, found before computing."""
-    from .journal import JournalError, workspace
+    from .journal import WHERE, JournalError, workspace
 
     with contextlib.ExitStack() as stack:
         if out_dir is not None:
             try:
-                stack.enter_context(workspace(out_dir, resume, overwrite, resume_command))
+                stack.enter_context(workspace(out_dir, resume, overwrite, resume_command,
+                                              WHERE[command]))
             except JournalError as exc:
                 raise UsageError(str(exc)) from None
         yield
@@ -701,7 +705,7 @@ def _repair(args, out):
     _writable("--out", args.out)
     progress = Progress()
     try:
-        with _workspace(args.out, args.resume, args.overwrite, "--resume"), \
+        with _workspace(args.out, args.resume, args.overwrite, "--resume", "repair"), \
                 _stoppable(args.out):
             result = repair(spec, scenario, progress=lambda d, t, stage: progress(d, t, stage),
                             workers=args.workers, out_dir=args.out, resume=args.resume)

@@ -70,7 +70,9 @@ def scan(s, gain_scale=None, seed=0):
     K_map = K.map(n)
     law_map = law.map(n)
     for what, gains in gain_sets:
+        # K is 2x2 per point: the map gives [K(1) K(2) ...] (2 x 2n); rows K11, K21, K12, K22.
         Ks = np.asarray(K_map(xi.T, np.tile(p["xi_d"][:, None], n), np.tile(gains[:, None], n)))
+        Ks = Ks.reshape(2, n, 2).transpose(2, 0, 1).reshape(4, n)
         _, v = law_map(xi.T, np.tile(p["xi_d"][:, None], n), np.zeros((2, n)),
                        np.tile(p["camera"][:, None], n), np.tile(gains[:, None], n),
                        np.tile(p["Kc"][:, None], n))

@@ -34,7 +34,7 @@ __all__ = ["FUNCTIONS", "ExpressionError", "check", "to_sympy", "judge", "litera
            "MAX_LENGTH", "MAX_NODES", "MAX_DEPTH", "MAX_EXPONENT", "MAX_DIGITS", "MAGNITUDE",
            "MAX_TERMS"]
 
-#: The functions a formula may call, with their number of arguments (None: two or more).
+#: The functions a formula may call, with their number of arguments (None: 2 to MAX_ARGS).
 FUNCTIONS = {"Abs": 1, "sqrt": 1, "exp": 1, "log": 1, "tanh": 1, "atan": 1, "sin": 1, "cos": 1,
              "Min": None, "Max": None}
 #: Limits that keep a formula small and decidable: characters, tree nodes, nesting depth, the
@@ -47,6 +47,13 @@ MAX_EXPONENT = 16
 MAX_DIGITS = 40
 MAGNITUDE = (Fraction(1, 10 ** 300), Fraction(10 ** 300))
 MAX_TERMS = 5000
+#: The largest power of ten a written number may carry (beyond it no digits bring it back
+#: into :data:`MAGNITUDE`); the arguments of a function of a constant at most
+#: :data:`MAX_ARGUMENT` in magnitude (exp overflows a double beyond 709); at most
+#: :data:`MAX_ARGS` arguments of Min and Max.
+MAX_WRITTEN_EXPONENT = 400
+MAX_ARGUMENT = 700
+MAX_ARGS = 16
 
 _BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
 _UNARY = {ast.USub: "-", ast.UAdd: "+"}
@@ -109,8 +116,12 @@ def literal(node, source):
     value = node.value
     if isinstance(value, int):
         return Fraction(value)
-    written = ast.get_source_segment(source, node) or repr(value)
-    return Fraction(written.replace("_", ""))
+    written = (ast.get_source_segment(source, node) or repr(value)).replace("_", "").lower()
+    mantissa, _, exponent = written.partition("e")
+    if exponent and abs(int(exponent)) > MAX_WRITTEN_EXPONENT:   # before 10**exponent is made
+        raise ExpressionError(f"the number {written} is outside what a double holds "
+                              "(1e-300 to 1e+300 in magnitude, or 0)")
+    return Fraction(mantissa) * Fraction(10) ** int(exponent or 0)
 
 
 def _in_range(value, what):
@@ -118,6 +129,18 @@ def _in_range(value, what):
     if value != 0 and not low <= abs(value) <= high:
         raise ExpressionError(f"{what} {short(value)} is outside what a double holds "
                               f"({short(low)} to {short(high)} in magnitude, or 0)")
+
+
+def _power_in_range(base, exponent, shown):
+    """Refuse ``base ** exponent`` (exact numbers) before computing it where its magnitude
+    would leave :data:`MAGNITUDE` (estimated from the bit lengths)."""
+    if base == 0:
+        return
+    size = abs(base)
+    log2 = size.numerator.bit_length() - size.denominator.bit_length()
+    if abs(log2 * float(exponent)) > 1100:                  # 2^1100 > 1e300 with room
+        raise ExpressionError(f"{shown!r} is outside what a double holds (1e-300 to 1e+300 in "
+                              "magnitude, or 0)")
 
 
 def _check_node(node, names, depth, source):
@@ -143,8 +166,9 @@ def _check_node(node, names, depth, source):
         if type(node.op) not in _BINARY:
             raise ExpressionError(f"the operator {type(node.op).__name__} is not allowed "
                                   "(only + - * / **)")
-        _check_node(node.left, names, depth + 1, source)
-        _check_node(node.right, names, depth + 1, source)
+        for child in (node.left, node.right):    # a chain of one operator (a sum) is flat
+            same = isinstance(child, ast.BinOp) and type(child.op) is type(node.op)
+            _check_node(child, names, depth + (not same), source)
         if isinstance(node.op, ast.Pow):
             exponent = _fold(node.right, source)
             if exponent is None:
@@ -169,10 +193,10 @@ def _check_node(node, names, depth, source):
         if node.keywords or any(isinstance(a, ast.Starred) for a in node.args):
             raise ExpressionError(f"{node.func.id}() takes positional arguments only")
         arity = FUNCTIONS[node.func.id]
-        if (arity is not None and len(node.args) != arity) or (arity is None
-                                                                 and len(node.args) < 2):
+        if (arity is not None and len(node.args) != arity) or (
+                arity is None and not 2 <= len(node.args) <= MAX_ARGS):
             raise ExpressionError(f"{node.func.id}() takes "
-                                  f"{arity if arity else 'two or more'} argument(s), "
+                                  f"{arity if arity else f'2 to {MAX_ARGS}'} argument(s), "
                                   f"got {len(node.args)}")
         for arg in node.args:
             _check_node(arg, names, depth + 1, source)
@@ -208,6 +232,7 @@ def _fold(node, source):
             if left < 0:
                 raise ExpressionError(f"{shown!r} is not real")
             return None                        # irrational in general: sympy evaluates it
+        _power_in_range(left, right, shown)
         value = left ** int(right)
     elif isinstance(node.op, ast.Div):
         if right == 0:
@@ -243,14 +268,60 @@ def to_sympy(text, symbols):
             return sp.Rational(value.numerator, value.denominator)
         if isinstance(node, ast.Name):
             return symbols[node.id]
-        if isinstance(node, ast.BinOp):
-            return operators[type(node.op)](build(node.left), build(node.right))
         if isinstance(node, ast.UnaryOp):
             value = build(node.operand)
             return -value if isinstance(node.op, ast.USub) else value
-        return functions[node.func.id](*(build(a) for a in node.args))   # a checked ast.Call
+        shown = ast.unparse(node)[:60]
+        if isinstance(node, ast.BinOp):
+            left, right = build(node.left), build(node.right)
+            if isinstance(node.op, ast.Pow) and left.is_Rational and right.is_Rational:
+                _power_in_range(Fraction(int(left.p), int(left.q)),
+                                Fraction(int(right.p), int(right.q)), shown)
+            result = _evaluated(lambda: operators[type(node.op)](left, right), shown)
+        else:                                       # a checked ast.Call
+            args = [build(a) for a in node.args]
+            for arg in args:
+                if arg.is_number and node.func.id not in ("Abs", "Min", "Max", "sqrt", "log"):
+                    _argument_in_range(arg, node.func.id, shown)
+            result = _evaluated(lambda: functions[node.func.id](*args), shown)
+        if result.is_Rational:                     # a constant sympy computed, within range
+            _in_range(Fraction(int(result.p), int(result.q)), f"{shown!r} =")
+        return result
 
     return judge(build(tree.body))
+
+
+def _evaluated(make, shown):
+    """``make()``, sympy's automatic evaluation of one step, with sympy's refusals (a
+    comparison of a complex number in Max, ...) as :class:`ExpressionError`."""
+    try:
+        return make()
+    except (ValueError, TypeError, ZeroDivisionError, ArithmeticError) as exc:
+        raise ExpressionError(f"{shown!r} cannot be evaluated: "
+                              f"{(str(exc).splitlines() or [type(exc).__name__])[0][:80]}") \
+            from None
+
+
+def _argument_in_range(arg, name, shown):
+    """A constant argument of exp, sin, cos, tanh or atan at most :data:`MAX_ARGUMENT` in
+    magnitude (and finite, real), judged before the function is evaluated."""
+    value = _magnitude(arg)
+    if value is None or value > MAX_ARGUMENT:
+        raise ExpressionError(f"{shown!r}: the argument of {name} is a constant beyond "
+                              f"{MAX_ARGUMENT} in magnitude (or not a finite real number)")
+
+
+def _magnitude(number):
+    """|number| of a sympy number as a float (inf beyond a double), None if not real."""
+    import sympy as sp
+
+    value = sp.N(number, 20)
+    if not value.is_real:
+        return None
+    try:
+        return abs(float(value))
+    except (OverflowError, TypeError, ValueError):
+        return None
 
 
 def judge(expr):
@@ -265,6 +336,12 @@ def judge(expr):
     if expr.has(sp.I):
         raise ExpressionError("is not real at any point (once simplified it holds the imaginary "
                               f"unit: {sp.sstr(expr)[:60]})")
+    allowed = (sp.Symbol, sp.Number, sp.NumberSymbol, sp.Add, sp.Mul, sp.Pow, sp.Abs, sp.exp,
+               sp.log, sp.tanh, sp.atan, sp.sin, sp.cos, sp.Max, sp.Min)
+    for part in sp.preorder_traversal(expr):
+        if not isinstance(part, allowed):           # e.g. AccumBounds from atan(1/0)
+            raise ExpressionError(f"is not a finite real function once simplified (it holds "
+                                  f"{type(part).__name__})")
     terms = sum(1 for _ in sp.preorder_traversal(expr))
     if terms > MAX_TERMS:
         raise ExpressionError(f"has {terms} terms once simplified; at most {MAX_TERMS}")
@@ -277,11 +354,11 @@ def judge(expr):
                                   f"magnitude at most {MAX_EXPONENT}")
     for number in expr.atoms(sp.Rational):
         _in_range(Fraction(int(number.p), int(number.q)), "the constant (once simplified)")
+    low, high = MAGNITUDE
     for part in sp.preorder_traversal(expr):          # exp(1000), log(0), sqrt(2) - 2, ...
         if part.is_number and not part.is_Rational:
-            value = part.evalf(30)
-            if not (value.is_real and value.is_finite):
-                raise ExpressionError(f"{sp.sstr(part)[:40]} is not a finite real number")
-            if value != 0:
-                _in_range(Fraction(str(abs(value))), f"{sp.sstr(part)[:40]} =")
+            value = _magnitude(part)
+            if value is None or not (value == 0 or float(low) <= value <= float(high)):
+                raise ExpressionError(f"{sp.sstr(part)[:40]} is not a finite real number a "
+                                      "double holds (1e-300 to 1e+300 in magnitude, or 0)")
     return expr

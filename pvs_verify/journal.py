@@ -27,7 +27,7 @@ import os
 import sys
 
 __all__ = ["Journal", "JournalError", "JournalExists", "JournalWriteError", "FolderBusy",
-           "JOURNAL", "LOCK", "open_journal", "workspace", "journals_in"]
+           "JOURNAL", "LOCK", "WHERE", "open_journal", "workspace", "journals_in"]
 
 JOURNAL = "journal.jsonl"
 #: The lock file of an output folder being written.
@@ -63,6 +63,7 @@ class Journal:
     def __init__(self, path, meta, records, skipped=0):
         self.path, self.meta, self.records, self.skipped = path, meta, records, skipped
         self._fd = None
+        self._cut = 0                  # bytes after the last newline, taken off before appending
 
     @classmethod
     def start(cls, out_dir, meta):
@@ -71,13 +72,19 @@ class Journal:
         os.makedirs(out_dir, exist_ok=True)
         path = os.path.join(out_dir, JOURNAL)
         try:
-            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_APPEND, 0o666)
         except FileExistsError:
             raise JournalExists(f"{path} holds finished work; resume it, or remove it to start "
                                 "again") from None
         journal = cls(path, meta, {})
         journal._fd = fd
-        journal._write(json.dumps(meta) + "\n")
+        try:
+            journal._write(json.dumps(meta) + "\n")
+        except BaseException:                # no journal without its first line is left
+            journal.close()
+            with contextlib.suppress(OSError):
+                os.unlink(path)
+            raise
         return journal
 
     @staticmethod
@@ -92,7 +99,7 @@ class Journal:
             raise JournalError(f"nothing to resume in {out_dir} ({exc.strerror})") from None
         try:
             meta = json.loads(lines[0].decode("utf-8"))
-        except ValueError:
+        except (ValueError, RecursionError):
             meta = None
         if not isinstance(meta, dict) or not str(meta.get("kind", "")).startswith("pvs-verify"):
             raise JournalError(f"{path} is not a pvs-verify journal")
@@ -109,15 +116,17 @@ class Journal:
         an ``index`` >= 0) belongs to this work. Lines that are not such records are skipped
         and counted (:attr:`skipped`), with ``warn`` in one warning line on stderr."""
         path, meta, body = cls._lines(out_dir, True)
-        if body and body[-1] == b"":
-            body.pop()                                 # the newline that ends the last line
-        records, skipped = {}, 0
+        cut = 0
+        if body and body[-1] != b"":
+            cut = len(body[-1])                        # a last line cut by a crash
+        body = body[:-1] if body else body             # what follows the last newline
+        records, skipped = {}, int(cut > 0)
         for line in body:
             try:
                 record = json.loads(line.decode("utf-8"))
                 ok = (isinstance(record, dict) and _is_index(record.get("index"))
                       and (accept is None or accept(record)))
-            except (ValueError, KeyError, TypeError, IndexError):
+            except (ValueError, KeyError, TypeError, IndexError, RecursionError):
                 ok = False
             if not ok:
                 skipped += 1
@@ -127,7 +136,9 @@ class Journal:
             sys.stderr.write(f"pvs-verify: warning: {path}: {skipped} line"
                              f"{'s' * (skipped != 1)} skipped (not UTF-8, not a record of this "
                              "work, or cut by a crash); their work is done again\n")
-        return cls(path, meta, records, skipped)
+        journal = cls(path, meta, records, skipped)
+        journal._cut = cut
+        return journal
 
     def _write(self, text):
         data = text.encode("utf-8")
@@ -147,6 +158,9 @@ class Journal:
         the process being stopped or killed at any moment."""
         if self._fd is None:
             self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
+            if self._cut:                  # the cut line goes, so the next one starts whole
+                os.ftruncate(self._fd, os.fstat(self._fd).st_size - self._cut)
+                self._cut = 0
         self._write(json.dumps(record) + "\n")
         self.records[record["index"]] = record
 
@@ -172,20 +186,31 @@ def open_journal(folder, meta, resume, what, accept=None):
     return Journal.start(folder, meta)
 
 
-def journals_in(out_dir):
-    """The pvs-verify journals in ``out_dir`` and in the folders under it that a command writes
-    (up to three levels), sorted."""
-    found = []
-    for depth in range(_DEPTH):
-        pattern = os.path.join(glob.escape(str(out_dir)), *["*"] * depth, JOURNAL)
-        for path in glob.glob(pattern):
+#: Where each command writes its journals under its --out folder.
+WHERE = {"sweep": (".",), "report": ("work",),
+         "repair": ("search", "robustness", "performance", "*/search", "*/robustness",
+                    "*/performance")}
+
+
+def journals_in(out_dir, where=(".",)):
+    """The journals in the folders ``where`` (patterns relative to ``out_dir``, as in
+    :data:`WHERE`), sorted: pvs-verify journals, and files of that name cut before their first
+    line was whole (a crash at their start)."""
+    found = set()
+    for pattern in where:
+        full = os.path.join(glob.escape(str(out_dir)), pattern, JOURNAL)
+        for path in glob.glob(full):
             try:
                 with open(path, "rb") as fh:
-                    first = json.loads(fh.readline().decode("utf-8"))
-            except (OSError, ValueError):
+                    line = fh.readline()
+                first = json.loads(line.decode("utf-8")) if line.endswith(b"\n") else None
+            except OSError:
                 continue
-            if isinstance(first, dict) and str(first.get("kind", "")).startswith("pvs-verify"):
-                found.append(path)
+            except (ValueError, RecursionError):
+                continue                                   # not one of ours
+            if first is None or (isinstance(first, dict)
+                                 and str(first.get("kind", "")).startswith("pvs-verify")):
+                found.add(os.path.normpath(path))
     return sorted(found)
 
 
@@ -212,17 +237,18 @@ def _lock(out_dir):
 
 
 @contextlib.contextmanager
-def workspace(out_dir, resume, overwrite, resume_flag="--resume"):
+def workspace(out_dir, resume, overwrite, resume_flag="--resume", where=(".",)):
     """Hold ``out_dir`` for one command's long work: locked against a second writer
     (:class:`FolderBusy`), and refused (:class:`JournalExists`) where it holds journals of
     finished work unless ``resume`` (continue them) or ``overwrite`` (remove them first: the
     one explicit way to discard work) is given. ``resume_flag`` is how the error names the
-    way to continue."""
+    way to continue; ``where``: the folders the command writes journals in
+    (:data:`WHERE`)."""
     if resume and overwrite:
         raise JournalError("--overwrite discards the work that --resume would continue: give "
                            "one of them")
     with _lock(out_dir):
-        found = journals_in(out_dir)
+        found = journals_in(out_dir, where)
         if found and not (resume or overwrite):
             steps = sum(_lines(p) for p in found)
             where = ", ".join(os.path.relpath(p, out_dir) for p in found)

@@ -80,6 +80,8 @@ def within(seconds, fn, *args):
         except EOFError:
             raise RuntimeError(f"the process computing it died (exit code "
                                f"{child.join() or child.exitcode})") from None
+        except Exception as exc:            # noqa: BLE001 - an outcome that does not unpickle
+            raise RuntimeError(f"the outcome could not be read back: {exc}") from None
     finally:
         if child.is_alive():
             child.kill()

@@ -176,7 +176,7 @@ def _fraction(value):
     if 1e-300 <= abs(value) <= 1e300:
         return f"{float(value):.6g}"
     sign, value = "-" if value < 0 else "", abs(value)
-    exponent = len(str(value.numerator)) - len(str(value.denominator))
+    exponent = math.floor(math.log10(value.numerator) - math.log10(value.denominator))
     scaled = value / Fraction(10) ** exponent
     while scaled >= 10:
         scaled, exponent = scaled / 10, exponent + 1

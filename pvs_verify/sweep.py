@@ -187,6 +187,9 @@ def resume_settings(out_dir):
     meta = Journal.read_meta(out_dir)
     if meta.get("kind") != "pvs-verify sweep" or not {"n", "seed", "ids", "base"} <= set(meta):
         raise JournalError(f"{os.path.join(out_dir, JOURNAL)} is not a sweep journal")
+    if meta.get("fixed_gains"):
+        raise JournalError(f"{os.path.join(out_dir, JOURNAL)} is a repair's confirmation sweep "
+                           "(its gains fixed): continue it with pvs-verify repair --resume")
     try:
         base = from_dict(tomllib.loads(meta["base"]))
     except (tomllib.TOMLDecodeError, ScenarioError, TypeError) as exc:

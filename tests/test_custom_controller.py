@@ -53,7 +53,7 @@ def test_formulas_are_built_from_the_checked_tree_without_evaluating_text(monkey
     ("q * k1", "unknown name 'q'"),
     ("Abs", "a function must be called"),
     ("Abs(k1, k1)", "takes 1 argument(s), got 2"),
-    ("Max(k1)", "two or more"),
+    ("Max(k1)", "2 to 16"),
     ("sqrt(x=k1)", "positional arguments only"),
     ("2 ** 1000", "larger than 16"),
     ("k1 @ k1", "MatMult"),

@@ -31,12 +31,23 @@ SYMBOLS = formula_symbols(["k1", "k2", "a1", "a2", "b1", "b2", "c1", "c2", "g"])
     ("k1*sqrt(-1)", "is not real at any point"),
     ("k1*(-8)**(1/3)", "is not real"),
     ("log(0)*k1", "is not finite at any point"),
-    ("exp(1000)*k1", "outside what a double holds"),
+    ("exp(1000)*k1", "the argument of exp is a constant beyond 700"),
     ("1" + "0" * 1900, "written with 1901 digits"),
     ("1e-400*k1", "the number 1e-400 is outside what a double holds"),
     ("1e300*1e300*k1", "the constant 1e600 is outside"),
     ("foo(x_m)", "calling 'foo' is not allowed"),          # allowed arguments, unknown function
     ("sinh(k1)", "calling 'sinh' is not allowed"),
+    ("1e999999999", "outside what a double holds"),        # 10**999999999 is never built
+    ("(1e300)**16", "outside what a double holds"),
+    ("Abs(1e300)**16", "outside what a double holds"),    # sympy's own evaluation, bounded
+    ("((((((((Abs(2)**16)**16)**16)**16)**16)**16)**16)**16)", "outside what a double holds"),
+    ("exp(exp(10))", "the argument of exp is a constant beyond 700"),
+    ("exp(1e300)", "the argument of exp is a constant beyond 700"),
+    ("sin(1e30)*k1", "the argument of sin is a constant beyond 700"),
+    ("Max(sqrt(-1), x_m)", "cannot be evaluated"),
+    ("Min(1/(x_m-x_m), 2)", "cannot be evaluated"),
+    ("k1*atan(1/(x_m-x_m))", "not a finite real number"),
+    ("Max(" + ", ".join(f"x_m + {i}" for i in range(17)) + ")", "takes 2 to 16 argument(s)"),
 ])
 def test_a_formula_that_cannot_be_decided_is_refused_in_one_line_at_once(text, says):
     start = time.monotonic()
@@ -45,6 +56,10 @@ def test_a_formula_that_cannot_be_decided_is_refused_in_one_line_at_once(text, s
     assert says in str(info.value) and "\n" not in str(info.value)
     assert len(str(info.value)) < 300                  # no 300-digit number in the message
     assert time.monotonic() - start < 5
+
+
+def test_a_long_sum_is_not_nesting():
+    assert to_sympy(" + ".join(f"x_m*{i}" for i in range(1, 45)), SYMBOLS) == 990 * SYMBOLS["x_m"]
 
 
 def test_decimals_are_read_exactly_whatever_their_digits():
@@ -203,6 +218,11 @@ SINGULAR = {
                                                   "d_m = 270 px with the scenario's gains"),
     "left of the centre": ('K11 = "k1*sqrt(x_m)/(a1 + Abs(xi_tilde_1))"',
                            "controller.K11: not finite at x_m = -320 px"),
+    "another entry": ('K11 = "k1/(a1 + Abs(xi_tilde_1))"\nK12 = "sqrt(x_m + 300)"',
+                      "controller.K12: not finite at x_m = -320 px, d_m = 1.7"),
+    "another entry at the goal": ('K11 = "k1/(a1 + Abs(xi_tilde_1))"\n'
+                                  'K21 = "sqrt(d_m - 300)"',
+                                  "controller.K21: not finite at x_m = 0 px, d_m = 270 px"),
     "its own output": ('K11 = "k1/(a1 + Abs(xi_tilde_1))"\nv_xi_1 = "1/(d_m - 270)"\n'
                        'v_xi_2 = "xi_tilde_2"', "controller.v_xi_1: not finite at"),
 }

@@ -281,3 +281,54 @@ def test_a_worker_that_dies_once_is_said_and_its_scenarios_are_checked_again(
     assert "a worker process died" in err and err.count("\n") == 1
     whole = run_sweep(6, 8, base, ids, workers=1, progress=None)
     assert broken.errors == [] and broken.counts == whole.counts
+
+
+def test_a_journal_cut_before_its_first_line_is_refused_and_overwrite_removes_it(tmp_path,
+                                                                                capsys):
+    out = tmp_path / "cut"
+    out.mkdir()
+    (out / "journal.jsonl").write_bytes(b"")                # killed as it was being started
+    assert _sweep(out) == 2
+    assert "holds finished work" in capsys.readouterr().err
+    assert main(["sweep", "--resume", str(out)]) == 2
+    assert "not a pvs-verify journal" in capsys.readouterr().err
+    assert _sweep(out, "--overwrite") in (0, 1, 3)
+
+
+def test_a_line_cut_by_a_crash_does_not_swallow_the_next_one(tmp_path):
+    j = Journal.start(str(tmp_path), {"kind": "pvs-verify test"})
+    j.append({"index": 0})
+    j.close()
+    with open(tmp_path / "journal.jsonl", "ab") as fh:
+        fh.write(b'{"index": 1, "x"')                         # cut by a crash
+    again = Journal.read(str(tmp_path))
+    assert sorted(again.records) == [0] and again.skipped == 1
+    again.append({"index": 2})
+    again.close()
+    assert sorted(Journal.read(str(tmp_path)).records) == [0, 2]
+
+
+def test_a_line_nested_too_deep_is_skipped_not_a_crash(tmp_path):
+    path = _fake_journal(tmp_path, "pvs-verify test")
+    with open(path, "a") as fh:
+        fh.write("[" * 100000 + "\n")
+    assert Journal.read(str(tmp_path)).skipped == 1
+    assert jmod.journals_in(tmp_path) == [str(path)]
+
+
+def test_a_repairs_confirmation_sweep_is_resumed_by_the_repair_not_by_sweep(tmp_path, capsys):
+    folder = tmp_path / "robustness"
+    _fake_journal(folder, "pvs-verify sweep")
+    meta = {"kind": "pvs-verify sweep", "n": 2, "seed": 0, "ids": None, "fixed_gains": True,
+            "base": "duration = 1.0\n"}
+    (folder / "journal.jsonl").write_text(json.dumps(meta) + "\n")
+    assert main(["sweep", "--resume", str(folder)]) == 2
+    assert "pvs-verify repair --resume" in capsys.readouterr().err
+
+
+def test_overwrite_discards_only_the_commands_own_journals(tmp_path):
+    out = tmp_path / "sw"
+    other = _fake_journal(out / "kept" / "search", "pvs-verify repair search")
+    assert _sweep(out) in (0, 1, 3)                          # not this command's journal
+    assert _sweep(out, "--overwrite") in (0, 1, 3)
+    assert other.exists()
