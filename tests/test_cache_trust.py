@@ -67,7 +67,7 @@ def test_every_module_of_the_project_that_builds_an_entry_is_a_file_the_key_cove
     loaded = {Path(m.__file__).resolve() for m in list(sys.modules.values())
               if getattr(m, "__file__", None)}
     ours = {p for p in loaded if repo in p.parents and "tests" not in p.relative_to(repo).parts
-            and ".venv" not in p.relative_to(repo).parts}
+            and not {"site-packages", "dist-packages"} & set(p.parts)}   # venvs in the repo
     assert ours and ours <= covered, sorted(map(str, ours - covered))
 
 
