@@ -516,9 +516,9 @@ def _sweep(args, out):
     from .numeric_claims import NUMERIC_IDS
     from .output import format_search, format_sweep
     from .runs import sweep_document, sweep_statuses
-    from .scenario import Scenario, ScenarioError, from_dict
     from .journal import JournalError
-    from .sweep import SweepInterrupted, run_sweep, search, write_worst_cases
+    from .scenario import Scenario, ScenarioError, from_dict
+    from .sweep import SPACE, SweepInterrupted, run_sweep, search, write_worst_cases
 
     if args.resume:
         _resume_arguments(args)
@@ -529,8 +529,6 @@ def _sweep(args, out):
     _known(args.id, NUMERIC_IDS, "--id", "numeric claim id", hint)
     _known([args.search] if args.search else [], NUMERIC_IDS, "--search", "numeric claim id",
            hint)
-    from .sweep import SPACE
-
     base = args.base if args.resume else (
         _load(args.scenario, gain_scale=SPACE["gain_scale"]) if args.scenario
         else Scenario()).with_(
@@ -765,24 +763,23 @@ COMMANDS = {None: _everything, "symbolic": _symbolic, "check": _check, "sweep": 
             "cache": _cache}
 
 
+def _raised(exc, module, name):
+    """Whether ``exc`` is ``pvs_verify.<module>.<name>`` (the module is loaded whenever its
+    error was raised; checked without importing it)."""
+    loaded = sys.modules.get(f"pvs_verify.{module}")
+    return loaded is not None and isinstance(exc, getattr(loaded, name))
+
+
 def _native_error(exc):
     """A scenario asking for a compiled integrator this machine cannot build is an input error
-    (``auto`` falls back instead); native is loaded whenever its error was raised."""
-    native = sys.modules.get("pvs_verify.native")
-    return native is not None and isinstance(exc, native.NativeError)
+    (``auto`` falls back instead)."""
+    return _raised(exc, "native", "NativeError")
 
 
-def _journal_write_error(exc):
-    """A journal line that could not be written (a full disk): one line, exit 4."""
-    journal = sys.modules.get("pvs_verify.journal")
-    return journal is not None and isinstance(exc, journal.JournalWriteError)
-
-
-def _entry_error(exc):
-    """A cache entry that fails its check again after it was built again: the documented
-    internal-error exit, in one line."""
-    cache = sys.modules.get("pvs_verify.cache")
-    return cache is not None and isinstance(exc, cache.EntryError)
+def _internal_in_one_line(exc):
+    """A cache entry that fails its check again after it was built again, or a journal line
+    that cannot be written (a full disk): the documented internal-error exit, in one line."""
+    return _raised(exc, "cache", "EntryError") or _raised(exc, "journal", "JournalWriteError")
 
 
 def _usage_error(exc):
@@ -812,7 +809,7 @@ def main(argv=None, out=None):
         sys.stderr.write("pvs-verify: interrupted\n")
         return EXIT_INTERRUPTED
     except Exception as exc:    # noqa: BLE001 - a crash is reported, never a result code
-        if _entry_error(exc) or _journal_write_error(exc):
+        if _internal_in_one_line(exc):
             sys.stderr.write(f"pvs-verify: error: {str(exc).splitlines()[0]}\n")
             return EXIT_INTERNAL
         if _native_error(exc):

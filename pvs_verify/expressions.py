@@ -52,6 +52,8 @@ MAX_TERMS = 5000
 #: :data:`MAX_ARGUMENT` in magnitude (exp overflows a double beyond 709); at most
 #: :data:`MAX_ARGS` arguments of Min and Max.
 MAX_WRITTEN_EXPONENT = 400
+#: How a refusal for size says what a double holds.
+_DOUBLE = "what a double holds (1e-300 to 1e+300 in magnitude, or 0)"
 MAX_ARGUMENT = 700
 MAX_ARGS = 16
 
@@ -119,16 +121,14 @@ def literal(node, source):
     written = (ast.get_source_segment(source, node) or repr(value)).replace("_", "").lower()
     mantissa, _, exponent = written.partition("e")
     if exponent and abs(int(exponent)) > MAX_WRITTEN_EXPONENT:   # before 10**exponent is made
-        raise ExpressionError(f"the number {written} is outside what a double holds "
-                              "(1e-300 to 1e+300 in magnitude, or 0)")
+        raise ExpressionError(f"the number {written} is outside {_DOUBLE}")
     return Fraction(mantissa) * Fraction(10) ** int(exponent or 0)
 
 
 def _in_range(value, what):
     low, high = MAGNITUDE
     if value != 0 and not low <= abs(value) <= high:
-        raise ExpressionError(f"{what} {short(value)} is outside what a double holds "
-                              f"({short(low)} to {short(high)} in magnitude, or 0)")
+        raise ExpressionError(f"{what} {short(value)} is outside {_DOUBLE}")
 
 
 def _power_in_range(base, exponent, shown):
@@ -139,8 +139,7 @@ def _power_in_range(base, exponent, shown):
     size = abs(base)
     log2 = size.numerator.bit_length() - size.denominator.bit_length()
     if abs(log2 * float(exponent)) > 1100:                  # 2^1100 > 1e300 with room
-        raise ExpressionError(f"{shown!r} is outside what a double holds (1e-300 to 1e+300 in "
-                              "magnitude, or 0)")
+        raise ExpressionError(f"{shown!r} is outside {_DOUBLE}")
 
 
 def _check_node(node, names, depth, source):
@@ -359,6 +358,6 @@ def judge(expr):
         if part.is_number and not part.is_Rational:
             value = _magnitude(part)
             if value is None or not (value == 0 or float(low) <= value <= float(high)):
-                raise ExpressionError(f"{sp.sstr(part)[:40]} is not a finite real number a "
-                                      "double holds (1e-300 to 1e+300 in magnitude, or 0)")
+                raise ExpressionError(f"{sp.sstr(part)[:40]} is not a finite real number of "
+                                      f"{_DOUBLE}")
     return expr

@@ -97,16 +97,29 @@ def _functions_in(cache_root):
 _KEY_ITEM = "pvs_entry_key"
 
 
-def load(path, key=None):
-    """The Functions stored at ``path`` (``OSError``/``ValueError``/``RuntimeError`` if it is
-    missing or unreadable; :class:`pvs_verify.cache.Unusable` if ``key`` is given and the entry
-    names another)."""
+def _read_keyed(path, key):
+    """The serialized Functions stored at ``path`` ({name: text}), once the entry names ``key``
+    (None: any); :class:`pvs_verify.cache.Unusable` if it names another."""
     stored = json.loads(Path(path).read_text(encoding="utf-8"))
     if not isinstance(stored, dict):
         raise ValueError("not a stored set of Functions")
     named = stored.pop(_KEY_ITEM, None)
     if key is not None and named != key:
         raise cache.Unusable("it is the entry of another build")
+    return stored
+
+
+def _write_keyed(path, items, key):
+    """Write the serialized Functions ``items`` to ``path`` (atomically), naming ``key``."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_text(str(path), json.dumps({**items, **({_KEY_ITEM: key} if key else {})}))
+
+
+def load(path, key=None):
+    """The Functions stored at ``path`` (``OSError``/``ValueError``/``RuntimeError`` if it is
+    missing or unreadable; :class:`pvs_verify.cache.Unusable` if ``key`` is given and the entry
+    names another)."""
+    stored = _read_keyed(path, key)
     try:
         return SimpleNamespace(**{
             name: _ByController(name, {Variant(k): ca.Function.deserialize(f)
@@ -119,12 +132,10 @@ def load(path, key=None):
 def store(ns, path, key=None):
     """Write the Functions ``ns`` to ``path`` (atomically; its folder is created), naming
     ``key`` in it when given."""
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    items = {name: {str(k): f.serialize() for k, f in v.items() if isinstance(k, Variant)}
-             if name in _KEYED else v.serialize() for name, v in vars(ns).items()}
-    if key is not None:
-        items[_KEY_ITEM] = key
-    write_text(str(path), json.dumps(items))
+    _write_keyed(path, {name: {str(k): f.serialize() for k, f in v.items()
+                               if isinstance(k, Variant)}
+                        if name in _KEYED else v.serialize() for name, v in vars(ns).items()},
+                 key)
 
 
 def load_or_build(path, key=None):
@@ -334,13 +345,10 @@ def _user_functions_in(law, cache_root):
 
         one = _controller_functions(str(law), *matrices(law), functions(),
                                     _inputs(law.gain_names))
-        write_text(str(p), json.dumps({**{k: getattr(one, k).serialize() for k in _KEYED},
-                                       _KEY_ITEM: key}))
+        _write_keyed(p, {k: getattr(one, k).serialize() for k in _KEYED}, key)
 
     def load_one(p, fresh):
-        stored = json.loads(Path(p).read_text(encoding="utf-8"))
-        if stored.get(_KEY_ITEM) != key:
-            raise cache.Unusable("it is the entry of another build")
+        stored = _read_keyed(p, key)
         return SimpleNamespace(**{k: ca.Function.deserialize(stored[k]) for k in _KEYED})
 
     return cache.load_entry(path, key, build, load_one)

@@ -27,7 +27,7 @@ import os
 import sys
 
 __all__ = ["Journal", "JournalError", "JournalExists", "JournalWriteError", "FolderBusy",
-           "JOURNAL", "LOCK", "WHERE", "open_journal", "workspace", "journals_in"]
+           "JOURNAL", "LOCK", "WHERE", "open_journal", "workspace", "journals_in", "is_number"]
 
 JOURNAL = "journal.jsonl"
 #: The lock file of an output folder being written.
@@ -51,6 +51,11 @@ class FolderBusy(JournalError):
 class JournalWriteError(OSError):
     """A journal line that could not be written (the disk is full, say); the journal holds the
     work up to its last whole line."""
+
+
+def is_number(value):
+    """Whether a journal field is a number (JSON's: an int or a float, not a bool)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _is_index(value):

@@ -35,7 +35,7 @@ from .repair_spec import (for_structure, searched_values, structure_base, struct
                           unknown_gains, with_gains)
 from .scenario import Scenario, to_toml
 from .simulation import simulate
-from .journal import JournalError, open_journal
+from .journal import JournalError, is_number, open_journal
 from .processes import pool_options
 from .sweep import random_scenario, run_sweep
 
@@ -243,14 +243,10 @@ def search(base, spec, progress=None, journal=None, workers=None):
     return with_gains(base, spec, x), on_experiments, seen["n"]
 
 
-def _number(x):
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
-
-
 def _candidate_record(record):
     """Whether a journal record is a search candidate: its point, its violations, met."""
-    return (isinstance(record.get("x"), list) and all(_number(v) for v in record["x"])
-            and _number(record.get("experiments")) and _number(record.get("family"))
+    return (isinstance(record.get("x"), list) and all(is_number(v) for v in record["x"])
+            and is_number(record.get("experiments")) and is_number(record.get("family"))
             and isinstance(record.get("met"), bool))
 
 

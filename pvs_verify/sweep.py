@@ -8,7 +8,6 @@ loses nothing and ``resume`` continues it.
 """
 
 import gc
-import json
 import math
 import multiprocessing
 import os
@@ -23,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .atomic import write_text
-from .journal import JOURNAL, Journal, JournalError
+from .journal import JOURNAL, Journal, JournalError, is_number
 from .passivity import NUMERIC_IDS, check_scenario
 from .processes import pool_options
 from .progress import Progress
@@ -167,7 +166,7 @@ def accepts(n, ids=None):
     wanted = set(ids or NUMERIC_IDS)
 
     def number(x):
-        return x is None or (isinstance(x, (int, float)) and not isinstance(x, bool))
+        return x is None or is_number(x)
 
     def accept(record):
         verdicts = record.get("verdicts")
