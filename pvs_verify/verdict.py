@@ -2,10 +2,38 @@
 
 from dataclasses import asdict, dataclass, field
 
-__all__ = ["Verdict", "STATUSES", "exit_code", "exit_code_of", "summarize"]
+__all__ = ["Verdict", "STATUSES", "MEANINGS", "FIELDS", "exit_code", "exit_code_of", "summarize"]
 
 #: Allowed statuses, in order of severity for the exit code.
 STATUSES = ("pass", "conditional", "fail", "inconclusive", "error")
+
+#: What each status means (the contract's words; the reading guide is generated from them).
+MEANINGS = {
+    "pass": "proved (symbolic), or holds on the run with a margin larger than its error bound "
+            "(numeric)",
+    "conditional": "holds only under the condition stated in the verdict's detail",
+    "fail": "disproved: a nonzero residual against the derived form (symbolic), or a run on "
+            "which the inequality is violated by more than its error bound (numeric)",
+    "inconclusive": "not decided, for example a margin inside its error bound or a run that "
+                    "stopped early; never a pass",
+    "error": "the check could not run (bad input, a failed integration, NaN in a run); never a "
+             "pass",
+}
+
+#: The fields of a numeric verdict a reader meets, and what they mean.
+FIELDS = {
+    "margin": "the smallest value over the run of (right side \u2212 left side) of the inequality "
+              "written as left \u2264 right, in the units of its sides: positive holds, negative "
+              "is violated",
+    "error bound": "how far the margin can be from its exact value: the change of the minimum "
+                   "between two integrator tolerances, the quadrature error of V(0) carried "
+                   "through, and the rounding of the two sides; a margin within \u00b1 bound is "
+                   "inconclusive",
+    "certified": "a fail rerun with an independent integrator at tighter tolerances: "
+                 "confirmed if it fails there too; a fail not confirmed becomes inconclusive",
+    "condition": "for a conditional verdict, the premise (a range of speeds, a sign of the "
+                 "gains, ...) under which the claim holds",
+}
 
 
 @dataclass(frozen=True)

@@ -72,3 +72,25 @@ def test_exit_code_rule_shared_by_every_command(statuses, code):
     from pvs_verify.verdict import exit_code_of
 
     assert exit_code_of(statuses) == code
+
+
+def test_the_reading_guide_is_the_contract_in_words():
+    """Every status with its meaning and mark, every field, in both renderings; a status added
+    to the contract without a meaning cannot render."""
+    import pytest
+
+    from pvs_verify import verdict, verdict_guide
+
+    md, page = verdict_guide.guide_markdown(), verdict_guide.guide_html()
+    for status in verdict.STATUSES:
+        assert f"**{status}**: {verdict.MEANINGS[status]}." in md
+        assert f"<b>{status}</b>" in page and verdict_guide.ICONS[status] in page
+    for name in verdict.FIELDS:
+        assert f"**{name}**" in md and f"<b>{name}</b>" in page
+    assert "<=" not in md and "+-" not in md
+    broken = dict(verdict.MEANINGS)
+    del broken["inconclusive"]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(verdict_guide, "MEANINGS", broken)
+        with pytest.raises(KeyError):
+            verdict_guide.guide_markdown()
