@@ -8,7 +8,8 @@ from matplotlib.figure import Figure
 from .atomic import atomic_path
 from .numeric_claims import CONVERGENCE_TOLERANCE
 
-__all__ = ["plot_run", "run_figures", "FIGURES", "inequality_figure", "comparison_figure"]
+__all__ = ["plot_run", "run_figures", "FIGURES", "caption", "command_peaks", "desired_posture",
+           "inequality_figure", "sides_figure", "comparison_figure"]
 
 FIGURES = ("feature_errors", "commands", "trajectories", "relative_posture")
 
@@ -90,6 +91,7 @@ def run_figures(result):
     fig.suptitle("Image feature errors\n" + title, fontsize=9)
     figures["feature_errors"] = fig
 
+    limits = (s.robot.max_v, s.robot.max_omega)
     fig, ax = _figure(2, (7, 5))
     for i, (label, name, unit) in enumerate((("v", "linear velocity", "m/s"),
                                              (r"\omega", "angular velocity", "rad/s"))):
@@ -97,7 +99,15 @@ def run_figures(result):
         ax[i].plot(t, result.mu_r[:, i], "--", label=rf"${label}_r$ (30)")
         ax[i].plot(t, result.mu[:, i], ":", label=rf"${label}$ (robot)")
         ax[i].set_ylabel(f"{name} ${label}$ [{unit}]")
-        ax[i].legend(fontsize=8)
+        for sign in (-1, 1):
+            ax[i].axhline(sign * limits[i], color="0.4", ls="-.", lw=0.8,
+                          label=f"robot's limit \u00b1{limits[i]:g} {unit}" if sign > 0 else None)
+        command = np.abs(result.mu_r[:, i])
+        if np.isfinite(command).any() and np.nanmax(command) > limits[i]:
+            k = int(np.nanargmax(command))             # flagged: a peak above the limit
+            ax[i].plot(t[k], result.mu_r[k, i], "v", color="C3", ms=6,
+                       label=f"peak {command[k]:.3g} {unit} > limit")
+        ax[i].legend(fontsize=7, loc="upper right")
     ax[1].set_xlabel("t [s]")
     fig.suptitle("Control commands\n" + title, fontsize=9)
     figures["commands"] = fig
@@ -119,15 +129,113 @@ def run_figures(result):
     figures["trajectories"] = fig
 
     d, phi = result.relative
+    d_d, phi_d = desired_posture(s)
     fig, ax = _figure(2, (7, 5))
     ax[0].plot(t, d)
+    ax[0].axhline(d_d, color="C2", ls="--", lw=0.8,
+                  label=f"desired distance $d_d$ = {d_d:.3g} m (the goal $\\xi_d$)")
+    ax[0].legend(fontsize=7, loc="upper right")
     ax[0].set_ylabel("distance d [m]")
     ax[1].plot(t, np.degrees(phi), color="C1")
+    ax[1].axhline(np.degrees(phi_d), color="C2", ls="--", lw=0.8,
+                  label=rf"desired bearing $\varphi_d$ = {np.degrees(phi_d):.3g} deg")
+    ax[1].legend(fontsize=7, loc="lower right")
     ax[1].set_ylabel(r"bearing $\varphi$ [deg]")
     ax[1].set_xlabel("t [s]")
     fig.suptitle("Relative posture\n" + title, fontsize=9)
     figures["relative_posture"] = fig
     return figures
+
+
+def desired_posture(s):
+    """The relative posture (d_d [m], phi_d [rad]) at which the features equal the goal xi_d:
+    (6) inverted, tan(phi) = x_m / f and d = D sqrt(f^2 + x_m^2) / d_m."""
+    f, D = s.camera.f, s.camera.D
+    x_d, w_d = s.controller.xi_d
+    return D * np.hypot(f, x_d) / w_d, float(np.arctan2(x_d, f))
+
+
+def command_peaks(result):
+    """The commands of a run that exceed the robot's limits, one sentence each (empty when
+    every command stays within them): the peak of |v_ref|, |omega_ref| (23) and |v_r|,
+    |omega_r| (30), when and by how much, and whether the run saturates its commands."""
+    s = result.scenario
+    limits = ((s.robot.max_v, "m/s"), (s.robot.max_omega, "rad/s"))
+    saturated = s.robot.limits and s.simulation.mode == "sampled"
+    out = []
+    for signal, names in (("mu_ref", ("v_ref (23)", "\u03c9_ref (23)")),
+                          ("mu_r", ("v_r (30)", "\u03c9_r (30)"))):
+        values = np.abs(np.asarray(result.signals[signal], dtype=float))
+        for i, ((limit, unit), name) in enumerate(zip(limits, names)):
+            column = values[:, i]
+            if not np.isfinite(column).any() or np.nanmax(column) <= limit:
+                continue
+            k = int(np.nanargmax(column))
+            out.append(f"|{name}| peaks at {column[k]:.3g} {unit} at t = {result.t[k]:.2f} s, "
+                       f"{column[k] / limit:.3g} times the robot's limit {limit:g} {unit}"
+                       + ("" if saturated else " (this run does not saturate its commands)"))
+    return out
+
+
+def caption(kind, result):
+    """What a figure of :func:`run_figures` shows and what to look at in it, in a few
+    sentences (with the command peaks above the robot's limits, for ``commands``)."""
+    s = result.scenario
+    end = f"The run ends at t = {result.t[-1]:.2f} s: {result.message}."
+    if kind == "feature_errors":
+        final = np.abs(result.xi_tilde[-1])
+        return (f"Image feature errors \u03be\u0303\u2081 = x_m \u2212 \u03be_d1 and "
+                f"\u03be\u0303\u2082 = d_m \u2212 \u03be_d2 [px]. Look at whether both enter "
+                f"the dotted \u00b1{CONVERGENCE_TOLERANCE:g} px band of conv.error and stay "
+                f"there, and whether \u03be\u0303\u2081 stays between the dash-dot edges of "
+                f"the field of view. {end} Final |\u03be\u0303| = ({final[0]:.3g}, "
+                f"{final[1]:.3g}) px.")
+    if kind == "commands":
+        peaks = command_peaks(result)
+        return ("Linear and angular velocity: the kinematic controller's reference \u03bc_ref "
+                "(23), the dynamic compensation's command \u03bc_r (30) and the robot's "
+                f"velocity \u03bc. Look at the peaks against the dash-dot limits "
+                f"(|v| \u2264 {s.robot.max_v:g} m/s, |\u03c9| \u2264 {s.robot.max_omega:g} "
+                "rad/s). " + (" ".join(p + "." for p in peaks) if peaks else
+                              "Every command stays within the limits.") + f" {end}")
+    if kind == "trajectories":
+        d_d, _ = desired_posture(s)
+        return ("Paths of the robot (solid, arrows along its heading) and of the target "
+                "(dashed) in the world frame [m], starting at the dots. Look at whether the "
+                f"robot closes in and then follows the target at the desired distance "
+                f"d_d = {d_d:.3g} m. {end}")
+    if kind == "relative_posture":
+        d_d, phi_d = desired_posture(s)
+        return ("Distance d [m] and bearing \u03c6 [deg] of the target seen from the camera. "
+                f"The dashed lines are the posture the goal \u03be_d stands for (6): "
+                f"d_d = {d_d:.3g} m, \u03c6_d = {np.degrees(phi_d):.3g} deg; look at whether "
+                f"d and \u03c6 settle on them. {end}")
+    raise ValueError(f"unknown figure {kind!r}; one of {FIGURES}")
+
+
+def _draw_sides(ax, t, lhs, rhs, labels, ylabel):
+    """Both sides of lhs <= rhs on ``ax``, the times where lhs > rhs shaded; a log scale where
+    both are positive and span more than three decades, a spike near T = 0 clipped (the axis
+    label says which). Returns the y label."""
+    ax.plot(t, lhs, label=labels[0])
+    ax.plot(t, rhs, "--", label=labels[1])
+    violated = lhs > rhs
+    if violated.any():
+        ax.fill_between(t, 0, 1, where=violated, color="C3", alpha=0.15, lw=0,
+                        transform=ax.get_xaxis_transform(), label="violated (left > right)")
+    ax.set_xlabel("T [s]")
+    both = np.concatenate([lhs, rhs])
+    positive = both[both > 0]
+    if positive.size == both.size and positive.max() > 1e3 * positive.min():
+        ax.set_yscale("log")
+        ylabel += " (log scale)"
+    elif len(t) > 20:
+        rest = np.concatenate([lhs[len(t) // 20:], rhs[len(t) // 20:]])
+        span = rest.max() - rest.min()
+        if span > 0 and (both.max() > rest.max() + 10 * span or both.min() < rest.min() - 10 * span):
+            ax.set_ylim(rest.min() - 0.1 * span, rest.max() + 0.1 * span)
+            ylabel += " (clipped: a spike near T = 0 is off the axis)"
+    return ylabel
 
 
 def inequality_figure(t, lhs, rhs, title, labels=("left side", "right side"),
@@ -156,23 +264,44 @@ def inequality_figure(t, lhs, rhs, title, labels=("left side", "right side"),
 
     lhs, rhs = np.asarray(lhs, dtype=float), np.asarray(rhs, dtype=float)
     fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
-    ax.plot(t, lhs, label=labels[0])
-    ax.plot(t, rhs, "--", label=labels[1])
-    ax.set_xlabel("T [s]")
-    both = np.concatenate([lhs, rhs])
-    positive = both[both > 0]
-    if positive.size == both.size and positive.max() > 1e3 * positive.min():
-        ax.set_yscale("log")
-        ylabel += " (log scale)"
-    elif len(t) > 20:
-        rest = np.concatenate([lhs[len(t) // 20:], rhs[len(t) // 20:]])
-        span = rest.max() - rest.min()
-        if span > 0 and (both.max() > rest.max() + 10 * span or both.min() < rest.min() - 10 * span):
-            ax.set_ylim(rest.min() - 0.1 * span, rest.max() + 0.1 * span)
-            ylabel += " (clipped: a spike near T = 0 is off the axis)"
-    ax.set_ylabel(ylabel)
+    ax.set_ylabel(_draw_sides(ax, t, lhs, rhs, labels, ylabel))
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
+    return fig
+
+
+def sides_figure(t, lhs, rhs, title, V0, labels=("left side", "right side"),
+                 ylabel="value of each side"):
+    """Both sides of a failing inequality lhs <= rhs over T for a report (a Figure outside
+    pyplot): the times where it is violated shaded, the worst point marked with the margin
+    rhs - lhs there, raw and in units of V(0).
+
+    Parameters
+    ----------
+    t, lhs, rhs : array
+        The grid [s] and the two sides (``passivity.trajectory_sides``).
+    title : str
+    V0 : float
+        V(0) of the run (19), the scale of the margin.
+    labels, ylabel : as :func:`inequality_figure`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    t = np.asarray(t, dtype=float)
+    lhs, rhs = np.asarray(lhs, dtype=float), np.asarray(rhs, dtype=float)
+    fig, ax = _figure(1, (7, 3.5))
+    ax.set_ylabel(_draw_sides(ax, t, lhs, rhs, labels, ylabel))
+    margin = rhs - lhs
+    k = int(np.nanargmin(margin))
+    ax.axvline(t[k], color="C3", lw=0.8)
+    scaled = f" = {margin[k] / V0:.3g} V(0)" if V0 > 0 else ""
+    ax.annotate(f"worst: right \u2212 left = {margin[k]:.3g}{scaled}\nat T = {t[k]:.2f} s",
+                (t[k], lhs[k]), xytext=(0.55, 0.85), textcoords="axes fraction", fontsize=8,
+                color="C3", arrowprops={"arrowstyle": "->", "color": "C3", "lw": 0.8})
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8, loc="lower right")
     return fig
 
 

@@ -6,6 +6,7 @@ import json
 import re
 import subprocess
 
+import numpy as np
 import pytest
 
 from pvs_verify.report import formula_mathml, render_html, write_report
@@ -247,3 +248,54 @@ def test_sigterm_stops_the_report_with_exit_130_and_resume_finishes_it(tmp_path)
     from pvs_verify.report import report_steps
 
     assert len(journal.read_text().splitlines()) == 1 + len(report_steps())
+
+
+def test_figures_flag_command_peaks_and_draw_the_desired_posture():
+    """The printed controller's omega_r peak above the robot's 5.236 rad/s is flagged (in words
+    and on the figure), the proof's commands are not; the desired posture is (6) inverted at
+    the goal features; every caption says what to look at."""
+    import sympy as sp
+
+    from pvs_verify.derivations import symbols as sy
+    from pvs_verify.derivations.vision import features_from_projection
+    from pvs_verify.experiments import experiment
+    from pvs_verify.plots import FIGURES, caption, command_peaks, desired_posture, run_figures
+    from pvs_verify.simulation import simulate
+
+    printed = simulate(experiment(1).with_(controller={"variant": "printed"}, duration=3.0))
+    proof = simulate(experiment(1).with_(duration=3.0))
+    (peak,) = command_peaks(printed)
+    assert peak.startswith("|\u03c9_r (30)| peaks at 14.7 rad/s") and "5.236 rad/s" in peak
+    assert command_peaks(proof) == []
+    assert "peaks at 14.7 rad/s" in caption("commands", printed)
+    assert "Every command stays within the limits" in caption("commands", proof)
+    marks = [line for line in run_figures(printed)["commands"].axes[1].get_lines()
+             if line.get_label().startswith("peak 14.7 rad/s")]
+    assert len(marks) == 1
+    assert not [line for ax in run_figures(proof)["commands"].axes for line in ax.get_lines()
+                if line.get_label().startswith("peak")]
+    s = proof.scenario
+    d_d, phi_d = desired_posture(s)
+    xi = features_from_projection().subs({sy.d: d_d, sy.phi: phi_d, sy.f: s.camera.f,
+                                         sy.D: s.camera.D})
+    assert [float(sp.N(x)) for x in xi] == pytest.approx(list(s.controller.xi_d), rel=1e-12)
+    posture = run_figures(proof)["relative_posture"]
+    assert any(abs(line.get_ydata()[0] - d_d) < 1e-12 for line in posture.axes[0].get_lines())
+    for kind in FIGURES:
+        assert "Look at" in caption(kind, proof) or "look at" in caption(kind, proof)
+    with pytest.raises(ValueError, match="unknown figure"):
+        caption("nothing", proof)
+
+
+def test_sides_figure_marks_the_violation_and_its_worst_point():
+    from pvs_verify.plots import sides_figure
+
+    t = np.linspace(0.0, 4.0, 5)
+    failing = sides_figure(t, [0.0, 1.0, 3.0, 1.0, 0.0], [1.0, 1.5, 2.0, 2.0, 2.0], "f", 2.0)
+    ax = failing.axes[0]
+    assert [c.get_label() for c in ax.collections] == ["violated (left > right)"]
+    (note,) = ax.texts
+    assert "right \u2212 left = -1 = -0.5 V(0)" in note.get_text() and "T = 2.00 s" in note.get_text()
+    holding = sides_figure(t, [0.0] * 5, [1.0] * 5, "h", 2.0)
+    assert holding.axes[0].collections == [] or not any(
+        c.get_label().startswith("violated") for c in holding.axes[0].collections)
