@@ -25,14 +25,18 @@ def arm_gcc():
 
 
 def debian_tool(commands, packages):
-    """The path of the first of ``commands`` found, installing ``packages`` with apt-get first
-    where the tests run as root with apt; else skip the test with the reason."""
+    """The path of the first of ``commands`` found (a command on PATH, or an absolute path of a
+    file such as a JavaScript library), installing ``packages`` with apt-get first where the
+    tests run as root with apt; else skip the test with the reason."""
     import os
     import shutil
     import subprocess
 
+    def where(c):
+        return c if os.path.isabs(c) and os.path.isfile(c) else shutil.which(c)
+
     def found():
-        return next((shutil.which(c) for c in commands if shutil.which(c)), None)
+        return next((where(c) for c in commands if where(c)), None)
 
     if found():
         return found()
@@ -48,19 +52,6 @@ def debian_tool(commands, packages):
         pytest.skip(f"installing {' '.join(packages)} with apt-get failed: "
                     + (proc.stderr.strip().splitlines() or ["?"])[-1])
     return found()
-    if os.geteuid() != 0 or not shutil.which("apt-get"):
-        pytest.skip("no chromium, and apt-get as root is not available to install it")
-    try:
-        proc = subprocess.run(["apt-get", "install", "-y", "--no-install-recommends", "chromium"],
-                              capture_output=True, text=True, timeout=900,
-                              env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"})
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        pytest.skip(f"installing chromium failed: {exc}")
-    browser = shutil.which("chromium")
-    if proc.returncode != 0 or not browser:
-        pytest.skip("installing chromium with apt-get failed: "
-                    + (proc.stderr.strip().splitlines() or ["?"])[-1])
-    return browser
 
 
 def sigterm_after(cmd, journal, lines, timeout=120):

@@ -1,6 +1,16 @@
-"""The notebooks: paired with their py:percent sources, committed without outputs, and every
-cell executes (an error in any cell fails the test)."""
+"""The notebooks: paired with their py:percent sources, committed without outputs; each executed
+once per test session, and every check runs on that one execution: no error in any cell, a
+figure and a verdict table shown, every figure with labelled axes (checked in the kernel as the
+figure is drawn) and alt text, no raw sympy in a text or HTML output, verdict tables
+left-aligned, and every formula (the LaTeX outputs and the Markdown) typeset without an error
+by MathJax in a real browser."""
 
+import functools
+import html
+import inspect
+import json
+import re
+import subprocess
 from pathlib import Path
 
 import jupytext
@@ -8,8 +18,11 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
+from conftest import debian_tool
+
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 NAMES = sorted(p.stem for p in NOTEBOOKS.glob("*.py"))
+MATHJAX = Path("/usr/share/javascript/mathjax/MathJax.js")
 
 
 def test_there_are_five_notebooks():
@@ -28,39 +41,83 @@ def test_paired_and_committed_without_outputs(name):
             assert cell.outputs == [] and cell.execution_count is None, "outputs committed"
 
 
+# --- the checks on outputs, each shown to fail on a wrong input below -------------------------
+
+#: sympy's own syntax, which a reader should never meet: Abs(, powers, products of names,
+#: intervals and infinity.
+_SYMPY = re.compile(r"Abs\(|\*\*|Interval[.(]|\boo\b|[A-Za-z0-9_)]\*[A-Za-z0-9_(]")
+
+
+def _visible_text(markup):
+    """The text a reader sees of an HTML output: tags removed, entities decoded."""
+    markup = re.sub(r"<(style|script)\b.*?</\1>", "", markup, flags=re.S)
+    return html.unescape(re.sub(r"<[^>]+>", "", markup))
+
+
 def raw_sympy_text(outputs):
-    """Plain-text outputs (printed, or shown without a rendered form) that hold sympy syntax."""
+    """Outputs whose shown form holds sympy syntax: a printed stream, the text of an HTML
+    output (a verdict table), or the plain text of an output with no rendered form. LaTeX
+    outputs are left to the browser test (MathJax renders them)."""
     found = []
     for o in outputs:
         data = o.get("data", {})
         if o.output_type == "stream":
             text = o.get("text", "")
-        elif "text/latex" in data or "text/html" in data:
+        elif "text/html" in data:
+            text = _visible_text(data["text/html"])
+        elif "text/latex" in data:
             continue
         else:
             text = data.get("text/plain", "")
-        if "Abs(" in text or "**" in text:
+        if _SYMPY.search(text):
             found.append(text[:200])
     return found
 
 
 def unlabelled_axes(fig):
     """The axes of a figure without a y label, and the bottom one if it has no x label."""
-    axes = [a for a in fig.axes if a.get_visible()]
+    axes = [a for a in fig.axes if a.get_visible() and a.axison]
     missing = [f"axis {i}: no y label" for i, a in enumerate(axes) if not a.get_ylabel()]
     if axes and not axes[-1].get_xlabel():
         missing.append("bottom axis: no x label")
     return missing
 
 
-def test_the_output_checks_fail_on_raw_sympy_and_an_unlabelled_axis():
+def figures_without_alt(outputs):
+    """PNG outputs without an alt text in their metadata."""
+    return [i for i, o in enumerate(outputs) if "image/png" in o.get("data", {})
+            and not str(o.get("metadata", {}).get("image/png", {}).get("alt", "")).strip()]
+
+
+def cells_not_left_aligned(outputs):
+    """Table cells of HTML outputs that are not left-aligned (Jupyter right-aligns them)."""
+    cells = []
+    for o in outputs:
+        for cell in re.findall(r"<t[dh]\b[^>]*>", o.get("data", {}).get("text/html", "")):
+            if not re.search(r"text-align:\s*left", cell):
+                cells.append(cell)
+    return cells
+
+
+def test_the_output_checks_fail_on_wrong_outputs():
+    """raw sympy (printed, plain, and in today's verdict tables), an unlabelled axis, a figure
+    without alt text, a right-aligned cell."""
     from matplotlib.figure import Figure
 
-    stream = nbformat.v4.new_output("stream", name="stdout", text="Abs(xitilde_1)**2\n")
-    plain = nbformat.v4.new_output("display_data", data={"text/plain": "k1**2"})
-    rendered = nbformat.v4.new_output("display_data", data={"text/plain": "Abs(x)",
-                                                            "text/latex": "$|x|$"})
-    assert raw_sympy_text([stream, plain, rendered]) == ["Abs(xitilde_1)**2\n", "k1**2"]
+    new = nbformat.v4.new_output
+    stream = new("stream", name="stdout", text="Abs(xitilde_1)**2\n")
+    plain = new("display_data", data={"text/plain": "k1**2"})
+    latex = new("display_data", data={"text/plain": "Abs(x)", "text/latex": "$|x|$"})
+    tables = [new("display_data", data={"text/plain": "t", "text/html": f"<table><tr><td>{t}"
+                                        "</td></tr></table>"})
+              for t in ("F &gt; 0 iff -theta3*theta4*v + theta4*theta5*v &gt; 0",
+                        "F &gt; 0 for v in Interval.open(-344.1, oo)",
+                        "entry 1: k1*(a1 + Abs(x))", "eps in Interval(2, oo)")]
+    typeset = new("display_data", data={"text/plain": "t", "text/html":
+                                        '<td style="text-align:left"><math><mi>θ</mi></math>'})
+    assert raw_sympy_text([stream, plain, latex, *tables, typeset]) == \
+        ["Abs(xitilde_1)**2\n", "k1**2", *(_visible_text(t.data["text/html"]) for t in tables)]
+    assert cells_not_left_aligned(tables + [typeset]) == ["<td>"] * 4
     fig = Figure()
     top, bottom = fig.subplots(2, 1)
     top.set_ylabel("a [m]")
@@ -68,45 +125,200 @@ def test_the_output_checks_fail_on_raw_sympy_and_an_unlabelled_axis():
     bottom.set_ylabel("b [s]")
     bottom.set_xlabel("t [s]")
     assert unlabelled_axes(fig) == []
+    png = new("display_data", data={"image/png": "iVBO"})
+    alt = new("display_data", data={"image/png": "iVBO"}, metadata={"image/png": {"alt": "x"}})
+    assert figures_without_alt([png, alt]) == [0]
+
+
+# --- one execution per notebook ----------------------------------------------------------------
+
+#: Run first in the kernel (and removed from the outputs after): the inline backend's PNG
+#: formatter of matplotlib figures is wrapped, so that every figure that becomes a PNG output is
+#: checked for labelled axes as it is drawn. A control figure without labels goes through it
+#: first, so the record shows the wrapper works in this kernel.
+_SETUP = """\
+import matplotlib.pyplot as _plt
+from matplotlib.figure import Figure as _Figure
+from IPython.display import display as _display
+
+{source}
+_png_formatter = get_ipython().display_formatter.formatters["image/png"]
+_draw_png = _png_formatter.lookup_by_type(_Figure)
+_label_record = []
+
+
+def _checked_png(fig, *args, **kwargs):
+    _label_record.append(_unlabelled_axes(fig))
+    return _draw_png(fig, *args, **kwargs)
+
+
+_png_formatter.for_type(_Figure, _checked_png)
+_control = _Figure()
+_control.subplots()
+_display(_control)
+"""
+_REPORT = "import json as _json\nprint(_json.dumps(_label_record))"
+CONTROL = ["axis 0: no y label", "bottom axis: no x label"]
+
+
+@functools.cache
+def execute(path):
+    """Execute a notebook once (the kernel's inline backend, no screen): its cells with their
+    outputs, and the label record of every figure drawn (the control first)."""
+    import os
+
+    os.environ.pop("MPLBACKEND", None)       # the kernel's inline backend renders PNG outputs
+    nb = nbformat.read(path, as_version=4)
+    source = inspect.getsource(unlabelled_axes).replace("def unlabelled_axes", "def _unlabelled_axes")
+    nb.cells = ([nbformat.v4.new_code_cell(_SETUP.format(source=source))] + nb.cells
+                + [nbformat.v4.new_code_cell(_REPORT)])
+    NotebookClient(nb, timeout=600, kernel_name="python3",
+                   resources={"metadata": {"path": str(Path(path).parent)}}).execute()
+    record = json.loads(nb.cells[-1].outputs[0]["text"])
+    return nb.cells[1:-1], record
+
+
+def outputs_of(cells):
+    return [o for c in cells if c.cell_type == "code" for o in c.outputs]
+
+
+def test_the_kernel_label_check_fails_on_an_unlabelled_figure(tmp_path):
+    """A notebook whose figure has no labels: the record holds the control and that figure."""
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(
+        "import matplotlib.pyplot as plt\nfig, ax = plt.subplots()\nax.set_ylabel('y [m]')\n"
+        "ax.plot([0, 1])\nplt.show()")])
+    path = tmp_path / "unlabelled.ipynb"
+    nbformat.write(nb, path)
+    cells, record = execute(str(path))
+    assert record == [CONTROL, ["bottom axis: no x label"]]
+    assert figures_without_alt(outputs_of(cells)) == [0]
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_notebook_executes_and_shows_figures(name, tmp_path, monkeypatch):
-    # The kernel's inline backend renders figures to PNG outputs (non-interactive, no screen).
-    monkeypatch.delenv("MPLBACKEND", raising=False)
-    nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
-    client = NotebookClient(nb, timeout=600, kernel_name="python3",
-                            resources={"metadata": {"path": str(tmp_path)}})
-    client.execute()                      # raises CellExecutionError on an error in any cell
-    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+def test_notebook_executes_and_its_outputs_are_right(name):
+    """No error; figures, each with labelled axes and alt text; a verdict table, left-aligned;
+    no raw sympy in a text or HTML output."""
+    cells, record = execute(str(NOTEBOOKS / f"{name}.ipynb"))   # an error in a cell raises
+    outputs = outputs_of(cells)
     assert not [o for o in outputs if o.output_type == "error"]
-    pngs = [o for o in outputs if o.output_type == "display_data" and "image/png" in o.data]
+    pngs = [o for o in outputs if "image/png" in o.get("data", {})]
     assert pngs, "the notebook shows no figure"
-    tables = [o.data["text/html"] for o in outputs if o.output_type == "display_data"
-              and "text/html" in o.get("data", {}) and "<th>status</th>" in o.data["text/html"]]
+    assert record[0] == CONTROL, "the kernel's figure check did not run"
+    assert len(record) - 1 == len(pngs), "a PNG output that is no matplotlib figure"
+    assert [r for r in record[1:] if r] == [], "a figure axis without a label"
+    assert figures_without_alt(outputs) == [], "a figure without alt text"
+    tables = [o.data["text/html"] for o in outputs if "<th" in o.get("data", {}).get("text/html", "")
+              and ">status</th>" in o.data["text/html"]]
     assert any("<b>pass</b>" in h or "<b>fail</b>" in h for h in tables), \
         "the notebook shows no verdict table"
+    assert cells_not_left_aligned(outputs) == []
     assert raw_sympy_text(outputs) == []          # verdicts and formulas are rendered
 
 
-@pytest.mark.parametrize("name", NAMES)
-def test_every_figure_axis_of_a_notebook_is_labelled(name, monkeypatch):
-    """Each notebook's code run as a script (Agg backend): at every plt.show every axis of
-    every open figure has a y label, and the bottom one an x label."""
-    import matplotlib
+def _alts(name):
+    cells, _ = execute(str(NOTEBOOKS / f"{name}.ipynb"))
+    return [o.metadata["image/png"]["alt"] for o in outputs_of(cells) if "image/png" in o.get("data", {})]
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    def show(*args, **kwargs):
-        for number in plt.get_fignums():
-            assert unlabelled_axes(plt.figure(number)) == [], name
-        plt.close("all")
+def test_the_geometry_and_the_block_diagram_are_drawn():
+    """Notebook 1 draws the geometry of Figs. 1-3 (d, phi, x_m, d_m at a stated pose), notebook
+    3 the block diagram of Figs. 4-5 with the blocks of (14), (23) and (29)-(32)."""
+    geometry = [a for a in _alts("01_vision_model") if a.startswith("Geometry")]
+    assert geometry and all(k in geometry[0] for k in ("d =", "φ =", "x_m =", "d_m =", "pose"))
+    diagram = [a for a in _alts("03_dynamic_compensation") if a.startswith("Block diagram")]
+    assert diagram and all(k in diagram[0] for k in ("(14)", "(23)", "(29)", "(30)-(32)"))
 
-    monkeypatch.setattr(plt, "show", show)
-    monkeypatch.setattr("IPython.display.display", lambda *a, **k: None)
-    code = jupytext.writes(jupytext.read(NOTEBOOKS / f"{name}.py"), fmt="py:percent")
-    monkeypatch.chdir(NOTEBOOKS)
-    exec(compile(code, f"{name}.py", "exec"), {"__name__": "__main__"})
-    show()
 
+def test_notebook_5_shows_each_experiment_in_its_own_cell():
+    cells, _ = execute(str(NOTEBOOKS / "05_experiments.ipynb"))
+    images = [sum("image/png" in o.get("data", {}) for o in c.outputs)
+              for c in cells if c.cell_type == "code"]
+    assert max(images) <= 8, images
+
+
+# --- every formula typeset by MathJax in a browser, in one page load ---------------------------
+
+_PAGE = """<!DOCTYPE html><html><head><meta charset="utf-8">
+<script type="text/x-mathjax-config">
+MathJax.Hub.Config({{jax: ["input/TeX", "output/SVG"], extensions: ["tex2jax.js"],
+  TeX: {{extensions: ["AMSmath.js", "AMSsymbols.js"]}},
+  tex2jax: {{inlineMath: [["$", "$"], ["\\\\(", "\\\\)"]],
+            displayMath: [["$$", "$$"], ["\\\\[", "\\\\]"]], processEscapes: true}},
+  messageStyle: "none", showMathMenu: false}});
+function hasError(node) {{
+  if (!node) return false;
+  if (node.type === "merror") return true;
+  var kids = node.data || [];
+  for (var i = 0; i < kids.length; i++)
+    if (kids[i] && typeof kids[i] === "object" && hasError(kids[i])) return true;
+  return false;
+}}
+MathJax.Hub.Queue(function () {{
+  var items = document.querySelectorAll(".item"), bad = [], empty = [], total = 0;
+  for (var i = 0; i < items.length; i++) {{
+    var jax = MathJax.Hub.getAllJax(items[i]);
+    total += jax.length;
+    var err = items[i].querySelectorAll(".merror, .MathJax_Error, merror").length > 0
+              || items[i].textContent.indexOf("Math Processing Error") >= 0;
+    for (var j = 0; j < jax.length; j++) if (hasError(jax[j].root)) err = true;
+    if (err) bad.push(i);
+    if (jax.length === 0 && items[i].className.indexOf("output") >= 0) empty.push(i);
+  }}
+  document.getElementById("result").textContent =
+    JSON.stringify({{items: items.length, formulas: total, errors: bad, without_math: empty}});
+}});
+</script>
+<script src="{mathjax}"></script></head><body>
+<pre id="result">not typeset</pre>
+{items}
+</body></html>
+"""
+
+#: Controls typeset in the same page: a double subscript and an unknown command must fail.
+_BAD = [r"$\displaystyle J_1_{derived} = J_{1,printed}$", r"$\notacommand x$"]
+
+
+def typeset_errors(chromium, items, tmp_path):
+    """Typeset ``items`` [(label, kind, text)] with MathJax in one headless-chromium page load:
+    the labels of the items with a render error, and of the LaTeX outputs with no formula."""
+    body = "\n".join(f'<div class="item {kind}">{html.escape(text)}</div>'
+                     for _, kind, text in items)
+    page = tmp_path / "formulas.html"
+    page.write_text(_PAGE.format(mathjax=MATHJAX.as_uri(), items=body), encoding="utf-8")
+    proc = subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu",
+                           "--no-first-run", "--disable-background-networking",
+                           "--disable-component-update", "--disable-sync",
+                           "--allow-file-access-from-files", "--virtual-time-budget=60000",
+                           "--dump-dom", page.as_uri()], capture_output=True, text=True,
+                          timeout=300)
+    match = re.search(r'<pre id="result">([^<]*)</pre>', proc.stdout)
+    assert match and match.group(1).startswith("{"), \
+        f"MathJax did not finish: {proc.stderr[-1500:]}"
+    result = json.loads(html.unescape(match.group(1)))
+    assert result["items"] == len(items)
+    return ([items[i][0] for i in result["errors"]], [items[i][0] for i in result["without_math"]])
+
+
+@pytest.fixture(scope="session")
+def mathjax():
+    """Debian's MathJax (libjs-mathjax), installed with apt-get as root where missing."""
+    return debian_tool((str(MATHJAX),), ("libjs-mathjax",))
+
+
+def test_every_formula_renders_in_a_browser(chromium, mathjax, tmp_path):
+    """Every LaTeX output and every Markdown cell of all notebooks, and the two controls, in
+    one page: only the controls fail."""
+    items = [(f"control {i}", "output", text) for i, text in enumerate(_BAD)]
+    for name in NAMES:
+        cells, _ = execute(str(NOTEBOOKS / f"{name}.ipynb"))
+        for k, cell in enumerate(cells):
+            if cell.cell_type == "markdown":
+                items.append((f"{name} cell {k} (markdown)", "markdown", cell.source))
+            for o in cell.get("outputs", []):
+                if "text/latex" in o.get("data", {}):
+                    items.append((f"{name} cell {k}: {o.data['text/latex'][:80]}", "output",
+                                  o.data["text/latex"]))
+    errors, without_math = typeset_errors(chromium, items, tmp_path)
+    assert errors[:len(_BAD)] == ["control 0", "control 1"], "MathJax's errors went unseen"
+    assert errors[len(_BAD):] == [], "formulas that do not render"
+    assert without_math == [], "LaTeX outputs without a formula"
