@@ -32,6 +32,30 @@ from IPython.display import Math, display
 from pvs_verify import (Scenario, check_scenario, experiment, inequality_figure, kinematic,
                         paper, random_scenario, symbolic_verdicts, trajectory_sides,
                         verdict_table)
+from pvs_verify.display import show_figure
+
+# %% [markdown]
+# ## The units of each side
+# $\xi$, $\tilde\xi$, $x_m$, $d_m$ and $f$ are in px, $D$ and $d$ in m, $\mu = (v, \omega)$ in
+# (m/s, rad/s). In (55), $a_1$ is added to $|\tilde\xi_1|$ and $b_1$ to $d_m$, so both are in px,
+# and $c_1$ is added to $x_m^2$, so it is in px$^2$; likewise $a_2$ is in px, $b_2$ in px$^2$ and
+# $c_2$ in px. The paper gives no unit for $k_1, k_2$. Taken as pure numbers, both entries of
+# $K$ are in px$^{-4}$. Then, by the formulas:
+#
+# | quantity | from | unit |
+# |---|---|---|
+# | $J$ | (16): $\dot\xi = J\mu$ | px/m (first column), px/rad (second) |
+# | $V$ | (19): $\int \eta^T K\,d\eta$ | px$^{-2}$ |
+# | $\nu_{\tilde\xi} = J^T K\tilde\xi$ | (21) | (px$^{-2}$/m, px$^{-2}$/rad) |
+# | supply $\nu^T(\mu + J^{-1}J_T v_T)$ | (22) | px$^{-2}$/s: its integral and $V(0)$ are both px$^{-2}$ |
+# | $K_c$ | (23): $K_c\nu$ is a velocity | diag(m$^2$ px$^2$/s, rad$^2$ px$^2$/s) |
+# | $\|\nu\|^2$ | (26) | adds px$^{-4}$/m$^2$ to px$^{-4}$/rad$^2$ |
+#
+# So (22) is consistent in its units. (26) adds the squares of two entries in different units
+# and takes $\lambda_{min}$ of a $K_c$ whose entries differ in units, m$^2$ against rad$^2$.
+# Entry by entry it is consistent: each term of $\nu^T K_c\nu$ is px$^{-2}$/s. As one inequality
+# it holds for the numbers in SI units, which is how the paper and this package use it. The axes
+# below give the unit of the $\omega$ entry (rad taken as 1).
 
 # %% [markdown]
 # ## The derivation, step by step
@@ -69,8 +93,13 @@ display(verdict_table(symbolic_verdicts(["kinematic.closed_loop"])))
 # %% [markdown]
 # **Step 4, (25)-(26).** Then $\dot V = -\nu^T K_c\nu \le -\lambda_{min}(K_c)\|\nu\|^2$, and
 # integrating, $\lambda_{min}(K_c)\int_0^T\|\nu\|^2 dt \le V(0) - V(T) \le V(0)$, which is (26).
-# It bounds $\nu$, not $\tilde\xi$: the error goes to zero only if $\nu \to 0$ forces it, and
-# if $\nu$ is bounded (so that $\nu \in L_2$ gives $\nu \to 0$):
+# It bounds $\nu$, not $\tilde\xi$. $\nu \in L_2$ alone does not give $\nu \to 0$ (a
+# square-integrable signal can have ever narrower spikes). Barbalat's lemma, as the paper uses
+# it for (27), needs $\nu$ uniformly continuous: $\nu \in L_2 \cap L_\infty$ and
+# $\dot\nu \in L_\infty$ give $\nu \to 0$. The paper gets $\nu \in L_\infty$ from the
+# design of $K$ and $\dot\nu \in L_\infty$ from bounded robot velocities, (23). Then the error
+# goes to zero only if $\nu \to 0$ forces it, (28). The two checks: $\nu = 0$ only at
+# $\tilde\xi = 0$, and $\nu$ bounded:
 
 # %%
 display(verdict_table(symbolic_verdicts(["kinematic.v_zero_implies_error_zero",
@@ -127,9 +156,12 @@ for name, via in paths.items():
         paper.K_55, (k * end[0], k * end[1]), [(k * v[0], k * v[1]) for v in via], values))
         for k in scale], label=name)
 ax.set_xlabel(r"end point $\tilde\xi_1$ [px] (with $\tilde\xi_2 = -\tilde\xi_1 \cdot 2/3$)")
-ax.set_ylabel("V at the end point [px^2]")
+ax.set_ylabel(r"V at the end point [px$^{-2}$]")
 ax.legend(fontsize=8)
-plt.show()
+show_figure(fig, alt="V of (19) at end points along the ray to (60, -40) px, integrated along "
+            "three paths from 0: first along xi~1, first along xi~2, and the straight segment. "
+            "The three curves differ and grow apart with the distance, so V depends on the "
+            "path.")
 
 # %% [markdown]
 # ### Worked: the factor $f/D$ in (56)
@@ -153,13 +185,19 @@ display(Math(r"\frac{\text{derived term}}{\text{printed term}} = " + sp.latex(ra
 
 # %%
 result, V0, sides, lam = trajectory_sides(experiment(2), "kinematic")
+UNITS = {"ineq.22": (("-V(0)", r"supply: $\int_0^T \nu^T(\mu + J^{-1}J_T v_T)\,dt$"),
+                    r"$V$ and the supply integral [px$^{-2}$]"),
+         "ineq.26": ((r"$\int_0^T\|\nu\|^2 dt$", r"$V(0)/\lambda_{min}(K_c)$"),
+                    r"$\int\|\nu\|^2dt$ [px$^{-4}$ s] ($\omega$ entry; SI numbers)")}
 for claim in ("ineq.22", "ineq.26"):
     lhs, rhs = sides[claim]
-    labels = {"ineq.22": ("-V(0)", "supply: int v_xi^T (mu + J^-1 J_T v_T) dt"),
-              "ineq.26": ("int ||v_xi||^2 dt", "V(0) / lambda_min(Kc)")}[claim]
-    inequality_figure(result.t, lhs, rhs, f"{claim}: experiment 2, proof variant, V(0) = {V0:.3e}",
-                      labels=labels, ylabel="storage units [px^2]")
-plt.show()
+    labels, ylabel = UNITS[claim]
+    fig = inequality_figure(result.t, lhs, rhs,
+                            f"{claim}: experiment 2, proof variant, V(0) = {V0:.3e} px$^{{-2}}$",
+                            labels=labels, ylabel=ylabel)
+    show_figure(fig, alt=f"Both sides of {claim[5:]} over T along experiment 2 with the proof's "
+                f"controller and perfect velocity tracking: the left side stays below the "
+                f"right side at every T.")
 
 # %% [markdown]
 # ## A trajectory on which (22) fails for the proof's own controller
@@ -173,10 +211,11 @@ for variant in ("proof", "repaired"):
     display(verdict_table(check_scenario(sc, ["ineq.22"]), details=("certified",)))
     result, V0, sides, _ = trajectory_sides(sc, "kinematic")
     lhs, rhs = sides["ineq.22"]
-    inequality_figure(result.t, lhs, rhs, f"(22), sweep-1-37, {variant}",
-                      labels=("-V(0)", "supply: int v_xi^T (mu + J^-1 J_T v_T) dt"),
-                      ylabel="storage units [px^2]")
-plt.show()
+    fig = inequality_figure(result.t, lhs, rhs, f"(22), sweep-1-37, {variant}",
+                            labels=UNITS["ineq.22"][0], ylabel=UNITS["ineq.22"][1])
+    show_figure(fig, alt=f"(22) along scenario sweep-1-37 with the {variant} controller: "
+                + ("the supply integral falls below -V(0), so (22) fails."
+                   if variant == "proof" else "the supply integral stays above -V(0)."))
 
 # %% [markdown]
 # ## A $K$ that keeps both: one weighted norm of $\tilde\xi$
@@ -228,11 +267,13 @@ for i, (entry, bound) in enumerate(zip(coupled, bounds)):
     line, = ax.loglog(radius, worst, label=f"max |v_{i + 1}| over directions")
     ax.axhline(float(bound.subs(numbers)), ls="--", color=line.get_color(),
                label=f"bound of v_{i + 1}")
-ax.set_xlabel("|xi~| [px]")
-ax.set_ylabel("|v_xi,i| [v_xi units]")
+ax.set_xlabel(r"$|\tilde\xi|$ [px]")
+ax.set_ylabel(r"$|\nu_{\tilde\xi,i}|$ [1/m, 1/rad] ($K$ in px$^{-2}$)")
 ax.set_title("radial K: the passive output is bounded over all features")
 ax.legend(fontsize=8)
-plt.show()
+show_figure(fig, alt="Log-log plot over the distance |xi~| from 1 to 10,000 px of the largest "
+            "|v_1| and |v_2| over all directions, for the radial K, with each entry's bound as a "
+            "dashed line: both grow, level off and stay below their bounds.")
 
 # %% [markdown]
 # ## What we found

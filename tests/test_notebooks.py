@@ -138,6 +138,7 @@ def test_the_output_checks_fail_on_wrong_outputs():
 #: first, so the record shows the wrapper works in this kernel.
 _SETUP = """\
 import matplotlib.pyplot as _plt
+_plt.close(_plt.figure())                # loads the inline backend, which registers its formatter
 from matplotlib.figure import Figure as _Figure
 from IPython.display import display as _display
 
@@ -157,7 +158,8 @@ _control = _Figure()
 _control.subplots()
 _display(_control)
 """
-_REPORT = "import json as _json\nprint(_json.dumps(_label_record))"
+_REPORT = ("import json as _json, pvs_verify as _pv\n"
+           "print(_json.dumps([_pv.__file__, _label_record]))")
 CONTROL = ["axis 0: no y label", "bottom axis: no x label"]
 
 
@@ -168,13 +170,17 @@ def execute(path):
     import os
 
     os.environ.pop("MPLBACKEND", None)       # the kernel's inline backend renders PNG outputs
+    # the kernel imports this tree's package, whatever is installed
+    os.environ["PYTHONPATH"] = os.pathsep.join(
+        [str(NOTEBOOKS.parent)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
     nb = nbformat.read(path, as_version=4)
     source = inspect.getsource(unlabelled_axes).replace("def unlabelled_axes", "def _unlabelled_axes")
     nb.cells = ([nbformat.v4.new_code_cell(_SETUP.format(source=source))] + nb.cells
                 + [nbformat.v4.new_code_cell(_REPORT)])
     NotebookClient(nb, timeout=600, kernel_name="python3",
                    resources={"metadata": {"path": str(Path(path).parent)}}).execute()
-    record = json.loads(nb.cells[-1].outputs[0]["text"])
+    package, record = json.loads(nb.cells[-1].outputs[0]["text"])
+    assert Path(package).parent.parent == NOTEBOOKS.parent, f"the kernel imported {package}"
     return nb.cells[1:-1], record
 
 

@@ -14,7 +14,7 @@ from .symbols import D, d, d_m, f, omega, phi, v, vTx, vTz, x_m
 from .claims import check, from_comparison, show, symbolic
 
 __all__ = [
-    "unicycle", "world_to_camera", "camera_to_world", "features_in_camera", "features_from_projection", "silhouette_features",
+    "unicycle", "world_to_camera", "camera_to_world", "polar_posture", "features_in_camera", "features_from_projection", "silhouette_features",
     "image_jacobian_polar", "robot_polar_jacobian", "target_velocity_map", "target_polar_jacobian",
     "to_features", "to_polar", "image_jacobian", "target_jacobian", "feedforward_matrix",
     "direct_feature_rate",
@@ -45,6 +45,14 @@ def camera_to_world(xc, zc, heading):
     """Inverse of :func:`world_to_camera` (a rotation, so its transpose)."""
     return (xc * sp.sin(heading) + zc * sp.cos(heading),
             -xc * sp.cos(heading) + zc * sp.sin(heading))
+
+
+def polar_posture(dx, dy, heading):
+    """(5) read backwards: the relative posture (phi, d) of a target at the world offset
+    (dx, dy) = target - robot, seen from a robot with this heading; phi is the bearing from the
+    optical axis Z_mc (positive to the right), d the distance from C."""
+    cx, cz = world_to_camera(dx, dy, heading)
+    return sp.atan2(cx, cz), sp.sqrt(cx ** 2 + cz ** 2)
 
 
 def _polar_substitution():
@@ -95,8 +103,7 @@ def image_jacobian_polar(xi=None):
 
 @functools.cache
 def _polar_of_world():
-    cx, cz = world_to_camera(X, Y, theta)
-    return sp.atan2(cx, cz), sp.sqrt(cx ** 2 + cz ** 2)
+    return polar_posture(X, Y, theta)
 
 
 def _time_derivative(expr, x_dot, y_dot, theta_dot):
