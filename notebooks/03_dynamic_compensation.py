@@ -47,7 +47,83 @@ from IPython.display import Math, display
 from pvs_verify import (check_scenario, dynamics, experiment, inequality_figure, numbers, paper,
                         symbolic_verdicts, symbols, trajectory_sides, verdict_table)
 
+from pvs_verify.display import show_figure
+
 v, omega, th = symbols.v, symbols.omega, symbols.th
+
+# %% [markdown]
+# ## The control system as a passive interconnection (the paper's Figs. 4-5)
+# The kinematic loop of notebook 2 (Fig. 4) joins two blocks. One is the vision system with the
+# passive output $\nu_{\tilde\xi}$: $(\mu + J^{-1}J_T v_T) \to \nu_{\tilde\xi}$ is passive, (22).
+# The other is the controller (23): $\nu_{\tilde\xi} \to -(\mu + J^{-1}J_T v_T)$ is strictly
+# input passive, (25). With the dynamics (Fig. 5), the controller's $\mu_{ref}$ goes to the
+# compensation (30)-(32), which drives the robot (29). The robot's $\mu$ differs from
+# $\mu_{ref}$ by $\tilde\mu$, and $-T(\tilde\mu) \to \tilde\mu$ is strictly output passive, (37).
+
+# %%
+def block_diagram():
+    from matplotlib.patches import FancyBboxPatch
+
+    fig, ax = plt.subplots(figsize=(11, 4.6), layout="constrained")
+    boxes = {
+        "sum": (0.6, 3.0, r"$\Sigma$" + "\n" + r"$\tilde\xi = \xi - \xi_d$"),
+        "nu": (2.55, 3.0, "passive output (21)\n" + r"$\nu_{\tilde\xi} = J^T K(\tilde\xi)\,\tilde\xi$"),
+        "ctrl": (4.95, 3.0, "kinematic controller (23)\n"
+                 + r"$\mu_{ref} = -K_c\nu_{\tilde\xi} - J^{-1}J_T v_T$"),
+        "comp": (7.45, 3.0, "dynamic compensation (30)-(32)\n"
+                 + r"$\mu_r = H\dot\mu_{ref} + C\mu_{ref} + F\mu_{ref} - T(\tilde\mu)$"),
+        "robot": (9.75, 1.3, "robot dynamics (29)\n" + r"$H\dot\mu + C(\mu)\mu + F(\mu)\mu = \mu_r$"),
+        "vision": (4.95, 0.4, "vision system (14)\n" + r"$\dot\xi = J\mu + J_T v_T$"),
+    }
+    for name, (x, y, text) in boxes.items():
+        w = 0.75 if name == "sum" else 1.05
+        ax.add_patch(FancyBboxPatch((x - w, y - 0.42), 2 * w, 0.84, boxstyle="round,pad=0.05",
+                                    fc="#eef3fb" if name != "sum" else "white", ec="0.25"))
+        ax.text(x, y, text, ha="center", va="center", fontsize=8)
+
+    def arrow(a, b, text="", offset=(0, 0.12), **kw):
+        ax.annotate("", b, a, arrowprops=dict(arrowstyle="->", lw=1.2, color="0.15", **kw))
+        if text:
+            ax.text((a[0] + b[0]) / 2 + offset[0], (a[1] + b[1]) / 2 + offset[1], text,
+                    ha="center", fontsize=9)
+
+    arrow((-0.6, 3.0), (-0.15, 3.0), r"$\xi_d$")
+    arrow((1.35, 3.0), (1.5, 3.0))
+    arrow((3.6, 3.0), (3.9, 3.0), r"$\nu_{\tilde\xi}$", offset=(0, 0.5))
+    arrow((6.0, 3.0), (6.4, 3.0), r"$\mu_{ref}$", offset=(0, 0.5))
+    arrow((8.5, 3.0), (9.75, 3.0), r"$\mu_r$")
+    arrow((9.75, 3.0), (9.75, 1.72))
+    arrow((9.75, 0.88), (9.75, 0.4))
+    arrow((9.75, 0.4), (6.0, 0.4), r"$\mu$")
+    arrow((3.9, 0.4), (0.6, 0.4), r"$\xi$")
+    arrow((0.6, 0.4), (0.6, 2.58))
+    arrow((10.8, 1.3), (11.4, 1.3))
+    ax.text(11.45, 1.3, r"$\tilde\mu = \mu - \mu_{ref}$" + "\nback to (30)", fontsize=8, va="center")
+    arrow((4.95, -0.55), (4.95, -0.02), r"$v_T$ (target)", offset=(0.75, -0.2))
+    arrow((4.95, 4.3), (4.95, 3.42), r"$v_T$ or $\hat v_T$", offset=(0.85, 0.15))
+    # the passive blocks of Sections 4.2 and 4.5
+    for (x0, y0, x1, y1), label in (((1.4, -0.25, 7.0, 3.6), "passive: (22)"),
+                                    ((3.8, 2.45, 6.15, 3.85), "strictly input passive: (25)"),
+                                    ((6.25, 0.75, 11.0, 3.85), "strictly output passive: (37)")):
+        ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls="--", ec="C1", lw=0.9))
+        ax.text(x0 + 0.05, y1 - 0.05 if y1 < 3.7 else y1 + 0.05, label, color="C1", fontsize=8,
+                va="top" if y1 < 3.7 else "bottom")
+    ax.set_xlim(-0.8, 12.8)
+    ax.set_ylim(-0.8, 4.5)
+    ax.set_axis_off()
+    return fig
+
+
+show_figure(block_diagram(), alt=(
+    "Block diagram of the control system with dynamic compensation. Forward path: the summing "
+    "junction forms xi~ = xi - xi_d; the passive output (21) nu = J^T K(xi~) xi~; the kinematic "
+    "controller (23) mu_ref = -Kc nu - J^-1 J_T v_T; the dynamic compensation (30)-(32) "
+    "mu_r = H mu_ref_dot + C mu_ref + F mu_ref - T(mu~); the robot dynamics (29) giving mu. "
+    "Feedback path: the vision system (14) xi_dot = J mu + J_T v_T returns the features xi, and "
+    "the velocity error mu~ = mu - mu_ref returns to the compensation. The target's velocity v_T "
+    "enters the vision system and, exact or estimated, the controller. Dashed boxes mark the "
+    "passive map of (22), the strictly input passive controller of (25) and the strictly "
+    "output passive velocity loop of (37)."))
 mu_t1, mu_t2 = symbols.mu_t1, symbols.mu_t2
 kv, lv = symbols.kv, symbols.lv
 mu_tilde = sp.Matrix([mu_t1, mu_t2])
@@ -102,14 +178,21 @@ ax.axvspan(-numbers.PIONEER_MAX_SPEED, numbers.PIONEER_MAX_SPEED, color="C2", al
 ax.set_xlabel("speed v [m/s]")
 ax.set_ylabel(r"$F_{22}(v)$ [1] ($\theta$ of [21])")
 ax.legend(fontsize=8)
-plt.show()
+show_figure(fig, alt="F_22(v) over the speed v from -20 to 20 m/s for the two identified "
+            "Pioneer parameter sets, with zero and the robot's speeds |v| <= 1.2 m/s shaded: "
+            "both are positive on the robot's speeds; the set without the laser crosses zero "
+            "near 14.9 m/s.")
 display(verdict_table(symbolic_verdicts(["dynamics.C_skew", "dynamics.F_pd"]),
                       details=("condition", "parameter_sets")))
 
 # %% [markdown]
 # ## Step 3, (30) into (29) gives (33)
-# Substituting the compensation law for $\mu_r$ and writing $\mu = \tilde\mu + \mu_{ref}$, the
-# terms in $\mu_{ref}$ cancel:
+# Substitute the compensation law for $\mu_r$ and write $\mu = \tilde\mu + \mu_{ref}$. The terms
+# without $\tilde\mu$ cancel: $H\dot\mu_{ref}$, $C(\mu)\mu_{ref}$ and $F(\mu)\mu_{ref}$ of (30)
+# against those of (29). What is left is $-C(\mu)\tilde\mu - F(\mu)\tilde\mu - T(\tilde\mu)$,
+# linear in $\tilde\mu$ apart from $T$. $v_{ref}$ and $\omega_{ref}$ remain in it, because $C$
+# and $F$ are evaluated at $\mu = \tilde\mu + \mu_{ref}$. Every term vanishes at
+# $\tilde\mu = 0$, and the result equals the printed (33):
 
 # %%
 mu_ref = sp.Matrix(sp.symbols("v_ref omega_ref", real=True))
@@ -124,6 +207,8 @@ display(Math(r"H\dot{\tilde\mu} = \mu_r - C\mu - F\mu - H\dot\mu_{ref} = "
 display(Math(r"\text{printed (33): } H\dot{\tilde\mu} = " + sp.latex(
     paper.closed_loop_33(mu_tilde).subs({v: mu_t1 + mu_ref[0],
                                          omega: mu_t2 + mu_ref[1]}).applyfunc(sp.expand))))
+display(Math(r"H\dot{\tilde\mu}\big|_{\tilde\mu = 0} = " + sp.latex(
+    as_error.subs({mu_t1: 0, mu_t2: 0}).applyfunc(sp.simplify))))
 display(verdict_table(symbolic_verdicts(["dynamics.closed_loop"]), details=("note",)))
 
 # %% [markdown]
@@ -166,7 +251,9 @@ ax.axhline(0.005, color="C3", ls="--", lw=0.8, label="a would-be global sector g
 ax.set_xlabel(r"velocity error $\tilde v$ [m/s]")
 ax.set_ylabel("sector ratio [1]")
 ax.legend(fontsize=8)
-plt.show()
+show_figure(fig, alt="The sector ratio v~ T_1(v~) / v~^2 over the velocity error from -4 to 4 "
+            "m/s with the paper's l_v and k_v: 0.05 at v~ = 0, falling towards 0 for large "
+            "errors, below the would-be global sector gain 0.005 beyond about 2 m/s.")
 display(verdict_table(symbolic_verdicts(["dynamics.T_sector"]), details=("condition",)))
 
 # %% [markdown]
@@ -180,17 +267,21 @@ s = experiment(3)
 display(verdict_table(check_scenario(s, ["ineq.43"]), details=("worst_time", "minimum")))
 result, V0, sides, _ = trajectory_sides(s, "dynamic")
 lhs, rhs = sides["ineq.43"]
-inequality_figure(result.t, lhs, rhs, f"(43): experiment 3, proof variant, V(0) = {V0:.3e}",
-                  labels=(r"$\lambda_{min}(K_c)\,\|\nu\|^2_{2T}$",
-                          r"$V(0) + \|\nu\|_{2T}\,\|\tilde\mu\|_{2T}$"),
-                  ylabel="storage units [px^2]")
+fig43 = inequality_figure(
+    result.t, lhs, rhs, f"(43): experiment 3, proof variant, V(0) = {V0:.3e} px$^{{-2}}$",
+    labels=(r"$\lambda_{min}(K_c)\,\|\nu\|^2_{2T}$",
+            r"$V(0) + \|\nu\|_{2T}\,\|\tilde\mu\|_{2T}$"),
+    ylabel=r"both sides [px$^{-2}$] ($\omega$ entry; SI numbers)")
+show_figure(fig43, alt="Both sides of (43) over T along experiment 3 with the Pioneer dynamics "
+            "and the compensation: the left side stays below the right side.")
 fig, ax = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True, layout="constrained")
 ax[0].plot(result.t, result.mu[:, 0] - result.mu_ref[:, 0])
 ax[0].set_ylabel(r"$\tilde v = v - v_{ref}$ [m/s]")
 ax[1].plot(result.t, result.mu[:, 1] - result.mu_ref[:, 1], color="C1")
 ax[1].set_ylabel(r"$\tilde\omega = \omega - \omega_{ref}$ [rad/s]")
 ax[1].set_xlabel("t [s]")
-plt.show()
+show_figure(fig, alt="The velocity errors v - v_ref in m/s and omega - omega_ref in rad/s "
+            "over time along experiment 3.")
 
 # %% [markdown]
 # ## What we found

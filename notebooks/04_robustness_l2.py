@@ -28,8 +28,9 @@
 # $$\|\nu_{\tilde\xi}\|^2_{2T} \le \frac{1}{\varepsilon^2}\|w\|^2_{2T} + V(0) \quad (53),\qquad
 #   \|\tilde\xi\|^2_{2T} \le \frac{1}{\lambda_{min}(M)\varepsilon^2}\|w\|^2_{2T} + V(0) \quad (54),$$
 #
-# with $\varepsilon = \lambda_{min}(K_c)$, $M = K^T J J^T K$, and the $L_2$ gain
-# $\gamma = 1/(\varepsilon\sqrt{\lambda_{min}(M)})$ (45).
+# with $\varepsilon = \lambda_{min}(K_c)$ and $M = K^T J J^T K$. The $L_2$-gain inequality the
+# paper aims at is (45), $\int_0^T\|\tilde\xi\|^2dt < \gamma^2\int_0^T\|w\|^2dt$, with
+# $\gamma = 1/(\varepsilon\sqrt{\lambda_{min}(M)})$ defined after (54).
 
 # %%
 import matplotlib.pyplot as plt
@@ -40,6 +41,7 @@ from IPython.display import Math, display
 from pvs_verify import (Scenario, check_scenario, closed_loop_hinf_norm, experiment,
                         inequality_figure, paper, random_scenario, robustness,
                         symbolic_verdicts, trajectory_sides, verdict_table)
+from pvs_verify.display import show_figure
 
 N = paper.NORMS
 Nv, Nw, Pvw, V0, eps, Nxi, lam = (N[k] for k in ("Nv", "Nw", "Pvw", "V0", "eps", "Nxi", "lam"))
@@ -60,6 +62,18 @@ def tex(expr):
 # - $P_{vw} = \langle\nu_{\tilde\xi}, w\rangle_T = \int_0^T \nu_{\tilde\xi}^T w\, dt$;
 # - $V_0 = V(0)$, $\varepsilon = \lambda_{min}(K_c)$;
 # - $N_\xi = \|\tilde\xi\|^2_{2T}$ and $\lambda_M = \lambda_{min}(M)$.
+#
+# **Their units.** With the units of notebook 2 ($\tilde\xi$ in px, $K$ in px$^{-4}$ for pure
+# numbers $k_i$, $V$ in px$^{-2}$), and for the $\omega$ entries (rad taken as 1):
+# $N_v$ is in px$^{-4}$ s. $w = \tilde\mu + J^{-1}J_T\tilde v_T$ is a velocity, so $N_w$ is in
+# s$^{-1}$. $P_{vw}$ and $V_0$ are in px$^{-2}$, $\varepsilon$ in px$^2$/s, $N_\xi$ in
+# px$^2$ s, $\lambda_M$ in px$^{-6}$, and $\gamma$ in px s.
+# (51) and (52) are consistent: every term is px$^{-2}$. The derived bound
+# $N_v \le N_w/\varepsilon^2 + 2V_0/\varepsilon$ is consistent, every term px$^{-4}$ s. The
+# printed (53) adds $V_0$, in px$^{-2}$, to terms in px$^{-4}$ s. The printed (54) adds $V_0$ to
+# terms in px$^2$ s. Whatever the unit $\kappa$ of $K$: (53) would need $\kappa = $ 1/(px$^2$ s)
+# and (54) $\kappa$ = s, so no choice makes both consistent. The corrected forms are consistent
+# in every choice.
 #
 # **Step 1, (51)-(52).** Add the square
 # $\tfrac12\|w/\sqrt\varepsilon - \sqrt\varepsilon\,\nu_{\tilde\xi}\|^2_{2T} \ge 0$ to the right
@@ -102,8 +116,8 @@ display(Math(r"\lambda_M \text{ with the paper's gains at the goal} = " + mantis
              + rf"\times 10^{{{int(exponent)}}}"))
 
 # %% [markdown]
-# **Step 4, (45).** The coefficient of $N_w$ in the corrected bound is $\gamma^2$; what is left
-# is a bias that (45) leaves out:
+# **Step 4, $\gamma$ (defined after (54)) against (45).** The coefficient of $N_w$ in the
+# corrected bound is $\gamma^2$. What is left is a bias that the gain inequality (45) leaves out:
 
 # %%
 gamma_sq = sp.Poly(corrected, Nw).coeffs()[0]
@@ -116,8 +130,11 @@ display(verdict_table(symbolic_verdicts(["robustness.eq53", "robustness.eq54",
 # %% [markdown]
 # ### Worked: where printed (53) follows from the derivation
 # The derivation gives $N_v \le N_w/\varepsilon^2 + 2V_0/\varepsilon$; the paper prints
-# $N_v \le N_w/\varepsilon^2 + V_0$. The printed bound follows from the derived one iff
-# $2V_0/\varepsilon \le V_0$, i.e. $\varepsilon \ge 2$ (the paper's $\varepsilon = 4$ is inside):
+# $N_v \le N_w/\varepsilon^2 + V_0$. As numbers, the printed bound follows from the derived
+# one iff $2V_0/\varepsilon \le V_0$, i.e. $\varepsilon \ge 2$. The paper's
+# $\varepsilon = 4$ (in px$^2$/s) is inside. Since $V_0$ and $2V_0/\varepsilon$ differ in
+# units, this compares $\varepsilon$ with a pure number. The condition holds in the paper's
+# units (px, m, s) and may fail in others (the same $K_c$ is 0.004 px$^2$/ms):
 
 # %%
 eps_values = np.linspace(0.5, 6, 200)
@@ -126,16 +143,19 @@ ax.plot(eps_values, 2 / eps_values, label="derived: 2 V(0) / eps")
 ax.plot(eps_values, np.ones_like(eps_values), "--", label="printed (53): V(0)")
 ax.axvline(2, color="0.5", lw=0.8)
 ax.axvline(4, color="C2", lw=0.8, ls=":")
-ax.set_xlabel(r"$\varepsilon = \lambda_{min}(K_c)$ [1/s]")
-ax.set_ylabel("V(0) term of the bound [in units of V(0)]")
+ax.set_xlabel(r"$\varepsilon = \lambda_{min}(K_c)$ [px$^2$/s]")
+ax.set_ylabel("V(0) term / V(0) [SI numbers]")
 ax.legend(fontsize=8)
-plt.show()
+show_figure(fig, alt="The V(0) term of the bound on ||v_xi||^2_2T divided by V(0), over eps "
+            "from 0.5 to 6: the derived 2/eps falls below the printed 1 at eps = 2 (grey line); "
+            "the paper's eps = 4 is marked.")
 
 # %% [markdown]
 # ### Worked: a trajectory on which printed (54) fails
 # Scenario 2591 of the README's 10,000-scenario sweep (seed 3): along it $\lambda_{min}(M)$
 # falls to about 4e-12, and (54), which does not divide $V(0)$ by it, is exceeded; the
-# corrected form holds on the same run. (The sides are shown on a log scale.)
+# corrected form holds on the same run. Each figure's axis says when it uses a log scale
+# (sides that span more than three decades).
 
 # %%
 bad = random_scenario(Scenario(), 3, 2591)
@@ -144,14 +164,19 @@ display(verdict_table(check_scenario(bad, ["ineq.54", "ineq.54.corrected"]),
 result, V0_bad, sides, lam_bad = trajectory_sides(bad, "estimated")
 for claim in ("ineq.54", "ineq.54.corrected"):
     lhs, rhs = sides[claim]
-    inequality_figure(result.t, lhs, rhs, f"{claim}: sweep-3-2591, V(0) = {V0_bad:.3e}",
-                      labels=(r"$\|\tilde\xi\|^2_{2T}$", "the bound"),
-                      ylabel=r"$\|\tilde\xi\|^2_{2T}$ [px$^2$ s]")
+    fig = inequality_figure(result.t, lhs, rhs,
+                            f"{claim}: sweep-3-2591, V(0) = {V0_bad:.3e} px$^{{-2}}$",
+                            labels=(r"$\|\tilde\xi\|^2_{2T}$", "the bound"),
+                            ylabel=r"$\|\tilde\xi\|^2_{2T}$ and the bound [px$^2$ s]")
+    show_figure(fig, alt=f"Both sides of {claim[5:]} over T along sweep-3-2591: "
+                + ("the left side rises above the printed bound." if claim == "ineq.54"
+                   else "the left side stays below the corrected bound."))
 fig, ax = plt.subplots(figsize=(7, 3), layout="constrained")
 ax.semilogy(result.t, lam_bad)
 ax.set_xlabel("t [s]")
-ax.set_ylabel(r"$\inf_{[0,t]}\lambda_{min}(M)$ [$\nu^2$/px$^2$] (log)")
-plt.show()
+ax.set_ylabel(r"$\inf_{[0,t]}\lambda_{min}(M)$ [px$^{-6}$] (log scale)")
+show_figure(fig, alt="The infimum over [0, t] of lambda_min(M) along sweep-3-2591, on a log "
+            "scale: it falls by orders of magnitude during the run.")
 
 # %% [markdown]
 # ## Along experiment 2 with the alpha-beta estimate
@@ -163,31 +188,53 @@ display(verdict_table(check_scenario(s, ["ineq.53", "ineq.53.corrected", "ineq.5
 result, V0, sides, lam = trajectory_sides(s, "estimated")
 for claim in ("ineq.53", "ineq.53.corrected", "ineq.54.corrected"):
     lhs, rhs = sides[claim]
-    inequality_figure(result.t, lhs, rhs, claim,
-                      labels=("left side", "right side (the bound)"),
-                      ylabel=("||xi~||^2_2T [px^2 s]" if claim.startswith("ineq.54")
-                              else "||v_xi||^2_2T [px^2 s]"))
-plt.show()
+    fig = inequality_figure(
+        result.t, lhs, rhs, claim, labels=("left side", "right side (the bound)"),
+        ylabel=(r"$\|\tilde\xi\|^2_{2T}$ [px$^2$ s]" if claim.startswith("ineq.54") else
+                r"$\|\nu\|^2_{2T}$ [px$^{-4}$ s]" + ("" if "corrected" in claim
+                                                      else "; V(0) added in px$^{-2}$")))
+    show_figure(fig, alt=f"Both sides of {claim[5:]} over T along experiment 2 with the "
+                "alpha-beta estimate: the left side stays below the bound.")
 
 # %% [markdown]
-# ## Empirical gain, $\gamma$, and the linearised $H_\infty$ norm
-# The ratio $\|\tilde\xi\|_{2T}/\|w\|_{2T}$ measured along the run stays far below $\gamma$, and
-# the $H_\infty$ norm of the loop linearised at the goal is smaller still: $\gamma$ is a valid
-# but loose bound.
+# ## One run's ratio, $\gamma$, and the linearised $H_\infty$ norm
+# The $L_2$ gain of the map $w \to \tilde\xi$ is a supremum over all disturbances $w$ of a
+# loop that starts at the goal. The ratio $\|\tilde\xi\|_{2T}/\|w\|_{2T}$ along this run is not
+# that gain. The run starts away from the goal, so $\tilde\xi$ is mostly the response to
+# $\tilde\xi(0)$, the bias of (54), not to $w$. What the corrected (54) bounds is
+# $\|\tilde\xi\|^2_{2T} \le \gamma^2\|w\|^2_{2T} + 2V(0)/(\varepsilon\lambda_M)$, so the
+# ratio is below $\sqrt{\gamma^2 + 2V(0)/(\varepsilon\lambda_M\|w\|^2_{2T})}$. Here $w$ dies out
+# within the first second, when the estimate has converged. But the proof's controller does not
+# reach the goal, and the error left at the end is printed below. So $\|\tilde\xi\|_{2T}$ grows
+# like $\sqrt T$ and the ratio with it. The ratio shows that this run's error does not come from
+# $w$, and that the bound holds on it. It says nothing about the gain. The $H_\infty$ norm of the
+# loop linearised at the goal is the gain for small disturbances near the goal, a lower bound
+# for any valid $\gamma$.
 
 # %%
 q = result.extra["integrals"]
 eps_value = min(s.controller.Kc)
 gamma = 1 / (eps_value * np.sqrt(lam))
-empirical = np.sqrt(q["xi_tilde_sq"][1:] / q["w_sq"][1:])
+ratio = np.sqrt(q["xi_tilde_sq"][1:] / q["w_sq"][1:])
+bound = np.sqrt(gamma[1:] ** 2 + 2 * V0 / (eps_value * lam[1:]) / q["w_sq"][1:])
+hinf = closed_loop_hinf_norm(s)
+final = result.signals["xi_tilde"][-1]
+display(Math(rf"\tilde\xi(T_{{end}}) = ({final[0]:.1f}, {final[1]:.1f})\ \mathrm{{px}},\quad "
+             rf"\|w\|^2_{{2T}}: {q['w_sq'][20]:.3g}\ \text{{at 1 s}},\ {q['w_sq'][-1]:.3g}"
+             rf"\ \text{{at the end}}\ [\mathrm{{s^{{-1}}}}];\quad \gamma / \|G\|_\infty \in "
+             rf"[{gamma.min() / hinf:.0f}, {gamma.max() / hinf:.0f}]"))
 fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
-ax.semilogy(result.t[1:], empirical, label="||xi~||_2T / ||w||_2T")
-ax.semilogy(result.t, gamma, "--", label="gamma(T) = 1/(eps sqrt(inf lambda_min M))")
-ax.axhline(closed_loop_hinf_norm(s), color="k", lw=0.8, label="H-inf norm, linearised")
+ax.semilogy(result.t[1:], ratio, label=r"this run's ratio $\|\tilde\xi\|_{2T}/\|w\|_{2T}$")
+ax.semilogy(result.t[1:], bound, ":", label="its bound from corrected (54)")
+ax.semilogy(result.t, gamma, "--", label=r"$\gamma(T) = 1/(\varepsilon\sqrt{\inf\lambda_{min}M})$")
+ax.axhline(hinf, color="k", lw=0.8, label=r"$H_\infty$ norm, linearised at the goal")
 ax.set_xlabel("T [s]")
-ax.set_ylabel(r"L2 gain $\|\tilde\xi\|_{2T} / \|w\|_{2T}$ [px / (m/s)] (log)")
+ax.set_ylabel("ratio, bound and gains [px s] (log scale)")
 ax.legend(fontsize=8)
-plt.show()
+show_figure(fig, alt="On a log scale over T: the ratio ||xi~||_2T / ||w||_2T along experiment 2, "
+            "growing with T; its bound from the corrected (54), above it; gamma(T), above the "
+            "ratio and growing as the infimum of lambda_min(M) falls; and the linearised H-infinity "
+            "norm, a constant below both.")
 
 # %% [markdown]
 # ## What we found
@@ -197,5 +244,8 @@ plt.show()
 # the paper's gains and smaller along some trajectories, so the printed bound is far too small:
 # it fails on sweep-3-2591 above and on 44 of the 10,000 random trajectories of the README's
 # sweep, while the corrected form holds on all. $\gamma$ is right with a bias term that (45)
-# omits; it is 600-2000 times the linearised $H_\infty$ norm, so it says little about the
-# gain the loop really has.
+# omits. Along experiment 2 it is several hundred to a few thousand times the linearised
+# $H_\infty$ norm (the ratio is printed above), so it says little about the gain the loop has
+# near the goal. The ratio of one run is no gain: it grows with $T$ because the proof's
+# controller leaves an error that $w$ did not cause. The printed (53) and (54) also add $V(0)$
+# to terms in other units; the corrected forms do not.

@@ -36,15 +36,13 @@
 # target velocity, unless said otherwise.
 
 # %%
-import tempfile
-
 import matplotlib.pyplot as plt
 import numpy as np
 import sympy as sp
-from IPython.display import Image, Math, display
+from IPython.display import Math, display
 
 from pvs_verify import (check_scenario, experiment, feature_loop, kinematic, numbers, paper,
-                        plot_run, simulate, summary, symbols, verdict_table)
+                        simulate, summary, symbols, verdict_table)
 
 # %%
 def sci(x, digits=3):
@@ -87,25 +85,97 @@ for variant in ("proof", "printed"):
                  rf"{1e3 * 2 / fastest:.4g}\ \mathrm{{ms}}"))
 
 # %% [markdown]
-# ## The three experiments: verdicts and figures
+# ## The three experiments: setup, verdicts and figures
 # The check `conv.error` asks that $|\tilde\xi_i| \le 1$ px at the end of the run. For each
-# experiment and controller: the verdict, then the paper's four kinds of figure: feature errors
-# (the paper's Figs. 7, 11, 15), commands (8, 12, 16), trajectories (9, 13, 17) and relative
-# posture (10, 14, 18).
+# experiment: its setup (read from `pv.experiment(n)`: the paper's values and our choices where
+# the paper gives none), then for each controller the verdict and the paper's four kinds of
+# figure. These are feature errors (the paper's Figs. 7, 11, 15), commands (8, 12, 16),
+# trajectories (9, 13, 17) and relative posture (10, 14, 18).
 
 # %%
-figures = tempfile.mkdtemp()
-for number in (1, 2, 3):
-    for variant in ("proof", "printed"):
-        s = experiment(number).with_(controller={"variant": variant})
-        result = simulate(s)
-        info = summary(result)
-        display(Math(rf"\text{{experiment {number}, {variant}: {info['message']} at }} t = "
-                     rf"{info['t_end']:.1f}\ \mathrm{{s}},\ \tilde\xi(t_{{end}}) = "
-                     rf"({info['final_error'][0]:.1f}, {info['final_error'][1]:.1f})\ \mathrm{{px}}"))
-        display(verdict_table(check_scenario(s, ["conv.error"]), details=("certified",)))
-        for path in plot_run(result, figures).values():
-            display(Image(filename=path))
+from IPython.display import Markdown
+
+from pvs_verify import run_figures
+from pvs_verify.display import show_figure
+
+ALT = {"feature_errors": "the feature errors xi~1 and xi~2 in px over time",
+       "commands": "the commands v in m/s and omega in rad/s over time",
+       "trajectories": "the paths of the robot and the target in the world plane, in m",
+       "relative_posture": "the distance d in m and the bearing phi in degrees over time"}
+
+
+def setup(number):
+    """The experiment's setup as a table, from its Scenario."""
+    s = experiment(number)
+    t, r, c = s.target, s.robot, s.controller
+    rows = [("robot pose at t = 0", f"({r.pose[0]:g} m, {r.pose[1]:g} m), heading "
+             f"{np.degrees(r.pose[2]):g}°"),
+            ("target at t = 0", f"({t.position[0]:g}, {t.position[1]:g}) m"),
+            ("target velocity", f"({t.velocity[0]:g}, {t.velocity[1]:g}) m/s"
+             + (f" plus a lateral sinusoid of {t.amplitude:g} m, period {t.period:g} s"
+                if t.amplitude else "")),
+            ("desired features xi_d", f"({c.xi_d[0]:g}, {c.xi_d[1]:g}) px"),
+            ("camera", f"f = {s.camera.f:g} px, D = {s.camera.D:g} m, image "
+             f"{s.camera.image_width:g} px wide"),
+            ("robot dynamics", f"{r.dynamics.value}, parameters {r.parameters}"),
+            ("target velocity used", s.estimator.kind.value),
+            ("loop", f"{s.simulation.mode.value}, {s.duration:g} s")]
+    display(Markdown("| experiment %d | |\n|---|---|\n" % number
+                     + "\n".join(f"| {k} | {v} |" for k, v in rows)))
+
+
+def run(number, variant):
+    """One experiment with one controller: its end, its verdict, its four figures."""
+    s = experiment(number).with_(controller={"variant": variant})
+    result = simulate(s)
+    info = summary(result)
+    display(Math(rf"\text{{experiment {number}, {variant}: {info['message']} at }} t = "
+                 rf"{info['t_end']:.1f}\ \mathrm{{s}},\ \tilde\xi(t_{{end}}) = "
+                 rf"({info['final_error'][0]:.1f}, {info['final_error'][1]:.1f})\ \mathrm{{px}}"))
+    display(verdict_table(check_scenario(s, ["conv.error"]), details=("certified",)))
+    for name, fig in run_figures(result).items():
+        show_figure(fig, alt=f"Experiment {number}, {variant} controller: {ALT[name]}.")
+
+
+# %% [markdown]
+# ### Experiment 1: a static target
+# The target stands still ahead and to the left of the robot. With the proof's controller the
+# bearing gain of (55) is small while $|\tilde\xi_1|$ is large (Step 1), and the run ends when
+# the target leaves the field of view ($|x_m|$ reaches half the image width) before the goal
+# is reached. The printed (56) reaches the goal.
+
+# %%
+setup(1)
+run(1, "proof")
+
+# %%
+run(1, "printed")
+
+# %% [markdown]
+# ### Experiment 2: a target moving along a straight line
+# The target moves at constant velocity. The proof's controller follows it and keeps it in
+# view, but about 150 px of bearing error are left at the end: the exact value is in the line
+# above the verdict. The printed (56) converges to the goal and keeps it.
+
+# %%
+setup(2)
+run(2, "proof")
+
+# %%
+run(2, "printed")
+
+# %% [markdown]
+# ### Experiment 3: a target on a curved path
+# The target's speed and heading vary. As in experiment 2, the proof's controller keeps the
+# target in view with about 160 px of bearing error left, and the printed (56) converges. The
+# varying target velocity does not change the picture, because it is fed forward exactly here.
+
+# %%
+setup(3)
+run(3, "proof")
+
+# %%
+run(3, "printed")
 
 # %% [markdown]
 # ## Worked: the printed controller at camera rate
@@ -115,20 +185,26 @@ for number in (1, 2, 3):
 
 # %%
 continuous = simulate(experiment(1).with_(controller={"variant": "printed"}))
-sampled = simulate(experiment(1).with_(controller={"variant": "printed"},
-                                       simulation={"mode": "sampled"}))
-display(Math(r"\text{sampled at 10 Hz: " + summary(sampled)["message"]
-             + rf" at }} t = {sampled.t[-1]:.2f}\ \mathrm{{s}}"))
+sampled_scenario = experiment(1).with_(controller={"variant": "printed"},
+                                       simulation={"mode": "sampled"})
+sampled = simulate(sampled_scenario)
+control_hz = 1 / sampled_scenario.controller.period
+camera_fps = 1 / sampled_scenario.camera.period
+display(Math(rf"\text{{sampled, control at {control_hz:.0f} Hz, camera at {camera_fps:.0f} fps: "
+             + summary(sampled)["message"] + rf" at }} t = {sampled.t[-1]:.2f}\ \mathrm{{s}}"))
 fig, ax = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True, layout="constrained")
 for k, name in enumerate((r"$\tilde\xi_1 = x_m - x_{m,d}$ [px]", r"$\tilde\xi_2 = d_m - d_{m,d}$ [px]")):
     ax[k].plot(continuous.t, continuous.signals["xi_tilde"][:, k], label="continuous")
     ax[k].plot(sampled.t, sampled.signals["xi_tilde"][:, k], ".-", ms=3,
-               label="sampled, 10 Hz control")
+               label=f"sampled: control at {control_hz:.0f} Hz; dots: camera frames, "
+                     f"{camera_fps:.0f} fps")
     ax[k].set_ylabel(name)
 ax[0].set_xlim(0, max(3.0, 1.5 * sampled.t[-1]))
 ax[0].legend(fontsize=8)
 ax[1].set_xlabel("t [s]")
-plt.show()
+show_figure(fig, alt=f"The feature errors of experiment 1 with the printed controller: the "
+            f"continuous loop converges, the loop sampled with control at {control_hz:.0f} Hz "
+            f"grows and diverges within {sampled.t[-1]:.2f} s.")
 
 # %% [markdown]
 # ## What we found

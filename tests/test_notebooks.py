@@ -239,7 +239,7 @@ def test_notebook_5_shows_each_experiment_in_its_own_cell():
     cells, _ = execute(str(NOTEBOOKS / "05_experiments.ipynb"))
     images = [sum("image/png" in o.get("data", {}) for o in c.outputs)
               for c in cells if c.cell_type == "code"]
-    assert max(images) <= 8, images
+    assert max(images) <= 4, images
 
 
 # --- every formula typeset by MathJax in a browser, in one page load ---------------------------
