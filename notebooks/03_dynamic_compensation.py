@@ -64,52 +64,55 @@ v, omega, th = symbols.v, symbols.omega, symbols.th
 def block_diagram():
     from matplotlib.patches import FancyBboxPatch
 
-    fig, ax = plt.subplots(figsize=(11, 4.6), layout="constrained")
-    boxes = {
-        "sum": (0.6, 3.0, r"$\Sigma$" + "\n" + r"$\tilde\xi = \xi - \xi_d$"),
-        "nu": (2.55, 3.0, "passive output (21)\n" + r"$\nu_{\tilde\xi} = J^T K(\tilde\xi)\,\tilde\xi$"),
-        "ctrl": (4.95, 3.0, "kinematic controller (23)\n"
+    fig, ax = plt.subplots(figsize=(11, 4.8), layout="constrained")
+    boxes = {   # centre x, centre y, half width, text
+        "sum": (0.4, 3.0, 0.55, r"$\Sigma$" + "\n" + r"$\tilde\xi = \xi - \xi_d$"),
+        "nu": (2.3, 3.0, 1.0, "passive output (21)\n"
+               + r"$\nu_{\tilde\xi} = J^T K(\tilde\xi)\,\tilde\xi$"),
+        "ctrl": (5.0, 3.0, 1.2, "kinematic controller (23)\n"
                  + r"$\mu_{ref} = -K_c\nu_{\tilde\xi} - J^{-1}J_T v_T$"),
-        "comp": (7.45, 3.0, "dynamic compensation (30)-(32)\n"
+        "comp": (8.2, 3.0, 1.45, "dynamic compensation (30)-(32)\n"
                  + r"$\mu_r = H\dot\mu_{ref} + C\mu_{ref} + F\mu_{ref} - T(\tilde\mu)$"),
-        "robot": (9.75, 1.3, "robot dynamics (29)\n" + r"$H\dot\mu + C(\mu)\mu + F(\mu)\mu = \mu_r$"),
-        "vision": (4.95, 0.4, "vision system (14)\n" + r"$\dot\xi = J\mu + J_T v_T$"),
+        "robot": (8.2, 1.3, 1.3, "robot dynamics (29)\n"
+                  + r"$H\dot\mu + C(\mu)\mu + F(\mu)\mu = \mu_r$"),
+        "vision": (2.3, 0.4, 1.0, "vision system (14)\n" + r"$\dot\xi = J\mu + J_T v_T$"),
     }
-    for name, (x, y, text) in boxes.items():
-        w = 0.75 if name == "sum" else 1.05
-        ax.add_patch(FancyBboxPatch((x - w, y - 0.42), 2 * w, 0.84, boxstyle="round,pad=0.05",
-                                    fc="#eef3fb" if name != "sum" else "white", ec="0.25"))
+    for name, (x, y, w, text) in boxes.items():
+        ax.add_patch(FancyBboxPatch((x - w, y - 0.4), 2 * w, 0.8, boxstyle="round,pad=0.04",
+                                    fc="white" if name == "sum" else "#eef3fb", ec="0.25"))
         ax.text(x, y, text, ha="center", va="center", fontsize=8)
 
-    def arrow(a, b, text="", offset=(0, 0.12), **kw):
-        ax.annotate("", b, a, arrowprops=dict(arrowstyle="->", lw=1.2, color="0.15", **kw))
+    def arrow(a, b, text="", at=None):
+        ax.annotate("", b, a, arrowprops=dict(arrowstyle="->", lw=1.2, color="0.15"))
         if text:
-            ax.text((a[0] + b[0]) / 2 + offset[0], (a[1] + b[1]) / 2 + offset[1], text,
-                    ha="center", fontsize=9)
+            x, y = at or ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2 + 0.12)
+            ax.text(x, y, text, ha="center", fontsize=9)
 
-    arrow((-0.6, 3.0), (-0.15, 3.0), r"$\xi_d$")
-    arrow((1.35, 3.0), (1.5, 3.0))
-    arrow((3.6, 3.0), (3.9, 3.0), r"$\nu_{\tilde\xi}$", offset=(0, 0.5))
-    arrow((6.0, 3.0), (6.4, 3.0), r"$\mu_{ref}$", offset=(0, 0.5))
-    arrow((8.5, 3.0), (9.75, 3.0), r"$\mu_r$")
-    arrow((9.75, 3.0), (9.75, 1.72))
-    arrow((9.75, 0.88), (9.75, 0.4))
-    arrow((9.75, 0.4), (6.0, 0.4), r"$\mu$")
-    arrow((3.9, 0.4), (0.6, 0.4), r"$\xi$")
-    arrow((0.6, 0.4), (0.6, 2.58))
-    arrow((10.8, 1.3), (11.4, 1.3))
-    ax.text(11.45, 1.3, r"$\tilde\mu = \mu - \mu_{ref}$" + "\nback to (30)", fontsize=8, va="center")
-    arrow((4.95, -0.55), (4.95, -0.02), r"$v_T$ (target)", offset=(0.75, -0.2))
-    arrow((4.95, 4.3), (4.95, 3.42), r"$v_T$ or $\hat v_T$", offset=(0.85, 0.15))
-    # the passive blocks of Sections 4.2 and 4.5
-    for (x0, y0, x1, y1), label in (((1.4, -0.25, 7.0, 3.6), "passive: (22)"),
-                                    ((3.8, 2.45, 6.15, 3.85), "strictly input passive: (25)"),
-                                    ((6.25, 0.75, 11.0, 3.85), "strictly output passive: (37)")):
-        ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls="--", ec="C1", lw=0.9))
-        ax.text(x0 + 0.05, y1 - 0.05 if y1 < 3.7 else y1 + 0.05, label, color="C1", fontsize=8,
-                va="top" if y1 < 3.7 else "bottom")
-    ax.set_xlim(-0.8, 12.8)
-    ax.set_ylim(-0.8, 4.5)
+    arrow((-0.75, 3.0), (-0.2, 3.0), r"$\xi_d$", at=(-0.5, 3.12))
+    arrow((1.0, 3.0), (1.25, 3.0))
+    arrow((3.35, 3.0), (3.75, 3.0), r"$\nu_{\tilde\xi}$", at=(3.55, 3.12))
+    arrow((6.25, 3.0), (6.7, 3.0), r"$\mu_{ref}$", at=(6.47, 3.12))
+    arrow((8.2, 2.56), (8.2, 1.74), r"$\mu_r$", at=(8.45, 2.1))
+    arrow((8.2, 0.86), (8.2, 0.4))
+    arrow((8.2, 0.4), (3.35, 0.4), r"$\mu$", at=(5.8, 0.52))
+    arrow((1.25, 0.4), (0.4, 0.4), r"$\xi$", at=(0.8, 0.52))
+    arrow((0.4, 0.4), (0.4, 2.56))
+    arrow((9.55, 1.3), (10.1, 1.3))
+    ax.text(10.15, 1.3, r"$\tilde\mu = \mu - \mu_{ref}$" + "\nback to (30)", fontsize=8,
+            va="center")
+    arrow((2.3, -0.55), (2.3, -0.04), r"$v_T$ (the target's motion)", at=(3.4, -0.5))
+    arrow((5.0, 4.3), (5.0, 3.44), r"$v_T$, or its estimate $\hat v_T$", at=(6.3, 4.05))
+    # the passive maps of Sections 4.2 and 4.5
+    for (x0, y0, x1, y1), label, where in (
+            ((1.15, -0.1, 3.45, 3.55), "passive (22)", "below"),
+            ((3.65, 2.45, 6.35, 3.55), "strictly input passive (25)", "above"),
+            ((6.6, 0.75, 9.8, 3.55), "strictly output passive (37)", "above")):
+        ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls="--", ec="C1",
+                                   lw=0.9))
+        ax.text(x0 + 0.05, y1 + 0.05 if where == "above" else y0 - 0.05, label, color="C1",
+                fontsize=8, va="bottom" if where == "above" else "top")
+    ax.set_xlim(-0.9, 11.6)
+    ax.set_ylim(-0.8, 4.4)
     ax.set_axis_off()
     return fig
 
