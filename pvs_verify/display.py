@@ -111,23 +111,34 @@ def verdict_table(verdicts, details=("corrected", "counterexample", "condition")
 
 def show_figure(fig, alt):
     """Show a matplotlib figure in a notebook as a PNG output carrying its alt text (the
-    output's ``image/png`` metadata, which nbconvert writes as the image's ``alt``), and close
-    it so that the inline backend does not show it a second time.
+    output's ``image/png`` metadata, which nbconvert writes as the image's ``alt``). The PNG is
+    drawn here, so a figure made outside pyplot shows in any kernel, whether or not its inline
+    backend is loaded; a pyplot figure is closed, so that the backend does not show it again.
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
     alt : str
         What the figure shows, in words, for a reader who cannot see it.
+
+    Raises
+    ------
+    ValueError
+        For an empty alt text.
     """
+    import base64
+    import io
+
     from IPython.display import display
 
-    if not str(alt).strip():
+    alt = str(alt).strip()
+    if not alt:
         raise ValueError("a figure needs an alt text")
-    display(fig, metadata={"image/png": {"alt": str(alt)}})
-    try:
-        import matplotlib.pyplot as plt
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100, bbox_inches="tight")
+    display({"image/png": base64.b64encode(buffer.getvalue()).decode("ascii"),
+             "text/plain": f"<Figure: {alt[:60]}>"}, raw=True,
+            metadata={"image/png": {"alt": alt}})
+    import matplotlib.pyplot as plt
 
-        plt.close(fig)
-    except ImportError:                      # pragma: no cover (matplotlib ships pyplot)
-        pass
+    plt.close(fig)

@@ -132,31 +132,30 @@ def test_the_output_checks_fail_on_wrong_outputs():
 
 # --- one execution per notebook ----------------------------------------------------------------
 
-#: Run first in the kernel (and removed from the outputs after): the inline backend's PNG
-#: formatter of matplotlib figures is wrapped, so that every figure that becomes a PNG output is
-#: checked for labelled axes as it is drawn. A control figure without labels goes through it
+#: Run first in the kernel (and removed from the outputs after): every figure a notebook shows
+#: goes through ``pvs_verify.display.show_figure`` (which gives it its alt text), wrapped here
+#: so that each is checked for labelled axes as it is shown. A PNG output that did not come
+#: through it fails the test by the count. A control figure without labels goes through it
 #: first, so the record shows the wrapper works in this kernel.
 _SETUP = """\
-import matplotlib.pyplot as _plt
-_plt.close(_plt.figure())                # loads the inline backend, which registers its formatter
 from matplotlib.figure import Figure as _Figure
-from IPython.display import display as _display
+
+import pvs_verify.display as _display_module
 
 {source}
-_png_formatter = get_ipython().display_formatter.formatters["image/png"]
-_draw_png = _png_formatter.lookup_by_type(_Figure)
+_show_figure = _display_module.show_figure
 _label_record = []
 
 
-def _checked_png(fig, *args, **kwargs):
+def _checked_show_figure(fig, alt):
     _label_record.append(_unlabelled_axes(fig))
-    return _draw_png(fig, *args, **kwargs)
+    return _show_figure(fig, alt)
 
 
-_png_formatter.for_type(_Figure, _checked_png)
+_display_module.show_figure = _checked_show_figure
 _control = _Figure()
 _control.subplots()
-_display(_control)
+_display_module.show_figure(_control, "control")
 """
 _REPORT = ("import json as _json, pvs_verify as _pv\n"
            "print(_json.dumps([_pv.__file__, _label_record]))")
@@ -188,16 +187,30 @@ def outputs_of(cells):
     return [o for c in cells if c.cell_type == "code" for o in c.outputs]
 
 
-def test_the_kernel_label_check_fails_on_an_unlabelled_figure(tmp_path):
-    """A notebook whose figure has no labels: the record holds the control and that figure."""
+def test_the_kernel_checks_fail_on_an_unlabelled_figure_and_one_shown_otherwise(tmp_path):
+    """A notebook that shows a figure without an x label through show_figure, and a pyplot
+    figure by plt.show: the record holds the control and the first; the second is a PNG that
+    did not come through show_figure, and has no alt text."""
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(
-        "import matplotlib.pyplot as plt\nfig, ax = plt.subplots()\nax.set_ylabel('y [m]')\n"
-        "ax.plot([0, 1])\nplt.show()")])
+        "import matplotlib.pyplot as plt\nfrom pvs_verify.display import show_figure\n"
+        "fig, ax = plt.subplots()\nax.set_ylabel('y [m]')\nshow_figure(fig, 'a line')\n"
+        "fig, ax = plt.subplots()\nax.set_ylabel('y [m]')\nax.set_xlabel('t [s]')\nplt.show()")])
     path = tmp_path / "unlabelled.ipynb"
     nbformat.write(nb, path)
     cells, record = execute(str(path))
     assert record == [CONTROL, ["bottom axis: no x label"]]
-    assert figures_without_alt(outputs_of(cells)) == [0]
+    outputs = outputs_of(cells)
+    assert sum("image/png" in o.get("data", {}) for o in outputs) == 2 == len(record)
+    assert figures_without_alt(outputs) == [1]
+
+
+def test_show_figure_refuses_an_empty_alt_text():
+    from matplotlib.figure import Figure
+
+    from pvs_verify.display import show_figure
+
+    with pytest.raises(ValueError, match="alt text"):
+        show_figure(Figure(), "  ")
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -210,7 +223,7 @@ def test_notebook_executes_and_its_outputs_are_right(name):
     pngs = [o for o in outputs if "image/png" in o.get("data", {})]
     assert pngs, "the notebook shows no figure"
     assert record[0] == CONTROL, "the kernel's figure check did not run"
-    assert len(record) - 1 == len(pngs), "a PNG output that is no matplotlib figure"
+    assert len(record) - 1 == len(pngs), "a PNG output not shown by show_figure"
     assert [r for r in record[1:] if r] == [], "a figure axis without a label"
     assert figures_without_alt(outputs) == [], "a figure without alt text"
     tables = [o.data["text/html"] for o in outputs if "<th" in o.get("data", {}).get("text/html", "")
