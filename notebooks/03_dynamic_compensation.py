@@ -284,7 +284,8 @@ ax[1].plot(result.t, result.mu[:, 1] - result.mu_ref[:, 1], color="C1")
 ax[1].set_ylabel(r"$\tilde\omega = \omega - \omega_{ref}$ [rad/s]")
 ax[1].set_xlabel("t [s]")
 show_figure(fig, alt="The velocity errors v - v_ref in m/s and omega - omega_ref in rad/s "
-            "over time along experiment 3.")
+            "over time along experiment 3: both start away from zero (the robot starts at rest) "
+            "and vanish within about a second.")
 
 # %% [markdown]
 # ## What we found

@@ -175,8 +175,8 @@ fig, ax = plt.subplots(figsize=(7, 3), layout="constrained")
 ax.semilogy(result.t, lam_bad)
 ax.set_xlabel("t [s]")
 ax.set_ylabel(r"$\inf_{[0,t]}\lambda_{min}(M)$ [px$^{-6}$] (log scale)")
-show_figure(fig, alt="The infimum over [0, t] of lambda_min(M) along sweep-3-2591, on a log "
-            "scale: it falls by orders of magnitude during the run.")
+show_figure(fig, alt=f"The infimum over [0, t] of lambda_min(M) along sweep-3-2591, on a log "
+            f"scale: from {lam_bad[0]:.2g} px^-6 at t = 0 to {lam_bad.min():.2g} px^-6.")
 
 # %% [markdown]
 # ## Along experiment 2 with the alpha-beta estimate

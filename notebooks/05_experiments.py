@@ -140,9 +140,11 @@ def run(number, variant):
 # %% [markdown]
 # ### Experiment 1: a static target
 # The target stands still ahead and to the left of the robot. With the proof's controller the
-# bearing gain of (55) is small while $|\tilde\xi_1|$ is large (Step 1), and the run ends when
-# the target leaves the field of view ($|x_m|$ reaches half the image width) before the goal
-# is reached. The printed (56) reaches the goal.
+# bearing gain of (55) is small while $|\tilde\xi_1|$ is large (Step 1). The commands show the
+# robot creeping forward at about 1.5 cm/s and turning slightly to the right, away from the
+# target ($\omega < 0$). So the bearing grows as the robot approaches, and the run ends when the
+# target leaves the field of view ($|x_m|$ reaches half the image width) before the goal is
+# reached. The printed (56) reaches the goal.
 
 # %%
 setup(1)
