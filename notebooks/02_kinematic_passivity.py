@@ -98,8 +98,9 @@ display(verdict_table(symbolic_verdicts(["kinematic.closed_loop"])))
 # it for (27), needs $\nu$ uniformly continuous: $\nu \in L_2 \cap L_\infty$ and
 # $\dot\nu \in L_\infty$ give $\nu \to 0$. The paper gets $\nu \in L_\infty$ from the
 # design of $K$ and $\dot\nu \in L_\infty$ from bounded robot velocities, (23). Then the error
-# goes to zero only if $\nu \to 0$ forces it, (28). The two checks: $\nu = 0$ only at
-# $\tilde\xi = 0$, and $\nu$ bounded:
+# goes to zero only if $\nu \to 0$ forces it, (28). The two checks below: $\nu = 0$ only at
+# $\tilde\xi = 0$, and $\nu$ bounded. That $\dot\nu$ is bounded is the paper's premise,
+# not checked here:
 
 # %%
 display(verdict_table(symbolic_verdicts(["kinematic.v_zero_implies_error_zero",

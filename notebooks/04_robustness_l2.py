@@ -100,8 +100,9 @@ display(Math(r"\text{printed} \ge \text{derived for every trajectory} \iff \vare
 
 # %% [markdown]
 # **Step 3, (53) to (54).** $\|\nu_{\tilde\xi}\|^2 = \tilde\xi^T M\tilde\xi \ge \lambda_M
-# \|\tilde\xi\|^2$ at every instant, so $N_\xi \le N_v/\lambda_M$: dividing the whole bound,
-# $V_0$ included:
+# \|\tilde\xi\|^2$ at every instant, with $\lambda_M$ the infimum of $\lambda_{min}(M(t))$ over
+# $[0, T]$ ($M$ varies along the trajectory). So $N_\xi \le N_v/\lambda_M$, dividing the whole
+# bound, $V_0$ included:
 
 # %%
 from_53 = robustness.feature_error_bound(paper.eq53_rhs)
@@ -204,7 +205,8 @@ for claim in ("ineq.53", "ineq.53.corrected", "ineq.54.corrected"):
 # $\tilde\xi(0)$, the bias of (54), not to $w$. What the corrected (54) bounds is
 # $\|\tilde\xi\|^2_{2T} \le \gamma^2\|w\|^2_{2T} + 2V(0)/(\varepsilon\lambda_M)$, so the
 # ratio is below $\sqrt{\gamma^2 + 2V(0)/(\varepsilon\lambda_M\|w\|^2_{2T})}$. Here $w$ dies out
-# within the first second, when the estimate has converged. But the proof's controller does not
+# within the first second: the velocity error of the dynamics vanishes and the estimate
+# converges (the growth of $\|w\|^2_{2T}$ after 1 s is printed below). But the proof's controller does not
 # reach the goal, and the error left at the end is printed below. So $\|\tilde\xi\|_{2T}$ grows
 # like $\sqrt T$ and the ratio with it. The ratio shows that this run's error does not come from
 # $w$, and that the bound holds on it. It says nothing about the gain. The $H_\infty$ norm of the
@@ -219,8 +221,9 @@ ratio = np.sqrt(q["xi_tilde_sq"][1:] / q["w_sq"][1:])
 bound = np.sqrt(gamma[1:] ** 2 + 2 * V0 / (eps_value * lam[1:]) / q["w_sq"][1:])
 hinf = closed_loop_hinf_norm(s)
 final = result.signals["xi_tilde"][-1]
+one_second = int(np.searchsorted(result.t, 1.0))
 display(Math(rf"\tilde\xi(T_{{end}}) = ({final[0]:.1f}, {final[1]:.1f})\ \mathrm{{px}},\quad "
-             rf"\|w\|^2_{{2T}}: {q['w_sq'][20]:.3g}\ \text{{at 1 s}},\ {q['w_sq'][-1]:.3g}"
+             rf"\|w\|^2_{{2T}}: {q['w_sq'][one_second]:.3g}\ \text{{at 1 s}},\ {q['w_sq'][-1]:.3g}"
              rf"\ \text{{at the end}}\ [\mathrm{{s^{{-1}}}}];\quad \gamma / \|G\|_\infty \in "
              rf"[{gamma.min() / hinf:.0f}, {gamma.max() / hinf:.0f}]"))
 fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
@@ -239,7 +242,8 @@ show_figure(fig, alt="On a log scale over T: the ratio ||xi~||_2T / ||w||_2T alo
 # %% [markdown]
 # ## What we found
 # (52) is (51) with the square completed, but solving it for $N_v$ gives $2V_0/\varepsilon$,
-# not $V_0$: printed (53) needs $\varepsilon \ge 2$, which the paper's $\varepsilon = 4$ meets.
+# not $V_0$: printed (53) needs $\varepsilon \ge 2$, which the paper's $\varepsilon = 4$ meets
+# in its units (a condition that depends on the units, since the two terms differ in them).
 # (54) divides $N_w$ by $\lambda_M$ but not $V_0$; $\lambda_M$ is about 1.9e-9 at the goal with
 # the paper's gains and smaller along some trajectories, so the printed bound is far too small:
 # it fails on sweep-3-2591 above and on 44 of the 10,000 random trajectories of the README's
