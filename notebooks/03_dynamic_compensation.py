@@ -59,6 +59,9 @@ v, omega, th = symbols.v, symbols.omega, symbols.th
 # input passive, (25). With the dynamics (Fig. 5), the controller's $\mu_{ref}$ goes to the
 # compensation (30)-(32), which drives the robot (29). The robot's $\mu$ differs from
 # $\mu_{ref}$ by $\tilde\mu$, and $-T(\tilde\mu) \to \tilde\mu$ is strictly output passive, (37).
+# These are the paper's claims, checked elsewhere. (22) needs (19) to define a function of
+# $\tilde\xi$, which fails for $K$ of (55) (notebook 2). (37) needs $F > 0$, a condition on the
+# speed (Step 2 below).
 
 # %%
 def block_diagram():
@@ -237,9 +240,9 @@ display(Math(r"\frac{\tilde v\, T_1(\tilde v)}{\tilde v^2} = " + sp.latex(ratio_
 
 # %% [markdown]
 # **Worked counterexample.** Suppose a sector gain $K_{T,1} = 0.005$ held globally, with
-# the paper's $l_v = 0.01$, $k_v = 0.05$. At $\tilde v = 3$ m/s the ratio is below it, so no
-# constant $K_T > 0$ serves all velocity errors; one exists only on a bounded set
-# $|\tilde v| \le X$, with $K_T = l_v\tanh(k_v X / l_v)/X$:
+# the paper's $l_v = 0.01$, $k_v = 0.05$. At $\tilde v = 3$ m/s the ratio is already below it.
+# Since the ratio tends to 0 (above), no constant $K_T > 0$ serves all velocity errors. One
+# exists only on a bounded set $|\tilde v| \le X$, with $K_T = l_v\tanh(k_v X / l_v)/X$:
 
 # %%
 gains = {lv: numbers.PAPER_COMPENSATION["l_v"], kv: numbers.PAPER_COMPENSATION["k_v"]}

@@ -72,15 +72,18 @@ for label, error in (("at the start of experiment 1", xi0), ("at the goal", (0.0
 # %% [markdown]
 # ## Step 2: the loop linearised at the goal
 # Near the goal the feature loop is $\dot{\tilde\xi} \approx A\tilde\xi$. Its eigenvalues set
-# the speed of convergence, and for a loop sampled with period $T_s$ and a zero-order hold
-# (forward Euler), stability needs $|\lambda| T_s < 2$:
+# the speed of convergence. The plant $\dot\xi = J\mu$ is an integrator, so a command held over a
+# sampling period $T_s$ (a zero-order hold) gives the forward-Euler map
+# $\tilde\xi_{k+1} \approx (I + T_s A)\tilde\xi_k$. For real eigenvalues, stability needs
+# $|\lambda| T_s < 2$:
 
 # %%
 for variant in ("proof", "printed"):
     A, _ = feature_loop(experiment(1).with_(controller={"variant": variant}))
     lam = np.linalg.eigvals(A)
     fastest = float(np.max(np.abs(lam)))
-    display(Math(rf"\text{{{variant}}}:\ \lambda(A) = " + ",\\ ".join(f"{v.real:.4g}" for v in lam)
+    shown = [f"{v.real:.4g}" if v.imag == 0 else f"{v:.4g}" for v in lam]
+    display(Math(rf"\text{{{variant}}}:\ \lambda(A) = " + ",\\ ".join(shown)
                  + rf"\ \mathrm{{s^{{-1}}}},\qquad T_s < 2/|\lambda|_{{max}} = "
                  rf"{1e3 * 2 / fastest:.4g}\ \mathrm{{ms}}"))
 
@@ -210,11 +213,12 @@ show_figure(fig, alt=f"The feature errors of experiment 1 with the printed contr
 
 # %% [markdown]
 # ## What we found
-# With the paper's gains the proof's controller does not reach the objective: $K$ of (55) makes
-# the bearing gain about $1/\tilde\xi_1^2$ small far from the goal, so 148-158 px of bearing
-# error are left after 60 s, and in experiment 1 the target leaves the view. Near the goal the
+# With the paper's gains the proof's controller does not reach the objective. With
+# $\xi_{d1} = 0$, $x_m = \tilde\xi_1$, so $K_{11}$ of (55) falls like $1/|\tilde\xi_1|^3$ and the
+# bearing term $K_{11}\tilde\xi_1$ like $1/\tilde\xi_1^2$ far from the goal. So 148-158 px of
+# bearing error are left after 60 s, and in experiment 1 the target leaves the view. Near the goal the
 # proof's loop is slow but well behaved (eigenvalues about -1.2 and -1.3 1/s). The printed
 # (56) converges in the continuous loop, but its fastest eigenvalue at the goal is about
-# -5042 1/s: it would need a control period below 0.4 ms, and sampled at the 10 Hz a camera
-# allows, it diverges within a fraction of a second. Neither controller reproduces the
-# experiments the paper reports with the gains it prints.
+# -5042 1/s: it would need a control period below 0.4 ms. Sampled with control at 10 Hz (our
+# choice, with the camera at 30 fps), the target leaves the view within a fraction of a second.
+# Neither controller reproduces the experiments the paper reports with the gains it prints.
