@@ -69,7 +69,8 @@ def storage_at_start(loop, xi_tilde0, compiled=True):
     Returns
     -------
     (float, float)
-        V(0) [px^2 s, in the units of K] and an absolute error estimate.
+        V(0) [px^2 times the unit of K: px^-2 for pure-number k1, k2] and an absolute error
+        estimate.
 
     Notes
     -----
