@@ -130,6 +130,26 @@ def test_the_output_checks_fail_on_wrong_outputs():
     assert figures_without_alt([png, alt]) == [0]
 
 
+def test_verdict_tables_typeset_the_sympy_in_details():
+    """Details as the checks write them (sympy text inside sentences) come out of the table
+    without sympy syntax, with the words kept; as escaped text they would not."""
+    from pvs_verify.display import verdict_table
+    from pvs_verify.verdict import Verdict
+
+    details = {"condition": "F > 0 iff theta4 > 0 and -theta3*theta4*v + theta4*theta5*v > 0",
+               "corrected": "||xi_tilde||_2T^2 <= Nw/(eps**2*lambda_M) + 2*V0/(eps*lambda_M)",
+               "counterexample": "F > 0 for v in Interval.open(-344.1, oo); |v| <= 1.2 m/s"}
+    v = Verdict("x", "(1)", "symbolic", "conditional", "holds iff eps in Interval(2, oo)", details)
+    shown = nbformat.v4.new_output("display_data", data={
+        "text/plain": "t", "text/html": verdict_table([v])._repr_html_()})
+    assert raw_sympy_text([shown]) == [] and cells_not_left_aligned([shown]) == []
+    text = _visible_text(shown.data["text/html"])
+    assert all(w in text for w in ("iff", "and", "m/s", "holds iff"))
+    escaped = nbformat.v4.new_output("display_data", data={
+        "text/plain": "t", "text/html": "<td>" + html.escape(details["condition"]) + "</td>"})
+    assert len(raw_sympy_text([escaped])) == 1
+
+
 # --- one execution per notebook ----------------------------------------------------------------
 
 #: Run first in the kernel (and removed from the outputs after): every figure a notebook shows
