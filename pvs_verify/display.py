@@ -35,6 +35,7 @@ def _mathml(text):
     """Inline MathML of one sympy fragment, or None if it does not parse."""
     text = re.sub(r"\b(" + "|".join(_ALIASES) + r")\b", lambda m: _ALIASES[m.group(1)], text)
     text = re.sub(r"(?<=[\d)])\s(?=\()", "*", text)          # c**2 (1 - c**2): a product
+    text = re.sub(r"\d+\.\d{6,}", lambda m: f"{float(m.group()):.6g}", text)  # 6 digits
     out = formula_mathml(text)
     return None if out is None else out.replace('display="block"', 'display="inline"')
 
