@@ -187,17 +187,20 @@ def execute(path):
     """Execute a notebook once (the kernel's inline backend, no screen): its cells with their
     outputs, and the label record of every figure drawn (the control first)."""
     import os
+    import tempfile
 
-    os.environ.pop("MPLBACKEND", None)       # the kernel's inline backend renders PNG outputs
-    # the kernel imports this tree's package, whatever is installed
-    os.environ["PYTHONPATH"] = os.pathsep.join(
-        [str(NOTEBOOKS.parent)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
+    # The kernel's environment: the inline backend renders PNG outputs (no MPLBACKEND), and
+    # this tree's package is imported, whatever is installed.
+    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
+    env["PYTHONPATH"] = os.pathsep.join([str(NOTEBOOKS.parent), *filter(None, env.get(
+        "PYTHONPATH", "").split(os.pathsep))])
     nb = nbformat.read(path, as_version=4)
     source = inspect.getsource(unlabelled_axes).replace("def unlabelled_axes", "def _unlabelled_axes")
     nb.cells = ([nbformat.v4.new_code_cell(_SETUP.format(source=source))] + nb.cells
                 + [nbformat.v4.new_code_cell(_REPORT)])
-    NotebookClient(nb, timeout=600, kernel_name="python3",
-                   resources={"metadata": {"path": str(Path(path).parent)}}).execute()
+    with tempfile.TemporaryDirectory() as cwd:
+        NotebookClient(nb, timeout=600, kernel_name="python3",
+                       resources={"metadata": {"path": cwd}}).execute(env=env)
     package, record = json.loads(nb.cells[-1].outputs[0]["text"])
     assert Path(package).parent.parent == NOTEBOOKS.parent, f"the kernel imported {package}"
     return nb.cells[1:-1], record
