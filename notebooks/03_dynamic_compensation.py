@@ -47,7 +47,89 @@ from IPython.display import Math, display
 from pvs_verify import (check_scenario, dynamics, experiment, inequality_figure, numbers, paper,
                         symbolic_verdicts, symbols, trajectory_sides, verdict_table)
 
+from pvs_verify.display import show_figure
+
 v, omega, th = symbols.v, symbols.omega, symbols.th
+
+# %% [markdown]
+# ## The control system as a passive interconnection (the paper's Figs. 4-5)
+# The kinematic loop of notebook 2 (Fig. 4) joins two blocks. One is the vision system with the
+# passive output $\nu_{\tilde\xi}$: $(\mu + J^{-1}J_T v_T) \to \nu_{\tilde\xi}$ is passive, (22).
+# The other is the controller (23): $\nu_{\tilde\xi} \to -(\mu + J^{-1}J_T v_T)$ is strictly
+# input passive, (25). With the dynamics (Fig. 5), the controller's $\mu_{ref}$ goes to the
+# compensation (30)-(32), which drives the robot (29). The robot's $\mu$ differs from
+# $\mu_{ref}$ by $\tilde\mu$, and $-T(\tilde\mu) \to \tilde\mu$ is strictly output passive, (37).
+# These are the paper's claims, checked elsewhere. (22) needs (19) to define a function of
+# $\tilde\xi$, which fails for $K$ of (55) (notebook 2). (37) needs $F > 0$, a condition on the
+# speed (Step 2 below).
+
+# %%
+def block_diagram():
+    from matplotlib.patches import FancyBboxPatch
+
+    fig, ax = plt.subplots(figsize=(11, 4.8), layout="constrained")
+    boxes = {   # centre x, centre y, half width, text
+        "sum": (0.4, 3.0, 0.55, r"$\Sigma$" + "\n" + r"$\tilde\xi = \xi - \xi_d$"),
+        "nu": (2.3, 3.0, 1.0, "passive output (21)\n"
+               + r"$\nu_{\tilde\xi} = J^T K(\tilde\xi)\,\tilde\xi$"),
+        "ctrl": (5.0, 3.0, 1.2, "kinematic controller (23)\n"
+                 + r"$\mu_{ref} = -K_c\nu_{\tilde\xi} - J^{-1}J_T v_T$"),
+        "comp": (8.2, 3.0, 1.45, "dynamic compensation (30)-(32)\n"
+                 + r"$\mu_r = H\dot\mu_{ref} + C\mu_{ref} + F\mu_{ref} - T(\tilde\mu)$"),
+        "robot": (8.2, 1.3, 1.3, "robot dynamics (29)\n"
+                  + r"$H\dot\mu + C(\mu)\mu + F(\mu)\mu = \mu_r$"),
+        "vision": (2.3, 0.4, 1.0, "vision system (14)\n" + r"$\dot\xi = J\mu + J_T v_T$"),
+    }
+    for name, (x, y, w, text) in boxes.items():
+        ax.add_patch(FancyBboxPatch((x - w, y - 0.4), 2 * w, 0.8, boxstyle="round,pad=0.04",
+                                    fc="white" if name == "sum" else "#eef3fb", ec="0.25"))
+        ax.text(x, y, text, ha="center", va="center", fontsize=8)
+
+    def arrow(a, b, text="", at=None):
+        ax.annotate("", b, a, arrowprops=dict(arrowstyle="->", lw=1.2, color="0.15"))
+        if text:
+            x, y = at or ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2 + 0.12)
+            ax.text(x, y, text, ha="center", fontsize=9)
+
+    arrow((-0.75, 3.0), (-0.2, 3.0), r"$\xi_d$", at=(-0.5, 3.12))
+    arrow((1.0, 3.0), (1.25, 3.0))
+    arrow((3.35, 3.0), (3.75, 3.0), r"$\nu_{\tilde\xi}$", at=(3.55, 3.12))
+    arrow((6.25, 3.0), (6.7, 3.0), r"$\mu_{ref}$", at=(6.47, 3.12))
+    arrow((8.2, 2.56), (8.2, 1.74), r"$\mu_r$", at=(8.45, 2.1))
+    arrow((8.2, 0.86), (8.2, 0.4))
+    arrow((8.2, 0.4), (3.35, 0.4), r"$\mu$", at=(5.8, 0.52))
+    arrow((1.25, 0.4), (0.4, 0.4), r"$\xi$", at=(0.8, 0.52))
+    arrow((0.4, 0.4), (0.4, 2.56))
+    arrow((9.55, 1.3), (10.1, 1.3))
+    ax.text(10.15, 1.3, r"$\tilde\mu = \mu - \mu_{ref}$" + "\nback to (30)", fontsize=8,
+            va="center")
+    arrow((2.3, -0.55), (2.3, -0.04), r"$v_T$ (the target's motion)", at=(3.4, -0.5))
+    arrow((5.0, 4.3), (5.0, 3.44), r"$v_T$, or its estimate $\hat v_T$", at=(6.3, 4.05))
+    # the passive maps of Sections 4.2 and 4.5
+    for (x0, y0, x1, y1), label, where in (
+            ((1.15, -0.1, 3.45, 3.55), "passive (22)", "below"),
+            ((3.65, 2.45, 6.35, 3.55), "strictly input passive (25)", "above"),
+            ((6.6, 0.75, 9.8, 3.55), "strictly output passive (37)", "above")):
+        ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls="--", ec="C1",
+                                   lw=0.9))
+        ax.text(x0 + 0.05, y1 + 0.05 if where == "above" else y0 - 0.05, label, color="C1",
+                fontsize=8, va="bottom" if where == "above" else "top")
+    ax.set_xlim(-0.9, 11.6)
+    ax.set_ylim(-0.8, 4.4)
+    ax.set_axis_off()
+    return fig
+
+
+show_figure(block_diagram(), alt=(
+    "Block diagram of the control system with dynamic compensation. Forward path: the summing "
+    "junction forms xi~ = xi - xi_d; the passive output (21) nu = J^T K(xi~) xi~; the kinematic "
+    "controller (23) mu_ref = -Kc nu - J^-1 J_T v_T; the dynamic compensation (30)-(32) "
+    "mu_r = H mu_ref_dot + C mu_ref + F mu_ref - T(mu~); the robot dynamics (29) giving mu. "
+    "Feedback path: the vision system (14) xi_dot = J mu + J_T v_T returns the features xi, and "
+    "the velocity error mu~ = mu - mu_ref returns to the compensation. The target's velocity v_T "
+    "enters the vision system and, exact or estimated, the controller. Dashed boxes mark the "
+    "passive map of (22), the strictly input passive controller of (25) and the strictly "
+    "output passive velocity loop of (37)."))
 mu_t1, mu_t2 = symbols.mu_t1, symbols.mu_t2
 kv, lv = symbols.kv, symbols.lv
 mu_tilde = sp.Matrix([mu_t1, mu_t2])
@@ -102,14 +184,21 @@ ax.axvspan(-numbers.PIONEER_MAX_SPEED, numbers.PIONEER_MAX_SPEED, color="C2", al
 ax.set_xlabel("speed v [m/s]")
 ax.set_ylabel(r"$F_{22}(v)$ [1] ($\theta$ of [21])")
 ax.legend(fontsize=8)
-plt.show()
+show_figure(fig, alt="F_22(v) over the speed v from -20 to 20 m/s for the two identified "
+            "Pioneer parameter sets, with zero and the robot's speeds |v| <= 1.2 m/s shaded: "
+            "both are positive on the robot's speeds; the set without the laser crosses zero "
+            "near 14.9 m/s.")
 display(verdict_table(symbolic_verdicts(["dynamics.C_skew", "dynamics.F_pd"]),
                       details=("condition", "parameter_sets")))
 
 # %% [markdown]
 # ## Step 3, (30) into (29) gives (33)
-# Substituting the compensation law for $\mu_r$ and writing $\mu = \tilde\mu + \mu_{ref}$, the
-# terms in $\mu_{ref}$ cancel:
+# Substitute the compensation law for $\mu_r$ and write $\mu = \tilde\mu + \mu_{ref}$. The terms
+# without $\tilde\mu$ cancel: $H\dot\mu_{ref}$, $C(\mu)\mu_{ref}$ and $F(\mu)\mu_{ref}$ of (30)
+# against those of (29). What is left is $-C(\mu)\tilde\mu - F(\mu)\tilde\mu - T(\tilde\mu)$,
+# linear in $\tilde\mu$ apart from $T$. $v_{ref}$ and $\omega_{ref}$ remain in it, because $C$
+# and $F$ are evaluated at $\mu = \tilde\mu + \mu_{ref}$. Every term vanishes at
+# $\tilde\mu = 0$, and the result equals the printed (33):
 
 # %%
 mu_ref = sp.Matrix(sp.symbols("v_ref omega_ref", real=True))
@@ -124,6 +213,8 @@ display(Math(r"H\dot{\tilde\mu} = \mu_r - C\mu - F\mu - H\dot\mu_{ref} = "
 display(Math(r"\text{printed (33): } H\dot{\tilde\mu} = " + sp.latex(
     paper.closed_loop_33(mu_tilde).subs({v: mu_t1 + mu_ref[0],
                                          omega: mu_t2 + mu_ref[1]}).applyfunc(sp.expand))))
+display(Math(r"H\dot{\tilde\mu}\big|_{\tilde\mu = 0} = " + sp.latex(
+    as_error.subs({mu_t1: 0, mu_t2: 0}).applyfunc(sp.simplify))))
 display(verdict_table(symbolic_verdicts(["dynamics.closed_loop"]), details=("note",)))
 
 # %% [markdown]
@@ -149,9 +240,9 @@ display(Math(r"\frac{\tilde v\, T_1(\tilde v)}{\tilde v^2} = " + sp.latex(ratio_
 
 # %% [markdown]
 # **Worked counterexample.** Suppose a sector gain $K_{T,1} = 0.005$ held globally, with
-# the paper's $l_v = 0.01$, $k_v = 0.05$. At $\tilde v = 3$ m/s the ratio is below it, so no
-# constant $K_T > 0$ serves all velocity errors; one exists only on a bounded set
-# $|\tilde v| \le X$, with $K_T = l_v\tanh(k_v X / l_v)/X$:
+# the paper's $l_v = 0.01$, $k_v = 0.05$. At $\tilde v = 3$ m/s the ratio is already below it.
+# Since the ratio tends to 0 (above), no constant $K_T > 0$ serves all velocity errors. One
+# exists only on a bounded set $|\tilde v| \le X$, with $K_T = l_v\tanh(k_v X / l_v)/X$:
 
 # %%
 gains = {lv: numbers.PAPER_COMPENSATION["l_v"], kv: numbers.PAPER_COMPENSATION["k_v"]}
@@ -166,7 +257,9 @@ ax.axhline(0.005, color="C3", ls="--", lw=0.8, label="a would-be global sector g
 ax.set_xlabel(r"velocity error $\tilde v$ [m/s]")
 ax.set_ylabel("sector ratio [1]")
 ax.legend(fontsize=8)
-plt.show()
+show_figure(fig, alt="The sector ratio v~ T_1(v~) / v~^2 over the velocity error from -4 to 4 "
+            "m/s with the paper's l_v and k_v: 0.05 at v~ = 0, falling towards 0 for large "
+            "errors, below the would-be global sector gain 0.005 beyond about 2 m/s.")
 display(verdict_table(symbolic_verdicts(["dynamics.T_sector"]), details=("condition",)))
 
 # %% [markdown]
@@ -180,17 +273,22 @@ s = experiment(3)
 display(verdict_table(check_scenario(s, ["ineq.43"]), details=("worst_time", "minimum")))
 result, V0, sides, _ = trajectory_sides(s, "dynamic")
 lhs, rhs = sides["ineq.43"]
-inequality_figure(result.t, lhs, rhs, f"(43): experiment 3, proof variant, V(0) = {V0:.3e}",
-                  labels=(r"$\lambda_{min}(K_c)\,\|\nu\|^2_{2T}$",
-                          r"$V(0) + \|\nu\|_{2T}\,\|\tilde\mu\|_{2T}$"),
-                  ylabel="storage units [px^2]")
+fig43 = inequality_figure(
+    result.t, lhs, rhs, f"(43): experiment 3, proof variant, V(0) = {V0:.3e} px$^{{-2}}$",
+    labels=(r"$\lambda_{min}(K_c)\,\|\nu\|^2_{2T}$",
+            r"$V(0) + \|\nu\|_{2T}\,\|\tilde\mu\|_{2T}$"),
+    ylabel=r"both sides [px$^{-2}$] ($\omega$ entry; SI numbers)")
+show_figure(fig43, alt="Both sides of (43) over T along experiment 3 with the Pioneer dynamics "
+            "and the compensation: the left side stays below the right side.")
 fig, ax = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True, layout="constrained")
 ax[0].plot(result.t, result.mu[:, 0] - result.mu_ref[:, 0])
 ax[0].set_ylabel(r"$\tilde v = v - v_{ref}$ [m/s]")
 ax[1].plot(result.t, result.mu[:, 1] - result.mu_ref[:, 1], color="C1")
 ax[1].set_ylabel(r"$\tilde\omega = \omega - \omega_{ref}$ [rad/s]")
 ax[1].set_xlabel("t [s]")
-plt.show()
+show_figure(fig, alt="The velocity errors v - v_ref in m/s and omega - omega_ref in rad/s "
+            "over time along experiment 3: both start away from zero (the robot starts at rest) "
+            "and vanish within about a second.")
 
 # %% [markdown]
 # ## What we found
