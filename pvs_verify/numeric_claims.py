@@ -8,6 +8,7 @@ infimum of lambda_min(M). Claims without sides (conv.error, l2.gain) have their 
 checker.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,6 +66,14 @@ class NumericClaim:
         assumption that breaks.
     uses_lambda_M : bool
         The sides need lambda_min(M) along the run (not only the integrals).
+    symbolic : str
+        The symbolic claim of the same equation (the proof step the inequality rests on).
+    units : str
+        The units of the two sides (with the storage V of (19) in units of V: px^2 times the
+        unit of K, which the paper's gains k1, k2 leave open; v_xi^T mu dt has the units of V,
+        so v_xi_1 is in V per m and v_xi_2 in V per rad), or why they have none.
+    in_V0 : bool
+        V(0) is the scale of the margin (shown as a multiple of V(0) too).
     """
 
     id: str
@@ -76,6 +85,9 @@ class NumericClaim:
     assumption: str = ""
     needs_passive_output: bool = False
     uses_lambda_M: bool = False
+    symbolic: str = ""
+    units: str = ""
+    in_V0: bool = False
 
     def assumption_for(self, variant):
         """The assumption that breaks when this claim fails for ``variant``."""
@@ -138,6 +150,29 @@ CLAIMS = (
                  assumption="(45) has no bias term; the derived bound carries "
                             "2 V(0)/(eps lambda_M)"),
 )
+_MIXED = ("||v_xi||^2 adds v_xi_1^2 (V per m, squared) and v_xi_2^2 (V per rad, squared), and "
+          "eps = lambda_min(Kc) takes the smaller of two gains in different units, so ")
+#: Per claim: its symbolic counterpart, the units of its sides, whether V(0) scales its margin.
+_UNITS = {
+    "ineq.22": ("kinematic.passivity_identity", "both sides in the units of V, the storage (19)",
+                True),
+    "ineq.26": ("kinematic.closed_loop", _MIXED + "the sides have no single unit", True),
+    "ineq.43": ("dynamics.Vdot", _MIXED + "the sides are in the units of V only component by "
+                "component", True),
+    "ineq.53": ("robustness.eq53", "no unit: printed (53) adds V(0) (units of V) to "
+                "||w||^2/eps^2, which has the units of ||v_xi||^2, not of V", True),
+    "ineq.53.corrected": ("robustness.eq53", _MIXED + "the sides have no single unit (the "
+                          "corrected form is consistent term by term: 2 V(0)/eps has the units "
+                          "of ||v_xi||^2)", True),
+    "ineq.54": ("robustness.eq54", "no unit: printed (54) adds V(0) (units of V) to "
+                "||w||^2/(lambda_M eps^2), which is in px^2 s like ||xi~||^2", True),
+    "ineq.54.corrected": ("robustness.eq54", "both sides in px^2 s (||xi~||_2T^2)", True),
+    "conv.error": ("kinematic.v_zero_implies_error_zero", "px", False),
+    "l2.gain": ("robustness.gamma", "the units of ||xi~||_2T / ||w||_2T (px over the units of "
+                "w)", False),
+}
+CLAIMS = tuple(dataclasses.replace(c, symbolic=_UNITS[c.id][0], units=_UNITS[c.id][1],
+                                   in_V0=_UNITS[c.id][2]) for c in CLAIMS)
 #: Numeric claim id -> record.
 BY_ID = {c.id: c for c in CLAIMS}
 #: Numeric claim ids (the contract's, plus the corrected statements), in report order.
