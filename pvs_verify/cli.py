@@ -565,13 +565,36 @@ def _sweep(args, out):
                 if exc.journal else "nothing kept (no --out folder)")
         raise Interrupted(f"{exc.done} of {exc.n} scenarios done, {kept}") from None
     paths = write_worst_cases(result, args.out) if args.out else {}
-    doc = sweep_document(result, args.n, args.seed, args.variant, paths)
+    doc = sweep_document(result, args.n, args.seed, args.variant, paths, _sweep_command(args, base))
     if args.out:
         from .atomic import write_text
 
         write_text(os.path.join(args.out, "sweep.json"), strict_json(doc))
     out.write(strict_json(doc) if args.format == "json" else format_sweep(doc))
     return exit_code_of(sweep_statuses(doc))   # the rule of every command
+
+
+def _sweep_command(args, base):
+    """The command that runs this sweep again from the start (``None`` for a resumed sweep
+    whose base scenario came from a file, which the journal does not name)."""
+    from .scenario import Scenario, to_toml
+
+    words = ["pvs-verify", "sweep", "--n", str(args.n), "--seed", str(args.seed), "--variant",
+             str(args.variant)]
+    if args.scenario:
+        words += ["--scenario", args.scenario]
+    elif to_toml(base) != to_toml(Scenario(duration=base.duration).with_(
+            controller={"variant": args.variant})):
+        return None
+    if base.duration != Scenario().duration and not args.scenario:
+        words += ["--duration", number(base.duration)]
+    elif args.duration is not None:
+        words += ["--duration", number(args.duration)]
+    for claim in args.id or ():
+        words += ["--id", claim]
+    if args.out:
+        words += ["--out", args.out]
+    return " ".join(words)
 
 
 def _resume_arguments(args):

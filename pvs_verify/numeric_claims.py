@@ -150,14 +150,16 @@ CLAIMS = (
                  assumption="(45) has no bias term; the derived bound carries "
                             "2 V(0)/(eps lambda_M)"),
 )
-_MIXED = ("||v_xi||^2 adds v_xi_1^2 (V per m, squared) and v_xi_2^2 (V per rad, squared), and "
-          "eps = lambda_min(Kc) takes the smaller of two gains in different units, so ")
+_MIXED = ("||v_xi||^2 adds the squares of v_xi's first component (in units of V per m) and "
+          "its second (units of V per rad), and eps = lambda_min(Kc) takes the smaller of two "
+          "gains in different units, so ")
 #: Per claim: its symbolic counterpart, the units of its sides, whether V(0) scales its margin.
 _UNITS = {
-    "ineq.22": ("kinematic.passivity_identity", "both sides in the units of V, the storage (19)",
+    "ineq.22": ("kinematic.passivity_identity", "both sides in the units of V, the storage "
+                "(19): px^2 times the unit of K of (55), which the paper leaves open",
                 True),
-    "ineq.26": ("kinematic.closed_loop", _MIXED + "the sides have no single unit", True),
-    "ineq.43": ("dynamics.Vdot", _MIXED + "the sides are in the units of V only component by "
+    "ineq.26": ("", _MIXED + "the sides have no single unit", True),
+    "ineq.43": ("", _MIXED + "the sides are in the units of V only component by "
                 "component", True),
     "ineq.53": ("robustness.eq53", "no unit: printed (53) adds V(0) (units of V) to "
                 "||w||^2/eps^2, which has the units of ||v_xi||^2, not of V", True),

@@ -48,8 +48,15 @@ th { background: #f0f0f0; text-align: left; }
 .inconclusive, .error, .v-inconclusive, .v-error { background: #ececec; }
 .consequence { background: #f3ecf7; }
 code, pre { font-size: 0.85em; overflow-wrap: anywhere; white-space: pre-wrap; }
-figure { margin: 0.5em 0; } figcaption { font-size: 0.9em; max-width: 48em; }
+figure { margin: 0.5em 0; } figcaption { font-size: 0.85em; max-width: 48em; }
 img { max-width: 100%; width: 40em; border: 1px solid #ddd; }
+.figures { display: grid; grid-template-columns: repeat(auto-fill, minmax(22em, 1fr));
+           gap: 0.6em; } .figures img { width: 100%; }
+.forms { display: flex; flex-wrap: wrap; gap: 0 2.5em; align-items: flex-start; }
+.forms > div { max-width: 100%; min-width: 0; }
+table.runs td:first-child, table.runs td:nth-child(3) { white-space: nowrap; }
+table.detail { table-layout: fixed; width: 100%; } table.detail th { width: 8em; }
+.wide { overflow-x: auto; max-width: 100%; }
 details { margin: 0.3em 0 0.8em; } summary { cursor: pointer; }
 .provenance { color: #555; font-size: 0.85em; }
 .premise { border-left: 4px solid #a080c0; padding: 0.3em 0.8em; background: #faf7fc; }
@@ -301,7 +308,9 @@ def _reconcile(claim_id, vs, symbolic, sweep, controller):
     differ, saying why; with the sweep's counts where a sweep of this controller was given."""
     claim = BY_ID.get(claim_id)
     sym = symbolic.get(claim.symbolic) if claim else None
-    if sym is None:
+    # The symbolic claims are about the printed statements and the proof's controller: a
+    # corrected statement, or another controller's run, is no conflict with them.
+    if sym is None or controller != "proof" or claim_id.endswith(".corrected"):
         return ""
     statuses = {v.status for v in vs}
     if statuses == {sym.status}:
@@ -355,9 +364,15 @@ def _claim_block(claim_id, vs, ctx, controller):
     parts = [head]
     if first.kind == "symbolic":
         parts.append(f"<p>{pretty(first.summary)}</p>")
-        for label in ("derived", "printed", "corrected"):
-            if label in first.detail:
-                parts.append(f"<p><b>{label}</b></p>{formula_html(first.detail[label])}")
+        forms = {label: first.detail[label] for label in ("derived", "printed", "corrected")
+                 if label in first.detail}
+        if forms.get("derived") is not None and forms.get("derived") == forms.get("printed"):
+            forms = {"derived = printed (the same text)": forms.pop("derived"),
+                     **{k: x for k, x in forms.items() if k != "printed"}}
+        if forms:
+            parts.append('<div class="forms">' + "".join(
+                f"<div><p><b>{label}</b></p>{formula_html(text)}</div>"
+                for label, text in forms.items()) + "</div>")
         rest = {k: x for k, x in first.detail.items()
                 if k not in ("derived", "printed", "corrected")}
         if rest:
@@ -372,7 +387,7 @@ def _claim_block(claim_id, vs, ctx, controller):
         f"<td>{pretty(_summary_text(v))}"
         + (f"<br>{_reproduce(v, ctx['files'])}" if v.status == "fail" else "") + "</td></tr>"
         for v in vs)
-    parts.append('<div class="scroll"><table><tr><th>run</th><th>margin \u00b1 bound</th>'
+    parts.append('<div class="scroll"><table class="runs"><tr><th>run</th><th>margin \u00b1 bound</th>'
                  f"<th>status</th><th>what the check found</th></tr>{rows}</table></div>")
     if consequence and status == "fail":
         parts.append("<p>Why: " + pretty(next(v.detail["assumption"] for v in vs
@@ -401,8 +416,9 @@ def _detail_table(detail):
     for key, value in detail.items():
         shown = (formula_html(value) if key in ("derived", "printed", "corrected")
                  else (formula_mathml(value) if key in ("K", "curl", "det") else None))
-        rows.append(f"<tr><th>{_cell(key)}</th><td>{shown or pretty(value)}</td></tr>")
-    return f'<div class="scroll"><table>{"".join(rows)}</table></div>'
+        rows.append(f"<tr><th>{_cell(key)}</th><td><div class=\"wide\">{shown or pretty(value)}"
+                    "</div></td></tr>")
+    return f'<table class="detail">{"".join(rows)}</table>'
 
 
 _GROUPS = {
@@ -462,7 +478,8 @@ def _figure(caption, path):
 
 
 def _figures(figures):
-    return "\n".join(_figure(caption, path) for caption, path in figures)
+    return ('<div class="figures">' + "\n".join(_figure(caption, path) for caption, path in figures)
+            + "</div>")
 
 
 def _sweep_scenario(row, sweep_dir):

@@ -66,9 +66,10 @@ def default_verdicts(progress=None, extra_steps=0):
     return verdicts, scenarios, len(CLAIM_IDS) + len(scenarios), n
 
 
-def sweep_document(result, n, seed, variant, paths=None):
+def sweep_document(result, n, seed, variant, paths=None, command=None):
     """The JSON document of a sweep (``sweep.json``): per claim its counts by status, the worst
-    margin with its bound and status, and the worst case's scenario file."""
+    margin with its bound and status, and the worst case's scenario file; ``command``: the
+    command that runs the sweep again (written when known)."""
     paths = paths or {}
     rows = []
     for claim, counts in result.counts.items():
@@ -81,7 +82,10 @@ def sweep_document(result, n, seed, variant, paths=None):
                      "worst_scenario": paths.get(claim),
                      "certified": {"confirmed": confirmed, "checked": checked,
                                    "fails": fails}})
-    return {"n": n, "seed": seed, "variant": variant, "claims": rows, "errors": result.errors}
+    doc = {"n": n, "seed": seed, "variant": variant, "claims": rows, "errors": result.errors}
+    if command:
+        doc["command"] = command
+    return doc
 
 
 def sweep_statuses(doc):

@@ -79,7 +79,8 @@ def formula_mathml(text):
             expr = sp.Matrix(expr)
         except (ValueError, TypeError):
             return None
-    if not isinstance(expr, sp.Basic) or (relational and not isinstance(expr, sp.Rel)):
+    if not isinstance(expr, (sp.Basic, sp.MatrixBase)) or (
+            relational and not isinstance(expr, sp.Rel)):
         return None
     try:
         return _mathml(expr)
@@ -157,11 +158,22 @@ _PRETTY = (
 )
 
 
+#: Claim ids and file names, kept as they are (``robustness.gamma`` is a name, not gamma).
+_NAMES = re.compile(r"\b(?:vision|kinematic|dynamics|robustness|ineq|conv|l2)\.[\w.]*\w"
+                    r"|\b[\w.-]+\.(?:toml|json|png|html)\b")
+
+
 def pretty(text):
     """A statement or detail written in ASCII (``||v_xi||_2T^2 <= V(0) / eps``, sympy text in
     words) as HTML with Greek letters, norms, sub- and superscripts, |x| for Abs(x), intervals
-    and infinity; the text is escaped first."""
+    and infinity; the text is escaped first, claim ids and file names are left as they are."""
     out = html.escape(str(text), quote=False)
+    names = []
+
+    def keep(match):
+        names.append(match.group(0))
+        return f"\x00{len(names) - 1}\x00"
+    out = _NAMES.sub(keep, out)
     out = out.replace("&lt;=", "<=").replace("&gt;=", ">=").replace("-&gt;", "->")
     out = _calls(out, "Abs", lambda inner: f"|{inner}|")
     out = _calls(out, "sign", lambda inner: f"sgn({inner})")
@@ -169,4 +181,5 @@ def pretty(text):
         out = _calls(out, name, lambda inner, a=left, b=right: f"{a}{inner}{b}")
     for pattern, repl in _PRETTY:
         out = re.sub(pattern, repl, out)
+    out = re.sub("\x00(\\d+)\x00", lambda m: names[int(m.group(1))], out)
     return out.replace("<=", "&lt;=").replace(">=", "&gt;=")
