@@ -33,7 +33,7 @@ STYLE = """
 body { font-family: sans-serif; margin: 0.6em auto; padding: 0 1em; max-width: 75em;
        line-height: 1.4; }
 h1 { font-size: 1.45em; margin: 0.3em 0; } h2 { margin-top: 1.6em; }
-math { font-family: 'STIX Two Math', 'Latin Modern Math', 'Cambria Math', math; }
+math { font-family: 'STIX Two Math', 'STIX Math', 'Latin Modern Math', 'Cambria Math', math; }
 math[display="block"] { overflow-x: auto; max-width: 100%; padding: 0.2em 0; }
 .scroll { max-width: 100%; }
 table { border-collapse: collapse; margin: 0.6em 0; max-width: 100%; }
@@ -166,7 +166,9 @@ def _opening(verdicts):
     for r in topic_rows(verdicts):
         who = {None: "any", "proof": "proof's"}.get(r["controller"], r["controller"])
         anchor = f"group-{r['controller'] or 'model'}"
-        rows.append(f'<tr class="v-{r["status"]}"><td><a href="#{_cell(anchor)}">'
+        claims = " ".join(dict.fromkeys(v.id for v in r["verdicts"]))
+        rows.append(f'<tr class="v-{r["status"]}" data-claims="{_cell(claims)}"><td>'
+                    f'<a href="#{_cell(anchor)}">'
                     f'{pretty(r["topic"])}</a></td><td>{_cell(who)}</td>'
                     f'<td>{_mark(r["status"])}</td><td>{pretty(_items(r["verdicts"]))}</td></tr>')
     legend = " ".join(f"{ICONS[s]} {s}" for s in _SEVERITY[::-1])
@@ -332,11 +334,6 @@ def _reconcile(claim_id, vs, symbolic, sweep, controller):
         assumption = next((v.detail.get("assumption") for v in vs if v.status == "fail"), "")
         parts.append("A fail on a run means a premise of the symbolic statement does not hold "
                      "there" + (f": {assumption}" if assumption else "") + ".")
-    row = _sweep_row(sweep, claim_id)
-    if row is not None and sweep.get("variant") == controller:
-        total = sum(row.get(s, 0) for s in _SEVERITY)
-        parts.append(f"The sweep given: fail on {row['fail']} of {total} random scenarios, "
-                     f"pass on {row['pass']}, inconclusive on {row['inconclusive']}.")
     return f'<p class="reconcile">{pretty(" ".join(parts))}</p>'
 
 
@@ -416,7 +413,7 @@ def _detail_table(detail):
     for key, value in detail.items():
         shown = (formula_html(value) if key in ("derived", "printed", "corrected")
                  else (formula_mathml(value) if key in ("K", "curl", "det") else None))
-        rows.append(f"<tr><th>{_cell(key)}</th><td><div class=\"wide\">{shown or pretty(value)}"
+        rows.append(f"<tr><th>{pretty(key).replace('_', ' ')}</th><td><div class=\"wide\">{shown or pretty(value)}"
                     "</div></td></tr>")
     return f'<table class="detail">{"".join(rows)}</table>'
 
@@ -496,11 +493,15 @@ def _sweep_scenario(row, sweep_dir):
 
 
 def _sweep_case(row, sweep, sweep_dir):
-    """A sweep's worst case of one claim: seed, index and gains drawn, the scenario file and
-    the command that reproduces its verdict."""
+    """A sweep's counts of one claim (k of n) and its worst case: seed, index and gains drawn,
+    the scenario file and the command that reproduces its verdict."""
+    total = sum(row.get(s, 0) for s in _SEVERITY)
+    counts = (f'<p class="reproduce">The sweep given ({sweep["n"]} random scenarios of the '
+              f"{_cell(sweep['variant'])} controller): " + ", ".join(
+                  f"{s} on {row[s]} of {total}" for s in _SEVERITY if row.get(s)) + ".</p>")
     found = _sweep_scenario(row, sweep_dir)
     if found is None:
-        return ""
+        return counts
     name, text = found
     try:
         doc = tomllib.loads(text)
@@ -513,7 +514,7 @@ def _sweep_case(row, sweep, sweep_dir):
     where = (f"seed {match.group(1)}, index {match.group(2)}" if match
              else f"scenario {_cell(doc.get('name'))}")
     worst = row.get("worst_margin")
-    return (f'<p class="reproduce">The sweep\'s worst case: {where} (the scenario drawn from '
+    return counts + (f'<p class="reproduce">The sweep\'s worst case: {where} (the scenario drawn from '
             f"numpy's default_rng([seed, index])), margin "
             + (f"{worst:.3e}" if worst is not None else "none")
             + f" ({_cell(row.get('worst_status'))}); gains drawn: {pretty(drawn)}; "

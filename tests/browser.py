@@ -39,7 +39,8 @@ _SCRIPT = """
   var tables = document.querySelectorAll("math mtable");
   for (var i = 0; i < tables.length && out.bracket === null; i++) {
     var row = tables[i].parentElement, mos = row.querySelectorAll(":scope > mo");
-    if (tables[i].querySelectorAll("mtr").length === 2 && mos.length) {
+    var rows = tables[i].querySelectorAll("mtr");
+    if (rows.length === 2 && rows[0].querySelectorAll("mtd").length === 2 && mos.length) {
       out.bracket = mos[0].getBoundingClientRect().height;
       out.bracketText = mos[0].textContent;
     }

@@ -24,15 +24,33 @@ def arm_gcc():
     return debian_tool(("arm-none-eabi-gcc",), ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi"))
 
 
-def debian_tool(commands, packages):
-    """The path of the first of ``commands`` found, installing ``packages`` with apt-get first
-    where the tests run as root with apt; else skip the test with the reason."""
+@pytest.fixture(scope="session")
+def stix_math():
+    """Debian's fonts-stix (the OpenType math font STIX Math) for the browser's MathML: its
+    file, found by fontconfig, or installed with apt-get as root; else the test is skipped."""
+    import subprocess
+
+    def found():
+        try:
+            out = subprocess.run(["fc-list", ":family=STIX Math", "file"], capture_output=True,
+                                 text=True, timeout=60).stdout
+        except OSError:
+            return None
+        return out.split(":")[0].strip() or None
+    return debian_tool(("STIX Math",), ("fonts-stix",), found)
+
+
+def debian_tool(commands, packages, found=None):
+    """The path of the first of ``commands`` found (or what ``found()`` finds), installing
+    ``packages`` with apt-get first where the tests run as root with apt; else skip the test
+    with the reason."""
     import os
     import shutil
     import subprocess
 
-    def found():
-        return next((shutil.which(c) for c in commands if shutil.which(c)), None)
+    if found is None:
+        def found():
+            return next((shutil.which(c) for c in commands if shutil.which(c)), None)
 
     if found():
         return found()

@@ -17,7 +17,7 @@ PACKAGE = ROOT / "pvs_verify"
 LAYERS = (
     ("leaves", {"version", "numbers", "choices", "geometry", "atomic", "cache", "progress",
                 "destinations", "expressions", "journal", "processes", "ranges", "inputs",
-                "verdict", "verdict_guide", "target", "symbolic_bridge"}),
+                "verdict", "verdict_guide", "typeset", "target", "symbolic_bridge"}),
     ("derivations", {"derivations", "derivations.symbols", "derivations.equality",
                      "derivations.paper", "derivations.claims", "derivations.vision",
                      "derivations.kinematic", "derivations.dynamics", "derivations.robustness",

@@ -1,5 +1,6 @@
 """The HTML report: every verdict and figure present, formulas as MathML; a real browser too."""
 
+import base64
 import html.parser
 import io
 import json
@@ -11,6 +12,7 @@ import pytest
 
 from pvs_verify.report import formula_mathml, render_html, write_report
 from pvs_verify.verdict import Verdict
+from pvs_verify.verdict_guide import ICONS
 
 
 class Collector(html.parser.HTMLParser):
@@ -74,7 +76,8 @@ def test_every_verdict_and_figure_is_in_the_report(report):
 
 def test_formula_mathml_and_fallback():
     assert formula_mathml("[[f*tan(varphi)], [D*f/(d*cos(varphi))]]").startswith("<math")
-    assert formula_mathml("||v||^2 <= Nw") is None
+    assert formula_mathml("||v||^2 <= Nw/epsilon**2 + 2*V0/epsilon").startswith("<math")
+    assert formula_mathml("not (a formula") is None
 
 
 def test_render_escapes_text():
@@ -101,33 +104,18 @@ def test_report_opens_in_a_headless_browser(report, chromium):
     assert 'id="verdicts"' in proc.stdout and "kinematic.v_printed" in proc.stdout
 
 
-@pytest.mark.parametrize("width", [800, 1400])
-def test_report_screenshots_at_two_widths(report, chromium, width, tmp_path):
-    """Rendered by a real browser at 800 and 1400 px (the screenshots are kept in the test's
-    folder for a person to look at)."""
-    import struct
-
-    _, path = report
-    shot = tmp_path / f"report_{width}.png"
-    proc = subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu",
-                           "--hide-scrollbars", "--no-first-run", f"--window-size={width},1800",
-                           f"--screenshot={shot}", f"file://{path}"],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0 and shot.exists(), proc.stderr[-2000:]
-    head = shot.read_bytes()[:24]
-    assert head[:8] == b"\x89PNG\r\n\x1a\n"
-    assert struct.unpack(">II", head[16:24]) == (width, 1800)
-
-
 def test_report_reads_as_a_document(report):
     """Opening summary generated from the verdicts, claims with their verdicts, collapsible
     details, rendered math (no "varphi", no raw Abs( in the summary), provenance, viewport."""
     verdicts, path = report
     text = open(path, encoding="utf-8").read()
-    opening = text[text.index('<table id="summary">'):text.index("<h2>Claims</h2>")]
+    from pvs_verify.report import controller_of
+
+    opening = text[text.index('<table id="what-holds">'):text.index("<h2")]
     for v in verdicts:
-        assert f'href="#claim-{v.id}"' in opening and f'<section id="claim-{v.id}">' in text
-    assert "corrected statement" in opening and "Abs(" not in opening
+        assert f'<section id="claim-{v.id}-{controller_of(v) or "model"}">' in text
+        assert f'href="#group-{controller_of(v) or "model"}"' in opening
+    assert "Abs(" not in opening
     assert "varphi" not in text and "\u03c6" in text
     assert text.count("<details>") >= len(verdicts)
     assert '<meta name="viewport"' in text and ".scroll" in text
@@ -176,9 +164,9 @@ def test_every_figure_axis_is_labelled():
 def _small_steps():
     from pvs_verify.experiments import experiment
 
-    s = experiment(2).with_(duration=6.0)
+    s = experiment(2).with_(duration=6.0, controller={"variant": "printed"})
     return [("symbolic", "vision.J"), ("symbolic", "kinematic.v_printed"), ("check", s),
-            ("figures", s)]
+            ("figures", s), ("sides", ("ineq.43", "printed"))]
 
 
 def _without_provenance(html_text):
@@ -214,7 +202,9 @@ def test_an_interrupted_report_keeps_its_steps_and_resumes_to_the_same_report(tm
     ran = []
     path, resumed = make_report(str(out), resume=True,
                                 progress=lambda i, n, label: ran.append(label))
-    assert ran == ["check exp2/proof", "figures exp2/proof"]    # only what was not kept
+    assert ran == ["check exp2/printed", "figures exp2/printed",
+                   "sides ineq.43/printed"]                      # only what was not kept
+    assert '<img alt="Both sides of (43)' in open(path).read()   # (43) fails at t = 0.07 s
     assert [v.to_dict() for v in resumed] == [v.to_dict() for v in whole]
     assert _without_provenance(open(path).read()) == _without_provenance(open(whole_path).read())
     # A journal of other work is refused; without resume the finished work is not discarded
@@ -299,3 +289,311 @@ def test_sides_figure_marks_the_violation_and_its_worst_point():
     holding = sides_figure(t, [0.0] * 5, [1.0] * 5, "h", 2.0)
     assert holding.axes[0].collections == [] or not any(
         c.get_label().startswith("violated") for c in holding.axes[0].collections)
+
+
+# -- the default run's report, built once for the tests below ---------------------------------
+
+class Page(html.parser.HTMLParser):
+    """A page's opening table, its visible text (outside <code>, <pre>, <style>), the contents
+    of its <code> elements, its download links and its sections by id."""
+
+    def __init__(self, text):
+        super().__init__()
+        self.visible, self.codes, self.links, self.rows = [], [], [], []
+        self._skip, self._code, self._row, self._in_table = 0, None, None, False
+        self.feed(text)
+        self.text = " ".join(self.visible)
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if tag in ("code", "pre", "style", "title"):
+            self._skip += 1
+            if tag == "code":
+                self._code = []
+        if tag == "table" and attrs.get("id") == "what-holds":
+            self._in_table = True
+        if self._in_table and tag == "tr":
+            self._row = {"class": attrs.get("class", ""), "cells": [], "claims": attrs.get(
+                "data-claims", "")}
+        if self._row is not None and tag == "td":
+            self._row["cells"].append("")
+        if tag == "a" and "download" in attrs:
+            self.links.append(attrs)
+
+    def handle_endtag(self, tag):
+        if tag in ("code", "pre", "style", "title"):
+            self._skip -= 1
+            if tag == "code" and self._code is not None:
+                self.codes.append("".join(self._code))
+                self._code = None
+        if tag == "table":
+            self._in_table = False
+        if tag == "tr" and self._row is not None:
+            if self._row["cells"]:
+                self.rows.append(self._row)
+            self._row = None
+
+    def handle_data(self, data):
+        if self._code is not None:
+            self._code.append(data)
+        if self._skip:
+            return
+        self.visible.append(data)
+        if self._row is not None and self._row["cells"]:
+            self._row["cells"][-1] += data
+
+
+def plain_maths(text):
+    """The plain-text maths tokens (``*``, ``->``, ``Abs(``, ``oo``, ``V0`` ...) in the visible
+    text of a page."""
+    from pvs_verify.typeset import PLAIN_MATHS
+
+    visible = Page(text).text
+    return sorted({m.group(0) for pattern in PLAIN_MATHS for m in re.finditer(pattern, visible)})
+
+
+def misattributed(text, verdicts):
+    """Rows of the opening table whose status is not the most severe status of the verdicts
+    of the claims the row names, for the controller the row is about ("proof's": the proof's
+    controller and the model; a page without that column: the paper's statements, which are
+    about the proof's controller)."""
+    severity = ("fail", "error", "inconclusive", "conditional", "pass")
+    page, bad = Page(text), []
+    for row in page.rows:
+        cells = [c.strip() for c in row["cells"]]
+        claims = row["claims"].split() or [cells[0]]
+        who = cells[1] if row["claims"] else "proof's"
+        controller = {"proof's": "proof", "any": None}.get(who, who)
+        shown = next(s for s in severity if s in row["class"])
+        mine = [v.status for v in verdicts if v.id in claims and (
+            (v.kind == "numeric" and v.variant == controller)
+            or (v.kind == "symbolic" and (controller != "printed") == (v.id != "kinematic.v_printed")))]
+        if mine and shown != next(s for s in severity if s in mine):
+            bad.append((cells[0], shown, next(s for s in severity if s in mine)))
+    return bad
+
+
+@pytest.fixture(scope="module")
+def default_report(tmp_path_factory):
+    """The default run's report with a sweep of the proof's controller (its worst case of
+    ineq.54 a real scenario file of the sweep's draw), built once."""
+    from pvs_verify.report import make_report
+    from pvs_verify.scenario import Scenario, to_toml
+    from pvs_verify.sweep import random_scenario
+
+    sweep_dir = tmp_path_factory.mktemp("sweep")
+    worst = random_scenario(Scenario(), 7, 3)
+    (sweep_dir / "worst_ineq.54.toml").write_text(to_toml(worst))
+    row = {"pass": 9955, "conditional": 0, "fail": 44, "inconclusive": 1, "error": 0,
+           "worst_margin": -4.2e4, "worst_error_bound": 7.3e-6, "worst_status": "fail",
+           "certified": {"confirmed": 21, "checked": 21, "fails": 44}}
+    (sweep_dir / "sweep.json").write_text(json.dumps({
+        "n": 10000, "seed": 7, "variant": "proof", "errors": [],
+        "command": "pvs-verify sweep --n 10000 --seed 7 --variant proof --out sweep/",
+        "claims": [{"id": "ineq.54", **row, "worst_scenario": "sweep/worst_ineq.54.toml"}]}))
+    out = tmp_path_factory.mktemp("default-report")
+    path, verdicts = make_report(str(out), str(sweep_dir))
+    return open(path, encoding="utf-8").read(), verdicts, path, worst
+
+
+def test_the_first_table_says_what_holds_per_topic_and_controller(default_report):
+    text, verdicts, _, _ = default_report
+    page = Page(text)
+    assert 6 <= len(page.rows) <= 10
+    assert text.index('id="what-holds"') < text.index("<h2")      # before any other section
+    for row in page.rows:
+        status = next(s for s in ("pass", "conditional", "fail", "inconclusive", "error")
+                      if s in row["class"])
+        assert status in row["cells"][2] and ICONS[status] in row["cells"][2]  # word and mark
+    assert misattributed(text, verdicts) == []
+    (printed,) = [r for r in page.rows if r["cells"][1].strip() == "printed"]
+    assert "fail" in printed["class"]
+    (eq53,) = [r for r in page.rows if r["cells"][0].strip() == "(53)"]
+    assert "fail" not in eq53["class"]           # the printed controller's fails are not (53)'s
+
+
+def test_the_mixing_check_fails_on_a_page_that_mixes_the_controllers(default_report):
+    """misattributed() catches what the earlier report did: a row of a corrected statement
+    showing fail because of the printed controller's runs."""
+    _, verdicts, _, _ = default_report
+    from pvs_verify.report import claim_summaries
+
+    rows = "".join(f'<tr class="v-{c["status"]}"><td>{c["id"]}</td><td>{c["ref"]}</td>'
+                   f'<td>{c["status"]}</td></tr>' for c in claim_summaries(verdicts))
+    old = f'<table id="what-holds"><tr><th>claim</th></tr>{rows}</table>'
+    assert ("ineq.53.corrected", "fail", "inconclusive") in misattributed(old, verdicts)
+
+
+def test_the_claims_are_grouped_by_controller_with_the_premise_said_once(default_report):
+    text, verdicts, _, _ = default_report
+    proof = text[text.index('id="group-proof"'):text.index('id="group-printed"')]
+    printed = text[text.index('id="group-printed"'):text.index("Figures of the runs")]
+    assert "/printed" not in proof and "printed.toml" not in proof
+    assert printed.count('class="premise"') == 1 and text.count('class="premise"') == 1
+    assert "so the identity behind (22) does not hold" in printed
+    for claim in ("ineq.22", "ineq.26", "ineq.43", "ineq.53", "ineq.53.corrected"):
+        section = printed[printed.index(f'id="claim-{claim}-printed"'):]
+        section = section[:section.index("</section>")]
+        assert "a consequence of (56)" in section, claim
+
+
+def test_the_controllers_and_experiments_are_defined_on_the_page(default_report):
+    from pvs_verify.choices import Variant
+    from pvs_verify.experiments import EXPERIMENTS
+    from pvs_verify.report import pretty
+
+    text = default_report[0]
+    definitions = text[text.index('id="definitions"'):text.index("How to read a verdict")]
+    for v in Variant:
+        assert f"<b>{v.value}</b>" in definitions and pretty(v.description) in definitions
+    for s in EXPERIMENTS.values():
+        x, y = s.target.position
+        assert f"at ({x:g}, {y:g}) m" in definitions and f"{s.duration:g} s" in definitions
+    assert "target velocity alpha-beta" in definitions
+
+
+def test_the_reading_guide_is_on_the_page(default_report):
+    from pvs_verify.verdict_guide import guide_html
+
+    assert guide_html() in default_report[0]
+
+
+def _downloads(text):
+    out = {}
+    for a in Page(text).links:
+        assert a["href"].startswith("data:application/toml;base64,")
+        out[a["download"]] = base64.b64decode(a["href"].split(",", 1)[1]).decode()
+    return out
+
+
+def test_a_counterexample_reproduces_from_the_page(default_report, tmp_path):
+    """The command shown beside a fail, run on the scenario file embedded in the page, gives
+    the same status and margin."""
+    import shlex
+    import sys
+
+    text, verdicts, _, _ = default_report
+    (v,) = [v for v in verdicts if (v.id, v.scenario, v.variant) == ("ineq.22", "exp2", "printed")]
+    command = next(c for c in Page(text).codes if "--id ineq.22" in c and "exp2-printed" in c)
+    words = shlex.split(command)
+    name = words[words.index("--scenario") + 1]
+    (tmp_path / name).write_text(_downloads(text)[name])
+    assert words[:2] == ["pvs-verify", "check"]
+    proc = subprocess.run([sys.executable, "-m", "pvs_verify.cli", *words[1:], "--format",
+                           "json"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1, proc.stderr
+    (again,) = json.loads(proc.stdout)["checks"]
+    assert again["status"] == v.status == "fail"
+    assert again["margin"] == pytest.approx(v.margin, rel=1e-9)
+
+
+def test_every_fail_has_its_scenario_file_and_command(default_report):
+    text, verdicts, _, _ = default_report
+    files, codes = _downloads(text), Page(text).codes
+    for v in verdicts:
+        if v.kind == "numeric" and v.status == "fail":
+            name = f"{v.scenario}-{v.variant}.toml"
+            assert name in files
+            assert f"pvs-verify check --scenario {name} --variant {v.variant} --id {v.id}" in codes
+
+
+def test_the_sweep_worst_case_shows_seed_index_gains_and_commands(default_report):
+    text, _, _, worst = default_report
+    sweep = text[text.index("<h2>Sweep</h2>"):]
+    assert "pvs-verify sweep --n 10000 --seed 7 --variant proof --out sweep/" in sweep
+    section = text[text.index('id="claim-ineq.54-proof"'):]
+    section = section[:section.index("</section>")]
+    assert "seed 7, index 3" in section
+    assert f"Kc = [{worst.controller.Kc[0]:.4g}, {worst.controller.Kc[1]:.4g}]" in section
+    assert f"k<sub>1</sub> = {worst.controller.gains['k1']:.4g}" in section
+    assert "pvs-verify check --scenario worst_ineq.54.toml --variant proof --id ineq.54" in section
+    from pvs_verify.scenario import to_toml
+
+    assert _downloads(text)["worst_ineq.54.toml"] == to_toml(worst)
+    assert "fail on 44 of 10000" in section                  # the sweep's counts, k of n
+    # An older sweep.json without its command still renders, and says so.
+    from pvs_verify.report import _sweep_section
+
+    assert "does not record its command" in _sweep_section(
+        {"n": 1, "seed": 0, "variant": "proof", "claims": [], "errors": []})
+
+
+def test_symbolic_and_numeric_verdicts_that_differ_are_reconciled(default_report):
+    text = default_report[0]
+    section = text[text.index('id="claim-ineq.54-proof"'):]
+    section = section[:section.index("</section>")]
+    assert 'class="reconcile"' in section and "robustness.eq54 says fail" in section
+    assert "can still hold on particular trajectories and fail on others" in section
+
+
+def test_each_failing_inequality_has_its_sides_figure_and_margins_in_V0(default_report):
+    from pvs_verify.numeric_claims import BY_ID
+
+    text, verdicts, _, _ = default_report
+    fails = {(v.id, v.variant) for v in verdicts if v.status == "fail" and v.kind == "numeric"
+             and BY_ID[v.id].sides is not None}
+    assert fails                                    # the printed controller's (22)-(53)
+    for claim, variant in fails:
+        section = text[text.index(f'id="claim-{claim}-{variant}"'):]
+        section = section[:section.index("</section>")]
+        assert section.count('<img alt="Both sides of') == 1, claim
+        assert "V(0)</td>" in section or " V(0)<" in section
+        assert "Units:" in section
+    for claim in ("ineq.53", "ineq.54"):           # printed (53), (54) add unlike terms
+        assert "no unit: printed" in text[text.index(f'id="claim-{claim}-proof"'):][:3000]
+    assert "min margin at t = 0.00 s" not in text  # T = 0 is V(0), not a finding
+    assert "the margin is only the V(0) term" in text
+
+
+def test_figure_captions_say_what_to_look_at_and_flag_command_peaks(default_report):
+    text = default_report[0]
+    figures = text[text.index("Figures of the runs"):text.index("<h2>Sweep</h2>")]
+    assert figures.count("<figcaption>") == 24 and "Look at" in figures
+    assert re.search(r"peaks at 1\d\.\d+ rad/s .{0,80}times the robot's limit 5.236 rad/s",
+                     figures)
+
+
+def test_no_plain_text_maths_in_the_visible_text(default_report):
+    text = default_report[0]
+    assert plain_maths(text) == []
+    for code in Page(text).codes:                  # <code> holds commands and file names only
+        assert code.startswith("pvs-verify ") or re.fullmatch(r"[\w./ -]+", code), code
+    assert "math { font-family: 'STIX Two Math'" in text
+
+
+def test_the_plain_maths_check_finds_each_token():
+    bad = ("<p>a * b, x -> 0, y != 1, Abs(x), Interval(2, oo), mu_ref, V0, Nw, grad V_line</p>"
+           "<code>pvs-verify check --id a*b</code>")
+    assert plain_maths(bad) == sorted(
+        {"*", "->", "!=", "Abs(", "Interval", "oo", "_ref", "V0", "Nw", "grad"})
+    assert plain_maths(render_html([Verdict(
+        id="robustness.eq53", paper_ref="(53)", kind="symbolic", status="conditional",
+        summary="mu = mu_ref -> 0, Abs(x) != oo",
+        detail={"derived": "||v||^2 <= Nw/epsilon**2 + 2*V0/epsilon",
+                "condition": "eps in Interval(2, oo); 2*V0"})], [])) == []
+
+
+def test_report_layout_in_a_browser(default_report, chromium, stix_math, tmp_path):
+    """At 1400 x 900 px the first table ends above the fold; at 800 px nothing is wider than
+    the page or its box; a matrix's brackets stretch (a math font named and installed).
+    Screenshots at both widths go to $PVS_VERIFY_ARTEFACTS (default this test's folder)."""
+    import os
+    from pathlib import Path
+
+    from browser import measure, screenshot
+
+    _, _, path, _ = default_report
+    wide = measure(chromium, path, tmp_path, 1400, 900)
+    assert wide["firstBottom"] <= 900, wide
+    narrow = measure(chromium, path, tmp_path, 800, 900)
+    assert narrow["scrollWidth"] <= narrow["clientWidth"], narrow
+    assert narrow["overflowing"] == [], narrow["overflowing"]
+    assert narrow["bracket"] >= 1.5 * narrow["lineHeight"], narrow
+    folder = Path(os.environ.get("PVS_VERIFY_ARTEFACTS") or tmp_path)
+    folder.mkdir(parents=True, exist_ok=True)
+    for width, height in ((800, 3000), (1400, 900)):
+        shot = screenshot(chromium, path, folder / f"report_{width}.png", width, height)
+        print(f"screenshot: {shot}")
+    print(f"page height at 800 px: {narrow['height']} px, words in collapsed blocks: "
+          f"{narrow['collapsedWords']}, first table bottom at 1400x900: {wide['firstBottom']:.0f}"
+          f" px, weight {os.path.getsize(path)} bytes")
