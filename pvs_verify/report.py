@@ -38,7 +38,7 @@ math[display="block"] { overflow-x: auto; max-width: 100%; padding: 0.2em 0; }
 .scroll { max-width: 100%; }
 table { border-collapse: collapse; margin: 0.6em 0; max-width: 100%; }
 th, td { border: 1px solid #ccc; padding: 0.3em 0.5em; vertical-align: top; font-size: 0.9em;
-         overflow-wrap: anywhere; }
+         overflow-wrap: break-word; }
 th { background: #f0f0f0; text-align: left; }
 #what-holds td, #what-holds th { font-size: 0.86em; padding: 0.2em 0.45em; }
 #what-holds td:nth-child(2), #what-holds td:nth-child(3) { white-space: nowrap; }
@@ -55,6 +55,7 @@ img { max-width: 100%; width: 40em; border: 1px solid #ddd; }
 .forms { display: flex; flex-wrap: wrap; gap: 0 2.5em; align-items: flex-start; }
 .forms > div { max-width: 100%; min-width: 0; }
 table.runs td:first-child, table.runs td:nth-child(3) { white-space: nowrap; }
+#verdicts td { overflow-wrap: anywhere; }
 table.detail { table-layout: fixed; width: 100%; } table.detail th { width: 8em; }
 .wide { overflow-x: auto; max-width: 100%; }
 details { margin: 0.3em 0 0.8em; } summary { cursor: pointer; }
@@ -77,10 +78,10 @@ _PRINTED_CLAIMS = ("kinematic.v_printed",)
 #: printed controller; a controller of no row (repaired, a user's) gets a row of its own.
 TOPICS = (
     ("vision model (3)-(16)", None, ("vision.",)),
-    ("storage (19) with K of (55); (20)-(26)", "proof",
+    ("storage (19), K of (55); (20)-(26)", "proof",
      ("kinematic.storage", "kinematic.passivity_identity", "kinematic.closed_loop", "ineq.22",
       "ineq.26")),
-    ("(56), the printed v_xi, and what follows from it", "printed",
+    ("(56) and what follows from it", "printed",
      ("kinematic.v_printed", "ineq.", "conv.", "l2.")),
     ("convergence (27)-(28), (44)", "proof",
      ("kinematic.v_bounded", "kinematic.v_zero_implies_error_zero", "conv.error")),
@@ -325,7 +326,7 @@ def _reconcile(claim_id, vs, symbolic, sweep, controller):
              f"the printed inequality along these runs ({counts})."]
     if sym.status in ("fail", "conditional") and "pass" in statuses:
         parts.append("A statement that does not follow can still hold on particular "
-                     "trajectories and fail on others, so a pass on runs proves nothing.")
+                     "trajectories and fail on others, so a pass on runs does not prove it.")
     if "inconclusive" in statuses:
         stopped = sorted(v.scenario for v in vs if v.status == "inconclusive")
         parts.append(f"Inconclusive on {', '.join(stopped)}: " + next(
@@ -421,7 +422,8 @@ def _detail_table(detail):
 _GROUPS = {
     None: ("The model, the same for every controller",
            "The vision model (3)-(16) and the robot's dynamics (29)-(40) with its compensation, "
-           "derived from the geometry and the dynamic model; no controller enters them."),
+           "derived from the geometry and the dynamic model; the choice of v_xi (proof, printed, "
+           "...) does not enter them."),
     "proof": ("The proof's controller (proof)",
               "v_xi = J^T K(xi~) xi~ of (21) with K of (55): the controller Section 4 proves "
               "things about. Its claims: (19)-(28), (41)-(45), (49)-(54)."),
@@ -436,9 +438,10 @@ def _premise(verdicts):
     found = f" ({_mark(v.status)}: {pretty(v.summary)})" if v is not None else ""
     return ('<p class="premise"><b>Premise.</b> (56) is not J<sup>T</sup> K \u03be\u0303, the '
             f"passive output of the vision system{found}, so the identity behind (22) does not "
-            "hold for this controller and (22)-(53) do not apply to it. Their fails below are "
-            "consequences of (56), not tests of the paper's statements: the statements are about "
-            "the proof's controller, above.</p>")
+            "hold for this controller, and (22)-(54) and (45), which all rest on it, do not "
+            "apply to it. Its fails of (22)-(53) below are consequences of (56), not tests of "
+            "the paper's statements (those are about the proof's controller, above); its passes "
+            "of (54) and (45) prove nothing about it either.</p>")
 
 
 def _groups(verdicts, ctx):
@@ -738,9 +741,8 @@ def _sides_step(item, verdicts, scenarios, folder):
     claim = BY_ID[claim_id]
     result, V0, sides, _ = trajectory_sides(s, claim.setting.name)
     lhs, rhs = sides[claim_id]
-    units = claim.units if len(claim.units) < 40 else "see the units above"
     fig = sides_figure(result.t, lhs, rhs, f"{claim.ref} along {s.name}, {variant} controller",
-                       V0, ylabel=f"each side [{units}]" if len(units) < 30 else "each side")
+                       V0, ylabel="value of each side (units: see the caption)")
     os.makedirs(folder, exist_ok=True)
     path = os.path.join(folder, f"sides_{claim_id}_{variant}.png")
     _save(fig, path)
