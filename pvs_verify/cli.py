@@ -565,7 +565,8 @@ def _sweep(args, out):
                 if exc.journal else "nothing kept (no --out folder)")
         raise Interrupted(f"{exc.done} of {exc.n} scenarios done, {kept}") from None
     paths = write_worst_cases(result, args.out) if args.out else {}
-    doc = sweep_document(result, args.n, args.seed, args.variant, paths, _sweep_command(args, base))
+    doc = sweep_document(result, args.n, args.seed, args.variant, paths,
+                         _sweep_command(args, base))
     if args.out:
         from .atomic import write_text
 

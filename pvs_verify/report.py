@@ -321,12 +321,13 @@ def _reconcile(claim_id, vs, symbolic, sweep, controller):
     n = len(vs)
     counts = ", ".join(f"{s} on {sum(v.status == s for v in vs)} of {n}"
                        for s in _SEVERITY if s in statuses)
-    parts = [f"The symbolic check {_cell(claim.symbolic)} says {sym.status}: it decides "
-             "whether the statement follows from the proof's steps; the numeric check tests "
-             f"the printed inequality along these runs ({counts})."]
+    parts = [f"The symbolic check {_cell(claim.symbolic)} says {sym.status}: {sym.summary}.",
+             "The numeric check tests the printed inequality itself along these runs "
+             f"({counts}): a pass shows that it held on that run, not that it follows from the "
+             "proof."]
     if sym.status in ("fail", "conditional") and "pass" in statuses:
-        parts.append("A statement that does not follow can still hold on particular "
-                     "trajectories and fail on others, so a pass on runs does not prove it.")
+        parts.append("A statement that does not follow in general can still hold on particular "
+                     "trajectories and fail on others.")
     if "inconclusive" in statuses:
         stopped = sorted(v.scenario for v in vs if v.status == "inconclusive")
         parts.append(f"Inconclusive on {', '.join(stopped)}: " + next(
@@ -583,7 +584,7 @@ def _verdict_rows(verdicts):
         rows.append(
             f'<tr class="{v.status}" id="{_cell(v.id)}-{_cell(where)}"><td>{_cell(v.id)}</td>'
             f"<td>{_cell(v.paper_ref)}</td><td>{_cell(where)}</td><td>{_margin(v)}</td>"
-            f"<td>{_cell(v.status)}</td><td>{pretty(v.summary)}</td></tr>")
+            f"<td>{_cell(v.status)}</td><td>{pretty(_summary_text(v))}</td></tr>")
     return "\n".join(rows)
 
 
