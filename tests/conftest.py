@@ -27,30 +27,24 @@ def arm_gcc():
 @pytest.fixture(scope="session")
 def stix_math():
     """Debian's fonts-stix (the OpenType math font STIX Math) for the browser's MathML: its
-    file, found by fontconfig, or installed with apt-get as root; else the test is skipped."""
-    import subprocess
-
-    def found():
-        try:
-            out = subprocess.run(["fc-list", ":family=STIX Math", "file"], capture_output=True,
-                                 text=True, timeout=60).stdout
-        except OSError:
-            return None
-        return out.split(":")[0].strip() or None
-    return debian_tool(("STIX Math",), ("fonts-stix",), found)
+    file, or installed with apt-get as root; else the test is skipped with the reason."""
+    return debian_tool(("/usr/share/fonts/opentype/stix-word/STIXMath-Regular.otf",),
+                       ("fonts-stix",))
 
 
-def debian_tool(commands, packages, found=None):
-    """The path of the first of ``commands`` found (or what ``found()`` finds), installing
-    ``packages`` with apt-get first where the tests run as root with apt; else skip the test
-    with the reason."""
+def debian_tool(commands, packages):
+    """The path of the first of ``commands`` found (a command on PATH, or an absolute path of a
+    file such as a JavaScript library), installing ``packages`` with apt-get first where the
+    tests run as root with apt; else skip the test with the reason."""
     import os
     import shutil
     import subprocess
 
-    if found is None:
-        def found():
-            return next((shutil.which(c) for c in commands if shutil.which(c)), None)
+    def where(c):
+        return c if os.path.isabs(c) and os.path.isfile(c) else shutil.which(c)
+
+    def found():
+        return next((where(c) for c in commands if where(c)), None)
 
     if found():
         return found()
@@ -66,19 +60,6 @@ def debian_tool(commands, packages, found=None):
         pytest.skip(f"installing {' '.join(packages)} with apt-get failed: "
                     + (proc.stderr.strip().splitlines() or ["?"])[-1])
     return found()
-    if os.geteuid() != 0 or not shutil.which("apt-get"):
-        pytest.skip("no chromium, and apt-get as root is not available to install it")
-    try:
-        proc = subprocess.run(["apt-get", "install", "-y", "--no-install-recommends", "chromium"],
-                              capture_output=True, text=True, timeout=900,
-                              env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"})
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        pytest.skip(f"installing chromium failed: {exc}")
-    browser = shutil.which("chromium")
-    if proc.returncode != 0 or not browser:
-        pytest.skip("installing chromium with apt-get failed: "
-                    + (proc.stderr.strip().splitlines() or ["?"])[-1])
-    return browser
 
 
 def sigterm_after(cmd, journal, lines, timeout=120):
