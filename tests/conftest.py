@@ -24,6 +24,14 @@ def arm_gcc():
     return debian_tool(("arm-none-eabi-gcc",), ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi"))
 
 
+@pytest.fixture(scope="session")
+def stix_math():
+    """Debian's fonts-stix (the OpenType math font STIX Math) for the browser's MathML: its
+    file, or installed with apt-get as root; else the test is skipped with the reason."""
+    return debian_tool(("/usr/share/fonts/opentype/stix-word/STIXMath-Regular.otf",),
+                       ("fonts-stix",))
+
+
 def debian_tool(commands, packages):
     """The path of the first of ``commands`` found (a command on PATH, or an absolute path of a
     file such as a JavaScript library), installing ``packages`` with apt-get first where the
