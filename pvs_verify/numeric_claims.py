@@ -137,18 +137,18 @@ CLAIMS = (
                  lambda eps, lam: 2 / eps, _A53, True),
     NumericClaim("ineq.54", "(54)", "||xi~||_2T^2 <= ||w||_2T^2 / (lambda_M eps^2) + V(0)", _E,
                  lambda q, V0, eps, lam: (q["xi_tilde_sq"], q["w_sq"] / (lam * eps ** 2) + V0),
-                 lambda eps, lam: 1.0, _A54, uses_lambda_M=True),
+                 lambda eps, lam: 1.0, _A54, True, uses_lambda_M=True),
     NumericClaim("ineq.54.corrected", "(54) corrected",
                  "||xi~||_2T^2 <= (||w||_2T^2 / eps^2 + 2 V(0) / eps) / lambda_M", _E,
                  lambda q, V0, eps, lam: (q["xi_tilde_sq"],
                                           (q["w_sq"] / eps ** 2 + 2 * V0 / eps) / lam),
-                 lambda eps, lam: 2 / (eps * lam), _A54, uses_lambda_M=True),
+                 lambda eps, lam: 2 / (eps * lam), _A54, True, uses_lambda_M=True),
     NumericClaim("conv.error", "(28), (44)", f"max_i |xi~_i(T_end)| <= {CONVERGENCE_TOLERANCE:g} px", _D,
                  assumption="the target must stay in view (bounded d_m, x_m) for (27) => (28)"),
     NumericClaim("l2.gain", "(45)",
                  "(45): ||xi~||_2T <= gamma ||w||_2T, gamma = 1/(eps sqrt(lambda_M))", _E,
                  assumption="(45) has no bias term; the derived bound carries "
-                            "2 V(0)/(eps lambda_M)"),
+                            "2 V(0)/(eps lambda_M)", needs_passive_output=True),
 )
 _MIXED = ("||v_xi||^2 adds the squares of v_xi's first component (in units of V per m) and "
           "its second (units of V per rad), and eps = lambda_min(Kc) takes the smaller of two "

@@ -9,7 +9,7 @@ from .atomic import atomic_path
 from .numeric_claims import CONVERGENCE_TOLERANCE
 
 __all__ = ["plot_run", "run_figures", "FIGURES", "caption", "command_peaks", "desired_posture",
-           "inequality_figure", "sides_figure", "comparison_figure"]
+           "save_png", "inequality_figure", "sides_figure", "comparison_figure"]
 
 FIGURES = ("feature_errors", "commands", "trajectories", "relative_posture")
 
@@ -21,7 +21,8 @@ def _figure(rows, figsize):
     return fig, axes
 
 
-def _save(fig, path):
+def save_png(fig, path):
+    """Write a Figure as PNG to ``path`` (atomically: a reader never sees half a file)."""
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
 
@@ -47,7 +48,7 @@ def plot_run(result, out_dir, prefix=None):
     paths = {}
     for name, fig in run_figures(result).items():
         paths[name] = os.path.join(out_dir, f"{prefix}_{name}.png")
-        _save(fig, paths[name])
+        save_png(fig, paths[name])
     return paths
 
 
@@ -329,5 +330,5 @@ def comparison_figure(runs, path, title, spec):
     axes[0].set_title(title)
     axes[0].legend(fontsize=7, loc="upper right")
     axes[-1].set_xlabel("t [s]")
-    _save(fig, path)
+    save_png(fig, path)
     return path

@@ -730,7 +730,7 @@ def _sides_step(item, verdicts, scenarios, folder):
     """The figure of both sides of claim ``item[0]`` for controller ``item[1]`` along its worst
     failing run among ``verdicts``: [(caption, path)], empty when it fails on no run."""
     from .passivity import trajectory_sides
-    from .plots import _save, sides_figure
+    from .plots import save_png, sides_figure
 
     claim_id, variant = item
     fails = [v for v in verdicts if v.id == claim_id and v.variant == variant
@@ -746,7 +746,7 @@ def _sides_step(item, verdicts, scenarios, folder):
                        V0, ylabel="value of each side (units: see the caption)")
     os.makedirs(folder, exist_ok=True)
     path = os.path.join(folder, f"sides_{claim_id}_{variant}.png")
-    _save(fig, path)
+    save_png(fig, path)
     caption = (f"Both sides of {claim.ref}, {claim.statement}, along {s.name} with the "
                f"{variant} controller, over the upper limit T of the integrals: the solid line is "
                f"the left side, the dashed the right; the inequality fails where the solid line "

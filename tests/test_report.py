@@ -597,3 +597,23 @@ def test_report_layout_in_a_browser(default_report, chromium, stix_math, tmp_pat
     print(f"page height at 800 px: {narrow['height']} px, words in collapsed blocks: "
           f"{narrow['collapsedWords']}, first table bottom at 1400x900: {wide['firstBottom']:.0f}"
           f" px, weight {os.path.getsize(path)} bytes")
+
+
+def test_the_layout_measurements_fail_on_a_bad_page(chromium, tmp_path):
+    """The browser measurements of the layout test report what they guard: a first table
+    below the fold, a table wider than its box, a bracket that does not stretch."""
+    from browser import measure
+
+    matrix = ("<math display='block'><mrow><mo stretchy='false'>[</mo><mtable><mtr><mtd><mn>1"
+              "</mn></mtd><mtd><mn>2</mn></mtd></mtr><mtr><mtd><mn>3</mn></mtd><mtd><mn>4</mn>"
+              "</mtd></mtr></mtable><mo stretchy='false'>]</mo></mrow></math>")
+    page = tmp_path / "bad.html"
+    page.write_text("<!DOCTYPE html><html><body style='line-height:1.4'>"
+                    "<div style='height:1200px'></div><table id='what-holds'><tr><td>x</td></tr>"
+                    "</table><div style='width:300px;overflow:auto' class='scroll'><table "
+                    "style='width:900px'><tr><td>wide</td></tr></table></div>"
+                    f"{matrix}</body></html>", encoding="utf-8")
+    found = measure(chromium, page, tmp_path, 800, 900)
+    assert found["firstBottom"] > 900
+    assert found["overflowing"], found
+    assert found["bracket"] < 1.5 * found["lineHeight"], found
