@@ -16,10 +16,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from pvs_verify.choices import Variant
-from pvs_verify.codegen import BASENAME, generate
-from pvs_verify.functions import functions
-from pvs_verify.reference import numpy_step as reference_step
+from pvs_verify.model.choices import Variant
+from pvs_verify.compiled.codegen import BASENAME, generate
+from pvs_verify.model.casadi_functions import functions
+from pvs_verify.numeric.scipy_reference import numpy_step as reference_step
 
 HERE = Path(__file__).resolve().parent
 ARGS = ([-100.0, 200.0], [0.0, 270.0], [0.05, 0.1], [0.1, 0.05], [850.0, 0.2],
@@ -28,7 +28,7 @@ ARGS = ([-100.0, 200.0], [0.0, 270.0], [0.05, 0.1], [0.1, 0.05], [850.0, 0.2],
 
 
 def numpy_step():
-    """The proof variant's step as one numpy function (``reference.numpy_step``)."""
+    """The proof variant's step as one numpy function (``scipy_reference.numpy_step``)."""
     step = reference_step(Variant.PROOF)
     flat = step.flatten(*ARGS)
     return lambda: step.lambdified(*flat)

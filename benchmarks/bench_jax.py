@@ -6,7 +6,7 @@ checker does on a decided verdict), 40 s simulated, output every 0.05 s.
 Ours: ``check_scenario(s, ["ineq.22", "ineq.26"])`` per scenario (the compiled BDF with the
 integrals, V(0), margins, error bounds and verdicts included), on one core, and ``run_sweep`` on
 all cores. Peer: the same kinematic loop and integrands, derived in sympy
-(``reference.kinematic_expression``) and lambdified to JAX, integrated by diffrax (Tsit5 and
+(``scipy_reference.kinematic_expression``) and lambdified to JAX, integrated by diffrax (Tsit5 and
 Dopri8, PID step control) for all scenarios at once under ``jax.vmap`` + ``jax.jit``, float64;
 its compile time is reported apart, and it computes only the two runs (no V(0), no verdicts), so
 the comparison favours it. Straight-line targets (the sinusoid set to 0 on both sides), the
@@ -25,10 +25,10 @@ import time
 
 import numpy as np
 
-from pvs_verify.passivity import check_scenario
-from pvs_verify.reference import kinematic_parameters, kinematic_rhs
-from pvs_verify.scenario import Scenario
-from pvs_verify.sweep import prepare, random_scenario, run_sweep
+from pvs_verify.numeric.checker import check_scenario
+from pvs_verify.numeric.scipy_reference import kinematic_parameters, kinematic_rhs
+from pvs_verify.model.scenario import Scenario
+from pvs_verify.studies.sweep import prepare, random_scenario, run_sweep
 
 IDS = ["ineq.22", "ineq.26"]
 

@@ -30,10 +30,10 @@ def main():
         doc = json.loads((Path(out) / "repair.json").read_text())
     print(proc.stdout.splitlines()[0] if proc.stdout else proc.stderr.strip())
 
-    from pvs_verify.repair import at_camera_rate
-    from pvs_verify.repair_spec import load_spec, structure_base
-    from pvs_verify.simulation import simulate
-    from pvs_verify.sweep import random_scenario
+    from pvs_verify.studies.repair import at_camera_rate
+    from pvs_verify.model.repair_spec import load_spec, structure_base
+    from pvs_verify.numeric.simulation import simulate
+    from pvs_verify.studies.sweep import random_scenario
 
     spec = load_spec(None)
     base = structure_base(spec)

@@ -3,7 +3,7 @@ mode at camera rate (30 fps camera, 10 Hz control with zero-order hold, 1 px Gau
 noise, alpha-beta estimate, Pioneer 3-DX dynamics, command limits), with the repaired
 controller.
 
-Ours: the compiled loop (``simulate(s, compiled=True)``, pvs_verify/sampled_compiled.py),
+Ours: the compiled loop (``simulate(s, compiled=True)``, pvs_verify/compiled/sampled_loop.py),
 timed after its one-off build (timed apart). Baseline, measured in the same run: the Python
 reference loop (``simulate(s)``), which steps the frames in Python with cvodes for the plant.
 Median of ``--repeat`` candidates each.
@@ -15,8 +15,8 @@ import argparse
 import statistics
 import time
 
-from pvs_verify.experiments import experiment
-from pvs_verify.simulation import simulate
+from pvs_verify.model.experiments import experiment
+from pvs_verify.numeric.simulation import simulate
 
 
 def candidate():

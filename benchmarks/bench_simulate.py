@@ -1,12 +1,13 @@
 """Benchmark: one experiment-1 run (40 s simulated, continuous mode, rtol 1e-9, atol 1e-11).
 
-Our simulator's compiled integrators (:mod:`pvs_verify.native` on the casadi-generated closed
-loop, state and the 7 integrals, output on the 801-point grid): every method of
-``native.METHODS`` (bdf, which the default ``integrator = "auto"`` runs, and dop853); casadi's cvodes on the same loop, and the whole
-``simulate_continuous`` call (integration plus the output signals), against the plain scipy
-``solve_ivp`` + numpy implementation of the same closed loop (:mod:`pvs_verify.reference`, state
-only, no integrals), all measured in this run. Build and first-call costs are excluded (C
-compilation, casadi Function build, sympy lambdify); they are reported separately.
+Our simulator's compiled integrators (:mod:`pvs_verify.compiled.integrators` on the
+casadi-generated closed loop, state and the 7 integrals, output on the 801-point grid): every
+method of ``integrators.METHODS`` (bdf, which the default ``integrator = "auto"`` runs, and
+dop853); casadi's cvodes on the same loop, and the whole ``simulate_continuous`` call (integration
+plus the output signals), against the plain scipy ``solve_ivp`` + numpy implementation of the same
+closed loop (:mod:`pvs_verify.numeric.scipy_reference`, state only, no integrals), all measured in
+this run. Build and first-call costs are excluded (C compilation, casadi Function build, sympy
+lambdify); they are reported separately.
 
     .venv/bin/python benchmarks/bench_simulate.py [--repeat N]
 """
@@ -18,11 +19,11 @@ import numpy as np
 
 import casadi as ca
 
-from pvs_verify import native
-from pvs_verify.closed_loop import build
-from pvs_verify.experiments import experiment
-from pvs_verify.reference import numpy_rhs, solve_reference
-from pvs_verify.simulation import simulate_continuous
+from pvs_verify.compiled import integrators
+from pvs_verify.model.closed_loop import build
+from pvs_verify.model.experiments import experiment
+from pvs_verify.numeric.scipy_reference import numpy_rhs, solve_reference
+from pvs_verify.numeric.simulation import simulate_continuous
 
 
 def best_of(fn, repeat):
@@ -47,9 +48,9 @@ def main():
     t_eval = loop.grid
     rtol, atol = loop.rtol, loop.atol
     builds = {}
-    for method in native.METHODS:
+    for method in integrators.METHODS:
         start = time.perf_counter()
-        native.library(key, method)
+        integrators.library(key, method)
         builds[method] = time.perf_counter() - start
     start = time.perf_counter()
     sys_ = loop.system
@@ -64,11 +65,11 @@ def main():
     build_numpy = time.perf_counter() - start
 
     runs = {}
-    for method in native.METHODS:
+    for method in integrators.METHODS:
         elapsed, (rows, code, stats) = best_of(
-            lambda: native.integrate(loop, method), args.repeat)
+            lambda: integrators.integrate(loop, method), args.repeat)
         if code != 0:
-            raise SystemExit(f"the compiled {method} stopped: {native.STATUS_MESSAGES[code]}")
+            raise SystemExit(f"the compiled {method} stopped: {integrators.STATUS_MESSAGES[code]}")
         runs[method] = (elapsed, rows, stats)
     X = runs["dop853"][1][:, :len(x0)].T
     t_cvodes, Xc = best_of(lambda: np.asarray(F(x0=x0, p=p)["xf"]), args.repeat)

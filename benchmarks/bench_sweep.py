@@ -13,8 +13,8 @@ checks at most 21 scenarios per claim whatever n is (timed inside each sweep, me
 /proc/stat) over the measured sweeps is printed with the result: it slows every figure here
 (the goal is judged on the measured rate; the steal-corrected time is printed as an estimate).
 Baseline, measured in the same run: the plain scipy ``solve_ivp`` (RK45) + numpy closed loop of
-``pvs_verify.reference`` for the same 6 runs per scenario, without any integral (so the baseline
-does less work), on one core.
+``pvs_verify.numeric.scipy_reference`` for the same 6 runs per scenario, without any integral (so
+the baseline does less work), on one core.
 
     .venv/bin/python benchmarks/bench_sweep.py [--n 2000] [--repeat 3]
 """
@@ -26,10 +26,10 @@ import time
 
 import numpy as np
 
-from pvs_verify.reference import numpy_rhs, solve_reference
-from pvs_verify.scenario import Scenario
-from pvs_verify import sweep
-from pvs_verify.sweep import prepare, random_scenario, run_sweep
+from pvs_verify.numeric.scipy_reference import numpy_rhs, solve_reference
+from pvs_verify.model.scenario import Scenario
+from pvs_verify.studies import sweep
+from pvs_verify.studies.sweep import prepare, random_scenario, run_sweep
 
 GOAL = (10_000, 30.0)
 

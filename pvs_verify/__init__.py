@@ -13,7 +13,7 @@ Scenarios: :class:`Scenario`, :func:`load_scenario`, :func:`from_dict`, :func:`t
 :func:`experiment`, and the typed choices (:class:`Variant`, :class:`Dynamics`,
 :class:`Estimator`, :class:`CameraModel`, :class:`Mode`, :class:`Integrator`).
 Running: :func:`build_loop`, :func:`simulate`, :func:`summary`, :func:`convergence_time`, and
-the casadi Functions of every formula (:func:`functions.functions`).
+the casadi Functions of every formula (:func:`casadi_functions.functions`).
 Checking: :func:`symbolic_verdicts`, :func:`controller_verdicts` (the claims of (19)-(24)
 for one controller, a user's or a built-in one), :func:`controller_matrices` (its K and v_xi
 as sympy),
@@ -34,48 +34,59 @@ import importlib
 
 from .version import __version__
 
-#: Public name -> (module, attribute); attribute None: the module itself.
+#: Public name -> (module, attribute); attribute None: the module itself. A module path that starts
+#: with a dot is relative to this package; the others are absolute (the derivations).
 _API = {
     # scenarios and choices
-    "Scenario": ("scenario", "Scenario"), "ScenarioError": ("scenario", "ScenarioError"),
-    "load_scenario": ("scenario", "load"), "from_dict": ("scenario", "from_dict"),
-    "to_toml": ("scenario", "to_toml"), "experiment": ("experiments", "experiment"),
-    "EXPERIMENTS": ("experiments", "EXPERIMENTS"),
-    "Variant": ("choices", "Variant"), "Dynamics": ("choices", "Dynamics"),
-    "Estimator": ("choices", "Estimator"), "CameraModel": ("choices", "CameraModel"),
-    "Mode": ("choices", "Mode"), "Integrator": ("choices", "Integrator"),
+    "Scenario": (".model.scenario", "Scenario"),
+    "ScenarioError": (".model.scenario", "ScenarioError"),
+    "load_scenario": (".model.scenario", "load"), "from_dict": (".model.scenario", "from_dict"),
+    "to_toml": (".model.scenario", "to_toml"), "experiment": (".model.experiments", "experiment"),
+    "EXPERIMENTS": (".model.experiments", "EXPERIMENTS"),
+    "Variant": (".model.choices", "Variant"), "Dynamics": (".model.choices", "Dynamics"),
+    "Estimator": (".model.choices", "Estimator"), "CameraModel": (".model.choices", "CameraModel"),
+    "Mode": (".model.choices", "Mode"), "Integrator": (".model.choices", "Integrator"),
     # running
-    "build_loop": ("closed_loop", "build"), "ClosedLoop": ("closed_loop", "ClosedLoop"),
-    "simulate": ("simulation", "simulate"), "summary": ("simulation", "summary"),
-    "convergence_time": ("simulation", "convergence_time"), "Result": ("simulation", "Result"),
-    "functions": ("functions", None),
+    "build_loop": (".model.closed_loop", "build"),
+    "ClosedLoop": (".model.closed_loop", "ClosedLoop"),
+    "simulate": (".numeric.simulation", "simulate"), "summary": (".numeric.simulation", "summary"),
+    "convergence_time": (".numeric.simulation", "convergence_time"),
+    "Result": (".numeric.simulation", "Result"),
+    "functions": (".model.casadi_functions", None),
     # checking
     "symbolic_verdicts": ("derivations.checks", "run_all"),
     "controller_verdicts": ("derivations.controller_claims", "verdicts"),
     "controller_matrices": ("derivations.controller_claims", "controller"),
-    "repair": ("repair", "repair"), "load_spec": ("repair_spec", "load_spec"),
-    "STRUCTURES": ("repair_spec", "STRUCTURES"),
+    "repair": (".studies.repair", "repair"), "load_spec": (".model.repair_spec", "load_spec"),
+    "STRUCTURES": (".model.repair_spec", "STRUCTURES"),
     "CLAIM_IDS": ("derivations.checks", "CLAIM_IDS"),
-    "check_scenario": ("passivity", "check_scenario"), "run_checks": ("passivity", "run_checks"),
-    "storage_at_start": ("passivity", "storage_at_start"),
-    "trajectory_sides": ("passivity", "trajectory_sides"),
-    "NUMERIC_CLAIMS": ("numeric_claims", "CLAIMS"), "NUMERIC_IDS": ("numeric_claims", "NUMERIC_IDS"),
-    "SETTINGS": ("numeric_claims", "SETTINGS"),
-    "default_verdicts": ("runs", "default_verdicts"), "check_scenarios": ("runs", "check_scenarios"),
-    "run_sweep": ("sweep", "run_sweep"), "search": ("sweep", "search"),
-    "random_scenario": ("sweep", "random_scenario"),
-    "feature_loop": ("linear", "feature_loop"), "hinf_norm": ("linear", "hinf_norm"),
-    "closed_loop_hinf_norm": ("linear", "closed_loop_hinf_norm"),
-    "Verdict": ("verdict", "Verdict"), "exit_code": ("verdict", "exit_code"),
+    "check_scenario": (".numeric.checker", "check_scenario"),
+    "run_checks": (".numeric.checker", "run_checks"),
+    "storage_at_start": (".numeric.checker", "storage_at_start"),
+    "trajectory_sides": (".numeric.checker", "trajectory_sides"),
+    "NUMERIC_CLAIMS": (".model.numeric_claims", "CLAIMS"),
+    "NUMERIC_IDS": (".model.numeric_claims", "NUMERIC_IDS"),
+    "SETTINGS": (".model.numeric_claims", "SETTINGS"),
+    "default_verdicts": (".studies.commands", "default_verdicts"),
+    "check_scenarios": (".studies.commands", "check_scenarios"),
+    "run_sweep": (".studies.sweep", "run_sweep"), "search": (".studies.sweep", "search"),
+    "random_scenario": (".studies.sweep", "random_scenario"),
+    "feature_loop": (".numeric.linearised", "feature_loop"),
+    "hinf_norm": (".numeric.linearised", "hinf_norm"),
+    "closed_loop_hinf_norm": (".numeric.linearised", "closed_loop_hinf_norm"),
+    "Verdict": ("derivations.verdict", "Verdict"),
+    "exit_code": ("derivations.verdict", "exit_code"),
     # output
-    "render": ("output", "render"), "write_report": ("report", "write_report"),
-    "make_report": ("report", "make_report"),
-    "generate_c": ("codegen", "generate"), "plot_run": ("plots", "plot_run"),
-    "inequality_figure": ("plots", "inequality_figure"),
-    "verdict_table": ("display", "verdict_table"), "run_figures": ("plots", "run_figures"),
+    "render": (".outputs.formats", "render"), "write_report": (".studies.report", "write_report"),
+    "make_report": (".studies.report", "make_report"),
+    "generate_c": (".compiled.codegen", "generate"), "plot_run": (".outputs.plots", "plot_run"),
+    "inequality_figure": (".outputs.plots", "inequality_figure"),
+    "verdict_table": (".display", "verdict_table"),
+    "run_figures": (".outputs.plots", "run_figures"),
     # the sympy derivations
     "vision": ("derivations.vision", None), "kinematic": ("derivations.kinematic", None),
     "dynamics": ("derivations.dynamics", None), "robustness": ("derivations.robustness", None),
+    "numbers": ("derivations.paper_numbers", None),
     "paper": ("derivations.paper", None), "symbols": ("derivations.symbols", None),
 }
 
@@ -87,7 +98,7 @@ def __getattr__(name):
         module, attribute = _API[name]
     except KeyError:
         raise AttributeError(f"module 'pvs_verify' has no attribute {name!r}") from None
-    value = importlib.import_module(f"{__name__}.{module}")
+    value = importlib.import_module(module, __name__)
     if attribute is not None:
         value = getattr(value, attribute)
     globals()[name] = value

@@ -14,13 +14,13 @@ import sys
 import time
 import traceback
 
+from derivations.verdict import exit_code, exit_code_of
 from .version import __version__
-from .output import FORMATS, render, strict_json
-from .choices import Estimator, Mode, Variant
-from .progress import Progress
-from .ranges import RangeError, number, range_of
-from .ranges import check as check_range
-from .verdict import exit_code, exit_code_of
+from .outputs.formats import FORMATS, render, strict_json
+from .model.choices import Estimator, Mode, Variant
+from .runtime.progress import Progress
+from .model.ranges import RangeError, number, range_of
+from .model.ranges import check as check_range
 
 EXIT_HELP = """\
 exit codes:
@@ -37,7 +37,7 @@ EXIT_INTERNAL = 4
 EXIT_INTERRUPTED = 130
 
 
-#: Controller variants (the typed values of :mod:`.choices`, a light module).
+#: Controller variants (the typed values of :mod:`pvs_verify.model.choices`, a light module).
 VARIANT_CHOICES = tuple(Variant)
 
 SIMULATE_EXITS = """\
@@ -158,7 +158,8 @@ def _clipped(text, width=40):
 
 def _choice(values):
     """``type`` and ``choices`` of a flag taking one of ``values`` (typed members of
-    :mod:`.choices`, or words): the member itself, and a bad word refused with the words a user
+    :mod:`pvs_verify.model.choices`, or words): the member itself, and a bad word refused with the
+    words a user
     types (argparse would list the members' reprs)."""
     def parse(text):
         for value in values:
@@ -171,7 +172,8 @@ def _choice(values):
 
 def _add_number(p, flag, help, **kwargs):
     """A numeric flag: its value parsed and checked against its range in
-    :data:`pvs_verify.ranges.RANGES` while the arguments are parsed (before any computing), the
+    :data:`pvs_verify.model.ranges.RANGES` while the arguments are parsed (before any computing),
+    the
     range stated at the end of its help."""
     r = range_of(flag)
 
@@ -367,17 +369,18 @@ class Interrupted(Exception):
 def _load(path, base=None, custom=False, gain_scale=None):
     """A scenario file (on ``base``), a bad one being a usage error; so is a user's controller
     where only ``symbolic`` takes one (``custom`` False), and for the numeric commands a user's
-    controller that is not finite somewhere on the physical domain (:mod:`.domain_scan`, with
+    controller that is not finite somewhere on the physical domain
+    (:mod:`pvs_verify.model.domain_scan`, with
     a sweep's ``gain_scale``)."""
-    from .scenario import ScenarioError, load
+    from .model.scenario import ScenarioError, load
 
     try:
         s = load(path, base)
     except ScenarioError as exc:
         raise UsageError(f"{path}: {exc}") from None
     if not custom:
-        from .closed_loop import structure
-        from .domain_scan import scan
+        from .model.closed_loop import structure
+        from .model.domain_scan import scan
 
         try:
             structure(s)               # a user's K the numeric commands cannot take yet
@@ -391,7 +394,7 @@ def _load(path, base=None, custom=False, gain_scale=None):
 
 def _writable(flag, path):
     """An output folder that cannot be written is a usage error, found before computing."""
-    from .destinations import DestinationError, ensure_writable_folder
+    from .runtime.destinations import DestinationError, ensure_writable_folder
 
     if path is not None:
         try:
@@ -427,18 +430,18 @@ def _known(ids, known, flag, what, hint):
 
 
 def _symbolic(args, out):
-    from .derivations.checks import CLAIM_IDS, run_all
+    from derivations.checks import CLAIM_IDS, run_all
 
     if args.list:
         out.write("\n".join(CLAIM_IDS) + "\n")
         return 0
     scenario = _load(args.scenario, custom=True) if args.scenario else None
     if args.variant:
-        from .scenario import Scenario
+        from .model.scenario import Scenario
 
         scenario = (scenario or Scenario()).with_(controller={"variant": args.variant})
     if scenario is not None and (scenario.controller.custom or args.variant):
-        from .derivations import controller_claims
+        from derivations import controller_claims
 
         _known(args.id, controller_claims.CLAIMS, "--id", "claim id for one controller",
                "re-derived for it: " + ", ".join(controller_claims.CLAIMS))
@@ -460,8 +463,8 @@ def _symbolic(args, out):
 
 
 def _scenario(args):
-    from .experiments import experiment
-    from .scenario import ScenarioError, from_dict
+    from .model.experiments import experiment
+    from .model.scenario import ScenarioError, from_dict
 
     s = _load(args.scenario, experiment(args.experiment)) if args.scenario else experiment(
         args.experiment)
@@ -480,8 +483,8 @@ def _scenario(args):
 
 
 def _simulate(args, out):
-    from .output import format_simulation
-    from .simulation import exit_code_of_run, simulate, summary
+    from .outputs.formats import format_simulation
+    from .numeric.simulation import exit_code_of_run, simulate, summary
 
     s = _scenario(args)
     _writable("--plot", args.plot)
@@ -490,7 +493,7 @@ def _simulate(args, out):
     info = summary(result)
     info["wall_time_s"] = round(time.perf_counter() - start, 3)
     if args.plot:
-        from .plots import plot_run
+        from .outputs.plots import plot_run
 
         info["plots"] = sorted(plot_run(result, args.plot).values())
     out.write(strict_json(info) if args.format == "json" else format_simulation(info))
@@ -498,9 +501,9 @@ def _simulate(args, out):
 
 
 def _check(args, out):
-    from .numeric_claims import NUMERIC_IDS
-    from .passivity import run_checks
-    from .runs import check_scenarios
+    from .model.numeric_claims import NUMERIC_IDS
+    from .numeric.checker import run_checks
+    from .studies.commands import check_scenarios
 
     _known(args.id, NUMERIC_IDS, "--id", "numeric claim id", "one of " + ", ".join(NUMERIC_IDS))
     scenario = _load(args.scenario) if args.scenario else None
@@ -513,12 +516,12 @@ def _check(args, out):
 
 
 def _sweep(args, out):
-    from .numeric_claims import NUMERIC_IDS
-    from .output import format_search, format_sweep
-    from .runs import sweep_document, sweep_statuses
-    from .journal import JournalError
-    from .scenario import Scenario, ScenarioError, from_dict
-    from .sweep import SPACE, SweepInterrupted, run_sweep, search, write_worst_cases
+    from .model.numeric_claims import NUMERIC_IDS
+    from .outputs.formats import format_search, format_sweep
+    from .studies.commands import sweep_document, sweep_statuses
+    from .runtime.journal import JournalError
+    from .model.scenario import Scenario, ScenarioError, from_dict
+    from .studies.sweep import SPACE, SweepInterrupted, run_sweep, search, write_worst_cases
 
     if args.resume:
         _resume_arguments(args)
@@ -544,7 +547,7 @@ def _sweep(args, out):
     if args.search:
         margin, scenario, evals = search(args.search, base, seed=args.seed, maxiter=args.maxiter,
                                          out_dir=args.out)
-        from .passivity import check_scenario
+        from .numeric.checker import check_scenario
 
         (verdict,) = check_scenario(scenario, [args.search])     # certifies a fail
         info = {"claim": args.search, "margin": margin, "evaluations": evals,
@@ -568,7 +571,7 @@ def _sweep(args, out):
     doc = sweep_document(result, args.n, args.seed, args.variant, paths,
                          _sweep_command(args, base))
     if args.out:
-        from .atomic import write_text
+        from .runtime.atomic import write_text
 
         write_text(os.path.join(args.out, "sweep.json"), strict_json(doc))
     out.write(strict_json(doc) if args.format == "json" else format_sweep(doc))
@@ -578,7 +581,7 @@ def _sweep(args, out):
 def _sweep_command(args, base):
     """The command that runs this sweep again from the start (``None`` for a resumed sweep
     whose base scenario came from a file, which the journal does not name)."""
-    from .scenario import Scenario, to_toml
+    from .model.scenario import Scenario, to_toml
 
     words = ["pvs-verify", "sweep", "--n", str(args.n), "--seed", str(args.seed), "--variant",
              str(args.variant)]
@@ -601,8 +604,8 @@ def _sweep_command(args, base):
 def _resume_arguments(args):
     """``--resume DIR``: the sweep's own settings from its journal; a conflicting flag is a
     usage error."""
-    from .journal import JournalError
-    from .sweep import resume_settings
+    from .runtime.journal import JournalError
+    from .studies.sweep import resume_settings
 
     if args.search or args.scenario:
         raise UsageError("--resume: continues a sweep as it was started; --search and "
@@ -635,8 +638,8 @@ def _said(value):
 
 
 def _report(args, out):
-    from .journal import JournalError
-    from .report import make_report
+    from .runtime.journal import JournalError
+    from .studies.report import make_report
 
     if args.sweep and not os.path.isfile(os.path.join(args.sweep, "sweep.json")):
         raise UsageError(f"--sweep: no sweep.json in {args.sweep} (write one with "
@@ -660,7 +663,7 @@ def _workspace(out_dir, resume, overwrite, resume_command, command):
     """The output folder of long work held for this command (:func:`journal.workspace`): a
     folder holding finished work without --resume or --overwrite, or written by another
     process, is a usage error, found before computing."""
-    from .journal import WHERE, JournalError, workspace
+    from .runtime.journal import WHERE, JournalError, workspace
 
     with contextlib.ExitStack() as stack:
         if out_dir is not None:
@@ -678,7 +681,7 @@ def _stoppable(out_dir):
     one line saying that the work done is kept in ``out_dir`` and how to continue."""
     import signal
 
-    from .sweep import SweepInterrupted, stop_on_sigterm, stopping
+    from .studies.sweep import SweepInterrupted, stop_on_sigterm, stopping
 
     stopping.clear()
     previous = {sig: signal.signal(sig, stop_on_sigterm) for sig in (signal.SIGTERM,
@@ -700,7 +703,7 @@ def _stoppable(out_dir):
 
 def _everything(args, out):
     """The default run: every symbolic check, then the numeric checks, in one table."""
-    from .runs import default_verdicts
+    from .studies.commands import default_verdicts
 
     progress = Progress()
     verdicts = default_verdicts(progress)[0]
@@ -710,10 +713,10 @@ def _everything(args, out):
 
 
 def _repair(args, out):
-    from .output import format_repair
-    from .repair import repair, write_outputs
-    from .journal import JournalError
-    from .repair_spec import SpecError, for_structure, load_spec, structure_base, structures
+    from .outputs.formats import format_repair
+    from .studies.repair import repair, write_outputs
+    from .runtime.journal import JournalError
+    from .model.repair_spec import SpecError, for_structure, load_spec, structure_base, structures
 
     try:
         spec = load_spec(args.spec)
@@ -744,12 +747,12 @@ def _repair(args, out):
 
 
 def _codegen(args, out):
-    from .codegen import generate
+    from .compiled.codegen import generate
 
     scenario = _load(args.scenario) if args.scenario else None
     _writable("--out", args.out)
     if args.cortex_m4:
-        from .embedded import EmbeddedError, compiler
+        from .compiled.embedded import EmbeddedError, compiler
 
         try:
             compiler()
@@ -760,8 +763,8 @@ def _codegen(args, out):
     out.write("\n".join(paths[k] for k in ("c", "h", "params", "program")) + "\n")
     if not args.cortex_m4:
         return 0
-    from .embedded import build
-    from .output import format_embedded
+    from .compiled.embedded import build
+    from .outputs.formats import format_embedded
 
     report = build(paths["c"])
     out.write(format_embedded(report))
@@ -769,8 +772,8 @@ def _codegen(args, out):
 
 
 def _cache(args, out):
-    from . import cache
-    from .output import format_cache
+    from .runtime import cache
+    from .outputs.formats import format_cache
 
     freed = cache.clear() if args.clear else None
     doc = {"folder": str(cache.root()),
@@ -797,13 +800,14 @@ def _raised(exc, module, name):
 def _native_error(exc):
     """A scenario asking for a compiled integrator this machine cannot build is an input error
     (``auto`` falls back instead)."""
-    return _raised(exc, "native", "NativeError")
+    return _raised(exc, "compiled.integrators", "NativeError")
 
 
 def _internal_in_one_line(exc):
     """A cache entry that fails its check again after it was built again, or a journal line
     that cannot be written (a full disk): the documented internal-error exit, in one line."""
-    return _raised(exc, "cache", "EntryError") or _raised(exc, "journal", "JournalWriteError")
+    return (_raised(exc, "runtime.cache", "EntryError")
+            or _raised(exc, "runtime.journal", "JournalWriteError"))
 
 
 def _usage_error(exc):

@@ -1,11 +1,11 @@
 """What a notebook shows: verdicts as a left-aligned HTML table whose formulas are typeset as
-the report typesets them (:func:`pvs_verify.typeset.pretty`: Greek letters, norms, |x|,
+the report typesets them (:func:`pvs_verify.outputs.typeset.pretty`: Greek letters, norms, |x|,
 intervals, sub- and superscripts, products without ``*``), and figures shown with their alt
 text."""
 
 import html
 
-from .typeset import pretty
+from .outputs.typeset import pretty
 
 __all__ = ["VerdictTable", "verdict_table", "show_figure"]
 

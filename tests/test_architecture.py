@@ -15,22 +15,21 @@ PACKAGE = ROOT / "pvs_verify"
 
 #: The layers of ARCHITECTURE.md, lowest first. A new module must be placed here.
 LAYERS = (
-    ("leaves", {"version", "numbers", "choices", "geometry", "atomic", "cache", "progress",
-                "destinations", "expressions", "journal", "processes", "ranges", "inputs",
-                "verdict", "verdict_guide", "typeset", "target", "symbolic_bridge"}),
-    ("derivations", {"derivations", "derivations.symbols", "derivations.equality",
-                     "derivations.paper", "derivations.claims", "derivations.vision",
-                     "derivations.kinematic", "derivations.dynamics", "derivations.robustness",
-                     "derivations.controllers", "derivations.estimator",
-                     "derivations.checks", "derivations.controller_claims"}),
-    ("functions", {"functions"}),
-    ("model", {"closed_loop", "scenario", "numeric_claims", "domain_scan"}),
-    ("integrators", {"native", "experiments", "codegen", "reference", "embedded",
-                     "sampled_compiled"}),
-    ("analysis", {"linear"}),
-    ("simulation", {"simulation"}),
-    ("checker", {"passivity", "c_closed_loop"}),
-    ("runs", {"sweep", "runs", "plots", "output", "report", "repair", "repair_spec"}),
+    ("leaves", {"version", "runtime", "runtime.atomic", "runtime.cache", "runtime.progress",
+                "runtime.destinations", "runtime.journal", "runtime.processes", "runtime.inputs",
+                "model", "model.choices", "model.geometry", "model.ranges",
+                "model.target_motion", "model.symbolic_bridge", "outputs.verdict_guide",
+                "outputs.typeset"}),
+    ("functions", {"model.casadi_functions"}),
+    ("model", {"model.closed_loop", "model.scenario", "model.numeric_claims",
+               "model.domain_scan"}),
+    ("integrators", {"compiled", "compiled.integrators", "model.experiments", "compiled.codegen",
+                     "numeric.scipy_reference", "compiled.embedded", "compiled.sampled_loop"}),
+    ("analysis", {"numeric", "numeric.linearised"}),
+    ("simulation", {"numeric.simulation"}),
+    ("checker", {"numeric.checker", "numeric.c_closed_loop"}),
+    ("runs", {"outputs", "studies", "studies.sweep", "studies.commands", "outputs.plots",
+              "outputs.formats", "studies.report", "studies.repair", "model.repair_spec"}),
     ("notebook display", {"display"}),
     ("command line", {"cli"}),
 )
@@ -128,7 +127,7 @@ def test_the_reader_sees_function_level_and_relative_imports(tmp_path):
 
 
 @pytest.mark.parametrize("statement", ["import pvs_verify",
-                                       "import pvs_verify.scenario",
+                                       "import pvs_verify.model.scenario",
                                        "import pvs_verify as pv; pv.Scenario; pv.experiment(2)"])
 def test_importing_the_package_or_a_scenario_loads_no_sympy(statement):
     code = f"{statement}; import sys; print(sorted({{'sympy', 'casadi'}} & set(sys.modules)))"

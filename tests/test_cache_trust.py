@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 import pvs_verify
-from pvs_verify import cache, native
+from pvs_verify.runtime import cache
+from pvs_verify.compiled import integrators
 from pvs_verify.cli import main
 
 PROBE = ("proof", "ideal", "exact", "paper")
@@ -40,7 +41,7 @@ def test_an_edit_to_any_file_of_the_package_changes_every_key(tmp_path):
         copies.append(tmp_path / top.name)
     before = cache.source_digest(copies)
     files = cache.source_files(copies)
-    assert len(files) > 40 and any(name.endswith("target.py") for name, _ in files)
+    assert len(files) > 40 and any(name.endswith("target_motion.py") for name, _ in files)
     assert any(name.endswith(".c") for name, _ in files)
     for name, path in files:
         original = path.read_bytes()
@@ -59,9 +60,10 @@ def test_an_edit_to_any_file_of_the_package_changes_every_key(tmp_path):
 def test_every_module_of_the_project_that_builds_an_entry_is_a_file_the_key_covers():
     """Whatever the layout: every module of this repository loaded once the closed loops, the
     sampled loop and the Functions are built is one of the files the key hashes."""
-    from pvs_verify import closed_loop, functions, sampled_compiled   # noqa: F401 - loaded
+    from pvs_verify.model import closed_loop, casadi_functions
+    from pvs_verify.compiled import sampled_loop   # noqa: F401 - loaded
 
-    native.library(PROBE)
+    integrators.library(PROBE)
     repo = Path(pvs_verify.__file__).resolve().parents[1]
     covered = {path.resolve() for _, path in cache.source_files()}
     loaded = {Path(m.__file__).resolve() for m in list(sys.modules.values())
@@ -73,12 +75,12 @@ def test_every_module_of_the_project_that_builds_an_entry_is_a_file_the_key_cove
 
 def test_an_edit_to_the_target_motion_in_a_copy_of_the_package_names_another_library(
         tmp_path):
-    """The case that was stale: target.py is compiled into every closed loop."""
+    """The case that was stale: target_motion.py is compiled into every closed loop."""
     copy = tmp_path / "site"
     for top in cache._package_roots():
         shutil.copytree(top, copy / top.name,
                         ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-    code = ("import pvs_verify, pvs_verify.native as n, pvs_verify.sampled_compiled as s;"
+    code = ("import pvs_verify, pvs_verify.compiled.integrators as n, pvs_verify.compiled.sampled_loop as s;"
             "print(pvs_verify.__file__); print(n.entry(('proof','pioneer3dx','exact','paper'))[1])")
     env = {**os.environ, "PYTHONPATH": str(copy), "PVS_VERIFY_CACHE": str(tmp_path / "c")}
 
@@ -89,23 +91,23 @@ def test_an_edit_to_the_target_motion_in_a_copy_of_the_package_names_another_lib
         return out[1]
 
     before = key()
-    target = copy / "pvs_verify" / "target.py"
+    target = copy / "pvs_verify" / "model" / "target_motion.py"
     target.write_text(target.read_text() + "\n# edited\n")
     assert key() != before
 
 
 def test_the_key_follows_the_versions_and_the_compiler(monkeypatch):
-    before = native.entry(PROBE)[1]
+    before = integrators.entry(PROBE)[1]
     monkeypatch.setattr(cache, "_versions", lambda: ["another casadi"])
     cache._installed_digest.cache_clear()
     try:
-        assert native.entry(PROBE)[1] != before
+        assert integrators.entry(PROBE)[1] != before
     finally:
         monkeypatch.undo()
         cache._installed_digest.cache_clear()
-    assert native.entry(PROBE)[1] == before
-    monkeypatch.setattr(native, "compiler_identity", lambda command: "another compiler")
-    assert native.entry(PROBE)[1] != before
+    assert integrators.entry(PROBE)[1] == before
+    monkeypatch.setattr(integrators, "compiler_identity", lambda command: "another compiler")
+    assert integrators.entry(PROBE)[1] != before
 
 
 # --------------------------------------------------------------------------- verified loads
@@ -168,12 +170,12 @@ def test_a_damaged_or_foreign_library_is_built_again_and_the_numbers_are_unchang
     folder, expected = built_cache
     copy = tmp_path / "cache"
     shutil.copytree(folder, copy)
-    from pvs_verify.closed_loop import structure
-    from pvs_verify.experiments import experiment
+    from pvs_verify.model.closed_loop import structure
+    from pvs_verify.model.experiments import experiment
 
-    library = copy / "native" / native.entry(structure(experiment(2)))[0].name
+    library = copy / "native" / integrators.entry(structure(experiment(2)))[0].name
     assert library.exists()
-    other = native.build(PROBE)                    # a valid library of another structure
+    other = integrators.build(PROBE)                    # a valid library of another structure
     corrupt(library, other)
     proc = _simulate({**os.environ, "PVS_VERIFY_CACHE": str(copy)})
     assert proc.returncode == 0, proc.stderr       # no signal death, no internal error
@@ -204,18 +206,18 @@ def _garbage_compiler(monkeypatch):
     def garbage(target, compiler, files, args):
         Path(target).write_bytes(b"not a shared library")
 
-    monkeypatch.setattr(native, "compile_files", garbage)
+    monkeypatch.setattr(integrators, "compile_files", garbage)
 
 
 def test_a_library_that_fails_again_after_its_rebuild_is_one_error(fresh_cache, monkeypatch):
     _garbage_compiler(monkeypatch)
     with pytest.raises(cache.EntryError, match="built again, does not load"):
-        native.build(("printed", "ideal", "exact", "paper"))
+        integrators.build(("printed", "ideal", "exact", "paper"))
 
 
 def test_auto_falls_back_to_cvodes_with_a_note_where_the_rebuild_fails(fresh_cache, monkeypatch):
-    from pvs_verify.experiments import experiment
-    from pvs_verify.simulation import simulate_continuous
+    from pvs_verify.model.experiments import experiment
+    from pvs_verify.numeric.simulation import simulate_continuous
 
     _garbage_compiler(monkeypatch)
     s = experiment(2).with_(duration=2.0)
@@ -309,7 +311,7 @@ def test_a_shared_cache_named_by_the_variable_is_used_with_a_warning(choose_agai
 
 
 def test_the_cache_command_shows_and_clears(fresh_cache, capsys):
-    native.build(PROBE)
+    integrators.build(PROBE)
     assert main(["cache"]) == 0
     text = capsys.readouterr().out
     assert str(fresh_cache) in text and "native" in text and " 1 entries" in text

@@ -64,7 +64,7 @@ def test_bad_format_exits_2(capsys):
 
 
 def test_list_prints_every_id():
-    from pvs_verify.derivations.checks import CLAIM_IDS
+    from derivations.checks import CLAIM_IDS
 
     code, text = run(["symbolic", "--list"])
     assert code == 0 and text.split() == list(CLAIM_IDS)
@@ -121,9 +121,9 @@ def test_default_run_reports_symbolic_and_numeric_verdicts():
 
 
 def test_cli_variant_choices_match_the_functions():
-    from pvs_verify.choices import Variant
+    from pvs_verify.model.choices import Variant
     from pvs_verify.cli import VARIANT_CHOICES
-    from pvs_verify.functions import functions
+    from pvs_verify.model.casadi_functions import functions
 
     built_in = tuple(k for k in functions().kinematic if isinstance(k, Variant))  # not users'
     assert VARIANT_CHOICES == tuple(Variant) == built_in

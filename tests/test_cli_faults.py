@@ -50,7 +50,7 @@ def test_interrupt_is_130_with_one_line(monkeypatch, capsys):
 
 
 def test_a_symbolic_check_that_raises_is_an_error_verdict_and_exit_3(monkeypatch):
-    from pvs_verify.derivations import checks
+    from derivations import checks
 
     def broken():
         raise TypeError("cannot determine truth value of Relational")
@@ -66,8 +66,8 @@ def test_a_symbolic_check_that_raises_is_an_error_verdict_and_exit_3(monkeypatch
 
 
 def test_every_claim_has_one_paper_ref_that_its_verdict_carries(symbolic_verdicts):
-    from pvs_verify.derivations.checks import CLAIM_IDS
-    from pvs_verify.derivations.claims import PAPER_REFS
+    from derivations.checks import CLAIM_IDS
+    from derivations.claims import PAPER_REFS
 
     assert set(PAPER_REFS) == set(CLAIM_IDS)
     assert {i: v.paper_ref for i, v in symbolic_verdicts.items()} == PAPER_REFS
@@ -112,7 +112,7 @@ def test_unwritable_cache_falls_back_with_a_note(tmp_path):
 
 
 def test_cache_follows_xdg_cache_home(tmp_path, monkeypatch):
-    from pvs_verify import cache
+    from pvs_verify.runtime import cache
 
     monkeypatch.delenv("PVS_VERIFY_CACHE", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
@@ -132,9 +132,9 @@ def test_an_unwritable_output_folder_is_one_line_and_exit_2_before_computing(
 
     def no_computing(*args, **kwargs):
         raise AssertionError("computed before checking the output folder")
-    for module, name in (("pvs_verify.runs", "default_verdicts"), ("pvs_verify.sweep", "run_sweep"),
-                         ("pvs_verify.sweep", "search"), ("pvs_verify.simulation", "simulate"),
-                         ("pvs_verify.codegen", "generate")):
+    for module, name in (("pvs_verify.studies.commands", "default_verdicts"), ("pvs_verify.studies.sweep", "run_sweep"),
+                         ("pvs_verify.studies.sweep", "search"), ("pvs_verify.numeric.simulation", "simulate"),
+                         ("pvs_verify.compiled.codegen", "generate")):
         monkeypatch.setattr(f"{module}.{name}", no_computing)
     code, out = run(argv)
     err = capsys.readouterr().err
@@ -143,7 +143,7 @@ def test_an_unwritable_output_folder_is_one_line_and_exit_2_before_computing(
 
 
 def test_a_writable_output_folder_is_created(tmp_path):
-    from pvs_verify.destinations import ensure_writable_folder
+    from pvs_verify.runtime.destinations import ensure_writable_folder
 
     ensure_writable_folder(tmp_path / "a" / "b")
     assert (tmp_path / "a" / "b").is_dir() and not list((tmp_path / "a" / "b").iterdir())
@@ -177,7 +177,7 @@ def test_a_grid_too_large_for_memory_is_exit_2_naming_the_keys(doc, keys, tmp_pa
 
 
 def test_the_grid_limit_admits_a_grid_at_the_limit():
-    from pvs_verify.scenario import MAX_GRID_POINTS, from_dict
+    from pvs_verify.model.scenario import MAX_GRID_POINTS, from_dict
 
     s = from_dict({"duration": MAX_GRID_POINTS * 0.05})
     assert s.duration / s.simulation.output_step <= MAX_GRID_POINTS

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pvs_verify.cli import main
-from pvs_verify.codegen import BASENAME, controller_functions
+from pvs_verify.compiled.codegen import BASENAME, controller_functions
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2"]
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not available")
@@ -76,8 +76,8 @@ def test_compiled_functions_equal_the_python_ones(library, name):
 @pytest.mark.parametrize("number", [1, 2])
 def test_closed_loop_with_the_compiled_controller_matches(library, number):
     """Experiment 1 and 2 (sampled, 10 Hz) with pvs_step_proof from the C library in the loop."""
-    from pvs_verify.experiments import experiment
-    from pvs_verify.simulation import simulate
+    from pvs_verify.model.experiments import experiment
+    from pvs_verify.numeric.simulation import simulate
 
     s = experiment(number).with_(simulation={"mode": "sampled"}, duration=20.0)
     python = simulate(s)
@@ -92,8 +92,8 @@ def test_closed_loop_program_reproduces_the_python_simulation(library, tmp_path)
     simulation of experiment 1 at the same 0.1 s period, row by row."""
     import csv
 
-    from pvs_verify.experiments import experiment
-    from pvs_verify.simulation import simulate
+    from pvs_verify.model.experiments import experiment
+    from pvs_verify.numeric.simulation import simulate
 
     exe = tmp_path / "closed_loop"
     proc = subprocess.run(["gcc", *STRICT, f"-I{library.parent}",
@@ -129,8 +129,8 @@ USER_K = {"K11": "k1/(a1 + xi_tilde_1**2 + xi_tilde_2**2)**1.5",
 ])
 def test_each_controller_s_closed_loop_is_reproduced_in_c(tmp_path, number, controller):
     """The scenario's own controller (PVS_STEP), a moving target, the robot's limits."""
-    from pvs_verify.c_closed_loop import reproduce_generated
-    from pvs_verify.experiments import experiment
+    from pvs_verify.numeric.c_closed_loop import reproduce_generated
+    from pvs_verify.model.experiments import experiment
 
     gains = {**experiment(number).controller.gains, **controller.pop("gains", {})}
     s = experiment(number).with_(controller={**controller, "gains": gains},
@@ -147,9 +147,9 @@ def test_each_controller_s_closed_loop_is_reproduced_in_c(tmp_path, number, cont
 def test_a_closed_loop_that_differs_in_c_is_reported_as_differing(tmp_path):
     """The check can fail: the C run with another gain in pvs_params.h, and a program that
     does not build warning-free."""
-    from pvs_verify import c_closed_loop
-    from pvs_verify.codegen import generate
-    from pvs_verify.experiments import experiment
+    from pvs_verify.numeric import c_closed_loop
+    from pvs_verify.compiled.codegen import generate
+    from pvs_verify.model.experiments import experiment
 
     s = experiment(2).with_(duration=10.0)
     generate(str(tmp_path), s)
@@ -192,8 +192,8 @@ def test_ctypes_call_matches(library):
 
 def test_reproduce_generated_says_not_decided_without_a_compiler_and_not_reproduced_on_a_warning(
         tmp_path, monkeypatch):
-    from pvs_verify import c_closed_loop
-    from pvs_verify.experiments import experiment
+    from pvs_verify.numeric import c_closed_loop
+    from pvs_verify.model.experiments import experiment
 
     s = experiment(2).with_(duration=2.0)
     monkeypatch.setenv("CC", "no-such-cc")

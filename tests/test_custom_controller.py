@@ -8,10 +8,10 @@ import pytest
 import sympy as sp
 
 from pvs_verify.cli import main
-from pvs_verify.derivations import controller_claims, controllers, paper, symbols
-from pvs_verify.derivations.checks import run_all
-from pvs_verify.expressions import ExpressionError, check, to_sympy
-from pvs_verify.scenario import ScenarioError, from_dict
+from derivations import controller_claims, controllers, paper, symbols
+from derivations.checks import run_all
+from derivations.user_formulas import ExpressionError, check, to_sympy
+from pvs_verify.model.scenario import ScenarioError, from_dict
 
 K55 = {"K11": "k1/((a1 + Abs(xi_tilde_1))*(b1 + d_m)*(c1 + x_m**2))",
        "K22": "k2/((a2 + Abs(xi_tilde_2))*(b2 + d_m**2)*(c2 + Abs(x_m)))"}
@@ -153,7 +153,7 @@ COUPLED = {"K11": _G, "K22": _G, "K12": f"c*{_G}", "K21": f"c*{_G}", "name": "co
 
 
 def _coupled(**gains):
-    from pvs_verify.experiments import experiment
+    from pvs_verify.model.experiments import experiment
 
     base = experiment(2).with_(duration=10.0)
     return base.with_(controller={**COUPLED, "gains": {**base.controller.gains, "k1": 20.0,
@@ -161,7 +161,7 @@ def _coupled(**gains):
 
 
 def test_an_off_diagonal_k_runs_through_the_numeric_checks_with_its_off_diagonal_entries():
-    from pvs_verify.passivity import check_scenario, storage_at_start
+    from pvs_verify.numeric.checker import check_scenario, storage_at_start
 
     s = _coupled()
     assert [v.status for v in controller_claims.verdicts(s)] == ["pass"] * 4
@@ -191,8 +191,8 @@ def test_an_off_diagonal_k_that_is_not_positive_definite_fails_the_storage_claim
 
 
 def test_k_of_55_typed_in_gives_the_proof_variants_numeric_verdicts_bit_for_bit():
-    from pvs_verify.experiments import experiment
-    from pvs_verify.passivity import check_scenario
+    from pvs_verify.model.experiments import experiment
+    from pvs_verify.numeric.checker import check_scenario
 
     ids = ["ineq.22", "ineq.26", "conv.error"]
     base = experiment(2).with_(duration=15.0)
@@ -206,10 +206,10 @@ def test_k_of_55_typed_in_gives_the_proof_variants_numeric_verdicts_bit_for_bit(
 def test_frozen_k_typed_in_is_the_repaired_variant_in_simulation_sampled_loop_and_sweep():
     import numpy as np
 
-    from pvs_verify.experiments import experiment
-    from pvs_verify.scenario import load
-    from pvs_verify.simulation import simulate
-    from pvs_verify.sweep import run_sweep
+    from pvs_verify.model.experiments import experiment
+    from pvs_verify.model.scenario import load
+    from pvs_verify.numeric.simulation import simulate
+    from pvs_verify.studies.sweep import run_sweep
 
     user = load("examples/user_controller.toml", experiment(1).with_(duration=5.0))
     repaired = experiment(1).with_(duration=5.0, controller={"variant": "repaired"})
@@ -228,8 +228,8 @@ def test_codegen_writes_a_users_controller_strict_warning_clean(tmp_path):
     import shutil
     import subprocess
 
-    from pvs_verify.codegen import generate
-    from pvs_verify.scenario import load
+    from pvs_verify.compiled.codegen import generate
+    from pvs_verify.model.scenario import load
 
     paths = generate(tmp_path, load("examples/user_controller.toml"))
     header = open(paths["h"], encoding="utf-8").read()
@@ -246,7 +246,7 @@ def test_codegen_writes_a_users_controller_strict_warning_clean(tmp_path):
 def test_the_readme_example_of_a_users_controller_loads_as_the_example_file(tmp_path):
     from pathlib import Path
 
-    from pvs_verify.scenario import load
+    from pvs_verify.model.scenario import load
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     blocks = [b.split("```", 1)[0] for b in readme.split("```toml\n")[1:]]
@@ -257,10 +257,10 @@ def test_the_readme_example_of_a_users_controller_loads_as_the_example_file(tmp_
 
 
 def test_a_users_own_gains_are_run_time_inputs_in_declared_order(tmp_path):
-    from pvs_verify.closed_loop import gain_names, parameters
-    from pvs_verify.codegen import generate
-    from pvs_verify.experiments import experiment
-    from pvs_verify.passivity import check_scenario
+    from pvs_verify.model.closed_loop import gain_names, parameters
+    from pvs_verify.compiled.codegen import generate
+    from pvs_verify.model.experiments import experiment
+    from pvs_verify.numeric.checker import check_scenario
 
     frozen = {"K11": "k1/((a1 + Abs(xi_tilde_1))*(b1 + xi_d2)*(c1 + xi_d1**2))",
               "K22": "k2/((a2 + Abs(xi_tilde_2))*(b2 + xi_d2**2)*(c2 + Abs(xi_d1)))"}
@@ -294,8 +294,8 @@ RADIAL = {"K11": "k1/(s1**2*(a1 + (xi_tilde_1/s1)**2 + (xi_tilde_2/s2)**2)**1.5)
 def test_a_radial_k_passes_every_obligation_with_a_bound_that_holds_on_a_dense_grid():
     import numpy as np
 
-    from pvs_verify.derivations import kinematic
-    from pvs_verify.derivations.symbols import D, a1, e1, e2, f, k1, xd1, xd2
+    from derivations import kinematic
+    from derivations.symbols import D, a1, e1, e2, f, k1, xd1, xd2
 
     s = from_dict({"controller": RADIAL})
     mine = controller_claims.verdicts(s)
@@ -319,7 +319,7 @@ def test_the_polar_bound_fails_where_it_should():
     by the sampled points (the check reports it instead of passing)."""
     from unittest import mock
 
-    from pvs_verify.derivations import kinematic
+    from derivations import kinematic
 
     slow = {**RADIAL, "K11": RADIAL["K11"].replace("**1.5", "**1.0"),
             "K22": RADIAL["K22"].replace("**1.5", "**1.0")}

@@ -6,10 +6,10 @@ import io
 
 import pytest
 
-from pvs_verify import embedded
+from pvs_verify.compiled import embedded
 from pvs_verify.cli import main
-from pvs_verify.codegen import generate
-from pvs_verify.scenario import load
+from pvs_verify.compiled.codegen import generate
+from pvs_verify.model.scenario import load
 
 
 def test_only_math_h_and_the_compilers_helpers_are_allowed():
@@ -84,8 +84,8 @@ def _largest_deviation(step, reference, scenario):
     scenario's sampled run (the double-precision loop's inputs at every frame)."""
     import numpy as np
 
-    from pvs_verify.closed_loop import parameters
-    from pvs_verify.simulation import simulate
+    from pvs_verify.model.closed_loop import parameters
+    from pvs_verify.numeric.simulation import simulate
 
     run, p = simulate(scenario), parameters(scenario)
     worst = 0.0
@@ -102,8 +102,8 @@ def _largest_deviation(step, reference, scenario):
 def test_single_precision_stays_within_1e_4_of_double_along_the_experiments(tmp_path):
     import shutil
 
-    from pvs_verify.codegen import controller_functions
-    from pvs_verify.experiments import experiment
+    from pvs_verify.compiled.codegen import controller_functions
+    from pvs_verify.model.experiments import experiment
 
     if shutil.which("cc") is None:
         pytest.skip("no host C compiler")

@@ -1,8 +1,8 @@
 import pytest
 import sympy as sp
 
-from pvs_verify.derivations.equality import PHYSICAL, compare, sign_definite
-from pvs_verify.derivations.symbols import D, d, d_m, f, phi, x_m
+from derivations.equality import PHYSICAL, compare, sign_definite
+from derivations.symbols import D, d, d_m, f, phi, x_m
 
 
 def test_exact_equality_is_decided_by_canonical_form():

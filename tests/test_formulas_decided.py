@@ -12,10 +12,10 @@ import pytest
 import sympy as sp
 
 from pvs_verify.cli import main
-from pvs_verify.derivations import kinematic, paper
-from pvs_verify.derivations.controllers import formula_symbols
-from pvs_verify.derivations.symbols import e1
-from pvs_verify.expressions import ExpressionError, to_sympy
+from derivations import kinematic, paper
+from derivations.controllers import formula_symbols
+from derivations.symbols import e1
+from derivations.user_formulas import ExpressionError, to_sympy
 
 SYMBOLS = formula_symbols(["k1", "k2", "a1", "a2", "b1", "b2", "c1", "c2", "g"])
 
@@ -125,7 +125,7 @@ def test_a_good_k_passes_both():
 # ------------------------------------------------------------------------- the budget
 
 def test_work_past_its_budget_is_stopped_and_work_within_it_returns():
-    from pvs_verify.processes import within
+    from pvs_verify.runtime.processes import within
 
     start = time.monotonic()
     assert within(0.5, time.sleep, 30) == (False, None)
@@ -167,11 +167,11 @@ def _fake_run(v_max, settled=0.5):
 def test_a_run_whose_only_violation_is_the_command_limit_is_not_met(excess, monkeypatch):
     import importlib
 
-    from pvs_verify.repair_spec import spec_from
+    from pvs_verify.model.repair_spec import spec_from
 
-    from pvs_verify.scenario import Scenario
+    from pvs_verify.model.scenario import Scenario
 
-    repair = importlib.import_module("pvs_verify.repair")     # the module, not the face's
+    repair = importlib.import_module("pvs_verify.studies.repair")     # the module, not the face's
     spec = spec_from({})
     limit = spec["performance"]["max_v"]
     monkeypatch.setattr(repair, "simulate", lambda s, compiled=True: _fake_run(limit * excess))
@@ -186,9 +186,9 @@ def test_a_run_whose_only_violation_is_the_command_limit_is_not_met(excess, monk
 def test_the_alpha_beta_filters_continuous_limit_is_its_closed_form():
     """The discrete filter with alpha = l1 T, beta = l2 T^2, as T -> 0, is the continuous
     observer; and the closed loop's observer gains are those l1 = alpha / T, l2 = beta / T^2."""
-    from pvs_verify.closed_loop import parameters
-    from pvs_verify.derivations.estimator import alpha_beta_step, continuous_observer
-    from pvs_verify.scenario import Scenario
+    from pvs_verify.model.closed_loop import parameters
+    from derivations.estimator import alpha_beta_step, continuous_observer
+    from pvs_verify.model.scenario import Scenario
 
     x, v, z, T, l1, l2 = sp.symbols("x v z T l1 l2", real=True)
     x_next, v_next = alpha_beta_step(x, v, z, T, l1 * T, l2 * T ** 2)
@@ -206,7 +206,7 @@ def test_the_alpha_beta_filters_continuous_limit_is_its_closed_form():
 # ------------------------------------------------- not finite or not real somewhere
 
 def test_a_k_not_real_somewhere_fails_storage_with_the_point():
-    from pvs_verify.derivations.symbols import x_m
+    from derivations.symbols import x_m
 
     storage, identity = _claims(sp.diag(sp.sqrt(x_m) + 1, 1))
     assert storage.status == "fail" and "not real at x_m=-" in storage.summary
@@ -234,9 +234,9 @@ def test_the_numeric_commands_find_a_singular_point_before_any_run(where, comman
                                                                   monkeypatch, capsys):
     import importlib
 
-    for module, name in (("pvs_verify.simulation", "simulate"),
-                         ("pvs_verify.sweep", "run_sweep"),
-                         ("pvs_verify.runs", "run_checks")):
+    for module, name in (("pvs_verify.numeric.simulation", "simulate"),
+                         ("pvs_verify.studies.sweep", "run_sweep"),
+                         ("pvs_verify.studies.commands", "run_checks")):
         monkeypatch.setattr(importlib.import_module(module), name,
                             lambda *a, **k: pytest.fail("computed before the scan"))
     formula, says = SINGULAR[where]
@@ -262,8 +262,8 @@ def test_a_sweep_scans_the_gains_it_will_draw(tmp_path, capsys):
 def test_a_singularity_a_run_meets_is_an_error_verdict_naming_t_and_the_point():
     """Past the scan (the library, no scan): NaN from the start is an error verdict with the
     time and the features, never a crash."""
-    from pvs_verify.passivity import check_scenario
-    from pvs_verify.scenario import from_dict
+    from pvs_verify.numeric.checker import check_scenario
+    from pvs_verify.model.scenario import from_dict
 
     s = from_dict({"duration": 2.0, "controller": {
         "K11": "k1*sqrt(x_m + 200)/((a1 + Abs(xi_tilde_1))*(b1 + xi_d2))",

@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from pvs_verify import functions as fmod
+from pvs_verify.model import casadi_functions as fmod
 
 
 def _flat(ns):
@@ -39,7 +39,7 @@ def test_loaded_functions_compute_what_derived_ones_compute(entry):
 
 
 def test_a_stored_entry_is_loaded_not_derived(entry, monkeypatch):
-    from pvs_verify import cache
+    from pvs_verify.runtime import cache
 
     fmod.store(fmod.functions(), entry, fmod.entry_key())
     cache.seal(entry, fmod.entry_key())
@@ -63,7 +63,7 @@ def test_an_unreadable_entry_is_derived_again(entry):
 
 
 def test_an_entry_sealed_for_another_key_is_derived_again(entry, monkeypatch):
-    from pvs_verify import cache
+    from pvs_verify.runtime import cache
 
     fmod.store(fmod.functions(), entry, "another key")
     cache.seal(entry, "another key")

@@ -12,10 +12,10 @@ import time
 
 import pytest
 
-from pvs_verify import journal as jmod
+from pvs_verify.runtime import journal as jmod
 from pvs_verify.cli import main
-from pvs_verify.journal import Journal, JournalWriteError, workspace
-from pvs_verify.sweep import run_sweep
+from pvs_verify.runtime.journal import Journal, JournalWriteError, workspace
+from pvs_verify.studies.sweep import run_sweep
 
 SWEEP = ["sweep", "--n", "3", "--seed", "2", "--duration", "3", "--workers", "1", "--id",
          "ineq.22"]
@@ -37,8 +37,8 @@ def _no_computing(monkeypatch):
         raise AssertionError("computed before the folder was checked")
     import importlib
 
-    for module, name in (("pvs_verify.sweep", "run_sweep"), ("pvs_verify.report", "make_report"),
-                         ("pvs_verify.repair", "repair")):
+    for module, name in (("pvs_verify.studies.sweep", "run_sweep"), ("pvs_verify.studies.report", "make_report"),
+                         ("pvs_verify.studies.repair", "repair")):
         monkeypatch.setattr(importlib.import_module(module), name, refuse)
 
 
@@ -91,7 +91,7 @@ def test_a_second_writer_of_a_folder_is_refused_naming_the_holder(tmp_path, caps
 
 def test_a_lock_is_released_when_its_holder_is_killed(tmp_path):
     out = tmp_path / "held"
-    code = ("import sys, time; from pvs_verify.journal import workspace\n"
+    code = ("import sys, time; from pvs_verify.runtime.journal import workspace\n"
             f"with workspace({str(out)!r}, False, False):\n"
             "    print('held', flush=True); time.sleep(60)\n")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
@@ -240,7 +240,7 @@ def test_a_worker_set_up_for_a_pool_dies_with_its_parent():
     """The pools' initializer asks the kernel to kill the worker when its parent dies."""
     import ctypes
 
-    from pvs_verify.processes import worker_setup
+    from pvs_verify.runtime.processes import worker_setup
 
     if not sys.platform.startswith("linux"):
         pytest.skip("prctl is Linux's")
@@ -261,7 +261,7 @@ def test_a_worker_that_dies_once_is_said_and_its_scenarios_are_checked_again(
         tmp_path, monkeypatch, capsys):
     """The pool breaks; the scenarios not finished are checked again one at a time, and those
     that finish then keep their result: the counts equal a run without the death."""
-    from pvs_verify import sweep
+    from pvs_verify.studies import sweep
 
     real = sweep.check_scenario
     marker = tmp_path / "died"

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from pvs_verify.linear import hinf_norm, passive_state_output
+from pvs_verify.numeric.linearised import hinf_norm, passive_state_output
 
 
 def test_hinf_norm_of_a_first_order_lag_is_its_dc_gain():

@@ -10,16 +10,16 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pvs_verify import native
-from pvs_verify.closed_loop import build
-from pvs_verify.experiments import experiment
-from pvs_verify.functions import functions
-from pvs_verify.numeric_claims import SETTINGS
-from pvs_verify.scenario import ScenarioError, from_dict
-from pvs_verify.simulation import signals, simulate_continuous
+from pvs_verify.compiled import integrators
+from pvs_verify.model.closed_loop import build
+from pvs_verify.model.experiments import experiment
+from pvs_verify.model.casadi_functions import functions
+from pvs_verify.model.numeric_claims import SETTINGS
+from pvs_verify.model.scenario import ScenarioError, from_dict
+from pvs_verify.numeric.simulation import signals, simulate_continuous
 
-pytestmark = pytest.mark.skipif(not native.available(), reason="no working C compiler")
-METHODS = list(native.METHODS)
+pytestmark = pytest.mark.skipif(not integrators.available(), reason="no working C compiler")
+METHODS = list(integrators.METHODS)
 
 
 def scenario(setting="estimated", n=2, **sections):
@@ -40,9 +40,9 @@ def test_same_algorithm_as_scipy_dop853():
     loop = loop_of(s, 1e-8, 1e-10)
     p = loop.p
     t = np.arange(0, 10.0001, 0.05)
-    rows, status, stats = native.integrate(loop, "dop853", grid=t)
+    rows, status, stats = integrators.integrate(loop, "dop853", grid=t)
     assert status == 0 and len(rows) == len(t)
-    f = native.right_hand_side(loop.system)
+    f = integrators.right_hand_side(loop.system)
     ref = solve_ivp(lambda tt, y: np.concatenate([np.asarray(a).ravel() for a in f(tt, y, p)]),
                     (0, 10.0), rows[0], method="DOP853", rtol=1e-8, atol=1e-10,
                     dense_output=True)
@@ -86,13 +86,13 @@ def test_a_perturbed_coefficient_breaks_the_agreement(method, source, original, 
                                                       tmp_path, monkeypatch):
     monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path / "cache"))
     csrc = tmp_path / "csrc"
-    shutil.copytree(native.sources_folder(), csrc)
+    shutil.copytree(integrators.sources_folder(), csrc)
     if source:
         text = (csrc / source).read_text()
         assert original in text
         (csrc / source).write_text(text.replace(original, perturbed))
     else:
-        head, rest = native.tables().split("static const double DOP_B[12] = {", 1)
+        head, rest = integrators.tables().split("static const double DOP_B[12] = {", 1)
         values, tail = rest.split("}", 1)
         b = [float(x) for x in values.split(",")]
         b[-1] *= 1 + 1e-4
@@ -107,10 +107,10 @@ def test_error_decreases_with_the_tolerance(method):
     """The error control works: against a 1e-13 reference (DOP853), each 100x tighter tolerance
     cuts the error over the grid, and it stays near the requested size."""
     s = scenario("dynamic", 2, duration=20.0)
-    ref = native.integrate(loop_of(s, 1e-13, 1e-15), "dop853")[0]
+    ref = integrators.integrate(loop_of(s, 1e-13, 1e-15), "dop853")[0]
     errors = []
     for rtol in (1e-5, 1e-7, 1e-9):
-        rows = native.integrate(loop_of(s, rtol, rtol * 1e-2), method)[0]
+        rows = integrators.integrate(loop_of(s, rtol, rtol * 1e-2), method)[0]
         errors.append(np.max(np.abs(rows - ref) / (np.abs(ref) + 1e-2)))
     assert errors[0] > errors[1] > errors[2]
     assert errors[2] < 1e-7
@@ -130,8 +130,8 @@ def test_geometry_rows_match_the_casadi_signals(method):
 def test_unreachable_accuracy_is_step_underflow_with_the_rows_reached(method):
     s = scenario("kinematic", 1)
     loop = loop_of(s.with_(duration=5.0), 1e-300, 1e-300)
-    rows, status, _ = native.integrate(loop, method)
-    assert status == native.STATUS_CODES["PVS_STEP_UNDERFLOW"] and len(rows) >= 1
+    rows, status, _ = integrators.integrate(loop, method)
+    assert status == integrators.STATUS_CODES["PVS_STEP_UNDERFLOW"] and len(rows) >= 1
     np.testing.assert_array_equal(rows[0, :3], loop.x0)
 
 
@@ -140,27 +140,27 @@ def test_non_finite_start_is_reported(method):
     s = scenario("kinematic", 1)
     x0 = build(s).x0.copy()
     x0[0] = np.nan
-    rows, status, _ = native.integrate(loop_of(s.with_(duration=1.0), x0=x0), method)
-    assert status == native.STATUS_CODES["PVS_NONFINITE"] and len(rows) == 1
+    rows, status, _ = integrators.integrate(loop_of(s.with_(duration=1.0), x0=x0), method)
+    assert status == integrators.STATUS_CODES["PVS_NONFINITE"] and len(rows) == 1
 
 
 @pytest.mark.parametrize("method", METHODS)
 def test_step_limit_is_reported(method):
     s = scenario("dynamic", 2)
-    rows, status, stats = native.integrate(loop_of(s.with_(duration=40.0)), method, max_steps=10)
-    assert status == native.STATUS_CODES["PVS_MAX_STEPS"] and stats["nsteps"] == 10
+    rows, status, stats = integrators.integrate(loop_of(s.with_(duration=40.0)), method, max_steps=10)
+    assert status == integrators.STATUS_CODES["PVS_MAX_STEPS"] and stats["nsteps"] == 10
     assert len(rows) < 801
 
 
 def test_every_status_has_its_own_message_and_simulate_reports_it():
-    assert set(native.STATUS_CODES) == {"PVS_DONE", "PVS_NONFINITE", "PVS_MAX_STEPS",
+    assert set(integrators.STATUS_CODES) == {"PVS_DONE", "PVS_NONFINITE", "PVS_MAX_STEPS",
                                   "PVS_STEP_UNDERFLOW"}
-    messages = list(native.STATUS_MESSAGES.values())
+    messages = list(integrators.STATUS_MESSAGES.values())
     assert len(set(messages)) == len(messages) and all(messages)
     s = scenario("kinematic", 1, simulation={"rtol": 1e-300, "atol": 1e-300}, duration=2.0)
     r = simulate_continuous(s)
     assert r.status == -1 and not r.success
-    assert native.STATUS_MESSAGES[native.STATUS_CODES["PVS_STEP_UNDERFLOW"]] in r.message
+    assert integrators.STATUS_MESSAGES[integrators.STATUS_CODES["PVS_STEP_UNDERFLOW"]] in r.message
 
 
 def _without(monkeypatch, tmp_path, *variables):
@@ -188,7 +188,7 @@ def test_lsoda_in_an_old_scenario_file_is_read_as_bdf_with_a_note(tmp_path):
     path = tmp_path / "old.toml"
     path.write_text('[simulation]\nintegrator = "lsoda"\n')
     # A fresh process: the note is printed once per process.
-    code = ("import sys; from pvs_verify.scenario import load; "
+    code = ("import sys; from pvs_verify.model.scenario import load; "
             "print(load(sys.argv[1]).simulation.integrator); load(sys.argv[1])")
     proc = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True,
                           text=True, timeout=120)
@@ -200,13 +200,13 @@ def test_lsoda_in_an_old_scenario_file_is_read_as_bdf_with_a_note(tmp_path):
 def test_compiled_once_into_the_cache(tmp_path, monkeypatch, method):
     _without(monkeypatch, tmp_path)
     key = ("repaired", "ideal", "exact", "paper")
-    path = native.build(key, method)
+    path = integrators.build(key, method)
     built = sorted((tmp_path / "native").glob("*.so"))
     assert built == [path]
     stamps = [b.stat().st_mtime_ns for b in built]
-    assert native.build(key, method) == path
+    assert integrators.build(key, method) == path
     assert [b.stat().st_mtime_ns for b in built] == stamps       # found, not rebuilt
-    assert native.library(key, method).n == 3 + 7
+    assert integrators.library(key, method).n == 3 + 7
     assert sorted((tmp_path / "native").glob("*.so")) == built
     source = next((tmp_path / "native").glob("closed_loop_*.c"))
     assert source.read_text().count("pvs_rhs") >= 1
@@ -214,13 +214,13 @@ def test_compiled_once_into_the_cache(tmp_path, monkeypatch, method):
 
 def test_without_a_compiler_auto_uses_cvodes_and_says_why(tmp_path, monkeypatch):
     _without(monkeypatch, tmp_path, "CC")
-    with pytest.raises(native.NativeError, match="not found"):
-        native.library(("proof", "ideal", "exact", "paper"))
-    assert not any(native.available(m) for m in native.METHODS)
+    with pytest.raises(integrators.NativeError, match="not found"):
+        integrators.library(("proof", "ideal", "exact", "paper"))
+    assert not any(integrators.available(m) for m in integrators.METHODS)
     s = experiment(2).with_(duration=2.0)
     r = simulate_continuous(s)
     assert r.extra["integrator"] == "cvodes" and "compiler" in r.extra["note"]
-    with pytest.raises(native.NativeError):
+    with pytest.raises(integrators.NativeError):
         simulate_continuous(s.with_(simulation={"integrator": "dop853"}))
 
 
@@ -233,7 +233,7 @@ def test_integrator_key_is_validated():
 def test_error_bounds_cover_the_error_against_a_much_tighter_run(method):
     """The checker's bound (shift of the margin under a 100x tighter rerun) covers the actual
     error of the reported margin, measured against the same checks run 100x tighter again."""
-    from pvs_verify.passivity import check_scenario
+    from pvs_verify.numeric.checker import check_scenario
 
     ids = ["ineq.22", "ineq.26", "ineq.43", "conv.error", "ineq.53", "l2.gain"]
     s = experiment(2).with_(duration=20.0, simulation={"integrator": method})
@@ -251,8 +251,8 @@ def test_bdf_jacobian_matches_central_differences():
     s = scenario("estimated", 3)
     loop = build(s)
     sys_ = loop.system
-    f = native.right_hand_side(sys_)
-    jac = native.jacobian(f)
+    f = integrators.right_hand_side(sys_)
+    jac = integrators.jacobian(f)
     p = loop.p
     rng = np.random.default_rng(4)
     y = np.concatenate([loop.x0 + rng.normal(0, 0.05, sys_.n_state),
@@ -277,14 +277,14 @@ def test_compiled_gain_matrices_are_the_casadi_gain_matrix(variant, monkeypatch)
     """K evaluated in C at the storage integral's nodes equals the casadi Function (all four
     entries, column major), and
     V(0) is the same with or without the compiled path."""
-    from pvs_verify.passivity import storage_at_start
+    from pvs_verify.numeric.checker import storage_at_start
 
     s = scenario("kinematic", 2, controller={"variant": variant})
     loop = build(s)
     rng = np.random.default_rng(7)
     xi = np.column_stack([rng.uniform(-300, 300, 50), rng.uniform(40, 400, 50)])
     xi_d, gains = loop.parts["xi_d"], loop.parts["gains"]
-    compiled = native.gain_matrices(loop, xi)
+    compiled = integrators.gain_matrices(loop, xi)
     expected = np.array([np.asarray(functions().gain_matrix[variant](x, xi_d, gains))
                          .ravel(order="F") for x in xi])
     assert expected.shape == (50, 4) and not expected[:, 1:3].any()     # (55) is diagonal
@@ -299,15 +299,15 @@ def test_compiled_gain_matrices_are_the_casadi_gain_matrix(variant, monkeypatch)
 def test_compiled_feature_loop_is_the_casadi_linearisation(variant, monkeypatch):
     """(A, B) of the loop linearised at the goal, in C, equal the casadi Function's; the
     H-infinity norm is the same either way."""
-    from pvs_verify import linear
+    from pvs_verify.numeric import linearised
 
     s = scenario("estimated", 3, controller={"variant": variant})
-    A, B = linear.feature_loop(s)
-    A2, B2 = linear.feature_loop(s, compiled=False)       # functions().feature_loop in casadi
+    A, B = linearised.feature_loop(s)
+    A2, B2 = linearised.feature_loop(s, compiled=False)       # functions().feature_loop in casadi
     np.testing.assert_allclose(A, A2, rtol=1e-14, atol=0)
     np.testing.assert_allclose(B, B2, rtol=1e-14, atol=0)
-    hinf = linear.closed_loop_hinf_norm(s)
-    assert linear.closed_loop_hinf_norm(s, compiled=False) == pytest.approx(hinf, rel=1e-12)
+    hinf = linearised.closed_loop_hinf_norm(s)
+    assert linearised.closed_loop_hinf_norm(s, compiled=False) == pytest.approx(hinf, rel=1e-12)
 
 
 def test_cli_names_a_requested_integrator_that_cannot_be_built(tmp_path, monkeypatch, capsys):

@@ -134,7 +134,7 @@ def test_verdict_tables_typeset_the_sympy_in_details():
     """Details as the checks write them (sympy text inside sentences) come out of the table
     without sympy syntax, with the words kept; as escaped text they would not."""
     from pvs_verify.display import verdict_table
-    from pvs_verify.verdict import Verdict
+    from derivations.verdict import Verdict
 
     details = {"condition": "F > 0 iff theta4 > 0 and -theta3*theta4*v + theta4*theta5*v > 0",
                "corrected": "||xi_tilde||_2T^2 <= Nw/(eps**2*lambda_M) + 2*V0/(eps*lambda_M)",

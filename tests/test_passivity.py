@@ -6,15 +6,15 @@ import types
 import numpy as np
 import pytest
 
-from pvs_verify.derivations import kinematic, paper
-from pvs_verify.numbers import PAPER_GAINS
-from pvs_verify.closed_loop import INTEGRAL_NAMES
-from pvs_verify.experiments import experiment
-from pvs_verify.closed_loop import parameters
-from pvs_verify.functions import functions
-from pvs_verify.numeric_claims import SETTINGS
-from pvs_verify.passivity import (NUMERIC_IDS, ROUNDING, check_scenario, inequality_verdict, margins,
-                                  storage_at_start, trajectory_sides)
+from derivations import kinematic, paper
+from derivations.paper_numbers import PAPER_GAINS
+from pvs_verify.model.closed_loop import INTEGRAL_NAMES
+from pvs_verify.model.experiments import experiment
+from pvs_verify.model.closed_loop import parameters
+from pvs_verify.model.casadi_functions import functions
+from pvs_verify.model.numeric_claims import SETTINGS
+from pvs_verify.numeric.checker import (NUMERIC_IDS, ROUNDING, check_scenario, inequality_verdict,
+                                        margins, storage_at_start, trajectory_sides)
 
 
 def test_storage_at_start_matches_the_symbolic_line_integral():
@@ -145,8 +145,8 @@ def test_exp1_proof_run_stops_so_nothing_passes():
 
 
 def test_lambda_min_M_matches_numpy_eigenvalues():
-    from pvs_verify.passivity import lambda_min_M
-    from pvs_verify.simulation import simulate
+    from pvs_verify.numeric.checker import lambda_min_M
+    from pvs_verify.numeric.simulation import simulate
 
     r = simulate(experiment(2).with_(duration=5.0, simulation={"output_step": 0.5}))
     fn, s = functions(), r.scenario
@@ -163,8 +163,8 @@ def test_proof_variant_violates_22_where_the_storage_is_path_dependent():
     """Sweep seed 1, scenario 37 (found by `pvs-verify sweep --n 40 --seed 1`): with perfect
     velocity tracking and exact v_T the supply is -int v^T Kc v, and it exceeds the
     straight-segment V(0) by 68 %: (19) is not a storage function for K of (55)."""
-    from pvs_verify.scenario import Scenario
-    from pvs_verify.sweep import random_scenario
+    from pvs_verify.model.scenario import Scenario
+    from pvs_verify.studies.sweep import random_scenario
 
     s = random_scenario(Scenario(), 1, 37)
     v = check_scenario(s, ["ineq.22"])[0]
@@ -178,8 +178,8 @@ def test_proof_variant_violates_22_where_the_storage_is_path_dependent():
 def test_repaired_controller_satisfies_22_on_the_counterexample():
     """The same scenario with K frozen at the goal features (kinematic.repaired_gain_matrix):
     (19) is then a storage function and (22) holds with margin."""
-    from pvs_verify.scenario import Scenario
-    from pvs_verify.sweep import random_scenario
+    from pvs_verify.model.scenario import Scenario
+    from pvs_verify.studies.sweep import random_scenario
 
     s = random_scenario(Scenario(), 1, 37).with_(controller={"variant": "repaired"})
     v = check_scenario(s, ["ineq.22"])[0]
@@ -193,7 +193,7 @@ def test_hinf_norm_is_python_controls_and_the_peak_gain(n):
     control = pytest.importorskip("control")
     pytest.importorskip("slycot")
 
-    from pvs_verify.linear import closed_loop_hinf_norm, feature_loop
+    from pvs_verify.numeric.linearised import closed_loop_hinf_norm, feature_loop
 
     s = experiment(n)
     A, B = feature_loop(s)
@@ -240,7 +240,7 @@ def test_a_nan_in_the_run_is_an_error_never_a_pass(claim_id):
 
 
 def test_decide_never_passes_a_nan_or_infinite_margin():
-    from pvs_verify.passivity import decide
+    from pvs_verify.numeric.checker import decide
 
     run = types.SimpleNamespace(status=0, success=True, t=np.array([0.0, 1.0]), message="ok")
     assert decide(1.0, 0.1, run, "f", "p") == ("pass", "p")
@@ -266,10 +266,10 @@ def test_a_fail_the_independent_run_does_not_confirm_becomes_inconclusive():
     by the independent run: the certification makes it inconclusive and says why."""
     import dataclasses
 
-    from pvs_verify.closed_loop import build
-    from pvs_verify.numeric_claims import BY_ID
-    from pvs_verify.passivity import certify_fails
-    from pvs_verify.simulation import simulate_continuous
+    from pvs_verify.model.closed_loop import build
+    from pvs_verify.model.numeric_claims import BY_ID
+    from pvs_verify.numeric.checker import certify_fails
+    from pvs_verify.numeric.simulation import simulate_continuous
 
     s = experiment(2).with_(**SETTINGS["kinematic"].overrides)
     (passed,) = check_scenario(s, ["ineq.26"])
@@ -284,7 +284,7 @@ def test_a_fail_the_independent_run_does_not_confirm_becomes_inconclusive():
 
 
 def test_without_a_second_method_the_certificate_says_so():
-    from pvs_verify.passivity import independent_method
+    from pvs_verify.numeric.checker import independent_method
 
     assert independent_method("bdf") == "dop853" and independent_method("dop853") == "bdf"
     assert independent_method("cvodes") == "dop853"

@@ -2,7 +2,7 @@
 
 import io
 
-from pvs_verify.progress import Progress
+from pvs_verify.runtime.progress import Progress
 
 
 class Terminal(io.StringIO):

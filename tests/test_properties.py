@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pvs_verify.cli import main
-from pvs_verify.processes import within
+from pvs_verify.runtime.processes import within
 
 #: Seconds an example may take before it counts as a hang.
 HANG = 120

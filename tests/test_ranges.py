@@ -1,4 +1,4 @@
-"""Every number a user gives is in its physical range, kept in one table (pvs_verify.ranges):
+"""Every number a user gives is in its physical range, kept in one table (pvs_verify.model.ranges):
 a value outside it is exit 2 in one line naming the key or flag, the range and the unit, before
 any computing; the README lists the same table. Input files are read with a size limit, usage
 errors are one line, and messages show numbers to 6 significant digits and choices as words."""
@@ -14,9 +14,9 @@ import pytest
 import tomli_w
 
 from pvs_verify import cli
-from pvs_verify.inputs import MAX_INPUT_BYTES
-from pvs_verify.ranges import RANGES, Range, RangeError, check, number, range_of, shown
-from pvs_verify.scenario import SECTIONS, VECTORS, Scenario, ScenarioError, from_dict, load
+from pvs_verify.runtime.inputs import MAX_INPUT_BYTES
+from pvs_verify.model.ranges import RANGES, Range, RangeError, check, number, range_of, shown
+from pvs_verify.model.scenario import SECTIONS, VECTORS, Scenario, ScenarioError, from_dict, load
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO_KEYS = [k for k in RANGES if not k.startswith("--")]
@@ -32,10 +32,10 @@ def no_computing(monkeypatch):
     """Every computing entry of the commands fails the test if it is reached."""
     def computed(*args, **kwargs):
         raise Computed("computed before checking the input")
-    for module, name in (("pvs_verify.runs", "default_verdicts"), ("pvs_verify.sweep", "run_sweep"),
-                         ("pvs_verify.sweep", "search"), ("pvs_verify.simulation", "simulate"),
-                         ("pvs_verify.passivity", "run_checks"), ("pvs_verify.codegen", "generate"),
-                         ("pvs_verify.repair", "repair")):
+    for module, name in (("pvs_verify.studies.commands", "default_verdicts"), ("pvs_verify.studies.sweep", "run_sweep"),
+                         ("pvs_verify.studies.sweep", "search"), ("pvs_verify.numeric.simulation", "simulate"),
+                         ("pvs_verify.numeric.checker", "run_checks"), ("pvs_verify.compiled.codegen", "generate"),
+                         ("pvs_verify.studies.repair", "repair")):
         monkeypatch.setattr(importlib.import_module(module), name, computed)
 
 
@@ -102,7 +102,7 @@ def test_every_numeric_flag_is_checked_against_the_table():
 
 
 def test_the_experiment_flag_spans_the_presets():
-    from pvs_verify.experiments import EXPERIMENTS
+    from pvs_verify.model.experiments import EXPERIMENTS
 
     r = RANGES["--experiment"]
     assert list(range(r.low, r.high + 1)) == sorted(EXPERIMENTS)
@@ -365,7 +365,7 @@ def test_a_duration_beyond_the_grid_limit_is_exit_2_and_the_limit_itself_runs(mo
     def run_sweep(n, seed, base, *args, **kwargs):
         durations.append(base.duration)
         raise Computed("reached")
-    monkeypatch.setattr("pvs_verify.sweep.run_sweep", run_sweep)
+    monkeypatch.setattr("pvs_verify.studies.sweep.run_sweep", run_sweep)
     code, err = outcome(["sweep", "--n", "1", "--duration", "60000"], capsys)
     assert code == 2 and durations == []
     assert one_line_error(err).startswith(

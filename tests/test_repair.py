@@ -8,10 +8,10 @@ import json
 import pytest
 
 from pvs_verify.cli import main
-from pvs_verify.passivity import check_scenario
-from pvs_verify.repair import experiments_performance, repair
-from pvs_verify.repair_spec import SpecError, spec_from
-from pvs_verify.scenario import load
+from pvs_verify.numeric.checker import check_scenario
+from pvs_verify.studies.repair import experiments_performance, repair
+from pvs_verify.model.repair_spec import SpecError, spec_from
+from pvs_verify.model.scenario import load
 
 #: A small search and sweep, so that a test takes seconds.
 QUICK = {"search": {"maxiter": 4, "popsize": 4, "scenarios": 4},
@@ -80,7 +80,7 @@ def test_a_spec_that_can_be_met_is_met_and_its_toml_reproduces_it(tmp_path):
     result = repair(spec)
     assert result.met, result.binding
     assert all(r["met"] for r in result.performance.values())
-    from pvs_verify.repair import write_outputs
+    from pvs_verify.studies.repair import write_outputs
 
     paths = write_outputs(result, tmp_path, spec)
     # The repaired controller's closed loop, reproduced in C on each experiment.
@@ -98,7 +98,7 @@ def test_a_spec_that_can_be_met_is_met_and_its_toml_reproduces_it(tmp_path):
 
 def test_an_interrupted_repair_keeps_its_work_and_resumes_to_the_same_result(tmp_path,
                                                                             monkeypatch):
-    from pvs_verify import repair as repair_module
+    from pvs_verify.studies import repair as repair_module
 
     spec = spec_from(_spec(robustness={"n": 4}))
     whole = repair(spec)
@@ -152,13 +152,13 @@ def test_sigterm_stops_the_command_with_exit_130_and_resume_finishes_it(tmp_path
 def test_a_closed_loop_not_reproduced_in_c_binds(tmp_path, monkeypatch):
     """The C requirement can fail: a C run that differs from the Python one is a binding
     requirement of the result (and of repair.json)."""
-    from pvs_verify import c_closed_loop
-    from pvs_verify.repair import RepairResult, write_outputs
+    from pvs_verify.numeric import c_closed_loop
+    from pvs_verify.studies.repair import RepairResult, write_outputs
 
     spec = spec_from(_spec(structure={"controller": "repaired"}, performance={"experiments": [2]}))
     monkeypatch.setattr(c_closed_loop, "reproduce", lambda s, folder: {
         "agree": False, "message": "state differs by 0.5"})
-    from pvs_verify.scenario import Scenario
+    from pvs_verify.model.scenario import Scenario
 
     result = RepairResult(Scenario(), [], {}, 0.0, 0)
     assert result.met
@@ -170,8 +170,8 @@ def test_a_closed_loop_not_reproduced_in_c_binds(tmp_path, monkeypatch):
 
 
 def test_the_radial_structure_is_the_examples_controller_and_meets_its_obligations():
-    from pvs_verify.repair import obligations
-    from pvs_verify.repair_spec import STRUCTURES, structure_base
+    from pvs_verify.studies.repair import obligations
+    from pvs_verify.model.repair_spec import STRUCTURES, structure_base
 
     example = load("examples/radial_controller.toml").controller
     base = structure_base(spec_from({}))
@@ -186,8 +186,8 @@ def test_the_radial_structure_is_the_examples_controller_and_meets_its_obligatio
 
 
 def test_kc_and_the_compensation_are_searched_like_gains():
-    from pvs_verify.repair_spec import searched_values, with_gains
-    from pvs_verify.scenario import Scenario
+    from pvs_verify.model.repair_spec import searched_values, with_gains
+    from pvs_verify.model.scenario import Scenario
 
     spec = spec_from({"search": {"gains": ["k1", "Kc_2", "l_omega"]}})
     s = with_gains(Scenario(), spec, [1.0, -1.0, 0.5])
@@ -202,7 +202,7 @@ def test_kc_and_the_compensation_are_searched_like_gains():
 
 
 def test_the_requirements_a_run_misses_are_named():
-    from pvs_verify.repair import missed
+    from pvs_verify.studies.repair import missed
 
     spec = spec_from({})
     ok = {"in_view": True, "settle_error": 4.9, "max_v": 0.69, "max_omega": 1.4}
@@ -252,7 +252,7 @@ def test_a_bad_list_of_structures_is_exit_2(tmp_path, capsys, controller, says):
 
 
 def test_when_every_structure_fails_an_obligation_the_first_is_searched_and_not_met(tmp_path):
-    from pvs_verify.repair import repair
+    from pvs_verify.studies.repair import repair
 
     spec = spec_from(_spec(structure={"controller": ["printed", "repaired"]},
                            search={"maxiter": 1, "popsize": 2, "scenarios": 0}))
@@ -264,9 +264,9 @@ def test_when_every_structure_fails_an_obligation_the_first_is_searched_and_not_
 
 
 def test_the_obligations_are_decided_again_for_the_gains_found(monkeypatch):
-    from pvs_verify import repair as repair_module
-    from pvs_verify.repair import obligations
-    from pvs_verify.repair_spec import structure_base
+    from pvs_verify.studies import repair as repair_module
+    from pvs_verify.studies.repair import obligations
+    from pvs_verify.model.repair_spec import structure_base
 
     spec = spec_from(_spec(search={"maxiter": 1, "popsize": 2, "scenarios": 0},
                            robustness={"n": 2}))

@@ -10,9 +10,9 @@ import subprocess
 import numpy as np
 import pytest
 
-from pvs_verify.report import formula_mathml, render_html, write_report
-from pvs_verify.verdict import Verdict
-from pvs_verify.verdict_guide import ICONS
+from pvs_verify.studies.report import formula_mathml, render_html, write_report
+from derivations.verdict import Verdict
+from pvs_verify.outputs.verdict_guide import ICONS
 
 
 class Collector(html.parser.HTMLParser):
@@ -41,10 +41,10 @@ class Collector(html.parser.HTMLParser):
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    from pvs_verify.derivations.checks import run_all
-    from pvs_verify.experiments import experiment
-    from pvs_verify.passivity import check_scenario
-    from pvs_verify.simulation import simulate
+    from derivations.checks import run_all
+    from pvs_verify.model.experiments import experiment
+    from pvs_verify.numeric.checker import check_scenario
+    from pvs_verify.numeric.simulation import simulate
 
     verdicts = run_all(["vision.J", "kinematic.v_printed", "robustness.eq53"])
     s = experiment(2).with_(duration=10.0)
@@ -109,7 +109,7 @@ def test_report_reads_as_a_document(report):
     details, rendered math (no "varphi", no raw Abs( in the summary), provenance, viewport."""
     verdicts, path = report
     text = open(path, encoding="utf-8").read()
-    from pvs_verify.report import controller_of
+    from pvs_verify.studies.report import controller_of
 
     opening = text[text.index('<table id="what-holds">'):text.index("<h2")]
     for v in verdicts:
@@ -125,7 +125,7 @@ def test_report_reads_as_a_document(report):
 
 
 def test_report_claim_summary_counts_the_runs():
-    from pvs_verify.report import claim_summaries
+    from pvs_verify.studies.report import claim_summaries
 
     def numeric(status, scenario):
         return Verdict(id="ineq.22", paper_ref="(22)", kind="numeric", status=status,
@@ -139,7 +139,7 @@ def test_report_claim_summary_counts_the_runs():
 
 
 def test_pretty_typesets_the_ascii_notation():
-    from pvs_verify.report import pretty
+    from pvs_verify.studies.report import pretty
 
     assert pretty("||xi~||_2T^2 <= V(0) / eps") == \
         "\u2016\u03be\u0303\u2016<sub>2T</sub><sup>2</sup> \u2264 V(0) / \u03b5"
@@ -147,9 +147,9 @@ def test_pretty_typesets_the_ascii_notation():
 
 
 def test_every_figure_axis_is_labelled():
-    from pvs_verify.experiments import experiment
-    from pvs_verify.plots import inequality_figure, run_figures
-    from pvs_verify.simulation import simulate
+    from pvs_verify.model.experiments import experiment
+    from pvs_verify.outputs.plots import inequality_figure, run_figures
+    from pvs_verify.numeric.simulation import simulate
 
     r = simulate(experiment(1).with_(duration=5.0))
     for name, fig in run_figures(r).items():
@@ -162,7 +162,7 @@ def test_every_figure_axis_is_labelled():
 
 
 def _small_steps():
-    from pvs_verify.experiments import experiment
+    from pvs_verify.model.experiments import experiment
 
     s = experiment(2).with_(duration=6.0, controller={"variant": "printed"})
     return [("symbolic", "vision.J"), ("symbolic", "kinematic.v_printed"), ("check", s),
@@ -175,20 +175,21 @@ def _without_provenance(html_text):
 
 def test_an_interrupted_report_keeps_its_steps_and_resumes_to_the_same_report(tmp_path,
                                                                               monkeypatch):
-    from pvs_verify import passivity, report as report_module
-    from pvs_verify.report import make_report
-    from pvs_verify.journal import JournalError, JournalExists
-    from pvs_verify.sweep import SweepInterrupted, stopping
+    from pvs_verify.numeric import checker
+    from pvs_verify.studies import report as report_module
+    from pvs_verify.studies.report import make_report
+    from pvs_verify.runtime.journal import JournalError, JournalExists
+    from pvs_verify.studies.sweep import SweepInterrupted, stopping
 
     monkeypatch.setattr(report_module, "report_steps", _small_steps)
     whole_path, whole = make_report(str(tmp_path / "whole"))
-    real = passivity.check_scenario
+    real = checker.check_scenario
 
     def stop_before(*args, **kwargs):
         stopping.set()                    # as SIGTERM does: the running step is not kept
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(passivity, "check_scenario", stop_before)
+    monkeypatch.setattr(checker, "check_scenario", stop_before)
     out = tmp_path / "stopped"
     with pytest.raises(KeyboardInterrupt):
         make_report(str(out))
@@ -198,7 +199,7 @@ def test_an_interrupted_report_keeps_its_steps_and_resumes_to_the_same_report(tm
     with pytest.raises(SweepInterrupted):   # still stopping: nothing more is done
         make_report(str(out), resume=True)
     stopping.clear()
-    monkeypatch.setattr(passivity, "check_scenario", real)
+    monkeypatch.setattr(checker, "check_scenario", real)
     ran = []
     path, resumed = make_report(str(out), resume=True,
                                 progress=lambda i, n, label: ran.append(label))
@@ -235,7 +236,7 @@ def test_sigterm_stops_the_report_with_exit_130_and_resume_finishes_it(tmp_path)
     done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=300)
     assert done.returncode == 3, done.stderr          # the default run's verdicts
     assert done.stdout == f"{out / 'report.html'}\n"
-    from pvs_verify.report import report_steps
+    from pvs_verify.studies.report import report_steps
 
     assert len(journal.read_text().splitlines()) == 1 + len(report_steps())
 
@@ -246,11 +247,12 @@ def test_figures_flag_command_peaks_and_draw_the_desired_posture():
     the goal features; every caption says what to look at."""
     import sympy as sp
 
-    from pvs_verify.derivations import symbols as sy
-    from pvs_verify.derivations.vision import features_from_projection
-    from pvs_verify.experiments import experiment
-    from pvs_verify.plots import FIGURES, caption, command_peaks, desired_posture, run_figures
-    from pvs_verify.simulation import simulate
+    from derivations import symbols as sy
+    from derivations.vision import features_from_projection
+    from pvs_verify.model.experiments import experiment
+    from pvs_verify.outputs.plots import (FIGURES, caption, command_peaks, desired_posture,
+                                          run_figures)
+    from pvs_verify.numeric.simulation import simulate
 
     printed = simulate(experiment(1).with_(controller={"variant": "printed"}, duration=3.0))
     proof = simulate(experiment(1).with_(duration=3.0))
@@ -278,7 +280,7 @@ def test_figures_flag_command_peaks_and_draw_the_desired_posture():
 
 
 def test_sides_figure_marks_the_violation_and_its_worst_point():
-    from pvs_verify.plots import sides_figure
+    from pvs_verify.outputs.plots import sides_figure
 
     t = np.linspace(0.0, 4.0, 5)
     failing = sides_figure(t, [0.0, 1.0, 3.0, 1.0, 0.0], [1.0, 1.5, 2.0, 2.0, 2.0], "f", 2.0)
@@ -346,7 +348,7 @@ class Page(html.parser.HTMLParser):
 def plain_maths(text):
     """The plain-text maths tokens (``*``, ``->``, ``Abs(``, ``oo``, ``V0`` ...) in the visible
     text of a page."""
-    from pvs_verify.typeset import PLAIN_MATHS
+    from pvs_verify.outputs.typeset import PLAIN_MATHS
 
     visible = Page(text).text
     return sorted({m.group(0) for pattern in PLAIN_MATHS for m in re.finditer(pattern, visible)})
@@ -377,9 +379,9 @@ def misattributed(text, verdicts):
 def default_report(tmp_path_factory):
     """The default run's report with a sweep of the proof's controller (its worst case of
     ineq.54 a real scenario file of the sweep's draw), built once."""
-    from pvs_verify.report import make_report
-    from pvs_verify.scenario import Scenario, to_toml
-    from pvs_verify.sweep import random_scenario
+    from pvs_verify.studies.report import make_report
+    from pvs_verify.model.scenario import Scenario, to_toml
+    from pvs_verify.studies.sweep import random_scenario
 
     sweep_dir = tmp_path_factory.mktemp("sweep")
     worst = random_scenario(Scenario(), 7, 3)
@@ -416,7 +418,7 @@ def test_the_mixing_check_fails_on_a_page_that_mixes_the_controllers(default_rep
     """misattributed() catches what the earlier report did: a row of a corrected statement
     showing fail because of the printed controller's runs."""
     _, verdicts, _, _ = default_report
-    from pvs_verify.report import claim_summaries
+    from pvs_verify.studies.report import claim_summaries
 
     rows = "".join(f'<tr class="v-{c["status"]}"><td>{c["id"]}</td><td>{c["ref"]}</td>'
                    f'<td>{c["status"]}</td></tr>' for c in claim_summaries(verdicts))
@@ -438,9 +440,9 @@ def test_the_claims_are_grouped_by_controller_with_the_premise_said_once(default
 
 
 def test_the_controllers_and_experiments_are_defined_on_the_page(default_report):
-    from pvs_verify.choices import Variant
-    from pvs_verify.experiments import EXPERIMENTS
-    from pvs_verify.report import pretty
+    from pvs_verify.model.choices import Variant
+    from pvs_verify.model.experiments import EXPERIMENTS
+    from pvs_verify.studies.report import pretty
 
     text = default_report[0]
     definitions = text[text.index('id="definitions"'):text.index("How to read a verdict")]
@@ -453,7 +455,7 @@ def test_the_controllers_and_experiments_are_defined_on_the_page(default_report)
 
 
 def test_the_reading_guide_is_on_the_page(default_report):
-    from pvs_verify.verdict_guide import guide_html
+    from pvs_verify.outputs.verdict_guide import guide_html
 
     assert guide_html() in default_report[0]
 
@@ -507,12 +509,12 @@ def test_the_sweep_worst_case_shows_seed_index_gains_and_commands(default_report
     assert f"Kc = [{worst.controller.Kc[0]:.4g}, {worst.controller.Kc[1]:.4g}]" in section
     assert f"k<sub>1</sub> = {worst.controller.gains['k1']:.4g}" in section
     assert "pvs-verify check --scenario worst_ineq.54.toml --variant proof --id ineq.54" in section
-    from pvs_verify.scenario import to_toml
+    from pvs_verify.model.scenario import to_toml
 
     assert _downloads(text)["worst_ineq.54.toml"] == to_toml(worst)
     assert "fail on 44 of 10000" in section                  # the sweep's counts, k of n
     # An older sweep.json without its command still renders, and says so.
-    from pvs_verify.report import _sweep_section
+    from pvs_verify.studies.report import _sweep_section
 
     assert "does not record its command" in _sweep_section(
         {"n": 1, "seed": 0, "variant": "proof", "claims": [], "errors": []})
@@ -527,7 +529,7 @@ def test_symbolic_and_numeric_verdicts_that_differ_are_reconciled(default_report
 
 
 def test_each_failing_inequality_has_its_sides_figure_and_margins_in_V0(default_report):
-    from pvs_verify.numeric_claims import BY_ID
+    from pvs_verify.model.numeric_claims import BY_ID
 
     text, verdicts, _, _ = default_report
     fails = {(v.id, v.variant) for v in verdicts if v.status == "fail" and v.kind == "numeric"

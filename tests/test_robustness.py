@@ -10,9 +10,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pvs_verify.atomic import write_text
+from pvs_verify.runtime.atomic import write_text
 from pvs_verify.cli import main
-from pvs_verify.scenario import SECTIONS, ScenarioError, from_dict, load
+from pvs_verify.model.scenario import SECTIONS, ScenarioError, from_dict, load
 
 KNOWN = {name: [f.name for f in cls.__dataclass_fields__.values()] for name, cls in SECTIONS.items()}
 
@@ -94,13 +94,13 @@ def test_cli_check_never_passes_an_incomplete_run(tmp_path, capsys, doc):
 
 @pytest.mark.parametrize("doc, statuses", [
     # integration failure: no integrator meets the tolerance (below the range a file may give,
-    # pvs_verify.ranges, so set on the Scenario)
+    # pvs_verify.model.ranges, so set on the Scenario)
     ({"simulation": {"rtol": 1e-300, "atol": 1e-300}}, {"error"}),
     # target at the edge of the view: it leaves at once
     ({"target": {"position": [1.5, -0.56]}}, {"inconclusive", "fail"}),
 ])
 def test_numerical_edge_cases_never_pass(doc, statuses):
-    from pvs_verify.passivity import check_scenario
+    from pvs_verify.numeric.checker import check_scenario
 
     s = from_dict({"duration": 5.0, **{k: v for k, v in doc.items() if k != "simulation"}})
     s = s.with_(simulation=doc.get("simulation", {}))
@@ -115,7 +115,7 @@ def test_numerical_edge_cases_never_pass(doc, statuses):
     {"controller": {"gains": {"k1": 1e-9, "k2": 1e-9}}},      # tiny gains
 ])
 def test_extreme_but_valid_scenarios_give_honest_verdicts(doc):
-    from pvs_verify.passivity import check_scenario
+    from pvs_verify.numeric.checker import check_scenario
 
     s = from_dict({"duration": 3.0, **doc})
     for v in check_scenario(s, ["ineq.26", "conv.error"]):

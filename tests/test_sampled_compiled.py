@@ -5,8 +5,8 @@ alpha-beta filter and the command limits; and the comparison fails on a wrong lo
 import numpy as np
 import pytest
 
-from pvs_verify.experiments import experiment
-from pvs_verify.simulation import simulate
+from pvs_verify.model.experiments import experiment
+from pvs_verify.numeric.simulation import simulate
 
 SAMPLED = {"simulation": {"mode": "sampled"}}
 CASES = {

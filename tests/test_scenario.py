@@ -3,7 +3,7 @@ import io
 import pytest
 
 from pvs_verify.cli import main
-from pvs_verify.scenario import Scenario, ScenarioError, from_dict, load, to_toml
+from pvs_verify.model.scenario import Scenario, ScenarioError, from_dict, load, to_toml
 
 
 @pytest.mark.parametrize("doc, key", [

@@ -4,10 +4,10 @@ independent numpy evaluation, the experiments' behaviour with the paper's gains,
 import numpy as np
 import pytest
 
-from pvs_verify.experiments import experiment
-from pvs_verify.functions import functions
-from pvs_verify.scenario import Scenario, ScenarioError, from_dict
-from pvs_verify.simulation import alpha_beta_step, convergence_time, simulate
+from pvs_verify.model.experiments import experiment
+from pvs_verify.model.casadi_functions import functions
+from pvs_verify.model.scenario import Scenario, ScenarioError, from_dict
+from pvs_verify.numeric.simulation import alpha_beta_step, convergence_time, simulate
 
 PAPER = dict(k1=0.25, k2=15.0, a1=70.0, a2=100.0, b1=20.0, b2=30.0, c1=30.0, c2=20.0)
 THETA = np.array([0.2604, 0.2509, -0.000499, 0.9965, 0.00263, 1.0768])
@@ -79,7 +79,7 @@ def test_casadi_controller_matches_numpy(variant):
 
 
 def test_continuous_simulation_matches_the_scipy_reference():
-    from pvs_verify.reference import solve_reference
+    from pvs_verify.numeric.scipy_reference import solve_reference
 
     s = experiment(2).with_(duration=10.0, simulation={"output_step": 0.5})
     r = simulate(s)
@@ -123,7 +123,7 @@ def test_printed_variant_is_unstable_when_sampled():
 
 
 def test_goal_eigenvalues_explain_the_sampled_instability():
-    from pvs_verify.linear import feature_loop_eigenvalues
+    from pvs_verify.numeric.linearised import feature_loop_eigenvalues
 
     proof = feature_loop_eigenvalues(experiment(1))
     printed = feature_loop_eigenvalues(experiment(1).with_(controller={"variant": "printed"}))
@@ -191,8 +191,8 @@ def test_target_reaching_the_robot_is_a_clear_status_not_a_crash():
 
 
 def test_geometry_status_finds_the_first_bad_point_and_its_cause():
-    from pvs_verify.geometry import first_stop
-    from pvs_verify.scenario import Scenario
+    from pvs_verify.model.geometry import first_stop
+    from pvs_verify.model.scenario import Scenario
 
     s = Scenario()
     half = s.camera.image_width / 2

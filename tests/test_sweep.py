@@ -5,9 +5,9 @@ import io
 import pytest
 
 from pvs_verify.cli import main
-from pvs_verify.passivity import check_scenario
-from pvs_verify.scenario import Scenario, load
-from pvs_verify.sweep import random_scenario, run_sweep, search
+from pvs_verify.numeric.checker import check_scenario
+from pvs_verify.model.scenario import Scenario, load
+from pvs_verify.studies.sweep import random_scenario, run_sweep, search
 
 BASE = Scenario(duration=10.0)
 IDS = ["ineq.22", "ineq.26", "conv.error"]
@@ -120,7 +120,7 @@ def test_resume_refuses_a_conflicting_sweep_and_a_missing_journal(tmp_path, caps
 
 
 def test_a_journal_line_cut_by_a_crash_is_ignored(tmp_path):
-    from pvs_verify.sweep import Journal
+    from pvs_verify.studies.sweep import Journal
 
     run_sweep(3, 2, BASE, IDS, workers=1, out_dir=tmp_path, progress=None)
     path = tmp_path / "journal.jsonl"
@@ -164,7 +164,7 @@ def test_a_local_worker_that_dies_is_an_error_for_its_scenario_never_a_pass(monk
     recorded as an error with the reason, and every other scenario as in a run without it."""
     import os
 
-    from pvs_verify import sweep
+    from pvs_verify.studies import sweep
 
     real = sweep.check_scenario
 
@@ -215,8 +215,8 @@ def test_a_sweep_scales_a_users_own_gains_too_and_the_papers_draws_stay():
     """A user's own gains are drawn after the paper's, so the paper's draws do not move; each
     scenario of a user's controller runs (its own gains were once dropped: every scenario an
     error)."""
-    from pvs_verify.scenario import Scenario, from_dict
-    from pvs_verify.sweep import check_index, random_scenario
+    from pvs_verify.model.scenario import Scenario, from_dict
+    from pvs_verify.studies.sweep import check_index, random_scenario
 
     mine = from_dict({"controller": {
         "K11": "k1/(s1**2*(a1 + (xi_tilde_1/s1)**2 + (xi_tilde_2/s2)**2)**1.5)",

@@ -2,7 +2,7 @@
 
 import pytest
 
-from pvs_verify.derivations.checks import CLAIM_IDS
+from derivations.checks import CLAIM_IDS
 
 # id -> (status, a fragment the verdict must contain in its summary or detail)
 EXPECTED = {
@@ -72,7 +72,7 @@ def test_storage_counterexample_values_differ(symbolic_verdicts):
 
 
 def test_eq54_uses_lambda_M_of_the_paper_gains(symbolic_verdicts):
-    from pvs_verify.derivations.robustness import paper_lambda_M
+    from derivations.robustness import paper_lambda_M
 
     lam = paper_lambda_M()
     assert 1e-10 < lam < 1e-8   # K ~ 1e-7 and J ~ 1e2..1e3 at xi_d = (0, 270)

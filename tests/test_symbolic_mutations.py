@@ -4,9 +4,9 @@ must say ``fail``; where the paper's claim fails, the check fed the right formul
 import pytest
 import sympy as sp
 
-from pvs_verify.derivations import dynamics, kinematic, paper, robustness, vision
-from pvs_verify.derivations.symbols import D, a1, a2, d, d_m, e1, e2, f, k1, k2, phi, th, x_m
-from pvs_verify.derivations.checks import CLAIM_IDS
+from derivations import dynamics, kinematic, paper, robustness, vision
+from derivations.symbols import D, a1, a2, d, d_m, e1, e2, f, k1, k2, phi, th, x_m
+from derivations.checks import CLAIM_IDS
 
 
 def swap_f_D(expr):

@@ -1,6 +1,6 @@
 import pytest
 
-from pvs_verify.verdict import Verdict, exit_code, summarize
+from derivations.verdict import Verdict, exit_code, summarize
 
 
 def v(status, kind="symbolic"):
@@ -39,7 +39,7 @@ def test_symbolic_dict_has_no_numeric_fields():
 
 
 def test_text_groups_identical_numeric_explanations():
-    from pvs_verify.output import to_text
+    from pvs_verify.outputs.formats import to_text
 
     def numeric(scenario, assumption):
         return Verdict(id="ineq.22", paper_ref="(22)", kind="numeric", status="fail",
@@ -54,7 +54,7 @@ def test_text_groups_identical_numeric_explanations():
 def test_json_is_strict_even_with_an_infinite_bound():
     import json
 
-    from pvs_verify.output import to_json
+    from pvs_verify.outputs.formats import to_json
 
     v = Verdict(id="l2.gain", paper_ref="(45)", kind="numeric", status="inconclusive",
                 summary="||w|| = 0", scenario="s", variant="proof", margin=float("nan"),
@@ -69,7 +69,7 @@ def test_json_is_strict_even_with_an_infinite_bound():
     ({"pass"}, 0), ({"pass", "conditional"}, 0), ({"pass", "fail"}, 1),
     ({"inconclusive"}, 3), ({"fail", "inconclusive"}, 3), ({"fail", "error"}, 3), (set(), 0)])
 def test_exit_code_rule_shared_by_every_command(statuses, code):
-    from pvs_verify.verdict import exit_code_of
+    from derivations.verdict import exit_code_of
 
     assert exit_code_of(statuses) == code
 
@@ -79,7 +79,8 @@ def test_the_reading_guide_is_the_contract_in_words():
     to the contract without a meaning cannot render."""
     import pytest
 
-    from pvs_verify import verdict, verdict_guide
+    from derivations import verdict
+    from pvs_verify.outputs import verdict_guide
 
     md, page = verdict_guide.guide_markdown(), verdict_guide.guide_html()
     for status in verdict.STATUSES:

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from pvs_verify import numbers
-from pvs_verify.derivations import kinematic, paper
-from pvs_verify.derivations import symbols as S
-from pvs_verify.derivations.equality import PHYSICAL, compare
+from derivations import paper_numbers
+from derivations import kinematic, paper
+from derivations import symbols as S
+from derivations.equality import PHYSICAL, compare
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,11 +48,11 @@ def test_compare_finds_a_difference_confined_to_half_the_domain_in_a_matrix_entr
 def exp2_runs():
     """Experiment 2 (proof variant) in each setting: the checker's verdicts and, for the
     rebuild, the run at the scenario's tolerances and V(0) from the symbolic line integral."""
-    from pvs_verify.closed_loop import build
-    from pvs_verify.experiments import experiment
-    from pvs_verify.numeric_claims import SETTINGS
-    from pvs_verify.passivity import check_scenario
-    from pvs_verify.simulation import simulate_continuous
+    from pvs_verify.model.closed_loop import build
+    from pvs_verify.model.experiments import experiment
+    from pvs_verify.model.numeric_claims import SETTINGS
+    from pvs_verify.numeric.checker import check_scenario
+    from pvs_verify.numeric.simulation import simulate_continuous
 
     s = experiment(2)
     verdicts = {v.id: v for v in check_scenario(s)}
@@ -60,7 +60,7 @@ def exp2_runs():
             for name, st in SETTINGS.items()}
     e0 = runs["kinematic"].signals["xi_tilde"][0]
     values = kinematic.numbers(paper.K_55.free_symbols | {S.xd1, S.xd2},
-                               {**numbers.PAPER_GAINS, "xi_d1": 0.0, "xi_d2": 170.0})
+                               {**paper_numbers.PAPER_GAINS, "xi_d1": 0.0, "xi_d2": 170.0})
     V0 = float(kinematic.storage_line_integral(paper.K_55, tuple(e0), [], values))
     return verdicts, runs, V0
 
@@ -97,34 +97,34 @@ def test_every_inequality_margin_rebuilt_from_the_runs_integrals(exp2_runs):
 
 def test_the_paper_numbers_are_those_printed_in_section_5():
     """Morales, Roberti, Toibero, Carelli, Section 5, as transcribed in docs/conventions.md."""
-    assert numbers.PAPER_GAINS == {"k1": 0.25, "k2": 15.0, "a1": 70.0, "a2": 100.0, "b1": 20.0,
+    assert paper_numbers.PAPER_GAINS == {"k1": 0.25, "k2": 15.0, "a1": 70.0, "a2": 100.0, "b1": 20.0,
                                    "b2": 30.0, "c1": 30.0, "c2": 20.0}
-    assert numbers.PAPER_KC == (70.0, 4.0)
-    assert numbers.PAPER_CAMERA["f"] == 850.0
-    assert numbers.PAPER_CAMERA["D"] == pytest.approx(270 * 0.63 / 850, rel=1e-3)
-    assert numbers.PAPER_XI_D == (0.0, 270.0)
-    assert numbers.PAPER_COMPENSATION == {"l_v": 0.01, "k_v": 0.05, "l_omega": 0.03,
+    assert paper_numbers.PAPER_KC == (70.0, 4.0)
+    assert paper_numbers.PAPER_CAMERA["f"] == 850.0
+    assert paper_numbers.PAPER_CAMERA["D"] == pytest.approx(270 * 0.63 / 850, rel=1e-3)
+    assert paper_numbers.PAPER_XI_D == (0.0, 270.0)
+    assert paper_numbers.PAPER_COMPENSATION == {"l_v": 0.01, "k_v": 0.05, "l_omega": 0.03,
                                           "k_omega": 0.12}
 
 
 def test_the_identified_parameters_are_their_published_tables():
     """theta_1..theta_6 of the Pioneer 3-DX: with a laser, F. N. Martins et al. (2009); without,
     F. N. Martins and A. S. Brandao (IntechOpen, 2018), as listed in docs/conventions.md."""
-    assert numbers.PIONEER_PARAMETERS == {
+    assert paper_numbers.PIONEER_PARAMETERS == {
         "martins2009": (0.2604, 0.2509, -0.000499, 0.9965, 0.00263, 1.0768),
         "martins2018": (0.5338, 0.2168, -0.0134, 0.9560, -0.0843, 1.0590)}
-    assert numbers.PIONEER_MAX_SPEED == 1.2 and numbers.PIONEER_MAX_TURN_RATE == \
+    assert paper_numbers.PIONEER_MAX_SPEED == 1.2 and paper_numbers.PIONEER_MAX_TURN_RATE == \
         pytest.approx(np.radians(300), rel=1e-4)
 
 
 def test_the_documentation_lists_the_same_numbers():
-    """docs/conventions.md, the repository's record of the sources, and numbers.py agree."""
+    """docs/conventions.md, the repository's record of the sources, and paper_numbers.py agree."""
     doc = (ROOT / "docs" / "conventions.md").read_text(encoding="utf-8")
-    for name, theta in numbers.PIONEER_PARAMETERS.items():
+    for name, theta in paper_numbers.PIONEER_PARAMETERS.items():
         match = re.search(rf"`{name}`.*?th = \(([^)]*)\)", doc, re.S)
         assert match, name
         assert tuple(float(x) for x in match.group(1).split(",")) == theta
-    for key, value in numbers.PAPER_GAINS.items():
+    for key, value in paper_numbers.PAPER_GAINS.items():
         assert re.search(rf"\b{key} = {value:g}\b", doc), key
     assert "Kc = diag(70, 4)" in doc and "f = 850 px" in doc
 
@@ -132,9 +132,9 @@ def test_the_documentation_lists_the_same_numbers():
 # --------------------------------------------------------------- a sweep's worst case
 
 def test_the_sweeps_worst_case_is_the_minimum_over_its_scenarios_checked_one_by_one():
-    from pvs_verify.passivity import check_scenario
-    from pvs_verify.scenario import Scenario
-    from pvs_verify.sweep import random_scenario, run_sweep
+    from pvs_verify.numeric.checker import check_scenario
+    from pvs_verify.model.scenario import Scenario
+    from pvs_verify.studies.sweep import random_scenario, run_sweep
 
     base, ids = Scenario(duration=10.0), ["ineq.22", "ineq.26", "conv.error"]
     sweep = run_sweep(6, 13, base, ids, workers=2, progress=None)
@@ -150,11 +150,12 @@ def test_the_sweeps_worst_case_is_the_minimum_over_its_scenarios_checked_one_by_
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not available")
 def test_the_generated_controller_step_equals_the_lambdified_sympy_law(tmp_path):
     """The C of pvs_step_proof against the law assembled in sympy and lambdified to numpy
-    (reference.numpy_step: (23), mu_ref_dot along (14), (30)), not against the casadi Functions
+    (scipy_reference.numpy_step: (23), mu_ref_dot along (14), (30)), not against the casadi
+    Functions
     the C was generated from."""
     from pvs_verify.cli import main
-    from pvs_verify.codegen import BASENAME
-    from pvs_verify.reference import numpy_step
+    from pvs_verify.compiled.codegen import BASENAME
+    from pvs_verify.numeric.scipy_reference import numpy_step
 
     assert main(["codegen", "--out", str(tmp_path)], out=io.StringIO()) == 0
     lib = tmp_path / "libpvs.so"
@@ -166,8 +167,8 @@ def test_the_generated_controller_step_equals_the_lambdified_sympy_law(tmp_path)
     for _ in range(50):
         args = ([rng.uniform(-300, 300), rng.uniform(40, 500)], [rng.uniform(-40, 40), 170.0],
                 rng.uniform(-0.3, 0.3, 2), rng.uniform(-0.5, 0.5, 2), [850.0, 0.2],
-                np.array(list(numbers.PAPER_GAINS.values())) * rng.uniform(0.5, 2, 8),
-                [70.0, 4.0], numbers.PIONEER_PARAMETERS["martins2009"],
-                list(numbers.PAPER_COMPENSATION.values()))
+                np.array(list(paper_numbers.PAPER_GAINS.values())) * rng.uniform(0.5, 2, 8),
+                [70.0, 4.0], paper_numbers.PIONEER_PARAMETERS["martins2009"],
+                list(paper_numbers.PAPER_COMPENSATION.values()))
         c_value = np.asarray(step(*args)[0]).ravel()
         np.testing.assert_allclose(c_value, law(*args), rtol=1e-9, atol=1e-12)

@@ -1,0 +1,7 @@
+"""Symbolic derivations (sympy) of the paper's models, one module per paper section.
+
+``vision`` (Section 3), ``kinematic`` (4.1-4.3), ``dynamics`` (4.4-4.5), ``robustness`` (4.6);
+``paper`` holds the printed forms, ``equality`` the symbolic-equality helper, ``claims`` the
+helpers every check uses, and ``checks`` the runner (:func:`derivations.checks.run_all`)
+above the sections.
+"""

@@ -1,0 +1,456 @@
+"""The closed loop integrated in compiled C: casadi generates the right-hand side (state and
+integrals) of ``closed_loop.system`` and its Jacobian, and a compiled driver integrates it on the
+output grid. The methods (:data:`METHODS`), all our own C in ``csrc/``:
+
+- ``dop853``: the explicit Runge-Kutta method of Dormand and Prince of order 8(5,3) with 7th-order
+  dense output (Hairer, Norsett & Wanner), for non-stiff loops;
+- ``bdf``: variable-order (1-5) NDF/BDF in backward-difference form (Shampine & Reichelt,
+  "The MATLAB ODE suite", 1997) with casadi's analytic Jacobian, for stiff loops and the
+  default.
+
+One shared library per closed-loop structure and method, compiled on first use (``$CC``, else
+``cc``) and kept in the cache folder (:mod:`pvs_verify.runtime.cache`) under a key of everything it
+is built from (every file of the package, the versions, the structure, compiler, flags and
+processor), so sweep workers and later runs load it without compiling; it is loaded only once its
+content matches the digest sealed at its build and it names itself by that key
+(``pvs_library_key()``), else built once more. :func:`available` says whether a
+method's compiler works on this machine. Every status code and its message is in
+``csrc/pvs_status.h`` (:data:`STATUS_MESSAGES`).
+
+``$PVS_VERIFY_CSRC`` names another folder of C sources to build from (for work on the
+integrators: a changed file there gives a library of its own); a ``dop853_tables.h`` in it
+replaces the generated coefficient table. Everything cached in this process is keyed by what it
+was built from (compiler, cache folder, sources), so changing one of them needs no reset.
+"""
+
+import ctypes
+import functools
+import os
+import platform
+import re
+import shutil
+import string
+import subprocess
+import tempfile
+from pathlib import Path
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import DOP853
+
+from ..runtime import cache
+from ..runtime.atomic import atomic_path, write_text
+from ..model.choices import (COMPILED_METHODS, CameraModel, Dynamics, Estimator, Integrator,
+                             Structure)
+from ..model.choices import Variant
+from ..model.closed_loop import system
+from ..model.casadi_functions import functions
+
+__all__ = ["available", "preferred", "integrate", "geometry", "gain_matrices", "feature_loop",
+           "library", "build", "right_hand_side", "jacobian", "sources_folder", "NativeError",
+           "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "compiler",
+           "compile_files", "entry", "unavailable", "load_checked", "identity_source",
+           "compiler_identity"]
+
+#: Steps after which a run stops with PVS_MAX_STEPS.
+MAX_STEPS = 2_000_000
+#: Compiled methods, in the order ``auto`` prefers them (``simulate`` resolves ``auto``).
+METHODS = COMPILED_METHODS
+_PACKAGE_CSRC = Path(__file__).parent / "csrc"
+# errno is never read: -fno-math-errno lets sqrt compile to one instruction.
+FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC", "-std=c99")
+#: C sources of each driver, copied next to the generated system.
+_DRIVERS = {Integrator.DOP853: ("dop853.c", "pvs_status.h"),
+            Integrator.BDF: ("bdf.c", "pvs_status.h")}
+_ENTRY = {Integrator.DOP853: "pvs_integrate", Integrator.BDF: "pvs_integrate_bdf"}
+_STATS = {Integrator.DOP853: ("nsteps", "nfev", "nreject", "stiff"),
+          Integrator.BDF: ("nsteps", "nfev", "njev", "nlu", "nreject", "order")}
+#: Methods that need the Jacobian of the right-hand side compiled with it.
+_NEEDS_JACOBIAN = {Integrator.BDF}
+#: The structure :func:`available` builds to try a method's compiler.
+_PROBE = Structure(Variant.PROOF, Dynamics.IDEAL, Estimator.EXACT, CameraModel.PAPER)
+
+
+def sources_folder():
+    """The folder of C sources the libraries are built from: ``$PVS_VERIFY_CSRC``, else the
+    package's ``csrc``."""
+    return Path(os.environ.get("PVS_VERIFY_CSRC") or _PACKAGE_CSRC)
+
+
+def _status_table():
+    """{code: (name, message)} read from csrc/pvs_status.h, the one table of status codes."""
+    table = {}
+    pattern = re.compile(r"#define (PVS_\w+) (-?\d+)\s*/\* (.*?) \*/")
+    for match in pattern.finditer((_PACKAGE_CSRC / "pvs_status.h").read_text(encoding="utf-8")):
+        table[int(match.group(2))] = (match.group(1), match.group(3))
+    return table
+
+
+_STATUSES = _status_table()
+#: {status code: message} of the compiled integrators.
+STATUS_MESSAGES = {code: message for code, (_, message) in _STATUSES.items()}
+#: {name: status code}, e.g. ``STATUS_CODES["PVS_MAX_STEPS"] == -2``.
+STATUS_CODES = {name: code for code, (name, _) in _STATUSES.items()}
+
+
+class NativeError(RuntimeError):
+    """The compiled integrator could not be built (no compiler, or the compiler failed)."""
+
+
+def compiler():
+    """The C compiler command: ``$CC``, else ``cc``."""
+    return os.environ.get("CC") or "cc"
+
+
+def _table(name, a):
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 1:
+        body = ", ".join(repr(float(v)) for v in a)
+        return f"static const double {name}[{a.size}] = {{{body}}};\n"
+    rows = ",\n    ".join("{" + ", ".join(repr(float(v)) for v in r) + "}" for r in a)
+    return f"static const double {name}[{a.shape[0]}][{a.shape[1]}] = {{\n    {rows}}};\n"
+
+
+def tables():
+    """dop853_tables.h: the coefficients of the Dormand-Prince 8(5,3) method and of its dense
+    output, from the public class attributes of ``scipy.integrate.DOP853``, printed with
+    round-trip precision. Stage 13 is f(t + h, y_new) (weights B); stages 14-16 are the dense
+    output's extra stages."""
+    n = DOP853.n_stages
+    extended = n + 1 + len(DOP853.C_EXTRA)
+    A = np.zeros((extended, extended))
+    A[:n, :n] = DOP853.A
+    A[n, :n] = DOP853.B
+    A[n + 1:, :] = DOP853.A_EXTRA
+    C = np.concatenate([DOP853.C, [1.0], DOP853.C_EXTRA])
+    return ("/* Written by pvs_verify.compiled.integrators.tables from scipy.integrate.DOP853's attributes. */\n"
+            f"#define DOP_STAGES {n}\n#define DOP_STAGES_EXTENDED {extended}\n"
+            f"#define DOP_POWER {DOP853.D.shape[0] + 3}\n"
+            + _table("DOP_A", A) + _table("DOP_B", DOP853.B) + _table("DOP_C", C)
+            + _table("DOP_E3", DOP853.E3) + _table("DOP_E5", DOP853.E5)
+            + _table("DOP_D", DOP853.D))
+
+
+def right_hand_side(sys_):
+    """The compiled right-hand side: (t, [x; q], p) -> (x_dot, q_dot) of a closed-loop
+    :func:`~pvs_verify.model.closed_loop.system`, state then integrals (which nothing depends
+    on)."""
+    q = ca.SX.sym("q", sys_.quad.numel())
+    # Common subexpressions shared between the state and the integrand expressions.
+    return ca.Function("pvs_rhs", [sys_.t, ca.vertcat(sys_.x, q), sys_.p],
+                       ca.cse([sys_.ode, sys_.quad]), ["t", "x", "p"], ["x_dot", "q_dot"])
+
+
+def _rows_loop(fn, strided):
+    """C source of ``<fn>_rows(n, args..., out)`` (template ``csrc/rows.c.in``): casadi
+    Function ``fn`` at n points; input i is strided per row when ``strided[i]``."""
+    params, args = [], []
+    for i, per_row in enumerate(strided):
+        params.append(f"const casadi_real *a{i}" + (f", int s{i}" if per_row else ""))
+        args.append(f"arg[{i}] = a{i}" + (f" + (long)k * s{i};" if per_row else ";"))
+    offsets = np.cumsum([0] + [fn.numel_out(i) for i in range(fn.n_out())])
+    template = string.Template((sources_folder() / "rows.c.in").read_text(encoding="utf-8"))
+    return template.substitute(
+        name=fn.name(), params=", ".join(params), args=" ".join(args),
+        res=" ".join(f"res[{i}] = o + {o};" for i, o in enumerate(offsets[:-1])),
+        sz_w=fn.sz_w(), sz_iw=fn.sz_iw(), n_in=fn.n_in(), n_out=fn.n_out(), width=offsets[-1])
+
+
+def jacobian(f):
+    """d(x_dot, q_dot)/d(x, q) of the right-hand side ``f``, dense and column-major (the
+    columns of the integrals are zero: nothing depends on them)."""
+    t, y, p = f.sx_in()
+    jac = ca.jacobian(ca.vertcat(*f.call([t, y, p])), y)
+    return ca.Function("pvs_jacobian", [t, y, p], [ca.densify(ca.cse(jac))], ["t", "x", "p"],
+                       ["jac"])
+
+
+def _sources(key, method):
+    """{file name: text} of the library of ``key`` and ``method``, and its macros."""
+    sys_ = system(key)
+    f = right_hand_side(sys_)
+    g = sys_.geometry
+    g = ca.Function("pvs_geometry", g.sx_in(), ca.cse(g.call(g.sx_in())), g.name_in(),
+                    g.name_out())
+    k = functions().gain_matrix[key.variant]
+    k = ca.Function("pvs_gain", k.sx_in(), ca.cse(k.call(k.sx_in())), k.name_in(), k.name_out())
+    loop = functions().feature_loop[key.variant]
+    loop = ca.Function("pvs_feature_loop", loop.sx_in(),
+                       [ca.densify(e) for e in ca.cse(loop.call(loop.sx_in()))])
+    cg = ca.CodeGenerator("pvs_system.c", {"with_header": False})
+    for fn in (f, g, k, loop):
+        cg.add(fn)
+    defines = {"PVS_NX": sys_.n_state, "PVS_NQ": sys_.quad.numel(), "PVS_SZ_W": f.sz_w(),
+               "PVS_SZ_IW": f.sz_iw()}
+    if method in _NEEDS_JACOBIAN:
+        jac = jacobian(f)
+        cg.add(jac)
+        defines.update(PVS_JAC_SZ_W=jac.sz_w(), PVS_JAC_SZ_IW=jac.sz_iw())
+    # The checker's signals at every row of a trajectory (t and rows strided, p shared), and K
+    # (4 entries, column major) at the nodes of the storage integral (xi strided, xi_d, gains
+    # shared).
+    files = {"pvs_system.c": cg.dump() + _rows_loop(g, (True, True, False))
+             + _rows_loop(k, (True, False, False))
+             + _rows_loop(loop, (False, False, False, False))}
+    csrc = sources_folder()
+    files.update({name: (csrc / name).read_text(encoding="utf-8") for name in _DRIVERS[method]})
+    if method is Integrator.DOP853:
+        given = csrc / "dop853_tables.h"
+        files["dop853_tables.h"] = (given.read_text(encoding="utf-8") if given.exists()
+                                    else tables())
+    return files, defines
+
+
+def _input_key(key, method):
+    """The cache key of a library (:func:`pvs_verify.runtime.cache.key`: every file of the package
+    and the versions that generate code) with the structure, the method, the C sources when
+    ``$PVS_VERIFY_CSRC`` names others, the compiler (its command and what it says of its
+    version), the flags and the processor, so that a cached library is loaded without
+    generating its C first."""
+    given = os.environ.get("PVS_VERIFY_CSRC")
+    texts = ([path.read_text(encoding="utf-8") for path in sorted(Path(given).iterdir())
+              if path.is_file()] if given else [])
+    return cache.key("/".join(key), method, *texts, compiler_identity(compiler()), *FLAGS,
+                     _cpu())
+
+
+@functools.cache
+def compiler_identity(command):
+    """``command --version``'s first line (part of a library's key), or the command alone where
+    it does not answer (building with it then says why)."""
+    try:
+        run = subprocess.run([command, "--version"], capture_output=True, text=True,
+                             timeout=30, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return command
+    return f"{command}: {(run.stdout.splitlines() or [''])[0]}"
+
+
+def identity_source(entry_key):
+    """C source of ``pvs_library_key()``, which a library exports so that its loader can check
+    it is the build of ``entry_key`` (and not another file put under its name)."""
+    return f'\nconst char *pvs_library_key(void) {{ return "{entry_key}"; }}\n'
+
+
+def load_checked(path, entry_key, fresh):
+    """``ctypes.CDLL`` of the library at ``path`` once it names itself ``entry_key``
+    (:class:`pvs_verify.runtime.cache.Unusable` if not); ``fresh``: load a private copy (an earlier
+    load in this process holds the name)."""
+    where = cache.private_copy(path) if fresh else path
+    try:
+        lib = ctypes.CDLL(str(where))
+    finally:
+        if fresh:
+            shutil.rmtree(Path(where).parent, ignore_errors=True)
+    try:
+        named = lib.pvs_library_key
+    except AttributeError:
+        raise cache.Unusable("it does not say which build it is") from None
+    named.restype = ctypes.c_char_p
+    if named() != entry_key.encode():
+        raise cache.Unusable("it is the build of another entry")
+    return lib
+
+
+def compile_files(target, compiler, files, args):
+    """Write ``files`` to a temporary folder beside ``target``, run ``compiler *args`` there
+    (``{tmp}`` in an argument is that folder) and move its output ``out`` to ``target``."""
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        for name, text in files.items():
+            (Path(tmp) / name).parent.mkdir(parents=True, exist_ok=True)
+            (Path(tmp) / name).write_text(text, encoding="utf-8")
+        cmd = [compiler, *(a.format(tmp=tmp) for a in args)]
+        try:
+            run = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        except OSError as exc:
+            raise NativeError(f"compiler {compiler!r} not found: {exc}") from None
+        if run.returncode != 0:
+            raise NativeError(f"compiling failed ({' '.join(cmd)}):\n{run.stderr.strip()}")
+        with atomic_path(target) as out:
+            shutil.copyfile(Path(tmp) / "out", out)
+
+
+def _cpu():
+    """The processor the library is built for (-march=native): part of the cache key, so that a
+    cache folder shared between machines never loads code built for another CPU."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            model = next((line for line in fh if line.startswith("model name")), "")
+    except OSError:
+        model = ""
+    return f"{platform.machine()} {platform.processor()} {model.strip()}"
+
+
+def _check_method(method):
+    if method not in METHODS:
+        raise ValueError(f"unknown compiled method {method!r}; expected one of "
+                         f"{', '.join(METHODS)}")
+
+
+def entry(key, method=Integrator.BDF):
+    """(path, key) of the cache entry of closed-loop structure ``key``'s library for
+    ``method``."""
+    key, method = Structure(*key), Integrator(method)
+    _check_method(method)
+    entry_key = _input_key(key, method)
+    return cache.folder("native") / f"closed_loop_{method}_{entry_key}.so", entry_key
+
+
+def _compile(key, method, target, entry_key):
+    files, defines = _sources(key, method)
+    files["pvs_system.c"] += identity_source(entry_key)
+    compile_files(target, compiler(), files, (
+        *FLAGS, *(f"-D{k}={v}" for k, v in defines.items()), "-o", "{tmp}/out",
+        f"{{tmp}}/{_DRIVERS[method][0]}", "{tmp}/pvs_system.c", "-lm"))
+    write_text(str(target.with_suffix(".c")), files["pvs_system.c"])   # kept for a reader
+
+
+def build(key, method=Integrator.BDF):
+    """The shared library of closed-loop structure ``key`` integrated by ``method``: its path in
+    the cache folder, compiled first if it is not there or fails its check
+    (:func:`pvs_verify.runtime.cache.load_entry`; :class:`NativeError` if compiling fails)."""
+    return _checked(key, method)[1]
+
+
+def _checked(key, method):
+    """(loaded ctypes library, path) of the library of ``key`` and ``method``."""
+    key, method = Structure(*key), Integrator(method)
+    target, entry_key = entry(key, method)
+    lib = cache.load_entry(target, entry_key,
+                           lambda path: _compile(key, method, path, entry_key),
+                           lambda path, fresh: load_checked(path, entry_key, fresh))
+    return lib, target
+
+
+def library(key, method=Integrator.BDF):
+    """The loaded shared library of closed-loop structure ``key`` integrated by ``method``
+    (:func:`build`): its entry points ``integrate``, ``geometry_rows``, ``gain_rows`` and
+    ``feature_loop``, the row width ``n`` (state and integrals) and the layout of the geometry
+    signals. Loaded once per process for each compiler, cache folder and source folder."""
+    return _library(key, method, compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
+
+
+@functools.cache
+def _library(key, method, compiler, cache_root, csrc):
+    key, method = Structure(*key), Integrator(method)
+    lib, _ = _checked(key, method)
+    dbl = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+    longs = ctypes.POINTER(ctypes.c_long)
+    fn = getattr(lib, _ENTRY[method])
+    fn.argtypes = [dbl, dbl, ctypes.c_int, dbl, ctypes.c_double, ctypes.c_double, ctypes.c_long,
+                   dbl, longs, ctypes.POINTER(ctypes.c_int)]
+    fn.restype = ctypes.c_int
+    rows = lib.pvs_geometry_rows
+    rows.argtypes = [ctypes.c_int, dbl, ctypes.c_int, dbl, ctypes.c_int, dbl, dbl]
+    rows.restype = None
+    gain = lib.pvs_gain_rows
+    gain.argtypes = [ctypes.c_int, dbl, ctypes.c_int, dbl, dbl, dbl]
+    gain.restype = None
+    loop = lib.pvs_feature_loop_rows
+    loop.argtypes = [ctypes.c_int, dbl, dbl, dbl, dbl, dbl]
+    loop.restype = None
+    sys_ = system(key)
+    g = sys_.geometry
+    split = np.cumsum([0] + [g.numel_out(i) for i in range(g.n_out())])
+    return SimpleNamespace(integrate=fn, geometry_rows=rows, gain_rows=gain, feature_loop=loop,
+                           n=sys_.n_state + sys_.quad.numel(),
+                           geometry_names=tuple(g.name_out()), geometry_split=split,
+                           method=method, stats=_STATS[method])
+
+
+def available(method=Integrator.BDF):
+    """Whether ``method``'s compiled integrator can be built here (tried once per process for
+    each compiler, cache folder and source folder)."""
+    return _available(method, compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
+
+
+@functools.cache
+def _available(method, compiler, cache_root, csrc):
+    return _unavailable(method, compiler, cache_root, csrc) is None
+
+
+def unavailable(method=Integrator.BDF):
+    """Why ``method``'s compiled integrator cannot be used here (one line), or None."""
+    return _unavailable(method, compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
+
+
+@functools.cache
+def _unavailable(method, compiler, cache_root, csrc):
+    try:
+        library(_PROBE, method)
+    except NativeError:
+        return "no working C compiler"
+    except cache.EntryError as exc:
+        return str(exc)
+    return None
+
+
+def preferred():
+    """The compiled method ``auto`` uses: the first of :data:`METHODS` that builds here (all
+    need only a C compiler), else None."""
+    return next((m for m in METHODS if available(m)), None)
+
+
+def integrate(loop, method=Integrator.BDF, max_steps=MAX_STEPS, grid=None, lib=None):
+    """Integrate a :class:`~pvs_verify.model.closed_loop.ClosedLoop`'s state and integrals (which
+    start at 0) over its grid (or ``grid``), at its tolerances.
+
+    Returns
+    -------
+    rows : ndarray
+        One row per grid point reached: state, then integrals.
+    status : int
+        A code of :data:`STATUS_MESSAGES` (0: done).
+    stats : dict
+        The method's counters: {nsteps, nfev, nreject, stiff} (dop853; stiff is 1 once its
+        stiffness test fired) or {nsteps, nfev, njev, nlu, nreject, order} (bdf; the order of
+        the last step).
+
+    ``lib``: the :func:`library` of the loop and method, where the caller has it already.
+    """
+    lib = lib or library(loop.structure, method)
+    t = np.ascontiguousarray(loop.grid if grid is None else grid, dtype=float)
+    y0 = np.zeros(lib.n)
+    y0[:len(loop.x0)] = loop.x0
+    p = np.ascontiguousarray(loop.p, dtype=float)
+    out = np.empty((len(t), lib.n))
+    stats = (ctypes.c_long * 6)()
+    status = ctypes.c_int(0)
+    k = lib.integrate(y0, p, len(t), t, loop.rtol, loop.atol, max_steps, out, stats,
+                      ctypes.byref(status))
+    return out[:k], status.value, dict(zip(lib.stats, stats))
+
+
+def geometry(loop, t, rows, method=Integrator.BDF, lib=None):
+    """``loop.system.geometry`` at every row of :func:`integrate`'s output, in C:
+    {name: array (rows, size)} for the names of ``closed_loop.GEOMETRY_NAMES``."""
+    lib = lib or library(loop.structure, method)
+    rows = np.ascontiguousarray(rows, dtype=float)
+    split = lib.geometry_split
+    out = np.empty((len(rows), split[-1]))
+    lib.geometry_rows(len(rows), np.ascontiguousarray(t, dtype=float), 1, rows, rows.shape[1],
+                      np.ascontiguousarray(loop.p, dtype=float), out)
+    return {name: out[:, a:b]
+            for name, a, b in zip(lib.geometry_names, split[:-1], split[1:])}
+
+
+def gain_matrices(loop, xi, method=Integrator.BDF):
+    """K(xi) of the loop's controller (``functions().gain_matrix``) at the points ``xi``
+    (array (n, 2)), with the loop's xi_d and gains, in C: array (n, 4), each row K11, K21, K12,
+    K22 (column major)."""
+    lib = library(loop.structure, method)
+    xi = np.ascontiguousarray(xi, dtype=float)
+    out = np.empty((len(xi), 4))
+    lib.gain_rows(len(xi), xi, 2, np.ascontiguousarray(loop.parts["xi_d"]),
+                  np.ascontiguousarray(loop.parts["gains"]), out)
+    return out
+
+
+def feature_loop(loop, method=Integrator.BDF):
+    """(A, B) of ``functions().feature_loop`` for the loop's controller and numbers, in C."""
+    lib = library(loop.structure, method)
+    out = np.empty(8)
+    lib.feature_loop(1, *(np.ascontiguousarray(loop.parts[name])
+                          for name in ("xi_d", "camera", "gains", "Kc")), out)
+    return out[:4].reshape(2, 2, order="F"), out[4:].reshape(2, 2, order="F")

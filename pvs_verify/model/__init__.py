@@ -1,0 +1,3 @@
+"""What a scenario is: the valid ranges, the typed choices, the scenario and repair-spec files,
+the formulas as casadi Functions, the closed loop, the table of numeric claims, the
+experiments."""

@@ -1,0 +1,603 @@
+"""Testing the paper's inequalities along simulated trajectories (numeric verdicts).
+
+Every integral (``closed_loop.INTEGRAL_NAMES``) is integrated with the state by the same
+integrator, and evaluated at every time T of the output grid. V(0) is the line integral (19)
+along the straight segment from 0 to xi_tilde(0) (the integral is path dependent for K of (55),
+see ``kinematic.storage``, so the path is part of the statement). The margin comes from the run
+at the scenario's tolerances; its error bound is the change of the margin's minimum when the run
+is repeated at 100x looser tolerances (which bounds the error of the looser run, and so amply
+that of the verdict's run), plus the quadrature error of V(0). Where a margin lies inside that
+bound, the setting is run again at 100x tighter tolerances and the verdict and bound come from
+that pair instead; a margin inside its bound then is ``inconclusive``. What each claim states is
+the table :data:`pvs_verify.model.numeric_claims.CLAIMS`.
+"""
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+from scipy.integrate import quad
+
+from derivations.verdict import Verdict
+from ..compiled import integrators
+from ..model.choices import Integrator
+from ..model.closed_loop import INTEGRAL_NAMES, build, loop_of
+from ..model.casadi_functions import functions, mapped
+from .linearised import closed_loop_hinf_norm, velocity_dynamics_passive
+from ..model.numeric_claims import BY_ID, CONVERGENCE_TOLERANCE, NUMERIC_IDS, SETTINGS, by_setting
+from .simulation import resolve_method, simulate_continuous
+
+__all__ = ["storage_at_start", "check_scenario", "run_checks", "certify_fails",
+           "minimum_between_grid_points", "hidden_dip",
+           "independent_method", "CERTIFY", "inequality_sides", "margins",
+           "trajectory_sides", "inequality_verdict", "decide", "lambda_min_M", "NUMERIC_IDS",
+           "SETTINGS", "CONVERGENCE_TOLERANCE", "TIGHTEN"]
+
+#: A fail is confirmed by an independent method at tolerances this many times tighter (down to
+#: :data:`FINEST`, the tightest that double precision supports).
+CERTIFY = 1000.0
+FINEST = (1e-13, 1e-15)
+#: The error bound comes from a rerun at tolerances this many times looser (and, where the
+#: verdict stays undecided, the verdict from one this many times tighter).
+TIGHTEN = 100.0
+#: No error bound is below this times the size of what the margin is computed from: the
+#: double-precision rounding of the running integrals, accumulated over the steps (measured:
+#: DOP853 runs of experiment 2 at rtol 1e-9 and 1e-11, whose tolerance errors are far smaller,
+#: differ by 7e-13 of the (22) margin).
+ROUNDING = 1e-12
+
+
+@functools.cache
+def _legendre(n):
+    return np.polynomial.legendre.leggauss(n)
+
+
+def storage_at_start(loop, xi_tilde0, compiled=True):
+    """V(0) = int_0^1 r xi~0^T K(xi_d + r xi~0) xi~0 dr (19) on the straight segment.
+
+    Parameters
+    ----------
+    loop : ClosedLoop or Scenario
+        Its controller's K, xi_d and gains.
+    xi_tilde0 : (float, float)
+        xi~(0) [px].
+    compiled : bool
+        Evaluate K in the C compiled with the closed loop where a compiler works (True), or
+        with casadi (False); both give the same numbers.
+
+    Returns
+    -------
+    (float, float)
+        V(0) [px^2 times the unit of K: px^-2 for pure-number k1, k2] and an absolute error
+        estimate.
+
+    Notes
+    -----
+    The integrand is analytic on each piece between
+    the break points (r = 0, 1, and where x_m changes sign, since |x_m| has a kink there), so
+    Gauss-Legendre rules of 40 and 80 nodes per piece (pieces graded towards 0) give the value and
+    the error estimate in vectorised evaluations; adaptive Gauss-Kronrod takes over if they
+    disagree beyond 1e-13.
+    """
+    loop = loop_of(loop)
+    xi_d, gains = loop.parts["xi_d"], loop.parts["gains"]
+    e0 = np.asarray(xi_tilde0, dtype=float)
+    gain = functions().gain_matrix[loop.structure.variant]
+    # K11 has poles at r = +-i sqrt(c1)/|xi~0_1| (c1 + x_m^2), close to r = 0: grade the pieces
+    # towards 0 so each is far from its poles relative to its length.
+    breaks = {0.0, 1.0, 1 / 256, 1 / 64, 1 / 16, 1 / 4}
+    if e0[0] != 0 and 0 < -xi_d[0] / e0[0] < 1:
+        breaks.add(-xi_d[0] / e0[0])
+    breaks = sorted(breaks)
+
+    method = integrators.preferred() if compiled else None
+
+    def integrand(r):
+        r = np.atleast_1d(r)
+        xi = xi_d[:, None] + e0[:, None] * r[None, :]
+        if method:                         # the same Function, compiled with the closed loop
+            k = integrators.gain_matrices(loop, xi.T, method)
+        else:
+            # n 2x2 blocks side by side -> one row of K11, K21, K12, K22 per point.
+            k = np.asarray(mapped(gain, r.size, (1, 2))(xi, xi_d, gains)).T.reshape(-1, 4)
+        # xi~0^T K xi~0 from K's entries K11, K21, K12, K22 (column major).
+        return r * (k @ np.array([e0[0] * e0[0], e0[0] * e0[1], e0[1] * e0[0], e0[1] * e0[1]]))
+
+    def gauss(*orders):
+        """Composite Gauss-Legendre sums of every order, from one vectorised evaluation."""
+        nodes, weights, owner = [], [], []
+        for k, n in enumerate(orders):
+            x, w = _legendre(n)
+            for a, b in zip(breaks[:-1], breaks[1:]):
+                nodes.append((b - a) / 2 * x + (a + b) / 2)
+                weights.append((b - a) / 2 * w)
+                owner.append(np.full(n, k))
+        values = np.concatenate(weights) * integrand(np.concatenate(nodes))
+        return np.bincount(np.concatenate(owner), values, minlength=len(orders))
+
+    coarse, value = (float(v) for v in gauss(40, 80))
+    # Floor: the rounding of summing a few hundred terms in double precision.
+    err = max(abs(value - coarse), 64 * np.finfo(float).eps * abs(value))
+    if err <= 1e-13 * abs(value):
+        return value, err
+    value, err = quad(lambda r: float(integrand(r)[0]), 0.0, 1.0, points=breaks[1:-1],
+                      epsabs=0.0, epsrel=1e-13, limit=200)
+    return value, err
+
+
+def lambda_min_M(result):
+    """lambda_min(M(t)), M = K^T J J^T K, on the output grid (``functions().lambda_min_M``,
+    evaluated with the run's signals)."""
+    return np.asarray(result.signals["lambda_M"], dtype=float).ravel()
+
+
+def inequality_sides(result, V0, eps, ids=None):
+    """(left side, right side) over the grid of every inequality (or of those in ``ids``), in
+    the form lhs <= rhs (:data:`~pvs_verify.model.numeric_claims.CLAIMS`), and the running infimum
+    of
+    lambda_min(M)."""
+    q = result.extra["integrals"]
+    lam = np.minimum.accumulate(lambda_min_M(result))
+    wanted = NUMERIC_IDS if ids is None else ids
+    return {i: BY_ID[i].sides(q, V0, eps, lam) for i in wanted if BY_ID[i].sides}, lam
+
+
+def margins(result, V0, eps, ids=None):
+    """Margin curves (rhs - lhs over the grid) of every inequality the run supports (or of
+    those in ``ids``), and the running infimum of lambda_min(M)."""
+    sides, lam = inequality_sides(result, V0, eps, ids)
+    return {k: rhs - lhs for k, (lhs, rhs) in sides.items()}, lam
+
+
+def trajectory_sides(s, setting):
+    """Both sides of every inequality of one setting along a simulated run.
+
+    Parameters
+    ----------
+    s : Scenario
+    setting : str
+        A key of :data:`SETTINGS`: "kinematic" ((22), (26)), "dynamic" ((43)) or
+        "estimated" ((53), (54)).
+
+    Returns
+    -------
+    (Result, float, dict, ndarray)
+        The run, V(0) (19), {claim id: (lhs, rhs)} over the grid, and the running infimum of
+        lambda_min(M).
+    """
+    loop = build(s.with_(**SETTINGS[setting].overrides))
+    result = simulate_continuous(loop)
+    V0, _ = storage_at_start(loop, result.signals["xi_tilde"][0])
+    sides, lam = inequality_sides(result, V0, min(loop.scenario.controller.Kc))
+    return result, V0, sides, lam
+
+
+def decide(margin, bound, run, failed, passed, stopped_fails=False):
+    """The one ladder from a margin and its error bound to (status, summary).
+
+    error if the integration failed; fail if ``stopped_fails`` and the run stopped early; fail
+    below -bound (summary ``failed``); inconclusive inside the bound, or if the run stopped
+    early; else pass (summary ``passed``). A NaN (a fault in the run) is an error, an infinite
+    margin inconclusive: neither is ever a pass.
+    """
+    if run.status == -1:
+        return "error", "integration failed; no verdict"
+    if stopped_fails and not run.success:
+        return "fail", f"no convergence: {run.message} at t = {run.t[-1]:.2f} s"
+    if math.isnan(margin) or math.isnan(bound):
+        return "error", "NaN in the run's signals; no verdict"
+    if not math.isfinite(margin):
+        return "inconclusive", "the margin is not finite on this run"
+    if margin < -bound:
+        return "fail", failed
+    if margin <= bound:
+        return "inconclusive", "margin inside the numerical error bound"
+    if not run.success:
+        return "inconclusive", (f"holds up to t = {run.t[-1]:.2f} s, but the run stopped: "
+                                f"{run.message}")
+    return "pass", passed
+
+
+def _features_at(result, k):
+    """", at x_m = ... px, d_m = ... px": the features at row ``k`` of a run, where known."""
+    xi = result.signals.get("xi") if isinstance(result.signals, dict) else None
+    if xi is None or len(xi) <= k or not np.all(np.isfinite(xi[k])):
+        return ""
+    return f", at x_m = {xi[k][0]:.6g} px, d_m = {xi[k][1]:.6g} px"
+
+
+def _numeric(claim, s, status, summary, detail, margin, bound):
+    if status == "fail" and "assumption" not in detail:
+        detail["assumption"] = claim.assumption_for(s.controller.law)
+    return Verdict(id=claim.id, paper_ref=claim.ref, kind="numeric", status=status,
+                   summary=summary, detail=detail, scenario=s.name, variant=s.controller.label,
+                   margin=float(margin), error_bound=float(bound))
+
+
+def _run_detail(claim, run, detail):
+    return dict(detail, statement=claim.statement, setting=claim.setting.name,
+                run=f"status {run.status}: {run.message} at t = {run.t[-1]:.2f} s")
+
+
+def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, result, detail=None,
+                       scale=None, between=None):
+    """Verdict of an inequality from the margin curve of the fine run; the bound is how much
+    the minimum moved between the two tolerances, plus ``bound_extra`` (the propagated
+    quadrature error of V(0)), and never below the rounding of the margin: :data:`ROUNDING`
+    times the larger of |margin| and ``scale`` (the size of the two sides it is the difference
+    of, where they cancel). ``between(tolerance)``: (margin, time, how, unresolved) of the
+    minimum between the grid points (:func:`minimum_between_grid_points`), used where it is
+    lower; what it leaves unresolved is added to the bound."""
+    claim = BY_ID[claim_id]
+    fine_nan = bool(np.isnan(fine_curve).any())
+    if np.isnan(fine_curve).all() or np.isnan(coarse_curve).all():
+        d = _run_detail(claim, result, detail or {})
+        where = _features_at(result, 0)
+        return _numeric(claim, s, "error", "NaN in the run's integrals or signals from t = "
+                        f"{result.t[0]:.2f} s{where}; no verdict", d, math.nan, math.inf)
+    i = int(np.nanargmin(fine_curve) if fine_nan else np.argmin(fine_curve))
+    grid_margin = float(fine_curve[i])
+    bound = abs(grid_margin - float(np.nanmin(coarse_curve))) + bound_extra
+    bound = max(bound, ROUNDING * max(abs(grid_margin), 0.0 if scale is None else scale[i]))
+    margin, worst, how = (grid_margin, float(result.t[i]), "at the grid points")
+    if between is not None and not fine_nan:
+        low, when, how, unresolved = between(bound)
+        if low < margin:
+            margin, worst = low, when
+        bound += unresolved
+    d = _run_detail(claim, result, detail or {})
+    d["worst_time"] = f"{worst:.3f} s"
+    d["minimum"] = how
+    nan = np.flatnonzero(np.isnan(fine_curve if fine_nan else coarse_curve))
+    if nan.size:                     # a fault in the run: nothing it computed decides anything
+        k = min(nan[0], len(result.t) - 1)
+        return _numeric(claim, s, "error", f"NaN in the run's integrals or signals from t = "
+                        f"{result.t[k]:.2f} s{_features_at(result, k)}; no verdict", d, margin,
+                        math.inf)
+    status, summary = decide(margin, bound, result,
+                             f"violated at t = {worst:.2f} s by {-margin:.3e}",
+                             f"holds at every T of the grid, min margin at t = {worst:.2f} s")
+    return _numeric(claim, s, status, summary, d, margin, bound)
+
+
+#: Sub-steps of an output interval re-integrated to find a minimum between grid points, and
+#: the most intervals re-integrated per claim.
+SUBSTEPS = 64
+MAX_REFINED = 16
+#: The method of those pieces: a one-step method at full order from its first step (a
+#: multistep one would restart at order 1 on every piece).
+PIECES = Integrator.DOP853
+#: Dips smaller than this fraction of the margin are added to its bound, not integrated.
+RESOLUTION = 1e-6
+
+
+def _lower_bounds(curve):
+    """Per output interval, how low the margin can be between its end points: the lower end
+    point minus h^2 |m''| / 8, |m''| h^2 estimated from the second differences around it
+    (taken twice, for safety)."""
+    d2 = np.abs(np.diff(curve, 2))
+    around = np.concatenate([[d2[0]], d2, [d2[-1]]])
+    return np.minimum(curve[:-1], curve[1:]) - 2 * np.maximum(around[:-1], around[1:]) / 8
+
+
+def hidden_dip(curve):
+    """How far below its lowest grid value the margin could reach between grid points
+    (:func:`_lower_bounds`)."""
+    if len(curve) < 3:
+        return 0.0
+    return max(0.0, float(np.nanmin(curve)) - float(np.nanmin(_lower_bounds(curve))))
+
+
+def _dense_if_it_matters(dense, curve, t, tolerance=0.0):
+    """The grid minimum where no dip between grid points could change the status (a pass with
+    room for the deepest possible dip, or a fail), else :func:`minimum_between_grid_points`.
+    ``curve`` holds no NaN (:func:`inequality_verdict` asks only then)."""
+    i = int(np.argmin(curve))
+    margin = float(curve[i])
+    if margin < -tolerance:
+        return (margin, float(t[i]), "at the grid points; a dip between them can only deepen "
+                "the fail", 0.0)
+    # The deepest possible dip anywhere, h^2 max|m''| / 8 (twice, for safety), is a cheap
+    # bound on hidden_dip; the interval-by-interval one only where that does not suffice.
+    dip = float(np.max(np.abs(np.diff(curve, 2)))) / 4 if len(curve) > 2 else 0.0
+    if margin - dip <= tolerance:
+        dip = hidden_dip(curve)
+    if margin - dip > tolerance:
+        return (margin, float(t[i]), f"at the grid points; a dip between them (at most "
+                f"{dip:.1e}) cannot change the status", 0.0)
+    return dense(tolerance)
+
+
+def minimum_between_grid_points(loop, run, claim, V0, eps, curve, tolerance=0.0):
+    """The margin's minimum between the output grid points (dense output of the compiled
+    integrators on a finer grid, by :data:`PIECES`).
+
+    An interval can hide a dip of at most h^2 |m''| / 8 below its lower end point; |m''| h^2 is
+    estimated from the second differences of the margin around it (taken twice, for safety).
+    Every interval whose end points minus that dip reach more than ``tolerance`` (the margin's
+    error bound) and :data:`RESOLUTION` of the margin below the lowest value found is
+    integrated again from its left end point, on
+    :data:`SUBSTEPS` sub-steps, at the run's tolerances (at most :data:`MAX_REFINED`, lowest
+    first); what the others could still hide below it is returned as ``unresolved``.
+
+    Returns
+    -------
+    (float, float, str, float)
+        The minimum, its time [s], how it was found (for the verdict's detail), and the depth
+        that the intervals not integrated again could still hide below it.
+    """
+    t = run.t
+    i = int(np.nanargmin(curve))
+    best = (float(curve[i]), float(t[i]))
+    method = run.extra.get("integrator")
+    if method is None or not Integrator(method).compiled or len(t) < 3:
+        return (*best, "at the grid points (no dense output on this run)", 0.0)
+    method = PIECES
+    h = t[1] - t[0]
+    lower = _lower_bounds(curve)
+    at = dataclasses.replace(loop, rtol=run.extra["rtol"], atol=run.extra["atol"])
+    Q = np.column_stack([run.extra["integrals"][name] for name in INTEGRAL_NAMES])
+    lam_grid = np.minimum.accumulate(lambda_min_M(run))
+    sub_t = np.linspace(0.0, h, SUBSTEPS + 1)
+    # A dip within the bound, or within RESOLUTION of the margin, is not worth integrating:
+    # it is added to the bound instead.
+    threshold = max(tolerance, RESOLUTION * abs(best[0]))
+    refined, done = 0, np.zeros(len(lower), dtype=bool)
+    for k in np.argsort(lower)[:MAX_REFINED]:
+        if not lower[k] < best[0] - threshold:
+            break
+        done[k] = True
+        piece = dataclasses.replace(at, x0=run.state[k], p=at.starting_at(t[k]))
+        rows, status, _ = integrators.integrate(piece, PIECES, grid=sub_t)
+        if status != 0:
+            continue
+        q = {name: Q[k, j] + rows[:, at.n_state + j] for j, name in enumerate(INTEGRAL_NAMES)}
+        lam = lam_grid[k]
+        if claim.uses_lambda_M:
+            geo = integrators.geometry(piece, sub_t[:len(rows)], rows, PIECES)
+            lam = np.minimum(lam, np.minimum.accumulate(geo["lambda_M"].ravel()))
+        lhs, rhs = claim.sides(q, V0, eps, lam)
+        sub = rhs - lhs
+        j = int(np.nanargmin(sub))
+        refined += 1
+        if sub[j] < best[0]:
+            best = (float(sub[j]), float(t[k] + sub_t[j]))
+    unresolved = max(0.0, best[0] - float(np.min(lower[~done], initial=np.inf)))
+    how = (f"between grid points: {refined} output interval(s) re-integrated on {SUBSTEPS} "
+           "sub-steps" if refined else "at the grid points; no interval can hide a dip beyond "
+           "the error bound")
+    return (*best, how, unresolved)
+
+
+def check_scenario(s, ids=None, certify=True, dense=True, details=True):
+    """Every numeric verdict for scenario ``s`` (its variant, gains and target), each in the
+    setting its inequality is stated in.
+
+    Parameters
+    ----------
+    s : Scenario
+    ids : iterable of str, optional
+        Claim ids of :data:`NUMERIC_IDS`; default all.
+    certify : bool
+        Confirm every ``fail`` by an independent run (:func:`certify_fails`); a fail it does
+        not confirm is ``inconclusive``. Sweeps certify a sample instead.
+    dense : bool
+        Find each margin's minimum between the grid points too
+        (:func:`minimum_between_grid_points`); False: only where the dip the intervals could
+        hide (:func:`hidden_dip`) could change the status. Sweeps check their scenarios with
+        False and recheck their worst cases with True.
+    details : bool
+        False: leave out the details that decide nothing (the H-infinity norm of the
+        linearised loop and the passivity of the linearised velocity dynamics in ``l2.gain``),
+        which a sweep does not keep.
+
+    Returns
+    -------
+    list of Verdict
+        In report order: (22), (26) kinematic; (43), (28)/(44) dynamic; (53), (54), (45)
+        with the alpha-beta filter.
+    """
+    eps = min(s.controller.Kc)
+    out = []
+    storage = {}                      # V(0) depends only on xi~(0) and K: shared by the settings
+    resolved = resolve_method(s.simulation.integrator)
+    for setting, claims in by_setting(ids).items():
+        loop = dataclasses.replace(build(s.with_(**SETTINGS[setting].overrides)),
+                                   resolved=resolved)
+        # The verdict comes from the run at the scenario's tolerances; its error bound from a
+        # rerun at TIGHTEN x looser ones, which bounds the error of that looser run and so, more
+        # than amply, of the verdict's run. Where a verdict stays undecided (its margin inside
+        # that bound) or the looser run fails, the pair moves down: the verdict from a run at
+        # TIGHTEN x tighter tolerances, the bound from its difference to the scenario's run.
+        fine = simulate_continuous(loop, full=False)
+        e0 = tuple(fine.signals["xi_tilde"][0])
+        if e0 not in storage:
+            storage[e0] = storage_at_start(loop, e0)
+        coarse = simulate_continuous(loop.tightened(1 / TIGHTEN), full=False)
+        verdicts = _setting_verdicts(loop, claims, coarse, fine, storage[e0], eps, dense=dense,
+                                     details=details)
+        if coarse.status == -1 or any(_undecided(v) for v in verdicts):
+            tighter = simulate_continuous(loop.tightened(TIGHTEN), full=False)
+            verdicts = _setting_verdicts(loop, claims, fine, tighter, storage[e0], eps,
+                                         refined=True, dense=dense, details=details)
+            fine = tighter
+        if certify:
+            verdicts = certify_fails(loop, claims, verdicts, fine, storage[e0], eps)
+        out.extend(verdicts)
+    return out
+
+
+def independent_method(method):
+    """The integrator that confirms a verdict of ``method``: the other compiled method, or for
+    cvodes a compiled one where a compiler works (else cvodes again, which is said)."""
+    method = Integrator(method)
+    if method is Integrator.BDF:
+        return Integrator.DOP853
+    if method is Integrator.DOP853:
+        return Integrator.BDF
+    return Integrator.DOP853 if integrators.available(Integrator.DOP853) else Integrator.CVODES
+
+
+def certify_fails(loop, claims, verdicts, run, storage, eps):
+    """Every ``fail`` of one setting confirmed, or not, by rerunning its trajectory with
+    :func:`independent_method` at :data:`CERTIFY` x tighter tolerances (at most
+    :data:`FINEST`): confirmed if the claim fails there too (its margin below the rounding
+    floor). The verdict's detail says ``certified``: by what, with both margins; a fail not
+    confirmed becomes ``inconclusive`` with the reason."""
+    failed = {v.id for v in verdicts if v.status == "fail"}
+    if not failed:
+        return verdicts
+    method = independent_method(run.extra["integrator"])
+    tolerances = (max(run.extra["rtol"] / CERTIFY, FINEST[0]),
+                  max(run.extra["atol"] / CERTIFY, FINEST[1]))
+    check = dataclasses.replace(loop, rtol=tolerances[0], atol=tolerances[1],
+                                resolved=(method, {}))
+    again = simulate_continuous(check, full=False)
+    redone = {v.id: v for v in _setting_verdicts(check, [c for c in claims if c.id in failed],
+                                                 again, again, storage, eps)}
+    how = (f"{method} at rtol {tolerances[0]:g}, atol {tolerances[1]:g}"
+           + ("" if method != run.extra["integrator"] else
+              " (the same method: no other works here)"))
+    out = []
+    for v in verdicts:
+        if v.id not in failed:
+            out.append(v)
+            continue
+        w = redone[v.id]
+        text = f"{how}: margin {w.margin:.6e} (this verdict's run: {v.margin:.6e})"
+        if w.status == "fail":
+            out.append(dataclasses.replace(v, detail={**v.detail,
+                                                      "certified": "confirmed by " + text}))
+        else:
+            out.append(dataclasses.replace(
+                v, status="inconclusive",
+                summary=f"fail not confirmed by an independent run ({how}): {w.summary}",
+                detail={**v.detail, "certified": f"not confirmed ({w.status}) by " + text}))
+    return out
+
+
+def _undecided(v):
+    """A verdict whose margin lies inside its error bound (a finer run may decide it)."""
+    return (v.status == "inconclusive" and v.margin is not None and math.isfinite(v.margin)
+            and abs(v.margin) <= v.error_bound)
+
+
+def _setting_verdicts(loop, claims, coarse, fine, storage, eps, refined=False, dense=True,
+                      details=True):
+    """The verdicts of one setting's ``claims`` from the margins of the run ``fine`` (the
+    verdict) and ``coarse`` (the bound); ``refined``: the pair is the tighter one; ``dense``,
+    ``details``: as in :func:`check_scenario`."""
+    V0, V0_err = storage
+    wanted = [c.id for c in claims]
+    c_curves, _ = margins(coarse, V0, eps, wanted)
+    sides, lam = inequality_sides(fine, V0, eps, wanted)
+    f_curves = {k: rhs - lhs for k, (lhs, rhs) in sides.items()}
+    j = int(np.argmin(lam))
+    f, c = fine.extra, coarse.extra
+    detail = {"V0": f"{V0:.6e} (straight segment, quadrature error {V0_err:.1e})",
+              "eps": f"lambda_min(Kc) = {eps:g}",
+              "lambda_M": f"inf lambda_min(M) = {lam[-1]:.3e} at t = {fine.t[j]:.2f} s",
+              "tolerances": (
+                  f"verdict at rtol {f['rtol']:g}, atol {f['atol']:g}; bound from a rerun at "
+                  f"{TIGHTEN:g}x looser tolerances (rtol {c['rtol']:g})" if not refined else
+                  f"undecided at rtol {c['rtol']:g}: verdict from a rerun at {TIGHTEN:g}x tighter "
+                  f"tolerances (rtol {f['rtol']:g}, atol {f['atol']:g}), bound from the change "
+                  "between the two")}
+    out = []
+    for claim in claims:
+        if claim.id in _OWN_RULES:
+            out.append(_OWN_RULES[claim.id](loop, coarse, fine, eps, lam, detail, details))
+        else:
+            lhs, rhs = sides[claim.id]
+            between = functools.partial(minimum_between_grid_points, loop, fine, claim, V0,
+                                        eps, f_curves[claim.id])
+            if not dense:
+                between = functools.partial(_dense_if_it_matters, between, f_curves[claim.id],
+                                            fine.t)
+            out.append(inequality_verdict(
+                claim.id, fine.scenario, c_curves[claim.id], f_curves[claim.id],
+                claim.coefficient(eps, lam[-1]) * V0_err, fine, detail,
+                scale=np.maximum(np.abs(lhs), np.abs(rhs)), between=between))
+    return out
+
+
+def _convergence(loop, coarse, fine, eps, lam, detail, details=True):
+    claim, s = BY_ID["conv.error"], loop.scenario
+    err = np.abs(fine.signals["xi_tilde"][-1]).max()
+    err_c = np.abs(coarse.signals["xi_tilde"][-1]).max()
+    margin = CONVERGENCE_TOLERANCE - err          # NaN on a faulty run: decide says so
+    bound = max(abs(err - err_c), ROUNDING * abs(margin))
+    d = _run_detail(claim, fine, detail)
+    d["final_error"] = (f"{fine.signals['xi_tilde'][-1].round(4).tolist()} px at "
+                        f"t = {fine.t[-1]:.2f} s")
+    status, summary = decide(margin, bound, fine, f"xi~ still {err:.3g} px at the end of the run",
+                             f"final |xi~| = {err:.2e} px", stopped_fails=True)
+    if status == "fail" and fine.success:
+        d["assumption"] = ("v_xi -> 0 is slow: K of (55) makes the bearing gain ~1/x_m^2 "
+                           "small far from the goal")
+    return _numeric(claim, s, status, summary, d, margin, bound)
+
+
+def _l2_gain(loop, coarse, fine, eps, lam, detail, details=True):
+    claim, s = BY_ID["l2.gain"], loop.scenario
+    q_f, q_c = fine.extra["integrals"], coarse.extra["integrals"]
+    gamma = 1 / (eps * math.sqrt(lam[-1]))
+
+    def empirical(q):
+        return math.sqrt(q["xi_tilde_sq"][-1] / q["w_sq"][-1]) if q["w_sq"][-1] > 0 else math.inf
+
+    emp, emp_c = empirical(q_f), empirical(q_c)
+    margin = gamma - emp
+    bound = max(abs(emp - emp_c), ROUNDING * abs(margin)) if math.isfinite(emp) else math.inf
+    d = _run_detail(claim, fine, detail)
+    d.update(gamma=f"{gamma:.4e}",
+             empirical=f"||xi~||_2T / ||w||_2T = {emp:.4e} at T = {fine.t[-1]:.2f} s")
+    if details:
+        d.update(hinf=_hinf_detail(loop),
+                 velocity_dynamics=f"linearised (29) at mu = 0, mu_r -> mu: passive = "
+                                   f"{velocity_dynamics_passive(s)}")
+    if not math.isfinite(emp) and fine.status != -1:
+        status, summary = "inconclusive", "||w|| = 0 on the run: the gain is not exercised"
+    else:
+        status, summary = decide(margin, bound, fine,
+                                 f"empirical gain {emp:.3e} exceeds gamma = {gamma:.3e}",
+                                 f"empirical gain {emp:.3e} <= gamma = {gamma:.3e}")
+    return _numeric(claim, s, status, summary, d, margin, bound)
+
+
+def _hinf_detail(loop):
+    """The H-infinity norm of the linearised loop, a detail of ``l2.gain`` that decides nothing:
+    where its iteration does not converge (poles decades apart, as with f = 1 px) it says so."""
+    what = "H-infinity norm of the kinematic loop linearised at the goal (w -> xi~)"
+    try:
+        return f"{what}: {closed_loop_hinf_norm(loop):.4e}"
+    except RuntimeError as exc:
+        return f"{what}: not computed ({exc})"
+
+
+#: The claims without two sides (``NumericClaim.sides`` None) and their rules.
+_OWN_RULES = {"conv.error": _convergence, "l2.gain": _l2_gain}
+
+
+def run_checks(scenarios, ids=None, progress=None):
+    """Numeric verdicts for every scenario in turn (:func:`check_scenario`).
+
+    Parameters
+    ----------
+    scenarios : list of Scenario
+    ids : iterable of str, optional
+        Numeric claim ids; default all.
+    progress : callable, optional
+        ``progress(i, n, label)`` before each scenario.
+
+    Returns
+    -------
+    list of Verdict
+    """
+    out = []
+    for i, sc in enumerate(scenarios):
+        if progress:
+            progress(i, len(scenarios), f"check {sc.name}/{sc.controller.label}")
+        out.extend(check_scenario(sc, ids))
+    return out

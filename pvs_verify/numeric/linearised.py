@@ -1,0 +1,142 @@
+"""Linear analysis of the kinematic loop about the goal xi = xi_d (perfect velocity tracking)."""
+
+import functools
+import math
+
+import numpy as np
+
+from derivations.paper_numbers import PIONEER_PARAMETERS
+from ..compiled import integrators
+from ..model.closed_loop import loop_of
+from ..model.casadi_functions import functions
+
+__all__ = ["feature_loop_eigenvalues", "feature_loop", "hinf_norm", "closed_loop_hinf_norm",
+           "passive_state_output", "velocity_dynamics_passive"]
+
+
+def feature_loop(s, compiled=True):
+    """(A, B) of xi_dot = J (mu_ref(xi) + w) linearised at xi = xi_d (static target): the
+    kinematic loop with the disturbance w of Section 4.6 entering at the velocity input.
+
+    Parameters
+    ----------
+    s : Scenario or ClosedLoop
+    compiled : bool
+        Evaluate the Function (``functions().feature_loop``) in the C compiled with the closed
+        loop where a compiler works (True), or with casadi (False); both give the same numbers.
+
+    Returns
+    -------
+    (ndarray (2, 2), ndarray (2, 2))
+    """
+    loop = loop_of(s)
+    method = integrators.preferred() if compiled else None
+    if method:
+        return integrators.feature_loop(loop, method)
+    A, B = functions().feature_loop[loop.structure.variant](
+        *(loop.parts[k] for k in ("xi_d", "camera", "gains", "Kc")))
+    return np.asarray(A), np.asarray(B)
+
+
+def hinf_norm(A, B, rtol=1e-10):
+    """H-infinity norm of the stable system x_dot = A x + B w, y = x (C = I, D = 0).
+
+    The two-step level-set iteration of Bruinsma & Steinbuch, "A fast algorithm to compute the
+    H-infinity-norm of a transfer function matrix", Systems & Control Letters 14 (1990) 287-293,
+    after Boyd, Balakrishnan & Kabamba (1989): gamma exceeds sigma_max(G(j w)) at some w iff the
+    Hamiltonian [[A, B B^T / gamma], [-C^T C / gamma, -A^T]] has an eigenvalue j w. Each step
+    raises the lower bound to the peak of sigma_max(G) at the midpoints of the imaginary
+    eigenvalues' intervals; it stops when (1 + 2 rtol) times the bound has none.
+
+    Parameters
+    ----------
+    A, B : array (n, n)
+    rtol : float
+        Relative accuracy of the result.
+
+    Returns
+    -------
+    float
+        The norm; ``inf`` when A has an eigenvalue on (within 1e-8 of) the imaginary axis.
+    """
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    n = A.shape[0]
+    poles = np.linalg.eigvals(A)
+    if np.any(np.abs(poles.real) <= 1e-8):
+        return math.inf
+
+    def gain(w):
+        return np.linalg.svd(np.linalg.solve(1j * w * np.eye(n) - A, B), compute_uv=False)[0]
+
+    # Initial lower bound: G at 0 and at the poles' frequencies (Bruinsma & Steinbuch, step 1).
+    candidates = [0.0, *np.abs(poles)]
+    lower = max(gain(w) for w in candidates)
+    for _ in range(100):
+        gamma = (1 + 2 * rtol) * lower
+        H = np.block([[A, B @ B.T / gamma], [-np.eye(n) / gamma, -A.T]])
+        lam = np.linalg.eigvals(H)
+        on_axis = np.sort(lam[np.abs(lam.real) <= 1e-9 * max(1.0, np.abs(lam).max())].imag)
+        on_axis = on_axis[on_axis >= 0]
+        if len(on_axis) < 2:
+            return float(lower)
+        mids = (on_axis[:-1] + on_axis[1:]) / 2
+        lower = max(lower, max(gain(w) for w in mids))
+    raise RuntimeError("H-infinity norm iteration did not converge in 100 steps")
+
+
+def closed_loop_hinf_norm(s, compiled=True):
+    """H-infinity norm of the kinematic loop linearised at the goal, from w to xi~ (Section 4.6).
+
+    Parameters
+    ----------
+    s : Scenario or ClosedLoop
+    compiled : bool
+        See :func:`feature_loop`.
+
+    Returns
+    -------
+    float
+        :func:`hinf_norm` of :func:`feature_loop`; infinite with poles on or near the
+        imaginary axis.
+    """
+    return hinf_norm(*feature_loop(s, compiled))
+
+
+def passive_state_output(A, B):
+    """Whether x_dot = A x + B u, y = x (square, B invertible) is passive.
+
+    By the Kalman-Yakubovich-Popov lemma the system is passive iff some P = P^T > 0 has
+    A^T P + P A <= 0 and P B = C^T = I (Willems, "Dissipative dynamical systems", Arch. Rational
+    Mech. Anal. 45 (1972); Khalil, Nonlinear Systems, 3rd ed., Lemma 6.4). With C = I the second
+    condition fixes P = B^-1, so the test is exact: B^-1 symmetric positive definite and
+    A^T B^-1 + B^-1 A negative semidefinite.
+    """
+    P = np.linalg.inv(np.asarray(B, dtype=float))
+    A = np.asarray(A, dtype=float)
+    tol = 1e-12 * max(1.0, np.abs(P).max(), np.abs(A).max())
+    if np.abs(P - P.T).max() > tol or np.linalg.eigvalsh((P + P.T) / 2).min() <= 0:
+        return False
+    return bool(np.linalg.eigvalsh(A.T @ P + P @ A).max() <= tol * np.abs(A.T @ P).max())
+
+
+def velocity_dynamics_passive(s):
+    """Passivity of (29) linearised at mu = 0, from mu_r to mu: mu_dot = H^-1 (mu_r - F(0) mu)
+    (C(0) = 0), by :func:`passive_state_output`."""
+    return _passive(s.robot.parameters)
+
+
+@functools.cache
+def _passive(parameters):
+    th = PIONEER_PARAMETERS[parameters]
+    H_inv = np.diag([1 / th[0], 1 / th[1]])
+    F0 = np.diag([th[3], th[5]])
+    return passive_state_output(-H_inv @ F0, H_inv)
+
+
+def feature_loop_eigenvalues(s):
+    """Eigenvalues [1/s] of d(xi_dot)/d(xi) at xi_d for xi_dot = J mu_ref(xi), static target.
+
+    The fastest one bounds the sampling period of a stable sampled-data loop: a forward-Euler
+    (zero-order hold) discretisation needs |lambda| T < 2.
+    """
+    return np.linalg.eigvals(feature_loop(s)[0])

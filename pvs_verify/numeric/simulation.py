@@ -1,0 +1,420 @@
+"""Simulating a scenario: continuous (the setting of the theorems) or sampled-data (Section 5).
+
+The result mirrors scipy's ``solve_ivp``: ``t``, the signals, ``status``, ``message``, ``success``.
+A run that stops early (target out of view, behind the camera, robot at the target, integration
+failure) ends with a non-zero status and never counts as a success.
+"""
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..compiled import integrators, sampled_loop
+from ..runtime.cache import EntryError
+from ..model import target_motion
+from ..model.choices import CameraModel, Dynamics, Estimator, Integrator, Mode
+from ..model import closed_loop
+from ..model.closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, initial_state,
+                                 loop_of, parameters, system)
+from ..model.casadi_functions import functions, mapped
+from ..model.geometry import STOP_MESSAGES, first_stop
+from .linearised import feature_loop_eigenvalues
+
+__all__ = ["simulate", "simulate_continuous", "simulate_sampled", "signals", "resolve_method",
+           "Result", "STATUS", "summary", "convergence_time", "alpha_beta_step",
+           "exit_code_of_run"]
+
+STATUS = {0: "reached the end of the simulation", **STOP_MESSAGES, -1: "integration failed"}
+
+#: Continuous runs are integrated in chunks of this many seconds, checking the geometry between.
+CHUNK = 2.0
+
+
+@dataclass
+class Result:
+    """Trajectories on the output grid (rows = time)."""
+
+    t: np.ndarray
+    state: np.ndarray
+    signals: dict
+    status: int
+    message: str
+    scenario: object
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def success(self):
+        return self.status == 0
+
+    def __getattr__(self, name):
+        signals = self.__dict__.get("signals", {})
+        if name in signals:
+            return signals[name]
+        raise AttributeError(name)
+
+    @property
+    def pose(self):
+        return self.state[:, :3]
+
+    @property
+    def relative(self):
+        """Relative posture (d [m], phi [rad]) of the target from the camera frame coordinates."""
+        xc, zc = self.signals["camera_xz"][:, 0], self.signals["camera_xz"][:, 1]
+        return np.hypot(xc, zc), np.arctan2(xc, zc)
+
+
+def _stop(s, sig):
+    """:func:`pvs_verify.model.geometry.first_stop` on a run's signals."""
+    return first_stop(sig["camera_xz"], sig["xi"], s.camera.D, s.camera.image_width)
+
+
+@functools.lru_cache(maxsize=64)
+def _integrator(key, grid, rtol, atol):
+    sys_ = system(key)
+    dae = {"x": sys_.x, "t": sys_.t, "p": sys_.p, "ode": sys_.ode, "quad": sys_.quad}
+    # The quadratures take part in the error control, so the integrals carry the tolerances too.
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000, "quad_err_con": True}
+    return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(grid), opts)
+
+
+def signals(loop, t, X, full=True):
+    """The output signals of a :class:`~pvs_verify.model.closed_loop.ClosedLoop` at the times ``t``
+    (rows of the states ``X``): every one of ``closed_loop.OUTPUT_NAMES``, or with
+    ``full=False`` those of ``GEOMETRY_NAMES``. Returns {name: array (len(t), size)}."""
+    sys_ = loop.system
+    fn, names = (sys_.outputs, OUTPUT_NAMES) if full else (sys_.geometry, GEOMETRY_NAMES)
+    out = mapped(fn, len(t), (2,))(np.asarray(t)[None, :], np.asarray(X).T, loop.p)
+    return {name: np.asarray(v).T for name, v in zip(names, out)}
+
+
+def resolve_method(requested):
+    """(method, extra) for ``simulation.integrator = requested``: the one place ``auto`` is
+    resolved. ``auto`` is the first compiled method of ``integrators.METHODS`` that builds here
+    (bdf), else cvodes (no working C compiler), with a note in ``extra`` saying why."""
+    requested = Integrator(requested)
+    if requested is not Integrator.AUTO:
+        return requested, {}
+    method = integrators.preferred()
+    if method is not None:
+        return method, {}
+    why = integrators.unavailable(integrators.METHODS[0])
+    return Integrator.CVODES, {"note": f"{why}: cvodes instead of {integrators.METHODS[0]}"}
+
+
+def simulate_continuous(loop, full=True):
+    """Integrate the continuous closed loop on its output grid.
+
+    Parameters
+    ----------
+    loop : ClosedLoop or Scenario
+        The loop (:func:`pvs_verify.model.closed_loop.build`), or a scenario to build it from.
+    full : bool
+        False: only the signals of ``closed_loop.GEOMETRY_NAMES``, which is what the checker
+        needs.
+
+    Returns
+    -------
+    Result
+        ``extra["integrator"]`` says which method ran (:func:`resolve_method`),
+        ``extra["integrals"]`` holds the running integrals of ``INTEGRAL_NAMES``; a compiled
+        run that stops early says why in ``message``.
+
+    Notes
+    -----
+    ``simulation.integrator`` chooses the method: ``bdf`` (variable-order NDF/BDF) or ``dop853``
+    (explicit Runge-Kutta), both compiled C (:mod:`pvs_verify.compiled.integrators`), ``cvodes``
+    (casadi's BDF), or ``auto``. One call covers the whole grid and the geometry is checked
+    afterwards: the run is cut at the first grid point where it ends the run. A run whose
+    integration fails keeps the grid points reached before (cvodes: integrated again in chunks of
+    :data:`CHUNK` seconds, checking the geometry between them, to find where it stops).
+    """
+    loop = loop_of(loop)
+    s = loop.scenario
+    method, extra = loop.resolved or resolve_method(s.simulation.integrator)
+    extra = dict(extra)
+    message = None
+    n = loop.n_state
+    lib = None
+    if method.compiled:
+        try:
+            lib = integrators.library(loop.structure, method)
+        except (integrators.NativeError, EntryError) as exc:
+            if s.simulation.integrator is not Integrator.AUTO:
+                raise
+            method = Integrator.CVODES          # auto: this loop's library cannot be used
+            extra["note"] = f"{str(exc).splitlines()[0]}: cvodes instead"
+    if lib is not None:
+        rows, code, stats = integrators.integrate(loop, method, lib=lib)
+        extra["stats"] = stats
+        if stats.get("stiff"):
+            extra["note"] = "the loop is stiff: bdf takes far fewer steps here"
+        t, X, Q = loop.grid[:len(rows)], rows[:, :n], rows[:, n:]
+        status = 0 if code == 0 else -1
+        if code != 0:
+            message = f"{STATUS[-1]}: {integrators.STATUS_MESSAGES[code]} (integrator status {code})"
+        sig = integrators.geometry(loop, t, rows, method, lib) if not full else signals(loop, t, X)
+    else:
+        t, X, Q, status = _cvodes(loop)
+        sig = signals(loop, t, X, full)
+    extra.update(integrator=method, rtol=loop.rtol, atol=loop.atol)
+    first, code = _stop(s, sig)
+    if first is not None:
+        status, message = code, None
+        t, X, Q = t[:first + 1], X[:first + 1], Q[:first + 1]
+        sig = {k: v[:first + 1] for k, v in sig.items()}
+    extra["integrals"] = {name: Q[:, i] for i, name in enumerate(INTEGRAL_NAMES)}
+    return Result(t, X, sig, status, message or STATUS[status], s, extra=extra)
+
+
+def _cvodes(loop):
+    """cvodes over the whole grid in one call, or in chunks if that call fails."""
+    n_q = len(INTEGRAL_NAMES)
+    F = _integrator(loop.structure, tuple(loop.grid[1:]), loop.rtol, loop.atol)
+    try:
+        out = F(x0=loop.x0, p=loop.p)
+        X, Q = np.asarray(out["xf"]).T, np.asarray(out["qf"]).T
+        whole = bool(np.all(np.isfinite(X)) and np.all(np.isfinite(Q)))
+    except RuntimeError:
+        whole = False
+    if whole:
+        return loop.grid, np.vstack([loop.x0, X]), np.vstack([np.zeros(n_q), Q]), 0
+    return _chunked(loop)
+
+
+def _chunked(loop):
+    """The run in chunks, stopping at the first chunk whose geometry or integration fails."""
+    s, t_all, x = loop.scenario, loop.grid, loop.x0
+    dt = s.simulation.output_step
+    n_total = len(t_all) - 1
+    times, states, status = [0.0], [x], 0
+    integrals, q_end = [np.zeros(len(INTEGRAL_NAMES))], np.zeros(len(INTEGRAL_NAMES))
+    per_chunk = max(1, int(round(CHUNK / dt)))
+    k = 0
+    while k < n_total:
+        m = min(per_chunk, n_total - k)
+        F = _integrator(loop.structure, tuple(np.arange(1, m + 1) * dt), loop.rtol, loop.atol)
+        try:
+            out = F(x0=x, p=loop.starting_at(t_all[k]))
+        except RuntimeError:
+            status = -1
+            break
+        X, Q = np.asarray(out["xf"]).T, np.asarray(out["qf"]).T + q_end
+        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(Q))):
+            status = -1
+            break
+        chunk_t = t_all[k + 1:k + m + 1]
+        times.extend(chunk_t)
+        states.extend(X)
+        integrals.extend(Q)
+        q_end, x, k = Q[-1], X[-1], k + m
+        if _stop(s, signals(loop, chunk_t, X, full=False))[0] is not None:
+            break                                      # the caller cuts at the exact point
+    return np.asarray(times), np.asarray(states), np.asarray(integrals), status
+
+
+# --------------------------------------------------------------------------- sampled data
+
+@functools.lru_cache(maxsize=8)
+def _plant_step(dynamics, period, rtol, atol):
+    """cvodes over one camera period of :func:`closed_loop.plant` with the command held."""
+    plant = closed_loop.plant(dynamics)
+    opts = {"abstol": atol, "reltol": rtol}
+    return ca.integrator("plant", "cvodes", {"x": plant.x, "p": plant.p, "ode": plant.ode}, 0.0,
+                         period, opts)
+
+
+def alpha_beta_step(x, v, z, period, alpha, beta):
+    """One alpha-beta update (the casadi Function ``functions().alpha_beta``) on numpy arrays."""
+    x_next, v_next = functions().alpha_beta(x, v, z, period, alpha, beta)
+    return np.asarray(x_next).ravel(), np.asarray(v_next).ravel()
+
+
+def simulate_sampled(s, controller=None, compiled=False):
+    """Camera frames every ``camera.period``; control every ``controller.period`` (rounded to a
+    whole number of frames), zero-order hold, alpha-beta or exact v_T, noise, velocity limits.
+
+    ``controller`` replaces the controller step (same inputs and outputs as
+    ``functions().step[variant]``), e.g. the compiled C loaded with ``casadi.external``.
+    ``compiled``: the whole loop in C (:mod:`pvs_verify.compiled.sampled_loop`, about 60x faster;
+    the plant by RK4 instead of cvodes, so equal to this loop within the plant's integration
+    error); this Python loop is the reference.
+    """
+    if compiled:
+        if controller is not None:
+            raise ValueError("a replacement controller runs in the Python sampled loop only")
+        return _compiled_result(s)
+    fn = functions()
+    c, cam = s.controller, s.camera
+    Tc = cam.period
+    ratio = max(1, int(round(c.period / Tc)))
+    n = int(round(s.duration / Tc))
+    numbers = parameters(s)
+    theta, gains, comp, camera, Kc, xi_d = (numbers[k] for k in (
+        "theta", "gains", "compensation", "camera", "Kc", "xi_d"))
+    tp = numbers["target"]
+    plant = _plant_step(s.robot.dynamics, Tc, s.simulation.rtol, s.simulation.atol)
+    step = controller or fn.step[c.law]
+    target_fn = target_motion.function()
+    measure = fn.silhouette if cam.model is CameraModel.SILHOUETTE else fn.features
+    dynamic = s.robot.dynamics is Dynamics.PIONEER3DX
+    rng = np.random.default_rng(cam.seed)
+    x = initial_state(s)[:3 + s.robot.dynamics.n_states]
+    est_x = est_v = None
+    mu_cmd = np.zeros(2)
+    rows = {k: [] for k in ("t", "state", "xi", "xi_meas", "mu", "mu_ref", "mu_r", "v_xi", "v_T",
+                            "v_T_used", "target", "camera_xz", "mu_ref_dot")}
+    status = 0
+    mu_ref = v_xi = mu_ref_dot = np.zeros(2)
+    for k in range(n + 1):
+        t = k * Tc
+        pos, vel = (np.asarray(a).ravel() for a in target_fn(t, tp))
+        xi_true, cxz = (np.asarray(a).ravel() for a in measure(x[:3], pos, camera))
+        first, code = first_stop(cxz, xi_true, cam.D, cam.image_width)
+        if first is not None:
+            status = code
+            break
+        xi = xi_true + (rng.normal(0.0, cam.noise, 2) if cam.noise > 0 else 0.0)
+        v_T = np.asarray(fn.world_to_camera(x[:3], vel)).ravel()
+        if s.estimator.kind is Estimator.ALPHA_BETA:
+            z = np.asarray(fn.reconstruct_target(x[:3], xi, camera)).ravel()
+            if est_x is None:
+                est_x, est_v = z, np.zeros(2)
+            else:
+                est_x, est_v = alpha_beta_step(est_x, est_v, z, Tc, s.estimator.alpha,
+                                               s.estimator.beta)
+            v_used = np.asarray(fn.world_to_camera(x[:3], est_v)).ravel()
+        else:
+            v_used = v_T
+        mu_meas = x[3:5] if dynamic else mu_cmd
+        if k % ratio == 0:
+            out = step(xi, xi_d, v_used, mu_meas, camera, gains, Kc, theta, comp)
+            mu_r, mu_ref, mu_ref_dot, v_xi = (np.asarray(a).ravel() for a in out)
+            mu_cmd = mu_r if dynamic else mu_ref.copy()
+            if s.robot.limits:
+                mu_cmd = np.clip(mu_cmd, [-s.robot.max_v, -s.robot.max_omega],
+                                 [s.robot.max_v, s.robot.max_omega])
+        for name, val in (("t", t), ("state", x.copy()), ("xi", xi_true), ("xi_meas", xi),
+                          ("mu", mu_meas.copy()), ("mu_ref", mu_ref), ("mu_r", mu_cmd.copy()),
+                          ("v_xi", v_xi), ("v_T", v_T), ("v_T_used", v_used), ("target", pos),
+                          ("camera_xz", cxz), ("mu_ref_dot", mu_ref_dot)):
+            rows[name].append(val)
+        if k == n:
+            break
+        try:
+            x = np.asarray(plant(x0=x, p=np.concatenate([mu_cmd, theta]))["xf"]).ravel()
+        except RuntimeError:
+            status = -1
+            break
+        if not np.all(np.isfinite(x)):
+            status = -1
+            break
+    t = np.asarray(rows.pop("t"))
+    state = np.asarray(rows.pop("state"))
+    sig = {k: np.asarray(v).reshape(len(t), -1) for k, v in rows.items()}
+    sig["xi_tilde"] = sig["xi"] - xi_d
+    return Result(t, state, sig, status, STATUS[status], s)
+
+
+def _compiled_result(s):
+    run = sampled_loop.run(s)
+    status, t = run.pop("status"), run.pop("t")
+    state = run.pop("state")
+    run.pop("stop")
+    sig = dict(run, xi_tilde=run["xi"] - np.asarray(s.controller.xi_d))
+    return Result(t, state, sig, status, STATUS[status], s,
+                  extra={"loop": f"compiled (RK4, {sampled_loop.SUBSTEPS} steps per frame)"})
+
+
+def simulate(s, controller=None, compiled=False):
+    """Run a scenario in its simulation mode.
+
+    Parameters
+    ----------
+    s : Scenario
+    controller : casadi.Function, optional
+        Replaces the controller step in the sampled mode (:func:`simulate_sampled`).
+    compiled : bool
+        The sampled mode's loop in C (:func:`simulate_sampled`).
+
+    Returns
+    -------
+    Result
+        Trajectories, signals, status and message (0: reached the end; 1-3: the geometry
+        ended the run; -1: the integration failed).
+    """
+    if s.simulation.mode is Mode.SAMPLED:
+        return simulate_sampled(s, controller, compiled)
+    if controller is not None:
+        raise ValueError("a replacement controller runs in the sampled mode only")
+    return simulate_continuous(s)
+
+
+def exit_code_of_run(result):
+    """``pvs-verify simulate``'s exit code: 0 reached the end, 1 stopped early by the geometry,
+    3 the integration failed."""
+    return {0: 0, -1: 3}.get(result.status, 1)
+
+
+def convergence_time(result, tolerance=(5.0, 5.0)):
+    """The time after which the feature error stays small, (28).
+
+    Parameters
+    ----------
+    result : Result
+    tolerance : (float, float)
+        Bounds on |xi~_1|, |xi~_2| [px].
+
+    Returns
+    -------
+    float
+        First time [s] after which |xi~_i| <= tolerance_i to the end of the run; NaN if the
+        error is above it at the end.
+    """
+    err = np.abs(result.signals["xi_tilde"])
+    ok = np.all(err <= np.asarray(tolerance), axis=1)
+    if not ok[-1]:
+        return math.nan
+    bad = np.flatnonzero(~ok)
+    return float(result.t[bad[-1] + 1]) if bad.size else float(result.t[0])
+
+
+def summary(result, tolerance=5.0):
+    """The numbers ``pvs-verify simulate`` prints, as a JSON-ready dict.
+
+    Parameters
+    ----------
+    result : Result
+    tolerance : float
+        Feature error [px] for the convergence time.
+
+    Returns
+    -------
+    dict
+        Status, final feature error [px], final posture (d [m], phi [deg]), convergence time
+        [s], peak commands [m/s, rad/s], goal eigenvalues of the kinematic loop [1/s], and the
+        integrator with its counters.
+    """
+    s = result.scenario
+    d, phi = result.relative
+    conv = convergence_time(result, (tolerance, tolerance))
+    return {
+        "scenario": s.name, "variant": s.controller.label, "mode": s.simulation.mode,
+        "dynamics": s.robot.dynamics, "estimator": s.estimator.kind, "camera": s.camera.model,
+        "status": result.status, "message": result.message, "success": result.success,
+        "t_end": float(result.t[-1]), "duration": s.duration,
+        "final_error": [float(x) for x in result.signals["xi_tilde"][-1]],
+        "final_d": float(d[-1]), "final_phi_deg": float(np.degrees(phi[-1])),
+        "convergence_time": None if math.isnan(conv) else conv, "tolerance_px": tolerance,
+        # continuous: the method that ran and why (auto's switch); sampled: cvodes per frame
+        "integrator": result.extra.get("integrator", "cvodes per camera period"),
+        "integrator_note": result.extra.get("note"),
+        "integrator_stats": result.extra.get("stats") if result.extra.get("integrator") in
+        integrators.METHODS else None, "rtol": s.simulation.rtol,
+        "atol": s.simulation.atol,
+        "max_v": float(np.abs(result.signals["mu"][:, 0]).max()),
+        "max_omega": float(np.abs(result.signals["mu"][:, 1]).max()),
+        "goal_eigenvalues_per_s": sorted(float(np.real(x)) for x in feature_loop_eigenvalues(s)),
+    }

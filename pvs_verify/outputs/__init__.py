@@ -1,0 +1,1 @@
+"""What a reader is given: text, JSON and JUnit, figures, how to read a verdict."""

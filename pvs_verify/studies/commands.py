@@ -1,0 +1,94 @@
+"""What each command computes, as library functions: the scenarios of ``check``, the default
+run's verdicts, the sweep's summary table. The CLI only parses arguments and calls these; a
+notebook or script calls them the same way (``pvs_verify.default_verdicts`` and so on).
+"""
+
+from derivations.checks import CLAIM_IDS, run_all
+from derivations.verdict import STATUSES
+from ..model.choices import Variant
+from ..model.experiments import EXPERIMENTS
+from ..numeric.checker import run_checks
+
+__all__ = ["check_scenarios", "default_verdicts", "DEFAULT_VARIANTS", "sweep_document",
+           "sweep_statuses"]
+
+#: The controllers the default run checks on every experiment.
+DEFAULT_VARIANTS = (Variant.PROOF, Variant.PRINTED)
+
+
+def check_scenarios(experiment=None, scenario=None, variant=None):
+    """The scenarios ``pvs-verify check`` runs.
+
+    Parameters
+    ----------
+    experiment : int, optional
+        One experiment preset (1, 2 or 3); default all three.
+    scenario : Scenario, optional
+        One scenario instead of the presets (with its own variant unless ``variant`` is given).
+    variant : Variant or str, optional
+        One controller; default :data:`DEFAULT_VARIANTS` for the presets.
+
+    Returns
+    -------
+    list of Scenario
+    """
+    if scenario is not None:
+        return [scenario.with_(controller={"variant": variant})] if variant else [scenario]
+    numbers = [experiment] if experiment else sorted(EXPERIMENTS)
+    variants = [variant] if variant else DEFAULT_VARIANTS
+    return [EXPERIMENTS[n].with_(controller={"variant": v}) for n in numbers for v in variants]
+
+
+def default_verdicts(progress=None, extra_steps=0):
+    """Every symbolic verdict, then the numeric ones on experiments 1-3 for both default
+    variants (the default run of ``pvs-verify``).
+
+    Parameters
+    ----------
+    progress : callable, optional
+        ``progress(i, n, label)`` before each step.
+    extra_steps : int
+        Steps the caller does afterwards, counted in ``n``.
+
+    Returns
+    -------
+    (verdicts, scenarios, steps done, n)
+    """
+    scenarios = check_scenarios()
+    n = len(CLAIM_IDS) + len(scenarios) + extra_steps
+
+    def report(offset):
+        return None if progress is None else (
+            lambda i, _n, label: progress(offset + i, n, label))
+
+    verdicts = run_all(progress=report(0))
+    verdicts += run_checks(scenarios, progress=report(len(CLAIM_IDS)))
+    return verdicts, scenarios, len(CLAIM_IDS) + len(scenarios), n
+
+
+def sweep_document(result, n, seed, variant, paths=None, command=None):
+    """The JSON document of a sweep (``sweep.json``): per claim its counts by status, the worst
+    margin with its bound and status, and the worst case's scenario file; ``command``: the
+    command that runs the sweep again (written when known)."""
+    paths = paths or {}
+    rows = []
+    for claim, counts in result.counts.items():
+        worst = result.worst.get(claim)
+        confirmed, checked, fails = result.certified.get(claim, (0, 0, 0))
+        rows.append({"id": claim, **counts,
+                     "worst_margin": worst[0] if worst else None,
+                     "worst_error_bound": worst[1] if worst else None,
+                     "worst_status": worst[2] if worst else None,
+                     "worst_scenario": paths.get(claim),
+                     "certified": {"confirmed": confirmed, "checked": checked,
+                                   "fails": fails}})
+    doc = {"n": n, "seed": seed, "variant": variant, "claims": rows, "errors": result.errors}
+    if command:
+        doc["command"] = command
+    return doc
+
+
+def sweep_statuses(doc):
+    """The statuses a sweep document holds (an error of a scenario counts as ``error``)."""
+    seen = {status for r in doc["claims"] for status in STATUSES if r.get(status)}
+    return seen | ({"error"} if doc["errors"] else set())
