@@ -16,7 +16,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from pvs_verify.model.choices import Variant
+from derivations.controller_choices import Variant
 from pvs_verify.compiled.codegen import BASENAME, generate
 from pvs_verify.model.casadi_functions import functions
 from pvs_verify.numeric.scipy_reference import numpy_step as reference_step

@@ -12,8 +12,7 @@ import functools
 
 import sympy as sp
 
-from pvs_verify.model.choices import Variant
-from pvs_verify.runtime.processes import within
+from .controller_choices import Variant
 from .paper_numbers import PAPER_GAINS
 from . import kinematic
 from .checks import run_all
@@ -77,12 +76,15 @@ def controller(s):
     return Controller(c.label, K, v_xi, values, what)
 
 
-def checks(uc, budget=None):
+def checks(uc, budget=None, within=None):
     """{claim id: check} of :data:`CLAIMS` for a :class:`Controller`, for
-    :func:`derivations.checks.run_all` (``checks=``); each verdict carries the
-    controller's label as its variant. ``budget``: seconds each check may take, run in a child
-    process (:func:`pvs_verify.runtime.processes.within`); past it the verdict is ``inconclusive``
-    (None: no limit, in this process)."""
+    :func:`derivations.checks.run_all` (``checks=``); each verdict carries the controller's
+    label as its variant. ``budget``: seconds each check may take, enforced by ``within``
+    (``within(seconds, fn)`` -> (done, value), such as ``pvs_verify.runtime.processes.within``,
+    which runs it in a child process); past it the verdict is ``inconclusive`` (None: no limit,
+    in this process)."""
+    if budget is not None and within is None:
+        raise TypeError("a budget needs a runner: within(seconds, fn) -> (done, value)")
     K, v_xi = sp.Matrix(uc.K), sp.Matrix(uc.v_xi)
     bound = {
         "kinematic.storage": functools.partial(kinematic.check_storage, K, values=uc.values,
@@ -111,7 +113,7 @@ def checks(uc, budget=None):
     return {claim: labelled(claim, fn) for claim, fn in bound.items()}
 
 
-def verdicts(s, ids=None, progress=None, budget=BUDGET):
+def verdicts(s, ids=None, progress=None, budget=None, within=None):
     """The claims of :data:`CLAIMS` re-derived for a scenario's controller: a user's (its
     ``K11``, ``K22``, ... formulas) or its built-in variant's.
 
@@ -123,8 +125,10 @@ def verdicts(s, ids=None, progress=None, budget=BUDGET):
     progress : callable, optional
         ``progress(i, n, claim_id)``, called before each check.
     budget : float or None
-        Seconds of symbolic work per claim on a user's formulas (default :data:`BUDGET`);
-        past it the claim is ``inconclusive`` and says why. None: no limit.
+        Seconds of symbolic work per claim on a user's formulas (:data:`BUDGET` is the
+        command's default); past it the claim is ``inconclusive`` and says why. None: no limit.
+    within : callable, optional
+        ``within(seconds, fn)`` -> (done, value): what enforces ``budget`` (needed with one).
 
     Returns
     -------
@@ -132,4 +136,5 @@ def verdicts(s, ids=None, progress=None, budget=BUDGET):
         Under the contract's ids, each with the controller's label as its variant.
     """
     return run_all(list(ids) if ids else list(CLAIMS), progress=progress,
-                   checks=checks(controller(s), budget if s.controller.custom else None))
+                   checks=checks(controller(s), budget if s.controller.custom else None,
+                                 within))

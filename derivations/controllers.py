@@ -1,6 +1,6 @@
 """A controller as sympy expressions: its gain matrix K and its output v_xi. A controller is
-one of the three built-in :class:`pvs_verify.model.choices.Variant` members (K and v_xi from the
-printed forms) or a user's :class:`pvs_verify.model.choices.UserLaw` (from its formulas,
+one of the three built-in :class:`derivations.controller_choices.Variant` members (K and v_xi from
+the printed forms) or a user's :class:`derivations.controller_choices.UserLaw` (from its formulas,
 :mod:`.custom`); :func:`matrices` is the one place either becomes (K, v_xi), and everything
 downstream (the casadi Functions of :mod:`pvs_verify.model.casadi_functions`, the generated C, the
 claims of (19)-(24) re-derived by :mod:`.custom`) treats the four alike. The independent scipy loop
@@ -11,7 +11,7 @@ import functools
 
 import sympy as sp
 
-from pvs_verify.model.choices import Gain, Output, UserLaw, Variant
+from .controller_choices import Gain, Output, UserLaw, Variant
 from .user_formulas import to_sympy
 from .paper_numbers import PAPER_GAINS
 from . import kinematic, paper, symbols
@@ -21,7 +21,8 @@ __all__ = ["gain_matrix", "passivity_output", "matrices", "formula_symbols", "la
 
 @functools.cache
 def gain_matrix(gain):
-    """K(xi_tilde) of a :class:`~pvs_verify.model.choices.Gain`: (55) as printed, or (55) with the
+    """K(xi_tilde) of a :class:`~derivations.controller_choices.Gain`: (55) as printed, or (55)
+    with the
     measured features frozen at xi_d (``kinematic.repaired_gain_matrix``)."""
     return {Gain.PRINTED: paper.K_55, Gain.AT_GOAL: kinematic.repaired_gain_matrix()}[Gain(gain)]
 
@@ -36,8 +37,8 @@ def passivity_output(variant):
 
 
 def matrices(law):
-    """(K, v_xi) of a controller, a :class:`~pvs_verify.model.choices.Variant` or a
-    :class:`~pvs_verify.model.choices.UserLaw`, as sympy matrices (2x2 and 2x1)."""
+    """(K, v_xi) of a controller, a :class:`~derivations.controller_choices.Variant` or a
+    :class:`~derivations.controller_choices.UserLaw`, as sympy matrices (2x2 and 2x1)."""
     if isinstance(law, UserLaw):
         return law_matrices(law)
     variant = Variant(law)
@@ -60,8 +61,9 @@ def formula_symbols(gain_names):
 
 
 def law_matrices(law):
-    """(K, v_xi) of a :class:`~pvs_verify.model.choices.UserLaw` as sympy matrices (2x2, 2x1), its
-    own gains as positive symbols (:func:`formula_symbols`); v_xi is J^T K xi~ (21) unless the law
+    """(K, v_xi) of a :class:`~derivations.controller_choices.UserLaw` as sympy matrices (2x2,
+    2x1), its own gains as positive symbols (:func:`formula_symbols`); v_xi is J^T K xi~ (21)
+    unless the law
     gives one."""
     names = formula_symbols([*PAPER_GAINS, *law.gain_names])
 

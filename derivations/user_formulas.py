@@ -28,7 +28,7 @@ vanishes, a sup at a rational power) stay exact.
 import ast
 from fractions import Fraction
 
-from pvs_verify.model.ranges import number as short
+from .quoting import number as short
 
 __all__ = ["FUNCTIONS", "ExpressionError", "check", "to_sympy", "judge", "literal",
            "MAX_LENGTH", "MAX_NODES", "MAX_DEPTH", "MAX_EXPONENT", "MAX_DIGITS", "MAGNITUDE",

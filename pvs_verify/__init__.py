@@ -43,7 +43,8 @@ _API = {
     "load_scenario": (".model.scenario", "load"), "from_dict": (".model.scenario", "from_dict"),
     "to_toml": (".model.scenario", "to_toml"), "experiment": (".model.experiments", "experiment"),
     "EXPERIMENTS": (".model.experiments", "EXPERIMENTS"),
-    "Variant": (".model.choices", "Variant"), "Dynamics": (".model.choices", "Dynamics"),
+    "Variant": ("derivations.controller_choices", "Variant"),
+    "Dynamics": (".model.choices", "Dynamics"),
     "Estimator": (".model.choices", "Estimator"), "CameraModel": (".model.choices", "CameraModel"),
     "Mode": (".model.choices", "Mode"), "Integrator": (".model.choices", "Integrator"),
     # running
@@ -55,7 +56,7 @@ _API = {
     "functions": (".model.casadi_functions", None),
     # checking
     "symbolic_verdicts": ("derivations.checks", "run_all"),
-    "controller_verdicts": ("derivations.controller_claims", "verdicts"),
+    "controller_verdicts": (".studies.commands", "controller_verdicts"),
     "controller_matrices": ("derivations.controller_claims", "controller"),
     "repair": (".studies.repair", "repair"), "load_spec": (".model.repair_spec", "load_spec"),
     "STRUCTURES": (".model.repair_spec", "STRUCTURES"),

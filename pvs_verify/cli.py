@@ -15,11 +15,13 @@ import time
 import traceback
 
 from derivations.verdict import exit_code, exit_code_of
+from derivations.controller_choices import Variant
+from derivations.quoting import number
 from .version import __version__
 from .outputs.formats import FORMATS, render, strict_json
-from .model.choices import Estimator, Mode, Variant
+from .model.choices import Estimator, Mode
 from .runtime.progress import Progress
-from .model.ranges import RangeError, number, range_of
+from .model.ranges import RangeError, range_of
 from .model.ranges import check as check_range
 
 EXIT_HELP = """\
@@ -447,8 +449,9 @@ def _symbolic(args, out):
                "re-derived for it: " + ", ".join(controller_claims.CLAIMS))
         budget = controller_claims.BUDGET if args.budget is None else args.budget
         progress = Progress()
-        verdicts = controller_claims.verdicts(scenario, args.id, progress=progress,
-                                              budget=budget)
+        from .studies.commands import controller_verdicts
+
+        verdicts = controller_verdicts(scenario, args.id, progress=progress, budget=budget)
         if args.format == "text":
             where = f" of {args.scenario}" if args.scenario else ""
             out.write(f"controller {scenario.controller.label}{where}: the claims of (19)-(24) "

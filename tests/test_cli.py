@@ -121,7 +121,7 @@ def test_default_run_reports_symbolic_and_numeric_verdicts():
 
 
 def test_cli_variant_choices_match_the_functions():
-    from pvs_verify.model.choices import Variant
+    from derivations.controller_choices import Variant
     from pvs_verify.cli import VARIANT_CHOICES
     from pvs_verify.model.casadi_functions import functions
 

@@ -15,7 +15,8 @@ import tomli_w
 
 from pvs_verify import cli
 from pvs_verify.runtime.inputs import MAX_INPUT_BYTES
-from pvs_verify.model.ranges import RANGES, Range, RangeError, check, number, range_of, shown
+from pvs_verify.model.ranges import RANGES, Range, RangeError, check, range_of, shown
+from derivations.quoting import number
 from pvs_verify.model.scenario import SECTIONS, VECTORS, Scenario, ScenarioError, from_dict, load
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -440,7 +440,7 @@ def test_the_claims_are_grouped_by_controller_with_the_premise_said_once(default
 
 
 def test_the_controllers_and_experiments_are_defined_on_the_page(default_report):
-    from pvs_verify.model.choices import Variant
+    from derivations.controller_choices import Variant
     from pvs_verify.model.experiments import EXPERIMENTS
     from pvs_verify.studies.report import pretty
 

@@ -17,9 +17,9 @@ from pathlib import Path
 import casadi as ca
 
 from derivations.paper_numbers import COMPENSATION_NAMES
+from derivations.controller_choices import UserLaw, Variant
 from ..version import __version__
 from ..runtime.atomic import write_text
-from ..model.choices import UserLaw, Variant
 from ..model.closed_loop import gain_names, parameters
 from ..model.casadi_functions import functions
 from ..model.geometry import ROBOT_RADIUS
@@ -53,8 +53,8 @@ def step_name(law):
 
 def controller_functions(law=None):
     """The Functions to generate, renamed with the ``pvs_`` prefix of the contract; with another
-    controller (the ``repaired`` variant, or a user's :class:`~pvs_verify.model.choices.UserLaw`)
-    also
+    controller (the ``repaired`` variant, or a user's
+    :class:`~derivations.controller_choices.UserLaw`) also
     its kinematic law and step (``pvs_kinematic_repaired``, ``pvs_step_user``, ...)."""
     ns = functions()
     proof, printed = Variant.PROOF, Variant.PRINTED

@@ -39,11 +39,11 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import DOP853
 
+from derivations.controller_choices import Variant
 from ..runtime import cache
 from ..runtime.atomic import atomic_path, write_text
 from ..model.choices import (COMPILED_METHODS, CameraModel, Dynamics, Estimator, Integrator,
                              Structure)
-from ..model.choices import Variant
 from ..model.closed_loop import system
 from ..model.casadi_functions import functions
 

@@ -15,8 +15,9 @@ Input vectors (all SI, pixels for image quantities):
 - ``mu``, ``mu_ref``, ``mu_ref_dot``, ``mu_r`` = [v m/s, omega rad/s] (and their rates);
 - ``pose`` = [x m, y m, theta rad] (world), ``target`` = [x m, y m] (world).
 
-Functions keyed by controller are dicts over :class:`pvs_verify.model.choices.Variant`; a user's
-controller (:class:`pvs_verify.model.choices.UserLaw`) gets its own on first use, cached apart.
+Functions keyed by controller are dicts over :class:`derivations.controller_choices.Variant`; a
+user's controller (:class:`derivations.controller_choices.UserLaw`) gets its own on first use,
+cached apart.
 """
 
 import functools
@@ -26,9 +27,9 @@ from types import SimpleNamespace
 
 import casadi as ca
 
+from derivations.controller_choices import UserLaw, Variant
 from ..runtime import cache
 from ..runtime.atomic import write_text
-from .choices import UserLaw, Variant
 
 __all__ = ["functions", "build_functions", "load", "store", "load_or_build", "entry_path",
            "entry_key", "mapped", "user_functions"]
@@ -38,8 +39,8 @@ _KEYED = ("gain_matrix", "lambda_min_M", "kinematic", "step", "feature_loop")
 
 class _ByController(dict):
     """The Functions of one kind (one of ``_KEYED``) keyed by controller: the
-    :class:`~pvs_verify.model.choices.Variant` members, and a
-    :class:`~pvs_verify.model.choices.UserLaw`'s,
+    :class:`~derivations.controller_choices.Variant` members, and a
+    :class:`~derivations.controller_choices.UserLaw`'s,
     built (or loaded from the cache) on first use (:func:`user_functions`)."""
 
     def __init__(self, kind, items=()):
@@ -85,7 +86,7 @@ def functions():
     -------
     types.SimpleNamespace
         casadi Functions by name; those of ``_KEYED`` are dicts keyed by
-        :class:`~pvs_verify.model.choices.Variant`.
+        :class:`~derivations.controller_choices.Variant`.
     """
     return _functions_in(cache.root())
 

@@ -20,8 +20,9 @@ import casadi as ca
 import numpy as np
 
 from derivations.paper_numbers import COMPENSATION_NAMES, GAIN_NAMES, PIONEER_PARAMETERS
+from derivations.controller_choices import UserLaw
 from . import target_motion
-from .choices import CameraModel, Structure, UserLaw
+from .choices import CameraModel, Structure
 from .casadi_functions import functions
 
 __all__ = ["ClosedLoop", "build", "loop_of", "system", "plant", "structure", "parameters",

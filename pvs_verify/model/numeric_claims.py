@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .choices import Dynamics, Estimator, UserLaw
+from derivations.controller_choices import UserLaw
+from .choices import Dynamics, Estimator
 
 __all__ = ["Setting", "NumericClaim", "SETTINGS", "CLAIMS", "BY_ID", "NUMERIC_IDS", "by_setting",
            "CONVERGENCE_TOLERANCE"]

@@ -7,15 +7,16 @@ Scenario validation (:mod:`pvs_verify.model.scenario`) and the command line's fl
 robot and its target can be, and gains far beyond any tuning, so that a value inside them runs
 and a value outside them is refused in one line naming the key, the range and the unit.
 
-Also here: how an error message shows a number (at most 6 significant digits) or a value.
+Also here: how an error message shows a value (:func:`shown`; a number as
+:func:`derivations.quoting.number` quotes it).
 """
 
 import fnmatch
-import math
-from fractions import Fraction
 from dataclasses import dataclass
 
-__all__ = ["Range", "RANGES", "RangeError", "range_of", "check", "number", "shown"]
+from derivations.quoting import number
+
+__all__ = ["Range", "RANGES", "RangeError", "range_of", "check", "shown"]
 
 
 @dataclass(frozen=True)
@@ -149,43 +150,6 @@ def check(key, value):
         return value if r.integer else float(value)
     got = shown(value) if real else f"{type(value).__name__} {shown(value)}"
     raise RangeError(key, f"must be {r.describe()}, got {got}")
-
-
-def number(x):
-    """A number as a message shows it: at most 6 significant digits (whole numbers below 10^7
-    in full, ``1e+12`` above), an integer too large for a float by its count of digits, an
-    exact fraction of any size as mantissa and power of ten (``1e-400``)."""
-    if isinstance(x, Fraction):
-        if x.denominator != 1 or abs(x) > 1e300:
-            return _fraction(x)
-        x = x.numerator
-    if isinstance(x, int) and not isinstance(x, bool):
-        try:
-            x = float(x)
-        except OverflowError:
-            digits = math.floor(math.log10(abs(x))) + 1
-            digits -= 10 ** (digits - 1) > abs(x)       # log10 rounds 99...9 up to a power
-            return f"{'a negative' if x < 0 else 'an'} integer of {digits} digits"
-    if math.isfinite(x) and x == int(x) and abs(x) < 1e7:
-        return str(int(x))
-    return f"{x:.6g}"
-
-
-def _fraction(value):
-    """An exact number in at most 6 significant digits, whatever its size."""
-    if 1e-300 <= abs(value) <= 1e300:
-        return f"{float(value):.6g}"
-    sign, value = "-" if value < 0 else "", abs(value)
-    exponent = math.floor(math.log10(value.numerator) - math.log10(value.denominator))
-    scaled = value / Fraction(10) ** exponent
-    while scaled >= 10:
-        scaled, exponent = scaled / 10, exponent + 1
-    while scaled < 1:
-        scaled, exponent = scaled * 10, exponent - 1
-    mantissa = f"{float(scaled):.6g}"
-    if mantissa == "10":                      # rounded up to the next power of ten
-        mantissa, exponent = "1", exponent + 1
-    return f"{sign}{mantissa}e{exponent}"
 
 
 def shown(value, width=60, depth=0):

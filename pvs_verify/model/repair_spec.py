@@ -8,7 +8,7 @@ import copy
 import math
 
 from derivations.paper_numbers import COMPENSATION_NAMES
-from .choices import Variant
+from derivations.controller_choices import Variant
 from ..runtime.inputs import InputError, read_toml
 from .numeric_claims import NUMERIC_IDS
 from .ranges import shown

@@ -24,11 +24,13 @@ from derivations.paper_numbers import (FORMULA_NAMES, GAIN_KEYS, OUTPUT_KEYS, PA
                                        PAPER_COMPENSATION, PAPER_GAINS, PAPER_KC, PAPER_XI_D,
                                        PIONEER_MAX_SPEED, PIONEER_MAX_TURN_RATE,
                                        PIONEER_PARAMETERS)
+from derivations.controller_choices import UserLaw, Variant
+from derivations.quoting import number
 from . import choices
-from .choices import CameraModel, Dynamics, Integrator, Mode, Variant
+from .choices import CameraModel, Dynamics, Integrator, Mode
 from .geometry import STOP_MESSAGES, first_stop
 from ..runtime.inputs import InputError, read_toml
-from .ranges import RangeError, number, shown
+from .ranges import RangeError, shown
 from .ranges import check as check_range
 
 __all__ = ["Scenario", "Camera", "Robot", "Target", "Controller", "Estimator", "Simulation",
@@ -119,11 +121,12 @@ class Controller:
 
     @property
     def law(self):
-        """The structural choice of the controller: its :class:`~pvs_verify.model.choices.Variant`,
-        or for a user's controller its :class:`~pvs_verify.model.choices.UserLaw`."""
+        """The structural choice of the controller: its
+        :class:`~derivations.controller_choices.Variant`,
+        or for a user's controller its :class:`~derivations.controller_choices.UserLaw`."""
         if not self.custom:
             return self.variant
-        return choices.UserLaw(self.formulas, tuple(k for k in self.gains
+        return UserLaw(self.formulas, tuple(k for k in self.gains
                                                     if k not in PAPER_GAINS), self.label)
 
     @property

@@ -15,7 +15,8 @@ from scipy.integrate import solve_ivp
 from derivations import controllers, kinematic, paper, vision
 from derivations import symbols as S
 from derivations.dynamics import compensation_law
-from ..model.choices import Dynamics, Estimator, Variant
+from derivations.controller_choices import Variant
+from ..model.choices import Dynamics, Estimator
 from ..model.closed_loop import parameters
 
 __all__ = ["numpy_rhs", "solve_reference", "kinematic_expression", "kinematic_rhs",

@@ -28,6 +28,7 @@ import fcntl
 import functools
 import hashlib
 import importlib.metadata
+import importlib.util
 import os
 import shutil
 import stat
@@ -43,8 +44,7 @@ __all__ = ["root", "folder", "digest", "key", "source_digest", "source_files", "
            "seal", "sealed", "private_copy", "EntryError", "Unusable", "SOURCE_PACKAGES",
            "contents", "clear", "KINDS"]
 
-#: The top-level packages whose every file keys the cache (this package's folder and, where a
-#: package sits beside it, that one's).
+#: The top-level packages whose every file keys the cache, each wherever it is installed.
 SOURCE_PACKAGES = ("pvs_verify", "derivations")
 #: Libraries whose version changes what is generated or stored.
 _VERSIONED = ("casadi", "sympy", "numpy", "scipy")
@@ -136,13 +136,14 @@ def digest(*parts):
 
 
 def _package_roots():
-    """The folders of :data:`SOURCE_PACKAGES` that exist beside this package (or inside it)."""
-    here = Path(__file__).resolve().parents[1]
-    roots = [here]
-    for name in SOURCE_PACKAGES[1:]:
-        candidate = here.parent / name          # a package beside this one (one inside it is
-        if candidate.is_dir() and (candidate / "__init__.py").exists():    # hashed with it)
-            roots.append(candidate)
+    """The folders of :data:`SOURCE_PACKAGES`, each where Python imports it from (found
+    without importing it: ``derivations`` may be installed apart from this package)."""
+    roots = []
+    for name in SOURCE_PACKAGES:
+        spec = importlib.util.find_spec(name)
+        if spec is None or not spec.origin:
+            raise RuntimeError(f"the package {name} is not installed: reinstall pvs-verify")
+        roots.append(Path(spec.origin).resolve().parent)
     return roots
 
 

@@ -3,14 +3,16 @@ run's verdicts, the sweep's summary table. The CLI only parses arguments and cal
 notebook or script calls them the same way (``pvs_verify.default_verdicts`` and so on).
 """
 
+from derivations import controller_claims
 from derivations.checks import CLAIM_IDS, run_all
 from derivations.verdict import STATUSES
-from ..model.choices import Variant
+from derivations.controller_choices import Variant
 from ..model.experiments import EXPERIMENTS
 from ..numeric.checker import run_checks
+from ..runtime.processes import within
 
-__all__ = ["check_scenarios", "default_verdicts", "DEFAULT_VARIANTS", "sweep_document",
-           "sweep_statuses"]
+__all__ = ["check_scenarios", "controller_verdicts", "default_verdicts", "DEFAULT_VARIANTS",
+           "sweep_document", "sweep_statuses"]
 
 #: The controllers the default run checks on every experiment.
 DEFAULT_VARIANTS = (Variant.PROOF, Variant.PRINTED)
@@ -37,6 +39,31 @@ def check_scenarios(experiment=None, scenario=None, variant=None):
     numbers = [experiment] if experiment else sorted(EXPERIMENTS)
     variants = [variant] if variant else DEFAULT_VARIANTS
     return [EXPERIMENTS[n].with_(controller={"variant": v}) for n in numbers for v in variants]
+
+
+def controller_verdicts(s, ids=None, progress=None, budget=controller_claims.BUDGET):
+    """The claims of (19)-(24) re-derived for a scenario's controller (a user's, its ``K11``,
+    ``K22``, ... formulas, or its built-in variant's), each claim on a user's formulas in a child
+    process stopped after ``budget`` seconds.
+
+    Parameters
+    ----------
+    s : Scenario
+    ids : iterable of str, optional
+        Claim ids of ``derivations.controller_claims.CLAIMS``; default all of them.
+    progress : callable, optional
+        ``progress(i, n, claim_id)``, called before each check.
+    budget : float or None
+        Seconds of symbolic work per claim on a user's formulas (default
+        ``derivations.controller_claims.BUDGET``); past it the claim is ``inconclusive`` and
+        says why. None: no limit.
+
+    Returns
+    -------
+    list of Verdict
+        Under the contract's ids, each with the controller's label as its variant.
+    """
+    return controller_claims.verdicts(s, ids, progress=progress, budget=budget, within=within)
 
 
 def default_verdicts(progress=None, extra_steps=0):

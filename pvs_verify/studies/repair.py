@@ -125,9 +125,9 @@ def experiments_performance(s, spec):
 
 def obligations(s, spec):
     """The verdicts of the spec's proof obligations for ``s``'s controller (symbolic)."""
-    from derivations.controller_claims import verdicts
+    from .commands import controller_verdicts
 
-    return verdicts(s, spec["proof"]["claims"])
+    return controller_verdicts(s, spec["proof"]["claims"])
 
 
 def candidate(base, spec, x):

@@ -19,8 +19,8 @@ import tempfile
 import tomllib
 
 from derivations.verdict import summarize
+from derivations.controller_choices import Variant
 from ..runtime.atomic import write_text
-from ..model.choices import Variant
 from ..model.numeric_claims import BY_ID, SETTINGS
 from ..outputs.typeset import formula_html, formula_mathml, pretty
 from ..outputs.verdict_guide import ICONS, guide_html
