@@ -33,9 +33,9 @@ from IPython.display import Markdown, Math, display
 from matplotlib.patches import Arc, Circle, Rectangle
 
 from pvs_verify import experiment, paper, symbolic_verdicts, symbols, verdict_table, vision
-from pvs_verify.display import show_figure
-from pvs_verify.model.geometry import ROBOT_RADIUS
-from pvs_verify.outputs.verdict_guide import guide_markdown
+from pvs_verify import show_figure
+from pvs_verify import ROBOT_RADIUS
+from pvs_verify import guide_markdown
 
 # %% [markdown]
 # ## How to read a verdict

@@ -32,7 +32,7 @@ from IPython.display import Math, display
 from pvs_verify import (Scenario, check_scenario, experiment, inequality_figure, kinematic,
                         paper, random_scenario, symbolic_verdicts, trajectory_sides,
                         verdict_table)
-from pvs_verify.display import show_figure
+from pvs_verify import show_figure
 
 # %% [markdown]
 # ## The units of each side

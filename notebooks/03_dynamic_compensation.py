@@ -47,7 +47,7 @@ from IPython.display import Math, display
 from pvs_verify import (check_scenario, dynamics, experiment, inequality_figure, numbers, paper,
                         symbolic_verdicts, symbols, trajectory_sides, verdict_table)
 
-from pvs_verify.display import show_figure
+from pvs_verify import show_figure
 
 v, omega, th = symbols.v, symbols.omega, symbols.th
 

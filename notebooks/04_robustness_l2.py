@@ -41,7 +41,7 @@ from IPython.display import Math, display
 from pvs_verify import (Scenario, check_scenario, closed_loop_hinf_norm, experiment,
                         inequality_figure, paper, random_scenario, robustness,
                         symbolic_verdicts, trajectory_sides, verdict_table)
-from pvs_verify.display import show_figure
+from pvs_verify import show_figure
 
 N = paper.NORMS
 Nv, Nw, Pvw, V0, eps, Nxi, lam = (N[k] for k in ("Nv", "Nw", "Pvw", "V0", "eps", "Nxi", "lam"))

@@ -99,7 +99,7 @@ for variant in ("proof", "printed"):
 from IPython.display import Markdown
 
 from pvs_verify import run_figures
-from pvs_verify.display import show_figure
+from pvs_verify import show_figure
 
 ALT = {"feature_errors": "the feature errors xi~1 and xi~2 in px over time",
        "commands": "the commands v in m/s and omega in rad/s over time",

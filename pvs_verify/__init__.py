@@ -23,7 +23,8 @@ as sympy),
 :func:`search`, :func:`random_scenario`; the repair :func:`repair`, :func:`load_spec`,
 :data:`STRUCTURES` (its named structures); linear analysis :func:`feature_loop`,
 :func:`hinf_norm`, :func:`closed_loop_hinf_norm`. Output: :func:`render`, :func:`write_report`, :func:`make_report`,
-:func:`generate_c`, :func:`plot_run`, :func:`inequality_figure`. The sympy derivations, one module
+:func:`generate_c`, :func:`plot_run`, :func:`inequality_figure`, :func:`show_figure` (a figure in a
+notebook, with its alt text), :func:`guide_markdown` (how to read a verdict). The sympy derivations, one module
 per paper section: :mod:`vision`, :mod:`kinematic`, :mod:`dynamics`, :mod:`robustness`, the
 printed forms :mod:`paper` and the shared :mod:`symbols`.
 
@@ -82,7 +83,9 @@ _API = {
     "make_report": (".studies.report", "make_report"),
     "generate_c": (".compiled.codegen", "generate"), "plot_run": (".outputs.plots", "plot_run"),
     "inequality_figure": (".outputs.plots", "inequality_figure"),
-    "verdict_table": (".display", "verdict_table"),
+    "verdict_table": (".display", "verdict_table"), "show_figure": (".display", "show_figure"),
+    "guide_markdown": (".outputs.verdict_guide", "guide_markdown"),
+    "ROBOT_RADIUS": (".model.geometry", "ROBOT_RADIUS"),
     "run_figures": (".outputs.plots", "run_figures"),
     # the sympy derivations
     "vision": ("derivations.vision", None), "kinematic": ("derivations.kinematic", None),
