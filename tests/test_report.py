@@ -144,6 +144,10 @@ def test_pretty_typesets_the_ascii_notation():
     assert pretty("||xi~||_2T^2 <= V(0) / eps") == \
         "\u2016\u03be\u0303\u2016<sub>2T</sub><sup>2</sup> \u2264 V(0) / \u03b5"
     assert pretty("a < b & c") == "a &lt; b &amp; c"
+    # A subscript next to "=" stays a closed tag (it became "</sub&gt;=" and "</sub≥").
+    assert pretty("at xitilde_1=428.9, a1=54.3, x_m >= 2") == \
+        "at ξ̃<sub>1</sub>=428.9, a<sub>1</sub>=54.3, x<sub>m</sub> ≥ 2"
+    assert pretty("(27) => (28), x -> 0, a != b") == "(27) ⇒ (28), x → 0, a ≠ b"
 
 
 def test_every_figure_axis_is_labelled():
@@ -410,7 +414,8 @@ def test_the_first_table_says_what_holds_per_topic_and_controller(default_report
     assert misattributed(text, verdicts) == []
     (printed,) = [r for r in page.rows if r["cells"][1].strip() == "printed"]
     assert "fail" in printed["class"]
-    (eq53,) = [r for r in page.rows if r["cells"][0].strip() == "(53)"]
+    assert "which the proof does not cover" in printed["cells"][3]
+    (eq53,) = [r for r in page.rows if r["cells"][0].strip() == "robustness bound (53)"]
     assert "fail" not in eq53["class"]           # the printed controller's fails are not (53)'s
 
 
@@ -542,7 +547,8 @@ def test_each_failing_inequality_has_its_sides_figure_and_margins_in_V0(default_
         assert "V(0)</td>" in section or " V(0)<" in section
         assert "Units:" in section
     for claim in ("ineq.53", "ineq.54"):           # printed (53), (54) add unlike terms
-        assert "no unit: printed" in text[text.index(f'id="claim-{claim}-proof"'):][:3000]
+        start = text.index(f'id="claim-{claim}-proof"')
+        assert "dimensionally inconsistent: printed" in text[start:start + 3000]
     assert "min margin at t = 0.00 s" not in text  # T = 0 is V(0), not a finding
     assert "the margin is only the V(0) term" in text
 

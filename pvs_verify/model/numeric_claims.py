@@ -146,7 +146,10 @@ CLAIMS = (
                                           (q["w_sq"] / eps ** 2 + 2 * V0 / eps) / lam),
                  lambda eps, lam: 2 / (eps * lam), _A54, True, uses_lambda_M=True),
     NumericClaim("conv.error", "(28), (44)", f"max_i |xi~_i(T_end)| <= {CONVERGENCE_TOLERANCE:g} px", _D,
-                 assumption="the target must stay in view (bounded d_m, x_m) for (27) => (28)"),
+                 assumption="(28) is asymptotic and its argument rests on (26), so on (22) "
+                            "(kinematic.storage), on v_xi_dot bounded (Barbalat's lemma, (27)) and "
+                            "on the target staying in view (bounded d_m, x_m); this check is "
+                            "finite-horizon: the error left at the run's end"),
     NumericClaim("l2.gain", "(45)",
                  "(45): ||xi~||_2T <= gamma ||w||_2T, gamma = 1/(eps sqrt(lambda_M))", _E,
                  assumption="(45) has no bias term; the derived bound carries "
@@ -163,12 +166,12 @@ _UNITS = {
     "ineq.26": ("", _MIXED + "the sides have no single unit", True),
     "ineq.43": ("", _MIXED + "the sides are in the units of V only component by "
                 "component", True),
-    "ineq.53": ("robustness.eq53", "no unit: printed (53) adds V(0) (units of V) to "
+    "ineq.53": ("robustness.eq53", "dimensionally inconsistent: printed (53) adds V(0) (units of V) to "
                 "||w||^2/eps^2, which has the units of ||v_xi||^2, not of V", True),
-    "ineq.53.corrected": ("robustness.eq53", _MIXED + "the sides have no single unit (the "
-                          "corrected form is consistent term by term: 2 V(0)/eps has the units "
-                          "of ||v_xi||^2)", True),
-    "ineq.54": ("robustness.eq54", "no unit: printed (54) adds V(0) (units of V) to "
+    "ineq.53.corrected": ("robustness.eq53", _MIXED + "the sides have no single unit; read "
+                          "component by component, every term, 2 V(0)/eps included, has the "
+                          "units of ||v_xi||_2T^2 (the printed V(0) does not)", True),
+    "ineq.54": ("robustness.eq54", "dimensionally inconsistent: printed (54) adds V(0) (units of V) to "
                 "||w||^2/(lambda_M eps^2), which is in px^2 s like ||xi~||^2", True),
     "ineq.54.corrected": ("robustness.eq54", "both sides in px^2 s (||xi~||_2T^2)", True),
     "conv.error": ("kinematic.v_zero_implies_error_zero", "px", False),

@@ -8,7 +8,7 @@ import re
 
 import sympy as sp
 
-__all__ = ["formula_mathml", "formula_html", "pretty", "PLAIN_MATHS"]
+__all__ = ["plain", "formula_mathml", "formula_html", "pretty", "PLAIN_MATHS"]
 
 #: Plain-text maths a typeset page must not show, as regular expressions on whole tokens.
 PLAIN_MATHS = (r"\*", r"->", r"!=", r"\bAbs\(", r"\bInterval\b", r"\boo\b", r"_ref\b", r"\bV0\b",
@@ -147,8 +147,7 @@ _PRETTY = (
     (r"_2T\^2", "<sub>2T</sub><sup>2</sup>"), (r"_2T", "<sub>2T</sub>"),
     (r"\*\*\((-?\d+)\)", "<sup>\\1</sup>"), (r"\*\*(\d+)", "<sup>\\1</sup>"),
     (r"\^2", "<sup>2</sup>"), (r"\^-1", "<sup>\u22121</sup>"), (r"\^T", "<sup>T</sup>"),
-    (r"!=", "\u2260"), (r"<=", "\u2264"), (r">=", "\u2265"), (r"=>", "\u21d2"),
-    (r"-&gt;|->", "\u2192"), (r"\bsqrt\(", "\u221a("), (r"\+-", "\u00b1"),
+    (r"!=", "\u2260"), (r"\bsqrt\(", "\u221a("), (r"\+-", "\u00b1"),
     (r"(?<=\d)\*(?=\d)", "\u00b7"), (r"\s*\*\s*", "\u2009"),
     (r"\bJ_T\b", "J<sub>T</sub>"), (r"\bv_T\b", "v<sub>T</sub>"), (r"_dot\b", "\u0307"),
     (r"\b([xd])_m\b", "\\1<sub>m</sub>"), (r"\bK(\d\d)\b", "K<sub>\\1</sub>"),
@@ -175,7 +174,10 @@ def pretty(text):
         names.append(match.group(0))
         return f"\x00{len(names) - 1}\x00"
     out = _NAMES.sub(keep, out)
-    out = out.replace("&lt;=", "<=").replace("&gt;=", ">=").replace("-&gt;", "->")
+    # Relations become their signs before any tag is written (a tag's ">" next to "=" is
+    # no relation).
+    out = (out.replace("&lt;=", "\u2264").replace("&gt;=", "\u2265").replace("-&gt;", "\u2192")
+           .replace("=&gt;", "\u21d2"))
     out = _calls(out, "Abs", lambda inner: f"|{inner}|")
     out = _calls(out, "sign", lambda inner: f"sgn({inner})")
     for name, left, right in _INTERVALS:
@@ -183,4 +185,26 @@ def pretty(text):
     for pattern, repl in _PRETTY:
         out = re.sub(pattern, repl, out)
     out = re.sub("\x00(\\d+)\x00", lambda m: names[int(m.group(1))], out)
-    return out.replace("<=", "&lt;=").replace(">=", "&gt;=")
+    return out
+
+
+#: Unicode sub- and superscripts for figure labels (matplotlib draws text, not HTML).
+_SUB = dict(zip("0123456789+-\u2212aeoxhklmnpstijr", "\u2080\u2081\u2082\u2083\u2084\u2085\u2086\u2087\u2088\u2089\u208a\u208b\u208b\u2090\u2091\u2092\u2093\u2095\u2096\u2097\u2098\u2099\u209a\u209b\u209c\u1d62\u2c7c\u1d63"))
+_SUP = dict(zip("0123456789+-\u2212Tn", "\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079\u207a\u207b\u207b\u1d40\u207f"))
+
+
+def plain(text):
+    """A statement in ASCII notation as plain Unicode text (for figure labels): as
+    :func:`pretty`, with sub- and superscripts as Unicode characters where they exist (else
+    ``_x`` and ``^x``) and no tags."""
+    out = pretty(text)
+
+    def script(table, mark):
+        def repl(match):
+            inner = match.group(1)
+            return ("".join(table[c] for c in inner) if all(c in table for c in inner)
+                    else f"{mark}{inner}")
+        return repl
+    out = re.sub(r"<sub>([^<]*)</sub>", script(_SUB, "_"), out)
+    out = re.sub(r"<sup>([^<]*)</sup>", script(_SUP, "^"), out)
+    return html.unescape(re.sub(r"<[^>]+>", "", out))

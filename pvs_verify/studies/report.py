@@ -22,7 +22,7 @@ from derivations.verdict import summarize
 from derivations.controller_choices import Variant
 from ..runtime.atomic import write_text
 from ..model.numeric_claims import BY_ID, SETTINGS
-from ..outputs.typeset import formula_html, formula_mathml, pretty
+from ..outputs.typeset import formula_html, formula_mathml, plain, pretty
 from ..outputs.verdict_guide import ICONS, guide_html
 from ..version import __version__
 
@@ -42,6 +42,7 @@ th, td { border: 1px solid #ccc; padding: 0.3em 0.5em; vertical-align: top; font
 th { background: #f0f0f0; text-align: left; }
 #what-holds td, #what-holds th { font-size: 0.86em; padding: 0.2em 0.45em; }
 #what-holds td:nth-child(2), #what-holds td:nth-child(3) { white-space: nowrap; }
+@media (max-width: 1000px) { .figures { grid-template-columns: 1fr; } }
 .legend { font-size: 0.85em; color: #444; margin-top: 0; }
 .pass, .v-pass { background: #e6f4e6; } .conditional, .v-conditional { background: #fdf6dc; }
 .fail, .v-fail { background: #fbe3e3; }
@@ -83,12 +84,12 @@ TOPICS = (
       "ineq.26")),
     ("(56) and what follows from it", "printed",
      ("kinematic.v_printed", "ineq.", "conv.", "l2.")),
-    ("convergence (27)-(28), (44)", "proof",
+    ("convergence by the run's end (28), (44)", "proof",
      ("kinematic.v_bounded", "kinematic.v_zero_implies_error_zero", "conv.error")),
     ("dynamics (29)-(43)", "proof", ("dynamics.", "ineq.43")),
-    ("(53)", "proof", ("robustness.eq53", "ineq.53", "ineq.53.corrected")),
-    ("(54)", "proof", ("robustness.eq54", "ineq.54", "ineq.54.corrected")),
-    ("gamma and (45)", "proof", ("robustness.gamma", "l2.gain")),
+    ("robustness bound (53)", "proof", ("robustness.eq53", "ineq.53", "ineq.53.corrected")),
+    ("error bound (54)", "proof", ("robustness.eq54", "ineq.54", "ineq.54.corrected")),
+    ("L2 gain gamma and (45)", "proof", ("robustness.gamma", "l2.gain")),
 )
 
 
@@ -162,6 +163,28 @@ def _items(vs):
     return "; ".join(parts)
 
 
+def _row_items(row):
+    """The claims of a row in one line; for the printed controller its symbolic claims, then
+    its runs said to be consequences of (56), not tests of the statements."""
+    vs = row["verdicts"]
+    if row["controller"] != "printed":
+        return pretty(_items(vs))
+    symbolic = [v for v in vs if v.kind == "symbolic"]
+    runs = [v for v in vs if v.kind == "numeric"]
+    parts = [pretty(_items(symbolic))] if symbolic else []
+    if runs:
+        parts.append("its runs, which the proof does not cover ((56) is not "
+                     + pretty("J^T K xi~") + "): " + pretty(_items(runs)))
+    return "; ".join(parts)
+
+
+def _printed_fails(verdicts):
+    """How many fails are the printed controller's runs of claims built on the passive
+    output (consequences of (56), not tests of the statements)."""
+    return sum(v.status == "fail" and v.kind == "numeric" and controller_of(v) == "printed"
+               and v.id in BY_ID and BY_ID[v.id].needs_passive_output for v in verdicts)
+
+
 def _opening(verdicts):
     rows = []
     for r in topic_rows(verdicts):
@@ -171,7 +194,7 @@ def _opening(verdicts):
         rows.append(f'<tr class="v-{r["status"]}" data-claims="{_cell(claims)}"><td>'
                     f'<a href="#{_cell(anchor)}">'
                     f'{pretty(r["topic"])}</a></td><td>{_cell(who)}</td>'
-                    f'<td>{_mark(r["status"])}</td><td>{pretty(_items(r["verdicts"]))}</td></tr>')
+                    f'<td>{_mark(r["status"])}</td><td>{_row_items(r)}</td></tr>')
     legend = " ".join(f"{ICONS[s]} {s}" for s in _SEVERITY[::-1])
     runs = sorted({v.scenario for v in verdicts if v.kind == "numeric"})
     return ('<table id="what-holds"><tr><th>topic</th><th>for</th><th>verdict</th>'
@@ -603,6 +626,12 @@ def _storage(verdicts):
     return out
 
 
+def _fails_note(verdicts):
+    n = _printed_fails(verdicts)
+    return (f" ({n} of the fails are runs of the printed controller, to which the inequalities "
+            "do not apply: consequences of (56))") if n else ""
+
+
 def render_html(verdicts, figures, sweep=None, made=None, scenarios=(), sides=None,
                 sweep_dir=None):
     """The report as one HTML document (see :func:`write_report`); ``made``: its
@@ -629,7 +658,7 @@ compensation&rdquo;</h1>
 it is about (defined <a href="#definitions">below</a>), and the most severe verdict of its
 claims.</p>
 {_opening(verdicts)}
-<p>{len({v.id for v in verdicts})} claims, {len(verdicts)} verdicts: {summary}. Symbolic claims
+<p>{len({v.id for v in verdicts})} claims, {len(verdicts)} verdicts: {summary}{_fails_note(verdicts)}. Symbolic claims
 are derived from the geometry with sympy and compared with the printed formulas; numeric claims
 are tested along simulated trajectories, each margin with its error bound, each fail confirmed by
 an independent integrator.</p>
@@ -726,6 +755,16 @@ def report_steps():
             + [("sides", (cid, str(v))) for cid in _sided_claims() for v in DEFAULT_VARIANTS])
 
 
+def _sides_of(statement):
+    """(smaller side, larger side) of a statement written ``a <= b`` or ``a >= b``: the order
+    of the checker's (lhs, rhs)."""
+    for sign, flip in (("<=", False), (">=", True)):
+        if sign in statement:
+            a, b = (part.strip() for part in statement.split(sign, 1))
+            return (b, a) if flip else (a, b)
+    raise ValueError(f"not an inequality: {statement!r}")
+
+
 def _sides_step(item, verdicts, scenarios, folder):
     """The figure of both sides of claim ``item[0]`` for controller ``item[1]`` along its worst
     failing run among ``verdicts``: [(caption, path)], empty when it fails on no run."""
@@ -742,15 +781,18 @@ def _sides_step(item, verdicts, scenarios, folder):
     claim = BY_ID[claim_id]
     result, V0, sides, _ = trajectory_sides(s, claim.setting.name)
     lhs, rhs = sides[claim_id]
+    low, high = _sides_of(claim.statement)
     fig = sides_figure(result.t, lhs, rhs, f"{claim.ref} along {s.name}, {variant} controller",
-                       V0, ylabel="value of each side (units: see the caption)")
+                       V0, labels=(plain(low), plain(high)),
+                       ylabel="value of each side (units: see the caption)")
     os.makedirs(folder, exist_ok=True)
     path = os.path.join(folder, f"sides_{claim_id}_{variant}.png")
     save_png(fig, path)
     caption = (f"Both sides of {claim.ref}, {claim.statement}, along {s.name} with the "
                f"{variant} controller, over the upper limit T of the integrals: the solid line is "
-               f"the left side, the dashed the right; the inequality fails where the solid line "
-               f"is above the dashed (shaded). The vertical line marks the worst T, with the "
+               f"the side that must stay below ({low}), the dashed the side that must "
+               f"stay above ({high}); the inequality fails where the solid line is above "
+               f"the dashed (shaded). The vertical line marks the worst T, with the "
                f"margin there raw and in units of V(0) = {V0:.4g}. Units: {claim.units}.")
     return [(caption, path)]
 
