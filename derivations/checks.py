@@ -1,6 +1,7 @@
 """The runner of the symbolic checks, above the section modules.
 
-The checks are listed explicitly, section by section, from each module's ``CHECKS`` tuple; no
+The checks are listed explicitly, section by section, from each module's tuple
+(``VISION_CHECKS``, ``KINEMATIC_CHECKS``, ``DYNAMICS_CHECKS``, ``ROBUSTNESS_CHECKS``); no
 import side effect fills a registry. :data:`CLAIM_IDS` is the contract's list of symbolic claim
 ids in report order.
 """
@@ -11,8 +12,9 @@ from .claims import PAPER_REFS, symbolic
 __all__ = ["CHECKS", "CLAIM_IDS", "run_all", "run_one"]
 
 #: id -> check function, in report order: Section 3, 4.1-4.3, 4.4-4.5, 4.6.
-CHECKS = {fn.claim_id: fn for section in (vision, kinematic, dynamics, robustness)
-          for fn in section.CHECKS}
+CHECKS = {fn.claim_id: fn for section in (vision.VISION_CHECKS, kinematic.KINEMATIC_CHECKS,
+                                          dynamics.DYNAMICS_CHECKS, robustness.ROBUSTNESS_CHECKS)
+          for fn in section}
 #: The symbolic claim ids (contract: never renamed), in report order.
 CLAIM_IDS = tuple(CHECKS)
 

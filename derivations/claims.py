@@ -44,7 +44,7 @@ PAPER_REFS = {
 
 def check(claim_id):
     """Tag a symbolic check with its contract id (``fn.claim_id``); the section module lists
-    its checks in its ``CHECKS`` tuple, which :mod:`.checks` reads."""
+    its checks in its tuple of checks (``VISION_CHECKS`` of :mod:`.vision`...), which :mod:`.checks` reads."""
     if claim_id not in PAPER_REFS:
         raise ValueError(f"check id {claim_id!r} has no entry in PAPER_REFS")
 

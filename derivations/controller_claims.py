@@ -93,7 +93,7 @@ def checks(uc, budget=None, within=None):
             kinematic.check_passivity_identity, v_xi, K, what=uc.what),
         "kinematic.v_bounded": functools.partial(kinematic.check_v_bounded, v_xi,
                                                  values=uc.values),
-        "kinematic.closed_loop": kinematic.check_closed_loop,
+        "kinematic.closed_loop": kinematic.check_kinematic_closed_loop,
     }
 
     def labelled(claim, fn):

@@ -16,7 +16,7 @@ from .user_formulas import to_sympy
 from .paper_numbers import PAPER_GAINS
 from . import kinematic, paper, symbols
 
-__all__ = ["gain_matrix", "passivity_output", "matrices", "formula_symbols", "law_matrices"]
+__all__ = ["gain_matrix", "variant_output", "matrices", "formula_symbols", "law_matrices"]
 
 
 @functools.cache
@@ -28,7 +28,7 @@ def gain_matrix(gain):
 
 
 @functools.cache
-def passivity_output(variant):
+def variant_output(variant):
     """v_xi of a variant: J^T K xi~ (21) with its K, or (56) exactly as printed."""
     variant = Variant(variant)
     if variant.output is Output.PRINTED:
@@ -43,7 +43,7 @@ def matrices(law):
         return law_matrices(law)
     variant = Variant(law)
     return sp.ImmutableMatrix(gain_matrix(variant.gain)), \
-        sp.ImmutableMatrix(passivity_output(variant))
+        sp.ImmutableMatrix(variant_output(variant))
 
 
 _FIXED = {"x_m": symbols.x_m, "d_m": symbols.d_m, "xi_tilde_1": symbols.e1,

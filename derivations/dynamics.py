@@ -9,13 +9,12 @@ import sympy as sp
 
 from . import paper
 from .equality import PHYSICAL, compare
-from .symbols import kv, kw, lv, lw, mu_t1, mu_t2, omega, th, v
+from .symbols import kv, kw, lv, lw, mu, mu_t1, mu_t2, omega, th, v
 from .paper_numbers import PAPER_COMPENSATION, PIONEER_MAX_SPEED, PIONEER_PARAMETERS
 from .claims import check, from_comparison, show, symbolic
 
 __all__ = ["model_matrices", "compensation_law", "sector_gain"]
 
-mu = sp.Matrix([v, omega])
 mu_tilde = sp.Matrix([mu_t1, mu_t2])
 v_r, w_r = sp.symbols("v_r omega_r", real=True)
 mu_r = sp.Matrix([v_r, w_r])
@@ -53,7 +52,7 @@ def sector_gain(l_gain, k_gain, bound):
 # --------------------------------------------------------------------------- checks
 
 @check("dynamics.model")
-def check_model(H=paper.H_29, C=paper.C_29, F=paper.F_29):
+def check_dynamic_model(H=paper.H_29, C=paper.C_29, F=paper.F_29):
     """(29): H mu_dot + C mu + F mu = mu_r against the scalar model equations of [21]."""
     mu_dot = H.inv() * (mu_r - C * mu - F * mu)
     scalar = paper.scalar_model_29 + sp.Matrix([v_r / th[0], w_r / th[1]])
@@ -104,7 +103,7 @@ def check_F_pd(F=paper.F_29, parameters=PIONEER_PARAMETERS, max_speed=PIONEER_MA
 
 
 @check("dynamics.closed_loop")
-def check_closed_loop(law=compensation_law, closed_loop=paper.closed_loop_33):
+def check_dynamic_closed_loop(law=compensation_law, closed_loop=paper.closed_loop_33):
     """(29) with (30) gives (33): H mu~_dot + C mu~ + F mu~ = -T(mu~)."""
     mu_ref = sp.Matrix(sp.symbols("v_ref omega_ref", real=True))
     mu_ref_dot = sp.Matrix(sp.symbols("vdot_ref omegadot_ref", real=True))
@@ -184,4 +183,5 @@ def check_T_sector(T=paper.T_32, compensation=PAPER_COMPENSATION):
 
 
 #: This section's checks in report order (read by :mod:`.checks`).
-CHECKS = (check_model, check_C_skew, check_F_pd, check_closed_loop, check_Vdot, check_T_sector)
+DYNAMICS_CHECKS = (check_dynamic_model, check_C_skew, check_F_pd, check_dynamic_closed_loop,
+                   check_Vdot, check_T_sector)

@@ -14,7 +14,7 @@ from .paper_numbers import PAPER_CAMERA, PAPER_GAINS, PAPER_XI_D
 from . import paper
 from .equality import (PHYSICAL, compare, evaluate, positive_definite, quadratic_form,
                        sample_point, sign_definite)
-from .symbols import D, d_m, e1, e2, f, kc1, kc2, omega, v, vTx, vTz, x_m, xd1, xd2
+from .symbols import D, d_m, e1, e2, f, kc1, kc2, mu, vTx, vTz, x_m, xd1, xd2
 from .claims import check, from_comparison, show, symbolic
 from .vision import feedforward_matrix, image_jacobian, target_jacobian
 
@@ -27,7 +27,6 @@ __all__ = [
 #: Section 5 numbers by symbol name (xi_d of experiment 1).
 PAPER_NUMBERS = {**PAPER_CAMERA, "xi_d1": PAPER_XI_D[0], "xi_d2": PAPER_XI_D[1]}
 
-mu = sp.Matrix([v, omega])
 v_T = sp.Matrix([vTx, vTz])
 xi_tilde = sp.Matrix([e1, e2])
 
@@ -467,7 +466,7 @@ def check_v_bounded(output=None, samples=2000, seed=0, values=None):
 
 
 @check("kinematic.closed_loop")
-def check_closed_loop(law=None, Kc=paper.Kc_23):
+def check_kinematic_closed_loop(law=None, Kc=paper.Kc_23):
     """(24): with mu = mu_ref (23) and exact v_T, v^T (mu + J^-1 J_T v_T) = -v^T Kc v <= -lambda_min(Kc) |v|^2."""
     v_sym = sp.Matrix(sp.symbols("nu_1 nu_2", real=True))
     mu_ref = kinematic_law(v_sym, Kc) if law is None else law(v_sym)
@@ -520,5 +519,5 @@ def check_v_zero_implies_error_zero(K=paper.K_55, J=None):
 
 
 #: This section's checks in report order (read by :mod:`.checks`).
-CHECKS = (check_storage, check_passivity_identity, check_v_printed, check_v_bounded,
-          check_closed_loop, check_v_zero_implies_error_zero)
+KINEMATIC_CHECKS = (check_storage, check_passivity_identity, check_v_printed, check_v_bounded,
+                    check_kinematic_closed_loop, check_v_zero_implies_error_zero)

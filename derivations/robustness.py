@@ -170,4 +170,4 @@ def check_gamma(printed=paper.gamma_printed):
 
 
 #: This section's checks in report order (read by :mod:`.checks`).
-CHECKS = (check_eq53, check_eq54, check_gamma)
+ROBUSTNESS_CHECKS = (check_eq53, check_eq54, check_gamma)

@@ -11,7 +11,7 @@ import sympy as sp
 __all__ = [
     "f", "D", "d", "phi", "x_m", "d_m", "e1", "e2", "xd1", "xd2",
     "k1", "k2", "a1", "a2", "b1", "b2", "c1", "c2", "kc1", "kc2",
-    "v", "omega", "vTx", "vTz", "th", "lv", "kv", "lw", "kw", "mu_t1", "mu_t2",
+    "v", "omega", "mu", "vTx", "vTz", "th", "lv", "kv", "lw", "kw", "mu_t1", "mu_t2",
     "t", "robot_x", "robot_y", "heading", "target_x", "target_y",
     "kinematic_gains",
 ]
@@ -35,6 +35,7 @@ kc1, kc2 = sp.symbols("Kc_1 Kc_2", positive=True)
 
 # Robot velocities mu = [v, omega] and target velocity v_T = [xdot_Tmc, zdot_Tmc] (10).
 v, omega = sp.symbols("v omega", real=True)
+mu = sp.Matrix([v, omega])
 vTx, vTz = sp.symbols("v_Tx v_Tz", real=True)
 
 # Dynamic model parameters theta_1..theta_6 (29) and the compensation gains (32).

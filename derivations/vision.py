@@ -271,7 +271,7 @@ def check_J(printed=paper.J_16):
 
 
 @check("vision.model")
-def check_model(J=paper.J_16, JT=paper.JT_15):
+def check_vision_model(J=paper.J_16, JT=paper.JT_15):
     """(14) with the printed J, J_T against xi_dot differentiated directly in world coordinates."""
     direct = direct_feature_rate()
     model = to_polar(J * sp.Matrix([v, omega]) + JT * sp.Matrix([vTx, vTz]))
@@ -314,5 +314,5 @@ def check_Jinv_JT(J=paper.J_16, JT=paper.JT_15):
 
 
 #: This section's checks in report order (read by :mod:`.checks`).
-CHECKS = (check_features, check_J1, check_J2, check_A, check_J0, check_JT, check_J, check_model,
-          check_J_invertible, check_Jinv_JT)
+VISION_CHECKS = (check_features, check_J1, check_J2, check_A, check_J0, check_JT, check_J,
+                 check_vision_model, check_J_invertible, check_Jinv_JT)

@@ -44,8 +44,8 @@ MUTATIONS = {
                   ("sign", lambda: vision.check_JT(flip(paper.JT_15, 1, 1)))],
     "vision.J": [("dropped", lambda: vision.check_J(replace(paper.J_16, 0, 1, f))),
                  ("f-D", lambda: vision.check_J(swap_f_D(paper.J_16)))],
-    "vision.model": [("sign", lambda: vision.check_model(J=flip(paper.J_16, 1, 0))),
-                     ("f-D", lambda: vision.check_model(JT=swap_f_D(paper.JT_15)))],
+    "vision.model": [("sign", lambda: vision.check_vision_model(J=flip(paper.J_16, 1, 0))),
+                     ("f-D", lambda: vision.check_vision_model(JT=swap_f_D(paper.JT_15)))],
     "vision.J_invertible": [
         ("dropped", lambda: vision.check_J_invertible(replace(paper.J_16, 0, 1, x_m ** 2 / f))),
         ("sign-change", lambda: vision.check_J_invertible(
@@ -59,19 +59,19 @@ MUTATIONS = {
         flip(kinematic.passivity_output(), 1, 0)))],
     "kinematic.v_bounded": [("dropped", lambda: kinematic.check_v_bounded(
         output=kinematic.passivity_output().subs(sp.Abs(e1), 0), samples=50))],
-    "kinematic.closed_loop": [("sign", lambda: kinematic.check_closed_loop(
+    "kinematic.closed_loop": [("sign", lambda: kinematic.check_kinematic_closed_loop(
         law=lambda nu: -paper.Kc_23 * nu + vision.feedforward_matrix() * kinematic.v_T))],
     "kinematic.v_zero_implies_error_zero": [("dropped", lambda:
                                              kinematic.check_v_zero_implies_error_zero(
         K=replace(paper.K_55, 1, 1, paper.K_55[1, 1] * x_m)))],
-    "dynamics.model": [("sign", lambda: dynamics.check_model(C=paper.C_29.T))],
+    "dynamics.model": [("sign", lambda: dynamics.check_dynamic_model(C=paper.C_29.T))],
     "dynamics.C_skew": [("symmetric", lambda: dynamics.check_C_skew(
         replace(paper.C_29, 0, 1, th[2] * sp.Symbol("omega", real=True))))],
     "dynamics.F_pd": [
         ("weak-damping", lambda: dynamics.check_F_pd(
             parameters={"weak": (0.3, 0.3, 0.0, 1.0, -0.1, 0.05)})),
         ("asymmetric", lambda: dynamics.check_F_pd(F=replace(paper.F_29, 0, 1, th[2])))],
-    "dynamics.closed_loop": [("sign", lambda: dynamics.check_closed_loop(
+    "dynamics.closed_loop": [("sign", lambda: dynamics.check_dynamic_closed_loop(
         law=lambda r, rd: dynamics.compensation_law(r, rd, T=-paper.T_32)))],
     "dynamics.Vdot": [("sign", lambda: dynamics.check_Vdot(
         printed=paper.Vdot_35(dynamics.mu_tilde)

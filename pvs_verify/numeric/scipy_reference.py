@@ -45,7 +45,7 @@ def kinematic_expression(variant=Variant.PROOF):
     vector in (t, [x, y, theta, supply, v_sq], params) with the params of
     :func:`kinematic_parameters`."""
     on_features = _on_features()
-    v_xi = controllers.passivity_output(variant)
+    v_xi = controllers.variant_output(variant)
     mu_ref = kinematic.kinematic_law(v_xi, paper.Kc_23)                   # (23)
     v_T = sp.Matrix([S.vTx, S.vTz])
     supply = (v_xi.T * (mu_ref + vision.feedforward_matrix() * v_T))[0, 0]
@@ -71,7 +71,7 @@ def kinematic_parameters(s):
 @functools.cache
 def _rhs_expression(variant):
     on_features = _on_features()
-    v_xi = controllers.passivity_output(variant)
+    v_xi = controllers.variant_output(variant)
     mu_ref = kinematic.kinematic_law(v_xi, paper.Kc_23).subs(on_features)  # (23)
     pose_dot = vision.unicycle(_th, _v, _w)                               # (1)
     mu_ref_dot = mu_ref.jacobian([_px, _py, _th, _t]) * sp.Matrix([*pose_dot, 1])
@@ -124,7 +124,7 @@ def numpy_step(variant=Variant.PROOF):
     (30). Returns f(*args) -> mu_r (array of 2). An independent route to the generated C."""
     mu = sp.Matrix([S.v, S.omega])
     v_T = sp.Matrix([S.vTx, S.vTz])
-    mu_ref = kinematic.kinematic_law(controllers.passivity_output(variant), paper.Kc_23).subs(
+    mu_ref = kinematic.kinematic_law(controllers.variant_output(variant), paper.Kc_23).subs(
         {S.e1: S.x_m - S.xd1, S.e2: S.d_m - S.xd2})
     xi_rate = vision.image_jacobian() * mu + vision.target_jacobian() * v_T        # (14)
     mu_ref_dot = mu_ref.jacobian([S.x_m, S.d_m]) * xi_rate
