@@ -19,15 +19,16 @@ from .checks import run_all
 from .claims import symbolic
 from .controllers import formula_symbols, matrices
 
-__all__ = ["CLAIMS", "Controller", "controller", "checks", "verdicts", "BUDGET"]
+__all__ = ["CONTROLLER_CLAIM_IDS", "ControllerMatrices", "controller", "checks", "verdicts",
+           "BUDGET"]
 
 #: Seconds of symbolic work each claim on a user's formulas may take (``pvs-verify symbolic
 #: --budget``); past it, the claim is inconclusive and says so.
 BUDGET = 120.0
 
 #: The symbolic claims re-derived for a user's controller, in report order.
-CLAIMS = ("kinematic.storage", "kinematic.passivity_identity", "kinematic.v_bounded",
-          "kinematic.closed_loop")
+CONTROLLER_CLAIM_IDS = ("kinematic.storage", "kinematic.passivity_identity",
+                        "kinematic.v_bounded", "kinematic.closed_loop")
 
 #: What each built-in variant's K is called in the verdicts.
 _K_NAMES = {Variant.PROOF: "K from (55)", Variant.PRINTED: "K from (55)",
@@ -35,7 +36,7 @@ _K_NAMES = {Variant.PROOF: "K from (55)", Variant.PRINTED: "K from (55)",
 
 
 @dataclasses.dataclass(frozen=True)
-class Controller:
+class ControllerMatrices:
     """A controller as its claims see it: the verdicts' ``label``, ``K`` (2x2), the output
     ``v_xi`` (2x1), ``values`` {name: number} of the gains, f, D and xi_d it is evaluated
     with (None: the paper's), and ``what``, the name of its K in the summaries."""
@@ -48,7 +49,7 @@ class Controller:
 
 
 def controller(s):
-    """The :class:`Controller` of a scenario: its built-in variant's or its user's (K, v_xi)
+    """The :class:`ControllerMatrices` of a scenario: its built-in variant's or its user's (K, v_xi)
     (:func:`.controllers.matrices`), with the scenario's gains, camera and goal.
 
     Parameters
@@ -57,7 +58,7 @@ def controller(s):
 
     Returns
     -------
-    Controller
+    ControllerMatrices
         ``label``, ``K`` (2x2) and ``v_xi`` (2x1) as sympy (a user's own gains at their exact
         decimal values, the paper's gain names as symbols), ``values`` {name: number} of the
         gains, f, D and xi_d (None: the paper's), ``what`` (K's name in summaries).
@@ -73,11 +74,11 @@ def controller(s):
     if values == {**PAPER_GAINS, **kinematic.PAPER_NUMBERS}:
         values = None                                  # the paper's: said so in the verdicts
     what = f"the scenario's K ({c.label})" if c.custom else _K_NAMES[c.variant]
-    return Controller(c.label, K, v_xi, values, what)
+    return ControllerMatrices(c.label, K, v_xi, values, what)
 
 
 def checks(uc, budget=None, within=None):
-    """{claim id: check} of :data:`CLAIMS` for a :class:`Controller`, for
+    """{claim id: check} of :data:`CONTROLLER_CLAIM_IDS` for a :class:`ControllerMatrices`, for
     :func:`derivations.checks.run_all` (``checks=``); each verdict carries the controller's
     label as its variant. ``budget``: seconds each check may take, enforced by ``within``
     (``within(seconds, fn)`` -> (done, value), such as ``pvs_verify.runtime.processes.within``,
@@ -114,14 +115,14 @@ def checks(uc, budget=None, within=None):
 
 
 def verdicts(s, ids=None, progress=None, budget=None, within=None):
-    """The claims of :data:`CLAIMS` re-derived for a scenario's controller: a user's (its
-    ``K11``, ``K22``, ... formulas) or its built-in variant's.
+    """The claims of :data:`CONTROLLER_CLAIM_IDS` re-derived for a scenario's controller: a
+    user's (its ``K11``, ``K22``, ... formulas) or its built-in variant's.
 
     Parameters
     ----------
     s : Scenario
     ids : iterable of str, optional
-        Claim ids of :data:`CLAIMS`; default all of them.
+        Claim ids of :data:`CONTROLLER_CLAIM_IDS`; default all of them.
     progress : callable, optional
         ``progress(i, n, claim_id)``, called before each check.
     budget : float or None
@@ -135,6 +136,6 @@ def verdicts(s, ids=None, progress=None, budget=None, within=None):
     list of Verdict
         Under the contract's ids, each with the controller's label as its variant.
     """
-    return run_all(list(ids) if ids else list(CLAIMS), progress=progress,
+    return run_all(list(ids) if ids else list(CONTROLLER_CLAIM_IDS), progress=progress,
                    checks=checks(controller(s), budget if s.controller.custom else None,
                                  within))

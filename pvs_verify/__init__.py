@@ -46,7 +46,8 @@ _API = {
     "EXPERIMENTS": (".model.experiments", "EXPERIMENTS"),
     "Variant": ("derivations.controller_choices", "Variant"),
     "Dynamics": (".model.choices", "Dynamics"),
-    "Estimator": (".model.choices", "Estimator"), "CameraModel": (".model.choices", "CameraModel"),
+    "Estimator": (".model.choices", "EstimatorKind"),
+    "CameraModel": (".model.choices", "CameraModel"),
     "Mode": (".model.choices", "Mode"), "Integrator": (".model.choices", "Integrator"),
     # running
     "build_loop": (".model.closed_loop", "build"),
@@ -66,7 +67,7 @@ _API = {
     "run_checks": (".numeric.checker", "run_checks"),
     "storage_at_start": (".numeric.checker", "storage_at_start"),
     "trajectory_sides": (".numeric.checker", "trajectory_sides"),
-    "NUMERIC_CLAIMS": (".model.numeric_claims", "CLAIMS"),
+    "NUMERIC_CLAIMS": (".model.numeric_claims", "NUMERIC_CLAIMS"),
     "NUMERIC_IDS": (".model.numeric_claims", "NUMERIC_IDS"),
     "SETTINGS": (".model.numeric_claims", "SETTINGS"),
     "default_verdicts": (".studies.commands", "default_verdicts"),

@@ -19,7 +19,7 @@ from derivations.controller_choices import Variant
 from derivations.quoting import number
 from .version import __version__
 from .outputs.formats import FORMATS, render, strict_json
-from .model.choices import Estimator, Mode
+from .model.choices import EstimatorKind, Mode
 from .runtime.progress import Progress
 from .model.ranges import RangeError, range_of
 from .model.ranges import check as check_range
@@ -265,7 +265,7 @@ def build_parser():
     sim.add_argument("--scenario", metavar="FILE",
                      help="TOML scenario file; its keys override the experiment preset")
     sim.add_argument("--mode", **_choice(tuple(Mode)), help="simulation mode")
-    sim.add_argument("--estimator", **_choice(tuple(Estimator)), help="target velocity source")
+    sim.add_argument("--estimator", **_choice(tuple(EstimatorKind)), help="target velocity source")
     sim.add_argument("--plot", metavar="DIR", help="write the four figures (PNG) into DIR")
     _add_output_flags(sim, ("text", "json"), verbose=False)
 
@@ -445,8 +445,9 @@ def _symbolic(args, out):
     if scenario is not None and (scenario.controller.custom or args.variant):
         from derivations import controller_claims
 
-        _known(args.id, controller_claims.CLAIMS, "--id", "claim id for one controller",
-               "re-derived for it: " + ", ".join(controller_claims.CLAIMS))
+        ids = controller_claims.CONTROLLER_CLAIM_IDS
+        _known(args.id, ids, "--id", "claim id for one controller",
+               "re-derived for it: " + ", ".join(ids))
         budget = controller_claims.BUDGET if args.budget is None else args.budget
         progress = Progress()
         from .studies.commands import controller_verdicts

@@ -92,7 +92,7 @@ def test_k_of_55_typed_in_reproduces_the_built_in_verdicts():
     uc = controller_claims.controller(s)
     assert uc.K == sp.ImmutableMatrix(paper.K_55)
     mine = controller_claims.verdicts(s)
-    built_in = run_all(controller_claims.CLAIMS)
+    built_in = run_all(controller_claims.CONTROLLER_CLAIM_IDS)
     assert [v.variant for v in mine] == ["custom"] * 4
     assert [(v.id, v.status) for v in mine] == [(v.id, v.status) for v in built_in]
     storage, base = mine[0].detail, built_in[0].detail

@@ -7,7 +7,7 @@ import pytest
 from pvs_verify.model.experiments import experiment
 from pvs_verify.model.casadi_functions import functions
 from pvs_verify.model.scenario import Scenario, ScenarioError, from_dict
-from pvs_verify.numeric.simulation import alpha_beta_step, convergence_time, simulate
+from pvs_verify.numeric.simulation import alpha_beta_arrays, convergence_time, simulate
 
 PAPER = dict(k1=0.25, k2=15.0, a1=70.0, a2=100.0, b1=20.0, b2=30.0, c1=30.0, c2=20.0)
 THETA = np.array([0.2604, 0.2509, -0.000499, 0.9965, 0.00263, 1.0768])
@@ -154,7 +154,7 @@ def test_alpha_beta_converges_to_a_constant_velocity():
     x, v = np.zeros(2), np.zeros(2)
     vel, T = np.array([0.3, -0.1]), 0.05
     for k in range(1, 400):
-        x, v = alpha_beta_step(x, v, vel * k * T, T, 0.5, 0.1716)
+        x, v = alpha_beta_arrays(x, v, vel * k * T, T, 0.5, 0.1716)
     np.testing.assert_allclose(v, vel, rtol=1e-9)
 
 

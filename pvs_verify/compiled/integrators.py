@@ -42,7 +42,7 @@ from scipy.integrate import DOP853
 from derivations.controller_choices import Variant
 from ..runtime import cache
 from ..runtime.atomic import atomic_path, write_text
-from ..model.choices import (COMPILED_METHODS, CameraModel, Dynamics, Estimator, Integrator,
+from ..model.choices import (COMPILED_METHODS, CameraModel, Dynamics, EstimatorKind, Integrator,
                              Structure)
 from ..model.closed_loop import system
 from ..model.casadi_functions import functions
@@ -69,7 +69,7 @@ _STATS = {Integrator.DOP853: ("nsteps", "nfev", "nreject", "stiff"),
 #: Methods that need the Jacobian of the right-hand side compiled with it.
 _NEEDS_JACOBIAN = {Integrator.BDF}
 #: The structure :func:`available` builds to try a method's compiler.
-_PROBE = Structure(Variant.PROOF, Dynamics.IDEAL, Estimator.EXACT, CameraModel.PAPER)
+_PROBE = Structure(Variant.PROOF, Dynamics.IDEAL, EstimatorKind.EXACT, CameraModel.PAPER)
 
 
 def sources_folder():

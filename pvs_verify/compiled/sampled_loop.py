@@ -18,7 +18,7 @@ import numpy as np
 
 from ..runtime import cache
 from ..model import target_motion
-from ..model.choices import CameraModel, Dynamics, Estimator
+from ..model.choices import CameraModel, Dynamics, EstimatorKind
 from ..model.closed_loop import initial_state, parameters, plant, structure
 from ..model.casadi_functions import functions
 from ..model.geometry import stop_conditions
@@ -78,7 +78,7 @@ def frame_function(s):
     stop = ca.if_else(behind, 2, ca.if_else(near, 3, ca.if_else(out, 1, 0)))
     xi = xi_true + noise
     v_T = fn.world_to_camera(x[0:3], vel)
-    if s.estimator.kind is Estimator.ALPHA_BETA:
+    if s.estimator.kind is EstimatorKind.ALPHA_BETA:
         z = fn.reconstruct_target(x[0:3], xi, camera)
         ab_x, ab_v = fn.alpha_beta(est_x, est_v, z, Tc, alpha, beta)
         first = k == 0

@@ -12,7 +12,7 @@ import enum
 
 from derivations.controller_choices import UserLaw, Variant
 
-__all__ = ["Dynamics", "Estimator", "CameraModel", "Mode", "Integrator", "Structure",
+__all__ = ["Dynamics", "EstimatorKind", "CameraModel", "Mode", "Integrator", "Structure",
            "COMPILED_METHODS"]
 
 
@@ -28,7 +28,7 @@ class Dynamics(enum.StrEnum):
         return 2 if self is Dynamics.PIONEER3DX else 0
 
 
-class Estimator(enum.StrEnum):
+class EstimatorKind(enum.StrEnum):
     """The source of the target velocity v_T used by the controller."""
 
     EXACT = "exact"                       #: the true v_T
@@ -37,7 +37,7 @@ class Estimator(enum.StrEnum):
     @property
     def n_states(self):
         """Observer states: position and velocity of the target (world) for the filter."""
-        return 4 if self is Estimator.ALPHA_BETA else 0
+        return 4 if self is EstimatorKind.ALPHA_BETA else 0
 
 
 class CameraModel(enum.StrEnum):
@@ -79,9 +79,9 @@ class Structure(tuple):
     __slots__ = ()
 
     def __new__(cls, variant=Variant.PROOF, dynamics=Dynamics.PIONEER3DX,
-                estimator=Estimator.EXACT, camera_model=CameraModel.PAPER):
+                estimator=EstimatorKind.EXACT, camera_model=CameraModel.PAPER):
         law = variant if isinstance(variant, UserLaw) else Variant(variant)
-        return super().__new__(cls, (law, Dynamics(dynamics), Estimator(estimator),
+        return super().__new__(cls, (law, Dynamics(dynamics), EstimatorKind(estimator),
                                      CameraModel(camera_model)))
 
     def __getnewargs__(self):

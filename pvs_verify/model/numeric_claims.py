@@ -15,9 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from derivations.controller_choices import UserLaw
-from .choices import Dynamics, Estimator
+from .choices import Dynamics, EstimatorKind
 
-__all__ = ["Setting", "NumericClaim", "SETTINGS", "CLAIMS", "BY_ID", "NUMERIC_IDS", "by_setting",
+__all__ = ["Setting", "NumericClaim", "SETTINGS", "NUMERIC_CLAIMS", "BY_ID", "NUMERIC_IDS",
+           "by_setting",
            "CONVERGENCE_TOLERANCE"]
 
 #: conv.error: |xi_tilde_i(T_end)| must be below this [px].
@@ -35,11 +36,11 @@ class Setting:
 #: The settings of Sections 4.2-4.6.
 SETTINGS = {s.name: s for s in (
     Setting("kinematic", {"robot": {"dynamics": Dynamics.IDEAL},
-                          "estimator": {"kind": Estimator.EXACT}}),
+                          "estimator": {"kind": EstimatorKind.EXACT}}),
     Setting("dynamic", {"robot": {"dynamics": Dynamics.PIONEER3DX},
-                        "estimator": {"kind": Estimator.EXACT}}),
+                        "estimator": {"kind": EstimatorKind.EXACT}}),
     Setting("estimated", {"robot": {"dynamics": Dynamics.PIONEER3DX},
-                          "estimator": {"kind": Estimator.ALPHA_BETA}}),
+                          "estimator": {"kind": EstimatorKind.ALPHA_BETA}}),
 )}
 
 _NOT_PASSIVE = ("v_xi of (56) is not the passive output J^T K xi~ of the vision system "
@@ -118,7 +119,7 @@ _A54 = ("(54) as printed divides ||w||^2 but not V(0) by lambda_min(M) (robustne
 _K, _D, _E = SETTINGS["kinematic"], SETTINGS["dynamic"], SETTINGS["estimated"]
 
 #: Every numeric claim, in report order.
-CLAIMS = (
+NUMERIC_CLAIMS = (
     NumericClaim("ineq.22", "(22)", "int_0^T v_xi^T (mu + J^-1 J_T v_T) dt >= -V(0)", _K,
                  lambda q, V0, eps, lam: (-V0 * _ones(q), q["supply"]),
                  lambda eps, lam: 1.0, _A22, True),
@@ -175,10 +176,10 @@ _UNITS = {
     "l2.gain": ("robustness.gamma", "the units of ||xi~||_2T / ||w||_2T (px over the units of "
                 "w)", False),
 }
-CLAIMS = tuple(dataclasses.replace(c, symbolic=_UNITS[c.id][0], units=_UNITS[c.id][1],
-                                   in_V0=_UNITS[c.id][2]) for c in CLAIMS)
+NUMERIC_CLAIMS = tuple(dataclasses.replace(c, symbolic=_UNITS[c.id][0], units=_UNITS[c.id][1],
+                                           in_V0=_UNITS[c.id][2]) for c in NUMERIC_CLAIMS)
 #: Numeric claim id -> record.
-BY_ID = {c.id: c for c in CLAIMS}
+BY_ID = {c.id: c for c in NUMERIC_CLAIMS}
 #: Numeric claim ids (the contract's, plus the corrected statements), in report order.
 NUMERIC_IDS = tuple(BY_ID)
 
@@ -187,6 +188,6 @@ def by_setting(ids=None):
     """{setting name: [claims]} of the claims in ``ids`` (all by default), settings in the
     order of :data:`SETTINGS`, claims in report order."""
     wanted = set(NUMERIC_IDS if ids is None else ids)
-    out = {name: [c for c in CLAIMS if c.setting.name == name and c.id in wanted]
+    out = {name: [c for c in NUMERIC_CLAIMS if c.setting.name == name and c.id in wanted]
            for name in SETTINGS}
     return {name: claims for name, claims in out.items() if claims}

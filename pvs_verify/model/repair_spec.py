@@ -142,7 +142,7 @@ def for_structure(spec, name=None):
 
 
 def _check(spec):
-    from derivations.controller_claims import CLAIMS
+    from derivations.controller_claims import CONTROLLER_CLAIM_IDS
 
     for controller in structures(spec):
         if controller not in (*STRUCTURES, *map(str, Variant), "scenario"):
@@ -150,9 +150,9 @@ def _check(spec):
                             f"{', '.join([*STRUCTURES, *map(str, Variant)])} or 'scenario' (or "
                             f"a list of them), got {controller!r}")
     for claim in spec["proof"]["claims"]:
-        if claim not in CLAIMS:
+        if claim not in CONTROLLER_CLAIM_IDS:
             raise SpecError("proof.claims", f"unknown claim {claim!r} (one of "
-                            f"{', '.join(CLAIMS)})")
+                            f"{', '.join(CONTROLLER_CLAIM_IDS)})")
     for claim in spec["robustness"]["claims"]:
         if claim not in NUMERIC_IDS:
             raise SpecError("robustness.claims", f"unknown claim {claim!r}")

@@ -138,12 +138,12 @@ class Controller:
 
 @dataclass(frozen=True)
 class Estimator:
-    kind: choices.Estimator = choices.Estimator.EXACT   # or "alpha-beta"
+    kind: choices.EstimatorKind = choices.EstimatorKind.EXACT   # or "alpha-beta"
     alpha: float = 0.5                # choice
     beta: float = 2 * (2 - 0.5) - 4 * math.sqrt(1 - 0.5)   # Kalata's relation for alpha = 0.5
 
     def __post_init__(self):
-        _typed(self, kind=choices.Estimator)
+        _typed(self, kind=choices.EstimatorKind)
 
 
 @dataclass(frozen=True)
@@ -187,7 +187,7 @@ SECTIONS = {"camera": Camera, "robot": Robot, "target": Target, "controller": Co
 #: :mod:`pvs_verify.model.choices`, and the identified parameter sets).
 CHOICES = {"camera.model": tuple(CameraModel), "robot.dynamics": tuple(Dynamics),
            "robot.parameters": tuple(PIONEER_PARAMETERS), "controller.variant": tuple(Variant),
-           "estimator.kind": tuple(choices.Estimator), "simulation.mode": tuple(Mode),
+           "estimator.kind": tuple(choices.EstimatorKind), "simulation.mode": tuple(Mode),
            "simulation.integrator": tuple(Integrator)}
 #: Most points of a run's grid (output points, or camera frames in the sampled mode): each
 #: costs some hundred bytes of trajectories and signals, so 10^6 stay within half a GiB.

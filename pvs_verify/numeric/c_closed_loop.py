@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.choices import CameraModel, Dynamics, Estimator, Mode
+from ..model.choices import CameraModel, Dynamics, EstimatorKind, Mode
 from ..compiled.codegen import BASENAME, PROGRAM, generate
 from ..compiled.integrators import NativeError, compile_files, compiler
 from .simulation import simulate
@@ -40,7 +40,7 @@ def as_in_c(s):
     """Scenario ``s`` with the settings the C program models: one camera frame per control
     period, no pixel noise, the exact target velocity, the sampled mode."""
     return s.with_(camera={"period": s.controller.period, "noise": 0.0},
-                   estimator={"kind": Estimator.EXACT},
+                   estimator={"kind": EstimatorKind.EXACT},
                    simulation={"mode": Mode.SAMPLED})
 
 

@@ -9,7 +9,7 @@ is repeated at 100x looser tolerances (which bounds the error of the looser run,
 that of the verdict's run), plus the quadrature error of V(0). Where a margin lies inside that
 bound, the setting is run again at 100x tighter tolerances and the verdict and bound come from
 that pair instead; a margin inside its bound then is ``inconclusive``. What each claim states is
-the table :data:`pvs_verify.model.numeric_claims.CLAIMS`.
+the table :data:`pvs_verify.model.numeric_claims.NUMERIC_CLAIMS`.
 """
 
 import dataclasses
@@ -134,9 +134,8 @@ def lambda_min_M(result):
 
 def inequality_sides(result, V0, eps, ids=None):
     """(left side, right side) over the grid of every inequality (or of those in ``ids``), in
-    the form lhs <= rhs (:data:`~pvs_verify.model.numeric_claims.CLAIMS`), and the running infimum
-    of
-    lambda_min(M)."""
+    the form lhs <= rhs (:data:`~pvs_verify.model.numeric_claims.NUMERIC_CLAIMS`), and the
+    running infimum of lambda_min(M)."""
     q = result.extra["integrals"]
     lam = np.minimum.accumulate(lambda_min_M(result))
     wanted = NUMERIC_IDS if ids is None else ids

@@ -16,7 +16,7 @@ from derivations import controllers, kinematic, paper, vision
 from derivations import symbols as S
 from derivations.dynamics import compensation_law
 from derivations.controller_choices import Variant
-from ..model.choices import Dynamics, Estimator
+from ..model.choices import Dynamics, EstimatorKind
 from ..model.closed_loop import parameters
 
 __all__ = ["numpy_rhs", "solve_reference", "kinematic_expression", "kinematic_rhs",
@@ -105,7 +105,7 @@ def _param_values(s):
 
 def solve_reference(s, t_eval=None, method="LSODA"):
     """Integrate scenario ``s`` (straight-line target, exact v_T) with scipy, same tolerances."""
-    if (s.target.amplitude != 0 or s.estimator.kind is not Estimator.EXACT
+    if (s.target.amplitude != 0 or s.estimator.kind is not EstimatorKind.EXACT
             or s.robot.dynamics is not Dynamics.PIONEER3DX):
         raise ValueError("the reference loop covers straight-line targets, exact v_T and the "
                          "Pioneer dynamics only")

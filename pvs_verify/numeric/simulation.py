@@ -15,7 +15,7 @@ import numpy as np
 from ..compiled import integrators, sampled_loop
 from ..runtime.cache import EntryError
 from ..model import target_motion
-from ..model.choices import CameraModel, Dynamics, Estimator, Integrator, Mode
+from ..model.choices import CameraModel, Dynamics, EstimatorKind, Integrator, Mode
 from ..model import closed_loop
 from ..model.closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, initial_state,
                                  loop_of, parameters, system)
@@ -24,7 +24,7 @@ from ..model.geometry import STOP_MESSAGES, first_stop
 from .linearised import feature_loop_eigenvalues
 
 __all__ = ["simulate", "simulate_continuous", "simulate_sampled", "signals", "resolve_method",
-           "Result", "STATUS", "summary", "convergence_time", "alpha_beta_step",
+           "Result", "STATUS", "summary", "convergence_time", "alpha_beta_arrays",
            "exit_code_of_run"]
 
 STATUS = {0: "reached the end of the simulation", **STOP_MESSAGES, -1: "integration failed"}
@@ -226,7 +226,7 @@ def _plant_step(dynamics, period, rtol, atol):
                          period, opts)
 
 
-def alpha_beta_step(x, v, z, period, alpha, beta):
+def alpha_beta_arrays(x, v, z, period, alpha, beta):
     """One alpha-beta update (the casadi Function ``functions().alpha_beta``) on numpy arrays."""
     x_next, v_next = functions().alpha_beta(x, v, z, period, alpha, beta)
     return np.asarray(x_next).ravel(), np.asarray(v_next).ravel()
@@ -278,12 +278,12 @@ def simulate_sampled(s, controller=None, compiled=False):
             break
         xi = xi_true + (rng.normal(0.0, cam.noise, 2) if cam.noise > 0 else 0.0)
         v_T = np.asarray(fn.world_to_camera(x[:3], vel)).ravel()
-        if s.estimator.kind is Estimator.ALPHA_BETA:
+        if s.estimator.kind is EstimatorKind.ALPHA_BETA:
             z = np.asarray(fn.reconstruct_target(x[:3], xi, camera)).ravel()
             if est_x is None:
                 est_x, est_v = z, np.zeros(2)
             else:
-                est_x, est_v = alpha_beta_step(est_x, est_v, z, Tc, s.estimator.alpha,
+                est_x, est_v = alpha_beta_arrays(est_x, est_v, z, Tc, s.estimator.alpha,
                                                s.estimator.beta)
             v_used = np.asarray(fn.world_to_camera(x[:3], est_v)).ravel()
         else:

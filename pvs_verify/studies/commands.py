@@ -50,7 +50,7 @@ def controller_verdicts(s, ids=None, progress=None, budget=controller_claims.BUD
     ----------
     s : Scenario
     ids : iterable of str, optional
-        Claim ids of ``derivations.controller_claims.CLAIMS``; default all of them.
+        Claim ids of ``derivations.controller_claims.CONTROLLER_CLAIM_IDS``; default all of them.
     progress : callable, optional
         ``progress(i, n, claim_id)``, called before each check.
     budget : float or None

@@ -31,7 +31,7 @@ from ..model.scenario import Scenario, ScenarioError, from_dict, to_toml, valida
 
 __all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepInterrupted",
            "check_index", "stop_on_sigterm", "stopping", "accepts",
-                      "summarize",
+                      "sweep_result",
            "resume_settings", "search",
            "finalize", "CERTIFY_SAMPLE",
            "SEARCH_SPACE"]
@@ -276,7 +276,7 @@ def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out
             journal.close()
         if bar is not None:
             bar.done()
-    result = summarize(records, n, seed, base, ids, fixed_gains)
+    result = sweep_result(records, n, seed, base, ids, fixed_gains)
     finalize(result, records, base, seed, fixed_gains=fixed_gains)
     if out_dir:
         write_worst_cases(result, out_dir)
@@ -395,7 +395,7 @@ def _local(chunks, base, seed, ids, workers, finished, fixed_gains=False):
     return sorted(lost)
 
 
-def summarize(records, n, seed, base, ids=None, fixed_gains=False):
+def sweep_result(records, n, seed, base, ids=None, fixed_gains=False):
     """The :class:`SweepResult` of journal records, in index order (the worst case of a claim
     is the first scenario with its lowest margin, whatever the order they finished in)."""
     wanted = list(ids) if ids else list(NUMERIC_IDS)
