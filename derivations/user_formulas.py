@@ -30,7 +30,7 @@ from fractions import Fraction
 
 from .quoting import number as short
 
-__all__ = ["FUNCTIONS", "ExpressionError", "check", "to_sympy", "judge", "literal",
+__all__ = ["FUNCTIONS", "ExpressionError", "check_formula", "to_sympy", "judge", "literal",
            "MAX_LENGTH", "MAX_NODES", "MAX_DEPTH", "MAX_EXPONENT", "MAX_DIGITS", "MAGNITUDE",
            "MAX_TERMS"]
 
@@ -65,7 +65,7 @@ class ExpressionError(ValueError):
     """A formula outside the whitelist, or not a formula; the message is one line."""
 
 
-def check(text, names):
+def check_formula(text, names):
     """The parsed tree of ``text`` once every node is allowed.
 
     Parameters
@@ -248,7 +248,7 @@ def _fold(node, source):
 
 
 def to_sympy(text, symbols):
-    """The sympy expression of ``text``, checked by :func:`check` against the names of
+    """The sympy expression of ``text``, checked by :func:`check_formula` against the names of
     ``symbols`` ({name: sympy.Symbol}), built from the checked tree, and judged after sympy's
     automatic evaluation (:func:`judge`)."""
     import sympy as sp
@@ -258,7 +258,7 @@ def to_sympy(text, symbols):
     operators = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
                  ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
                  ast.Pow: lambda a, b: a ** b}
-    tree = check(text, symbols)
+    tree = check_formula(text, symbols)
     source = text.strip()
 
     def build(node):

@@ -22,7 +22,7 @@ from .outputs.formats import FORMATS, render, strict_json
 from .model.choices import EstimatorKind, Mode
 from .runtime.progress import Progress
 from .model.ranges import RangeError, range_of
-from .model.ranges import check as check_range
+from .model.ranges import check_range
 
 EXIT_HELP = """\
 exit codes:
@@ -756,10 +756,10 @@ def _codegen(args, out):
     scenario = _load(args.scenario) if args.scenario else None
     _writable("--out", args.out)
     if args.cortex_m4:
-        from .compiled.embedded import EmbeddedError, compiler
+        from .compiled.embedded import EmbeddedError, cross_compiler
 
         try:
-            compiler()
+            cross_compiler()
         except EmbeddedError as exc:
             raise UsageError(f"--cortex-m4: {exc}") from None
     origin = f"scenario file {args.scenario}" if args.scenario else "the paper's defaults"

@@ -10,7 +10,7 @@ import sympy as sp
 from pvs_verify.cli import main
 from derivations import controller_claims, controllers, paper, symbols
 from derivations.checks import run_all
-from derivations.user_formulas import ExpressionError, check, to_sympy
+from derivations.user_formulas import ExpressionError, check_formula, to_sympy
 from pvs_verify.model.scenario import ScenarioError, from_dict
 
 K55 = {"K11": "k1/((a1 + Abs(xi_tilde_1))*(b1 + d_m)*(c1 + x_m**2))",
@@ -64,7 +64,7 @@ def test_formulas_are_built_from_the_checked_tree_without_evaluating_text(monkey
 ])
 def test_a_formula_outside_the_whitelist_is_rejected_with_the_reason(text, says):
     with pytest.raises(ExpressionError) as info:
-        check(text, NAMES)
+        check_formula(text, NAMES)
     assert says in str(info.value) and "\n" not in str(info.value)
 
 

@@ -15,7 +15,7 @@ import tomli_w
 
 from pvs_verify import cli
 from pvs_verify.runtime.inputs import MAX_INPUT_BYTES
-from pvs_verify.model.ranges import RANGES, Range, RangeError, check, range_of, shown
+from pvs_verify.model.ranges import RANGES, Range, RangeError, check_range, range_of, shown
 from derivations.quoting import number
 from pvs_verify.model.scenario import SECTIONS, VECTORS, Scenario, ScenarioError, from_dict, load
 
@@ -170,12 +170,12 @@ def test_a_range_holds_its_ends_as_stated(r, inside, outside):
 
 
 def test_a_check_types_the_number_and_refuses_what_is_not_one():
-    assert check("camera.D", 1) == 1.0 and isinstance(check("camera.D", 1), float)
-    assert check("camera.seed", 7) == 7 and isinstance(check("camera.seed", 7), int)
+    assert check_range("camera.D", 1) == 1.0 and isinstance(check_range("camera.D", 1), float)
+    assert check_range("camera.seed", 7) == 7 and isinstance(check_range("camera.seed", 7), int)
     for key, value in (("camera.D", True), ("camera.D", "0.2"), ("camera.D", [0.2]),
                        ("camera.seed", 1.0), ("--n", 2.5), ("camera.D", None)):
         with pytest.raises(RangeError) as exc:
-            check(key, value)
+            check_range(key, value)
         assert exc.value.key == key and "must be " in exc.value.reason
 
 
@@ -186,7 +186,7 @@ def test_the_in_range_ends_pass_the_check():
                 continue
             key = key.replace("*", "g")
             for value in ((end, -end) if r.either_sign else (end,)):
-                assert check(key, value) == value
+                assert check_range(key, value) == value
 
 
 def test_numbers_and_values_as_messages_show_them():

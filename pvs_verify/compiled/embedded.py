@@ -12,12 +12,13 @@ import subprocess
 
 import numpy as np
 
-__all__ = ["COMPILER", "FLAGS", "MATH_H", "EmbeddedError", "compiler", "build", "disallowed",
+__all__ = ["COMPILER", "CORTEX_M4_FLAGS", "MATH_H", "EmbeddedError", "cross_compiler", "build", "disallowed",
            "single_precision", "SingleStep"]
 
 COMPILER = "arm-none-eabi-gcc"
-FLAGS = ("-std=c99", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16",
-         "-Os", "-Wall", "-Wextra", "-Werror", "-fstack-usage", "-ffunction-sections", "-c")
+CORTEX_M4_FLAGS = ("-std=c99", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard",
+                   "-mfpu=fpv4-sp-d16", "-Os", "-Wall", "-Wextra", "-Werror", "-fstack-usage",
+                   "-ffunction-sections", "-c")
 #: The functions of C99's math.h (double, float and long double forms) a controller may call.
 MATH_H = frozenset(
     name + suffix
@@ -37,7 +38,7 @@ class EmbeddedError(RuntimeError):
     """The cross compiler is missing or fails; the message is one line."""
 
 
-def compiler():
+def cross_compiler():
     """The path of :data:`COMPILER`, or :class:`EmbeddedError` saying how to install it."""
     path = shutil.which(COMPILER)
     if path is None:
@@ -74,9 +75,9 @@ def build(c_file, extra_flags=()):
     EmbeddedError
         With the compiler's first error line.
     """
-    gcc = compiler()
+    gcc = cross_compiler()
     obj = os.path.splitext(c_file)[0] + ".cortex-m4.o"
-    flags = (*FLAGS, *extra_flags)
+    flags = (*CORTEX_M4_FLAGS, *extra_flags)
     proc = subprocess.run([gcc, *flags, c_file, "-o", obj], capture_output=True, text=True,
                           timeout=600)
     if proc.returncode != 0:

@@ -49,7 +49,7 @@ from ..model.casadi_functions import functions
 
 __all__ = ["available", "preferred", "integrate", "geometry", "gain_matrices", "feature_loop",
            "library", "build", "right_hand_side", "jacobian", "sources_folder", "NativeError",
-           "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "compiler",
+           "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "c_compiler",
            "compile_files", "entry", "unavailable", "load_checked", "identity_source",
            "compiler_identity"]
 
@@ -59,7 +59,7 @@ MAX_STEPS = 2_000_000
 METHODS = COMPILED_METHODS
 _PACKAGE_CSRC = Path(__file__).parent / "csrc"
 # errno is never read: -fno-math-errno lets sqrt compile to one instruction.
-FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC", "-std=c99")
+_FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC", "-std=c99")
 #: C sources of each driver, copied next to the generated system.
 _DRIVERS = {Integrator.DOP853: ("dop853.c", "pvs_status.h"),
             Integrator.BDF: ("bdf.c", "pvs_status.h")}
@@ -98,7 +98,7 @@ class NativeError(RuntimeError):
     """The compiled integrator could not be built (no compiler, or the compiler failed)."""
 
 
-def compiler():
+def c_compiler():
     """The C compiler command: ``$CC``, else ``cc``."""
     return os.environ.get("CC") or "cc"
 
@@ -211,7 +211,7 @@ def _input_key(key, method):
     given = os.environ.get("PVS_VERIFY_CSRC")
     texts = ([path.read_text(encoding="utf-8") for path in sorted(Path(given).iterdir())
               if path.is_file()] if given else [])
-    return cache.key("/".join(key), method, *texts, compiler_identity(compiler()), *FLAGS,
+    return cache.key("/".join(key), method, *texts, compiler_identity(c_compiler()), *_FLAGS,
                      _cpu())
 
 
@@ -300,8 +300,8 @@ def entry(key, method=Integrator.BDF):
 def _compile(key, method, target, entry_key):
     files, defines = _sources(key, method)
     files["pvs_system.c"] += identity_source(entry_key)
-    compile_files(target, compiler(), files, (
-        *FLAGS, *(f"-D{k}={v}" for k, v in defines.items()), "-o", "{tmp}/out",
+    compile_files(target, c_compiler(), files, (
+        *_FLAGS, *(f"-D{k}={v}" for k, v in defines.items()), "-o", "{tmp}/out",
         f"{{tmp}}/{_DRIVERS[method][0]}", "{tmp}/pvs_system.c", "-lm"))
     write_text(str(target.with_suffix(".c")), files["pvs_system.c"])   # kept for a reader
 
@@ -328,7 +328,7 @@ def library(key, method=Integrator.BDF):
     (:func:`build`): its entry points ``integrate``, ``geometry_rows``, ``gain_rows`` and
     ``feature_loop``, the row width ``n`` (state and integrals) and the layout of the geometry
     signals. Loaded once per process for each compiler, cache folder and source folder."""
-    return _library(key, method, compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
+    return _library(key, method, c_compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
 
 
 @functools.cache
@@ -362,7 +362,7 @@ def _library(key, method, compiler, cache_root, csrc):
 def available(method=Integrator.BDF):
     """Whether ``method``'s compiled integrator can be built here (tried once per process for
     each compiler, cache folder and source folder)."""
-    return _available(method, compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
+    return _available(method, c_compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
 
 
 @functools.cache
@@ -372,7 +372,7 @@ def _available(method, compiler, cache_root, csrc):
 
 def unavailable(method=Integrator.BDF):
     """Why ``method``'s compiled integrator cannot be used here (one line), or None."""
-    return _unavailable(method, compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
+    return _unavailable(method, c_compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
 
 
 @functools.cache

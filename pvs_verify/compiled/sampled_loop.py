@@ -5,7 +5,7 @@ reference). Here the same frame (target, camera, stop rule, pixel noise, alpha-b
 the controller every ``ratio`` frames with zero-order hold and limits, then the plant over one
 camera period) is one casadi graph, accumulated over all frames (``mapaccum``), generated as C,
 compiled once per structure, frame count and flags into the cache folder, and called once per
-run. The plant is integrated by classical Runge-Kutta (RK4) on :data:`SUBSTEPS` equal steps
+run. The plant is integrated by classical Runge-Kutta (RK4) on :data:`RK4_STEPS` equal steps
 per frame instead of cvodes; the noise is drawn by the same numpy generator in the same order,
 so a run agrees with the reference loop to the plant's integration error
 (``tests/test_sampled_compiled.py``).
@@ -22,24 +22,24 @@ from ..model.choices import CameraModel, Dynamics, EstimatorKind
 from ..model.closed_loop import initial_state, parameters, plant, structure
 from ..model.casadi_functions import functions
 from ..model.geometry import stop_conditions
-from .integrators import compile_files, compiler as c_compiler, compiler_identity, identity_source
+from .integrators import compile_files, c_compiler, compiler_identity, identity_source
 from .integrators import load_checked
 
 #: Compiler flags of the sampled loop.
-FLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
+_FLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
 
-__all__ = ["SUBSTEPS", "ROW_NAMES", "run", "frame_function"]
+__all__ = ["RK4_STEPS", "ROW_NAMES", "run", "frame_function"]
 
 #: RK4 steps of the plant per camera frame.
-SUBSTEPS = 32
+RK4_STEPS = 32
 #: The per-frame rows of a run (as in the reference loop), then the stop code.
 ROW_NAMES = ("state", "xi", "xi_meas", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_used",
              "target", "camera_xz", "mu_ref_dot", "stop")
 
 
 def _rk4(dynamics):
-    """(x, p, h) -> the plant (command held, p = [mu_r, theta]) after :data:`SUBSTEPS` RK4
-    steps of h: one camera period for h = period / SUBSTEPS (inputs p and h repeated per
+    """(x, p, h) -> the plant (command held, p = [mu_r, theta]) after :data:`RK4_STEPS` RK4
+    steps of h: one camera period for h = period / RK4_STEPS (inputs p and h repeated per
     step, as ``mapaccum`` takes them)."""
     sys_ = plant(dynamics)
     f = ca.Function("plant_ode", [sys_.x, sys_.p], [sys_.ode])
@@ -49,7 +49,7 @@ def _rk4(dynamics):
     k3 = f(x + h / 2 * k2, p)
     k4 = f(x + h * k3, p)
     one = ca.Function("rk4_step", [x, p, h], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-    return one.mapaccum("plant_period", SUBSTEPS)
+    return one.mapaccum("plant_period", RK4_STEPS)
 
 
 def frame_function(s):
@@ -100,8 +100,8 @@ def frame_function(s):
     v_xi = ca.if_else(control, new_v, v_xi)
     row = ca.vertcat(x, xi_true, xi, mu_meas, mu_ref, mu_cmd, v_xi, v_T, v_used, pos, cxz,
                      mu_ref_dot, stop)
-    x_next = _rk4(s.robot.dynamics)(x, ca.repmat(ca.vertcat(mu_cmd, theta), 1, SUBSTEPS),
-                                    ca.repmat(Tc / SUBSTEPS, 1, SUBSTEPS))[:, -1]
+    x_next = _rk4(s.robot.dynamics)(x, ca.repmat(ca.vertcat(mu_cmd, theta), 1, RK4_STEPS),
+                                    ca.repmat(Tc / RK4_STEPS, 1, RK4_STEPS))[:, -1]
     return ca.Function("pvs_frame", [carry, k, noise, p],
                        [ca.vertcat(x_next, est_x, est_v, mu_cmd, mu_ref, mu_ref_dot, v_xi),
                         row], ["carry", "k", "noise", "p"], ["carry_next", "row"])
@@ -136,8 +136,8 @@ def _library(s, frames):
     if loaded in _LOADED:
         return _LOADED[loaded]
     name = "pvs_sampled_run"
-    entry_key = cache.key("sampled", text, frames, compiler_identity(compiler), *FLAGS,
-                          SUBSTEPS)
+    entry_key = cache.key("sampled", text, frames, compiler_identity(compiler), *_FLAGS,
+                          RK4_STEPS)
     target = cache.folder("sampled") / f"sampled_{entry_key}.so"
 
     def build(path):
@@ -145,7 +145,7 @@ def _library(s, frames):
         cg = ca.CodeGenerator("pvs_sampled.c", {"with_header": False})
         cg.add(run_fn)
         compile_files(path, compiler, {"pvs_sampled.c": cg.dump() + identity_source(entry_key)},
-                      (*FLAGS, "-o", "{tmp}/out", "{tmp}/pvs_sampled.c", "-lm"))
+                      (*_FLAGS, "-o", "{tmp}/out", "{tmp}/pvs_sampled.c", "-lm"))
 
     def load(path, fresh):
         load_checked(path, entry_key, fresh)          # names itself: then casadi loads it

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 from derivations.quoting import number
 
-__all__ = ["Range", "RANGES", "RangeError", "range_of", "check", "shown"]
+__all__ = ["Range", "RANGES", "RangeError", "range_of", "check_range", "shown"]
 
 
 @dataclass(frozen=True)
@@ -141,7 +141,7 @@ def range_of(key):
     return RANGES[max(patterns, key=len)]
 
 
-def check(key, value):
+def check_range(key, value):
     """``value`` as its number (an int for an integer range, else a float) if it is a number in
     the range of ``key``; else :class:`RangeError` saying the range, its unit and the value."""
     r = range_of(key)

@@ -18,7 +18,7 @@ import numpy as np
 import tomli_w
 
 from derivations.user_formulas import ExpressionError
-from derivations.user_formulas import check as check_formula
+from derivations.user_formulas import check_formula
 from derivations.user_formulas import to_sympy
 from derivations.paper_numbers import (FORMULA_NAMES, GAIN_KEYS, OUTPUT_KEYS, PAPER_CAMERA,
                                        PAPER_COMPENSATION, PAPER_GAINS, PAPER_KC, PAPER_XI_D,
@@ -31,7 +31,7 @@ from .choices import CameraModel, Dynamics, Integrator, Mode
 from .geometry import STOP_MESSAGES, first_stop
 from ..runtime.inputs import InputError, read_toml
 from .ranges import RangeError, shown
-from .ranges import check as check_range
+from .ranges import check_range
 
 __all__ = ["Scenario", "Camera", "Robot", "Target", "Controller", "Estimator", "Simulation",
            "ScenarioError", "load", "from_dict", "to_toml", "validate_initial_geometry",

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..model.choices import CameraModel, Dynamics, EstimatorKind, Mode
 from ..compiled.codegen import BASENAME, PROGRAM, generate
-from ..compiled.integrators import NativeError, compile_files, compiler
+from ..compiled.integrators import NativeError, c_compiler, compile_files
 from .simulation import simulate
 
 __all__ = ["STRICT", "TOLERANCE", "ClosedLoopError", "as_in_c", "build", "run", "reproduce",
@@ -52,7 +52,7 @@ def build(c_dir, exe=None, cc=None):
     files = {name: (c_dir / name).read_text(encoding="utf-8")
              for name in (PROGRAM, f"{BASENAME}.c", f"{BASENAME}.h", "pvs_params.h")}
     try:
-        compile_files(exe, cc or compiler(), files,
+        compile_files(exe, cc or c_compiler(), files,
                       [*STRICT, "-I{tmp}", f"{{tmp}}/{PROGRAM}", f"{{tmp}}/{BASENAME}.c",
                        "-o", "{tmp}/out", "-lm"])
     except NativeError as exc:
@@ -119,8 +119,8 @@ def reproduce_generated(s, folder, origin="a reproduction"):
     does not build (a warning counts) or fails to run is ``agree`` False with the compiler's or
     the program's words; without a C compiler it is ``agree`` None (not decided)."""
     generate(str(folder), s, origin)
-    if shutil.which(compiler()) is None:
-        return {"agree": None, "message": f"not run: no C compiler {compiler()!r} here"}
+    if shutil.which(c_compiler()) is None:
+        return {"agree": None, "message": f"not run: no C compiler {c_compiler()!r} here"}
     try:
         return reproduce(s, folder)
     except ClosedLoopError as exc:

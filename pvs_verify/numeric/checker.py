@@ -262,7 +262,7 @@ def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, resul
 
 #: Sub-steps of an output interval re-integrated to find a minimum between grid points, and
 #: the most intervals re-integrated per claim.
-SUBSTEPS = 64
+REFINED_SUBSTEPS = 64
 MAX_REFINED = 16
 #: The method of those pieces: a one-step method at full order from its first step (a
 #: multistep one would restart at order 1 on every piece).
@@ -316,9 +316,9 @@ def minimum_between_grid_points(loop, run, claim, V0, eps, curve, tolerance=0.0)
     estimated from the second differences of the margin around it (taken twice, for safety).
     Every interval whose end points minus that dip reach more than ``tolerance`` (the margin's
     error bound) and :data:`RESOLUTION` of the margin below the lowest value found is
-    integrated again from its left end point, on
-    :data:`SUBSTEPS` sub-steps, at the run's tolerances (at most :data:`MAX_REFINED`, lowest
-    first); what the others could still hide below it is returned as ``unresolved``.
+    integrated again from its left end point, on :data:`REFINED_SUBSTEPS` sub-steps, at the
+    run's tolerances (at most :data:`MAX_REFINED`, lowest first); what the others could still
+    hide below it is returned as ``unresolved``.
 
     Returns
     -------
@@ -338,7 +338,7 @@ def minimum_between_grid_points(loop, run, claim, V0, eps, curve, tolerance=0.0)
     at = dataclasses.replace(loop, rtol=run.extra["rtol"], atol=run.extra["atol"])
     Q = np.column_stack([run.extra["integrals"][name] for name in INTEGRAL_NAMES])
     lam_grid = np.minimum.accumulate(lambda_min_M(run))
-    sub_t = np.linspace(0.0, h, SUBSTEPS + 1)
+    sub_t = np.linspace(0.0, h, REFINED_SUBSTEPS + 1)
     # A dip within the bound, or within RESOLUTION of the margin, is not worth integrating:
     # it is added to the bound instead.
     threshold = max(tolerance, RESOLUTION * abs(best[0]))
@@ -363,9 +363,9 @@ def minimum_between_grid_points(loop, run, claim, V0, eps, curve, tolerance=0.0)
         if sub[j] < best[0]:
             best = (float(sub[j]), float(t[k] + sub_t[j]))
     unresolved = max(0.0, best[0] - float(np.min(lower[~done], initial=np.inf)))
-    how = (f"between grid points: {refined} output interval(s) re-integrated on {SUBSTEPS} "
-           "sub-steps" if refined else "at the grid points; no interval can hide a dip beyond "
-           "the error bound")
+    how = (f"between grid points: {refined} output interval(s) re-integrated on "
+           f"{REFINED_SUBSTEPS} sub-steps" if refined
+           else "at the grid points; no interval can hide a dip beyond the error bound")
     return (*best, how, unresolved)
 
 

@@ -325,7 +325,7 @@ def _compiled_result(s):
     run.pop("stop")
     sig = dict(run, xi_tilde=run["xi"] - np.asarray(s.controller.xi_d))
     return Result(t, state, sig, status, STATUS[status], s,
-                  extra={"loop": f"compiled (RK4, {sampled_loop.SUBSTEPS} steps per frame)"})
+                  extra={"loop": f"compiled (RK4, {sampled_loop.RK4_STEPS} steps per frame)"})
 
 
 def simulate(s, controller=None, compiled=False):
