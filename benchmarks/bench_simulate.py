@@ -20,7 +20,7 @@ import numpy as np
 import casadi as ca
 
 from pvs_verify.compiled import integrators
-from pvs_verify.model.closed_loop import build
+from pvs_verify.model.closed_loop import build_loop
 from pvs_verify.model.experiments import experiment
 from pvs_verify.numeric.scipy_reference import numpy_rhs, solve_reference
 from pvs_verify.numeric.simulation import simulate_continuous
@@ -43,7 +43,7 @@ def main():
     dt, n = s.simulation.output_step, int(round(s.duration / s.simulation.output_step))
     grid = tuple(np.arange(1, n + 1) * dt)
 
-    loop = build(s)
+    loop = build_loop(s)
     key, p, x0 = loop.structure, loop.p, loop.x0
     t_eval = loop.grid
     rtol, atol = loop.rtol, loop.atol

@@ -41,7 +41,8 @@ _API = {
     # scenarios and choices
     "Scenario": (".model.scenario", "Scenario"),
     "ScenarioError": (".model.scenario", "ScenarioError"),
-    "load_scenario": (".model.scenario", "load"), "from_dict": (".model.scenario", "from_dict"),
+    "load_scenario": (".model.scenario", "load_scenario"),
+    "from_dict": (".model.scenario", "from_dict"),
     "to_toml": (".model.scenario", "to_toml"), "experiment": (".model.experiments", "experiment"),
     "EXPERIMENTS": (".model.experiments", "EXPERIMENTS"),
     "Variant": ("derivations.controller_choices", "Variant"),
@@ -50,7 +51,7 @@ _API = {
     "CameraModel": (".model.choices", "CameraModel"),
     "Mode": (".model.choices", "Mode"), "Integrator": (".model.choices", "Integrator"),
     # running
-    "build_loop": (".model.closed_loop", "build"),
+    "build_loop": (".model.closed_loop", "build_loop"),
     "ClosedLoop": (".model.closed_loop", "ClosedLoop"),
     "simulate": (".numeric.simulation", "simulate"), "summary": (".numeric.simulation", "summary"),
     "convergence_time": (".numeric.simulation", "convergence_time"),

@@ -374,10 +374,10 @@ def _load(path, base=None, custom=False, gain_scale=None):
     controller that is not finite somewhere on the physical domain
     (:mod:`pvs_verify.model.domain_scan`, with
     a sweep's ``gain_scale``)."""
-    from .model.scenario import ScenarioError, load
+    from .model.scenario import ScenarioError, load_scenario
 
     try:
-        s = load(path, base)
+        s = load_scenario(path, base)
     except ScenarioError as exc:
         raise UsageError(f"{path}: {exc}") from None
     if not custom:
@@ -767,10 +767,10 @@ def _codegen(args, out):
     out.write("\n".join(paths[k] for k in ("c", "h", "params", "program")) + "\n")
     if not args.cortex_m4:
         return 0
-    from .compiled.embedded import build
+    from .compiled.embedded import build_firmware
     from .outputs.formats import format_embedded
 
-    report = build(paths["c"])
+    report = build_firmware(paths["c"])
     out.write(format_embedded(report))
     return 1 if report["disallowed"] else 0
 

@@ -175,7 +175,7 @@ def test_a_damaged_or_foreign_library_is_built_again_and_the_numbers_are_unchang
 
     library = copy / "native" / integrators.entry(structure(experiment(2)))[0].name
     assert library.exists()
-    other = integrators.build(PROBE)                    # a valid library of another structure
+    other = integrators.build_library(PROBE)            # a valid library of another structure
     corrupt(library, other)
     proc = _simulate({**os.environ, "PVS_VERIFY_CACHE": str(copy)})
     assert proc.returncode == 0, proc.stderr       # no signal death, no internal error
@@ -212,7 +212,7 @@ def _garbage_compiler(monkeypatch):
 def test_a_library_that_fails_again_after_its_rebuild_is_one_error(fresh_cache, monkeypatch):
     _garbage_compiler(monkeypatch)
     with pytest.raises(cache.EntryError, match="built again, does not load"):
-        integrators.build(("printed", "ideal", "exact", "paper"))
+        integrators.build_library(("printed", "ideal", "exact", "paper"))
 
 
 def test_auto_falls_back_to_cvodes_with_a_note_where_the_rebuild_fails(fresh_cache, monkeypatch):
@@ -311,7 +311,7 @@ def test_a_shared_cache_named_by_the_variable_is_used_with_a_warning(choose_agai
 
 
 def test_the_cache_command_shows_and_clears(fresh_cache, capsys):
-    integrators.build(PROBE)
+    integrators.build_library(PROBE)
     assert main(["cache"]) == 0
     text = capsys.readouterr().out
     assert str(fresh_cache) in text and "native" in text and " 1 entries" in text

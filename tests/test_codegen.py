@@ -163,7 +163,7 @@ def test_a_closed_loop_that_differs_in_c_is_reported_as_differing(tmp_path):
     program = tmp_path / "pvs_closed_loop.c"
     program.write_text(program.read_text().replace("int k, j;", "int k, j, unused;"))
     with pytest.raises(c_closed_loop.ClosedLoopError, match="unused"):
-        c_closed_loop.build(tmp_path)
+        c_closed_loop.build_program(tmp_path)
 
 
 def test_ctypes_call_matches(library):

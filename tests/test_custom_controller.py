@@ -207,11 +207,11 @@ def test_frozen_k_typed_in_is_the_repaired_variant_in_simulation_sampled_loop_an
     import numpy as np
 
     from pvs_verify.model.experiments import experiment
-    from pvs_verify.model.scenario import load
+    from pvs_verify.model.scenario import load_scenario
     from pvs_verify.numeric.simulation import simulate
     from pvs_verify.studies.sweep import run_sweep
 
-    user = load("examples/user_controller.toml", experiment(1).with_(duration=5.0))
+    user = load_scenario("examples/user_controller.toml", experiment(1).with_(duration=5.0))
     repaired = experiment(1).with_(duration=5.0, controller={"variant": "repaired"})
     for mode in ("continuous", "sampled"):
         a = simulate(user.with_(simulation={"mode": mode}))
@@ -229,9 +229,9 @@ def test_codegen_writes_a_users_controller_strict_warning_clean(tmp_path):
     import subprocess
 
     from pvs_verify.compiled.codegen import generate
-    from pvs_verify.model.scenario import load
+    from pvs_verify.model.scenario import load_scenario
 
-    paths = generate(tmp_path, load("examples/user_controller.toml"))
+    paths = generate(tmp_path, load_scenario("examples/user_controller.toml"))
     header = open(paths["h"], encoding="utf-8").read()
     assert "pvs_step_user" in header and "'frozen-K'" in header
     assert "K11 = k1/((a1 + Abs(xi_tilde_1))*(b1 + xi_d2)*(c1 + xi_d1**2))" in header
@@ -246,13 +246,14 @@ def test_codegen_writes_a_users_controller_strict_warning_clean(tmp_path):
 def test_the_readme_example_of_a_users_controller_loads_as_the_example_file(tmp_path):
     from pathlib import Path
 
-    from pvs_verify.model.scenario import load
+    from pvs_verify.model.scenario import load_scenario
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     blocks = [b.split("```", 1)[0] for b in readme.split("```toml\n")[1:]]
     (block,) = [b for b in blocks if "K11 =" in b]
     (tmp_path / "mine.toml").write_text(block)
-    shown, example = load(tmp_path / "mine.toml"), load("examples/user_controller.toml")
+    shown = load_scenario(tmp_path / "mine.toml")
+    example = load_scenario("examples/user_controller.toml")
     assert shown.controller == example.controller and shown.controller.label == "frozen-K"
 
 

@@ -9,7 +9,7 @@ import pytest
 from pvs_verify.compiled import embedded
 from pvs_verify.cli import main
 from pvs_verify.compiled.codegen import generate
-from pvs_verify.model.scenario import load
+from pvs_verify.model.scenario import load_scenario
 
 
 def test_only_math_h_and_the_compilers_helpers_are_allowed():
@@ -21,8 +21,8 @@ def test_only_math_h_and_the_compilers_helpers_are_allowed():
 @pytest.mark.parametrize("scenario", [None, "examples/user_controller.toml"])
 def test_the_generated_controller_builds_for_a_cortex_m4_within_the_contract(
         arm_gcc, tmp_path, scenario):
-    paths = generate(tmp_path, load(scenario) if scenario else None)
-    report = embedded.build(paths["c"])
+    paths = generate(tmp_path, load_scenario(scenario) if scenario else None)
+    report = embedded.build_firmware(paths["c"])
     assert report["disallowed"] == [] and "tanh" in report["undefined"]
     assert 4_000 < report["flash"] < 64_000 and report["ram"] == 0
     assert report["stack"]["pvs_step_proof"] > 0
@@ -35,11 +35,11 @@ def test_the_check_fails_on_a_source_that_allocates_prints_or_warns(arm_gcc, tmp
     bad.write_text("#include <stdio.h>\n#include <stdlib.h>\n"
                    "double *f(int n) { double *p = malloc(n * sizeof *p); printf(\"%d\", n); "
                    "return p; }\n")
-    assert embedded.build(str(bad))["disallowed"] == ["malloc", "printf"]
+    assert embedded.build_firmware(str(bad))["disallowed"] == ["malloc", "printf"]
     warns = tmp_path / "warns.c"
     warns.write_text("int g(int a) { int unused; return a; }\n")
     with pytest.raises(embedded.EmbeddedError, match="unused"):
-        embedded.build(str(warns))
+        embedded.build_firmware(str(warns))
 
 
 def test_codegen_cortex_m4_reports_and_a_missing_cross_compiler_is_exit_2(

@@ -26,7 +26,7 @@ def entry(tmp_path):
 def test_loaded_functions_compute_what_derived_ones_compute(entry):
     derived = fmod.load_or_build(entry)                          # derives and stores
     assert entry.exists()
-    loaded = fmod.load(entry)
+    loaded = fmod.load_functions(entry)
     rng = np.random.default_rng(11)
     pairs = list(zip(_flat(derived), _flat(loaded)))
     assert len(pairs) == sum(1 for _ in _flat(derived)) >= 20
@@ -58,7 +58,7 @@ def test_an_unreadable_entry_is_derived_again(entry):
     assert entry.read_text().startswith('{"')                    # rewritten
     entry.write_text('{"features": 3}')                          # valid JSON, not Functions
     with pytest.raises(ValueError):
-        fmod.load(entry)
+        fmod.load_functions(entry)
     assert isinstance(fmod.load_or_build(entry).features, ca.Function)
 
 

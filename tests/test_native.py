@@ -11,7 +11,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from pvs_verify.compiled import integrators
-from pvs_verify.model.closed_loop import build
+from pvs_verify.model.closed_loop import build_loop
 from pvs_verify.model.experiments import experiment
 from pvs_verify.model.casadi_functions import functions
 from pvs_verify.model.numeric_claims import SETTINGS
@@ -28,7 +28,7 @@ def scenario(setting="estimated", n=2, **sections):
 
 def loop_of(s, rtol=None, atol=None, x0=None):
     """The scenario's closed loop, at other tolerances or from another initial state."""
-    loop = build(s)
+    loop = build_loop(s)
     changes = {k: v for k, v in (("rtol", rtol), ("atol", atol), ("x0", x0)) if v is not None}
     return dataclasses.replace(loop, **changes)
 
@@ -121,7 +121,7 @@ def test_geometry_rows_match_the_casadi_signals(method):
     s = scenario("estimated", 3)
     r = simulate_continuous(s.with_(simulation={"integrator": method}), full=False)
     assert r.extra["integrator"] == method
-    ref = signals(build(s), r.t, r.state, full=False)
+    ref = signals(build_loop(s), r.t, r.state, full=False)
     for name, value in ref.items():
         np.testing.assert_allclose(r.signals[name], value, rtol=1e-12, atol=1e-12)
 
@@ -138,7 +138,7 @@ def test_unreachable_accuracy_is_step_underflow_with_the_rows_reached(method):
 @pytest.mark.parametrize("method", METHODS)
 def test_non_finite_start_is_reported(method):
     s = scenario("kinematic", 1)
-    x0 = build(s).x0.copy()
+    x0 = build_loop(s).x0.copy()
     x0[0] = np.nan
     rows, status, _ = integrators.integrate(loop_of(s.with_(duration=1.0), x0=x0), method)
     assert status == integrators.STATUS_CODES["PVS_NONFINITE"] and len(rows) == 1
@@ -188,8 +188,8 @@ def test_lsoda_in_an_old_scenario_file_is_read_as_bdf_with_a_note(tmp_path):
     path = tmp_path / "old.toml"
     path.write_text('[simulation]\nintegrator = "lsoda"\n')
     # A fresh process: the note is printed once per process.
-    code = ("import sys; from pvs_verify.model.scenario import load; "
-            "print(load(sys.argv[1]).simulation.integrator); load(sys.argv[1])")
+    code = ("import sys; from pvs_verify.model.scenario import load_scenario; "
+            "print(load_scenario(sys.argv[1]).simulation.integrator); load_scenario(sys.argv[1])")
     proc = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0 and proc.stdout == "bdf\n"
@@ -200,11 +200,11 @@ def test_lsoda_in_an_old_scenario_file_is_read_as_bdf_with_a_note(tmp_path):
 def test_compiled_once_into_the_cache(tmp_path, monkeypatch, method):
     _without(monkeypatch, tmp_path)
     key = ("repaired", "ideal", "exact", "paper")
-    path = integrators.build(key, method)
+    path = integrators.build_library(key, method)
     built = sorted((tmp_path / "native").glob("*.so"))
     assert built == [path]
     stamps = [b.stat().st_mtime_ns for b in built]
-    assert integrators.build(key, method) == path
+    assert integrators.build_library(key, method) == path
     assert [b.stat().st_mtime_ns for b in built] == stamps       # found, not rebuilt
     assert integrators.library(key, method).n == 3 + 7
     assert sorted((tmp_path / "native").glob("*.so")) == built
@@ -249,7 +249,7 @@ def test_error_bounds_cover_the_error_against_a_much_tighter_run(method):
 def test_bdf_jacobian_matches_central_differences():
     """The analytic Jacobian of the BDF's Newton iteration is that of the right-hand side."""
     s = scenario("estimated", 3)
-    loop = build(s)
+    loop = build_loop(s)
     sys_ = loop.system
     f = integrators.right_hand_side(sys_)
     jac = integrators.jacobian(f)
@@ -280,7 +280,7 @@ def test_compiled_gain_matrices_are_the_casadi_gain_matrix(variant, monkeypatch)
     from pvs_verify.numeric.checker import storage_at_start
 
     s = scenario("kinematic", 2, controller={"variant": variant})
-    loop = build(s)
+    loop = build_loop(s)
     rng = np.random.default_rng(7)
     xi = np.column_stack([rng.uniform(-300, 300, 50), rng.uniform(40, 400, 50)])
     xi_d, gains = loop.parts["xi_d"], loop.parts["gains"]

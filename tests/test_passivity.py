@@ -266,7 +266,7 @@ def test_a_fail_the_independent_run_does_not_confirm_becomes_inconclusive():
     by the independent run: the certification makes it inconclusive and says why."""
     import dataclasses
 
-    from pvs_verify.model.closed_loop import build
+    from pvs_verify.model.closed_loop import build_loop
     from pvs_verify.model.numeric_claims import BY_ID
     from pvs_verify.numeric.checker import certify_fails
     from pvs_verify.numeric.simulation import simulate_continuous
@@ -274,7 +274,7 @@ def test_a_fail_the_independent_run_does_not_confirm_becomes_inconclusive():
     s = experiment(2).with_(**SETTINGS["kinematic"].overrides)
     (passed,) = check_scenario(s, ["ineq.26"])
     assert passed.status == "pass"
-    loop = build(s)
+    loop = build_loop(s)
     run = simulate_continuous(loop, full=False)
     storage = storage_at_start(loop, run.signals["xi_tilde"][0])
     forged = dataclasses.replace(passed, status="fail")

@@ -17,7 +17,8 @@ from pvs_verify import cli
 from pvs_verify.runtime.inputs import MAX_INPUT_BYTES
 from pvs_verify.model.ranges import RANGES, Range, RangeError, check_range, range_of, shown
 from derivations.quoting import number
-from pvs_verify.model.scenario import SECTIONS, VECTORS, Scenario, ScenarioError, from_dict, load
+from pvs_verify.model.scenario import (SECTIONS, VECTORS, Scenario, ScenarioError, from_dict,
+                                      load_scenario)
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO_KEYS = [k for k in RANGES if not k.startswith("--")]
@@ -321,12 +322,12 @@ def test_a_scenario_over_1_mb_is_refused_and_one_of_1_mb_is_read(tmp_path, capsy
     path = tmp_path / "s.toml"
     body = "duration = 5.0\n"
     path.write_text(body + "#" * (MAX_INPUT_BYTES - len(body) - 1) + "\n")
-    assert path.stat().st_size == MAX_INPUT_BYTES and load(path).duration == 5.0
+    assert path.stat().st_size == MAX_INPUT_BYTES and load_scenario(path).duration == 5.0
     path.write_text(body + "#" * (MAX_INPUT_BYTES - len(body)) + "\n")
     code, err = outcome(["simulate", "--scenario", str(path)], capsys)
     assert code == 2 and "larger than 1,000,000 bytes" in one_line_error(err)
     with pytest.raises(ScenarioError) as exc:
-        load(path)
+        load_scenario(path)
     assert exc.value.key == "<file>"
 
 

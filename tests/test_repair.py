@@ -11,7 +11,7 @@ from pvs_verify.cli import main
 from pvs_verify.numeric.checker import check_scenario
 from pvs_verify.studies.repair import experiments_performance, repair
 from pvs_verify.model.repair_spec import SpecError, spec_from
-from pvs_verify.model.scenario import load
+from pvs_verify.model.scenario import load_scenario
 
 #: A small search and sweep, so that a test takes seconds.
 QUICK = {"search": {"maxiter": 4, "popsize": 4, "scenarios": 4},
@@ -88,7 +88,7 @@ def test_a_spec_that_can_be_met_is_met_and_its_toml_reproduces_it(tmp_path):
     assert sorted(result.c_closed_loop) == spec["performance"]["experiments"]
     assert all(r["agree"] is True for r in result.c_closed_loop.values())
     assert "#define PVS_STEP pvs_step_repaired" in (tmp_path / "c" / "pvs_params.h").read_text()
-    again = load(paths["toml"])
+    again = load_scenario(paths["toml"])
     assert again.controller == result.scenario.controller
     assert experiments_performance(again, spec) == result.performance
     ids = ["ineq.26", "conv.error"]
@@ -173,7 +173,7 @@ def test_the_radial_structure_is_the_examples_controller_and_meets_its_obligatio
     from pvs_verify.studies.repair import obligations
     from pvs_verify.model.repair_spec import STRUCTURES, structure_base
 
-    example = load("examples/radial_controller.toml").controller
+    example = load_scenario("examples/radial_controller.toml").controller
     base = structure_base(spec_from({}))
     preset = STRUCTURES["radial"]
     assert (base.controller.K11, base.controller.K22) == (example.K11, example.K22) \

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from pvs_verify.runtime.atomic import write_text
 from pvs_verify.cli import main
-from pvs_verify.model.scenario import SECTIONS, ScenarioError, from_dict, load
+from pvs_verify.model.scenario import SECTIONS, ScenarioError, from_dict, load_scenario
 
 KNOWN = {name: [f.name for f in cls.__dataclass_fields__.values()] for name, cls in SECTIONS.items()}
 
@@ -65,7 +65,7 @@ def test_loader_either_accepts_or_names_the_key(tmp_path, doc):
     path = tmp_path / "s.toml"
     path.write_text(render(doc))
     try:
-        s = load(path)
+        s = load_scenario(path)
     except ScenarioError as exc:
         assert "\n" not in str(exc) and exc.key
         return
@@ -131,7 +131,7 @@ def test_nan_and_inf_in_a_file_are_rejected(tmp_path, text, key):
     path = tmp_path / "s.toml"
     path.write_text(text)
     with pytest.raises(ScenarioError) as exc:
-        load(path)
+        load_scenario(path)
     assert exc.value.key == key
 
 

@@ -3,7 +3,7 @@ import io
 import pytest
 
 from pvs_verify.cli import main
-from pvs_verify.model.scenario import Scenario, ScenarioError, from_dict, load, to_toml
+from pvs_verify.model.scenario import Scenario, ScenarioError, from_dict, load_scenario, to_toml
 
 
 @pytest.mark.parametrize("doc, key", [
@@ -45,7 +45,7 @@ def test_toml_round_trip(tmp_path):
                          controller={"variant": "printed"}, estimator={"kind": "alpha-beta"})
     path = tmp_path / "s.toml"
     path.write_text(to_toml(s))
-    assert load(path) == s
+    assert load_scenario(path) == s
 
 
 def test_cli_bad_scenario_is_one_line_exit_2(tmp_path, capsys):
@@ -92,7 +92,7 @@ def test_the_readme_scenario_example_loads(tmp_path):
     (block,) = [b for b in blocks if "[simulation]" in b]
     path = tmp_path / "readme.toml"
     path.write_text(block)
-    s = load(path)
+    s = load_scenario(path)
     assert s.camera.f == 850.0 and s.robot.max_omega == 5.236 and s.estimator.beta == 0.1716
 
 
@@ -101,4 +101,4 @@ def test_toml_round_trip_of_a_name_with_newline_and_quotes(tmp_path):
     s = Scenario(name='line one\nline "two" \\ three')
     path = tmp_path / "s.toml"
     path.write_text(to_toml(s))
-    assert load(path) == s
+    assert load_scenario(path) == s

@@ -6,7 +6,7 @@ import pytest
 
 from pvs_verify.cli import main
 from pvs_verify.numeric.checker import check_scenario
-from pvs_verify.model.scenario import Scenario, load
+from pvs_verify.model.scenario import Scenario, load_scenario
 from pvs_verify.studies.sweep import random_scenario, run_sweep, search
 
 BASE = Scenario(duration=10.0)
@@ -26,7 +26,7 @@ def test_sweep_is_reproducible_and_its_worst_case_reproduces(tmp_path):
     assert {k: v[0] for k, v in a.worst.items()} == {k: v[0] for k, v in b.worst.items()}
     assert sum(a.counts["ineq.22"].values()) == 3
     margin, _, _, _ = a.worst["ineq.22"]
-    again = check_scenario(load(tmp_path / "worst_ineq.22.toml"), ["ineq.22"])[0]
+    again = check_scenario(load_scenario(tmp_path / "worst_ineq.22.toml"), ["ineq.22"])[0]
     assert again.margin == margin
 
 
@@ -35,7 +35,7 @@ def test_search_finds_a_counterexample_for_the_printed_variant(tmp_path):
     margin, scenario, evals = search("ineq.26", base, seed=0, maxiter=1, popsize=1,
                                      out_dir=tmp_path)
     assert margin < 0 and evals >= 6
-    written = load(tmp_path / "counterexample_ineq.26.toml")
+    written = load_scenario(tmp_path / "counterexample_ineq.26.toml")
     assert check_scenario(written, ["ineq.26"])[0].status == "fail"
 
 

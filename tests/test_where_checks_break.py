@@ -48,7 +48,7 @@ def test_compare_finds_a_difference_confined_to_half_the_domain_in_a_matrix_entr
 def exp2_runs():
     """Experiment 2 (proof variant) in each setting: the checker's verdicts and, for the
     rebuild, the run at the scenario's tolerances and V(0) from the symbolic line integral."""
-    from pvs_verify.model.closed_loop import build
+    from pvs_verify.model.closed_loop import build_loop
     from pvs_verify.model.experiments import experiment
     from pvs_verify.model.numeric_claims import SETTINGS
     from pvs_verify.numeric.checker import check_scenario
@@ -56,7 +56,7 @@ def exp2_runs():
 
     s = experiment(2)
     verdicts = {v.id: v for v in check_scenario(s)}
-    runs = {name: simulate_continuous(build(s.with_(**st.overrides)), full=False)
+    runs = {name: simulate_continuous(build_loop(s.with_(**st.overrides)), full=False)
             for name, st in SETTINGS.items()}
     e0 = runs["kinematic"].signals["xi_tilde"][0]
     values = kinematic.numbers(paper.K_55.free_symbols | {S.xd1, S.xd2},

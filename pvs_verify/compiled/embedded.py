@@ -12,7 +12,8 @@ import subprocess
 
 import numpy as np
 
-__all__ = ["COMPILER", "CORTEX_M4_FLAGS", "MATH_H", "EmbeddedError", "cross_compiler", "build", "disallowed",
+__all__ = ["COMPILER", "CORTEX_M4_FLAGS", "MATH_H", "EmbeddedError", "cross_compiler",
+           "build_firmware", "disallowed",
            "single_precision", "SingleStep"]
 
 COMPILER = "arm-none-eabi-gcc"
@@ -53,7 +54,7 @@ def disallowed(undefined):
     return sorted(s for s in undefined if s not in MATH_H and not _RUNTIME.match(s))
 
 
-def build(c_file, extra_flags=()):
+def build_firmware(c_file, extra_flags=()):
     """Cross-compile ``c_file`` (an object next to it) and measure it.
 
     Parameters

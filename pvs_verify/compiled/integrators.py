@@ -48,7 +48,8 @@ from ..model.closed_loop import system
 from ..model.casadi_functions import functions
 
 __all__ = ["available", "preferred", "integrate", "geometry", "gain_matrices", "feature_loop",
-           "library", "build", "right_hand_side", "jacobian", "sources_folder", "NativeError",
+           "library", "build_library", "right_hand_side", "jacobian", "sources_folder",
+           "NativeError",
            "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "c_compiler",
            "compile_files", "entry", "unavailable", "load_checked", "identity_source",
            "compiler_identity"]
@@ -306,7 +307,7 @@ def _compile(key, method, target, entry_key):
     write_text(str(target.with_suffix(".c")), files["pvs_system.c"])   # kept for a reader
 
 
-def build(key, method=Integrator.BDF):
+def build_library(key, method=Integrator.BDF):
     """The shared library of closed-loop structure ``key`` integrated by ``method``: its path in
     the cache folder, compiled first if it is not there or fails its check
     (:func:`pvs_verify.runtime.cache.load_entry`; :class:`NativeError` if compiling fails)."""

@@ -28,7 +28,7 @@ from .integrators import load_checked
 #: Compiler flags of the sampled loop.
 _FLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
 
-__all__ = ["RK4_STEPS", "ROW_NAMES", "run", "frame_function"]
+__all__ = ["RK4_STEPS", "ROW_NAMES", "run_sampled", "frame_function"]
 
 #: RK4 steps of the plant per camera frame.
 RK4_STEPS = 32
@@ -167,7 +167,7 @@ def _structure_text(s):
     return "/".join(map(str, (*structure(s), len(parameters(s)["gains"]))))
 
 
-def run(s):
+def run_sampled(s):
     """Scenario ``s`` in the sampled mode through the compiled loop.
 
     Parameters

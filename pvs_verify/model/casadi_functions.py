@@ -31,8 +31,8 @@ from derivations.controller_choices import UserLaw, Variant
 from ..runtime import cache
 from ..runtime.atomic import write_text
 
-__all__ = ["functions", "build_functions", "load", "store", "load_or_build", "entry_path",
-           "entry_key", "mapped", "user_functions"]
+__all__ = ["functions", "build_functions", "load_functions", "store", "load_or_build",
+           "entry_path", "entry_key", "mapped", "user_functions"]
 
 _KEYED = ("gain_matrix", "lambda_min_M", "kinematic", "step", "feature_loop")
 
@@ -118,7 +118,7 @@ def _write_keyed(path, items, key):
     write_text(str(path), json.dumps({**items, **({_KEY_ITEM: key} if key else {})}))
 
 
-def load(path, key=None):
+def load_functions(path, key=None):
     """The Functions stored at ``path`` (``OSError``/``ValueError``/``RuntimeError`` if it is
     missing or unreadable; :class:`pvs_verify.runtime.cache.Unusable` if ``key`` is given and the
     entry
@@ -149,7 +149,7 @@ def load_or_build(path, key=None):
     (:func:`build_functions`, some seconds) and stored there."""
     key = key or entry_key()
     return cache.load_entry(Path(path), key, lambda p: store(build_functions(), p, key),
-                            lambda p, fresh: load(p, key))
+                            lambda p, fresh: load_functions(p, key))
 
 
 def _inputs(gain_names=()):

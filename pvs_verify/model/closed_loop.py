@@ -7,7 +7,7 @@ mu_ref_dot by automatic differentiation along the closed loop, and the target-ve
 :mod:`pvs_verify.model.casadi_functions`; all numbers enter as the parameter vector, so sweeps
 reuse the same compiled objects.
 
-:func:`build` turns a scenario into a :class:`ClosedLoop`: the system, its initial state, its
+:func:`build_loop` turns a scenario into a :class:`ClosedLoop`: the system, its initial state, its
 parameter vector and output grid, built once and handed down to the integrators and the checker.
 :func:`parameters` is the one conversion of a scenario's numbers into the Functions' inputs.
 """
@@ -25,7 +25,7 @@ from . import target_motion
 from .choices import CameraModel, Structure
 from .casadi_functions import functions
 
-__all__ = ["ClosedLoop", "build", "loop_of", "system", "plant", "structure", "parameters",
+__all__ = ["ClosedLoop", "build_loop", "loop_of", "system", "plant", "structure", "parameters",
            "parameter_vector", "initial_state", "PARAMETER_LAYOUT", "layout", "gain_names", "OUTPUT_NAMES", "GEOMETRY_NAMES",
            "INTEGRAL_NAMES"]
 
@@ -194,8 +194,8 @@ def initial_state(s):
 
 @dataclass(frozen=True, eq=False)
 class ClosedLoop:
-    """One scenario's closed loop, built once (:func:`build`) and handed to the integrators and
-    the checker.
+    """One scenario's closed loop, built once (:func:`build_loop`) and handed to the integrators
+    and the checker.
 
     Attributes
     ----------
@@ -247,11 +247,11 @@ class ClosedLoop:
 
 def loop_of(s):
     """``s`` itself if it is a :class:`ClosedLoop`, else the loop of the scenario ``s``
-    (:func:`build`): for the functions that accept either."""
-    return s if isinstance(s, ClosedLoop) else build(s)
+    (:func:`build_loop`): for the functions that accept either."""
+    return s if isinstance(s, ClosedLoop) else build_loop(s)
 
 
-def build(s):
+def build_loop(s):
     """The :class:`ClosedLoop` of a scenario in the continuous mode, built once.
 
     Parameters

@@ -34,7 +34,7 @@ from .ranges import RangeError, shown
 from .ranges import check_range
 
 __all__ = ["Scenario", "Camera", "Robot", "Target", "Controller", "Estimator", "Simulation",
-           "ScenarioError", "load", "from_dict", "to_toml", "validate_initial_geometry",
+           "ScenarioError", "load_scenario", "from_dict", "to_toml", "validate_initial_geometry",
            "SECTIONS", "CHOICES", "MAX_GRID_POINTS"]
 
 class ScenarioError(ValueError):
@@ -395,7 +395,7 @@ def validate_initial_geometry(s):
     raise ScenarioError("target.position", f"{STOP_MESSAGES[code]} at t = 0 ({reason})")
 
 
-def load(path, base=None):
+def load_scenario(path, base=None):
     """Read and validate a scenario TOML file.
 
     Parameters

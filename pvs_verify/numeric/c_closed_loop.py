@@ -22,7 +22,8 @@ from ..compiled.codegen import BASENAME, PROGRAM, generate
 from ..compiled.integrators import NativeError, c_compiler, compile_files
 from .simulation import simulate
 
-__all__ = ["STRICT", "TOLERANCE", "ClosedLoopError", "as_in_c", "build", "run", "reproduce",
+__all__ = ["STRICT", "TOLERANCE", "ClosedLoopError", "as_in_c", "build_program", "run_program",
+           "reproduce",
            "reproduce_generated"]
 
 #: The contract's strict flags, with the optimisation the program is built with.
@@ -44,7 +45,7 @@ def as_in_c(s):
                    simulation={"mode": Mode.SAMPLED})
 
 
-def build(c_dir, exe=None, cc=None):
+def build_program(c_dir, exe=None, cc=None):
     """Compile ``pvs_closed_loop.c`` with ``pvs_controller.c`` of ``c_dir`` (strict flags, any
     warning is an error); returns the executable's path."""
     c_dir = Path(c_dir)
@@ -61,7 +62,7 @@ def build(c_dir, exe=None, cc=None):
     return exe
 
 
-def run(exe, duration, period):
+def run_program(exe, duration, period):
     """Run the program; returns (rows as {column: array}, exit code, stderr)."""
     try:
         proc = subprocess.run([str(exe), repr(float(duration)), repr(float(period))],
@@ -92,8 +93,8 @@ def reproduce(s, c_dir, exe=None):
         return {"agree": None, "message": "not reproduced: the C program models the Pioneer "
                 "3-DX dynamics and the paper's camera features"}
     s = as_in_c(s)
-    exe = exe or build(c_dir)
-    rows, code, stderr = run(exe, s.duration, s.controller.period)
+    exe = exe or build_program(c_dir)
+    rows, code, stderr = run_program(exe, s.duration, s.controller.period)
     py = simulate(s)
     n_c, n_py = len(rows.get("t", ())), len(py.t)
     out = {"rows": [n_c, n_py], "c_stop": stderr if code == 1 else "",

@@ -22,7 +22,7 @@ from scipy.integrate import quad
 from derivations.verdict import Verdict
 from ..compiled import integrators
 from ..model.choices import Integrator
-from ..model.closed_loop import INTEGRAL_NAMES, build, loop_of
+from ..model.closed_loop import INTEGRAL_NAMES, build_loop, loop_of
 from ..model.casadi_functions import functions, mapped
 from .linearised import closed_loop_hinf_norm, velocity_dynamics_passive
 from ..model.numeric_claims import BY_ID, CONVERGENCE_TOLERANCE, NUMERIC_IDS, SETTINGS, by_setting
@@ -165,7 +165,7 @@ def trajectory_sides(s, setting):
         The run, V(0) (19), {claim id: (lhs, rhs)} over the grid, and the running infimum of
         lambda_min(M).
     """
-    loop = build(s.with_(**SETTINGS[setting].overrides))
+    loop = build_loop(s.with_(**SETTINGS[setting].overrides))
     result = simulate_continuous(loop)
     V0, _ = storage_at_start(loop, result.signals["xi_tilde"][0])
     sides, lam = inequality_sides(result, V0, min(loop.scenario.controller.Kc))
@@ -402,7 +402,7 @@ def check_scenario(s, ids=None, certify=True, dense=True, details=True):
     storage = {}                      # V(0) depends only on xi~(0) and K: shared by the settings
     resolved = resolve_method(s.simulation.integrator)
     for setting, claims in by_setting(ids).items():
-        loop = dataclasses.replace(build(s.with_(**SETTINGS[setting].overrides)),
+        loop = dataclasses.replace(build_loop(s.with_(**SETTINGS[setting].overrides)),
                                    resolved=resolved)
         # The verdict comes from the run at the scenario's tolerances; its error bound from a
         # rerun at TIGHTEN x looser ones, which bounds the error of that looser run and so, more

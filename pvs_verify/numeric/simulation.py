@@ -110,7 +110,7 @@ def simulate_continuous(loop, full=True):
     Parameters
     ----------
     loop : ClosedLoop or Scenario
-        The loop (:func:`pvs_verify.model.closed_loop.build`), or a scenario to build it from.
+        The loop (:func:`pvs_verify.model.closed_loop.build_loop`), or a scenario to build it from.
     full : bool
         False: only the signals of ``closed_loop.GEOMETRY_NAMES``, which is what the checker
         needs.
@@ -319,7 +319,7 @@ def simulate_sampled(s, controller=None, compiled=False):
 
 
 def _compiled_result(s):
-    run = sampled_loop.run(s)
+    run = sampled_loop.run_sampled(s)
     status, t = run.pop("status"), run.pop("t")
     state = run.pop("state")
     run.pop("stop")

@@ -215,7 +215,7 @@ def format_search(info, path=None):
 
 
 def format_embedded(report):
-    """The text form of :func:`pvs_verify.compiled.embedded.build`'s report."""
+    """The text form of :func:`pvs_verify.compiled.embedded.build_firmware`'s report."""
     frames = sorted(report["stack"].items(), key=lambda kv: -kv[1])
     largest = ", ".join(f"{name} {size} B" for name, size in frames[:3])
     math = [s for s in report["undefined"] if not s.startswith("__")]
