@@ -73,7 +73,7 @@ _API = {
     "SETTINGS": (".model.numeric_claims", "SETTINGS"),
     "default_verdicts": (".studies.commands", "default_verdicts"),
     "check_scenarios": (".studies.commands", "check_scenarios"),
-    "run_sweep": (".studies.sweep", "run_sweep"), "search": (".studies.sweep", "search"),
+    "run_sweep": (".studies.sweep", "run_sweep"), "search": (".studies.sweep", "falsify"),
     "random_scenario": (".studies.sweep", "random_scenario"),
     "feature_loop": (".numeric.linearised", "feature_loop"),
     "hinf_norm": (".numeric.linearised", "hinf_norm"),

@@ -525,7 +525,7 @@ def _sweep(args, out):
     from .studies.commands import sweep_document, sweep_statuses
     from .runtime.journal import JournalError
     from .model.scenario import Scenario, ScenarioError, from_dict
-    from .studies.sweep import SPACE, SweepInterrupted, run_sweep, search, write_worst_cases
+    from .studies.sweep import SPACE, SweepInterrupted, falsify, run_sweep, write_worst_cases
 
     if args.resume:
         _resume_arguments(args)
@@ -549,7 +549,7 @@ def _sweep(args, out):
     if args.dask:
         _reachable(args.dask)
     if args.search:
-        margin, scenario, evals = search(args.search, base, seed=args.seed, maxiter=args.maxiter,
+        margin, scenario, evals = falsify(args.search, base, seed=args.seed, maxiter=args.maxiter,
                                          out_dir=args.out)
         from .numeric.checker import check_scenario
 

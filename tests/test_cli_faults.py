@@ -133,7 +133,7 @@ def test_an_unwritable_output_folder_is_one_line_and_exit_2_before_computing(
     def no_computing(*args, **kwargs):
         raise AssertionError("computed before checking the output folder")
     for module, name in (("pvs_verify.studies.commands", "default_verdicts"), ("pvs_verify.studies.sweep", "run_sweep"),
-                         ("pvs_verify.studies.sweep", "search"), ("pvs_verify.numeric.simulation", "simulate"),
+                         ("pvs_verify.studies.sweep", "falsify"), ("pvs_verify.numeric.simulation", "simulate"),
                          ("pvs_verify.compiled.codegen", "generate")):
         monkeypatch.setattr(f"{module}.{name}", no_computing)
     code, out = run(argv)

@@ -35,7 +35,7 @@ def no_computing(monkeypatch):
     def computed(*args, **kwargs):
         raise Computed("computed before checking the input")
     for module, name in (("pvs_verify.studies.commands", "default_verdicts"), ("pvs_verify.studies.sweep", "run_sweep"),
-                         ("pvs_verify.studies.sweep", "search"), ("pvs_verify.numeric.simulation", "simulate"),
+                         ("pvs_verify.studies.sweep", "falsify"), ("pvs_verify.numeric.simulation", "simulate"),
                          ("pvs_verify.numeric.checker", "run_checks"), ("pvs_verify.compiled.codegen", "generate"),
                          ("pvs_verify.studies.repair", "repair")):
         monkeypatch.setattr(importlib.import_module(module), name, computed)

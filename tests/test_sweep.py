@@ -7,7 +7,7 @@ import pytest
 from pvs_verify.cli import main
 from pvs_verify.numeric.checker import check_scenario
 from pvs_verify.model.scenario import Scenario, load_scenario
-from pvs_verify.studies.sweep import random_scenario, run_sweep, search
+from pvs_verify.studies.sweep import falsify, random_scenario, run_sweep
 
 BASE = Scenario(duration=10.0)
 IDS = ["ineq.22", "ineq.26", "conv.error"]
@@ -32,7 +32,7 @@ def test_sweep_is_reproducible_and_its_worst_case_reproduces(tmp_path):
 
 def test_search_finds_a_counterexample_for_the_printed_variant(tmp_path):
     base = BASE.with_(controller={"variant": "printed"})
-    margin, scenario, evals = search("ineq.26", base, seed=0, maxiter=1, popsize=1,
+    margin, scenario, evals = falsify("ineq.26", base, seed=0, maxiter=1, popsize=1,
                                      out_dir=tmp_path)
     assert margin < 0 and evals >= 6
     written = load_scenario(tmp_path / "counterexample_ineq.26.toml")

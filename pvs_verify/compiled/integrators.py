@@ -47,7 +47,7 @@ from ..model.choices import (COMPILED_METHODS, CameraModel, Dynamics, EstimatorK
 from ..model.closed_loop import system
 from ..model.casadi_functions import functions
 
-__all__ = ["available", "preferred", "integrate", "geometry", "gain_matrices", "feature_loop",
+__all__ = ["available", "preferred", "integrate", "geometry", "gain_matrices", "feature_loop_in_c",
            "library", "build_library", "right_hand_side", "jacobian", "sources_folder",
            "NativeError",
            "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "c_compiler",
@@ -448,7 +448,7 @@ def gain_matrices(loop, xi, method=Integrator.BDF):
     return out
 
 
-def feature_loop(loop, method=Integrator.BDF):
+def feature_loop_in_c(loop, method=Integrator.BDF):
     """(A, B) of ``functions().feature_loop`` for the loop's controller and numbers, in C."""
     lib = library(loop.structure, method)
     out = np.empty(8)

@@ -84,7 +84,7 @@ def parameters(s, t0=0.0):
              "gains": [c.gains[k] for k in gain_names(c.law)], "Kc": c.Kc,
              "theta": PIONEER_PARAMETERS[s.robot.parameters],
              "compensation": [c.compensation[k] for k in COMPENSATION_NAMES],
-             "target": target_motion.parameters(s.target),
+             "target": target_motion.motion_parameters(s.target),
              "observer": [e.alpha / T, e.beta / T ** 2], "t0": [t0]}
     return {name: np.asarray(parts[name], dtype=float).reshape(n)
             for name, n in layout(c.law)}

@@ -8,13 +8,13 @@ import math
 import casadi as ca
 import numpy as np
 
-__all__ = ["position", "parameters", "function", "N_PARAMETERS"]
+__all__ = ["position", "motion_parameters", "function", "N_PARAMETERS"]
 
 #: [x0, y0, vx, vy, amplitude, period]
 N_PARAMETERS = 6
 
 
-def parameters(target):
+def motion_parameters(target):
     """The motion parameter vector of a :class:`pvs_verify.model.scenario.Target`."""
     return np.array([*target.position, *target.velocity, target.amplitude, target.period])
 

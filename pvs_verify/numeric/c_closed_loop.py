@@ -23,8 +23,7 @@ from ..compiled.integrators import NativeError, c_compiler, compile_files
 from .simulation import simulate
 
 __all__ = ["STRICT", "TOLERANCE", "ClosedLoopError", "as_in_c", "build_program", "run_program",
-           "reproduce",
-           "reproduce_generated"]
+           "reproduce", "reproduce_generated"]
 
 #: The contract's strict flags, with the optimisation the program is built with.
 STRICT = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")

@@ -32,7 +32,7 @@ def feature_loop(s, compiled=True):
     loop = loop_of(s)
     method = integrators.preferred() if compiled else None
     if method:
-        return integrators.feature_loop(loop, method)
+        return integrators.feature_loop_in_c(loop, method)
     A, B = functions().feature_loop[loop.structure.variant](
         *(loop.parts[k] for k in ("xi_d", "camera", "gains", "Kc")))
     return np.asarray(A), np.asarray(B)

@@ -39,8 +39,8 @@ from ..runtime.journal import JournalError, is_number, open_journal
 from ..runtime.processes import pool_options
 from .sweep import random_scenario, run_sweep
 
-__all__ = ["performance", "violation", "obligations", "candidate", "search", "confirm", "repair",
-           "RepairResult", "write_outputs", "at_camera_rate", "on_experiment",
+__all__ = ["performance", "violation", "obligations", "candidate", "search_gains", "confirm",
+           "repair", "RepairResult", "write_outputs", "at_camera_rate", "on_experiment",
            "experiments_performance", "REQUIREMENTS", "missed", "JournalError"]
 
 #: Seed offset of the random scenarios in the search's objective (apart from any confirmation
@@ -146,7 +146,7 @@ def candidate(base, spec, x):
     return on_experiments, family / max(1, sp["scenarios"]), all(r["met"] for r in records)
 
 
-def search(base, spec, progress=None, journal=None, workers=None):
+def search_gains(base, spec, progress=None, journal=None, workers=None):
     """Differential evolution over log10 factors of the spec's gains, minimising the summed
     :func:`violation` over the experiments plus its mean over ``search.scenarios`` random
     scenarios of the family; stops after the generation where a candidate meets them all.
@@ -377,7 +377,7 @@ def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resum
                             "base": to_toml(base), "spec": spec}, resume, "repair",
                            _candidate_record)
     try:
-        best, value, n = search(base, spec, stage("search"), journal, workers)
+        best, value, n = search_gains(base, spec, stage("search"), journal, workers)
     finally:
         if journal:
             journal.close()

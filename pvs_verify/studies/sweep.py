@@ -32,7 +32,7 @@ from ..model.scenario import Scenario, ScenarioError, from_dict, to_toml, valida
 __all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepInterrupted",
            "check_index", "stop_on_sigterm", "stopping", "accepts",
                       "sweep_result",
-           "resume_settings", "search",
+           "resume_settings", "falsify",
            "finalize", "CERTIFY_SAMPLE",
            "SEARCH_SPACE"]
 
@@ -437,7 +437,7 @@ def write_worst_cases(result, out_dir):
 SEARCH_SPACE = ("distance", "bearing", "speed", "direction", "amplitude", "period")
 
 
-def search(claim_id, base=None, seed=0, maxiter=5, popsize=6, out_dir=None):
+def falsify(claim_id, base=None, seed=0, maxiter=5, popsize=6, out_dir=None):
     """Minimise one claim's margin over :data:`SEARCH_SPACE` by differential evolution.
 
     Parameters
