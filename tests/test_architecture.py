@@ -136,7 +136,8 @@ def package_edges(edges, layers):
 def shared_public_names(*roots):
     """{name: [modules]} of the public module-level names (functions, classes, assigned names;
     no leading underscore) that more than one module of ``roots`` defines (an import is no
-    definition). Counting only: which of them to rename is decided apart."""
+    definition; methods and nested helpers are not module-level). The house keeps it empty: a
+    name says what it holds, once."""
     defined = {}
     for root in roots or (PACKAGE, DERIVATIONS):
         for path in sorted(root.rglob("*.py")):
@@ -248,13 +249,24 @@ def test_the_folders_import_one_another_downward():
         assert all(names.index(b) < names.index(a) for b in targets), (a, targets)
 
 
-def test_the_count_of_public_names_defined_twice(tmp_path):
-    (tmp_path / "p").mkdir()
+def test_no_public_name_is_defined_in_two_modules():
+    assert shared_public_names() == {}
+
+
+def test_the_rule_reports_a_public_name_defined_in_two_modules(tmp_path):
+    """A function in one module and a class of the same name in another are reported; an
+    import, a private name, a method and a nested helper are not definitions that count."""
+    (tmp_path / "p" / "sub").mkdir(parents=True)
     (tmp_path / "p" / "__init__.py").write_text("")
-    (tmp_path / "p" / "a.py").write_text("def run(): pass\nX = 1\n_hidden = 2\n")
-    (tmp_path / "p" / "b.py").write_text("from .a import X\nclass run: pass\n_hidden = 3\n")
-    assert shared_public_names(tmp_path / "p") == {"run": ["p.a", "p.b"]}
-    assert isinstance(len(shared_public_names()), int)
+    (tmp_path / "p" / "sub" / "__init__.py").write_text("")
+    (tmp_path / "p" / "a.py").write_text("def run(): pass\nX = 1\n_hidden = 2\n"
+                                         "class K:\n    def step(self): pass\n")
+    (tmp_path / "p" / "sub" / "b.py").write_text(
+        "from ..a import X\nclass run: pass\n_hidden = 3\nY: int = 4\n"
+        "def outer():\n    def step(): pass\n")
+    (tmp_path / "p" / "c.py").write_text("Y = 5\ndef step(): pass\n")
+    assert shared_public_names(tmp_path / "p") == {"Y": ["p.c", "p.sub.b"],
+                                                   "run": ["p.a", "p.sub.b"]}
 
 
 def test_the_name_derivations_is_this_distributions_alone():
