@@ -326,7 +326,7 @@ def _checked(key, method):
 
 def library(key, method=Integrator.BDF):
     """The loaded shared library of closed-loop structure ``key`` integrated by ``method``
-    (:func:`build`): its entry points ``integrate``, ``geometry_rows``, ``gain_rows`` and
+    (:func:`build_library`): its entry points ``integrate``, ``geometry_rows``, ``gain_rows`` and
     ``feature_loop``, the row width ``n`` (state and integrals) and the layout of the geometry
     signals. Loaded once per process for each compiler, cache folder and source folder."""
     return _library(key, method, c_compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))

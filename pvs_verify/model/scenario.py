@@ -425,7 +425,7 @@ def load_scenario(path, base=None):
 
 
 def to_toml(s):
-    """The scenario as a TOML document that :func:`load` reads back to an equal Scenario.
+    """The scenario as a TOML document that :func:`load_scenario` reads back to an equal Scenario.
 
     Parameters
     ----------
