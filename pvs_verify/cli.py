@@ -19,10 +19,10 @@ from derivations.controller_choices import Variant
 from derivations.quoting import number
 from .version import __version__
 from .outputs.formats import FORMATS, render, strict_json
-from .model.choices import Estimator, Mode
+from .model.choices import EstimatorKind, Mode
 from .runtime.progress import Progress
 from .model.ranges import RangeError, range_of
-from .model.ranges import check as check_range
+from .model.ranges import check_range
 
 EXIT_HELP = """\
 exit codes:
@@ -265,7 +265,7 @@ def build_parser():
     sim.add_argument("--scenario", metavar="FILE",
                      help="TOML scenario file; its keys override the experiment preset")
     sim.add_argument("--mode", **_choice(tuple(Mode)), help="simulation mode")
-    sim.add_argument("--estimator", **_choice(tuple(Estimator)), help="target velocity source")
+    sim.add_argument("--estimator", **_choice(tuple(EstimatorKind)), help="target velocity source")
     sim.add_argument("--plot", metavar="DIR", help="write the four figures (PNG) into DIR")
     _add_output_flags(sim, ("text", "json"), verbose=False)
 
@@ -374,10 +374,10 @@ def _load(path, base=None, custom=False, gain_scale=None):
     controller that is not finite somewhere on the physical domain
     (:mod:`pvs_verify.model.domain_scan`, with
     a sweep's ``gain_scale``)."""
-    from .model.scenario import ScenarioError, load
+    from .model.scenario import ScenarioError, load_scenario
 
     try:
-        s = load(path, base)
+        s = load_scenario(path, base)
     except ScenarioError as exc:
         raise UsageError(f"{path}: {exc}") from None
     if not custom:
@@ -445,8 +445,9 @@ def _symbolic(args, out):
     if scenario is not None and (scenario.controller.custom or args.variant):
         from derivations import controller_claims
 
-        _known(args.id, controller_claims.CLAIMS, "--id", "claim id for one controller",
-               "re-derived for it: " + ", ".join(controller_claims.CLAIMS))
+        ids = controller_claims.CONTROLLER_CLAIM_IDS
+        _known(args.id, ids, "--id", "claim id for one controller",
+               "re-derived for it: " + ", ".join(ids))
         budget = controller_claims.BUDGET if args.budget is None else args.budget
         progress = Progress()
         from .studies.commands import controller_verdicts
@@ -524,7 +525,7 @@ def _sweep(args, out):
     from .studies.commands import sweep_document, sweep_statuses
     from .runtime.journal import JournalError
     from .model.scenario import Scenario, ScenarioError, from_dict
-    from .studies.sweep import SPACE, SweepInterrupted, run_sweep, search, write_worst_cases
+    from .studies.sweep import SPACE, SweepInterrupted, falsify, run_sweep, write_worst_cases
 
     if args.resume:
         _resume_arguments(args)
@@ -548,7 +549,7 @@ def _sweep(args, out):
     if args.dask:
         _reachable(args.dask)
     if args.search:
-        margin, scenario, evals = search(args.search, base, seed=args.seed, maxiter=args.maxiter,
+        margin, scenario, evals = falsify(args.search, base, seed=args.seed, maxiter=args.maxiter,
                                          out_dir=args.out)
         from .numeric.checker import check_scenario
 
@@ -755,10 +756,10 @@ def _codegen(args, out):
     scenario = _load(args.scenario) if args.scenario else None
     _writable("--out", args.out)
     if args.cortex_m4:
-        from .compiled.embedded import EmbeddedError, compiler
+        from .compiled.embedded import EmbeddedError, cross_compiler
 
         try:
-            compiler()
+            cross_compiler()
         except EmbeddedError as exc:
             raise UsageError(f"--cortex-m4: {exc}") from None
     origin = f"scenario file {args.scenario}" if args.scenario else "the paper's defaults"
@@ -766,10 +767,10 @@ def _codegen(args, out):
     out.write("\n".join(paths[k] for k in ("c", "h", "params", "program")) + "\n")
     if not args.cortex_m4:
         return 0
-    from .compiled.embedded import build
+    from .compiled.embedded import build_firmware
     from .outputs.formats import format_embedded
 
-    report = build(paths["c"])
+    report = build_firmware(paths["c"])
     out.write(format_embedded(report))
     return 1 if report["disallowed"] else 0
 

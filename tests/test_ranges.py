@@ -15,9 +15,10 @@ import tomli_w
 
 from pvs_verify import cli
 from pvs_verify.runtime.inputs import MAX_INPUT_BYTES
-from pvs_verify.model.ranges import RANGES, Range, RangeError, check, range_of, shown
+from pvs_verify.model.ranges import RANGES, Range, RangeError, check_range, range_of, shown
 from derivations.quoting import number
-from pvs_verify.model.scenario import SECTIONS, VECTORS, Scenario, ScenarioError, from_dict, load
+from pvs_verify.model.scenario import (SECTIONS, VECTORS, Scenario, ScenarioError, from_dict,
+                                      load_scenario)
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO_KEYS = [k for k in RANGES if not k.startswith("--")]
@@ -34,7 +35,7 @@ def no_computing(monkeypatch):
     def computed(*args, **kwargs):
         raise Computed("computed before checking the input")
     for module, name in (("pvs_verify.studies.commands", "default_verdicts"), ("pvs_verify.studies.sweep", "run_sweep"),
-                         ("pvs_verify.studies.sweep", "search"), ("pvs_verify.numeric.simulation", "simulate"),
+                         ("pvs_verify.studies.sweep", "falsify"), ("pvs_verify.numeric.simulation", "simulate"),
                          ("pvs_verify.numeric.checker", "run_checks"), ("pvs_verify.compiled.codegen", "generate"),
                          ("pvs_verify.studies.repair", "repair")):
         monkeypatch.setattr(importlib.import_module(module), name, computed)
@@ -170,12 +171,12 @@ def test_a_range_holds_its_ends_as_stated(r, inside, outside):
 
 
 def test_a_check_types_the_number_and_refuses_what_is_not_one():
-    assert check("camera.D", 1) == 1.0 and isinstance(check("camera.D", 1), float)
-    assert check("camera.seed", 7) == 7 and isinstance(check("camera.seed", 7), int)
+    assert check_range("camera.D", 1) == 1.0 and isinstance(check_range("camera.D", 1), float)
+    assert check_range("camera.seed", 7) == 7 and isinstance(check_range("camera.seed", 7), int)
     for key, value in (("camera.D", True), ("camera.D", "0.2"), ("camera.D", [0.2]),
                        ("camera.seed", 1.0), ("--n", 2.5), ("camera.D", None)):
         with pytest.raises(RangeError) as exc:
-            check(key, value)
+            check_range(key, value)
         assert exc.value.key == key and "must be " in exc.value.reason
 
 
@@ -186,7 +187,7 @@ def test_the_in_range_ends_pass_the_check():
                 continue
             key = key.replace("*", "g")
             for value in ((end, -end) if r.either_sign else (end,)):
-                assert check(key, value) == value
+                assert check_range(key, value) == value
 
 
 def test_numbers_and_values_as_messages_show_them():
@@ -321,12 +322,12 @@ def test_a_scenario_over_1_mb_is_refused_and_one_of_1_mb_is_read(tmp_path, capsy
     path = tmp_path / "s.toml"
     body = "duration = 5.0\n"
     path.write_text(body + "#" * (MAX_INPUT_BYTES - len(body) - 1) + "\n")
-    assert path.stat().st_size == MAX_INPUT_BYTES and load(path).duration == 5.0
+    assert path.stat().st_size == MAX_INPUT_BYTES and load_scenario(path).duration == 5.0
     path.write_text(body + "#" * (MAX_INPUT_BYTES - len(body)) + "\n")
     code, err = outcome(["simulate", "--scenario", str(path)], capsys)
     assert code == 2 and "larger than 1,000,000 bytes" in one_line_error(err)
     with pytest.raises(ScenarioError) as exc:
-        load(path)
+        load_scenario(path)
     assert exc.value.key == "<file>"
 
 

@@ -42,14 +42,15 @@ from scipy.integrate import DOP853
 from derivations.controller_choices import Variant
 from ..runtime import cache
 from ..runtime.atomic import atomic_path, write_text
-from ..model.choices import (COMPILED_METHODS, CameraModel, Dynamics, Estimator, Integrator,
+from ..model.choices import (COMPILED_METHODS, CameraModel, Dynamics, EstimatorKind, Integrator,
                              Structure)
 from ..model.closed_loop import system
 from ..model.casadi_functions import functions
 
-__all__ = ["available", "preferred", "integrate", "geometry", "gain_matrices", "feature_loop",
-           "library", "build", "right_hand_side", "jacobian", "sources_folder", "NativeError",
-           "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "compiler",
+__all__ = ["available", "preferred", "integrate", "geometry", "gain_matrices", "feature_loop_in_c",
+           "library", "build_library", "right_hand_side", "jacobian", "sources_folder",
+           "NativeError",
+           "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "c_compiler",
            "compile_files", "entry", "unavailable", "load_checked", "identity_source",
            "compiler_identity"]
 
@@ -59,7 +60,7 @@ MAX_STEPS = 2_000_000
 METHODS = COMPILED_METHODS
 _PACKAGE_CSRC = Path(__file__).parent / "csrc"
 # errno is never read: -fno-math-errno lets sqrt compile to one instruction.
-FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC", "-std=c99")
+_FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC", "-std=c99")
 #: C sources of each driver, copied next to the generated system.
 _DRIVERS = {Integrator.DOP853: ("dop853.c", "pvs_status.h"),
             Integrator.BDF: ("bdf.c", "pvs_status.h")}
@@ -69,7 +70,7 @@ _STATS = {Integrator.DOP853: ("nsteps", "nfev", "nreject", "stiff"),
 #: Methods that need the Jacobian of the right-hand side compiled with it.
 _NEEDS_JACOBIAN = {Integrator.BDF}
 #: The structure :func:`available` builds to try a method's compiler.
-_PROBE = Structure(Variant.PROOF, Dynamics.IDEAL, Estimator.EXACT, CameraModel.PAPER)
+_PROBE = Structure(Variant.PROOF, Dynamics.IDEAL, EstimatorKind.EXACT, CameraModel.PAPER)
 
 
 def sources_folder():
@@ -98,7 +99,7 @@ class NativeError(RuntimeError):
     """The compiled integrator could not be built (no compiler, or the compiler failed)."""
 
 
-def compiler():
+def c_compiler():
     """The C compiler command: ``$CC``, else ``cc``."""
     return os.environ.get("CC") or "cc"
 
@@ -211,7 +212,7 @@ def _input_key(key, method):
     given = os.environ.get("PVS_VERIFY_CSRC")
     texts = ([path.read_text(encoding="utf-8") for path in sorted(Path(given).iterdir())
               if path.is_file()] if given else [])
-    return cache.key("/".join(key), method, *texts, compiler_identity(compiler()), *FLAGS,
+    return cache.key("/".join(key), method, *texts, compiler_identity(c_compiler()), *_FLAGS,
                      _cpu())
 
 
@@ -300,13 +301,13 @@ def entry(key, method=Integrator.BDF):
 def _compile(key, method, target, entry_key):
     files, defines = _sources(key, method)
     files["pvs_system.c"] += identity_source(entry_key)
-    compile_files(target, compiler(), files, (
-        *FLAGS, *(f"-D{k}={v}" for k, v in defines.items()), "-o", "{tmp}/out",
+    compile_files(target, c_compiler(), files, (
+        *_FLAGS, *(f"-D{k}={v}" for k, v in defines.items()), "-o", "{tmp}/out",
         f"{{tmp}}/{_DRIVERS[method][0]}", "{tmp}/pvs_system.c", "-lm"))
     write_text(str(target.with_suffix(".c")), files["pvs_system.c"])   # kept for a reader
 
 
-def build(key, method=Integrator.BDF):
+def build_library(key, method=Integrator.BDF):
     """The shared library of closed-loop structure ``key`` integrated by ``method``: its path in
     the cache folder, compiled first if it is not there or fails its check
     (:func:`pvs_verify.runtime.cache.load_entry`; :class:`NativeError` if compiling fails)."""
@@ -325,10 +326,10 @@ def _checked(key, method):
 
 def library(key, method=Integrator.BDF):
     """The loaded shared library of closed-loop structure ``key`` integrated by ``method``
-    (:func:`build`): its entry points ``integrate``, ``geometry_rows``, ``gain_rows`` and
+    (:func:`build_library`): its entry points ``integrate``, ``geometry_rows``, ``gain_rows`` and
     ``feature_loop``, the row width ``n`` (state and integrals) and the layout of the geometry
     signals. Loaded once per process for each compiler, cache folder and source folder."""
-    return _library(key, method, compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
+    return _library(key, method, c_compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
 
 
 @functools.cache
@@ -362,7 +363,7 @@ def _library(key, method, compiler, cache_root, csrc):
 def available(method=Integrator.BDF):
     """Whether ``method``'s compiled integrator can be built here (tried once per process for
     each compiler, cache folder and source folder)."""
-    return _available(method, compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
+    return _available(method, c_compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
 
 
 @functools.cache
@@ -372,7 +373,7 @@ def _available(method, compiler, cache_root, csrc):
 
 def unavailable(method=Integrator.BDF):
     """Why ``method``'s compiled integrator cannot be used here (one line), or None."""
-    return _unavailable(method, compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
+    return _unavailable(method, c_compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
 
 
 @functools.cache
@@ -447,7 +448,7 @@ def gain_matrices(loop, xi, method=Integrator.BDF):
     return out
 
 
-def feature_loop(loop, method=Integrator.BDF):
+def feature_loop_in_c(loop, method=Integrator.BDF):
     """(A, B) of ``functions().feature_loop`` for the loop's controller and numbers, in C."""
     lib = library(loop.structure, method)
     out = np.empty(8)

@@ -5,7 +5,7 @@ reference). Here the same frame (target, camera, stop rule, pixel noise, alpha-b
 the controller every ``ratio`` frames with zero-order hold and limits, then the plant over one
 camera period) is one casadi graph, accumulated over all frames (``mapaccum``), generated as C,
 compiled once per structure, frame count and flags into the cache folder, and called once per
-run. The plant is integrated by classical Runge-Kutta (RK4) on :data:`SUBSTEPS` equal steps
+run. The plant is integrated by classical Runge-Kutta (RK4) on :data:`RK4_STEPS` equal steps
 per frame instead of cvodes; the noise is drawn by the same numpy generator in the same order,
 so a run agrees with the reference loop to the plant's integration error
 (``tests/test_sampled_compiled.py``).
@@ -18,28 +18,28 @@ import numpy as np
 
 from ..runtime import cache
 from ..model import target_motion
-from ..model.choices import CameraModel, Dynamics, Estimator
+from ..model.choices import CameraModel, Dynamics, EstimatorKind
 from ..model.closed_loop import initial_state, parameters, plant, structure
 from ..model.casadi_functions import functions
 from ..model.geometry import stop_conditions
-from .integrators import compile_files, compiler as c_compiler, compiler_identity, identity_source
+from .integrators import compile_files, c_compiler, compiler_identity, identity_source
 from .integrators import load_checked
 
 #: Compiler flags of the sampled loop.
-FLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
+_FLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
 
-__all__ = ["SUBSTEPS", "ROW_NAMES", "run", "frame_function"]
+__all__ = ["RK4_STEPS", "ROW_NAMES", "run_sampled", "frame_function"]
 
 #: RK4 steps of the plant per camera frame.
-SUBSTEPS = 32
+RK4_STEPS = 32
 #: The per-frame rows of a run (as in the reference loop), then the stop code.
 ROW_NAMES = ("state", "xi", "xi_meas", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_used",
              "target", "camera_xz", "mu_ref_dot", "stop")
 
 
 def _rk4(dynamics):
-    """(x, p, h) -> the plant (command held, p = [mu_r, theta]) after :data:`SUBSTEPS` RK4
-    steps of h: one camera period for h = period / SUBSTEPS (inputs p and h repeated per
+    """(x, p, h) -> the plant (command held, p = [mu_r, theta]) after :data:`RK4_STEPS` RK4
+    steps of h: one camera period for h = period / RK4_STEPS (inputs p and h repeated per
     step, as ``mapaccum`` takes them)."""
     sys_ = plant(dynamics)
     f = ca.Function("plant_ode", [sys_.x, sys_.p], [sys_.ode])
@@ -49,7 +49,7 @@ def _rk4(dynamics):
     k3 = f(x + h / 2 * k2, p)
     k4 = f(x + h * k3, p)
     one = ca.Function("rk4_step", [x, p, h], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-    return one.mapaccum("plant_period", SUBSTEPS)
+    return one.mapaccum("plant_period", RK4_STEPS)
 
 
 def frame_function(s):
@@ -78,7 +78,7 @@ def frame_function(s):
     stop = ca.if_else(behind, 2, ca.if_else(near, 3, ca.if_else(out, 1, 0)))
     xi = xi_true + noise
     v_T = fn.world_to_camera(x[0:3], vel)
-    if s.estimator.kind is Estimator.ALPHA_BETA:
+    if s.estimator.kind is EstimatorKind.ALPHA_BETA:
         z = fn.reconstruct_target(x[0:3], xi, camera)
         ab_x, ab_v = fn.alpha_beta(est_x, est_v, z, Tc, alpha, beta)
         first = k == 0
@@ -100,8 +100,8 @@ def frame_function(s):
     v_xi = ca.if_else(control, new_v, v_xi)
     row = ca.vertcat(x, xi_true, xi, mu_meas, mu_ref, mu_cmd, v_xi, v_T, v_used, pos, cxz,
                      mu_ref_dot, stop)
-    x_next = _rk4(s.robot.dynamics)(x, ca.repmat(ca.vertcat(mu_cmd, theta), 1, SUBSTEPS),
-                                    ca.repmat(Tc / SUBSTEPS, 1, SUBSTEPS))[:, -1]
+    x_next = _rk4(s.robot.dynamics)(x, ca.repmat(ca.vertcat(mu_cmd, theta), 1, RK4_STEPS),
+                                    ca.repmat(Tc / RK4_STEPS, 1, RK4_STEPS))[:, -1]
     return ca.Function("pvs_frame", [carry, k, noise, p],
                        [ca.vertcat(x_next, est_x, est_v, mu_cmd, mu_ref, mu_ref_dot, v_xi),
                         row], ["carry", "k", "noise", "p"], ["carry_next", "row"])
@@ -136,8 +136,8 @@ def _library(s, frames):
     if loaded in _LOADED:
         return _LOADED[loaded]
     name = "pvs_sampled_run"
-    entry_key = cache.key("sampled", text, frames, compiler_identity(compiler), *FLAGS,
-                          SUBSTEPS)
+    entry_key = cache.key("sampled", text, frames, compiler_identity(compiler), *_FLAGS,
+                          RK4_STEPS)
     target = cache.folder("sampled") / f"sampled_{entry_key}.so"
 
     def build(path):
@@ -145,7 +145,7 @@ def _library(s, frames):
         cg = ca.CodeGenerator("pvs_sampled.c", {"with_header": False})
         cg.add(run_fn)
         compile_files(path, compiler, {"pvs_sampled.c": cg.dump() + identity_source(entry_key)},
-                      (*FLAGS, "-o", "{tmp}/out", "{tmp}/pvs_sampled.c", "-lm"))
+                      (*_FLAGS, "-o", "{tmp}/out", "{tmp}/pvs_sampled.c", "-lm"))
 
     def load(path, fresh):
         load_checked(path, entry_key, fresh)          # names itself: then casadi loads it
@@ -167,7 +167,7 @@ def _structure_text(s):
     return "/".join(map(str, (*structure(s), len(parameters(s)["gains"]))))
 
 
-def run(s):
+def run_sampled(s):
     """Scenario ``s`` in the sampled mode through the compiled loop.
 
     Parameters

@@ -18,7 +18,7 @@ import numpy as np
 import tomli_w
 
 from derivations.user_formulas import ExpressionError
-from derivations.user_formulas import check as check_formula
+from derivations.user_formulas import check_formula
 from derivations.user_formulas import to_sympy
 from derivations.paper_numbers import (FORMULA_NAMES, GAIN_KEYS, OUTPUT_KEYS, PAPER_CAMERA,
                                        PAPER_COMPENSATION, PAPER_GAINS, PAPER_KC, PAPER_XI_D,
@@ -31,10 +31,10 @@ from .choices import CameraModel, Dynamics, Integrator, Mode
 from .geometry import STOP_MESSAGES, first_stop
 from ..runtime.inputs import InputError, read_toml
 from .ranges import RangeError, shown
-from .ranges import check as check_range
+from .ranges import check_range
 
 __all__ = ["Scenario", "Camera", "Robot", "Target", "Controller", "Estimator", "Simulation",
-           "ScenarioError", "load", "from_dict", "to_toml", "validate_initial_geometry",
+           "ScenarioError", "load_scenario", "from_dict", "to_toml", "validate_initial_geometry",
            "SECTIONS", "CHOICES", "MAX_GRID_POINTS"]
 
 class ScenarioError(ValueError):
@@ -138,12 +138,12 @@ class Controller:
 
 @dataclass(frozen=True)
 class Estimator:
-    kind: choices.Estimator = choices.Estimator.EXACT   # or "alpha-beta"
+    kind: choices.EstimatorKind = choices.EstimatorKind.EXACT   # or "alpha-beta"
     alpha: float = 0.5                # choice
     beta: float = 2 * (2 - 0.5) - 4 * math.sqrt(1 - 0.5)   # Kalata's relation for alpha = 0.5
 
     def __post_init__(self):
-        _typed(self, kind=choices.Estimator)
+        _typed(self, kind=choices.EstimatorKind)
 
 
 @dataclass(frozen=True)
@@ -187,7 +187,7 @@ SECTIONS = {"camera": Camera, "robot": Robot, "target": Target, "controller": Co
 #: :mod:`pvs_verify.model.choices`, and the identified parameter sets).
 CHOICES = {"camera.model": tuple(CameraModel), "robot.dynamics": tuple(Dynamics),
            "robot.parameters": tuple(PIONEER_PARAMETERS), "controller.variant": tuple(Variant),
-           "estimator.kind": tuple(choices.Estimator), "simulation.mode": tuple(Mode),
+           "estimator.kind": tuple(choices.EstimatorKind), "simulation.mode": tuple(Mode),
            "simulation.integrator": tuple(Integrator)}
 #: Most points of a run's grid (output points, or camera frames in the sampled mode): each
 #: costs some hundred bytes of trajectories and signals, so 10^6 stay within half a GiB.
@@ -395,7 +395,7 @@ def validate_initial_geometry(s):
     raise ScenarioError("target.position", f"{STOP_MESSAGES[code]} at t = 0 ({reason})")
 
 
-def load(path, base=None):
+def load_scenario(path, base=None):
     """Read and validate a scenario TOML file.
 
     Parameters
@@ -425,7 +425,7 @@ def load(path, base=None):
 
 
 def to_toml(s):
-    """The scenario as a TOML document that :func:`load` reads back to an equal Scenario.
+    """The scenario as a TOML document that :func:`load_scenario` reads back to an equal Scenario.
 
     Parameters
     ----------

@@ -17,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.choices import CameraModel, Dynamics, Estimator, Mode
+from ..model.choices import CameraModel, Dynamics, EstimatorKind, Mode
 from ..compiled.codegen import BASENAME, PROGRAM, generate
-from ..compiled.integrators import NativeError, compile_files, compiler
+from ..compiled.integrators import NativeError, c_compiler, compile_files
 from .simulation import simulate
 
-__all__ = ["STRICT", "TOLERANCE", "ClosedLoopError", "as_in_c", "build", "run", "reproduce",
-           "reproduce_generated"]
+__all__ = ["STRICT", "TOLERANCE", "ClosedLoopError", "as_in_c", "build_program", "run_program",
+           "reproduce", "reproduce_generated"]
 
 #: The contract's strict flags, with the optimisation the program is built with.
 STRICT = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
@@ -40,11 +40,11 @@ def as_in_c(s):
     """Scenario ``s`` with the settings the C program models: one camera frame per control
     period, no pixel noise, the exact target velocity, the sampled mode."""
     return s.with_(camera={"period": s.controller.period, "noise": 0.0},
-                   estimator={"kind": Estimator.EXACT},
+                   estimator={"kind": EstimatorKind.EXACT},
                    simulation={"mode": Mode.SAMPLED})
 
 
-def build(c_dir, exe=None, cc=None):
+def build_program(c_dir, exe=None, cc=None):
     """Compile ``pvs_closed_loop.c`` with ``pvs_controller.c`` of ``c_dir`` (strict flags, any
     warning is an error); returns the executable's path."""
     c_dir = Path(c_dir)
@@ -52,7 +52,7 @@ def build(c_dir, exe=None, cc=None):
     files = {name: (c_dir / name).read_text(encoding="utf-8")
              for name in (PROGRAM, f"{BASENAME}.c", f"{BASENAME}.h", "pvs_params.h")}
     try:
-        compile_files(exe, cc or compiler(), files,
+        compile_files(exe, cc or c_compiler(), files,
                       [*STRICT, "-I{tmp}", f"{{tmp}}/{PROGRAM}", f"{{tmp}}/{BASENAME}.c",
                        "-o", "{tmp}/out", "-lm"])
     except NativeError as exc:
@@ -61,7 +61,7 @@ def build(c_dir, exe=None, cc=None):
     return exe
 
 
-def run(exe, duration, period):
+def run_program(exe, duration, period):
     """Run the program; returns (rows as {column: array}, exit code, stderr)."""
     try:
         proc = subprocess.run([str(exe), repr(float(duration)), repr(float(period))],
@@ -92,8 +92,8 @@ def reproduce(s, c_dir, exe=None):
         return {"agree": None, "message": "not reproduced: the C program models the Pioneer "
                 "3-DX dynamics and the paper's camera features"}
     s = as_in_c(s)
-    exe = exe or build(c_dir)
-    rows, code, stderr = run(exe, s.duration, s.controller.period)
+    exe = exe or build_program(c_dir)
+    rows, code, stderr = run_program(exe, s.duration, s.controller.period)
     py = simulate(s)
     n_c, n_py = len(rows.get("t", ())), len(py.t)
     out = {"rows": [n_c, n_py], "c_stop": stderr if code == 1 else "",
@@ -119,8 +119,8 @@ def reproduce_generated(s, folder, origin="a reproduction"):
     does not build (a warning counts) or fails to run is ``agree`` False with the compiler's or
     the program's words; without a C compiler it is ``agree`` None (not decided)."""
     generate(str(folder), s, origin)
-    if shutil.which(compiler()) is None:
-        return {"agree": None, "message": f"not run: no C compiler {compiler()!r} here"}
+    if shutil.which(c_compiler()) is None:
+        return {"agree": None, "message": f"not run: no C compiler {c_compiler()!r} here"}
     try:
         return reproduce(s, folder)
     except ClosedLoopError as exc:

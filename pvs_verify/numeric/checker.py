@@ -9,7 +9,7 @@ is repeated at 100x looser tolerances (which bounds the error of the looser run,
 that of the verdict's run), plus the quadrature error of V(0). Where a margin lies inside that
 bound, the setting is run again at 100x tighter tolerances and the verdict and bound come from
 that pair instead; a margin inside its bound then is ``inconclusive``. What each claim states is
-the table :data:`pvs_verify.model.numeric_claims.CLAIMS`.
+the table :data:`pvs_verify.model.numeric_claims.NUMERIC_CLAIMS`.
 """
 
 import dataclasses
@@ -22,7 +22,7 @@ from scipy.integrate import quad
 from derivations.verdict import Verdict
 from ..compiled import integrators
 from ..model.choices import Integrator
-from ..model.closed_loop import INTEGRAL_NAMES, build, loop_of
+from ..model.closed_loop import INTEGRAL_NAMES, build_loop, loop_of
 from ..model.casadi_functions import functions, mapped
 from .linearised import closed_loop_hinf_norm, velocity_dynamics_passive
 from ..model.numeric_claims import BY_ID, CONVERGENCE_TOLERANCE, NUMERIC_IDS, SETTINGS, by_setting
@@ -134,9 +134,8 @@ def lambda_min_M(result):
 
 def inequality_sides(result, V0, eps, ids=None):
     """(left side, right side) over the grid of every inequality (or of those in ``ids``), in
-    the form lhs <= rhs (:data:`~pvs_verify.model.numeric_claims.CLAIMS`), and the running infimum
-    of
-    lambda_min(M)."""
+    the form lhs <= rhs (:data:`~pvs_verify.model.numeric_claims.NUMERIC_CLAIMS`), and the
+    running infimum of lambda_min(M)."""
     q = result.extra["integrals"]
     lam = np.minimum.accumulate(lambda_min_M(result))
     wanted = NUMERIC_IDS if ids is None else ids
@@ -166,7 +165,7 @@ def trajectory_sides(s, setting):
         The run, V(0) (19), {claim id: (lhs, rhs)} over the grid, and the running infimum of
         lambda_min(M).
     """
-    loop = build(s.with_(**SETTINGS[setting].overrides))
+    loop = build_loop(s.with_(**SETTINGS[setting].overrides))
     result = simulate_continuous(loop)
     V0, _ = storage_at_start(loop, result.signals["xi_tilde"][0])
     sides, lam = inequality_sides(result, V0, min(loop.scenario.controller.Kc))
@@ -263,7 +262,7 @@ def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, resul
 
 #: Sub-steps of an output interval re-integrated to find a minimum between grid points, and
 #: the most intervals re-integrated per claim.
-SUBSTEPS = 64
+REFINED_SUBSTEPS = 64
 MAX_REFINED = 16
 #: The method of those pieces: a one-step method at full order from its first step (a
 #: multistep one would restart at order 1 on every piece).
@@ -317,9 +316,9 @@ def minimum_between_grid_points(loop, run, claim, V0, eps, curve, tolerance=0.0)
     estimated from the second differences of the margin around it (taken twice, for safety).
     Every interval whose end points minus that dip reach more than ``tolerance`` (the margin's
     error bound) and :data:`RESOLUTION` of the margin below the lowest value found is
-    integrated again from its left end point, on
-    :data:`SUBSTEPS` sub-steps, at the run's tolerances (at most :data:`MAX_REFINED`, lowest
-    first); what the others could still hide below it is returned as ``unresolved``.
+    integrated again from its left end point, on :data:`REFINED_SUBSTEPS` sub-steps, at the
+    run's tolerances (at most :data:`MAX_REFINED`, lowest first); what the others could still
+    hide below it is returned as ``unresolved``.
 
     Returns
     -------
@@ -339,7 +338,7 @@ def minimum_between_grid_points(loop, run, claim, V0, eps, curve, tolerance=0.0)
     at = dataclasses.replace(loop, rtol=run.extra["rtol"], atol=run.extra["atol"])
     Q = np.column_stack([run.extra["integrals"][name] for name in INTEGRAL_NAMES])
     lam_grid = np.minimum.accumulate(lambda_min_M(run))
-    sub_t = np.linspace(0.0, h, SUBSTEPS + 1)
+    sub_t = np.linspace(0.0, h, REFINED_SUBSTEPS + 1)
     # A dip within the bound, or within RESOLUTION of the margin, is not worth integrating:
     # it is added to the bound instead.
     threshold = max(tolerance, RESOLUTION * abs(best[0]))
@@ -364,9 +363,9 @@ def minimum_between_grid_points(loop, run, claim, V0, eps, curve, tolerance=0.0)
         if sub[j] < best[0]:
             best = (float(sub[j]), float(t[k] + sub_t[j]))
     unresolved = max(0.0, best[0] - float(np.min(lower[~done], initial=np.inf)))
-    how = (f"between grid points: {refined} output interval(s) re-integrated on {SUBSTEPS} "
-           "sub-steps" if refined else "at the grid points; no interval can hide a dip beyond "
-           "the error bound")
+    how = (f"between grid points: {refined} output interval(s) re-integrated on "
+           f"{REFINED_SUBSTEPS} sub-steps" if refined
+           else "at the grid points; no interval can hide a dip beyond the error bound")
     return (*best, how, unresolved)
 
 
@@ -403,7 +402,7 @@ def check_scenario(s, ids=None, certify=True, dense=True, details=True):
     storage = {}                      # V(0) depends only on xi~(0) and K: shared by the settings
     resolved = resolve_method(s.simulation.integrator)
     for setting, claims in by_setting(ids).items():
-        loop = dataclasses.replace(build(s.with_(**SETTINGS[setting].overrides)),
+        loop = dataclasses.replace(build_loop(s.with_(**SETTINGS[setting].overrides)),
                                    resolved=resolved)
         # The verdict comes from the run at the scenario's tolerances; its error bound from a
         # rerun at TIGHTEN x looser ones, which bounds the error of that looser run and so, more
