@@ -80,6 +80,26 @@ def test_formula_mathml_and_fallback():
     assert formula_mathml("not (a formula") is None
 
 
+def test_formulas_are_mathml_core():
+    """MathML Core (what Chromium and Firefox draw) has no <mfenced>: sympy before 1.13 prints
+    matrices and parentheses with it, and a page showed matrices without brackets. Whatever
+    sympy is installed, the typeset formula has none; sympy 1.12's own output is rewritten
+    into brackets as <mo>, nested fences and separators included, named entities kept."""
+    from pvs_verify.outputs.typeset import core_mathml
+
+    for text in ("[[f*tan(varphi)], [D*f/(d*cos(varphi))]]", "sin(x + y)*(x + 1)",
+                 "Matrix([[x*y, 1], [2, 1/2]])"):
+        assert "mfenced" not in formula_mathml(text), text
+    old = ('<mfenced close="]" open="["><mtable><mtr><mtd><mrow><mi>x</mi><mo>&InvisibleTimes;'
+           '</mo><mi>f</mi><mfenced><mi>a</mi><mi>b</mi></mfenced></mrow></mtd></mtr></mtable>'
+           '</mfenced>')
+    assert core_mathml(old) == (
+        '<mrow><mo>[</mo><mtable><mtr><mtd><mrow><mi>x</mi><mo>&InvisibleTimes;</mo><mi>f</mi>'
+        '<mrow><mo>(</mo><mi>a</mi><mo>,</mo><mi>b</mi><mo>)</mo></mrow></mrow></mtd></mtr>'
+        '</mtable><mo>]</mo></mrow>')
+    assert core_mathml("<mi>x</mi>") == "<mi>x</mi>"
+
+
 def test_render_escapes_text():
     v = Verdict(id="x<y", paper_ref="(1)", kind="symbolic", status="fail", summary="a & b")
     text = render_html([v], [])

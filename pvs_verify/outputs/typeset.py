@@ -5,10 +5,11 @@ maths (``*``, ``->``, ``!=``, ``Abs(``, ``oo``) reaches a reader."""
 
 import html
 import re
+import xml.etree.ElementTree as ET
 
 import sympy as sp
 
-__all__ = ["plain", "formula_mathml", "formula_html", "pretty", "PLAIN_MATHS"]
+__all__ = ["plain", "core_mathml", "formula_mathml", "formula_html", "pretty", "PLAIN_MATHS"]
 
 #: Plain-text maths a typeset page must not show, as regular expressions on whole tokens.
 PLAIN_MATHS = (r"\*", r"->", r"!=", r"\bAbs\(", r"\bInterval\b", r"\boo\b", r"_ref\b", r"\bV0\b",
@@ -52,10 +53,40 @@ _NOTATION = (
 )
 
 
+def core_mathml(body):
+    """``body`` (presentation MathML) with every ``<mfenced>`` written as MathML Core writes it:
+    an ``<mrow>`` of the opening ``<mo>``, the children separated by their ``<mo>`` separators,
+    and the closing ``<mo>``. sympy before 1.13 prints matrices, arguments and parentheses as
+    ``<mfenced>``, which MathML Core (Chromium, Firefox) does not draw: no brackets at all."""
+    if "<mfenced" not in body:
+        return body
+    # Named entities (&InvisibleTimes;) are not XML's: held as a private-use mark meanwhile.
+    root = ET.fromstring("<root>" + re.sub(r"&(?!(?:amp|lt|gt|quot|apos);)([A-Za-z]\w*);",
+                                           "\ue000\\1;", body) + "</root>")
+    for parent in list(root.iter()):
+        for i, child in enumerate(list(parent)):
+            if child.tag != "mfenced":
+                continue
+            row = ET.Element("mrow")
+            opening = ET.SubElement(row, "mo")
+            opening.text = child.get("open", "(")
+            separators = "".join(child.get("separators", ",").split())
+            for k, item in enumerate(list(child)):
+                if k and separators:
+                    ET.SubElement(row, "mo").text = separators[min(k - 1, len(separators) - 1)]
+                row.append(item)
+            ET.SubElement(row, "mo").text = child.get("close", ")")
+            row.tail = child.tail
+            parent.remove(child)
+            parent.insert(i, row)
+    text = re.sub("\ue000(\\w+);", r"&\1;", ET.tostring(root, encoding="unicode"))
+    return text[len("<root>"):-len("</root>")]
+
+
 def _mathml(expr):
     expr = expr.xreplace({x: sp.Symbol(_display(x.name)) for x in expr.free_symbols
                           if isinstance(x, sp.Symbol) and _display(x.name) != x.name})
-    body = sp.mathml(expr, printer="presentation")
+    body = core_mathml(sp.mathml(expr, printer="presentation"))
     for name, shown in _PLACEHOLDERS.items():
         body = body.replace(f"<mi>{name}</mi>", shown)
     return f'<math xmlns="http://www.w3.org/1998/Math/MathML" display="block">{body}</math>'
