@@ -1,18 +1,23 @@
 # Entry points (see README):
 #   make run     create .venv if needed, install, run `pvs-verify` on the paper's defaults
 #   make test    create .venv if needed, install, run the whole test suite
-#   make test-quick   a fast, representative part of the suite (CI runs it on other Pythons)
+#   make test-quick   the suite without the tests marked slow (CI runs it on other Pythons)
 #   make lab     install JupyterLab into .venv (the `lab` extra) and open the notebooks
 #   make test-lowest  the declared lower bounds of the dependencies, tested (CI runs it)
 # PYTHON chooses the interpreter (default python3); a .venv made by another Python version is
 # rebuilt, with a note.
 PYTHON ?= python3
+# Python's bytecode and pytest's rewritten test modules are kept in __pycache__ (git ignores
+# it) even where the environment asks Python not to write them: each test process and each
+# command a test starts would otherwise compile every module again.
+unexport PYTHONDONTWRITEBYTECODE
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 PYVER  := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)
 STAMP  := $(VENV)/.installed-$(PYVER)
-QUICK  := tests/test_cli.py tests/test_cli_faults.py tests/test_scenario.py tests/test_verdict.py \
-          tests/test_equality.py tests/test_linear.py tests/test_native.py tests/test_codegen.py
+# The suite runs on every processor (pytest-xdist); tests that share one expensive fixture stay
+# on one worker (--dist loadgroup, tests/conftest.py); the 20 slowest tests are listed at the end.
+PYTEST := $(BIN)/python -m pytest -n auto --dist loadgroup --durations=20
 
 .PHONY: run test test-quick statuses install clean lab test-lowest test-lowest-runtime \
         test-lowest-reference
@@ -37,10 +42,10 @@ run: $(STAMP)
 
 # pytest's exit code 5 ("no tests collected") counts as a failure.
 test: $(STAMP)
-	@$(BIN)/python -m pytest; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
+	@$(PYTEST); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
 
 test-quick: $(STAMP)
-	@$(BIN)/python -m pytest -q $(QUICK); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
+	@$(PYTEST) -q -m "not slow"; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
 
 # The default run's verdict statuses as JSON lines (CI compares them across Pythons).
 statuses: $(STAMP)
@@ -67,7 +72,7 @@ test-lowest-runtime:
 	$(PYTHON) .ci/lower_bounds.py runtime $(LOWEST)
 	$(LOWEST)/bin/python -m pip install --quiet --upgrade pip
 	$(LOWEST)/bin/python -m pip install --quiet -c $(LOWEST)/constraints.txt -r $(LOWEST)/requirements.txt -e .
-	@$(LOWEST)/bin/python -m pytest -q -p no:warnings --ignore=tests/test_readme.py; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
+	@$(LOWEST)/bin/python -m pytest -n auto --dist loadgroup --durations=20 -q -p no:warnings --ignore=tests/test_readme.py; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
 	@$(LOWEST)/bin/pvs-verify --format json > $(LOWEST)/default-run.json; rc=$$?; test $$rc -eq 0 -o $$rc -eq 1 -o $$rc -eq 3
 
 test-lowest-reference:
@@ -76,7 +81,7 @@ test-lowest-reference:
 	$(PYTHON) .ci/lower_bounds.py reference $(LOWEST)-reference
 	$(LOWEST)-reference/bin/python -m pip install --quiet --upgrade pip
 	$(LOWEST)-reference/bin/python -m pip install --quiet -c $(LOWEST)-reference/constraints.txt -e '.[test]'
-	@$(LOWEST)-reference/bin/python -m pytest -q -p no:warnings tests/test_linear.py tests/test_passivity.py -k python_control; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
+	@$(LOWEST)-reference/bin/python -m pytest -q -p no:warnings -m reference; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
 
 clean:
 	rm -rf $(VENV) .venv-* build *.egg-info .pytest_cache

@@ -20,11 +20,14 @@ from .claims import symbolic
 from .controllers import formula_symbols, matrices
 
 __all__ = ["CONTROLLER_CLAIM_IDS", "ControllerMatrices", "controller", "checks", "verdicts",
-           "BUDGET"]
+           "BUDGET", "MORE_TIME"]
 
 #: Seconds of symbolic work each claim on a user's formulas may take (``pvs-verify symbolic
 #: --budget``); past it, the claim is inconclusive and says so.
 BUDGET = 120.0
+
+#: The ``condition`` of a verdict left undecided by the budget: what would decide it.
+MORE_TIME = "more time (pvs-verify symbolic --budget SECONDS)"
 
 #: The symbolic claims re-derived for a user's controller, in report order.
 CONTROLLER_CLAIM_IDS = ("kinematic.storage", "kinematic.passivity_identity",
@@ -107,7 +110,7 @@ def checks(uc, budget=None, within=None):
                 verdict = symbolic(claim, "inconclusive",
                                    f"not decided: the symbolic work on {uc.what} did not "
                                    f"finish within the budget of {budget:g} s",
-                                   condition="more time (pvs-verify symbolic --budget SECONDS)")
+                                   condition=MORE_TIME)
             return dataclasses.replace(verdict, variant=uc.label)
         return run
 

@@ -110,11 +110,12 @@ SUBCOMMANDS = {
         "listed)\n  2  usage or input error (bad spec or scenario)\n  4  internal error\n"
         "  130  interrupted\n"),
     "cache": (
-        "show where the cache of compiled code and derived Functions is, what it holds, or "
-        "clear it",
+        "show where the cache of compiled code, derived Functions and decided verdicts is, what "
+        "it holds, or clear it",
         "The cache folder holds what pvs-verify builds once per machine: the compiled closed "
         "loops (native), the compiled sampled loops (sampled) and the casadi Functions derived "
-        "from the sympy model (functions). Every entry is keyed by everything it is built from "
+        "from the sympy model (functions), and the symbolic verdicts decided on a controller's "
+        "formulas (verdicts). Every entry is keyed by everything it is built from "
         "and checked against its digest when loaded; --clear removes them all (they are built "
         "again when next needed).",
         ["pvs-verify cache", "pvs-verify cache --clear", "pvs-verify cache --format json"],

@@ -1,5 +1,28 @@
 import pytest
 
+#: Markers a test gets from the fixtures it uses (the fixture is what needs the tool).
+_MARKED_BY_FIXTURE = {"chromium": "browser", "arm_gcc": "needs_arm"}
+#: Fixtures computed once per test process, whose tests pytest-xdist keeps on one worker
+#: (``--dist loadgroup``) so that each is computed once in a parallel run too.
+_GROUPED_BY_FIXTURE = ("default_report", "symbolic_verdicts")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Markers from the fixtures a test uses (:data:`_MARKED_BY_FIXTURE`), the notebook tests
+    marked ``notebook`` and ``slow``, and the tests of one expensive fixture in one xdist group."""
+    for item in items:
+        names = set(getattr(item, "fixturenames", ()))
+        for fixture, marker in _MARKED_BY_FIXTURE.items():
+            if fixture in names:
+                item.add_marker(marker)
+        if item.path.name == "test_notebooks.py":
+            item.add_marker("notebook")
+            item.add_marker("slow")
+        for fixture in _GROUPED_BY_FIXTURE:
+            if fixture in names:
+                item.add_marker(pytest.mark.xdist_group(fixture))
+                break
+
 
 @pytest.fixture(scope="session")
 def symbolic_verdicts():

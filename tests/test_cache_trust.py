@@ -165,6 +165,7 @@ def _corrupt_other_build(path, other):
 @pytest.mark.parametrize("corrupt", [_corrupt_truncated, _corrupt_empty, _corrupt_random,
                                      _corrupt_other_build, _corrupt_other_build_resealed],
                          ids=lambda f: f.__name__[len("_corrupt_"):])
+@pytest.mark.slow
 def test_a_damaged_or_foreign_library_is_built_again_and_the_numbers_are_unchanged(
         corrupt, built_cache, tmp_path):
     folder, expected = built_cache
@@ -186,6 +187,7 @@ def test_a_damaged_or_foreign_library_is_built_again_and_the_numbers_are_unchang
     assert cache.sealed(library, Path(f"{library}.sha256").read_text().split()[1]) is None
 
 
+@pytest.mark.slow
 def test_a_corrupted_functions_entry_is_derived_again_and_the_numbers_are_unchanged(
         built_cache, tmp_path):
     folder, expected = built_cache
@@ -235,6 +237,47 @@ def test_a_compiled_method_asked_for_whose_rebuild_fails_is_exit_4_in_one_line(
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "built again, does not load" in err
     assert "Traceback" not in err
+
+
+def test_a_decided_controller_verdict_is_kept_checked_and_used_again(fresh_cache,
+                                                                      monkeypatch):
+    """A controller's symbolic verdict is kept once decided and used again without any symbolic
+    work; an entry whose content was changed (a fail turned into a pass) or that is another
+    claim's (resealed under its own key) is not used: the claim is decided again."""
+    from derivations import controller_claims
+    from pvs_verify.model.scenario import Scenario
+    from pvs_verify.studies.commands import controller_verdicts
+
+    s = Scenario().with_(controller={"variant": "printed"})
+    ids = ["kinematic.passivity_identity", "kinematic.closed_loop"]
+    first = controller_verdicts(s, ids)
+    kept = sorted((fresh_cache / "verdicts").glob("*.json"))
+    assert len(kept) == 2 and [v.status for v in first] == ["fail", "pass"]
+    decided = []
+    real = controller_claims.verdicts
+    monkeypatch.setattr(controller_claims, "verdicts",
+                        lambda *a, **k: decided.append(a[1]) or real(*a, **k))
+    assert controller_verdicts(s, ids) == first and decided == []
+    identity = next(p for p in kept if p.name.startswith("kinematic.passivity_identity"))
+    doc = json.loads(identity.read_text())
+    doc["verdict"]["status"] = "pass"
+    identity.write_text(json.dumps(doc))
+    assert controller_verdicts(s, ids) == first and decided == [["kinematic.passivity_identity"]]
+    other = next(p for p in kept if p.name.startswith("kinematic.closed_loop"))
+    shutil.copy(other, identity)
+    cache.seal(identity, identity.name.split("_", 1)[1][:-len(".json")])
+    assert controller_verdicts(s, ids) == first and len(decided) == 2
+
+
+def test_a_verdict_the_budget_left_undecided_is_not_kept(fresh_cache):
+    from pvs_verify.model.scenario import load_scenario
+    from pvs_verify.studies.commands import controller_verdicts
+
+    s = load_scenario(str(Path(__file__).resolve().parents[1] / "examples" /
+                          "user_controller.toml"))
+    verdict, = controller_verdicts(s, ["kinematic.v_bounded"], budget=1e-3)
+    assert verdict.status == "inconclusive" and "budget" in verdict.summary
+    assert not list((fresh_cache / "verdicts").glob("*.json"))
 
 
 def test_a_sealed_entry_that_does_not_match_is_said_why():

@@ -109,6 +109,7 @@ def test_check_unknown_id_and_bad_scenario_exit_2(tmp_path, capsys):
     assert "robot.dynamics: must be one of" in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_default_run_reports_symbolic_and_numeric_verdicts():
     code, text = run(["--format", "json"])
     doc = json.loads(text)

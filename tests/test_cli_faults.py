@@ -65,6 +65,7 @@ def test_a_symbolic_check_that_raises_is_an_error_verdict_and_exit_3(monkeypatch
     assert second["status"] == "pass"
 
 
+@pytest.mark.slow
 def test_every_claim_has_one_paper_ref_that_its_verdict_carries(symbolic_verdicts):
     from derivations.checks import CLAIM_IDS
     from derivations.claims import PAPER_REFS
@@ -97,6 +98,7 @@ def test_negative_seed_is_exit_2(capsys):
     assert "--seed: must be an integer in [0, 1e+18], got -1" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_unwritable_cache_falls_back_with_a_note(tmp_path):
     # A real process: the cache root is chosen once per process.
     blocker = tmp_path / "file"

@@ -12,7 +12,8 @@ from pvs_verify.cli import main
 from pvs_verify.compiled.codegen import BASENAME, controller_functions
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2"]
-pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not available")
+pytestmark = [pytest.mark.needs_cc,
+              pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not available")]
 
 
 @pytest.fixture(scope="module")

@@ -87,6 +87,7 @@ def test_the_scenario_validates_a_users_controller_key_by_key():
         assert str(info.value).startswith(says), str(info.value)
 
 
+@pytest.mark.slow
 def test_k_of_55_typed_in_reproduces_the_built_in_verdicts():
     s = from_dict({"controller": K55})
     uc = controller_claims.controller(s)
@@ -160,6 +161,7 @@ def _coupled(**gains):
                                                        "s": 60.0, "c": 0.3, **gains}})
 
 
+@pytest.mark.slow
 def test_an_off_diagonal_k_runs_through_the_numeric_checks_with_its_off_diagonal_entries():
     from pvs_verify.numeric.checker import check_scenario, storage_at_start
 
@@ -190,6 +192,7 @@ def test_an_off_diagonal_k_that_is_not_positive_definite_fails_the_storage_claim
     assert x1 ** 2 + 2 * 1.5 * x1 * x2 + x2 ** 2 < 0         # q < 0 there: indefinite
 
 
+@pytest.mark.slow
 def test_k_of_55_typed_in_gives_the_proof_variants_numeric_verdicts_bit_for_bit():
     from pvs_verify.model.experiments import experiment
     from pvs_verify.numeric.checker import check_scenario
@@ -203,6 +206,7 @@ def test_k_of_55_typed_in_gives_the_proof_variants_numeric_verdicts_bit_for_bit(
         [(v.id, v.status, v.margin, v.error_bound) for v in built_in]
 
 
+@pytest.mark.slow
 def test_frozen_k_typed_in_is_the_repaired_variant_in_simulation_sampled_loop_and_sweep():
     import numpy as np
 
@@ -292,6 +296,7 @@ RADIAL = {"K11": "k1/(s1**2*(a1 + (xi_tilde_1/s1)**2 + (xi_tilde_2/s2)**2)**1.5)
           "gains": {"s1": 100.0, "s2": 50.0}, "name": "radial"}
 
 
+@pytest.mark.slow
 def test_a_radial_k_passes_every_obligation_with_a_bound_that_holds_on_a_dense_grid():
     import numpy as np
 

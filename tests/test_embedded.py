@@ -99,6 +99,7 @@ def _largest_deviation(step, reference, scenario):
     return worst
 
 
+@pytest.mark.slow
 def test_single_precision_stays_within_1e_4_of_double_along_the_experiments(tmp_path):
     import shutil
 

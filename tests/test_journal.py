@@ -212,6 +212,7 @@ def _kill_once_working(cmd, journal, lines):
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.slow
 def test_no_worker_outlives_a_sweep_killed_with_sigkill(tmp_path):
     out = tmp_path / "k"
     workers = _kill_once_working(
@@ -223,6 +224,7 @@ def test_no_worker_outlives_a_sweep_killed_with_sigkill(tmp_path):
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.slow
 def test_no_worker_outlives_a_repair_killed_with_sigkill(tmp_path):
     spec = tmp_path / "spec.toml"
     spec.write_text("[search]\nmaxiter = 20\npopsize = 8\nscenarios = 2\n[robustness]\n"

@@ -13,6 +13,7 @@ def test_hinf_norm_of_a_first_order_lag_is_its_dc_gain():
     assert hinf_norm([[-2.0]], [[3.0]]) == pytest.approx(1.5, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_hinf_norm_finds_a_resonant_peak():
     # Lightly damped oscillator: peak 1/(2 zeta sqrt(1 - zeta^2)) / w0^2 at w0 sqrt(1 - 2 zeta^2).
     w0, zeta = 3.0, 0.05
@@ -32,6 +33,7 @@ def test_hinf_norm_is_infinite_on_the_imaginary_axis():
 
 
 @pytest.mark.parametrize("seed", range(5))
+@pytest.mark.reference
 def test_hinf_norm_agrees_with_python_control(seed):
     control = pytest.importorskip("control")
     pytest.importorskip("slycot")
@@ -54,6 +56,7 @@ def test_passivity_of_a_mechanical_system_and_its_failures():
 
 
 @pytest.mark.parametrize("seed", range(6))
+@pytest.mark.reference
 def test_passivity_agrees_with_python_control(seed):
     control = pytest.importorskip("control")
     pytest.importorskip("cvxopt")

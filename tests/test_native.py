@@ -18,7 +18,8 @@ from pvs_verify.model.numeric_claims import SETTINGS
 from pvs_verify.model.scenario import ScenarioError, from_dict
 from pvs_verify.numeric.simulation import signals, simulate_continuous
 
-pytestmark = pytest.mark.skipif(not integrators.available(), reason="no working C compiler")
+pytestmark = [pytest.mark.needs_cc, pytest.mark.skipif(not integrators.available(),
+                                                      reason="no working C compiler")]
 METHODS = list(integrators.METHODS)
 
 

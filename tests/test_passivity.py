@@ -187,6 +187,7 @@ def test_repaired_controller_satisfies_22_on_the_counterexample():
 
 
 @pytest.mark.parametrize("n", [1, 2])
+@pytest.mark.reference
 def test_hinf_norm_is_python_controls_and_the_peak_gain(n):
     """The H-infinity norm of the linearised loop is control.norm's, and the largest singular
     value of G(j omega) over a dense grid reaches it (from below, within the grid's resolution)."""

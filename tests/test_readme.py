@@ -120,6 +120,7 @@ def _fresh_copy(dest):
 
 @pytest.mark.skipif(shutil.which("make") is None or shutil.which("git") is None,
                     reason="needs make and git")
+@pytest.mark.slow
 def test_every_readme_command_works_as_written(tmp_path):
     repo = tmp_path / "repo"
     repo.mkdir()

@@ -57,6 +57,7 @@ def test_a_bad_spec_file_is_exit_2_in_one_line(tmp_path, capsys):
     assert "--resume: no repair to resume in" in err and err.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_a_spec_that_cannot_be_met_is_reported_not_met_with_what_binds(tmp_path):
     path = tmp_path / "spec.toml"
     path.write_text("[structure]\ncontroller = 'repaired'\n"
@@ -71,6 +72,7 @@ def test_a_spec_that_cannot_be_met_is_reported_not_met_with_what_binds(tmp_path)
     assert (tmp_path / "o" / "experiment1.png").read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_a_spec_that_can_be_met_is_met_and_its_toml_reproduces_it(tmp_path):
     # Without the v_xi bound, and with the robot's own speed limit as the command bound.
     spec = spec_from(_spec(structure={"controller": "repaired"},
@@ -96,6 +98,7 @@ def test_a_spec_that_can_be_met_is_met_and_its_toml_reproduces_it(tmp_path):
         [(v.status, v.margin) for v in check_scenario(result.scenario, ids)]
 
 
+@pytest.mark.slow
 def test_an_interrupted_repair_keeps_its_work_and_resumes_to_the_same_result(tmp_path,
                                                                             monkeypatch):
     from pvs_verify.studies import repair as repair_module
@@ -129,6 +132,7 @@ def test_an_interrupted_repair_keeps_its_work_and_resumes_to_the_same_result(tmp
         repair(other, out_dir=str(out), resume=True)
 
 
+@pytest.mark.slow
 def test_sigterm_stops_the_command_with_exit_130_and_resume_finishes_it(tmp_path):
     import subprocess
     import sys
@@ -169,6 +173,7 @@ def test_a_closed_loop_not_reproduced_in_c_binds(tmp_path, monkeypatch):
     assert doc["met"] is False and doc["c_closed_loop"]["2"]["agree"] is False
 
 
+@pytest.mark.slow
 def test_the_radial_structure_is_the_examples_controller_and_meets_its_obligations():
     from pvs_verify.studies.repair import obligations
     from pvs_verify.model.repair_spec import STRUCTURES, structure_base
@@ -211,6 +216,7 @@ def test_the_requirements_a_run_misses_are_named():
     assert missed(bad, spec) == ["in view", "|xi~| settled", "|v|"]
 
 
+@pytest.mark.slow
 def test_several_structures_are_searched_and_the_best_is_kept(tmp_path):
     """A structure that fails an obligation is rejected unsearched, with the reason; of the
     others the one that passes every obligation wins over one that does not."""
@@ -251,6 +257,7 @@ def test_a_bad_list_of_structures_is_exit_2(tmp_path, capsys, controller, says):
     assert says in err and err.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_when_every_structure_fails_an_obligation_the_first_is_searched_and_not_met(tmp_path):
     from pvs_verify.studies.repair import repair
 
@@ -263,6 +270,7 @@ def test_when_every_structure_fails_an_obligation_the_first_is_searched_and_not_
     assert any(b.startswith("kinematic.storage: fail") for b in result.binding)
 
 
+@pytest.mark.slow
 def test_the_obligations_are_decided_again_for_the_gains_found(monkeypatch):
     from pvs_verify.studies import repair as repair_module
     from pvs_verify.studies.repair import obligations

@@ -59,6 +59,7 @@ def report(tmp_path_factory):
     return verdicts, path
 
 
+@pytest.mark.slow
 def test_every_verdict_and_figure_is_in_the_report(report):
     verdicts, path = report
     parser = Collector()
@@ -197,6 +198,7 @@ def _without_provenance(html_text):
     return re.sub(r'<p class="provenance">.*?</p>', "", html_text, flags=re.S)
 
 
+@pytest.mark.slow
 def test_an_interrupted_report_keeps_its_steps_and_resumes_to_the_same_report(tmp_path,
                                                                               monkeypatch):
     from pvs_verify.numeric import checker
@@ -243,6 +245,7 @@ def test_an_interrupted_report_keeps_its_steps_and_resumes_to_the_same_report(tm
     assert len(make_report(str(out))[1]) == 2
 
 
+@pytest.mark.slow
 def test_sigterm_stops_the_report_with_exit_130_and_resume_finishes_it(tmp_path):
     import subprocess
     import sys
@@ -422,6 +425,7 @@ def default_report(tmp_path_factory):
     return open(path, encoding="utf-8").read(), verdicts, path, worst
 
 
+@pytest.mark.slow
 def test_the_first_table_says_what_holds_per_topic_and_controller(default_report):
     text, verdicts, _, _ = default_report
     page = Page(text)
@@ -493,6 +497,7 @@ def _downloads(text):
     return out
 
 
+@pytest.mark.slow
 def test_a_counterexample_reproduces_from_the_page(default_report, tmp_path):
     """The command shown beside a fail, run on the scenario file embedded in the page, gives
     the same status and margin."""
@@ -601,6 +606,7 @@ def test_the_plain_maths_check_finds_each_token():
                 "condition": "eps in Interval(2, oo); 2*V0"})], [])) == []
 
 
+@pytest.mark.slow
 def test_report_layout_in_a_browser(default_report, chromium, stix_math, tmp_path):
     """At 1400 x 900 px the first table ends above the fold; at 800 px nothing is wider than
     the page or its box; a matrix's brackets stretch (a math font named and installed).

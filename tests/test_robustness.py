@@ -114,6 +114,7 @@ def test_numerical_edge_cases_never_pass(doc, statuses):
     {"controller": {"gains": {"k1": 1e8, "k2": 1e8}}},        # huge gains
     {"controller": {"gains": {"k1": 1e-9, "k2": 1e-9}}},      # tiny gains
 ])
+@pytest.mark.slow
 def test_extreme_but_valid_scenarios_give_honest_verdicts(doc):
     from pvs_verify.numeric.checker import check_scenario
 

@@ -78,6 +78,7 @@ def test_casadi_controller_matches_numpy(variant):
                                    numpy_compensation(mu, ref, ref_dot, THETA, *comp), rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_continuous_simulation_matches_the_scipy_reference():
     from pvs_verify.numeric.scipy_reference import solve_reference
 

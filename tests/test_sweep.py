@@ -52,6 +52,7 @@ def test_sweep_cli_bad_values_exit_2():
     assert main(["sweep", "--search", "ineq.99"], out=io.StringIO()) == 2
 
 
+@pytest.mark.slow
 def test_sweep_on_a_dask_local_cluster_matches_the_local_run():
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
@@ -74,6 +75,7 @@ def _normalised(path, folder):
     return (path / "sweep.json").read_text().replace(str(folder), "DIR")
 
 
+@pytest.mark.slow
 def test_sigterm_keeps_the_finished_scenarios_and_resume_gives_the_uninterrupted_sweep(tmp_path):
     """A real SIGTERM to a real sweep: exit 130, one line with the count, the journal keeps
     what was done; --resume finishes it with the sweep.json of a sweep run straight through."""
@@ -133,6 +135,7 @@ def test_a_journal_line_cut_by_a_crash_is_ignored(tmp_path):
     assert {k: v[:3] for k, v in again.worst.items()} == {k: v[:3] for k, v in fresh.worst.items()}
 
 
+@pytest.mark.slow
 def test_a_dask_sweep_survives_losing_a_worker():
     """One worker process is killed (SIGKILL) after the third result: the scheduler runs its
     tasks again elsewhere and the sweep ends with the local run's results."""

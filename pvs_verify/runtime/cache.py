@@ -49,7 +49,7 @@ SOURCE_PACKAGES = ("pvs_verify", "derivations")
 #: Libraries whose version changes what is generated or stored.
 _VERSIONED = ("casadi", "sympy", "numpy", "scipy")
 #: The folders of the cache root that hold entries (what ``pvs-verify cache --clear`` empties).
-KINDS = ("native", "sampled", "functions")
+KINDS = ("native", "sampled", "functions", "verdicts")
 
 
 class EntryError(RuntimeError):

@@ -3,12 +3,18 @@ run's verdicts, the sweep's summary table. The CLI only parses arguments and cal
 notebook or script calls them the same way (``pvs_verify.default_verdicts`` and so on).
 """
 
+import json
+
+import sympy as sp
+
 from derivations import controller_claims
 from derivations.checks import CLAIM_IDS, run_all
-from derivations.verdict import STATUSES
+from derivations.verdict import STATUSES, Verdict
 from derivations.controller_choices import Variant
 from ..model.experiments import EXPERIMENTS
 from ..numeric.checker import run_checks
+from ..runtime import cache
+from ..runtime.atomic import write_text
 from ..runtime.processes import within
 
 __all__ = ["check_scenarios", "controller_verdicts", "default_verdicts", "DEFAULT_VARIANTS",
@@ -62,8 +68,56 @@ def controller_verdicts(s, ids=None, progress=None, budget=controller_claims.BUD
     -------
     list of Verdict
         Under the contract's ids, each with the controller's label as its variant.
+
+    Notes
+    -----
+    A decided verdict is kept in the cache (``<cache>/verdicts``), keyed by the claim, the
+    controller's K, v_xi, values and label, and every file of the packages
+    (:func:`pvs_verify.runtime.cache.key`); it is used again only if its content matches the
+    digest sealed beside it. A verdict the budget left undecided, or an error, is not kept.
     """
-    return controller_claims.verdicts(s, ids, progress=progress, budget=budget, within=within)
+    wanted = list(ids) if ids else list(controller_claims.CONTROLLER_CLAIM_IDS)
+    unknown = [i for i in wanted if i not in controller_claims.CONTROLLER_CLAIM_IDS]
+    if unknown:
+        raise ValueError(f"unknown check id(s): {', '.join(unknown)}")
+    uc = controller_claims.controller(s)
+    out = []
+    for n, claim in enumerate(wanted):
+        if progress:
+            progress(n, len(wanted), claim)
+        path, entry_key = _verdict_entry(claim, uc)
+        verdict = _kept_verdict(path, entry_key, uc.label)
+        if verdict is None:
+            verdict, = controller_claims.verdicts(s, [claim], budget=budget, within=within)
+            if verdict.status != "error" and verdict.detail.get(
+                    "condition") != controller_claims.MORE_TIME:
+                write_text(str(path), json.dumps({"key": entry_key,
+                                                  "verdict": verdict.to_dict()}))
+                cache.seal(path, entry_key)
+        out.append(verdict)
+    return out
+
+
+def _verdict_entry(claim, uc):
+    """(path, key) of the cache entry of ``claim``'s verdict on the controller ``uc``."""
+    values = None if uc.values is None else sorted((k, repr(v)) for k, v in uc.values.items())
+    entry_key = cache.key("controller-verdict", claim, uc.label, sp.srepr(uc.K),
+                          sp.srepr(uc.v_xi), values, uc.what)
+    return cache.folder("verdicts") / f"{claim}_{entry_key}.json", entry_key
+
+
+def _kept_verdict(path, entry_key, label):
+    """The verdict kept at ``path`` under ``entry_key`` (its variant ``label``), or None where
+    there is none, or it does not match its sealed digest or its key, or does not read."""
+    if not path.exists() or cache.sealed(path, entry_key) is not None:
+        return None
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        if doc["key"] != entry_key:
+            return None
+        return Verdict(**{**doc["verdict"], "variant": label})
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def default_verdicts(progress=None, extra_steps=0):
