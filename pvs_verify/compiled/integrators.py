@@ -1,6 +1,8 @@
 """The closed loop integrated in compiled C: casadi generates the right-hand side (state and
 integrals) of ``closed_loop.system`` and its Jacobian, and a compiled driver integrates it on the
-output grid. The methods (:data:`METHODS`), all our own C in ``csrc/``:
+output grid. The methods (:data:`METHODS`, each one record of
+:data:`pvs_verify.model.choices.COMPILED_METHODS`: its C files, entry point, counters, whether it
+needs the Jacobian, its independent partner), all our own C in ``csrc/``:
 
 - ``dop853``: the explicit Runge-Kutta method of Dormand and Prince of order 8(5,3) with 7th-order
   dense output (Hairer, Norsett & Wanner), for non-stiff loops;
@@ -42,8 +44,8 @@ from scipy.integrate import DOP853
 from derivations.controller_choices import Variant
 from ..runtime import cache
 from ..runtime.atomic import atomic_path, write_text
-from ..model.choices import (COMPILED_METHODS, CameraModel, Dynamics, EstimatorKind, Integrator,
-                             Structure)
+from ..model.choices import (COMPILED_METHODS, CameraModel, CompiledMethod, Dynamics,
+                             EstimatorKind, Integrator, Structure)
 from ..model.closed_loop import system
 from ..model.casadi_functions import functions
 
@@ -52,23 +54,16 @@ __all__ = ["available", "preferred", "integrate", "geometry", "gain_matrices", "
            "NativeError",
            "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "c_compiler",
            "compile_files", "entry", "unavailable", "load_checked", "identity_source",
-           "compiler_identity"]
+           "compiler_identity", "record_problems"]
 
 #: Steps after which a run stops with PVS_MAX_STEPS.
 MAX_STEPS = 2_000_000
-#: Compiled methods, in the order ``auto`` prefers them (``simulate`` resolves ``auto``).
-METHODS = COMPILED_METHODS
+#: Compiled methods, in the order ``auto`` prefers them (``simulate`` resolves ``auto``): the
+#: keys of :data:`pvs_verify.model.choices.COMPILED_METHODS`.
+METHODS = tuple(COMPILED_METHODS)
 _PACKAGE_CSRC = Path(__file__).parent / "csrc"
 # errno is never read: -fno-math-errno lets sqrt compile to one instruction.
 _FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC", "-std=c99")
-#: C sources of each driver, copied next to the generated system.
-_DRIVERS = {Integrator.DOP853: ("dop853.c", "pvs_status.h"),
-            Integrator.BDF: ("bdf.c", "pvs_status.h")}
-_ENTRY = {Integrator.DOP853: "pvs_integrate", Integrator.BDF: "pvs_integrate_bdf"}
-_STATS = {Integrator.DOP853: ("nsteps", "nfev", "nreject", "stiff"),
-          Integrator.BDF: ("nsteps", "nfev", "njev", "nlu", "nreject", "order")}
-#: Methods that need the Jacobian of the right-hand side compiled with it.
-_NEEDS_JACOBIAN = {Integrator.BDF}
 #: The structure :func:`available` builds to try a method's compiler.
 _PROBE = Structure(Variant.PROOF, Dynamics.IDEAL, EstimatorKind.EXACT, CameraModel.PAPER)
 
@@ -184,7 +179,8 @@ def _sources(key, method):
         cg.add(fn)
     defines = {"PVS_NX": sys_.n_state, "PVS_NQ": sys_.quad.numel(), "PVS_SZ_W": f.sz_w(),
                "PVS_SZ_IW": f.sz_iw()}
-    if method in _NEEDS_JACOBIAN:
+    record = COMPILED_METHODS[method]
+    if record.needs_jacobian:
         jac = jacobian(f)
         cg.add(jac)
         defines.update(PVS_JAC_SZ_W=jac.sz_w(), PVS_JAC_SZ_IW=jac.sz_iw())
@@ -195,11 +191,11 @@ def _sources(key, method):
              + _rows_loop(k, (True, False, False))
              + _rows_loop(loop, (False, False, False, False))}
     csrc = sources_folder()
-    files.update({name: (csrc / name).read_text(encoding="utf-8") for name in _DRIVERS[method]})
-    if method is Integrator.DOP853:
-        given = csrc / "dop853_tables.h"
-        files["dop853_tables.h"] = (given.read_text(encoding="utf-8") if given.exists()
-                                    else tables())
+    files.update({name: (csrc / name).read_text(encoding="utf-8") for name in record.sources})
+    if record.coefficients:
+        given = csrc / record.coefficients
+        files[record.coefficients] = (given.read_text(encoding="utf-8") if given.exists()
+                                      else tables())
     return files, defines
 
 
@@ -283,6 +279,39 @@ def _cpu():
     return f"{platform.machine()} {platform.processor()} {model.strip()}"
 
 
+def record_problems(record: CompiledMethod, folder: Path | None = None) -> list[str]:
+    """What contradicts ``record`` (one line each; empty: nothing) in the C sources of
+    ``folder`` (default :func:`sources_folder`): a file of ``record.sources`` missing, a driver
+    (its first file) that does not define ``int <entry>(``, does not include its headers or its
+    coefficients, writes another number of counters than ``record.stats`` names, calls
+    ``pvs_jacobian`` where ``needs_jacobian`` is false or not where it is true; or an
+    ``independent`` partner that is the method itself or has no record of its own."""
+    folder = Path(folder) if folder is not None else sources_folder()
+    name = record.method
+    problems = [f"{name}: {file} is not in {folder}" for file in record.sources
+                if not (folder / file).is_file()]
+    if record.independent == name or record.independent not in COMPILED_METHODS:
+        problems.append(f"{name}: its independent partner {record.independent} is not another "
+                        "compiled method")
+    if problems:
+        return problems
+    driver = (folder / record.sources[0]).read_text(encoding="utf-8")
+    if not re.search(rf"\bint\s+{re.escape(record.entry)}\s*\(", driver):
+        problems.append(f"{name}: {record.sources[0]} defines no int {record.entry}(...)")
+    for header in (*record.sources[1:], *([record.coefficients] if record.coefficients else [])):
+        if f'#include "{header}"' not in driver:
+            problems.append(f"{name}: {record.sources[0]} does not include {header}")
+    written = {int(i) for i in re.findall(r"\bstats\[(\d+)\]\s*=", driver)}
+    if written != set(range(len(record.stats))):
+        problems.append(f"{name}: {record.sources[0]} writes {len(written)} counters, the record "
+                        f"names {len(record.stats)}")
+    if ("pvs_jacobian" in driver) != record.needs_jacobian:
+        problems.append(f"{name}: {record.sources[0]} "
+                        + ("calls no pvs_jacobian" if record.needs_jacobian else
+                           "calls pvs_jacobian, which its record does not compile"))
+    return problems
+
+
 def _check_method(method):
     if method not in METHODS:
         raise ValueError(f"unknown compiled method {method!r}; expected one of "
@@ -303,7 +332,7 @@ def _compile(key, method, target, entry_key):
     files["pvs_system.c"] += identity_source(entry_key)
     compile_files(target, c_compiler(), files, (
         *_FLAGS, *(f"-D{k}={v}" for k, v in defines.items()), "-o", "{tmp}/out",
-        f"{{tmp}}/{_DRIVERS[method][0]}", "{tmp}/pvs_system.c", "-lm"))
+        f"{{tmp}}/{COMPILED_METHODS[method].sources[0]}", "{tmp}/pvs_system.c", "-lm"))
     write_text(str(target.with_suffix(".c")), files["pvs_system.c"])   # kept for a reader
 
 
@@ -335,10 +364,14 @@ def library(key, method=Integrator.BDF):
 @functools.cache
 def _library(key, method, compiler, cache_root, csrc):
     key, method = Structure(*key), Integrator(method)
+    _check_method(method)
+    problems = record_problems(COMPILED_METHODS[method])    # its counters fill the stats array
+    if problems:
+        raise ValueError("; ".join(problems))
     lib, _ = _checked(key, method)
     dbl = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
     longs = ctypes.POINTER(ctypes.c_long)
-    fn = getattr(lib, _ENTRY[method])
+    fn = getattr(lib, COMPILED_METHODS[method].entry)
     fn.argtypes = [dbl, dbl, ctypes.c_int, dbl, ctypes.c_double, ctypes.c_double, ctypes.c_long,
                    dbl, longs, ctypes.POINTER(ctypes.c_int)]
     fn.restype = ctypes.c_int
@@ -357,7 +390,7 @@ def _library(key, method, compiler, cache_root, csrc):
     return SimpleNamespace(integrate=fn, geometry_rows=rows, gain_rows=gain, feature_loop=loop,
                            n=sys_.n_state + sys_.quad.numel(),
                            geometry_names=tuple(g.name_out()), geometry_split=split,
-                           method=method, stats=_STATS[method])
+                           method=method, stats=COMPILED_METHODS[method].stats)
 
 
 def available(method=Integrator.BDF):
@@ -416,7 +449,7 @@ def integrate(loop, method=Integrator.BDF, max_steps=MAX_STEPS, grid=None, lib=N
     y0[:len(loop.x0)] = loop.x0
     p = np.ascontiguousarray(loop.p, dtype=float)
     out = np.empty((len(t), lib.n))
-    stats = (ctypes.c_long * 6)()
+    stats = (ctypes.c_long * len(lib.stats))()
     status = ctypes.c_int(0)
     k = lib.integrate(y0, p, len(t), t, loop.rtol, loop.atol, max_steps, out, stats,
                       ctypes.byref(status))

@@ -1,19 +1,21 @@
 """The structural choices of a scenario besides its controller, as typed values (a leaf
 module: no sympy, no casadi): the robot's dynamics, the estimator of the target's velocity, the
-camera model, the mode, the integrator, and the :class:`Structure` of one closed loop. The
-controller choices are :mod:`derivations.controller_choices`.
+camera model, the mode, the integrator, the table of our compiled integrators
+(:data:`COMPILED_METHODS`, one :class:`CompiledMethod` record each) and the :class:`Structure` of
+one closed loop. The controller choices are :mod:`derivations.controller_choices`.
 
 A scenario file names them as strings; :mod:`pvs_verify.model.scenario` turns each string into
 one of these members once, at the boundary, and nothing downstream compares strings. Every
 member is a ``str`` (``enum.StrEnum``), so it is written to TOML and JSON as its name.
 """
 
+import dataclasses
 import enum
 
 from derivations.controller_choices import UserLaw, Variant
 
 __all__ = ["Dynamics", "EstimatorKind", "CameraModel", "Mode", "Integrator", "Structure",
-           "COMPILED_METHODS"]
+           "CompiledMethod", "COMPILED_METHODS"]
 
 
 class Dynamics(enum.StrEnum):
@@ -63,13 +65,58 @@ class Integrator(enum.StrEnum):
     CVODES = "cvodes"                     #: casadi's SUNDIALS CVODES
 
     @property
-    def compiled(self):
+    def compiled(self) -> bool:
         """Whether the method is one of our compiled C integrators."""
         return self in COMPILED_METHODS
 
 
-#: The compiled methods, in the order ``auto`` prefers them.
-COMPILED_METHODS = (Integrator.BDF, Integrator.DOP853)
+@dataclasses.dataclass(frozen=True)
+class CompiledMethod:
+    """One of our compiled integrators: everything the build, the run and the checker need to
+    know of it, besides its C (in ``pvs_verify/compiled/csrc``).
+
+    Attributes
+    ----------
+    method : Integrator
+        Its member, the name a scenario's ``simulation.integrator`` gives.
+    sources : tuple of str
+        Its C files in ``csrc``, copied beside the generated system: the first is compiled with
+        it (the driver), the others are headers the driver includes.
+    entry : str
+        The driver's function that integrates a loop on its output grid.
+    stats : tuple of str
+        The names of the counters the driver writes, in the order of its ``stats`` array.
+    needs_jacobian : bool
+        Whether the driver calls ``pvs_jacobian``, the Jacobian of the right-hand side compiled
+        with it.
+    independent : Integrator
+        The compiled method that confirms a ``fail`` of this one (another algorithm, so that
+        its error is not the same).
+    coefficients : str
+        The header of coefficients the driver includes, written by
+        ``pvs_verify.compiled.integrators.tables`` (a file of that name in
+        ``$PVS_VERIFY_CSRC`` replaces it); empty: none.
+    """
+
+    method: Integrator
+    sources: tuple[str, ...]
+    entry: str
+    stats: tuple[str, ...]
+    needs_jacobian: bool
+    independent: Integrator
+    coefficients: str = ""
+
+
+#: The table of our compiled integrators: one record each, in the order ``auto`` prefers them.
+#: Adding an integrator is one member of :class:`Integrator`, one record here and its C.
+COMPILED_METHODS = {record.method: record for record in (
+    CompiledMethod(Integrator.BDF, ("bdf.c", "pvs_status.h"), "pvs_integrate_bdf",
+                   ("nsteps", "nfev", "njev", "nlu", "nreject", "order"), needs_jacobian=True,
+                   independent=Integrator.DOP853),
+    CompiledMethod(Integrator.DOP853, ("dop853.c", "pvs_status.h"), "pvs_integrate",
+                   ("nsteps", "nfev", "nreject", "stiff"), needs_jacobian=False,
+                   independent=Integrator.BDF, coefficients="dop853_tables.h"),
+)}
 
 
 class Structure(tuple):

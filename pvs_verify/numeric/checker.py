@@ -21,7 +21,7 @@ from scipy.integrate import quad
 
 from derivations.verdict import Verdict
 from ..compiled import integrators
-from ..model.choices import Integrator
+from ..model.choices import COMPILED_METHODS, Integrator
 from ..model.closed_loop import INTEGRAL_NAMES, build_loop, loop_of
 from ..model.casadi_functions import functions, mapped
 from .linearised import closed_loop_hinf_norm, velocity_dynamics_passive
@@ -427,15 +427,16 @@ def check_scenario(s, ids=None, certify=True, dense=True, details=True):
     return out
 
 
-def independent_method(method):
-    """The integrator that confirms a verdict of ``method``: the other compiled method, or for
-    cvodes a compiled one where a compiler works (else cvodes again, which is said)."""
+def independent_method(method: Integrator | str) -> Integrator:
+    """The integrator that confirms a verdict of ``method``: a compiled method's independent
+    partner (its record in :data:`pvs_verify.model.choices.COMPILED_METHODS`); for cvodes, which
+    runs where ``auto``'s first compiled method cannot, that method's partner where a compiler
+    works (else cvodes again, which is said)."""
     method = Integrator(method)
-    if method is Integrator.BDF:
-        return Integrator.DOP853
-    if method is Integrator.DOP853:
-        return Integrator.BDF
-    return Integrator.DOP853 if integrators.available(Integrator.DOP853) else Integrator.CVODES
+    if method in COMPILED_METHODS:
+        return COMPILED_METHODS[method].independent
+    partner = COMPILED_METHODS[integrators.METHODS[0]].independent
+    return partner if integrators.available(partner) else Integrator.CVODES
 
 
 def certify_fails(loop, claims, verdicts, run, storage, eps):
