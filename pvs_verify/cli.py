@@ -21,7 +21,7 @@ from .version import __version__
 from .outputs.formats import FORMATS, render, strict_json
 from .model.choices import EstimatorKind, Mode
 from .runtime.progress import Progress
-from .model.ranges import RangeError, range_of
+from .model.ranges import FLAG_RANGES, RangeError
 from .model.ranges import check_range
 
 EXIT_HELP = """\
@@ -175,10 +175,9 @@ def _choice(values):
 
 def _add_number(p, flag, help, **kwargs):
     """A numeric flag: its value parsed and checked against its range in
-    :data:`pvs_verify.model.ranges.RANGES` while the arguments are parsed (before any computing),
-    the
-    range stated at the end of its help."""
-    r = range_of(flag)
+    :data:`pvs_verify.model.ranges.FLAG_RANGES` while the arguments are parsed (before any
+    computing), the range stated at the end of its help."""
+    r = FLAG_RANGES[flag]
 
     def parse(text):
         try:
@@ -192,7 +191,7 @@ def _add_number(p, flag, help, **kwargs):
             # More digits than int() converts: an integer of that many digits all the same.
             value = (-1 if text.strip().startswith("-") else 1) * 10 ** (len(digits) - 1)
         try:
-            return check_range(flag, value)
+            return check_range(flag, value, r)
         except RangeError as exc:
             raise argparse.ArgumentTypeError(exc.reason) from None
     p.add_argument(flag, type=parse, **kwargs,

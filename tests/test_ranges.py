@@ -1,6 +1,7 @@
-"""Every number a user gives is in its physical range, kept in one table (pvs_verify.model.ranges):
-a value outside it is exit 2 in one line naming the key or flag, the range and the unit, before
-any computing; the README lists the same table. Input files are read with a size limit, usage
+"""Every number a user gives is in its physical range: a scenario key's on its field (the table
+pvs_verify.model.scenario.RANGES is read from the fields), a flag's in
+pvs_verify.model.ranges.FLAG_RANGES. A value outside it is exit 2 in one line naming the key or
+flag, the range and the unit, before any computing; the README lists the same table. Input files are read with a size limit, usage
 errors are one line, and messages show numbers to 6 significant digits and choices as words."""
 
 import importlib
@@ -15,14 +16,16 @@ import tomli_w
 
 from pvs_verify import cli
 from pvs_verify.runtime.inputs import MAX_INPUT_BYTES
-from pvs_verify.model.ranges import RANGES, Range, RangeError, check_range, range_of, shown
+from pvs_verify.model.ranges import FLAG_RANGES, Range, RangeError, check_range, shown
 from derivations.quoting import number
-from pvs_verify.model.scenario import (SECTIONS, VECTORS, Scenario, ScenarioError, from_dict,
-                                      load_scenario)
+from pvs_verify.model.scenario import (RANGES, SECTIONS, VECTORS, Scenario, ScenarioError,
+                                      from_dict, load_scenario, range_of)
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIO_KEYS = [k for k in RANGES if not k.startswith("--")]
-FLAGS = [k for k in RANGES if k.startswith("--")]
+SCENARIO_KEYS = list(RANGES)
+FLAGS = list(FLAG_RANGES)
+#: Every number a user gives: the scenario keys and the flags.
+ALL_RANGES = {**RANGES, **FLAG_RANGES}
 
 
 class Computed(AssertionError):
@@ -78,6 +81,8 @@ def test_every_numeric_key_of_the_scenario_format_has_a_range_and_no_range_is_st
         assert isinstance(range_of(key), Range), key
     covered = {k for k in SCENARIO_KEYS if "*" not in k}
     assert covered <= set(keys)
+    assert not any(k.startswith("--") for k in SCENARIO_KEYS)
+    assert all(k.startswith("--") for k in FLAGS)
     assert range_of("controller.gains.my_gain") is RANGES["controller.gains.*"]
     assert range_of("controller.gains.l_own") is RANGES["controller.gains.l_*"]
     with pytest.raises(KeyError):
@@ -97,8 +102,8 @@ def test_every_numeric_flag_is_checked_against_the_table():
         for action in actions:
             if action.type is not None and action.choices is None:   # a number, not a word
                 flag = next(o for o in action.option_strings if o.startswith("--"))
-                assert flag in RANGES, (p.prog, flag)
-                assert RANGES[flag].interval in action.help, (p.prog, flag)
+                assert flag in FLAG_RANGES, (p.prog, flag)
+                assert FLAG_RANGES[flag].interval in action.help, (p.prog, flag)
                 numeric.add(flag)
     assert numeric == set(FLAGS)
 
@@ -106,16 +111,16 @@ def test_every_numeric_flag_is_checked_against_the_table():
 def test_the_experiment_flag_spans_the_presets():
     from pvs_verify.model.experiments import EXPERIMENTS
 
-    r = RANGES["--experiment"]
+    r = FLAG_RANGES["--experiment"]
     assert list(range(r.low, r.high + 1)) == sorted(EXPERIMENTS)
 
 
 def test_the_duration_flag_is_the_scenario_duration():
-    assert RANGES["--duration"] == RANGES["duration"]
+    assert FLAG_RANGES["--duration"] == RANGES["duration"]
 
 
 def test_every_bound_is_shown_exactly():
-    for key, r in RANGES.items():
+    for key, r in ALL_RANGES.items():
         for bound in (r.low, r.high):
             assert float(number(bound)) == bound, (key, bound, number(bound))
 
@@ -140,7 +145,7 @@ def _readme_tables(text):
     return rows
 
 
-TABLE = {k: (r.interval, r.unit or "-") for k, r in RANGES.items()}
+TABLE = {k: (r.interval, r.unit or "-") for k, r in ALL_RANGES.items()}
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 
 
@@ -171,23 +176,26 @@ def test_a_range_holds_its_ends_as_stated(r, inside, outside):
 
 
 def test_a_check_types_the_number_and_refuses_what_is_not_one():
-    assert check_range("camera.D", 1) == 1.0 and isinstance(check_range("camera.D", 1), float)
-    assert check_range("camera.seed", 7) == 7 and isinstance(check_range("camera.seed", 7), int)
+    def check(key, value):
+        return check_range(key, value, ALL_RANGES[key])
+
+    assert check("camera.D", 1) == 1.0 and isinstance(check("camera.D", 1), float)
+    assert check("camera.seed", 7) == 7 and isinstance(check("camera.seed", 7), int)
     for key, value in (("camera.D", True), ("camera.D", "0.2"), ("camera.D", [0.2]),
                        ("camera.seed", 1.0), ("--n", 2.5), ("camera.D", None)):
         with pytest.raises(RangeError) as exc:
-            check_range(key, value)
+            check(key, value)
         assert exc.value.key == key and "must be " in exc.value.reason
 
 
 def test_the_in_range_ends_pass_the_check():
-    for key, r in RANGES.items():
+    for key, r in ALL_RANGES.items():
         for end, open_ in ((r.low, r.low_open), (r.high, r.high_open)):
             if open_:
                 continue
             key = key.replace("*", "g")
             for value in ((end, -end) if r.either_sign else (end,)):
-                assert check_range(key, value) == value
+                assert check_range(key, value, r) == value
 
 
 def test_numbers_and_values_as_messages_show_them():
@@ -341,7 +349,7 @@ def _flag_cases():
     assert set(argv_of) == set(FLAGS)
     cases = []
     for flag, argvs in argv_of.items():
-        r = RANGES[flag]
+        r = FLAG_RANGES[flag]
         values = [str(v) for v in _outside(r)]
         values += (["inf", "nan", "-inf", "1e12"] if not r.integer else
                    ["1000000000000" if r.high < 10 ** 12 else str(10 ** 30)])
@@ -356,7 +364,7 @@ def test_a_flag_outside_its_range_is_one_line_exit_2_before_computing(
     argv = [a.replace("OUT", str(tmp_path / "out")) for a in argv]
     code, err = outcome([*argv, f"{flag}={value}"], capsys)     # "-1" is a value, not a flag
     assert code == 2
-    assert f"argument {flag}: must be {RANGES[flag].describe()}, got " in one_line_error(err)
+    assert f"argument {flag}: must be {FLAG_RANGES[flag].describe()}, got " in one_line_error(err)
     assert err.endswith(f"(see pvs-verify {argv[0]} --help)\n")
 
 

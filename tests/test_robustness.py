@@ -93,8 +93,8 @@ def test_cli_check_never_passes_an_incomplete_run(tmp_path, capsys, doc):
 
 
 @pytest.mark.parametrize("doc, statuses", [
-    # integration failure: no integrator meets the tolerance (below the range a file may give,
-    # pvs_verify.model.ranges, so set on the Scenario)
+    # integration failure: no integrator meets the tolerance (below the range of
+    # simulation.rtol and atol, which every constructor refuses: set past validation)
     ({"simulation": {"rtol": 1e-300, "atol": 1e-300}}, {"error"}),
     # target at the edge of the view: it leaves at once
     ({"target": {"position": [1.5, -0.56]}}, {"inconclusive", "fail"}),
@@ -103,7 +103,9 @@ def test_numerical_edge_cases_never_pass(doc, statuses):
     from pvs_verify.numeric.checker import check_scenario
 
     s = from_dict({"duration": 5.0, **{k: v for k, v in doc.items() if k != "simulation"}})
-    s = s.with_(simulation=doc.get("simulation", {}))
+    s = s.with_(simulation={})                  # a Simulation of its own, to be set below
+    for key, value in doc.get("simulation", {}).items():
+        object.__setattr__(s.simulation, key, value)
     verdicts = check_scenario(s, ["ineq.22", "ineq.26", "conv.error"])
     assert {v.status for v in verdicts} <= statuses | {"fail"}
     assert all(v.status != "pass" for v in verdicts)

@@ -1,8 +1,12 @@
-"""The valid range of every number a user gives, with its unit: one table, :data:`RANGES`.
+"""The valid range of a number a user gives, with its unit (:class:`Range`), and the check of a
+value against it.
 
-It holds every numeric key of a scenario file and every numeric flag of the command line.
-Scenario validation (:mod:`pvs_verify.model.scenario`) and the command line's flags
-(:mod:`pvs_verify.cli`) both check values against it, before any computing; the README lists it
+The ranges of a scenario's numbers sit on the fields of its dataclasses, as their metadata
+(:mod:`pvs_verify.model.scenario`, whose :data:`~pvs_verify.model.scenario.RANGES` is the table
+of every key, read from the fields); the numeric flags of the command line that are no scenario
+key have theirs here (:data:`FLAG_RANGES`). The ranges shared by both, or by several fields, are
+named by what they bound (:data:`DURATION`, :data:`SEED`, ...). Scenario validation and the
+command line's flags check values against them, before any computing; the README lists them
 (``tests/test_ranges.py`` compares the two). The ranges are physical: what a camera, a mobile
 robot and its target can be, and gains far beyond any tuning, so that a value inside them runs
 and a value outside them is refused in one line naming the key, the range and the unit.
@@ -11,12 +15,12 @@ Also here: how an error message shows a value (:func:`shown`; a number as
 :func:`derivations.quoting.number` quotes it).
 """
 
-import fnmatch
 from dataclasses import dataclass
 
 from derivations.quoting import number
 
-__all__ = ["Range", "RANGES", "RangeError", "range_of", "check_range", "shown"]
+__all__ = ["Range", "FLAG_RANGES", "RangeError", "check_range", "shown", "DURATION", "PERIOD",
+           "POSITION", "SPEED", "TURN_RATE", "GAIN", "SIGNED_GAIN", "PIXELS", "SEED"]
 
 
 @dataclass(frozen=True)
@@ -60,62 +64,34 @@ class Range:
 
 
 # Shared ranges, named by what they bound.
-_DURATION = Range(0.0, 1e6, "s", low_open=True)         # 11.6 days; the grid limit comes first
-_PERIOD = Range(1e-4, 10.0, "s")                        # 10 kHz to one frame in 10 s
-_POSITION = Range(-1000.0, 1000.0, "m")                 # within 1 km of the world's origin
-_SPEED = Range(-100.0, 100.0, "m/s")
-_TURN_RATE = Range(-100.0, 100.0, "rad/s")
-_GAIN = Range(1e-12, 1e12)                              # positive gains, any tuning
-_SIGNED_GAIN = Range(1e-12, 1e12, either_sign=True)     # nonzero, either sign
-_PIXELS = Range(1.0, 1e6, "px")
-_SEED = Range(0, 10 ** 18, integer=True)
+#: A run's length: 11.6 days at most (the grid limit of its step comes first).
+DURATION = Range(0.0, 1e6, "s", low_open=True)
+#: A sampling period: 10 kHz to one frame in 10 s.
+PERIOD = Range(1e-4, 10.0, "s")
+#: A coordinate: within 1 km of the world's origin.
+POSITION = Range(-1000.0, 1000.0, "m")
+#: A speed, either way.
+SPEED = Range(-100.0, 100.0, "m/s")
+#: A turn rate, either way.
+TURN_RATE = Range(-100.0, 100.0, "rad/s")
+#: A positive gain, of any tuning.
+GAIN = Range(1e-12, 1e12)
+#: A nonzero gain of either sign.
+SIGNED_GAIN = Range(1e-12, 1e12, either_sign=True)
+#: An image length.
+PIXELS = Range(1.0, 1e6, "px")
+#: A seed of random numbers.
+SEED = Range(0, 10 ** 18, integer=True)
 
-#: Every numeric scenario key (a vector's entries as ``key[i]``; ``*`` matches any gain name,
-#: the longest matching pattern applies) and every numeric flag: its :class:`Range`.
-RANGES = {
-    "duration": _DURATION,
-    "camera.f": _PIXELS,
-    "camera.D": Range(1e-3, 10.0, "m"),
-    "camera.image_width": _PIXELS,
-    "camera.noise": Range(0.0, 1000.0, "px"),
-    "camera.period": _PERIOD,
-    "camera.seed": _SEED,
-    "robot.pose[0]": _POSITION,
-    "robot.pose[1]": _POSITION,
-    "robot.pose[2]": Range(-10.0, 10.0, "rad"),
-    "robot.velocity[0]": _SPEED,
-    "robot.velocity[1]": _TURN_RATE,
-    "robot.max_v": Range(1e-3, 100.0, "m/s"),
-    "robot.max_omega": Range(1e-3, 100.0, "rad/s"),
-    "target.position[0]": _POSITION,
-    "target.position[1]": _POSITION,
-    "target.velocity[0]": _SPEED,
-    "target.velocity[1]": _SPEED,
-    "target.amplitude": Range(0.0, 1000.0, "m"),
-    "target.period": Range(1e-2, 1e6, "s"),
-    "controller.xi_d[0]": Range(-1e6, 1e6, "px"),
-    "controller.xi_d[1]": Range(1e-3, 1e6, "px"),
-    "controller.gains.*": _GAIN,
-    "controller.gains.l_*": _SIGNED_GAIN,
-    "controller.Kc[0]": _GAIN,
-    "controller.Kc[1]": _GAIN,
-    "controller.compensation.l_v": _SIGNED_GAIN,
-    "controller.compensation.k_v": _GAIN,
-    "controller.compensation.l_omega": _SIGNED_GAIN,
-    "controller.compensation.k_omega": _GAIN,
-    "controller.period": _PERIOD,
-    "estimator.alpha": Range(0.0, 2.0, low_open=True, high_open=True),
-    "estimator.beta": Range(0.0, 4.0, low_open=True, high_open=True),
-    "simulation.rtol": Range(1e-14, 0.1),
-    "simulation.atol": Range(1e-20, 1.0),
-    "simulation.output_step": Range(1e-6, 1e4, "s"),
-    # Flags of the command line.
+#: Every numeric flag of the command line: its :class:`Range` (``--duration`` is the scenario's
+#: ``duration``).
+FLAG_RANGES = {
     "--experiment": Range(1, 3, integer=True),
-    "--duration": _DURATION,
+    "--duration": DURATION,
     # A sweep keeps each finished scenario's record (about 1.7 KB) until its end: 10^6 of them
     # stay within 2 GB (and take some 40 minutes at 400 scenarios/s).
     "--n": Range(1, 1_000_000, "scenarios", integer=True),
-    "--seed": _SEED,
+    "--seed": SEED,
     "--workers": Range(1, 256, "processes", integer=True),     # the pool forks them all at once
     "--maxiter": Range(1, 1000, "generations", integer=True),
     # Seconds of symbolic work per claim on a user's formulas (symbolic): up to a day.
@@ -131,20 +107,10 @@ class RangeError(ValueError):
         self.key, self.reason = key, reason
 
 
-def range_of(key):
-    """The :class:`Range` of a scenario key or flag (``KeyError`` for one that has none)."""
-    if key in RANGES:
-        return RANGES[key]
-    patterns = [p for p in RANGES if "*" in p and fnmatch.fnmatchcase(key, p)]
-    if not patterns:
-        raise KeyError(key)
-    return RANGES[max(patterns, key=len)]
-
-
-def check_range(key, value):
+def check_range(key: str, value: object, r: Range) -> int | float:
     """``value`` as its number (an int for an integer range, else a float) if it is a number in
-    the range of ``key``; else :class:`RangeError` saying the range, its unit and the value."""
-    r = range_of(key)
+    the range ``r`` of ``key`` (a scenario key or a flag); else :class:`RangeError` saying the
+    range, its unit and the value."""
     real = isinstance(value, (int, float)) and not isinstance(value, bool)
     if real and (not r.integer or isinstance(value, int)) and value in r:
         return value if r.integer else float(value)

@@ -1,18 +1,38 @@
 """Scenarios: the parameter object, its TOML file format (contract) and validation at the boundary.
 
 Every key is optional; the defaults are the paper's Section 5 numbers and experiment 1. Units are
-SI, pixels for image quantities, radians for angles. Every number must lie in its range of
-:data:`pvs_verify.model.ranges.RANGES`. Every bad value raises :class:`ScenarioError` naming the
+SI, pixels for image quantities, radians for angles. Every field carries its rule as its
+metadata (:func:`dataclasses.field`), and nothing here looks a key up by its name:
+
+- ``range``: a :class:`~pvs_verify.model.ranges.Range` (with its unit): the field is a number in
+  it (an int for an integer range);
+- ``entries``: one Range per entry: the field is an array of that many numbers (a tuple);
+- ``table``: {name: Range} (a name may be a pattern, ``*`` for any; the longest matching one
+  applies): the field is a table of numbers; it takes the names of its default, and others
+  where its ``names`` (a callable of the name) allows them;
+- ``choices``: the enum (or the tuple of words) the field's value is one of, as its member;
+  ``aliases``: {old word: (its replacement, why)}, read with a one-line note;
+- ``rule``: a callable of the object and its key prefix that raises :class:`ScenarioError` where
+  the field contradicts the others (``estimator.beta`` below 4 - 2 alpha, ...);
+- ``omitted_empty``: an empty string means not given, and :func:`to_toml` writes none.
+
+A field without these is a string, a true/false or a section, by its default. :func:`validate`
+is the one check: every constructor calls it (``__post_init__``), so ``Scenario.with_``,
+:func:`dataclasses.replace` and :func:`from_dict` do. :data:`RANGES` is the table of every
+numeric key, read from the fields. A file (:func:`from_dict`) is checked further where sympy and
+casadi are needed: a user's formulas after sympy's evaluation, and the geometry at t = 0
+(:func:`validate_initial_geometry`). Every bad value raises :class:`ScenarioError` naming the
 key, which the CLI prints as one line with exit code 2.
 
 Choices the paper does not fix are marked "choice" below and listed in the README.
 """
 
 import ast
+import fnmatch
 import functools
 import math
 import sys
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import MISSING, asdict, dataclass, field, fields, is_dataclass, replace
 
 import numpy as np
 import tomli_w
@@ -30,12 +50,12 @@ from . import choices
 from .choices import CameraModel, Dynamics, Integrator, Mode
 from .geometry import STOP_MESSAGES, first_stop
 from ..runtime.inputs import InputError, read_toml
-from .ranges import RangeError, shown
-from .ranges import check_range
+from .ranges import (DURATION, GAIN, PERIOD, PIXELS, POSITION, SEED, SIGNED_GAIN, SPEED,
+                     TURN_RATE, Range, RangeError, check_range, shown)
 
 __all__ = ["Scenario", "Camera", "Robot", "Target", "Controller", "Estimator", "Simulation",
            "ScenarioError", "load_scenario", "from_dict", "to_toml", "validate_initial_geometry",
-           "SECTIONS", "CHOICES", "MAX_GRID_POINTS"]
+           "validate", "range_of", "RANGES", "SECTIONS", "CHOICES", "VECTORS", "MAX_GRID_POINTS"]
 
 class ScenarioError(ValueError):
     """A bad scenario value: ``key`` is the dotted key, the message says why."""
@@ -45,69 +65,232 @@ class ScenarioError(ValueError):
         self.key = key
 
 
-def _typed(section, **kinds):
-    """Turn the named fields of a section into their typed values (a ``ValueError`` names the
-    allowed ones), however the section was made: from a file, ``with_`` or the constructor."""
-    for name, kind in kinds.items():
-        object.__setattr__(section, name, kind(getattr(section, name)))
+def _ruled(default=MISSING, *, factory=MISSING, **metadata):
+    """A field with ``default`` (or ``factory``) and its rule as metadata (the module's list)."""
+    return field(default=default, default_factory=factory, metadata=metadata)
+
+
+#: Most points of a run's grid (output points, or camera frames in the sampled mode): each
+#: costs some hundred bytes of trajectories and signals, so 10^6 stay within half a GiB.
+MAX_GRID_POINTS = 1_000_000
+
+
+def _stable_filter(e, prefix):
+    """beta in (0, 4 - 2 alpha): the alpha-beta filter is stable (alpha in (0, 2) and beta > 0
+    are their ranges)."""
+    if not (0 < e.beta < 4 - 2 * e.alpha):
+        raise ScenarioError(f"{prefix}beta",
+                            f"must be in (0, 4 - 2 alpha) = (0, {number(4 - 2 * e.alpha)}) for a "
+                            f"stable filter, got {number(e.beta)}")
+
+
+def _user_controller(c, prefix):
+    """A user's controller: K11 and K22 together, v_xi entries both or neither and only with K,
+    variant proof, every formula inside the whitelist (:mod:`derivations.user_formulas`), and
+    gain names other than the paper's only for it. (Whether sympy's evaluation keeps a formula
+    finite is decided on reading a file: it needs sympy.)"""
+    extra = [k for k in c.gains if k not in PAPER_GAINS]
+    given = [f.name for f in fields(c) if f.metadata.get("omitted_empty") and getattr(c, f.name)]
+    if not c.custom:
+        if extra:
+            raise ScenarioError(f"{prefix}gains.{extra[0]}",
+                                f"unknown key (expected one of {', '.join(PAPER_GAINS)}; other "
+                                "gain names only with a user's K11, K22)")
+        if given:
+            raise ScenarioError(f"{prefix}{given[0]}", "only with a user's K11 and K22")
+        return
+    for key in ("K11", "K22"):
+        if not getattr(c, key):
+            raise ScenarioError(f"{prefix}{key}", "missing: a user's K needs K11 and K22")
+    if bool(c.v_xi_1) != bool(c.v_xi_2):
+        missing = "v_xi_2" if c.v_xi_1 else "v_xi_1"
+        raise ScenarioError(f"{prefix}{missing}", "missing: give v_xi_1 and v_xi_2, or neither")
+    if c.variant is not Variant.PROOF:
+        raise ScenarioError(f"{prefix}variant", f"must be 'proof' with a user's K (v_xi = "
+                            f"J^T K xi~ or the given v_xi), got {str(c.variant)!r}")
+    names = (*FORMULA_NAMES, *c.gains)
+    for key, text in c.formulas.items():
+        try:
+            tree = check_formula(text, names)        # the whitelist, before sympy is loaded
+        except ExpressionError as exc:
+            raise ScenarioError(f"{prefix}{key}", str(exc)) from None
+        camera = sorted({n.id for n in ast.walk(tree) if isinstance(n, ast.Name)} & {"f", "D"})
+        if key in GAIN_KEYS and camera:
+            raise ScenarioError(f"{prefix}{key}", f"uses {' and '.join(camera)}: an entry of "
+                                "K takes the features, the goal and the gains, not the "
+                                "camera's f and D (v_xi may use them)")
+
+
+def _own_gain_name(name):
+    """A user's gain may be named anything a formula can use that is not one of its other
+    names (and it is refused without a user's K: :func:`_user_controller`)."""
+    return name.isidentifier() and name not in FORMULA_NAMES
+
+
+def _grid_limit(s, prefix):
+    """The output step within the run, and at most :data:`MAX_GRID_POINTS` points of its grid
+    (output points, or camera frames in the sampled mode)."""
+    if s.simulation.output_step > s.duration:
+        raise ScenarioError("simulation.output_step", "must not exceed duration")
+    step, keys = ((s.simulation.output_step, "duration / simulation.output_step")
+                  if s.simulation.mode is Mode.CONTINUOUS else
+                  (s.camera.period, "duration / camera.period"))
+    points = s.duration / step
+    if points > MAX_GRID_POINTS:
+        raise ScenarioError(keys, f"{points:.3g} grid points; at most {MAX_GRID_POINTS:,} "
+                                  f"(about {MAX_GRID_POINTS * 512 / 2 ** 30:.1f} GiB of "
+                                  f"trajectories), so duration <= "
+                                  f"{number(MAX_GRID_POINTS * step)} s at this step: shorten the "
+                                  "run or coarsen the step")
+
+
+def _goal_in_image(s, prefix):
+    """The desired x_m inside the image."""
+    if abs(s.controller.xi_d[0]) >= s.camera.image_width / 2:
+        raise ScenarioError("controller.xi_d", "desired x_m lies outside the image")
 
 
 @dataclass(frozen=True)
 class Camera:
-    f: float = PAPER_CAMERA["f"]      # px (paper)
-    D: float = PAPER_CAMERA["D"]      # m (paper: 270 * 0.63 / 850)
-    image_width: float = 640.0        # px (choice): half-FOV atan(320 / 850) = 20.6 deg
-    model: CameraModel = CameraModel.PAPER    # "paper" (diameter end points) or "silhouette"
-    noise: float = 0.0                # px, std of Gaussian pixel noise (sampled mode)
-    period: float = 1 / 30            # s, camera frame period (choice: 30 fps)
-    seed: int = 0                     # noise seed
+    """The camera and its measurements.
 
-    def __post_init__(self):
-        _typed(self, model=CameraModel)
+    Attributes
+    ----------
+    f : float
+        Focal length [px] (the paper's).
+    D : float
+        Diameter of the cylindrical target [m] (the paper's: 270 * 0.63 / 850).
+    image_width : float
+        Width of the image [px] (choice: a half field of view of atan(320 / 850) = 20.6 deg).
+    model : CameraModel
+        ``paper`` (the end points of the diameter, (4)) or ``silhouette``.
+    noise : float
+        Standard deviation of Gaussian pixel noise [px] (sampled mode).
+    period : float
+        Camera frame period [s] (choice: 30 fps).
+    seed : int
+        Seed of the noise.
+    """
+
+    f: float = _ruled(PAPER_CAMERA["f"], range=PIXELS)
+    D: float = _ruled(PAPER_CAMERA["D"], range=Range(1e-3, 10.0, "m"))
+    image_width: float = _ruled(640.0, range=PIXELS)
+    model: CameraModel = _ruled(CameraModel.PAPER, choices=CameraModel)
+    noise: float = _ruled(0.0, range=Range(0.0, 1000.0, "px"))
+    period: float = _ruled(1 / 30, range=PERIOD)
+    seed: int = _ruled(0, range=SEED)
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 @dataclass(frozen=True)
 class Robot:
-    pose: tuple = (0.0, 0.0, 0.0)     # x m, y m, heading rad
-    velocity: tuple = (0.0, 0.0)      # v m/s, omega rad/s at t = 0
-    dynamics: Dynamics = Dynamics.PIONEER3DX  # or "ideal" (mu = mu_ref)
-    parameters: str = "martins2009"   # identified set of (29), see docs/conventions.md
-    limits: bool = False              # saturate commands at max_v, max_omega (sampled mode)
-    max_v: float = PIONEER_MAX_SPEED          # m/s (Pioneer 3-DX specification)
-    max_omega: float = PIONEER_MAX_TURN_RATE  # rad/s (300 deg/s, Pioneer 3-DX specification)
+    """The mobile robot (a Pioneer 3-DX) at t = 0 and its velocity dynamics.
 
-    def __post_init__(self):
-        _typed(self, dynamics=Dynamics)
+    Attributes
+    ----------
+    pose : tuple of float
+        x [m], y [m] and heading [rad] in the world.
+    velocity : tuple of float
+        v [m/s] and omega [rad/s] at t = 0.
+    dynamics : Dynamics
+        ``pioneer3dx`` (the dynamic model (29)) or ``ideal`` (mu = mu_ref).
+    parameters : str
+        The identified set of (29) (docs/conventions.md).
+    limits : bool
+        Saturate the commands at max_v and max_omega (sampled mode).
+    max_v : float
+        Largest speed command [m/s] (Pioneer 3-DX specification).
+    max_omega : float
+        Largest turn rate command [rad/s] (300 deg/s, Pioneer 3-DX specification).
+    """
+
+    pose: tuple = _ruled((0.0, 0.0, 0.0), entries=(POSITION, POSITION, Range(-10.0, 10.0, "rad")))
+    velocity: tuple = _ruled((0.0, 0.0), entries=(SPEED, TURN_RATE))
+    dynamics: Dynamics = _ruled(Dynamics.PIONEER3DX, choices=Dynamics)
+    parameters: str = _ruled("martins2009", choices=tuple(PIONEER_PARAMETERS))
+    limits: bool = False
+    max_v: float = _ruled(PIONEER_MAX_SPEED, range=Range(1e-3, 100.0, "m/s"))
+    max_omega: float = _ruled(PIONEER_MAX_TURN_RATE, range=Range(1e-3, 100.0, "rad/s"))
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 @dataclass(frozen=True)
 class Target:
-    position: tuple = (1.5, 0.4)      # world m at t = 0
-    velocity: tuple = (0.0, 0.0)      # world m/s, constant part
-    amplitude: float = 0.0            # m, lateral sinusoid (left of the velocity) for curved paths
-    period: float = 20.0              # s, period of that sinusoid
+    """The target's motion in the world: a constant velocity plus a lateral sinusoid.
+
+    Attributes
+    ----------
+    position : tuple of float
+        x [m] and y [m] at t = 0.
+    velocity : tuple of float
+        The constant part of its velocity, x [m/s] and y [m/s].
+    amplitude : float
+        Amplitude [m] of the sinusoid, to the left of the velocity (curved paths).
+    period : float
+        Period [s] of that sinusoid.
+    """
+
+    position: tuple = _ruled((1.5, 0.4), entries=(POSITION, POSITION))
+    velocity: tuple = _ruled((0.0, 0.0), entries=(SPEED, SPEED))
+    amplitude: float = _ruled(0.0, range=Range(0.0, 1000.0, "m"))
+    period: float = _ruled(20.0, range=Range(1e-2, 1e6, "s"))
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 @dataclass(frozen=True)
 class Controller:
-    variant: Variant = Variant.PROOF  # "proof" (21), "printed" (56), or "repaired" (see choices)
-    xi_d: tuple = PAPER_XI_D          # px
-    gains: dict = field(default_factory=lambda: dict(PAPER_GAINS))
-    Kc: tuple = PAPER_KC
-    compensation: dict = field(default_factory=lambda: dict(PAPER_COMPENSATION))
-    period: float = 0.1               # s, control period of the sampled mode (choice: 10 Hz)
-    # A user's controller (README, "Your own controller"): formulas of K and of v_xi, and the
-    # name its verdicts carry; empty: the variant's built-in K and v_xi.
-    K11: str = ""
-    K22: str = ""
-    K12: str = ""
-    K21: str = ""
-    v_xi_1: str = ""
-    v_xi_2: str = ""
-    name: str = ""
+    """The controller: a built-in variant, or a user's K and v_xi as formulas (README, "Your
+    own controller"), with its numbers.
 
-    def __post_init__(self):
-        _typed(self, variant=Variant)
+    Attributes
+    ----------
+    variant : Variant
+        ``proof`` (21), ``printed`` (56) or ``repaired`` (see the choices).
+    xi_d : tuple of float
+        The desired features x_m [px] and d_m [px].
+    gains : dict of str to float
+        The gains of (55) by name, and a user's own (a user's gain named ``l_...`` may have
+        either sign).
+    Kc : tuple of float
+        Kc = diag(Kc[0], Kc[1]) of (23).
+    compensation : dict of str to float
+        The compensation gains of (32): l_v, k_v, l_omega, k_omega.
+    period : float
+        Control period [s] of the sampled mode (choice: 10 Hz).
+    K11, K22, K12, K21 : str
+        A user's gain matrix K, entry by entry (K11 and K22 together; empty: the variant's).
+    v_xi_1, v_xi_2 : str
+        A user's passive output v_xi (both or neither; empty: J^T K xi~).
+    name : str
+        The name the verdicts of a user's controller carry (empty: ``custom``).
+    """
+
+    variant: Variant = _ruled(Variant.PROOF, choices=Variant)
+    xi_d: tuple = _ruled(PAPER_XI_D, entries=(Range(-1e6, 1e6, "px"), Range(1e-3, 1e6, "px")))
+    gains: dict = _ruled(factory=lambda: dict(PAPER_GAINS),
+                         table={"*": GAIN, "l_*": SIGNED_GAIN}, names=_own_gain_name)
+    Kc: tuple = _ruled(PAPER_KC, entries=(GAIN, GAIN))
+    compensation: dict = _ruled(factory=lambda: dict(PAPER_COMPENSATION),
+                                table={"l_v": SIGNED_GAIN, "k_v": GAIN, "l_omega": SIGNED_GAIN,
+                                       "k_omega": GAIN})
+    period: float = _ruled(0.1, range=PERIOD)
+    # K11 carries the rule of a user's controller as a whole (:func:`_user_controller`).
+    K11: str = _ruled("", omitted_empty=True, rule=_user_controller)
+    K22: str = _ruled("", omitted_empty=True)
+    K12: str = _ruled("", omitted_empty=True)
+    K21: str = _ruled("", omitted_empty=True)
+    v_xi_1: str = _ruled("", omitted_empty=True)
+    v_xi_2: str = _ruled("", omitted_empty=True)
+    name: str = _ruled("", omitted_empty=True)
+
+    def __post_init__(self) -> None:
+        validate(self)
 
     @property
     def formulas(self):
@@ -138,39 +321,94 @@ class Controller:
 
 @dataclass(frozen=True)
 class Estimator:
-    kind: choices.EstimatorKind = choices.EstimatorKind.EXACT   # or "alpha-beta"
-    alpha: float = 0.5                # choice
-    beta: float = 2 * (2 - 0.5) - 4 * math.sqrt(1 - 0.5)   # Kalata's relation for alpha = 0.5
+    """The source of the target velocity v_T the controller uses.
 
-    def __post_init__(self):
-        _typed(self, kind=choices.EstimatorKind)
+    Attributes
+    ----------
+    kind : EstimatorKind
+        ``exact`` (the true v_T) or ``alpha-beta`` (a filter on the reconstructed position).
+    alpha : float
+        The filter's position gain (choice), in (0, 2).
+    beta : float
+        The filter's velocity gain, in (0, 4 - 2 alpha) (Kalata's relation for alpha = 0.5).
+    """
+
+    kind: choices.EstimatorKind = _ruled(choices.EstimatorKind.EXACT,
+                                         choices=choices.EstimatorKind)
+    alpha: float = _ruled(0.5, range=Range(0.0, 2.0, low_open=True, high_open=True))
+    beta: float = _ruled(2 * (2 - 0.5) - 4 * math.sqrt(1 - 0.5),
+                         range=Range(0.0, 4.0, low_open=True, high_open=True),
+                         rule=_stable_filter)
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 @dataclass(frozen=True)
 class Simulation:
-    mode: Mode = Mode.CONTINUOUS      # or "sampled"
-    integrator: Integrator = Integrator.AUTO  # continuous: "auto", "bdf", "dop853", "cvodes"
-    rtol: float = 1e-9
-    atol: float = 1e-11
-    output_step: float = 0.05         # s
+    """How a run is computed.
 
-    def __post_init__(self):
-        _typed(self, mode=Mode, integrator=Integrator)
+    Attributes
+    ----------
+    mode : Mode
+        ``continuous`` (the theorems' setting) or ``sampled`` (camera frames).
+    integrator : Integrator
+        The method of the continuous mode: ``auto``, ``bdf``, ``dop853`` or ``cvodes``.
+    rtol : float
+        Relative tolerance of the integrator.
+    atol : float
+        Absolute tolerance of the integrator.
+    output_step : float
+        Step [s] of the output grid (continuous mode).
+    """
+
+    mode: Mode = _ruled(Mode.CONTINUOUS, choices=Mode)
+    integrator: Integrator = _ruled(Integrator.AUTO, choices=Integrator, aliases={
+        "lsoda": ("bdf", "the compiled LSODA port was replaced by our own BDF method")})
+    rtol: float = _ruled(1e-9, range=Range(1e-14, 0.1))
+    atol: float = _ruled(1e-11, range=Range(1e-20, 1.0))
+    output_step: float = _ruled(0.05, range=Range(1e-6, 1e4, "s"))
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 @dataclass(frozen=True)
 class Scenario:
+    """One scenario: the scene, the controller and how it is run (the sections of a scenario
+    file), validated on construction (:func:`validate`).
+
+    Attributes
+    ----------
+    name : str
+        The scenario's name (in outputs and file names).
+    duration : float
+        Length [s] of the run (at most :data:`MAX_GRID_POINTS` points of its grid).
+    camera : Camera
+    robot : Robot
+    target : Target
+    controller : Controller
+    estimator : Estimator
+    simulation : Simulation
+        The sections.
+    """
+
     name: str = "exp1"
-    duration: float = 40.0            # s
+    duration: float = _ruled(40.0, range=DURATION, rule=_grid_limit)
     camera: Camera = field(default_factory=Camera)
     robot: Robot = field(default_factory=Robot)
     target: Target = field(default_factory=Target)
-    controller: Controller = field(default_factory=Controller)
+    controller: Controller = _ruled(factory=Controller, rule=_goal_in_image)
     estimator: Estimator = field(default_factory=Estimator)
     simulation: Simulation = field(default_factory=Simulation)
 
-    def with_(self, **sections):
-        """A copy with some fields of some sections replaced: ``with_(controller={"variant": ...})``."""
+    def __post_init__(self) -> None:
+        validate(self)
+
+    def with_(self, **sections: object) -> "Scenario":
+        """A copy with some fields of some sections replaced: ``with_(controller={"variant": ...})``,
+        validated as every constructor is (:func:`validate`: a value outside its range is a
+        :class:`ScenarioError`)."""
         updates = {}
         for name, values in sections.items():
             current = getattr(self, name)
@@ -181,77 +419,152 @@ class Scenario:
         return asdict(self)
 
 
-SECTIONS = {"camera": Camera, "robot": Robot, "target": Target, "controller": Controller,
-            "estimator": Estimator, "simulation": Simulation}
-#: The allowed values of each key with a fixed set of them (the typed values of
-#: :mod:`pvs_verify.model.choices`, and the identified parameter sets).
-CHOICES = {"camera.model": tuple(CameraModel), "robot.dynamics": tuple(Dynamics),
-           "robot.parameters": tuple(PIONEER_PARAMETERS), "controller.variant": tuple(Variant),
-           "estimator.kind": tuple(choices.EstimatorKind), "simulation.mode": tuple(Mode),
-           "simulation.integrator": tuple(Integrator)}
-#: Most points of a run's grid (output points, or camera frames in the sampled mode): each
-#: costs some hundred bytes of trajectories and signals, so 10^6 stay within half a GiB.
-MAX_GRID_POINTS = 1_000_000
-#: Values that earlier versions wrote, read as their replacement with a one-line note.
-ALIASES = {"simulation.integrator": {"lsoda": "bdf"}}
-VECTORS = {"robot.pose": 3, "robot.velocity": 2, "target.position": 2, "target.velocity": 2,
-           "controller.xi_d": 2, "controller.Kc": 2}
+def _section_class(f):
+    """The section class of a field of :class:`Scenario`, or None for a plain value."""
+    kind = f.default_factory
+    return kind if isinstance(kind, type) and is_dataclass(kind) else None
 
 
-def _number(key, value):
-    """A number in the range of ``key`` (:data:`pvs_verify.model.ranges.RANGES`), as a float (an
-    int
-    for an integer range)."""
+#: The sections of a scenario file: {name: its dataclass}.
+SECTIONS = {f.name: _section_class(f) for f in fields(Scenario) if _section_class(f)}
+_PREFIXES = {cls: f"{name}." for name, cls in SECTIONS.items()}
+
+
+def _matching(table, name):
+    """The entry of ``table`` for ``name``: its own, else the longest pattern (``*``) matching
+    it (``KeyError`` for none)."""
+    if name in table:
+        return table[name]
+    patterns = [p for p in table if "*" in p and fnmatch.fnmatchcase(name, p)]
+    if not patterns:
+        raise KeyError(name)
+    return table[max(patterns, key=len)]
+
+
+def _number(key, value, r):
+    """``value`` as a number in ``r`` (:func:`pvs_verify.model.ranges.check_range`)."""
     try:
-        return check_range(key, value)
+        return check_range(key, value, r)
     except RangeError as exc:
         raise ScenarioError(key, exc.reason) from None
 
 
 @functools.cache
-def _note_alias(key, old, new):
+def _note_alias(key, old, new, why):
     """Once per process: an old value is read as its replacement."""
-    sys.stderr.write(f"pvs-verify: note: {key} = {old!r} is read as {new!r} (the compiled "
-                     f"LSODA port was replaced by our own BDF method; see CHANGELOG.md)\n")
+    sys.stderr.write(f"pvs-verify: note: {key} = {old!r} is read as {new!r} ({why}; see "
+                     "CHANGELOG.md)\n")
 
 
-def _check_value(key, value, default):
-    if isinstance(value, str) and value in ALIASES.get(key, {}):
-        new = ALIASES[key][value]
-        _note_alias(key, value, new)
-        value = new
-    if key in CHOICES:
-        if value not in CHOICES[key]:
-            raise ScenarioError(key, f"must be one of {', '.join(CHOICES[key])}, got "
-                                     f"{shown(value)}")
-        return value
-    if key in VECTORS:
-        n = VECTORS[key]
+def _field_value(key, f, value):
+    """``value`` of the field ``f`` (dotted key ``key``) as its rule types it: a choice as its
+    member, an array as a tuple, a number as a float (an int for an integer range), a table
+    as a new dict; :class:`ScenarioError` where it breaks the rule."""
+    meta = f.metadata
+    if "choices" in meta:
+        if isinstance(value, str) and value in meta.get("aliases", {}):
+            new, why = meta["aliases"][value]
+            _note_alias(key, value, new, why)
+            value = new
+        allowed = tuple(meta["choices"])
+        if value not in allowed:
+            raise ScenarioError(key, f"must be one of {', '.join(allowed)}, got {shown(value)}")
+        kind = meta["choices"]
+        return kind(value) if isinstance(kind, type) else value
+    if "entries" in meta:
+        n = len(meta["entries"])
         if not isinstance(value, (list, tuple)) or len(value) != n:
             raise ScenarioError(key, f"must be an array of {n} numbers, got {shown(value)}")
-        return tuple(_number(f"{key}[{i}]", x) for i, x in enumerate(value))
-    if isinstance(default, dict):
+        return tuple(_number(f"{key}[{i}]", x, r)
+                     for i, (x, r) in enumerate(zip(value, meta["entries"])))
+    if "table" in meta:
         if not isinstance(value, dict):
             raise ScenarioError(key, f"must be a table, got {shown(value)}")
-        unknown = set(value) - set(default)
-        if key == "controller.gains":
-            unknown = {k for k in unknown if not k.isidentifier() or k in FORMULA_NAMES}
+        default = f.default_factory()
+        extra = meta.get("names", lambda name: False)
+        unknown = [k for k in value if k not in default and not (isinstance(k, str) and extra(k))]
         if unknown:
-            raise ScenarioError(f"{key}.{sorted(unknown)[0]}",
+            raise ScenarioError(f"{key}.{sorted(map(str, unknown))[0]}",
                                 f"unknown key (expected one of {', '.join(default)})")
-        out = dict(default)
-        for k, x in value.items():
-            out[k] = _number(f"{key}.{k}", x)
-        return out
-    if isinstance(default, bool):
+        return {k: _number(f"{key}.{k}", x, _matching(meta["table"], k)) for k, x in value.items()}
+    if "range" in meta:
+        return _number(key, value, meta["range"])
+    section = _section_class(f)
+    if section is not None:
+        if not isinstance(value, section):
+            raise ScenarioError(key, f"must be a table, got {shown(value)}")
+        return value
+    if isinstance(f.default, bool):
         if not isinstance(value, bool):
             raise ScenarioError(key, f"must be true or false, got {shown(value)}")
         return value
-    if isinstance(default, str):
+    if isinstance(f.default, str):
         if not isinstance(value, str):
             raise ScenarioError(key, f"must be a string, got {shown(value)}")
         return value
-    return _number(key, value)
+    raise TypeError(f"{key}: the field carries no rule (range, entries, table or choices)")
+
+
+def validate(obj: "Scenario | Camera | Robot | Target | Controller | Estimator | Simulation"
+             ) -> None:
+    """Check a scenario or one of its sections by the rules its fields carry, and keep every
+    value as its rule types it (:func:`_field_value`): each field in its order, then each
+    field's ``rule`` (which reads the others). Every constructor calls it, ``Scenario.with_``
+    and :func:`from_dict` so too.
+
+    Parameters
+    ----------
+    obj : Scenario or a section (Camera, Robot, Target, Controller, Estimator, Simulation)
+
+    Raises
+    ------
+    ScenarioError
+        Naming the first bad key (dotted: ``camera.f``, ``robot.pose[2]``).
+    """
+    prefix = _PREFIXES.get(type(obj), "")
+    for f in fields(obj):
+        object.__setattr__(obj, f.name, _field_value(prefix + f.name, f, getattr(obj, f.name)))
+    for f in fields(obj):
+        if "rule" in f.metadata:
+            f.metadata["rule"](obj, prefix)
+
+
+def _keys(cls, prefix=""):
+    """{dotted key: field} of every field of ``cls`` that is no section, and of its sections."""
+    out = {}
+    for f in fields(cls):
+        section = _section_class(f)
+        if section is not None:
+            out.update(_keys(section, f"{prefix}{f.name}."))
+        else:
+            out[prefix + f.name] = f
+    return out
+
+
+_FIELDS = _keys(Scenario)
+#: Every numeric key of a scenario file (a vector's entries as ``key[i]``, a table's as
+#: ``key.name``, ``*`` matching any name: the longest matching pattern applies): its
+#: :class:`~pvs_verify.model.ranges.Range`, read from the fields' rules.
+RANGES = {}
+for _key, _f in _FIELDS.items():
+    if "range" in _f.metadata:
+        RANGES[_key] = _f.metadata["range"]
+    RANGES.update({f"{_key}[{i}]": r for i, r in enumerate(_f.metadata.get("entries", ()))})
+    RANGES.update({f"{_key}.{name}": r for name, r in _f.metadata.get("table", {}).items()})
+#: The allowed values of each key with a fixed set of them (the typed values of
+#: :mod:`pvs_verify.model.choices`, and the identified parameter sets).
+CHOICES = {key: tuple(f.metadata["choices"]) for key, f in _FIELDS.items()
+           if "choices" in f.metadata}
+#: {key: number of entries} of the arrays.
+VECTORS = {key: len(f.metadata["entries"]) for key, f in _FIELDS.items()
+           if "entries" in f.metadata}
+del _key, _f
+
+
+def range_of(key: str) -> Range:
+    """The :class:`~pvs_verify.model.ranges.Range` of a numeric scenario key (``KeyError`` for
+    one that has none): :data:`RANGES`, a table's entry by the longest pattern matching it."""
+    return _matching(RANGES, key)
 
 
 def from_dict(doc, base=None):
@@ -260,14 +573,15 @@ def from_dict(doc, base=None):
     Parameters
     ----------
     doc : dict
-        Sections and keys as in a scenario file.
+        Sections and keys as in a scenario file; a table (``controller.gains``) gives the
+        entries it changes.
     base : Scenario, optional
         The scenario whose values ``doc`` overrides (default: the paper's defaults).
 
     Returns
     -------
     Scenario
-        Choices typed (:mod:`pvs_verify.model.choices`), the geometry at t = 0 checked.
+        Validated (:func:`validate`), a user's formulas decided, the geometry at t = 0 checked.
 
     Raises
     ------
@@ -281,10 +595,7 @@ def from_dict(doc, base=None):
     for key in doc:
         if key not in top:
             raise ScenarioError(key, f"unknown key (expected one of {', '.join(sorted(top))})")
-    updates = {}
-    for key in ("name", "duration"):
-        if key in doc:
-            updates[key] = _check_value(key, doc[key], getattr(base, key))
+    updates = {key: value for key, value in doc.items() if key not in SECTIONS}
     for section, cls in SECTIONS.items():
         if section not in doc:
             continue
@@ -292,77 +603,26 @@ def from_dict(doc, base=None):
         if not isinstance(table, dict):
             raise ScenarioError(section, f"must be a table, got {shown(table)}")
         current = getattr(base, section)
-        known = {f.name for f in fields(cls)}
+        known = {f.name: f for f in fields(cls)}
         values = {}
         for k, x in table.items():
             if k not in known:
                 raise ScenarioError(f"{section}.{k}",
                                     f"unknown key (expected one of {', '.join(sorted(known))})")
-            values[k] = _check_value(f"{section}.{k}", x, getattr(current, k))
+            given_table = "table" in known[k].metadata and isinstance(x, dict)
+            values[k] = {**getattr(current, k), **x} if given_table else x
         updates[section] = replace(current, **values)
     scenario = replace(base, **updates)
-    _check_consistency(scenario)
+    _decide_formulas(scenario.controller)
     validate_initial_geometry(scenario)
     return scenario
 
 
-def _check_consistency(s):
-    e = s.estimator                   # alpha in (0, 2) and beta > 0: their ranges
-    if not (0 < e.beta < 4 - 2 * e.alpha):
-        raise ScenarioError("estimator.beta",
-                            f"must be in (0, 4 - 2 alpha) = (0, {number(4 - 2 * e.alpha)}) for a "
-                            f"stable filter, got {number(e.beta)}")
-    if s.simulation.output_step > s.duration:
-        raise ScenarioError("simulation.output_step", "must not exceed duration")
-    step, keys = ((s.simulation.output_step, "duration / simulation.output_step")
-                  if s.simulation.mode is Mode.CONTINUOUS else
-                  (s.camera.period, "duration / camera.period"))
-    points = s.duration / step
-    if points > MAX_GRID_POINTS:
-        raise ScenarioError(keys, f"{points:.3g} grid points; at most {MAX_GRID_POINTS:,} "
-                                  f"(about {MAX_GRID_POINTS * 512 / 2 ** 30:.1f} GiB of "
-                                  f"trajectories), so duration <= "
-                                  f"{number(MAX_GRID_POINTS * step)} s at this step: shorten the "
-                                  "run or coarsen the step")
-    _check_controller(s.controller)
-    if abs(s.controller.xi_d[0]) >= s.camera.image_width / 2:
-        raise ScenarioError("controller.xi_d", "desired x_m lies outside the image")
-
-
-def _check_controller(c):
-    """A user's controller: K11 and K22 together, v_xi entries both or neither and only with K,
-    variant proof, every formula inside the whitelist (:mod:`derivations.user_formulas`), and
-    gain names other than the paper's only for it."""
-    extra = [k for k in c.gains if k not in PAPER_GAINS]
-    if not c.custom:
-        if extra:
-            raise ScenarioError(f"controller.gains.{extra[0]}",
-                                f"unknown key (expected one of {', '.join(PAPER_GAINS)}; other "
-                                "gain names only with a user's K11, K22)")
-        for key in (*OUTPUT_KEYS, "name"):
-            if getattr(c, key):
-                raise ScenarioError(f"controller.{key}", "only with a user's K11 and K22")
+def _decide_formulas(c):
+    """A user's formulas, decided after sympy's automatic evaluation (whitelist and structure
+    are the controller's rule, :func:`_user_controller`)."""
+    if not c.formulas:
         return
-    for key in ("K11", "K22"):
-        if not getattr(c, key):
-            raise ScenarioError(f"controller.{key}", "missing: a user's K needs K11 and K22")
-    if bool(c.v_xi_1) != bool(c.v_xi_2):
-        missing = "v_xi_2" if c.v_xi_1 else "v_xi_1"
-        raise ScenarioError(f"controller.{missing}", "missing: give v_xi_1 and v_xi_2, or neither")
-    if c.variant is not Variant.PROOF:
-        raise ScenarioError("controller.variant", f"must be 'proof' with a user's K (v_xi = "
-                            f"J^T K xi~ or the given v_xi), got {str(c.variant)!r}")
-    names = (*FORMULA_NAMES, *c.gains)
-    for key, text in c.formulas.items():
-        try:
-            tree = check_formula(text, names)        # the whitelist, before sympy is loaded
-        except ExpressionError as exc:
-            raise ScenarioError(f"controller.{key}", str(exc)) from None
-        camera = sorted({n.id for n in ast.walk(tree) if isinstance(n, ast.Name)} & {"f", "D"})
-        if key in GAIN_KEYS and camera:
-            raise ScenarioError(f"controller.{key}", f"uses {' and '.join(camera)}: an entry of "
-                                "K takes the features, the goal and the gains, not the "
-                                "camera's f and D (v_xi may use them)")
     from derivations.controllers import formula_symbols
 
     symbols = formula_symbols(list(c.gains))
@@ -435,9 +695,9 @@ def to_toml(s):
     -------
     str
     """
-    doc = {"name": s.name, "duration": s.duration}
-    doc.update({section: asdict(getattr(s, section)) for section in SECTIONS})
-    for key in (*GAIN_KEYS, *OUTPUT_KEYS, "name"):      # a built-in controller writes none
-        if not doc["controller"][key]:
-            del doc["controller"][key]
+    doc = {f.name: getattr(s, f.name) for f in fields(s) if f.name not in SECTIONS}
+    for section, cls in SECTIONS.items():
+        values = asdict(getattr(s, section))
+        doc[section] = {f.name: values[f.name] for f in fields(cls)
+                        if values[f.name] or not f.metadata.get("omitted_empty")}
     return tomli_w.dumps(doc)
