@@ -431,6 +431,17 @@ def _known(ids, known, flag, what, hint):
         raise UsageError(f"{flag}: unknown {what} {unknown[0]!r} ({hint})")
 
 
+def _with_variant(s, variant):
+    """Scenario ``s`` with the controller ``variant`` of ``--variant`` (a usage error where
+    the scenario refuses it: a user's K is the proof variant's)."""
+    from .model.scenario import ScenarioError
+
+    try:
+        return s.with_(controller={"variant": variant})
+    except ScenarioError as exc:
+        raise UsageError(f"--variant {variant}: {exc}") from None
+
+
 def _symbolic(args, out):
     from derivations.checks import CLAIM_IDS, run_all
 
@@ -441,7 +452,7 @@ def _symbolic(args, out):
     if args.variant:
         from .model.scenario import Scenario
 
-        scenario = (scenario or Scenario()).with_(controller={"variant": args.variant})
+        scenario = _with_variant(scenario or Scenario(), args.variant)
     if scenario is not None and (scenario.controller.custom or args.variant):
         from derivations import controller_claims
 
@@ -536,10 +547,9 @@ def _sweep(args, out):
     _known(args.id, NUMERIC_IDS, "--id", "numeric claim id", hint)
     _known([args.search] if args.search else [], NUMERIC_IDS, "--search", "numeric claim id",
            hint)
-    base = args.base if args.resume else (
-        _load(args.scenario, gain_scale=SPACE["gain_scale"]) if args.scenario
-        else Scenario()).with_(
-        controller={"variant": args.variant})
+    base = args.base if args.resume else _with_variant(
+        _load(args.scenario, gain_scale=SPACE["gain_scale"]) if args.scenario else Scenario(),
+        args.variant)
     if args.duration is not None:           # in its range already; the grid limit is the base's
         try:
             base = from_dict({"duration": args.duration}, base)

@@ -18,6 +18,7 @@ from pvs_verify.model.ranges import Range
 from pvs_verify.model.scenario import (RANGES, SECTIONS, Camera, Robot, Scenario,
                                       ScenarioError, from_dict, validate)
 
+ROOT = Path(__file__).resolve().parents[1]
 CLASSES = (Scenario, *SECTIONS.values())
 
 
@@ -256,3 +257,17 @@ def test_the_scan_finds_the_old_special_cases():
            'if key in ("camera.seed", "robot.pose"):\n    pass\n'
            'message = "controller.xi_d: outside"\n')
     assert name_based_cases(old) == [1, 2, 4, 6]
+
+
+@pytest.mark.parametrize("command", [["symbolic"], ["sweep", "--n", "1"]])
+def test_a_variant_flag_that_a_users_controller_refuses_is_one_line_exit_2(command, capsys):
+    import io
+
+    from pvs_verify import cli
+
+    path = ROOT / "examples" / "radial_controller.toml"
+    code = cli.main([*command, "--scenario", str(path), "--variant", "printed"],
+                    out=io.StringIO())
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert "--variant printed: controller.variant: must be 'proof' with a user's K" in err
