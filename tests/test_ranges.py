@@ -1,8 +1,9 @@
 """Every number a user gives is in its physical range: a scenario key's on its field (the table
 pvs_verify.model.scenario.RANGES is read from the fields), a flag's in
 pvs_verify.model.ranges.FLAG_RANGES. A value outside it is exit 2 in one line naming the key or
-flag, the range and the unit, before any computing; the README lists the same table. Input files are read with a size limit, usage
-errors are one line, and messages show numbers to 6 significant digits and choices as words."""
+flag, the range and the unit, before any computing; the README lists the same table. Input
+files are read with a size limit, usage errors are one line, and messages show numbers to 6
+significant digits and choices as words."""
 
 import importlib
 import io

@@ -406,9 +406,9 @@ class Scenario:
         validate(self)
 
     def with_(self, **sections: object) -> "Scenario":
-        """A copy with some fields of some sections replaced: ``with_(controller={"variant": ...})``,
-        validated as every constructor is (:func:`validate`: a value outside its range is a
-        :class:`ScenarioError`)."""
+        """A copy with some fields of some sections replaced:
+        ``with_(controller={"variant": ...})``, validated as every constructor is
+        (:func:`validate`: a value outside its range is a :class:`ScenarioError`)."""
         updates = {}
         for name, values in sections.items():
             current = getattr(self, name)
@@ -541,16 +541,22 @@ def _keys(cls, prefix=""):
     return out
 
 
+def _ranges(keys):
+    """{key: Range} of the numbers among the fields ``keys`` ({dotted key: field})."""
+    out = {}
+    for key, f in keys.items():
+        if "range" in f.metadata:
+            out[key] = f.metadata["range"]
+        out.update({f"{key}[{i}]": r for i, r in enumerate(f.metadata.get("entries", ()))})
+        out.update({f"{key}.{name}": r for name, r in f.metadata.get("table", {}).items()})
+    return out
+
+
 _FIELDS = _keys(Scenario)
 #: Every numeric key of a scenario file (a vector's entries as ``key[i]``, a table's as
 #: ``key.name``, ``*`` matching any name: the longest matching pattern applies): its
 #: :class:`~pvs_verify.model.ranges.Range`, read from the fields' rules.
-RANGES = {}
-for _key, _f in _FIELDS.items():
-    if "range" in _f.metadata:
-        RANGES[_key] = _f.metadata["range"]
-    RANGES.update({f"{_key}[{i}]": r for i, r in enumerate(_f.metadata.get("entries", ()))})
-    RANGES.update({f"{_key}.{name}": r for name, r in _f.metadata.get("table", {}).items()})
+RANGES = _ranges(_FIELDS)
 #: The allowed values of each key with a fixed set of them (the typed values of
 #: :mod:`pvs_verify.model.choices`, and the identified parameter sets).
 CHOICES = {key: tuple(f.metadata["choices"]) for key, f in _FIELDS.items()
@@ -558,7 +564,6 @@ CHOICES = {key: tuple(f.metadata["choices"]) for key, f in _FIELDS.items()
 #: {key: number of entries} of the arrays.
 VECTORS = {key: len(f.metadata["entries"]) for key, f in _FIELDS.items()
            if "entries" in f.metadata}
-del _key, _f
 
 
 def range_of(key: str) -> Range:
