@@ -158,8 +158,9 @@ def test_every_status_has_its_own_message_and_simulate_reports_it():
                                   "PVS_STEP_UNDERFLOW"}
     messages = list(integrators.STATUS_MESSAGES.values())
     assert len(set(messages)) == len(messages) and all(messages)
-    s = scenario("kinematic", 1, simulation={"rtol": 1e-300, "atol": 1e-300}, duration=2.0)
-    r = simulate_continuous(s)
+    # Tolerances below their range, which a scenario refuses: set on its closed loop.
+    loop = loop_of(scenario("kinematic", 1, duration=2.0), rtol=1e-300, atol=1e-300)
+    r = simulate_continuous(loop)
     assert r.status == -1 and not r.success
     assert integrators.STATUS_MESSAGES[integrators.STATUS_CODES["PVS_STEP_UNDERFLOW"]] in r.message
 
