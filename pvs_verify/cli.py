@@ -431,7 +431,7 @@ def _known(ids, known, flag, what, hint):
         raise UsageError(f"{flag}: unknown {what} {unknown[0]!r} ({hint})")
 
 
-def _with_variant(s, variant):
+def _with_variant(s: "Scenario", variant: str) -> "Scenario":
     """Scenario ``s`` with the controller ``variant`` of ``--variant`` (a usage error where
     the scenario refuses it: a user's K is the proof variant's)."""
     from .model.scenario import ScenarioError

@@ -572,7 +572,7 @@ def range_of(key: str) -> Range:
     return _matching(RANGES, key)
 
 
-def from_dict(doc, base=None):
+def from_dict(doc: dict, base: Scenario | None = None) -> Scenario:
     """A validated :class:`Scenario` from a parsed TOML document.
 
     Parameters
@@ -689,7 +689,7 @@ def load_scenario(path, base=None):
     return from_dict(doc, base)
 
 
-def to_toml(s):
+def to_toml(s: Scenario) -> str:
     """The scenario as a TOML document that :func:`load_scenario` reads back to an equal Scenario.
 
     Parameters
