@@ -14,7 +14,10 @@ unexport PYTHONDONTWRITEBYTECODE
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 PYVER  := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)
+# Two stamps: the tool alone (make run, statuses) and the tool with its test tools (make test);
+# the second implies the first. A change to pyproject.toml makes both stale.
 STAMP  := $(VENV)/.installed-$(PYVER)
+TOOLS  := $(VENV)/.installed-$(PYVER)-test
 # The suite runs on every processor (pytest-xdist); tests that share one expensive fixture stay
 # on one worker (--dist loadgroup, tests/conftest.py); the 20 slowest tests are listed at the end.
 PYTEST := $(BIN)/python -m pytest -n auto --dist loadgroup --durations=20
@@ -24,15 +27,26 @@ PYTEST := $(BIN)/python -m pytest -n auto --dist loadgroup --durations=20
 
 install: $(STAMP)
 
+# $(venv) makes $(VENV) with $(PYTHON) where it is missing or of another Python version.
+define venv
+@test -n "$(PYVER)" || { echo "make: '$(PYTHON)' is not a working Python; set PYTHON=/path/to/python3.11 (or newer)" >&2; exit 1; }
+@if [ -x $(BIN)/python ] && [ "$$($(BIN)/python -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)" != "$(PYVER)" ]; then \
+  echo "make: $(VENV) was made by another Python version; rebuilding it with $(PYTHON) ($(PYVER))" >&2; rm -rf $(VENV); fi
+@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || { echo "make: '$(PYTHON) -m venv' failed: install python3-venv (Debian/Ubuntu: apt-get install python3-venv)" >&2; exit 1; }
+$(BIN)/python -m pip install --quiet --upgrade pip
+endef
+
 $(STAMP): pyproject.toml
-	@test -n "$(PYVER)" || { echo "make: '$(PYTHON)' is not a working Python; set PYTHON=/path/to/python3.11 (or newer)" >&2; exit 1; }
-	@if [ -x $(BIN)/python ] && [ "$$($(BIN)/python -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)" != "$(PYVER)" ]; then \
-	  echo "make: $(VENV) was made by another Python version; rebuilding it with $(PYTHON) ($(PYVER))" >&2; rm -rf $(VENV); fi
-	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || { echo "make: '$(PYTHON) -m venv' failed: install python3-venv (Debian/Ubuntu: apt-get install python3-venv)" >&2; exit 1; }
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(venv)
+	$(BIN)/python -m pip install --quiet -e .
 	@rm -f $(VENV)/.installed-*
 	@touch $@
+
+$(TOOLS): pyproject.toml
+	$(venv)
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	@rm -f $(VENV)/.installed-*
+	@touch $(STAMP) $@
 
 # pvs-verify exits 1 when some claim of the paper fails and 3 when some check stayed
 # inconclusive or could not run: both are results the table explains, so `make run` succeeds on
@@ -41,10 +55,10 @@ run: $(STAMP)
 	@$(BIN)/pvs-verify; rc=$$?; echo "pvs-verify exit code $$rc (0: all claims hold, 1: some claim fails, 2: bad input, 3: some check inconclusive or not run, 4: internal error)" >&2; test $$rc -eq 0 -o $$rc -eq 1 -o $$rc -eq 3
 
 # pytest's exit code 5 ("no tests collected") counts as a failure.
-test: $(STAMP)
+test: $(TOOLS)
 	@$(PYTEST); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
 
-test-quick: $(STAMP)
+test-quick: $(TOOLS)
 	@$(PYTEST) -q -m "not slow"; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
 
 # The default run's verdict statuses as JSON lines (CI compares them across Pythons).
@@ -53,7 +67,7 @@ statuses: $(STAMP)
 
 # JupyterLab on the notebooks (installed once into .venv from the `lab` extra).
 lab: $(STAMP)
-	@$(BIN)/python -c 'import jupyterlab' 2>/dev/null || $(BIN)/python -m pip install --quiet -e '.[lab,test]'
+	@$(BIN)/python -c 'import jupyterlab' 2>/dev/null || $(BIN)/python -m pip install --quiet -e '.[lab]'
 	$(BIN)/jupyter lab notebooks/
 
 # The lower bounds that pyproject.toml declares, installed and tested (.ci/lower_bounds.py pins

@@ -1,7 +1,12 @@
 """Every shell command of the README, run as written, in order, on a fresh copy of the repository
-with a fresh ``.venv`` (made by the README's own ``make run``) and a fresh cache folder; where the
-README shows output, every line it shows must be a line of the real output, and the exit code
-must be the one it states (``# exit N`` on the command line; 0 otherwise).
+with a fresh ``.venv`` (made by the README's own ``make run``); where the README shows output,
+every line it shows must be a line of the real output, and the exit code must be the one it
+states (``# exit N`` on the command line; 0 otherwise).
+
+The commands share the suite's cache folder: an entry is keyed by every file of the packages
+(the copy's are the suite's) and checked against its seal, so an entry the suite built is the
+one the copy would build; each entry is built from nothing at least once by the suite itself
+(a new tree has new keys), and tests/test_cache_trust.py builds them in empty folders.
 
 Conventions the README follows (and this parser reads):
 - in ```sh blocks every line is a command (``\\`` continues it); a following line that starts
@@ -127,7 +132,9 @@ def test_every_readme_command_works_as_written(tmp_path):
     _fresh_copy(repo)
     env = {k: v for k, v in os.environ.items() if not k.startswith(("VIRTUAL_ENV", "PYTHONPATH"))}
     # The interpreter the suite runs on is the one the fresh .venv is made from.
-    env.update(PVS_VERIFY_CACHE=str(tmp_path / "cache"),
+    from pvs_verify.runtime import cache
+
+    env.update(PVS_VERIFY_CACHE=str(cache.root()),
                PYTHON=str(Path(sys.base_prefix) / "bin" / "python3"),
                PATH=os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep)
                                     if ".venv" not in p))
