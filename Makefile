@@ -4,6 +4,7 @@
 #   make test-quick   a fast, representative part of the suite (CI runs it on other Pythons)
 #   make lab     install JupyterLab into .venv (the `lab` extra) and open the notebooks
 #   make test-lowest  the declared lower bounds of the dependencies, tested (CI runs it)
+#   make typecheck    mypy on pvs_verify and derivations (the `types` extra; CI runs it)
 # PYTHON chooses the interpreter (default python3); a .venv made by another Python version is
 # rebuilt, with a note.
 PYTHON ?= python3
@@ -15,7 +16,7 @@ QUICK  := tests/test_cli.py tests/test_cli_faults.py tests/test_scenario.py test
           tests/test_equality.py tests/test_linear.py tests/test_native.py tests/test_codegen.py
 
 .PHONY: run test test-quick statuses install clean lab test-lowest test-lowest-runtime \
-        test-lowest-reference
+        test-lowest-reference typecheck
 
 install: $(STAMP)
 
@@ -41,6 +42,16 @@ test: $(STAMP)
 
 test-quick: $(STAMP)
 	@$(BIN)/python -m pytest -q $(QUICK); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
+
+# mypy (the `types` extra, installed once into $(VENV) beside the test extra) on both packages,
+# as pyproject.toml's [tool.mypy] says; any error fails.
+TYPES_STAMP := $(VENV)/.installed-types-$(PYVER)
+$(TYPES_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test,types]'
+	@touch $@
+
+typecheck: $(TYPES_STAMP)
+	$(BIN)/python -m mypy
 
 # The default run's verdict statuses as JSON lines (CI compares them across Pythons).
 statuses: $(STAMP)
