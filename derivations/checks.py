@@ -6,15 +6,19 @@ import side effect fills a registry. :data:`CLAIM_IDS` is the contract's list of
 ids in report order.
 """
 
+from collections.abc import Callable, Iterable, Mapping
+
 from . import dynamics, kinematic, robustness, vision
 from .claims import PAPER_REFS, symbolic
+from .verdict import Verdict
 
 __all__ = ["CHECKS", "CLAIM_IDS", "run_all", "run_one"]
 
 #: id -> check function, in report order: Section 3, 4.1-4.3, 4.4-4.5, 4.6.
-CHECKS = {fn.claim_id: fn for section in (vision.VISION_CHECKS, kinematic.KINEMATIC_CHECKS,
-                                          dynamics.DYNAMICS_CHECKS, robustness.ROBUSTNESS_CHECKS)
-          for fn in section}
+CHECKS: dict[str, Callable[[], Verdict]] = {
+    fn.claim_id: fn for section in (vision.VISION_CHECKS, kinematic.KINEMATIC_CHECKS,
+                                    dynamics.DYNAMICS_CHECKS, robustness.ROBUSTNESS_CHECKS)
+    for fn in section}
 #: The symbolic claim ids (contract: never renamed), in report order.
 CLAIM_IDS = tuple(CHECKS)
 
@@ -23,7 +27,9 @@ if set(CLAIM_IDS) != set(PAPER_REFS):             # a check without a reference,
                       f"{sorted(set(CLAIM_IDS) ^ set(PAPER_REFS))}")
 
 
-def run_all(ids=None, progress=None, checks=None):
+def run_all(ids: Iterable[str] | None = None,
+            progress: Callable[[int, int, str], object] | None = None,
+            checks: Mapping[str, Callable[[], Verdict]] | None = None) -> list[Verdict]:
     """Run the symbolic checks (all of them, or those in ``ids``) in report order.
 
     Parameters
@@ -54,7 +60,7 @@ def run_all(ids=None, progress=None, checks=None):
     return out
 
 
-def run_one(claim_id, check_fn):
+def run_one(claim_id: str, check_fn: Callable[[], Verdict]) -> Verdict:
     """The check's Verdict; a check that raises is an ``error`` verdict naming the exception
     (the claim could not be decided), never a crash of the whole run."""
     try:

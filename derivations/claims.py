@@ -5,11 +5,30 @@
 :data:`PAPER_REFS`. The runner that lists the checks is :mod:`.checks`, above the sections.
 """
 
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, ParamSpec, Protocol, cast
+
 import sympy as sp
 
 from .verdict import Verdict
 
-__all__ = ["symbolic", "from_comparison", "show", "check", "PAPER_REFS"]
+if TYPE_CHECKING:
+    from .equality import Comparison
+
+_P = ParamSpec("_P")
+
+
+class Check(Protocol[_P]):
+    """A symbolic check as :func:`check` tags it: a function returning a Verdict, with the
+    contract id of its claim as ``claim_id``."""
+
+    claim_id: str
+    __name__: str
+    __qualname__: str
+
+    def __call__(self, *args: _P.args, **kwargs: _P.kwargs) -> Verdict: ...
+
+__all__ = ["symbolic", "from_comparison", "show", "check", "Check", "PAPER_REFS"]
 
 #: The symbolic claim ids (contract: never renamed) in report order, with the paper's equations
 #: behind each: the one place a claim's reference is written.
@@ -42,32 +61,35 @@ PAPER_REFS = {
 }
 
 
-def check(claim_id):
+def check(claim_id: str) -> Callable[[Callable[_P, Verdict]], Check[_P]]:
     """Tag a symbolic check with its contract id (``fn.claim_id``); the section module lists
     its checks in its tuple of checks (``VISION_CHECKS`` of :mod:`.vision`...), which :mod:`.checks` reads."""
     if claim_id not in PAPER_REFS:
         raise ValueError(f"check id {claim_id!r} has no entry in PAPER_REFS")
 
-    def tag(fn):
-        fn.claim_id = claim_id
-        return fn
+    def tag(fn: Callable[_P, Verdict]) -> Check[_P]:
+        tagged = cast("Check[_P]", fn)
+        tagged.claim_id = claim_id
+        return tagged
+
     return tag
 
 
-def show(expr):
+def show(expr: Any) -> str:
     """A compact, stable text form of an expression or matrix for a Verdict's detail."""
     if isinstance(expr, sp.MatrixBase):
         return sp.sstr(expr.tolist())
     return sp.sstr(expr)
 
 
-def symbolic(claim_id, status, summary, **detail):
+def symbolic(claim_id: str, status: str, summary: str, **detail: Any) -> Verdict:
     """A symbolic Verdict; its paper reference is the claim's entry of :data:`PAPER_REFS`."""
     return Verdict(id=claim_id, paper_ref=PAPER_REFS[claim_id], kind="symbolic", status=status,
                    summary=summary, detail={k: v for k, v in detail.items() if v is not None})
 
 
-def from_comparison(claim_id, what, derived, printed, comparison, **detail):
+def from_comparison(claim_id: str, what: str, derived: Any, printed: Any,
+                    comparison: "Comparison", **detail: Any) -> Verdict:
     """A pass/fail/inconclusive Verdict for "printed ``what`` equals the derived one"."""
     status = {True: "pass", False: "fail", None: "inconclusive"}[comparison.equal]
     if comparison.equal is True:

@@ -9,6 +9,8 @@ below the boundary asks a variant for these, never for its name.
 
 import enum
 import hashlib
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 __all__ = ["Gain", "Output", "Variant", "UserLaw"]
 
@@ -30,12 +32,17 @@ class Output(enum.StrEnum):
 class Variant(enum.StrEnum):
     """A controller: its name (the verdicts' label), its K and its v_xi."""
 
-    def __new__(cls, value, gain, output, description):
+    gain: Gain
+    output: Output
+    description: str
+
+    # A member is made of (value, gain, output, description); a call with the value alone,
+    # Variant("proof"), is a lookup, which mypy reads as a call of __new__: hence *details
+    # (gain, output, description).
+    def __new__(cls, value: str, *details: Any) -> "Variant":
         member = str.__new__(cls, value)
         member._value_ = value
-        member.gain = gain
-        member.output = output
-        member.description = description
+        member.gain, member.output, member.description = details
         return member
 
     PROOF = ("proof", Gain.PRINTED, Output.PASSIVE,
@@ -47,7 +54,7 @@ class Variant(enum.StrEnum):
                 "storage function")
 
     @property
-    def is_passive_output(self):
+    def is_passive_output(self) -> bool:
         """Whether v_xi is the passive output J^T K xi~, the identity behind (22)."""
         return self.output is Output.PASSIVE
 
@@ -59,7 +66,12 @@ class UserLaw(str):
     ``user_<digest>`` of both (the key of its Functions and compiled libraries). Its ``label``
     (the verdicts' variant) takes no part in the name, nor do the gains' values (inputs)."""
 
-    def __new__(cls, formulas, gain_names=(), label="custom"):
+    formulas: dict[str, str]
+    gain_names: tuple[str, ...]
+    label: str
+
+    def __new__(cls, formulas: Mapping[str, Any], gain_names: Iterable[str] = (),
+                label: str = "custom") -> "UserLaw":
         formulas = {k: str(v) for k, v in sorted(dict(formulas).items())}
         gain_names = tuple(str(n) for n in gain_names)
         text = repr((sorted(formulas.items()), gain_names))
@@ -67,10 +79,10 @@ class UserLaw(str):
         law.formulas, law.gain_names, law.label = formulas, gain_names, str(label)
         return law
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[type["UserLaw"], tuple[dict[str, str], tuple[str, ...], str]]:
         return (UserLaw, (self.formulas, self.gain_names, self.label))
 
     @property
-    def is_passive_output(self):
+    def is_passive_output(self) -> bool:
         """Whether v_xi is J^T K xi~ (no v_xi of the user's own)."""
         return "v_xi_1" not in self.formulas

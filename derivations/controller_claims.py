@@ -9,15 +9,18 @@ reproduces them); gains a user declares under their own names are taken at their
 
 import dataclasses
 import functools
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any, Protocol, cast
 
 import sympy as sp
 
-from .controller_choices import Variant
+from .controller_choices import UserLaw, Variant
 from .paper_numbers import PAPER_GAINS
 from . import kinematic
 from .checks import run_all
 from .claims import symbolic
 from .controllers import formula_symbols, matrices
+from .verdict import Verdict
 
 __all__ = ["CONTROLLER_CLAIM_IDS", "ControllerMatrices", "controller", "checks", "verdicts",
            "BUDGET"]
@@ -35,6 +38,40 @@ _K_NAMES = {Variant.PROOF: "K from (55)", Variant.PRINTED: "K from (55)",
             Variant.REPAIRED: "K of (55) frozen at the goal"}
 
 
+# What the claims read of a scenario (a pvs_verify.model.scenario.Scenario, which this package
+# does not import): its controller and its camera.
+class _Controller(Protocol):
+    @property
+    def law(self) -> Variant | UserLaw: ...
+    @property
+    def custom(self) -> bool: ...
+    @property
+    def gains(self) -> Mapping[str, float]: ...
+    @property
+    def xi_d(self) -> Sequence[float]: ...
+    @property
+    def label(self) -> str: ...
+    @property
+    def variant(self) -> Variant: ...
+
+
+class _Camera(Protocol):
+    @property
+    def f(self) -> float: ...
+    @property
+    def D(self) -> float: ...
+
+
+class _Scenario(Protocol):
+    @property
+    def controller(self) -> _Controller: ...
+    @property
+    def camera(self) -> _Camera: ...
+
+#: ``within(seconds, fn)`` -> (done, value): runs ``fn`` under a budget.
+_Runner = Callable[[float, Callable[[], Verdict]], tuple[bool, Any]]
+
+
 @dataclasses.dataclass(frozen=True)
 class ControllerMatrices:
     """A controller as its claims see it: the verdicts' ``label``, ``K`` (2x2), the output
@@ -44,11 +81,11 @@ class ControllerMatrices:
     label: str
     K: sp.ImmutableMatrix
     v_xi: sp.ImmutableMatrix
-    values: dict
+    values: dict[str, float] | None
     what: str
 
 
-def controller(s):
+def controller(s: _Scenario) -> ControllerMatrices:
     """The :class:`ControllerMatrices` of a scenario: its built-in variant's or its user's (K, v_xi)
     (:func:`.controllers.matrices`), with the scenario's gains, camera and goal.
 
@@ -67,17 +104,19 @@ def controller(s):
     K, v_xi = matrices(c.law)
     if c.custom:                          # a user's own gains are taken at their values
         names = formula_symbols(c.gains)
-        own = {names[k]: sp.Rational(repr(float(c.gains[k]))) for k in c.law.gain_names}
+        own = {names[k]: sp.Rational(repr(float(c.gains[k])))
+               for k in cast(UserLaw, c.law).gain_names}           # custom: a UserLaw
         K, v_xi = K.subs(own), v_xi.subs(own)
-    values = {**c.gains, "f": s.camera.f, "D": s.camera.D, "xi_d1": c.xi_d[0],
-              "xi_d2": c.xi_d[1]}
+    values: dict[str, float] | None = {**c.gains, "f": s.camera.f, "D": s.camera.D,
+                                       "xi_d1": c.xi_d[0], "xi_d2": c.xi_d[1]}
     if values == {**PAPER_GAINS, **kinematic.PAPER_NUMBERS}:
         values = None                                  # the paper's: said so in the verdicts
     what = f"the scenario's K ({c.label})" if c.custom else _K_NAMES[c.variant]
     return ControllerMatrices(c.label, K, v_xi, values, what)
 
 
-def checks(uc, budget=None, within=None):
+def checks(uc: ControllerMatrices, budget: float | None = None,
+           within: _Runner | None = None) -> dict[str, Callable[[], Verdict]]:
     """{claim id: check} of :data:`CONTROLLER_CLAIM_IDS` for a :class:`ControllerMatrices`, for
     :func:`derivations.checks.run_all` (``checks=``); each verdict carries the controller's
     label as its variant. ``budget``: seconds each check may take, enforced by ``within``
@@ -114,7 +153,10 @@ def checks(uc, budget=None, within=None):
     return {claim: labelled(claim, fn) for claim, fn in bound.items()}
 
 
-def verdicts(s, ids=None, progress=None, budget=None, within=None):
+def verdicts(s: _Scenario, ids: Iterable[str] | None = None,
+             progress: Callable[[int, int, str], object] | None = None,
+             budget: float | None = None, within: _Runner | None = None) -> list[Verdict]:
+
     """The claims of :data:`CONTROLLER_CLAIM_IDS` re-derived for a scenario's controller: a
     user's (its ``K11``, ``K22``, ... formulas) or its built-in variant's.
 

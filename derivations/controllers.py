@@ -8,6 +8,7 @@ claims of (19)-(24) re-derived by :mod:`.custom`) treats the four alike. The ind
 """
 
 import functools
+from collections.abc import Iterable
 
 import sympy as sp
 
@@ -20,7 +21,7 @@ __all__ = ["gain_matrix", "variant_output", "matrices", "formula_symbols", "law_
 
 
 @functools.cache
-def gain_matrix(gain):
+def gain_matrix(gain: Gain | str) -> sp.Matrix:
     """K(xi_tilde) of a :class:`~derivations.controller_choices.Gain`: (55) as printed, or (55)
     with the
     measured features frozen at xi_d (``kinematic.repaired_gain_matrix``)."""
@@ -28,7 +29,7 @@ def gain_matrix(gain):
 
 
 @functools.cache
-def variant_output(variant):
+def variant_output(variant: Variant | str) -> sp.Matrix:
     """v_xi of a variant: J^T K xi~ (21) with its K, or (56) exactly as printed."""
     variant = Variant(variant)
     if variant.output is Output.PRINTED:
@@ -36,7 +37,7 @@ def variant_output(variant):
     return kinematic.passivity_output(gain_matrix(variant.gain))
 
 
-def matrices(law):
+def matrices(law: Variant | UserLaw | str) -> tuple[sp.ImmutableMatrix, sp.ImmutableMatrix]:
     """(K, v_xi) of a controller, a :class:`~derivations.controller_choices.Variant` or a
     :class:`~derivations.controller_choices.UserLaw`, as sympy matrices (2x2 and 2x1)."""
     if isinstance(law, UserLaw):
@@ -52,7 +53,7 @@ _FIXED = {"x_m": symbols.x_m, "d_m": symbols.d_m, "xi_tilde_1": symbols.e1,
 _PAPER_GAIN_SYMBOLS = dict(zip(PAPER_GAINS, symbols.kinematic_gains()))
 
 
-def formula_symbols(gain_names):
+def formula_symbols(gain_names: Iterable[str]) -> dict[str, sp.Symbol]:
     """{name: sympy Symbol} of everything a controller formula may use: the features, errors,
     goal, f and D, and the gains ``gain_names`` (the paper's by their symbols, a user's as new
     positive symbols)."""
@@ -60,14 +61,14 @@ def formula_symbols(gain_names):
                          for name in gain_names}}
 
 
-def law_matrices(law):
+def law_matrices(law: UserLaw) -> tuple[sp.ImmutableMatrix, sp.ImmutableMatrix]:
     """(K, v_xi) of a :class:`~derivations.controller_choices.UserLaw` as sympy matrices (2x2,
     2x1), its own gains as positive symbols (:func:`formula_symbols`); v_xi is J^T K xi~ (21)
     unless the law
     gives one."""
     names = formula_symbols([*PAPER_GAINS, *law.gain_names])
 
-    def parse(key):
+    def parse(key: str) -> sp.Expr:
         text = law.formulas.get(key)
         return to_sympy(text, names) if text else sp.Integer(0)
 

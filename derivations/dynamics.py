@@ -5,6 +5,8 @@ Sarcinelli-Filho, Carelli 2017) as ``docs/conventions.md`` gives them, together 
 reproduce and the two identified Pioneer 3-DX parameter sets.
 """
 
+from collections.abc import Callable, Mapping, Sequence
+
 import sympy as sp
 
 from . import paper
@@ -12,6 +14,7 @@ from .equality import PHYSICAL, compare
 from .symbols import kv, kw, lv, lw, mu, mu_t1, mu_t2, omega, th, v
 from .paper_numbers import PAPER_COMPENSATION, PIONEER_MAX_SPEED, PIONEER_PARAMETERS
 from .claims import check, from_comparison, show, symbolic
+from .verdict import Verdict
 
 __all__ = ["model_matrices", "compensation_law", "sector_gain"]
 
@@ -20,7 +23,7 @@ v_r, w_r = sp.symbols("v_r omega_r", real=True)
 mu_r = sp.Matrix([v_r, w_r])
 
 
-def model_matrices():
+def model_matrices() -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
     """H, C(mu), F(mu) read off the scalar model of [21] written as H mu_dot + C mu + F mu = mu_r.
 
     H is the input gain's inverse; C collects the terms skew in (v, omega); F the rest.
@@ -38,13 +41,15 @@ def model_matrices():
     return H, C, F
 
 
-def compensation_law(mu_ref, mu_ref_dot, H=None, C=None, F=None, T=paper.T_32):
+def compensation_law(mu_ref: sp.Matrix, mu_ref_dot: sp.Matrix, H: sp.Matrix | None = None,
+                     C: sp.Matrix | None = None, F: sp.Matrix | None = None,
+                     T: sp.Matrix = paper.T_32) -> sp.Matrix:
     """(30): mu_r = H mu_ref_dot + C(mu) mu_ref + F(mu) mu_ref - T(mu_tilde)."""
     H, C, F = (model_matrices() if H is None else (H, C, F))
     return H * mu_ref_dot + C * mu_ref + F * mu_ref - T
 
 
-def sector_gain(l_gain, k_gain, bound):
+def sector_gain(l_gain: sp.Expr, k_gain: sp.Expr, bound: sp.Expr | float) -> sp.Expr:
     """The largest kappa with x l tanh(k x / l) >= kappa x^2 on |x| <= bound."""
     return l_gain * sp.tanh(k_gain * bound / l_gain) / bound
 
@@ -52,7 +57,8 @@ def sector_gain(l_gain, k_gain, bound):
 # --------------------------------------------------------------------------- checks
 
 @check("dynamics.model")
-def check_dynamic_model(H=paper.H_29, C=paper.C_29, F=paper.F_29):
+def check_dynamic_model(H: sp.Matrix = paper.H_29, C: sp.Matrix = paper.C_29,
+                        F: sp.Matrix = paper.F_29) -> Verdict:
     """(29): H mu_dot + C mu + F mu = mu_r against the scalar model equations of [21]."""
     mu_dot = H.inv() * (mu_r - C * mu - F * mu)
     scalar = paper.scalar_model_29 + sp.Matrix([v_r / th[0], w_r / th[1]])
@@ -64,7 +70,7 @@ def check_dynamic_model(H=paper.H_29, C=paper.C_29, F=paper.F_29):
 
 
 @check("dynamics.C_skew")
-def check_C_skew(C=paper.C_29):
+def check_C_skew(C: sp.Matrix = paper.C_29) -> Verdict:
     residual = (C + C.T).applyfunc(sp.simplify)
     cmp = compare(residual, sp.zeros(2, 2))
     return from_comparison("dynamics.C_skew", "C(mu) + C(mu)^T = 0", residual,
@@ -72,7 +78,9 @@ def check_C_skew(C=paper.C_29):
 
 
 @check("dynamics.F_pd")
-def check_F_pd(F=paper.F_29, parameters=PIONEER_PARAMETERS, max_speed=PIONEER_MAX_SPEED):
+def check_F_pd(F: sp.Matrix = paper.F_29,
+               parameters: Mapping[str, Sequence[float]] = PIONEER_PARAMETERS,
+               max_speed: float = PIONEER_MAX_SPEED) -> Verdict:
     """F(mu) symmetric positive definite: on which speeds, for both Pioneer parameter sets."""
     sym = (F - F.T).applyfunc(sp.simplify)
     if sym != sp.zeros(2, 2):
@@ -103,7 +111,9 @@ def check_F_pd(F=paper.F_29, parameters=PIONEER_PARAMETERS, max_speed=PIONEER_MA
 
 
 @check("dynamics.closed_loop")
-def check_dynamic_closed_loop(law=compensation_law, closed_loop=paper.closed_loop_33):
+def check_dynamic_closed_loop(
+        law: Callable[[sp.Matrix, sp.Matrix], sp.Matrix] = compensation_law,
+        closed_loop: Callable[[sp.Matrix], sp.Matrix] = paper.closed_loop_33) -> Verdict:
     """(29) with (30) gives (33): H mu~_dot + C mu~ + F mu~ = -T(mu~)."""
     mu_ref = sp.Matrix(sp.symbols("v_ref omega_ref", real=True))
     mu_ref_dot = sp.Matrix(sp.symbols("vdot_ref omegadot_ref", real=True))
@@ -120,7 +130,7 @@ def check_dynamic_closed_loop(law=compensation_law, closed_loop=paper.closed_loo
 
 
 @check("dynamics.Vdot")
-def check_Vdot(printed=None):
+def check_Vdot(printed: sp.Expr | None = None) -> Verdict:
     """(34)-(35): V = mu~^T H mu~ / 2 along (33); V_dot < 0 needs F > 0 and mu~^T T > 0."""
     H, C, F = model_matrices()
     mu_tilde_dot = H.inv() * paper.closed_loop_33(mu_tilde)                 # (33)
@@ -140,7 +150,8 @@ def check_Vdot(printed=None):
 
 
 @check("dynamics.T_sector")
-def check_T_sector(T=paper.T_32, compensation=PAPER_COMPENSATION):
+def check_T_sector(T: sp.Matrix = paper.T_32,
+                   compensation: Mapping[str, float] = PAPER_COMPENSATION) -> Verdict:
     """mu~^T T(mu~) >= lambda_min(K_T) mu~^T mu~: on what domain, with what K_T."""
     x = sp.Symbol("x", real=True)
     X = sp.Symbol("X", positive=True)

@@ -6,7 +6,9 @@ that is "unknown", never "equal", so it is not used as a verdict.
 """
 
 import functools
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import mpmath
 import numpy as np
@@ -27,14 +29,14 @@ REL_TOL = mpmath.mpf("1e-30")
 class Domain:
     """Box of symbol ranges ``{symbol: (lo, hi)}`` plus an optional constraint on a point."""
 
-    ranges: dict
-    constraint: object = None
+    ranges: dict[Any, tuple[float, float]]
+    constraint: Callable[[dict[Any, Any]], bool] | None = None
 
-    def with_ranges(self, updates):
+    def with_ranges(self, updates: Mapping[Any, tuple[float, float]]) -> "Domain":
         """A copy with the ranges ``{symbol: (lo, hi)}`` added or replaced."""
         return Domain({**self.ranges, **updates}, self.constraint)
 
-    def with_constraint(self, constraint):
+    def with_constraint(self, constraint: Callable[[dict[Any, Any]], bool] | None) -> "Domain":
         return Domain(dict(self.ranges), constraint)
 
 
@@ -58,18 +60,18 @@ PHYSICAL = Domain({
 class Comparison:
     """Outcome of :func:`compare`. ``equal`` is True, False, or None (could not decide)."""
 
-    equal: object
+    equal: bool | None
     method: str
-    entry: tuple = None
-    point: dict = None
+    entry: tuple[int, ...] | None = None
+    point: dict[str, Any] | None = None
     derived_value: object = None
     printed_value: object = None
     residual: object = None
     max_residual: float = 0.0
     points: int = 0
-    notes: list = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
 
-    def describe(self):
+    def describe(self) -> str:
         """One line: how equality was decided, or where the two differ."""
         if self.equal is True:
             if self.method == "exact":
@@ -95,7 +97,8 @@ def _fmt(x):
         return str(x)
 
 
-def sample_point(free, domain, rng, max_tries=10_000):
+def sample_point(free: Iterable[sp.Symbol], domain: Domain, rng: np.random.Generator,
+                 max_tries: int = 10_000) -> dict[sp.Symbol, mpmath.mpf]:
     """A seeded random point of ``domain`` for the symbols ``free`` (as ``{symbol: mpf}``)."""
     missing = [s for s in free if s not in domain.ranges]
     if missing:
@@ -112,7 +115,7 @@ def _compiled(expr, syms):
     return sp.lambdify(syms, expr, modules="mpmath")
 
 
-def evaluate(expr, point):
+def evaluate(expr: Any, point: Mapping[sp.Symbol, Any]) -> Any:
     """Evaluate ``expr`` at ``point`` with :data:`DPS` digits (mpmath)."""
     syms = tuple(sorted(point, key=str))
     with mpmath.workdps(DPS):
@@ -130,7 +133,8 @@ def _exact_zero(diff):
     return sp.simplify(diff) == 0
 
 
-def compare(derived, printed, *, domain=PHYSICAL, n=24, seed=0, exact=True):
+def compare(derived: Any, printed: Any, *, domain: Domain = PHYSICAL, n: int = 24,
+            seed: int = 0, exact: bool = True) -> Comparison:
     """Decide whether ``derived`` and ``printed`` (expressions or matrices) are equal.
 
     Parameters
@@ -187,13 +191,14 @@ def _positive_quadratic(base):
     return bool(c.is_positive and positive_definite(a, b, d))
 
 
-def positive_definite(a, b, d):
+def positive_definite(a: sp.Expr, b: sp.Expr, d: sp.Expr) -> bool:
     """Whether a x^2 + b x y + d y^2 is proved positive definite (a > 0 and 4ad - b^2 > 0, by
     the symbols' assumptions)."""
     return bool(a.is_positive and (4 * a * d - b ** 2).is_positive)
 
 
-def quadratic_form(expr, x, y):
+def quadratic_form(expr: sp.Expr, x: sp.Symbol,
+                   y: sp.Symbol) -> tuple[sp.Expr, sp.Expr, sp.Expr, sp.Expr] | None:
     """(c, a, b, d) where ``expr`` = c + a x^2 + b x y + d y^2 (coefficients free of x, y),
     else None."""
     try:
@@ -223,7 +228,8 @@ def _positive_by_factors(expr, refactor=True):
     return True
 
 
-def sign_definite(expr, domain=PHYSICAL, samples=4000, seed=0):
+def sign_definite(expr: Any, domain: Domain = PHYSICAL, samples: int = 4000,
+                  seed: int = 0) -> tuple[str, str]:
     """The sign of ``expr`` on ``domain``: ("positive" | "negative", proof) from the symbols'
     assumptions or its factors; ("zero", point), ("not real", point) or ("sign change",
     points) from seeded sampling; or ("unknown", note)."""
@@ -238,7 +244,7 @@ def sign_definite(expr, domain=PHYSICAL, samples=4000, seed=0):
         return "positive", ("by the factors: each positive by the symbols' assumptions or a "
                             "power of c + a positive definite quadratic form")
     rng = np.random.default_rng(seed)
-    seen = {}
+    seen: dict[str, dict[sp.Symbol, mpmath.mpf]] = {}
     for _ in range(samples):
         point = sample_point(expr.free_symbols, domain, rng)
         value = evaluate(expr, point)

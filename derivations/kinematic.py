@@ -5,6 +5,9 @@ consequences are derived from it. In (55) the measured features appear through
 x_m = xi_tilde_1 + xi_d1 and d_m = xi_tilde_2 + xi_d2.
 """
 
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
+
 import mpmath
 import numpy as np
 import sympy as sp
@@ -16,6 +19,7 @@ from .equality import (PHYSICAL, compare, evaluate, positive_definite, quadratic
                        sample_point, sign_definite)
 from .symbols import D, d_m, e1, e2, f, kc1, kc2, mu, vTx, vTz, x_m, xd1, xd2
 from .claims import check, from_comparison, show, symbolic
+from .verdict import Verdict
 from .vision import feedforward_matrix, image_jacobian, target_jacobian
 
 __all__ = [
@@ -31,37 +35,37 @@ v_T = sp.Matrix([vTx, vTz])
 xi_tilde = sp.Matrix([e1, e2])
 
 
-def numbers(symbols, values):
+def numbers(symbols: Iterable[sp.Symbol], values: Mapping[str, Any]) -> dict[sp.Symbol, Any]:
     """``{symbol: value}`` for the symbols named in ``values``."""
     by_name = {s.name: s for s in symbols}
     return {by_name[k]: v for k, v in values.items() if k in by_name}
 
 
-def feature_substitution():
+def feature_substitution() -> dict[sp.Symbol, sp.Expr]:
     """x_m = xi_tilde_1 + xi_d1, d_m = xi_tilde_2 + xi_d2."""
     return {x_m: e1 + xd1, d_m: e2 + xd2}
 
 
-def repaired_gain_matrix():
+def repaired_gain_matrix() -> sp.Matrix:
     """K of (55) with the measured features frozen at the goal (x_m -> xi_d1, d_m -> xi_d2):
     K11 then depends on xi_tilde_1 alone and K22 on xi_tilde_2 alone, so eta^T K(eta) d eta is
     exact and (19) is a storage function (the repair kinematic.storage proposes)."""
     return paper.K_55.subs({x_m: xd1, d_m: xd2})
 
 
-def passivity_output(K=paper.K_55, J=None):
+def passivity_output(K: sp.Matrix = paper.K_55, J: sp.Matrix | None = None) -> sp.Matrix:
     """(21): v_xi = J^T K(xi_tilde) xi_tilde, with the derived J."""
     J = image_jacobian() if J is None else J
     return J.T * K * xi_tilde
 
 
-def storage_curl(K=paper.K_55):
+def storage_curl(K: sp.Matrix = paper.K_55) -> sp.Expr:
     """d(K11 eta1)/d eta2 - d(K22 eta2)/d eta1: zero iff eta^T K(eta) d eta is exact (19)."""
     form = (K * xi_tilde).subs(feature_substitution())
     return sp.together(sp.diff(form[0], e2) - sp.diff(form[1], e1))
 
 
-def storage_is_exact(K=paper.K_55):
+def storage_is_exact(K: sp.Matrix = paper.K_55) -> bool:
     """Whether the curl of (19)'s integrand vanishes: exactly, or at every seeded point of the
     domain with d_m = xi_tilde_2 + xi_d2 > 0 (the curl carries sign() terms from |.|)."""
     curl = storage_curl(K)
@@ -75,7 +79,9 @@ def _width_positive(point):
     return point.get(e2, 0) + point.get(xd2, 1) > 1
 
 
-def storage_line_integral(K, point, path, values):
+def storage_line_integral(K: sp.Matrix, point: Sequence[float],
+                          path: Sequence[tuple[float, float]],
+                          values: Mapping[sp.Symbol, Any]) -> mpmath.mpf:
     """Line integral (19) of eta^T K(eta) d eta from 0 to ``point`` along a polygonal ``path``.
 
     ``path`` lists the intermediate vertices; ``values`` gives numbers to every other symbol.
@@ -95,12 +101,12 @@ def storage_line_integral(K, point, path, values):
     return total
 
 
-def kinematic_law(v_xi, Kc=paper.Kc_23):
+def kinematic_law(v_xi: sp.Matrix, Kc: sp.Matrix = paper.Kc_23) -> sp.Matrix:
     """(23): mu_ref = -Kc v_xi - J^-1 J_T v_T."""
     return -Kc * v_xi - feedforward_matrix() * v_T
 
 
-def closed_loop_error_rate(v_xi, Kc=paper.Kc_23):
+def closed_loop_error_rate(v_xi: sp.Matrix, Kc: sp.Matrix = paper.Kc_23) -> sp.Matrix:
     """xi_tilde_dot = J mu_ref + J_T v_T under perfect velocity tracking (14), (23)."""
     return (image_jacobian() * kinematic_law(v_xi, Kc) + target_jacobian() * v_T).applyfunc(
         sp.simplify)
@@ -108,7 +114,7 @@ def closed_loop_error_rate(v_xi, Kc=paper.Kc_23):
 
 # --------------------------------------------------------------------------- checks
 
-def definiteness(K):
+def definiteness(K: sp.Matrix) -> list[str]:
     """The signs that decide whether K(xi_tilde) > 0 on the physical domain (d_m > 0 is part of
     it): of K11 and K22 for a diagonal K, else of the leading minors of its symmetric part
     (:func:`~.equality.sign_definite`'s words: "positive" for each when it is proved)."""
@@ -119,7 +125,7 @@ def definiteness(K):
             sign_definite(sp.together(sym.det()), PHYSICAL)[0]]
 
 
-def undefined_point(K, samples=400, seed=3):
+def undefined_point(K: sp.Matrix, samples: int = 400, seed: int = 3) -> tuple[str, str] | None:
     """("not real" | "not finite", point as text) for a point of the physical domain where an
     entry of K is not real (found at a seeded point) or not finite (its denominator vanishes:
     at a seeded point, or by bisection between two seeded points where it changes sign); None
@@ -160,7 +166,9 @@ def _bisect_zero(den, seed, samples):
 
 
 @check("kinematic.storage")
-def check_storage(K=paper.K_55, point=(60.0, -40.0), values=None, what="K from (55)"):
+def check_storage(K: sp.Matrix = paper.K_55, point: tuple[float, float] = (60.0, -40.0),
+                  values: Mapping[str, Any] | None = None,
+                  what: str = "K from (55)") -> Verdict:
     """Is (19) a positive definite function of xi_tilde alone (path independent)?
 
     ``values``: {name: number} of the gains and of f, D, xi_d1, xi_d2 for the worked
@@ -175,7 +183,7 @@ def check_storage(K=paper.K_55, point=(60.0, -40.0), values=None, what="K from (
     positive = definiteness(K)
     curl = storage_curl(K)
     paper_numbers = values is None
-    given = {**PAPER_GAINS, **PAPER_NUMBERS} if paper_numbers else values
+    given = {**PAPER_GAINS, **PAPER_NUMBERS} if values is None else values
     values = numbers(K.free_symbols | {xd1, xd2, f, D}, given)
     if any(p not in ("positive", "unknown") for p in positive):
         return symbolic("kinematic.storage", "fail",
@@ -215,7 +223,8 @@ def check_storage(K=paper.K_55, point=(60.0, -40.0), values=None, what="K from (
 
 
 @check("kinematic.passivity_identity")
-def check_passivity_identity(output=None, K=paper.K_55, what="(55)"):
+def check_passivity_identity(output: sp.Matrix | None = None, K: sp.Matrix = paper.K_55,
+                             what: str = "(55)") -> Verdict:
     """(20)-(22): xi~^T K (J mu + J_T v_T) = v_xi^T (mu + J^-1 J_T v_T), and what (22) needs."""
     v_xi = passivity_output(K) if output is None else output
     J, JT = image_jacobian(), target_jacobian()
@@ -253,12 +262,12 @@ def check_passivity_identity(output=None, K=paper.K_55, what="(55)"):
 
 
 @check("kinematic.v_printed")
-def check_v_printed(printed=paper.v_56, K=paper.K_55):
+def check_v_printed(printed: sp.Matrix = paper.v_56, K: sp.Matrix = paper.K_55) -> Verdict:
     """(56) against J^T K(xi_tilde) xi_tilde from (21) and (55), entry by entry."""
     derived = passivity_output(K)
     cmp = compare(derived, printed)
     extra = {}
-    if cmp.equal is False:
+    if cmp.equal is False and cmp.entry is not None:
         i = cmp.entry[0]
         extra["difference"] = f"printed - derived, entry {i}: " + sp.sstr(
             sp.factor(sp.simplify(printed[i] - derived[i])))
@@ -292,7 +301,7 @@ def _sup_abs(expr, var, positive_only):
     return sp.simplify(sp.Max(*sups))
 
 
-def output_bound(v_xi):
+def output_bound(v_xi: sp.Matrix) -> list[sp.Expr] | None:
     """A symbolic bound on |v_xi_i| over all features: sum over terms of the product of the
     sups of the single-variable factors (the coupling x_m = xi_1 + xi_d1 only lowers it)."""
     variables = (e1, e2, x_m, d_m)
@@ -341,7 +350,7 @@ def _sup_radial(n, c0, ex):
     return t_star ** half * (c0 + t_star) ** ex
 
 
-def polar_output_bound(v_xi):
+def polar_output_bound(v_xi: sp.Matrix) -> tuple[list[sp.Expr], sp.Matrix] | None:
     """A bound on |v_xi_i| over all features for an output whose xi~-dependence, once the
     features are written as x_m = xi~1 + xi_d1, d_m = xi~2 + xi_d2, is polynomial times powers
     of one elliptic radius c0 + rho^2, rho^2 = xi~^T Q xi~ with Q > 0 (a K that is a function of
@@ -351,9 +360,10 @@ def polar_output_bound(v_xi):
     sum of those bounds the entry. Returns (bounds, coupled entries), or None where the form does not apply or a term's
     sup is infinite (undecided: the sum may still be bounded)."""
     coupled = [entry.subs(feature_substitution()) for entry in v_xi]
-    state = {"base": None}
+    state: dict[str, Any] = {"base": None}
 
-    def radius_power(factor):
+
+    def radius_power(factor: sp.Expr) -> tuple[sp.Expr, sp.Expr] | None:
         """(scale, exponent) with factor = scale * B^exponent, B the one radius (normalised:
         its xi~1^2 coefficient 1), or None."""
         b, e = factor.as_base_exp()
@@ -370,7 +380,7 @@ def polar_output_bound(v_xi):
         state["base"] = normal
         return a ** (e * k), e * k
 
-    def split(product):
+    def split(product: sp.Expr) -> tuple[sp.Expr, int, int, sp.Expr] | None:
         """(const, p, q, radius exponent) of a product c xi~1^p xi~2^q B^e, or None."""
         const, p, q, ex = sp.Integer(1), 0, 0, sp.Integer(0)
         for factor in sp.Mul.make_args(product):
@@ -422,7 +432,8 @@ def polar_output_bound(v_xi):
 
 
 @check("kinematic.v_bounded")
-def check_v_bounded(output=None, samples=2000, seed=0, values=None):
+def check_v_bounded(output: sp.Matrix | None = None, samples: int = 2000, seed: int = 0,
+                    values: Mapping[str, Any] | None = None) -> Verdict:
     """Is v_xi in L_inf over all image features, with a bound? ``values``: {name: number} of
     the gains and the camera the bound is evaluated with (default the paper's)."""
     v_xi = passivity_output() if output is None else output
@@ -466,7 +477,8 @@ def check_v_bounded(output=None, samples=2000, seed=0, values=None):
 
 
 @check("kinematic.closed_loop")
-def check_kinematic_closed_loop(law=None, Kc=paper.Kc_23):
+def check_kinematic_closed_loop(law: Callable[[sp.Matrix], sp.Matrix] | None = None,
+                                Kc: sp.Matrix = paper.Kc_23) -> Verdict:
     """(24): with mu = mu_ref (23) and exact v_T, v^T (mu + J^-1 J_T v_T) = -v^T Kc v <= -lambda_min(Kc) |v|^2."""
     v_sym = sp.Matrix(sp.symbols("nu_1 nu_2", real=True))
     mu_ref = kinematic_law(v_sym, Kc) if law is None else law(v_sym)
@@ -493,7 +505,8 @@ def check_kinematic_closed_loop(law=None, Kc=paper.Kc_23):
 
 
 @check("kinematic.v_zero_implies_error_zero")
-def check_v_zero_implies_error_zero(K=paper.K_55, J=None):
+def check_v_zero_implies_error_zero(K: sp.Matrix = paper.K_55,
+                                    J: sp.Matrix | None = None) -> Verdict:
     """(27)-(28): v_xi = J^T K xi_tilde = 0 forces xi_tilde = 0 where J^T K is nonsingular."""
     J = image_jacobian() if J is None else J
     det = sp.factor(sp.simplify((J.T * K).det()))

@@ -89,12 +89,12 @@ scalar_model_29 = sp.Matrix([
 ])
 
 # (33): H mu~_dot + C(mu) mu~ + F(mu) mu~ = -T(mu~), written as the right side of H mu~_dot.
-def closed_loop_33(mu_tilde):
+def closed_loop_33(mu_tilde: sp.Matrix) -> sp.Matrix:
     return -C_29 * mu_tilde - F_29 * mu_tilde - T_32
 
 
 # (35): V_dot = -mu~^T C(mu) mu~ - mu~^T F(mu) mu~ - mu~^T T(mu~)
-def Vdot_35(mu_tilde):
+def Vdot_35(mu_tilde: sp.Matrix) -> sp.Expr:
     return (-(mu_tilde.T * C_29 * mu_tilde) - mu_tilde.T * F_29 * mu_tilde
             - mu_tilde.T * T_32)[0, 0]
 

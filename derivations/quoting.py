@@ -8,7 +8,7 @@ from fractions import Fraction
 __all__ = ["number"]
 
 
-def number(x):
+def number(x: float | int | Fraction) -> str:
     """A number as a message shows it: at most 6 significant digits (whole numbers below 10^7
     in full, ``1e+12`` above), an integer too large for a float by its count of digits, an
     exact fraction of any size as mantissa and power of ten (``1e-400``)."""
@@ -28,7 +28,7 @@ def number(x):
     return f"{x:.6g}"
 
 
-def _fraction(value):
+def _fraction(value: Fraction) -> str:
     """An exact number in at most 6 significant digits, whatever its size."""
     if 1e-300 <= abs(value) <= 1e300:
         return f"{float(value):.6g}"

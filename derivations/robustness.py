@@ -4,6 +4,9 @@ Norms and inner products on [0, T] are positive symbols (``paper.NORMS``); the a
 step is redone by sympy and compared with the printed step.
 """
 
+from collections.abc import Mapping, Sequence
+from typing import Any
+
 import mpmath
 import sympy as sp
 
@@ -12,6 +15,7 @@ from .paper_numbers import PAPER_CAMERA, PAPER_GAINS, PAPER_KC
 from .kinematic import numbers, passivity_output, xi_tilde
 from .symbols import d_m, x_m
 from .claims import check, show, symbolic
+from .verdict import Verdict
 from .vision import image_jacobian
 
 __all__ = ["completed_square_bound", "feature_error_bound", "implication_region",
@@ -21,7 +25,7 @@ N = paper.NORMS
 Nv, Nw, Pvw, V0, eps, Nxi, lam = (N[k] for k in ("Nv", "Nw", "Pvw", "V0", "eps", "Nxi", "lam"))
 
 
-def completed_square_bound():
+def completed_square_bound() -> tuple[sp.Expr, sp.Expr]:
     """(51) plus the completed square, solved for ||v||^2: returns ((52) right side, bound)."""
     square = sp.Rational(1, 2) * (Nw / eps - 2 * Pvw + eps * Nv)   # <w/sqrt(e) - sqrt(e) v, .>/2
     rhs52 = Pvw + V0 + square                                        # (51) right side + square
@@ -30,12 +34,13 @@ def completed_square_bound():
     return sp.expand(rhs52), sp.expand(bound)
 
 
-def feature_error_bound(v_bound):
+def feature_error_bound(v_bound: sp.Expr) -> sp.Expr:
     """||xi~||^2 <= ||v||^2 / lambda_min(M) with ||v||^2 bounded by ``v_bound``."""
     return sp.expand(v_bound / lam)
 
 
-def implication_region(printed, derived, variable, given=None):
+def implication_region(printed: sp.Expr, derived: sp.Expr, variable: sp.Symbol,
+                       given: Mapping[Any, Any] | None = None) -> sp.Set:
     """Where ``printed >= derived`` holds for all values of the other positive symbols.
 
     Both sides are linear in the norms ||w||^2 and V(0); the printed bound follows from the
@@ -52,7 +57,8 @@ def implication_region(printed, derived, variable, given=None):
     return region
 
 
-def paper_lambda_M(xi_error=(0.0, 0.0), xi_d=(0.0, 270.0)):
+def paper_lambda_M(xi_error: Sequence[float] = (0.0, 0.0),
+                   xi_d: Sequence[float] = (0.0, 270.0)) -> float:
     """lambda_min(M), M = K^T J J^T K, at a feature error with the paper's gains (exact J)."""
     K = paper.K_55
     J = image_jacobian()
@@ -82,7 +88,8 @@ def _counterexample_53(printed_rhs, epsilon):
 # --------------------------------------------------------------------------- checks
 
 @check("robustness.eq53")
-def check_eq53(printed52=paper.eq52_rhs, printed53=paper.eq53_rhs, paper_eps=min(PAPER_KC)):
+def check_eq53(printed52: sp.Expr = paper.eq52_rhs, printed53: sp.Expr = paper.eq53_rhs,
+               paper_eps: float = min(PAPER_KC)) -> Verdict:
     rhs52, bound = completed_square_bound()
     if sp.expand(printed52 - rhs52) != 0:
         return symbolic("robustness.eq53", "fail",
@@ -113,7 +120,8 @@ def check_eq53(printed52=paper.eq52_rhs, printed53=paper.eq53_rhs, paper_eps=min
 
 
 @check("robustness.eq54")
-def check_eq54(printed53=paper.eq53_rhs, printed54=paper.eq54_rhs, paper_eps=min(PAPER_KC)):
+def check_eq54(printed53: sp.Expr = paper.eq53_rhs, printed54: sp.Expr = paper.eq54_rhs,
+               paper_eps: float = min(PAPER_KC)) -> Verdict:
     v_xi = passivity_output()
     K, J = paper.K_55, image_jacobian()
     M = K.T * J * J.T * K
@@ -148,7 +156,7 @@ def check_eq54(printed53=paper.eq53_rhs, printed54=paper.eq54_rhs, paper_eps=min
 
 
 @check("robustness.gamma")
-def check_gamma(printed=paper.gamma_printed):
+def check_gamma(printed: sp.Expr = paper.gamma_printed) -> Verdict:
     bound = feature_error_bound(completed_square_bound()[1])
     gamma_sq = sp.Poly(bound, Nw).coeffs()[0]
     bias = sp.expand(bound - gamma_sq * Nw)

@@ -53,6 +53,6 @@ target_x = sp.Function("x_T")(t)
 target_y = sp.Function("y_T")(t)
 
 
-def kinematic_gains():
+def kinematic_gains() -> tuple[sp.Symbol, ...]:
     """The gain symbols of (55) in the order ``k1, k2, a1, a2, b1, b2, c1, c2``."""
     return (k1, k2, a1, a2, b1, b2, c1, c2)

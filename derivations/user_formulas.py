@@ -25,10 +25,17 @@ nearest double; ``1e-310`` is refused, not read as 0), so that exact identities 
 vanishes, a sup at a rational power) stay exact.
 """
 
+from __future__ import annotations
+
 import ast
+from collections.abc import Iterable, Mapping
 from fractions import Fraction
+from typing import TYPE_CHECKING, Any
 
 from .quoting import number as short
+
+if TYPE_CHECKING:
+    import sympy as sp
 
 __all__ = ["FUNCTIONS", "ExpressionError", "check_formula", "to_sympy", "judge", "literal",
            "MAX_LENGTH", "MAX_NODES", "MAX_DEPTH", "MAX_EXPONENT", "MAX_DIGITS", "MAGNITUDE",
@@ -65,7 +72,7 @@ class ExpressionError(ValueError):
     """A formula outside the whitelist, or not a formula; the message is one line."""
 
 
-def check_formula(text, names):
+def check_formula(text: object, names: Iterable[str]) -> ast.Expression:
     """The parsed tree of ``text`` once every node is allowed.
 
     Parameters
@@ -108,11 +115,11 @@ def check_formula(text, names):
     return tree
 
 
-def _allowed(names):
+def _allowed(names: Iterable[str]) -> str:
     return ", ".join(sorted(names)) + "; functions " + ", ".join(FUNCTIONS)
 
 
-def literal(node, source):
+def literal(node: ast.Constant, source: str) -> Fraction:
     """The exact value of a number written in ``source`` (a checked :class:`ast.Constant`):
     an int as it is, a decimal as the digits written (not the nearest double)."""
     value = node.value
@@ -125,13 +132,13 @@ def literal(node, source):
     return Fraction(mantissa) * Fraction(10) ** int(exponent or 0)
 
 
-def _in_range(value, what):
+def _in_range(value: Fraction, what: str) -> None:
     low, high = MAGNITUDE
     if value != 0 and not low <= abs(value) <= high:
         raise ExpressionError(f"{what} {short(value)} is outside {_DOUBLE}")
 
 
-def _power_in_range(base, exponent, shown):
+def _power_in_range(base: Fraction, exponent: Fraction, shown: str) -> None:
     """Refuse ``base ** exponent`` (exact numbers) before computing it where its magnitude
     would leave :data:`MAGNITUDE` (estimated from the bit lengths)."""
     if base == 0:
@@ -247,7 +254,7 @@ def _fold(node, source):
     return value
 
 
-def to_sympy(text, symbols):
+def to_sympy(text: str, symbols: Mapping[str, sp.Symbol]) -> sp.Expr:
     """The sympy expression of ``text``, checked by :func:`check_formula` against the names of
     ``symbols`` ({name: sympy.Symbol}), built from the checked tree, and judged after sympy's
     automatic evaluation (:func:`judge`)."""
@@ -323,7 +330,7 @@ def _magnitude(number):
         return None
 
 
-def judge(expr):
+def judge(expr: sp.Expr) -> sp.Expr:
     """``expr`` (a formula built by :func:`to_sympy`) once sympy's automatic evaluation has
     left it finite, real, with small exponents, constants a double holds and at most
     :data:`MAX_TERMS` terms; else :class:`ExpressionError` saying which."""

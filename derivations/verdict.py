@@ -1,6 +1,8 @@
 """The Verdict record every check returns (a contract: its fields are what scripts rely on)."""
 
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 __all__ = ["Verdict", "STATUSES", "MEANINGS", "FIELDS", "exit_code", "exit_code_of", "summarize"]
 
@@ -50,19 +52,19 @@ class Verdict:
     kind: str
     status: str
     summary: str
-    detail: dict = field(default_factory=dict)
-    scenario: str = None
-    variant: str = None
-    margin: float = None
-    error_bound: float = None
+    detail: dict[str, Any] = field(default_factory=dict)
+    scenario: str | None = None
+    variant: str | None = None
+    margin: float | None = None
+    error_bound: float | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.status not in STATUSES:
             raise ValueError(f"status must be one of {STATUSES}, got {self.status!r}")
         if self.kind not in ("symbolic", "numeric"):
             raise ValueError(f"kind must be 'symbolic' or 'numeric', got {self.kind!r}")
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
         if self.kind == "symbolic":
             for key in ("scenario", "variant", "margin", "error_bound"):
@@ -70,7 +72,7 @@ class Verdict:
         return out
 
 
-def summarize(verdicts):
+def summarize(verdicts: Iterable["Verdict"]) -> dict[str, int]:
     """``{status: count}`` over every status (zeros included)."""
     counts = {s: 0 for s in STATUSES}
     for v in verdicts:
@@ -78,7 +80,7 @@ def summarize(verdicts):
     return counts
 
 
-def exit_code(verdicts):
+def exit_code(verdicts: Iterable[Verdict]) -> int:
     """The command-line exit code of a list of verdicts.
 
     Parameters
@@ -94,7 +96,7 @@ def exit_code(verdicts):
     return exit_code_of(v.status for v in verdicts)
 
 
-def exit_code_of(statuses):
+def exit_code_of(statuses: Iterable[str]) -> int:
     """The exit code of a run whose verdicts have these statuses (the rule of every command)."""
     statuses = set(statuses)
     if statuses & {"error", "inconclusive"}:

@@ -5,13 +5,16 @@ forms in :mod:`derivations.paper` are only compared with them.
 """
 
 import functools
+from collections.abc import Callable
+from typing import Any
 
 import sympy as sp
 
 from . import paper
 from .equality import PHYSICAL, compare, sign_definite
 from .symbols import D, d, d_m, f, omega, phi, v, vTx, vTz, x_m
-from .claims import check, from_comparison, show, symbolic
+from .claims import Check, check, from_comparison, show, symbolic
+from .verdict import Verdict
 
 __all__ = [
     "unicycle", "world_to_camera", "camera_to_world", "polar_posture", "features_in_camera", "features_from_projection", "silhouette_features",
@@ -30,24 +33,24 @@ xt_dot, yt_dot = sp.symbols("xdot_T ydot_T", real=True)
 rho = sp.Symbol("rho", positive=True)
 
 
-def unicycle(heading, v_, omega_):
+def unicycle(heading: sp.Expr, v_: sp.Expr, omega_: sp.Expr) -> sp.Matrix:
     """(1): the unicycle, world-frame pose rates (x_dot, y_dot, theta_dot) of the robot."""
     return sp.Matrix([v_ * sp.cos(heading), v_ * sp.sin(heading), omega_])
 
 
-def world_to_camera(dx, dy, heading):
+def world_to_camera(dx: sp.Expr, dy: sp.Expr, heading: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
     """Camera coordinates ``(x_Tmc, z_Tmc)`` of a world offset: Z along the heading, X to the right."""
     return (dx * sp.sin(heading) - dy * sp.cos(heading),
             dx * sp.cos(heading) + dy * sp.sin(heading))
 
 
-def camera_to_world(xc, zc, heading):
+def camera_to_world(xc: sp.Expr, zc: sp.Expr, heading: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
     """Inverse of :func:`world_to_camera` (a rotation, so its transpose)."""
     return (xc * sp.sin(heading) + zc * sp.cos(heading),
             -xc * sp.cos(heading) + zc * sp.sin(heading))
 
 
-def polar_posture(dx, dy, heading):
+def polar_posture(dx: sp.Expr, dy: sp.Expr, heading: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
     """(5) read backwards: the relative posture (phi, d) of a target at the world offset
     (dx, dy) = target - robot, seen from a robot with this heading; phi is the bearing from the
     optical axis Z_mc (positive to the right), d the distance from C."""
@@ -66,7 +69,7 @@ xc, zc = sp.symbols("x_Tmc z_Tmc", real=True)
 
 
 @functools.cache
-def features_in_camera():
+def features_in_camera() -> sp.Matrix:
     """(3)-(4): x_m from the projected centre, d_m from the two projected end points of the
     diameter P1, P2 (parallel to the image plane, at the centre's depth), in (x_Tmc, z_Tmc)."""
     x_centre = f * xc / zc                                          # (3) at the centre
@@ -75,13 +78,13 @@ def features_in_camera():
 
 
 @functools.cache
-def features_from_projection():
+def features_from_projection() -> sp.Matrix:
     """(6): the features (4) in the relative posture (phi, d), through (5)."""
     return sp.simplify(features_in_camera().subs({xc: d * sp.sin(phi), zc: d * sp.cos(phi)}))
 
 
 @functools.cache
-def silhouette_features():
+def silhouette_features() -> sp.Matrix:
     """What a pinhole camera really sees of a cylinder of radius D/2: its two tangent lines.
 
     The occluding edges are at bearings phi +- alpha with sin(alpha) = rho = D / (2 d); the
@@ -95,7 +98,7 @@ def silhouette_features():
     return sp.Matrix([centre, width])
 
 
-def image_jacobian_polar(xi=None):
+def image_jacobian_polar(xi: sp.Matrix | None = None) -> sp.Matrix:
     """(7): J1 = d(xi_1, xi_2) / d(phi, d)."""
     xi = features_from_projection() if xi is None else xi
     return sp.simplify(xi.jacobian([phi, d]))
@@ -111,7 +114,7 @@ def _time_derivative(expr, x_dot, y_dot, theta_dot):
 
 
 @functools.cache
-def robot_polar_jacobian():
+def robot_polar_jacobian() -> sp.Matrix:
     """(9): J2, from the unicycle (1) with the target fixed.
 
     (phi, d) are functions of the world offset (X, Y) = target - robot and the heading; with
@@ -130,18 +133,18 @@ def _simplify_polar(expr):
     return expr.applyfunc(sp.simplify)
 
 
-def target_velocity_map():
+def target_velocity_map() -> sp.Matrix:
     """(10): A, from differentiating (5) in time with the robot fixed."""
     polar_position = sp.Matrix([d * sp.sin(phi), d * sp.cos(phi)])     # (5)
     return polar_position.jacobian([phi, d])
 
 
-def target_polar_jacobian():
+def target_polar_jacobian() -> sp.Matrix:
     """(11): J0 = A^-1."""
     return sp.simplify(target_velocity_map().inv())
 
 
-def to_features(expr):
+def to_features(expr: Any) -> Any:
     """Rewrite an expression of (phi, d) in the image features (x_m, d_m), |phi| < pi/2.
 
     From (6): tan(phi) = x_m / f and d = f D / (d_m cos(phi)) = D sqrt(f^2 + x_m^2) / d_m.
@@ -151,32 +154,32 @@ def to_features(expr):
     return out.applyfunc(sp.simplify) if isinstance(out, sp.MatrixBase) else sp.simplify(out)
 
 
-def to_polar(expr):
+def to_polar(expr: Any) -> Any:
     """Rewrite an expression of (x_m, d_m) in (phi, d) through (6)."""
     xi = features_from_projection()
     return sp.sympify(expr).subs({x_m: xi[0], d_m: xi[1]})
 
 
 @functools.cache
-def image_jacobian():
+def image_jacobian() -> sp.Matrix:
     """(12), (16): J = J1 J2 in the image features."""
     return to_features(image_jacobian_polar() * robot_polar_jacobian())
 
 
 @functools.cache
-def target_jacobian():
+def target_jacobian() -> sp.Matrix:
     """(13), (15): J_T = J1 J0 in the image features."""
     return to_features(image_jacobian_polar() * target_polar_jacobian())
 
 
 @functools.cache
-def feedforward_matrix():
+def feedforward_matrix() -> sp.Matrix:
     """J^-1 J_T, the feed-forward matrix of (23), in the image features."""
     return sp.simplify(image_jacobian().inv() * target_jacobian())
 
 
 @functools.cache
-def direct_feature_rate():
+def direct_feature_rate() -> sp.Matrix:
     """xi_dot of a moving target seen from a moving robot, differentiated in world coordinates.
 
     Returned in (phi, d, theta) with the target's world velocity written through its camera-frame
@@ -193,7 +196,7 @@ def direct_feature_rate():
 # --------------------------------------------------------------------------- checks
 
 @check("vision.features")
-def check_features(printed=paper.features_6):
+def check_features(printed: sp.Matrix = paper.features_6) -> Verdict:
     derived = features_from_projection()
     cmp = compare(derived, printed)
     if cmp.equal is not True:
@@ -231,16 +234,17 @@ def check_features(printed=paper.features_6):
     )
 
 
-def _matches(claim_id, what, derived, printed, **detail):
+def _matches(claim_id: str, what: str, derived: Any, printed: Any, **detail: Any) -> Verdict:
     """The verdict of "printed ``what`` equals the derived one", compared entry by entry."""
     return from_comparison(claim_id, what, derived, printed, compare(derived, printed), **detail)
 
 
-def _printed_equals(claim_id, what, derive, printed, **detail):
+def _printed_equals(claim_id: str, what: str, derive: Callable[[], Any], printed: Any,
+                    **detail: Any) -> Check[...]:
     """A check that the printed form ``printed`` equals ``derive()``; called with another
     ``printed``, it checks that one instead."""
     @check(claim_id)
-    def run(printed=printed):
+    def run(printed: Any = printed) -> Verdict:
         return _matches(claim_id, what, derive(), printed, **detail)
 
     run.__name__ = run.__qualname__ = "check_" + claim_id.split(".", 1)[1]
@@ -257,21 +261,21 @@ check_J0 = _printed_equals("vision.J0", "J0 = A^-1 (11)", target_polar_jacobian,
 
 
 @check("vision.JT")
-def check_JT(printed=paper.JT_15):
+def check_JT(printed: sp.Matrix = paper.JT_15) -> Verdict:
     derived = target_jacobian()
     polar = sp.simplify(image_jacobian_polar() * target_polar_jacobian())
     return _matches("vision.JT", "J_T (15)", derived, printed, polar=show(polar))
 
 
 @check("vision.J")
-def check_J(printed=paper.J_16):
+def check_J(printed: sp.Matrix = paper.J_16) -> Verdict:
     derived = image_jacobian()
     polar = sp.simplify(image_jacobian_polar() * robot_polar_jacobian())
     return _matches("vision.J", "J (16)", derived, printed, polar=show(polar))
 
 
 @check("vision.model")
-def check_vision_model(J=paper.J_16, JT=paper.JT_15):
+def check_vision_model(J: sp.Matrix = paper.J_16, JT: sp.Matrix = paper.JT_15) -> Verdict:
     """(14) with the printed J, J_T against xi_dot differentiated directly in world coordinates."""
     direct = direct_feature_rate()
     model = to_polar(J * sp.Matrix([v, omega]) + JT * sp.Matrix([vTx, vTz]))
@@ -284,7 +288,7 @@ def check_vision_model(J=paper.J_16, JT=paper.JT_15):
 
 
 @check("vision.J_invertible")
-def check_J_invertible(J=None):
+def check_J_invertible(J: sp.Matrix | None = None) -> Verdict:
     """det J in closed form; where J is singular on the physical domain."""
     J = image_jacobian() if J is None else J
     det = sp.factor(sp.simplify(J.det()))
@@ -303,7 +307,7 @@ def check_J_invertible(J=None):
 
 
 @check("vision.Jinv_JT")
-def check_Jinv_JT(J=paper.J_16, JT=paper.JT_15):
+def check_Jinv_JT(J: sp.Matrix = paper.J_16, JT: sp.Matrix = paper.JT_15) -> Verdict:
     """J^-1 J_T in closed form, from the derived J, J_T, against the one the printed forms give."""
     derived = feedforward_matrix()
     printed = sp.simplify(J.inv() * JT)
