@@ -34,11 +34,15 @@ import shutil
 import stat
 import sys
 import tempfile
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
+from typing import Any, TypeVar
 
 import platformdirs
 
 from .atomic import write_text
+
+_T = TypeVar("_T")
 
 __all__ = ["root", "folder", "digest", "key", "source_digest", "source_files", "load_entry",
            "seal", "sealed", "private_copy", "EntryError", "Unusable", "SOURCE_PACKAGES",
@@ -117,25 +121,25 @@ def _root(variable, xdg_cache_home, home):
     return fresh
 
 
-def root():
+def root() -> Path:
     """The cache root in use (the configured one, or a fallback)."""
     env = os.environ
     return _root(env.get("PVS_VERIFY_CACHE"), env.get("XDG_CACHE_HOME"), env.get("HOME"))
 
 
-def folder(kind):
+def folder(kind: str) -> Path:
     """``<cache root>/<kind>``, created (private) if missing."""
     path = root() / kind
     path.mkdir(parents=True, exist_ok=True, mode=0o700)
     return path
 
 
-def digest(*parts):
+def digest(*parts: str) -> str:
     """Short hash of the strings ``parts`` (a cache entry's name)."""
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:20]
 
 
-def _package_roots():
+def _package_roots() -> list[Path]:
     """The folders of :data:`SOURCE_PACKAGES`, each where Python imports it from (found
     without importing it: ``derivations`` may be installed apart from this package)."""
     roots = []
@@ -147,7 +151,7 @@ def _package_roots():
     return roots
 
 
-def source_files(roots=None):
+def source_files(roots: Iterable[Path] | None = None) -> list[tuple[str, Path]]:
     """Every file of the packages in ``roots`` (default: the installed ones), as (name relative
     to its package's parent, path), sorted; compiled bytecode and hidden files left out."""
     files = []
@@ -170,7 +174,7 @@ def _versions():
     return out
 
 
-def source_digest(roots=None):
+def source_digest(roots: Iterable[Path] | None = None) -> str:
     """Hash of every file of the packages (:func:`source_files`), their names, and the versions
     of Python, casadi, sympy, numpy and scipy: what every cache key starts from. Computed once
     per process for the installed packages."""
@@ -185,11 +189,11 @@ def source_digest(roots=None):
 
 
 @functools.cache
-def _installed_digest():
+def _installed_digest() -> str:
     return source_digest(_package_roots())
 
 
-def key(*parts):
+def key(*parts: object) -> str:
     """The key of a cache entry: :func:`source_digest` and the entry's own ``parts``."""
     return digest(source_digest(), *map(str, parts))
 
@@ -206,12 +210,12 @@ def _file_digest(path):
     return h.hexdigest()
 
 
-def seal(path, entry_key):
+def seal(path: str | os.PathLike[str], entry_key: str) -> None:
     """Write, atomically, the digest of the built entry ``path`` and its key beside it."""
     write_text(str(_seal_path(path)), f"{_file_digest(path)} {entry_key}\n")
 
 
-def sealed(path, entry_key):
+def sealed(path: str | os.PathLike[str], entry_key: str) -> str | None:
     """None if ``path`` matches the digest sealed beside it for ``entry_key``, else why not."""
     try:
         text = _seal_path(path).read_text(encoding="utf-8").split()
@@ -243,7 +247,8 @@ def _building(path):
 _LOAD_ERRORS = (OSError, ValueError, RuntimeError, TypeError, KeyError, Unusable)
 
 
-def load_entry(path, entry_key, build, load):
+def load_entry(path: Path, entry_key: str, build: Callable[[Path], object],
+               load: Callable[[Path, bool], _T]) -> _T:
     """The cache entry ``path`` loaded by ``load(path, fresh)``.
 
     Parameters
@@ -300,7 +305,7 @@ def _first_line(exc):
     return (str(exc).splitlines() or [type(exc).__name__])[0]
 
 
-def private_copy(path):
+def private_copy(path: str | os.PathLike[str]) -> Path:
     """A copy of ``path`` under a fresh name in a new folder beside it, in the cache folder
     (for a shared library the dynamic loader must load anew; the cache folder is known to
     allow loading, where a temporary folder may not); the caller removes the folder once the
@@ -315,7 +320,7 @@ def private_copy(path):
     return copy
 
 
-def contents():
+def contents() -> dict[str, tuple[int, int]]:
     """{kind: (entries, bytes)} of the cache root's entry folders (seals and locks not counted
     as entries, their bytes counted)."""
     out = {}
@@ -334,7 +339,7 @@ def contents():
     return out
 
 
-def clear():
+def clear() -> int:
     """Remove every entry folder of the cache root; returns the bytes freed."""
     freed = sum(size for _, size in contents().values())
     for kind in KINDS:

@@ -12,7 +12,7 @@ class DestinationError(ValueError):
     """An output folder that cannot be written; the message says why."""
 
 
-def ensure_writable_folder(path):
+def ensure_writable_folder(path: str | os.PathLike[str]) -> None:
     """Create ``path`` (and its parents) if missing and prove it writable with a probe file.
 
     Raises

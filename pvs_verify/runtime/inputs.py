@@ -8,6 +8,7 @@ import os
 import stat
 import sys
 import tomllib
+from typing import Any
 
 __all__ = ["MAX_INPUT_BYTES", "InputError", "read_toml"]
 
@@ -19,7 +20,7 @@ class InputError(ValueError):
     """An input file that cannot be read or parsed; the message says why."""
 
 
-def read_toml(path):
+def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The TOML document in ``path``.
 
     Returns

@@ -25,6 +25,8 @@ import glob
 import json
 import os
 import sys
+from collections.abc import Callable, Iterable, Iterator
+from typing import Any
 
 __all__ = ["Journal", "JournalError", "JournalExists", "JournalWriteError", "FolderBusy",
            "JOURNAL", "LOCK", "WHERE", "open_journal", "workspace", "journals_in", "is_number"]
@@ -53,7 +55,7 @@ class JournalWriteError(OSError):
     work up to its last whole line."""
 
 
-def is_number(value):
+def is_number(value: object) -> bool:
     """Whether a journal field is a number (JSON's: an int or a float, not a bool)."""
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
@@ -65,13 +67,14 @@ def _is_index(value):
 class Journal:
     """The finished steps of one piece of long work (see the module's text)."""
 
-    def __init__(self, path, meta, records, skipped=0):
+    def __init__(self, path: str, meta: dict[str, Any], records: dict[int, dict[str, Any]],
+                 skipped: int = 0) -> None:
         self.path, self.meta, self.records, self.skipped = path, meta, records, skipped
-        self._fd = None
+        self._fd: int | None = None
         self._cut = 0                  # bytes after the last newline, taken off before appending
 
     @classmethod
-    def start(cls, out_dir, meta):
+    def start(cls, out_dir: str | os.PathLike[str], meta: dict[str, Any]) -> "Journal":
         """A new journal in ``out_dir`` holding ``meta``; :class:`JournalExists` if there is
         one already."""
         os.makedirs(out_dir, exist_ok=True)
@@ -111,12 +114,14 @@ class Journal:
         return path, meta, lines[1:]
 
     @classmethod
-    def read_meta(cls, out_dir):
+    def read_meta(cls, out_dir: str | os.PathLike[str]) -> dict[str, Any]:
         """The first line of the journal in ``out_dir``: what its work is."""
         return cls._lines(out_dir, False)[1]
 
     @classmethod
-    def read(cls, out_dir, accept=None, warn=True):
+    def read(cls, out_dir: str | os.PathLike[str],
+             accept: Callable[[dict[str, Any]], bool] | None = None,
+             warn: bool = True) -> "Journal":
         """The journal in ``out_dir``; ``accept(record)`` says whether a record (a dict with
         an ``index`` >= 0) belongs to this work. Lines that are not such records are skipped
         and counted (:attr:`skipped`), with ``warn`` in one warning line on stderr."""
@@ -158,7 +163,7 @@ class Journal:
             raise JournalWriteError(exc.errno, f"cannot write the journal {self.path} "
                                     f"({exc.strerror}); it keeps the work finished before")
 
-    def append(self, record):
+    def append(self, record: dict[str, Any]) -> None:
         """Add one finished step: one line written whole to the system, so that it survives
         the process being stopped or killed at any moment."""
         if self._fd is None:
@@ -169,13 +174,15 @@ class Journal:
         self._write(json.dumps(record) + "\n")
         self.records[record["index"]] = record
 
-    def close(self):
+    def close(self) -> None:
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
 
 
-def open_journal(folder, meta, resume, what, accept=None):
+def open_journal(folder: str | os.PathLike[str] | None, meta: dict[str, Any], resume: bool,
+                 what: str,
+                 accept: Callable[[dict[str, Any]], bool] | None = None) -> Journal | None:
     """A :class:`Journal` in ``folder`` (None: none): continued with ``resume`` when it holds
     the same work (every key of ``meta`` equal), else started (:class:`JournalExists` where
     one is there); ``what`` names the work in the error when the journal holds another;
@@ -197,7 +204,7 @@ WHERE = {"sweep": (".",), "report": ("work",),
                     "*/performance")}
 
 
-def journals_in(out_dir, where=(".",)):
+def journals_in(out_dir: str | os.PathLike[str], where: Iterable[str] = (".",)) -> list[str]:
     """The journals in the folders ``where`` (patterns relative to ``out_dir``, as in
     :data:`WHERE`), sorted: pvs-verify journals, and files of that name cut before their first
     line was whole (a crash at their start)."""
@@ -242,7 +249,9 @@ def _lock(out_dir):
 
 
 @contextlib.contextmanager
-def workspace(out_dir, resume, overwrite, resume_flag="--resume", where=(".",)):
+def workspace(out_dir: str | os.PathLike[str], resume: bool, overwrite: bool,
+              resume_flag: str = "--resume", where: Iterable[str] = (".",)) -> Iterator[None]:
+
     """Hold ``out_dir`` for one command's long work: locked against a second writer
     (:class:`FolderBusy`), and refused (:class:`JournalExists`) where it holds journals of
     finished work unless ``resume`` (continue them) or ``overwrite`` (remove them first: the

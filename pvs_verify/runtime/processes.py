@@ -10,6 +10,8 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
+from typing import Any
 
 __all__ = ["worker_setup", "pool_options", "within"]
 
@@ -23,7 +25,7 @@ def _end_when_orphaned(parent):
     os._exit(1)
 
 
-def worker_setup(parent):
+def worker_setup(parent: int) -> None:
     """A pool worker's initializer: ``parent`` is the pid of the process that made the pool."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -36,7 +38,7 @@ def worker_setup(parent):
         os._exit(1)
 
 
-def pool_options():
+def pool_options() -> dict[str, Any]:
     """Keyword arguments of ``ProcessPoolExecutor`` for workers set up by
     :func:`worker_setup`."""
     return {"initializer": worker_setup, "initargs": (os.getpid(),)}
@@ -55,7 +57,7 @@ def _deliver(pipe, fn, args, parent):
     pipe.close()
 
 
-def within(seconds, fn, *args):
+def within(seconds: float, fn: Callable[..., Any], *args: Any) -> tuple[bool, Any]:
     """``fn(*args)`` computed in a forked child process that is killed after ``seconds``
     (work such as big-integer arithmetic cannot be stopped by a signal in this process).
 
@@ -78,8 +80,9 @@ def within(seconds, fn, *args):
         try:
             ok, value = read.recv()
         except EOFError:
+            child.join()
             raise RuntimeError(f"the process computing it died (exit code "
-                               f"{child.join() or child.exitcode})") from None
+                               f"{child.exitcode})") from None
         except Exception as exc:            # noqa: BLE001 - an outcome that does not unpickle
             raise RuntimeError(f"the outcome could not be read back: {exc}") from None
     finally:

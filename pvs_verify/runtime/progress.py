@@ -3,6 +3,9 @@ when stderr is a terminal (so JSON and JUnit on stdout, and logs, stay clean).""
 
 import sys
 import time
+from typing import TextIO
+
+from typing import Any
 
 from tqdm import tqdm
 
@@ -13,14 +16,14 @@ class Progress:
     """Callable ``progress(done, total, label="")``: ``done`` steps of ``total`` are finished,
     ``label`` names what runs now. :meth:`done` closes the bar with the elapsed time."""
 
-    def __init__(self, unit="step", stream=None):
+    def __init__(self, unit: str = "step", stream: TextIO | None = None) -> None:
         self.stream = stream or sys.stderr
         self.live = hasattr(self.stream, "isatty") and self.stream.isatty()
         self.unit = unit
         self.start = time.perf_counter()
-        self.bar = None
+        self.bar: tqdm[Any] | None = None
 
-    def __call__(self, done, total, label=""):
+    def __call__(self, done: int, total: int, label: str = "") -> None:
         if not self.live:
             return
         if self.bar is None:
@@ -32,7 +35,7 @@ class Progress:
         self.bar.set_description_str(label, refresh=False)
         self.bar.refresh()
 
-    def done(self):
+    def done(self) -> None:
         if self.bar is not None:
             self.bar.close()
             self.bar = None
