@@ -22,6 +22,7 @@ cached apart.
 
 import functools
 import json
+import os
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -56,7 +57,7 @@ class _ByController(dict):
 
 
 @functools.lru_cache(maxsize=256)
-def mapped(fn, n, shared=()):
+def mapped(fn: ca.Function, n: int, shared: tuple[int, ...] = ()) -> ca.Function:
     """``fn`` evaluated at n points in one call; inputs whose index is in ``shared`` are passed
     once for all points (casadi's reduce_in), which saves converting repeated columns."""
     return fn.map(n, [i in shared for i in range(fn.n_in())], [False] * fn.n_out())
@@ -66,19 +67,19 @@ def _sym(name, n):
     return ca.SX.sym(name, n)
 
 
-def entry_key():
+def entry_key() -> str:
     """The cache key of the Functions (:func:`pvs_verify.runtime.cache.key`): every file of the
     package,
     which holds the derivations, and the versions of sympy and casadi among others."""
     return cache.key("functions")
 
 
-def entry_path():
+def entry_path() -> Path:
     """The cache entry of the Functions: ``<cache>/functions/functions_<entry_key>.json``."""
     return cache.folder("functions") / f"functions_{entry_key()}.json"
 
 
-def functions():
+def functions() -> SimpleNamespace:
     """Every Function, built once per machine and loaded once per process for each cache
     folder (:func:`entry_path`; :func:`load_or_build`).
 
@@ -118,7 +119,7 @@ def _write_keyed(path, items, key):
     write_text(str(path), json.dumps({**items, **({_KEY_ITEM: key} if key else {})}))
 
 
-def load_functions(path, key=None):
+def load_functions(path: str | os.PathLike[str], key: str | None = None) -> SimpleNamespace:
     """The Functions stored at ``path`` (``OSError``/``ValueError``/``RuntimeError`` if it is
     missing or unreadable; :class:`pvs_verify.runtime.cache.Unusable` if ``key`` is given and the
     entry
@@ -133,7 +134,7 @@ def load_functions(path, key=None):
         raise ValueError(f"not a stored set of Functions: {exc}") from None
 
 
-def store(ns, path, key=None):
+def store(ns: SimpleNamespace, path: str | os.PathLike[str], key: str | None = None) -> None:
     """Write the Functions ``ns`` to ``path`` (atomically; its folder is created), naming
     ``key`` in it when given."""
     _write_keyed(path, {name: {str(k): f.serialize() for k, f in v.items()
@@ -142,7 +143,7 @@ def store(ns, path, key=None):
                  key)
 
 
-def load_or_build(path, key=None):
+def load_or_build(path: str | os.PathLike[str], key: str | None = None) -> SimpleNamespace:
     """The Functions stored at ``path`` under ``key`` (default :func:`entry_key`), checked
     against the digest sealed at their build (:func:`pvs_verify.runtime.cache.load_entry`); if that
     entry is missing, unreadable or fails its check, derived from sympy
@@ -179,7 +180,7 @@ def _inputs(gain_names=()):
     return x
 
 
-def build_functions():
+def build_functions() -> SimpleNamespace:
     """Derive every Function from the sympy model; returns a namespace of casadi Functions."""
     import sympy as sp
 
@@ -332,7 +333,8 @@ def _controller_functions(name, K, v_xi, base, x):
     return one
 
 
-def user_functions(law):
+def user_functions(law: UserLaw) -> SimpleNamespace:
+
     """The Functions of ``_KEYED`` for a user's controller (a :class:`UserLaw`): built from
     its formulas once per machine (cached apart from the built-in ones, under the law's name)
     and loaded once per process."""

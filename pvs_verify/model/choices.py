@@ -9,6 +9,7 @@ member is a ``str`` (``enum.StrEnum``), so it is written to TOML and JSON as its
 """
 
 import enum
+from typing import Any
 
 from derivations.controller_choices import UserLaw, Variant
 
@@ -23,7 +24,7 @@ class Dynamics(enum.StrEnum):
     IDEAL = "ideal"                       #: mu = mu_ref (perfect velocity tracking)
 
     @property
-    def n_states(self):
+    def n_states(self) -> int:
         """States of the velocity dynamics: (v, omega) for (29), none for the ideal robot."""
         return 2 if self is Dynamics.PIONEER3DX else 0
 
@@ -35,7 +36,7 @@ class EstimatorKind(enum.StrEnum):
     ALPHA_BETA = "alpha-beta"             #: an alpha-beta filter on the reconstructed position
 
     @property
-    def n_states(self):
+    def n_states(self) -> int:
         """Observer states: position and velocity of the target (world) for the filter."""
         return 4 if self is EstimatorKind.ALPHA_BETA else 0
 
@@ -63,7 +64,7 @@ class Integrator(enum.StrEnum):
     CVODES = "cvodes"                     #: casadi's SUNDIALS CVODES
 
     @property
-    def compiled(self):
+    def compiled(self) -> bool:
         """Whether the method is one of our compiled C integrators."""
         return self in COMPILED_METHODS
 
@@ -78,13 +79,16 @@ class Structure(tuple):
 
     __slots__ = ()
 
-    def __new__(cls, variant=Variant.PROOF, dynamics=Dynamics.PIONEER3DX,
-                estimator=EstimatorKind.EXACT, camera_model=CameraModel.PAPER):
+    def __new__(cls, variant: Variant | UserLaw | str = Variant.PROOF,
+                dynamics: Dynamics | str = Dynamics.PIONEER3DX,
+                estimator: EstimatorKind | str = EstimatorKind.EXACT,
+                camera_model: CameraModel | str = CameraModel.PAPER) -> "Structure":
         law = variant if isinstance(variant, UserLaw) else Variant(variant)
         return super().__new__(cls, (law, Dynamics(dynamics), EstimatorKind(estimator),
                                      CameraModel(camera_model)))
 
-    def __getnewargs__(self):
+    def __getnewargs__(self) -> tuple[Any, ...]:
+
         return tuple(self)
 
     variant = property(lambda self: self[0])

@@ -12,18 +12,26 @@ parameter vector and output grid, built once and handed down to the integrators 
 :func:`parameters` is the one conversion of a scenario's numbers into the Functions' inputs.
 """
 
+from __future__ import annotations
+
 import functools
 from dataclasses import dataclass, replace
 from types import SimpleNamespace
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import NDArray
 
 from derivations.paper_numbers import COMPENSATION_NAMES, GAIN_NAMES, PIONEER_PARAMETERS
 from derivations.controller_choices import UserLaw
 from . import target_motion
-from .choices import CameraModel, Structure
+from .choices import CameraModel, Dynamics, Integrator, Structure
 from .casadi_functions import functions
+
+if TYPE_CHECKING:
+    from derivations.controller_choices import Variant
+    from .scenario import Scenario
 
 __all__ = ["ClosedLoop", "build_loop", "loop_of", "system", "plant", "structure", "parameters",
            "parameter_vector", "initial_state", "PARAMETER_LAYOUT", "layout", "gain_names", "OUTPUT_NAMES", "GEOMETRY_NAMES",
@@ -36,14 +44,14 @@ PARAMETER_LAYOUT = (("camera", 2), ("xi_d", 2), ("gains", 8), ("Kc", 2), ("theta
                     ("observer", 2), ("t0", 1))
 
 
-def layout(law):
+def layout(law: Variant | UserLaw) -> tuple[tuple[str, int], ...]:
     """The parameter layout of a controller (a Variant or a UserLaw): :data:`PARAMETER_LAYOUT`
     with ``gains`` of length 8 plus the user's own gains."""
     extra = len(law.gain_names) if isinstance(law, UserLaw) else 0
     return tuple((name, n + extra if name == "gains" else n) for name, n in PARAMETER_LAYOUT)
 
 
-def gain_names(law):
+def gain_names(law: Variant | UserLaw) -> tuple[str, ...]:
     """The names of a controller's ``gains`` input, in order: the paper's eight, then a
     user's own in declared order."""
     return (*GAIN_NAMES, *(law.gain_names if isinstance(law, UserLaw) else ()))
@@ -56,13 +64,13 @@ GEOMETRY_NAMES = ("xi", "xi_tilde", "camera_xz", "lambda_M")
 INTEGRAL_NAMES = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde", "xi_tilde_sq", "w_sq", "v_w")
 
 
-def structure(s):
+def structure(s: Scenario) -> Structure:
     """The structural choices of a Scenario that select its :func:`system` (and compiled
     library)."""
     return Structure(s.controller.law, s.robot.dynamics, s.estimator.kind, s.camera.model)
 
 
-def parameters(s, t0=0.0):
+def parameters(s: Scenario, t0: float = 0.0) -> dict[str, NDArray[np.float64]]:
     """A scenario's numbers as the named inputs of the Functions (the one place a scenario is
     turned into vectors).
 
@@ -90,7 +98,7 @@ def parameters(s, t0=0.0):
             for name, n in layout(c.law)}
 
 
-def parameter_vector(s, t0=0.0):
+def parameter_vector(s: Scenario, t0: float = 0.0) -> NDArray[np.float64]:
     """The numeric parameter vector p of a Scenario: :func:`parameters` in layout order."""
     return np.concatenate(list(parameters(s, t0).values()))
 
@@ -104,7 +112,7 @@ def _split(p, law):
 
 
 @functools.cache
-def system(key=Structure()):
+def system(key: Structure = Structure()) -> SimpleNamespace:
     """The closed loop of a :class:`~pvs_verify.model.choices.Structure`: ``rhs`` (t, x, p) ->
     x_dot, ``outputs`` (t, x, p) -> the signals of :data:`OUTPUT_NAMES`, ``geometry`` (the signals
     of
@@ -169,7 +177,7 @@ def system(key=Structure()):
 
 
 @functools.cache
-def plant(dynamics):
+def plant(dynamics: Dynamics) -> SimpleNamespace:
     """The robot alone with its command held, for the sampled-data loop: state pose (1) (and
     (v, omega) with the dynamic model (29)), p = [mu_r (2), theta (6)]. Returns (x, p, ode)."""
     fn = functions()
@@ -181,7 +189,7 @@ def plant(dynamics):
     return SimpleNamespace(x=x, p=p, ode=ode)
 
 
-def initial_state(s):
+def initial_state(s: Scenario) -> NDArray[np.float64]:
     """Robot pose, then (v, omega) with the Pioneer dynamics, then the observer (target at its
     reconstructed position, velocity 0) with the alpha-beta estimator."""
     parts = [list(s.robot.pose)]
@@ -219,39 +227,40 @@ class ClosedLoop:
         (``simulation.resolve_method``); None: resolved at every run.
     """
 
-    scenario: object
+    scenario: Scenario
     structure: Structure
     system: SimpleNamespace
-    x0: np.ndarray
-    parts: dict
-    p: np.ndarray
-    grid: np.ndarray
+    x0: NDArray[np.float64]
+    parts: dict[str, NDArray[np.float64]]
+    p: NDArray[np.float64]
+    grid: NDArray[np.floating[Any]]
     rtol: float
     atol: float
-    resolved: tuple = None
+    resolved: tuple[Integrator, dict[str, Any]] | None = None
 
     @property
-    def n_state(self):
+    def n_state(self) -> int:
         return self.system.n_state
 
-    def tightened(self, factor):
+    def tightened(self, factor: float) -> ClosedLoop:
         """The same loop with both tolerances divided by ``factor``."""
         return replace(self, rtol=self.rtol / factor, atol=self.atol / factor)
 
-    def starting_at(self, t0):
+    def starting_at(self, t0: float) -> NDArray[np.float64]:
         """The parameter vector of the loop restarted at time ``t0`` [s]."""
         p = self.p.copy()
         p[-1] = t0
         return p
 
 
-def loop_of(s):
+def loop_of(s: Scenario | ClosedLoop) -> ClosedLoop:
     """``s`` itself if it is a :class:`ClosedLoop`, else the loop of the scenario ``s``
     (:func:`build_loop`): for the functions that accept either."""
     return s if isinstance(s, ClosedLoop) else build_loop(s)
 
 
-def build_loop(s):
+def build_loop(s: Scenario) -> ClosedLoop:
+
     """The :class:`ClosedLoop` of a scenario in the continuous mode, built once.
 
     Parameters

@@ -10,10 +10,17 @@ finite (a complex value is not finite there) is a usage error naming the key and
 before any computing.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .closed_loop import gain_names, parameters
 from .casadi_functions import functions
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
 
 __all__ = ["scan", "SAMPLES", "D_M_RANGE"]
 
@@ -35,7 +42,9 @@ def _features(s, rng):
                       np.column_stack([xs[3:], ds[3:]])])
 
 
-def scan(s, gain_scale=None, seed=0):
+def scan(s: Scenario, gain_scale: tuple[float, float] | None = None,
+         seed: int = 0) -> str | None:
+
     """None, or the one-line reason a user's controller cannot be run: the key of the entry
     that is not finite and the point.
 

@@ -31,7 +31,7 @@ EXPERIMENTS = {
 }
 
 
-def experiment(number):
+def experiment(number: int) -> Scenario:
     """The preset Scenario of one of the paper's experiments (Section 5).
 
     Parameters

@@ -5,7 +5,10 @@ t = 0: the target behind the camera (status 2), the robot reaching the target (3
 outside the image (1); at one index, in that order.
 """
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["ROBOT_RADIUS", "STOP_MESSAGES", "first_stop", "stop_conditions"]
 
@@ -17,7 +20,8 @@ STOP_MESSAGES = {1: "target left the field of view", 2: "target behind the camer
                  3: "robot reached the target"}
 
 
-def stop_conditions(xc, zc, x_m, D, image_width):
+# Numpy arrays or casadi expressions alike: Any.
+def stop_conditions(xc: Any, zc: Any, x_m: Any, D: Any, image_width: Any) -> tuple[Any, Any, Any]:
     """The three ways the geometry ends a run, as (behind, near, out) of the target centre
     (xc, zc) in the camera frame [m] and its image x-coordinate x_m [px]: elementwise on numpy
     arrays, or as casadi expressions (the compiled sampled loop); a row's code is 2 if behind,
@@ -25,7 +29,8 @@ def stop_conditions(xc, zc, x_m, D, image_width):
     return zc <= 0, (xc ** 2 + zc ** 2) ** 0.5 <= D / 2 + ROBOT_RADIUS, abs(x_m) > image_width / 2
 
 
-def first_stop(camera_xz, xi, D, image_width):
+def first_stop(camera_xz: ArrayLike, xi: ArrayLike, D: float,
+               image_width: float) -> tuple[int | None, int]:
     """First row where the geometry ends the run, and its status.
 
     Parameters

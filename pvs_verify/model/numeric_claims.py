@@ -10,11 +10,13 @@ checker.
 """
 
 import dataclasses
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from derivations.controller_choices import UserLaw
+from derivations.controller_choices import UserLaw, Variant
 from .choices import Dynamics, EstimatorKind
 
 __all__ = ["Setting", "NumericClaim", "SETTINGS", "NUMERIC_CLAIMS", "BY_ID", "NUMERIC_IDS",
@@ -30,7 +32,7 @@ class Setting:
     """The setting an inequality is stated in: a name and the scenario sections it fixes."""
 
     name: str
-    overrides: dict
+    overrides: dict[str, dict[str, Any]]
 
 
 #: The settings of Sections 4.2-4.6.
@@ -83,8 +85,8 @@ class NumericClaim:
     ref: str
     statement: str
     setting: Setting
-    sides: object = None
-    coefficient: object = None
+    sides: Callable[..., tuple[Any, Any]] | None = None
+    coefficient: Callable[[float, float], float] | None = None
     assumption: str = ""
     needs_passive_output: bool = False
     uses_lambda_M: bool = False
@@ -92,7 +94,7 @@ class NumericClaim:
     units: str = ""
     in_V0: bool = False
 
-    def assumption_for(self, variant):
+    def assumption_for(self, variant: Variant | UserLaw) -> str:
         """The assumption that breaks when this claim fails for ``variant``."""
         if self.needs_passive_output and not variant.is_passive_output:
             return _NOT_PASSIVE
@@ -119,7 +121,7 @@ _A54 = ("(54) as printed divides ||w||^2 but not V(0) by lambda_min(M) (robustne
 _K, _D, _E = SETTINGS["kinematic"], SETTINGS["dynamic"], SETTINGS["estimated"]
 
 #: Every numeric claim, in report order.
-NUMERIC_CLAIMS = (
+NUMERIC_CLAIMS: tuple[NumericClaim, ...] = (
     NumericClaim("ineq.22", "(22)", "int_0^T v_xi^T (mu + J^-1 J_T v_T) dt >= -V(0)", _K,
                  lambda q, V0, eps, lam: (-V0 * _ones(q), q["supply"]),
                  lambda eps, lam: 1.0, _A22, True),
@@ -187,7 +189,7 @@ BY_ID = {c.id: c for c in NUMERIC_CLAIMS}
 NUMERIC_IDS = tuple(BY_ID)
 
 
-def by_setting(ids=None):
+def by_setting(ids: Iterable[str] | None = None) -> dict[str, list[NumericClaim]]:
     """{setting name: [claims]} of the claims in ``ids`` (all by default), settings in the
     order of :data:`SETTINGS`, claims in report order."""
     wanted = set(NUMERIC_IDS if ids is None else ids)

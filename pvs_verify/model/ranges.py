@@ -13,6 +13,7 @@ Also here: how an error message shows a value (:func:`shown`; a number as
 
 import fnmatch
 from dataclasses import dataclass
+from typing import Any
 
 from derivations.quoting import number
 
@@ -33,7 +34,7 @@ class Range:
     either_sign: bool = False
     integer: bool = False
 
-    def __contains__(self, x):
+    def __contains__(self, x: float) -> bool:
         """Whether the real number ``x`` (an int of any size, or a float) is in the range; NaN
         is in none."""
         size = abs(x) if self.either_sign else x
@@ -42,7 +43,7 @@ class Range:
         return bool(above and below)
 
     @property
-    def interval(self):
+    def interval(self) -> str:
         """The range as the README and the error messages write it: ``[0.001, 10]``,
         ``(0, 1000000]``, ``[-1e+12, -1e-12] or [1e-12, 1e+12]``."""
         plain = (f"{'(' if self.low_open else '['}{number(self.low)}, "
@@ -53,7 +54,7 @@ class Range:
                     f"{number(-self.low)}{')' if self.low_open else ']'}")
         return f"{mirrored} or {plain}"
 
-    def describe(self):
+    def describe(self) -> str:
         """What a value must be: ``a number in [0.001, 10] m``."""
         kind = "an integer" if self.integer else "a number"
         return f"{kind} in {self.interval}" + (f" {self.unit}" if self.unit else "")
@@ -126,12 +127,12 @@ RANGES = {
 class RangeError(ValueError):
     """A value outside its key's range (or not a number): ``key`` and ``reason``."""
 
-    def __init__(self, key, reason):
+    def __init__(self, key: str, reason: str) -> None:
         super().__init__(f"{key}: {reason}")
         self.key, self.reason = key, reason
 
 
-def range_of(key):
+def range_of(key: str) -> Range:
     """The :class:`Range` of a scenario key or flag (``KeyError`` for one that has none)."""
     if key in RANGES:
         return RANGES[key]
@@ -141,7 +142,7 @@ def range_of(key):
     return RANGES[max(patterns, key=len)]
 
 
-def check_range(key, value):
+def check_range(key: str, value: Any) -> float | int:
     """``value`` as its number (an int for an integer range, else a float) if it is a number in
     the range of ``key``; else :class:`RangeError` saying the range, its unit and the value."""
     r = range_of(key)
@@ -152,7 +153,7 @@ def check_range(key, value):
     raise RangeError(key, f"must be {r.describe()}, got {got}")
 
 
-def shown(value, width=60, depth=0):
+def shown(value: object, width: int = 60, depth: int = 0) -> str:
     """A value as a message quotes it: numbers by :func:`number`, true/false, arrays and tables
     element by element; cut to ``width`` characters."""
     if depth > 3:

@@ -6,6 +6,9 @@ is a :class:`SpecError` naming it), and the base scenario and gain vector of a s
 
 import copy
 import math
+import os
+from collections.abc import Sequence
+from typing import Any
 
 from derivations.paper_numbers import COMPENSATION_NAMES
 from derivations.controller_choices import Variant
@@ -23,7 +26,7 @@ __all__ = ["DEFAULT_SPEC", "STRUCTURES", "SEARCH_GAINS", "OTHER_PARAMETERS", "Sp
 #: ``radial``, K = k1 diag(1/s1^2, 1/s2^2) / (a1 + (xi~1/s1)^2 + (xi~2/s2)^2)^1.5, a function
 #: of one weighted norm of xi~ (examples/radial_controller.toml): (19) is a storage function
 #: of xi~ and v_xi is bounded over all features, so it meets the proof obligations.
-STRUCTURES = {
+STRUCTURES: dict[str, dict[str, Any]] = {
     "radial": {"K11": "k1/(s1**2*(a1 + (xi_tilde_1/s1)**2 + (xi_tilde_2/s2)**2)**1.5)",
                "K22": "k1/(s2**2*(a1 + (xi_tilde_1/s1)**2 + (xi_tilde_2/s2)**2)**1.5)",
                "gains": {"s1": 100.0, "s2": 50.0}, "name": "radial"},
@@ -35,7 +38,7 @@ SEARCH_GAINS = {"radial": ["k1", "a1", "s1", "s2", "Kc_1", "l_v", "k_v"]}
 _OTHER_SEARCH_GAINS = ["k1", "k2"]
 
 #: Every key of a repair specification, with its default.
-DEFAULT_SPEC = {
+DEFAULT_SPEC: dict[str, dict[str, Any]] = {
     "structure": {"controller": "radial"},
     "proof": {"claims": ["kinematic.storage", "kinematic.passivity_identity",
                          "kinematic.v_bounded", "kinematic.closed_loop"]},
@@ -53,7 +56,7 @@ DEFAULT_SPEC = {
 class SpecError(ValueError):
     """A bad specification: ``key`` and a one-line message."""
 
-    def __init__(self, key, message):
+    def __init__(self, key: str, message: str) -> None:
         super().__init__(f"{key}: {message}")
 
 
@@ -88,7 +91,7 @@ def _typed(key, value, default):
     return float(value)
 
 
-def spec_from(doc):
+def spec_from(doc: object) -> dict[str, Any]:
     """A full specification from a parsed TOML document (missing keys take their defaults).
 
     Raises
@@ -124,13 +127,13 @@ def spec_from(doc):
     return for_structure(spec) if isinstance(spec["structure"]["controller"], str) else spec
 
 
-def structures(spec):
+def structures(spec: dict[str, Any]) -> list[str]:
     """The structures a spec names: one, or several to choose the best from."""
     controller = spec["structure"]["controller"]
     return [controller] if isinstance(controller, str) else list(controller)
 
 
-def for_structure(spec, name=None):
+def for_structure(spec: dict[str, Any], name: str | None = None) -> dict[str, Any]:
     """The spec for one structure (default: its only one), with that structure's default
     search gains where the spec names none."""
     out = copy.deepcopy(spec)
@@ -167,7 +170,7 @@ def _check(spec):
         raise SpecError("search.popsize", "must be at least 2")
 
 
-def load_spec(path):
+def load_spec(path: str | os.PathLike[str] | None) -> dict[str, Any]:
     """A repair specification from a TOML file.
 
     Parameters
@@ -194,7 +197,7 @@ def load_spec(path):
     return spec_from(doc)
 
 
-def structure_base(spec, scenario=None):
+def structure_base(spec: dict[str, Any], scenario: Scenario | None = None) -> Scenario:
     """The controller section searched: the built-in variant of the spec, or the controller of
     ``scenario`` (``structure.controller = "scenario"``), on the paper's defaults otherwise."""
     base = scenario or Scenario()
@@ -214,7 +217,7 @@ def structure_base(spec, scenario=None):
 OTHER_PARAMETERS = ("Kc_1", "Kc_2", *COMPENSATION_NAMES)
 
 
-def unknown_gains(spec, base):
+def unknown_gains(spec: dict[str, Any], base: Scenario) -> None:
     """A :class:`SpecError` where ``search.gains`` names a gain the structure does not have."""
     names = spec["search"]["gains"]
     known = (*base.controller.gains, *OTHER_PARAMETERS)
@@ -224,7 +227,7 @@ def unknown_gains(spec, base):
                         f"{', '.join(known)})")
 
 
-def with_gains(base, spec, x):
+def with_gains(base: Scenario, spec: dict[str, Any], x: Sequence[float]) -> Scenario:
     """``base`` with the searched gains (of K, or Kc_1, Kc_2, or a compensation parameter)
     multiplied by 10**x."""
     c = base.controller
@@ -240,7 +243,8 @@ def with_gains(base, spec, x):
     return base.with_(controller={"gains": gains, "Kc": tuple(Kc), "compensation": comp})
 
 
-def searched_values(s, spec):
+def searched_values(s: Scenario, spec: dict[str, Any]) -> dict[str, float]:
+
     """{name: value} of the searched gains in scenario ``s``."""
     c = s.controller
     values = {**c.gains, "Kc_1": c.Kc[0], "Kc_2": c.Kc[1], **c.compensation}

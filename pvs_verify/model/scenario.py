@@ -11,8 +11,10 @@ Choices the paper does not fix are marked "choice" below and listed in the READM
 import ast
 import functools
 import math
+import os
 import sys
 from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any
 
 import numpy as np
 import tomli_w
@@ -40,7 +42,7 @@ __all__ = ["Scenario", "Camera", "Robot", "Target", "Controller", "Estimator", "
 class ScenarioError(ValueError):
     """A bad scenario value: ``key`` is the dotted key, the message says why."""
 
-    def __init__(self, key, reason):
+    def __init__(self, key: str, reason: str) -> None:
         super().__init__(f"{key}: {reason}")
         self.key = key
 
@@ -62,7 +64,7 @@ class Camera:
     period: float = 1 / 30            # s, camera frame period (choice: 30 fps)
     seed: int = 0                     # noise seed
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _typed(self, model=CameraModel)
 
 
@@ -76,7 +78,7 @@ class Robot:
     max_v: float = PIONEER_MAX_SPEED          # m/s (Pioneer 3-DX specification)
     max_omega: float = PIONEER_MAX_TURN_RATE  # rad/s (300 deg/s, Pioneer 3-DX specification)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _typed(self, dynamics=Dynamics)
 
 
@@ -106,21 +108,21 @@ class Controller:
     v_xi_2: str = ""
     name: str = ""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _typed(self, variant=Variant)
 
     @property
-    def formulas(self):
+    def formulas(self) -> dict[str, str]:
         """{key: formula} of the user's K and v_xi entries that are given."""
         return {k: getattr(self, k) for k in (*GAIN_KEYS, *OUTPUT_KEYS) if getattr(self, k)}
 
     @property
-    def custom(self):
+    def custom(self) -> bool:
         """Whether the controller is a user's (a K formula is given)."""
         return any(getattr(self, k) for k in GAIN_KEYS)
 
     @property
-    def law(self):
+    def law(self) -> Variant | UserLaw:
         """The structural choice of the controller: its
         :class:`~derivations.controller_choices.Variant`,
         or for a user's controller its :class:`~derivations.controller_choices.UserLaw`."""
@@ -130,7 +132,7 @@ class Controller:
                                                     if k not in PAPER_GAINS), self.label)
 
     @property
-    def label(self):
+    def label(self) -> str:
         """The variant name its verdicts carry: the built-in variant's, or for a user's
         controller its ``name`` (default ``custom``)."""
         return (self.name or "custom") if self.custom else str(self.variant)
@@ -142,7 +144,7 @@ class Estimator:
     alpha: float = 0.5                # choice
     beta: float = 2 * (2 - 0.5) - 4 * math.sqrt(1 - 0.5)   # Kalata's relation for alpha = 0.5
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _typed(self, kind=choices.EstimatorKind)
 
 
@@ -154,7 +156,7 @@ class Simulation:
     atol: float = 1e-11
     output_step: float = 0.05         # s
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _typed(self, mode=Mode, integrator=Integrator)
 
 
@@ -169,7 +171,7 @@ class Scenario:
     estimator: Estimator = field(default_factory=Estimator)
     simulation: Simulation = field(default_factory=Simulation)
 
-    def with_(self, **sections):
+    def with_(self, **sections: Any) -> "Scenario":
         """A copy with some fields of some sections replaced: ``with_(controller={"variant": ...})``."""
         updates = {}
         for name, values in sections.items():
@@ -177,7 +179,7 @@ class Scenario:
             updates[name] = replace(current, **values) if isinstance(values, dict) else values
         return replace(self, **updates)
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 
@@ -254,7 +256,7 @@ def _check_value(key, value, default):
     return _number(key, value)
 
 
-def from_dict(doc, base=None):
+def from_dict(doc: object, base: Scenario | None = None) -> Scenario:
     """A validated :class:`Scenario` from a parsed TOML document.
 
     Parameters
@@ -373,7 +375,7 @@ def _check_controller(c):
             raise ScenarioError(f"controller.{key}", str(exc)) from None
 
 
-def validate_initial_geometry(s):
+def validate_initial_geometry(s: Scenario) -> None:
     """The target in front of the camera, inside the field of view, not touching the robot at
     t = 0: the simulator's stop rule (:func:`pvs_verify.model.geometry.first_stop`) on the features
     the scenario's camera model measures (casadi, loaded here so that importing this module stays
@@ -395,7 +397,7 @@ def validate_initial_geometry(s):
     raise ScenarioError("target.position", f"{STOP_MESSAGES[code]} at t = 0 ({reason})")
 
 
-def load_scenario(path, base=None):
+def load_scenario(path: str | os.PathLike[str], base: Scenario | None = None) -> Scenario:
     """Read and validate a scenario TOML file.
 
     Parameters
@@ -424,7 +426,7 @@ def load_scenario(path, base=None):
     return from_dict(doc, base)
 
 
-def to_toml(s):
+def to_toml(s: Scenario) -> str:
     """The scenario as a TOML document that :func:`load_scenario` reads back to an equal Scenario.
 
     Parameters
@@ -435,7 +437,7 @@ def to_toml(s):
     -------
     str
     """
-    doc = {"name": s.name, "duration": s.duration}
+    doc: dict[str, Any] = {"name": s.name, "duration": s.duration}
     doc.update({section: asdict(getattr(s, section)) for section in SECTIONS})
     for key in (*GAIN_KEYS, *OUTPUT_KEYS, "name"):      # a built-in controller writes none
         if not doc["controller"][key]:

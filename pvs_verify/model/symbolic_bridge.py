@@ -4,6 +4,9 @@ A small tree walk over the sympy expression: every node type that the derivation
 casadi counterpart; anything else raises, so a new construct cannot slip through unconverted.
 """
 
+from collections.abc import Mapping
+from typing import Any
+
 import casadi as ca
 import sympy as sp
 
@@ -16,7 +19,8 @@ _FUNCTIONS = {
 }
 
 
-def to_casadi(expr, env):
+def to_casadi(expr: Any, env: Mapping[Any, Any]) -> ca.SX:
+
     """Convert ``expr`` (sympy Expr or Matrix) with ``env`` mapping sympy symbols to casadi SX."""
     if isinstance(expr, sp.MatrixBase):
         rows = [ca.horzcat(*[to_casadi(expr[i, j], env) for j in range(expr.cols)])

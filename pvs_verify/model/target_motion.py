@@ -2,11 +2,18 @@
 sinusoid (a curved path with varying speed and heading), as casadi expressions of time.
 Its velocity is taken by automatic differentiation where it is used."""
 
+from __future__ import annotations
+
 import functools
 import math
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from .scenario import Target
 
 __all__ = ["position", "motion_parameters", "function", "N_PARAMETERS"]
 
@@ -14,7 +21,7 @@ __all__ = ["position", "motion_parameters", "function", "N_PARAMETERS"]
 N_PARAMETERS = 6
 
 
-def motion_parameters(target):
+def motion_parameters(target: Target) -> NDArray[np.float64]:
     """The motion parameter vector of a :class:`pvs_verify.model.scenario.Target`."""
     return np.array([*target.position, *target.velocity, target.amplitude, target.period])
 
@@ -26,7 +33,7 @@ def _normal(vx, vy):
             ca.if_else(speed > 0, vx / ca.fmax(speed, 1e-300), 1))
 
 
-def position(t, p):
+def position(t: ca.SX, p: ca.SX) -> ca.SX:
     """p(t) = p0 + v t + A n sin(2 pi t / P), n the left normal of v."""
     nx, ny = _normal(p[2], p[3])
     s = p[4] * ca.sin(2 * math.pi * t / p[5])
@@ -34,7 +41,7 @@ def position(t, p):
 
 
 @functools.cache
-def function():
+def function() -> ca.Function:
     """casadi Function (t, p) -> (position, velocity) of the target, the velocity by automatic
     differentiation."""
     t, p = ca.SX.sym("t"), ca.SX.sym("p", N_PARAMETERS)
