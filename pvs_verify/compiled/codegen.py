@@ -10,9 +10,12 @@ sizes are in the header. casadi's generated code leaves some arguments unused (`
 ``-Wall -Wextra -Werror -pedantic``.
 """
 
+from __future__ import annotations
+
 import os
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import casadi as ca
 
@@ -23,6 +26,9 @@ from ..runtime.atomic import write_text
 from ..model.closed_loop import gain_names, parameters
 from ..model.casadi_functions import functions
 from ..model.geometry import ROBOT_RADIUS
+
+if TYPE_CHECKING:
+    from ..model.scenario import Scenario
 
 __all__ = ["generate", "controller_functions", "step_name", "BASENAME", "PROGRAM", "UNITS"]
 
@@ -46,12 +52,12 @@ def _suffix(law):
     return "user" if isinstance(law, UserLaw) else str(law)
 
 
-def step_name(law):
+def step_name(law: Variant | UserLaw) -> str:
     """The generated name of a controller's step: ``pvs_step_proof``, ..., ``pvs_step_user``."""
     return f"pvs_step_{_suffix(law)}"
 
 
-def controller_functions(law=None):
+def controller_functions(law: Variant | UserLaw | None = None) -> dict[str, ca.Function]:
     """The Functions to generate, renamed with the ``pvs_`` prefix of the contract; with another
     controller (the ``repaired`` variant, or a user's
     :class:`~derivations.controller_choices.UserLaw`) also
@@ -115,7 +121,7 @@ def _c_array(name, values, comment):
     return f"static const double {name}[{len(values)}] = {{{body}}};  /* {comment} */"
 
 
-def parameters_header(scenario, origin):
+def parameters_header(scenario: Scenario, origin: str) -> str:
     """``pvs_params.h``: a scenario's numbers as C constants, in the controller's input order."""
     numbers = parameters(scenario)
     law, robot = scenario.controller.law, scenario.robot
@@ -145,7 +151,9 @@ def parameters_header(scenario, origin):
     return "\n".join(lines)
 
 
-def generate(out_dir, scenario=None, origin="the paper's defaults"):
+def generate(out_dir: str | os.PathLike[str], scenario: Scenario | None = None,
+             origin: str = "the paper's defaults") -> dict[str, str]:
+
     """Write the controller as C99: ``pvs_controller.c``, ``pvs_controller.h``,
     ``pvs_params.h`` (the scenario's numbers and controller) and ``pvs_closed_loop.c`` (the
     scenario's closed loop as a program).

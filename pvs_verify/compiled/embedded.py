@@ -4,13 +4,21 @@
 stdio, no other libc), its flash size and its stack use.
 """
 
+from __future__ import annotations
+
 import ctypes
 import os
 import re
 import shutil
 import subprocess
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import casadi as ca
 
 __all__ = ["COMPILER", "CORTEX_M4_FLAGS", "MATH_H", "EmbeddedError", "cross_compiler",
            "build_firmware", "disallowed",
@@ -39,7 +47,7 @@ class EmbeddedError(RuntimeError):
     """The cross compiler is missing or fails; the message is one line."""
 
 
-def cross_compiler():
+def cross_compiler() -> str:
     """The path of :data:`COMPILER`, or :class:`EmbeddedError` saying how to install it."""
     path = shutil.which(COMPILER)
     if path is None:
@@ -48,13 +56,13 @@ def cross_compiler():
     return path
 
 
-def disallowed(undefined):
+def disallowed(undefined: Iterable[str]) -> list[str]:
     """The undefined symbols of an object that are neither math.h functions nor the
     compiler's runtime helpers (allocation, stdio, any other libc call)."""
     return sorted(s for s in undefined if s not in MATH_H and not _RUNTIME.match(s))
 
 
-def build_firmware(c_file, extra_flags=()):
+def build_firmware(c_file: str, extra_flags: Iterable[str] = ()) -> dict[str, Any]:
     """Cross-compile ``c_file`` (an object next to it) and measure it.
 
     Parameters
@@ -107,7 +115,7 @@ class SingleStep:
     (``-Dcasadi_real=float``, as on the M4's FPU) and called through the plain C ABI: ``step(*
     inputs)`` -> the outputs, each a float64 array of the float32 results."""
 
-    def __init__(self, library, name, reference):
+    def __init__(self, library: str, name: str, reference: ca.Function) -> None:
         self.reference = reference              # the double-precision casadi Function
         fn = getattr(ctypes.CDLL(library), name)
         flt_p = ctypes.POINTER(ctypes.c_float)
@@ -116,7 +124,7 @@ class SingleStep:
                        ctypes.c_int]
         self._fn, self._p = fn, flt_p
 
-    def __call__(self, *inputs):
+    def __call__(self, *inputs: ArrayLike) -> list[NDArray[np.float64]]:
         ref, flt_p = self.reference, self._p
         args = [np.ascontiguousarray(np.asarray(a, dtype=np.float32).ravel()) for a in inputs]
         outs = [np.zeros(ref.numel_out(i), dtype=np.float32) for i in range(ref.n_out())]
@@ -128,7 +136,9 @@ class SingleStep:
         return [o.astype(float) for o in outs]
 
 
-def single_precision(c_file, name, reference, host_compiler="cc"):
+def single_precision(c_file: str, name: str, reference: ca.Function,
+                     host_compiler: str = "cc") -> SingleStep:
+
     """:class:`SingleStep` of function ``name`` of ``c_file`` (generated C), compiled for the
     host with ``-Dcasadi_real=float`` into a shared library beside it; ``reference`` is the
     double-precision casadi Function it is compared with."""

@@ -32,11 +32,14 @@ import shutil
 import string
 import subprocess
 import tempfile
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from types import SimpleNamespace
+from typing import Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import DOP853
 
 from derivations.controller_choices import Variant
@@ -45,6 +48,7 @@ from ..runtime.atomic import atomic_path, write_text
 from ..model.choices import (COMPILED_METHODS, CameraModel, Dynamics, EstimatorKind, Integrator,
                              Structure)
 from ..model.closed_loop import system
+from ..model.closed_loop import ClosedLoop
 from ..model.casadi_functions import functions
 
 __all__ = ["available", "preferred", "integrate", "geometry", "gain_matrices", "feature_loop_in_c",
@@ -73,7 +77,7 @@ _NEEDS_JACOBIAN = {Integrator.BDF}
 _PROBE = Structure(Variant.PROOF, Dynamics.IDEAL, EstimatorKind.EXACT, CameraModel.PAPER)
 
 
-def sources_folder():
+def sources_folder() -> Path:
     """The folder of C sources the libraries are built from: ``$PVS_VERIFY_CSRC``, else the
     package's ``csrc``."""
     return Path(os.environ.get("PVS_VERIFY_CSRC") or _PACKAGE_CSRC)
@@ -99,7 +103,7 @@ class NativeError(RuntimeError):
     """The compiled integrator could not be built (no compiler, or the compiler failed)."""
 
 
-def c_compiler():
+def c_compiler() -> str:
     """The C compiler command: ``$CC``, else ``cc``."""
     return os.environ.get("CC") or "cc"
 
@@ -113,7 +117,7 @@ def _table(name, a):
     return f"static const double {name}[{a.shape[0]}][{a.shape[1]}] = {{\n    {rows}}};\n"
 
 
-def tables():
+def tables() -> str:
     """dop853_tables.h: the coefficients of the Dormand-Prince 8(5,3) method and of its dense
     output, from the public class attributes of ``scipy.integrate.DOP853``, printed with
     round-trip precision. Stage 13 is f(t + h, y_new) (weights B); stages 14-16 are the dense
@@ -133,7 +137,7 @@ def tables():
             + _table("DOP_D", DOP853.D))
 
 
-def right_hand_side(sys_):
+def right_hand_side(sys_: SimpleNamespace) -> ca.Function:
     """The compiled right-hand side: (t, [x; q], p) -> (x_dot, q_dot) of a closed-loop
     :func:`~pvs_verify.model.closed_loop.system`, state then integrals (which nothing depends
     on)."""
@@ -158,7 +162,7 @@ def _rows_loop(fn, strided):
         sz_w=fn.sz_w(), sz_iw=fn.sz_iw(), n_in=fn.n_in(), n_out=fn.n_out(), width=offsets[-1])
 
 
-def jacobian(f):
+def jacobian(f: ca.Function) -> ca.Function:
     """d(x_dot, q_dot)/d(x, q) of the right-hand side ``f``, dense and column-major (the
     columns of the integrals are zero: nothing depends on them)."""
     t, y, p = f.sx_in()
@@ -217,7 +221,7 @@ def _input_key(key, method):
 
 
 @functools.cache
-def compiler_identity(command):
+def compiler_identity(command: str) -> str:
     """``command --version``'s first line (part of a library's key), or the command alone where
     it does not answer (building with it then says why)."""
     try:
@@ -228,13 +232,13 @@ def compiler_identity(command):
     return f"{command}: {(run.stdout.splitlines() or [''])[0]}"
 
 
-def identity_source(entry_key):
+def identity_source(entry_key: str) -> str:
     """C source of ``pvs_library_key()``, which a library exports so that its loader can check
     it is the build of ``entry_key`` (and not another file put under its name)."""
     return f'\nconst char *pvs_library_key(void) {{ return "{entry_key}"; }}\n'
 
 
-def load_checked(path, entry_key, fresh):
+def load_checked(path: Path, entry_key: str, fresh: bool) -> ctypes.CDLL:
     """``ctypes.CDLL`` of the library at ``path`` once it names itself ``entry_key``
     (:class:`pvs_verify.runtime.cache.Unusable` if not); ``fresh``: load a private copy (an earlier
     load in this process holds the name)."""
@@ -254,7 +258,8 @@ def load_checked(path, entry_key, fresh):
     return lib
 
 
-def compile_files(target, compiler, files, args):
+def compile_files(target: Path, compiler: str, files: Mapping[str, str],
+                  args: Iterable[str]) -> None:
     """Write ``files`` to a temporary folder beside ``target``, run ``compiler *args`` there
     (``{tmp}`` in an argument is that folder) and move its output ``out`` to ``target``."""
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
@@ -289,7 +294,7 @@ def _check_method(method):
                          f"{', '.join(METHODS)}")
 
 
-def entry(key, method=Integrator.BDF):
+def entry(key: tuple[Any, ...], method: Integrator | str = Integrator.BDF) -> tuple[Path, str]:
     """(path, key) of the cache entry of closed-loop structure ``key``'s library for
     ``method``."""
     key, method = Structure(*key), Integrator(method)
@@ -307,7 +312,7 @@ def _compile(key, method, target, entry_key):
     write_text(str(target.with_suffix(".c")), files["pvs_system.c"])   # kept for a reader
 
 
-def build_library(key, method=Integrator.BDF):
+def build_library(key: tuple[Any, ...], method: Integrator | str = Integrator.BDF) -> Path:
     """The shared library of closed-loop structure ``key`` integrated by ``method``: its path in
     the cache folder, compiled first if it is not there or fails its check
     (:func:`pvs_verify.runtime.cache.load_entry`; :class:`NativeError` if compiling fails)."""
@@ -324,7 +329,7 @@ def _checked(key, method):
     return lib, target
 
 
-def library(key, method=Integrator.BDF):
+def library(key: tuple[Any, ...], method: Integrator | str = Integrator.BDF) -> SimpleNamespace:
     """The loaded shared library of closed-loop structure ``key`` integrated by ``method``
     (:func:`build_library`): its entry points ``integrate``, ``geometry_rows``, ``gain_rows`` and
     ``feature_loop``, the row width ``n`` (state and integrals) and the layout of the geometry
@@ -360,7 +365,7 @@ def _library(key, method, compiler, cache_root, csrc):
                            method=method, stats=_STATS[method])
 
 
-def available(method=Integrator.BDF):
+def available(method: Integrator | str = Integrator.BDF) -> bool:
     """Whether ``method``'s compiled integrator can be built here (tried once per process for
     each compiler, cache folder and source folder)."""
     return _available(method, c_compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
@@ -371,7 +376,7 @@ def _available(method, compiler, cache_root, csrc):
     return _unavailable(method, compiler, cache_root, csrc) is None
 
 
-def unavailable(method=Integrator.BDF):
+def unavailable(method: Integrator | str = Integrator.BDF) -> str | None:
     """Why ``method``'s compiled integrator cannot be used here (one line), or None."""
     return _unavailable(method, c_compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
 
@@ -387,13 +392,16 @@ def _unavailable(method, compiler, cache_root, csrc):
     return None
 
 
-def preferred():
+def preferred() -> Integrator | None:
     """The compiled method ``auto`` uses: the first of :data:`METHODS` that builds here (all
     need only a C compiler), else None."""
     return next((m for m in METHODS if available(m)), None)
 
 
-def integrate(loop, method=Integrator.BDF, max_steps=MAX_STEPS, grid=None, lib=None):
+def integrate(loop: ClosedLoop, method: Integrator | str = Integrator.BDF,
+              max_steps: int = MAX_STEPS, grid: ArrayLike | None = None,
+              lib: SimpleNamespace | None = None
+              ) -> tuple[NDArray[np.float64], int, dict[str, int]]:
     """Integrate a :class:`~pvs_verify.model.closed_loop.ClosedLoop`'s state and integrals (which
     start at 0) over its grid (or ``grid``), at its tolerances.
 
@@ -423,7 +431,9 @@ def integrate(loop, method=Integrator.BDF, max_steps=MAX_STEPS, grid=None, lib=N
     return out[:k], status.value, dict(zip(lib.stats, stats))
 
 
-def geometry(loop, t, rows, method=Integrator.BDF, lib=None):
+def geometry(loop: ClosedLoop, t: ArrayLike, rows: ArrayLike,
+             method: Integrator | str = Integrator.BDF,
+             lib: SimpleNamespace | None = None) -> dict[str, NDArray[np.float64]]:
     """``loop.system.geometry`` at every row of :func:`integrate`'s output, in C:
     {name: array (rows, size)} for the names of ``closed_loop.GEOMETRY_NAMES``."""
     lib = lib or library(loop.structure, method)
@@ -436,7 +446,8 @@ def geometry(loop, t, rows, method=Integrator.BDF, lib=None):
             for name, a, b in zip(lib.geometry_names, split[:-1], split[1:])}
 
 
-def gain_matrices(loop, xi, method=Integrator.BDF):
+def gain_matrices(loop: ClosedLoop, xi: ArrayLike,
+                  method: Integrator | str = Integrator.BDF) -> NDArray[np.float64]:
     """K(xi) of the loop's controller (``functions().gain_matrix``) at the points ``xi``
     (array (n, 2)), with the loop's xi_d and gains, in C: array (n, 4), each row K11, K21, K12,
     K22 (column major)."""
@@ -448,7 +459,9 @@ def gain_matrices(loop, xi, method=Integrator.BDF):
     return out
 
 
-def feature_loop_in_c(loop, method=Integrator.BDF):
+def feature_loop_in_c(loop: ClosedLoop, method: Integrator | str = Integrator.BDF
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+
     """(A, B) of ``functions().feature_loop`` for the loop's controller and numbers, in C."""
     lib = library(loop.structure, method)
     out = np.empty(8)

@@ -11,7 +11,10 @@ so a run agrees with the reference loop to the plant's integration error
 (``tests/test_sampled_compiled.py``).
 """
 
+from __future__ import annotations
+
 import shutil
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -24,6 +27,9 @@ from ..model.casadi_functions import functions
 from ..model.geometry import stop_conditions
 from .integrators import compile_files, c_compiler, compiler_identity, identity_source
 from .integrators import load_checked
+
+if TYPE_CHECKING:
+    from ..model.scenario import Scenario
 
 #: Compiler flags of the sampled loop.
 _FLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
@@ -52,7 +58,7 @@ def _rk4(dynamics):
     return one.mapaccum("plant_period", RK4_STEPS)
 
 
-def frame_function(s):
+def frame_function(s: Scenario) -> ca.Function:
     """The casadi Function of one frame of scenario ``s``'s structure: (k, carry, noise, p) ->
     (carry, row). ``carry`` = [state, est_x, est_v, mu_cmd, mu_ref, mu_ref_dot, v_xi]; ``p``
     as :func:`_frame_parameters`."""
@@ -122,7 +128,7 @@ def _frames(s):
 
 
 #: Loaded runs by (structure text, frames, cache root, compiler).
-_LOADED = {}
+_LOADED: dict[tuple[Any, ...], Any] = {}
 
 
 def _library(s, frames):
@@ -167,7 +173,7 @@ def _structure_text(s):
     return "/".join(map(str, (*structure(s), len(parameters(s)["gains"]))))
 
 
-def run_sampled(s):
+def run_sampled(s: Scenario) -> dict[str, Any]:
     """Scenario ``s`` in the sampled mode through the compiled loop.
 
     Parameters
@@ -201,7 +207,8 @@ def run_sampled(s):
     status = int(rows[stops[0], -1]) if stops.size else 0
     sizes = (nx, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 1)
     split = np.cumsum([0, *sizes])
-    out = {name: rows[:end, a:b] for name, a, b in zip(ROW_NAMES, split[:-1], split[1:])}
+    out: dict[str, Any] = {name: rows[:end, a:b]
+                           for name, a, b in zip(ROW_NAMES, split[:-1], split[1:])}
     out["t"] = np.arange(end) * s.camera.period
     out["status"] = status
     return out
