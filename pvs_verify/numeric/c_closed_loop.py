@@ -9,18 +9,26 @@ two plants agree to ~1e-8 (RK4's error at 1 ms against cvodes at rtol 1e-9), so 
 difference above :data:`TOLERANCE` is a different closed loop, not integration error.
 """
 
+from __future__ import annotations
+
 import csv
 import io
+import os
 import shutil
 import subprocess
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..model.choices import CameraModel, Dynamics, EstimatorKind, Mode
 from ..compiled.codegen import BASENAME, PROGRAM, generate
 from ..compiled.integrators import NativeError, c_compiler, compile_files
 from .simulation import simulate
+
+if TYPE_CHECKING:
+    from ..model.scenario import Scenario
 
 __all__ = ["STRICT", "TOLERANCE", "ClosedLoopError", "as_in_c", "build_program", "run_program",
            "reproduce", "reproduce_generated"]
@@ -36,7 +44,7 @@ class ClosedLoopError(RuntimeError):
     """The program did not build (a warning under -Werror counts) or failed to run."""
 
 
-def as_in_c(s):
+def as_in_c(s: Scenario) -> Scenario:
     """Scenario ``s`` with the settings the C program models: one camera frame per control
     period, no pixel noise, the exact target velocity, the sampled mode."""
     return s.with_(camera={"period": s.controller.period, "noise": 0.0},
@@ -44,7 +52,8 @@ def as_in_c(s):
                    simulation={"mode": Mode.SAMPLED})
 
 
-def build_program(c_dir, exe=None, cc=None):
+def build_program(c_dir: str | os.PathLike[str], exe: str | os.PathLike[str] | None = None,
+                  cc: str | None = None) -> Path:
     """Compile ``pvs_closed_loop.c`` with ``pvs_controller.c`` of ``c_dir`` (strict flags, any
     warning is an error); returns the executable's path."""
     c_dir = Path(c_dir)
@@ -61,7 +70,8 @@ def build_program(c_dir, exe=None, cc=None):
     return exe
 
 
-def run_program(exe, duration, period):
+def run_program(exe: str | os.PathLike[str], duration: float,
+                period: float) -> tuple[dict[str, NDArray[np.float64]], int, str]:
     """Run the program; returns (rows as {column: array}, exit code, stderr)."""
     try:
         proc = subprocess.run([str(exe), repr(float(duration)), repr(float(period))],
@@ -75,7 +85,8 @@ def run_program(exe, duration, period):
     return columns, proc.returncode, proc.stderr.strip()
 
 
-def reproduce(s, c_dir, exe=None):
+def reproduce(s: Scenario, c_dir: str | os.PathLike[str],
+              exe: str | os.PathLike[str] | None = None) -> dict[str, Any]:
     """Whether the C closed loop in ``c_dir`` (generated for ``s``) reproduces ``s`` run by the
     Python sampled loop with the settings of :func:`as_in_c`.
 
@@ -96,8 +107,8 @@ def reproduce(s, c_dir, exe=None):
     rows, code, stderr = run_program(exe, s.duration, s.controller.period)
     py = simulate(s)
     n_c, n_py = len(rows.get("t", ())), len(py.t)
-    out = {"rows": [n_c, n_py], "c_stop": stderr if code == 1 else "",
-           "state_error": None, "command_error": None}
+    out: dict[str, Any] = {"rows": [n_c, n_py], "c_stop": stderr if code == 1 else "",
+                           "state_error": None, "command_error": None}
     if n_c != n_py or (code == 1) != (py.status != 0):
         out.update(agree=False, message=f"the C run has {n_c} rows ({stderr or 'to the end'}), "
                    f"the Python run {n_py} ({py.message})")
@@ -114,7 +125,9 @@ def reproduce(s, c_dir, exe=None):
     return out
 
 
-def reproduce_generated(s, folder, origin="a reproduction"):
+def reproduce_generated(s: Scenario, folder: str | os.PathLike[str],
+                        origin: str = "a reproduction") -> dict[str, Any]:
+
     """:func:`reproduce` with the C generated for ``s`` into ``folder`` first; a program that
     does not build (a warning counts) or fails to run is ``agree`` False with the compiler's or
     the program's words; without a C compiler it is ``agree`` None (not decided)."""

@@ -12,21 +12,30 @@ that pair instead; a margin inside its bound then is ``inconclusive``. What each
 the table :data:`pvs_verify.model.numeric_claims.NUMERIC_CLAIMS`.
 """
 
+from __future__ import annotations
+
 import dataclasses
 import functools
 import math
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import quad
 
 from derivations.verdict import Verdict
 from ..compiled import integrators
 from ..model.choices import Integrator
-from ..model.closed_loop import INTEGRAL_NAMES, build_loop, loop_of
+from ..model.closed_loop import INTEGRAL_NAMES, ClosedLoop, build_loop, loop_of
 from ..model.casadi_functions import functions, mapped
 from .linearised import closed_loop_hinf_norm, velocity_dynamics_passive
 from ..model.numeric_claims import BY_ID, CONVERGENCE_TOLERANCE, NUMERIC_IDS, SETTINGS, by_setting
-from .simulation import resolve_method, simulate_continuous
+from ..model.numeric_claims import NumericClaim
+from .simulation import Result, resolve_method, simulate_continuous
+
+if TYPE_CHECKING:
+    from ..model.scenario import Scenario
 
 __all__ = ["storage_at_start", "check_scenario", "run_checks", "certify_fails",
            "minimum_between_grid_points", "hidden_dip",
@@ -53,7 +62,8 @@ def _legendre(n):
     return np.polynomial.legendre.leggauss(n)
 
 
-def storage_at_start(loop, xi_tilde0, compiled=True):
+def storage_at_start(loop: ClosedLoop | Scenario, xi_tilde0: ArrayLike,
+                     compiled: bool = True) -> tuple[float, float]:
     """V(0) = int_0^1 r xi~0^T K(xi_d + r xi~0) xi~0 dr (19) on the straight segment.
 
     Parameters
@@ -86,10 +96,10 @@ def storage_at_start(loop, xi_tilde0, compiled=True):
     gain = functions().gain_matrix[loop.structure.variant]
     # K11 has poles at r = +-i sqrt(c1)/|xi~0_1| (c1 + x_m^2), close to r = 0: grade the pieces
     # towards 0 so each is far from its poles relative to its length.
-    breaks = {0.0, 1.0, 1 / 256, 1 / 64, 1 / 16, 1 / 4}
+    ends = {0.0, 1.0, 1 / 256, 1 / 64, 1 / 16, 1 / 4}
     if e0[0] != 0 and 0 < -xi_d[0] / e0[0] < 1:
-        breaks.add(-xi_d[0] / e0[0])
-    breaks = sorted(breaks)
+        ends.add(-xi_d[0] / e0[0])
+    breaks = sorted(ends)
 
     method = integrators.preferred() if compiled else None
 
@@ -126,30 +136,33 @@ def storage_at_start(loop, xi_tilde0, compiled=True):
     return value, err
 
 
-def lambda_min_M(result):
+def lambda_min_M(result: Result) -> NDArray[np.float64]:
     """lambda_min(M(t)), M = K^T J J^T K, on the output grid (``functions().lambda_min_M``,
     evaluated with the run's signals)."""
     return np.asarray(result.signals["lambda_M"], dtype=float).ravel()
 
 
-def inequality_sides(result, V0, eps, ids=None):
+def inequality_sides(result: Result, V0: float, eps: float, ids: Iterable[str] | None = None
+                     ) -> tuple[dict[str, tuple[Any, Any]], NDArray[np.float64]]:
     """(left side, right side) over the grid of every inequality (or of those in ``ids``), in
     the form lhs <= rhs (:data:`~pvs_verify.model.numeric_claims.NUMERIC_CLAIMS`), and the
     running infimum of lambda_min(M)."""
     q = result.extra["integrals"]
     lam = np.minimum.accumulate(lambda_min_M(result))
     wanted = NUMERIC_IDS if ids is None else ids
-    return {i: BY_ID[i].sides(q, V0, eps, lam) for i in wanted if BY_ID[i].sides}, lam
+    return {i: sides(q, V0, eps, lam) for i in wanted if (sides := BY_ID[i].sides)}, lam
 
 
-def margins(result, V0, eps, ids=None):
+def margins(result: Result, V0: float, eps: float, ids: Iterable[str] | None = None
+            ) -> tuple[dict[str, Any], NDArray[np.float64]]:
     """Margin curves (rhs - lhs over the grid) of every inequality the run supports (or of
     those in ``ids``), and the running infimum of lambda_min(M)."""
     sides, lam = inequality_sides(result, V0, eps, ids)
     return {k: rhs - lhs for k, (lhs, rhs) in sides.items()}, lam
 
 
-def trajectory_sides(s, setting):
+def trajectory_sides(s: Scenario, setting: str
+                     ) -> tuple[Result, float, dict[str, tuple[Any, Any]], NDArray[np.float64]]:
     """Both sides of every inequality of one setting along a simulated run.
 
     Parameters
@@ -172,7 +185,8 @@ def trajectory_sides(s, setting):
     return result, V0, sides, lam
 
 
-def decide(margin, bound, run, failed, passed, stopped_fails=False):
+def decide(margin: float, bound: float, run: Result, failed: str, passed: str,
+           stopped_fails: bool = False) -> tuple[str, str]:
     """The one ladder from a margin and its error bound to (status, summary).
 
     error if the integration failed; fail if ``stopped_fails`` and the run stopped early; fail
@@ -219,8 +233,11 @@ def _run_detail(claim, run, detail):
                 run=f"status {run.status}: {run.message} at t = {run.t[-1]:.2f} s")
 
 
-def inequality_verdict(claim_id, s, coarse_curve, fine_curve, bound_extra, result, detail=None,
-                       scale=None, between=None):
+def inequality_verdict(claim_id: str, s: Scenario, coarse_curve: NDArray[Any],
+                       fine_curve: NDArray[Any], bound_extra: float, result: Result,
+                       detail: dict[str, Any] | None = None, scale: NDArray[Any] | None = None,
+                       between: Callable[[float], tuple[float, float, str, float]] | None = None
+                       ) -> Verdict:
     """Verdict of an inequality from the margin curve of the fine run; the bound is how much
     the minimum moved between the two tolerances, plus ``bound_extra`` (the propagated
     quadrature error of V(0)), and never below the rounding of the margin: :data:`ROUNDING`
@@ -280,7 +297,7 @@ def _lower_bounds(curve):
     return np.minimum(curve[:-1], curve[1:]) - 2 * np.maximum(around[:-1], around[1:]) / 8
 
 
-def hidden_dip(curve):
+def hidden_dip(curve: NDArray[Any]) -> float:
     """How far below its lowest grid value the margin could reach between grid points
     (:func:`_lower_bounds`)."""
     if len(curve) < 3:
@@ -308,7 +325,9 @@ def _dense_if_it_matters(dense, curve, t, tolerance=0.0):
     return dense(tolerance)
 
 
-def minimum_between_grid_points(loop, run, claim, V0, eps, curve, tolerance=0.0):
+def minimum_between_grid_points(loop: ClosedLoop, run: Result, claim: NumericClaim, V0: float,
+                                eps: float, curve: NDArray[Any], tolerance: float = 0.0
+                                ) -> tuple[float, float, str, float]:
     """The margin's minimum between the output grid points (dense output of the compiled
     integrators on a finer grid, by :data:`PIECES`).
 
@@ -356,6 +375,7 @@ def minimum_between_grid_points(loop, run, claim, V0, eps, curve, tolerance=0.0)
         if claim.uses_lambda_M:
             geo = integrators.geometry(piece, sub_t[:len(rows)], rows, PIECES)
             lam = np.minimum(lam, np.minimum.accumulate(geo["lambda_M"].ravel()))
+        assert claim.sides is not None          # a claim of its own rule has no margin curve
         lhs, rhs = claim.sides(q, V0, eps, lam)
         sub = rhs - lhs
         j = int(np.nanargmin(sub))
@@ -369,7 +389,8 @@ def minimum_between_grid_points(loop, run, claim, V0, eps, curve, tolerance=0.0)
     return (*best, how, unresolved)
 
 
-def check_scenario(s, ids=None, certify=True, dense=True, details=True):
+def check_scenario(s: Scenario, ids: Iterable[str] | None = None, certify: bool = True,
+                   dense: bool = True, details: bool = True) -> list[Verdict]:
     """Every numeric verdict for scenario ``s`` (its variant, gains and target), each in the
     setting its inequality is stated in.
 
@@ -427,7 +448,7 @@ def check_scenario(s, ids=None, certify=True, dense=True, details=True):
     return out
 
 
-def independent_method(method):
+def independent_method(method: Integrator | str) -> Integrator:
     """The integrator that confirms a verdict of ``method``: the other compiled method, or for
     cvodes a compiled one where a compiler works (else cvodes again, which is said)."""
     method = Integrator(method)
@@ -438,7 +459,8 @@ def independent_method(method):
     return Integrator.DOP853 if integrators.available(Integrator.DOP853) else Integrator.CVODES
 
 
-def certify_fails(loop, claims, verdicts, run, storage, eps):
+def certify_fails(loop: ClosedLoop, claims: Iterable[NumericClaim], verdicts: list[Verdict],
+                  run: Result, storage: tuple[float, float], eps: float) -> list[Verdict]:
     """Every ``fail`` of one setting confirmed, or not, by rerunning its trajectory with
     :func:`independent_method` at :data:`CERTIFY` x tighter tolerances (at most
     :data:`FINEST`): confirmed if the claim fails there too (its margin below the rounding
@@ -579,7 +601,9 @@ def _hinf_detail(loop):
 _OWN_RULES = {"conv.error": _convergence, "l2.gain": _l2_gain}
 
 
-def run_checks(scenarios, ids=None, progress=None):
+def run_checks(scenarios: Sequence[Scenario], ids: Iterable[str] | None = None,
+               progress: Callable[[int, int, str], object] | None = None) -> list[Verdict]:
+
     """Numeric verdicts for every scenario in turn (:func:`check_scenario`).
 
     Parameters

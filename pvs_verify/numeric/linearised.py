@@ -1,20 +1,28 @@
 """Linear analysis of the kinematic loop about the goal xi = xi_d (perfect velocity tracking)."""
 
+from __future__ import annotations
+
 import functools
 import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from derivations.paper_numbers import PIONEER_PARAMETERS
 from ..compiled import integrators
-from ..model.closed_loop import loop_of
+from ..model.closed_loop import ClosedLoop, loop_of
 from ..model.casadi_functions import functions
+
+if TYPE_CHECKING:
+    from ..model.scenario import Scenario
 
 __all__ = ["feature_loop_eigenvalues", "feature_loop", "hinf_norm", "closed_loop_hinf_norm",
            "passive_state_output", "velocity_dynamics_passive"]
 
 
-def feature_loop(s, compiled=True):
+def feature_loop(s: Scenario | ClosedLoop,
+                 compiled: bool = True) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(A, B) of xi_dot = J (mu_ref(xi) + w) linearised at xi = xi_d (static target): the
     kinematic loop with the disturbance w of Section 4.6 entering at the velocity input.
 
@@ -38,7 +46,7 @@ def feature_loop(s, compiled=True):
     return np.asarray(A), np.asarray(B)
 
 
-def hinf_norm(A, B, rtol=1e-10):
+def hinf_norm(A: ArrayLike, B: ArrayLike, rtol: float = 1e-10) -> float:
     """H-infinity norm of the stable system x_dot = A x + B w, y = x (C = I, D = 0).
 
     The two-step level-set iteration of Bruinsma & Steinbuch, "A fast algorithm to compute the
@@ -84,7 +92,7 @@ def hinf_norm(A, B, rtol=1e-10):
     raise RuntimeError("H-infinity norm iteration did not converge in 100 steps")
 
 
-def closed_loop_hinf_norm(s, compiled=True):
+def closed_loop_hinf_norm(s: Scenario | ClosedLoop, compiled: bool = True) -> float:
     """H-infinity norm of the kinematic loop linearised at the goal, from w to xi~ (Section 4.6).
 
     Parameters
@@ -102,7 +110,7 @@ def closed_loop_hinf_norm(s, compiled=True):
     return hinf_norm(*feature_loop(s, compiled))
 
 
-def passive_state_output(A, B):
+def passive_state_output(A: ArrayLike, B: ArrayLike) -> bool:
     """Whether x_dot = A x + B u, y = x (square, B invertible) is passive.
 
     By the Kalman-Yakubovich-Popov lemma the system is passive iff some P = P^T > 0 has
@@ -119,7 +127,7 @@ def passive_state_output(A, B):
     return bool(np.linalg.eigvalsh(A.T @ P + P @ A).max() <= tol * np.abs(A.T @ P).max())
 
 
-def velocity_dynamics_passive(s):
+def velocity_dynamics_passive(s: Scenario) -> bool:
     """Passivity of (29) linearised at mu = 0, from mu_r to mu: mu_dot = H^-1 (mu_r - F(0) mu)
     (C(0) = 0), by :func:`passive_state_output`."""
     return _passive(s.robot.parameters)
@@ -133,7 +141,7 @@ def _passive(parameters):
     return passive_state_output(-H_inv @ F0, H_inv)
 
 
-def feature_loop_eigenvalues(s):
+def feature_loop_eigenvalues(s: Scenario | ClosedLoop) -> NDArray[Any]:
     """Eigenvalues [1/s] of d(xi_dot)/d(xi) at xi_d for xi_dot = J mu_ref(xi), static target.
 
     The fastest one bounds the sampling period of a stable sampled-data loop: a forward-Euler

@@ -6,10 +6,15 @@ differentiation, (29)) and turned into one numpy function; no casadi is involved
 Exact v_T, Pioneer dynamics, the paper's camera model.
 """
 
+from __future__ import annotations
+
 import functools
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any, Literal, Protocol, cast
 
 import numpy as np
 import sympy as sp
+from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
 from derivations import controllers, kinematic, paper, vision
@@ -19,8 +24,21 @@ from derivations.controller_choices import Variant
 from ..model.choices import Dynamics, EstimatorKind
 from ..model.closed_loop import parameters
 
+if TYPE_CHECKING:
+    from ..model.scenario import Scenario
+
 __all__ = ["numpy_rhs", "solve_reference", "kinematic_expression", "kinematic_rhs",
            "kinematic_parameters", "numpy_step"]
+
+
+class _NumpyStep(Protocol):
+    """What :func:`numpy_step` returns: ``step(*args)`` -> mu_r, and the two parts of it."""
+
+    flatten: Callable[..., list[float]]
+    lambdified: Callable[..., Any]
+
+    def __call__(self, *args: ArrayLike) -> NDArray[np.float64]: ...
+
 
 _px, _py, _th, _v, _w, _t = sp.symbols("px py th v_state w_state t_ref", real=True)
 _target = sp.symbols("tx0 ty0 tvx tvy", real=True)
@@ -39,7 +57,7 @@ def _on_features():
 
 
 @functools.cache
-def kinematic_expression(variant=Variant.PROOF):
+def kinematic_expression(variant: Variant | str = Variant.PROOF) -> sp.Matrix:
     """The kinematic loop (ideal robot, exact v_T): pose rates (1) with mu = mu_ref (23), and
     the integrands of (22) and (26), v_xi^T (mu + J^-1 J_T v_T) and ||v_xi||^2, as one sympy
     vector in (t, [x, y, theta, supply, v_sq], params) with the params of
@@ -54,7 +72,8 @@ def kinematic_expression(variant=Variant.PROOF):
     return sp.Matrix([*pose_dot, supply, v_sq]).subs(on_features)
 
 
-def kinematic_rhs(variant=Variant.PROOF, modules="numpy"):
+def kinematic_rhs(variant: Variant | str = Variant.PROOF,
+                  modules: str = "numpy") -> Callable[..., Any]:
     """:func:`kinematic_expression` as a function f(t, y, params) of ``modules`` (e.g.
     "numpy", or "jax" for the benchmark against diffrax)."""
     params = (S.f, S.D, S.xd1, S.xd2, *S.kinematic_gains(), S.kc1, S.kc2, *_target)
@@ -62,7 +81,7 @@ def kinematic_rhs(variant=Variant.PROOF, modules="numpy"):
                        list(kinematic_expression(variant)), modules=modules, cse=True)
 
 
-def kinematic_parameters(s):
+def kinematic_parameters(s: Scenario) -> tuple[float, ...]:
     """The numbers of :func:`kinematic_rhs`'s params for scenario ``s``."""
     n = parameters(s)
     return (*n["camera"], *n["xi_d"], *n["gains"], *n["Kc"], *n["target"][:4])
@@ -85,7 +104,7 @@ def _rhs_expression(variant):
 
 
 @functools.cache
-def numpy_rhs(variant=Variant.PROOF):
+def numpy_rhs(variant: Variant | str = Variant.PROOF) -> Callable[..., Any]:
     """f(t, y, params) as a numpy function; params in the order of :func:`_param_symbols`."""
     expr = _rhs_expression(variant)
     return sp.lambdify((_t, (_px, _py, _th, _v, _w), _param_symbols()), list(expr),
@@ -103,7 +122,11 @@ def _param_values(s):
             *n["target"][:4])
 
 
-def solve_reference(s, t_eval=None, method="LSODA"):
+# Returns scipy's OdeResult (a class scipy does not export): Any.
+def solve_reference(s: Scenario,
+                    t_eval: NDArray[np.floating[Any]] | Sequence[float] | None = None,
+                    method: Literal["RK23", "RK45", "DOP853", "Radau", "BDF", "LSODA"] = "LSODA"
+                    ) -> Any:
     """Integrate scenario ``s`` (straight-line target, exact v_T) with scipy, same tolerances."""
     if (s.target.amplitude != 0 or s.estimator.kind is not EstimatorKind.EXACT
             or s.robot.dynamics is not Dynamics.PIONEER3DX):
@@ -117,7 +140,8 @@ def solve_reference(s, t_eval=None, method="LSODA"):
 
 
 @functools.cache
-def numpy_step(variant=Variant.PROOF):
+def numpy_step(variant: Variant | str = Variant.PROOF) -> _NumpyStep:
+
     """One controller step of ``variant`` assembled in sympy and lambdified to numpy, with the
     arguments of the generated ``pvs_step_<variant>`` (xi, xi_d, v_T, mu, camera, gains, Kc,
     theta, compensation): (23), mu_ref_dot = d mu_ref/d xi (J mu + J_T v_T) along (14), and
@@ -141,6 +165,7 @@ def numpy_step(variant=Variant.PROOF):
     def step(*args):
         return np.array(fn(*flatten(*args)), dtype=float)
 
-    step.flatten, step.lambdified = flatten, fn     # for timing the numpy evaluation alone
-    return step
+    stepper = cast(_NumpyStep, step)
+    stepper.flatten, stepper.lambdified = flatten, fn     # for timing the numpy evaluation alone
+    return stepper
 

@@ -5,23 +5,30 @@ A run that stops early (target out of view, behind the camera, robot at the targ
 failure) ends with a non-zero status and never counts as a success.
 """
 
+from __future__ import annotations
+
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..compiled import integrators, sampled_loop
 from ..runtime.cache import EntryError
 from ..model import target_motion
 from ..model.choices import CameraModel, Dynamics, EstimatorKind, Integrator, Mode
 from ..model import closed_loop
-from ..model.closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, initial_state,
-                                 loop_of, parameters, system)
+from ..model.closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, ClosedLoop,
+                                 initial_state, loop_of, parameters, system)
 from ..model.casadi_functions import functions, mapped
 from ..model.geometry import STOP_MESSAGES, first_stop
 from .linearised import feature_loop_eigenvalues
+
+if TYPE_CHECKING:
+    from ..model.scenario import Scenario
 
 __all__ = ["simulate", "simulate_continuous", "simulate_sampled", "signals", "resolve_method",
            "Result", "STATUS", "summary", "convergence_time", "alpha_beta_arrays",
@@ -39,28 +46,28 @@ class Result:
 
     t: np.ndarray
     state: np.ndarray
-    signals: dict
+    signals: dict[str, np.ndarray]
     status: int
     message: str
-    scenario: object
-    extra: dict = field(default_factory=dict)
+    scenario: Scenario
+    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
-    def success(self):
+    def success(self) -> bool:
         return self.status == 0
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> Any:
         signals = self.__dict__.get("signals", {})
         if name in signals:
             return signals[name]
         raise AttributeError(name)
 
     @property
-    def pose(self):
+    def pose(self) -> np.ndarray:
         return self.state[:, :3]
 
     @property
-    def relative(self):
+    def relative(self) -> tuple[np.ndarray, np.ndarray]:
         """Relative posture (d [m], phi [rad]) of the target from the camera frame coordinates."""
         xc, zc = self.signals["camera_xz"][:, 0], self.signals["camera_xz"][:, 1]
         return np.hypot(xc, zc), np.arctan2(xc, zc)
@@ -80,7 +87,8 @@ def _integrator(key, grid, rtol, atol):
     return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(grid), opts)
 
 
-def signals(loop, t, X, full=True):
+def signals(loop: ClosedLoop, t: NDArray[Any], X: NDArray[Any],
+            full: bool = True) -> dict[str, NDArray[Any]]:
     """The output signals of a :class:`~pvs_verify.model.closed_loop.ClosedLoop` at the times ``t``
     (rows of the states ``X``): every one of ``closed_loop.OUTPUT_NAMES``, or with
     ``full=False`` those of ``GEOMETRY_NAMES``. Returns {name: array (len(t), size)}."""
@@ -90,7 +98,7 @@ def signals(loop, t, X, full=True):
     return {name: np.asarray(v).T for name, v in zip(names, out)}
 
 
-def resolve_method(requested):
+def resolve_method(requested: Integrator | str) -> tuple[Integrator, dict[str, Any]]:
     """(method, extra) for ``simulation.integrator = requested``: the one place ``auto`` is
     resolved. ``auto`` is the first compiled method of ``integrators.METHODS`` that builds here
     (bdf), else cvodes (no working C compiler), with a note in ``extra`` saying why."""
@@ -104,7 +112,7 @@ def resolve_method(requested):
     return Integrator.CVODES, {"note": f"{why}: cvodes instead of {integrators.METHODS[0]}"}
 
 
-def simulate_continuous(loop, full=True):
+def simulate_continuous(loop: ClosedLoop | Scenario, full: bool = True) -> Result:
     """Integrate the continuous closed loop on its output grid.
 
     Parameters
@@ -226,13 +234,15 @@ def _plant_step(dynamics, period, rtol, atol):
                          period, opts)
 
 
-def alpha_beta_arrays(x, v, z, period, alpha, beta):
+def alpha_beta_arrays(x: ArrayLike, v: ArrayLike, z: ArrayLike, period: float, alpha: float,
+                      beta: float) -> tuple[NDArray[Any], NDArray[Any]]:
     """One alpha-beta update (the casadi Function ``functions().alpha_beta``) on numpy arrays."""
     x_next, v_next = functions().alpha_beta(x, v, z, period, alpha, beta)
     return np.asarray(x_next).ravel(), np.asarray(v_next).ravel()
 
 
-def simulate_sampled(s, controller=None, compiled=False):
+def simulate_sampled(s: Scenario, controller: ca.Function | None = None,
+                     compiled: bool = False) -> Result:
     """Camera frames every ``camera.period``; control every ``controller.period`` (rounded to a
     whole number of frames), zero-order hold, alpha-beta or exact v_T, noise, velocity limits.
 
@@ -264,8 +274,9 @@ def simulate_sampled(s, controller=None, compiled=False):
     x = initial_state(s)[:3 + s.robot.dynamics.n_states]
     est_x = est_v = None
     mu_cmd = np.zeros(2)
-    rows = {k: [] for k in ("t", "state", "xi", "xi_meas", "mu", "mu_ref", "mu_r", "v_xi", "v_T",
-                            "v_T_used", "target", "camera_xz", "mu_ref_dot")}
+    rows: dict[str, list[Any]] = {k: [] for k in (
+        "t", "state", "xi", "xi_meas", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_used", "target",
+        "camera_xz", "mu_ref_dot")}
     status = 0
     mu_ref = v_xi = mu_ref_dot = np.zeros(2)
     for k in range(n + 1):
@@ -280,7 +291,7 @@ def simulate_sampled(s, controller=None, compiled=False):
         v_T = np.asarray(fn.world_to_camera(x[:3], vel)).ravel()
         if s.estimator.kind is EstimatorKind.ALPHA_BETA:
             z = np.asarray(fn.reconstruct_target(x[:3], xi, camera)).ravel()
-            if est_x is None:
+            if est_x is None or est_v is None:             # the first frame: both None
                 est_x, est_v = z, np.zeros(2)
             else:
                 est_x, est_v = alpha_beta_arrays(est_x, est_v, z, Tc, s.estimator.alpha,
@@ -311,11 +322,11 @@ def simulate_sampled(s, controller=None, compiled=False):
         if not np.all(np.isfinite(x)):
             status = -1
             break
-    t = np.asarray(rows.pop("t"))
+    times = np.asarray(rows.pop("t"))
     state = np.asarray(rows.pop("state"))
-    sig = {k: np.asarray(v).reshape(len(t), -1) for k, v in rows.items()}
+    sig = {k: np.asarray(v).reshape(len(times), -1) for k, v in rows.items()}
     sig["xi_tilde"] = sig["xi"] - xi_d
-    return Result(t, state, sig, status, STATUS[status], s)
+    return Result(times, state, sig, status, STATUS[status], s)
 
 
 def _compiled_result(s):
@@ -328,7 +339,8 @@ def _compiled_result(s):
                   extra={"loop": f"compiled (RK4, {sampled_loop.RK4_STEPS} steps per frame)"})
 
 
-def simulate(s, controller=None, compiled=False):
+def simulate(s: Scenario, controller: ca.Function | None = None,
+             compiled: bool = False) -> Result:
     """Run a scenario in its simulation mode.
 
     Parameters
@@ -352,13 +364,13 @@ def simulate(s, controller=None, compiled=False):
     return simulate_continuous(s)
 
 
-def exit_code_of_run(result):
+def exit_code_of_run(result: Result) -> int:
     """``pvs-verify simulate``'s exit code: 0 reached the end, 1 stopped early by the geometry,
     3 the integration failed."""
     return {0: 0, -1: 3}.get(result.status, 1)
 
 
-def convergence_time(result, tolerance=(5.0, 5.0)):
+def convergence_time(result: Result, tolerance: tuple[float, float] = (5.0, 5.0)) -> float:
     """The time after which the feature error stays small, (28).
 
     Parameters
@@ -381,7 +393,8 @@ def convergence_time(result, tolerance=(5.0, 5.0)):
     return float(result.t[bad[-1] + 1]) if bad.size else float(result.t[0])
 
 
-def summary(result, tolerance=5.0):
+def summary(result: Result, tolerance: float = 5.0) -> dict[str, Any]:
+
     """The numbers ``pvs-verify simulate`` prints, as a JSON-ready dict.
 
     Parameters
