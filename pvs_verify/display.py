@@ -3,9 +3,18 @@ the report typesets them (:func:`pvs_verify.outputs.typeset.pretty`: Greek lette
 intervals, sub- and superscripts, products without ``*``), and figures shown with their alt
 text."""
 
+from __future__ import annotations
+
 import html
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
 from .outputs.typeset import pretty
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from derivations.verdict import Verdict
 
 __all__ = ["VerdictTable", "verdict_table", "show_figure"]
 
@@ -17,10 +26,11 @@ class VerdictTable:
     """A list of verdicts that Jupyter shows as an HTML table (``_repr_html_``) and a terminal
     as aligned text (``__repr__``)."""
 
-    def __init__(self, verdicts, details=("corrected", "counterexample", "condition")):
+    def __init__(self, verdicts: Iterable[Verdict],
+                 details: Iterable[str] = ("corrected", "counterexample", "condition")) -> None:
         self.verdicts, self.details = list(verdicts), tuple(details)
 
-    def _repr_html_(self):
+    def _repr_html_(self) -> str:
         rows = []
         for v in self.verdicts:
             where = f"{v.scenario}/{v.variant}" if v.kind == "numeric" else ""
@@ -37,11 +47,13 @@ class VerdictTable:
             "claim", "paper", "scenario", "margin", "status", "what the check found"))
         return f"<table><tr>{head}</tr>{''.join(rows)}</table>"
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return "\n".join(f"{v.id:36s} {v.status:12s} {v.summary}" for v in self.verdicts)
 
 
-def verdict_table(verdicts, details=("corrected", "counterexample", "condition")):
+def verdict_table(verdicts: Iterable[Verdict],
+                  details: Iterable[str] = ("corrected", "counterexample", "condition")
+                  ) -> VerdictTable:
     """The verdicts as a :class:`VerdictTable` for ``display`` in a notebook.
 
     Parameters
@@ -57,7 +69,8 @@ def verdict_table(verdicts, details=("corrected", "counterexample", "condition")
     return VerdictTable(verdicts, details)
 
 
-def show_figure(fig, alt):
+def show_figure(fig: Figure, alt: str) -> None:
+
     """Show a matplotlib figure in a notebook as a PNG output carrying its alt text (the
     output's ``image/png`` metadata, which nbconvert writes as the image's ``alt``). The PNG is
     drawn here, so a figure made outside pyplot shows in any kernel, whether or not its inline

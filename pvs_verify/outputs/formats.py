@@ -3,10 +3,13 @@ text of a simulation, a sweep and a search."""
 
 import json
 import math
+import os
 import textwrap
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from typing import Any
 
-from derivations.verdict import summarize
+from derivations.verdict import Verdict, summarize
 from ..version import __version__
 
 __all__ = ["render", "to_text", "to_json", "to_junit", "strict_json", "FORMATS",
@@ -23,7 +26,7 @@ def _margin(v):
     return f"{v.margin:.3e}{bound}"
 
 
-def to_text(verdicts, verbose=False):
+def to_text(verdicts: Sequence[Verdict], verbose: bool = False) -> str:
     """A table (id, paper ref, scenario/variant, status, margin, summary) and a summary."""
     numeric = any(v.kind == "numeric" for v in verdicts)
     header = ["id", "paper", *(["scenario/variant", "margin"] if numeric else []), "status",
@@ -97,18 +100,18 @@ def _finite_or_null(x):
     return x
 
 
-def strict_json(doc):
+def strict_json(doc: object) -> str:
     """``doc`` as strict JSON text (non-finite numbers as null)."""
     return json.dumps(_finite_or_null(doc), indent=2, default=str, allow_nan=False) + "\n"
 
 
-def to_json(verdicts):
+def to_json(verdicts: Sequence[Verdict]) -> str:
     return strict_json({"tool": "pvs-verify", "version": __version__,
                         "checks": [v.to_dict() for v in verdicts],
                         "summary": summarize(verdicts)})
 
 
-def to_junit(verdicts):
+def to_junit(verdicts: Sequence[Verdict]) -> str:
     """JUnit XML: one testcase per verdict; fail -> <failure>, error/inconclusive -> <error>."""
     counts = summarize(verdicts)
     suite = ET.Element("testsuite", name="pvs-verify", tests=str(len(verdicts)),
@@ -127,7 +130,7 @@ def to_junit(verdicts):
     return ET.tostring(suite, encoding="unicode", xml_declaration=True) + "\n"
 
 
-def render(verdicts, fmt, verbose=False):
+def render(verdicts: Sequence[Verdict], fmt: str, verbose: bool = False) -> str:
     """Verdicts rendered for a person or a program.
 
     Parameters
@@ -160,7 +163,7 @@ def _steps(info):
     return f"; {stats['nsteps']} steps{order}"
 
 
-def format_simulation(info):
+def format_simulation(info: Mapping[str, Any]) -> str:
     """The text ``pvs-verify simulate`` prints for a run's ``simulate.summary`` (with its wall
     time and, if written, its plots)."""
     lines = [f"{info['scenario']}: variant {info['variant']}, {info['mode']}, dynamics "
@@ -186,7 +189,7 @@ def format_simulation(info):
     return "\n".join(lines) + "\n"
 
 
-def format_sweep(doc):
+def format_sweep(doc: Mapping[str, Any]) -> str:
     """The text table of a sweep document (:func:`pvs_verify.studies.commands.sweep_document`)."""
     lines = [f"{doc['n']} random scenarios, seed {doc['seed']}, variant {doc['variant']}",
              f"{'id':<18} {'pass':>5} {'fail':>5} {'incon':>5} {'error':>5}  worst margin"]
@@ -205,7 +208,7 @@ def format_sweep(doc):
     return "\n".join(lines) + "\n"
 
 
-def format_search(info, path=None):
+def format_search(info: Mapping[str, Any], path: str | os.PathLike[str] | None = None) -> str:
     """The text of ``pvs-verify sweep --search``: the lowest margin found, and the file."""
     text = (f"search {info['claim']} ({info['evaluations']} scenarios checked): lowest margin "
             f"{info['margin']:.4e}" + (" -> counterexample" if info["margin"] < 0 else "") + "\n")
@@ -214,7 +217,7 @@ def format_search(info, path=None):
     return text + (f"written: {path}\n" if path else "")
 
 
-def format_embedded(report):
+def format_embedded(report: Mapping[str, Any]) -> str:
     """The text form of :func:`pvs_verify.compiled.embedded.build_firmware`'s report."""
     frames = sorted(report["stack"].items(), key=lambda kv: -kv[1])
     largest = ", ".join(f"{name} {size} B" for name, size in frames[:3])
@@ -239,7 +242,7 @@ def _bytes(n):
     return f"{n} B"
 
 
-def format_cache(doc):
+def format_cache(doc: Mapping[str, Any]) -> str:
     """The text of ``pvs-verify cache``: the folder, then entries and size per kind."""
     lines = []
     if "freed_bytes" in doc:
@@ -254,7 +257,10 @@ def format_cache(doc):
     return "\n".join(lines) + "\n"
 
 
-def format_repair(result, spec, paths):
+# result: a pvs_verify.studies.repair.RepairResult (a higher layer, which this one does not
+# import).
+def format_repair(result: Any, spec: dict[str, Any], paths: Mapping[str, str]) -> str:
+
     """The text form of a :class:`pvs_verify.studies.repair.RepairResult` and its files."""
     p = spec["performance"]
     from ..model.repair_spec import for_structure, searched_values
@@ -280,7 +286,7 @@ def format_repair(result, spec, paths):
         fails = ", ".join(f"{c} {k}" for c, k in rb["fails"].items())
         lines.append(f"robustness           {n} scenarios, gains fixed: fails {fails}; "
                      f"performance met on {100 * rb['performance_met']:.1f}%")
-    by_scenario = {}
+    by_scenario: dict[str, list[str]] = {}
     for v in result.verdicts:
         by_scenario.setdefault(v.scenario, []).append(v.status)
     for name, statuses in by_scenario.items():

@@ -1,12 +1,23 @@
 """The paper's four kinds of figure (Figs. 7-18) for a simulated run, as PNG files."""
 
+from __future__ import annotations
+
 import os
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 from matplotlib.figure import Figure
+from numpy.typing import ArrayLike
 
 from ..runtime.atomic import atomic_path
 from ..model.numeric_claims import CONVERGENCE_TOLERANCE
+
+if TYPE_CHECKING:
+    from ..model.scenario import Scenario
+    from ..numeric.simulation import Result
+
+_Path = TypeVar("_Path", str, os.PathLike[str])
 
 __all__ = ["plot_run", "run_figures", "FIGURES", "caption", "command_peaks", "desired_posture",
            "save_png", "inequality_figure", "sides_figure", "comparison_figure"]
@@ -21,13 +32,14 @@ def _figure(rows, figsize):
     return fig, axes
 
 
-def save_png(fig, path):
+def save_png(fig: Figure, path: str | os.PathLike[str]) -> None:
     """Write a Figure as PNG to ``path`` (atomically: a reader never sees half a file)."""
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
 
 
-def plot_run(result, out_dir, prefix=None):
+def plot_run(result: Result, out_dir: str | os.PathLike[str],
+             prefix: str | None = None) -> dict[str, str]:
     """Write the four figures of a run (:func:`run_figures`) as PNG.
 
     Parameters
@@ -52,7 +64,7 @@ def plot_run(result, out_dir, prefix=None):
     return paths
 
 
-def run_figures(result):
+def run_figures(result: Result) -> dict[str, Figure]:
     """The paper's four kinds of figure of a run, as matplotlib Figures (no pyplot): feature
     errors with the field of view and the convergence tolerance, commands, trajectories and
     relative posture; every axis labelled with its quantity and unit.
@@ -148,7 +160,7 @@ def run_figures(result):
     return figures
 
 
-def desired_posture(s):
+def desired_posture(s: Scenario) -> tuple[float, float]:
     """The relative posture (d_d [m], phi_d [rad]) at which the features equal the goal xi_d:
     (6) inverted, tan(phi) = x_m / f and d = D sqrt(f^2 + x_m^2) / d_m."""
     f, D = s.camera.f, s.camera.D
@@ -156,7 +168,7 @@ def desired_posture(s):
     return D * np.hypot(f, x_d) / w_d, float(np.arctan2(x_d, f))
 
 
-def command_peaks(result):
+def command_peaks(result: Result) -> list[str]:
     """The commands of a run that exceed the robot's limits, one sentence each (empty when
     every command stays within them): the peak of |v_ref|, |omega_ref| (23) and |v_r|,
     |omega_r| (30), when and by how much, and whether the run saturates its commands."""
@@ -178,7 +190,7 @@ def command_peaks(result):
     return out
 
 
-def caption(kind, result):
+def caption(kind: str, result: Result) -> str:
     """What a figure of :func:`run_figures` shows and what to look at in it, in a few
     sentences (with the command peaks above the robot's limits, for ``commands``)."""
     s = result.scenario
@@ -239,8 +251,9 @@ def _draw_sides(ax, t, lhs, rhs, labels, ylabel):
     return ylabel
 
 
-def inequality_figure(t, lhs, rhs, title, labels=("left side", "right side"),
-                      ylabel="value of each side"):
+def inequality_figure(t: ArrayLike, lhs: ArrayLike, rhs: ArrayLike, title: str,
+                      labels: tuple[str, str] = ("left side", "right side"),
+                      ylabel: str = "value of each side") -> Figure:
     """Both sides of an inequality lhs <= rhs over T, as a pyplot figure (shown inline in a
     notebook). Sides that span more than three decades are drawn on a log scale (when both are
     positive) and a spike at T = 0 that would flatten the rest is clipped, which the axis says.
@@ -271,8 +284,9 @@ def inequality_figure(t, lhs, rhs, title, labels=("left side", "right side"),
     return fig
 
 
-def sides_figure(t, lhs, rhs, title, V0, labels=("left side", "right side"),
-                 ylabel="value of each side"):
+def sides_figure(t: ArrayLike, lhs: ArrayLike, rhs: ArrayLike, title: str, V0: float,
+                 labels: tuple[str, str] = ("left side", "right side"),
+                 ylabel: str = "value of each side") -> Figure:
     """Both sides of a failing inequality lhs <= rhs over T for a report (a Figure outside
     pyplot): the times where it is violated shaded, the worst point marked with the margin
     rhs - lhs there, raw and in units of V(0).
@@ -306,7 +320,9 @@ def sides_figure(t, lhs, rhs, title, V0, labels=("left side", "right side"),
     return fig
 
 
-def comparison_figure(runs, path, title, spec):
+def comparison_figure(runs: Mapping[str, Result], path: _Path, title: str,
+                      spec: Mapping[str, Any]) -> _Path:
+
     """Feature errors and commands of several runs of one experiment side by side ({label:
     Result}), with the performance spec drawn in (``spec``: error_px from settle_s on, max_v,
     max_omega); written as PNG to ``path``, which is returned."""

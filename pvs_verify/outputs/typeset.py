@@ -53,7 +53,7 @@ _NOTATION = (
 )
 
 
-def core_mathml(body):
+def core_mathml(body: str) -> str:
     """``body`` (presentation MathML) with every ``<mfenced>`` written as MathML Core writes it:
     an ``<mrow>`` of the opening ``<mo>``, the children separated by their ``<mo>`` separators,
     and the closing ``<mo>``. sympy before 1.13 prints matrices, arguments and parentheses as
@@ -92,7 +92,7 @@ def _mathml(expr):
     return f'<math xmlns="http://www.w3.org/1998/Math/MathML" display="block">{body}</math>'
 
 
-def formula_mathml(text):
+def formula_mathml(text: object) -> str | None:
     """MathML of a formula stored as sympy text in a verdict: an expression, a matrix (nested
     lists), or an inequality in the norm notation of Section 4.6 (``||v||^2 <= Nw/epsilon**2 +
     2*V0/epsilon``); ``None`` if it does not parse."""
@@ -123,7 +123,7 @@ def formula_mathml(text):
 _PROSE = re.compile(r"\s+(?=\(from\b|with\b|iff\b|for\b|where\b)")
 
 
-def formula_html(text):
+def formula_html(text: object) -> str:
     """A derived, printed or corrected form as HTML: its formula as MathML, words after it
     (``with lambda_M = ...``, ``(from printed (53))``) typeset by :func:`pretty`; the whole
     text typeset by :func:`pretty` where no part of it parses as a formula."""
@@ -194,7 +194,7 @@ _NAMES = re.compile(r"\b(?:vision|kinematic|dynamics|robustness|ineq|conv|l2)\.[
                     r"|\b[\w.-]+\.(?:toml|json|png|html)\b")
 
 
-def pretty(text):
+def pretty(text: object) -> str:
     """A statement or detail written in ASCII (``||v_xi||_2T^2 <= V(0) / eps``, sympy text in
     words) as HTML with Greek letters, norms, sub- and superscripts, |x| for Abs(x), intervals
     and infinity; the text is escaped first, claim ids and file names are left as they are."""
@@ -224,7 +224,8 @@ _SUB = dict(zip("0123456789+-\u2212aeoxhklmnpstijr", "\u2080\u2081\u2082\u2083\u
 _SUP = dict(zip("0123456789+-\u2212Tn", "\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079\u207a\u207b\u207b\u1d40\u207f"))
 
 
-def plain(text):
+def plain(text: object) -> str:
+
     """A statement in ASCII notation as plain Unicode text (for figure labels): as
     :func:`pretty`, with sub- and superscripts as Unicode characters where they exist (else
     ``_x`` and ``^x``) and no tags."""

@@ -16,7 +16,7 @@ _INTRO = ("A verdict is one claim checked once: a symbolic claim once, a numeric
           "scenario and controller variant. Its status is one of five words:")
 
 
-def guide_markdown():
+def guide_markdown() -> str:
     """The guide as Markdown: the statuses, then the fields of a numeric verdict."""
     lines = [_INTRO, ""]
     lines += [f"- {ICONS[s]} **{s}**: {MEANINGS[s]}." for s in STATUSES]
@@ -25,7 +25,7 @@ def guide_markdown():
     return "\n".join(lines) + "\n"
 
 
-def guide_html():
+def guide_html() -> str:
     """The guide as an HTML fragment (a definition list for the statuses and the fields)."""
     def item(term, text):
         return f"<dt>{term}</dt><dd>{html.escape(text)}.</dd>"
