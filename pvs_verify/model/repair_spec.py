@@ -7,7 +7,7 @@ is a :class:`SpecError` naming it), and the base scenario and gain vector of a s
 import copy
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Iterable
 from typing import Any
 
 from derivations.paper_numbers import COMPENSATION_NAMES
@@ -227,7 +227,8 @@ def unknown_gains(spec: dict[str, Any], base: Scenario) -> None:
                         f"{', '.join(known)})")
 
 
-def with_gains(base: Scenario, spec: dict[str, Any], x: Sequence[float]) -> Scenario:
+def with_gains(base: Scenario, spec: dict[str, Any], x: Iterable[float]) -> Scenario:
+
     """``base`` with the searched gains (of K, or Kc_1, Kc_2, or a compensation parameter)
     multiplied by 10**x."""
     c = base.controller

@@ -26,7 +26,7 @@ import json
 import os
 import sys
 from collections.abc import Callable, Iterable, Iterator
-from typing import Any
+from typing import Any, overload
 
 __all__ = ["Journal", "JournalError", "JournalExists", "JournalWriteError", "FolderBusy",
            "JOURNAL", "LOCK", "WHERE", "open_journal", "workspace", "journals_in", "is_number"]
@@ -180,6 +180,12 @@ class Journal:
             self._fd = None
 
 
+@overload
+def open_journal(folder: None, meta: dict[str, Any], resume: bool, what: str,
+                 accept: Callable[[dict[str, Any]], bool] | None = None) -> None: ...
+@overload
+def open_journal(folder: str | os.PathLike[str], meta: dict[str, Any], resume: bool, what: str,
+                 accept: Callable[[dict[str, Any]], bool] | None = None) -> Journal: ...
 def open_journal(folder: str | os.PathLike[str] | None, meta: dict[str, Any], resume: bool,
                  what: str,
                  accept: Callable[[dict[str, Any]], bool] | None = None) -> Journal | None:

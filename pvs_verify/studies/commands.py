@@ -3,6 +3,11 @@ run's verdicts, the sweep's summary table. The CLI only parses arguments and cal
 notebook or script calls them the same way (``pvs_verify.default_verdicts`` and so on).
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+from typing import TYPE_CHECKING, Any
+
 from derivations import controller_claims
 from derivations.checks import CLAIM_IDS, run_all
 from derivations.verdict import STATUSES
@@ -11,6 +16,11 @@ from ..model.experiments import EXPERIMENTS
 from ..numeric.checker import run_checks
 from ..runtime.processes import within
 
+if TYPE_CHECKING:
+    from derivations.verdict import Verdict
+    from ..model.scenario import Scenario
+    from .sweep import SweepResult
+
 __all__ = ["check_scenarios", "controller_verdicts", "default_verdicts", "DEFAULT_VARIANTS",
            "sweep_document", "sweep_statuses"]
 
@@ -18,7 +28,8 @@ __all__ = ["check_scenarios", "controller_verdicts", "default_verdicts", "DEFAUL
 DEFAULT_VARIANTS = (Variant.PROOF, Variant.PRINTED)
 
 
-def check_scenarios(experiment=None, scenario=None, variant=None):
+def check_scenarios(experiment: int | None = None, scenario: Scenario | None = None,
+                    variant: Variant | str | None = None) -> list[Scenario]:
     """The scenarios ``pvs-verify check`` runs.
 
     Parameters
@@ -41,7 +52,9 @@ def check_scenarios(experiment=None, scenario=None, variant=None):
     return [EXPERIMENTS[n].with_(controller={"variant": v}) for n in numbers for v in variants]
 
 
-def controller_verdicts(s, ids=None, progress=None, budget=controller_claims.BUDGET):
+def controller_verdicts(s: Scenario, ids: Iterable[str] | None = None,
+                        progress: Callable[[int, int, str], object] | None = None,
+                        budget: float | None = controller_claims.BUDGET) -> list[Verdict]:
     """The claims of (19)-(24) re-derived for a scenario's controller (a user's, its ``K11``,
     ``K22``, ... formulas, or its built-in variant's), each claim on a user's formulas in a child
     process stopped after ``budget`` seconds.
@@ -66,7 +79,8 @@ def controller_verdicts(s, ids=None, progress=None, budget=controller_claims.BUD
     return controller_claims.verdicts(s, ids, progress=progress, budget=budget, within=within)
 
 
-def default_verdicts(progress=None, extra_steps=0):
+def default_verdicts(progress: Callable[[int, int, str], object] | None = None,
+                     extra_steps: int = 0) -> tuple[list[Verdict], list[Scenario], int, int]:
     """Every symbolic verdict, then the numeric ones on experiments 1-3 for both default
     variants (the default run of ``pvs-verify``).
 
@@ -93,7 +107,9 @@ def default_verdicts(progress=None, extra_steps=0):
     return verdicts, scenarios, len(CLAIM_IDS) + len(scenarios), n
 
 
-def sweep_document(result, n, seed, variant, paths=None, command=None):
+def sweep_document(result: SweepResult, n: int, seed: int, variant: str,
+                   paths: Mapping[str, str] | None = None,
+                   command: str | None = None) -> dict[str, Any]:
     """The JSON document of a sweep (``sweep.json``): per claim its counts by status, the worst
     margin with its bound and status, and the worst case's scenario file; ``command``: the
     command that runs the sweep again (written when known)."""
@@ -115,7 +131,8 @@ def sweep_document(result, n, seed, variant, paths=None, command=None):
     return doc
 
 
-def sweep_statuses(doc):
+def sweep_statuses(doc: Mapping[str, Any]) -> set[str]:
+
     """The statuses a sweep document holds (an error of a scenario counts as ``error``)."""
     seen = {status for r in doc["claims"] for status in STATUSES if r.get(status)}
     return seen | ({"error"} if doc["errors"] else set())

@@ -23,9 +23,14 @@ minimising the sum of the performance violations on experiments 1-3 and, average
 (:mod:`pvs_verify.compiled.sampled_loop`).
 """
 
+from __future__ import annotations
+
 import dataclasses
 import json
 import math
+import os
+from collections.abc import Callable, Iterable, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -39,6 +44,10 @@ from ..runtime.journal import JournalError, is_number, open_journal
 from ..runtime.processes import pool_options
 from .sweep import random_scenario, run_sweep
 
+if TYPE_CHECKING:
+    from derivations.verdict import Verdict
+    from ..runtime.journal import Journal
+
 __all__ = ["performance", "violation", "obligations", "candidate", "search_gains", "confirm",
            "repair", "RepairResult", "write_outputs", "at_camera_rate", "on_experiment",
            "experiments_performance", "REQUIREMENTS", "missed", "JournalError"]
@@ -48,7 +57,7 @@ __all__ = ["performance", "violation", "obligations", "candidate", "search_gains
 _TRAINING_SEED = 1_000_003
 
 
-def at_camera_rate(s, spec, number=None):
+def at_camera_rate(s: Scenario, spec: dict[str, Any], number: int | None = None) -> Scenario:
     """Scenario ``s`` (or experiment ``number`` with ``s``'s controller) in the sampled mode of
     the performance spec."""
     p = spec["performance"]
@@ -62,14 +71,14 @@ def at_camera_rate(s, spec, number=None):
                    robot={"dynamics": "pioneer3dx", "limits": True})
 
 
-def on_experiment(s, number):
+def on_experiment(s: Scenario, number: int) -> Scenario:
     """Experiment ``number`` (its scene and goal xi_d) with the rest of ``s``'s controller."""
     controller = dataclasses.asdict(s.controller)
     controller.pop("xi_d")
     return experiment(number).with_(controller=controller)
 
 
-def performance(s, spec):
+def performance(s: Scenario, spec: dict[str, Any]) -> dict[str, Any]:
     """The performance requirements on one sampled run of scenario ``s`` (already at camera
     rate): {in_view, settle_error [px], max_v [m/s], max_omega [rad/s], met, message}."""
     p = spec["performance"]
@@ -91,7 +100,7 @@ def performance(s, spec):
 REQUIREMENTS = ("in view", "|xi~| settled", "|v|", "|omega|")
 
 
-def missed(record, spec):
+def missed(record: Mapping[str, Any], spec: dict[str, Any]) -> list[str]:
     """The :data:`REQUIREMENTS` one run (a :func:`performance` record) misses."""
     p = spec["performance"]
     return [name for name, miss in zip(REQUIREMENTS, (
@@ -99,7 +108,7 @@ def missed(record, spec):
         record["max_v"] > p["max_v"], record["max_omega"] > p["max_omega"])) if miss]
 
 
-def violation(record, spec, margin=0.0):
+def violation(record: Mapping[str, Any], spec: dict[str, Any], margin: float = 0.0) -> float:
     """How far one run is from the performance spec: 0 iff met; each requirement adds its
     relative excess, a run that stops early 10 plus the share of the time it missed.
     ``margin``: the search's aim inside the spec (each bound times 1 - margin), so that gains
@@ -117,20 +126,21 @@ def violation(record, spec, margin=0.0):
     return v
 
 
-def experiments_performance(s, spec):
+def experiments_performance(s: Scenario, spec: dict[str, Any]) -> dict[int, dict[str, Any]]:
     """{experiment: :func:`performance`} of ``s``'s controller on the spec's experiments."""
     return {n: performance(at_camera_rate(s, spec, n), spec)
             for n in spec["performance"]["experiments"]}
 
 
-def obligations(s, spec):
+def obligations(s: Scenario, spec: dict[str, Any]) -> list[Verdict]:
     """The verdicts of the spec's proof obligations for ``s``'s controller (symbolic)."""
     from .commands import controller_verdicts
 
     return controller_verdicts(s, spec["proof"]["claims"])
 
 
-def candidate(base, spec, x):
+def candidate(base: Scenario, spec: dict[str, Any],
+              x: Iterable[float]) -> tuple[float, float, bool]:
     """(violation on the experiments, mean violation on the search's random scenarios, whether
     the experiments meet the spec) of the gains 10**x times the base's; the violations are
     measured against the search's aim (``search.margin`` inside the spec), the last against the
@@ -146,7 +156,10 @@ def candidate(base, spec, x):
     return on_experiments, family / max(1, sp["scenarios"]), all(r["met"] for r in records)
 
 
-def search_gains(base, spec, progress=None, journal=None, workers=None):
+def search_gains(base: Scenario, spec: dict[str, Any],
+                 progress: Callable[[int, int], object] | None = None,
+                 journal: Journal | None = None,
+                 workers: int | None = None) -> tuple[Scenario, float, int]:
     """Differential evolution over log10 factors of the spec's gains, minimising the summed
     :func:`violation` over the experiments plus its mean over ``search.scenarios`` random
     scenarios of the family; stops after the generation where a candidate meets them all.
@@ -172,7 +185,7 @@ def search_gains(base, spec, progress=None, journal=None, workers=None):
     unknown_gains(spec, base)
     sp = spec["search"]
     bounds = [(-sp["decades"], sp["decades"])] * len(sp["gains"])
-    seen = {"n": 0, "best": (math.inf, math.inf, None), "met": (math.inf, None)}
+    seen: dict[str, Any] = {"n": 0, "best": (math.inf, math.inf, None), "met": (math.inf, None)}
     total = (sp["maxiter"] + 1) * sp["popsize"] * len(bounds)
     workers = workers or os.cpu_count() or 1
     candidate(base, spec, np.zeros(len(bounds)))    # builds what the forked workers inherit
@@ -224,7 +237,10 @@ def search_gains(base, spec, progress=None, journal=None, workers=None):
     pool = (ProcessPoolExecutor(workers, mp_context=context, **pool_options())
             if workers > 1 else None)
     try:
-        differential_evolution(unused, bounds, seed=sp["seed"], maxiter=sp["maxiter"],
+        # scipy takes a sequence of (min, max) pairs; scipy-stubs types only (lower, upper)
+        # and Bounds.
+        differential_evolution(unused, bounds,  # type: ignore[arg-type]
+                               seed=sp["seed"], maxiter=sp["maxiter"],
                                popsize=sp["popsize"], polish=False, tol=0.0, callback=done,
                                init="sobol" if len(bounds) > 1 else "latinhypercube",
                                updating="deferred",
@@ -250,7 +266,10 @@ def _candidate_record(record):
             and isinstance(record.get("met"), bool))
 
 
-def confirm(s, spec, progress=None, workers=None, out_dir=None, resume=False):
+def confirm(s: Scenario, spec: dict[str, Any],
+            progress: Callable[[int, int], object] | None = None, workers: int | None = None,
+            out_dir: str | os.PathLike[str] | None = None,
+            resume: bool = False) -> dict[str, Any]:
     """The robustness spec on controller ``s``: a sweep with its gains fixed (numeric claims)
     and the performance on the same scenarios at camera rate.
 
@@ -310,27 +329,30 @@ class RepairResult:
     experiments (continuous mode, as ``pvs-verify check``)."""
 
     scenario: Scenario
-    proof: list
-    performance: dict
+    proof: list[Verdict]
+    performance: dict[int, dict[str, Any]]
     violation: float
     candidates: int
-    robustness: dict = None
-    binding: list = dataclasses.field(default_factory=list)
-    verdicts: list = dataclasses.field(default_factory=list)
+    robustness: dict[str, Any] | None = None
+    binding: list[str] = dataclasses.field(default_factory=list)
+    verdicts: list[Verdict] = dataclasses.field(default_factory=list)
     #: {experiment: record of :func:`pvs_verify.numeric.c_closed_loop.reproduce`}, filled by
     #: :func:`write_outputs` (the C is part of the outputs).
-    c_closed_loop: dict = dataclasses.field(default_factory=dict)
+    c_closed_loop: dict[int, dict[str, Any]] = dataclasses.field(default_factory=dict)
     #: The structure searched; where the spec named several, each one's outcome
     #: [(name, outcome)] (:func:`repair`).
     structure: str = ""
-    structures: list = dataclasses.field(default_factory=list)
+    structures: list[tuple[str, str]] = dataclasses.field(default_factory=list)
 
     @property
-    def met(self):
+    def met(self) -> bool:
         return not self.binding
 
 
-def repair(spec, scenario=None, progress=None, workers=None, out_dir=None, resume=False):
+def repair(spec: dict[str, Any], scenario: Scenario | None = None,
+           progress: Callable[[int, int, str], object] | None = None,
+           workers: int | None = None, out_dir: str | os.PathLike[str] | None = None,
+           resume: bool = False) -> RepairResult:
     """Search, prove and test a controller for ``spec``
     (:func:`pvs_verify.model.repair_spec.load_spec`); where the spec names several structures, each
     in turn (journaled in ``out_dir/<structure>/``): one that fails a proof obligation is rejected
@@ -472,7 +494,8 @@ def _why(record, spec):
     return "; ".join(parts)
 
 
-def write_outputs(result, out_dir, spec):
+def write_outputs(result: RepairResult, out_dir: str | os.PathLike[str],
+                  spec: dict[str, Any]) -> dict[str, str]:
     """``repaired.toml`` (the best controller as a scenario that ``check`` and ``simulate``
     reproduce), the generated C in ``c/`` and its closed loop on each experiment reproduced in
     C (``c/experimentN/``; a closed loop that differs from the Python one binds), ``repair.json``

@@ -17,14 +17,20 @@ import re
 import sys
 import tempfile
 import tomllib
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
-from derivations.verdict import summarize
+from derivations.verdict import Verdict, summarize
 from derivations.controller_choices import Variant
 from ..runtime.atomic import write_text
 from ..model.numeric_claims import BY_ID, SETTINGS
 from ..outputs.typeset import formula_html, formula_mathml, plain, pretty
 from ..outputs.verdict_guide import ICONS, guide_html
 from ..version import __version__
+
+if TYPE_CHECKING:
+    from ..model.scenario import Scenario
+    from ..numeric.simulation import Result
 
 __all__ = ["write_report", "make_report", "report_steps", "WORK", "render_html", "formula_mathml",
            "pretty", "claim_summaries", "provenance", "TOPICS", "topic_rows", "controller_of"]
@@ -93,7 +99,7 @@ TOPICS = (
 )
 
 
-def controller_of(v):
+def controller_of(v: Verdict) -> str | None:
     """The controller a verdict is about: its variant (numeric), "printed" for the symbolic
     claims of (56), ``None`` for the model (vision, dynamics), else "proof"."""
     if v.kind == "numeric":
@@ -119,7 +125,7 @@ def _cell(text):
     return html.escape(str(text)) if text is not None else ""
 
 
-def topic_rows(verdicts):
+def topic_rows(verdicts: Sequence[Verdict]) -> list[dict[str, Any]]:
     """The rows of the opening table: per topic of :data:`TOPICS` (and one per other
     controller present), the controller, the most severe status of the row's verdicts (its
     claims for that controller, and the model's claims it names, which hold for every
@@ -204,11 +210,11 @@ def _opening(verdicts):
             + (f" (the runs: {', '.join(runs)})" if runs else "") + ".</p>")
 
 
-def claim_summaries(verdicts):
+def claim_summaries(verdicts: Iterable[Verdict]) -> list[dict[str, Any]]:
     """One record per claim (in report order): id, paper reference, overall status (the most
     severe), what it says in words, and the corrected statement where the derivation gives
     one."""
-    groups = {}
+    groups: dict[str, list[Verdict]] = {}
     for v in verdicts:
         groups.setdefault(v.id, []).append(v)
     out = []
@@ -278,7 +284,7 @@ def _toml_link(name, text):
             f"{_cell(name)}</a>")
 
 
-def scenario_files(scenarios):
+def scenario_files(scenarios: Iterable[Scenario]) -> dict[tuple[str, str], tuple[str, str]]:
     """{(scenario name, variant): (file name, download link)} of the scenarios checked: the
     scenario files that ``pvs-verify check --scenario`` reads back."""
     from ..model.scenario import to_toml
@@ -586,7 +592,7 @@ def _sweep_section(sweep, sweep_dir=None):
             f"<th>fails certified</th></tr>{rows}</table></div>")
 
 
-def provenance(command=None):
+def provenance(command: str | None = None) -> dict[str, str]:
     """Versions, date and command line of a report."""
     def version(name):
         try:
@@ -632,8 +638,11 @@ def _fails_note(verdicts):
             "do not apply: consequences of (56))") if n else ""
 
 
-def render_html(verdicts, figures, sweep=None, made=None, scenarios=(), sides=None,
-                sweep_dir=None):
+def render_html(verdicts: Sequence[Verdict], figures: Sequence[tuple[str, str]],
+                sweep: Mapping[str, Any] | None = None, made: Mapping[str, str] | None = None,
+                scenarios: Iterable[Scenario] = (),
+                sides: Mapping[tuple[str, str], list[tuple[str, str]]] | None = None,
+                sweep_dir: str | os.PathLike[str] | None = None) -> str:
     """The report as one HTML document (see :func:`write_report`); ``made``: its
     :func:`provenance`; ``scenarios``: the scenarios checked (defined on the page, and the
     scenario files of their counterexamples); ``sides``: {(claim id, controller): [(caption,
@@ -705,7 +714,9 @@ def _write_html(out_dir, verdicts, figures, sweep_dir, command, scenarios=(), si
     return path
 
 
-def write_report(out_dir, verdicts, results, sweep_dir=None, command=None):
+def write_report(out_dir: str | os.PathLike[str], verdicts: Sequence[Verdict],
+                 results: Sequence[Result], sweep_dir: str | os.PathLike[str] | None = None,
+                 command: str | None = None) -> str:
     """Write ``out_dir/report.html`` (atomically), self-contained, with the figures.
 
     Parameters
@@ -741,7 +752,7 @@ def _sided_claims():
     return [c.id for c in BY_ID.values() if c.sides is not None]
 
 
-def report_steps():
+def report_steps() -> list[tuple[str, Any]]:
     """The steps of the default run's report, in order: ("symbolic", claim id), then
     ("check", scenario) and ("figures", scenario) for each scenario of ``check``, then
     ("sides", (claim id, variant)) for every inequality and default controller (the figure of
@@ -797,7 +808,9 @@ def _sides_step(item, verdicts, scenarios, folder):
     return [(caption, path)]
 
 
-def make_report(out_dir, sweep_dir=None, progress=None, resume=False, command=None):
+def make_report(out_dir: str | os.PathLike[str], sweep_dir: str | os.PathLike[str] | None = None,
+                progress: Callable[[int, int, str], object] | None = None, resume: bool = False,
+                command: str | None = None) -> tuple[str, list[Verdict]]:
     """Compute the default run's verdicts and figures and write ``out_dir/report.html``, each
     step journaled as it finishes (``out_dir/work/journal.jsonl``, the figures' PNG in
     ``out_dir/work/``): a run stopped at any moment (:data:`pvs_verify.studies.sweep.stopping`, or
@@ -848,6 +861,7 @@ def make_report(out_dir, sweep_dir=None, progress=None, resume=False, command=No
             if progress:
                 progress(index, len(steps), f"{kind} {_step_name(item)}")
             folder = os.path.join(work, f"figures-{index}")
+            record: dict[str, Any]
             if kind == "symbolic":
                 record = {"verdicts": [v.to_dict() for v in run_all([item])]}
             elif kind == "check":
@@ -861,8 +875,9 @@ def make_report(out_dir, sweep_dir=None, progress=None, resume=False, command=No
             journal.append({"index": index, **record})
     finally:
         journal.close()
-    records = Journal.read(work, accept, warn=False).records   # as a resumed run reads them
-    records = [records[i] for i in range(len(steps))]
+    by_index = Journal.read(work, accept, warn=False).records   # as a resumed run reads them
+    records = [by_index[i] for i in range(len(steps))]
+
     verdicts = [Verdict(**d) for r in records for d in r.get("verdicts", ())]
     figures = [(c, os.path.join(work, f)) for r in records for c, f in r.get("figures", ())]
     sides = {tuple(item): [(c, os.path.join(work, f)) for c, f in r["sides"]]

@@ -15,11 +15,15 @@ import signal
 import sys
 import threading
 import tomllib
+from collections.abc import Callable, Iterable, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
+from types import FrameType
+from typing import Any, NoReturn
 
 import numpy as np
+from numpy.typing import NDArray
 
 from derivations.verdict import STATUSES
 from ..runtime.atomic import write_text
@@ -61,7 +65,7 @@ def _scenario_from(base, name, distance, bearing, speed, direction, amplitude, p
                       controller={"gains": gains, "Kc": Kc})
 
 
-def random_scenario(base, seed, index, fixed_gains=False):
+def random_scenario(base: Scenario, seed: int, index: int, fixed_gains: bool = False) -> Scenario:
     """Scenario ``index`` of the sweep with ``seed``.
 
     Parameters
@@ -82,8 +86,8 @@ def random_scenario(base, seed, index, fixed_gains=False):
     rng = np.random.default_rng([seed, index])
     u = {k: rng.uniform(*v) for k, v in SPACE.items() if k != "gain_scale"}
     lo, hi = SPACE["gain_scale"]
-    scales = np.exp(rng.uniform(math.log(lo), math.log(hi), 8))
-    kc_scales = np.exp(rng.uniform(math.log(lo), math.log(hi), 2))
+    scales: NDArray[Any] | None = np.exp(rng.uniform(math.log(lo), math.log(hi), 8))
+    kc_scales: NDArray[Any] | None = np.exp(rng.uniform(math.log(lo), math.log(hi), 2))
     # A user's own gains (declared after the paper's eight) drawn last, so that the paper's
     # draws are the same with or without them.
     own = len(base.controller.gains) - 8
@@ -97,7 +101,8 @@ def random_scenario(base, seed, index, fixed_gains=False):
     return s
 
 
-def check_index(base, seed, index, ids=None, fixed_gains=False):
+def check_index(base: Scenario, seed: int, index: int, ids: Iterable[str] | None = None,
+                fixed_gains: bool = False) -> dict[str, Any]:
     """Scenario ``index`` of the sweep checked: a journal record ``{"index", "verdicts",
     "error"}``, each verdict as [id, status, margin, error_bound]. A scenario that cannot be
     checked is recorded with the reason, never dropped."""
@@ -120,19 +125,22 @@ def _check_chunk(args):
 
 @dataclass
 class SweepResult:
-    counts: dict
-    worst: dict                 # id -> (margin, error_bound, status, Scenario)
-    errors: list = field(default_factory=list)
+    counts: dict[str, dict[str, int]]
+    # id -> (margin, error_bound, status, Scenario)
+    worst: dict[str, tuple[float | None, float | None, str, Scenario]]
+    errors: list[tuple[str, str]] = field(default_factory=list)
     n: int = 0
-    certified: dict = field(default_factory=dict)   # id -> (confirmed, checked, fails)
-    worst_index: dict = field(default_factory=dict)  # id -> index of the worst scenario
+    # id -> (confirmed, checked, fails)
+    certified: dict[str, tuple[int, int, int]] = field(default_factory=dict)
+    # id -> index of the worst scenario
+    worst_index: dict[str, int] = field(default_factory=dict)
 
 
 #: Fails of each claim certified by an independent run, besides its worst case.
 CERTIFY_SAMPLE = 20
 
 
-def prepare(base):
+def prepare(base: Scenario) -> None:
     """Check ``base`` once in this process: builds the closed loops, their compiled integrators
     and every cached Function and import the checker uses, so that forked workers start ready.
     What it built lives as long as the process (some 180,000 objects, most of them the sympy
@@ -148,7 +156,7 @@ def prepare(base):
 class SweepInterrupted(Exception):
     """SIGINT or SIGTERM stopped the sweep; ``done`` of ``n`` scenarios are in the journal."""
 
-    def __init__(self, done, n, journal):
+    def __init__(self, done: int, n: int, journal: str | None) -> None:
         super().__init__(f"{done} of {n} scenarios done")
         self.done, self.n, self.journal = done, n, journal
 
@@ -159,7 +167,7 @@ def _meta(n, seed, base, ids, fixed_gains=False):
             **({"fixed_gains": True} if fixed_gains else {})}
 
 
-def accepts(n, ids=None):
+def accepts(n: int, ids: Iterable[str] | None = None) -> Callable[[dict[str, Any]], bool]:
     """Whether a journal record is one of a sweep of ``n`` scenarios checking ``ids`` (default
     all numeric claims): its index in range, its error a reason or None, each verdict
     [id, status, margin, bound] of a claim checked."""
@@ -179,7 +187,8 @@ def accepts(n, ids=None):
     return accept
 
 
-def resume_settings(out_dir):
+def resume_settings(out_dir: str | os.PathLike[str]
+                    ) -> tuple[int, int, Scenario, list[str] | None]:
     """(n, seed, base Scenario, ids) of the sweep journaled in ``out_dir``."""
     if not os.path.exists(os.path.join(out_dir, JOURNAL)):
         raise JournalError(f"no sweep to resume in {out_dir} (no {JOURNAL})")
@@ -197,8 +206,11 @@ def resume_settings(out_dir):
     return meta["n"], meta["seed"], base, meta["ids"]
 
 
-def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out_dir=None,
-              progress=True, resume=False, fixed_gains=False):
+def run_sweep(n: int, seed: int, base: Scenario | None = None, ids: Iterable[str] | None = None,
+              workers: int | None = None, dask_address: str | None = None,
+              out_dir: str | os.PathLike[str] | None = None,
+              progress: bool | Callable[[int, int], object] | None = True, resume: bool = False,
+              fixed_gains: bool = False) -> SweepResult:
     """Check ``n`` random scenarios; count statuses per claim and keep the worst margins.
 
     Parameters
@@ -283,7 +295,8 @@ def run_sweep(n, seed, base=None, ids=None, workers=None, dask_address=None, out
     return result
 
 
-def finalize(result, records, base, seed, sample=CERTIFY_SAMPLE, fixed_gains=False):
+def finalize(result: SweepResult, records: Mapping[int, dict[str, Any]], base: Scenario,
+             seed: int, sample: int = CERTIFY_SAMPLE, fixed_gains: bool = False) -> None:
     """Check each claim's worst case and a seeded sample of up to ``sample`` of its other fails
     in full: the minimum between grid points and the certification of a fail by an
     independent run (``checker.check_scenario``). Their statuses replace the sweep's (a fail
@@ -303,12 +316,12 @@ def finalize(result, records, base, seed, sample=CERTIFY_SAMPLE, fixed_gains=Fal
         if worst_index is not None and status_of.get(worst_index) == "fail":
             chosen.add(worst_index)
         confirmed = 0
-        for index in sorted(chosen | ({worst_index} - {None})):
+        for index in sorted(chosen | ({worst_index} if worst_index is not None else set())):
             (v,) = check_scenario(random_scenario(base, seed, index, fixed_gains), [claim])
             counts[status_of[index]] -= 1
             counts[v.status] += 1
             confirmed += index in chosen and v.status == "fail"
-            if index == worst_index:
+            if index == worst_index and worst is not None:
                 result.worst[claim] = (v.margin, v.error_bound, v.status, worst[3])
         if chosen:
             result.certified[claim] = (confirmed, len(chosen), len(fails))
@@ -319,7 +332,7 @@ def finalize(result, records, base, seed, sample=CERTIFY_SAMPLE, fixed_gains=Fal
 stopping = threading.Event()
 
 
-def stop_on_sigterm(signum, frame):
+def stop_on_sigterm(signum: int, frame: FrameType | None) -> NoReturn:
     """A SIGTERM (or SIGINT) handler that stops long work as Ctrl-C does (KeyboardInterrupt),
     so that what is journaled is kept and the command says so; it sets :data:`stopping`."""
     stopping.set()
@@ -395,12 +408,14 @@ def _local(chunks, base, seed, ids, workers, finished, fixed_gains=False):
     return sorted(lost)
 
 
-def sweep_result(records, n, seed, base, ids=None, fixed_gains=False):
+def sweep_result(records: Mapping[int, dict[str, Any]], n: int, seed: int, base: Scenario,
+                 ids: Iterable[str] | None = None, fixed_gains: bool = False) -> SweepResult:
     """The :class:`SweepResult` of journal records, in index order (the worst case of a claim
     is the first scenario with its lowest margin, whatever the order they finished in)."""
     wanted = list(ids) if ids else list(NUMERIC_IDS)
     counts = {i: {s: 0 for s in STATUSES} for i in wanted}
-    worst, errors = {}, []
+    lowest: dict[str, tuple[Any, Any, str, int]] = {}
+    errors = []
     for index in sorted(records):
         record = records[index]
         if record["error"]:
@@ -412,15 +427,15 @@ def sweep_result(records, n, seed, base, ids=None, fixed_gains=False):
         for claim, status, margin, bound in record["verdicts"]:
             counts[claim][status] += 1
             if margin is not None and math.isfinite(margin) and (
-                    claim not in worst or margin < worst[claim][0]):
-                worst[claim] = (margin, bound, status, index)
-    indices = {claim: index for claim, (_, _, _, index) in worst.items()}
+                    claim not in lowest or margin < lowest[claim][0]):
+                lowest[claim] = (margin, bound, status, index)
+    indices = {claim: index for claim, (_, _, _, index) in lowest.items()}
     worst = {claim: (m, b, st, random_scenario(base, seed, index, fixed_gains))
-             for claim, (m, b, st, index) in worst.items()}
+             for claim, (m, b, st, index) in lowest.items()}
     return SweepResult(counts, worst, errors, n, worst_index=indices)
 
 
-def write_worst_cases(result, out_dir):
+def write_worst_cases(result: SweepResult, out_dir: str | os.PathLike[str]) -> dict[str, str]:
     """One scenario file per id, ``worst_<id>.toml``; returns the paths."""
     os.makedirs(out_dir, exist_ok=True)
     paths = {}
@@ -437,7 +452,10 @@ def write_worst_cases(result, out_dir):
 SEARCH_SPACE = ("distance", "bearing", "speed", "direction", "amplitude", "period")
 
 
-def falsify(claim_id, base=None, seed=0, maxiter=5, popsize=6, out_dir=None):
+def falsify(claim_id: str, base: Scenario | None = None, seed: int = 0, maxiter: int = 5,
+            popsize: int = 6, out_dir: str | os.PathLike[str] | None = None
+            ) -> tuple[float, Scenario, int]:
+
     """Minimise one claim's margin over :data:`SEARCH_SPACE` by differential evolution.
 
     Parameters
@@ -475,7 +493,10 @@ def falsify(claim_id, base=None, seed=0, maxiter=5, popsize=6, out_dir=None):
             return 1e6
         return v.margin if v.margin is not None and math.isfinite(v.margin) else 1e6
 
-    res = differential_evolution(objective, bounds, seed=seed, maxiter=maxiter, popsize=popsize,
+    # scipy takes a sequence of (min, max) pairs; scipy-stubs types only (lower, upper) and
+    # Bounds.
+    res = differential_evolution(objective, bounds,  # type: ignore[arg-type]
+                                 seed=seed, maxiter=maxiter, popsize=popsize,
                                  tol=0, polish=False, updating="immediate")
     best = scenario_of(res.x)
     if out_dir:
