@@ -32,8 +32,75 @@ Every name is imported on first use, so ``import pvs_verify`` loads neither casa
 """
 
 import importlib
+from typing import TYPE_CHECKING, Any
 
 from .version import __version__
+
+if TYPE_CHECKING:
+    # What a type checker sees of the table below (the package ships py.typed): each name
+    # imported as :data:`_API` says (tests/test_types.py keeps the two equal).
+    from .model.scenario import Scenario
+    from .model.scenario import ScenarioError
+    from .model.scenario import load_scenario
+    from .model.scenario import from_dict
+    from .model.scenario import to_toml
+    from .model.experiments import experiment
+    from .model.experiments import EXPERIMENTS
+    from derivations.controller_choices import Variant
+    from .model.choices import Dynamics
+    from .model.choices import EstimatorKind as Estimator
+    from .model.choices import CameraModel
+    from .model.choices import Mode
+    from .model.choices import Integrator
+    from .model.closed_loop import build_loop
+    from .model.closed_loop import ClosedLoop
+    from .numeric.simulation import simulate
+    from .numeric.simulation import summary
+    from .numeric.simulation import convergence_time
+    from .numeric.simulation import Result
+    from .model import casadi_functions as functions
+    from derivations.checks import run_all as symbolic_verdicts
+    from .studies.commands import controller_verdicts
+    from derivations.controller_claims import controller as controller_matrices
+    from .studies.repair import repair
+    from .model.repair_spec import load_spec
+    from .model.repair_spec import STRUCTURES
+    from derivations.checks import CLAIM_IDS
+    from .numeric.checker import check_scenario
+    from .numeric.checker import run_checks
+    from .numeric.checker import storage_at_start
+    from .numeric.checker import trajectory_sides
+    from .model.numeric_claims import NUMERIC_CLAIMS
+    from .model.numeric_claims import NUMERIC_IDS
+    from .model.numeric_claims import SETTINGS
+    from .studies.commands import default_verdicts
+    from .studies.commands import check_scenarios
+    from .studies.sweep import run_sweep
+    from .studies.sweep import falsify as search
+    from .studies.sweep import random_scenario
+    from .numeric.linearised import feature_loop
+    from .numeric.linearised import hinf_norm
+    from .numeric.linearised import closed_loop_hinf_norm
+    from derivations.verdict import Verdict
+    from derivations.verdict import exit_code
+    from .outputs.formats import render
+    from .studies.report import write_report
+    from .studies.report import make_report
+    from .compiled.codegen import generate as generate_c
+    from .outputs.plots import plot_run
+    from .outputs.plots import inequality_figure
+    from .display import verdict_table
+    from .display import show_figure
+    from .outputs.verdict_guide import guide_markdown
+    from .model.geometry import ROBOT_RADIUS
+    from .outputs.plots import run_figures
+    from derivations import vision
+    from derivations import kinematic
+    from derivations import dynamics
+    from derivations import robustness
+    from derivations import paper_numbers as numbers
+    from derivations import paper
+    from derivations import symbols
 
 #: Public name -> (module, attribute); attribute None: the module itself. A module path that starts
 #: with a dot is relative to this package; the others are absolute (the derivations).
@@ -99,7 +166,7 @@ _API = {
 __all__ = ["__version__", *_API]
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     try:
         module, attribute = _API[name]
     except KeyError:
@@ -111,5 +178,5 @@ def __getattr__(name):
     return value
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_API))

@@ -13,6 +13,8 @@ import os
 import sys
 import time
 import traceback
+from collections.abc import Sequence
+from typing import NoReturn, TextIO
 
 from derivations.verdict import exit_code, exit_code_of
 from derivations.controller_choices import Variant
@@ -140,6 +142,9 @@ class _Parser(argparse.ArgumentParser):
     --help``) instead of argparse's usage lines. Its subcommands' parsers are its kind too; an
     argument no parser knows is reported by the subcommand it was given to."""
 
+    #: The subcommands' parsers by name (set on the top parser by :func:`build_parser`).
+    commands: dict[str, "_Parser"]
+
     def error(self, message):
         problem = " ".join(_clipped(word) for word in str(message).split())
         raise UsageError(f"{problem} (see {self.prog} --help)")
@@ -223,7 +228,7 @@ def _add_output_flags(p, formats=FORMATS, verbose=True):
                    help="on an internal error, print the full traceback")
 
 
-def build_parser():
+def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="pvs-verify",
         description="Check, claim by claim, the paper 'Passivity based visual servoing of mobile "
@@ -819,7 +824,7 @@ def _usage_error(exc):
     return 2
 
 
-def main(argv=None, out=None):
+def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
     """Run the command line; returns the exit code. The command's output is held until it has
     finished, so an internal error or an interruption never leaves a partial JSON or JUnit
     document on stdout."""
@@ -862,7 +867,8 @@ def main(argv=None, out=None):
     return code
 
 
-def run():
+def run() -> NoReturn:
+
     """The process entry point (the ``pvs-verify`` script, ``python -m pvs_verify.cli``): exits
     with :func:`main`'s code. An interrupted command ends the process at once with 130, its
     output flushed: Python's own shutdown would turn a KeyboardInterrupt that some extension

@@ -6,6 +6,8 @@ and for every counterexample its scenario file and the one command that reproduc
 experiment figures with captions, a sweep's worst cases, and the provenance. No script, no
 network: everything is in the one file."""
 
+from __future__ import annotations
+
 import base64
 import datetime
 import html
