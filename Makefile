@@ -44,14 +44,16 @@ test-quick: $(STAMP)
 	@$(BIN)/python -m pytest -q $(QUICK); rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
 
 # mypy (the `types` extra, installed once into $(VENV) beside the test extra) on both packages,
-# as pyproject.toml's [tool.mypy] says; any error fails.
+# as pyproject.toml's [tool.mypy] says, for the version of $(PYTHON): numpy's stubs for Python
+# 3.12 and later are written in 3.12 syntax, which mypy reads only for such a version. Any
+# error fails.
 TYPES_STAMP := $(VENV)/.installed-types-$(PYVER)
 $(TYPES_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[test,types]'
 	@touch $@
 
 typecheck: $(TYPES_STAMP)
-	$(BIN)/python -m mypy
+	$(BIN)/python -m mypy --python-version $(PYVER)
 
 # The default run's verdict statuses as JSON lines (CI compares them across Pythons).
 statuses: $(STAMP)
