@@ -14,7 +14,8 @@ import sys
 import time
 import traceback
 from collections.abc import Sequence
-from typing import NoReturn, TextIO
+from typing import TYPE_CHECKING, NoReturn, TextIO
+
 
 from derivations.verdict import exit_code, exit_code_of
 from derivations.controller_choices import Variant
@@ -23,8 +24,11 @@ from .version import __version__
 from .outputs.formats import FORMATS, render, strict_json
 from .model.choices import EstimatorKind, Mode
 from .runtime.progress import Progress
-from .model.ranges import RangeError, range_of
+from .model.ranges import FLAG_RANGES, RangeError
 from .model.ranges import check_range
+
+if TYPE_CHECKING:
+    from .model.scenario import Scenario
 
 EXIT_HELP = """\
 exit codes:
@@ -112,11 +116,12 @@ SUBCOMMANDS = {
         "listed)\n  2  usage or input error (bad spec or scenario)\n  4  internal error\n"
         "  130  interrupted\n"),
     "cache": (
-        "show where the cache of compiled code and derived Functions is, what it holds, or "
-        "clear it",
+        "show where the cache of compiled code, derived Functions and decided verdicts is, what "
+        "it holds, or clear it",
         "The cache folder holds what pvs-verify builds once per machine: the compiled closed "
         "loops (native), the compiled sampled loops (sampled) and the casadi Functions derived "
-        "from the sympy model (functions). Every entry is keyed by everything it is built from "
+        "from the sympy model (functions), and the symbolic verdicts decided on a controller's "
+        "formulas (verdicts). Every entry is keyed by everything it is built from "
         "and checked against its digest when loaded; --clear removes them all (they are built "
         "again when next needed).",
         ["pvs-verify cache", "pvs-verify cache --clear", "pvs-verify cache --format json"],
@@ -179,10 +184,9 @@ def _choice(values):
 
 def _add_number(p, flag, help, **kwargs):
     """A numeric flag: its value parsed and checked against its range in
-    :data:`pvs_verify.model.ranges.RANGES` while the arguments are parsed (before any computing),
-    the
-    range stated at the end of its help."""
-    r = range_of(flag)
+    :data:`pvs_verify.model.ranges.FLAG_RANGES` while the arguments are parsed (before any
+    computing), the range stated at the end of its help."""
+    r = FLAG_RANGES[flag]
 
     def parse(text):
         try:
@@ -196,7 +200,7 @@ def _add_number(p, flag, help, **kwargs):
             # More digits than int() converts: an integer of that many digits all the same.
             value = (-1 if text.strip().startswith("-") else 1) * 10 ** (len(digits) - 1)
         try:
-            return check_range(flag, value)
+            return check_range(flag, value, r)
         except RangeError as exc:
             raise argparse.ArgumentTypeError(exc.reason) from None
     p.add_argument(flag, type=parse, **kwargs,
@@ -436,6 +440,17 @@ def _known(ids, known, flag, what, hint):
         raise UsageError(f"{flag}: unknown {what} {unknown[0]!r} ({hint})")
 
 
+def _with_variant(s: "Scenario", variant: str) -> "Scenario":
+    """Scenario ``s`` with the controller ``variant`` of ``--variant`` (a usage error where
+    the scenario refuses it: a user's K is the proof variant's)."""
+    from .model.scenario import ScenarioError
+
+    try:
+        return s.with_(controller={"variant": variant})
+    except ScenarioError as exc:
+        raise UsageError(f"--variant {variant}: {exc}") from None
+
+
 def _symbolic(args, out):
     from derivations.checks import CLAIM_IDS, run_all
 
@@ -446,7 +461,7 @@ def _symbolic(args, out):
     if args.variant:
         from .model.scenario import Scenario
 
-        scenario = (scenario or Scenario()).with_(controller={"variant": args.variant})
+        scenario = _with_variant(scenario or Scenario(), args.variant)
     if scenario is not None and (scenario.controller.custom or args.variant):
         from derivations import controller_claims
 
@@ -541,10 +556,9 @@ def _sweep(args, out):
     _known(args.id, NUMERIC_IDS, "--id", "numeric claim id", hint)
     _known([args.search] if args.search else [], NUMERIC_IDS, "--search", "numeric claim id",
            hint)
-    base = args.base if args.resume else (
-        _load(args.scenario, gain_scale=SPACE["gain_scale"]) if args.scenario
-        else Scenario()).with_(
-        controller={"variant": args.variant})
+    base = args.base if args.resume else _with_variant(
+        _load(args.scenario, gain_scale=SPACE["gain_scale"]) if args.scenario else Scenario(),
+        args.variant)
     if args.duration is not None:           # in its range already; the grid limit is the base's
         try:
             base = from_dict({"duration": args.duration}, base)
