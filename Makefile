@@ -62,12 +62,12 @@ test: $(TOOLS)
 test-quick: $(TOOLS)
 	@$(PYTEST) -q -m "not slow"; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
 
-# mypy (the `types` extra, installed once into $(VENV) beside the test extra) on both packages,
+# mypy (the `types` extra, installed once into $(VENV) beside the test tools) on both packages,
 # as pyproject.toml's [tool.mypy] says, for the version of $(PYTHON): numpy's stubs for Python
 # 3.12 and later are written in 3.12 syntax, which mypy reads only for such a version. Any
 # error fails.
-TYPES_STAMP := $(VENV)/.installed-types-$(PYVER)
-$(TYPES_STAMP): $(STAMP)
+TYPES_STAMP := $(VENV)/.installed-$(PYVER)-types
+$(TYPES_STAMP): $(TOOLS)
 	$(BIN)/python -m pip install --quiet -e '.[test,types]'
 	@touch $@
 
