@@ -4,6 +4,7 @@
 #   make test-quick   the suite without the tests marked slow (CI runs it on other Pythons)
 #   make lab     install JupyterLab into .venv (the `lab` extra) and open the notebooks
 #   make test-lowest  the declared lower bounds of the dependencies, tested (CI runs it)
+#   make typecheck    mypy on pvs_verify and derivations (the `types` extra; CI runs it)
 # PYTHON chooses the interpreter (default python3); a .venv made by another Python version is
 # rebuilt, with a note.
 PYTHON ?= python3
@@ -23,7 +24,7 @@ TOOLS  := $(VENV)/.installed-$(PYVER)-test
 PYTEST := $(BIN)/python -m pytest -n auto --dist loadgroup --durations=20
 
 .PHONY: run test test-quick statuses install clean lab test-lowest test-lowest-runtime \
-        test-lowest-reference
+        test-lowest-reference typecheck
 
 install: $(STAMP)
 
@@ -60,6 +61,18 @@ test: $(TOOLS)
 
 test-quick: $(TOOLS)
 	@$(PYTEST) -q -m "not slow"; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
+
+# mypy (the `types` extra, installed once into $(VENV) beside the test tools) on both packages,
+# as pyproject.toml's [tool.mypy] says, for the version of $(PYTHON): numpy's stubs for Python
+# 3.12 and later are written in 3.12 syntax, which mypy reads only for such a version. Any
+# error fails.
+TYPES_STAMP := $(VENV)/.installed-$(PYVER)-types
+$(TYPES_STAMP): $(TOOLS)
+	$(BIN)/python -m pip install --quiet -e '.[test,types]'
+	@touch $@
+
+typecheck: $(TYPES_STAMP)
+	$(BIN)/python -m mypy --python-version $(PYVER)
 
 # The default run's verdict statuses as JSON lines (CI compares them across Pythons).
 statuses: $(STAMP)

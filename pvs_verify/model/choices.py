@@ -11,6 +11,7 @@ member is a ``str`` (``enum.StrEnum``), so it is written to TOML and JSON as its
 
 import dataclasses
 import enum
+from typing import Any
 
 from derivations.controller_choices import UserLaw, Variant
 
@@ -25,7 +26,7 @@ class Dynamics(enum.StrEnum):
     IDEAL = "ideal"                       #: mu = mu_ref (perfect velocity tracking)
 
     @property
-    def n_states(self):
+    def n_states(self) -> int:
         """States of the velocity dynamics: (v, omega) for (29), none for the ideal robot."""
         return 2 if self is Dynamics.PIONEER3DX else 0
 
@@ -37,7 +38,7 @@ class EstimatorKind(enum.StrEnum):
     ALPHA_BETA = "alpha-beta"             #: an alpha-beta filter on the reconstructed position
 
     @property
-    def n_states(self):
+    def n_states(self) -> int:
         """Observer states: position and velocity of the target (world) for the filter."""
         return 4 if self is EstimatorKind.ALPHA_BETA else 0
 
@@ -125,13 +126,16 @@ class Structure(tuple):
 
     __slots__ = ()
 
-    def __new__(cls, variant=Variant.PROOF, dynamics=Dynamics.PIONEER3DX,
-                estimator=EstimatorKind.EXACT, camera_model=CameraModel.PAPER):
+    def __new__(cls, variant: Variant | UserLaw | str = Variant.PROOF,
+                dynamics: Dynamics | str = Dynamics.PIONEER3DX,
+                estimator: EstimatorKind | str = EstimatorKind.EXACT,
+                camera_model: CameraModel | str = CameraModel.PAPER) -> "Structure":
         law = variant if isinstance(variant, UserLaw) else Variant(variant)
         return super().__new__(cls, (law, Dynamics(dynamics), EstimatorKind(estimator),
                                      CameraModel(camera_model)))
 
-    def __getnewargs__(self):
+    def __getnewargs__(self) -> tuple[Any, ...]:
+
         return tuple(self)
 
     variant = property(lambda self: self[0])

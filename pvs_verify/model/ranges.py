@@ -16,6 +16,7 @@ Also here: how an error message shows a value (:func:`shown`; a number as
 """
 
 from dataclasses import dataclass
+from typing import Any
 
 from derivations.quoting import number
 
@@ -46,7 +47,7 @@ class Range:
         return bool(above and below)
 
     @property
-    def interval(self):
+    def interval(self) -> str:
         """The range as the README and the error messages write it: ``[0.001, 10]``,
         ``(0, 1000000]``, ``[-1e+12, -1e-12] or [1e-12, 1e+12]``."""
         plain = (f"{'(' if self.low_open else '['}{number(self.low)}, "
@@ -57,7 +58,7 @@ class Range:
                     f"{number(-self.low)}{')' if self.low_open else ']'}")
         return f"{mirrored} or {plain}"
 
-    def describe(self):
+    def describe(self) -> str:
         """What a value must be: ``a number in [0.001, 10] m``."""
         kind = "an integer" if self.integer else "a number"
         return f"{kind} in {self.interval}" + (f" {self.unit}" if self.unit else "")
@@ -107,7 +108,7 @@ class RangeError(ValueError):
         self.key, self.reason = key, reason
 
 
-def check_range(key: str, value: object, r: Range) -> int | float:
+def check_range(key: str, value: Any, r: Range) -> int | float:
     """``value`` as its number (an int for an integer range, else a float) if it is a number in
     the range ``r`` of ``key`` (a scenario key or a flag); else :class:`RangeError` saying the
     range, its unit and the value."""
@@ -118,7 +119,7 @@ def check_range(key: str, value: object, r: Range) -> int | float:
     raise RangeError(key, f"must be {r.describe()}, got {got}")
 
 
-def shown(value, width=60, depth=0):
+def shown(value: object, width: int = 60, depth: int = 0) -> str:
     """A value as a message quotes it: numbers by :func:`number`, true/false, arrays and tables
     element by element; cut to ``width`` characters."""
     if depth > 3:

@@ -31,8 +31,10 @@ import ast
 import fnmatch
 import functools
 import math
+import os
 import sys
 from dataclasses import MISSING, asdict, dataclass, field, fields, is_dataclass, replace
+from typing import Any
 
 import numpy as np
 import tomli_w
@@ -293,17 +295,17 @@ class Controller:
         validate(self)
 
     @property
-    def formulas(self):
+    def formulas(self) -> dict[str, str]:
         """{key: formula} of the user's K and v_xi entries that are given."""
         return {k: getattr(self, k) for k in (*GAIN_KEYS, *OUTPUT_KEYS) if getattr(self, k)}
 
     @property
-    def custom(self):
+    def custom(self) -> bool:
         """Whether the controller is a user's (a K formula is given)."""
         return any(getattr(self, k) for k in GAIN_KEYS)
 
     @property
-    def law(self):
+    def law(self) -> Variant | UserLaw:
         """The structural choice of the controller: its
         :class:`~derivations.controller_choices.Variant`,
         or for a user's controller its :class:`~derivations.controller_choices.UserLaw`."""
@@ -313,7 +315,7 @@ class Controller:
                                                     if k not in PAPER_GAINS), self.label)
 
     @property
-    def label(self):
+    def label(self) -> str:
         """The variant name its verdicts carry: the built-in variant's, or for a user's
         controller its ``name`` (default ``custom``)."""
         return (self.name or "custom") if self.custom else str(self.variant)
@@ -405,7 +407,7 @@ class Scenario:
     def __post_init__(self) -> None:
         validate(self)
 
-    def with_(self, **sections: object) -> "Scenario":
+    def with_(self, **sections: Any) -> "Scenario":
         """A copy with some fields of some sections replaced:
         ``with_(controller={"variant": ...})``, validated as every constructor is
         (:func:`validate`: a value outside its range is a :class:`ScenarioError`)."""
@@ -415,7 +417,7 @@ class Scenario:
             updates[name] = replace(current, **values) if isinstance(values, dict) else values
         return replace(self, **updates)
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 
@@ -638,7 +640,7 @@ def _decide_formulas(c):
             raise ScenarioError(f"controller.{key}", str(exc)) from None
 
 
-def validate_initial_geometry(s):
+def validate_initial_geometry(s: Scenario) -> None:
     """The target in front of the camera, inside the field of view, not touching the robot at
     t = 0: the simulator's stop rule (:func:`pvs_verify.model.geometry.first_stop`) on the features
     the scenario's camera model measures (casadi, loaded here so that importing this module stays
@@ -660,7 +662,7 @@ def validate_initial_geometry(s):
     raise ScenarioError("target.position", f"{STOP_MESSAGES[code]} at t = 0 ({reason})")
 
 
-def load_scenario(path, base=None):
+def load_scenario(path: str | os.PathLike[str], base: Scenario | None = None) -> Scenario:
     """Read and validate a scenario TOML file.
 
     Parameters
