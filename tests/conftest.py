@@ -9,7 +9,9 @@ _GROUPED_BY_FIXTURE = ("default_report", "symbolic_verdicts")
 
 def pytest_collection_modifyitems(config, items):
     """Markers from the fixtures a test uses (:data:`_MARKED_BY_FIXTURE`), the notebook tests
-    marked ``notebook`` and ``slow``, and the tests of one expensive fixture in one xdist group."""
+    marked ``notebook`` and ``slow``, the tests of one expensive fixture in one xdist group, and
+    the slow tests first (so that a parallel run starts its longest work first and does not end
+    on one long test)."""
     for item in items:
         names = set(getattr(item, "fixturenames", ()))
         for fixture, marker in _MARKED_BY_FIXTURE.items():
@@ -22,6 +24,7 @@ def pytest_collection_modifyitems(config, items):
             if fixture in names:
                 item.add_marker(pytest.mark.xdist_group(fixture))
                 break
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
 
 
 @pytest.fixture(scope="session")
