@@ -263,7 +263,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="re-derive the claims of (19)-(24) for this built-in controller")
     _add_number(sym, "--budget", metavar="SECONDS",
                 help="seconds of symbolic work each claim on a user's formulas may take "
-                     "(default 120); past it the claim is inconclusive")
+                     "(default 120); past it the claim is inconclusive (a verdict kept in the "
+                     "cache from an earlier run needs no work)")
 
     sim = _subcommand(sub, "simulate")
     _add_number(sim, "--experiment", "preset of the paper's experiment (default 1)", default=1,

@@ -135,7 +135,11 @@ def test_work_past_its_budget_is_stopped_and_work_within_it_returns():
         within(30, divmod, 1, 0)
 
 
-def test_a_claim_past_its_budget_is_inconclusive_and_says_why(capsys):
+def test_a_claim_past_its_budget_is_inconclusive_and_says_why(capsys, tmp_path, monkeypatch):
+    # An empty cache folder: a verdict kept from an earlier run would need no work at all.
+    folder = tmp_path / "cache"
+    folder.mkdir(mode=0o700)
+    monkeypatch.setenv("PVS_VERIFY_CACHE", str(folder))
     argv = ["symbolic", "--scenario", "examples/user_controller.toml", "--budget", "0.001",
             "--format", "json"]
     out = io.StringIO()
