@@ -21,7 +21,8 @@ STAMP  := $(VENV)/.installed-$(PYVER)
 TOOLS  := $(VENV)/.installed-$(PYVER)-test
 # The suite runs on every processor (pytest-xdist); tests that share one expensive fixture stay
 # on one worker (--dist loadgroup, tests/conftest.py); the 20 slowest tests are listed at the end.
-PYTEST := $(BIN)/python -m pytest -n auto --dist loadgroup --durations=20
+PARALLEL := -n auto --dist loadgroup --durations=20
+PYTEST := $(BIN)/python -m pytest $(PARALLEL)
 
 .PHONY: run test test-quick statuses install clean lab test-lowest test-lowest-runtime \
         test-lowest-reference typecheck
@@ -99,7 +100,7 @@ test-lowest-runtime:
 	$(PYTHON) .ci/lower_bounds.py runtime $(LOWEST)
 	$(LOWEST)/bin/python -m pip install --quiet --upgrade pip
 	$(LOWEST)/bin/python -m pip install --quiet -c $(LOWEST)/constraints.txt -r $(LOWEST)/requirements.txt -e .
-	@$(LOWEST)/bin/python -m pytest -n auto --dist loadgroup --durations=20 -q -p no:warnings --ignore=tests/test_readme.py; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
+	@$(LOWEST)/bin/python -m pytest $(PARALLEL) -q -p no:warnings --ignore=tests/test_readme.py; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
 	@$(LOWEST)/bin/pvs-verify --format json > $(LOWEST)/default-run.json; rc=$$?; test $$rc -eq 0 -o $$rc -eq 1 -o $$rc -eq 3
 
 test-lowest-reference:
