@@ -5,6 +5,9 @@
 #   make lab     install JupyterLab into .venv (the `lab` extra) and open the notebooks
 #   make test-lowest  the declared lower bounds of the dependencies, tested (CI runs it)
 #   make typecheck    mypy on pvs_verify and derivations (the `types` extra; CI runs it)
+#   make docs         the docs site into build/docs (offline, warnings are errors; CI runs it)
+#   make docs-serve   make docs, then serve build/docs at http://localhost:8000 (PORT=...)
+#   make wheel-test   build the wheel and sdist, check them, run the default run from the wheel
 # PYTHON chooses the interpreter (default python3); a .venv made by another Python version is
 # rebuilt, with a note.
 PYTHON ?= python3
@@ -25,7 +28,7 @@ PARALLEL := -n auto --dist loadgroup --durations=20
 PYTEST := $(BIN)/python -m pytest $(PARALLEL)
 
 .PHONY: run test test-quick statuses install clean lab test-lowest test-lowest-runtime \
-        test-lowest-reference typecheck
+        test-lowest-reference typecheck docs docs-serve wheel-test
 
 install: $(STAMP)
 
@@ -75,6 +78,39 @@ $(TYPES_STAMP): $(TOOLS)
 typecheck: $(TYPES_STAMP)
 	$(BIN)/python -m mypy --python-version $(PYVER)
 
+# The docs site (docs/, the `docs` extra installed once into .venv beside the test tools), built
+# offline into build/docs with every warning an error (-W --keep-going -n: nitpicky, so a link
+# or reference without a target fails too). The notebooks are not executed by the build where
+# tests/test_notebooks.py has kept a current execution of them in build/notebooks
+# (docs/_ext/notebook_store.py); MathJax is Debian's libjs-mathjax, copied into the site.
+DOCS_STAMP := $(VENV)/.installed-$(PYVER)-docs
+DOCS_OUT   := build/docs
+$(DOCS_STAMP): $(TOOLS)
+	$(BIN)/python -m pip install --quiet -e '.[test,docs]'
+	@touch $@
+
+docs: $(DOCS_STAMP)
+	@test -f /usr/share/javascript/mathjax/MathJax.js || { [ "$$(id -u)" = 0 ] && apt-get install -y --no-install-recommends libjs-mathjax >/dev/null; } || { echo "make: the docs need Debian's libjs-mathjax (apt-get install libjs-mathjax)" >&2; exit 1; }
+	$(BIN)/python -m sphinx -W --keep-going -n -q -b html docs $(DOCS_OUT)
+	@echo "docs: $(DOCS_OUT)/index.html (make docs-serve serves it)"
+
+docs-serve: docs
+	$(BIN)/python -m http.server --directory $(DOCS_OUT) $(or $(PORT),8000)
+
+# The wheel and the sdist (python -m build, in a fresh build environment), their metadata
+# checked (twine check --strict), the wheel installed into a fresh venv (not editable) and the
+# default run there: its verdict statuses must equal the editable install's (make statuses).
+WHEEL_VENV := .venv-wheel
+wheel-test: statuses
+	@rm -rf dist $(WHEEL_VENV)
+	$(BIN)/python -m pip install --quiet build twine
+	$(BIN)/python -m build --outdir dist . >/dev/null
+	$(BIN)/python -m twine check --strict dist/*
+	$(PYTHON) -m venv $(WHEEL_VENV)
+	$(WHEEL_VENV)/bin/python -m pip install --quiet dist/*.whl
+	@cd /tmp && $(abspath $(WHEEL_VENV))/bin/pvs-verify --format json > $(abspath $(WHEEL_VENV))/default-run.json; rc=$$?; test $$rc -eq 0 -o $$rc -eq 1 -o $$rc -eq 3
+	$(BIN)/python .ci/same_statuses.py $(VENV)/default-run.json $(WHEEL_VENV)/default-run.json
+
 # The default run's verdict statuses as JSON lines (CI compares them across Pythons).
 statuses: $(STAMP)
 	@$(BIN)/pvs-verify --format json > $(VENV)/default-run.json; rc=$$?; test $$rc -eq 0 -o $$rc -eq 1 -o $$rc -eq 3
@@ -86,7 +122,7 @@ lab: $(STAMP)
 
 # The lower bounds that pyproject.toml declares, installed and tested (.ci/lower_bounds.py pins
 # them): the project's dependencies and test tools at their lowest in one fresh venv (the suite
-# but the README test, which makes its own venvs at the newest versions, and the default run
+# but the docs test, which makes its own venvs at the newest versions, and the default run
 # whose statuses CI compares with .venv's), the tests' independent
 # references (python-control, slycot, cvxopt) at theirs in another (slycot's lowest wheel needs
 # numpy 2, above numpy's own lower bound). Old releases print deprecation warnings of their
@@ -100,7 +136,7 @@ test-lowest-runtime:
 	$(PYTHON) .ci/lower_bounds.py runtime $(LOWEST)
 	$(LOWEST)/bin/python -m pip install --quiet --upgrade pip
 	$(LOWEST)/bin/python -m pip install --quiet -c $(LOWEST)/constraints.txt -r $(LOWEST)/requirements.txt -e .
-	@$(LOWEST)/bin/python -m pytest $(PARALLEL) -q -p no:warnings --ignore=tests/test_readme.py; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
+	@$(LOWEST)/bin/python -m pytest $(PARALLEL) -q -p no:warnings --ignore=tests/test_docs.py; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
 	@$(LOWEST)/bin/pvs-verify --format json > $(LOWEST)/default-run.json; rc=$$?; test $$rc -eq 0 -o $$rc -eq 1 -o $$rc -eq 3
 
 test-lowest-reference:
@@ -112,4 +148,4 @@ test-lowest-reference:
 	@$(LOWEST)-reference/bin/python -m pytest -q -p no:warnings -m reference; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected" >&2; exit 1; fi; exit $$rc
 
 clean:
-	rm -rf $(VENV) .venv-* build *.egg-info .pytest_cache
+	rm -rf $(VENV) .venv-* build dist docs/generated *.egg-info .pytest_cache

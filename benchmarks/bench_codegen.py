@@ -16,6 +16,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from results import write_result
+
 from derivations.controller_choices import Variant
 from pvs_verify.compiled.codegen import BASENAME, generate
 from pvs_verify.model.casadi_functions import functions
@@ -63,6 +65,11 @@ def main():
     print(f"  generated C, C loop       {c_ns:10.1f} ns   best of 5 runs of 2e6 calls")
     print(f"  casadi Function, Python   {1e9 * t_casadi:10.1f} ns   ({1e9 * t_casadi / c_ns:.0f}x C)")
     print(f"  numpy (lambdified sympy)  {1e9 * t_numpy:10.1f} ns   ({1e9 * t_numpy / c_ns:.0f}x C)")
+    write_result("bench_codegen", "one controller step of the proof variant ((23), mu_ref_dot "
+                 "by AD, (30)) per call", {"generated C (gcc -O2)": c_ns,
+                                           "casadi Function from Python": 1e9 * t_casadi,
+                                           "numpy (lambdified sympy)": 1e9 * t_numpy},
+                 unit="time per call [ns]")
 
 
 if __name__ == "__main__":

@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+from results import write_result
+
 GOAL = 60.0
 
 
@@ -30,6 +32,9 @@ def main():
     best = min(times)
     print(f"default run: best {best:.1f} s, runs {', '.join(f'{t:.1f}' for t in times)} s; "
           f"goal {GOAL:g} s: {'met' if best <= GOAL else 'NOT met'}")
+    write_result("bench_default_run", "wall time of the default run (pvs-verify --format json, "
+                 "every verdict on the paper's defaults), whole process, best of the runs",
+                 {"default run (best)": best, "goal": GOAL})
 
 
 if __name__ == "__main__":

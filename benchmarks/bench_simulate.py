@@ -19,6 +19,8 @@ import numpy as np
 
 import casadi as ca
 
+from results import write_result
+
 from pvs_verify.compiled import integrators
 from pvs_verify.model.closed_loop import build_loop
 from pvs_verify.model.experiments import experiment
@@ -84,6 +86,8 @@ def main():
     print(f"  ours: casadi cvodes        {1e3 * t_cvodes:9.3f} ms   (build {build_casadi:.2f} s; "
           f"|final state diff| {np.abs(Xc[:, -1] - X[:, -1]).max():.1e})")
     print(f"  ours: simulate_continuous  {1e3 * t_sim:9.3f} ms   (auto: bdf + output signals)")
+    figures = {f"compiled {m}": runs[m][0] for m in runs}
+    figures.update({"casadi cvodes": t_cvodes, "simulate_continuous (auto)": t_sim})
     for method in ("RK45", "LSODA", "BDF"):
         t_ref, ref = best_of(lambda: solve_reference(s, t_eval=t_eval, method=method),
                              max(1, args.repeat // 2))
@@ -93,6 +97,9 @@ def main():
               f"cvodes {t_ref / t_cvodes:5.1f}x   nfev {ref.nfev}   "
               f"|final state diff| {diff:.1e}"
               + (f"   (lambdify {build_numpy:.2f} s)" if method == "RK45" else ""))
+        figures[f"scipy solve_ivp {method}"] = t_ref
+    write_result("bench_simulate", "one experiment-1 run (40 s simulated, continuous mode, "
+                 "rtol 1e-9, atol 1e-11), build costs excluded, best of the repeats", figures)
 
 
 if __name__ == "__main__":

@@ -320,7 +320,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     rp = _subcommand(sub, "repair")
     rp.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    rp.add_argument("--spec", metavar="FILE", help="TOML specification (default: the README's)")
+    rp.add_argument("--spec", metavar="FILE", help="TOML specification (default: the one of docs/repair.md)")
     rp.add_argument("--scenario", metavar="FILE",
                     help="the base scenario (and, with structure.controller = \"scenario\", "
                          "the controller searched)")

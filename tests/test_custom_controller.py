@@ -247,13 +247,13 @@ def test_codegen_writes_a_users_controller_strict_warning_clean(tmp_path):
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr
 
 
-def test_the_readme_example_of_a_users_controller_loads_as_the_example_file(tmp_path):
+def test_the_docs_example_of_a_users_controller_loads_as_the_example_file(tmp_path):
     from pathlib import Path
 
     from pvs_verify.model.scenario import load_scenario
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    blocks = [b.split("```", 1)[0] for b in readme.split("```toml\n")[1:]]
+    page = (Path(__file__).resolve().parents[1] / "docs" / "controller.md").read_text()
+    blocks = [b.split("```", 1)[0] for b in page.split("```toml\n")[1:]]
     (block,) = [b for b in blocks if "K11 =" in b]
     (tmp_path / "mine.toml").write_text(block)
     shown = load_scenario(tmp_path / "mine.toml")

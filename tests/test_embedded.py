@@ -56,21 +56,21 @@ def test_codegen_cortex_m4_reports_and_a_missing_cross_compiler_is_exit_2(
     assert not (tmp_path / "d" / "pvs_controller.c").exists()
 
 
-#: The casadi version the README's Cortex-M4 numbers were measured with (another version
+#: The casadi version the docs' Cortex-M4 numbers were measured with (another version
 #: generates slightly different code, so there only the numbers' form is compared).
 README_CASADI = "3.8.2"
 
 
-def test_the_readme_shows_the_real_cortex_m4_report(arm_gcc, tmp_path):
+def test_the_docs_show_the_real_cortex_m4_report(arm_gcc, tmp_path):
     import re
     from pathlib import Path
 
     import casadi
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    assert f"casadi {README_CASADI}" in readme
-    block = readme.split("$ pvs-verify codegen --out build/m4 --cortex-m4", 1)[1]
-    shown = block.split("```", 1)[0].strip().splitlines()[1:]
+    page = (Path(__file__).resolve().parents[1] / "docs" / "codegen.md").read_text()
+    assert f"casadi {README_CASADI}" in page
+    block = page.split("$ pvs-verify codegen --out build/m4 --cortex-m4\n", 1)[1]
+    shown = block.split("```", 1)[0].strip().splitlines()
     out = io.StringIO()
     assert main(["codegen", "--out", str(tmp_path / "m4"), "--cortex-m4"], out=out) == 0
     real = out.getvalue().replace(str(tmp_path / "m4"), "build/m4").splitlines()

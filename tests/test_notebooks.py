@@ -1,5 +1,6 @@
 """The notebooks: paired with their py:percent sources, committed without outputs; each executed
-once per test session, and every check runs on that one execution: no error in any cell, a
+once per test session (and kept in build/notebooks, stamped with its sources, for the docs
+build: docs/_ext/notebook_store.py), and every check runs on that one execution: no error in any cell, a
 figure and a verdict table shown, every figure with labelled axes (checked in the kernel as the
 figure is drawn) and alt text, no raw sympy in a text or HTML output, verdict tables
 left-aligned, and every formula (the LaTeX outputs and the Markdown) typeset without an error
@@ -11,6 +12,7 @@ import inspect
 import json
 import re
 import subprocess
+import sys
 from pathlib import Path
 
 import jupytext
@@ -19,6 +21,9 @@ import pytest
 from nbclient import NotebookClient
 
 from conftest import debian_tool
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs" / "_ext"))
+import notebook_store  # noqa: E402  (the executions the docs build reads)
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 NAMES = sorted(p.stem for p in NOTEBOOKS.glob("*.py"))
@@ -203,6 +208,8 @@ def execute(path):
                        resources={"metadata": {"path": cwd}}).execute(env=env)
     package, record = json.loads(nb.cells[-1].outputs[0]["text"])
     assert Path(package).parent.parent == NOTEBOOKS.parent, f"the kernel imported {package}"
+    if Path(path).parent == NOTEBOOKS:
+        notebook_store.store(Path(path).stem, nb.cells[1:-1])     # for make docs
     return nb.cells[1:-1], record
 
 
@@ -225,6 +232,37 @@ def test_the_kernel_checks_fail_on_an_unlabelled_figure_and_one_shown_otherwise(
     outputs = outputs_of(cells)
     assert sum("image/png" in o.get("data", {}) for o in outputs) == 2 == len(record)
     assert figures_without_alt(outputs) == [1]
+
+
+def test_a_kept_execution_is_read_only_while_current(tmp_path, monkeypatch):
+    """The store gives back what was kept, and nothing once the notebook, the package or the
+    kept file changes (the docs build then executes the notebook itself)."""
+    import shutil
+
+    root = tmp_path / "repo"
+    for part in ("notebooks", "pvs_verify", "derivations"):
+        (root / part).mkdir(parents=True)
+    shutil.copy(NOTEBOOKS / "01_vision_model.ipynb", root / "notebooks")
+    shutil.copy(NOTEBOOKS / "01_vision_model.py", root / "notebooks")
+    (root / "pvs_verify" / "a.py").write_text("x = 1\n")
+    monkeypatch.setattr(notebook_store, "ROOT", root)
+    monkeypatch.setattr(notebook_store, "NOTEBOOKS", root / "notebooks")
+    monkeypatch.setattr(notebook_store, "STORE", root / "build" / "notebooks")
+    name = "01_vision_model"
+    assert notebook_store.load(name) is None                        # nothing kept
+    cells = nbformat.read(root / "notebooks" / f"{name}.ipynb", as_version=4).cells
+    notebook_store.store(name, cells)
+    assert notebook_store.load(name).cells == cells
+    (root / "pvs_verify" / "a.py").write_text("x = 2\n")            # the package changed
+    assert notebook_store.load(name) is None
+    notebook_store.store(name, cells)
+    kept = root / "build" / "notebooks" / f"{name}.ipynb"
+    nb = nbformat.read(kept, as_version=4)
+    nb.cells[0]["source"] += "\n# edited"                           # a kept cell edited
+    nbformat.write(nb, kept)
+    assert notebook_store.load(name) is None
+    with pytest.raises(ValueError, match="not the notebook's"):
+        notebook_store.store(name, nb.cells)
 
 
 def test_show_figure_refuses_an_empty_alt_text():

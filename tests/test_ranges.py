@@ -1,7 +1,7 @@
 """Every number a user gives is in its physical range: a scenario key's on its field (the table
 pvs_verify.model.scenario.RANGES is read from the fields), a flag's in
 pvs_verify.model.ranges.FLAG_RANGES. A value outside it is exit 2 in one line naming the key or
-flag, the range and the unit, before any computing; the README lists the same table. Input
+flag, the range and the unit, before any computing; the docs list the same table (generated). Input
 files are read with a size limit, usage errors are one line, and messages show numbers to 6
 significant digits and choices as words."""
 
@@ -126,32 +126,48 @@ def test_every_bound_is_shown_exactly():
             assert float(number(bound)) == bound, (key, bound, number(bound))
 
 
-def _readme_tables(text):
-    """{key: (range, unit)} of the tables headed 'key | range | unit' and 'flag | range | unit'
-    in a README's ``text``."""
+def _docs_tables(text):
+    """{key: (range, unit)} of the numeric rows of the tables headed 'key | range | unit ...'
+    and 'flag | range | unit' in a page's Markdown ``text`` (a row whose range is an interval;
+    Markdown's escapes undone)."""
     rows, inside = {}, False
     for line in text.splitlines():
         line = line.strip()
-        if line in ("| key | range | unit |", "| flag | range | unit |"):
+        if line.startswith(("| key | range | unit |", "| flag | range | unit |")):
             inside = True
             continue
         if not inside or line.startswith("|---"):
             continue
-        match = re.fullmatch(r"\| `([^`]+)` \| (.+) \| (.+) \|", line)
+        cells = [re.sub(r"\\(.)", r"\1", c.strip()) for c in re.split(r"(?<!\\)\|", line)[1:-1]]
+        match = re.fullmatch(r"`([^`]+)`", cells[0]) if len(cells) >= 3 else None
         if not match:
             inside = False
             continue
+        if not cells[1].startswith(("[", "(")):
+            continue                     # a choice or a flag, not a number
         assert match.group(1) not in rows, match.group(1)
-        rows[match.group(1)] = (match.group(2), match.group(3))
+        rows[match.group(1)] = (cells[1], cells[2])
     return rows
 
 
 TABLE = {k: (r.interval, r.unit or "-") for k, r in ALL_RANGES.items()}
-README = (ROOT / "README.md").read_text(encoding="utf-8")
 
 
-def test_the_readme_lists_the_table():
-    assert _readme_tables(README) == TABLE
+def _generated_tables():
+    """The tables the docs build writes (docs/_ext/pvs_docs.py) for the scenario keys and the
+    flags."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+    import pvs_docs
+    from pvs_verify.model.scenario import CHOICES
+
+    return (pvs_docs.scenario_table(pvs_docs.scenario_rows(Scenario(), RANGES, CHOICES))
+            + "\n" + pvs_docs.flag_table(FLAG_RANGES))
+
+
+def test_the_docs_list_the_table():
+    assert _docs_tables(_generated_tables()) == TABLE
 
 
 @pytest.mark.parametrize("old, new", [("| `camera.D` | [0.001, 10] | m |",
@@ -159,9 +175,33 @@ def test_the_readme_lists_the_table():
                                       ("| `--n` | [1, 1000000] | scenarios |", ""),
                                       ("| `camera.f` | [1, 1000000] | px |",
                                        "| `camera.f` | [1, 1000000] | mm |")])
-def test_the_readme_comparison_catches_a_wrong_or_missing_row(old, new):
-    assert old in README
-    assert _readme_tables(README.replace(old, new)) != TABLE
+def test_the_docs_comparison_catches_a_wrong_or_missing_row(old, new):
+    text = _generated_tables()
+    assert old in text
+    assert _docs_tables(text.replace(old, new, 1)) != TABLE
+
+
+def test_the_generated_scenario_table_has_every_key_with_its_default():
+    """Every key of a scenario file, the choices with their allowed values; a wrong default
+    or a key left out shows."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+    import pvs_docs
+    from pvs_verify.model.scenario import CHOICES
+
+    rows = pvs_docs.scenario_rows(Scenario(), RANGES, CHOICES)
+    keys = [r[0] for r in rows]
+    assert set(RANGES) | set(CHOICES) <= set(keys)
+    by_key = {r[0]: r for r in rows}
+    assert by_key["camera.f"][3] == repr(Scenario().camera.f)
+    assert by_key["robot.pose[2]"][3] == repr(Scenario().robot.pose[2])
+    assert by_key["robot.dynamics"][1] == "one of `\"pioneer3dx\"`, `\"ideal\"`" or \
+        "pioneer3dx" in by_key["robot.dynamics"][1]
+    assert all(r[4] for r in rows if not r[0].startswith("controller.K")), \
+        [r[0] for r in rows if not r[4]]
+    shifted = pvs_docs.scenario_rows(Scenario().with_(camera={"f": 900.0}), RANGES, CHOICES)
+    assert {r[0]: r for r in shifted}["camera.f"][3] == "900.0"
 
 
 # Ranges and checks.
@@ -265,7 +305,7 @@ def test_a_scenario_value_outside_its_range_is_one_line_exit_2_before_computing(
 
 
 @pytest.mark.parametrize("doc", [
-    {"target": {"position": [50.0, 0.0]}},              # the README's extreme but valid cases
+    {"target": {"position": [50.0, 0.0]}},              # the docs' extreme but valid cases
     {"controller": {"gains": {"k1": 1e8, "k2": 1e8}}},
     {"controller": {"gains": {"k1": 1e-9, "k2": 1e-9}}},
     {"controller": {"compensation": {"l_v": -0.01}}},   # the signs allowed today

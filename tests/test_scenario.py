@@ -83,12 +83,12 @@ def test_cli_simulate_early_stop_exit_1():
     assert main(["simulate", "--experiment", "1"], out=io.StringIO()) == 1
 
 
-def test_the_readme_scenario_example_loads(tmp_path):
-    """The scenario file shown in the README is a valid file with the documented defaults."""
+def test_the_docs_scenario_example_loads(tmp_path):
+    """The scenario file shown in the docs is a valid file with the documented defaults."""
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    blocks = [b.split("```", 1)[0] for b in readme.split("```toml\n")[1:]]
+    page = (Path(__file__).resolve().parents[1] / "docs" / "scenario-format.md").read_text()
+    blocks = [b.split("```", 1)[0] for b in page.split("```toml\n")[1:]]
     (block,) = [b for b in blocks if "[simulation]" in b]
     path = tmp_path / "readme.toml"
     path.write_text(block)

@@ -88,7 +88,7 @@ def test_continuous_simulation_matches_the_scipy_reference():
     assert np.abs(ref.y.T - r.state).max() < 1e-6
 
 
-# Behaviour with the paper's gains, as observed and explained in the README.
+# Behaviour with the paper's gains, as observed and explained in docs/simulate.md.
 
 def test_exp1_proof_variant_stalls_and_loses_the_target():
     """J^T K xi~ with (55): the bearing term is ~1/x_m^2 weak, so |omega| stays < 3e-4 rad/s;

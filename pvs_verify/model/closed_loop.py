@@ -243,11 +243,33 @@ class ClosedLoop:
         return self.system.n_state
 
     def tightened(self, factor: float) -> ClosedLoop:
-        """The same loop with both tolerances divided by ``factor``."""
+        """The same loop with both tolerances divided by ``factor``.
+
+        Parameters
+        ----------
+        factor : float
+            What rtol and atol are divided by.
+
+        Returns
+        -------
+        ClosedLoop
+            The tightened copy.
+        """
         return replace(self, rtol=self.rtol / factor, atol=self.atol / factor)
 
     def starting_at(self, t0: float) -> NDArray[np.float64]:
-        """The parameter vector of the loop restarted at time ``t0`` [s]."""
+        """The parameter vector of the loop restarted at time ``t0`` [s].
+
+        Parameters
+        ----------
+        t0 : float
+            The time [s] the restarted loop starts at.
+
+        Returns
+        -------
+        numpy.ndarray
+            A copy of ``p`` whose last entry is ``t0``.
+        """
         p = self.p.copy()
         p[-1] = t0
         return p

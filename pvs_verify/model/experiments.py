@@ -2,7 +2,7 @@
 
 The paper gives xi_d, the gains, f and (through xi_d and d) D; it does not give the initial poses,
 the target's speeds and paths, the frame rate, the control period or the filter gains. The
-choices below are ours, kept in this one place and listed in the README:
+choices below are ours, kept in this one place and listed in docs/simulate.md:
 
 - experiment 1: robot at the origin heading along x, static target at (1.5, 0.4) m
   (d = 1.55 m, phi = -15 deg), xi_d = (0, 270) px, 40 s;

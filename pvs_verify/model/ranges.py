@@ -6,7 +6,7 @@ The ranges of a scenario's numbers sit on the fields of its dataclasses, as thei
 of every key, read from the fields); the numeric flags of the command line that are no scenario
 key have theirs here (:data:`FLAG_RANGES`). The ranges shared by both, or by several fields, are
 named by what they bound (:data:`DURATION`, :data:`SEED`, ...). Scenario validation and the
-command line's flags check values against them, before any computing; the README lists them
+command line's flags check values against them, before any computing; the docs list them
 (``tests/test_ranges.py`` compares the two). The ranges are physical: what a camera, a mobile
 robot and its target can be, and gains far beyond any tuning, so that a value inside them runs
 and a value outside them is refused in one line naming the key, the range and the unit.
@@ -48,7 +48,7 @@ class Range:
 
     @property
     def interval(self) -> str:
-        """The range as the README and the error messages write it: ``[0.001, 10]``,
+        """The range as the docs and the error messages write it: ``[0.001, 10]``,
         ``(0, 1000000]``, ``[-1e+12, -1e-12] or [1e-12, 1e+12]``."""
         plain = (f"{'(' if self.low_open else '['}{number(self.low)}, "
                  f"{number(self.high)}{')' if self.high_open else ']'}")

@@ -1,4 +1,4 @@
-"""The specification of ``pvs-verify repair`` (README "pvs-verify repair"): its sections and
+"""The specification of ``pvs-verify repair`` (docs/repair.md): its sections and
 defaults (:data:`DEFAULT_SPEC`), the structures it can name (built-in variants, ``radial``, a
 scenario's controller, or a list of them), reading and checking a TOML file (a bad key or value
 is a :class:`SpecError` naming it), and the base scenario and gain vector of a structure.

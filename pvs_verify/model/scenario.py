@@ -24,7 +24,7 @@ casadi are needed: a user's formulas after sympy's evaluation, and the geometry 
 (:func:`validate_initial_geometry`). Every bad value raises :class:`ScenarioError` naming the
 key, which the CLI prints as one line with exit code 2.
 
-Choices the paper does not fix are marked "choice" below and listed in the README.
+Choices the paper does not fix are marked "choice" below and listed in docs/simulate.md.
 """
 
 import ast
@@ -60,7 +60,15 @@ __all__ = ["Scenario", "Camera", "Robot", "Target", "Controller", "Estimator", "
            "validate", "range_of", "RANGES", "SECTIONS", "CHOICES", "VECTORS", "MAX_GRID_POINTS"]
 
 class ScenarioError(ValueError):
-    """A bad scenario value: ``key`` is the dotted key, the message says why."""
+    """A bad scenario value: ``key`` is the dotted key, the message says why.
+
+    Parameters
+    ----------
+    key : str
+        The dotted key of the value (``camera.f``), kept as the attribute ``key``.
+    reason : str
+        Why the value is refused; the message is ``key: reason``.
+    """
 
     def __init__(self, key, reason):
         super().__init__(f"{key}: {reason}")
@@ -247,8 +255,8 @@ class Target:
 
 @dataclass(frozen=True)
 class Controller:
-    """The controller: a built-in variant, or a user's K and v_xi as formulas (README, "Your
-    own controller"), with its numbers.
+    """The controller: a built-in variant, or a user's K and v_xi as formulas
+    (docs/controller.md), with its numbers.
 
     Attributes
     ----------
@@ -410,7 +418,19 @@ class Scenario:
     def with_(self, **sections: Any) -> "Scenario":
         """A copy with some fields of some sections replaced:
         ``with_(controller={"variant": ...})``, validated as every constructor is
-        (:func:`validate`: a value outside its range is a :class:`ScenarioError`)."""
+        (:func:`validate`: a value outside its range is a :class:`ScenarioError`).
+
+        Parameters
+        ----------
+        **sections : dict or value
+            A section's name and the fields to replace in it (a dict), or a top-level field's
+            name (``name``, ``duration``) and its new value.
+
+        Returns
+        -------
+        Scenario
+            The new, validated scenario; this one is unchanged.
+        """
         updates = {}
         for name, values in sections.items():
             current = getattr(self, name)
@@ -668,7 +688,7 @@ def load_scenario(path: str | os.PathLike[str], base: Scenario | None = None) ->
     Parameters
     ----------
     path : str or path-like
-        The file (format: README, "Scenario files").
+        The file (format: docs/scenario-format.md).
     base : Scenario, optional
         The scenario whose values the file's keys override (default: the paper's defaults,
         experiment 1).

@@ -85,7 +85,7 @@ def storage_at_start(loop: ClosedLoop | Scenario, xi_tilde0: ArrayLike,
     Notes
     -----
     The integrand is analytic on each piece between
-    the break points (r = 0, 1, and where x_m changes sign, since |x_m| has a kink there), so
+    the break points (r = 0, 1, and where x_m changes sign, since ``|x_m|`` has a kink there), so
     Gauss-Legendre rules of 40 and 80 nodes per piece (pieces graded towards 0) give the value and
     the error estimate in vectorised evaluations; adaptive Gauss-Kronrod takes over if they
     disagree beyond 1e-13.

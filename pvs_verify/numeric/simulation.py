@@ -377,12 +377,12 @@ def convergence_time(result: Result, tolerance: tuple[float, float] = (5.0, 5.0)
     ----------
     result : Result
     tolerance : (float, float)
-        Bounds on |xi~_1|, |xi~_2| [px].
+        Bounds on ``|xi~_1|``, ``|xi~_2|`` [px].
 
     Returns
     -------
     float
-        First time [s] after which |xi~_i| <= tolerance_i to the end of the run; NaN if the
+        First time [s] after which ``|xi~_i| <= tolerance_i`` to the end of the run; NaN if the
         error is above it at the end.
     """
     err = np.abs(result.signals["xi_tilde"])

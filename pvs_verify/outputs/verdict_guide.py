@@ -1,5 +1,5 @@
 """How to read a verdict: one short text generated from the verdict contract (the statuses
-and fields of :mod:`derivations.verdict`), rendered as Markdown (notebooks, README) or HTML
+and fields of :mod:`derivations.verdict`), rendered as Markdown (notebooks, the docs) or HTML
 (the report)."""
 
 import html
@@ -17,7 +17,13 @@ _INTRO = ("A verdict is one claim checked once: a symbolic claim once, a numeric
 
 
 def guide_markdown() -> str:
-    """The guide as Markdown: the statuses, then the fields of a numeric verdict."""
+    """The guide as Markdown: the statuses, then the fields of a numeric verdict.
+
+    Returns
+    -------
+    str
+        The guide, a paragraph and two bullet lists, ending with a newline.
+    """
     lines = [_INTRO, ""]
     lines += [f"- {ICONS[s]} **{s}**: {MEANINGS[s]}." for s in STATUSES]
     lines += ["", "A numeric verdict also carries:", ""]

@@ -1,18 +1,23 @@
-"""Every shell command of the README, run as written, in order, on a fresh copy of the repository
-with a fresh ``.venv`` (made by the README's own ``make run``); where the README shows output,
-every line it shows must be a line of the real output, and the exit code must be the one it
-states (``# exit N`` on the command line; 0 otherwise).
+"""Every shell command of the README and of the docs pages (:data:`PAGES`, in the order of the
+site), run as written, in order, on a fresh copy of the repository with a fresh ``.venv`` (made
+by the README's own ``make run``); where a page shows output, every line it shows must be a line
+of the real output, and the exit code must be the one it states (``# exit N`` on the command
+line; 0 otherwise).
 
 The commands share the suite's cache folder: an entry is keyed by every file of the packages
 (the copy's are the suite's) and checked against its seal, so an entry the suite built is the
 one the copy would build; each entry is built from nothing at least once by the suite itself
 (a new tree has new keys), and tests/test_cache_trust.py builds them in empty folders.
 
-Conventions the README follows (and this parser reads):
+Conventions the pages follow (and this parser reads):
 - in ```sh blocks every line is a command (``\\`` continues it); a following line that starts
   with ``#`` is output the command prints;
 - in ```text blocks a line starting with ``$ `` is a command, the lines after it its output;
-- a command containing ``# not run by the README test`` is skipped (the reason follows);
+- the harness's marks are HTML comments outside the blocks, which a rendered page does not
+  show: ``<!-- docs-test skip: COMMAND -- reason -->`` skips the command of the page written
+  ``COMMAND`` (without its ``#`` comment), ``<!-- docs-test slow: COMMAND -- reason -->`` gives
+  it :data:`SLOW_TIMEOUT` seconds instead of :data:`TIMEOUT`; a mark that names no command of
+  its page is an error;
 - output lines ``...``, lines containing ``...`` and ``wall time`` lines (speed of the machine)
   are not compared.
 """
@@ -28,8 +33,22 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SKIP = "# not run by the README test"
 ACTIVATE = ". .venv/bin/activate"
+#: The pages whose commands run, in this order (the README first: its ``make run`` makes the
+#: ``.venv`` the others use). Every page of docs/ is listed here or in :data:`WITHOUT_COMMANDS`.
+PAGES = ("README.md", "docs/getting-started.md", "docs/default-run.md",
+         "docs/controller.md", "docs/repair.md", "docs/simulate.md", "docs/scenario-format.md",
+         "docs/check.md", "docs/sweep.md", "docs/report.md", "docs/python-api.md",
+         "docs/dependencies.md", "docs/faults.md", "docs/notebooks.md", "docs/codegen.md")
+WITHOUT_COMMANDS = ("docs/index.md", "docs/verdicts.md", "docs/api.md", "docs/cli.md", "docs/changelog.md",
+                    "docs/architecture.md", "docs/benchmarks.md", "docs/citation.md",
+                    "docs/layout.md", "docs/conventions.md", "docs/claims/vision.md",
+                    "docs/claims/kinematic.md", "docs/claims/dynamics.md",
+                    "docs/claims/robustness.md")
+#: Seconds a command may take; one marked slow may take :data:`SLOW_TIMEOUT`.
+TIMEOUT = 240
+SLOW_TIMEOUT = 900
+_MARK = re.compile(r"<!-- docs-test (skip|slow): (.+?) -- (.+?) -->")
 
 
 @dataclass
@@ -38,10 +57,16 @@ class Command:
     expected: list = field(default_factory=list)
     exit_code: int = 0
     line: int = 0
+    mark: str = ""          # "skip", "slow" or ""
 
     @property
     def skipped(self):
-        return SKIP in self.text
+        return self.mark == "skip"
+
+    @property
+    def shown(self):
+        """The command as a mark names it: without its ``#`` comment."""
+        return self.text.split(" #")[0].strip()
 
 
 def _exit_code(text):
@@ -49,8 +74,15 @@ def _exit_code(text):
     return int(match.group(1)) if match else 0
 
 
+def marks(text):
+    """{command: "skip" or "slow"} of the marks of a page."""
+    return {m.group(2).strip(): m.group(1) for m in _MARK.finditer(text)}
+
+
 def commands(readme_text):
-    """The README's commands, in order, with the output lines it shows for each."""
+    """A page's commands, in order, with the output lines it shows for each and the mark
+    given to each; a mark that names no command of the page raises ValueError."""
+    given = marks(readme_text)
     out, lang, pending = [], None, None
     lines = readme_text.splitlines()
     i = 0
@@ -79,6 +111,11 @@ def commands(readme_text):
             elif pending is not None:
                 pending.expected.append(line)
         i += 1
+    for cmd in out:
+        cmd.mark = given.get(cmd.shown, "")
+    unused = set(given) - {c.shown for c in out}
+    if unused:
+        raise ValueError(f"a docs-test mark names no command of the page: {sorted(unused)}")
     return out
 
 
@@ -95,16 +132,37 @@ def missing_lines(expected, actual):
     return [e for e in compared(expected) if e not in have]
 
 
-def test_parser_reads_commands_outputs_exit_codes_and_skips():
-    text = ("```sh\nmake run\nmake test   # not run by the README test: recursive\n```\n"
+def test_parser_reads_commands_outputs_exit_codes_and_marks():
+    text = ("<!-- docs-test skip: make test -- recursive -->\n"
+            "<!-- docs-test slow: tool two -- long -->\n\n"
+            "```sh\nmake run\nmake test   # the suite\n```\n"
             "```text\n$ tool --x \\\n$ tool two      # exit 3\nline a\n...\nwall time 1 s\n```\n"
             "```sh\ngcc a.c \\\n    -o a\nhead -1 f\n# first line\n```\n")
     cmds = commands(text)
-    assert [c.text.split("#")[0].strip() for c in cmds] == [
+    assert [c.shown for c in cmds] == [
         "make run", "make test", "tool --x \\", "tool two", "gcc a.c  -o a", "head -1 f"]
-    assert [c.skipped for c in cmds] == [False, True, False, False, False, False]
+    assert [c.mark for c in cmds] == ["", "skip", "", "slow", "", ""]
     assert cmds[3].exit_code == 3 and compared(cmds[3].expected) == ["line a"]
     assert cmds[5].expected == ["first line"]
+
+
+def test_a_mark_that_names_no_command_is_an_error():
+    with pytest.raises(ValueError, match="make tset"):
+        commands("<!-- docs-test skip: make tset -- typo -->\n```sh\nmake test\n```\n")
+
+
+def test_every_page_is_listed_and_no_harness_note_is_shown():
+    """Every Markdown page of docs/ is in PAGES or WITHOUT_COMMANDS (those have no command),
+    and no shown block carries a note for the harness."""
+    pages = {str(p.relative_to(ROOT)) for p in (ROOT / "docs").rglob("*.md")
+             if "generated" not in p.parts and "_build" not in p.parts}
+    assert pages == set(PAGES[1:]) | set(WITHOUT_COMMANDS)
+    for page in WITHOUT_COMMANDS:
+        assert commands((ROOT / page).read_text(encoding="utf-8")) == [], page
+    for page in PAGES:
+        text = (ROOT / page).read_text(encoding="utf-8")
+        assert commands(text), page
+        assert "README test" not in text and "docs test:" not in text, page
 
 
 def test_a_wrong_shown_line_is_reported():
@@ -126,7 +184,7 @@ def _fresh_copy(dest):
 @pytest.mark.skipif(shutil.which("make") is None or shutil.which("git") is None,
                     reason="needs make and git")
 @pytest.mark.slow
-def test_every_readme_command_works_as_written(tmp_path):
+def test_every_shown_command_works_as_written(tmp_path):
     repo = tmp_path / "repo"
     repo.mkdir()
     _fresh_copy(repo)
@@ -139,16 +197,24 @@ def test_every_readme_command_works_as_written(tmp_path):
                PATH=os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep)
                                     if ".venv" not in p))
     failures, activated = [], False
-    for cmd in commands((repo / "README.md").read_text(encoding="utf-8")):
+    shown = [(page, cmd) for page in PAGES
+             for cmd in commands((repo / page).read_text(encoding="utf-8"))]
+    for page, cmd in shown:
         if cmd.skipped:
             continue
         if cmd.text.strip() == ACTIVATE:
             activated = True
             continue
         script = (f"{ACTIVATE} && " if activated else "") + cmd.text
-        proc = subprocess.run(["bash", "-c", script], cwd=repo, env=env, capture_output=True,
-                              text=True, timeout=900)
-        where = f"README.md:{cmd.line}: {cmd.text}"
+        timeout = SLOW_TIMEOUT if cmd.mark == "slow" else TIMEOUT
+        where = f"{page}:{cmd.line}: {cmd.text}"
+        try:
+            proc = subprocess.run(["bash", "-c", script], cwd=repo, env=env,
+                                  capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            failures.append(f"{where}\n  took more than {timeout} s"
+                            + ("" if cmd.mark == "slow" else " (mark it slow, with the reason)"))
+            continue
         if proc.returncode != cmd.exit_code:
             failures.append(f"{where}\n  exit {proc.returncode}, README says {cmd.exit_code}\n"
                             f"  stderr: {proc.stderr.strip()[-500:]}")
@@ -161,7 +227,9 @@ def test_every_readme_command_works_as_written(tmp_path):
 
 
 def test_the_api_example_shown_is_the_file_that_runs():
-    """The README shows examples/api.py verbatim (its output is checked with the commands)."""
+    """The Python API page shows examples/api.py verbatim (its output is checked with the
+    commands)."""
     example = (ROOT / "examples" / "api.py").read_text(encoding="utf-8")
-    assert "```python\n" + example + "```" in (ROOT / "README.md").read_text(encoding="utf-8")
+    page = (ROOT / "docs" / "python-api.md").read_text(encoding="utf-8")
+    assert "```python\n" + example + "```" in page
 

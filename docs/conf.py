@@ -1,0 +1,61 @@
+"""Sphinx configuration of the pvs-verify site (``make docs``: offline, warnings are errors)."""
+
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path[:0] = [str(HERE / "_ext"), str(HERE.parent)]
+
+from pvs_verify import __version__  # noqa: E402
+
+project = "pvs-verify"
+author = "pvs-verify contributors"
+release = version = __version__
+copyright = "pvs-verify contributors"
+
+extensions = [
+    "myst_nb",                 # Markdown pages and the executed notebooks
+    "sphinx.ext.autodoc",
+    "numpydoc",
+    "sphinx.ext.mathjax",
+    "sphinxarg.ext",           # the CLI reference, from the argparse parser
+    "pvs_docs",                # the generated parts (docs/_ext/pvs_docs.py)
+]
+
+source_suffix = {".md": "myst-nb", ".ipynb": "myst-nb"}
+root_doc = "index"
+exclude_patterns = ["_build", "generated/*.md"]
+myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence"]
+myst_heading_anchors = 3
+# The notebooks are executed once per CI run by tests/test_notebooks.py (or by the build where
+# that execution is missing or stale, docs/_ext/notebook_store.py): never here.
+nb_execution_mode = "off"
+nb_merge_streams = True
+
+# The API reference: the face's names, their numpydoc docstrings checked for Parameters and
+# Returns (numpydoc's validation; an error fails the build).
+autodoc_typehints = "signature"
+autodoc_member_order = "bysource"
+autodoc_default_options = {"undoc-members": False}
+numpydoc_show_class_members = False
+numpydoc_class_members_toctree = False
+numpydoc_validation_checks = {"PR01", "PR02", "PR03", "PR10", "RT01"}
+# A record's fields (a dataclass) are documented as numpydoc Attributes, and an enum's members by
+# their values: their constructors' parameters are those fields, so the check of Parameters
+# applies to functions and methods, and to the classes that are neither.
+numpydoc_validation_exclude = {
+    r"\.(Scenario|ClosedLoop|Result|Verdict)$",
+    r"\.(Variant|Dynamics|EstimatorKind|CameraModel|Mode|Integrator)$",
+}
+# A Python reference in a docstring to an object that exists but is not on the site (a name of
+# another package, or an inner name of ours) renders as text (docs/_ext/pvs_docs.py:
+# resolve_existing); a reference to nothing importable stays a warning, so an error.
+
+html_theme = "furo"
+html_title = f"pvs-verify {release}"
+html_static_path = ["_static"]
+# MathJax from Debian's libjs-mathjax, copied into the site (docs/_ext/pvs_docs.py): no CDN.
+mathjax_path = "mathjax/MathJax.js?config=TeX-AMS_SVG"
+mathjax3_config = None
+mathjax2_config = {"tex2jax": {"inlineMath": [["$", "$"], ["\\(", "\\)"]],
+                               "processEscapes": True}}
