@@ -1,5 +1,7 @@
-"""Our own H-infinity norm and passivity test against python-control (with slycot and cvxopt, the
-test extra), against known closed forms, and on inputs that must fail."""
+"""The H-infinity norm (python-control's, without slycot) against our own level-set iteration
+(Bruinsma and Steinbuch, which the tool ran before, kept here as a cross-check), slycot's
+linfnorm and known closed forms; our own KYP passivity test against python-control's
+``ispassive`` (with cvxopt, the test extra); and inputs that must fail."""
 
 import math
 
@@ -7,6 +9,81 @@ import numpy as np
 import pytest
 
 from pvs_verify.numeric.linearised import hinf_norm, passive_state_output
+
+
+def bruinsma_steinbuch(A, B, rtol=1e-10):
+    """H-infinity norm of the stable system x_dot = A x + B w, y = x (C = I, D = 0): our own
+    level-set iteration, which the tool ran before it used python-control's, kept as a
+    cross-check of it.
+
+    The two-step level-set iteration of Bruinsma & Steinbuch, "A fast algorithm to compute the
+    H-infinity-norm of a transfer function matrix", Systems & Control Letters 14 (1990) 287-293,
+    after Boyd, Balakrishnan & Kabamba (1989): gamma exceeds sigma_max(G(j w)) at some w iff the
+    Hamiltonian [[A, B B^T / gamma], [-C^T C / gamma, -A^T]] has an eigenvalue j w. Each step
+    raises the lower bound to the peak of sigma_max(G) at the midpoints of the imaginary
+    eigenvalues' intervals; it stops when (1 + 2 rtol) times the bound has none.
+
+    Parameters
+    ----------
+    A, B : array (n, n)
+    rtol : float
+        Relative accuracy of the result.
+
+    Returns
+    -------
+    float
+        The norm; ``inf`` when A has an eigenvalue on (within 1e-8 of) the imaginary axis.
+    """
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    n = A.shape[0]
+    poles = np.linalg.eigvals(A)
+    if np.any(np.abs(poles.real) <= 1e-8):
+        return math.inf
+
+    def gain(w):
+        return np.linalg.svd(np.linalg.solve(1j * w * np.eye(n) - A, B), compute_uv=False)[0]
+
+    # Initial lower bound: G at 0 and at the poles' frequencies (Bruinsma & Steinbuch, step 1).
+    candidates = [0.0, *np.abs(poles)]
+    lower = max(gain(w) for w in candidates)
+    for _ in range(100):
+        gamma = (1 + 2 * rtol) * lower
+        H = np.block([[A, B @ B.T / gamma], [-np.eye(n) / gamma, -A.T]])
+        lam = np.linalg.eigvals(H)
+        on_axis = np.sort(lam[np.abs(lam.real) <= 1e-9 * max(1.0, np.abs(lam).max())].imag)
+        on_axis = on_axis[on_axis >= 0]
+        if len(on_axis) < 2:
+            return float(lower)
+        mids = (on_axis[:-1] + on_axis[1:]) / 2
+        lower = max(lower, max(gain(w) for w in mids))
+    raise RuntimeError("H-infinity norm iteration did not converge in 100 steps")
+
+
+def test_the_cross_check_finds_a_first_order_lags_gain_and_an_oscillators_peak():
+    assert bruinsma_steinbuch([[-2.0]], [[3.0]]) == pytest.approx(1.5, rel=1e-9)
+    w0, zeta = 3.0, 0.05
+    A = np.array([[0.0, 1.0], [-w0 ** 2, -2 * zeta * w0]])
+    assert bruinsma_steinbuch(A, np.array([[0.0], [1.0]])) == pytest.approx(
+        hinf_norm(A, np.array([[0.0], [1.0]])), rel=1e-9)
+    assert bruinsma_steinbuch([[0.0, 1.0], [-1.0, 0.0]], np.eye(2)) == math.inf
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_hinf_norm_equals_the_own_iteration_to_1e_9_and_every_printed_digit(seed):
+    """Random stable systems, 1 to 4 states, poles from 0.05 to 1000 1/s."""
+    rng = np.random.default_rng(seed)
+    n = 1 + seed % 4
+    A = rng.normal(size=(n, n)) * 10 ** rng.uniform(-1, 3)
+    A -= (np.linalg.eigvals(A).real.max() + rng.uniform(0.05, 1.0)) * np.eye(n)
+    B = rng.normal(size=(n, n))
+    ours, theirs = bruinsma_steinbuch(A, B), hinf_norm(A, B)
+    assert theirs == pytest.approx(ours, rel=1e-9)
+    assert f"{theirs:.4e}" == f"{ours:.4e}"
+
+
+def test_a_wrong_norm_is_caught_by_the_comparison():
+    A, B = np.array([[-2.0]]), np.array([[3.0]])
+    assert bruinsma_steinbuch(A, B) != pytest.approx(hinf_norm(A, 1.001 * B), rel=1e-9)
 
 
 def test_hinf_norm_of_a_first_order_lag_is_its_dc_gain():
@@ -66,3 +143,21 @@ def test_passivity_agrees_with_python_control(seed):
     A, B = -np.linalg.inv(H) @ F, np.linalg.inv(H)
     expected = bool(control.ispassive(control.ss(A, B, np.eye(2), np.zeros((2, 2)))))
     assert passive_state_output(A, B) == expected
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+@pytest.mark.parametrize("variant", ["proof", "printed"])
+def test_the_loops_norm_and_poles_are_the_old_codes(n, variant):
+    """The numbers the l2.gain detail prints, on the paper's experiments: python-control's norm
+    equals the own iteration's to 1e-9 and in every printed digit; the StateSpace's poles are
+    the eigenvalues of the linearised loop."""
+    from pvs_verify.model.experiments import experiment
+    from pvs_verify.numeric.linearised import (closed_loop_hinf_norm, feature_loop,
+                                               feature_loop_eigenvalues, state_space)
+
+    s = experiment(n).with_(controller={"variant": variant})
+    A, B = feature_loop(s)
+    new, old = closed_loop_hinf_norm(s), bruinsma_steinbuch(A, B)
+    assert new == pytest.approx(old, rel=1e-9) and f"{new:.4e}" == f"{old:.4e}"
+    poles = np.sort_complex(state_space(A, B).poles())
+    assert np.allclose(poles, np.sort_complex(feature_loop_eigenvalues(s)), rtol=1e-12)

@@ -1,9 +1,10 @@
-"""Linear analysis of the kinematic loop about the goal xi = xi_d (perfect velocity tracking)."""
+"""Linear analysis of the kinematic loop about the goal xi = xi_d (perfect velocity tracking):
+the linearised loop, as a python-control ``StateSpace`` for its H-infinity norm (imported on
+first use), and our own KYP passivity test (python-control's ``ispassive`` needs cvxopt)."""
 
 from __future__ import annotations
 
 import functools
-import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -17,7 +18,8 @@ from ..model.casadi_functions import functions
 if TYPE_CHECKING:
     from ..model.scenario import Scenario
 
-__all__ = ["feature_loop_eigenvalues", "feature_loop", "hinf_norm", "closed_loop_hinf_norm",
+__all__ = ["feature_loop_eigenvalues", "feature_loop", "state_space", "hinf_norm",
+           "closed_loop_hinf_norm",
            "passive_state_output", "velocity_dynamics_passive"]
 
 
@@ -46,19 +48,44 @@ def feature_loop(s: Scenario | ClosedLoop,
     return np.asarray(A), np.asarray(B)
 
 
-def hinf_norm(A: ArrayLike, B: ArrayLike, rtol: float = 1e-10) -> float:
-    """H-infinity norm of the stable system x_dot = A x + B w, y = x (C = I, D = 0).
+def state_space(A: ArrayLike, B: ArrayLike) -> Any:
+    """The system x_dot = A x + B w, y = x as a python-control ``StateSpace`` (C = I, D = 0).
 
-    The two-step level-set iteration of Bruinsma & Steinbuch, "A fast algorithm to compute the
-    H-infinity-norm of a transfer function matrix", Systems & Control Letters 14 (1990) 287-293,
-    after Boyd, Balakrishnan & Kabamba (1989): gamma exceeds sigma_max(G(j w)) at some w iff the
-    Hamiltonian [[A, B B^T / gamma], [-C^T C / gamma, -A^T]] has an eigenvalue j w. Each step
-    raises the lower bound to the peak of sigma_max(G) at the midpoints of the imaginary
-    eigenvalues' intervals; it stops when (1 + 2 rtol) times the bound has none.
+    python-control is imported here, on first use, not with this module (its import loads
+    scipy.signal and matplotlib.pyplot); the sweep's workers never call this.
 
     Parameters
     ----------
-    A, B : array (n, n)
+    A : array (n, n)
+        The state matrix.
+    B : array (n, m)
+        The input matrix.
+
+    Returns
+    -------
+    control.StateSpace
+        The system; its ``poles()`` are the eigenvalues of A.
+    """
+    import control
+
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    return control.ss(A, B, np.eye(A.shape[0]), np.zeros((A.shape[0], B.shape[1])))
+
+
+def hinf_norm(A: ArrayLike, B: ArrayLike, rtol: float = 1e-10) -> float:
+    """H-infinity norm of the stable system x_dot = A x + B w, y = x (C = I, D = 0).
+
+    python-control's ``norm(sys, "inf", method="scipy")`` (its Hamiltonian bisection, which
+    needs no slycot) on :func:`state_space`. That method takes square systems only (as many
+    inputs as outputs), so B is given zero columns up to n inputs, or the output zero rows up
+    to m: neither changes the norm.
+
+    Parameters
+    ----------
+    A : array (n, n)
+        The state matrix.
+    B : array (n, m)
+        The input matrix.
     rtol : float
         Relative accuracy of the result.
 
@@ -67,29 +94,15 @@ def hinf_norm(A: ArrayLike, B: ArrayLike, rtol: float = 1e-10) -> float:
     float
         The norm; ``inf`` when A has an eigenvalue on (within 1e-8 of) the imaginary axis.
     """
+    import control
+
     A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
-    n = A.shape[0]
-    poles = np.linalg.eigvals(A)
-    if np.any(np.abs(poles.real) <= 1e-8):
-        return math.inf
-
-    def gain(w):
-        return np.linalg.svd(np.linalg.solve(1j * w * np.eye(n) - A, B), compute_uv=False)[0]
-
-    # Initial lower bound: G at 0 and at the poles' frequencies (Bruinsma & Steinbuch, step 1).
-    candidates = [0.0, *np.abs(poles)]
-    lower = max(gain(w) for w in candidates)
-    for _ in range(100):
-        gamma = (1 + 2 * rtol) * lower
-        H = np.block([[A, B @ B.T / gamma], [-np.eye(n) / gamma, -A.T]])
-        lam = np.linalg.eigvals(H)
-        on_axis = np.sort(lam[np.abs(lam.real) <= 1e-9 * max(1.0, np.abs(lam).max())].imag)
-        on_axis = on_axis[on_axis >= 0]
-        if len(on_axis) < 2:
-            return float(lower)
-        mids = (on_axis[:-1] + on_axis[1:]) / 2
-        lower = max(lower, max(gain(w) for w in mids))
-    raise RuntimeError("H-infinity norm iteration did not converge in 100 steps")
+    n, m = B.shape
+    k = max(n, m)
+    B_square = np.hstack([B, np.zeros((n, k - m))])
+    C_square = np.vstack([np.eye(n), np.zeros((k - n, n))])
+    system = control.ss(A, B_square, C_square, np.zeros((k, k)))
+    return float(control.norm(system, "inf", tol=rtol, print_warning=False, method="scipy"))
 
 
 def closed_loop_hinf_norm(s: Scenario | ClosedLoop, compiled: bool = True) -> float:
