@@ -20,7 +20,7 @@ def run(argv):
 def test_passing_claim_exits_0():
     code, text = run(["symbolic", "--id", "vision.J1"])
     assert code == 0
-    assert "vision.J1" in text and "pass" in text and "1 claims: 1 pass" in text
+    assert "vision.J1" in text and "pass" in text and "1 verdict on 1 claim: 1 pass" in text
 
 
 def test_failing_claim_exits_1_and_shows_the_derived_form():

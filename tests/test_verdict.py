@@ -95,3 +95,19 @@ def test_the_reading_guide_is_the_contract_in_words():
         mp.setattr(verdict_guide, "MEANINGS", broken)
         with pytest.raises(KeyError):
             verdict_guide.guide_markdown()
+
+
+def test_outputs_count_verdicts_and_claims_apart():
+    """A claim is an id, a verdict one claim checked once: the text form's last line counts
+    both ("79 verdicts on 34 claims" in the default run), in the singular where one."""
+    from derivations.verdict import Verdict
+    from pvs_verify.outputs.formats import counted, to_text
+
+    def numeric(cid, scenario):
+        return Verdict(cid, "(22)", "numeric", "pass", "holds", {}, scenario, "proof", 1.0, 0.1)
+
+    verdicts = [numeric("ineq.22", "exp1"), numeric("ineq.22", "exp2"), numeric("ineq.26", "exp1")]
+    assert counted(verdicts) == "3 verdicts on 2 claims"
+    assert counted(verdicts[:1]) == "1 verdict on 1 claim"
+    assert "3 verdicts on 2 claims: 3 pass" in to_text(verdicts).splitlines()
+    assert counted(verdicts) != counted(verdicts[:2] + [numeric("ineq.22", "exp3")])

@@ -12,7 +12,7 @@ from typing import Any
 from derivations.verdict import Verdict, summarize
 from ..version import __version__
 
-__all__ = ["render", "to_text", "to_json", "to_junit", "strict_json", "FORMATS",
+__all__ = ["render", "counted", "to_text", "to_json", "to_junit", "strict_json", "FORMATS",
            "format_simulation", "format_sweep", "format_search", "format_embedded",
            "format_repair", "format_cache"]
 
@@ -24,6 +24,23 @@ def _margin(v):
         return ""
     bound = f" ±{v.error_bound:.1e}" if v.error_bound is not None else ""
     return f"{v.margin:.3e}{bound}"
+
+
+def counted(verdicts: Sequence[Verdict]) -> str:
+    """What a list of verdicts counts, in the docs' words: ``79 verdicts on 34 claims`` (a
+    claim is an id; a verdict is one claim checked once, a numeric one on one scenario and
+    variant).
+
+    Parameters
+    ----------
+    verdicts : list of Verdict
+
+    Returns
+    -------
+    str
+    """
+    n, k = len(verdicts), len({v.id for v in verdicts})
+    return f"{n} verdict{'' if n == 1 else 's'} on {k} claim{'' if k == 1 else 's'}"
 
 
 def to_text(verdicts: Sequence[Verdict], verbose: bool = False) -> str:
@@ -47,8 +64,7 @@ def to_text(verdicts: Sequence[Verdict], verbose: bool = False) -> str:
             lines.append("  ".join("-" * w for w in widths) + "  " + "-" * 7)
     counts = summarize(verdicts)
     lines.append("")
-    lines.append(f"{len(verdicts)} claims: " + ", ".join(
-        f"{n} {s}" for s, n in counts.items() if n))
+    lines.append(f"{counted(verdicts)}: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n))
     troubled = [v for v in verdicts if v.status != "pass"]
     if troubled:
         lines.append("")
@@ -286,12 +302,13 @@ def format_repair(result: Any, spec: dict[str, Any], paths: Mapping[str, str]) -
         fails = ", ".join(f"{c} {k}" for c, k in rb["fails"].items())
         lines.append(f"robustness           {n} scenarios, gains fixed: fails {fails}; "
                      f"performance met on {100 * rb['performance_met']:.1f}%")
-    by_scenario: dict[str, list[str]] = {}
+    by_scenario: dict[str, list[Verdict]] = {}
     for v in result.verdicts:
-        by_scenario.setdefault(v.scenario, []).append(v.status)
-    for name, statuses in by_scenario.items():
+        by_scenario.setdefault(v.scenario, []).append(v)
+    for name, verdicts in by_scenario.items():
+        statuses = [v.status for v in verdicts]
         counts = ", ".join(f"{statuses.count(st)} {st}" for st in dict.fromkeys(statuses))
-        lines.append(f"check {name:<15}{len(statuses)} numeric claims: {counts} "
+        lines.append(f"check {name:<15}{counted(verdicts)}: {counts} "
                      "(continuous mode; all in repair.json)")
     for number, r in result.c_closed_loop.items():
         verdict = {True: "reproduced", False: "NOT reproduced", None: "not decided"}[r["agree"]]

@@ -12,8 +12,11 @@ __all__ = ["ICONS", "guide_markdown", "guide_html"]
 ICONS = {"pass": "\u2714", "conditional": "\u25d1", "fail": "\u2718", "inconclusive": "?",
          "error": "\u26a0"}
 
-_INTRO = ("A verdict is one claim checked once: a symbolic claim once, a numeric claim on one "
-          "scenario and controller variant. Its status is one of five words:")
+#: The two words, defined here once for every output and page that uses them.
+_INTRO = ("A claim is one statement of the paper that pvs-verify checks, named by an id "
+          "(kinematic.storage, ineq.22). A verdict is one claim checked once: a symbolic claim "
+          "once, a numeric claim on one scenario and controller variant; outputs count both "
+          "(\"9 verdicts on 9 claims\"). A verdict's status is one of five words:")
 
 
 def guide_markdown() -> str:
