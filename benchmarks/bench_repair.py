@@ -31,22 +31,22 @@ def main():
     print(proc.stdout.splitlines()[0] if proc.stdout else proc.stderr.strip())
 
     from pvs_verify.studies.repair import at_camera_rate
-    from pvs_verify.model.repair_spec import load_spec, structure_base
+    from pvs_verify.model.repair_spec import as_list, load_spec, structure_base
     from pvs_verify.numeric.simulation import simulate
     from pvs_verify.studies.sweep import random_scenario
 
-    spec = load_spec(None)
+    (spec,) = as_list(load_spec(None))
     base = structure_base(spec)
-    runs = [at_camera_rate(base, spec, n) for n in spec["performance"]["experiments"]]
-    runs += [at_camera_rate(random_scenario(base, 1_000_003, i, fixed_gains=True), spec)
-             for i in range(spec["search"]["scenarios"])]
+    runs = [at_camera_rate(base, spec.performance, n) for n in spec.performance.experiments]
+    runs += [at_camera_rate(random_scenario(base, 1_000_003, i, fixed_gains=True),
+                            spec.performance) for i in range(spec.search.scenarios)]
     start = time.perf_counter()
     for s in runs:
         simulate(s)
     python_candidate = time.perf_counter() - start
     projected = python_candidate * doc["candidates"]
     print(f"  ours      {wall:8.1f} s wall, exit {proc.returncode} ({doc['candidates']} candidates, "
-          f"{spec['robustness']['n']} scenarios confirmed; goal {GOAL / 60:g} min: "
+          f"{spec.robustness.n} scenarios confirmed; goal {GOAL / 60:g} min: "
           f"{'met' if wall <= GOAL else 'NOT met'})")
     print(f"  baseline  {python_candidate:8.2f} s per candidate with the Python sampled loop -> "
           f"{projected / 60:.0f} min for the search alone (projected)   ratio {projected / wall:.0f}x")

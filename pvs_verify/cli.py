@@ -14,6 +14,7 @@ import sys
 import time
 import traceback
 from collections.abc import Sequence
+from types import FrameType
 from typing import TYPE_CHECKING, NoReturn, TextIO
 
 
@@ -546,7 +547,7 @@ def _sweep(args, out):
     from .studies.commands import sweep_document, sweep_statuses
     from .runtime.journal import JournalError
     from .model.scenario import Scenario, ScenarioError, from_dict
-    from .studies.sweep import SPACE, SweepInterrupted, falsify, run_sweep, write_worst_cases
+    from .studies.sweep import SPACE, falsify, run_sweep, write_worst_cases
 
     if args.resume:
         _resume_arguments(args)
@@ -580,17 +581,14 @@ def _sweep(args, out):
         path = os.path.join(args.out, f"counterexample_{args.search}.toml") if args.out else None
         out.write(strict_json(info) if args.format == "json" else format_search(info, path))
         return exit_code([verdict])
+    again = f"pvs-verify sweep --resume {args.out}"
     try:
-        with _workspace(args.out, bool(args.resume), args.overwrite,
-                        f"pvs-verify sweep --resume {args.out}", "sweep"):
+        with _workspace(args.out, bool(args.resume), args.overwrite, again, "sweep"), \
+                _stoppable(args.out, again):
             result = run_sweep(args.n, args.seed, base, args.id, args.workers, args.dask,
                                out_dir=args.out, resume=bool(args.resume))
     except JournalError as exc:
         raise UsageError(str(exc)) from None
-    except SweepInterrupted as exc:
-        kept = (f"kept in {exc.journal}; continue with: pvs-verify sweep --resume {args.out}"
-                if exc.journal else "nothing kept (no --out folder)")
-        raise Interrupted(f"{exc.done} of {exc.n} scenarios done, {kept}") from None
     paths = write_worst_cases(result, args.out) if args.out else {}
     doc = sweep_document(result, args.n, args.seed, args.variant, paths,
                          _sweep_command(args, base))
@@ -637,9 +635,11 @@ def _resume_arguments(args):
     if args.out not in (None, args.resume):
         raise UsageError(f"--resume {args.resume}: writes into that folder, not --out {args.out}")
     try:
-        n, seed, base, ids = resume_settings(args.resume)
+        plan = resume_settings(args.resume)
     except JournalError as exc:
         raise UsageError(f"--resume: {exc}") from None
+    n, seed, base = plan.n, plan.seed, plan.base
+    ids = None if plan.ids is None else list(plan.ids)
     for flag, given, stored in (("--n", args.n, n), ("--seed", args.seed, seed),
                                 ("--id", args.id, ids),
                                 ("--variant", args.variant, base.controller.variant),
@@ -672,7 +672,7 @@ def _report(args, out):
     progress = Progress()
     try:
         with _workspace(args.out, args.resume, args.overwrite, "--resume", "report"), \
-                _stoppable(args.out):
+                _stoppable(args.out, "the same command and --resume"):
             path, verdicts = make_report(args.out, args.sweep, progress, resume=args.resume)
     except JournalError as exc:
         raise UsageError(f"--resume: {exc}") from None
@@ -699,26 +699,44 @@ def _workspace(out_dir, resume, overwrite, resume_command, command):
         yield
 
 
+def _stop_on_signal(signum: int, frame: FrameType | None) -> NoReturn:
+    """The handler of SIGTERM and SIGINT while long work runs: a stop request
+    (:mod:`pvs_verify.runtime.stopping`), arriving in the work as Ctrl-C does."""
+    from .runtime import stopping
+
+    stopping.request_stop()
+    raise KeyboardInterrupt
+
+
 @contextlib.contextmanager
-def _stoppable(out_dir):
-    """SIGTERM and SIGINT stop the long work inside (they set ``sweep.stopping``): exit 130 in
-    one line saying that the work done is kept in ``out_dir`` and how to continue."""
+def _stoppable(out_dir: str | None, resume_command: str):
+    """SIGTERM and SIGINT stop the long work inside (this process's handlers are the command
+    line's own; the library installs none): exit 130 in one line saying how much was done,
+    where in ``out_dir`` it is kept (None: nothing is) and how to continue."""
     import signal
 
-    from .studies.sweep import SweepInterrupted, stop_on_sigterm, stopping
+    from .runtime import stopping
 
-    stopping.clear()
-    previous = {sig: signal.signal(sig, stop_on_sigterm) for sig in (signal.SIGTERM,
+    stopping.clear_stop()
+    previous = {sig: signal.signal(sig, _stop_on_signal) for sig in (signal.SIGTERM,
                                                                      signal.SIGINT)}
-    interrupted = Interrupted(f"the work done is kept in {out_dir}; continue with the same "
-                              "command and --resume")
+
+    def interrupted(done: stopping.Stopped | None) -> Interrupted:
+        count = f"{done}, " if done else ""
+        if out_dir is None:
+            return Interrupted(f"{count}nothing kept (no --out folder)")
+        where = done.journal if done and done.journal else out_dir
+        return Interrupted(f"{count}kept in {where}; continue with: {resume_command}")
+
     try:
         yield
-    except (KeyboardInterrupt, SweepInterrupted):
-        raise interrupted from None
+    except stopping.Stopped as exc:
+        raise interrupted(exc) from None
+    except KeyboardInterrupt:
+        raise interrupted(None) from None
     except Exception:
-        if stopping.is_set():            # the stop, turned into another exception in C code
-            raise interrupted from None
+        if stopping.stop_requested():         # the stop, turned into another exception in C code
+            raise interrupted(None) from None
         raise
     finally:
         for sig, handler in previous.items():
@@ -740,33 +758,33 @@ def _repair(args, out):
     from .outputs.formats import format_repair
     from .studies.repair import repair, write_outputs
     from .runtime.journal import JournalError
-    from .model.repair_spec import SpecError, for_structure, load_spec, structure_base, structures
+    from .model.repair_spec import SpecError, as_list, load_spec, structure_base
 
     try:
-        spec = load_spec(args.spec)
+        specs = as_list(load_spec(args.spec))
         scenario = _load(args.scenario, custom=False) if args.scenario else None
-        for name in structures(spec):
-            structure_base(for_structure(spec, name), scenario)
+        for one in specs:
+            structure_base(one, scenario)
+        if args.n is not None:
+            specs = [one.with_(robustness={"n": args.n}) for one in specs]
     except SpecError as exc:
         raise UsageError(f"--spec: {exc}") from None
-    if args.n is not None:
-        spec["robustness"]["n"] = args.n
     _writable("--out", args.out)
     progress = Progress()
     try:
         with _workspace(args.out, args.resume, args.overwrite, "--resume", "repair"), \
-                _stoppable(args.out):
-            result = repair(spec, scenario, progress=lambda d, t, stage: progress(d, t, stage),
+                _stoppable(args.out, "the same command and --resume"):
+            result = repair(specs, scenario, progress=lambda d, t, stage: progress(d, t, stage),
                             workers=args.workers, out_dir=args.out, resume=args.resume)
             progress.done()
-            paths = write_outputs(result, args.out, spec)
+            paths = write_outputs(result, args.out)
     except SpecError as exc:
         raise UsageError(f"--spec: {exc}") from None
     except JournalError as exc:
         raise UsageError(f"--resume: {exc}") from None
     finally:
         progress.done()
-    out.write(format_repair(result, spec, paths))
+    out.write(format_repair(result, paths))
     return 0 if result.met else 1
 
 

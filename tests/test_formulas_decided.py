@@ -176,15 +176,15 @@ def test_a_run_whose_only_violation_is_the_command_limit_is_not_met(excess, monk
     from pvs_verify.model.scenario import Scenario
 
     repair = importlib.import_module("pvs_verify.studies.repair")     # the module, not the face's
-    spec = spec_from({})
-    limit = spec["performance"]["max_v"]
+    p = spec_from({}).performance
+    limit = p.max_v
     monkeypatch.setattr(repair, "simulate", lambda s, compiled=True: _fake_run(limit * excess))
-    record = repair.performance(Scenario(), spec)
-    assert not record["met"] and repair.missed(record, spec) == ["|v|"]
-    assert repair.violation(record, spec) > 0
+    record = repair.performance(Scenario(), p)
+    assert not record.met and record.missed(p) == ["|v|"]
+    assert record.violation(p) > 0
     monkeypatch.setattr(repair, "simulate", lambda s, compiled=True: _fake_run(limit * 0.999))
-    record = repair.performance(Scenario(), spec)
-    assert record["met"] and repair.missed(record, spec) == []
+    record = repair.performance(Scenario(), p)
+    assert record.met and record.missed(p) == []
 
 
 def test_the_alpha_beta_filters_continuous_limit_is_its_closed_form():

@@ -28,7 +28,7 @@ def _spec(**sections):
 @pytest.mark.parametrize("doc, says", [
     ({"search": {"bogus": 1}}, "search.bogus: unknown key"),
     ({"nonsense": {}}, "nonsense: unknown section"),
-    ({"performance": {"max_v": -1.0}}, "performance.max_v: must be > 0"),
+    ({"performance": {"max_v": -1.0}}, "performance.max_v: must be in (0, 100] m/s, got -1"),
     ({"performance": {"max_v": 10 ** 1900}},
      "performance.max_v: must be a finite number, got an integer of 1901 digits"),
     ({"performance": {"experiments": [4]}}, "experiments are 1, 2, 3"),
@@ -36,7 +36,14 @@ def _spec(**sections):
     ({"structure": {"controller": "magic"}}, "structure.controller: must be one of"),
     ({"search": {"gains": "k1"}}, "search.gains: must be a non-empty array"),
     ({"search": {"margin": 1.0}}, "search.margin: must be in [0, 1)"),
-    ({"search": {"margin": -0.1}}, "search.margin: must be >= 0"),
+    ({"search": {"margin": -0.1}}, "search.margin: must be in [0, 1), got -0.1"),
+    ({"robustness": {"n": 0}}, "robustness.n: must be an integer >= 1, got 0"),
+    ({"search": {"popsize": 1}}, "search.popsize: must be an integer >= 2"),
+    ({"search": {"seed": 1.5}}, "search.seed: must be an integer >= 0, got 1.5"),
+    ({"performance": {"seed": True}}, "performance.seed: must be an integer >= 0"),
+    ({"robustness": {"share": 0}}, "robustness.share: must be in (0, 1], got 0"),
+    ({"proof": {"claims": ["kinematic.storage", "kinematic.storage"]}}, "names an entry twice"),
+    ({"robustness": {"claims": [1]}}, "robustness.claims: must hold strings, got 1"),
 ])
 def test_a_bad_spec_names_the_key(doc, says):
     with pytest.raises(SpecError) as info:
@@ -79,20 +86,19 @@ def test_a_spec_that_can_be_met_is_met_and_its_toml_reproduces_it(tmp_path):
                            proof={"claims": ["kinematic.storage",
                                              "kinematic.passivity_identity"]},
                            performance={"max_v": 1.3}))
-    result = repair(spec)
+    result = repair(spec, out_dir=str(tmp_path))
     assert result.met, result.binding
-    assert all(r["met"] for r in result.performance.values())
+    assert all(r.met for r in result.performance.values())
     from pvs_verify.studies.repair import write_outputs
 
-    paths = write_outputs(result, tmp_path, spec)
-    # The repaired controller's closed loop, reproduced in C on each experiment.
-    assert result.met, result.binding
-    assert sorted(result.c_closed_loop) == spec["performance"]["experiments"]
+    paths = write_outputs(result, tmp_path)
+    # The repaired controller's closed loop, reproduced in C on each experiment by repair().
+    assert tuple(sorted(result.c_closed_loop)) == spec.performance.experiments
     assert all(r["agree"] is True for r in result.c_closed_loop.values())
     assert "#define PVS_STEP pvs_step_repaired" in (tmp_path / "c" / "pvs_params.h").read_text()
     again = load_scenario(paths["toml"])
     assert again.controller == result.scenario.controller
-    assert experiments_performance(again, spec) == result.performance
+    assert experiments_performance(again, spec.performance) == result.performance
     ids = ["ineq.26", "conv.error"]
     assert [(v.status, v.margin) for v in check_scenario(again, ids)] == \
         [(v.status, v.margin) for v in check_scenario(result.scenario, ids)]
@@ -125,7 +131,7 @@ def test_an_interrupted_repair_keeps_its_work_and_resumes_to_the_same_result(tmp
     assert resumed.scenario.controller == whole.scenario.controller
     assert resumed.binding == whole.binding and resumed.candidates == whole.candidates
     runs_after = calls["n"] + 10**9
-    per_candidate = len(spec["performance"]["experiments"]) + spec["search"]["scenarios"]
+    per_candidate = len(spec.performance.experiments) + spec.search.scenarios
     assert runs_after < whole.candidates * per_candidate      # the kept ones were not rerun
     other = spec_from(_spec(robustness={"n": 4}, search={"seed": 1}))
     with pytest.raises(repair_module.JournalError, match="other work"):
@@ -157,18 +163,19 @@ def test_a_closed_loop_not_reproduced_in_c_binds(tmp_path, monkeypatch):
     """The C requirement can fail: a C run that differs from the Python one is a binding
     requirement of the result (and of repair.json)."""
     from pvs_verify.numeric import c_closed_loop
-    from pvs_verify.studies.repair import RepairResult, write_outputs
+    from pvs_verify.studies.repair import RepairResult, reproduce_in_c, write_outputs
 
     spec = spec_from(_spec(structure={"controller": "repaired"}, performance={"experiments": [2]}))
     monkeypatch.setattr(c_closed_loop, "reproduce", lambda s, folder: {
         "agree": False, "message": "state differs by 0.5"})
     from pvs_verify.model.scenario import Scenario
 
-    result = RepairResult(Scenario(), [], {}, 0.0, 0)
-    assert result.met
-    write_outputs(result, tmp_path, spec)
-    assert not result.met
-    assert result.binding == ["C: experiment 2's closed loop in C: state differs by 0.5"]
+    found = RepairResult(Scenario(), (), {}, 0.0, 0, spec=spec)
+    assert found.met
+    result = reproduce_in_c(found, tmp_path)
+    assert found.met and not result.met                  # a new result; the one given is kept
+    assert result.binding == ("C: experiment 2's closed loop in C: state differs by 0.5",)
+    write_outputs(result, tmp_path)
     doc = json.loads((tmp_path / "repair.json").read_text())
     assert doc["met"] is False and doc["c_closed_loop"]["2"]["agree"] is False
 
@@ -185,9 +192,9 @@ def test_the_radial_structure_is_the_examples_controller_and_meets_its_obligatio
         == (preset["K11"], preset["K22"])
     assert {k: base.controller.gains[k] for k in ("s1", "s2")} == preset["gains"]
     spec = spec_from({})
-    assert spec["search"]["gains"] == ["k1", "a1", "s1", "s2", "Kc_1", "l_v", "k_v"]
-    assert spec_from({"structure": {"controller": "repaired"}})["search"]["gains"] == ["k1", "k2"]
-    assert [v.status for v in obligations(base, spec)] == ["pass"] * 4
+    assert spec.search.gains == ("k1", "a1", "s1", "s2", "Kc_1", "l_v", "k_v")
+    assert spec_from({"structure": {"controller": "repaired"}}).search.gains == ("k1", "k2")
+    assert [v.status for v in obligations(base, spec.proof)] == ["pass"] * 4
 
 
 def test_kc_and_the_compensation_are_searched_like_gains():
@@ -207,13 +214,14 @@ def test_kc_and_the_compensation_are_searched_like_gains():
 
 
 def test_the_requirements_a_run_misses_are_named():
-    from pvs_verify.studies.repair import missed
+    from pvs_verify.studies.repair import RunPerformance
 
-    spec = spec_from({})
-    ok = {"in_view": True, "settle_error": 4.9, "max_v": 0.69, "max_omega": 1.4}
-    assert missed(ok, spec) == []
-    bad = {"in_view": False, "settle_error": 5.1, "max_v": 0.71, "max_omega": 1.4}
-    assert missed(bad, spec) == ["in view", "|xi~| settled", "|v|"]
+    p = spec_from({}).performance
+    ok = RunPerformance(True, 4.9, 0.69, 1.4, True, "", 60.0, 60.0)
+    assert ok.missed(p) == [] and ok.violation(p) == 0.0
+    bad = RunPerformance(False, 5.1, 0.71, 1.4, False, "target lost", 30.0, 60.0)
+    assert bad.missed(p) == ["in view", "|xi~| settled", "|v|"]
+    assert "target lost at t = 30.0 s" in bad.why(p) and bad.violation(p) > 15.0
 
 
 @pytest.mark.slow
@@ -279,9 +287,9 @@ def test_the_obligations_are_decided_again_for_the_gains_found(monkeypatch):
     spec = spec_from(_spec(search={"maxiter": 1, "popsize": 2, "scenarios": 0},
                            robustness={"n": 2}))
     result = repair(spec)
-    found = obligations(result.scenario, spec)
+    found = obligations(result.scenario, spec.proof)
     assert [v.to_dict() for v in result.proof] == [v.to_dict() for v in found]
-    at_base = obligations(structure_base(spec), spec)
+    at_base = obligations(structure_base(spec), spec.proof)
     assert found[2].summary != at_base[2].summary        # the bound of the gains found
     # Where the gains found break an obligation the base passed, it binds.
     real = repair_module.obligations

@@ -205,14 +205,14 @@ def test_an_interrupted_report_keeps_its_steps_and_resumes_to_the_same_report(tm
     from pvs_verify.studies import report as report_module
     from pvs_verify.studies.report import make_report
     from pvs_verify.runtime.journal import JournalError, JournalExists
-    from pvs_verify.studies.sweep import SweepInterrupted, stopping
+    from pvs_verify.runtime import stopping
 
     monkeypatch.setattr(report_module, "report_steps", _small_steps)
     whole_path, whole = make_report(str(tmp_path / "whole"))
     real = checker.check_scenario
 
     def stop_before(*args, **kwargs):
-        stopping.set()                    # as SIGTERM does: the running step is not kept
+        stopping.request_stop()                # as SIGTERM does: the running step is not kept
         raise KeyboardInterrupt
 
     monkeypatch.setattr(checker, "check_scenario", stop_before)
@@ -222,9 +222,9 @@ def test_an_interrupted_report_keeps_its_steps_and_resumes_to_the_same_report(tm
     lines = (out / "work" / "journal.jsonl").read_text().splitlines()
     assert len(lines) == 1 + 2             # the metadata and the two symbolic steps
     assert not (out / "report.html").exists()
-    with pytest.raises(SweepInterrupted):   # still stopping: nothing more is done
+    with pytest.raises(stopping.Stopped):   # still stopping: nothing more is done
         make_report(str(out), resume=True)
-    stopping.clear()
+    stopping.clear_stop()
     monkeypatch.setattr(checker, "check_scenario", real)
     ran = []
     path, resumed = make_report(str(out), resume=True,

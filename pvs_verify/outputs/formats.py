@@ -259,33 +259,33 @@ def format_cache(doc: Mapping[str, Any]) -> str:
 
 # result: a pvs_verify.studies.repair.RepairResult (a higher layer, which this one does not
 # import).
-def format_repair(result: Any, spec: dict[str, Any], paths: Mapping[str, str]) -> str:
+def format_repair(result: Any, paths: Mapping[str, str]) -> str:
 
     """The text form of a :class:`pvs_verify.studies.repair.RepairResult` and its files."""
-    p = spec["performance"]
-    from ..model.repair_spec import for_structure, searched_values
+    from ..model.repair_spec import searched_values
 
-    spec = for_structure(spec, result.structure or None)
+    spec = result.spec
+    p = spec.performance
     gains = ", ".join(f"{k} = {v:.4g}" for k, v in searched_values(result.scenario, spec).items())
-    lines = [f"repair of the {spec['structure']['controller']} structure: spec "
+    lines = [f"repair of the {spec.structure} structure: spec "
              + ("MET" if result.met else "NOT met"),
              *(f"structure {name:<11}{outcome}" for name, outcome in result.structures),
              f"searched gains       {gains} ({result.candidates} candidates)",
              "proof obligations    " + ", ".join(f"{v.id} {v.status}" for v in result.proof),
-             f"performance          {p['camera_fps']:g} fps, {p['control_hz']:g} Hz, "
-             f"{p['noise_px']:g} px noise: |xi~| <= {p['error_px']:g} px from "
-             f"{p['settle_s']:g} s, |v| <= {p['max_v']:g} m/s, |omega| <= {p['max_omega']:g} "
+             f"performance          {p.camera_fps:g} fps, {p.control_hz:g} Hz, "
+             f"{p.noise_px:g} px noise: |xi~| <= {p.error_px:g} px from "
+             f"{p.settle_s:g} s, |v| <= {p.max_v:g} m/s, |omega| <= {p.max_omega:g} "
              "rad/s"]
     for number, r in result.performance.items():
-        lines.append(f"  experiment {number}       {'met' if r['met'] else 'NOT met'}: "
-                     f"{r['message']}; |xi~| <= {r['settle_error']:.2f} px after "
-                     f"{p['settle_s']:g} s, |v| <= {r['max_v']:.3f} m/s, |omega| <= "
-                     f"{r['max_omega']:.3f} rad/s")
+        lines.append(f"  experiment {number}       {'met' if r.met else 'NOT met'}: "
+                     f"{r.message}; |xi~| <= {r.settle_error:.2f} px after "
+                     f"{p.settle_s:g} s, |v| <= {r.max_v:.3f} m/s, |omega| <= "
+                     f"{r.max_omega:.3f} rad/s")
     if result.robustness:
-        rb, n = result.robustness, spec["robustness"]["n"]
-        fails = ", ".join(f"{c} {k}" for c, k in rb["fails"].items())
+        rb, n = result.robustness, spec.robustness.n
+        fails = ", ".join(f"{c} {k}" for c, k in rb.fails.items())
         lines.append(f"robustness           {n} scenarios, gains fixed: fails {fails}; "
-                     f"performance met on {100 * rb['performance_met']:.1f}%")
+                     f"performance met on {100 * rb.performance_met:.1f}%")
     by_scenario: dict[str, list[str]] = {}
     for v in result.verdicts:
         by_scenario.setdefault(v.scenario, []).append(v.status)

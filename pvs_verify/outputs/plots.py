@@ -14,6 +14,7 @@ from ..runtime.atomic import atomic_path
 from ..model.numeric_claims import CONVERGENCE_TOLERANCE
 
 if TYPE_CHECKING:
+    from ..model.repair_spec import PerformanceSpec
     from ..model.scenario import Scenario
     from ..numeric.simulation import Result
 
@@ -321,24 +322,24 @@ def sides_figure(t: ArrayLike, lhs: ArrayLike, rhs: ArrayLike, title: str, V0: f
 
 
 def comparison_figure(runs: Mapping[str, Result], path: _Path, title: str,
-                      spec: Mapping[str, Any]) -> _Path:
+                      spec: PerformanceSpec) -> _Path:
 
     """Feature errors and commands of several runs of one experiment side by side ({label:
-    Result}), with the performance spec drawn in (``spec``: error_px from settle_s on, max_v,
+    Result}), with the performance spec drawn in (error_px from settle_s on, max_v,
     max_omega); written as PNG to ``path``, which is returned."""
     fig, axes = _figure(4, (8, 8.5))
-    rows = ((r"$\tilde\xi_1$ [px]", "xi_tilde", 0, spec["error_px"]),
-            (r"$\tilde\xi_2$ [px]", "xi_tilde", 1, spec["error_px"]),
-            ("v command [m/s]", "mu_r", 0, spec["max_v"]),
-            (r"$\omega$ command [rad/s]", "mu_r", 1, spec["max_omega"]))
+    rows = ((r"$\tilde\xi_1$ [px]", "xi_tilde", 0, spec.error_px),
+            (r"$\tilde\xi_2$ [px]", "xi_tilde", 1, spec.error_px),
+            ("v command [m/s]", "mu_r", 0, spec.max_v),
+            (r"$\omega$ command [rad/s]", "mu_r", 1, spec.max_omega))
     for ax, (label, name, i, limit) in zip(axes, rows):
         for k, (who, run) in enumerate(runs.items()):
             ax.plot(run.t, run.signals[name][:, i], color=f"C{k}", lw=1.0,
                     label=f"{who}: {run.message}")
         if name == "xi_tilde":
-            ax.hlines([-limit, limit], spec["settle_s"], max(r.t[-1] for r in runs.values()),
+            ax.hlines([-limit, limit], spec.settle_s, max(r.t[-1] for r in runs.values()),
                       colors="0.4", linestyles="--", lw=0.8)
-            ax.axvline(spec["settle_s"], color="0.6", lw=0.6)
+            ax.axvline(spec.settle_s, color="0.6", lw=0.6)
         else:
             ax.axhline(limit, color="0.4", ls="--", lw=0.8)
             ax.axhline(-limit, color="0.4", ls="--", lw=0.8)

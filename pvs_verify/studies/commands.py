@@ -171,9 +171,9 @@ def sweep_document(result: SweepResult, n: int, seed: int, variant: str,
         worst = result.worst.get(claim)
         confirmed, checked, fails = result.certified.get(claim, (0, 0, 0))
         rows.append({"id": claim, **counts,
-                     "worst_margin": worst[0] if worst else None,
-                     "worst_error_bound": worst[1] if worst else None,
-                     "worst_status": worst[2] if worst else None,
+                     "worst_margin": worst.margin if worst else None,
+                     "worst_error_bound": worst.error_bound if worst else None,
+                     "worst_status": worst.status if worst else None,
                      "worst_scenario": paths.get(claim),
                      "certified": {"confirmed": confirmed, "checked": checked,
                                    "fails": fails}})

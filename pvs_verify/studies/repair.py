@@ -26,9 +26,11 @@ minimising the sum of the performance violations on experiments 1-3 and, average
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import os
+import tempfile
 from collections.abc import Callable, Iterable, Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -36,37 +38,39 @@ import numpy as np
 
 from ..runtime.atomic import write_text
 from ..model.experiments import experiment
-from ..model.repair_spec import (for_structure, searched_values, structure_base, structures,
-                                 unknown_gains, with_gains)
+from ..model.repair_spec import (PerformanceSpec, ProofSpec, RepairSpec, as_list,
+                                 searched_values, structure_base, unknown_gains, with_gains)
 from ..model.scenario import Scenario, to_toml
-from ..numeric.simulation import simulate
+from ..numeric.simulation import Result, simulate
 from ..runtime.journal import JournalError, is_number, open_journal
-from ..runtime.processes import pool_options
-from .sweep import random_scenario, run_sweep
+from ..runtime.processes import WorkerDied, WorkerPool
+from .sweep import SweepPlan, SweepResult, run_sweep
 
 if TYPE_CHECKING:
     from derivations.verdict import Verdict
     from ..runtime.journal import Journal
 
-__all__ = ["performance", "violation", "obligations", "candidate", "search_gains", "confirm",
-           "repair", "RepairResult", "write_outputs", "at_camera_rate", "on_experiment",
-           "experiments_performance", "REQUIREMENTS", "missed", "JournalError"]
+__all__ = ["performance", "obligations", "candidate", "search_gains", "confirm", "repair",
+           "RepairResult", "RunPerformance", "Robustness", "reproduce_in_c", "write_outputs",
+           "at_camera_rate", "on_experiment", "experiments_performance", "REQUIREMENTS",
+           "JournalError"]
 
 #: Seed offset of the random scenarios in the search's objective (apart from any confirmation
 #: sweep's seed, so that the confirmation tests scenarios the search did not see).
 _TRAINING_SEED = 1_000_003
 
+#: The performance requirements of a run, by the name a report counts their misses under.
+REQUIREMENTS = ("in view", "|xi~| settled", "|v|", "|omega|")
 
-def at_camera_rate(s: Scenario, spec: dict[str, Any], number: int | None = None) -> Scenario:
+
+def at_camera_rate(s: Scenario, p: PerformanceSpec, number: int | None = None) -> Scenario:
     """Scenario ``s`` (or experiment ``number`` with ``s``'s controller) in the sampled mode of
-    the performance spec."""
-    p = spec["performance"]
+    the performance spec ``p``."""
     if number is not None:
         s = on_experiment(s, number)
     return s.with_(simulation={"mode": "sampled"},
-                   camera={"period": 1.0 / p["camera_fps"], "noise": p["noise_px"],
-                           "seed": p["seed"]},
-                   controller={"period": 1.0 / p["control_hz"]},
+                   camera={"period": 1.0 / p.camera_fps, "noise": p.noise_px, "seed": p.seed},
+                   controller={"period": 1.0 / p.control_hz},
                    estimator={"kind": "alpha-beta"},
                    robot={"dynamics": "pioneer3dx", "limits": True})
 
@@ -78,96 +82,138 @@ def on_experiment(s: Scenario, number: int) -> Scenario:
     return experiment(number).with_(controller=controller)
 
 
-def performance(s: Scenario, spec: dict[str, Any]) -> dict[str, Any]:
-    """The performance requirements on one sampled run of scenario ``s`` (already at camera
-    rate): {in_view, settle_error [px], max_v [m/s], max_omega [rad/s], met, message}."""
-    p = spec["performance"]
+@dataclasses.dataclass(frozen=True)
+class RunPerformance:
+    """The performance requirements on one sampled run (:func:`performance`).
+
+    Attributes
+    ----------
+    in_view : bool
+        The target stayed in view to the run's end.
+    settle_error : float
+        The largest |xi~_i| from ``settle_s`` on [px] (inf: the run ended before).
+    max_v, max_omega : float
+        The largest |v| [m/s] and |omega| [rad/s] commanded.
+    met : bool
+        Every requirement met.
+    message : str
+        How the run ended.
+    t_end, duration : float
+        When it ended, of the scenario's duration [s].
+    """
+
+    in_view: bool
+    settle_error: float
+    max_v: float
+    max_omega: float
+    met: bool
+    message: str
+    t_end: float
+    duration: float
+
+    def missed(self, p: PerformanceSpec) -> list[str]:
+        """The :data:`REQUIREMENTS` this run misses."""
+        return [name for name, miss in zip(REQUIREMENTS, (
+            not self.in_view, self.settle_error > p.error_px, self.max_v > p.max_v,
+            self.max_omega > p.max_omega)) if miss]
+
+    def violation(self, p: PerformanceSpec, margin: float = 0.0) -> float:
+        """How far this run is from the performance spec: 0 iff met; each requirement adds
+        its relative excess, a run that stops early 10 plus the share of the time it missed.
+        ``margin``: the search's aim inside the spec (each bound times 1 - margin), so that
+        gains found on a few scenarios keep room on the others; the spec itself is judged
+        at 0."""
+        inside = 1.0 - margin
+        v = 0.0
+        if not self.in_view:
+            v += 10.0 + 10.0 * (1.0 - self.t_end / self.duration)
+        if math.isfinite(self.settle_error):
+            v += max(0.0, self.settle_error / (inside * p.error_px) - 1.0)
+        else:
+            v += 10.0
+        v += max(0.0, self.max_v / (inside * p.max_v) - 1.0)
+        v += max(0.0, self.max_omega / (inside * p.max_omega) - 1.0)
+        return v
+
+    def why(self, p: PerformanceSpec) -> str:
+        """What this run misses, in words with the numbers."""
+        parts = []
+        if not self.in_view:
+            parts.append(f"{self.message} at t = {self.t_end:.1f} s")
+        if self.settle_error > p.error_px:
+            parts.append(f"|xi~| up to {self.settle_error:.1f} px after {p.settle_s:g} s "
+                         f"(spec {p.error_px:g} px)")
+        if self.max_v > p.max_v:
+            parts.append(f"|v| up to {self.max_v:.3f} m/s (spec {p.max_v:g})")
+        if self.max_omega > p.max_omega:
+            parts.append(f"|omega| up to {self.max_omega:.3f} rad/s (spec {p.max_omega:g})")
+        return "; ".join(parts)
+
+
+def performance(s: Scenario, p: PerformanceSpec) -> RunPerformance:
+    """The performance requirements ``p`` on one sampled run of scenario ``s`` (already at
+    camera rate)."""
     run = simulate(s, compiled=True)
     err = np.abs(run.signals["xi_tilde"])
-    late = run.t >= p["settle_s"]
+    late = run.t >= p.settle_s
     settle = float(err[late].max()) if late.any() else math.inf
     cmd = np.abs(run.signals["mu_r"])
     max_v, max_w = (float(cmd[:, i].max()) if len(cmd) else 0.0 for i in range(2))
     in_view = run.status == 0
-    met = (in_view and settle <= p["error_px"] and max_v <= p["max_v"]
-           and max_w <= p["max_omega"])
-    return {"in_view": in_view, "settle_error": settle, "max_v": max_v, "max_omega": max_w,
-            "met": bool(met), "message": run.message, "t_end": float(run.t[-1]),
-            "duration": s.duration}
+    met = in_view and settle <= p.error_px and max_v <= p.max_v and max_w <= p.max_omega
+    return RunPerformance(bool(in_view), settle, max_v, max_w, bool(met), run.message,
+                          float(run.t[-1]), s.duration)
 
 
-#: The performance requirements of a run, by the name a report counts their misses under.
-REQUIREMENTS = ("in view", "|xi~| settled", "|v|", "|omega|")
-
-
-def missed(record: Mapping[str, Any], spec: dict[str, Any]) -> list[str]:
-    """The :data:`REQUIREMENTS` one run (a :func:`performance` record) misses."""
-    p = spec["performance"]
-    return [name for name, miss in zip(REQUIREMENTS, (
-        not record["in_view"], record["settle_error"] > p["error_px"],
-        record["max_v"] > p["max_v"], record["max_omega"] > p["max_omega"])) if miss]
-
-
-def violation(record: Mapping[str, Any], spec: dict[str, Any], margin: float = 0.0) -> float:
-    """How far one run is from the performance spec: 0 iff met; each requirement adds its
-    relative excess, a run that stops early 10 plus the share of the time it missed.
-    ``margin``: the search's aim inside the spec (each bound times 1 - margin), so that gains
-    found on a few scenarios keep room on the others; the spec itself is judged at 0."""
-    p, inside = spec["performance"], 1.0 - margin
-    v = 0.0
-    if not record["in_view"]:
-        v += 10.0 + 10.0 * (1.0 - record["t_end"] / record["duration"])
-    if math.isfinite(record["settle_error"]):
-        v += max(0.0, record["settle_error"] / (inside * p["error_px"]) - 1.0)
-    else:
-        v += 10.0
-    v += max(0.0, record["max_v"] / (inside * p["max_v"]) - 1.0)
-    v += max(0.0, record["max_omega"] / (inside * p["max_omega"]) - 1.0)
-    return v
-
-
-def experiments_performance(s: Scenario, spec: dict[str, Any]) -> dict[int, dict[str, Any]]:
+def experiments_performance(s: Scenario, p: PerformanceSpec) -> dict[int, RunPerformance]:
     """{experiment: :func:`performance`} of ``s``'s controller on the spec's experiments."""
-    return {n: performance(at_camera_rate(s, spec, n), spec)
-            for n in spec["performance"]["experiments"]}
+    return {n: performance(at_camera_rate(s, p, n), p) for n in p.experiments}
 
 
-def obligations(s: Scenario, spec: dict[str, Any]) -> list[Verdict]:
-    """The verdicts of the spec's proof obligations for ``s``'s controller (symbolic)."""
+def obligations(s: Scenario, proof: ProofSpec) -> list[Verdict]:
+    """The verdicts of the proof obligations for ``s``'s controller (symbolic)."""
     from .commands import controller_verdicts
 
-    return controller_verdicts(s, spec["proof"]["claims"])
+    return controller_verdicts(s, list(proof.claims))
 
 
-def candidate(base: Scenario, spec: dict[str, Any],
+def candidate(base: Scenario, spec: RepairSpec,
               x: Iterable[float]) -> tuple[float, float, bool]:
     """(violation on the experiments, mean violation on the search's random scenarios, whether
     the experiments meet the spec) of the gains 10**x times the base's; the violations are
     measured against the search's aim (``search.margin`` inside the spec), the last against the
     spec itself."""
-    sp = spec["search"]
+    sp, p = spec.search, spec.performance
     s = with_gains(base, spec, x)
-    records = experiments_performance(s, spec).values()
-    on_experiments = sum(violation(r, spec, sp["margin"]) for r in records)
+    records = experiments_performance(s, p).values()
+    on_experiments = sum(r.violation(p, sp.margin) for r in records)
     family = 0.0
-    for i in range(sp["scenarios"]):              # the family, seeded apart from the sweep's
-        rs = random_scenario(s, _TRAINING_SEED + sp["seed"], i, fixed_gains=True)
-        family += violation(performance(at_camera_rate(rs, spec), spec), spec, sp["margin"])
-    return on_experiments, family / max(1, sp["scenarios"]), all(r["met"] for r in records)
+    training = SweepPlan(sp.scenarios, _TRAINING_SEED + sp.seed, s, fixed_gains=True)
+    for i in range(sp.scenarios):                 # the family, seeded apart from the sweep's
+        family += performance(at_camera_rate(training.scenario(i), p), p).violation(
+            p, sp.margin)
+    return on_experiments, family / max(1, sp.scenarios), all(r.met for r in records)
 
 
-def search_gains(base: Scenario, spec: dict[str, Any],
+def _candidate_at(base: Scenario, spec: RepairSpec,
+                  task: tuple[int, list[float]]) -> tuple[float, float, bool]:
+    """:func:`candidate` of a generation's ``(position, x)`` (a pool's task)."""
+    return candidate(base, spec, task[1])
+
+
+def search_gains(base: Scenario, spec: RepairSpec,
                  progress: Callable[[int, int], object] | None = None,
                  journal: Journal | None = None,
                  workers: int | None = None) -> tuple[Scenario, float, int]:
     """Differential evolution over log10 factors of the spec's gains, minimising the summed
-    :func:`violation` over the experiments plus its mean over ``search.scenarios`` random
-    scenarios of the family; stops after the generation where a candidate meets them all.
+    violation (:meth:`RunPerformance.violation`) over the experiments plus its mean over
+    ``search.scenarios`` random scenarios of the family; stops after the generation where a
+    candidate meets them all.
 
     Each generation's candidates are run together: on ``workers`` local processes (default
-    all cores), the ones ``journal`` (a :class:`~pvs_verify.studies.sweep.Journal`) holds already
-    taken from it, and every new one added to it (the search is seeded, so a resumed search
-    asks for the kept candidates in the same order).
+    all cores, :class:`~pvs_verify.runtime.processes.WorkerPool`), the ones ``journal`` holds
+    already taken from it, and every new one added to it (the search is seeded, so a resumed
+    search asks for the kept candidates in the same order).
 
     Returns
     -------
@@ -176,19 +222,16 @@ def search_gains(base: Scenario, spec: dict[str, Any],
         the random scenarios), or if none does the lowest overall; its violation on the
         experiments (0: met); the number of candidates run.
     """
-    import multiprocessing
-    import os
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
     from scipy.optimize import differential_evolution
 
     unknown_gains(spec, base)
-    sp = spec["search"]
-    bounds = [(-sp["decades"], sp["decades"])] * len(sp["gains"])
+    sp = spec.search
+    bounds = [(-sp.decades, sp.decades)] * len(sp.gains)
     seen: dict[str, Any] = {"n": 0, "best": (math.inf, math.inf, None), "met": (math.inf, None)}
-    total = (sp["maxiter"] + 1) * sp["popsize"] * len(bounds)
+    total = (sp.maxiter + 1) * sp.popsize * len(bounds)
     workers = workers or os.cpu_count() or 1
     candidate(base, spec, np.zeros(len(bounds)))    # builds what the forked workers inherit
+    run = functools.partial(_candidate_at, base, spec)
 
     def generation(pool, xs):
         """The objective of each of ``xs``, in order (DE's ``workers`` map: it evaluates the
@@ -197,22 +240,16 @@ def search_gains(base: Scenario, spec: dict[str, Any],
         first = seen["n"]
         kept = {i: journal.records.get(first + i) if journal else None
                 for i in range(len(xs))}
-        todo = [i for i, x in enumerate(xs) if not (kept[i] and kept[i]["x"] == x)]
+        todo = [(i, x) for i, x in enumerate(xs) if not (kept[i] and kept[i]["x"] == x)]
         fresh = {}
-
-        def finished(i, value):                 # journaled as soon as it is done
-            fresh[i] = value
+        for (i, x), value in pool.each(run, todo, what="candidates"):
+            if isinstance(value, WorkerDied):
+                raise RuntimeError(f"the worker process running candidate {x} of the search "
+                                   "died, also when it ran alone")
+            fresh[i] = value                          # journaled as soon as it is done
             if journal:
-                journal.append({"index": first + i, "x": xs[i], "experiments": value[0],
+                journal.append({"index": first + i, "x": x, "experiments": value[0],
                                 "family": value[1], "met": value[2]})
-
-        if pool:
-            futures = {pool.submit(candidate, base, spec, xs[i]): i for i in todo}
-            for future in as_completed(futures):
-                finished(futures[future], future.result())
-        else:
-            for i in todo:
-                finished(i, candidate(base, spec, xs[i]))
         values = []
         for i, x in enumerate(xs):
             on_experiments, family, met = fresh[i] if i in fresh else (
@@ -233,26 +270,15 @@ def search_gains(base: Scenario, spec: dict[str, Any],
     def unused(x):                   # the objective DE holds; generation() evaluates instead
         raise AssertionError("evaluated through the generation map")
 
-    context = multiprocessing.get_context("fork")
-    pool = (ProcessPoolExecutor(workers, mp_context=context, **pool_options())
-            if workers > 1 else None)
-    try:
+    with WorkerPool(workers) as pool:
         # scipy takes a sequence of (min, max) pairs; scipy-stubs types only (lower, upper)
         # and Bounds.
         differential_evolution(unused, bounds,  # type: ignore[arg-type]
-                               seed=sp["seed"], maxiter=sp["maxiter"],
-                               popsize=sp["popsize"], polish=False, tol=0.0, callback=done,
+                               seed=sp.seed, maxiter=sp.maxiter, popsize=sp.popsize,
+                               polish=False, tol=0.0, callback=done,
                                init="sobol" if len(bounds) > 1 else "latinhypercube",
                                updating="deferred",
                                workers=lambda _func, xs: generation(pool, list(xs)))
-    except BaseException:
-        if pool:            # the pending candidates dropped, the running ones (< 1 s) finish
-            pool.shutdown(wait=True, cancel_futures=True)
-            pool = None
-        raise
-    finally:
-        if pool:
-            pool.shutdown()
     if seen["met"][1] is not None:
         return with_gains(base, spec, seen["met"][1]), 0.0, seen["n"]
     on_experiments, _, x = seen["best"]
@@ -266,102 +292,156 @@ def _candidate_record(record):
             and isinstance(record.get("met"), bool))
 
 
-def confirm(s: Scenario, spec: dict[str, Any],
+@dataclasses.dataclass(frozen=True)
+class Robustness:
+    """The robustness spec on one controller (:func:`confirm`).
+
+    Attributes
+    ----------
+    counts : dict
+        {claim: {status: scenarios}} of the confirmation sweep.
+    fails : dict
+        {claim: scenarios where it is ``fail`` or ``error``}.
+    performance_met : float
+        Share of the sweep's scenarios where the performance holds.
+    performance_failures : tuple of str
+        The scenarios where it does not.
+    performance_missed : dict
+        {requirement of :data:`REQUIREMENTS`: scenarios that miss it}.
+    met : bool
+        No claim fails and the share is at least the spec's.
+    """
+
+    counts: dict[str, dict[str, int]]
+    fails: dict[str, int]
+    performance_met: float
+    performance_failures: tuple[str, ...]
+    performance_missed: dict[str, int]
+    met: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        """As ``repair.json`` holds it."""
+        return {**dataclasses.asdict(self),
+                "performance_failures": list(self.performance_failures)}
+
+
+def confirm(s: Scenario, spec: RepairSpec,
             progress: Callable[[int, int], object] | None = None, workers: int | None = None,
             out_dir: str | os.PathLike[str] | None = None,
-            resume: bool = False) -> dict[str, Any]:
+            resume: bool = False) -> Robustness:
     """The robustness spec on controller ``s``: a sweep with its gains fixed (numeric claims)
     and the performance on the same scenarios at camera rate.
 
     ``out_dir``: journal the sweep there (``robustness/``) and the performance runs
     (``performance/``), and with ``resume`` continue them.
-
-    Returns
-    -------
-    dict
-        ``counts`` {claim: {status: n}}, ``fails`` {claim: n}, ``performance_met`` (share),
-        ``performance_failures`` [scenario names], ``performance_missed`` {requirement of
-        :data:`REQUIREMENTS`: scenarios that miss it} and ``met``.
     """
-    import os
-
-    r = spec["robustness"]
+    r, p = spec.robustness, spec.performance
     sweep_dir = os.path.join(out_dir, "robustness") if out_dir else None
-    result = run_sweep(r["n"], r["seed"], s, r["claims"], workers=workers, progress=progress,
-                       fixed_gains=True, out_dir=sweep_dir,
-                       resume=bool(resume and sweep_dir and os.path.exists(
-                           os.path.join(sweep_dir, "journal.jsonl"))))
+    result: SweepResult = run_sweep(
+        r.n, r.seed, s, r.claims, workers=workers, progress=progress, fixed_gains=True,
+        out_dir=sweep_dir, resume=bool(resume and sweep_dir and os.path.exists(
+            os.path.join(sweep_dir, "journal.jsonl"))))
     journal = open_journal(os.path.join(out_dir, "performance") if out_dir else None,
-                           {"kind": "pvs-verify repair performance", "n": r["n"],
-                            "seed": r["seed"], "base": to_toml(s)}, resume, "repair",
-                           lambda record: record["index"] < r["n"] and isinstance(
+                           {"kind": "pvs-verify repair performance", "n": r.n,
+                            "seed": r.seed, "base": to_toml(s)}, resume, "repair",
+                           lambda record: record["index"] < r.n and isinstance(
                                record.get("missed"), list) and set(record["missed"]) <= set(
                                REQUIREMENTS))
     failures, missing = [], dict.fromkeys(REQUIREMENTS, 0)
-    for i in range(r["n"]):
-        rs = random_scenario(s, r["seed"], i, fixed_gains=True)
-        kept = journal.records.get(i) if journal else None
-        if kept is None:
-            kept = {"index": i, "missed": missed(performance(at_camera_rate(rs, spec), spec),
-                                                 spec)}
-            if journal:
-                journal.append(kept)
-        if kept["missed"]:
-            failures.append(rs.name)
-            for name in kept["missed"]:
-                missing[name] += 1
-    if journal:
-        journal.close()
-    share = 1.0 - len(failures) / r["n"]
+    plan = SweepPlan(r.n, r.seed, s, r.claims, fixed_gains=True)
+    try:
+        for i in range(r.n):
+            rs = plan.scenario(i)
+            kept = journal.records.get(i) if journal else None
+            if kept is None:
+                kept = {"index": i, "missed": performance(at_camera_rate(rs, p), p).missed(p)}
+                if journal:
+                    journal.append(kept)
+            if kept["missed"]:
+                failures.append(rs.name)
+                for name in kept["missed"]:
+                    missing[name] += 1
+    finally:
+        if journal:
+            journal.close()
+    share = 1.0 - len(failures) / r.n
     fails = {c: counts.get("fail", 0) + counts.get("error", 0)
              for c, counts in result.counts.items()}
-    return {"counts": result.counts, "fails": fails, "performance_met": share,
-            "performance_failures": failures, "performance_missed": missing,
-            "met": all(v == 0 for v in fails.values()) and share >= r["share"]}
+    return Robustness(result.counts, fails, share, tuple(failures), missing,
+                      all(v == 0 for v in fails.values()) and share >= r.share)
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
 class RepairResult:
-    """What a repair found: the best scenario, the proof obligations' verdicts (for the
-    controller found, with its gains), the
-    performance per experiment, the robustness (None if not reached), which requirements
-    bind (empty: the spec is met), and the numeric verdicts of the best controller on the
-    experiments (continuous mode, as ``pvs-verify check``)."""
+    """What a repair found, final when :func:`repair` returns it.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The best controller, as a scenario that ``check`` and ``simulate`` reproduce.
+    proof : tuple of Verdict
+        The proof obligations' verdicts for the controller found, with its gains.
+    performance : dict
+        {experiment: :class:`RunPerformance`} at camera rate.
+    violation : float
+        The search's violation on the experiments (0: met).
+    candidates : int
+        Candidates run by the search.
+    robustness : Robustness or None
+        The confirmation (None: not reached).
+    binding : tuple of str
+        The requirements that bind (empty: the spec is met).
+    verdicts : tuple of Verdict
+        The numeric verdicts of the controller found on the experiments (continuous mode, as
+        ``pvs-verify check``).
+    c_closed_loop : dict
+        {experiment: record of :func:`pvs_verify.numeric.c_closed_loop.reproduce`}: its
+        closed loop reproduced in C (:func:`reproduce_in_c`).
+    structure : str
+        The structure searched; ``structures``: where the spec named several, each one's
+        outcome [(name, outcome)].
+    spec : RepairSpec
+        The specification of the structure found.
+    comparison : dict
+        {experiment: {label: Result}}: the paper's controller and the one found at camera
+        rate, as the figures show them.
+    """
 
     scenario: Scenario
-    proof: list[Verdict]
-    performance: dict[int, dict[str, Any]]
+    proof: tuple[Verdict, ...]
+    performance: dict[int, RunPerformance]
     violation: float
     candidates: int
-    robustness: dict[str, Any] | None = None
-    binding: list[str] = dataclasses.field(default_factory=list)
-    verdicts: list[Verdict] = dataclasses.field(default_factory=list)
-    #: {experiment: record of :func:`pvs_verify.numeric.c_closed_loop.reproduce`}, filled by
-    #: :func:`write_outputs` (the C is part of the outputs).
+    robustness: Robustness | None = None
+    binding: tuple[str, ...] = ()
+    verdicts: tuple[Verdict, ...] = ()
     c_closed_loop: dict[int, dict[str, Any]] = dataclasses.field(default_factory=dict)
-    #: The structure searched; where the spec named several, each one's outcome
-    #: [(name, outcome)] (:func:`repair`).
     structure: str = ""
-    structures: list[tuple[str, str]] = dataclasses.field(default_factory=list)
+    structures: tuple[tuple[str, str], ...] = ()
+    spec: RepairSpec = dataclasses.field(default_factory=RepairSpec)
+    comparison: dict[int, dict[str, Result]] = dataclasses.field(default_factory=dict)
 
     @property
     def met(self) -> bool:
+        """Whether the spec is met: nothing binds."""
         return not self.binding
 
 
-def repair(spec: dict[str, Any], scenario: Scenario | None = None,
+def repair(spec: RepairSpec | Iterable[RepairSpec], scenario: Scenario | None = None,
            progress: Callable[[int, int, str], object] | None = None,
            workers: int | None = None, out_dir: str | os.PathLike[str] | None = None,
            resume: bool = False) -> RepairResult:
     """Search, prove and test a controller for ``spec``
-    (:func:`pvs_verify.model.repair_spec.load_spec`); where the spec names several structures, each
-    in turn (journaled in ``out_dir/<structure>/``): one that fails a proof obligation is rejected
-    with the reason and not searched, and the result is the best of the others (:func:`_rank`),
-    with every structure's outcome in ``RepairResult.structures``.
+    (:func:`pvs_verify.model.repair_spec.load_spec`); where it is several structures' specs,
+    each in turn (journaled in ``out_dir/<structure>/``): one that fails a proof obligation is
+    rejected with the reason and not searched, and the result is the best of the others
+    (:func:`_rank`), with every structure's outcome in ``RepairResult.structures``. The
+    controller found is then reproduced in C on each experiment (:func:`reproduce_in_c`) and
+    run beside the paper's for the figures.
 
     Parameters
     ----------
-    spec : dict
+    spec : RepairSpec or list of RepairSpec
     scenario : Scenario, optional
         Its controller is the structure when ``structure.controller = "scenario"``; its other
         sections are the base of the search.
@@ -371,7 +451,8 @@ def repair(spec: dict[str, Any], scenario: Scenario | None = None,
         Local processes of the search and of the robustness sweep (default all cores).
     out_dir : str, optional
         Journal the work there as it is done (``search/``, ``robustness/``,
-        ``performance/``), so that an interrupted repair keeps what it did.
+        ``performance/``), so that an interrupted repair keeps what it did; the C
+        reproduction is built in ``c/experimentN/`` (a temporary folder without it).
     resume : bool
         Continue the repair journaled in ``out_dir`` (the same spec and base), running only
         what it has not done.
@@ -380,46 +461,64 @@ def repair(spec: dict[str, Any], scenario: Scenario | None = None,
     -------
     RepairResult
     """
-    import os
+    specs = as_list(spec)
+    for one in specs:                         # every structure's gains known before any work
+        unknown_gains(one, structure_base(one, scenario))
+    if len(specs) > 1:
+        found = _best_structure(specs, scenario, progress, workers, out_dir, resume)
+    else:
+        found = _searched(specs[0], scenario, progress, workers, out_dir, resume)
+    if out_dir is None:
+        with tempfile.TemporaryDirectory(prefix="pvs-verify-repair-") as folder:
+            found = reproduce_in_c(found, folder)
+    else:
+        found = reproduce_in_c(found, out_dir)
+    paper = Scenario()                              # the paper's controller and gains
+    p = found.spec.performance
+    runs = {n: {"the paper's controller": simulate(at_camera_rate(paper, p, n), compiled=True),
+                "repaired": simulate(at_camera_rate(found.scenario, p, n), compiled=True)}
+            for n in p.experiments}
+    return dataclasses.replace(found, comparison=runs)
 
-    names = structures(spec)
-    if len(names) > 1:
-        return _best_structure(spec, names, scenario, progress, workers, out_dir, resume)
-    spec = for_structure(spec)
+
+def _searched(spec: RepairSpec, scenario: Scenario | None,
+              progress: Callable[[int, int, str], object] | None, workers: int | None,
+              out_dir: str | os.PathLike[str] | None, resume: bool) -> RepairResult:
+    """One structure searched, proved, confirmed and checked (no C yet)."""
     if resume and not (out_dir and os.path.exists(os.path.join(out_dir, "search",
                                                                "journal.jsonl"))):
         raise JournalError(f"no repair to resume in {out_dir}")
     base = structure_base(spec, scenario)
-    unknown_gains(spec, base)
     stage = (lambda name: (lambda d, t: progress(d, t, name))) if progress else (lambda name: None)
-    proof = obligations(base, spec)
+    proof = obligations(base, spec.proof)
     binding = [f"{v.id}: {v.status}: {v.summary}" for v in proof if v.status != "pass"]
     journal = open_journal(os.path.join(out_dir, "search") if out_dir else None,
-                           {"kind": "pvs-verify repair search", "seed": spec["search"]["seed"],
-                            "base": to_toml(base), "spec": spec}, resume, "repair",
+                           {"kind": "pvs-verify repair search", "seed": spec.search.seed,
+                            "base": to_toml(base), "spec": spec.to_dict()}, resume, "repair",
                            _candidate_record)
     try:
         best, value, n = search_gains(base, spec, stage("search"), journal, workers)
     finally:
         if journal:
             journal.close()
-    perf = experiments_performance(best, spec)
+    p = spec.performance
+    perf = experiments_performance(best, p)
     for number, record in perf.items():
-        if not record["met"]:
-            binding.append(f"performance on experiment {number}: " + _why(record, spec))
+        if not record.met:
+            binding.append(f"performance on experiment {number}: " + record.why(p))
     robustness = None
     if value == 0.0:
         robustness = confirm(best, spec, stage("robustness"), workers, out_dir, resume)
-        for claim, k in robustness["fails"].items():
+        for claim, k in robustness.fails.items():
             if k:
-                binding.append(f"robustness: {claim} fails on {k} of "
-                               f"{spec['robustness']['n']} scenarios")
-        if robustness["performance_met"] < spec["robustness"]["share"]:
+                binding.append(f"robustness: {claim} fails on {k} of {spec.robustness.n} "
+                               "scenarios")
+        if robustness.performance_met < spec.robustness.share:
             binding.append(f"robustness: the performance holds on "
-                           f"{100 * robustness['performance_met']:.1f}% of the scenarios, "
-                           f"below {100 * spec['robustness']['share']:g}% (missed: "
+                           f"{100 * robustness.performance_met:.1f}% of the scenarios, "
+                           f"below {100 * spec.robustness.share:g}% (missed: "
                            + ", ".join(f"{name} on {k}" for name, k in
-                                       robustness["performance_missed"].items() if k) + ")")
+                                       robustness.performance_missed.items() if k) + ")")
     else:
         binding.append("robustness: not run, no candidate met the performance spec")
     from ..numeric.checker import check_scenario
@@ -427,122 +526,102 @@ def repair(spec: dict[str, Any], scenario: Scenario | None = None,
     best = best.with_(name="repaired")
     # The obligations again, for the controller found: its own gains (s1, s2, ...) enter the
     # symbolic claims at their values, and the bound of v_xi is the one of its gains.
-    final = obligations(best, spec)
+    final = obligations(best, spec.proof)
     binding += [f"{v.id}: {v.status} with the gains found: {v.summary}" for v, first
                 in zip(final, proof) if v.status != "pass" and first.status == "pass"]
     verdicts = []
-    for number in spec["performance"]["experiments"]:
+    for number in p.experiments:
         verdicts += check_scenario(on_experiment(best, number))
-    return RepairResult(best, final, perf, value, n, robustness, binding, verdicts,
-                        structure=spec["structure"]["controller"])
+    return RepairResult(best, tuple(final), perf, value, n, robustness, tuple(binding),
+                        tuple(verdicts), structure=spec.structure, spec=spec)
+
+
+def reproduce_in_c(result: RepairResult, out_dir: str | os.PathLike[str]) -> RepairResult:
+    """``result`` with the controller's closed loop on each experiment generated as C, built
+    and run in ``out_dir/c/experimentN/`` and compared with the Python loop
+    (:func:`pvs_verify.numeric.c_closed_loop.reproduce_generated`): a closed loop that differs
+    from the Python one binds."""
+    from ..numeric.c_closed_loop import reproduce_generated
+
+    records, binding = {}, list(result.binding)
+    for number in result.spec.performance.experiments:
+        record = reproduce_generated(
+            at_camera_rate(result.scenario, result.spec.performance, number),
+            os.path.join(out_dir, "c", f"experiment{number}"),
+            f"repair of {out_dir}, experiment {number}")
+        records[number] = record
+        if record["agree"] is False:
+            binding.append(f"C: experiment {number}'s closed loop in C: {record['message']}")
+    return dataclasses.replace(result, c_closed_loop=records, binding=tuple(binding))
 
 
 def _rank(result):
     """Sort key of a structure's result, best first: the spec met; then the proof obligations
     passed; then the experiments met; then the family's performance share; then the
     violation on the experiments."""
-    share = result.robustness["performance_met"] if result.robustness else -1.0
+    share = result.robustness.performance_met if result.robustness else -1.0
     return (not result.met, sum(v.status != "pass" for v in result.proof),
             result.violation > 0, -share, result.violation)
 
 
-def _best_structure(spec, names, scenario, progress, workers, out_dir, resume):
-    import os
-
-    def searched(name):                       # one structure's repair, in its own folder
-        folder = os.path.join(out_dir, name) if out_dir else None
+def _best_structure(specs, scenario, progress, workers, out_dir, resume):
+    def searched(spec):                       # one structure's repair, in its own folder
+        folder = os.path.join(out_dir, spec.structure) if out_dir else None
         again = resume and bool(folder) and os.path.exists(
             os.path.join(folder, "search", "journal.jsonl"))
-        return repair(for_structure(spec, name), scenario, progress, workers, folder, again)
+        return _searched(spec, scenario, progress, workers, folder, again)
 
     outcomes, results = [], []
-    for name in names:                        # every structure's gains known before any work
-        one = for_structure(spec, name)
-        unknown_gains(one, structure_base(one, scenario))
-    for name in names:
-        one = for_structure(spec, name)
-        proof = obligations(structure_base(one, scenario), one)
+    for spec in specs:
+        proof = obligations(structure_base(spec, scenario), spec.proof)
         failed = [f"{v.id} {v.status}" for v in proof if v.status != "pass"]
         if failed:
-            outcomes.append((name, "rejected, not searched: " + ", ".join(failed)))
+            outcomes.append((spec.structure, "rejected, not searched: " + ", ".join(failed)))
             continue
-        result = searched(name)
-        share = (f"performance on {100 * result.robustness['performance_met']:.1f}% of the "
+        result = searched(spec)
+        share = (f"performance on {100 * result.robustness.performance_met:.1f}% of the "
                  "family" if result.robustness else "experiments not met")
-        outcomes.append((name, ("spec met" if result.met else "spec NOT met") + f"; {share}"))
-        results.append((name, result))
+        outcomes.append((spec.structure,
+                         ("spec met" if result.met else "spec NOT met") + f"; {share}"))
+        results.append(result)
     if not results:                 # every one rejected: the first searched, to say how far
-        results.append((names[0], searched(names[0])))
-    name, best = min(results, key=lambda nr: _rank(nr[1]))
-    best.structure = name
-    best.structures = outcomes
-    return best
+        results.append(searched(specs[0]))
+    best = min(results, key=_rank)
+    return dataclasses.replace(best, structures=tuple(outcomes))
 
 
-def _why(record, spec):
-    p = spec["performance"]
-    parts = []
-    if not record["in_view"]:
-        parts.append(f"{record['message']} at t = {record['t_end']:.1f} s")
-    if record["settle_error"] > p["error_px"]:
-        parts.append(f"|xi~| up to {record['settle_error']:.1f} px after {p['settle_s']:g} s "
-                     f"(spec {p['error_px']:g} px)")
-    if record["max_v"] > p["max_v"]:
-        parts.append(f"|v| up to {record['max_v']:.3f} m/s (spec {p['max_v']:g})")
-    if record["max_omega"] > p["max_omega"]:
-        parts.append(f"|omega| up to {record['max_omega']:.3f} rad/s (spec {p['max_omega']:g})")
-    return "; ".join(parts)
-
-
-def write_outputs(result: RepairResult, out_dir: str | os.PathLike[str],
-                  spec: dict[str, Any]) -> dict[str, str]:
+def write_outputs(result: RepairResult, out_dir: str | os.PathLike[str]) -> dict[str, str]:
     """``repaired.toml`` (the best controller as a scenario that ``check`` and ``simulate``
-    reproduce), the generated C in ``c/`` and its closed loop on each experiment reproduced in
-    C (``c/experimentN/``; a closed loop that differs from the Python one binds), ``repair.json``
-    (proof, performance, robustness, C, binding requirements) and the side-by-side figures;
-    returns {kind: path}."""
+    reproduce), the generated C in ``c/`` (its closed loop on each experiment was reproduced
+    in ``c/experimentN/`` by :func:`repair`), ``repair.json`` (proof, performance,
+    robustness, C, binding requirements) and the side-by-side figures; returns
+    {kind: path}."""
     from pathlib import Path
 
-    from ..numeric.c_closed_loop import reproduce_generated
     from ..compiled.codegen import generate
     from ..outputs.plots import comparison_figure
 
-    spec = for_structure(spec, result.structure or None)
+    spec, p = result.spec, result.spec.performance
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"toml": str(out / "repaired.toml"), "json": str(out / "repair.json")}
     write_text(paths["toml"], to_toml(result.scenario))
     paths.update({f"c_{k}": v for k, v in generate(str(out / "c"), result.scenario,
                                                      f"repair of {out_dir}").items()})
-    for number in spec["performance"]["experiments"]:
-        record = reproduce_generated(at_camera_rate(result.scenario, spec, number),
-                                     out / "c" / f"experiment{number}",
-                                     f"repair of {out_dir}, experiment {number}")
-        result.c_closed_loop[number] = record
-        if record["agree"] is False:
-            result.binding.append(f"C: experiment {number}'s closed loop in C: "
-                                  f"{record['message']}")
     doc = {"met": result.met, "structure": result.structure,
            "structures": [{"structure": n, "outcome": o} for n, o in result.structures],
-           "binding": result.binding, "violation": result.violation,
+           "binding": list(result.binding), "violation": result.violation,
            "candidates": result.candidates, "gains": result.scenario.controller.gains,
            "searched": searched_values(result.scenario, spec),
            "proof": [v.to_dict() for v in result.proof],
            "verdicts": [v.to_dict() for v in result.verdicts],
-           "performance": {str(k): v for k, v in result.performance.items()},
-           "robustness": result.robustness,
-           "c_closed_loop": {str(k): v for k, v in result.c_closed_loop.items()}, "spec": spec}
+           "performance": {str(k): dataclasses.asdict(v) for k, v in result.performance.items()},
+           "robustness": result.robustness.to_dict() if result.robustness else None,
+           "c_closed_loop": {str(k): v for k, v in result.c_closed_loop.items()},
+           "spec": spec.to_dict()}
     write_text(paths["json"], json.dumps(doc, indent=2, default=str) + "\n")
-    paper = Scenario()                              # the paper's controller and gains
-    for number in spec["performance"]["experiments"]:
-        runs = {"the paper's controller": simulate(at_camera_rate(paper, spec, number),
-                                                   compiled=True),
-                "repaired": simulate(at_camera_rate(result.scenario, spec, number),
-                                     compiled=True)}
+    for number, runs in result.comparison.items():
         paths[f"figure_{number}"] = comparison_figure(
             runs, str(out / f"experiment{number}.png"),
-            f"experiment {number} at {spec['performance']['camera_fps']:g} fps, "
-            f"{spec['performance']['control_hz']:g} Hz control",
-            spec["performance"])
+            f"experiment {number} at {p.camera_fps:g} fps, {p.control_hz:g} Hz control", p)
     return paths
-

@@ -815,7 +815,7 @@ def make_report(out_dir: str | os.PathLike[str], sweep_dir: str | os.PathLike[st
                 command: str | None = None) -> tuple[str, list[Verdict]]:
     """Compute the default run's verdicts and figures and write ``out_dir/report.html``, each
     step journaled as it finishes (``out_dir/work/journal.jsonl``, the figures' PNG in
-    ``out_dir/work/``): a run stopped at any moment (:data:`pvs_verify.studies.sweep.stopping`, or
+    ``out_dir/work/``): a run stopped at any moment (:mod:`pvs_verify.runtime.stopping`, or
     an exception) keeps the finished steps, and ``resume`` continues with the rest, giving the
     report of an uninterrupted run.
 
@@ -840,7 +840,7 @@ def make_report(out_dir: str | os.PathLike[str], sweep_dir: str | os.PathLike[st
     from ..numeric.checker import check_scenario
     from ..numeric.simulation import simulate
     from ..runtime.journal import Journal, open_journal
-    from .sweep import SweepInterrupted, stopping
+    from ..runtime import stopping
     from derivations.verdict import Verdict
 
     work = os.path.join(out_dir, WORK)
@@ -858,8 +858,7 @@ def make_report(out_dir: str | os.PathLike[str], sweep_dir: str | os.PathLike[st
         for index, (kind, item) in enumerate(steps):
             if index in journal.records:
                 continue
-            if stopping.is_set():
-                raise SweepInterrupted(len(journal.records), len(steps), work)
+            stopping.stop_if_requested(len(journal.records), len(steps), work, "report steps")
             if progress:
                 progress(index, len(steps), f"{kind} {_step_name(item)}")
             folder = os.path.join(work, f"figures-{index}")

@@ -7,20 +7,12 @@ finished scenario is journaled as it finishes (``journal.jsonl``), so an interru
 loses nothing and ``resume`` continues it.
 """
 
-import gc
 import math
-import multiprocessing
 import os
-import signal
-import sys
-import threading
 import tomllib
 from collections.abc import Callable, Iterable, Mapping
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field
-from types import FrameType
-from typing import Any, NoReturn
+from dataclasses import dataclass, field, replace
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,16 +21,14 @@ from derivations.verdict import STATUSES
 from ..runtime.atomic import write_text
 from ..runtime.journal import JOURNAL, Journal, JournalError, is_number
 from ..numeric.checker import NUMERIC_IDS, check_scenario
-from ..runtime.processes import pool_options
+from ..runtime.processes import WorkerDied, WorkerPool
 from ..runtime.progress import Progress
+from ..runtime.stopping import Stopped
 from ..model.scenario import Scenario, ScenarioError, from_dict, to_toml, validate_initial_geometry
 
-__all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepInterrupted",
-           "check_index", "stop_on_sigterm", "stopping", "accepts",
-                      "sweep_result",
-           "resume_settings", "falsify",
-           "finalize", "CERTIFY_SAMPLE",
-           "SEARCH_SPACE"]
+__all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepPlan", "WorstCase",
+           "Certified", "check_index", "accepts", "sweep_result", "resume_settings", "falsify",
+           "finalize", "CERTIFY_SAMPLE", "SEARCH_SPACE"]
 
 #: Ranges of the random scenarios (robot at the origin, heading along x).
 SPACE = {"distance": (0.8, 2.5), "bearing": (-0.3, 0.3), "speed": (0.0, 0.15),
@@ -101,39 +91,98 @@ def random_scenario(base: Scenario, seed: int, index: int, fixed_gains: bool = F
     return s
 
 
-def check_index(base: Scenario, seed: int, index: int, ids: Iterable[str] | None = None,
-                fixed_gains: bool = False) -> dict[str, Any]:
-    """Scenario ``index`` of the sweep checked: a journal record ``{"index", "verdicts",
-    "error"}``, each verdict as [id, status, margin, error_bound]. A scenario that cannot be
-    checked is recorded with the reason, never dropped."""
-    s = random_scenario(base, seed, index, fixed_gains)
-    try:
-        # Grid minima with the hidden dip in the bound, no certification, no details (a record
-        # keeps none): the worst cases and a sample of the fails are checked in full at the end
-        # (finalize).
-        verdicts = check_scenario(s, ids, certify=False, dense=False, details=False)
-    except (RuntimeError, ValueError) as exc:
-        return {"index": index, "verdicts": [], "error": f"{s.name}: {type(exc).__name__}: {exc}"}
-    return {"index": index, "error": None,
-            "verdicts": [[v.id, v.status, v.margin, v.error_bound] for v in verdicts]}
+class WorstCase(NamedTuple):
+    """A claim's worst case in a sweep: its lowest margin, that margin's error bound and its
+    status (after the full check of :func:`finalize`), and its scenario (its index in the
+    sweep: ``SweepResult.worst_index``). Unpacks as the 4-tuple it replaces."""
+
+    margin: float | None
+    error_bound: float | None
+    status: str
+    scenario: Scenario
 
 
-def _check_chunk(args):
-    base, seed, indices, ids, fixed_gains = args
-    return [check_index(base, seed, i, ids, fixed_gains) for i in indices]
+class Certified(NamedTuple):
+    """Of a claim's fails in a sweep: how many were confirmed by an independent run, of how
+    many checked so (a seeded sample, :data:`CERTIFY_SAMPLE`, and the worst case), of how many
+    fails the sweep found."""
+
+    confirmed: int
+    checked: int
+    fails: int
 
 
-@dataclass
+@dataclass(frozen=True)
 class SweepResult:
+    """What a sweep found: ``counts`` {claim: {status: scenarios}}, each claim's
+    :class:`WorstCase`, the scenarios that could not be checked [(name, reason)], the number
+    of scenarios, each claim's :class:`Certified` fails, and each worst case's index."""
+
     counts: dict[str, dict[str, int]]
-    # id -> (margin, error_bound, status, Scenario)
-    worst: dict[str, tuple[float | None, float | None, str, Scenario]]
+    worst: dict[str, WorstCase]
     errors: list[tuple[str, str]] = field(default_factory=list)
     n: int = 0
-    # id -> (confirmed, checked, fails)
-    certified: dict[str, tuple[int, int, int]] = field(default_factory=dict)
-    # id -> index of the worst scenario
+    certified: dict[str, Certified] = field(default_factory=dict)
     worst_index: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SweepPlan:
+    """A sweep: ``n`` random scenarios of the family around ``base`` (:func:`random_scenario`
+    with ``seed``), the numeric claims ``ids`` checked on each (None: all), the base's gains
+    held fixed or drawn. It makes scenario ``i``, checks it, and says what its journal holds
+    (:meth:`meta`, :meth:`accepts`)."""
+
+    n: int
+    seed: int
+    base: Scenario = field(default_factory=Scenario)
+    ids: tuple[str, ...] | None = None
+    fixed_gains: bool = False
+
+    def __post_init__(self) -> None:
+        if self.ids is not None and not isinstance(self.ids, tuple):
+            object.__setattr__(self, "ids", tuple(self.ids))
+
+    def scenario(self, index: int) -> Scenario:
+        """Scenario ``index`` of the sweep."""
+        return random_scenario(self.base, self.seed, index, self.fixed_gains)
+
+    def check(self, index: int) -> dict[str, Any]:
+        """Scenario ``index`` checked: a journal record ``{"index", "verdicts", "error"}``,
+        each verdict as [id, status, margin, error_bound]. A scenario that cannot be checked
+        is recorded with the reason, never dropped."""
+        s = self.scenario(index)
+        try:
+            # Grid minima with the hidden dip in the bound, no certification, no details (a
+            # record keeps none): the worst cases and a sample of the fails are checked in
+            # full at the end (finalize).
+            verdicts = check_scenario(s, self.ids, certify=False, dense=False, details=False)
+        except (RuntimeError, ValueError) as exc:
+            return {"index": index, "verdicts": [],
+                    "error": f"{s.name}: {type(exc).__name__}: {exc}"}
+        return {"index": index, "error": None,
+                "verdicts": [[v.id, v.status, v.margin, v.error_bound] for v in verdicts]}
+
+    def check_all(self, indices: list[int]) -> list[dict[str, Any]]:
+        """:meth:`check` of each of ``indices`` (a worker's chunk)."""
+        return [self.check(i) for i in indices]
+
+    def meta(self) -> dict[str, Any]:
+        """The journal's first line: what the sweep is (a resumed sweep must be the same)."""
+        return {"kind": "pvs-verify sweep", "n": self.n, "seed": self.seed,
+                "ids": None if self.ids is None else list(self.ids),
+                "base": to_toml(self.base), **({"fixed_gains": True} if self.fixed_gains else {})}
+
+    def accepts(self) -> Callable[[dict[str, Any]], bool]:
+        """Whether a journal record is one of this sweep's (:func:`accepts`)."""
+        return accepts(self.n, self.ids)
+
+
+def check_index(base: Scenario, seed: int, index: int, ids: Iterable[str] | None = None,
+                fixed_gains: bool = False) -> dict[str, Any]:
+    """Scenario ``index`` of the sweep checked (:meth:`SweepPlan.check`)."""
+    return SweepPlan(index + 1, seed, base, None if ids is None else tuple(ids),
+                     fixed_gains).check(index)
 
 
 #: Fails of each claim certified by an independent run, besides its worst case.
@@ -142,29 +191,12 @@ CERTIFY_SAMPLE = 20
 
 def prepare(base: Scenario) -> None:
     """Check ``base`` once in this process: builds the closed loops, their compiled integrators
-    and every cached Function and import the checker uses, so that forked workers start ready.
-    What it built lives as long as the process (some 180,000 objects, most of them the sympy
-    derivations): ``gc.freeze`` keeps the collector from scanning them again in every full
-    collection (measured: 0.66 -> 0.05 ms of collection per scenario)."""
+    and every cached Function and import the checker uses, so that forked workers start ready
+    (each freezes what it inherits, :func:`pvs_verify.runtime.processes.worker_setup`)."""
     try:
         check_scenario(base)
     except (RuntimeError, ValueError):
         pass                              # the sweep reports its own scenarios' errors
-    gc.freeze()
-
-
-class SweepInterrupted(Exception):
-    """SIGINT or SIGTERM stopped the sweep; ``done`` of ``n`` scenarios are in the journal."""
-
-    def __init__(self, done: int, n: int, journal: str | None) -> None:
-        super().__init__(f"{done} of {n} scenarios done")
-        self.done, self.n, self.journal = done, n, journal
-
-
-def _meta(n, seed, base, ids, fixed_gains=False):
-    return {"kind": "pvs-verify sweep", "n": n, "seed": seed,
-            "ids": None if ids is None else list(ids), "base": to_toml(base),
-            **({"fixed_gains": True} if fixed_gains else {})}
 
 
 def accepts(n: int, ids: Iterable[str] | None = None) -> Callable[[dict[str, Any]], bool]:
@@ -187,9 +219,8 @@ def accepts(n: int, ids: Iterable[str] | None = None) -> Callable[[dict[str, Any
     return accept
 
 
-def resume_settings(out_dir: str | os.PathLike[str]
-                    ) -> tuple[int, int, Scenario, list[str] | None]:
-    """(n, seed, base Scenario, ids) of the sweep journaled in ``out_dir``."""
+def resume_settings(out_dir: str | os.PathLike[str]) -> SweepPlan:
+    """The plan of the sweep journaled in ``out_dir``."""
     if not os.path.exists(os.path.join(out_dir, JOURNAL)):
         raise JournalError(f"no sweep to resume in {out_dir} (no {JOURNAL})")
     meta = Journal.read_meta(out_dir)
@@ -203,7 +234,8 @@ def resume_settings(out_dir: str | os.PathLike[str]
     except (tomllib.TOMLDecodeError, ScenarioError, TypeError) as exc:
         raise JournalError(f"{os.path.join(out_dir, JOURNAL)}: its base scenario cannot be "
                            f"read ({exc})") from None
-    return meta["n"], meta["seed"], base, meta["ids"]
+    return SweepPlan(meta["n"], meta["seed"], base,
+                     None if meta["ids"] is None else tuple(meta["ids"]))
 
 
 def run_sweep(n: int, seed: int, base: Scenario | None = None, ids: Iterable[str] | None = None,
@@ -241,20 +273,21 @@ def run_sweep(n: int, seed: int, base: Scenario | None = None, ids: Iterable[str
     Returns
     -------
     SweepResult
-        ``counts`` {id: {status: n}}, ``worst`` {id: (margin, bound, status, Scenario)},
-        ``errors`` [(name, reason)]; the same for a resumed sweep as for one run through.
+        ``counts`` {id: {status: n}}, ``worst`` {id: :class:`WorstCase`}, ``errors``
+        [(name, reason)]; the same for a resumed sweep as for one run through.
 
     Raises
     ------
-    SweepInterrupted
-        On SIGINT or SIGTERM: the workers are stopped, the finished scenarios are in the
-        journal.
+    pvs_verify.runtime.stopping.Stopped
+        On a stop (Ctrl-C; SIGINT or SIGTERM where the command line handles them): the workers
+        are ended, the finished scenarios are in the journal.
     """
-    base = base or Scenario()
-    meta = _meta(n, seed, base, ids, fixed_gains)
+    plan = SweepPlan(n, seed, base or Scenario(), None if ids is None else tuple(ids),
+                     fixed_gains)
+    meta = plan.meta()
     journal = None
     if out_dir and resume:
-        journal = Journal.read(out_dir, accepts(n, ids))
+        journal = Journal.read(out_dir, plan.accepts())
         if (journal.meta["n"], journal.meta["seed"], journal.meta["ids"], journal.meta["base"],
                 journal.meta.get("fixed_gains", False)) != (n, seed, meta["ids"], meta["base"],
                                                             fixed_gains):
@@ -273,82 +306,68 @@ def run_sweep(n: int, seed: int, base: Scenario | None = None, ids: Iterable[str
         if progress:
             progress(len(records), n)
 
-    previous = signal.getsignal(signal.SIGTERM)
-    in_main = threading.current_thread() is threading.main_thread()
-    if in_main:
-        signal.signal(signal.SIGTERM, stop_on_sigterm)
     try:
-        _run(todo, base, seed, ids, workers, dask_address, finished, fixed_gains)
+        _run(plan, todo, workers, dask_address, finished)
     except KeyboardInterrupt:
-        raise SweepInterrupted(len(records), n, journal.path if journal else None) from None
+        raise Stopped(len(records), n, journal.path if journal else None,
+                      "scenarios") from None
     finally:
-        if in_main:
-            signal.signal(signal.SIGTERM, previous)
         if journal:
             journal.close()
         if bar is not None:
             bar.done()
-    result = sweep_result(records, n, seed, base, ids, fixed_gains)
-    finalize(result, records, base, seed, fixed_gains=fixed_gains)
+    result = finalize(sweep_result(records, plan), records, plan)
     if out_dir:
         write_worst_cases(result, out_dir)
     return result
 
 
-def finalize(result: SweepResult, records: Mapping[int, dict[str, Any]], base: Scenario,
-             seed: int, sample: int = CERTIFY_SAMPLE, fixed_gains: bool = False) -> None:
-    """Check each claim's worst case and a seeded sample of up to ``sample`` of its other fails
-    in full: the minimum between grid points and the certification of a fail by an
-    independent run (``checker.check_scenario``). Their statuses replace the sweep's (a fail
-    not confirmed is counted ``inconclusive``), the worst cases carry the full margins, and
-    ``result.certified`` holds (confirmed, checked, fails) per claim."""
-    for claim, counts in result.counts.items():
+def finalize(result: SweepResult, records: Mapping[int, dict[str, Any]], plan: SweepPlan,
+             sample: int = CERTIFY_SAMPLE) -> SweepResult:
+    """The final result: each claim's worst case and a seeded sample of up to ``sample`` of
+    its other fails checked in full (the minimum between grid points and the certification of
+    a fail by an independent run, ``checker.check_scenario``). Their statuses replace the
+    sweep's (a fail not confirmed is counted ``inconclusive``), the worst cases carry the full
+    margins, and ``certified`` holds each claim's :class:`Certified`."""
+    counts = {claim: dict(c) for claim, c in result.counts.items()}
+    worst, certified = dict(result.worst), {}
+    for claim, claim_counts in counts.items():
         status_of = {index: status for index, record in records.items()
                      for cid, status, _, _ in record["verdicts"] if cid == claim}
         fails = sorted(index for index, status in status_of.items() if status == "fail")
         chosen = set()
         if fails:
-            rng = np.random.default_rng([seed, len(fails), CERTIFY_SAMPLE])
+            rng = np.random.default_rng([plan.seed, len(fails), CERTIFY_SAMPLE])
             chosen = set(rng.choice(fails, size=min(sample, len(fails)),
                                     replace=False).tolist())
-        worst = result.worst.get(claim)
-        worst_index = result.worst_index.get(claim)
-        if worst_index is not None and status_of.get(worst_index) == "fail":
-            chosen.add(worst_index)
+        case, at = worst.get(claim), result.worst_index.get(claim)
+        if at is not None and status_of.get(at) == "fail":
+            chosen.add(at)
         confirmed = 0
-        for index in sorted(chosen | ({worst_index} if worst_index is not None else set())):
-            (v,) = check_scenario(random_scenario(base, seed, index, fixed_gains), [claim])
-            counts[status_of[index]] -= 1
-            counts[v.status] += 1
+        for index in sorted(chosen | ({at} if at is not None else set())):
+            (v,) = check_scenario(plan.scenario(index), [claim])
+            claim_counts[status_of[index]] -= 1
+            claim_counts[v.status] += 1
             confirmed += index in chosen and v.status == "fail"
-            if index == worst_index and worst is not None:
-                result.worst[claim] = (v.margin, v.error_bound, v.status, worst[3])
+            if case is not None and index == at:
+                worst[claim] = case._replace(margin=v.margin, error_bound=v.error_bound,
+                                             status=v.status)
         if chosen:
-            result.certified[claim] = (confirmed, len(chosen), len(fails))
+            certified[claim] = Certified(confirmed, len(chosen), len(fails))
+    return replace(result, counts=counts, worst=worst, certified=certified)
 
 
-#: Set once a stop was asked for (:func:`stop_on_sigterm`): an exception raised while the
-#: work unwinds (a C extension may turn the interruption into another one) is that stop.
-stopping = threading.Event()
-
-
-def stop_on_sigterm(signum: int, frame: FrameType | None) -> NoReturn:
-    """A SIGTERM (or SIGINT) handler that stops long work as Ctrl-C does (KeyboardInterrupt),
-    so that what is journaled is kept and the command says so; it sets :data:`stopping`."""
-    stopping.set()
-    raise KeyboardInterrupt
-
-
-def _run(todo, base, seed, ids, workers, dask_address, finished, fixed_gains=False):
-    """Check the scenarios ``todo``, calling ``finished(record)`` as each one is done."""
+def _run(plan: SweepPlan, todo: list[int], workers: int | None, dask_address: str | None,
+         finished: Callable[[dict[str, Any]], None]) -> None:
+    """Check the scenarios ``todo`` of ``plan``, calling ``finished(record)`` as each one is
+    done."""
     if not todo:
         return
     if dask_address:
         from distributed import Client, as_completed
 
         with Client(dask_address) as client:
-            futures = client.map(check_index, [base] * len(todo), [seed] * len(todo), todo,
-                                 [ids] * len(todo), [fixed_gains] * len(todo), pure=False)
+            futures = client.map(plan.check, todo, pure=False)
             try:
                 for future in as_completed(futures):
                     finished(future.result())
@@ -358,68 +377,38 @@ def _run(todo, base, seed, ids, workers, dask_address, finished, fixed_gains=Fal
     workers = workers or os.cpu_count() or 1
     if workers == 1 or len(todo) == 1:
         for i in todo:
-            finished(check_index(base, seed, i, ids, fixed_gains))
+            finished(plan.check(i))
         return
-    prepare(base)                        # forked workers inherit what is built here
+    prepare(plan.base)                   # forked workers inherit what is built here
     size = max(1, min(16, len(todo) // (8 * workers)))
-    lost = _local([todo[k:k + size] for k in range(0, len(todo), size)], base, seed, ids,
-                  workers, finished, fixed_gains)
-    # A worker died (killed, out of memory, a crash in C) and took the pool down: the scenarios
-    # not finished are checked again in order on one worker, so that the one running when it
-    # dies again is known; it is recorded as an error, never dropped and never a pass.
-    singles = [i for chunk in lost for i in chunk]
-    if singles:
-        sys.stderr.write(f"pvs-verify: warning: a worker process died; the {len(singles)} "
-                         "scenarios not finished are checked again one at a time (one whose "
-                         "worker dies again is an error)\n")
-    while singles:
-        lost = _local([[i] for i in singles], base, seed, ids, 1, finished, fixed_gains)
-        if not lost:
-            return
-        culprit = lost[0][0]
-        finished({"index": culprit, "verdicts": [],
-                  "error": f"sweep-{seed}-{culprit}: the worker process checking it died, "
-                           "also when checked again alone"})
-        singles = [chunk[0] for chunk in lost[1:]]
+    chunks = [todo[k:k + size] for k in range(0, len(todo), size)]
+    # A worker that dies (killed, out of memory, a crash in C) takes the pool down: the
+    # scenarios not finished are checked again one at a time, and one whose worker dies again
+    # is recorded as an error, never dropped and never a pass.
+    with WorkerPool(workers) as pool:
+        for chunk, outcome in pool.each(plan.check_all, chunks,
+                                        split=lambda c: [[i] for i in c], what="scenarios"):
+            if isinstance(outcome, WorkerDied):
+                (index,) = chunk
+                finished({"index": index, "verdicts": [],
+                          "error": f"sweep-{plan.seed}-{index}: the worker process checking "
+                                   "it died, also when checked again alone"})
+                continue
+            for record in outcome:
+                finished(record)
 
 
-def _local(chunks, base, seed, ids, workers, finished, fixed_gains=False):
-    """Check ``chunks`` (lists of indices) on a pool of forked workers; returns the chunks lost
-    because a worker died (the pool breaks and every unfinished chunk is given back)."""
-    lost = []
-    context = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(workers, mp_context=context, **pool_options()) as pool:
-        futures = {pool.submit(_check_chunk, (base, seed, chunk, ids, fixed_gains)): chunk
-                   for chunk in chunks}
-        try:
-            for future in as_completed(futures):
-                try:
-                    records = future.result()
-                except BrokenProcessPool:
-                    lost.append(futures[future])
-                    continue
-                for record in records:
-                    finished(record)
-        except BaseException:
-            for child in multiprocessing.active_children():
-                child.terminate()        # stop the workers at once, finished work is kept
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-    return sorted(lost)
-
-
-def sweep_result(records: Mapping[int, dict[str, Any]], n: int, seed: int, base: Scenario,
-                 ids: Iterable[str] | None = None, fixed_gains: bool = False) -> SweepResult:
+def sweep_result(records: Mapping[int, dict[str, Any]], plan: SweepPlan) -> SweepResult:
     """The :class:`SweepResult` of journal records, in index order (the worst case of a claim
     is the first scenario with its lowest margin, whatever the order they finished in)."""
-    wanted = list(ids) if ids else list(NUMERIC_IDS)
+    wanted = list(plan.ids) if plan.ids else list(NUMERIC_IDS)
     counts = {i: {s: 0 for s in STATUSES} for i in wanted}
     lowest: dict[str, tuple[Any, Any, str, int]] = {}
     errors = []
     for index in sorted(records):
         record = records[index]
         if record["error"]:
-            errors.append((f"sweep-{seed}-{index}", record["error"]))
+            errors.append((f"sweep-{plan.seed}-{index}", record["error"]))
             checked = {claim for claim, *_ in record["verdicts"]}
             for claim in wanted:              # not checked: an error for each claim it had
                 if claim not in checked:
@@ -429,19 +418,19 @@ def sweep_result(records: Mapping[int, dict[str, Any]], n: int, seed: int, base:
             if margin is not None and math.isfinite(margin) and (
                     claim not in lowest or margin < lowest[claim][0]):
                 lowest[claim] = (margin, bound, status, index)
-    indices = {claim: index for claim, (_, _, _, index) in lowest.items()}
-    worst = {claim: (m, b, st, random_scenario(base, seed, index, fixed_gains))
+    worst = {claim: WorstCase(m, b, st, plan.scenario(index))
              for claim, (m, b, st, index) in lowest.items()}
-    return SweepResult(counts, worst, errors, n, worst_index=indices)
+    return SweepResult(counts, worst, errors, plan.n,
+                       worst_index={claim: index for claim, (*_, index) in lowest.items()})
 
 
 def write_worst_cases(result: SweepResult, out_dir: str | os.PathLike[str]) -> dict[str, str]:
     """One scenario file per id, ``worst_<id>.toml``; returns the paths."""
     os.makedirs(out_dir, exist_ok=True)
     paths = {}
-    for claim_id, (_, _, _, s) in result.worst.items():
+    for claim_id, case in result.worst.items():
         path = os.path.join(out_dir, f"worst_{claim_id}.toml")
-        write_text(path, to_toml(s))
+        write_text(path, to_toml(case.scenario))
         paths[claim_id] = path
     return paths
 
