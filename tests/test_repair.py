@@ -122,8 +122,11 @@ def test_an_interrupted_repair_keeps_its_work_and_resumes_to_the_same_result(tmp
 
     monkeypatch.setattr(repair_module, "performance", interrupting)
     out = tmp_path / "r"
-    with pytest.raises(KeyboardInterrupt):                 # one process: the calls are counted
+    from pvs_verify.runtime.stopping import Stopped
+
+    with pytest.raises(Stopped) as info:                   # one process: the calls are counted
         repair(spec, out_dir=str(out), workers=1)
+    assert info.value.unit == "candidates" and info.value.done >= 1
     kept = (out / "search" / "journal.jsonl").read_text().splitlines()
     assert len(kept) > 1                                   # meta + finished candidates
     calls["n"] = -10**9                                    # no more interruptions

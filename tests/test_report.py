@@ -217,8 +217,9 @@ def test_an_interrupted_report_keeps_its_steps_and_resumes_to_the_same_report(tm
 
     monkeypatch.setattr(checker, "check_scenario", stop_before)
     out = tmp_path / "stopped"
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(stopping.Stopped) as info:
         make_report(str(out))
+    assert (info.value.done, info.value.unit) == (2, "report steps")
     lines = (out / "work" / "journal.jsonl").read_text().splitlines()
     assert len(lines) == 1 + 2             # the metadata and the two symbolic steps
     assert not (out / "report.html").exists()

@@ -44,6 +44,7 @@ from ..model.scenario import Scenario, to_toml
 from ..numeric.simulation import Result, simulate
 from ..runtime.journal import JournalError, is_number, open_journal
 from ..runtime.processes import WorkerDied, WorkerPool
+from ..runtime.stopping import Stopped
 from .sweep import SweepPlan, SweepResult, run_sweep
 
 if TYPE_CHECKING:
@@ -213,7 +214,8 @@ def search_gains(base: Scenario, spec: RepairSpec,
     Each generation's candidates are run together: on ``workers`` local processes (default
     all cores, :class:`~pvs_verify.runtime.processes.WorkerPool`), the ones ``journal`` holds
     already taken from it, and every new one added to it (the search is seeded, so a resumed
-    search asks for the kept candidates in the same order).
+    search asks for the kept candidates in the same order). A stop (Ctrl-C) is
+    :class:`~pvs_verify.runtime.stopping.Stopped` with the candidates journaled.
 
     Returns
     -------
@@ -270,15 +272,19 @@ def search_gains(base: Scenario, spec: RepairSpec,
     def unused(x):                   # the objective DE holds; generation() evaluates instead
         raise AssertionError("evaluated through the generation map")
 
-    with WorkerPool(workers) as pool:
-        # scipy takes a sequence of (min, max) pairs; scipy-stubs types only (lower, upper)
-        # and Bounds.
-        differential_evolution(unused, bounds,  # type: ignore[arg-type]
-                               seed=sp.seed, maxiter=sp.maxiter, popsize=sp.popsize,
-                               polish=False, tol=0.0, callback=done,
-                               init="sobol" if len(bounds) > 1 else "latinhypercube",
-                               updating="deferred",
-                               workers=lambda _func, xs: generation(pool, list(xs)))
+    try:
+        with WorkerPool(workers) as pool:
+            # scipy takes a sequence of (min, max) pairs; scipy-stubs types only (lower,
+            # upper) and Bounds.
+            differential_evolution(unused, bounds,  # type: ignore[arg-type]
+                                   seed=sp.seed, maxiter=sp.maxiter, popsize=sp.popsize,
+                                   polish=False, tol=0.0, callback=done,
+                                   init="sobol" if len(bounds) > 1 else "latinhypercube",
+                                   updating="deferred",
+                                   workers=lambda _func, xs: generation(pool, list(xs)))
+    except KeyboardInterrupt:
+        raise Stopped(len(journal.records) if journal else seen["n"], total,
+                      journal.path if journal else None, "candidates") from None
     if seen["met"][1] is not None:
         return with_gains(base, spec, seen["met"][1]), 0.0, seen["n"]
     on_experiments, _, x = seen["best"]
@@ -290,6 +296,13 @@ def _candidate_record(record):
     return (isinstance(record.get("x"), list) and all(is_number(v) for v in record["x"])
             and is_number(record.get("experiments")) and is_number(record.get("family"))
             and isinstance(record.get("met"), bool))
+
+
+def _missed_in(plan: SweepPlan, p: PerformanceSpec,
+               indices: list[int]) -> list[tuple[int, list[str]]]:
+    """(index, the requirements its run misses) of scenarios ``indices`` of ``plan`` at
+    camera rate (a pool's task)."""
+    return [(i, performance(at_camera_rate(plan.scenario(i), p), p).missed(p)) for i in indices]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -347,23 +360,30 @@ def confirm(s: Scenario, spec: RepairSpec,
                            lambda record: record["index"] < r.n and isinstance(
                                record.get("missed"), list) and set(record["missed"]) <= set(
                                REQUIREMENTS))
-    failures, missing = [], dict.fromkeys(REQUIREMENTS, 0)
     plan = SweepPlan(r.n, r.seed, s, r.claims, fixed_gains=True)
+    missed = {i: record["missed"] for i, record in (journal.records if journal else {}).items()}
+    todo = [i for i in range(r.n) if i not in missed]
+    size = max(1, min(16, len(todo) // (8 * (workers or os.cpu_count() or 1))))
     try:
-        for i in range(r.n):
-            rs = plan.scenario(i)
-            kept = journal.records.get(i) if journal else None
-            if kept is None:
-                kept = {"index": i, "missed": performance(at_camera_rate(rs, p), p).missed(p)}
-                if journal:
-                    journal.append(kept)
-            if kept["missed"]:
-                failures.append(rs.name)
-                for name in kept["missed"]:
-                    missing[name] += 1
+        with WorkerPool(workers or os.cpu_count() or 1) as pool:
+            for chunk, outcome in pool.each(functools.partial(_missed_in, plan, p),
+                                            [todo[k:k + size] for k in range(0, len(todo), size)],
+                                            split=lambda c: [[i] for i in c], what="scenarios"):
+                if isinstance(outcome, WorkerDied):
+                    raise RuntimeError(f"the worker process running {plan.scenario(chunk[0]).name}"
+                                       " of the confirmation died, also when it ran alone")
+                for i, names in outcome:          # journaled as each chunk is done
+                    missed[i] = names
+                    if journal:
+                        journal.append({"index": i, "missed": names})
+    except KeyboardInterrupt:
+        raise Stopped(len(missed), r.n, journal.path if journal else None,
+                      "scenarios of the confirmation") from None
     finally:
         if journal:
             journal.close()
+    failures = [plan.scenario(i).name for i in range(r.n) if missed[i]]
+    missing = {name: sum(name in missed[i] for i in range(r.n)) for name in REQUIREMENTS}
     share = 1.0 - len(failures) / r.n
     fails = {c: counts.get("fail", 0) + counts.get("error", 0)
              for c, counts in result.counts.items()}

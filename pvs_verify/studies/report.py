@@ -874,6 +874,8 @@ def make_report(out_dir: str | os.PathLike[str], sweep_dir: str | os.PathLike[st
                 record = {"sides": [[c, os.path.relpath(f, work)] for c, f in
                                     _sides_step(item, kept_verdicts(), scenarios, folder)]}
             journal.append({"index": index, **record})
+    except KeyboardInterrupt:
+        raise stopping.Stopped(len(journal.records), len(steps), work, "report steps") from None
     finally:
         journal.close()
     by_index = Journal.read(work, accept, warn=False).records   # as a resumed run reads them
