@@ -157,7 +157,8 @@ def test_a_closed_loop_that_differs_in_c_is_reported_as_differing(tmp_path):
     params = tmp_path / "pvs_params.h"
     text = params.read_text()
     k1 = repr(float(s.controller.gains["k1"]))
-    params.write_text(text.replace(f"PVS_GAINS[8] = {{{k1},", f"PVS_GAINS[8] = {{{k1}1,"))
+    gains = next(line for line in text.splitlines() if line.lstrip().startswith("/* gains:"))
+    params.write_text(text.replace(gains, gains.replace(f"*/ {k1},", f"*/ {k1}1,")))
     assert params.read_text() != text
     record = c_closed_loop.reproduce(s, tmp_path)
     assert record["agree"] is False and record["state_error"] > c_closed_loop.TOLERANCE

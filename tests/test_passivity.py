@@ -45,7 +45,7 @@ def fake_result(integrals, n=5, success=True):
     return types.SimpleNamespace(
         scenario=s, t=np.linspace(0, 4, n), status=0 if success else 1, success=success,
         message="reached the end of the simulation" if success else "target left the field of view",
-        signals={"xi": xi, "lambda_M": lambda_at(s, xi)}, extra={"integrals": integrals})
+        signals={"xi": xi, "lambda_M": lambda_at(s, xi)}, integrals=integrals)
 
 
 def lambda_at(s, xi):

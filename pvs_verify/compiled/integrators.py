@@ -34,9 +34,9 @@ import shutil
 import string
 import subprocess
 import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import casadi as ca
@@ -50,11 +50,11 @@ from ..runtime.atomic import atomic_path, write_text
 from ..model.choices import (COMPILED_METHODS, CameraModel, CompiledMethod, Dynamics,
                              EstimatorKind, Integrator, Structure)
 from ..model.closed_loop import system
-from ..model.closed_loop import ClosedLoop
+from ..model.closed_loop import ClosedLoop, LoopSystem
 from ..model.casadi_functions import functions
 
 __all__ = ["available", "preferred", "integrate", "geometry", "gain_matrices", "feature_loop_in_c",
-           "library", "build_library", "right_hand_side", "jacobian", "sources_folder",
+           "library", "LoadedLibrary", "IntegratorStats", "build_library", "right_hand_side", "jacobian", "sources_folder",
            "NativeError",
            "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "c_compiler",
            "compile_files", "entry", "unavailable", "load_checked", "identity_source",
@@ -132,7 +132,7 @@ def tables() -> str:
             + _table("DOP_D", DOP853.D))
 
 
-def right_hand_side(sys_: SimpleNamespace) -> ca.Function:
+def right_hand_side(sys_: LoopSystem) -> ca.Function:
     """The compiled right-hand side: (t, [x; q], p) -> (x_dot, q_dot) of a closed-loop
     :func:`~pvs_verify.model.closed_loop.system`, state then integrals (which nothing depends
     on)."""
@@ -358,11 +358,97 @@ def _checked(key, method):
     return lib, target
 
 
-def library(key: tuple[Any, ...], method: Integrator | str = Integrator.BDF) -> SimpleNamespace:
+@dataclass(frozen=True)
+class IntegratorStats(Mapping[str, int]):
+    """The counters a compiled method's driver writes for one run; also a read-only mapping
+    {counter: value} in the order of the method's record (``COMPILED_METHODS[method].stats``).
+
+    Attributes
+    ----------
+    method : Integrator
+        The compiled method that ran.
+    names : tuple of str
+        Its counters: {nsteps, nfev, nreject, stiff} (dop853; stiff is 1 once its stiffness
+        test fired) or {nsteps, nfev, njev, nlu, nreject, order} (bdf; the order of the last
+        step).
+    counts : tuple of int
+        Their values, in the order of ``names``.
+    """
+
+    method: Integrator
+    names: tuple[str, ...]
+    counts: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.names) != len(self.counts):
+            raise ValueError(f"{len(self.names)} counter names, {len(self.counts)} values")
+
+    def __getitem__(self, name: str) -> int:
+        try:
+            return self.counts[self.names.index(name)]
+        except ValueError:
+            raise KeyError(name) from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.names)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def as_dict(self) -> dict[str, int]:
+        """{counter: value}, in the record's order (what the JSON of ``simulate`` shows)."""
+        return dict(zip(self.names, self.counts))
+
+
+@dataclass(frozen=True, eq=False)
+class LoadedLibrary:
+    """The loaded shared library of one closed-loop structure and compiled method
+    (:func:`library`): its entry points, typed for ``ctypes``, and the shapes of what they
+    write.
+
+    Attributes
+    ----------
+    integrate : ctypes function
+        The method's driver (its record's ``entry``): (y0, p, n, t, rtol, atol, max_steps,
+        out, stats, status) -> rows reached; fills ``out`` (n, :attr:`n`) with state and
+        integrals, ``stats`` with the counters :attr:`stats`, ``status`` with a code of
+        :data:`STATUS_MESSAGES`.
+    geometry_rows : ctypes function
+        ``pvs_geometry_rows``: the signals of ``closed_loop.GEOMETRY_NAMES`` at every row
+        (t and rows strided, p shared).
+    gain_rows : ctypes function
+        ``pvs_gain_rows``: K (4 entries, column major) at n points xi, with xi_d and gains
+        shared.
+    feature_loop : ctypes function
+        ``pvs_feature_loop_rows``: (A, B) of the linearised feature loop, 8 numbers.
+    n : int
+        The width of a row: the state, then the integrals.
+    geometry_names : tuple of str
+        The outputs of ``pvs_geometry_rows``, in order.
+    geometry_split : ndarray
+        Where each of them starts in a row of its output (and the row width last).
+    method : Integrator
+    stats : tuple of str
+        The names of the driver's counters (its record's ``stats``).
+    """
+
+    integrate: Any
+    geometry_rows: Any
+    gain_rows: Any
+    feature_loop: Any
+    n: int
+    geometry_names: tuple[str, ...]
+    geometry_split: NDArray[np.int64]
+    method: Integrator
+    stats: tuple[str, ...]
+
+
+def library(key: tuple[Any, ...], method: Integrator | str = Integrator.BDF) -> LoadedLibrary:
     """The loaded shared library of closed-loop structure ``key`` integrated by ``method``
-    (:func:`build_library`): its entry points ``integrate``, ``geometry_rows``, ``gain_rows`` and
-    ``feature_loop``, the row width ``n`` (state and integrals) and the layout of the geometry
-    signals. Loaded once per process for each compiler, cache folder and source folder."""
+    (:func:`build_library`) as a :class:`LoadedLibrary`: its entry points ``integrate``,
+    ``geometry_rows``, ``gain_rows`` and ``feature_loop``, the row width ``n`` (state and
+    integrals) and the layout of the geometry signals. Loaded once per process for each
+    compiler, cache folder and source folder."""
     return _library(key, method, c_compiler(), cache.root(), os.environ.get("PVS_VERIFY_CSRC"))
 
 
@@ -392,10 +478,10 @@ def _library(key, method, compiler, cache_root, csrc):
     sys_ = system(key)
     g = sys_.geometry
     split = np.cumsum([0] + [g.numel_out(i) for i in range(g.n_out())])
-    return SimpleNamespace(integrate=fn, geometry_rows=rows, gain_rows=gain, feature_loop=loop,
-                           n=sys_.n_state + sys_.quad.numel(),
-                           geometry_names=tuple(g.name_out()), geometry_split=split,
-                           method=method, stats=COMPILED_METHODS[method].stats)
+    return LoadedLibrary(integrate=fn, geometry_rows=rows, gain_rows=gain, feature_loop=loop,
+                         n=sys_.n_state + sys_.quad.numel(),
+                         geometry_names=tuple(g.name_out()), geometry_split=split,
+                         method=method, stats=tuple(COMPILED_METHODS[method].stats))
 
 
 def available(method: Integrator | str = Integrator.BDF) -> bool:
@@ -433,8 +519,8 @@ def preferred() -> Integrator | None:
 
 def integrate(loop: ClosedLoop, method: Integrator | str = Integrator.BDF,
               max_steps: int = MAX_STEPS, grid: ArrayLike | None = None,
-              lib: SimpleNamespace | None = None
-              ) -> tuple[NDArray[np.float64], int, dict[str, int]]:
+              lib: LoadedLibrary | None = None
+              ) -> tuple[NDArray[np.float64], int, IntegratorStats]:
     """Integrate a :class:`~pvs_verify.model.closed_loop.ClosedLoop`'s state and integrals (which
     start at 0) over its grid (or ``grid``), at its tolerances.
 
@@ -444,10 +530,8 @@ def integrate(loop: ClosedLoop, method: Integrator | str = Integrator.BDF,
         One row per grid point reached: state, then integrals.
     status : int
         A code of :data:`STATUS_MESSAGES` (0: done).
-    stats : dict
-        The method's counters: {nsteps, nfev, nreject, stiff} (dop853; stiff is 1 once its
-        stiffness test fired) or {nsteps, nfev, njev, nlu, nreject, order} (bdf; the order of
-        the last step).
+    stats : IntegratorStats
+        The method's counters.
 
     ``lib``: the :func:`library` of the loop and method, where the caller has it already.
     """
@@ -461,12 +545,12 @@ def integrate(loop: ClosedLoop, method: Integrator | str = Integrator.BDF,
     status = ctypes.c_int(0)
     k = lib.integrate(y0, p, len(t), t, loop.rtol, loop.atol, max_steps, out, stats,
                       ctypes.byref(status))
-    return out[:k], status.value, dict(zip(lib.stats, stats))
+    return out[:k], status.value, IntegratorStats(lib.method, lib.stats, tuple(stats))
 
 
 def geometry(loop: ClosedLoop, t: ArrayLike, rows: ArrayLike,
              method: Integrator | str = Integrator.BDF,
-             lib: SimpleNamespace | None = None) -> dict[str, NDArray[np.float64]]:
+             lib: LoadedLibrary | None = None) -> dict[str, NDArray[np.float64]]:
     """``loop.system.geometry`` at every row of :func:`integrate`'s output, in C:
     {name: array (rows, size)} for the names of ``closed_loop.GEOMETRY_NAMES``."""
     lib = lib or library(loop.structure, method)

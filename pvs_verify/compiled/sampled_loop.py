@@ -22,25 +22,40 @@ import numpy as np
 from ..runtime import cache
 from ..model import target_motion
 from ..model.choices import CameraModel, Dynamics, EstimatorKind
-from ..model.closed_loop import initial_state, parameters, plant, structure
+from ..model.closed_loop import (PLANT_LAYOUT, ParameterLayout, initial_state, layout,
+                                 layout_problems, parameters, plant, structure)
 from ..model.casadi_functions import functions
 from ..model.geometry import stop_conditions
 from .integrators import compile_files, c_compiler, compiler_identity, identity_source
 from .integrators import load_checked
 
 if TYPE_CHECKING:
+    from derivations.controller_choices import UserLaw, Variant
     from ..model.scenario import Scenario
 
 #: Compiler flags of the sampled loop.
 _FLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
 
-__all__ = ["RK4_STEPS", "ROW_NAMES", "run_sampled", "frame_function"]
+__all__ = ["RK4_STEPS", "ROW_NAMES", "FRAME_NAMES", "frame_layout", "run_sampled",
+           "frame_function"]
 
 #: RK4 steps of the plant per camera frame.
 RK4_STEPS = 32
 #: The per-frame rows of a run (as in the reference loop), then the stop code.
 ROW_NAMES = ("state", "xi", "xi_meas", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_used",
              "target", "camera_xz", "mu_ref_dot", "stop")
+#: The sampled loop's own numbers, the block ``frame`` after the continuous loop's layout:
+#: camera period [s], camera frames per control period, alpha and beta of the filter, the
+#: robot's limits [m/s, rad/s], image width [px], limits on (1) or off (0).
+FRAME_NAMES = ("period", "ratio", "alpha", "beta", "max_v", "max_omega", "image_width",
+               "limits")
+
+
+def frame_layout(law: Variant | UserLaw) -> ParameterLayout:
+    """The parameter layout of a frame (:func:`frame_function`): the continuous loop's
+    (:func:`pvs_verify.model.closed_loop.layout`) and the block ``frame`` of
+    :data:`FRAME_NAMES`."""
+    return layout(law).extended(("frame", len(FRAME_NAMES)))
 
 
 def _rk4(dynamics):
@@ -49,7 +64,7 @@ def _rk4(dynamics):
     step, as ``mapaccum`` takes them)."""
     sys_ = plant(dynamics)
     f = ca.Function("plant_ode", [sys_.x, sys_.p], [sys_.ode])
-    x, p, h = ca.MX.sym("x", sys_.x.numel()), ca.MX.sym("p", sys_.p.numel()), ca.MX.sym("h")
+    x, p, h = ca.MX.sym("x", sys_.x.numel()), PLANT_LAYOUT.symbol("p", ca.MX), ca.MX.sym("h")
     k1 = f(x, p)
     k2 = f(x + h / 2 * k1, p)
     k3 = f(x + h / 2 * k2, p)
@@ -61,26 +76,31 @@ def _rk4(dynamics):
 def frame_function(s: Scenario) -> ca.Function:
     """The casadi Function of one frame of scenario ``s``'s structure: (k, carry, noise, p) ->
     (carry, row). ``carry`` = [state, est_x, est_v, mu_cmd, mu_ref, mu_ref_dot, v_xi]; ``p``
-    as :func:`_frame_parameters`."""
+    in :func:`frame_layout` (:func:`_frame_parameters`)."""
     fn = functions()
     key = structure(s)
     dynamic = s.robot.dynamics is Dynamics.PIONEER3DX
     nx = 3 + s.robot.dynamics.n_states
-    n_gains = len(parameters(s)["gains"])
+    blocks = frame_layout(s.controller.law)
+    measure = fn.silhouette if s.camera.model is CameraModel.SILHOUETTE else fn.features
+    problems = layout_problems(blocks, (measure, fn.step[key.variant], fn.dynamics))
+    if problems:
+        raise ValueError("; ".join(problems))
     k, noise = ca.MX.sym("k"), ca.MX.sym("noise", 2)
     carry = ca.MX.sym("carry", nx + 12)
-    p = ca.MX.sym("p", 6 + 2 + 2 + n_gains + 2 + 6 + 4 + 8)
+    p = blocks.symbol("p", ca.MX)
     x, est_x, est_v = carry[:nx], carry[nx:nx + 2], carry[nx + 2:nx + 4]
     mu_cmd, mu_ref, mu_ref_dot, v_xi = (carry[nx + 4 + 2 * i:nx + 6 + 2 * i] for i in range(4))
-    offsets = np.cumsum([0, 6, 2, 2, n_gains, 2, 6, 4, 8])
-    tp, camera, xi_d, gains, Kc, theta, comp, rest = (
-        p[offsets[i]:offsets[i + 1]] for i in range(8))
-    Tc, ratio, alpha, beta, max_v, max_w, width, limits = (rest[i] for i in range(8))
+    q = blocks.unpack(p)
+    tp, camera, xi_d, gains, Kc, theta, comp = (q[name] for name in (
+        "target", "camera", "xi_d", "gains", "Kc", "theta", "compensation"))
+    frame = dict(zip(FRAME_NAMES, ca.vertsplit(q["frame"])))
+    Tc, ratio, alpha, beta = (frame[name] for name in ("period", "ratio", "alpha", "beta"))
     t = k * Tc
     pos, vel = target_motion.function()(t, tp)
-    measure = fn.silhouette if s.camera.model is CameraModel.SILHOUETTE else fn.features
     xi_true, cxz = measure(x[0:3], pos, camera)
-    behind, near, out = stop_conditions(cxz[0], cxz[1], xi_true[0], camera[1], width)
+    behind, near, out = stop_conditions(cxz[0], cxz[1], xi_true[0], camera[1],
+                                        frame["image_width"])
     stop = ca.if_else(behind, 2, ca.if_else(near, 3, ca.if_else(out, 1, 0)))
     xi = xi_true + noise
     v_T = fn.world_to_camera(x[0:3], vel)
@@ -98,15 +118,16 @@ def frame_function(s: Scenario) -> ca.Function:
                                                            gains, Kc, theta, comp)
     control = ca.fmod(k, ratio) == 0
     command = new_r if dynamic else new_ref
-    bound = ca.vertcat(max_v, max_w)
-    command = ca.if_else(limits > 0, ca.fmin(ca.fmax(command, -bound), bound), command)
+    bound = ca.vertcat(frame["max_v"], frame["max_omega"])
+    command = ca.if_else(frame["limits"] > 0, ca.fmin(ca.fmax(command, -bound), bound), command)
     mu_cmd = ca.if_else(control, command, mu_cmd)
     mu_ref = ca.if_else(control, new_ref, mu_ref)
     mu_ref_dot = ca.if_else(control, new_rate, mu_ref_dot)
     v_xi = ca.if_else(control, new_v, v_xi)
     row = ca.vertcat(x, xi_true, xi, mu_meas, mu_ref, mu_cmd, v_xi, v_T, v_used, pos, cxz,
                      mu_ref_dot, stop)
-    x_next = _rk4(s.robot.dynamics)(x, ca.repmat(ca.vertcat(mu_cmd, theta), 1, RK4_STEPS),
+    held = PLANT_LAYOUT.pack_symbols({"mu_r": mu_cmd, "theta": theta})
+    x_next = _rk4(s.robot.dynamics)(x, ca.repmat(held, 1, RK4_STEPS),
                                     ca.repmat(Tc / RK4_STEPS, 1, RK4_STEPS))[:, -1]
     return ca.Function("pvs_frame", [carry, k, noise, p],
                        [ca.vertcat(x_next, est_x, est_v, mu_cmd, mu_ref, mu_ref_dot, v_xi),
@@ -114,13 +135,14 @@ def frame_function(s: Scenario) -> ca.Function:
 
 
 def _frame_parameters(s):
+    """The numbers of :func:`frame_function`'s ``p``: the scenario's :func:`parameters` and
+    its ``frame`` block."""
     c, cam, r, e = s.controller, s.camera, s.robot, s.estimator
-    n = parameters(s)
-    ratio = max(1, int(round(c.period / cam.period)))
-    return np.concatenate([n["target"], n["camera"], n["xi_d"], n["gains"], n["Kc"], n["theta"],
-                           n["compensation"], [cam.period, ratio, e.alpha, e.beta, r.max_v,
-                                               r.max_omega, cam.image_width,
-                                               1.0 if r.limits else 0.0]])
+    frame = {"period": cam.period, "ratio": max(1, int(round(c.period / cam.period))),
+             "alpha": e.alpha, "beta": e.beta, "max_v": r.max_v, "max_omega": r.max_omega,
+             "image_width": cam.image_width, "limits": 1.0 if r.limits else 0.0}
+    return frame_layout(c.law).pack({**parameters(s),
+                                     "frame": [frame[name] for name in FRAME_NAMES]})
 
 
 def _frames(s):

@@ -20,11 +20,14 @@ user's controller (:class:`derivations.controller_choices.UserLaw`) gets its own
 cached apart.
 """
 
+from __future__ import annotations
+
 import functools
 import json
 import os
+from dataclasses import dataclass, fields
 from pathlib import Path
-from types import SimpleNamespace
+from typing import Any
 
 import casadi as ca
 
@@ -32,28 +35,126 @@ from derivations.controller_choices import UserLaw, Variant
 from ..runtime import cache
 from ..runtime.atomic import write_text
 
-__all__ = ["functions", "build_functions", "load_functions", "store", "load_or_build",
-           "entry_path", "entry_key", "mapped", "user_functions"]
-
-_KEYED = ("gain_matrix", "lambda_min_M", "kinematic", "step", "feature_loop")
+__all__ = ["Functions", "ControllerFunctions", "functions", "build_functions", "load_functions",
+           "store", "load_or_build", "entry_path", "entry_key", "mapped", "user_functions"]
 
 
-class _ByController(dict):
+@dataclass(frozen=True, eq=False)
+class ControllerFunctions:
+    """The Functions of one controller (a :class:`~derivations.controller_choices.Variant` or a
+    user's :class:`~derivations.controller_choices.UserLaw`), from its K (2x2) and v_xi.
+
+    Attributes
+    ----------
+    gain_matrix : casadi.Function
+        (xi, xi_d, gains) -> K, dense 2x2 (column major: K11, K21, K12, K22).
+    lambda_min_M : casadi.Function
+        (xi, xi_d, gains, camera) -> lambda_M, the smallest eigenvalue of
+        M = K^T J J^T K (Section 4.6).
+    kinematic : casadi.Function
+        (xi, xi_d, v_T, camera, gains, Kc) -> (mu_ref, v_xi): the kinematic law (23) and its
+        passive output.
+    step : casadi.Function
+        (xi, xi_d, v_T, mu, camera, gains, Kc, theta, compensation) -> (mu_r, mu_ref,
+        mu_ref_dot, v_xi): one controller step, (23) then the compensation (30) with mu_ref_dot
+        along the vision model (14).
+    feature_loop : casadi.Function
+        (xi_d, camera, gains, Kc) -> (A, B): the kinematic loop xi_dot = J (mu_ref(xi) + w)
+        linearised at xi = xi_d, static target.
+    """
+
+    gain_matrix: ca.Function
+    lambda_min_M: ca.Function
+    kinematic: ca.Function
+    step: ca.Function
+    feature_loop: ca.Function
+
+
+#: The kinds of Functions built per controller (the fields of :class:`ControllerFunctions`).
+_KEYED = tuple(f.name for f in fields(ControllerFunctions))
+
+
+class _ByController(dict[Any, ca.Function]):
     """The Functions of one kind (one of ``_KEYED``) keyed by controller: the
     :class:`~derivations.controller_choices.Variant` members, and a
     :class:`~derivations.controller_choices.UserLaw`'s,
     built (or loaded from the cache) on first use (:func:`user_functions`)."""
 
-    def __init__(self, kind, items=()):
+    def __init__(self, kind: str, items: Any = ()) -> None:
         super().__init__(items)
         self.kind = kind
 
-    def __missing__(self, law):
+    def __missing__(self, law: Any) -> ca.Function:
         if not isinstance(law, UserLaw):
             raise KeyError(law)
-        fn = getattr(user_functions(law), self.kind)
+        fn: ca.Function = getattr(user_functions(law), self.kind)
         self[law] = fn
         return fn
+
+
+@dataclass(frozen=True, eq=False)
+class Functions:
+    """Every casadi Function of the controller and the plant (:func:`functions`); the inputs
+    are the vectors of this module's docstring, by name.
+
+    Attributes
+    ----------
+    unicycle : casadi.Function
+        (pose, mu) -> pose_dot: the unicycle (1).
+    world_to_camera : casadi.Function
+        (pose, vector) -> camera_vector: a world vector in the camera frame ((10) for a
+        velocity).
+    camera_to_world : casadi.Function
+        (pose, camera_point) -> world_point.
+    features : casadi.Function
+        (pose, target, camera) -> (xi, camera_xz): the paper's features (4) and the target's
+        centre in the camera frame.
+    silhouette : casadi.Function
+        (pose, target, camera) -> (xi, camera_xz): the features of the cylinder's true
+        silhouette.
+    reconstruct_target : casadi.Function
+        (pose, xi, camera) -> target: the target's world position from the features, (4)
+        solved.
+    image_jacobian : casadi.Function
+        (xi, camera) -> (J, J_T): the image Jacobians (16) and (15).
+    feedforward : casadi.Function
+        (xi, camera) -> Jinv_JT: the feed-forward J^-1 J_T of (23).
+    model_matrices : casadi.Function
+        (mu, theta) -> (H, C, F) of the dynamic model (29).
+    dynamics : casadi.Function
+        (mu, mu_r, theta) -> mu_dot: the dynamic model (29).
+    compensation : casadi.Function
+        (mu, mu_ref, mu_ref_dot, theta, compensation) -> mu_r: the dynamic compensation (30)
+        with the gains of (32).
+    alpha_beta : casadi.Function
+        (x, v, z, T, alpha, beta) -> (x_next, v_next): one frame of the alpha-beta filter.
+    observer : casadi.Function
+        (x, v, z, gains) -> (x_dot, v_dot): the continuous alpha-beta observer, gains
+        (alpha / T, beta / T^2).
+    gain_matrix, lambda_min_M, kinematic, step, feature_loop : dict
+        The :class:`ControllerFunctions` of each controller, keyed by
+        :class:`~derivations.controller_choices.Variant` (a
+        :class:`~derivations.controller_choices.UserLaw`'s are built or loaded on first use).
+    """
+
+    unicycle: ca.Function
+    world_to_camera: ca.Function
+    camera_to_world: ca.Function
+    features: ca.Function
+    silhouette: ca.Function
+    reconstruct_target: ca.Function
+    image_jacobian: ca.Function
+    feedforward: ca.Function
+    model_matrices: ca.Function
+    dynamics: ca.Function
+    compensation: ca.Function
+    alpha_beta: ca.Function
+    observer: ca.Function
+    gain_matrix: dict[Any, ca.Function]
+    lambda_min_M: dict[Any, ca.Function]
+    kinematic: dict[Any, ca.Function]
+    step: dict[Any, ca.Function]
+    feature_loop: dict[Any, ca.Function]
 
 
 @functools.lru_cache(maxsize=256)
@@ -63,7 +164,7 @@ def mapped(fn: ca.Function, n: int, shared: tuple[int, ...] = ()) -> ca.Function
     return fn.map(n, [i in shared for i in range(fn.n_in())], [False] * fn.n_out())
 
 
-def _sym(name, n):
+def _sym(name: str, n: int) -> ca.SX:
     return ca.SX.sym(name, n)
 
 
@@ -79,14 +180,14 @@ def entry_path() -> Path:
     return cache.folder("functions") / f"functions_{entry_key()}.json"
 
 
-def functions() -> SimpleNamespace:
+def functions() -> Functions:
     """Every Function, built once per machine and loaded once per process for each cache
     folder (:func:`entry_path`; :func:`load_or_build`).
 
     Returns
     -------
-    types.SimpleNamespace
-        casadi Functions by name; those of ``_KEYED`` are dicts keyed by
+    Functions
+        casadi Functions by name; those of :class:`ControllerFunctions` are dicts keyed by
         :class:`~derivations.controller_choices.Variant`.
     """
     return _functions_in(cache.root())
@@ -119,31 +220,33 @@ def _write_keyed(path, items, key):
     write_text(str(path), json.dumps({**items, **({_KEY_ITEM: key} if key else {})}))
 
 
-def load_functions(path: str | os.PathLike[str], key: str | None = None) -> SimpleNamespace:
+def load_functions(path: str | os.PathLike[str], key: str | None = None) -> Functions:
     """The Functions stored at ``path`` (``OSError``/``ValueError``/``RuntimeError`` if it is
-    missing or unreadable; :class:`pvs_verify.runtime.cache.Unusable` if ``key`` is given and the
-    entry
-    names another)."""
+    missing or unreadable, or holds another set of names than :class:`Functions`;
+    :class:`pvs_verify.runtime.cache.Unusable` if ``key`` is given and the entry names
+    another)."""
     stored = _read_keyed(path, key)
     try:
-        return SimpleNamespace(**{
+        items: dict[str, Any] = {
             name: _ByController(name, {Variant(k): ca.Function.deserialize(f)
                                        for k, f in v.items()})
-            if name in _KEYED else ca.Function.deserialize(v) for name, v in stored.items()})
-    except (AttributeError, KeyError, TypeError, NotImplementedError) as exc:
+            if name in _KEYED else ca.Function.deserialize(v) for name, v in stored.items()}
+        return Functions(**items)
+    except (AttributeError, KeyError, TypeError, ValueError, NotImplementedError) as exc:
         raise ValueError(f"not a stored set of Functions: {exc}") from None
 
 
-def store(ns: SimpleNamespace, path: str | os.PathLike[str], key: str | None = None) -> None:
+def store(ns: Functions, path: str | os.PathLike[str], key: str | None = None) -> None:
     """Write the Functions ``ns`` to ``path`` (atomically; its folder is created), naming
-    ``key`` in it when given."""
+    ``key`` in it when given: one item per field of :class:`Functions`."""
+    items = {f.name: getattr(ns, f.name) for f in fields(Functions)}
     _write_keyed(path, {name: {str(k): f.serialize() for k, f in v.items()
                                if isinstance(k, Variant)}
-                        if name in _KEYED else v.serialize() for name, v in vars(ns).items()},
+                        if name in _KEYED else v.serialize() for name, v in items.items()},
                  key)
 
 
-def load_or_build(path: str | os.PathLike[str], key: str | None = None) -> SimpleNamespace:
+def load_or_build(path: str | os.PathLike[str], key: str | None = None) -> Functions:
     """The Functions stored at ``path`` under ``key`` (default :func:`entry_key`), checked
     against the digest sealed at their build (:func:`pvs_verify.runtime.cache.load_entry`); if that
     entry is missing, unreadable or fails its check, derived from sympy
@@ -153,35 +256,51 @@ def load_or_build(path: str | os.PathLike[str], key: str | None = None) -> Simpl
                             lambda p, fresh: load_functions(p, key))
 
 
+@dataclass(frozen=True, eq=False)
+class _Inputs:
+    """The symbolic inputs of the Functions (casadi SX, named and sized as in this module's
+    docstring) and ``env``, the map from the derivations' sympy symbols to them."""
+
+    xi: ca.SX
+    xi_d: ca.SX
+    v_T: ca.SX
+    camera: ca.SX
+    gains: ca.SX
+    Kc: ca.SX
+    theta: ca.SX
+    comp: ca.SX
+    mu: ca.SX
+    mu_ref: ca.SX
+    mu_ref_dot: ca.SX
+    mu_r: ca.SX
+    env: dict[Any, ca.SX]
+
+
 def _inputs(gain_names=()):
-    """The symbolic inputs of the Functions (casadi SX) and ``env``, the map from the
-    derivations' sympy symbols to them; ``gain_names``: a user's own gains, after the paper's
-    eight in the ``gains`` input."""
+    """The :class:`_Inputs`; ``gain_names``: a user's own gains, after the paper's eight in the
+    ``gains`` input."""
     from derivations import symbols as S
     from derivations.controllers import formula_symbols
 
-    x = SimpleNamespace(
-        xi=_sym("xi", 2), xi_d=_sym("xi_d", 2), v_T=_sym("v_T", 2), camera=_sym("camera", 2),
-        gains=_sym("gains", 8 + len(gain_names)), Kc=_sym("Kc", 2), theta=_sym("theta", 6),
-        comp=_sym("compensation", 4),
-        **{n: _sym(n, 2) for n in ("mu", "mu_ref", "mu_ref_dot", "mu_r")})
-    xi, xi_d, v_T, camera, Kc, mu, mu_ref = (x.xi, x.xi_d, x.v_T, x.camera, x.Kc, x.mu,
-                                             x.mu_ref)
-    comp = x.comp
-    x.env = {S.x_m: xi[0], S.d_m: xi[1], S.f: camera[0], S.D: camera[1],
-             S.e1: xi[0] - xi_d[0], S.e2: xi[1] - xi_d[1], S.xd1: xi_d[0], S.xd2: xi_d[1],
-             S.vTx: v_T[0], S.vTz: v_T[1], S.kc1: Kc[0], S.kc2: Kc[1],
-             S.v: mu[0], S.omega: mu[1], S.lv: comp[0], S.kv: comp[1], S.lw: comp[2],
-             S.kw: comp[3], S.mu_t1: mu[0] - mu_ref[0], S.mu_t2: mu[1] - mu_ref[1]}
+    xi, xi_d, v_T, camera = _sym("xi", 2), _sym("xi_d", 2), _sym("v_T", 2), _sym("camera", 2)
+    gains, Kc, theta = _sym("gains", 8 + len(gain_names)), _sym("Kc", 2), _sym("theta", 6)
+    comp = _sym("compensation", 4)
+    mu, mu_ref, mu_ref_dot, mu_r = (_sym(n, 2) for n in ("mu", "mu_ref", "mu_ref_dot", "mu_r"))
+    env = {S.x_m: xi[0], S.d_m: xi[1], S.f: camera[0], S.D: camera[1],
+           S.e1: xi[0] - xi_d[0], S.e2: xi[1] - xi_d[1], S.xd1: xi_d[0], S.xd2: xi_d[1],
+           S.vTx: v_T[0], S.vTz: v_T[1], S.kc1: Kc[0], S.kc2: Kc[1],
+           S.v: mu[0], S.omega: mu[1], S.lv: comp[0], S.kv: comp[1], S.lw: comp[2],
+           S.kw: comp[3], S.mu_t1: mu[0] - mu_ref[0], S.mu_t2: mu[1] - mu_ref[1]}
     own = formula_symbols(gain_names)
-    x.env.update(dict(zip([*S.kinematic_gains(), *(own[n] for n in gain_names)],
-                          ca.vertsplit(x.gains))))
-    x.env.update(dict(zip(S.th, ca.vertsplit(x.theta))))
-    return x
+    env.update(dict(zip([*S.kinematic_gains(), *(own[n] for n in gain_names)],
+                        ca.vertsplit(gains))))
+    env.update(dict(zip(S.th, ca.vertsplit(theta))))
+    return _Inputs(xi=xi, xi_d=xi_d, v_T=v_T, camera=camera, gains=gains, Kc=Kc, theta=theta,
+                   comp=comp, mu=mu, mu_ref=mu_ref, mu_ref_dot=mu_ref_dot, mu_r=mu_r, env=env)
 
 
-def build_functions() -> SimpleNamespace:
-    """Derive every Function from the sympy model; returns a namespace of casadi Functions."""
+def build_functions() -> Functions:
+    """Derive every Function from the sympy model (:class:`Functions`)."""
     import sympy as sp
 
     from derivations import controllers, dynamics, estimator, paper, vision
@@ -195,61 +314,61 @@ def build_functions() -> SimpleNamespace:
     mu, mu_ref, mu_ref_dot, mu_r = x.mu, x.mu_ref, x.mu_ref_dot, x.mu_r
     pose, target, vec = _sym("pose", 3), _sym("target", 2), _sym("vector", 2)
 
-    ns = SimpleNamespace()
+    ns: dict[str, Any] = {}      # the fields of Functions, filled in turn
     # The unicycle (1) and the frames: a world vector in the camera frame ((10) for a velocity)
     # and a camera-frame point in the world.
     heading = {vision.theta: pose[2]}
-    ns.unicycle = ca.Function(
+    ns["unicycle"] = ca.Function(
         "unicycle", [pose, mu], [to_casadi(vision.unicycle(vision.theta, S.v, S.omega),
                                            {**env, **heading})], ["pose", "mu"], ["pose_dot"])
     to_cam = vision.world_to_camera(vision.X, vision.Y, vision.theta)
-    ns.world_to_camera = ca.Function(
+    ns["world_to_camera"] = ca.Function(
         "world_to_camera", [pose, vec],
         [ca.vertcat(*(to_casadi(c, {**heading, vision.X: vec[0], vision.Y: vec[1]})
                       for c in to_cam))], ["pose", "vector"], ["camera_vector"])
     to_world = vision.camera_to_world(vision.xc, vision.zc, vision.theta)
-    ns.camera_to_world = ca.Function(
+    ns["camera_to_world"] = ca.Function(
         "camera_to_world", [pose, vec],
         [pose[0:2] + ca.vertcat(*(to_casadi(c, {**heading, vision.xc: vec[0], vision.zc: vec[1]})
                                   for c in to_world))], ["pose", "camera_point"], ["world_point"])
     # Camera: the paper's features (4) and the true silhouette of the cylinder, from world poses.
-    cx, cz = ca.vertsplit(ns.world_to_camera(pose, target - pose[0:2]))
+    cx, cz = ca.vertsplit(ns["world_to_camera"](pose, target - pose[0:2]))
     feat = to_casadi(vision.features_in_camera(), {**env, vision.xc: cx, vision.zc: cz})
-    ns.features = ca.Function("features", [pose, target, camera], [feat, ca.vertcat(cx, cz)],
+    ns["features"] = ca.Function("features", [pose, target, camera], [feat, ca.vertcat(cx, cz)],
                               ["pose", "target", "camera"], ["xi", "camera_xz"])
     bearing, dist = ca.atan2(cx, cz), ca.sqrt(cx ** 2 + cz ** 2)
     sil = to_casadi(vision.silhouette_features(),
                     {**env, S.phi: bearing, vision.rho: camera[1] / (2 * dist)})
-    ns.silhouette = ca.Function("silhouette", [pose, target, camera], [sil, ca.vertcat(cx, cz)],
+    ns["silhouette"] = ca.Function("silhouette", [pose, target, camera], [sil, ca.vertcat(cx, cz)],
                                 ["pose", "target", "camera"], ["xi", "camera_xz"])
     # The target's centre in the world from the features: (4) solved for (x_Tmc, z_Tmc).
     feat_sym = vision.features_in_camera()
     centre = sp.solve([sp.Eq(S.x_m, feat_sym[0]), sp.Eq(S.d_m, feat_sym[1])],
                       [vision.xc, vision.zc], dict=True)[0]
-    ns.reconstruct_target = ca.Function(
+    ns["reconstruct_target"] = ca.Function(
         "reconstruct_target", [pose, xi, camera],
-        [ns.camera_to_world(pose, to_casadi(sp.Matrix([centre[vision.xc], centre[vision.zc]]),
+        [ns["camera_to_world"](pose, to_casadi(sp.Matrix([centre[vision.xc], centre[vision.zc]]),
                                             env))],
         ["pose", "xi", "camera"], ["target"])
     # Image Jacobians (16), (15) and the feed-forward J^-1 J_T of (23).
     J = to_casadi(vision.image_jacobian(), env)
     JT = to_casadi(vision.target_jacobian(), env)
-    ns.image_jacobian = ca.Function("image_jacobian", [xi, camera], [J, JT],
+    ns["image_jacobian"] = ca.Function("image_jacobian", [xi, camera], [J, JT],
                                     ["xi", "camera"], ["J", "J_T"])
-    ns.feedforward = ca.Function("feedforward", [xi, camera],
+    ns["feedforward"] = ca.Function("feedforward", [xi, camera],
                                  [to_casadi(vision.feedforward_matrix(), env)],
                                  ["xi", "camera"], ["Jinv_JT"])
     # Dynamic model (29) and the compensation law (30)-(32).
     H, C, F = (to_casadi(m, env) for m in (paper.H_29, paper.C_29, paper.F_29))
-    ns.model_matrices = ca.Function("model_matrices", [mu, theta], [H, C, F],
+    ns["model_matrices"] = ca.Function("model_matrices", [mu, theta], [H, C, F],
                                     ["mu", "theta"], ["H", "C", "F"])
     mu_dot = ca.solve(H, mu_r - C @ mu - F @ mu)                      # (29)
-    ns.dynamics = ca.Function("dynamics", [mu, mu_r, theta], [mu_dot],
+    ns["dynamics"] = ca.Function("dynamics", [mu, mu_r, theta], [mu_dot],
                               ["mu", "mu_r", "theta"], ["mu_dot"])
     comp_expr = to_casadi(                                                  # (30)
         dynamics.compensation_law(ref[:2, 0], ref[2:, 0], paper.H_29, paper.C_29, paper.F_29),
         {**env, **dict(zip(ref, ca.vertsplit(ca.vertcat(mu_ref, mu_ref_dot))))})
-    ns.compensation = ca.Function(
+    ns["compensation"] = ca.Function(
         "dynamic_compensation", [mu, mu_ref, mu_ref_dot, theta, comp], [comp_expr],
         ["mu", "mu_ref", "mu_ref_dot", "theta", "compensation"], ["mu_r"])
     # The alpha-beta filter (derivations.estimator): one frame, and the continuous observer.
@@ -260,29 +379,29 @@ def build_functions() -> SimpleNamespace:
     ab_env = {**dict(zip(xs, ca.vertsplit(pos))), **dict(zip(vs, ca.vertsplit(vel))),
               **dict(zip(zs, ca.vertsplit(z))), Ts: period, alphas: alpha, betas: beta,
               l1: gains_obs[0], l2: gains_obs[1]}
-    ns.alpha_beta = ca.Function(
+    ns["alpha_beta"] = ca.Function(
         "alpha_beta_step", [pos, vel, z, period, alpha, beta],
         [to_casadi(e, ab_env) for e in estimator.alpha_beta_step(xs, vs, zs, Ts, alphas, betas)],
         ["x", "v", "z", "T", "alpha", "beta"], ["x_next", "v_next"])
-    ns.observer = ca.Function(
+    ns["observer"] = ca.Function(
         "observer", [pos, vel, z, gains_obs],
         [to_casadi(e, ab_env) for e in estimator.continuous_observer(xs, vs, zs, l1, l2)],
         ["x", "v", "z", "gains"], ["x_dot", "v_dot"])
     # K(xi~), v_xi and the laws built on them, for each variant (derivations.controllers).
+    per = {variant: _controller_functions(str(variant), *controllers.matrices(variant),
+                                          ns["image_jacobian"], ns["compensation"], x)
+           for variant in Variant}
     for kind in _KEYED:
-        setattr(ns, kind, _ByController(kind))
-    for variant in Variant:
-        one = _controller_functions(str(variant), *controllers.matrices(variant), ns, x)
-        for kind in _KEYED:
-            getattr(ns, kind)[variant] = getattr(one, kind)
-    return ns
+        ns[kind] = _ByController(kind, {v: getattr(one, kind) for v, one in per.items()})
+    return Functions(**ns)
 
 
-def _controller_functions(name, K, v_xi, base, x):
-    """The Functions of one controller, K (2x2) and v_xi (2x1) as sympy: ``gain_matrix``
-    (K, dense), ``lambda_min_M``, ``kinematic`` (23), ``feature_loop`` (linearised at the goal)
-    and ``step`` (one controller step with (30)); ``base`` holds the Functions they call
-    (image Jacobians, compensation), ``x`` the inputs (:func:`_inputs`)."""
+def _controller_functions(name, K, v_xi, image_jacobian, compensation, x):
+    """The :class:`ControllerFunctions` of one controller, K (2x2) and v_xi (2x1) as sympy:
+    ``gain_matrix`` (K, dense), ``lambda_min_M``, ``kinematic`` (23), ``feature_loop``
+    (linearised at the goal) and ``step`` (one controller step with (30));
+    ``image_jacobian`` and ``compensation`` are the Functions they call, ``x`` the inputs
+    (:func:`_inputs`)."""
     import sympy as sp
 
     from derivations import kinematic, paper
@@ -291,18 +410,17 @@ def _controller_functions(name, K, v_xi, base, x):
     nu = sp.Matrix(sp.symbols("nu_1 nu_2", real=True))       # v_xi as the input of (23)
     xi, xi_d, v_T, camera, gains, Kc = x.xi, x.xi_d, x.v_T, x.camera, x.gains, x.Kc
     env = x.env
-    one = SimpleNamespace()
     # K, dense (column major: K11, K21, K12, K22), off-diagonal entries included.
-    one.gain_matrix = ca.Function("gain_matrix", [xi, xi_d, gains],
+    gain_matrix = ca.Function("gain_matrix", [xi, xi_d, gains],
                                   [ca.densify(to_casadi(sp.Matrix(K), env))],
                                   ["xi", "xi_d", "gains"], ["K"])
     # lambda_min(M) of M = K^T J J^T K = A^T A, A = J^T K (Section 4.6), without cancellation:
     # lambda_max from the trace, lambda_min = det(A)^2 / lambda_max.
-    J, _ = base.image_jacobian(xi, camera)
-    A = J.T @ one.gain_matrix(xi, xi_d, gains)
+    J, _ = image_jacobian(xi, camera)
+    A = J.T @ gain_matrix(xi, xi_d, gains)
     M = A.T @ A
     lam_max = (M[0, 0] + M[1, 1]) / 2 + ca.sqrt(((M[0, 0] - M[1, 1]) / 2) ** 2 + M[0, 1] ** 2)
-    one.lambda_min_M = ca.Function(
+    lambda_min_M = ca.Function(
         "lambda_min_M", [xi, xi_d, gains, camera], [ca.det(A) ** 2 / lam_max],
         ["xi", "xi_d", "gains", "camera"], ["lambda_M"])
     v = to_casadi(sp.Matrix(v_xi), env)
@@ -310,30 +428,30 @@ def _controller_functions(name, K, v_xi, base, x):
                      {**env, **dict(zip(nu, ca.vertsplit(v)))})
     law = ca.Function(f"kinematic_{name}", [xi, xi_d, v_T, camera, gains, Kc], [mu_c, v],
                       ["xi", "xi_d", "v_T", "camera", "gains", "Kc"], ["mu_ref", "v_xi"])
-    one.kinematic = law
     # The kinematic loop xi_dot = J (mu_ref(xi) + w) linearised at xi = xi_d (static target):
     # (A, B) with A = d(J mu_ref)/d(xi), B = J, both at xi_d.
     mu_0, _ = law(xi, xi_d, ca.DM.zeros(2), camera, gains, Kc)
-    one.feature_loop = ca.Function(
+    feature_loop = ca.Function(
         "feature_loop", [xi_d, camera, gains, Kc],
         [ca.substitute(ca.jacobian(J @ mu_0, xi), xi, xi_d), ca.substitute(J, xi, xi_d)],
         ["xi_d", "camera", "gains", "Kc"], ["A", "B"])
     # One controller step per frame: (23), mu_ref_dot along the vision model xi_dot = J mu + J_T v_T
     # (14) by automatic differentiation with v_T held, and (30).
     mu_ref, v_out = law(xi, xi_d, v_T, camera, gains, Kc)
-    J_, JT_ = base.image_jacobian(xi, camera)
+    J_, JT_ = image_jacobian(xi, camera)
     rate = ca.jtimes(mu_ref, xi, J_ @ x.mu + JT_ @ v_T)
-    mu_cmd = base.compensation(x.mu, mu_ref, rate, x.theta, x.comp)
-    one.step = ca.Function(
+    mu_cmd = compensation(x.mu, mu_ref, rate, x.theta, x.comp)
+    step = ca.Function(
         f"controller_step_{name}",
         [xi, xi_d, v_T, x.mu, camera, gains, Kc, x.theta, x.comp],
         [mu_cmd, mu_ref, rate, v_out],
         ["xi", "xi_d", "v_T", "mu", "camera", "gains", "Kc", "theta", "compensation"],
         ["mu_r", "mu_ref", "mu_ref_dot", "v_xi"])
-    return one
+    return ControllerFunctions(gain_matrix=gain_matrix, lambda_min_M=lambda_min_M,
+                               kinematic=law, step=step, feature_loop=feature_loop)
 
 
-def user_functions(law: UserLaw) -> SimpleNamespace:
+def user_functions(law: UserLaw) -> ControllerFunctions:
 
     """The Functions of ``_KEYED`` for a user's controller (a :class:`UserLaw`): built from
     its formulas once per machine (cached apart from the built-in ones, under the law's name)
@@ -349,12 +467,13 @@ def _user_functions_in(law, cache_root):
     def build(p):
         from derivations.controllers import matrices
 
-        one = _controller_functions(str(law), *matrices(law), functions(),
-                                    _inputs(law.gain_names))
+        base = functions()
+        one = _controller_functions(str(law), *matrices(law), base.image_jacobian,
+                                    base.compensation, _inputs(law.gain_names))
         _write_keyed(p, {k: getattr(one, k).serialize() for k in _KEYED}, key)
 
     def load_one(p, fresh):
         stored = _read_keyed(p, key)
-        return SimpleNamespace(**{k: ca.Function.deserialize(stored[k]) for k in _KEYED})
+        return ControllerFunctions(**{k: ca.Function.deserialize(stored[k]) for k in _KEYED})
 
     return cache.load_entry(path, key, build, load_one)

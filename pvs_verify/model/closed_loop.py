@@ -15,13 +15,13 @@ parameter vector and output grid, built once and handed down to the integrators 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, replace
-from types import SimpleNamespace
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from derivations.paper_numbers import COMPENSATION_NAMES, GAIN_NAMES, PIONEER_PARAMETERS
 from derivations.controller_choices import UserLaw
@@ -34,34 +34,223 @@ if TYPE_CHECKING:
     from .scenario import Scenario
 
 __all__ = ["ClosedLoop", "build_loop", "loop_of", "system", "plant", "structure", "parameters",
-           "parameter_vector", "initial_state", "PARAMETER_LAYOUT", "layout", "gain_names", "OUTPUT_NAMES", "GEOMETRY_NAMES",
-           "INTEGRAL_NAMES"]
-
-#: Layout of the parameter vector p (name, length) of the built-in controllers; a user's
-#: controller has its own gains after the paper's eight (:func:`layout`).
-PARAMETER_LAYOUT = (("camera", 2), ("xi_d", 2), ("gains", 8), ("Kc", 2), ("theta", 6),
-                    ("compensation", 4), ("target", target_motion.N_PARAMETERS),
-                    ("observer", 2), ("t0", 1))
+           "parameter_vector", "initial_state", "ParameterLayout", "LoopSystem", "Plant",
+           "Integrals", "PARAMETER_LAYOUT", "PLANT_LAYOUT", "FUNCTION_BLOCKS", "layout",
+           "layout_problems", "gain_names", "OUTPUT_NAMES", "GEOMETRY_NAMES", "INTEGRAL_NAMES"]
 
 
-def layout(law: Variant | UserLaw) -> tuple[tuple[str, int], ...]:
+@dataclass(frozen=True)
+class ParameterLayout:
+    """Ordered named blocks of a parameter vector: the one description of where each number
+    sits, read by the continuous loop (:func:`system`), the sampled loop
+    (:mod:`pvs_verify.compiled.sampled_loop`, which appends its own block) and the generated C
+    (``pvs_params.h`` writes its offsets and sizes as defines).
+
+    Attributes
+    ----------
+    blocks : tuple of (str, int)
+        (name, length) of each block, in vector order; names are unique, lengths positive.
+    """
+
+    blocks: tuple[tuple[str, int], ...]
+
+    def __post_init__(self) -> None:
+        names = [name for name, _ in self.blocks]
+        if len(set(names)) != len(names):
+            raise ValueError(f"a parameter layout names a block twice: {names}")
+        bad = [f"{name} ({n})" for name, n in self.blocks if not (isinstance(n, int) and n > 0)]
+        if bad:
+            raise ValueError(f"a parameter block's length must be a positive integer: "
+                             f"{', '.join(bad)}")
+
+    def __iter__(self) -> Iterator[tuple[str, int]]:
+        return iter(self.blocks)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The block names, in vector order."""
+        return tuple(name for name, _ in self.blocks)
+
+    @property
+    def size(self) -> int:
+        """The length of the whole vector."""
+        return sum(n for _, n in self.blocks)
+
+    @property
+    def slices(self) -> dict[str, slice]:
+        """Each block's place in the vector, by name."""
+        out, start = {}, 0
+        for name, n in self.blocks:
+            out[name] = slice(start, start + n)
+            start += n
+        return out
+
+    def offset(self, name: str) -> int:
+        """Where block ``name`` starts in the vector."""
+        return int(self.slices[name].start)
+
+    def length(self, name: str) -> int:
+        """The length of block ``name``."""
+        return dict(self.blocks)[name]
+
+    def extended(self, *blocks: tuple[str, int]) -> ParameterLayout:
+        """This layout with ``blocks`` appended."""
+        return ParameterLayout((*self.blocks, *blocks))
+
+    def with_length(self, name: str, n: int) -> ParameterLayout:
+        """This layout with block ``name`` of length ``n``."""
+        if name not in self.names:
+            raise KeyError(name)
+        return ParameterLayout(tuple((b, n if b == name else m) for b, m in self.blocks))
+
+    def symbol(self, name: str = "p", kind: Any = ca.SX) -> Any:
+        """A casadi symbol (``kind``: ``casadi.SX`` or ``casadi.MX``) of the whole vector."""
+        return kind.sym(name, self.size)
+
+    def pack(self, parts: Mapping[str, ArrayLike]) -> NDArray[np.float64]:
+        """The numeric vector of ``parts`` ({block name: numbers}), in layout order.
+        ``ValueError`` if a block is missing, unknown or of another length."""
+        unknown = sorted(set(parts) - set(self.names))
+        missing = [name for name in self.names if name not in parts]
+        if unknown or missing:
+            raise ValueError(f"parameter blocks do not match the layout: missing {missing}, "
+                             f"unknown {unknown}")
+        out = []
+        for name, n in self.blocks:
+            values = np.asarray(parts[name], dtype=float).ravel()
+            if values.size != n:
+                raise ValueError(f"parameter block {name!r} has {values.size} numbers, its "
+                                 f"layout {n}")
+            out.append(values)
+        return np.concatenate(out)
+
+    def pack_symbols(self, parts: Mapping[str, Any]) -> Any:
+        """The casadi column of ``parts`` ({block name: SX or MX expression}), in layout
+        order; ``ValueError`` as :meth:`pack`."""
+        if set(parts) != set(self.names):
+            raise ValueError(f"parameter blocks do not match the layout: {sorted(parts)}, "
+                             f"expected {list(self.names)}")
+        wrong = [f"{name} ({parts[name].numel()}, its layout {n})" for name, n in self.blocks
+                 if parts[name].numel() != n]
+        if wrong:
+            raise ValueError(f"parameter blocks of another length: {', '.join(wrong)}")
+        return ca.vertcat(*(parts[name] for name in self.names))
+
+    def unpack(self, p: Any) -> dict[str, Any]:
+        """The blocks of ``p`` (a numpy vector, or a casadi SX/MX column) by name: views or
+        casadi slices. ``ValueError`` if ``p`` has another length."""
+        n = p.numel() if hasattr(p, "numel") else len(p)
+        if n != self.size:
+            raise ValueError(f"a parameter vector of {n} numbers, its layout {self.size}")
+        return {name: p[where] for name, where in self.slices.items()}
+
+
+#: The parameter vector p of the built-in controllers; a user's controller has its own gains
+#: after the paper's eight (:func:`layout`).
+PARAMETER_LAYOUT = ParameterLayout((
+    ("camera", 2), ("xi_d", 2), ("gains", 8), ("Kc", 2), ("theta", 6), ("compensation", 4),
+    ("target", target_motion.N_PARAMETERS), ("observer", 2), ("t0", 1)))
+
+#: The blocks passed to the Functions' inputs of the same name (:func:`layout_problems`).
+FUNCTION_BLOCKS = ("camera", "xi_d", "gains", "Kc", "theta", "compensation", "mu_r")
+
+#: The parameter vector of the robot alone (:func:`plant`): the command held, mu_r of (29), and
+#: theta of (29).
+PLANT_LAYOUT = ParameterLayout((("mu_r", 2), ("theta", 6)))
+
+
+def layout(law: Variant | UserLaw) -> ParameterLayout:
     """The parameter layout of a controller (a Variant or a UserLaw): :data:`PARAMETER_LAYOUT`
     with ``gains`` of length 8 plus the user's own gains."""
-    extra = len(law.gain_names) if isinstance(law, UserLaw) else 0
-    return tuple((name, n + extra if name == "gains" else n) for name, n in PARAMETER_LAYOUT)
+    return PARAMETER_LAYOUT.with_length("gains", len(gain_names(law)))
+
+
+def layout_problems(blocks: ParameterLayout, fns: Iterable[ca.Function],
+                    names: Iterable[str] = FUNCTION_BLOCKS) -> list[str]:
+    """Where ``blocks`` disagrees with the Functions ``fns`` (one line each; empty: nothing):
+    an input of a Function named like one of the blocks ``names`` (those the loops pass to the
+    Functions' inputs of the same name) whose length differs from the block's. A block resized
+    in one place is caught here before anything runs on it."""
+    sizes = {name: n for name, n in blocks.blocks if name in set(names)}
+    return [f"{f.name()}: input {f.name_in(i)!r} has {f.numel_in(i)} numbers, the parameter "
+            f"layout {sizes[f.name_in(i)]}"
+            for f in fns for i in range(f.n_in())
+            if f.name_in(i) in sizes and f.numel_in(i) != sizes[f.name_in(i)]]
 
 
 def gain_names(law: Variant | UserLaw) -> tuple[str, ...]:
     """The names of a controller's ``gains`` input, in order: the paper's eight, then a
     user's own in declared order."""
     return (*GAIN_NAMES, *(law.gain_names if isinstance(law, UserLaw) else ()))
+
+
 OUTPUT_NAMES = ("xi", "xi_tilde", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_used", "target",
                 "camera_xz", "mu_ref_dot", "lambda_M")
 #: The signals the geometry checks and the inequality checker need (lambda_M: lambda_min(M)).
 GEOMETRY_NAMES = ("xi", "xi_tilde", "camera_xz", "lambda_M")
-#: Running integrals from 0 to t, integrated with the state (extra states of the compiled
-#: integrators, or cvodes quadratures).
-INTEGRAL_NAMES = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde", "xi_tilde_sq", "w_sq", "v_w")
+
+
+@dataclass(frozen=True, eq=False)
+class Integrals(Mapping[str, NDArray[np.float64]]):
+    """The running integrals of a continuous run from 0 to each output time (the integrands
+    ``quad`` of :func:`system`, integrated with the state: extra states of the compiled
+    integrators, or cvodes quadratures); what the passivity and L2 checks read. Also a
+    read-only mapping {name: array} in the order of :data:`INTEGRAL_NAMES`.
+
+    Attributes
+    ----------
+    supply : ndarray
+        int v_xi^T (mu + J^-1 J_T v_T) dt, the supplied energy of (35).
+    v_sq : ndarray
+        int |v_xi|^2 dt.
+    mu_tilde_sq : ndarray
+        int |mu~|^2 dt, mu~ = mu - mu_ref (31).
+    v_mu_tilde : ndarray
+        int v_xi^T mu~ dt.
+    xi_tilde_sq : ndarray
+        int |xi~|^2 dt [px^2 s].
+    w_sq : ndarray
+        int |w|^2 dt, w = mu~ + J^-1 J_T (v_T - v_T used) (Section 4.6).
+    v_w : ndarray
+        int v_xi^T w dt.
+    """
+
+    supply: NDArray[np.float64]
+    v_sq: NDArray[np.float64]
+    mu_tilde_sq: NDArray[np.float64]
+    v_mu_tilde: NDArray[np.float64]
+    xi_tilde_sq: NDArray[np.float64]
+    w_sq: NDArray[np.float64]
+    v_w: NDArray[np.float64]
+
+    @classmethod
+    def of_columns(cls, Q: ArrayLike) -> Integrals:
+        """The record of an array whose columns are the integrals in :data:`INTEGRAL_NAMES`
+        order (one row per output time)."""
+        Q = np.asarray(Q, dtype=float)
+        if Q.ndim != 2 or Q.shape[1] != len(INTEGRAL_NAMES):
+            raise ValueError(f"integrals: {len(INTEGRAL_NAMES)} columns expected, got shape "
+                             f"{Q.shape}")
+        return cls(*(Q[:, i] for i in range(Q.shape[1])))
+
+    def columns(self) -> NDArray[np.float64]:
+        """The integrals as columns, in :data:`INTEGRAL_NAMES` order."""
+        return np.column_stack([self[name] for name in INTEGRAL_NAMES])
+
+    def __getitem__(self, name: str) -> NDArray[np.float64]:
+        if name not in INTEGRAL_NAMES:
+            raise KeyError(name)
+        return getattr(self, name)  # type: ignore[no-any-return]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(INTEGRAL_NAMES)
+
+    def __len__(self) -> int:
+        return len(INTEGRAL_NAMES)
+
+
+#: The names of :class:`Integrals`, in the order of ``quad`` of :func:`system`.
+INTEGRAL_NAMES = tuple(f.name for f in fields(Integrals))
 
 
 def structure(s: Scenario) -> Structure:
@@ -88,42 +277,102 @@ def parameters(s: Scenario, t0: float = 0.0) -> dict[str, NDArray[np.float64]]:
         alpha-beta observer gains (alpha / T, beta / T^2) and t0.
     """
     c, e, T = s.controller, s.estimator, s.camera.period
-    parts = {"camera": [s.camera.f, s.camera.D], "xi_d": c.xi_d,
+    parts: dict[str, Any] = {"camera": [s.camera.f, s.camera.D], "xi_d": c.xi_d,
              "gains": [c.gains[k] for k in gain_names(c.law)], "Kc": c.Kc,
              "theta": PIONEER_PARAMETERS[s.robot.parameters],
              "compensation": [c.compensation[k] for k in COMPENSATION_NAMES],
              "target": target_motion.motion_parameters(s.target),
              "observer": [e.alpha / T, e.beta / T ** 2], "t0": [t0]}
-    return {name: np.asarray(parts[name], dtype=float).reshape(n)
-            for name, n in layout(c.law)}
+    blocks = layout(c.law)
+    return blocks.unpack(blocks.pack(parts))
 
 
 def parameter_vector(s: Scenario, t0: float = 0.0) -> NDArray[np.float64]:
     """The numeric parameter vector p of a Scenario: :func:`parameters` in layout order."""
-    return np.concatenate(list(parameters(s, t0).values()))
+    return layout(s.controller.law).pack(parameters(s, t0))
 
 
-def _split(p, law):
-    out, i = {}, 0
-    for name, n in layout(law):
-        out[name] = p[i:i + n]
-        i += n
-    return out
+@dataclass(frozen=True, eq=False)
+class LoopSystem:
+    """The continuous closed loop of one structure as casadi expressions and Functions
+    (:func:`system`).
+
+    Attributes
+    ----------
+    structure : Structure
+        The structural choices it was built for.
+    layout : ParameterLayout
+        The layout of ``p`` (:func:`layout` of the structure's controller).
+    t, x, p : casadi.SX
+        Time [s], the state (pose (1), then (v, omega) with the dynamic model (29), then the
+        observer's position and velocity with the alpha-beta estimator) and the parameter
+        vector.
+    ode : casadi.SX
+        x_dot as an expression of (t, x, p).
+    quad : casadi.SX
+        The integrands of :data:`INTEGRAL_NAMES` (Section 4), in that order.
+    n_state : int
+        The length of ``x``.
+    rhs : casadi.Function
+        (t, x, p) -> x_dot.
+    outputs : casadi.Function
+        (t, x, p) -> the signals of :data:`OUTPUT_NAMES`.
+    geometry : casadi.Function
+        (t, x, p) -> the signals of :data:`GEOMETRY_NAMES` (what the stop rule and the
+        checker need).
+    """
+
+    structure: Structure
+    layout: ParameterLayout
+    t: ca.SX
+    x: ca.SX
+    p: ca.SX
+    ode: ca.SX
+    quad: ca.SX
+    n_state: int
+    rhs: ca.Function
+    outputs: ca.Function
+    geometry: ca.Function
+
+
+@dataclass(frozen=True, eq=False)
+class Plant:
+    """The robot alone with its command held (:func:`plant`), for the sampled-data loop.
+
+    Attributes
+    ----------
+    x : casadi.SX
+        The state: pose (1), then (v, omega) with the dynamic model (29).
+    p : casadi.SX
+        The parameters in :data:`PLANT_LAYOUT`: the held command mu_r, then theta of (29).
+    ode : casadi.SX
+        x_dot as an expression of (x, p).
+    """
+
+    x: ca.SX
+    p: ca.SX
+    ode: ca.SX
 
 
 @functools.cache
-def system(key: Structure = Structure()) -> SimpleNamespace:
-    """The closed loop of a :class:`~pvs_verify.model.choices.Structure`: ``rhs`` (t, x, p) ->
-    x_dot, ``outputs`` (t, x, p) -> the signals of :data:`OUTPUT_NAMES`, ``geometry`` (the signals
-    of
-    :data:`GEOMETRY_NAMES`), and the integrands ``quad`` of :data:`INTEGRAL_NAMES`."""
+def system(key: Structure = Structure()) -> LoopSystem:
+    """The closed loop of a :class:`~pvs_verify.model.choices.Structure` (:class:`LoopSystem`):
+    ``rhs`` (t, x, p) -> x_dot, ``outputs`` (t, x, p) -> the signals of :data:`OUTPUT_NAMES`,
+    ``geometry`` (the signals of :data:`GEOMETRY_NAMES`), and the integrands ``quad`` of
+    :data:`INTEGRAL_NAMES`; p in :func:`layout` of its controller."""
     key = Structure(*key)
     variant, dynamics, estimator, camera_model = key
     fn = functions()
+    blocks = layout(variant)
+    camera_fn = fn.silhouette if camera_model is CameraModel.SILHOUETTE else fn.features
+    problems = layout_problems(blocks, (camera_fn, fn.kinematic[variant], fn.compensation,
+                                        fn.dynamics, fn.lambda_min_M[variant]))
+    if problems:
+        raise ValueError("; ".join(problems))
     n_state = 3 + dynamics.n_states + estimator.n_states
     t, x = ca.SX.sym("t"), ca.SX.sym("x", n_state)
-    p = ca.SX.sym("p", sum(n for _, n in layout(variant)))
-    q = _split(p, variant)
+    p = blocks.symbol()
+    q = blocks.unpack(p)
     pose = x[0:3]
     mu_state = x[3:3 + dynamics.n_states] if dynamics.n_states else None
     est = x[3 + dynamics.n_states:] if estimator.n_states else None
@@ -131,9 +380,10 @@ def system(key: Structure = Structure()) -> SimpleNamespace:
     tau = t + q["t0"]
     target = target_motion.position(tau, q["target"])
     v_world = ca.jtimes(target, t, ca.SX(1.0))                          # exact dp/dt
-    camera_fn = fn.silhouette if camera_model is CameraModel.SILHOUETTE else fn.features
     xi, cam_xz = camera_fn(pose, target, q["camera"])
-    v_T = fn.world_to_camera(pose, v_world)                             # (10)
+    v_T: Any = fn.world_to_camera(pose, v_world)                        # (10)
+    est_dot: Any
+    v_used: Any
     if est is not None:
         z = fn.reconstruct_target(pose, xi, q["camera"])
         est_dot = ca.vertcat(*fn.observer(est[0:2], est[2:4], z, q["observer"]))
@@ -168,8 +418,8 @@ def system(key: Structure = Structure()) -> SimpleNamespace:
     quad = ca.vertcat(ca.dot(v_xi, mu + feedforward @ v_T), ca.dot(v_xi, v_xi),
                       ca.dot(mu_tilde, mu_tilde), ca.dot(v_xi, mu_tilde),
                       ca.dot(xi_tilde, xi_tilde), ca.dot(w, w), ca.dot(v_xi, w))
-    return SimpleNamespace(
-        t=t, x=x, p=p, ode=ode, quad=quad, n_state=n_state, structure=key,
+    return LoopSystem(
+        structure=key, layout=blocks, t=t, x=x, p=p, ode=ode, quad=quad, n_state=n_state,
         rhs=ca.Function("closed_loop", [t, x, p], [ode], ["t", "x", "p"], ["x_dot"]),
         outputs=ca.Function("signals", [t, x, p], signals, ["t", "x", "p"], list(OUTPUT_NAMES)),
         geometry=ca.Function("geometry", [t, x, p], [xi, xi - q["xi_d"], cam_xz, lam],
@@ -177,16 +427,21 @@ def system(key: Structure = Structure()) -> SimpleNamespace:
 
 
 @functools.cache
-def plant(dynamics: Dynamics) -> SimpleNamespace:
-    """The robot alone with its command held, for the sampled-data loop: state pose (1) (and
-    (v, omega) with the dynamic model (29)), p = [mu_r (2), theta (6)]. Returns (x, p, ode)."""
+def plant(dynamics: Dynamics) -> Plant:
+    """The robot alone with its command held, for the sampled-data loop (:class:`Plant`):
+    state pose (1) (and (v, omega) with the dynamic model (29)), p in :data:`PLANT_LAYOUT`
+    (mu_r, theta)."""
     fn = functions()
-    x, p = ca.SX.sym("x", 3 + dynamics.n_states), ca.SX.sym("p", 8)
-    mu_cmd, theta = p[0:2], p[2:8]
+    problems = layout_problems(PLANT_LAYOUT, (fn.dynamics,))
+    if problems:
+        raise ValueError("; ".join(problems))
+    x, p = ca.SX.sym("x", 3 + dynamics.n_states), PLANT_LAYOUT.symbol()
+    q = PLANT_LAYOUT.unpack(p)
+    mu_cmd, theta = q["mu_r"], q["theta"]
     mu = x[3:5] if dynamics.n_states else mu_cmd
     pose_dot = fn.unicycle(x[0:3], mu)                                  # (1)
     ode = ca.vertcat(pose_dot, fn.dynamics(mu, mu_cmd, theta)) if dynamics.n_states else pose_dot
-    return SimpleNamespace(x=x, p=p, ode=ode)
+    return Plant(x=x, p=p, ode=ode)
 
 
 def initial_state(s: Scenario) -> NDArray[np.float64]:
@@ -210,7 +465,7 @@ class ClosedLoop:
     scenario : Scenario
     structure : Structure
         Selects :attr:`system` (and the compiled library).
-    system : types.SimpleNamespace
+    system : LoopSystem
         :func:`system` of the structure.
     x0 : ndarray
         Initial state (:func:`initial_state`).
@@ -229,7 +484,7 @@ class ClosedLoop:
 
     scenario: Scenario
     structure: Structure
-    system: SimpleNamespace
+    system: LoopSystem
     x0: NDArray[np.float64]
     parts: dict[str, NDArray[np.float64]]
     p: NDArray[np.float64]
@@ -249,7 +504,7 @@ class ClosedLoop:
     def starting_at(self, t0: float) -> NDArray[np.float64]:
         """The parameter vector of the loop restarted at time ``t0`` [s]."""
         p = self.p.copy()
-        p[-1] = t0
+        p[self.system.layout.slices["t0"]] = t0
         return p
 
 
@@ -279,6 +534,6 @@ def build_loop(s: Scenario) -> ClosedLoop:
     n_total = int(round(s.duration / dt))
     parts = parameters(s)
     return ClosedLoop(scenario=s, structure=key, system=system(key), x0=initial_state(s),
-                      parts=parts, p=np.concatenate(list(parts.values())),
+                      parts=parts, p=layout(s.controller.law).pack(parts),
                       grid=np.arange(n_total + 1) * dt, rtol=s.simulation.rtol,
                       atol=s.simulation.atol)

@@ -27,7 +27,7 @@ from scipy.integrate import quad
 from derivations.verdict import Verdict
 from ..compiled import integrators
 from ..model.choices import COMPILED_METHODS, Integrator
-from ..model.closed_loop import INTEGRAL_NAMES, ClosedLoop, build_loop, loop_of
+from ..model.closed_loop import ClosedLoop, Integrals, build_loop, loop_of
 from ..model.casadi_functions import functions, mapped
 from .linearised import closed_loop_hinf_norm, velocity_dynamics_passive
 from ..model.numeric_claims import BY_ID, CONVERGENCE_TOLERANCE, NUMERIC_IDS, SETTINGS, by_setting
@@ -142,12 +142,19 @@ def lambda_min_M(result: Result) -> NDArray[np.float64]:
     return np.asarray(result.signals["lambda_M"], dtype=float).ravel()
 
 
+def _integrals(run: Result) -> Integrals:
+    """The running integrals of a continuous run (a sampled run has none)."""
+    if run.integrals is None:
+        raise ValueError("the inequalities need a continuous run's integrals")
+    return run.integrals
+
+
 def inequality_sides(result: Result, V0: float, eps: float, ids: Iterable[str] | None = None
                      ) -> tuple[dict[str, tuple[Any, Any]], NDArray[np.float64]]:
     """(left side, right side) over the grid of every inequality (or of those in ``ids``), in
     the form lhs <= rhs (:data:`~pvs_verify.model.numeric_claims.NUMERIC_CLAIMS`), and the
     running infimum of lambda_min(M)."""
-    q = result.extra["integrals"]
+    q = _integrals(result)
     lam = np.minimum.accumulate(lambda_min_M(result))
     wanted = NUMERIC_IDS if ids is None else ids
     return {i: sides(q, V0, eps, lam) for i in wanted if (sides := BY_ID[i].sides)}, lam
@@ -348,14 +355,15 @@ def minimum_between_grid_points(loop: ClosedLoop, run: Result, claim: NumericCla
     t = run.t
     i = int(np.nanargmin(curve))
     best = (float(curve[i]), float(t[i]))
-    method = run.extra.get("integrator")
-    if method is None or not Integrator(method).compiled or len(t) < 3:
+    method = run.integrator
+    if (method is None or not Integrator(method).compiled or len(t) < 3 or run.rtol is None
+            or run.atol is None):
         return (*best, "at the grid points (no dense output on this run)", 0.0)
     method = PIECES
     h = t[1] - t[0]
     lower = _lower_bounds(curve)
-    at = dataclasses.replace(loop, rtol=run.extra["rtol"], atol=run.extra["atol"])
-    Q = np.column_stack([run.extra["integrals"][name] for name in INTEGRAL_NAMES])
+    at = dataclasses.replace(loop, rtol=run.rtol, atol=run.atol)
+    Q = _integrals(run).columns()
     lam_grid = np.minimum.accumulate(lambda_min_M(run))
     sub_t = np.linspace(0.0, h, REFINED_SUBSTEPS + 1)
     # A dip within the bound, or within RESOLUTION of the margin, is not worth integrating:
@@ -370,7 +378,7 @@ def minimum_between_grid_points(loop: ClosedLoop, run: Result, claim: NumericCla
         rows, status, _ = integrators.integrate(piece, PIECES, grid=sub_t)
         if status != 0:
             continue
-        q = {name: Q[k, j] + rows[:, at.n_state + j] for j, name in enumerate(INTEGRAL_NAMES)}
+        q = Integrals.of_columns(Q[k] + rows[:, at.n_state:])
         lam = lam_grid[k]
         if claim.uses_lambda_M:
             geo = integrators.geometry(piece, sub_t[:len(rows)], rows, PIECES)
@@ -470,16 +478,17 @@ def certify_fails(loop: ClosedLoop, claims: Iterable[NumericClaim], verdicts: li
     failed = {v.id for v in verdicts if v.status == "fail"}
     if not failed:
         return verdicts
-    method = independent_method(run.extra["integrator"])
-    tolerances = (max(run.extra["rtol"] / CERTIFY, FINEST[0]),
-                  max(run.extra["atol"] / CERTIFY, FINEST[1]))
+    if run.integrator is None or run.rtol is None or run.atol is None:
+        raise ValueError("certifying a fail needs the continuous run it came from")
+    method = independent_method(run.integrator)
+    tolerances = (max(run.rtol / CERTIFY, FINEST[0]), max(run.atol / CERTIFY, FINEST[1]))
     check = dataclasses.replace(loop, rtol=tolerances[0], atol=tolerances[1],
                                 resolved=(method, {}))
     again = simulate_continuous(check, full=False)
     redone = {v.id: v for v in _setting_verdicts(check, [c for c in claims if c.id in failed],
                                                  again, again, storage, eps)}
     how = (f"{method} at rtol {tolerances[0]:g}, atol {tolerances[1]:g}"
-           + ("" if method != run.extra["integrator"] else
+           + ("" if method != run.integrator else
               " (the same method: no other works here)"))
     out = []
     for v in verdicts:
@@ -516,16 +525,15 @@ def _setting_verdicts(loop, claims, coarse, fine, storage, eps, refined=False, d
     sides, lam = inequality_sides(fine, V0, eps, wanted)
     f_curves = {k: rhs - lhs for k, (lhs, rhs) in sides.items()}
     j = int(np.argmin(lam))
-    f, c = fine.extra, coarse.extra
     detail = {"V0": f"{V0:.6e} (straight segment, quadrature error {V0_err:.1e})",
               "eps": f"lambda_min(Kc) = {eps:g}",
               "lambda_M": f"inf lambda_min(M) = {lam[-1]:.3e} at t = {fine.t[j]:.2f} s",
               "tolerances": (
-                  f"verdict at rtol {f['rtol']:g}, atol {f['atol']:g}; bound from a rerun at "
-                  f"{TIGHTEN:g}x looser tolerances (rtol {c['rtol']:g})" if not refined else
-                  f"undecided at rtol {c['rtol']:g}: verdict from a rerun at {TIGHTEN:g}x tighter "
-                  f"tolerances (rtol {f['rtol']:g}, atol {f['atol']:g}), bound from the change "
-                  "between the two")}
+                  f"verdict at rtol {fine.rtol:g}, atol {fine.atol:g}; bound from a rerun at "
+                  f"{TIGHTEN:g}x looser tolerances (rtol {coarse.rtol:g})" if not refined else
+                  f"undecided at rtol {coarse.rtol:g}: verdict from a rerun at {TIGHTEN:g}x "
+                  f"tighter tolerances (rtol {fine.rtol:g}, atol {fine.atol:g}), bound from the "
+                  "change between the two")}
     out = []
     for claim in claims:
         if claim.id in _OWN_RULES:
@@ -563,7 +571,7 @@ def _convergence(loop, coarse, fine, eps, lam, detail, details=True):
 
 def _l2_gain(loop, coarse, fine, eps, lam, detail, details=True):
     claim, s = BY_ID["l2.gain"], loop.scenario
-    q_f, q_c = fine.extra["integrals"], coarse.extra["integrals"]
+    q_f, q_c = _integrals(fine), _integrals(coarse)
     gamma = 1 / (eps * math.sqrt(lam[-1]))
 
     def empirical(q):

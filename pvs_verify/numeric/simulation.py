@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 import casadi as ca
@@ -21,8 +23,9 @@ from ..runtime.cache import EntryError
 from ..model import target_motion
 from ..model.choices import CameraModel, Dynamics, EstimatorKind, Integrator, Mode
 from ..model import closed_loop
-from ..model.closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, ClosedLoop,
-                                 initial_state, loop_of, parameters, system)
+from ..model.closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, PLANT_LAYOUT,
+                                 ClosedLoop, Integrals, initial_state, loop_of, parameters,
+                                 system)
 from ..model.casadi_functions import functions, mapped
 from ..model.geometry import STOP_MESSAGES, first_stop
 from .linearised import feature_loop_eigenvalues
@@ -40,9 +43,38 @@ STATUS = {0: "reached the end of the simulation", **STOP_MESSAGES, -1: "integrat
 CHUNK = 2.0
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class Result:
-    """Trajectories on the output grid (rows = time)."""
+    """Trajectories on the output grid (rows = time), like scipy's ``solve_ivp``; a signal is
+    also an attribute (``result.xi_tilde``).
+
+    Attributes
+    ----------
+    t : ndarray
+        Output times [s].
+    state : ndarray
+        The state at each output time (rows).
+    signals : dict of ndarray
+        {name: array (len(t), size)}: those of ``closed_loop.OUTPUT_NAMES`` (a continuous
+        run), ``GEOMETRY_NAMES`` (the checker's runs) or the sampled loop's rows.
+    status : int
+        0 reached the end; 1-3 the geometry ended the run; -1 the integration failed.
+    message : str
+        What the status means, or why the integration failed.
+    scenario : Scenario
+    integrals : Integrals or None
+        The running integrals (continuous runs).
+    integrator : Integrator or None
+        The method that ran (continuous runs: :func:`resolve_method`).
+    rtol, atol : float or None
+        The tolerances it ran at (continuous runs).
+    stats : IntegratorStats or None
+        The compiled method's counters (continuous runs of a compiled method).
+    note : str or None
+        Why ``auto`` chose another method, or that the loop is stiff.
+    loop : str or None
+        The sampled loop compiled in C: how its plant is integrated.
+    """
 
     t: np.ndarray
     state: np.ndarray
@@ -50,11 +82,25 @@ class Result:
     status: int
     message: str
     scenario: Scenario
-    extra: dict[str, Any] = field(default_factory=dict)
+    integrals: Integrals | None = None
+    integrator: Integrator | None = None
+    rtol: float | None = None
+    atol: float | None = None
+    stats: integrators.IntegratorStats | None = None
+    note: str | None = None
+    loop: str | None = None
 
     @property
     def success(self) -> bool:
         return self.status == 0
+
+    @property
+    def extra(self) -> Mapping[str, Any]:
+        """The run's records as a read-only mapping, as earlier versions gave them: those of
+        ``integrator``, ``rtol``, ``atol``, ``stats``, ``note``, ``integrals`` and ``loop``
+        that are set, by name."""
+        return MappingProxyType({name: value for name in _EXTRA
+                                 if (value := getattr(self, name)) is not None})
 
     def __getattr__(self, name: str) -> Any:
         signals = self.__dict__.get("signals", {})
@@ -71,6 +117,10 @@ class Result:
         """Relative posture (d [m], phi [rad]) of the target from the camera frame coordinates."""
         xc, zc = self.signals["camera_xz"][:, 0], self.signals["camera_xz"][:, 1]
         return np.hypot(xc, zc), np.arctan2(xc, zc)
+
+
+#: The fields of :class:`Result` that :attr:`Result.extra` shows.
+_EXTRA = ("integrator", "note", "stats", "rtol", "atol", "integrals", "loop")
 
 
 def _stop(s, sig):
@@ -126,9 +176,9 @@ def simulate_continuous(loop: ClosedLoop | Scenario, full: bool = True) -> Resul
     Returns
     -------
     Result
-        ``extra["integrator"]`` says which method ran (:func:`resolve_method`),
-        ``extra["integrals"]`` holds the running integrals of ``INTEGRAL_NAMES``; a compiled
-        run that stops early says why in ``message``.
+        ``integrator`` says which method ran (:func:`resolve_method`), ``integrals`` holds the
+        running integrals (:class:`~pvs_verify.model.closed_loop.Integrals`), ``stats`` a
+        compiled method's counters; a compiled run that stops early says why in ``message``.
 
     Notes
     -----
@@ -141,8 +191,9 @@ def simulate_continuous(loop: ClosedLoop | Scenario, full: bool = True) -> Resul
     """
     loop = loop_of(loop)
     s = loop.scenario
-    method, extra = loop.resolved or resolve_method(s.simulation.integrator)
-    extra = dict(extra)
+    method, resolved = loop.resolved or resolve_method(s.simulation.integrator)
+    note: str | None = resolved.get("note")
+    stats = None
     message = None
     n = loop.n_state
     lib = None
@@ -153,12 +204,11 @@ def simulate_continuous(loop: ClosedLoop | Scenario, full: bool = True) -> Resul
             if s.simulation.integrator is not Integrator.AUTO:
                 raise
             method = Integrator.CVODES          # auto: this loop's library cannot be used
-            extra["note"] = f"{str(exc).splitlines()[0]}: cvodes instead"
+            note = f"{str(exc).splitlines()[0]}: cvodes instead"
     if lib is not None:
         rows, code, stats = integrators.integrate(loop, method, lib=lib)
-        extra["stats"] = stats
         if stats.get("stiff"):
-            extra["note"] = "the loop is stiff: bdf takes far fewer steps here"
+            note = "the loop is stiff: bdf takes far fewer steps here"
         t, X, Q = loop.grid[:len(rows)], rows[:, :n], rows[:, n:]
         status = 0 if code == 0 else -1
         if code != 0:
@@ -167,14 +217,14 @@ def simulate_continuous(loop: ClosedLoop | Scenario, full: bool = True) -> Resul
     else:
         t, X, Q, status = _cvodes(loop)
         sig = signals(loop, t, X, full)
-    extra.update(integrator=method, rtol=loop.rtol, atol=loop.atol)
     first, code = _stop(s, sig)
     if first is not None:
         status, message = code, None
         t, X, Q = t[:first + 1], X[:first + 1], Q[:first + 1]
         sig = {k: v[:first + 1] for k, v in sig.items()}
-    extra["integrals"] = {name: Q[:, i] for i, name in enumerate(INTEGRAL_NAMES)}
-    return Result(t, X, sig, status, message or STATUS[status], s, extra=extra)
+    return Result(t, X, sig, status, message or STATUS[status], s,
+                  integrals=Integrals.of_columns(Q), integrator=method, rtol=loop.rtol,
+                  atol=loop.atol, stats=stats, note=note)
 
 
 def _cvodes(loop):
@@ -237,7 +287,8 @@ def _plant_step(dynamics, period, rtol, atol):
 def alpha_beta_arrays(x: ArrayLike, v: ArrayLike, z: ArrayLike, period: float, alpha: float,
                       beta: float) -> tuple[NDArray[Any], NDArray[Any]]:
     """One alpha-beta update (the casadi Function ``functions().alpha_beta``) on numpy arrays."""
-    x_next, v_next = functions().alpha_beta(x, v, z, period, alpha, beta)
+    step: Any = functions().alpha_beta
+    x_next, v_next = step(x, v, z, period, alpha, beta)
     return np.asarray(x_next).ravel(), np.asarray(v_next).ravel()
 
 
@@ -315,7 +366,8 @@ def simulate_sampled(s: Scenario, controller: ca.Function | None = None,
         if k == n:
             break
         try:
-            x = np.asarray(plant(x0=x, p=np.concatenate([mu_cmd, theta]))["xf"]).ravel()
+            x = np.asarray(plant(x0=x, p=PLANT_LAYOUT.pack({"mu_r": mu_cmd, "theta": theta})
+                                 )["xf"]).ravel()
         except RuntimeError:
             status = -1
             break
@@ -336,7 +388,7 @@ def _compiled_result(s):
     run.pop("stop")
     sig = dict(run, xi_tilde=run["xi"] - np.asarray(s.controller.xi_d))
     return Result(t, state, sig, status, STATUS[status], s,
-                  extra={"loop": f"compiled (RK4, {sampled_loop.RK4_STEPS} steps per frame)"})
+                  loop=f"compiled (RK4, {sampled_loop.RK4_STEPS} steps per frame)")
 
 
 def simulate(s: Scenario, controller: ca.Function | None = None,
@@ -422,10 +474,10 @@ def summary(result: Result, tolerance: float = 5.0) -> dict[str, Any]:
         "final_d": float(d[-1]), "final_phi_deg": float(np.degrees(phi[-1])),
         "convergence_time": None if math.isnan(conv) else conv, "tolerance_px": tolerance,
         # continuous: the method that ran and why (auto's switch); sampled: cvodes per frame
-        "integrator": result.extra.get("integrator", "cvodes per camera period"),
-        "integrator_note": result.extra.get("note"),
-        "integrator_stats": result.extra.get("stats") if result.extra.get("integrator") in
-        integrators.METHODS else None, "rtol": s.simulation.rtol,
+        "integrator": result.integrator or "cvodes per camera period",
+        "integrator_note": result.note,
+        "integrator_stats": result.stats.as_dict() if result.stats is not None and
+        result.integrator in integrators.METHODS else None, "rtol": s.simulation.rtol,
         "atol": s.simulation.atol,
         "max_v": float(np.abs(result.signals["mu"][:, 0]).max()),
         "max_omega": float(np.abs(result.signals["mu"][:, 1]).max()),

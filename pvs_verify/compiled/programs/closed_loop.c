@@ -32,6 +32,11 @@
 
 #define WORK 512
 
+/* The blocks read by index below have the lengths of the simulator's parameter layout. */
+#if PVS_THETA_LENGTH != 6 || PVS_TARGET_LENGTH != 6 || PVS_CAMERA_LENGTH != 2
+#error "pvs_params.h: theta, target and camera blocks of another length than this program reads"
+#endif
+
 /* State s = [x, y, heading, v, omega]; (1) and (29) with the command u = [v_r, omega_r]. */
 static void plant(const double s[5], const double u[2], double ds[5]) {
     const double v = s[3], w = s[4];
@@ -58,7 +63,7 @@ static void rk4(double s[5], const double u[2], double h) {
 /* Target position and velocity in the world at time t:
  * p(t) = p0 + v t + A n sin(2 pi t / P), n the left normal of v (y where v = 0). */
 static void target(double t, double p[2], double dp[2]) {
-    const double *m = PVS_TARGET_MOTION;
+    const double *m = PVS_TARGET;
     const double speed = sqrt(m[2] * m[2] + m[3] * m[3]);
     const double nx = speed > 0.0 ? -m[3] / speed : 0.0, ny = speed > 0.0 ? m[2] / speed : 1.0;
     const double w = 2.0 * 3.14159265358979323846 / m[5];
