@@ -9,7 +9,10 @@ reuse the same compiled objects.
 
 :func:`build_loop` turns a scenario into a :class:`ClosedLoop`: the system, its initial state, its
 parameter vector and output grid, built once and handed down to the integrators and the checker.
-:func:`parameters` is the one conversion of a scenario's numbers into the Functions' inputs.
+:func:`parameters` is the one conversion of a scenario's numbers into the Functions' inputs;
+:class:`ParameterLayout` (:data:`PARAMETER_LAYOUT`, :func:`layout`) is the one description of
+where each of them sits in the parameter vector, read by this loop, the sampled loop and the
+generated C.
 """
 
 from __future__ import annotations
