@@ -69,17 +69,22 @@ class ParameterLayout:
     def __iter__(self) -> Iterator[tuple[str, int]]:
         return iter(self.blocks)
 
-    @property
+    @functools.cached_property
     def names(self) -> tuple[str, ...]:
         """The block names, in vector order."""
         return tuple(name for name, _ in self.blocks)
 
-    @property
+    @functools.cached_property
+    def lengths(self) -> tuple[int, ...]:
+        """The block lengths, in vector order."""
+        return tuple(n for _, n in self.blocks)
+
+    @functools.cached_property
     def size(self) -> int:
         """The length of the whole vector."""
-        return sum(n for _, n in self.blocks)
+        return sum(self.lengths)
 
-    @property
+    @functools.cached_property
     def slices(self) -> dict[str, slice]:
         """Each block's place in the vector, by name."""
         out, start = {}, 0
@@ -113,18 +118,16 @@ class ParameterLayout:
     def pack(self, parts: Mapping[str, ArrayLike]) -> NDArray[np.float64]:
         """The numeric vector of ``parts`` ({block name: numbers}), in layout order.
         ``ValueError`` if a block is missing, unknown or of another length."""
-        unknown = sorted(set(parts) - set(self.names))
-        missing = [name for name in self.names if name not in parts]
-        if unknown or missing:
+        if len(parts) != len(self.names) or not all(name in parts for name in self.names):
+            unknown = sorted(set(parts) - set(self.names))
+            missing = [name for name in self.names if name not in parts]
             raise ValueError(f"parameter blocks do not match the layout: missing {missing}, "
                              f"unknown {unknown}")
-        out = []
-        for name, n in self.blocks:
-            values = np.asarray(parts[name], dtype=float).ravel()
+        out = [np.asarray(parts[name], dtype=float).ravel() for name in self.names]
+        for name, n, values in zip(self.names, self.lengths, out):
             if values.size != n:
                 raise ValueError(f"parameter block {name!r} has {values.size} numbers, its "
                                  f"layout {n}")
-            out.append(values)
         return np.concatenate(out)
 
     def pack_symbols(self, parts: Mapping[str, Any]) -> Any:
@@ -165,7 +168,12 @@ PLANT_LAYOUT = ParameterLayout((("mu_r", 2), ("theta", 6)))
 def layout(law: Variant | UserLaw) -> ParameterLayout:
     """The parameter layout of a controller (a Variant or a UserLaw): :data:`PARAMETER_LAYOUT`
     with ``gains`` of length 8 plus the user's own gains."""
-    return PARAMETER_LAYOUT.with_length("gains", len(gain_names(law)))
+    return _with_gains(PARAMETER_LAYOUT, len(gain_names(law)))
+
+
+@functools.lru_cache(maxsize=64)
+def _with_gains(blocks: ParameterLayout, n: int) -> ParameterLayout:
+    return blocks.with_length("gains", n)
 
 
 def layout_problems(blocks: ParameterLayout, fns: Iterable[ca.Function],
@@ -286,8 +294,8 @@ def parameters(s: Scenario, t0: float = 0.0) -> dict[str, NDArray[np.float64]]:
              "compensation": [c.compensation[k] for k in COMPENSATION_NAMES],
              "target": target_motion.motion_parameters(s.target),
              "observer": [e.alpha / T, e.beta / T ** 2], "t0": [t0]}
-    blocks = layout(c.law)
-    return blocks.unpack(blocks.pack(parts))
+    return {name: np.asarray(parts[name], dtype=float).reshape(n)
+            for name, n in layout(c.law)}
 
 
 def parameter_vector(s: Scenario, t0: float = 0.0) -> NDArray[np.float64]:
