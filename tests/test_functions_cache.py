@@ -10,7 +10,7 @@ from pvs_verify.model import casadi_functions as fmod
 
 
 def _flat(ns):
-    for name, v in sorted(vars(ns).items()):
+    for name, v in sorted(ns._asdict().items()):
         if isinstance(v, ca.Function):
             yield name, v
         else:

@@ -35,9 +35,8 @@ import string
 import subprocess
 import tempfile
 from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -358,10 +357,10 @@ def _checked(key, method):
     return lib, target
 
 
-@dataclass(frozen=True)
 class IntegratorStats(Mapping[str, int]):
     """The counters a compiled method's driver writes for one run; also a read-only mapping
     {counter: value} in the order of the method's record (``COMPILED_METHODS[method].stats``).
+    Read-only.
 
     Attributes
     ----------
@@ -375,13 +374,23 @@ class IntegratorStats(Mapping[str, int]):
         Their values, in the order of ``names``.
     """
 
+    __slots__ = ("method", "names", "counts")
     method: Integrator
     names: tuple[str, ...]
     counts: tuple[int, ...]
 
-    def __post_init__(self) -> None:
-        if len(self.names) != len(self.counts):
-            raise ValueError(f"{len(self.names)} counter names, {len(self.counts)} values")
+    def __init__(self, method: Integrator, names: Iterable[str], counts: Iterable[int]) -> None:
+        names, counts = tuple(names), tuple(int(c) for c in counts)
+        if len(names) != len(counts):
+            raise ValueError(f"{len(names)} counter names, {len(counts)} values")
+        for name, value in (("method", method), ("names", names), ("counts", counts)):
+            object.__setattr__(self, name, value)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"IntegratorStats are read-only ({name})")
+
+    def __repr__(self) -> str:
+        return f"IntegratorStats({self.method!s}, {self.as_dict()})"
 
     def __getitem__(self, name: str) -> int:
         try:
@@ -400,8 +409,7 @@ class IntegratorStats(Mapping[str, int]):
         return dict(zip(self.names, self.counts))
 
 
-@dataclass(frozen=True, eq=False)
-class LoadedLibrary:
+class LoadedLibrary(NamedTuple):
     """The loaded shared library of one closed-loop structure and compiled method
     (:func:`library`): its entry points, typed for ``ctypes``, and the shapes of what they
     write.
@@ -545,7 +553,7 @@ def integrate(loop: ClosedLoop, method: Integrator | str = Integrator.BDF,
     status = ctypes.c_int(0)
     k = lib.integrate(y0, p, len(t), t, loop.rtol, loop.atol, max_steps, out, stats,
                       ctypes.byref(status))
-    return out[:k], status.value, IntegratorStats(lib.method, lib.stats, tuple(stats))
+    return out[:k], status.value, IntegratorStats(lib.method, lib.stats, stats)
 
 
 def geometry(loop: ClosedLoop, t: ArrayLike, rows: ArrayLike,

@@ -25,9 +25,8 @@ from __future__ import annotations
 import functools
 import json
 import os
-from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import casadi as ca
 
@@ -39,8 +38,7 @@ __all__ = ["Functions", "ControllerFunctions", "functions", "build_functions", "
            "store", "load_or_build", "entry_path", "entry_key", "mapped", "user_functions"]
 
 
-@dataclass(frozen=True, eq=False)
-class ControllerFunctions:
+class ControllerFunctions(NamedTuple):
     """The Functions of one controller (a :class:`~derivations.controller_choices.Variant` or a
     user's :class:`~derivations.controller_choices.UserLaw`), from its K (2x2) and v_xi.
 
@@ -71,7 +69,7 @@ class ControllerFunctions:
 
 
 #: The kinds of Functions built per controller (the fields of :class:`ControllerFunctions`).
-_KEYED = tuple(f.name for f in fields(ControllerFunctions))
+_KEYED = ControllerFunctions._fields
 
 
 class _ByController(dict[Any, ca.Function]):
@@ -92,8 +90,7 @@ class _ByController(dict[Any, ca.Function]):
         return fn
 
 
-@dataclass(frozen=True, eq=False)
-class Functions:
+class Functions(NamedTuple):
     """Every casadi Function of the controller and the plant (:func:`functions`); the inputs
     are the vectors of this module's docstring, by name.
 
@@ -239,7 +236,7 @@ def load_functions(path: str | os.PathLike[str], key: str | None = None) -> Func
 def store(ns: Functions, path: str | os.PathLike[str], key: str | None = None) -> None:
     """Write the Functions ``ns`` to ``path`` (atomically; its folder is created), naming
     ``key`` in it when given: one item per field of :class:`Functions`."""
-    items = {f.name: getattr(ns, f.name) for f in fields(Functions)}
+    items = ns._asdict()
     _write_keyed(path, {name: {str(k): f.serialize() for k, f in v.items()
                                if isinstance(k, Variant)}
                         if name in _KEYED else v.serialize() for name, v in items.items()},
@@ -256,8 +253,7 @@ def load_or_build(path: str | os.PathLike[str], key: str | None = None) -> Funct
                             lambda p, fresh: load_functions(p, key))
 
 
-@dataclass(frozen=True, eq=False)
-class _Inputs:
+class _Inputs(NamedTuple):
     """The symbolic inputs of the Functions (casadi SX, named and sized as in this module's
     docstring) and ``env``, the map from the derivations' sympy symbols to them."""
 

@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass, fields, replace
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, replace
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -42,56 +43,65 @@ __all__ = ["ClosedLoop", "build_loop", "loop_of", "system", "plant", "structure"
            "layout_problems", "gain_names", "OUTPUT_NAMES", "GEOMETRY_NAMES", "INTEGRAL_NAMES"]
 
 
-@dataclass(frozen=True)
 class ParameterLayout:
     """Ordered named blocks of a parameter vector: the one description of where each number
     sits, read by the continuous loop (:func:`system`), the sampled loop
     (:mod:`pvs_verify.compiled.sampled_loop`, which appends its own block) and the generated C
-    (``pvs_params.h`` writes its offsets and sizes as defines).
+    (``pvs_params.h`` writes its offsets and sizes as defines). Read-only; equal to another
+    of the same blocks.
 
     Attributes
     ----------
     blocks : tuple of (str, int)
         (name, length) of each block, in vector order; names are unique, lengths positive.
+    names : tuple of str
+        The block names, in vector order.
+    lengths : tuple of int
+        The block lengths, in vector order.
+    size : int
+        The length of the whole vector.
+    slices : mapping of slice
+        Each block's place in the vector, by name.
     """
 
+    __slots__ = ("blocks", "names", "lengths", "size", "slices")
     blocks: tuple[tuple[str, int], ...]
+    names: tuple[str, ...]
+    lengths: tuple[int, ...]
+    size: int
+    slices: Mapping[str, slice]
 
-    def __post_init__(self) -> None:
-        names = [name for name, _ in self.blocks]
+    def __init__(self, blocks: Iterable[tuple[str, int]]) -> None:
+        blocks = tuple((str(name), n) for name, n in blocks)
+        names = tuple(name for name, _ in blocks)
         if len(set(names)) != len(names):
-            raise ValueError(f"a parameter layout names a block twice: {names}")
-        bad = [f"{name} ({n})" for name, n in self.blocks if not (isinstance(n, int) and n > 0)]
+            raise ValueError(f"a parameter layout names a block twice: {list(names)}")
+        bad = [f"{name} ({n})" for name, n in blocks if not (isinstance(n, int) and n > 0)]
         if bad:
             raise ValueError(f"a parameter block's length must be a positive integer: "
                              f"{', '.join(bad)}")
+        ends = np.cumsum([0, *(n for _, n in blocks)]).tolist()
+        for name, value in (("blocks", blocks), ("names", names),
+                            ("lengths", tuple(n for _, n in blocks)), ("size", ends[-1]),
+                            ("slices", MappingProxyType({
+                                name: slice(a, b)
+                                for name, a, b in zip(names, ends[:-1], ends[1:])}))):
+            object.__setattr__(self, name, value)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"a ParameterLayout is read-only ({name})")
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, ParameterLayout) and other.blocks == self.blocks
+
+    def __hash__(self) -> int:
+        return hash(self.blocks)
+
+    def __repr__(self) -> str:
+        return f"ParameterLayout({self.blocks!r})"
 
     def __iter__(self) -> Iterator[tuple[str, int]]:
         return iter(self.blocks)
-
-    @functools.cached_property
-    def names(self) -> tuple[str, ...]:
-        """The block names, in vector order."""
-        return tuple(name for name, _ in self.blocks)
-
-    @functools.cached_property
-    def lengths(self) -> tuple[int, ...]:
-        """The block lengths, in vector order."""
-        return tuple(n for _, n in self.blocks)
-
-    @functools.cached_property
-    def size(self) -> int:
-        """The length of the whole vector."""
-        return sum(self.lengths)
-
-    @functools.cached_property
-    def slices(self) -> dict[str, slice]:
-        """Each block's place in the vector, by name."""
-        out, start = {}, 0
-        for name, n in self.blocks:
-            out[name] = slice(start, start + n)
-            start += n
-        return out
 
     def offset(self, name: str) -> int:
         """Where block ``name`` starts in the vector."""
@@ -201,12 +211,12 @@ OUTPUT_NAMES = ("xi", "xi_tilde", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_us
 GEOMETRY_NAMES = ("xi", "xi_tilde", "camera_xz", "lambda_M")
 
 
-@dataclass(frozen=True, eq=False)
 class Integrals(Mapping[str, NDArray[np.float64]]):
     """The running integrals of a continuous run from 0 to each output time (the integrands
     ``quad`` of :func:`system`, integrated with the state: extra states of the compiled
     integrators, or cvodes quadratures); what the passivity and L2 checks read. Also a
-    read-only mapping {name: array} in the order of :data:`INTEGRAL_NAMES`.
+    read-only mapping {name: array} in the order of :data:`INTEGRAL_NAMES`. Read-only; made
+    from the seven arrays in that order, or by :meth:`of_columns`.
 
     Attributes
     ----------
@@ -226,6 +236,7 @@ class Integrals(Mapping[str, NDArray[np.float64]]):
         int v_xi^T w dt.
     """
 
+    __slots__ = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde", "xi_tilde_sq", "w_sq", "v_w")
     supply: NDArray[np.float64]
     v_sq: NDArray[np.float64]
     mu_tilde_sq: NDArray[np.float64]
@@ -233,6 +244,16 @@ class Integrals(Mapping[str, NDArray[np.float64]]):
     xi_tilde_sq: NDArray[np.float64]
     w_sq: NDArray[np.float64]
     v_w: NDArray[np.float64]
+
+    def __init__(self, *columns: NDArray[np.float64]) -> None:
+        if len(columns) != len(self.__slots__):
+            raise TypeError(f"Integrals takes {len(self.__slots__)} arrays "
+                            f"({', '.join(self.__slots__)}), got {len(columns)}")
+        for name, column in zip(self.__slots__, columns):
+            object.__setattr__(self, name, column)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"Integrals are read-only ({name})")
 
     @classmethod
     def of_columns(cls, Q: ArrayLike) -> Integrals:
@@ -261,7 +282,7 @@ class Integrals(Mapping[str, NDArray[np.float64]]):
 
 
 #: The names of :class:`Integrals`, in the order of ``quad`` of :func:`system`.
-INTEGRAL_NAMES = tuple(f.name for f in fields(Integrals))
+INTEGRAL_NAMES: tuple[str, ...] = Integrals.__slots__
 
 
 def structure(s: Scenario) -> Structure:
@@ -303,8 +324,7 @@ def parameter_vector(s: Scenario, t0: float = 0.0) -> NDArray[np.float64]:
     return layout(s.controller.law).pack(parameters(s, t0))
 
 
-@dataclass(frozen=True, eq=False)
-class LoopSystem:
+class LoopSystem(NamedTuple):
     """The continuous closed loop of one structure as casadi expressions and Functions
     (:func:`system`).
 
@@ -346,8 +366,7 @@ class LoopSystem:
     geometry: ca.Function
 
 
-@dataclass(frozen=True, eq=False)
-class Plant:
+class Plant(NamedTuple):
     """The robot alone with its command held (:func:`plant`), for the sampled-data loop.
 
     Attributes
