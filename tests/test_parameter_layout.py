@@ -150,9 +150,19 @@ def test_the_counters_are_a_read_only_mapping():
 
 
 def test_a_run_s_records_are_typed_fields_and_a_read_only_view():
+    """... and they go to another process and back (pickled) unchanged."""
+    import pickle
+
     from pvs_verify.numeric.simulation import simulate_continuous
 
     r = simulate_continuous(experiment(1).with_(duration=2.0), full=False)
+    again = pickle.loads(pickle.dumps(r))
+    np.testing.assert_array_equal(again.integrals.columns(), r.integrals.columns())
+    assert again.stats.as_dict() == r.stats.as_dict() and again.stats.method == r.stats.method
+    assert pickle.loads(pickle.dumps(layout(r.scenario.controller.law))) == \
+        layout(r.scenario.controller.law)
+    with pytest.raises(AttributeError, match="read-only"):
+        r.integrals.w_sq = r.integrals.v_w              # type: ignore[misc]
     assert r.integrator == "bdf" and r.rtol == r.scenario.simulation.rtol
     assert isinstance(r.integrals, Integrals) and r.stats is not None
     assert r.extra["integrals"] is r.integrals and r.extra["stats"]["nsteps"] > 0

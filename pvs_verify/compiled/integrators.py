@@ -389,6 +389,9 @@ class IntegratorStats(Mapping[str, int]):
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"IntegratorStats are read-only ({name})")
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        return IntegratorStats, (self.method, self.names, self.counts)
+
     def __repr__(self) -> str:
         return f"IntegratorStats({self.method!s}, {self.as_dict()})"
 

@@ -91,6 +91,9 @@ class ParameterLayout:
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"a ParameterLayout is read-only ({name})")
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        return ParameterLayout, (self.blocks,)
+
     def __eq__(self, other: object) -> bool:
         return isinstance(other, ParameterLayout) and other.blocks == self.blocks
 
@@ -254,6 +257,9 @@ class Integrals(Mapping[str, NDArray[np.float64]]):
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"Integrals are read-only ({name})")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return Integrals, tuple(getattr(self, name) for name in self.__slots__)
 
     @classmethod
     def of_columns(cls, Q: ArrayLike) -> Integrals:
