@@ -224,7 +224,7 @@ def test_auto_falls_back_to_cvodes_with_a_note_where_the_rebuild_fails(fresh_cac
     _garbage_compiler(monkeypatch)
     s = experiment(2).with_(duration=2.0)
     r = simulate_continuous(s)
-    assert r.extra["integrator"] == "cvodes" and "does not load" in r.extra["note"]
+    assert r.integrator == "cvodes" and "does not load" in r.note
     assert r.success
 
 

@@ -61,13 +61,13 @@ def _disagreement(method, setting):
     s = scenario(setting, 3, simulation={"rtol": 1e-10, "atol": 1e-12})
     a = simulate_continuous(s.with_(simulation={"integrator": method}), full=False)
     b = simulate_continuous(s.with_(simulation={"integrator": "cvodes"}), full=False)
-    assert a.extra["integrator"] == method and b.extra["integrator"] == "cvodes"
+    assert a.integrator == method and b.integrator == "cvodes"
     assert b.status == 0
     if a.status != 0 or len(a.t) != len(b.t):
         return np.inf
     worst = np.max(np.abs(a.state - b.state) / (1e-8 + 1e-7 * np.abs(b.state)))
-    for name, ref in b.extra["integrals"].items():
-        worst = max(worst, np.max(np.abs(a.extra["integrals"][name] - ref)
+    for name, ref in b.integrals.items():
+        worst = max(worst, np.max(np.abs(a.integrals[name] - ref)
                                   / (1e-9 + 1e-6 * np.abs(ref))))
     return worst
 
@@ -121,7 +121,7 @@ def test_error_decreases_with_the_tolerance(method):
 def test_geometry_rows_match_the_casadi_signals(method):
     s = scenario("estimated", 3)
     r = simulate_continuous(s.with_(simulation={"integrator": method}), full=False)
-    assert r.extra["integrator"] == method
+    assert r.integrator == method
     ref = signals(build_loop(s), r.t, r.state, full=False)
     for name, value in ref.items():
         np.testing.assert_allclose(r.signals[name], value, rtol=1e-12, atol=1e-12)
@@ -175,11 +175,11 @@ def _without(monkeypatch, tmp_path, *variables):
 def test_auto_is_bdf_which_runs_the_stiff_printed_variant_in_few_steps():
     s = experiment(1).with_(controller={"variant": "printed"}, duration=10.0)
     r = simulate_continuous(s)
-    assert r.extra["integrator"] == "bdf" and "note" not in r.extra and r.success
+    assert r.integrator == "bdf" and r.note is None and r.success
     forced = simulate_continuous(s.with_(simulation={"integrator": "dop853"}))
-    assert forced.extra["integrator"] == "dop853" and forced.success   # slow but correct
-    assert forced.extra["stats"]["stiff"] == 1 and "stiff" in forced.extra["note"]
-    assert r.extra["stats"]["nsteps"] * 5 < forced.extra["stats"]["nsteps"]
+    assert forced.integrator == "dop853" and forced.success   # slow but correct
+    assert forced.stats["stiff"] == 1 and "stiff" in forced.note
+    assert r.stats["nsteps"] * 5 < forced.stats["nsteps"]
     np.testing.assert_allclose(forced.state[-1], r.state[-1], rtol=1e-6, atol=1e-8)
 
 
@@ -221,7 +221,7 @@ def test_without_a_compiler_auto_uses_cvodes_and_says_why(tmp_path, monkeypatch)
     assert not any(integrators.available(m) for m in integrators.METHODS)
     s = experiment(2).with_(duration=2.0)
     r = simulate_continuous(s)
-    assert r.extra["integrator"] == "cvodes" and "compiler" in r.extra["note"]
+    assert r.integrator == "cvodes" and "compiler" in r.note
     with pytest.raises(integrators.NativeError):
         simulate_continuous(s.with_(simulation={"integrator": "dop853"}))
 

@@ -42,7 +42,7 @@ def test_the_compiled_loop_is_the_reference_loop_within_the_plant_error(name):
     reference, compiled = simulate(s), simulate(s, compiled=True)
     d = differences(compiled, reference)
     assert max(d.values()) < 1e-6, d
-    assert compiled.extra["loop"].startswith("compiled")
+    assert compiled.loop.startswith("compiled")
 
 
 def test_the_comparison_fails_on_a_wrong_loop():

@@ -71,7 +71,7 @@ def test_every_inequality_margin_rebuilt_from_the_runs_integrals(exp2_runs):
     (a wrong epsilon, coefficient or V(0) in the checker would not)."""
     verdicts, runs, V0 = exp2_runs
     eps = 4.0
-    q = {name: r.extra["integrals"] for name, r in runs.items()}
+    q = {name: r.integrals for name, r in runs.items()}
     k, d, e = q["kinematic"], q["dynamic"], q["estimated"]
     lam = np.minimum.accumulate(runs["estimated"].signals["lambda_M"].ravel())
     rebuilt = {
