@@ -23,16 +23,8 @@ def bruinsma_steinbuch(A, B, rtol=1e-10):
     raises the lower bound to the peak of sigma_max(G) at the midpoints of the imaginary
     eigenvalues' intervals; it stops when (1 + 2 rtol) times the bound has none.
 
-    Parameters
-    ----------
-    A, B : array (n, n)
-    rtol : float
-        Relative accuracy of the result.
-
-    Returns
-    -------
-    float
-        The norm; ``inf`` when A has an eigenvalue on (within 1e-8 of) the imaginary axis.
+    ``inf`` where A has an eigenvalue within 1e-8 of the imaginary axis; ``rtol`` is the
+    relative accuracy.
     """
     A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
     n = A.shape[0]

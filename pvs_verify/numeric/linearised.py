@@ -76,16 +76,14 @@ def hinf_norm(A: ArrayLike, B: ArrayLike, rtol: float = 1e-10) -> float:
     """H-infinity norm of the stable system x_dot = A x + B w, y = x (C = I, D = 0).
 
     python-control's ``norm(sys, "inf", method="scipy")`` (its Hamiltonian bisection, which
-    needs no slycot) on :func:`state_space`. That method takes square systems only (as many
-    inputs as outputs), so B is given zero columns up to n inputs, or the output zero rows up
-    to m: neither changes the norm.
+    needs no slycot) on the system as a ``StateSpace``. That method takes square systems only
+    (as many inputs as outputs), so B is given zero columns up to n inputs, or the output zero
+    rows up to m: neither changes the norm.
 
     Parameters
     ----------
-    A : array (n, n)
-        The state matrix.
-    B : array (n, m)
-        The input matrix.
+    A, B : array
+        The system, as :func:`state_space` takes it.
     rtol : float
         Relative accuracy of the result.
 
