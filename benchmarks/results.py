@@ -1,5 +1,6 @@
 """A benchmark's result as JSON in ``benchmarks/results/NAME.json``: what was timed, the date,
-the machine (processor, cores, system, Python) and the figures ({label: value} in ``unit``).
+the machine (processor, cores, system, Python), its load average when the run ended (other
+work slows every figure) and the figures ({label: value} in ``unit``).
 The docs build draws its plots from these committed files and never runs a benchmark."""
 
 import datetime
@@ -30,7 +31,7 @@ def write_result(name: str, what: str, figures: dict, unit: str = "time [s]") ->
     """Write (replace) the result of benchmark ``name`` and return its path."""
     RESULTS.mkdir(exist_ok=True)
     doc = {"benchmark": name, "what": what, "date": datetime.date.today().isoformat(),
-           "machine": machine(), "command": " ".join(["benchmarks/" + Path(sys.argv[0]).name,
+           "machine": machine(), "load_average": round(os.getloadavg()[0], 2), "command": " ".join(["benchmarks/" + Path(sys.argv[0]).name,
                                                       *sys.argv[1:]]),
            "unit": unit, "figures": {k: float(v) for k, v in figures.items()}}
     path = RESULTS / f"{name}.json"

@@ -207,8 +207,9 @@ def benchmarks_page(results: list) -> str:
     for doc in results:
         name = doc["benchmark"]
         lines += [f"## `{name}`", "", escaped(doc.get("what", "")), "",
-                  f"Measured {doc['date']} on {escaped(doc['machine'])} "
-                  f"(`{doc.get('command', 'benchmarks/' + name + '.py')}`).", "",
+                  f"Measured {doc['date']} on {escaped(doc['machine'])}"
+                  + (f", load average {doc['load_average']}" if "load_average" in doc else "")
+                  + f" (`{doc.get('command', 'benchmarks/' + name + '.py')}`).", "",
                   f"```{{image}} /generated/{name}.png", f":alt: {escaped(name)}: "
                   + ", ".join(f"{k} {v:.3g}" for k, v in doc["figures"].items()), "```", "",
                   "| what | " + escaped(doc.get("unit", "time [s]")) + " |", "|---|---|"]
