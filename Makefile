@@ -103,7 +103,7 @@ docs-serve: docs
 WHEEL_VENV := .venv-wheel
 wheel-test: statuses
 	@rm -rf dist $(WHEEL_VENV)
-	$(BIN)/python -m pip install --quiet build twine
+	$(BIN)/python -m pip install --quiet -e '.[package]'
 	$(BIN)/python -m build --outdir dist . >/dev/null
 	$(BIN)/python -m twine check --strict dist/*
 	$(PYTHON) -m venv $(WHEEL_VENV)
