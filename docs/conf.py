@@ -53,7 +53,6 @@ numpydoc_validation_exclude = {
 
 html_theme = "furo"
 html_title = f"pvs-verify {release}"
-html_static_path = ["_static"]
 # MathJax from Debian's libjs-mathjax, copied into the site (docs/_ext/pvs_docs.py): no CDN.
 mathjax_path = "mathjax/MathJax.js?config=TeX-AMS_SVG"
 mathjax3_config = None
