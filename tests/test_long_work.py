@@ -165,3 +165,12 @@ def test_a_repair_candidate_whose_worker_dies_is_an_error_in_one_line(monkeypatc
     monkeypatch.setattr(repair, "candidate", _dies_in_a_worker(os.getpid(), repair.candidate))
     with pytest.raises(RuntimeError, match="died, also when it ran alone"):
         repair.search_gains(structure_base(spec), spec, workers=2)
+
+
+def test_a_pools_chunks_keep_every_item_once_in_order():
+    assert WorkerPool(2).chunks(list(range(100))) == [list(range(k, min(k + 6, 100)))
+                                                       for k in range(0, 100, 6)]
+    assert WorkerPool(2).chunks(list(range(3))) == [[0], [1], [2]]
+    assert sum(WorkerPool(1).chunks(list(range(1000))), []) == list(range(1000))
+    assert max(map(len, WorkerPool(1).chunks(list(range(1000))))) == 16
+    assert WorkerPool(2).chunks([]) == []

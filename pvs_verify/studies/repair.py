@@ -363,11 +363,10 @@ def confirm(s: Scenario, spec: RepairSpec,
     plan = SweepPlan(r.n, r.seed, s, r.claims, fixed_gains=True)
     missed = {i: record["missed"] for i, record in (journal.records if journal else {}).items()}
     todo = [i for i in range(r.n) if i not in missed]
-    size = max(1, min(16, len(todo) // (8 * (workers or os.cpu_count() or 1))))
     try:
         with WorkerPool(workers or os.cpu_count() or 1) as pool:
             for chunk, outcome in pool.each(functools.partial(_missed_in, plan, p),
-                                            [todo[k:k + size] for k in range(0, len(todo), size)],
+                                            pool.chunks(todo),
                                             split=lambda c: [[i] for i in c], what="scenarios"):
                 if isinstance(outcome, WorkerDied):
                     raise RuntimeError(f"the worker process running {plan.scenario(chunk[0]).name}"

@@ -380,13 +380,11 @@ def _run(plan: SweepPlan, todo: list[int], workers: int | None, dask_address: st
             finished(plan.check(i))
         return
     prepare(plan.base)                   # forked workers inherit what is built here
-    size = max(1, min(16, len(todo) // (8 * workers)))
-    chunks = [todo[k:k + size] for k in range(0, len(todo), size)]
     # A worker that dies (killed, out of memory, a crash in C) takes the pool down: the
     # scenarios not finished are checked again one at a time, and one whose worker dies again
     # is recorded as an error, never dropped and never a pass.
     with WorkerPool(workers) as pool:
-        for chunk, outcome in pool.each(plan.check_all, chunks,
+        for chunk, outcome in pool.each(plan.check_all, pool.chunks(todo),
                                         split=lambda c: [[i] for i in c], what="scenarios"):
             if isinstance(outcome, WorkerDied):
                 (index,) = chunk
