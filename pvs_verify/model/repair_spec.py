@@ -63,7 +63,8 @@ def _finite(x):
 # Each field of a section carries its rule as metadata: "count" (an integer from ``low``),
 # "number" (a finite number in an interval, with its unit), "names" (a non-empty array of
 # words, each one of ``known()`` where it is given: a structure's gains are checked against
-# its base, unknown_gains), "experiments" (a non-empty array of experiment numbers).
+# its base, unknown_gains), "experiments" (a non-empty array of experiment numbers), "choices"
+# (one of a tuple of words).
 
 def _count(low: int, doc: str) -> dict[str, Any]:
     return {"kind": "count", "low": low, "doc": doc}
@@ -79,6 +80,10 @@ def _names(known: Callable[[], Iterable[str]] | None, what: str, doc: str) -> di
     return {"kind": "names", "known": known, "what": what, "doc": doc}
 
 
+def _choices(words: tuple[str, ...], doc: str) -> dict[str, Any]:
+    return {"kind": "choices", "choices": words, "doc": doc}
+
+
 def _interval(m):
     left = "[" if m["low_closed"] else "("
     right = "]" if m["high_closed"] else ")"
@@ -89,6 +94,11 @@ def _interval(m):
 def _resolved(key: str, value: object, m: Mapping[str, Any]) -> Any:
     """``value`` of the field ``key`` with rule ``m``, checked and in its resolved type."""
     kind = m["kind"]
+    if kind == "choices":
+        if not isinstance(value, str) or value not in m["choices"]:
+            raise SpecError(key, f"must be one of {', '.join(map(repr, m['choices']))}, got "
+                                 f"{shown(value)}")
+        return value
     if kind in ("names", "experiments"):
         if isinstance(value, (list, tuple)) and value and all(
                 (isinstance(v, str) if kind == "names" else
@@ -275,6 +285,10 @@ class RobustnessSpec(_Section):
         Share of the scenarios on which the performance must hold, in (0, 1].
     claims : tuple of str
         Numeric claims that must be ``pass`` or ``inconclusive`` on every scenario.
+    share_of : str
+        What ``share`` is a share of: ``"family"`` (every scenario of the sweep) or
+        ``"feasible"`` (the scenarios of the ceiling's sample that a clairvoyant controller
+        can meet, :mod:`pvs_verify.studies.ceiling`).
     """
 
     NAME = "robustness"
@@ -285,6 +299,8 @@ class RobustnessSpec(_Section):
     claims: tuple[str, ...] = dataclasses.field(
         default=("ineq.22", "ineq.26", "ineq.43", "ineq.53.corrected", "ineq.54.corrected"),
         metadata=_names(lambda: NUMERIC_IDS, "claim", "numeric claims"))
+    share_of: str = dataclasses.field(default="family", metadata=_choices(
+        ("family", "feasible"), "what share is a share of"))
 
 
 _SECTIONS: dict[str, Any] = {

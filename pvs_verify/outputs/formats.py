@@ -285,7 +285,9 @@ def format_repair(result: Any, paths: Mapping[str, str]) -> str:
         rb, n = result.robustness, spec.robustness.n
         fails = ", ".join(f"{c} {k}" for c, k in rb.fails.items())
         lines.append(f"robustness           {n} scenarios, gains fixed: fails {fails}; "
-                     f"performance met on {100 * rb.performance_met:.1f}%")
+                     + rb.describe())
+    if result.ceiling:
+        lines.append(f"ceiling              {result.ceiling.describe()}")
     by_scenario: dict[str, list[str]] = {}
     for v in result.verdicts:
         by_scenario.setdefault(v.scenario, []).append(v.status)

@@ -14,7 +14,12 @@ A specification (:mod:`pvs_verify.model.repair_spec`: TOML, every key with a def
   |xi~_i| <= error_px from settle_s on, |v| <= max_v and |omega| <= max_omega;
 - the robustness: a seeded sweep of n random scenarios of the sweep's family with the gains
   held fixed, where every listed numeric inequality is ``pass`` or ``inconclusive`` and the
-  performance holds on at least ``share`` of them.
+  performance holds on at least ``share`` of them (``share_of = "family"``), or of those the
+  ceiling found feasible (``"feasible"``).
+
+Beside every result stands the ceiling (:mod:`pvs_verify.studies.ceiling`): the share of a
+sample of the same family that a clairvoyant controller can meet, computed once per family and
+limits; a spec asking for more of the family than its 95 % interval's upper end binds.
 
 The search is scipy's differential evolution (seeded) over log10 factors of the listed gains,
 minimising the sum of the performance violations on experiments 1-3 and, averaged, on
@@ -45,6 +50,7 @@ from ..numeric.simulation import Result, simulate
 from ..runtime.journal import JournalError, is_number, open_journal
 from ..runtime.processes import WorkerDied, WorkerPool
 from ..runtime.stopping import Stopped
+from .ceiling import Ceiling, ceiling_of, clopper_pearson
 from .sweep import SweepPlan, SweepResult, run_sweep
 
 if TYPE_CHECKING:
@@ -322,7 +328,17 @@ class Robustness:
     performance_missed : dict
         {requirement of :data:`REQUIREMENTS`: scenarios that miss it}.
     met : bool
-        No claim fails and the share is at least the spec's.
+        No claim fails and the share judged (``share``) is at least the spec's.
+    share_of : str
+        What the share judged is a share of (``robustness.share_of``): ``"family"`` or
+        ``"feasible"``.
+    share : float
+        The share judged: where the performance holds, of the ``judged`` scenarios (nan: none).
+    judged : int
+        Scenarios the share is of: the sweep's (``"family"``), or those of the ceiling's
+        sample found feasible (``"feasible"``).
+    interval : (float, float)
+        The share's 95 % Clopper-Pearson interval.
     """
 
     counts: dict[str, dict[str, int]]
@@ -331,19 +347,35 @@ class Robustness:
     performance_failures: tuple[str, ...]
     performance_missed: dict[str, int]
     met: bool
+    share_of: str = "family"
+    share: float = math.nan
+    judged: int = 0
+    interval: tuple[float, float] = (math.nan, math.nan)
 
     def to_dict(self) -> dict[str, Any]:
         """As ``repair.json`` holds it."""
         return {**dataclasses.asdict(self),
-                "performance_failures": list(self.performance_failures)}
+                "performance_failures": list(self.performance_failures),
+                "interval": list(self.interval)}
+
+    def describe(self) -> str:
+        """The share judged with its interval, in words."""
+        low, high = self.interval
+        of = "of the family" if self.share_of == "family" else "of the feasible scenarios"
+        if not self.judged:
+            return f"no scenario {of} to judge"
+        return (f"performance met on {100 * self.share:.1f}% {of} ({self.judged} scenarios; "
+                f"95% interval {100 * low:.1f}%-{100 * high:.1f}%)")
 
 
 def confirm(s: Scenario, spec: RepairSpec,
             progress: Callable[[int, int], object] | None = None, workers: int | None = None,
             out_dir: str | os.PathLike[str] | None = None,
-            resume: bool = False) -> Robustness:
+            resume: bool = False, ceiling: Ceiling | None = None) -> Robustness:
     """The robustness spec on controller ``s``: a sweep with its gains fixed (numeric claims)
-    and the performance on the same scenarios at camera rate.
+    and the performance on the same scenarios at camera rate, its share judged of the family
+    or of the scenarios ``ceiling`` found feasible (``robustness.share_of``; the ceiling is
+    computed, or taken from the cache, where it is needed and not given).
 
     ``out_dir``: journal the sweep there (``robustness/``) and the performance runs
     (``performance/``), and with ``resume`` continue them.
@@ -387,8 +419,19 @@ def confirm(s: Scenario, spec: RepairSpec,
     share = 1.0 - len(failures) / r.n
     fails = {c: counts.get("fail", 0) + counts.get("error", 0)
              for c, counts in result.counts.items()}
+    if r.share_of == "feasible":
+        if ceiling is None:
+            ceiling = ceiling_of(s, p, r, functools.partial(at_camera_rate, p=p),
+                                 workers=workers)
+        judged = list(ceiling.feasible)
+    else:
+        judged = list(range(r.n))
+    held = sum(not missed[i] for i in judged)
+    judged_share = held / len(judged) if judged else math.nan
     return Robustness(result.counts, fails, share, tuple(failures), missing,
-                      all(v == 0 for v in fails.values()) and share >= r.share)
+                      all(v == 0 for v in fails.values()) and bool(judged)
+                      and judged_share >= r.share, r.share_of, judged_share, len(judged),
+                      clopper_pearson(held, len(judged)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -409,6 +452,9 @@ class RepairResult:
         Candidates run by the search.
     robustness : Robustness or None
         The confirmation (None: not reached).
+    ceiling : Ceiling or None
+        The clairvoyant ceiling of the family under the spec's limits
+        (:func:`pvs_verify.studies.ceiling.ceiling_of`).
     binding : tuple of str
         The requirements that bind (empty: the spec is met).
     verdicts : tuple of Verdict
@@ -440,6 +486,7 @@ class RepairResult:
     structures: tuple[tuple[str, str], ...] = ()
     spec: RepairSpec = dataclasses.field(default_factory=RepairSpec)
     comparison: dict[int, dict[str, Result]] = dataclasses.field(default_factory=dict)
+    ceiling: Ceiling | None = None
 
     @property
     def met(self) -> bool:
@@ -512,6 +559,16 @@ def _searched(spec: RepairSpec, scenario: Scenario | None,
     stage = (lambda name: (lambda d, t: progress(d, t, name))) if progress else (lambda name: None)
     proof = obligations(base, spec.proof)
     binding = [f"{v.id}: {v.status}: {v.summary}" for v in proof if v.status != "pass"]
+    r = spec.robustness
+    ceiling = ceiling_of(base, spec.performance, r,
+                         functools.partial(at_camera_rate, p=spec.performance), stage("ceiling"),
+                         workers)
+    if r.share_of == "family" and ceiling.decided and r.share > ceiling.interval[1]:
+        binding.append(f"ceiling: the spec asks for {100 * r.share:g}% of the family, above the "
+                       f"ceiling ({ceiling.describe()})")
+    elif r.share_of == "feasible" and not ceiling.feasible:
+        binding.append(f"ceiling: no scenario found feasible, so there is no share of the "
+                       f"feasible ones ({ceiling.describe()})")
     journal = open_journal(os.path.join(out_dir, "search") if out_dir else None,
                            {"kind": "pvs-verify repair search", "seed": spec.search.seed,
                             "base": to_toml(base), "spec": spec.to_dict()}, resume, "repair",
@@ -528,14 +585,16 @@ def _searched(spec: RepairSpec, scenario: Scenario | None,
             binding.append(f"performance on experiment {number}: " + record.why(p))
     robustness = None
     if value == 0.0:
-        robustness = confirm(best, spec, stage("robustness"), workers, out_dir, resume)
+        robustness = confirm(best, spec, stage("robustness"), workers, out_dir, resume,
+                             ceiling)
         for claim, k in robustness.fails.items():
             if k:
                 binding.append(f"robustness: {claim} fails on {k} of {spec.robustness.n} "
                                "scenarios")
-        if robustness.performance_met < spec.robustness.share:
+        if robustness.judged and not robustness.share >= spec.robustness.share:
+            of = "scenarios" if r.share_of == "family" else "feasible scenarios"
             binding.append(f"robustness: the performance holds on "
-                           f"{100 * robustness.performance_met:.1f}% of the scenarios, "
+                           f"{100 * robustness.share:.1f}% of the {of}, "
                            f"below {100 * spec.robustness.share:g}% (missed: "
                            + ", ".join(f"{name} on {k}" for name, k in
                                        robustness.performance_missed.items() if k) + ")")
@@ -553,7 +612,7 @@ def _searched(spec: RepairSpec, scenario: Scenario | None,
     for number in p.experiments:
         verdicts += check_scenario(on_experiment(best, number))
     return RepairResult(best, tuple(final), perf, value, n, robustness, tuple(binding),
-                        tuple(verdicts), structure=spec.structure, spec=spec)
+                        tuple(verdicts), structure=spec.structure, spec=spec, ceiling=ceiling)
 
 
 def reproduce_in_c(result: RepairResult, out_dir: str | os.PathLike[str]) -> RepairResult:
@@ -579,7 +638,7 @@ def _rank(result):
     """Sort key of a structure's result, best first: the spec met; then the proof obligations
     passed; then the experiments met; then the family's performance share; then the
     violation on the experiments."""
-    share = result.robustness.performance_met if result.robustness else -1.0
+    share = result.robustness.share if result.robustness and result.robustness.judged else -1.0
     return (not result.met, sum(v.status != "pass" for v in result.proof),
             result.violation > 0, -share, result.violation)
 
@@ -599,8 +658,8 @@ def _best_structure(specs, scenario, progress, workers, out_dir, resume):
             outcomes.append((spec.structure, "rejected, not searched: " + ", ".join(failed)))
             continue
         result = searched(spec)
-        share = (f"performance on {100 * result.robustness.performance_met:.1f}% of the "
-                 "family" if result.robustness else "experiments not met")
+        share = (result.robustness.describe().replace("performance met", "performance")
+                 if result.robustness else "experiments not met")
         outcomes.append((spec.structure,
                          ("spec met" if result.met else "spec NOT met") + f"; {share}"))
         results.append(result)
@@ -637,6 +696,7 @@ def write_outputs(result: RepairResult, out_dir: str | os.PathLike[str]) -> dict
            "verdicts": [v.to_dict() for v in result.verdicts],
            "performance": {str(k): dataclasses.asdict(v) for k, v in result.performance.items()},
            "robustness": result.robustness.to_dict() if result.robustness else None,
+           "ceiling": result.ceiling.to_dict() if result.ceiling else None,
            "c_closed_loop": {str(k): v for k, v in result.c_closed_loop.items()},
            "spec": spec.to_dict()}
     write_text(paths["json"], json.dumps(doc, indent=2, default=str) + "\n")
