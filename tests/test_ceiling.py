@@ -4,6 +4,7 @@ holds is found infeasible; commands that miss the spec are caught when re-run; t
 kept in the cache; and a spec above the ceiling is reported not met, naming it."""
 
 import functools
+import json
 import math
 
 import numpy as np
@@ -14,7 +15,8 @@ from pvs_verify.model.scenario import Scenario
 from pvs_verify.studies import ceiling as ceiling_module
 from pvs_verify.studies.ceiling import (Ceiling, ceiling_of, clopper_pearson,
                                         decide_scenario)
-from pvs_verify.studies.repair import at_camera_rate, confirm, repair
+from pvs_verify.outputs.formats import format_repair
+from pvs_verify.studies.repair import at_camera_rate, confirm, repair, write_outputs
 
 #: A short run (6 s, settled from 3 s on) so that one clairvoyant problem takes a second.
 SHORT = Scenario(duration=6.0)
@@ -124,3 +126,10 @@ def test_a_spec_above_the_ceiling_is_reported_not_met_naming_the_ceiling(tmp_pat
     assert found.ceiling is not None and found.ceiling.interval[1] < 0.99
     assert any(b.startswith("ceiling: the spec asks for 99% of the family, above the ceiling")
                for b in found.binding), found.binding
+    paths = write_outputs(found, tmp_path / "o")
+    doc = json.loads((tmp_path / "o" / "repair.json").read_text())
+    assert doc["met"] is False and doc["ceiling"]["n"] == 3
+    assert doc["ceiling"]["share"] == found.ceiling.share
+    assert doc["ceiling"]["interval"] == list(found.ceiling.interval)
+    assert doc["ceiling"]["undecided"] == len(found.ceiling.undecided)
+    assert "ceiling              clairvoyant bound on 3 scenarios" in format_repair(found, paths)

@@ -333,6 +333,9 @@ def contents() -> dict[str, tuple[int, int]]:
                     if path.is_file():
                         size += path.stat().st_size
                         entries += path.suffix not in (".sha256", ".lock", ".c")
+                    elif path.is_dir():               # an entry that is a folder (a journal)
+                        size += sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+                        entries += 1
                 except FileNotFoundError:
                     continue                     # removed meanwhile by another process
         out[kind] = (entries, size)
