@@ -68,8 +68,9 @@ __all__ = ["CEILING_SAMPLE", "IPOPT_OPTIONS", "MARGIN_PX", "OUTCOMES", "Ceiling"
            "ScenarioBound", "clopper_pearson", "ceiling_of", "decide_scenario", "ceiling_plan"]
 
 #: Scenarios of the family in the ceiling's sample (the first of the confirmation sweep), at
-#: most ``robustness.n``: one costs 5-15 s of IPOPT on this 2-core machine (README), so the
-#: sample stays within the repair's 30 min budget with the cache cold.
+#: most ``robustness.n``: one costs some 10 s of wall time on this loaded 2-core machine
+#: (benchmarks/bench_ceiling.py: 1,021 s for 100), so that the sample and the rest of the
+#: default repair stay within its 30 min with the cache cold (200 would not).
 CEILING_SAMPLE = 100
 
 #: IPOPT's settings (besides silence).
