@@ -1,4 +1,4 @@
-"""The specification of ``pvs-verify repair`` (README "pvs-verify repair"), resolved once, at
+"""The specification of ``pvs-verify repair`` (docs/repair.md), resolved once, at
 load time, into frozen records: :class:`RepairSpec` of one structure and its sections
 (:class:`ProofSpec`, :class:`PerformanceSpec`, :class:`SearchSpec`, :class:`RobustnessSpec`),
 each field carrying its rule (type, range and unit) as metadata; a file naming several

@@ -1,5 +1,5 @@
 """How to read a verdict: one short text generated from the verdict contract (the statuses
-and fields of :mod:`derivations.verdict`), rendered as Markdown (notebooks, README) or HTML
+and fields of :mod:`derivations.verdict`), rendered as Markdown (notebooks, the docs) or HTML
 (the report)."""
 
 import html
@@ -12,12 +12,21 @@ __all__ = ["ICONS", "guide_markdown", "guide_html"]
 ICONS = {"pass": "\u2714", "conditional": "\u25d1", "fail": "\u2718", "inconclusive": "?",
          "error": "\u26a0"}
 
-_INTRO = ("A verdict is one claim checked once: a symbolic claim once, a numeric claim on one "
-          "scenario and controller variant. Its status is one of five words:")
+#: The two words, defined here once for every output and page that uses them.
+_INTRO = ("A claim is one statement of the paper that pvs-verify checks, named by an id "
+          "(kinematic.storage, ineq.22). A verdict is one claim checked once: a symbolic claim "
+          "once, a numeric claim on one scenario and controller variant; outputs count both "
+          "(\"9 verdicts on 9 claims\"). A verdict's status is one of five words:")
 
 
 def guide_markdown() -> str:
-    """The guide as Markdown: the statuses, then the fields of a numeric verdict."""
+    """The guide as Markdown: the statuses, then the fields of a numeric verdict.
+
+    Returns
+    -------
+    str
+        The guide, a paragraph and two bullet lists, ending with a newline.
+    """
     lines = [_INTRO, ""]
     lines += [f"- {ICONS[s]} **{s}**: {MEANINGS[s]}." for s in STATUSES]
     lines += ["", "A numeric verdict also carries:", ""]
