@@ -133,3 +133,22 @@ def test_a_spec_above_the_ceiling_is_reported_not_met_naming_the_ceiling(tmp_pat
     assert doc["ceiling"]["interval"] == list(found.ceiling.interval)
     assert doc["ceiling"]["undecided"] == len(found.ceiling.undecided)
     assert "ceiling              clairvoyant bound on 3 scenarios" in format_repair(found, paths)
+
+
+def test_a_ceiling_another_process_is_computing_is_waited_for(tmp_path):
+    import threading
+    import time
+
+    order = []
+
+    def second():
+        with ceiling_module._held(tmp_path):
+            order.append("second")
+
+    with ceiling_module._held(tmp_path):
+        other = threading.Thread(target=second)
+        other.start()
+        time.sleep(1.5)
+        order.append("first done")
+    other.join()
+    assert order == ["first done", "second"]

@@ -47,15 +47,17 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import contextlib
 import math
 import os
+import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..runtime import cache
-from ..runtime.journal import open_journal, workspace
+from ..runtime.journal import FolderBusy, open_journal, workspace
 from ..runtime.processes import WorkerDied, WorkerPool
 from ..runtime.stopping import Stopped, stop_if_requested
 from .sweep import SweepPlan
@@ -364,6 +366,23 @@ def _accepts(n):
     return accept
 
 
+@contextlib.contextmanager
+def _held(folder):
+    """The ceiling's folder held by this process; where another process holds it (computing
+    the same ceiling), waited for: what it decides is journaled there, and taken."""
+    while True:
+        try:
+            held = workspace(folder, resume=True, overwrite=False)
+            held.__enter__()
+            break
+        except FolderBusy:
+            time.sleep(1.0)
+    try:
+        yield
+    finally:
+        held.__exit__(None, None, None)
+
+
 def ceiling_of(base: Scenario, p: PerformanceSpec, r: RobustnessSpec,
                at_rate: Callable[[Scenario], Scenario],
                progress: Callable[[int, int], object] | None = None,
@@ -384,7 +403,7 @@ def ceiling_of(base: Scenario, p: PerformanceSpec, r: RobustnessSpec,
         "margin_px": MARGIN_PX}, default=str))
     key = cache.key("ceiling", json.dumps(meta, sort_keys=True))
     folder = os.path.join(cache.folder("ceiling"), f"ceiling_{key}")
-    with workspace(folder, resume=True, overwrite=False):
+    with _held(folder):
         journal = open_journal(folder, {**meta, "key": key}, True, "ceiling",
                                _accepts(plan.n))
         try:
