@@ -52,7 +52,7 @@ from ..model.closed_loop import system
 from ..model.closed_loop import ClosedLoop, LoopSystem
 from ..model.casadi_functions import functions
 
-__all__ = ["available", "preferred", "integrate", "geometry", "gain_matrices", "feature_loop_in_c",
+__all__ = ["available", "preferred", "integrate", "integrate_batch", "BatchRuns", "geometry", "gain_matrices", "feature_loop_in_c",
            "library", "LoadedLibrary", "IntegratorStats", "build_library", "right_hand_side", "jacobian", "sources_folder",
            "NativeError",
            "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "c_compiler",
@@ -67,6 +67,8 @@ METHODS = tuple(COMPILED_METHODS)
 _PACKAGE_CSRC = Path(__file__).parent / "csrc"
 # errno is never read: -fno-math-errno lets sqrt compile to one instruction.
 _FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC", "-std=c99")
+#: The C long of the drivers' counters.
+_LONG = np.dtype(ctypes.c_long)
 #: The structure :func:`available` builds to try a method's compiler.
 _PROBE = Structure(Variant.PROOF, Dynamics.IDEAL, EstimatorKind.EXACT, CameraModel.PAPER)
 
@@ -156,6 +158,14 @@ def _rows_loop(fn, strided):
         sz_w=fn.sz_w(), sz_iw=fn.sz_iw(), n_in=fn.n_in(), n_out=fn.n_out(), width=offsets[-1])
 
 
+def _batch_loop(record, g, width):
+    """C source of ``pvs_integrate_batch`` (template ``csrc/batch.c.in``): many runs of the
+    driver ``record.entry``, each followed by the geometry signals ``g`` at its rows."""
+    template = string.Template((sources_folder() / "batch.c.in").read_text(encoding="utf-8"))
+    return template.substitute(entry=record.entry, n_stats=len(record.stats), width=width,
+                               g_width=sum(g.numel_out(i) for i in range(g.n_out())))
+
+
 def jacobian(f: ca.Function) -> ca.Function:
     """d(x_dot, q_dot)/d(x, q) of the right-hand side ``f``, dense and column-major (the
     columns of the integrals are zero: nothing depends on them)."""
@@ -192,7 +202,8 @@ def _sources(key, method):
     # shared).
     files = {"pvs_system.c": cg.dump() + _rows_loop(g, (True, True, False))
              + _rows_loop(k, (True, False, False))
-             + _rows_loop(loop, (False, False, False, False))}
+             + _rows_loop(loop, (False, False, False, False))
+             + _batch_loop(record, g, sys_.n_state + sys_.quad.numel())}
     csrc = sources_folder()
     files.update({name: (csrc / name).read_text(encoding="utf-8") for name in record.sources})
     if record.coefficients:
@@ -441,6 +452,10 @@ class LoadedLibrary(NamedTuple):
     method : Integrator
     stats : tuple of str
         The names of the driver's counters (its record's ``stats``).
+    integrate_batch : ctypes function
+        ``pvs_integrate_batch``: many runs of the driver in one call, each with its initial
+        state, parameters and tolerances, and the geometry signals at their rows
+        (:func:`integrate_batch`).
     """
 
     integrate: Any
@@ -452,6 +467,7 @@ class LoadedLibrary(NamedTuple):
     geometry_split: NDArray[np.int64]
     method: Integrator
     stats: tuple[str, ...]
+    integrate_batch: Any
 
 
 def library(key: tuple[Any, ...], method: Integrator | str = Integrator.BDF) -> LoadedLibrary:
@@ -486,13 +502,20 @@ def _library(key, method, compiler, cache_root, csrc):
     loop = lib.pvs_feature_loop_rows
     loop.argtypes = [ctypes.c_int, dbl, dbl, dbl, dbl, dbl]
     loop.restype = None
+    ints = np.ctypeslib.ndpointer(dtype=np.intc, flags="C_CONTIGUOUS")
+    batch = lib.pvs_integrate_batch
+    batch.argtypes = [ctypes.c_int, dbl, dbl, ctypes.c_int, ctypes.c_int, dbl, ctypes.c_int, dbl,
+                      dbl, ctypes.c_long, dbl, np.ctypeslib.ndpointer(dtype=_LONG, flags="C_CONTIGUOUS"),
+                      ints, ints, ctypes.c_void_p]
+    batch.restype = None
     sys_ = system(key)
     g = sys_.geometry
     split = np.cumsum([0] + [g.numel_out(i) for i in range(g.n_out())])
     return LoadedLibrary(integrate=fn, geometry_rows=rows, gain_rows=gain, feature_loop=loop,
                          n=sys_.n_state + sys_.quad.numel(),
                          geometry_names=tuple(g.name_out()), geometry_split=split,
-                         method=method, stats=tuple(COMPILED_METHODS[method].stats))
+                         method=method, stats=tuple(COMPILED_METHODS[method].stats),
+                         integrate_batch=batch)
 
 
 def available(method: Integrator | str = Integrator.BDF) -> bool:
@@ -557,6 +580,81 @@ def integrate(loop: ClosedLoop, method: Integrator | str = Integrator.BDF,
     k = lib.integrate(y0, p, len(t), t, loop.rtol, loop.atol, max_steps, out, stats,
                       ctypes.byref(status))
     return out[:k], status.value, IntegratorStats(lib.method, lib.stats, stats)
+
+
+class BatchRuns(NamedTuple):
+    """The runs of :func:`integrate_batch`, run j in row j of each array.
+
+    Attributes
+    ----------
+    rows : ndarray (m, n_out, width)
+        State, then integrals, at each grid point; only the first ``reached[j]`` rows of run j
+        are written.
+    reached : ndarray (m,)
+        The grid points each run reached.
+    status : ndarray (m,)
+        A code of :data:`STATUS_MESSAGES` per run (0: done).
+    counts : ndarray (m, counters)
+        The method's counters per run, in the order of ``stats``.
+    geometry : ndarray (m, n_out, signals) or None
+        The signals of ``closed_loop.GEOMETRY_NAMES`` at each row reached (split by
+        ``LoadedLibrary.geometry_split``), where asked for.
+    method : Integrator
+    stats : tuple of str
+        The names of the counters.
+    """
+
+    rows: NDArray[np.float64]
+    reached: NDArray[np.intc]
+    status: NDArray[np.intc]
+    counts: NDArray[np.signedinteger[Any]]
+    geometry: NDArray[np.float64] | None
+    method: Integrator
+    stats: tuple[str, ...]
+
+    def run(self, j: int) -> tuple[NDArray[np.float64], int, IntegratorStats]:
+        """Run ``j`` as :func:`integrate` returns it: (rows reached, status, counters)."""
+        return (self.rows[j, :self.reached[j]], int(self.status[j]),
+                IntegratorStats(self.method, self.stats, self.counts[j]))
+
+    def signals(self, j: int, lib: LoadedLibrary) -> dict[str, NDArray[np.float64]]:
+        """Run ``j``'s geometry signals as :func:`geometry` returns them."""
+        if self.geometry is None:
+            raise ValueError("these runs were integrated without their geometry signals")
+        out, split = self.geometry[j, :self.reached[j]], lib.geometry_split
+        return {name: out[:, a:b]
+                for name, a, b in zip(lib.geometry_names, split[:-1], split[1:])}
+
+
+def integrate_batch(x0: ArrayLike, p: ArrayLike, grid: ArrayLike, rtol: ArrayLike,
+                    atol: ArrayLike, lib: LoadedLibrary, max_steps: int = MAX_STEPS,
+                    with_geometry: bool = True) -> BatchRuns:
+    """Many runs of one closed-loop structure in one compiled call: run j from the state
+    ``x0[j]`` (its integrals start at 0) with the parameter vector ``p[j]``, on ``grid``
+    (shared, 1-D; or one grid per run, 2-D), at ``rtol[j]``, ``atol[j]``, each the very run
+    :func:`integrate` makes of the same numbers (the same driver, the same inputs); and, with
+    ``with_geometry``, the signals :func:`geometry` gives at its rows.
+
+    ``lib``: the :func:`library` of the structure and method. Returns a :class:`BatchRuns`.
+    """
+    p = np.ascontiguousarray(p, dtype=float)
+    m = len(p)
+    x0 = np.asarray(x0, dtype=float)
+    y0 = np.zeros((m, lib.n))
+    y0[:, :x0.shape[1]] = x0
+    t = np.ascontiguousarray(grid, dtype=float)
+    n_out = t.shape[-1]
+    rt = np.ascontiguousarray(np.broadcast_to(rtol, (m,)), dtype=float)
+    at = np.ascontiguousarray(np.broadcast_to(atol, (m,)), dtype=float)
+    rows = np.empty((m, n_out, lib.n))
+    counts = np.zeros((m, len(lib.stats)), dtype=_LONG)
+    status = np.zeros(m, dtype=np.intc)
+    reached = np.zeros(m, dtype=np.intc)
+    geo = np.empty((m, n_out, int(lib.geometry_split[-1]))) if with_geometry else None
+    lib.integrate_batch(m, y0, p, p.shape[1] if m else 0, n_out, t,
+                        n_out if t.ndim == 2 else 0, rt, at, max_steps, rows, counts, status,
+                        reached, None if geo is None else geo.ctypes.data)
+    return BatchRuns(rows, reached, status, counts, geo, lib.method, lib.stats)
 
 
 def geometry(loop: ClosedLoop, t: ArrayLike, rows: ArrayLike,

@@ -27,18 +27,18 @@ from scipy.integrate import quad
 from derivations.verdict import Verdict
 from ..compiled import integrators
 from ..model.choices import COMPILED_METHODS, Integrator
-from ..model.closed_loop import ClosedLoop, Integrals, build_loop, loop_of
+from ..model.closed_loop import INTEGRAL_NAMES, ClosedLoop, Integrals, build_loop, loop_of
 from ..model.casadi_functions import functions, mapped
 from .linearised import closed_loop_hinf_norm, velocity_dynamics_passive
 from ..model.numeric_claims import BY_ID, CONVERGENCE_TOLERANCE, NUMERIC_IDS, SETTINGS, by_setting
 from ..model.numeric_claims import NumericClaim
-from .simulation import Result, resolve_method, simulate_continuous
+from .simulation import Result, resolve_method, simulate_batch, simulate_continuous
 
 if TYPE_CHECKING:
     from ..model.scenario import Scenario
 
-__all__ = ["storage_at_start", "check_scenario", "run_checks", "certify_fails",
-           "minimum_between_grid_points", "hidden_dip",
+__all__ = ["storage_at_start", "check_scenario", "check_batch", "run_checks", "BATCH",
+           "certify_fails", "minimum_between_grid_points", "hidden_dip",
            "independent_method", "CERTIFY", "inequality_sides", "margins",
            "trajectory_sides", "inequality_verdict", "decide", "lambda_min_M", "NUMERIC_IDS",
            "SETTINGS", "CONVERGENCE_TOLERANCE", "TIGHTEN"]
@@ -259,25 +259,52 @@ def inequality_verdict(claim_id: str, s: Scenario, coarse_curve: NDArray[Any],
         where = _features_at(result, 0)
         return _numeric(claim, s, "error", "NaN in the run's integrals or signals from t = "
                         f"{result.t[0]:.2f} s{where}; no verdict", d, math.nan, math.inf)
-    i = int(np.nanargmin(fine_curve) if fine_nan else np.argmin(fine_curve))
-    grid_margin = float(fine_curve[i])
-    bound = abs(grid_margin - float(np.nanmin(coarse_curve))) + bound_extra
-    bound = max(bound, ROUNDING * max(abs(grid_margin), 0.0 if scale is None else scale[i]))
+    fine_curve = np.asarray(fine_curve)
+    (i,), (grid_margin,), (bound,) = _grid_minima(
+        fine_curve[None], np.asarray(coarse_curve)[None], np.array([bound_extra]),
+        None if scale is None else np.asarray(scale)[None])
+    i, grid_margin, bound = int(i), float(grid_margin), float(bound)
     margin, worst, how = (grid_margin, float(result.t[i]), "at the grid points")
     if between is not None and not fine_nan:
         low, when, how, unresolved = between(bound)
         if low < margin:
             margin, worst = low, when
         bound += unresolved
-    d = _run_detail(claim, result, detail or {})
-    d["worst_time"] = f"{worst:.3f} s"
-    d["minimum"] = how
     nan = np.flatnonzero(np.isnan(fine_curve if fine_nan else coarse_curve))
     if nan.size:                     # a fault in the run: nothing it computed decides anything
+        d = _minimum_detail(claim, result, detail, worst, how)
         k = min(nan[0], len(result.t) - 1)
         return _numeric(claim, s, "error", f"NaN in the run's integrals or signals from t = "
                         f"{result.t[k]:.2f} s{_features_at(result, k)}; no verdict", d, margin,
                         math.inf)
+    return _minimum_verdict(claim, s, result, detail, margin, worst, how, bound)
+
+
+def _grid_minima(fine, coarse, extra, scale=None):
+    """Of margin curves, one run a row (``fine``: the verdict's runs; ``coarse``: the runs of
+    the bound, rows as long as the run): each row's index and value of its lowest grid point,
+    and its error bound: how much the minimum moved between the two tolerances, plus ``extra``
+    (per row), never below :data:`ROUNDING` times the larger of |margin| and ``scale`` there
+    (None: 0)."""
+    rows = np.arange(len(fine))
+    i = np.nanargmin(fine, axis=-1)
+    margin = fine[rows, i]
+    bound = np.abs(margin - np.array([np.nanmin(c) for c in coarse])) + extra
+    size = np.abs(margin) if scale is None else np.maximum(np.abs(margin), scale[rows, i])
+    return i, margin, np.maximum(bound, ROUNDING * size)
+
+
+def _minimum_detail(claim, result, detail, worst, how):
+    d = _run_detail(claim, result, detail or {})
+    d["worst_time"] = f"{worst:.3f} s"
+    d["minimum"] = how
+    return d
+
+
+def _minimum_verdict(claim, s, result, detail, margin, worst, how, bound):
+    """The verdict of a margin curve without NaN: its minimum ``margin`` at ``worst``, found
+    ``how``, and its error bound, decided by :func:`decide`."""
+    d = _minimum_detail(claim, result, detail, worst, how)
     status, summary = decide(margin, bound, result,
                              f"violated at t = {worst:.2f} s by {-margin:.3e}",
                              f"holds at every T of the grid, min margin at t = {worst:.2f} s")
@@ -299,37 +326,60 @@ def _lower_bounds(curve):
     """Per output interval, how low the margin can be between its end points: the lower end
     point minus h^2 |m''| / 8, |m''| h^2 estimated from the second differences around it
     (taken twice, for safety)."""
-    d2 = np.abs(np.diff(curve, 2))
-    around = np.concatenate([[d2[0]], d2, [d2[-1]]])
-    return np.minimum(curve[:-1], curve[1:]) - 2 * np.maximum(around[:-1], around[1:]) / 8
+    d2 = np.abs(np.diff(curve, 2, axis=-1))
+    around = np.concatenate([d2[..., :1], d2, d2[..., -1:]], axis=-1)
+    return (np.minimum(curve[..., :-1], curve[..., 1:])
+            - 2 * np.maximum(around[..., :-1], around[..., 1:]) / 8)
 
 
 def hidden_dip(curve: NDArray[Any]) -> float:
     """How far below its lowest grid value the margin could reach between grid points
     (:func:`_lower_bounds`)."""
-    if len(curve) < 3:
-        return 0.0
-    return max(0.0, float(np.nanmin(curve)) - float(np.nanmin(_lower_bounds(curve))))
+    return float(_hidden_dips(np.asarray(curve)[None])[0])
+
+
+def _hidden_dips(curves):
+    """:func:`hidden_dip` of each row."""
+    if curves.shape[-1] < 3:
+        return np.zeros(len(curves))
+    return np.maximum(0.0, np.nanmin(curves, axis=-1) - np.nanmin(_lower_bounds(curves), axis=-1))
+
+
+def _dips_that_matter(curves, margin, tolerance):
+    """Of margin curves without NaN (rows) whose grid minima are ``margin`` with error bounds
+    ``tolerance``: (fail, dense, dip) per row: ``fail``, the minimum is a fail that a dip
+    between the grid points can only deepen; ``dense``, a dip could change the status, so the
+    minimum between the grid points must be found; ``dip``, how deep a dip can be (where
+    neither). The deepest possible dip anywhere, h^2 max|m''| / 8 (twice, for safety), is a
+    cheap bound on :func:`hidden_dip`; the interval-by-interval one only where that does not
+    suffice."""
+    fail = margin < -tolerance
+    dip = (np.max(np.abs(np.diff(curves, 2, axis=-1)), axis=-1) / 4 if curves.shape[-1] > 2
+           else np.zeros(len(curves)))
+    close = ~fail & (margin - dip <= tolerance)
+    if close.any():
+        dip[close] = _hidden_dips(curves[close])
+    return fail, ~fail & ~(margin - dip > tolerance), dip
+
+
+def _grid_how(fail, dip):
+    return ("at the grid points; a dip between them can only deepen the fail" if fail else
+            f"at the grid points; a dip between them (at most {dip:.1e}) cannot change the "
+            "status")
 
 
 def _dense_if_it_matters(dense, curve, t, tolerance=0.0):
     """The grid minimum where no dip between grid points could change the status (a pass with
     room for the deepest possible dip, or a fail), else :func:`minimum_between_grid_points`.
     ``curve`` holds no NaN (:func:`inequality_verdict` asks only then)."""
+    curve = np.asarray(curve)
     i = int(np.argmin(curve))
     margin = float(curve[i])
-    if margin < -tolerance:
-        return (margin, float(t[i]), "at the grid points; a dip between them can only deepen "
-                "the fail", 0.0)
-    # The deepest possible dip anywhere, h^2 max|m''| / 8 (twice, for safety), is a cheap
-    # bound on hidden_dip; the interval-by-interval one only where that does not suffice.
-    dip = float(np.max(np.abs(np.diff(curve, 2)))) / 4 if len(curve) > 2 else 0.0
-    if margin - dip <= tolerance:
-        dip = hidden_dip(curve)
-    if margin - dip > tolerance:
-        return (margin, float(t[i]), f"at the grid points; a dip between them (at most "
-                f"{dip:.1e}) cannot change the status", 0.0)
-    return dense(tolerance)
+    (fail,), (dense_needed,), (dip,) = _dips_that_matter(curve[None], np.array([margin]),
+                                                         np.array([tolerance]))
+    if dense_needed:
+        return dense(tolerance)
+    return (margin, float(t[i]), _grid_how(fail, dip), 0.0)
 
 
 def minimum_between_grid_points(loop: ClosedLoop, run: Result, claim: NumericClaim, V0: float,
@@ -352,36 +402,84 @@ def minimum_between_grid_points(loop: ClosedLoop, run: Result, claim: NumericCla
         The minimum, its time [s], how it was found (for the verdict's detail), and the depth
         that the intervals not integrated again could still hide below it.
     """
+    if not _has_dense_output(run):
+        i = int(np.nanargmin(curve))
+        return (float(curve[i]), float(run.t[i]),
+                "at the grid points (no dense output on this run)", 0.0)
+    assert run.rtol is not None and run.atol is not None       # _has_dense_output
+    at = dataclasses.replace(loop, rtol=run.rtol, atol=run.atol)
+    sub_t = _sub_steps(run)
+
+    def piece(k):
+        one = dataclasses.replace(at, x0=run.state[k], p=at.starting_at(run.t[k]))
+        rows, status, _ = integrators.integrate(one, PIECES, grid=sub_t)
+        if status != 0 or not claim.uses_lambda_M:
+            return rows, status, None
+        return rows, status, integrators.geometry(one, sub_t[:len(rows)], rows, PIECES)
+
+    return _refined_minimum(loop, run, claim, V0, eps, curve, tolerance, piece)
+
+
+def _has_dense_output(run):
+    """Whether a run's minimum between grid points can be found (a compiled run's grid of at
+    least 3 points, its tolerances known)."""
+    method = run.integrator
+    return not (method is None or not Integrator(method).compiled or len(run.t) < 3
+                or run.rtol is None or run.atol is None)
+
+
+def _sub_steps(run):
+    """The grid of a piece re-integrated from a grid point: :data:`REFINED_SUBSTEPS` sub-steps
+    of one output interval."""
+    return np.linspace(0.0, run.t[1] - run.t[0], REFINED_SUBSTEPS + 1)
+
+
+def _refinement_order(curve, tolerance):
+    """(lower, threshold, order): each output interval's lower bound (:func:`_lower_bounds`),
+    the dip below the minimum not worth integrating (within the bound, or within
+    :data:`RESOLUTION` of the margin: it is added to the bound instead), and the intervals to
+    integrate again, lowest first, at most :data:`MAX_REFINED`."""
+    lower = _lower_bounds(curve)
+    best = float(np.nanmin(curve))
+    threshold = max(tolerance, RESOLUTION * abs(best))
+    return lower, threshold, np.argsort(lower)[:MAX_REFINED]
+
+
+def _refinement_candidates(curve, tolerance):
+    """The intervals :func:`_refined_minimum` can integrate again (those that could hide a dip
+    below the grid minimum: the minimum found only falls, so it needs at most these)."""
+    lower, threshold, order = _refinement_order(curve, tolerance)
+    best = float(np.nanmin(curve))
+    out = []
+    for k in order:
+        if not lower[k] < best - threshold:
+            break
+        out.append(int(k))
+    return out
+
+
+def _refined_minimum(loop, run, claim, V0, eps, curve, tolerance, piece):
+    """:func:`minimum_between_grid_points` with ``piece(k)``: (rows, status, geometry or
+    None) of the output interval k integrated again from its left end point on
+    :func:`_sub_steps` (geometry where the claim uses lambda_min(M))."""
     t = run.t
     i = int(np.nanargmin(curve))
     best = (float(curve[i]), float(t[i]))
-    method = run.integrator
-    if (method is None or not Integrator(method).compiled or len(t) < 3 or run.rtol is None
-            or run.atol is None):
-        return (*best, "at the grid points (no dense output on this run)", 0.0)
-    method = PIECES
-    h = t[1] - t[0]
-    lower = _lower_bounds(curve)
-    at = dataclasses.replace(loop, rtol=run.rtol, atol=run.atol)
     Q = _integrals(run).columns()
     lam_grid = np.minimum.accumulate(lambda_min_M(run))
-    sub_t = np.linspace(0.0, h, REFINED_SUBSTEPS + 1)
-    # A dip within the bound, or within RESOLUTION of the margin, is not worth integrating:
-    # it is added to the bound instead.
-    threshold = max(tolerance, RESOLUTION * abs(best[0]))
+    sub_t = _sub_steps(run)
+    lower, threshold, order = _refinement_order(curve, tolerance)
     refined, done = 0, np.zeros(len(lower), dtype=bool)
-    for k in np.argsort(lower)[:MAX_REFINED]:
+    for k in order:
         if not lower[k] < best[0] - threshold:
             break
         done[k] = True
-        piece = dataclasses.replace(at, x0=run.state[k], p=at.starting_at(t[k]))
-        rows, status, _ = integrators.integrate(piece, PIECES, grid=sub_t)
+        rows, status, geo = piece(k)
         if status != 0:
             continue
-        q = Integrals.of_columns(Q[k] + rows[:, at.n_state:])
+        q = Integrals.of_columns(Q[k] + rows[:, loop.n_state:])
         lam = lam_grid[k]
         if claim.uses_lambda_M:
-            geo = integrators.geometry(piece, sub_t[:len(rows)], rows, PIECES)
             lam = np.minimum(lam, np.minimum.accumulate(geo["lambda_M"].ravel()))
         assert claim.sides is not None          # a claim of its own rule has no margin curve
         lhs, rhs = claim.sides(q, V0, eps, lam)
@@ -445,14 +543,184 @@ def check_scenario(s: Scenario, ids: Iterable[str] | None = None, certify: bool 
         coarse = simulate_continuous(loop.tightened(1 / TIGHTEN), full=False)
         verdicts = _setting_verdicts(loop, claims, coarse, fine, storage[e0], eps, dense=dense,
                                      details=details)
-        if coarse.status == -1 or any(_undecided(v) for v in verdicts):
-            tighter = simulate_continuous(loop.tightened(TIGHTEN), full=False)
-            verdicts = _setting_verdicts(loop, claims, fine, tighter, storage[e0], eps,
-                                         refined=True, dense=dense, details=details)
-            fine = tighter
-        if certify:
-            verdicts = certify_fails(loop, claims, verdicts, fine, storage[e0], eps)
-        out.extend(verdicts)
+        out.extend(_settled(loop, claims, coarse, fine, verdicts, storage[e0], eps, certify,
+                            dense, details))
+    return out
+
+
+def _settled(loop, claims, coarse, fine, verdicts, storage, eps, certify, dense, details):
+    """One setting's verdicts from its pair of runs, settled: where the looser run failed or a
+    verdict stays undecided, the pair moves down (the verdict from a run at TIGHTEN x tighter
+    tolerances, the bound from its difference to the scenario's run); with ``certify``, every
+    fail confirmed or not (:func:`certify_fails`)."""
+    if coarse.status == -1 or any(_undecided(v) for v in verdicts):
+        tighter = simulate_continuous(loop.tightened(TIGHTEN), full=False)
+        verdicts = _setting_verdicts(loop, claims, fine, tighter, storage, eps, refined=True,
+                                     dense=dense, details=details)
+        fine = tighter
+    if certify:
+        verdicts = certify_fails(loop, claims, verdicts, fine, storage, eps)
+    return verdicts
+
+
+#: Scenarios checked together by :func:`run_checks` and a sweep's workers (each batch's runs of
+#: one setting in one compiled call: 16 scenarios take some 0.1-0.3 s, so a stop waits for no
+#: more); 1: one at a time by :func:`check_scenario`.
+BATCH = 16
+
+
+def check_batch(scenarios: Sequence[Scenario], ids: Iterable[str] | None = None,
+                    certify: bool = True, dense: bool = True, details: bool = True
+                    ) -> list[list[Verdict]]:
+    """:func:`check_scenario` of each of ``scenarios``, in their order, checked together: the
+    runs of one setting of every scenario at the scenario's tolerances and at the looser ones of
+    the bound in one compiled call (:func:`~pvs_verify.numeric.simulation.simulate_batch`),
+    their margins, grid minima, error bounds and hidden dips as arrays (one row a scenario),
+    the pieces re-integrated to find minima between grid points in one more call; the same
+    verdict ladder (:func:`decide`) decides each. A scenario whose runs stopped early, failed
+    or hold a NaN is decided from the same runs one scenario at a time, and a verdict left
+    undecided moves down to tighter tolerances as in :func:`check_scenario`: every verdict is
+    the one :func:`check_scenario` gives (equal numbers, the same status and text).
+    ``ids``, ``certify``, ``dense``, ``details``: as there."""
+    m = len(scenarios)
+    out: list[list[Verdict]] = [[] for _ in range(m)]
+    storage: list[dict[tuple[float, ...], tuple[float, float]]] = [{} for _ in range(m)]
+    eps = [min(s.controller.Kc) for s in scenarios]
+    resolved = [resolve_method(s.simulation.integrator) for s in scenarios]
+    for setting, claims in by_setting(ids).items():
+        loops = [dataclasses.replace(build_loop(s.with_(**SETTINGS[setting].overrides)),
+                                     resolved=r) for s, r in zip(scenarios, resolved)]
+        runs = simulate_batch(loops + [loop.tightened(1 / TIGHTEN) for loop in loops])
+        fines, coarses = runs[:m], runs[m:]
+        stores = []
+        for j, (loop, fine) in enumerate(zip(loops, fines)):
+            e0 = tuple(fine.signals["xi_tilde"][0])
+            if e0 not in storage[j]:
+                storage[j][e0] = storage_at_start(loop, e0)
+            stores.append(storage[j][e0])
+        verdicts = _batch_verdicts(loops, claims, coarses, fines, stores, eps, dense, details)
+        for j, loop in enumerate(loops):
+            out[j].extend(_settled(loop, claims, coarses[j], fines[j], verdicts[j], stores[j],
+                                   eps[j], certify, dense, details))
+    return out
+
+
+def _batch_verdicts(loops, claims, coarses, fines, stores, eps, dense, details):
+    """:func:`_setting_verdicts` of each scenario (its loop, runs, V(0) and eps), on arrays:
+    the scenarios whose two runs reached the end of one grid length are decided together
+    (:func:`_together`), the others one at a time."""
+    out = [None] * len(loops)
+    groups = {}
+    for j, (loop, coarse, fine) in enumerate(zip(loops, coarses, fines)):
+        if len(fine.t) == len(coarse.t) == len(loop.grid) and _has_dense_output(fine):
+            groups.setdefault(len(loop.grid), []).append(j)
+    for members in groups.values():
+        decided = _together([loops[j] for j in members], claims, [coarses[j] for j in members],
+                            [fines[j] for j in members], [stores[j] for j in members],
+                            [eps[j] for j in members], dense, details)
+        for j, verdicts in zip(members, decided):
+            out[j] = verdicts
+    for j, verdicts in enumerate(out):
+        if verdicts is None:
+            out[j] = _setting_verdicts(loops[j], claims, coarses[j], fines[j], stores[j], eps[j],
+                                       dense=dense, details=details)
+    return out
+
+
+def _stacked(runs):
+    """The running integrals (one run a row) and the running infimum of lambda_min(M) of runs
+    of one length."""
+    q = Integrals(*(np.stack([_integrals(r)[name] for r in runs]) for name in INTEGRAL_NAMES))
+    lam = np.minimum.accumulate(np.stack([lambda_min_M(r) for r in runs]), axis=1)
+    return q, lam
+
+
+def _together(loops, claims, coarses, fines, stores, eps, dense, details):
+    """The verdicts of scenarios whose runs all reached the end of grids of one length (a
+    list per scenario, in the order of ``claims``), or None for a scenario with a NaN in a
+    margin (decided alone, where the ladder says what the NaN is)."""
+    m = len(loops)
+    q_f, lam_f = _stacked(fines)
+    q_c, lam_c = _stacked(coarses)
+    V0 = np.array([st[0] for st in stores])[:, None]
+    e = np.array(eps)[:, None]
+    curves = {}
+    nan = np.zeros(m, dtype=bool)
+    for claim in claims:
+        if claim.sides is None:
+            continue
+        lhs, rhs = claim.sides(q_f, V0, e, lam_f)
+        lhs_c, rhs_c = claim.sides(q_c, V0, e, lam_c)
+        f, c = rhs - lhs, rhs_c - lhs_c
+        nan |= np.isnan(f).any(axis=1) | np.isnan(c).any(axis=1)
+        curves[claim.id] = (f, c, np.maximum(np.abs(lhs), np.abs(rhs)))
+    keep = np.flatnonzero(~nan)
+    found, bounds = {}, {}
+    wanted = []                          # (row, claim, curve, bound) whose dense minimum is due
+    for claim in claims:
+        if claim.sides is None:
+            continue
+        f, c, scale = (a[keep] for a in curves[claim.id])
+        extra = np.array([claim.coefficient(eps[j], lam_f[j, -1]) * stores[j][1] for j in keep])
+        i, margin, bound = _grid_minima(f, c, extra, scale)
+        bounds[claim.id] = bound
+        if dense:                        # every minimum between grid points is found
+            fail, due = np.zeros(len(keep), dtype=bool), np.ones(len(keep), dtype=bool)
+            dip = np.zeros(len(keep))
+        else:
+            fail, due, dip = _dips_that_matter(f, margin, bound)
+        for r, j in enumerate(keep):
+            if due[r]:
+                wanted.append((j, claim, f[r], float(bound[r])))
+            else:
+                found[j, claim.id] = (float(margin[r]), float(fines[j].t[i[r]]),
+                                      _grid_how(fail[r], dip[r]), 0.0)
+    found.update(_dense_minima(loops, fines, stores, eps, wanted))
+    out = [None] * m
+    for r, j in enumerate(keep):
+        fine, coarse, loop = fines[j], coarses[j], loops[j]
+        detail = _setting_detail(coarse, fine, stores[j], eps[j], lam_f[j], False)
+        verdicts = []
+        for claim in claims:
+            if claim.id in _OWN_RULES:
+                verdicts.append(_OWN_RULES[claim.id](loop, coarse, fine, eps[j], lam_f[j],
+                                                     detail, details))
+                continue
+            # The minimum found only falls from the grid's (at its time where it does not).
+            margin, worst, how, unresolved = found[j, claim.id]
+            verdicts.append(_minimum_verdict(claim, fine.scenario, fine, detail, margin, worst,
+                                             how, float(bounds[claim.id][r]) + unresolved))
+        out[j] = verdicts
+    return out
+
+
+def _dense_minima(loops, fines, stores, eps, wanted):
+    """{(row, claim id): (margin, time, how, unresolved)} of :func:`minimum_between_grid_points`
+    for each of ``wanted`` (row, claim, margin curve, error bound), with every piece it can
+    re-integrate integrated first, all in one compiled call of :data:`PIECES` for each
+    structure."""
+    pieces = {}
+    for j, claim, curve, bound in wanted:
+        for k in _refinement_candidates(curve, bound):
+            pieces.setdefault((j, k), None)
+    by_structure = {}
+    for j, k in pieces:
+        by_structure.setdefault(loops[j].structure, []).append((j, k))
+    for structure, keys in by_structure.items():
+        lib = integrators.library(structure, PIECES)
+        runs = integrators.integrate_batch(
+            [fines[j].state[k] for j, k in keys],
+            [loops[j].starting_at(fines[j].t[k]) for j, k in keys],
+            np.stack([_sub_steps(fines[j]) for j, _ in keys]),
+            [fines[j].rtol for j, _ in keys], [fines[j].atol for j, _ in keys], lib)
+        for n, key in enumerate(keys):
+            rows, status, _ = runs.run(n)
+            pieces[key] = (rows, status, runs.signals(n, lib) if status == 0 else None)
+    out = {}
+    for j, claim, curve, bound in wanted:
+        out[j, claim.id] = _refined_minimum(loops[j], fines[j], claim, stores[j][0], eps[j],
+                                            curve, bound,
+                                            lambda k, j=j: pieces[j, k])
     return out
 
 
@@ -524,16 +792,7 @@ def _setting_verdicts(loop, claims, coarse, fine, storage, eps, refined=False, d
     c_curves, _ = margins(coarse, V0, eps, wanted)
     sides, lam = inequality_sides(fine, V0, eps, wanted)
     f_curves = {k: rhs - lhs for k, (lhs, rhs) in sides.items()}
-    j = int(np.argmin(lam))
-    detail = {"V0": f"{V0:.6e} (straight segment, quadrature error {V0_err:.1e})",
-              "eps": f"lambda_min(Kc) = {eps:g}",
-              "lambda_M": f"inf lambda_min(M) = {lam[-1]:.3e} at t = {fine.t[j]:.2f} s",
-              "tolerances": (
-                  f"verdict at rtol {fine.rtol:g}, atol {fine.atol:g}; bound from a rerun at "
-                  f"{TIGHTEN:g}x looser tolerances (rtol {coarse.rtol:g})" if not refined else
-                  f"undecided at rtol {coarse.rtol:g}: verdict from a rerun at {TIGHTEN:g}x "
-                  f"tighter tolerances (rtol {fine.rtol:g}, atol {fine.atol:g}), bound from the "
-                  "change between the two")}
+    detail = _setting_detail(coarse, fine, storage, eps, lam, refined)
     out = []
     for claim in claims:
         if claim.id in _OWN_RULES:
@@ -550,6 +809,22 @@ def _setting_verdicts(loop, claims, coarse, fine, storage, eps, refined=False, d
                 claim.coefficient(eps, lam[-1]) * V0_err, fine, detail,
                 scale=np.maximum(np.abs(lhs), np.abs(rhs)), between=between))
     return out
+
+
+def _setting_detail(coarse, fine, storage, eps, lam, refined):
+    """The details every verdict of one setting shares: V(0), eps, lambda_min(M) (``lam``, its
+    running infimum on ``fine``) and the tolerances of the pair of runs."""
+    V0, V0_err = storage
+    j = int(np.argmin(lam))
+    return {"V0": f"{V0:.6e} (straight segment, quadrature error {V0_err:.1e})",
+            "eps": f"lambda_min(Kc) = {eps:g}",
+            "lambda_M": f"inf lambda_min(M) = {lam[-1]:.3e} at t = {fine.t[j]:.2f} s",
+            "tolerances": (
+                f"verdict at rtol {fine.rtol:g}, atol {fine.atol:g}; bound from a rerun at "
+                f"{TIGHTEN:g}x looser tolerances (rtol {coarse.rtol:g})" if not refined else
+                f"undecided at rtol {coarse.rtol:g}: verdict from a rerun at {TIGHTEN:g}x "
+                f"tighter tolerances (rtol {fine.rtol:g}, atol {fine.atol:g}), bound from the "
+                "change between the two")}
 
 
 def _convergence(loop, coarse, fine, eps, lam, detail, details=True):
@@ -626,10 +901,25 @@ def run_checks(scenarios: Sequence[Scenario], ids: Iterable[str] | None = None,
     Returns
     -------
     list of Verdict
+
+    Notes
+    -----
+    One scenario is checked by :func:`check_scenario`; more are checked :data:`BATCH` at a
+    time by :func:`check_batch`, which gives the same verdicts.
     """
+    if len(scenarios) == 1 or BATCH <= 1:
+        out = []
+        for i, sc in enumerate(scenarios):
+            if progress:
+                progress(i, len(scenarios), f"check {sc.name}/{sc.controller.label}")
+            out.extend(check_scenario(sc, ids))
+        return out
     out = []
-    for i, sc in enumerate(scenarios):
+    for start in range(0, len(scenarios), BATCH):
+        batch = scenarios[start:start + BATCH]
         if progress:
-            progress(i, len(scenarios), f"check {sc.name}/{sc.controller.label}")
-        out.extend(check_scenario(sc, ids))
+            for i, sc in enumerate(batch, start):
+                progress(i, len(scenarios), f"check {sc.name}/{sc.controller.label}")
+        for verdicts in check_batch(batch, ids):
+            out.extend(verdicts)
     return out

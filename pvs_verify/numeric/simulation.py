@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
@@ -33,7 +33,7 @@ from .linearised import feature_loop_eigenvalues
 if TYPE_CHECKING:
     from ..model.scenario import Scenario
 
-__all__ = ["simulate", "simulate_continuous", "simulate_sampled", "signals", "resolve_method",
+__all__ = ["simulate", "simulate_continuous", "simulate_batch", "simulate_sampled", "signals", "resolve_method",
            "Result", "STATUS", "summary", "convergence_time", "alpha_beta_arrays",
            "exit_code_of_run"]
 
@@ -193,9 +193,6 @@ def simulate_continuous(loop: ClosedLoop | Scenario, full: bool = True) -> Resul
     s = loop.scenario
     method, resolved = loop.resolved or resolve_method(s.simulation.integrator)
     note: str | None = resolved.get("note")
-    stats = None
-    message = None
-    n = loop.n_state
     lib = None
     if method.compiled:
         try:
@@ -207,16 +204,62 @@ def simulate_continuous(loop: ClosedLoop | Scenario, full: bool = True) -> Resul
             note = f"{str(exc).splitlines()[0]}: cvodes instead"
     if lib is not None:
         rows, code, stats = integrators.integrate(loop, method, lib=lib)
-        if stats.get("stiff"):
-            note = "the loop is stiff: bdf takes far fewer steps here"
-        t, X, Q = loop.grid[:len(rows)], rows[:, :n], rows[:, n:]
-        status = 0 if code == 0 else -1
-        if code != 0:
-            message = f"{STATUS[-1]}: {integrators.STATUS_MESSAGES[code]} (integrator status {code})"
+        t, X = loop.grid[:len(rows)], rows[:, :loop.n_state]
         sig = integrators.geometry(loop, t, rows, method, lib) if not full else signals(loop, t, X)
-    else:
-        t, X, Q, status = _cvodes(loop)
-        sig = signals(loop, t, X, full)
+        return _compiled_run(loop, method, note, rows, code, stats, sig)
+    t, X, Q, status = _cvodes(loop)
+    sig = signals(loop, t, X, full)
+    return _cut(loop, method, note, t, X, Q, status, None, sig, None)
+
+
+def simulate_batch(loops: Sequence[ClosedLoop]) -> list[Result]:
+    """:func:`simulate_continuous` with ``full=False`` of each of ``loops``, in their order:
+    the loops of one structure, output grid and compiled method are integrated together, in
+    one compiled call (:func:`pvs_verify.compiled.integrators.integrate_batch`), each the very
+    run :func:`simulate_continuous` makes of it and the same :class:`Result`; a loop of
+    cvodes, or whose library cannot be loaded, runs alone as it would there."""
+    out: list[Result | None] = [None] * len(loops)
+    groups: dict[tuple[Any, ...], list[int]] = {}
+    methods = []
+    for j, loop in enumerate(loops):
+        method, resolved = loop.resolved or resolve_method(loop.scenario.simulation.integrator)
+        methods.append((method, resolved.get("note")))
+        if method.compiled:
+            groups.setdefault((loop.structure, method, loop.grid.tobytes()), []).append(j)
+        else:
+            out[j] = simulate_continuous(loop, full=False)
+    for (structure, method, _), members in groups.items():
+        try:
+            lib = integrators.library(structure, method)
+        except (integrators.NativeError, EntryError):
+            for j in members:          # alone: auto falls back to cvodes, else the error
+                out[j] = simulate_continuous(loops[j], full=False)
+            continue
+        runs = integrators.integrate_batch(
+            [loops[j].x0 for j in members], [loops[j].p for j in members], loops[members[0]].grid,
+            [loops[j].rtol for j in members], [loops[j].atol for j in members], lib)
+        for k, j in enumerate(members):
+            rows, code, stats = runs.run(k)
+            out[j] = _compiled_run(loops[j], method, methods[j][1], rows, code, stats,
+                                   runs.signals(k, lib))
+    return [r for r in out if r is not None]
+
+
+def _compiled_run(loop, method, note, rows, code, stats, sig):
+    """The :class:`Result` of a compiled run: its rows, status code, counters and signals."""
+    if stats.get("stiff"):
+        note = "the loop is stiff: bdf takes far fewer steps here"
+    n = loop.n_state
+    t, X, Q = loop.grid[:len(rows)], rows[:, :n], rows[:, n:]
+    message = None
+    if code != 0:
+        message = f"{STATUS[-1]}: {integrators.STATUS_MESSAGES[code]} (integrator status {code})"
+    return _cut(loop, method, note, t, X, Q, 0 if code == 0 else -1, message, sig, stats)
+
+
+def _cut(loop, method, note, t, X, Q, status, message, sig, stats):
+    """The :class:`Result` of a run, cut at the first grid point where the geometry ends it."""
+    s = loop.scenario
     first, code = _stop(s, sig)
     if first is not None:
         status, message = code, None

@@ -20,7 +20,8 @@ from numpy.typing import NDArray
 from derivations.verdict import STATUSES
 from ..runtime.atomic import write_text
 from ..runtime.journal import JOURNAL, Journal, JournalError, is_number
-from ..numeric.checker import NUMERIC_IDS, check_scenario
+from ..numeric import checker
+from ..numeric.checker import NUMERIC_IDS, check_batch, check_scenario
 from ..runtime.processes import WorkerDied, WorkerPool
 from ..runtime.progress import Progress
 from ..runtime.stopping import Stopped
@@ -160,12 +161,28 @@ class SweepPlan:
         except (RuntimeError, ValueError) as exc:
             return {"index": index, "verdicts": [],
                     "error": f"{s.name}: {type(exc).__name__}: {exc}"}
-        return {"index": index, "error": None,
-                "verdicts": [[v.id, v.status, v.margin, v.error_bound] for v in verdicts]}
+        return _record(index, verdicts)
 
     def check_all(self, indices: list[int]) -> list[dict[str, Any]]:
-        """:meth:`check` of each of ``indices`` (a worker's chunk)."""
-        return [self.check(i) for i in indices]
+        """:meth:`check` of each of ``indices`` (a worker's chunk), the same records: checked
+        ``checker.BATCH`` at a time together (:func:`pvs_verify.numeric.checker.check_batch`:
+        each setting's runs of a batch in one compiled call), or one at a time where
+        ``checker.BATCH`` is 1. A batch in which a scenario cannot be checked is checked again
+        one scenario at a time, so that that one is recorded with its reason."""
+        size = checker.BATCH
+        if size <= 1 or len(indices) == 1:
+            return [self.check(i) for i in indices]
+        out: list[dict[str, Any]] = []
+        for part in _batches(indices, size):
+            scenarios = [self.scenario(i) for i in part]
+            try:
+                verdicts = check_batch(scenarios, self.ids, certify=False, dense=False,
+                                           details=False)
+            except (RuntimeError, ValueError):
+                out.extend(self.check(i) for i in part)
+                continue
+            out.extend(_record(i, v) for i, v in zip(part, verdicts))
+        return out
 
     def meta(self) -> dict[str, Any]:
         """The journal's first line: what the sweep is (a resumed sweep must be the same)."""
@@ -176,6 +193,19 @@ class SweepPlan:
     def accepts(self) -> Callable[[dict[str, Any]], bool]:
         """Whether a journal record is one of this sweep's (:func:`accepts`)."""
         return accepts(self.n, self.ids)
+
+
+def _record(index, verdicts):
+    """The journal record of scenario ``index`` checked: each verdict as [id, status, margin,
+    error_bound]."""
+    return {"index": index, "error": None,
+            "verdicts": [[v.id, v.status, v.margin, v.error_bound] for v in verdicts]}
+
+
+def _batches(indices, size):
+    """``indices`` in runs of ``size`` (at least 1)."""
+    size = max(1, size)
+    return [indices[k:k + size] for k in range(0, len(indices), size)]
 
 
 def check_index(base: Scenario, seed: int, index: int, ids: Iterable[str] | None = None,
@@ -367,17 +397,20 @@ def _run(plan: SweepPlan, todo: list[int], workers: int | None, dask_address: st
         from distributed import Client, as_completed
 
         with Client(dask_address) as client:
-            futures = client.map(plan.check, todo, pure=False)
+            # One task per batch of scenarios (checked together), journaled as it returns.
+            futures = client.map(plan.check_all, _batches(todo, checker.BATCH), pure=False)
             try:
                 for future in as_completed(futures):
-                    finished(future.result())
+                    for record in future.result():
+                        finished(record)
             finally:
                 client.cancel(futures)
         return
     workers = workers or os.cpu_count() or 1
     if workers == 1 or len(todo) == 1:
-        for i in todo:
-            finished(plan.check(i))
+        for part in _batches(todo, checker.BATCH):
+            for record in plan.check_all(part):
+                finished(record)
         return
     prepare(plan.base)                   # forked workers inherit what is built here
     # A worker that dies (killed, out of memory, a crash in C) takes the pool down: the
