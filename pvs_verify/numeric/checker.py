@@ -607,19 +607,35 @@ def check_batch(scenarios: Sequence[Scenario], ids: Iterable[str] | None = None,
 
 def _batch_verdicts(loops, claims, coarses, fines, stores, eps, dense, details):
     """:func:`_setting_verdicts` of each scenario (its loop, runs, V(0) and eps), on arrays:
-    the scenarios whose two runs reached the end of one grid length are decided together
-    (:func:`_together`), the others one at a time."""
+    the scenarios whose runs have the same lengths (those that reached the end of the grid, or
+    stopped at the same point) in one array a claim, one row a scenario (:func:`_grid_stage`),
+    the minima between grid points of them all from one compiled call of the pieces
+    (:func:`_dense_minima`); a scenario with a NaN in a margin, or a run without dense output,
+    alone (the ladder says what the NaN is)."""
     out = [None] * len(loops)
     groups = {}
-    for j, (loop, coarse, fine) in enumerate(zip(loops, coarses, fines)):
-        if len(fine.t) == len(coarse.t) == len(loop.grid) and _has_dense_output(fine):
-            groups.setdefault(len(loop.grid), []).append(j)
+    for j, (coarse, fine) in enumerate(zip(coarses, fines)):
+        if _has_dense_output(fine):
+            groups.setdefault((len(fine.t), len(coarse.t)), []).append(j)
+    found, bounds, lams, wanted = {}, {}, {}, []
     for members in groups.values():
-        decided = _together([loops[j] for j in members], claims, [coarses[j] for j in members],
-                            [fines[j] for j in members], [stores[j] for j in members],
-                            [eps[j] for j in members], dense, details)
-        for j, verdicts in zip(members, decided):
-            out[j] = verdicts
+        _grid_stage(members, claims, coarses, fines, stores, eps, dense, found, bounds, lams,
+                    wanted)
+    found.update(_dense_minima(loops, fines, stores, eps, wanted))
+    for j, lam in lams.items():
+        fine, coarse, loop = fines[j], coarses[j], loops[j]
+        detail = _setting_detail(coarse, fine, stores[j], eps[j], lam, False)
+        verdicts = []
+        for claim in claims:
+            if claim.id in _OWN_RULES:
+                verdicts.append(_OWN_RULES[claim.id](loop, coarse, fine, eps[j], lam, detail,
+                                                     details))
+                continue
+            # The minimum found only falls from the grid's (at its time where it does not).
+            margin, worst, how, unresolved = found[j, claim.id]
+            verdicts.append(_minimum_verdict(claim, fine.scenario, fine, detail, margin, worst,
+                                             how, bounds[j, claim.id] + unresolved))
+        out[j] = verdicts
     for j, verdicts in enumerate(out):
         if verdicts is None:
             out[j] = _setting_verdicts(loops[j], claims, coarses[j], fines[j], stores[j], eps[j],
@@ -635,17 +651,20 @@ def _stacked(runs):
     return q, lam
 
 
-def _together(loops, claims, coarses, fines, stores, eps, dense, details):
-    """The verdicts of scenarios whose runs all reached the end of grids of one length (a
-    list per scenario, in the order of ``claims``), or None for a scenario with a NaN in a
-    margin (decided alone, where the ladder says what the NaN is)."""
-    m = len(loops)
-    q_f, lam_f = _stacked(fines)
-    q_c, lam_c = _stacked(coarses)
-    V0 = np.array([st[0] for st in stores])[:, None]
-    e = np.array(eps)[:, None]
+def _grid_stage(members, claims, coarses, fines, stores, eps, dense, found, bounds, lams,
+                wanted):
+    """The margins of the scenarios ``members``, whose runs have the same lengths, one array a
+    claim (one row a scenario): their grid minima and error bounds (``bounds``, by (scenario,
+    claim id)), and either their minimum (``found``: the grid's, where no dip between grid
+    points can change the status) or a request for the one between grid points (``wanted``:
+    scenario, claim, curve, bound); ``lams``: each scenario's running infimum of
+    lambda_min(M). A scenario with a NaN in a margin is left out (decided alone)."""
+    q_f, lam_f = _stacked([fines[j] for j in members])
+    q_c, lam_c = _stacked([coarses[j] for j in members])
+    V0 = np.array([stores[j][0] for j in members])[:, None]
+    e = np.array([eps[j] for j in members])[:, None]
     curves = {}
-    nan = np.zeros(m, dtype=bool)
+    nan = np.zeros(len(members), dtype=bool)
     for claim in claims:
         if claim.sides is None:
             continue
@@ -655,43 +674,27 @@ def _together(loops, claims, coarses, fines, stores, eps, dense, details):
         nan |= np.isnan(f).any(axis=1) | np.isnan(c).any(axis=1)
         curves[claim.id] = (f, c, np.maximum(np.abs(lhs), np.abs(rhs)))
     keep = np.flatnonzero(~nan)
-    found, bounds = {}, {}
-    wanted = []                          # (row, claim, curve, bound) whose dense minimum is due
+    rows = [members[r] for r in keep]
+    lams.update((j, lam_f[r]) for r, j in zip(keep, rows))
     for claim in claims:
         if claim.sides is None:
             continue
         f, c, scale = (a[keep] for a in curves[claim.id])
-        extra = np.array([claim.coefficient(eps[j], lam_f[j, -1]) * stores[j][1] for j in keep])
+        extra = np.array([claim.coefficient(eps[j], lam_f[r, -1]) * stores[j][1]
+                          for r, j in zip(keep, rows)])
         i, margin, bound = _grid_minima(f, c, extra, scale)
-        bounds[claim.id] = bound
         if dense:                        # every minimum between grid points is found
-            fail, due = np.zeros(len(keep), dtype=bool), np.ones(len(keep), dtype=bool)
-            dip = np.zeros(len(keep))
+            fail, due = np.zeros(len(rows), dtype=bool), np.ones(len(rows), dtype=bool)
+            dip = np.zeros(len(rows))
         else:
             fail, due, dip = _dips_that_matter(f, margin, bound)
-        for r, j in enumerate(keep):
+        for r, j in enumerate(rows):
+            bounds[j, claim.id] = float(bound[r])
             if due[r]:
                 wanted.append((j, claim, f[r], float(bound[r])))
             else:
                 found[j, claim.id] = (float(margin[r]), float(fines[j].t[i[r]]),
                                       _grid_how(fail[r], dip[r]), 0.0)
-    found.update(_dense_minima(loops, fines, stores, eps, wanted))
-    out = [None] * m
-    for r, j in enumerate(keep):
-        fine, coarse, loop = fines[j], coarses[j], loops[j]
-        detail = _setting_detail(coarse, fine, stores[j], eps[j], lam_f[j], False)
-        verdicts = []
-        for claim in claims:
-            if claim.id in _OWN_RULES:
-                verdicts.append(_OWN_RULES[claim.id](loop, coarse, fine, eps[j], lam_f[j],
-                                                     detail, details))
-                continue
-            # The minimum found only falls from the grid's (at its time where it does not).
-            margin, worst, how, unresolved = found[j, claim.id]
-            verdicts.append(_minimum_verdict(claim, fine.scenario, fine, detail, margin, worst,
-                                             how, float(bounds[claim.id][r]) + unresolved))
-        out[j] = verdicts
-    return out
 
 
 def _dense_minima(loops, fines, stores, eps, wanted):
