@@ -52,7 +52,8 @@ from ..model.closed_loop import system
 from ..model.closed_loop import ClosedLoop, LoopSystem
 from ..model.casadi_functions import functions
 
-__all__ = ["available", "preferred", "integrate", "integrate_batch", "BatchRuns", "geometry", "gain_matrices", "feature_loop_in_c",
+__all__ = ["available", "preferred", "integrate", "integrate_batch", "BatchRuns", "geometry",
+           "gain_matrices", "gain_matrices_at", "feature_loop_in_c",
            "library", "LoadedLibrary", "IntegratorStats", "build_library", "right_hand_side", "jacobian", "sources_folder",
            "NativeError",
            "MAX_STEPS", "METHODS", "STATUS_MESSAGES", "STATUS_CODES", "tables", "c_compiler",
@@ -143,9 +144,10 @@ def right_hand_side(sys_: LoopSystem) -> ca.Function:
                        ca.cse([sys_.ode, sys_.quad]), ["t", "x", "p"], ["x_dot", "q_dot"])
 
 
-def _rows_loop(fn, strided):
-    """C source of ``<fn>_rows(n, args..., out)`` (template ``csrc/rows.c.in``): casadi
-    Function ``fn`` at n points; input i is strided per row when ``strided[i]``."""
+def _rows_loop(fn, strided, rows=None):
+    """C source of ``<fn>_rows(n, args..., out)`` (or ``<rows>(...)``; template
+    ``csrc/rows.c.in``): casadi Function ``fn`` at n points; input i is strided per row when
+    ``strided[i]``."""
     params, args = [], []
     for i, per_row in enumerate(strided):
         params.append(f"const casadi_real *a{i}" + (f", int s{i}" if per_row else ""))
@@ -153,7 +155,7 @@ def _rows_loop(fn, strided):
     offsets = np.cumsum([0] + [fn.numel_out(i) for i in range(fn.n_out())])
     template = string.Template((sources_folder() / "rows.c.in").read_text(encoding="utf-8"))
     return template.substitute(
-        name=fn.name(), params=", ".join(params), args=" ".join(args),
+        name=fn.name(), rows=rows or f"{fn.name()}_rows", params=", ".join(params), args=" ".join(args),
         res=" ".join(f"res[{i}] = o + {o};" for i, o in enumerate(offsets[:-1])),
         sz_w=fn.sz_w(), sz_iw=fn.sz_iw(), n_in=fn.n_in(), n_out=fn.n_out(), width=offsets[-1])
 
@@ -199,9 +201,10 @@ def _sources(key, method):
         defines.update(PVS_JAC_SZ_W=jac.sz_w(), PVS_JAC_SZ_IW=jac.sz_iw())
     # The checker's signals at every row of a trajectory (t and rows strided, p shared), and K
     # (4 entries, column major) at the nodes of the storage integral (xi strided, xi_d, gains
-    # shared).
+    # shared; or all three strided, for the nodes of many scenarios' integrals).
     files = {"pvs_system.c": cg.dump() + _rows_loop(g, (True, True, False))
              + _rows_loop(k, (True, False, False))
+             + _rows_loop(k, (True, True, True), "pvs_gain_each_rows")
              + _rows_loop(loop, (False, False, False, False))
              + _batch_loop(record, g, sys_.n_state + sys_.quad.numel())}
     csrc = sources_folder()
@@ -441,6 +444,8 @@ class LoadedLibrary(NamedTuple):
     gain_rows : ctypes function
         ``pvs_gain_rows``: K (4 entries, column major) at n points xi, with xi_d and gains
         shared.
+    gain_each_rows : ctypes function
+        ``pvs_gain_each_rows``: the same with xi_d and gains given at each point.
     feature_loop : ctypes function
         ``pvs_feature_loop_rows``: (A, B) of the linearised feature loop, 8 numbers.
     n : int
@@ -468,6 +473,7 @@ class LoadedLibrary(NamedTuple):
     method: Integrator
     stats: tuple[str, ...]
     integrate_batch: Any
+    gain_each_rows: Any
 
 
 def library(key: tuple[Any, ...], method: Integrator | str = Integrator.BDF) -> LoadedLibrary:
@@ -499,6 +505,10 @@ def _library(key, method, compiler, cache_root, csrc):
     gain = lib.pvs_gain_rows
     gain.argtypes = [ctypes.c_int, dbl, ctypes.c_int, dbl, dbl, dbl]
     gain.restype = None
+    gain_each = lib.pvs_gain_each_rows
+    gain_each.argtypes = [ctypes.c_int, dbl, ctypes.c_int, dbl, ctypes.c_int, dbl, ctypes.c_int,
+                          dbl]
+    gain_each.restype = None
     loop = lib.pvs_feature_loop_rows
     loop.argtypes = [ctypes.c_int, dbl, dbl, dbl, dbl, dbl]
     loop.restype = None
@@ -515,7 +525,7 @@ def _library(key, method, compiler, cache_root, csrc):
                          n=sys_.n_state + sys_.quad.numel(),
                          geometry_names=tuple(g.name_out()), geometry_split=split,
                          method=method, stats=tuple(COMPILED_METHODS[method].stats),
-                         integrate_batch=batch)
+                         integrate_batch=batch, gain_each_rows=gain_each)
 
 
 def available(method: Integrator | str = Integrator.BDF) -> bool:
@@ -682,6 +692,19 @@ def gain_matrices(loop: ClosedLoop, xi: ArrayLike,
     out = np.empty((len(xi), 4))
     lib.gain_rows(len(xi), xi, 2, np.ascontiguousarray(loop.parts["xi_d"]),
                   np.ascontiguousarray(loop.parts["gains"]), out)
+    return out
+
+
+def gain_matrices_at(lib: LoadedLibrary, xi: ArrayLike, xi_d: ArrayLike,
+                     gains: ArrayLike) -> NDArray[np.float64]:
+    """K(xi) (as :func:`gain_matrices`) at the points ``xi`` (array (n, 2)), each with its own
+    xi_d (array (n, 2)) and gains (array (n, gains)): the nodes of many scenarios' storage
+    integrals in one call of ``lib`` (the :func:`library` of their structure)."""
+    xi = np.ascontiguousarray(xi, dtype=float)
+    xi_d = np.ascontiguousarray(xi_d, dtype=float)
+    gains = np.ascontiguousarray(gains, dtype=float)
+    out = np.empty((len(xi), 4))
+    lib.gain_each_rows(len(xi), xi, 2, xi_d, 2, gains, gains.shape[1], out)
     return out
 
 

@@ -94,13 +94,7 @@ def storage_at_start(loop: ClosedLoop | Scenario, xi_tilde0: ArrayLike,
     xi_d, gains = loop.parts["xi_d"], loop.parts["gains"]
     e0 = np.asarray(xi_tilde0, dtype=float)
     gain = functions().gain_matrix[loop.structure.variant]
-    # K11 has poles at r = +-i sqrt(c1)/|xi~0_1| (c1 + x_m^2), close to r = 0: grade the pieces
-    # towards 0 so each is far from its poles relative to its length.
-    ends = {0.0, 1.0, 1 / 256, 1 / 64, 1 / 16, 1 / 4}
-    if e0[0] != 0 and 0 < -xi_d[0] / e0[0] < 1:
-        ends.add(-xi_d[0] / e0[0])
-    breaks = sorted(ends)
-
+    breaks = _storage_breaks(xi_d, e0)
     method = integrators.preferred() if compiled else None
 
     def integrand(r):
@@ -111,29 +105,85 @@ def storage_at_start(loop: ClosedLoop | Scenario, xi_tilde0: ArrayLike,
         else:
             # n 2x2 blocks side by side -> one row of K11, K21, K12, K22 per point.
             k = np.asarray(mapped(gain, r.size, (1, 2))(xi, xi_d, gains)).T.reshape(-1, 4)
-        # xi~0^T K xi~0 from K's entries K11, K21, K12, K22 (column major).
-        return r * (k @ np.array([e0[0] * e0[0], e0[0] * e0[1], e0[1] * e0[0], e0[1] * e0[1]]))
+        return r * (k @ _quadratic_form(e0))
 
-    def gauss(*orders):
-        """Composite Gauss-Legendre sums of every order, from one vectorised evaluation."""
-        nodes, weights, owner = [], [], []
-        for k, n in enumerate(orders):
-            x, w = _legendre(n)
-            for a, b in zip(breaks[:-1], breaks[1:]):
-                nodes.append((b - a) / 2 * x + (a + b) / 2)
-                weights.append((b - a) / 2 * w)
-                owner.append(np.full(n, k))
-        values = np.concatenate(weights) * integrand(np.concatenate(nodes))
-        return np.bincount(np.concatenate(owner), values, minlength=len(orders))
-
-    coarse, value = (float(v) for v in gauss(40, 80))
-    # Floor: the rounding of summing a few hundred terms in double precision.
-    err = max(abs(value - coarse), 64 * np.finfo(float).eps * abs(value))
-    if err <= 1e-13 * abs(value):
-        return value, err
+    nodes, weights, owner = _gauss_nodes(breaks)
+    found = _gauss_storage(weights * integrand(nodes), owner)
+    if found is not None:
+        return found
     value, err = quad(lambda r: float(integrand(r)[0]), 0.0, 1.0, points=breaks[1:-1],
                       epsabs=0.0, epsrel=1e-13, limit=200)
     return value, err
+
+
+def _storage_breaks(xi_d, e0):
+    """The break points of the storage integral's pieces: r = 0, 1, where x_m changes sign,
+    and, since K11 has poles at r = +-i sqrt(c1)/|xi~0_1| (c1 + x_m^2), close to r = 0, pieces
+    graded towards 0 so that each is far from its poles relative to its length."""
+    ends = {0.0, 1.0, 1 / 256, 1 / 64, 1 / 16, 1 / 4}
+    if e0[0] != 0 and 0 < -xi_d[0] / e0[0] < 1:
+        ends.add(-xi_d[0] / e0[0])
+    return sorted(ends)
+
+
+def _quadratic_form(e0):
+    """xi~0^T K xi~0 from K's entries K11, K21, K12, K22 (column major): their coefficients."""
+    return np.array([e0[0] * e0[0], e0[0] * e0[1], e0[1] * e0[0], e0[1] * e0[1]])
+
+
+def _gauss_nodes(breaks, orders=(40, 80)):
+    """(nodes, weights, owner) of the composite Gauss-Legendre rules of every order on the
+    pieces between ``breaks``; ``owner``: the order of each node."""
+    nodes, weights, owner = [], [], []
+    for k, n in enumerate(orders):
+        x, w = _legendre(n)
+        for a, b in zip(breaks[:-1], breaks[1:]):
+            nodes.append((b - a) / 2 * x + (a + b) / 2)
+            weights.append((b - a) / 2 * w)
+            owner.append(np.full(n, k))
+    return np.concatenate(nodes), np.concatenate(weights), np.concatenate(owner)
+
+
+def _gauss_storage(values, owner):
+    """(V(0), error) from the weighted integrand at the nodes of :func:`_gauss_nodes` (the
+    finer rule's sum; the error: its difference to the coarser one, never below the rounding
+    of summing a few hundred terms), or None where they disagree beyond 1e-13."""
+    coarse, value = (float(v) for v in np.bincount(owner, values, minlength=2))
+    err = max(abs(value - coarse), 64 * np.finfo(float).eps * abs(value))
+    return (value, err) if err <= 1e-13 * abs(value) else None
+
+
+def _storages_at_start(loops, starts):
+    """:func:`storage_at_start` of each loop at its xi~(0) (``starts``): K at the nodes of all
+    their integrals in one compiled call for each structure; one whose rules disagree (or
+    where no compiler works) computed alone."""
+    method = integrators.preferred()
+    out = [None] * len(loops)
+    if method is None:
+        return [storage_at_start(loop, e0) for loop, e0 in zip(loops, starts)]
+    groups = {}
+    for j, loop in enumerate(loops):
+        groups.setdefault(loop.structure, []).append(j)
+    for structure, members in groups.items():
+        points, xi_d, gains, rules = [], [], [], []
+        for j in members:
+            d, e0 = loops[j].parts["xi_d"], np.asarray(starts[j], dtype=float)
+            nodes, weights, owner = _gauss_nodes(_storage_breaks(d, e0))
+            points.append((d[:, None] + e0[:, None] * nodes[None, :]).T)
+            xi_d.append(np.broadcast_to(d, (len(nodes), len(d))))
+            gains.append(np.broadcast_to(loops[j].parts["gains"],
+                                         (len(nodes), len(loops[j].parts["gains"]))))
+            rules.append((nodes, weights, owner, e0))
+        k = integrators.gain_matrices_at(integrators.library(structure, method),
+                                         np.concatenate(points), np.concatenate(xi_d),
+                                         np.concatenate(gains))
+        at = 0
+        for j, (nodes, weights, owner, e0) in zip(members, rules):
+            values = nodes * (k[at:at + len(nodes)] @ _quadratic_form(e0))
+            at += len(nodes)
+            out[j] = (_gauss_storage(weights * values, owner)
+                      or storage_at_start(loops[j], starts[j]))
+    return out
 
 
 def lambda_min_M(result: Result) -> NDArray[np.float64]:
@@ -592,12 +642,12 @@ def check_batch(scenarios: Sequence[Scenario], ids: Iterable[str] | None = None,
                                      resolved=r) for s, r in zip(scenarios, resolved)]
         runs = simulate_batch(loops + [loop.tightened(1 / TIGHTEN) for loop in loops])
         fines, coarses = runs[:m], runs[m:]
-        stores = []
-        for j, (loop, fine) in enumerate(zip(loops, fines)):
-            e0 = tuple(fine.signals["xi_tilde"][0])
-            if e0 not in storage[j]:
-                storage[j][e0] = storage_at_start(loop, e0)
-            stores.append(storage[j][e0])
+        starts = [tuple(fine.signals["xi_tilde"][0]) for fine in fines]
+        due = [j for j in range(m) if starts[j] not in storage[j]]
+        for j, found in zip(due, _storages_at_start([loops[j] for j in due],
+                                                    [starts[j] for j in due])):
+            storage[j][starts[j]] = found
+        stores = [storage[j][e0] for j, e0 in enumerate(starts)]
         verdicts = _batch_verdicts(loops, claims, coarses, fines, stores, eps, dense, details)
         for j, loop in enumerate(loops):
             out[j].extend(_settled(loop, claims, coarses[j], fines[j], verdicts[j], stores[j],
