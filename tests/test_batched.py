@@ -1,0 +1,152 @@
+"""The batched check (many scenarios per compiled call) against the check of one scenario at a
+time: the same runs, the same verdicts; and a comparison that fails on a perturbed result."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from pvs_verify.compiled import integrators
+from pvs_verify.model.closed_loop import build_loop
+from pvs_verify.model.numeric_claims import SETTINGS
+from pvs_verify.model.scenario import Scenario
+from pvs_verify.numeric import checker
+from pvs_verify.numeric.checker import check_batch, check_scenario, run_checks
+from pvs_verify.studies.sweep import SweepPlan, random_scenario
+
+BASE = Scenario()
+SWEEP = {"certify": False, "dense": False, "details": False}     # what a sweep's workers ask
+#: Margins agree to this relative difference, or within their error bound.
+RELATIVE = 1e-12
+
+
+def disagreements(single, batched):
+    """Where two lists of verdicts of the same claims differ: a claim missing or out of
+    order, a status, or a margin more than RELATIVE apart and outside its error bound."""
+    out = []
+    if len(single) != len(batched):
+        return [f"{len(single)} verdicts against {len(batched)}"]
+    for a, b in zip(single, batched):
+        where = f"{a.scenario} {a.id}"
+        if (a.id, a.scenario) != (b.id, b.scenario):
+            out.append(f"{where}: against {b.scenario} {b.id}")
+        elif a.status != b.status:
+            out.append(f"{where}: status {a.status} against {b.status}")
+        elif not _margins_agree(a.margin, b.margin, a.error_bound):
+            out.append(f"{where}: margin {a.margin!r} against {b.margin!r} "
+                       f"(bound {a.error_bound!r})")
+    return out
+
+
+def _margins_agree(x, y, bound):
+    if x is None or y is None or not (math.isfinite(x) and math.isfinite(y)):
+        return x == y or (x is not None and y is not None and math.isnan(x) and math.isnan(y))
+    return abs(x - y) <= RELATIVE * max(abs(x), abs(y)) or abs(x - y) <= bound
+
+
+def _batched(scenarios, **options):
+    out = []
+    for start in range(0, len(scenarios), checker.BATCH):
+        for verdicts in check_batch(scenarios[start:start + checker.BATCH], **options):
+            out.extend(verdicts)
+    return out
+
+
+@pytest.fixture(scope="module")
+def sweep_scenarios():
+    return [random_scenario(BASE, 3, i) for i in range(200)]
+
+
+@pytest.fixture(scope="module")
+def both_paths(sweep_scenarios):
+    single = [v for s in sweep_scenarios for v in check_scenario(s, **SWEEP)]
+    return single, _batched(sweep_scenarios, **SWEEP)
+
+
+def test_the_batched_check_gives_every_verdict_of_the_check_of_one_scenario(both_paths):
+    single, batched = both_paths
+    assert disagreements(single, batched) == []
+    # Not vacuous: every status a sweep sees, runs that stopped early among them, and finite
+    # margins throughout.
+    statuses = {v.status for v in single}
+    assert {"pass", "fail", "inconclusive"} <= statuses
+    assert any("the run stopped" in v.summary for v in single)
+    assert sum(math.isfinite(v.margin) for v in single) > 0.9 * len(single)
+    # The same numbers, not only within the tolerance: the same runs and the same arithmetic.
+    assert [v.margin for v in single] == [v.margin for v in batched]
+    assert single == batched
+
+
+def test_a_perturbed_batched_result_is_caught(both_paths, monkeypatch):
+    single, batched = both_paths
+    k = next(i for i, v in enumerate(batched) if v.status == "pass")
+    v = batched[k]
+    wrong_status = [*batched[:k], replace(v, status="fail"), *batched[k + 1:]]
+    assert disagreements(single, wrong_status) == [f"{v.scenario} {v.id}: status pass against "
+                                                   "fail"]
+    shifted = replace(v, margin=v.margin + max(abs(v.margin) * 1e-9, 2 * v.error_bound))
+    assert len(disagreements(single, [*batched[:k], shifted, *batched[k + 1:]])) == 1
+    within = replace(v, margin=v.margin * (1 + RELATIVE / 2))
+    assert disagreements(single, [*batched[:k], within, *batched[k + 1:]]) == []
+    # A fault in the batched runs themselves: the integrals of every third run 1 % off.
+    original = integrators.integrate_batch
+
+    def perturbed(*args, **kwargs):
+        runs = original(*args, **kwargs)
+        runs.rows[::3, :, -7:] *= 1.01
+        return runs
+
+    monkeypatch.setattr(integrators, "integrate_batch", perturbed)
+    n = 8
+    wrong = _batched([random_scenario(BASE, 3, i) for i in range(n)], **SWEEP)
+    per_scenario = len(single) // 200
+    found = disagreements(single[:n * per_scenario], wrong)
+    assert len(found) >= 3, found
+
+
+def test_the_full_check_of_many_scenarios_is_the_same(monkeypatch):
+    """Minima between grid points, certified fails, details, and other integrators (cvodes
+    runs alone) in one batch."""
+    short = BASE.with_(duration=10.0)
+    scenarios = [random_scenario(short, 5, i) for i in range(5)]
+    scenarios += [random_scenario(short, 6, 0).with_(simulation={"integrator": "dop853"}),
+                  random_scenario(short, 6, 1).with_(simulation={"integrator": "cvodes"})]
+    single = [v for s in scenarios for v in check_scenario(s)]
+    batched = run_checks(scenarios)
+    assert disagreements(single, batched) == []
+    assert single == batched
+    assert any("certified" in v.detail for v in single)
+    assert any("between grid points" in v.detail.get("minimum", "") for v in single)
+
+
+def test_batched_runs_are_the_runs_of_one_scenario():
+    for setting in SETTINGS.values():
+        loops = [build_loop(random_scenario(BASE, 3, i).with_(**setting.overrides))
+                 for i in range(4)]
+        loops[1] = loops[1].tightened(100)
+        lib = integrators.library(loops[0].structure, integrators.METHODS[0])
+        runs = integrators.integrate_batch([lp.x0 for lp in loops], [lp.p for lp in loops],
+                                           loops[0].grid, [lp.rtol for lp in loops],
+                                           [lp.atol for lp in loops], lib)
+        for j, loop in enumerate(loops):
+            rows, status, stats = integrators.integrate(loop, lib.method, lib=lib)
+            assert (rows.shape, status, stats) == (runs.run(j)[0].shape, *runs.run(j)[1:])
+            assert np.array_equal(rows, runs.run(j)[0])
+            alone = integrators.geometry(loop, loop.grid[:len(rows)], rows, lib=lib)
+            together = runs.signals(j, lib)
+            assert all(np.array_equal(alone[name], together[name]) for name in alone)
+        xi = np.array([[10.0, 60.0], [-40.0, 80.0]])
+        each = integrators.gain_matrices_at(lib, xi, [loops[0].parts["xi_d"]] * 2,
+                                            [loops[0].parts["gains"], loops[2].parts["gains"]])
+        assert np.array_equal(each[0], integrators.gain_matrices(loops[0], xi[:1])[0])
+        assert np.array_equal(each[1], integrators.gain_matrices(loops[2], xi[1:])[0])
+        assert not np.array_equal(each[1], integrators.gain_matrices(loops[0], xi[1:])[0])
+
+
+def test_a_sweeps_batched_records_are_its_records_of_one_scenario_at_a_time(monkeypatch):
+    plan = SweepPlan(40, 3, BASE, ("ineq.22", "ineq.53", "l2.gain"))
+    batched = plan.check_all(list(range(20, 40)))
+    monkeypatch.setattr(checker, "BATCH", 1)
+    assert plan.check_all(list(range(20, 40))) == batched
+    assert [r["index"] for r in batched] == list(range(20, 40))
