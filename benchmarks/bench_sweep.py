@@ -1,37 +1,69 @@
-"""Benchmark: sweep throughput (scenarios of 40 s simulated time, every numeric claim checked).
+"""Benchmark: sweep throughput (scenarios of 40 s simulated time, every numeric claim checked),
+the batched check beside the check of one scenario at a time, measured in one run.
 
 Ours: ``run_sweep`` on all local cores (each scenario = 3 settings x 2 tolerances = 6 runs of
-the compiled integrator with the 7 integrals, plus V(0), lambda_min(M), the H-infinity norm and
-the verdicts), at the default tolerances (rtol 1e-9, the 100x looser rerun for the bound, and
-the 100x tighter one where a verdict is undecided), plus the sweep's final full check of its worst
-cases and a sample of its fails. The
-fixed costs are building the Functions once (``prepare``, timed) and that final check, which
-checks at most 21 scenarios per claim whatever n is (timed inside each sweep, median); then
-``--repeat`` sweeps of n scenarios (seeds 0, 1, ...) in the prepared process, each timed whole
-(starting its workers included, so the rate is a little pessimistic) less its final check; the
-10,000-scenario time is fixed costs + 10,000 / median rate. The machine's CPU steal (time the hypervisor gave to other guests, from
-/proc/stat) over the measured sweeps is printed with the result: it slows every figure here
-(the goal is judged on the measured rate; the steal-corrected time is printed as an estimate).
-Baseline, measured in the same run: the plain scipy ``solve_ivp`` (RK45) + numpy closed loop of
-``pvs_verify.numeric.scipy_reference`` for the same 6 runs per scenario, without any integral (so
-the baseline does less work), on one core.
+the compiled integrator with the 7 integrals, plus V(0), lambda_min(M), the margins, their
+minima between grid points where a dip could matter, and the verdicts), at the default
+tolerances (rtol 1e-9, the 100x looser rerun for the bound, and the 100x tighter one where a
+verdict is undecided), plus the sweep's final full check of its worst cases and a sample of its
+fails. Two paths, each ``--repeat`` sweeps of n scenarios (seeds ``--seed``, ``--seed`` + 1,
+...), the two alternating so that both see the same load:
 
-    .venv/bin/python benchmarks/bench_sweep.py [--n 2000] [--repeat 3]
+- batched (``checker.BATCH`` scenarios per call, :func:`pvs_verify.numeric.checker.check_batch`:
+  each setting's runs of a batch in one compiled call, the margins as arrays), what a sweep
+  does;
+- one at a time (``checker.BATCH = 1``: :func:`~pvs_verify.numeric.checker.check_scenario` per
+  scenario), the path before it and what ``check`` of one scenario still does.
+
+The fixed costs are building the Functions once (``prepare``, timed) and that final check, which
+checks at most 21 scenarios per claim whatever n is (timed inside each sweep, median); each sweep
+is timed whole in the prepared process (starting its workers included, so the rate is a little
+pessimistic) less its final check; the 10,000-scenario time is fixed costs + 10,000 / median
+rate. On one core, a sample of ``--sample`` scenarios of each path is checked with every call
+into the compiled library timed (its CPU time, the ctypes argument conversion included): the
+compiled share of a scenario, the Python time outside it, and the integrator's floor (10,000
+scenarios' compiled time alone, spread over the cores). The machine's CPU steal (time the
+hypervisor gave to other guests, from /proc/stat) and its load average over the measured sweeps
+are printed with the result: they slow every figure here (the goal is judged on the measured
+rate; the steal-corrected time is printed as an estimate). ``--compare``: the sweeps journal
+their records, and the two paths' records of the first seed are compared (statuses identical;
+margins equal to 1e-12 relative or within their error bound). Baseline, measured in the same run
+unless ``--no-baseline``: the plain scipy ``solve_ivp`` (RK45) + numpy closed loop of
+``pvs_verify.numeric.scipy_reference`` for the same 6 runs per scenario, without any integral
+(so the baseline does less work), on one core. The figures are written to
+``benchmarks/results/bench_sweep.json``.
+
+    .venv/bin/python benchmarks/bench_sweep.py [--n 2000] [--repeat 3] [--seed 0] [--compare]
 """
 
 import argparse
+import math
 import os
 import statistics
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-from pvs_verify.numeric.scipy_reference import numpy_rhs, solve_reference
-from pvs_verify.model.scenario import Scenario
-from pvs_verify.studies import sweep
-from pvs_verify.studies.sweep import prepare, random_scenario, run_sweep
+from results import write_result
 
-GOAL = (10_000, 30.0)
+from pvs_verify.compiled import integrators
+from pvs_verify.model.scenario import Scenario
+from pvs_verify.numeric import checker
+from pvs_verify.numeric.scipy_reference import numpy_rhs, solve_reference
+from pvs_verify.runtime.journal import Journal
+from pvs_verify.studies import sweep
+from pvs_verify.studies.sweep import SweepPlan, prepare, random_scenario, run_sweep
+
+GOAL = (10_000, 18.0)
+#: The two paths: scenarios per batch.
+PATHS = {"batched": checker.BATCH, "one at a time": 1}
+#: Margins of the two paths agree to this relative difference, or within their error bound.
+RELATIVE = 1e-12
+#: The entry points of a loaded library that call into compiled code.
+COMPILED = ("integrate", "geometry_rows", "gain_rows", "feature_loop", "integrate_batch",
+            "gain_each_rows")
 
 
 def cpu_times():
@@ -51,61 +83,186 @@ def steal_fraction(before, after):
     return (after[1] - before[1]) / (after[0] - before[0])
 
 
+def compiled_time(plan, indices, batch):
+    """(CPU seconds per scenario, compiled CPU seconds per scenario) of checking ``indices`` of
+    ``plan`` on this core with ``batch`` scenarios per batch, every call into a compiled
+    library timed."""
+    spent = [0.0]
+
+    def timing(fn):
+        def call(*args):
+            start = time.process_time()
+            try:
+                return fn(*args)
+            finally:
+                spent[0] += time.process_time() - start
+        return call
+
+    original, wrapped = integrators.library, {}
+
+    def library(key, method=integrators.Integrator.BDF):
+        lib = original(key, method)
+        if id(lib) not in wrapped:
+            wrapped[id(lib)] = lib._replace(**{name: timing(getattr(lib, name))
+                                               for name in COMPILED})
+        return wrapped[id(lib)]
+
+    integrators.library, checker.BATCH = library, batch
+    try:
+        plan.check_all(indices[:batch])                  # libraries loaded, caches warm
+        spent[0] = 0.0
+        start = time.process_time()
+        for k in range(0, len(indices), batch):
+            plan.check_all(indices[k:k + batch])
+        total = time.process_time() - start
+    finally:
+        integrators.library, checker.BATCH = original, PATHS["batched"]
+    return total / len(indices), spent[0] / len(indices)
+
+
+def compare(first, second):
+    """(verdicts compared, statuses that differ, margins bit for bit equal, margins apart
+    beyond RELATIVE and their bound, largest relative difference) of two sweeps' records."""
+    n = differ = equal = apart = 0
+    largest = 0.0
+    for index in sorted(first):
+        a, b = first[index], second[index]
+        if (a["error"], len(a["verdicts"])) != (b["error"], len(b["verdicts"])):
+            differ += max(1, len(a["verdicts"]))
+            continue
+        for (cid, status, margin, bound), (cid2, status2, margin2, _) in zip(a["verdicts"],
+                                                                             b["verdicts"]):
+            n += 1
+            if (cid, status) != (cid2, status2):
+                differ += 1
+                continue
+            if margin == margin2 or (margin is None and margin2 is None):
+                equal += 1
+                continue
+            if margin is None or margin2 is None or not (math.isfinite(margin)
+                                                         and math.isfinite(margin2)):
+                apart += 1
+                continue
+            gap = abs(margin - margin2)
+            rel = gap / max(abs(margin), abs(margin2))
+            largest = max(largest, rel)
+            apart += rel > RELATIVE and gap > (bound or 0.0)
+    return n, differ, equal, apart, largest
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--n", type=int, default=2000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--sample", type=int, default=160,
+                    help="scenarios of each path checked on one core with the compiled calls "
+                         "timed")
+    ap.add_argument("--compare", action="store_true",
+                    help="journal the sweeps and compare the two paths' records of --seed")
+    ap.add_argument("--no-baseline", action="store_true")
     args = ap.parse_args()
     base = Scenario()
     start = time.perf_counter()
     prepare(base)                                      # what every sweep does first, once
     build = time.perf_counter() - start
-    rates, finals = [], []
+    rates = {name: [] for name in PATHS}
+    finals = []
     final_check = sweep.finalize
 
     def timed_final_check(*a, **k):
         start = time.perf_counter()
-        final_check(*a, **k)
+        result = final_check(*a, **k)
         finals.append(time.perf_counter() - start)
+        return result
 
     sweep.finalize = timed_final_check
-    cpu0 = cpu_times()
+    records = {}
+    tmp = tempfile.TemporaryDirectory(prefix="bench-sweep-")
+    cpu0, load0 = cpu_times(), os.getloadavg()
     for r in range(args.repeat):
-        start = time.perf_counter()
-        run_sweep(args.n, r, base, progress=None)
-        elapsed = time.perf_counter() - start              # worker start included
-        rates.append(args.n / (elapsed - finals[-1]))
+        for name, batch in PATHS.items():
+            checker.BATCH = batch
+            out = Path(tmp.name) / f"{r}-{batch}" if args.compare else None
+            start = time.perf_counter()
+            run_sweep(args.n, args.seed + r, base, progress=None, out_dir=out)
+            elapsed = time.perf_counter() - start              # worker start included
+            rates[name].append(args.n / (elapsed - finals[-1]))
+            if out is not None and r == 0:
+                plan = SweepPlan(args.n, args.seed, base)
+                journal = Journal.read(out, plan.accepts())
+                records[name] = dict(journal.records)
+                journal.close()
     steal = steal_fraction(cpu0, cpu_times())
+    load = os.getloadavg()
+    checker.BATCH = PATHS["batched"]
     sweep.finalize = final_check
-    rate = statistics.median(rates)
     final = statistics.median(finals)
     fixed = build + final
+    rate = {name: statistics.median(values) for name, values in rates.items()}
+    projected = {name: fixed + GOAL[0] / rate[name] for name in PATHS}
 
-    numpy_rhs("proof")
-    start = time.perf_counter()
-    m = max(2, args.n // 4)
-    for i in range(m):
-        s = random_scenario(base, 0, i).with_(target={"amplitude": 0.0})
-        for rtol, atol in ((1e-9, 1e-11), (1e-11, 1e-13)):
-            for _ in range(3):
-                solve_reference(s.with_(simulation={"rtol": rtol, "atol": atol}),
-                                t_eval=np.arange(801) * 0.05)
-    baseline = (time.perf_counter() - start) / m
+    sample = list(range(args.n, args.n + args.sample))
+    plan = SweepPlan(args.n + args.sample, args.seed, base)
+    cpu = {name: compiled_time(plan, sample, batch) for name, batch in PATHS.items()}
+    cores = os.cpu_count() or 1
+    floor = GOAL[0] * cpu["batched"][1] / cores
 
-    cores = os.cpu_count()
-    projected = fixed + GOAL[0] / rate
-    print(f"sweep, {base.duration:g} s simulated per scenario, every numeric claim, {cores} cores")
-    print(f"  ours      {rate:7.2f} scenarios/s (median of {len(rates)} sweeps of {args.n}: "
-          f"{', '.join(f'{r:.1f}' for r in rates)}), fixed cost {fixed:.2f} s (build {build:.2f} s, "
-          f"final check of the worst cases and sampled fails {final:.2f} s)")
-    print(f"            -> 10,000 scenarios in {projected:8.0f} s (goal {GOAL[1]:g} s: "
-          f"{'met' if projected <= GOAL[1] else 'NOT met'}); CPU steal during the sweeps "
-          f"{100 * steal:.0f}%")
+    baseline = math.nan
+    if not args.no_baseline:
+        numpy_rhs("proof")
+        start = time.perf_counter()
+        m = max(2, args.n // 4)
+        for i in range(m):
+            s = random_scenario(base, 0, i).with_(target={"amplitude": 0.0})
+            for rtol, atol in ((1e-9, 1e-11), (1e-11, 1e-13)):
+                for _ in range(3):
+                    solve_reference(s.with_(simulation={"rtol": rtol, "atol": atol}),
+                                    t_eval=np.arange(801) * 0.05)
+        baseline = (time.perf_counter() - start) / m
+
+    print(f"sweep, {base.duration:g} s simulated per scenario, every numeric claim, {cores} cores; "
+          f"fixed cost {fixed:.2f} s (build {build:.2f} s, final check of the worst cases and "
+          f"sampled fails {final:.2f} s)")
+    for name in PATHS:
+        total, compiled = cpu[name]
+        print(f"  {name:<14}{rate[name]:8.1f} scenarios/s (median of {len(rates[name])} sweeps of "
+              f"{args.n}: {', '.join(f'{x:.1f}' for x in rates[name])}) -> 10,000 scenarios in "
+              f"{projected[name]:6.1f} s")
+        print(f"  {'':<14}one core: {1e3 * total:.2f} ms CPU per scenario, {1e3 * compiled:.2f} ms "
+              f"of it in compiled calls, Python outside them {100 * (1 - compiled / total):.0f} %")
+    print(f"  batched / one at a time: {rate['batched'] / rate['one at a time']:.2f}x; goal "
+          f"{GOAL[1]:g} s for 10,000: {'met' if projected['batched'] <= GOAL[1] else 'NOT met'}; "
+          f"the integrator's floor (compiled time alone, {cores} cores) {floor:.1f} s")
+    print(f"  CPU steal during the sweeps {100 * steal:.1f}%, load average {load0[0]:.2f} at the "
+          f"start, {load[0]:.2f} at the end")
     if steal == steal and steal > 0.02:               # an estimate, never the verdict above
-        print(f"            (estimate with the stolen CPU time given back, rate / (1 - steal): "
-              f"{fixed + GOAL[0] * (1 - steal) / rate:.0f} s)")
-    print(f"  baseline  {baseline:8.3f} s per scenario on 1 core   {1 / baseline:7.2f} scenarios/s"
-          f"   ratio (ours on {cores} cores / baseline on 1) {rate * baseline:5.1f}x")
+        print(f"  (estimate with the stolen CPU time given back, rate / (1 - steal): "
+              f"{fixed + GOAL[0] * (1 - steal) / rate['batched']:.1f} s)")
+    figures = {f"{name}: scenarios per s": rate[name] for name in PATHS}
+    figures.update({f"{name}: 10,000 scenarios [s]": projected[name] for name in PATHS})
+    figures.update({f"{name}: CPU per scenario, one core [ms]": 1e3 * cpu[name][0]
+                    for name in PATHS})
+    figures.update({f"{name}: Python outside compiled calls [%]":
+                    100 * (1 - cpu[name][1] / cpu[name][0]) for name in PATHS})
+    figures.update({"integrator's floor, 10,000 scenarios [s]": floor,
+                    "fixed cost [s]": fixed, "CPU steal [%]": 100 * steal})
+    if records:
+        n, differ, equal, apart, largest = compare(records["one at a time"],
+                                                   records["batched"])
+        print(f"  seed {args.seed}, {len(records['batched'])} scenarios: {n} verdicts compared, "
+              f"{differ} statuses differ, {equal} margins bit for bit equal, {apart} apart beyond "
+              f"{RELATIVE:g} relative and their bound (largest relative difference {largest:.1e})")
+        figures.update({"verdicts compared": n, "statuses that differ": differ,
+                        "margins apart beyond 1e-12 and their bound": apart})
+    if baseline == baseline:
+        print(f"  baseline  {baseline:8.3f} s per scenario on 1 core   {1 / baseline:7.2f} "
+              f"scenarios/s   ratio (batched on {cores} cores / baseline on 1) "
+              f"{rate['batched'] * baseline:5.1f}x")
+        figures["scipy baseline, one core: scenarios per s"] = 1 / baseline
+    tmp.cleanup()
+    write_result("bench_sweep", f"{args.n} scenarios per sweep, {args.repeat} sweeps per path, "
+                 f"seeds from {args.seed}", figures, unit="as labelled")
 
 
 if __name__ == "__main__":
