@@ -4,8 +4,10 @@ scenario (rtol 1e-9/atol 1e-11 for the verdict and 100x looser for its error bou
 checker does on a decided verdict), 40 s simulated, output every 0.05 s.
 
 Ours: ``check_scenario(s, ["ineq.22", "ineq.26"])`` per scenario (the compiled BDF with the
-integrals, V(0), margins, error bounds and verdicts included), on one core, and ``run_sweep`` on
-all cores. Peer: the same kinematic loop and integrands, derived in sympy
+integrals, V(0), margins, error bounds and verdicts included) and ``check_batch`` of the same
+scenarios ``checker.BATCH`` at a time (each batch's runs in one compiled call, the same
+verdicts), on one core, and ``run_sweep`` (batched) on all cores: machine against machine, ours
+on all cores against diffrax on all cores. Peer: the same kinematic loop and integrands, derived in sympy
 (``scipy_reference.kinematic_expression``) and lambdified to JAX, integrated by diffrax (Tsit5 and
 Dopri8, PID step control) for all scenarios at once under ``jax.vmap`` + ``jax.jit``, float64;
 its compile time is reported apart, and it computes only the two runs (no V(0), no verdicts), so
@@ -25,7 +27,9 @@ import time
 
 import numpy as np
 
-from pvs_verify.numeric.checker import check_scenario
+from results import write_result
+
+from pvs_verify.numeric.checker import BATCH, check_batch, check_scenario
 from pvs_verify.numeric.scipy_reference import kinematic_parameters, kinematic_rhs
 from pvs_verify.model.scenario import Scenario
 from pvs_verify.studies.sweep import prepare, random_scenario, run_sweep
@@ -89,6 +93,8 @@ def main():
     ss = scenarios(args.n)
     prepare(ss[0])
     t_one = timed(lambda: [check_scenario(s, IDS) for s in ss], args.repeat)
+    t_batch = timed(lambda: [check_batch(ss[k:k + BATCH], IDS) for k in range(0, len(ss), BATCH)],
+                    args.repeat)
     base = ss[0]
     t_all = timed(lambda: run_sweep(args.n, 0, base.with_(target={"amplitude": 0.0}), IDS,
                                     progress=None), args.repeat)
@@ -98,14 +104,25 @@ def main():
           f"median of {args.repeat}")
     print(f"  ours check_scenario, 1 core      {args.n / t_one:9.1f} scenarios/s "
           f"(V(0), margins, bounds, verdicts included)")
+    print(f"  ours check_batch, 1 core         {args.n / t_batch:9.1f} scenarios/s "
+          f"({BATCH} scenarios per compiled call, the same verdicts)")
     print(f"  ours run_sweep, {cores} cores         {args.n / t_all:9.1f} scenarios/s "
           "(random scenarios with the sinusoid: a little more work)")
+    figures = {"ours check_scenario, 1 core: scenarios per s": args.n / t_one,
+               "ours check_batch, 1 core: scenarios per s": args.n / t_batch,
+               f"ours run_sweep, {cores} cores: scenarios per s": args.n / t_all}
     for name in ("tsit5", "dopri8"):
         run, compile_s = diffrax_runs(ss, name, tolerances)
         t_jax = timed(run, args.repeat)
         print(f"  diffrax {name:<6} vmap, {cores} cores  {args.n / t_jax:9.1f} scenarios/s "
-              f"(compile {compile_s:.1f} s apart)   ours 1 core / diffrax "
-              f"{t_jax / t_one:5.1f}x, ours {cores} cores / diffrax {t_jax / t_all:5.1f}x")
+              f"(compile {compile_s:.1f} s apart)   ours 1 core (batched) / diffrax "
+              f"{t_jax / t_batch:5.1f}x, ours {cores} cores / diffrax {t_jax / t_all:5.1f}x "
+              "(machine against machine)")
+        figures[f"diffrax {name}, {cores} cores: scenarios per s"] = args.n / t_jax
+        figures[f"machine against machine, ours / diffrax {name}"] = t_jax / t_all
+    print(f"  load average {os.getloadavg()[0]:.2f} at the end (other work slows every figure)")
+    write_result("bench_jax", f"kinematic (22)/(26) check, n = {args.n}, median of "
+                 f"{args.repeat}", figures, unit="as labelled")
 
 
 if __name__ == "__main__":

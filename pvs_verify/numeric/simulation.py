@@ -27,7 +27,7 @@ from ..model.closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, P
                                  ClosedLoop, Integrals, initial_state, loop_of, parameters,
                                  system)
 from ..model.casadi_functions import functions, mapped
-from ..model.geometry import STOP_MESSAGES, first_stop
+from ..model.geometry import STOP_MESSAGES, first_stop, stop_conditions
 from .linearised import feature_loop_eigenvalues
 
 if TYPE_CHECKING:
@@ -238,15 +238,35 @@ def simulate_batch(loops: Sequence[ClosedLoop]) -> list[Result]:
         runs = integrators.integrate_batch(
             [loops[j].x0 for j in members], [loops[j].p for j in members], loops[members[0]].grid,
             [loops[j].rtol for j in members], [loops[j].atol for j in members], lib)
+        stops = _first_stops([loops[j].scenario for j in members], runs, lib)
         for k, j in enumerate(members):
             rows, code, stats = runs.run(k)
             out[j] = _compiled_run(loops[j], method, methods[j][1], rows, code, stats,
-                                   runs.signals(k, lib))
+                                   runs.signals(k, lib), stops[k])
     return [r for r in out if r is not None]
 
 
-def _compiled_run(loop, method, note, rows, code, stats, sig):
-    """The :class:`Result` of a compiled run: its rows, status code, counters and signals."""
+def _first_stops(scenarios, runs, lib):
+    """:func:`_stop` of each of ``runs`` (those of ``scenarios``), on the arrays of them all:
+    the rule of :func:`pvs_verify.model.geometry.first_stop` on the rows each run reached."""
+    assert runs.geometry is not None
+    names, split = lib.geometry_names, lib.geometry_split
+    at = {name: (a, b) for name, a, b in zip(names, split[:-1], split[1:])}
+    cxz = runs.geometry[:, :, at["camera_xz"][0]:at["camera_xz"][1]]
+    xi = runs.geometry[:, :, at["xi"][0]:at["xi"][1]]
+    D = np.array([s.camera.D for s in scenarios])[:, None]
+    width = np.array([s.camera.image_width for s in scenarios])[:, None]
+    with np.errstate(all="ignore"):            # the rows a run did not reach hold anything
+        behind, near, out = stop_conditions(cxz[..., 0], cxz[..., 1], xi[..., 0], D, width)
+    bad = (behind | near | out) & (np.arange(cxz.shape[1])[None, :] < runs.reached[:, None])
+    first = np.argmax(bad, axis=1)
+    return [(int(k), 2 if behind[j, k] else 3 if near[j, k] else 1) if bad[j, k] else (None, 0)
+            for j, k in enumerate(first)]
+
+
+def _compiled_run(loop, method, note, rows, code, stats, sig, stop=None):
+    """The :class:`Result` of a compiled run: its rows, status code, counters and signals
+    (``stop``: where the geometry ends it, found already)."""
     if stats.get("stiff"):
         note = "the loop is stiff: bdf takes far fewer steps here"
     n = loop.n_state
@@ -254,13 +274,14 @@ def _compiled_run(loop, method, note, rows, code, stats, sig):
     message = None
     if code != 0:
         message = f"{STATUS[-1]}: {integrators.STATUS_MESSAGES[code]} (integrator status {code})"
-    return _cut(loop, method, note, t, X, Q, 0 if code == 0 else -1, message, sig, stats)
+    return _cut(loop, method, note, t, X, Q, 0 if code == 0 else -1, message, sig, stats, stop)
 
 
-def _cut(loop, method, note, t, X, Q, status, message, sig, stats):
-    """The :class:`Result` of a run, cut at the first grid point where the geometry ends it."""
+def _cut(loop, method, note, t, X, Q, status, message, sig, stats, stop=None):
+    """The :class:`Result` of a run, cut at the first grid point where the geometry ends it
+    (``stop``: that point and its code, :func:`_stop`, found already)."""
     s = loop.scenario
-    first, code = _stop(s, sig)
+    first, code = stop or _stop(s, sig)
     if first is not None:
         status, message = code, None
         t, X, Q = t[:first + 1], X[:first + 1], Q[:first + 1]
