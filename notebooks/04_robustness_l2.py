@@ -240,6 +240,45 @@ show_figure(fig, alt="On a log scale over T: the ratio ||xi~||_2T / ||w||_2T alo
             "norm, a constant below both.")
 
 # %% [markdown]
+# ## The linearised loop in frequency
+# Near the goal the loop is linear, $\dot{\tilde\xi} = A\tilde\xi + Bw$ (Section 4.6 with the
+# controller's $K$ and $K_c$ at $\tilde\xi = 0$). As a python-control `StateSpace` it gives its
+# poles, and the singular values of $G(j\omega) = (j\omega I - A)^{-1}B$ over frequency: the
+# gain from a disturbance $w$ of frequency $\omega$ to $\tilde\xi$, in the best and the worst
+# direction. The $H_\infty$ norm is the supremum of the largest one over $\omega$ (printed below
+# beside the largest on the grid and the static gain $G(0) = -A^{-1}B$); the bound
+# $\gamma$ of (45) holds for every disturbance, so it lies above the whole curve.
+
+# %%
+import control
+
+from pvs_verify import feature_loop, state_space
+
+G = state_space(*feature_loop(s))
+poles = G.poles()
+omega = np.logspace(-4, 2, 400)
+sigma = np.asarray(control.singular_values_response(G, omega).magnitude)[:, 0, :]
+dc = np.linalg.svd(np.atleast_2d(G.dcgain()), compute_uv=False)[0]
+display(Math(r"\text{poles: } " + ",\\ ".join(f"{p.real:.3f}" + (f"{p.imag:+.3f}j" if p.imag else "")
+                                             for p in poles)
+             + rf"\ \mathrm{{rad/s}};\quad \max_\omega \sigma_{{max}} = {sigma[0].max():.4g},\ "
+             rf"\sigma_{{max}}(G(0)) = {dc:.4g},\ \|G\|_\infty = {hinf:.4g}\ \text{{px s}}"))
+fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
+ax.loglog(omega, sigma[0], label=r"$\sigma_{max}(G(j\omega))$")
+ax.loglog(omega, sigma[1], label=r"$\sigma_{min}(G(j\omega))$")
+ax.axhline(hinf, color="k", lw=0.8, label=r"$\|G\|_\infty$")
+ax.axhline(gamma.min(), ls="--", color="C3", label=r"smallest $\gamma(T)$ along the run")
+for p in poles:
+    ax.axvline(abs(p), ls=":", color="0.5", lw=0.8)
+ax.set_xlabel(r"$\omega$ [rad/s] (dotted: the poles' magnitudes)")
+ax.set_ylabel(r"gain $w \to \tilde\xi$ [px s]")
+ax.legend(fontsize=8)
+show_figure(fig, alt="On log-log axes over frequency: the largest and smallest singular values "
+            "of the loop linearised at the goal, flat at low frequency and falling beyond the "
+            "poles' magnitudes; the H-infinity norm as a line touching the largest; the "
+            "smallest gamma along the run, a dashed line far above both.")
+
+# %% [markdown]
 # ## What we found
 # (52) is (51) with the square completed, but solving it for $N_v$ gives $2V_0/\varepsilon$,
 # not $V_0$: printed (53) needs $\varepsilon \ge 2$, which the paper's $\varepsilon = 4$ meets

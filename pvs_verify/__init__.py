@@ -22,7 +22,7 @@ as sympy),
 :data:`NUMERIC_CLAIMS`, :data:`CLAIM_IDS`, :data:`NUMERIC_IDS`; sweeps :func:`run_sweep`,
 :func:`search`, :func:`random_scenario`; the repair :func:`repair`, :func:`load_spec`,
 :data:`STRUCTURES` (its named structures); linear analysis :func:`feature_loop`,
-:func:`hinf_norm`, :func:`closed_loop_hinf_norm`. Output: :func:`render`, :func:`write_report`, :func:`make_report`,
+:func:`state_space` (python-control), :func:`hinf_norm`, :func:`closed_loop_hinf_norm`. Output: :func:`render`, :func:`write_report`, :func:`make_report`,
 :func:`generate_c`, :func:`plot_run`, :func:`inequality_figure`, :func:`show_figure` (a figure in a
 notebook, with its alt text), :func:`guide_markdown` (how to read a verdict). The sympy derivations, one module
 per paper section: :mod:`vision`, :mod:`kinematic`, :mod:`dynamics`, :mod:`robustness`, the
@@ -79,6 +79,7 @@ if TYPE_CHECKING:
     from .studies.sweep import falsify as search
     from .studies.sweep import random_scenario
     from .numeric.linearised import feature_loop
+    from .numeric.linearised import state_space
     from .numeric.linearised import hinf_norm
     from .numeric.linearised import closed_loop_hinf_norm
     from derivations.verdict import Verdict
@@ -143,6 +144,7 @@ _API = {
     "run_sweep": (".studies.sweep", "run_sweep"), "search": (".studies.sweep", "falsify"),
     "random_scenario": (".studies.sweep", "random_scenario"),
     "feature_loop": (".numeric.linearised", "feature_loop"),
+    "state_space": (".numeric.linearised", "state_space"),
     "hinf_norm": (".numeric.linearised", "hinf_norm"),
     "closed_loop_hinf_norm": (".numeric.linearised", "closed_loop_hinf_norm"),
     "Verdict": ("derivations.verdict", "Verdict"),
