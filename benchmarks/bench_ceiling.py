@@ -15,6 +15,8 @@ import os
 import tempfile
 import time
 
+from results import write_result
+
 
 def main():
     with tempfile.TemporaryDirectory() as cache_root:
@@ -40,6 +42,10 @@ def main():
     print(f"  ours      {cold_s:8.1f} s wall cold ({cold_s / cold.n:.2f} s per scenario on "
           f"{os.cpu_count()} cores), {warm_s:.2f} s warm (from the cache); sample "
           f"{CEILING_SAMPLE} of {r.n}")
+    write_result("bench_ceiling", f"the repair's clairvoyant ceiling on its defaults ({cold.n} "
+                 f"scenarios of the confirmation family), wall time with the cache cold and warm",
+                 {"cold (fresh cache)": cold_s, "warm (from the journal)": warm_s,
+                  "cold, per scenario": cold_s / cold.n})
 
 
 if __name__ == "__main__":

@@ -15,6 +15,8 @@ import argparse
 import statistics
 import time
 
+from results import write_result
+
 from pvs_verify.model.experiments import experiment
 from pvs_verify.numeric.simulation import simulate
 
@@ -47,6 +49,11 @@ def main():
           f"build {build:.2f} s)")
     print(f"  baseline  {1e3 * baseline:8.1f} ms per candidate (Python reference loop)   "
           f"ratio {baseline / ours:5.1f}x")
+    write_result("bench_sampled", f"one candidate of the repair's performance test: experiments "
+                 f"1-3 in the sampled mode at camera rate ({frames} frames), median of "
+                 f"{args.repeat} candidates", {"ours: compiled loop": ours,
+                                             "baseline: Python reference loop": baseline,
+                                             "first call with the build": build})
 
 
 if __name__ == "__main__":
