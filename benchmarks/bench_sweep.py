@@ -28,12 +28,13 @@ are printed with the result: they slow every figure here (the goal is judged on 
 rate; the steal-corrected time is printed as an estimate). ``--compare``: the sweeps journal
 their records, and the two paths' records of the first seed are compared (statuses identical;
 margins equal to 1e-12 relative or within their error bound). Baseline, measured in the same run
-unless ``--no-baseline``: the plain scipy ``solve_ivp`` (RK45) + numpy closed loop of
-``pvs_verify.numeric.scipy_reference`` for the same 6 runs per scenario, without any integral
-(so the baseline does less work), on one core. The figures are written to
+(``--baseline-n`` scenarios, default n / 4): the plain scipy ``solve_ivp`` (RK45) + numpy closed
+loop of ``pvs_verify.numeric.scipy_reference`` for the same 6 runs per scenario, without any
+integral (so the baseline does less work), on one core. The figures are written to
 ``benchmarks/results/bench_sweep.json``.
 
     .venv/bin/python benchmarks/bench_sweep.py [--n 2000] [--repeat 3] [--seed 0] [--compare]
+        [--sample 160] [--baseline-n N]
 """
 
 import argparse
@@ -160,7 +161,8 @@ def main():
                          "timed")
     ap.add_argument("--compare", action="store_true",
                     help="journal the sweeps and compare the two paths' records of --seed")
-    ap.add_argument("--no-baseline", action="store_true")
+    ap.add_argument("--baseline-n", type=int, default=None,
+                    help="scenarios of the scipy baseline (default n / 4; 0: none)")
     args = ap.parse_args()
     base = Scenario()
     start = time.perf_counter()
@@ -209,10 +211,10 @@ def main():
     floor = GOAL[0] * cpu["batched"][1] / cores
 
     baseline = math.nan
-    if not args.no_baseline:
+    m = max(2, args.n // 4) if args.baseline_n is None else args.baseline_n
+    if m > 0:
         numpy_rhs("proof")
         start = time.perf_counter()
-        m = max(2, args.n // 4)
         for i in range(m):
             s = random_scenario(base, 0, i).with_(target={"amplitude": 0.0})
             for rtol, atol in ((1e-9, 1e-11), (1e-11, 1e-13)):
