@@ -150,3 +150,34 @@ def test_a_sweeps_batched_records_are_its_records_of_one_scenario_at_a_time(monk
     monkeypatch.setattr(checker, "BATCH", 1)
     assert plan.check_all(list(range(20, 40))) == batched
     assert [r["index"] for r in batched] == list(range(20, 40))
+
+
+def test_a_stop_keeps_the_batches_done_and_resume_finishes_the_sweep(tmp_path, monkeypatch):
+    from pvs_verify.runtime.journal import Journal
+    from pvs_verify.runtime.stopping import Stopped
+    from pvs_verify.studies import sweep
+
+    base, ids = BASE.with_(duration=2.0), ["ineq.22"]
+    real, calls = sweep.check_batch, {"n": 0}
+
+    def interrupting(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sweep, "check_batch", interrupting)
+    n = 2 * checker.BATCH + 3
+    with pytest.raises(Stopped) as info:
+        sweep.run_sweep(n, 4, base, ids, workers=1, out_dir=tmp_path, progress=None)
+    assert (info.value.done, info.value.n) == (checker.BATCH, n)       # the first batch kept
+    kept = Journal.read(tmp_path)
+    assert sorted(kept.records) == list(range(checker.BATCH))
+    kept.close()
+    monkeypatch.setattr(sweep, "check_batch", real)
+    resumed = sweep.run_sweep(n, 4, base, ids, workers=1, out_dir=tmp_path, progress=None,
+                              resume=True)
+    whole = sweep.run_sweep(n, 4, base, ids, workers=1, progress=None)
+    assert resumed.counts == whole.counts and sum(whole.counts["ineq.22"].values()) == n
+    assert {k: v.margin for k, v in resumed.worst.items()} == {
+        k: v.margin for k, v in whole.worst.items()}

@@ -125,8 +125,10 @@ def test_a_stop_request_stops_work_between_steps_and_is_forgotten_when_cleared()
 
 
 def test_ctrl_c_in_a_library_sweep_is_stopped_with_the_count_kept(tmp_path, monkeypatch):
+    from pvs_verify.numeric import checker
     from pvs_verify.studies import sweep
 
+    monkeypatch.setattr(checker, "BATCH", 1)      # one scenario at a time (batches: test_batched)
     real = sweep.SweepPlan.check
     calls = {"n": 0}
 
