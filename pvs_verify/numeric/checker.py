@@ -235,11 +235,22 @@ def trajectory_sides(s: Scenario, setting: str
         The run, V(0) (19), {claim id: (lhs, rhs)} over the grid, and the running infimum of
         lambda_min(M).
     """
-    loop = build_loop(s.with_(**SETTINGS[setting].overrides))
+    loop = build_loop(_in_setting(s, setting))
     result = simulate_continuous(loop)
     V0, _ = storage_at_start(loop, result.signals["xi_tilde"][0])
     sides, lam = inequality_sides(result, V0, min(loop.scenario.controller.Kc))
     return result, V0, sides, lam
+
+
+def _in_setting(s, setting):
+    """Scenario ``s`` in the setting ``setting`` of :data:`SETTINGS`: ``s`` itself where it is
+    in that setting already (the copy would equal it; validating it again is a share of a
+    sweep's time), else the copy with the setting's sections."""
+    overrides = SETTINGS[setting].overrides
+    if all(getattr(getattr(s, section), key) == value
+           for section, values in overrides.items() for key, value in values.items()):
+        return s
+    return s.with_(**overrides)
 
 
 def decide(margin: float, bound: float, run: Result, failed: str, passed: str,
@@ -332,14 +343,13 @@ def inequality_verdict(claim_id: str, s: Scenario, coarse_curve: NDArray[Any],
 
 def _grid_minima(fine, coarse, extra, scale=None):
     """Of margin curves, one run a row (``fine``: the verdict's runs; ``coarse``: the runs of
-    the bound, rows as long as the run): each row's index and value of its lowest grid point,
-    and its error bound: how much the minimum moved between the two tolerances, plus ``extra``
-    (per row), never below :data:`ROUNDING` times the larger of |margin| and ``scale`` there
-    (None: 0)."""
+    the bound): each row's index and value of its lowest grid point, and its error bound: how
+    much the minimum moved between the two tolerances, plus ``extra`` (per row), never below
+    :data:`ROUNDING` times the larger of |margin| and ``scale`` there (None: 0)."""
     rows = np.arange(len(fine))
     i = np.nanargmin(fine, axis=-1)
     margin = fine[rows, i]
-    bound = np.abs(margin - np.array([np.nanmin(c) for c in coarse])) + extra
+    bound = np.abs(margin - np.nanmin(coarse, axis=-1)) + extra
     size = np.abs(margin) if scale is None else np.maximum(np.abs(margin), scale[rows, i])
     return i, margin, np.maximum(bound, ROUNDING * size)
 
@@ -579,7 +589,7 @@ def check_scenario(s: Scenario, ids: Iterable[str] | None = None, certify: bool 
     storage = {}                      # V(0) depends only on xi~(0) and K: shared by the settings
     resolved = resolve_method(s.simulation.integrator)
     for setting, claims in by_setting(ids).items():
-        loop = dataclasses.replace(build_loop(s.with_(**SETTINGS[setting].overrides)),
+        loop = dataclasses.replace(build_loop(_in_setting(s, setting)),
                                    resolved=resolved)
         # The verdict comes from the run at the scenario's tolerances; its error bound from a
         # rerun at TIGHTEN x looser ones, which bounds the error of that looser run and so, more
@@ -638,7 +648,7 @@ def check_batch(scenarios: Sequence[Scenario], ids: Iterable[str] | None = None,
     eps = [min(s.controller.Kc) for s in scenarios]
     resolved = [resolve_method(s.simulation.integrator) for s in scenarios]
     for setting, claims in by_setting(ids).items():
-        loops = [dataclasses.replace(build_loop(s.with_(**SETTINGS[setting].overrides)),
+        loops = [dataclasses.replace(build_loop(_in_setting(s, setting)),
                                      resolved=r) for s, r in zip(scenarios, resolved)]
         runs = simulate_batch(loops + [loop.tightened(1 / TIGHTEN) for loop in loops])
         fines, coarses = runs[:m], runs[m:]
