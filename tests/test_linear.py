@@ -153,3 +153,41 @@ def test_the_loops_norm_and_poles_are_the_old_codes(n, variant):
     assert new == pytest.approx(old, rel=1e-9) and f"{new:.4e}" == f"{old:.4e}"
     poles = np.sort_complex(state_space(A, B).poles())
     assert np.allclose(poles, np.sort_complex(feature_loop_eigenvalues(s)), rtol=1e-12)
+
+
+def test_a_kept_norm_is_used_again_and_a_damaged_one_is_computed_again(tmp_path, monkeypatch):
+    """kept_hinf_norm computes with python-control once, then reads the cache entry; an entry
+    whose content no longer matches its seal (or a seal of another key) is not believed."""
+    from pvs_verify.numeric import linearised
+
+    monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path))
+    A, B = np.array([[-2.0, 0.5], [0.0, -3.0]]), np.array([[3.0], [1.0]])
+    calls = []
+    real = linearised.hinf_norm
+
+    def counted(*args):
+        calls.append(args)
+        return real(*args)
+
+    monkeypatch.setattr(linearised, "hinf_norm", counted)
+    first = linearised.kept_hinf_norm(A, B)
+    assert first == real(A, B) and len(calls) == 1
+    assert linearised.kept_hinf_norm(A, B) == first and len(calls) == 1       # from the cache
+    (entry,) = (tmp_path / "linear").glob("hinf_*.json")
+    entry.write_text(entry.read_text().replace(repr(first), "1.0"))             # damaged
+    assert linearised.kept_hinf_norm(A, B) == first and len(calls) == 2
+    assert linearised.kept_hinf_norm(A, 2 * B) == pytest.approx(2 * first, rel=1e-9)
+    assert len(calls) == 3                                                     # another key
+
+
+def test_a_run_that_meets_a_kept_loop_does_not_import_python_control():
+    """The second of two runs on the same loop (the suite's cache folder: the first keeps the
+    norm, if no earlier run did) takes it from the cache, without python-control."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from pvs_verify import closed_loop_hinf_norm, experiment; "
+            "print(repr(closed_loop_hinf_norm(experiment(2)))); print('control' in sys.modules)")
+    first, second = (subprocess.run([sys.executable, "-c", code], capture_output=True,
+                                    text=True, check=True).stdout.split() for _ in range(2))
+    assert second == [first[0], "False"]

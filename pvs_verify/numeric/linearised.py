@@ -1,10 +1,14 @@
 """Linear analysis of the kinematic loop about the goal xi = xi_d (perfect velocity tracking):
 the linearised loop, as a python-control ``StateSpace`` for its H-infinity norm (imported on
-first use), and our own KYP passivity test (python-control's ``ispassive`` needs cvxopt)."""
+first use; the norm of a loop is kept in the cache folder, so that a run that meets the same
+loop again does not import it), and our own KYP passivity test (python-control's
+``ispassive`` needs cvxopt)."""
 
 from __future__ import annotations
 
 import functools
+import importlib.metadata
+import json
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -14,12 +18,14 @@ from derivations.paper_numbers import PIONEER_PARAMETERS
 from ..compiled import integrators
 from ..model.closed_loop import ClosedLoop, loop_of
 from ..model.casadi_functions import functions
+from ..runtime import cache
+from ..runtime.atomic import write_text
 
 if TYPE_CHECKING:
     from ..model.scenario import Scenario
 
 __all__ = ["feature_loop_eigenvalues", "feature_loop", "state_space", "hinf_norm",
-           "closed_loop_hinf_norm",
+           "kept_hinf_norm", "closed_loop_hinf_norm",
            "passive_state_output", "velocity_dynamics_passive"]
 
 
@@ -103,6 +109,54 @@ def hinf_norm(A: ArrayLike, B: ArrayLike, rtol: float = 1e-10) -> float:
     return float(control.norm(system, "inf", tol=rtol, print_warning=False, method="scipy"))
 
 
+def kept_hinf_norm(A: ArrayLike, B: ArrayLike, rtol: float = 1e-10) -> float:
+    """:func:`hinf_norm`, kept in the cache folder (``<cache>/linear``): an entry is keyed by the
+    matrices (their shapes and bytes), ``rtol``, python-control's version and every file of
+    the packages, and sealed with its digest; one that is missing, does not match its seal or
+    key, or does not read is computed again (and written where the folder is writable). A run
+    that meets a loop it has met before (the default run's six) takes the norm from there and
+    does not import python-control.
+
+    Parameters
+    ----------
+    A, B : array
+        The system, as :func:`hinf_norm` takes it.
+    rtol : float
+        Relative accuracy of the result.
+
+    Returns
+    -------
+    float
+        The norm, as :func:`hinf_norm` gives it.
+    """
+    A = np.ascontiguousarray(A, dtype=float)
+    B = np.ascontiguousarray(B, dtype=float)
+    try:
+        version = importlib.metadata.version("control")
+    except importlib.metadata.PackageNotFoundError:
+        version = "absent"
+    entry_key = cache.key("hinf-norm", version, A.shape, A.tobytes().hex(), B.shape,
+                          B.tobytes().hex(), repr(float(rtol)))
+    try:
+        path = cache.folder("linear") / f"hinf_{entry_key}.json"
+    except OSError:
+        return hinf_norm(A, B, rtol)
+    if path.exists() and cache.sealed(path, entry_key) is None:
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            if doc["key"] == entry_key:
+                return float(doc["norm"])
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+    value = hinf_norm(A, B, rtol)
+    try:
+        write_text(str(path), json.dumps({"key": entry_key, "norm": repr(value)}))
+        cache.seal(path, entry_key)
+    except OSError:
+        pass
+    return value
+
+
 def closed_loop_hinf_norm(s: Scenario | ClosedLoop, compiled: bool = True) -> float:
     """H-infinity norm of the kinematic loop linearised at the goal, from w to xi~ (Section 4.6).
 
@@ -115,10 +169,10 @@ def closed_loop_hinf_norm(s: Scenario | ClosedLoop, compiled: bool = True) -> fl
     Returns
     -------
     float
-        :func:`hinf_norm` of :func:`feature_loop`; infinite with poles on or near the
-        imaginary axis.
+        :func:`hinf_norm` of :func:`feature_loop` (:func:`kept_hinf_norm`: from the cache
+        where this loop's norm is kept); infinite with poles on or near the imaginary axis.
     """
-    return hinf_norm(*feature_loop(s, compiled))
+    return kept_hinf_norm(*feature_loop(s, compiled))
 
 
 def passive_state_output(A: ArrayLike, B: ArrayLike) -> bool:
