@@ -171,6 +171,27 @@ def test_pretty_typesets_the_ascii_notation():
     assert pretty("(27) => (28), x -> 0, a != b") == "(27) ⇒ (28), x → 0, a ≠ b"
 
 
+def test_pretty_dots_a_name_before_its_subscript():
+    """A time derivative dots the name, whichever side of the subscript ``_dot`` is written
+    (``mu_dot_ref`` came out as "mu\u0307_ref", ``xi_dot`` as "xi\u0307"), and the letters and
+    matrices of the model have their subscripts."""
+    from pvs_verify.outputs.typeset import plain, pretty
+
+    dotted_mu = "\u03bc\u0307<sub>ref</sub>"
+    assert pretty("mu_dot_ref") == pretty("mu_ref_dot") == dotted_mu
+    assert pretty("xi_dot = J mu + J_T v_T") == \
+        "\u03be\u0307 = J \u03bc + J<sub>T</sub> v<sub>T</sub>"
+    assert pretty("V_dot = xi~^T K xi~_dot") == \
+        "V\u0307 = \u03be\u0303<sup>T</sup> K \u03be\u0303\u0307"
+    assert pretty("x_dot_Tmc, phi_dot, omega_r") == \
+        "x\u0307<sub>Tmc</sub>, \u03c6\u0307, \u03c9<sub>r</sub>"
+    assert pretty("J1, J0 = A^-1, -v^T Kc v, l_omega") == \
+        "J<sub>1</sub>, J<sub>0</sub> = A<sup>\u22121</sup>, -v<sup>T</sup> K<sub>c</sub> v, " \
+        "l<sub>\u03c9</sub>"
+    assert plain("mu_dot_ref") == "\u03bc\u0307_ref"
+    assert "\x01" not in pretty("a_dot_b_dot") and "_dot" not in pretty("mu_dot")
+
+
 def test_every_figure_axis_is_labelled():
     from pvs_verify.model.experiments import experiment
     from pvs_verify.outputs.plots import inequality_figure, run_figures

@@ -159,8 +159,14 @@ def _calls(text, name, render):
 _INTERVALS = (("Interval.open", "(", ")"), ("Interval.Lopen", "(", "]"),
               ("Interval.Ropen", "[", ")"), ("Interval", "[", "]"))
 
+#: A time derivative's mark while the name it dots is typeset (``mu_dot_ref``: mu, dotted,
+#: with its subscript ref; ``mu_ref_dot`` the same): a private character, written as the
+#: combining dot on the name's last letter at the end, before the name's subscript.
+_DOT = "\x01"
+
 #: ASCII notation of the statements and details, and its typeset form (applied in order).
 _PRETTY = (
+    (r"_dot(?![A-Za-z0-9])", _DOT), (r"\b([lk])_omega\b", "\\1<sub>\u03c9</sub>"),
     (r"int_0\^xi_i", "\u222b<sub>0</sub><sup>\u03be<sub>i</sub></sup>"),
     (r"int_0\^T", "\u222b<sub>0</sub><sup>T</sup>"), (r"\bsum_i\b", "\u03a3<sub>i</sub>"),
     (r"\|\|", "\u2016"), (r"\bNw\b", "\u2016w\u2016<sub>2T</sub><sup>2</sup>"),
@@ -172,19 +178,21 @@ _PRETTY = (
     (r"v_xi", "\u03bd<sub>\u03be</sub>"), (r"\bxi_d(\d)\b", "\u03be<sub>d\\1</sub>"),
     (r"lambda_min", "\u03bb<sub>min</sub>"), (r"lambda_M", "\u03bb<sub>M</sub>"),
     (r"\beps\b|\bepsilon\b", "\u03b5"), (r"\bgamma\b", "\u03b3"), (r"\brho\b", "\u03c1"),
-    (r"\bvarphi\b|\bphi\b", "\u03c6"), (r"\bmu\b", "\u03bc"), (r"\bomega\b", "\u03c9"),
+    (r"\bvarphi\b|\bphi(?![A-Za-z0-9])", "\u03c6"), (r"\bmu(?![A-Za-z0-9])", "\u03bc"),
+    (r"\bomega(?![A-Za-z0-9])", "\u03c9"),
     (r"\beta\b", "\u03b7"), (r"\btheta(\d)\b", "\u03b8<sub>\\1</sub>"),
-    (r"\bxi_d\b", "\u03be<sub>d</sub>"), (r"\bxi\b", "\u03be"),
+    (r"\bxi_d\b", "\u03be<sub>d</sub>"), (r"\bxi(?![A-Za-z0-9])", "\u03be"),
     (r"_2T\^2", "<sub>2T</sub><sup>2</sup>"), (r"_2T", "<sub>2T</sub>"),
     (r"\*\*\((-?\d+)\)", "<sup>\\1</sup>"), (r"\*\*(\d+)", "<sup>\\1</sup>"),
     (r"\^2", "<sup>2</sup>"), (r"\^-1", "<sup>\u22121</sup>"), (r"\^T", "<sup>T</sup>"),
     (r"!=", "\u2260"), (r"\bsqrt\(", "\u221a("), (r"\+-", "\u00b1"),
     (r"(?<=\d)\*(?=\d)", "\u00b7"), (r"\s*\*\s*", "\u2009"),
-    (r"\bJ_T\b", "J<sub>T</sub>"), (r"\bv_T\b", "v<sub>T</sub>"), (r"_dot\b", "\u0307"),
+    (r"\bJ_T\b", "J<sub>T</sub>"), (r"\bv_T\b", "v<sub>T</sub>"), (r"\bKc\b", "K<sub>c</sub>"),
+    (r"\bJ([0-2])\b", "J<sub>\\1</sub>"),
     (r"\b([xd])_m\b", "\\1<sub>m</sub>"), (r"\bK(\d\d)\b", "K<sub>\\1</sub>"),
     (r"\boo\b", "\u221e"),
     (r"(?<![.\w])([A-Za-z])_([A-Za-z0-9]{1,4})\b", "\\1<sub>\\2</sub>"),
-    (r"(?<=[\u0370-\u03ff\u0303])_([A-Za-z0-9]{1,4})\b", "<sub>\\1</sub>"),
+    (r"(?<=[\u0370-\u03ff\u0303\x01])_([A-Za-z0-9]{1,4})\b", "<sub>\\1</sub>"),
     (r"(?<![.\w])([a-z])(\d)\b", "\\1<sub>\\2</sub>"),
 )
 
@@ -215,6 +223,7 @@ def pretty(text: object) -> str:
         out = _calls(out, name, lambda inner, a=left, b=right: f"{a}{inner}{b}")
     for pattern, repl in _PRETTY:
         out = re.sub(pattern, repl, out)
+    out = re.sub(f"((?:<sub>[^<]*</sub>)+){_DOT}", f"{_DOT}\\1", out).replace(_DOT, "\u0307")
     out = re.sub("\x00(\\d+)\x00", lambda m: names[int(m.group(1))], out)
     return out
 
