@@ -17,11 +17,16 @@
 # # 2. Passivity of the vision system and the kinematic controller (Sections 4.1-4.3)
 #
 # The proof takes the storage function
+#
 # $$V = \int_0^{\tilde\xi} \eta^T K(\eta)\, d\eta \quad (19)$$
+#
 # with $K(\tilde\xi)$ of (55), defines $\nu_{\tilde\xi} = J^T K(\tilde\xi)\tilde\xi$ (21), and
 # concludes the passivity inequality
+#
 # $$\int_0^T \nu_{\tilde\xi}^T(\mu + J^{-1}J_T v_T)\,dt \ge -V(0) \quad (22)$$
+#
 # and, with the control law (23) $\mu_{ref} = -K_c\nu_{\tilde\xi} - J^{-1}J_T v_T$, the bound
+#
 # $$\int_0^T \|\nu_{\tilde\xi}\|^2 dt \le V(0)/\lambda_{min}(K_c) \quad (26).$$
 
 # %%
@@ -64,7 +69,9 @@ from pvs_verify import show_figure
 #
 # **Step 1, (19)-(20).** If (19) defines a function $V(\tilde\xi)$, its time derivative is the
 # integrand at the end point times $\dot{\tilde\xi}$, and with the model (14):
+#
 # $$\dot V = \tilde\xi^T K(\tilde\xi)\dot{\tilde\xi} = \tilde\xi^T K (J\mu + J_T v_T).$$
+#
 # That "if" is the point of the next section.
 #
 # **Step 2, (21)-(22).** Factoring $J$ out, $\dot V = (J^T K\tilde\xi)^T(\mu + J^{-1}J_T v_T) =
@@ -223,8 +230,10 @@ for variant in ("proof", "repaired"):
 # Freezing $K$ at the goal makes (19) exact but gives up the bound on $\nu_{\tilde\xi}$ that
 # the feature denominators of (55) bought. A gain matrix that depends on $\tilde\xi$ only
 # through one weighted norm keeps both:
+#
 # $$K = \frac{k_1}{(a_1 + q)^{3/2}}\,\mathrm{diag}\!\left(\frac{1}{s_1^2}, \frac{1}{s_2^2}\right),
 # \qquad q = \left(\frac{\tilde\xi_1}{s_1}\right)^2 + \left(\frac{\tilde\xi_2}{s_2}\right)^2 .$$
+#
 # Then $\eta^T K(\eta)\,d\eta = \tfrac{k_1}{2}(a_1+q)^{-3/2}\,dq$ is exact, so (19) is
 # $V = k_1\,(a_1^{-1/2} - (a_1+q)^{-1/2})$, positive definite. Written in $\tilde\xi$ alone
 # ($x_m = \tilde\xi_1 + \xi_{d1}$, $d_m = \tilde\xi_2 + \xi_{d2}$), every term of

@@ -117,7 +117,7 @@ def setup(number):
             ("target velocity", f"({t.velocity[0]:g}, {t.velocity[1]:g}) m/s"
              + (f" plus a lateral sinusoid of {t.amplitude:g} m, period {t.period:g} s"
                 if t.amplitude else "")),
-            ("desired features xi_d", f"({c.xi_d[0]:g}, {c.xi_d[1]:g}) px"),
+            ("desired features $\\xi_d$", f"({c.xi_d[0]:g}, {c.xi_d[1]:g}) px"),
             ("camera", f"f = {s.camera.f:g} px, D = {s.camera.D:g} m, image "
              f"{s.camera.image_width:g} px wide"),
             ("robot dynamics", f"{r.dynamics.value}, parameters {r.parameters}"),
