@@ -20,6 +20,7 @@ extensions = [
     "sphinx.ext.mathjax",
     "sphinxarg.ext",           # the CLI reference, from the argparse parser
     "pvs_docs",                # the generated parts (docs/_ext/pvs_docs.py)
+    "visible_maths",           # no ASCII maths in what a reader sees (docs/_ext/visible_maths.py)
 ]
 
 source_suffix = {".md": "myst-nb", ".ipynb": "myst-nb"}
@@ -31,6 +32,9 @@ myst_heading_anchors = 3
 # that execution is missing or stale, docs/_ext/notebook_store.py): never here.
 nb_execution_mode = "off"
 nb_merge_streams = True
+# A notebook's Markdown output (a table of an experiment's setup, with its maths) is read as
+# MyST, as the pages are: CommonMark, the default, has no tables and no dollar maths.
+nb_render_markdown_format = "myst"
 
 # The API reference: the face's names, their numpydoc docstrings checked for Parameters and
 # Returns (numpydoc's validation; an error fails the build).

@@ -233,3 +233,110 @@ def test_the_api_example_shown_is_the_file_that_runs():
     page = (ROOT / "docs" / "python-api.md").read_text(encoding="utf-8")
     assert "```python\n" + example + "```" in page
 
+
+
+# What a reader sees: the generated tables typeset, and no ASCII maths on a built page.
+
+def _ext(name):
+    sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+    import importlib
+
+    return importlib.import_module(name)
+
+
+def test_the_visible_text_check_flags_ascii_maths_in_prose_only():
+    check = _ext("visible_maths")
+    wrong = "<html><body><article><p>so V_dot = xi~^T K xi~_dot holds</p></article></body></html>"
+    found = check.hits(wrong)
+    assert {kind for kind, _ in found} == {"tilde", "time derivative", "exponent"}
+    assert all("xi~" in text or "V_dot" in text for _, text in found)
+    right = ("<html><head><title>xi~^T K</title><script>var a = b <= c;</script></head><body>"
+             "<p>so <code>xi~^T K</code> and <span class=\"math notranslate nohighlight\">"
+             "\\(\\tilde\\xi^T K \\dot{\\tilde\\xi}\\)</span> and</p>"
+             "<div class=\"math notranslate nohighlight\">\\[\\|w\\|_{2T} \\le \\gamma\\]</div>"
+             "<pre>|v_1| <= 0.00455</pre><dl class=\"py function\"><dt class=\"sig\">"
+             "<span class=\"sig-param\">xi_d</span></dt></dl>"
+             "<p>\u03be\u0303<sup>T</sup> K, the alpha-beta-gamma trackers, "
+             "<code>robustness.gamma</code>, robustness.gamma, 1.28 % at d = 0.63 m</p>"
+             "</body></html>")
+    assert check.hits(right) == []
+
+
+@pytest.mark.parametrize("text, kind", [
+    ("xi_tilde", "tilde"), ("mu~", "tilde"), ("x_dot_Tmc", "time derivative"),
+    ("V_dot", "time derivative"),
+    ("d(mu_ref)/dt", "time derivative"), ("J^-1 J_T", "exponent"), ("a <= b", "relation"),
+    ("a >= b", "relation"), ("w -> xi", "relation"), ("||w||", "norm"),
+    ("Nw/epsilon**2", "sympy text"), ("Abs(x)", "sympy text"), ("lambda_min(M)", "Greek"),
+    ("the L2 gain gamma", "Greek"), ("omega", "Greek"), ("v_T", "ASCII subscript"),
+    ("l_omega", "ASCII subscript"), ("x_m", "ASCII subscript")])
+def test_each_ascii_maths_token_is_found(text, kind):
+    check = _ext("visible_maths")
+    import html
+
+    kinds = {k for k, _ in check.hits(f"<p>a {html.escape(text)} b</p>")}
+    assert any(k.startswith(kind) for k in kinds), (text, kinds)
+
+
+def test_the_check_reads_every_page_of_a_built_site(tmp_path):
+    check = _ext("visible_maths")
+    (tmp_path / "claims").mkdir()
+    (tmp_path / "claims" / "kinematic.html").write_text(
+        "<p>the identity xi~^T K xi~_dot = v_xi^T w</p>", encoding="utf-8")
+    (tmp_path / "index.html").write_text("<p>no maths</p>", encoding="utf-8")
+    (tmp_path / "cli.html").write_text("<p>J^T K xi~ (the parser's help)</p>", encoding="utf-8")
+    found = check.site_hits(tmp_path)
+    assert list(found) == ["claims/kinematic.html"]
+    assert any("xi~^T K" in text for _, text in found["claims/kinematic.html"])
+
+
+def test_a_built_page_with_ascii_maths_fails_the_build(tmp_path):
+    """The check as the build runs it: a page with ASCII maths in a paragraph is a warning
+    naming the page and the text, so -W fails; the same maths as code or as dollar maths
+    passes."""
+    pytest.importorskip("sphinx")
+    pytest.importorskip("myst_parser")
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "conf.py").write_text(
+        f"import sys\nsys.path.insert(0, {str(ROOT / 'docs' / '_ext')!r})\n"
+        "extensions = ['myst_parser', 'sphinx.ext.mathjax', 'visible_maths']\n"
+        "myst_enable_extensions = ['dollarmath']\n", encoding="utf-8")
+    (src / "index.md").write_text("# t\n\n```{toctree}\npage\n```\n", encoding="utf-8")
+
+    def build(text):
+        (src / "page.md").write_text("# p\n\n" + text + "\n", encoding="utf-8")
+        out = tmp_path / "out"
+        shutil.rmtree(out, ignore_errors=True)
+        return subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q",
+                               "-b", "html", str(src), str(out)],
+                              capture_output=True, text=True)
+
+    wrong = build("so xi~^T K holds.")
+    assert wrong.returncode != 0
+    assert "page.html: ASCII maths" in wrong.stderr and "xi~^T K" in wrong.stderr
+    right = build("so `xi~^T K`, that is $\\tilde\\xi^T K$, holds.")
+    assert right.returncode == 0, right.stderr
+
+
+def test_the_claims_tables_are_typeset_and_safe_in_a_cell():
+    docs = _ext("pvs_docs")
+    assert docs.typeset_cell("|v_1| <= 0.00455, a*b $x$ `c`") == \
+        "\\|v<sub>1</sub>\\| \u2264 0.00455, a\u2009b \\$x\\$ \\`c\\`"
+    from types import SimpleNamespace
+
+    from derivations.verdict import Verdict
+
+    v = Verdict(id="kinematic.storage", paper_ref="(19), (55)", kind="symbolic",
+                status="fail", summary="V_dot = xi~^T K xi~_dot fails",
+                detail={"corrected": "K11 = K11(xi_tilde_1) | 2"})
+    claim = SimpleNamespace(id="ineq.53", ref="(53)", symbolic="kinematic.x",
+                            statement="||v_xi||_2T^2 <= ||w||_2T^2 / eps^2 + V(0)")
+    page = docs.claims_page("kinematic", [v], [claim], [])
+    assert "V\u0307 = \u03be\u0303<sup>T</sup> K \u03be\u0303\u0307 fails" in page
+    assert "K<sub>11</sub> = K<sub>11</sub>(\u03be\u0303<sub>1</sub>) \\| 2" in page
+    assert "\u2016\u03bd<sub>\u03be</sub>\u2016<sub>2T</sub><sup>2</sup> \u2264" in page
+    check = _ext("visible_maths")
+    shown = page.replace("**", "")            # the status's bold, as the page shows it
+    assert check.hits(f"<p>{shown}</p>") == []
+    assert check.hits("<p>" + shown.replace("\u03be\u0303", "xi~") + "</p>") != []

@@ -30,19 +30,38 @@ def escaped(text: str) -> str:
     return _SPECIAL.sub(r"\\\1", re.sub(r"\s+", " ", str(text)))
 
 
+_TAG = re.compile(r"(<[^>]*>)")
+_CELL_SPECIAL = re.compile(r"([\\`*_|$\[\]])")
+
+
+def typeset_cell(text: str) -> str:
+    """``text`` (a verdict's summary or detail, a claim's statement, in the verdicts' ASCII
+    notation) typeset as :func:`pvs_verify.outputs.typeset.pretty` typesets it for the report
+    (HTML: Greek letters, sub- and superscripts, relations, norms), made safe for one line of
+    Markdown (a table cell, a list item): outside the tags every character that Markdown or
+    MyST's dollar maths reads as markup (| * _ $ ` \\ [ ]) is escaped, and newlines become
+    spaces."""
+    from pvs_verify.outputs.typeset import pretty
+
+    parts = _TAG.split(pretty(re.sub(r"\s+", " ", str(text))))
+    return "".join(part if i % 2 else _CELL_SPECIAL.sub(r"\\\1", part)
+                   for i, part in enumerate(parts))
+
+
 _RST_CODE = re.compile(r"``(.+?)``|:[a-z]+:`~?([^`]+)`")
 
 
 def from_docstring(text: str) -> str:
     """A docstring's reStructuredText fragment as Markdown: literals and roles (``x``,
-    :data:`X`) as code spans, the rest escaped (:func:`escaped`)."""
+    :data:`X`) as code spans, the rest typeset (:func:`typeset_cell`: its ASCII maths, such as
+    ``x_m [px]``, as the report shows it)."""
     out, last = [], 0
     for m in _RST_CODE.finditer(text):
-        out.append(escaped(text[last:m.start()]) if m.start() > last else "")
+        out.append(typeset_cell(text[last:m.start()]) if m.start() > last else "")
         code = m.group(1) if m.group(1) is not None else m.group(2).split(".")[-1]
         out.append(f"`{code}`")
         last = m.end()
-    out.append(escaped(text[last:]))
+    out.append(typeset_cell(text[last:]))
     return "".join(out).strip()
 
 
@@ -145,16 +164,16 @@ def claims_page(section: str, symbolic: list, numeric_claims: list, numeric: lis
     """The claims of one paper section: each symbolic verdict (status, summary, and for one
     that is not a plain pass its corrected form, condition or counterexample), then the
     numeric claims that rest on the section's proof steps, with their verdicts on the paper's
-    defaults."""
+    defaults; summaries, details and statements typeset (:func:`typeset_cell`)."""
     mine = [v for v in symbolic if v.id.split(".")[0] == section]
     lines = [f"| claim | paper | status | summary |", "|---|---|---|---|"]
-    lines += [f"| `{v.id}` | {escaped(v.paper_ref)} | **{v.status}** | {escaped(v.summary)} |"
+    lines += [f"| `{v.id}` | {escaped(v.paper_ref)} | **{v.status}** | {typeset_cell(v.summary)} |"
               for v in mine]
     for v in mine:
         shown = [(k, v.detail[k]) for k in _DETAIL_KEYS if v.status != "pass" and k in v.detail]
         if shown:
             lines += ["", f"`{v.id}` ({v.status}):", ""]
-            lines += [f"- {k}: {escaped(text)}" for k, text in shown]
+            lines += [f"- {k}: {typeset_cell(text)}" for k, text in shown]
     claims = [c for c in numeric_claims if c.symbolic.split(".")[0] == section]
     if claims:
         lines += ["", "Numeric claims resting on this section, with their verdicts on "
@@ -166,7 +185,7 @@ def claims_page(section: str, symbolic: list, numeric_claims: list, numeric: lis
             for v in got:
                 counts[v.status] = counts.get(v.status, 0) + 1
             told = ", ".join(f"{n} {s}" for s, n in sorted(counts.items())) or "not run"
-            lines.append(f"| `{c.id}` | {escaped(c.ref)} | {escaped(c.statement)} | {told} |")
+            lines.append(f"| `{c.id}` | {escaped(c.ref)} | {typeset_cell(c.statement)} | {told} |")
     return "\n".join(lines) + "\n"
 
 
@@ -206,7 +225,7 @@ def benchmarks_page(results: list) -> str:
     lines = []
     for doc in results:
         name = doc["benchmark"]
-        lines += [f"## `{name}`", "", escaped(doc.get("what", "")), "",
+        lines += [f"## `{name}`", "", typeset_cell(doc.get("what", "")), "",
                   f"Measured {doc['date']} on {escaped(doc['machine'])}"
                   + (f", load average {doc['load_average']}" if "load_average" in doc else "")
                   + f" (`{doc.get('command', 'benchmarks/' + name + '.py')}`).", "",
