@@ -268,7 +268,7 @@ def test_the_visible_text_check_flags_ascii_maths_in_prose_only():
     ("d(mu_ref)/dt", "time derivative"), ("J^-1 J_T", "exponent"), ("a <= b", "relation"),
     ("a >= b", "relation"), ("w -> xi", "relation"), ("||w||", "norm"),
     ("Nw/epsilon**2", "sympy text"), ("Abs(x)", "sympy text"), ("lambda_min(M)", "Greek"),
-    ("the L2 gain gamma", "Greek"), ("omega", "Greek"), ("v_T", "ASCII subscript"),
+    ("the L2 gain gamma", "Greek"), ("omega", "Greek"), ("d eta1", "Greek"), ("v_T", "ASCII subscript"),
     ("l_omega", "ASCII subscript"), ("x_m", "ASCII subscript")])
 def test_each_ascii_maths_token_is_found(text, kind):
     check = _ext("visible_maths")

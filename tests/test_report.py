@@ -188,6 +188,9 @@ def test_pretty_dots_a_name_before_its_subscript():
     assert pretty("J1, J0 = A^-1, -v^T Kc v, l_omega") == \
         "J<sub>1</sub>, J<sub>0</sub> = A<sup>\u22121</sup>, -v<sup>T</sup> K<sub>c</sub> v, " \
         "l<sub>\u03c9</sub>"
+    assert pretty("d(K11 eta1)/d eta2, along xi1 then xi2") == \
+        "d(K<sub>11</sub> \u03b7<sub>1</sub>)/d \u03b7<sub>2</sub>, along \u03be<sub>1</sub> then " \
+        "\u03be<sub>2</sub>"
     assert plain("mu_dot_ref") == "\u03bc\u0307_ref"
     assert "\x01" not in pretty("a_dot_b_dot") and "_dot" not in pretty("mu_dot")
 

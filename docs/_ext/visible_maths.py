@@ -15,7 +15,7 @@ maths in the pages, :func:`pvs_verify.outputs.typeset.pretty` in the generated t
 - sympy's text: ``**``, ``*`` between operands, ``Abs(``, ``sqrt(``, ``Interval``, ``oo``;
 - Greek letters as words (``xi``, ``mu``, ``eta``, ``omega``, ``gamma``, ``eps``, ``lambda``,
   ``rho``, ``phi``, ``theta``, ``sigma``, ``nu``, ``kappa``), alone or with a subscript
-  (``lambda_min``, ``omega_r``); a Greek word inside a hyphenated name is a name
+  (``lambda_min``, ``omega_r``) or an index (``eta1``, ``xi2``); a Greek word inside a hyphenated name is a name
   (the "alpha-beta-gamma" trackers) and one after a dot is part of a claim id
   (``robustness.gamma``), not a letter;
 - a letter with an ASCII subscript (``v_T``, ``x_m``, ``K_T``, ``l_omega``; ``xi_d1`` is a
@@ -39,7 +39,7 @@ TOKENS = (
     ("relation", r"<=|>=|!=|(?<!-)->|=>"),
     ("norm", r"\|\||\b_2T\b|\)_2T"),
     ("sympy text", r"\*\*|\w\*\w|\bAbs\(|\bsqrt\(|\bInterval\b|\boo\b"),
-    ("Greek letter as a word", rf"(?<![\w.-]){_GREEK}(?:_\w+)?(?![\w-])"),
+    ("Greek letter as a word", rf"(?<![\w.-]){_GREEK}(?:_\w+|\d+)?(?![\w-])"),
     ("ASCII subscript",
      rf"(?<![\w.\-/])[A-Za-z]_(?:[A-Za-z]{{1,3}}|\d{{1,2}}|[A-Za-z]\d|{_GREEK})(?![\w.\-/])"),
 )

@@ -164,6 +164,12 @@ _INTERVALS = (("Interval.open", "(", ")"), ("Interval.Lopen", "(", "]"),
 #: combining dot on the name's last letter at the end, before the name's subscript.
 _DOT = "\x01"
 
+def _greek_index(match):
+    """xi1, eta2: the letter with its index as a subscript."""
+    letter = "\u03be" if match.group(0).startswith("xi") else "\u03b7"
+    return f"{letter}<sub>{match.group(1)}</sub>"
+
+
 #: ASCII notation of the statements and details, and its typeset form (applied in order).
 _PRETTY = (
     (r"_dot(?![A-Za-z0-9])", _DOT), (r"\b([lk])_omega\b", "\\1<sub>\u03c9</sub>"),
@@ -181,7 +187,8 @@ _PRETTY = (
     (r"\bvarphi\b|\bphi(?![A-Za-z0-9])", "\u03c6"), (r"\bmu(?![A-Za-z0-9])", "\u03bc"),
     (r"\bomega(?![A-Za-z0-9])", "\u03c9"),
     (r"\beta\b", "\u03b7"), (r"\btheta(\d)\b", "\u03b8<sub>\\1</sub>"),
-    (r"\bxi_d\b", "\u03be<sub>d</sub>"), (r"\bxi(?![A-Za-z0-9])", "\u03be"),
+    (r"\bxi_d\b", "\u03be<sub>d</sub>"), (r"\b(?:xi|eta)(\d)\b", _greek_index),
+    (r"\bxi(?![A-Za-z0-9])", "\u03be"),
     (r"_2T\^2", "<sub>2T</sub><sup>2</sup>"), (r"_2T", "<sub>2T</sub>"),
     (r"\*\*\((-?\d+)\)", "<sup>\\1</sup>"), (r"\*\*(\d+)", "<sup>\\1</sup>"),
     (r"\^2", "<sup>2</sup>"), (r"\^-1", "<sup>\u22121</sup>"), (r"\^T", "<sup>T</sup>"),
