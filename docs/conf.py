@@ -60,5 +60,10 @@ html_title = f"pvs-verify {release}"
 # MathJax from Debian's libjs-mathjax, copied into the site (docs/_ext/pvs_docs.py): no CDN.
 mathjax_path = "mathjax/MathJax.js?config=TeX-AMS_SVG"
 mathjax3_config = None
+# MyST marks each page's section tex2jax_ignore (no "$" in the text is maths); MathJax 2 then
+# typesets only the elements Sphinx writes the maths in (class "math", and a notebook's
+# output_area): without processClass it typesets nothing of a page's body.
 mathjax2_config = {"tex2jax": {"inlineMath": [["$", "$"], ["\\(", "\\)"]],
-                               "processEscapes": True}}
+                               "processEscapes": True,
+                               "processClass": "math|output_area|tex2jax_process|mathjax_process",
+                               "ignoreClass": "tex2jax_ignore|mathjax_ignore"}}

@@ -340,3 +340,53 @@ def test_the_claims_tables_are_typeset_and_safe_in_a_cell():
     shown = page.replace("**", "")            # the status's bold, as the page shows it
     assert check.hits(f"<p>{shown}</p>") == []
     assert check.hits("<p>" + shown.replace("\u03be\u0303", "xi~") + "</p>") != []
+
+
+def test_the_site_typesets_every_formula_of_a_page(tmp_path, chromium):
+    """A page built with the site's MathJax settings (docs/conf.py) and its copied MathJax, in
+    headless Chromium: every formula Sphinx wrote is typeset as SVG. MyST marks the page's
+    section tex2jax_ignore, and MathJax 2 typeset none of them until told to process the
+    elements of class "math"; the test fails on that configuration."""
+    pytest.importorskip("sphinx")
+    pytest.importorskip("myst_parser")
+    docs = _ext("pvs_docs")
+    if not (docs.MATHJAX / "MathJax.js").is_file():
+        pytest.skip("needs Debian's libjs-mathjax")
+    site = {}
+    exec(compile((ROOT / "docs" / "conf.py").read_text(encoding="utf-8"), "conf.py", "exec"),
+         {"__file__": str(ROOT / "docs" / "conf.py")}, site)
+
+    def typeset(mathjax2_config):
+        src, out = tmp_path / "src", tmp_path / "out"
+        shutil.rmtree(src, ignore_errors=True)
+        shutil.rmtree(out, ignore_errors=True)
+        src.mkdir()
+        settings = {k: site[k] for k in ("mathjax_path", "mathjax3_config",
+                                         "myst_enable_extensions")}
+        (src / "conf.py").write_text(
+            f"import sys\nsys.path.insert(0, {str(ROOT / 'docs' / '_ext')!r})\n"
+            "import pvs_docs\n"
+            "extensions = ['myst_parser', 'sphinx.ext.mathjax']\n"
+            + "".join(f"{k} = {v!r}\n" for k, v in settings.items())
+            + f"mathjax2_config = {mathjax2_config!r}\n"
+            "def setup(app):\n    app.connect('build-finished', pvs_docs.copy_mathjax)\n",
+            encoding="utf-8")
+        (src / "index.md").write_text(
+            "# t\n\nThe storage $\\eta^T K(\\eta)\\,d\\eta$ and $|\\nu_1| \\le 0.00455$, "
+            "a price of \\$5.\n\n$$\\dot V = \\tilde\\xi^T K \\dot{\\tilde\\xi}$$\n",
+            encoding="utf-8")
+        subprocess.run([sys.executable, "-m", "sphinx", "-q", "-b", "html", str(src), str(out)],
+                       check=True, capture_output=True)
+        page = out / "index.html"
+        written = page.read_text(encoding="utf-8").count('class="math notranslate nohighlight"')
+        dom = subprocess.run([chromium, "--headless=new", "--no-sandbox", "--disable-gpu",
+                              "--no-first-run", "--window-size=800,900",
+                              "--virtual-time-budget=20000", "--dump-dom", page.as_uri()],
+                             capture_output=True, text=True, timeout=180).stdout
+        return written, dom.count('class="MathJax_SVG"'), dom.count("Math Processing Error")
+
+    written, shown, errors = typeset(site["mathjax2_config"])
+    assert written == 3 and shown == 3 and errors == 0, (written, shown, errors)
+    without = {"tex2jax": {k: v for k, v in site["mathjax2_config"]["tex2jax"].items()
+                           if k not in ("processClass", "ignoreClass")}}
+    assert typeset(without)[1] == 0
