@@ -20,6 +20,7 @@ extensions = [
     "sphinx.ext.mathjax",
     "sphinxarg.ext",           # the CLI reference, from the argparse parser
     "pvs_docs",                # the generated parts (docs/_ext/pvs_docs.py)
+    "visible_maths",           # no ASCII maths in what a reader sees (docs/_ext/visible_maths.py)
 ]
 
 source_suffix = {".md": "myst-nb", ".ipynb": "myst-nb"}
@@ -31,6 +32,9 @@ myst_heading_anchors = 3
 # that execution is missing or stale, docs/_ext/notebook_store.py): never here.
 nb_execution_mode = "off"
 nb_merge_streams = True
+# A notebook's Markdown output (a table of an experiment's setup, with its maths) is read as
+# MyST, as the pages are: CommonMark, the default, has no tables and no dollar maths.
+nb_render_markdown_format = "myst"
 
 # The API reference: the face's names, their numpydoc docstrings checked for Parameters and
 # Returns (numpydoc's validation; an error fails the build).
@@ -56,5 +60,10 @@ html_title = f"pvs-verify {release}"
 # MathJax from Debian's libjs-mathjax, copied into the site (docs/_ext/pvs_docs.py): no CDN.
 mathjax_path = "mathjax/MathJax.js?config=TeX-AMS_SVG"
 mathjax3_config = None
+# MyST marks each page's section tex2jax_ignore (no "$" in the text is maths); MathJax 2 then
+# typesets only the elements Sphinx writes the maths in (class "math", and a notebook's
+# output_area): without processClass it typesets nothing of a page's body.
 mathjax2_config = {"tex2jax": {"inlineMath": [["$", "$"], ["\\(", "\\)"]],
-                               "processEscapes": True}}
+                               "processEscapes": True,
+                               "processClass": "math|output_area|tex2jax_process|mathjax_process",
+                               "ignoreClass": "tex2jax_ignore|mathjax_ignore"}}
