@@ -1,6 +1,7 @@
 """`.ci/lower_bounds.py`, which pins every declared lower bound for CI's lowest-versions jobs:
 it reads the project's requirements and fails on a requirement without a lower bound."""
 
+import re
 import subprocess
 import sys
 import tomllib
@@ -31,7 +32,8 @@ def test_every_declared_requirement_is_pinned_at_its_lower_bound(tmp_path):
     assert "numpy==1.26" in runtime and "dask==2024.1" in runtime      # extras dropped
     tools = (tmp_path / "runtime" / "requirements.txt").read_text().split()
     assert any(t.startswith("pytest") for t in tools)
-    assert not any(t.startswith(("control", "pvs-verify", "numpy")) for t in tools)
+    names = {re.split(r"[<>=!~\[ ]", t)[0] for t in tools}
+    assert not names & {"control", "pvs-verify", "numpy"}      # numpydoc is a tool, numpy not
 
 
 @pytest.mark.parametrize("requirement", ["numpy<3", "numpy", "numpy==1.26", "numpy>=", "numpy>1"])
