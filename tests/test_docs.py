@@ -1,8 +1,10 @@
-"""Every shell command of the README and of the docs pages (:data:`PAGES`, in the order of the
-site), run as written, in order, on a fresh copy of the repository with a fresh ``.venv`` (made
-by the README's own ``make run``); where a page shows output, every line it shows must be a line
-of the real output, and the exit code must be the one it states (``# exit N`` on the command
-line; 0 otherwise).
+"""Every shell command of the README and of the docs pages (:data:`PAGES`), run as written,
+page by page (one test per page, so that a parallel run spreads them), each page in order on a
+fresh copy of the repository; where a page shows output, every line it shows must be a line of
+the real output, and the exit code must be the one it states (``# exit N`` on the command line;
+0 otherwise). The copies share the suite's venv where it is current (:func:`shared_venv`: the
+pages' ``make run`` then finds it installed); a fresh venv made by the Makefile is what CI's
+``make test`` on a fresh clone and ``make wheel-test`` start from.
 
 The commands share the suite's cache folder: an entry is keyed by every file of the packages
 (the copy's are the suite's) and checked against its seal, so an entry the suite built is the
@@ -181,25 +183,24 @@ def _fresh_copy(dest):
             shutil.copy2(src, dest / name)
 
 
-@pytest.mark.skipif(shutil.which("make") is None or shutil.which("git") is None,
-                    reason="needs make and git")
-@pytest.mark.slow
-def test_every_shown_command_works_as_written(tmp_path):
-    repo = tmp_path / "repo"
-    repo.mkdir()
-    _fresh_copy(repo)
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("VIRTUAL_ENV", "PYTHONPATH"))}
-    # The interpreter the suite runs on is the one the fresh .venv is made from.
-    from pvs_verify.runtime import cache
+def shared_venv():
+    """The suite's own venv, where the commands can run in it: made by ``make`` (its install
+    stamp is there) and current (the stamp newer than ``pyproject.toml``, so that the pages'
+    ``make run`` finds nothing to install and never installs into it); else None."""
+    prefix = Path(sys.prefix)
+    version = "%d.%d" % sys.version_info[:2]
+    stamp = prefix / f".installed-{version}"
+    if prefix == Path(sys.base_prefix) or not stamp.exists():
+        return None
+    if stamp.stat().st_mtime < (ROOT / "pyproject.toml").stat().st_mtime:
+        return None
+    return prefix
 
-    env.update(PVS_VERIFY_CACHE=str(cache.root()),
-               PYTHON=str(Path(sys.base_prefix) / "bin" / "python3"),
-               PATH=os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep)
-                                    if ".venv" not in p))
-    failures, activated = [], False
-    shown = [(page, cmd) for page in PAGES
-             for cmd in commands((repo / page).read_text(encoding="utf-8"))]
-    for page, cmd in shown:
+
+def run_page(page, repo, env, activated):
+    """Run the commands of ``page`` in ``repo`` in order; the failures, each with its place."""
+    failures = []
+    for cmd in commands((repo / page).read_text(encoding="utf-8")):
         if cmd.skipped:
             continue
         if cmd.text.strip() == ACTIVATE:
@@ -216,14 +217,62 @@ def test_every_shown_command_works_as_written(tmp_path):
                             + ("" if cmd.mark == "slow" else " (mark it slow, with the reason)"))
             continue
         if proc.returncode != cmd.exit_code:
-            failures.append(f"{where}\n  exit {proc.returncode}, README says {cmd.exit_code}\n"
+            failures.append(f"{where}\n  exit {proc.returncode}, the page says {cmd.exit_code}\n"
                             f"  stderr: {proc.stderr.strip()[-500:]}")
         missing = missing_lines(cmd.expected, proc.stdout + proc.stderr)
         if missing:
             failures.append(f"{where}\n  shown but not printed:\n    " + "\n    ".join(missing)
                             + "\n  printed:\n    " + "\n    ".join(
                                 (proc.stdout + proc.stderr).splitlines()[:60]))
+    return failures
+
+
+@pytest.mark.skipif(shutil.which("make") is None or shutil.which("git") is None,
+                    reason="needs make and git")
+@pytest.mark.slow
+@pytest.mark.parametrize("page", PAGES)
+def test_every_shown_command_works_as_written(page, tmp_path):
+    """A page's commands, in order, on a fresh copy of the repository, as a reader runs them:
+    the README and getting started from the start (their ``make run`` makes or finds
+    ``.venv``), every other page after getting started, so with ``.venv`` activated. The
+    copies share the suite's venv where it is current (:func:`shared_venv`); elsewhere each
+    copy's ``make run`` or ``make install`` makes its own."""
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    _fresh_copy(repo)
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("VIRTUAL_ENV", "PYTHONPATH"))}
+    # The interpreter the suite runs on is the one a fresh .venv is made from.
+    from pvs_verify.runtime import cache
+
+    env.update(PVS_VERIFY_CACHE=str(cache.root()),
+               PYTHON=str(Path(sys.base_prefix) / "bin" / "python3"),
+               PATH=os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep)
+                                    if ".venv" not in p))
+    venv = shared_venv()
+    if venv is not None:
+        (repo / ".venv").symlink_to(venv, target_is_directory=True)
+    from_start = page in ("README.md", "docs/getting-started.md")
+    if not from_start and venv is None:
+        subprocess.run(["make", "install"], cwd=repo, env=env, check=True,
+                       capture_output=True, timeout=SLOW_TIMEOUT)
+    failures = run_page(page, repo, env, activated=not from_start)
     assert not failures, "\n\n".join(failures)
+
+
+def test_the_shared_venv_is_refused_where_make_would_install_into_it(tmp_path, monkeypatch):
+    """A venv without the install stamp, or with one older than pyproject.toml, is not shared
+    (the pages' ``make run`` would install the copy into it)."""
+    prefix = tmp_path / "venv"
+    prefix.mkdir()
+    monkeypatch.setattr(sys, "prefix", str(prefix))
+    monkeypatch.setattr(sys, "base_prefix", str(tmp_path / "base"))
+    assert shared_venv() is None                               # no stamp
+    stamp = prefix / (".installed-%d.%d" % sys.version_info[:2])
+    stamp.touch()
+    os.utime(stamp, (0, 0))
+    assert shared_venv() is None                               # older than pyproject.toml
+    os.utime(stamp, None)
+    assert shared_venv() == prefix
 
 
 def test_the_api_example_shown_is_the_file_that_runs():
