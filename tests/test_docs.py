@@ -1,8 +1,10 @@
-"""Every shell command of the README and of the docs pages (:data:`PAGES`, in the order of the
-site), run as written, in order, on a fresh copy of the repository with a fresh ``.venv`` (made
-by the README's own ``make run``); where a page shows output, every line it shows must be a line
-of the real output, and the exit code must be the one it states (``# exit N`` on the command
-line; 0 otherwise).
+"""Every shell command of the README and of the docs pages (:data:`PAGES`), run as written,
+page by page (one test per page, so that a parallel run spreads them), each page in order on a
+fresh copy of the repository; where a page shows output, every line it shows must be a line of
+the real output, and the exit code must be the one it states (``# exit N`` on the command line;
+0 otherwise). The copies share the suite's venv where it is current (:func:`shared_venv`: the
+pages' ``make run`` then finds it installed); a fresh venv made by the Makefile is what CI's
+``make test`` on a fresh clone and ``make wheel-test`` start from.
 
 The commands share the suite's cache folder: an entry is keyed by every file of the packages
 (the copy's are the suite's) and checked against its seal, so an entry the suite built is the
@@ -181,25 +183,24 @@ def _fresh_copy(dest):
             shutil.copy2(src, dest / name)
 
 
-@pytest.mark.skipif(shutil.which("make") is None or shutil.which("git") is None,
-                    reason="needs make and git")
-@pytest.mark.slow
-def test_every_shown_command_works_as_written(tmp_path):
-    repo = tmp_path / "repo"
-    repo.mkdir()
-    _fresh_copy(repo)
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("VIRTUAL_ENV", "PYTHONPATH"))}
-    # The interpreter the suite runs on is the one the fresh .venv is made from.
-    from pvs_verify.runtime import cache
+def shared_venv():
+    """The suite's own venv, where the commands can run in it: made by ``make`` (its install
+    stamp is there) and current (the stamp newer than ``pyproject.toml``, so that the pages'
+    ``make run`` finds nothing to install and never installs into it); else None."""
+    prefix = Path(sys.prefix)
+    version = "%d.%d" % sys.version_info[:2]
+    stamp = prefix / f".installed-{version}"
+    if prefix == Path(sys.base_prefix) or not stamp.exists():
+        return None
+    if stamp.stat().st_mtime < (ROOT / "pyproject.toml").stat().st_mtime:
+        return None
+    return prefix
 
-    env.update(PVS_VERIFY_CACHE=str(cache.root()),
-               PYTHON=str(Path(sys.base_prefix) / "bin" / "python3"),
-               PATH=os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep)
-                                    if ".venv" not in p))
-    failures, activated = [], False
-    shown = [(page, cmd) for page in PAGES
-             for cmd in commands((repo / page).read_text(encoding="utf-8"))]
-    for page, cmd in shown:
+
+def run_page(page, repo, env, activated):
+    """Run the commands of ``page`` in ``repo`` in order; the failures, each with its place."""
+    failures = []
+    for cmd in commands((repo / page).read_text(encoding="utf-8")):
         if cmd.skipped:
             continue
         if cmd.text.strip() == ACTIVATE:
@@ -216,14 +217,62 @@ def test_every_shown_command_works_as_written(tmp_path):
                             + ("" if cmd.mark == "slow" else " (mark it slow, with the reason)"))
             continue
         if proc.returncode != cmd.exit_code:
-            failures.append(f"{where}\n  exit {proc.returncode}, README says {cmd.exit_code}\n"
+            failures.append(f"{where}\n  exit {proc.returncode}, the page says {cmd.exit_code}\n"
                             f"  stderr: {proc.stderr.strip()[-500:]}")
         missing = missing_lines(cmd.expected, proc.stdout + proc.stderr)
         if missing:
             failures.append(f"{where}\n  shown but not printed:\n    " + "\n    ".join(missing)
                             + "\n  printed:\n    " + "\n    ".join(
                                 (proc.stdout + proc.stderr).splitlines()[:60]))
+    return failures
+
+
+@pytest.mark.skipif(shutil.which("make") is None or shutil.which("git") is None,
+                    reason="needs make and git")
+@pytest.mark.slow
+@pytest.mark.parametrize("page", PAGES)
+def test_every_shown_command_works_as_written(page, tmp_path):
+    """A page's commands, in order, on a fresh copy of the repository, as a reader runs them:
+    the README and getting started from the start (their ``make run`` makes or finds
+    ``.venv``), every other page after getting started, so with ``.venv`` activated. The
+    copies share the suite's venv where it is current (:func:`shared_venv`); elsewhere each
+    copy's ``make run`` or ``make install`` makes its own."""
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    _fresh_copy(repo)
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("VIRTUAL_ENV", "PYTHONPATH"))}
+    # The interpreter the suite runs on is the one a fresh .venv is made from.
+    from pvs_verify.runtime import cache
+
+    env.update(PVS_VERIFY_CACHE=str(cache.root()),
+               PYTHON=str(Path(sys.base_prefix) / "bin" / "python3"),
+               PATH=os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep)
+                                    if ".venv" not in p))
+    venv = shared_venv()
+    if venv is not None:
+        (repo / ".venv").symlink_to(venv, target_is_directory=True)
+    from_start = page in ("README.md", "docs/getting-started.md")
+    if not from_start and venv is None:
+        subprocess.run(["make", "install"], cwd=repo, env=env, check=True,
+                       capture_output=True, timeout=SLOW_TIMEOUT)
+    failures = run_page(page, repo, env, activated=not from_start)
     assert not failures, "\n\n".join(failures)
+
+
+def test_the_shared_venv_is_refused_where_make_would_install_into_it(tmp_path, monkeypatch):
+    """A venv without the install stamp, or with one older than pyproject.toml, is not shared
+    (the pages' ``make run`` would install the copy into it)."""
+    prefix = tmp_path / "venv"
+    prefix.mkdir()
+    monkeypatch.setattr(sys, "prefix", str(prefix))
+    monkeypatch.setattr(sys, "base_prefix", str(tmp_path / "base"))
+    assert shared_venv() is None                               # no stamp
+    stamp = prefix / (".installed-%d.%d" % sys.version_info[:2])
+    stamp.touch()
+    os.utime(stamp, (0, 0))
+    assert shared_venv() is None                               # older than pyproject.toml
+    os.utime(stamp, None)
+    assert shared_venv() == prefix
 
 
 def test_the_api_example_shown_is_the_file_that_runs():
@@ -233,3 +282,160 @@ def test_the_api_example_shown_is_the_file_that_runs():
     page = (ROOT / "docs" / "python-api.md").read_text(encoding="utf-8")
     assert "```python\n" + example + "```" in page
 
+
+
+# What a reader sees: the generated tables typeset, and no ASCII maths on a built page.
+
+def _ext(name):
+    sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+    import importlib
+
+    return importlib.import_module(name)
+
+
+def test_the_visible_text_check_flags_ascii_maths_in_prose_only():
+    check = _ext("visible_maths")
+    wrong = "<html><body><article><p>so V_dot = xi~^T K xi~_dot holds</p></article></body></html>"
+    found = check.hits(wrong)
+    assert {kind for kind, _ in found} == {"tilde", "time derivative", "exponent"}
+    assert all("xi~" in text or "V_dot" in text for _, text in found)
+    right = ("<html><head><title>xi~^T K</title><script>var a = b <= c;</script></head><body>"
+             "<p>so <code>xi~^T K</code> and <span class=\"math notranslate nohighlight\">"
+             "\\(\\tilde\\xi^T K \\dot{\\tilde\\xi}\\)</span> and</p>"
+             "<div class=\"math notranslate nohighlight\">\\[\\|w\\|_{2T} \\le \\gamma\\]</div>"
+             "<pre>|v_1| <= 0.00455</pre><dl class=\"py function\"><dt class=\"sig\">"
+             "<span class=\"sig-param\">xi_d</span></dt></dl>"
+             "<p>\u03be\u0303<sup>T</sup> K, the alpha-beta-gamma trackers, "
+             "<code>robustness.gamma</code>, robustness.gamma, 1.28 % at d = 0.63 m</p>"
+             "</body></html>")
+    assert check.hits(right) == []
+
+
+@pytest.mark.parametrize("text, kind", [
+    ("xi_tilde", "tilde"), ("mu~", "tilde"), ("x_dot_Tmc", "time derivative"),
+    ("V_dot", "time derivative"),
+    ("d(mu_ref)/dt", "time derivative"), ("J^-1 J_T", "exponent"), ("a <= b", "relation"),
+    ("a >= b", "relation"), ("w -> xi", "relation"), ("||w||", "norm"),
+    ("Nw/epsilon**2", "sympy text"), ("Abs(x)", "sympy text"), ("lambda_min(M)", "Greek"),
+    ("the L2 gain gamma", "Greek"), ("omega", "Greek"), ("d eta1", "Greek"), ("v_T", "ASCII subscript"),
+    ("l_omega", "ASCII subscript"), ("x_m", "ASCII subscript")])
+def test_each_ascii_maths_token_is_found(text, kind):
+    check = _ext("visible_maths")
+    import html
+
+    kinds = {k for k, _ in check.hits(f"<p>a {html.escape(text)} b</p>")}
+    assert any(k.startswith(kind) for k in kinds), (text, kinds)
+
+
+def test_the_check_reads_every_page_of_a_built_site(tmp_path):
+    check = _ext("visible_maths")
+    (tmp_path / "claims").mkdir()
+    (tmp_path / "claims" / "kinematic.html").write_text(
+        "<p>the identity xi~^T K xi~_dot = v_xi^T w</p>", encoding="utf-8")
+    (tmp_path / "index.html").write_text("<p>no maths</p>", encoding="utf-8")
+    (tmp_path / "cli.html").write_text("<p>J^T K xi~ (the parser's help)</p>", encoding="utf-8")
+    found = check.site_hits(tmp_path)
+    assert list(found) == ["claims/kinematic.html"]
+    assert any("xi~^T K" in text for _, text in found["claims/kinematic.html"])
+
+
+def test_a_built_page_with_ascii_maths_fails_the_build(tmp_path):
+    """The check as the build runs it: a page with ASCII maths in a paragraph is a warning
+    naming the page and the text, so -W fails; the same maths as code or as dollar maths
+    passes."""
+    pytest.importorskip("sphinx")
+    pytest.importorskip("myst_parser")
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "conf.py").write_text(
+        f"import sys\nsys.path.insert(0, {str(ROOT / 'docs' / '_ext')!r})\n"
+        "extensions = ['myst_parser', 'sphinx.ext.mathjax', 'visible_maths']\n"
+        "myst_enable_extensions = ['dollarmath']\n", encoding="utf-8")
+    (src / "index.md").write_text("# t\n\n```{toctree}\npage\n```\n", encoding="utf-8")
+
+    def build(text):
+        (src / "page.md").write_text("# p\n\n" + text + "\n", encoding="utf-8")
+        out = tmp_path / "out"
+        shutil.rmtree(out, ignore_errors=True)
+        return subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q",
+                               "-b", "html", str(src), str(out)],
+                              capture_output=True, text=True)
+
+    wrong = build("so xi~^T K holds.")
+    assert wrong.returncode != 0
+    assert "page.html: ASCII maths" in wrong.stderr and "xi~^T K" in wrong.stderr
+    right = build("so `xi~^T K`, that is $\\tilde\\xi^T K$, holds.")
+    assert right.returncode == 0, right.stderr
+
+
+def test_the_claims_tables_are_typeset_and_safe_in_a_cell():
+    docs = _ext("pvs_docs")
+    assert docs.typeset_cell("|v_1| <= 0.00455, a*b $x$ `c`") == \
+        "\\|v<sub>1</sub>\\| \u2264 0.00455, a\u2009b \\$x\\$ \\`c\\`"
+    from types import SimpleNamespace
+
+    from derivations.verdict import Verdict
+
+    v = Verdict(id="kinematic.storage", paper_ref="(19), (55)", kind="symbolic",
+                status="fail", summary="V_dot = xi~^T K xi~_dot fails",
+                detail={"corrected": "K11 = K11(xi_tilde_1) | 2"})
+    claim = SimpleNamespace(id="ineq.53", ref="(53)", symbolic="kinematic.x",
+                            statement="||v_xi||_2T^2 <= ||w||_2T^2 / eps^2 + V(0)")
+    page = docs.claims_page("kinematic", [v], [claim], [])
+    assert "V\u0307 = \u03be\u0303<sup>T</sup> K \u03be\u0303\u0307 fails" in page
+    assert "K<sub>11</sub> = K<sub>11</sub>(\u03be\u0303<sub>1</sub>) \\| 2" in page
+    assert "\u2016\u03bd<sub>\u03be</sub>\u2016<sub>2T</sub><sup>2</sup> \u2264" in page
+    check = _ext("visible_maths")
+    shown = page.replace("**", "")            # the status's bold, as the page shows it
+    assert check.hits(f"<p>{shown}</p>") == []
+    assert check.hits("<p>" + shown.replace("\u03be\u0303", "xi~") + "</p>") != []
+
+
+def test_the_site_typesets_every_formula_of_a_page(tmp_path, chromium):
+    """A page built with the site's MathJax settings (docs/conf.py) and its copied MathJax, in
+    headless Chromium: every formula Sphinx wrote is typeset as SVG. MyST marks the page's
+    section tex2jax_ignore, and MathJax 2 typeset none of them until told to process the
+    elements of class "math"; the test fails on that configuration."""
+    pytest.importorskip("sphinx")
+    pytest.importorskip("myst_parser")
+    docs = _ext("pvs_docs")
+    if not (docs.MATHJAX / "MathJax.js").is_file():
+        pytest.skip("needs Debian's libjs-mathjax")
+    site = {}
+    exec(compile((ROOT / "docs" / "conf.py").read_text(encoding="utf-8"), "conf.py", "exec"),
+         {"__file__": str(ROOT / "docs" / "conf.py")}, site)
+
+    def typeset(mathjax2_config):
+        src, out = tmp_path / "src", tmp_path / "out"
+        shutil.rmtree(src, ignore_errors=True)
+        shutil.rmtree(out, ignore_errors=True)
+        src.mkdir()
+        settings = {k: site[k] for k in ("mathjax_path", "mathjax3_config",
+                                         "myst_enable_extensions")}
+        (src / "conf.py").write_text(
+            f"import sys\nsys.path.insert(0, {str(ROOT / 'docs' / '_ext')!r})\n"
+            "import pvs_docs\n"
+            "extensions = ['myst_parser', 'sphinx.ext.mathjax']\n"
+            + "".join(f"{k} = {v!r}\n" for k, v in settings.items())
+            + f"mathjax2_config = {mathjax2_config!r}\n"
+            "def setup(app):\n    app.connect('build-finished', pvs_docs.copy_mathjax)\n",
+            encoding="utf-8")
+        (src / "index.md").write_text(
+            "# t\n\nThe storage $\\eta^T K(\\eta)\\,d\\eta$ and $|\\nu_1| \\le 0.00455$, "
+            "a price of \\$5.\n\n$$\\dot V = \\tilde\\xi^T K \\dot{\\tilde\\xi}$$\n",
+            encoding="utf-8")
+        subprocess.run([sys.executable, "-m", "sphinx", "-q", "-b", "html", str(src), str(out)],
+                       check=True, capture_output=True)
+        page = out / "index.html"
+        written = page.read_text(encoding="utf-8").count('class="math notranslate nohighlight"')
+        dom = subprocess.run([chromium, "--headless=new", "--no-sandbox", "--disable-gpu",
+                              "--no-first-run", "--window-size=800,900",
+                              "--virtual-time-budget=20000", "--dump-dom", page.as_uri()],
+                             capture_output=True, text=True, timeout=180).stdout
+        return written, dom.count('class="MathJax_SVG"'), dom.count("Math Processing Error")
+
+    written, shown, errors = typeset(site["mathjax2_config"])
+    assert written == 3 and shown == 3 and errors == 0, (written, shown, errors)
+    without = {"tex2jax": {k: v for k, v in site["mathjax2_config"]["tex2jax"].items()
+                           if k not in ("processClass", "ignoreClass")}}
+    assert typeset(without)[1] == 0
