@@ -18,6 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from results import write_result
+
 GOAL = 30 * 60.0
 
 
@@ -50,6 +52,13 @@ def main():
           f"{'met' if wall <= GOAL else 'NOT met'})")
     print(f"  baseline  {python_candidate:8.2f} s per candidate with the Python sampled loop -> "
           f"{projected / 60:.0f} min for the search alone (projected)   ratio {projected / wall:.0f}x")
+    write_result("bench_repair", f"wall time of pvs-verify repair on its defaults "
+                 f"({doc['candidates']} candidates, {spec.robustness.n} scenarios confirmed, the "
+                 f"ceiling and the C closed loops included), against the search alone with the "
+                 f"Python sampled loop (projected from one candidate)",
+                 {"ours: the whole repair": wall,
+                  "baseline: the search with the Python loop (projected)": projected,
+                  "goal": GOAL})
 
 
 if __name__ == "__main__":
