@@ -121,12 +121,12 @@ def test_the_documentation_lists_the_same_numbers():
     """docs/conventions.md, the repository's record of the sources, and paper_numbers.py agree."""
     doc = (ROOT / "docs" / "conventions.md").read_text(encoding="utf-8")
     for name, theta in paper_numbers.PIONEER_PARAMETERS.items():
-        match = re.search(rf"`{name}`.*?th = \(([^)]*)\)", doc, re.S)
+        match = re.search(rf"`{name}`.*?\\theta = \(([^)]*)\)", doc, re.S)
         assert match, name
         assert tuple(float(x) for x in match.group(1).split(",")) == theta
-    for key, value in paper_numbers.PAPER_GAINS.items():
-        assert re.search(rf"\b{key} = {value:g}\b", doc), key
-    assert "Kc = diag(70, 4)" in doc and "f = 850 px" in doc
+    for key, value in paper_numbers.PAPER_GAINS.items():       # k1 as $k_1 = 0.25$
+        assert re.search(rf"\${key[0]}_{key[1:]} = {value:g}\$", doc), key
+    assert "$K_c = \\operatorname{diag}(70, 4)$" in doc and "$f = 850$ px" in doc
 
 
 # --------------------------------------------------------------- a sweep's worst case
