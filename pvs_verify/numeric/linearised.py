@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import importlib.metadata
 import json
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -112,8 +113,8 @@ def hinf_norm(A: ArrayLike, B: ArrayLike, rtol: float = 1e-10) -> float:
 def kept_hinf_norm(A: ArrayLike, B: ArrayLike, rtol: float = 1e-10) -> float:
     """:func:`hinf_norm`, kept in the cache folder (``<cache>/linear``): an entry is keyed by the
     matrices (their shapes and bytes), ``rtol``, python-control's version and every file of
-    the packages, and sealed with its digest; one that is missing, does not match its seal or
-    key, or does not read is computed again (and written where the folder is writable). A run
+    the packages, and sealed with its digest (:func:`pvs_verify.runtime.cache.load_entry`: one
+    that is missing is computed, one that fails its check is computed again with a note). A run
     that meets a loop it has met before (the default run's six) takes the norm from there and
     does not import python-control.
 
@@ -137,24 +138,18 @@ def kept_hinf_norm(A: ArrayLike, B: ArrayLike, rtol: float = 1e-10) -> float:
         version = "absent"
     entry_key = cache.key("hinf-norm", version, A.shape, A.tobytes().hex(), B.shape,
                           B.tobytes().hex(), repr(float(rtol)))
-    try:
-        path = cache.folder("linear") / f"hinf_{entry_key}.json"
-    except OSError:
-        return hinf_norm(A, B, rtol)
-    if path.exists() and cache.sealed(path, entry_key) is None:
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-            if doc["key"] == entry_key:
-                return float(doc["norm"])
-        except (OSError, ValueError, KeyError, TypeError):
-            pass
-    value = hinf_norm(A, B, rtol)
-    try:
-        write_text(str(path), json.dumps({"key": entry_key, "norm": repr(value)}))
-        cache.seal(path, entry_key)
-    except OSError:
-        pass
-    return value
+
+    def build(path: Path) -> None:
+        write_text(str(path), json.dumps({"key": entry_key, "norm": repr(hinf_norm(A, B, rtol))}))
+
+    def load(path: Path, fresh: bool) -> float:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        if doc["key"] != entry_key:
+            raise cache.Unusable("the entry names another key")
+        return float(doc["norm"])
+
+    return cache.load_entry(cache.folder("linear") / f"hinf_{entry_key}.json", entry_key,
+                            build, load)
 
 
 def closed_loop_hinf_norm(s: Scenario | ClosedLoop, compiled: bool = True) -> float:
