@@ -70,9 +70,10 @@ __all__ = ["CEILING_SAMPLE", "IPOPT_OPTIONS", "MARGIN_PX", "OUTCOMES", "Ceiling"
            "ScenarioBound", "clopper_pearson", "ceiling_of", "decide_scenario", "ceiling_plan"]
 
 #: Scenarios of the family in the ceiling's sample (the first of the confirmation sweep), at
-#: most ``robustness.n``: one costs some 10 s of wall time on this loaded 2-core machine
-#: (benchmarks/bench_ceiling.py: 1,021 s for 100), so that the sample and the rest of the
-#: default repair stay within its 30 min with the cache cold (200 would not).
+#: most ``robustness.n``: one costs 3-10 s of wall time on this 2-core machine, by its load
+#: (benchmarks/bench_ceiling.py: 326 s for 100 at a load average of 2, 1,021 s with other
+#: work beside it), so that the sample and the rest of the default repair stay within its
+#: 30 min with the cache cold on a loaded machine too (200 would not).
 CEILING_SAMPLE = 100
 
 #: IPOPT's settings (besides silence).
