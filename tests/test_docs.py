@@ -439,3 +439,71 @@ def test_the_site_typesets_every_formula_of_a_page(tmp_path, chromium):
     without = {"tex2jax": {k: v for k, v in site["mathjax2_config"]["tex2jax"].items()
                            if k not in ("processClass", "ignoreClass")}}
     assert typeset(without)[1] == 0
+
+
+# The benchmark figures of the site: what a reader sees on each.
+
+def test_benchmark_bar_numbers_read_as_written():
+    pvs_docs = _ext("pvs_docs")
+    shown = [pvs_docs.bar_number(v) for v in (1711.13, 70267.2, 0.735, 31.78, 0.0, 1e-5, 3e7)]
+    assert shown == ["1,711", "70,267", "0.735", "31.8", "0", "1e-05", "3e+07"]
+
+
+def test_benchmark_figures_keep_their_text_inside_and_label_each_bar(tmp_path):
+    """Every committed result drawn: the title (benchmark, date, machine) inside the figure,
+    one number beside each bar (a zero too, which has no bar on a log scale), no labels on the
+    minor ticks (they overlapped at the page's width); a figure drawn as before (the title over
+    the axes, minor labels) is caught."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    pvs_docs = _ext("pvs_docs")
+    results = pvs_docs.benchmark_results()
+    assert {d["benchmark"] for d in results} >= {"bench_ceiling", "bench_repair", "bench_sweep"}
+
+    def problems(fig, doc):
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        renderer = canvas.get_renderer()
+        box = fig.bbox
+        texts = [t for t in (*fig.texts, *fig.axes[0].texts, fig.axes[0].title)
+                 if t.get_text()]
+        found = [t.get_text() for t in texts
+                 if not (box.x0 - 1 <= t.get_window_extent(renderer).x0
+                         and t.get_window_extent(renderer).x1 <= box.x1 + 1)]
+        labels = [t.get_text() for t in fig.axes[0].texts]
+        if len(labels) != len(doc["figures"]):
+            found.append(f"{len(labels)} bar numbers for {len(doc['figures'])} figures")
+        minor = [t.get_text() for t in fig.axes[0].xaxis.get_minorticklabels() if t.get_text()]
+        if minor:
+            found.append(f"minor tick labels {minor[:3]}")
+        return found
+
+    captured = []
+    original = Figure.savefig
+
+    def keep(self, *args, **kwargs):
+        captured.append(self)
+        return original(self, *args, **kwargs)
+
+    Figure.savefig = keep
+    try:
+        for doc in results:
+            pvs_docs.benchmark_figure(doc, tmp_path / f"{doc['benchmark']}.png")
+    finally:
+        Figure.savefig = original
+    for fig, doc in zip(captured, results):
+        assert problems(fig, doc) == [], doc["benchmark"]
+
+    # The figure as it was drawn before: the title over the axes, no numbers, minor labels.
+    doc = next(d for d in results if d["benchmark"] == "bench_sweep")
+    old = Figure(figsize=(7, 0.45 * len(doc["figures"]) + 1.2), layout="constrained")
+    ax = old.subplots()
+    ax.barh(list(doc["figures"]), list(doc["figures"].values()))
+    ax.set_xscale("log")
+    ax.set_xlim(20, 500)
+    ax.set_title(f"{doc['benchmark']}: {doc['date']}, {doc['machine']} " * 2, fontsize=9)
+    found = problems(old, doc)
+    assert any("bar numbers" in p for p in found)
+    assert any("minor tick labels" in p for p in found)
+    assert any(doc["machine"] in p for p in found)

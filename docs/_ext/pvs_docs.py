@@ -204,19 +204,46 @@ def benchmark_results(folder: Path = RESULTS) -> list:
     return out
 
 
+def bar_number(v: float) -> str:
+    """``v`` to three significant digits as a reader writes it: 1,711, 31.8, 0.735, 0 (powers of
+    ten only outside 0.001 to a million)."""
+    import math
+
+    if v == 0 or not math.isfinite(v):
+        return f"{v:g}"
+    if not 1e-3 <= abs(v) < 1e6:
+        return f"{v:.3g}"
+    return f"{v:,.{max(0, 2 - math.floor(math.log10(abs(v))))}f}"
+
+
 def benchmark_figure(doc: dict, path: Path) -> None:
-    """A horizontal bar chart of one result's figures (log scale: they span decades)."""
+    """A horizontal bar chart of one result's figures (log scale: they span decades), each bar
+    labelled with its number (a zero has no bar on a log scale, its label says so); the axis
+    spans whole decades, labelled at each, and the title gives the machine on a line of its
+    own, so that nothing is cut at the figure's width."""
+    import math
+
     from matplotlib.figure import Figure
+    from matplotlib.ticker import LogLocator, NullFormatter
 
     labels = list(doc["figures"])
     values = [doc["figures"][k] for k in labels]
-    fig = Figure(figsize=(7, 0.45 * len(labels) + 1.2), layout="constrained")
+    positive = [v for v in values if v > 0] or [1.0]
+    low = 10.0 ** math.floor(math.log10(min(positive)))
+    high = 10.0 ** math.ceil(math.log10(max(positive)) + 0.35)   # room for the labels
+    fig = Figure(figsize=(7, 0.45 * len(labels) + 1.4), layout="constrained")
     ax = fig.subplots()
-    ax.barh(labels[::-1], values[::-1], color="#4c72b0")
+    bars = ax.barh(labels[::-1], [max(v, 0.0) for v in values[::-1]], color="#4c72b0")
     ax.set_xscale("log")
+    ax.set_xlim(low, high)
+    ax.xaxis.set_major_locator(LogLocator(base=10.0))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    for bar, v in zip(bars, values[::-1]):
+        ax.text(max(v, low), bar.get_y() + bar.get_height() / 2, " " + bar_number(v),
+                va="center", fontsize=8)
     ax.set_xlabel(f"{doc.get('unit', 'time [s]')} (log scale)")
     ax.set_ylabel("what was timed")
-    ax.set_title(f"{doc['benchmark']}: {doc['date']}, {doc['machine']}", fontsize=9)
+    fig.suptitle(f"{doc['benchmark']}: {doc['date']}\n{doc['machine']}", fontsize=9)
     fig.savefig(path, dpi=110)
 
 
