@@ -20,7 +20,8 @@ checks at most 21 scenarios per claim whatever n is (timed inside each sweep, me
 is timed whole in the prepared process (starting its workers included, so the rate is a little
 pessimistic) less its final check; the 10,000-scenario time is fixed costs + 10,000 / median
 rate. On one core, a sample of ``--sample`` scenarios of each path is checked with every call
-into the compiled library timed (its CPU time, the ctypes argument conversion included): the
+into the compiled library timed (its CPU time, the ctypes argument conversion included; what
+the process holds frozen from the garbage collector, as in the sweep's workers): the
 compiled share of a scenario, the Python time outside it, and the integrator's floor (10,000
 scenarios' compiled time alone, spread over the cores). The machine's CPU steal (time the
 hypervisor gave to other guests, from /proc/stat) and its load average over the measured sweeps
@@ -38,6 +39,7 @@ integral (so the baseline does less work), on one core. The figures are written 
 """
 
 import argparse
+import gc
 import math
 import os
 import statistics
@@ -111,6 +113,10 @@ def compiled_time(plan, indices, batch):
     integrators.library, checker.BATCH = library, batch
     try:
         plan.check_all(indices[:batch])                  # libraries loaded, caches warm
+        # What this process holds by now (the Functions, the derivations, the loops) frozen,
+        # as every sweep worker freezes what it inherits (runtime.processes.worker_setup):
+        # otherwise each full collection scans it again, Python time no worker spends.
+        gc.freeze()
         spent[0] = 0.0
         start = time.process_time()
         for k in range(0, len(indices), batch):
@@ -118,6 +124,7 @@ def compiled_time(plan, indices, batch):
         total = time.process_time() - start
     finally:
         integrators.library, checker.BATCH = original, PATHS["batched"]
+        gc.unfreeze()
     return total / len(indices), spent[0] / len(indices)
 
 
