@@ -87,6 +87,29 @@ def test_the_scenario_validates_a_users_controller_key_by_key():
         assert str(info.value).startswith(says), str(info.value)
 
 
+def test_a_formula_checked_once_is_not_trusted_again_when_bad_or_with_other_names():
+    """The whitelist's answer is kept per (formula, names) for the thousands of scenarios of
+    one controller a sweep makes; a bad formula is refused every time it is met, a formula
+    valid with one set of gains is refused where its gain is not declared, and a K entry that
+    uses the camera's f is refused on every scenario, not only the first."""
+    bad = {"K11": "k1 * q", "K22": "k2"}
+    for _ in range(2):
+        with pytest.raises(ScenarioError, match="controller.K11: unknown name 'q'"):
+            from_dict({"controller": bad})
+    own = {"K11": "k1 * g", "K22": "k2", "gains": {"g": 2.0}}
+    assert from_dict({"controller": own}).controller.custom
+    with pytest.raises(ScenarioError, match="unknown name 'g'"):
+        from_dict({"controller": {"K11": "k1 * g", "K22": "k2"}})
+    camera = {"K11": "k1 * f", "K22": "k2"}
+    for _ in range(2):
+        with pytest.raises(ScenarioError, match="uses f"):
+            from_dict({"controller": camera})
+    s = from_dict({"controller": own})
+    for _ in range(2):
+        with pytest.raises(ScenarioError, match="unknown name 'q'"):
+            s.with_(controller={"K22": "k2 * q"})
+
+
 @pytest.mark.slow
 def test_k_of_55_typed_in_reproduces_the_built_in_verdicts():
     s = from_dict({"controller": K55})

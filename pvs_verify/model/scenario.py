@@ -121,14 +121,24 @@ def _user_controller(c, prefix):
     names = (*FORMULA_NAMES, *c.gains)
     for key, text in c.formulas.items():
         try:
-            tree = check_formula(text, names)        # the whitelist, before sympy is loaded
+            camera = _camera_names(text, names)      # the whitelist, before sympy is loaded
         except ExpressionError as exc:
             raise ScenarioError(f"{prefix}{key}", str(exc)) from None
-        camera = sorted({n.id for n in ast.walk(tree) if isinstance(n, ast.Name)} & {"f", "D"})
         if key in GAIN_KEYS and camera:
             raise ScenarioError(f"{prefix}{key}", f"uses {' and '.join(camera)}: an entry of "
                                 "K takes the features, the goal and the gains, not the "
                                 "camera's f and D (v_xi may use them)")
+
+
+@functools.lru_cache(maxsize=1024)
+def _camera_names(text, names):
+    """The camera's names (``f``, ``D``) that the formula ``text`` uses, once it is inside the
+    whitelist with the symbols ``names`` (:func:`derivations.user_formulas.check_formula`; its
+    :class:`ExpressionError` otherwise). Kept per (text, names): a sweep or a repair makes
+    thousands of scenarios of one controller, and parsing its formulas again was most of the
+    time each took (2.5 ms of which 1.5 ms for the radial structure's two)."""
+    tree = check_formula(text, names)
+    return tuple(sorted({n.id for n in ast.walk(tree) if isinstance(n, ast.Name)} & {"f", "D"}))
 
 
 def _own_gain_name(name):
