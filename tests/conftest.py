@@ -1,7 +1,8 @@
 import pytest
 
-#: Markers a test gets from the fixtures it uses (the fixture is what needs the tool).
-_MARKED_BY_FIXTURE = {"chromium": "browser", "arm_gcc": "needs_arm"}
+#: Markers a test gets from the fixtures it uses (the fixture is what needs the tool, or what
+#: takes the time: the default run's whole report, some 100-170 s, makes each of its tests slow).
+_MARKED_BY_FIXTURE = {"chromium": "browser", "arm_gcc": "needs_arm", "default_report": "slow"}
 #: Fixtures computed once per test process, whose tests pytest-xdist keeps on one worker
 #: (``--dist loadgroup``) so that each is computed once in a parallel run too.
 _GROUPED_BY_FIXTURE = ("default_report", "symbolic_verdicts")
