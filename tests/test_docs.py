@@ -482,9 +482,8 @@ def test_benchmark_figures_keep_their_text_inside_and_label_each_bar(tmp_path):
     captured = []
     original = Figure.savefig
 
-    def keep(self, *args, **kwargs):
+    def keep(self, *args, **kwargs):            # the figure, drawn below (not the PNG file)
         captured.append(self)
-        return original(self, *args, **kwargs)
 
     Figure.savefig = keep
     try:
