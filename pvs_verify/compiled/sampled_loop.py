@@ -26,6 +26,7 @@ from ..model.closed_loop import (PLANT_LAYOUT, ParameterLayout, initial_state, l
                                  layout_problems, parameters, plant, structure)
 from ..model.casadi_functions import functions
 from ..model.geometry import stop_conditions
+from ..model.prefilter import prefilter_step
 from .integrators import compile_files, c_compiler, compiler_identity, identity_source
 from .integrators import load_checked
 
@@ -41,14 +42,18 @@ __all__ = ["RK4_STEPS", "ROW_NAMES", "FRAME_NAMES", "frame_layout", "run_sampled
 
 #: RK4 steps of the plant per camera frame.
 RK4_STEPS = 32
+#: Numbers carried from frame to frame besides the state: the filter's estimate (4) and the
+#: held mu_cmd, mu_ref, mu_ref_dot, v_xi and mu_f (2 each).
+_CARRIED = 14
 #: The per-frame rows of a run (as in the reference loop), then the stop code.
 ROW_NAMES = ("state", "xi", "xi_meas", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_used",
-             "target", "camera_xz", "mu_ref_dot", "stop")
+             "target", "camera_xz", "mu_ref_dot", "mu_f", "stop")
 #: The sampled loop's own numbers, the block ``frame`` after the continuous loop's layout:
 #: camera period [s], camera frames per control period, alpha and beta of the filter, the
-#: robot's limits [m/s, rad/s], image width [px], limits on (1) or off (0).
+#: robot's limits [m/s, rad/s], image width [px], limits on (1) or off (0), the prefilter's
+#: bounds [m/s, rad/s] and rate bounds [m/s^2, rad/s^2] (read where it is on).
 FRAME_NAMES = ("period", "ratio", "alpha", "beta", "max_v", "max_omega", "image_width",
-               "limits")
+               "limits", "prefilter_v", "prefilter_omega", "prefilter_a_v", "prefilter_a_omega")
 
 
 def frame_layout(law: Variant | UserLaw) -> ParameterLayout:
@@ -75,8 +80,10 @@ def _rk4(dynamics):
 
 def frame_function(s: Scenario) -> ca.Function:
     """The casadi Function of one frame of scenario ``s``'s structure: (k, carry, noise, p) ->
-    (carry, row). ``carry`` = [state, est_x, est_v, mu_cmd, mu_ref, mu_ref_dot, v_xi]; ``p``
-    in :func:`frame_layout` (:func:`_frame_parameters`)."""
+    (carry, row). ``carry`` = [state, est_x, est_v, mu_cmd, mu_ref, mu_ref_dot, v_xi, mu_f];
+    ``p`` in :func:`frame_layout` (:func:`_frame_parameters`). Where the controller's
+    prefilter is on (:mod:`pvs_verify.model.prefilter`), (30) tracks mu_f at its
+    finite-difference rate; otherwise mu_f is mu_ref and the graph is the one without it."""
     fn = functions()
     key = structure(s)
     dynamic = s.robot.dynamics is Dynamics.PIONEER3DX
@@ -87,10 +94,11 @@ def frame_function(s: Scenario) -> ca.Function:
     if problems:
         raise ValueError("; ".join(problems))
     k, noise = ca.MX.sym("k"), ca.MX.sym("noise", 2)
-    carry = ca.MX.sym("carry", nx + 12)
+    carry = ca.MX.sym("carry", nx + _CARRIED)
     p = blocks.symbol("p", ca.MX)
     x, est_x, est_v = carry[:nx], carry[nx:nx + 2], carry[nx + 2:nx + 4]
-    mu_cmd, mu_ref, mu_ref_dot, v_xi = (carry[nx + 4 + 2 * i:nx + 6 + 2 * i] for i in range(4))
+    mu_cmd, mu_ref, mu_ref_dot, v_xi, mu_f = (carry[nx + 4 + 2 * i:nx + 6 + 2 * i]
+                                              for i in range(5))
     q = blocks.unpack(p)
     tp, camera, xi_d, gains, Kc, theta, comp = (q[name] for name in (
         "target", "camera", "xi_d", "gains", "Kc", "theta", "compensation"))
@@ -117,20 +125,28 @@ def frame_function(s: Scenario) -> ca.Function:
     new_r, new_ref, new_rate, new_v = fn.step[key.variant](xi, xi_d, v_used, mu_meas, camera,
                                                            gains, Kc, theta, comp)
     control = ca.fmod(k, ratio) == 0
-    command = new_r if dynamic else new_ref
+    new_f = new_ref
+    if s.controller.prefiltered:
+        speeds = ca.vertcat(frame["prefilter_v"], frame["prefilter_omega"])
+        rates = ca.vertcat(frame["prefilter_a_v"], frame["prefilter_a_omega"])
+        previous = ca.if_else(k == 0, ca.fmin(ca.fmax(mu_meas, -speeds), speeds), mu_f)
+        new_f, new_rate = prefilter_step()(previous, new_ref, speeds, rates, ratio * Tc)
+        new_r = fn.compensation(mu_meas, new_f, new_rate, theta, comp)
+    command = new_r if dynamic else new_f
     bound = ca.vertcat(frame["max_v"], frame["max_omega"])
     command = ca.if_else(frame["limits"] > 0, ca.fmin(ca.fmax(command, -bound), bound), command)
     mu_cmd = ca.if_else(control, command, mu_cmd)
     mu_ref = ca.if_else(control, new_ref, mu_ref)
     mu_ref_dot = ca.if_else(control, new_rate, mu_ref_dot)
     v_xi = ca.if_else(control, new_v, v_xi)
+    mu_f = ca.if_else(control, new_f, mu_f)
     row = ca.vertcat(x, xi_true, xi, mu_meas, mu_ref, mu_cmd, v_xi, v_T, v_used, pos, cxz,
-                     mu_ref_dot, stop)
+                     mu_ref_dot, mu_f, stop)
     held = PLANT_LAYOUT.pack_symbols({"mu_r": mu_cmd, "theta": theta})
     x_next = _rk4(s.robot.dynamics)(x, ca.repmat(held, 1, RK4_STEPS),
                                     ca.repmat(Tc / RK4_STEPS, 1, RK4_STEPS))[:, -1]
     return ca.Function("pvs_frame", [carry, k, noise, p],
-                       [ca.vertcat(x_next, est_x, est_v, mu_cmd, mu_ref, mu_ref_dot, v_xi),
+                       [ca.vertcat(x_next, est_x, est_v, mu_cmd, mu_ref, mu_ref_dot, v_xi, mu_f),
                         row], ["carry", "k", "noise", "p"], ["carry_next", "row"])
 
 
@@ -140,7 +156,8 @@ def _frame_parameters(s):
     c, cam, r, e = s.controller, s.camera, s.robot, s.estimator
     frame = {"period": cam.period, "ratio": max(1, int(round(c.period / cam.period))),
              "alpha": e.alpha, "beta": e.beta, "max_v": r.max_v, "max_omega": r.max_omega,
-             "image_width": cam.image_width, "limits": 1.0 if r.limits else 0.0}
+             "image_width": cam.image_width, "limits": 1.0 if r.limits else 0.0,
+             **{name: getattr(c, name) for name in FRAME_NAMES if name.startswith("prefilter_")}}
     return frame_layout(c.law).pack({**parameters(s),
                                      "frame": [frame[name] for name in FRAME_NAMES]})
 
@@ -192,7 +209,8 @@ def _library(s, frames):
 def _structure_text(s):
     """What the compiled run's graph depends on besides its numbers: the structure (controller,
     dynamics, estimator, camera model) and the length of the gains input."""
-    return "/".join(map(str, (*structure(s), len(parameters(s)["gains"]))))
+    return "/".join(map(str, (*structure(s), len(parameters(s)["gains"]),
+                              *(("prefiltered",) if s.controller.prefiltered else ()))))
 
 
 def run_sampled(s: Scenario) -> dict[str, Any]:
@@ -219,7 +237,7 @@ def run_sampled(s: Scenario) -> dict[str, Any]:
     noise = (rng.normal(0.0, s.camera.noise, (frames + 1, 2)) if s.camera.noise > 0
              else np.zeros((frames + 1, 2)))
     nx = 3 + s.robot.dynamics.n_states
-    carry0 = np.zeros(nx + 12)
+    carry0 = np.zeros(nx + _CARRIED)
     carry0[:nx] = initial_state(s)[:nx]
     p = _frame_parameters(s)
     _, rows = lib(carry0, np.arange(frames + 1)[None, :], noise.T, np.tile(p, (frames + 1, 1)).T)
@@ -227,7 +245,7 @@ def run_sampled(s: Scenario) -> dict[str, Any]:
     stops = np.flatnonzero(rows[:, -1] > 0)
     end = int(stops[0]) if stops.size else frames + 1
     status = int(rows[stops[0], -1]) if stops.size else 0
-    sizes = (nx, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 1)
+    sizes = (nx, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 1)
     split = np.cumsum([0, *sizes])
     out: dict[str, Any] = {name: rows[:end, a:b]
                            for name, a, b in zip(ROW_NAMES, split[:-1], split[1:])}

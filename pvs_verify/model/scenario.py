@@ -14,7 +14,8 @@ metadata (:func:`dataclasses.field`), and nothing here looks a key up by its nam
   ``aliases``: {old word: (its replacement, why)}, read with a one-line note;
 - ``rule``: a callable of the object and its key prefix that raises :class:`ScenarioError` where
   the field contradicts the others (``estimator.beta`` below 4 - 2 alpha, ...);
-- ``omitted_empty``: an empty string means not given, and :func:`to_toml` writes none.
+- ``omitted_empty``: an empty string (or a number 0, an "off") means not given, and
+  :func:`to_toml` writes none.
 
 A field without these is a string, a true/false or a section, by its default. :func:`validate`
 is the one check: every constructor calls it (``__post_init__``), so ``Scenario.with_``,
@@ -100,7 +101,8 @@ def _user_controller(c, prefix):
     gain names other than the paper's only for it. (Whether sympy's evaluation keeps a formula
     finite is decided on reading a file: it needs sympy.)"""
     extra = [k for k in c.gains if k not in PAPER_GAINS]
-    given = [f.name for f in fields(c) if f.metadata.get("omitted_empty") and getattr(c, f.name)]
+    given = [f.name for f in fields(c) if f.metadata.get("omitted_empty")
+             and isinstance(f.default, str) and getattr(c, f.name)]
     if not c.custom:
         if extra:
             raise ScenarioError(f"{prefix}gains.{extra[0]}",
@@ -129,6 +131,16 @@ def _user_controller(c, prefix):
             raise ScenarioError(f"{prefix}{key}", f"uses {' and '.join(camera)}: an entry of "
                                 "K takes the features, the goal and the gains, not the "
                                 "camera's f and D (v_xi may use them)")
+
+
+def _prefilter(c, prefix):
+    """The reference prefilter is off (all four numbers 0) or on (all four positive)."""
+    names = ("prefilter_v", "prefilter_omega", "prefilter_a_v", "prefilter_a_omega")
+    given = [n for n in names if getattr(c, n) > 0]
+    if given and len(given) != len(names):
+        missing = next(n for n in names if n not in given)
+        raise ScenarioError(f"{prefix}{missing}", "must be > 0 with the other prefilter keys "
+                            f"(the prefilter is on: {', '.join(given)} given); all four 0 is off")
 
 
 def _own_gain_name(name):
@@ -279,6 +291,13 @@ class Controller:
         A user's passive output v_xi (both or neither; empty: J^T K xi~).
     name : str
         The name the verdicts of a user's controller carry (empty: ``custom``).
+    prefilter_v, prefilter_omega : float
+        The reference prefilter between (23) and (30) (docs/repair.md): the bounds [m/s],
+        [rad/s] of the reference mu_f the compensation tracks, |v_f| <= prefilter_v,
+        |omega_f| <= prefilter_omega (sampled mode; choice: off, all four 0).
+    prefilter_a_v, prefilter_a_omega : float
+        The prefilter's rate bounds [m/s^2], [rad/s^2]: |mu_f| changes by at most these
+        times the control period per control step (on: all four > 0).
     """
 
     variant: Variant = _ruled(Variant.PROOF, choices=Variant)
@@ -298,9 +317,21 @@ class Controller:
     v_xi_1: str = _ruled("", omitted_empty=True)
     v_xi_2: str = _ruled("", omitted_empty=True)
     name: str = _ruled("", omitted_empty=True)
+    # The prefilter (0: off, and to_toml writes none of the four); the first carries the rule.
+    prefilter_v: float = _ruled(0.0, range=Range(0.0, 100.0, "m/s"), omitted_empty=True,
+                                rule=_prefilter)
+    prefilter_omega: float = _ruled(0.0, range=Range(0.0, 100.0, "rad/s"), omitted_empty=True)
+    prefilter_a_v: float = _ruled(0.0, range=Range(0.0, 1e4, "m/s^2"), omitted_empty=True)
+    prefilter_a_omega: float = _ruled(0.0, range=Range(0.0, 1e4, "rad/s^2"),
+                                      omitted_empty=True)
 
     def __post_init__(self) -> None:
         validate(self)
+
+    @property
+    def prefiltered(self) -> bool:
+        """Whether the reference prefilter between (23) and (30) is on."""
+        return self.prefilter_v > 0
 
     @property
     def formulas(self) -> dict[str, str]:

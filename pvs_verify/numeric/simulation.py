@@ -22,7 +22,7 @@ from ..compiled import integrators, sampled_loop
 from ..runtime.cache import EntryError
 from ..model import target_motion
 from ..model.choices import CameraModel, Dynamics, EstimatorKind, Integrator, Mode
-from ..model import closed_loop
+from ..model import closed_loop, prefilter
 from ..model.closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, PLANT_LAYOUT,
                                  ClosedLoop, Integrals, initial_state, loop_of, parameters,
                                  system)
@@ -359,7 +359,10 @@ def alpha_beta_arrays(x: ArrayLike, v: ArrayLike, z: ArrayLike, period: float, a
 def simulate_sampled(s: Scenario, controller: ca.Function | None = None,
                      compiled: bool = False) -> Result:
     """Camera frames every ``camera.period``; control every ``controller.period`` (rounded to a
-    whole number of frames), zero-order hold, alpha-beta or exact v_T, noise, velocity limits.
+    whole number of frames), zero-order hold, alpha-beta or exact v_T, noise, velocity limits,
+    and where the controller's prefilter is on (:mod:`pvs_verify.model.prefilter`) the
+    compensation (30) tracking mu_f at its finite-difference rate (signal ``mu_f``; without
+    the prefilter ``mu_f`` is ``mu_ref``).
 
     ``controller`` replaces the controller step (same inputs and outputs as
     ``functions().step[variant]``), e.g. the compiled C loaded with ``casadi.external``.
@@ -391,9 +394,13 @@ def simulate_sampled(s: Scenario, controller: ca.Function | None = None,
     mu_cmd = np.zeros(2)
     rows: dict[str, list[Any]] = {k: [] for k in (
         "t", "state", "xi", "xi_meas", "mu", "mu_ref", "mu_r", "v_xi", "v_T", "v_T_used", "target",
-        "camera_xz", "mu_ref_dot")}
+        "camera_xz", "mu_ref_dot", "mu_f")}
     status = 0
-    mu_ref = v_xi = mu_ref_dot = np.zeros(2)
+    mu_ref = v_xi = mu_ref_dot = mu_f = np.zeros(2)
+    filtered = c.prefiltered
+    bound, rate = np.asarray(prefilter.speed_bounds(c)), np.asarray(prefilter.rate_bounds(c))
+    prefilter_step = prefilter.prefilter_step()
+    held_f: np.ndarray | None = None          # the prefilter's last mu_f (None: no step yet)
     for k in range(n + 1):
         t = k * Tc
         pos, vel = (np.asarray(a).ravel() for a in target_fn(t, tp))
@@ -418,14 +425,22 @@ def simulate_sampled(s: Scenario, controller: ca.Function | None = None,
         if k % ratio == 0:
             out = step(xi, xi_d, v_used, mu_meas, camera, gains, Kc, theta, comp)
             mu_r, mu_ref, mu_ref_dot, v_xi = (np.asarray(a).ravel() for a in out)
-            mu_cmd = mu_r if dynamic else mu_ref.copy()
+            mu_f = mu_ref
+            if filtered:                  # (30) tracks mu_f, at its finite-difference rate
+                previous = np.clip(mu_meas, -bound, bound) if held_f is None else held_f
+                mu_f, mu_ref_dot = (np.asarray(a).ravel() for a in prefilter_step(
+                    previous, mu_ref, bound, rate, ratio * Tc))
+                mu_r = np.asarray(fn.compensation(mu_meas, mu_f, mu_ref_dot, theta, comp)
+                                  ).ravel()
+                held_f = mu_f
+            mu_cmd = mu_r if dynamic else mu_f.copy()
             if s.robot.limits:
                 mu_cmd = np.clip(mu_cmd, [-s.robot.max_v, -s.robot.max_omega],
                                  [s.robot.max_v, s.robot.max_omega])
         for name, val in (("t", t), ("state", x.copy()), ("xi", xi_true), ("xi_meas", xi),
                           ("mu", mu_meas.copy()), ("mu_ref", mu_ref), ("mu_r", mu_cmd.copy()),
                           ("v_xi", v_xi), ("v_T", v_T), ("v_T_used", v_used), ("target", pos),
-                          ("camera_xz", cxz), ("mu_ref_dot", mu_ref_dot)):
+                          ("camera_xz", cxz), ("mu_ref_dot", mu_ref_dot), ("mu_f", mu_f)):
             rows[name].append(val)
         if k == n:
             break
