@@ -178,6 +178,12 @@ def parameters_header(scenario: Scenario, origin: str) -> str:
     return "\n".join(lines)
 
 
+#: Why no C is generated for a controller with the reference prefilter on.
+PREFILTER_REFUSAL = ("no C for a controller with the reference prefilter on "
+                     "(controller.prefilter_*): the generated step and closed-loop program "
+                     "have no prefilter, so their C would not be this controller")
+
+
 def generate(out_dir: str | os.PathLike[str], scenario: Scenario | None = None,
              origin: str = "the paper's defaults") -> dict[str, str]:
 
@@ -197,10 +203,17 @@ def generate(out_dir: str | os.PathLike[str], scenario: Scenario | None = None,
     -------
     dict
         Paths by kind: "c", "h", "params", "program".
+
+    Raises
+    ------
+    ValueError
+        For a controller with the reference prefilter on (:data:`PREFILTER_REFUSAL`).
     """
     from ..model.scenario import Scenario
 
     scenario = scenario or Scenario()
+    if scenario.controller.prefiltered:
+        raise ValueError(PREFILTER_REFUSAL)
     os.makedirs(out_dir, exist_ok=True)
     law = scenario.controller.law
     fns = controller_functions(law)

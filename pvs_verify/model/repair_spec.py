@@ -13,6 +13,7 @@ import os
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
+from derivations.command_bounds import COMMANDS_BOUNDED
 from derivations.paper_numbers import COMPENSATION_NAMES
 from derivations.controller_choices import Variant
 from ..runtime.inputs import InputError, read_toml
@@ -20,7 +21,8 @@ from .numeric_claims import NUMERIC_IDS
 from .ranges import shown
 from .scenario import Scenario
 
-__all__ = ["DEFAULT_SPEC", "STRUCTURES", "SEARCH_GAINS", "OTHER_PARAMETERS", "SpecError",
+__all__ = ["DEFAULT_SPEC", "STRUCTURES", "SEARCH_GAINS", "EXTRA_CLAIMS", "PREFILTER_PARAMETERS",
+           "OTHER_PARAMETERS", "SpecError",
            "RepairSpec", "ProofSpec", "PerformanceSpec", "SearchSpec", "RobustnessSpec",
            "spec_from", "load_spec", "as_list", "structure_base", "unknown_gains", "with_gains",
            "searched_values"]
@@ -35,13 +37,26 @@ STRUCTURES: dict[str, dict[str, Any]] = {
                "K22": "k1/(s2**2*(a1 + (xi_tilde_1/s1)**2 + (xi_tilde_2/s2)**2)**1.5)",
                "gains": {"s1": 100.0, "s2": 50.0}, "name": "radial"},
 }
+#: ``radial_prefiltered``: ``radial`` with the reference prefilter on, its bounds chosen so
+#: that the exact bound of (30) on |mu_r| fits the default spec (kinematic.commands_bounded:
+#: |v_r| <= 0.682 m/s, |omega_r| <= 1.479 rad/s with the compensation's l_v up to 0.003).
+STRUCTURES["radial_prefiltered"] = {
+    **STRUCTURES["radial"], "name": "radial_prefiltered",
+    "prefilter_v": 0.6, "prefilter_omega": 1.2, "prefilter_a_v": 0.3, "prefilter_a_omega": 0.6}
+#: The prefilter's parameters, which a search may scale or the structure fixes.
+PREFILTER_PARAMETERS = ("prefilter_v", "prefilter_omega", "prefilter_a_v", "prefilter_a_omega")
 
 
 _RADIAL_GAINS = ("k1", "a1", "s1", "s2", "Kc_1", "l_v", "k_v")
 _OTHER_GAINS = ("k1", "k2")
 #: The gains a search scales where the spec names none: for ``radial`` its K's, Kc_1 and the
 #: velocity compensation's; for the others the paper's k1, k2.
-SEARCH_GAINS = {"radial": list(_RADIAL_GAINS)}
+#: For ``radial_prefiltered`` the same without l_v: |l_v| enters the bound of |v_r| whole.
+_PREFILTERED_GAINS = tuple(g for g in _RADIAL_GAINS if g != "l_v")
+SEARCH_GAINS = {"radial": list(_RADIAL_GAINS), "radial_prefiltered": list(_PREFILTERED_GAINS)}
+#: Proof obligations a structure adds to the default ones where the spec names none: the
+#: prefiltered structure's commands bounded by construction.
+EXTRA_CLAIMS = {"radial_prefiltered": (COMMANDS_BOUNDED,)}
 
 
 class SpecError(ValueError):
@@ -163,7 +178,7 @@ class _Section:
 def _controller_claims():
     from derivations.controller_claims import CONTROLLER_CLAIM_IDS
 
-    return CONTROLLER_CLAIM_IDS
+    return (*CONTROLLER_CLAIM_IDS, COMMANDS_BOUNDED)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -174,7 +189,10 @@ class ProofSpec(_Section):
     ----------
     claims : tuple of str
         Claims of (19)-(24) (:data:`derivations.controller_claims.CONTROLLER_CLAIM_IDS`),
-        decided symbolically for the structure: each must ``pass``.
+        decided symbolically for the structure, and ``kinematic.commands_bounded`` (the exact
+        bound of the commands of (30) within ``performance.max_v`` and ``max_omega`` over the
+        family's stated ranges): each must ``pass``. In a file naming none, a structure of
+        :data:`EXTRA_CLAIMS` adds its own to the default ones.
     """
 
     NAME = "proof"
@@ -405,15 +423,19 @@ def spec_from(doc: object) -> RepairSpec | list[RepairSpec]:
     for name in names:                      # each name checked before any spec is made
         RepairSpec(name)
     gains_given = "gains" in tables.get("search", {})
+    claims_given = "claims" in tables.get("proof", {})
     specs = [RepairSpec(name, **{**sections, "search": sections["search"] if gains_given
                                  else dataclasses.replace(sections["search"],
-                                                          gains=_default_gains(name))})
+                                                          gains=_default_gains(name)),
+                                 "proof": sections["proof"] if claims_given
+                                 else dataclasses.replace(sections["proof"], claims=(
+                                     *sections["proof"].claims, *EXTRA_CLAIMS.get(name, ())))})
              for name in names]
     return specs if several else specs[0]
 
 
 def _default_gains(structure: str) -> tuple[str, ...]:
-    return _RADIAL_GAINS if structure == "radial" else _OTHER_GAINS
+    return tuple(SEARCH_GAINS[structure]) if structure in SEARCH_GAINS else _OTHER_GAINS
 
 
 def as_list(spec: RepairSpec | Iterable[RepairSpec]) -> list[RepairSpec]:
@@ -466,7 +488,7 @@ def structure_base(spec: RepairSpec, scenario: Scenario | None = None) -> Scenar
 
 
 #: Parameters besides K's gains that a search may scale: Kc of (23) and the compensation of (32).
-OTHER_PARAMETERS = ("Kc_1", "Kc_2", *COMPENSATION_NAMES)
+OTHER_PARAMETERS = ("Kc_1", "Kc_2", *COMPENSATION_NAMES, *PREFILTER_PARAMETERS)
 
 
 def unknown_gains(spec: RepairSpec, base: Scenario) -> None:
@@ -484,19 +506,24 @@ def with_gains(base: Scenario, spec: RepairSpec, x: Iterable[float]) -> Scenario
     multiplied by 10**x."""
     c = base.controller
     gains, Kc, comp = dict(c.gains), list(c.Kc), dict(c.compensation)
+    prefiltered = {name: getattr(c, name) for name in PREFILTER_PARAMETERS}
     for name, exponent in zip(spec.search.gains, x):
         factor = 10.0 ** exponent
-        if name in ("Kc_1", "Kc_2"):
+        if name in prefiltered:
+            prefiltered[name] = float(prefiltered[name] * factor)
+        elif name in ("Kc_1", "Kc_2"):
             Kc[int(name[-1]) - 1] = float(Kc[int(name[-1]) - 1] * factor)
         elif name in comp:
             comp[name] = float(comp[name] * factor)
         else:
             gains[name] = float(gains[name] * factor)
-    return base.with_(controller={"gains": gains, "Kc": tuple(Kc), "compensation": comp})
+    return base.with_(controller={"gains": gains, "Kc": tuple(Kc), "compensation": comp,
+                                  **prefiltered})
 
 
 def searched_values(s: Scenario, spec: RepairSpec) -> dict[str, float]:
     """{name: value} of the searched gains in scenario ``s``."""
     c = s.controller
-    values = {**c.gains, "Kc_1": c.Kc[0], "Kc_2": c.Kc[1], **c.compensation}
+    values = {**c.gains, "Kc_1": c.Kc[0], "Kc_2": c.Kc[1], **c.compensation,
+              **{name: getattr(c, name) for name in PREFILTER_PARAMETERS}}
     return {name: values[name] for name in spec.search.gains}

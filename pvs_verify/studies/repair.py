@@ -41,17 +41,19 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from derivations.command_bounds import COMMANDS_BOUNDED
 from ..runtime.atomic import write_text
 from ..model.experiments import experiment
 from ..model.repair_spec import (PerformanceSpec, ProofSpec, RepairSpec, as_list,
                                  searched_values, structure_base, unknown_gains, with_gains)
 from ..model.scenario import Scenario, to_toml
+from ..numeric.commands_bounded import StatedRanges, commands_bounded
 from ..numeric.simulation import Result, simulate
 from ..runtime.journal import JournalError, is_number, open_journal
 from ..runtime.processes import WorkerDied, WorkerPool
 from ..runtime.stopping import Stopped
 from .ceiling import Ceiling, ceiling_of, clopper_pearson
-from .sweep import SweepPlan, SweepResult, run_sweep
+from .sweep import SPACE, SweepPlan, SweepResult, run_sweep
 
 if TYPE_CHECKING:
     from derivations.verdict import Verdict
@@ -60,7 +62,7 @@ if TYPE_CHECKING:
 __all__ = ["performance", "obligations", "candidate", "search_gains", "confirm", "repair",
            "RepairResult", "RunPerformance", "Robustness", "reproduce_in_c", "write_outputs",
            "at_camera_rate", "on_experiment", "experiments_performance", "REQUIREMENTS",
-           "JournalError"]
+           "JournalError", "family_ranges"]
 
 #: Seed offset of the random scenarios in the search's objective (apart from any confirmation
 #: sweep's seed, so that the confirmation tests scenarios the search did not see).
@@ -177,11 +179,30 @@ def experiments_performance(s: Scenario, p: PerformanceSpec) -> dict[int, RunPer
     return {n: performance(at_camera_rate(s, p, n), p) for n in p.experiments}
 
 
-def obligations(s: Scenario, proof: ProofSpec) -> list[Verdict]:
-    """The verdicts of the proof obligations for ``s``'s controller (symbolic)."""
+def family_ranges() -> StatedRanges:
+    """The stated ranges of the sweep's family (:data:`pvs_verify.studies.sweep.SPACE`): the
+    target's distance, its largest speed (the constant part plus the sinusoid's largest
+    lateral speed 2 pi A / P) and acceleration ((2 pi / P)^2 A)."""
+    amplitude, period = SPACE["amplitude"][1], SPACE["period"][0]
+    return StatedRanges(SPACE["distance"], SPACE["speed"][1] + 2 * math.pi * amplitude / period,
+                        (2 * math.pi / period) ** 2 * amplitude)
+
+
+def obligations(s: Scenario, proof: ProofSpec,
+                performance: PerformanceSpec | None = None) -> list[Verdict]:
+    """The verdicts of the proof obligations for ``s``'s controller, in the spec's order: the
+    claims of (19)-(24) (symbolic) and ``kinematic.commands_bounded`` (the exact bound of the
+    commands within ``performance``'s limits over :func:`family_ranges`, at the spec's camera
+    rate)."""
     from .commands import controller_verdicts
 
-    return controller_verdicts(s, list(proof.claims))
+    p = performance or PerformanceSpec()
+    symbolic_ids = [c for c in proof.claims if c != COMMANDS_BOUNDED]
+    found = {v.id: v for v in (controller_verdicts(s, symbolic_ids) if symbolic_ids else [])}
+    if COMMANDS_BOUNDED in proof.claims:
+        found[COMMANDS_BOUNDED] = commands_bounded(at_camera_rate(s, p), p.max_v, p.max_omega,
+                                                   family_ranges())
+    return [found[c] for c in proof.claims]
 
 
 def candidate(base: Scenario, spec: RepairSpec,
@@ -556,7 +577,7 @@ def _searched(spec: RepairSpec, scenario: Scenario | None,
         raise JournalError(f"no repair to resume in {out_dir}")
     base = structure_base(spec, scenario)
     stage = (lambda name: (lambda d, t: progress(d, t, name))) if progress else (lambda name: None)
-    proof = obligations(base, spec.proof)
+    proof = obligations(base, spec.proof, spec.performance)
     binding = [f"{v.id}: {v.status}: {v.summary}" for v in proof if v.status != "pass"]
     r = spec.robustness
     ceiling = ceiling_of(base, spec.performance, r,
@@ -604,7 +625,7 @@ def _searched(spec: RepairSpec, scenario: Scenario | None,
     best = best.with_(name="repaired")
     # The obligations again, for the controller found: its own gains (s1, s2, ...) enter the
     # symbolic claims at their values, and the bound of v_xi is the one of its gains.
-    final = obligations(best, spec.proof)
+    final = obligations(best, spec.proof, spec.performance)
     binding += [f"{v.id}: {v.status} with the gains found: {v.summary}" for v, first
                 in zip(final, proof) if v.status != "pass" and first.status == "pass"]
     verdicts = []
@@ -651,7 +672,7 @@ def _best_structure(specs, scenario, progress, workers, out_dir, resume):
 
     outcomes, results = [], []
     for spec in specs:
-        proof = obligations(structure_base(spec, scenario), spec.proof)
+        proof = obligations(structure_base(spec, scenario), spec.proof, spec.performance)
         failed = [f"{v.id} {v.status}" for v in proof if v.status != "pass"]
         if failed:
             outcomes.append((spec.structure, "rejected, not searched: " + ", ".join(failed)))
@@ -684,8 +705,9 @@ def write_outputs(result: RepairResult, out_dir: str | os.PathLike[str]) -> dict
     out.mkdir(parents=True, exist_ok=True)
     paths = {"toml": str(out / "repaired.toml"), "json": str(out / "repair.json")}
     write_text(paths["toml"], to_toml(result.scenario))
-    paths.update({f"c_{k}": v for k, v in generate(str(out / "c"), result.scenario,
-                                                     f"repair of {out_dir}").items()})
+    if not result.scenario.controller.prefiltered:    # no C for a prefiltered one (refused)
+        paths.update({f"c_{k}": v for k, v in generate(str(out / "c"), result.scenario,
+                                                         f"repair of {out_dir}").items()})
     doc = {"met": result.met, "structure": result.structure,
            "structures": [{"structure": n, "outcome": o} for n, o in result.structures],
            "binding": list(result.binding), "violation": result.violation,
