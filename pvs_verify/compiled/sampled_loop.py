@@ -82,8 +82,8 @@ def frame_function(s: Scenario) -> ca.Function:
     """The casadi Function of one frame of scenario ``s``'s structure: (k, carry, noise, p) ->
     (carry, row). ``carry`` = [state, est_x, est_v, mu_cmd, mu_ref, mu_ref_dot, v_xi, mu_f];
     ``p`` in :func:`frame_layout` (:func:`_frame_parameters`). Where the controller's
-    prefilter is on (:mod:`pvs_verify.model.prefilter`), (30) tracks mu_f at its
-    finite-difference rate; otherwise mu_f is mu_ref and the graph is the one without it."""
+    prefilter is on (:mod:`pvs_verify.model.prefilter`), (30) tracks mu_f at the prefilter's
+    bounded rate; otherwise mu_f is mu_ref and the graph is the one without it."""
     fn = functions()
     key = structure(s)
     dynamic = s.robot.dynamics is Dynamics.PIONEER3DX
@@ -130,7 +130,8 @@ def frame_function(s: Scenario) -> ca.Function:
         speeds = ca.vertcat(frame["prefilter_v"], frame["prefilter_omega"])
         rates = ca.vertcat(frame["prefilter_a_v"], frame["prefilter_a_omega"])
         previous = ca.if_else(k == 0, ca.fmin(ca.fmax(mu_meas, -speeds), speeds), mu_f)
-        new_f, new_rate = prefilter_step()(previous, new_ref, speeds, rates, ratio * Tc)
+        new_f, new_rate = prefilter_step()(previous, new_ref, new_rate, speeds, rates,
+                                           ratio * Tc)
         new_r = fn.compensation(mu_meas, new_f, new_rate, theta, comp)
     command = new_r if dynamic else new_f
     bound = ca.vertcat(frame["max_v"], frame["max_omega"])

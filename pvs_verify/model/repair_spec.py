@@ -39,10 +39,10 @@ STRUCTURES: dict[str, dict[str, Any]] = {
 }
 #: ``radial_prefiltered``: ``radial`` with the reference prefilter on, its bounds chosen so
 #: that the exact bound of (30) on |mu_r| fits the default spec (kinematic.commands_bounded:
-#: |v_r| <= 0.682 m/s, |omega_r| <= 1.479 rad/s with the compensation's l_v up to 0.003).
+#: |v_r| <= 0.684 m/s, |omega_r| <= 1.472 rad/s with the paper's l_v = 0.01).
 STRUCTURES["radial_prefiltered"] = {
     **STRUCTURES["radial"], "name": "radial_prefiltered",
-    "prefilter_v": 0.6, "prefilter_omega": 1.2, "prefilter_a_v": 0.3, "prefilter_a_omega": 0.6}
+    "prefilter_v": 0.55, "prefilter_omega": 1.1, "prefilter_a_v": 0.5, "prefilter_a_omega": 1.0}
 #: The prefilter's parameters, which a search may scale or the structure fixes.
 PREFILTER_PARAMETERS = ("prefilter_v", "prefilter_omega", "prefilter_a_v", "prefilter_a_omega")
 

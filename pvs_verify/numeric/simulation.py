@@ -361,7 +361,7 @@ def simulate_sampled(s: Scenario, controller: ca.Function | None = None,
     """Camera frames every ``camera.period``; control every ``controller.period`` (rounded to a
     whole number of frames), zero-order hold, alpha-beta or exact v_T, noise, velocity limits,
     and where the controller's prefilter is on (:mod:`pvs_verify.model.prefilter`) the
-    compensation (30) tracking mu_f at its finite-difference rate (signal ``mu_f``; without
+    compensation (30) tracking mu_f at the prefilter's bounded rate (signal ``mu_f``; without
     the prefilter ``mu_f`` is ``mu_ref``).
 
     ``controller`` replaces the controller step (same inputs and outputs as
@@ -429,7 +429,7 @@ def simulate_sampled(s: Scenario, controller: ca.Function | None = None,
             if filtered:                  # (30) tracks mu_f, at its finite-difference rate
                 previous = np.clip(mu_meas, -bound, bound) if held_f is None else held_f
                 mu_f, mu_ref_dot = (np.asarray(a).ravel() for a in prefilter_step(
-                    previous, mu_ref, bound, rate, ratio * Tc))
+                    previous, mu_ref, mu_ref_dot, bound, rate, ratio * Tc))
                 mu_r = np.asarray(fn.compensation(mu_meas, mu_f, mu_ref_dot, theta, comp)
                                   ).ravel()
                 held_f = mu_f
