@@ -23,11 +23,7 @@ from . import paper
 from .dynamics import compensation_law, model_matrices
 from .symbols import kv, kw, lv, lw, omega, th, v
 
-__all__ = ["COMMANDS_BOUNDED", "Interval", "interval_of", "CommandBound", "command_bound", "reachable_speeds"]
-
-#: The id of the claim these bounds decide (``pvs_verify.numeric.commands_bounded``): a
-#: repair's proof obligation, not one of the default run's claims.
-COMMANDS_BOUNDED = "kinematic.commands_bounded"
+__all__ = ["Interval", "interval_of", "CommandBound", "command_bound", "reachable_speeds"]
 
 _V_F, _W_F, _VD_F, _WD_F = sp.symbols("v_f omega_f vdot_f omegadot_f", real=True)
 

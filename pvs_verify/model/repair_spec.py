@@ -13,7 +13,6 @@ import os
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
-from derivations.command_bounds import COMMANDS_BOUNDED
 from derivations.paper_numbers import COMPENSATION_NAMES
 from derivations.controller_choices import Variant
 from ..runtime.inputs import InputError, read_toml
@@ -21,12 +20,17 @@ from .numeric_claims import NUMERIC_IDS
 from .ranges import shown
 from .scenario import Scenario
 
-__all__ = ["DEFAULT_SPEC", "STRUCTURES", "SEARCH_GAINS", "EXTRA_CLAIMS", "PREFILTER_PARAMETERS",
+__all__ = ["COMMANDS_BOUNDED", "DEFAULT_SPEC", "STRUCTURES", "SEARCH_GAINS", "EXTRA_CLAIMS", "PREFILTER_PARAMETERS",
            "OTHER_PARAMETERS", "SpecError",
            "RepairSpec", "ProofSpec", "PerformanceSpec", "SearchSpec", "RobustnessSpec",
            "spec_from", "load_spec", "as_list", "structure_base", "unknown_gains", "with_gains",
            "searched_values"]
 
+
+#: The id of the claim that the commands of (30) stay within the spec's limits by construction
+#: (decided by :mod:`pvs_verify.numeric.commands_bounded`): a repair's proof obligation, not
+#: one of the default run's claims.
+COMMANDS_BOUNDED = "kinematic.commands_bounded"
 
 #: Structures besides the built-in variants, as a user's controller (formulas, own gains):
 #: ``radial``, K = k1 diag(1/s1^2, 1/s2^2) / (a1 + (xi~1/s1)^2 + (xi~2/s2)^2)^1.5, a function

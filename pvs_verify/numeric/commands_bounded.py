@@ -27,24 +27,23 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from derivations.command_bounds import COMMANDS_BOUNDED, command_bound, reachable_speeds
+from derivations.command_bounds import command_bound, reachable_speeds
 from derivations.paper_numbers import PIONEER_PARAMETERS
 from derivations.verdict import Verdict
 from ..model import prefilter
 from ..model.casadi_functions import functions
 from ..model.closed_loop import parameters
+from ..model.repair_spec import COMMANDS_BOUNDED
 
 if TYPE_CHECKING:
     from ..model.scenario import Scenario
 
-__all__ = ["CLAIM_ID", "StatedRanges", "commands_bounded", "ROUNDING"]
+__all__ = ["StatedRanges", "commands_bounded", "COMMAND_ROUNDING"]
 
-#: The claim's id.
-CLAIM_ID = COMMANDS_BOUNDED
 _REF = "(23), (30)-(32), Section 4.4"
 #: Relative rounding bound of a command evaluated in double precision (casadi, a few hundred
 #: operations): a counterexample must exceed the spec by more than this times max(1, |value|).
-ROUNDING = 1e-9
+COMMAND_ROUNDING = 1e-9
 #: Factors of the robot's own limits tried, in order, as the box of measured speeds.
 _SPEED_BOXES = (1.0, 1.5, 2.0, 4.0)
 
@@ -74,7 +73,7 @@ def _up(q):
 
 
 def _verdict(s, status, summary, **detail):
-    return Verdict(id=CLAIM_ID, paper_ref=_REF, kind="symbolic", status=status,
+    return Verdict(id=COMMANDS_BOUNDED, paper_ref=_REF, kind="symbolic", status=status,
                    summary=summary, detail={k: v for k, v in detail.items() if v is not None},
                    variant=s.controller.label)
 
@@ -136,7 +135,7 @@ def _counterexample(s, ranges, max_v, max_omega, samples, seed):
                        numbers["Kc"], numbers["theta"], numbers["compensation"])
             tries.append(("at mu = mu_ref", mu_ref, np.asarray(out[0]).ravel()))
         for what, mu, mu_r in tries:
-            excess = np.abs(mu_r) - limits - ROUNDING * np.maximum(1.0, np.abs(mu_r))
+            excess = np.abs(mu_r) - limits - COMMAND_ROUNDING * np.maximum(1.0, np.abs(mu_r))
             k = int(np.argmax(excess / limits))
             if excess[k] > 0 and (best is None or excess[k] / limits[k] > best[0]):
                 best = (excess[k] / limits[k],
@@ -206,7 +205,7 @@ def commands_bounded(s: Scenario, max_v: float, max_omega: float, ranges: Stated
                             f"rad/s, within the spec ({spec})", **detail)
         worst, point = _corners(s, theta, box)
         limits = np.array([max_v, max_omega])
-        over = worst - limits - ROUNDING * np.maximum(1.0, worst)
+        over = worst - limits - COMMAND_ROUNDING * np.maximum(1.0, worst)
         if np.any(over > 0):
             k = int(np.argmax(over))
             return _verdict(s, "fail", f"the prefilter's bounds do not fit the spec: at a "
@@ -221,7 +220,7 @@ def commands_bounded(s: Scenario, max_v: float, max_omega: float, ranges: Stated
         return _verdict(s, "fail", f"without a prefilter the commands of (30) are not bounded "
                         f"within the spec: {found[1]}", counterexample=found[1],
                         stated_ranges=stated, spec=spec,
-                        error_bound=f"relative {ROUNDING:g} (double precision)")
+                        error_bound=f"relative {COMMAND_ROUNDING:g} (double precision)")
     return _verdict(s, "inconclusive", f"without a prefilter no bound on mu_ref and its rate "
                     f"is formed, and none of {samples} points of the stated ranges exceeds "
                     f"the spec ({spec})", condition="the reference prefilter "

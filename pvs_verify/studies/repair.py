@@ -41,11 +41,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from derivations.command_bounds import COMMANDS_BOUNDED
 from ..runtime.atomic import write_text
 from ..model.experiments import experiment
-from ..model.repair_spec import (PerformanceSpec, ProofSpec, RepairSpec, as_list,
-                                 searched_values, structure_base, unknown_gains, with_gains)
+from ..model.repair_spec import (COMMANDS_BOUNDED, PerformanceSpec, ProofSpec, RepairSpec,
+                                 as_list, searched_values, structure_base, unknown_gains,
+                                 with_gains)
 from ..model.scenario import Scenario, to_toml
 from ..numeric.commands_bounded import StatedRanges, commands_bounded
 from ..numeric.simulation import Result, simulate
