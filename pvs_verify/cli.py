@@ -792,10 +792,6 @@ def _codegen(args, out):
     from .compiled.codegen import generate
 
     scenario = _load(args.scenario) if args.scenario else None
-    if scenario is not None and scenario.controller.prefiltered:
-        from .compiled.codegen import PREFILTER_REFUSAL
-
-        raise UsageError(f"{args.scenario}: {PREFILTER_REFUSAL}")
     _writable("--out", args.out)
     if args.cortex_m4:
         from .compiled.embedded import EmbeddedError, cross_compiler

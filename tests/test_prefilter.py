@@ -18,10 +18,10 @@ from pvs_verify.model.prefilter import prefilter_step
 from pvs_verify.model.repair_spec import (COMMANDS_BOUNDED, RepairSpec, SpecError, spec_from,
                                           structure_base, with_gains)
 from pvs_verify.model.scenario import Scenario, ScenarioError, to_toml
-from pvs_verify.numeric.c_closed_loop import reproduce_generated
+from pvs_verify.numeric.c_closed_loop import reproduce, reproduce_generated
 from pvs_verify.numeric.commands_bounded import commands_bounded
 from pvs_verify.numeric.simulation import simulate
-from pvs_verify.studies.repair import at_camera_rate, family_ranges, obligations
+from pvs_verify.studies.repair import at_camera_rate, family_ranges, obligations, on_experiment
 from pvs_verify.studies.sweep import SweepPlan
 
 THETA = PIONEER_PARAMETERS["martins2009"]
@@ -229,13 +229,23 @@ def test_the_obligations_keep_the_spec_order_and_decide_the_claim():
     assert verdicts[0].status == "fail"
 
 
-def test_no_c_is_generated_for_a_prefiltered_controller(tmp_path):
-    s = Scenario().with_(controller=ON)
-    with pytest.raises(ValueError, match="prefilter"):
-        generate(str(tmp_path / "c"), s)
-    assert reproduce_generated(s, tmp_path / "r")["agree"] is None
+def test_the_generated_c_reproduces_the_prefiltered_closed_loop(tmp_path):
+    """The closed-loop program in C with pvs_prefilter agrees with the Python loop; the same C
+    against another prefilter's Python loop does not; a controller without the prefilter
+    generates no pvs_prefilter."""
+    s = on_experiment(_radial(ON), 2).with_(robot={"limits": True}, duration=20.0, **SAMPLED)
+    record = reproduce_generated(s, tmp_path / "c")
+    if record["agree"] is None:
+        pytest.skip(record["message"])                      # no C compiler here
+    assert record["agree"] is True, record
+    assert "pvs_prefilter(" in (tmp_path / "c" / "pvs_controller.h").read_text()
+    other = s.with_(controller={"prefilter_a_v": 0.3})
+    assert reproduce(other, tmp_path / "c")["agree"] is False
+    paths = generate(str(tmp_path / "plain"), Scenario())
+    assert "pvs_prefilter" not in open(paths["h"]).read()
+    assert "PVS_PREFILTER" not in open(paths["params"]).read()
     path = tmp_path / "s.toml"
-    path.write_text(to_toml(s))
+    path.write_text(to_toml(Scenario().with_(controller=ON)))
     assert main(["codegen", "--scenario", str(path), "--out", str(tmp_path / "o")],
-                out=io.StringIO()) == 2
-    assert main(["codegen", "--out", str(tmp_path / "o")], out=io.StringIO()) == 0
+                out=io.StringIO()) == 0
+    assert "#define PVS_PREFILTERED 1" in (tmp_path / "o" / "pvs_params.h").read_text()

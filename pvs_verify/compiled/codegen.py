@@ -26,6 +26,7 @@ from ..runtime.atomic import write_text
 from ..model.closed_loop import gain_names, layout, parameters
 from ..model.casadi_functions import functions
 from ..model.geometry import ROBOT_RADIUS
+from ..model.prefilter import prefilter_step, rate_bounds, speed_bounds
 
 if TYPE_CHECKING:
     from ..model.scenario import Scenario
@@ -45,7 +46,9 @@ UNITS = {"xi": "px", "xi_d": "px", "v_T": "m/s (camera frame: x right, z forward
          "mu_r": "[v_r m/s, omega_r rad/s]", "v_xi": "(21) or (56)",
          "x": "target world position m", "v": "target world velocity m/s",
          "z": "measured target world position m", "T": "frame period s",
-         "x_next": "m", "v_next": "m/s"}
+         "x_next": "m", "v_next": "m/s", "mu_prev": "[v m/s, omega rad/s]",
+         "bound": "[m/s, rad/s]", "rate": "[m/s^2, rad/s^2]", "mu_f": "[v m/s, omega rad/s]",
+         "mu_f_dot": "[m/s^2, rad/s^2]"}
 
 
 def _suffix(law):
@@ -57,11 +60,14 @@ def step_name(law: Variant | UserLaw) -> str:
     return f"pvs_step_{_suffix(law)}"
 
 
-def controller_functions(law: Variant | UserLaw | None = None) -> dict[str, ca.Function]:
+def controller_functions(law: Variant | UserLaw | None = None,
+                         prefiltered: bool = False) -> dict[str, ca.Function]:
     """The Functions to generate, renamed with the ``pvs_`` prefix of the contract; with another
     controller (the ``repaired`` variant, or a user's
     :class:`~derivations.controller_choices.UserLaw`) also
-    its kinematic law and step (``pvs_kinematic_repaired``, ``pvs_step_user``, ...)."""
+    its kinematic law and step (``pvs_kinematic_repaired``, ``pvs_step_user``, ...); with
+    ``prefiltered`` also the reference prefilter's step (``pvs_prefilter``,
+    :func:`pvs_verify.model.prefilter.prefilter_step`)."""
     ns = functions()
     proof, printed = Variant.PROOF, Variant.PRINTED
     chosen = {f"pvs_kinematic_{proof}": ns.kinematic[proof],
@@ -72,6 +78,8 @@ def controller_functions(law: Variant | UserLaw | None = None) -> dict[str, ca.F
     if law is not None and law not in (proof, printed):
         chosen.update({f"pvs_kinematic_{_suffix(law)}": ns.kinematic[law],
                        step_name(law): ns.step[law]})
+    if prefiltered:
+        chosen["pvs_prefilter"] = prefilter_step()
     out = {}
     for name, f in chosen.items():
         out[name] = ca.Function(name, f.sx_in(), f.call(f.sx_in()), f.name_in(), f.name_out())
@@ -155,6 +163,16 @@ def _parameter_lines(scenario):
     return lines
 
 
+def _prefilter_lines(c):
+    """The reference prefilter's defines and numbers, for a controller with it on (none
+    otherwise: the closed-loop program takes ``PVS_PREFILTERED`` as 0 where it is missing)."""
+    if not c.prefiltered:
+        return []
+    return ["#define PVS_PREFILTERED 1",
+            _c_array("PVS_PREFILTER", [*speed_bounds(c), *rate_bounds(c)],
+                     "bounds v m/s, omega rad/s; rate bounds m/s^2, rad/s^2")]
+
+
 def parameters_header(scenario: Scenario, origin: str) -> str:
     """``pvs_params.h``: a scenario's numbers as C constants: the parameter vector in the
     simulator's layout (:func:`pvs_verify.model.closed_loop.layout`), the robot's start,
@@ -174,14 +192,9 @@ def parameters_header(scenario: Scenario, origin: str) -> str:
                       "saturate (1) or not (0), max v m/s, max omega rad/s"),
              _c_array("PVS_VIEW", [scenario.camera.image_width, ROBOT_RADIUS],
                       "image width px, robot radius m (the geometry stop rule)"),
+             *_prefilter_lines(scenario.controller),
              "#endif", ""]
     return "\n".join(lines)
-
-
-#: Why no C is generated for a controller with the reference prefilter on.
-PREFILTER_REFUSAL = ("no C for a controller with the reference prefilter on "
-                     "(controller.prefilter_*): the generated step and closed-loop program "
-                     "have no prefilter, so their C would not be this controller")
 
 
 def generate(out_dir: str | os.PathLike[str], scenario: Scenario | None = None,
@@ -203,20 +216,13 @@ def generate(out_dir: str | os.PathLike[str], scenario: Scenario | None = None,
     -------
     dict
         Paths by kind: "c", "h", "params", "program".
-
-    Raises
-    ------
-    ValueError
-        For a controller with the reference prefilter on (:data:`PREFILTER_REFUSAL`).
     """
     from ..model.scenario import Scenario
 
     scenario = scenario or Scenario()
-    if scenario.controller.prefiltered:
-        raise ValueError(PREFILTER_REFUSAL)
     os.makedirs(out_dir, exist_ok=True)
     law = scenario.controller.law
-    fns = controller_functions(law)
+    fns = controller_functions(law, scenario.controller.prefiltered)
     cg = ca.CodeGenerator(f"{BASENAME}.c", {"with_header": True})
     for f in fns.values():
         cg.add(f)

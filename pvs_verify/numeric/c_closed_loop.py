@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..model.choices import CameraModel, Dynamics, EstimatorKind, Mode
-from ..compiled.codegen import BASENAME, PREFILTER_REFUSAL, PROGRAM, generate
+from ..compiled.codegen import BASENAME, PROGRAM, generate
 from ..compiled.integrators import NativeError, c_compiler, compile_files
 from .simulation import simulate
 
@@ -130,10 +130,7 @@ def reproduce_generated(s: Scenario, folder: str | os.PathLike[str],
 
     """:func:`reproduce` with the C generated for ``s`` into ``folder`` first; a program that
     does not build (a warning counts) or fails to run is ``agree`` False with the compiler's or
-    the program's words; without a C compiler, or for a controller with the reference
-    prefilter on (the generated C has none: refused), it is ``agree`` None (not decided)."""
-    if s.controller.prefiltered:
-        return {"agree": None, "message": f"not reproduced: {PREFILTER_REFUSAL}"}
+    the program's words; without a C compiler it is ``agree`` None (not decided)."""
     generate(str(folder), s, origin)
     if shutil.which(c_compiler()) is None:
         return {"agree": None, "message": f"not run: no C compiler {c_compiler()!r} here"}

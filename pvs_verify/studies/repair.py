@@ -705,9 +705,8 @@ def write_outputs(result: RepairResult, out_dir: str | os.PathLike[str]) -> dict
     out.mkdir(parents=True, exist_ok=True)
     paths = {"toml": str(out / "repaired.toml"), "json": str(out / "repair.json")}
     write_text(paths["toml"], to_toml(result.scenario))
-    if not result.scenario.controller.prefiltered:    # no C for a prefiltered one (refused)
-        paths.update({f"c_{k}": v for k, v in generate(str(out / "c"), result.scenario,
-                                                         f"repair of {out_dir}").items()})
+    paths.update({f"c_{k}": v for k, v in generate(str(out / "c"), result.scenario,
+                                                     f"repair of {out_dir}").items()})
     doc = {"met": result.met, "structure": result.structure,
            "structures": [{"structure": n, "outcome": o} for n, o in result.structures],
            "binding": list(result.binding), "violation": result.violation,

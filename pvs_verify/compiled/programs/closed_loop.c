@@ -7,8 +7,11 @@
  * moves as the scenario says (straight line at constant velocity plus a lateral sinusoid);
  * controller: the scenario's (PVS_STEP: pvs_step_proof, pvs_step_printed, pvs_step_repaired
  * or pvs_step_user) once per control period, with the exact target velocity in the camera
- * frame; the command held in between (zero-order hold) and saturated at the robot's limits
- * where the scenario asks for them. Output: CSV on stdout, one row per period.
+ * frame; where the controller's reference prefilter is on (PVS_PREFILTERED 1 in pvs_params.h),
+ * the compensation (30) tracking the prefiltered reference mu_f (pvs_prefilter, then
+ * pvs_dynamic_compensation) instead of mu_ref; the command held in between (zero-order hold)
+ * and saturated at the robot's limits where the scenario asks for them. Output: CSV on
+ * stdout, one row per period.
  *
  * Build and run (see README):
  *   pvs-verify codegen --out build/c
@@ -31,6 +34,11 @@
 #include "pvs_params.h"
 
 #define WORK 512
+
+/* Without the reference prefilter (pvs_params.h of a controller without it). */
+#ifndef PVS_PREFILTERED
+#define PVS_PREFILTERED 0
+#endif
 
 /* The blocks read by index below have the lengths of the simulator's parameter layout. */
 #if PVS_THETA_LENGTH != 6 || PVS_TARGET_LENGTH != 6 || PVS_CAMERA_LENGTH != 2
@@ -100,6 +108,13 @@ int main(int argc, char **argv) {
                    PVS_ROBOT_VELOCITY[0], PVS_ROBOT_VELOCITY[1]};
     double xi[2], v_T[2], mu[2], mu_r[2], mu_ref[2], mu_ref_dot[2], v_xi[2], p[2], dp[2], c[2];
     int k, j;
+#if PVS_PREFILTERED
+    /* The prefilter's previous mu_f, its new one and rate; the control period it steps by. */
+    double mu_f_prev[2], mu_f[2], mu_f_dot[2];
+    const double control_period = period;
+    const casadi_real *farg[pvs_prefilter_SZ_ARG], *carg[pvs_dynamic_compensation_SZ_ARG];
+    casadi_real *fres[pvs_prefilter_SZ_RES], *cres[pvs_dynamic_compensation_SZ_RES];
+#endif
 
     if (period <= 0.0 || duration <= 0.0 || substeps < 1) {
         fprintf(stderr, "closed_loop: duration and period must be > 0 (period >= 1 ms)\n");
@@ -113,6 +128,25 @@ int main(int argc, char **argv) {
     arg[0] = xi; arg[1] = PVS_XI_D; arg[2] = v_T; arg[3] = mu; arg[4] = PVS_CAMERA;
     arg[5] = PVS_GAINS; arg[6] = PVS_KC; arg[7] = PVS_THETA; arg[8] = PVS_COMPENSATION;
     res[0] = mu_r; res[1] = mu_ref; res[2] = mu_ref_dot; res[3] = v_xi;
+#if PVS_PREFILTERED
+    pvs_prefilter_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+    if (sz_w > WORK || sz_iw > 0 || sz_arg > pvs_prefilter_SZ_ARG || sz_res > pvs_prefilter_SZ_RES) {
+        fprintf(stderr, "closed_loop: work array too small (%ld needed)\n", (long)sz_w);
+        return 3;
+    }
+    pvs_dynamic_compensation_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+    if (sz_w > WORK || sz_iw > 0 || sz_arg > pvs_dynamic_compensation_SZ_ARG
+        || sz_res > pvs_dynamic_compensation_SZ_RES) {
+        fprintf(stderr, "closed_loop: work array too small (%ld needed)\n", (long)sz_w);
+        return 3;
+    }
+    farg[0] = mu_f_prev; farg[1] = mu_ref; farg[2] = mu_ref_dot; farg[3] = PVS_PREFILTER;
+    farg[4] = PVS_PREFILTER + 2; farg[5] = &control_period;
+    fres[0] = mu_f; fres[1] = mu_f_dot;
+    carg[0] = mu; carg[1] = mu_f; carg[2] = mu_f_dot; carg[3] = PVS_THETA;
+    carg[4] = PVS_COMPENSATION;
+    cres[0] = mu_r;
+#endif
 
     printf("t,x,y,heading,v,omega,x_m,d_m,v_r,omega_r\n");
     for (k = 0; k <= steps; k++) {
@@ -129,6 +163,16 @@ int main(int argc, char **argv) {
         mu[0] = s[3];
         mu[1] = s[4];
         if (PVS_STEP(arg, res, NULL, w, 0)) return 3;
+#if PVS_PREFILTERED
+        if (k == 0) {                          /* before the first step: mu, saturated */
+            mu_f_prev[0] = clip(mu[0], PVS_PREFILTER[0]);
+            mu_f_prev[1] = clip(mu[1], PVS_PREFILTER[1]);
+        }
+        if (pvs_prefilter(farg, fres, NULL, w, 0)) return 3;
+        if (pvs_dynamic_compensation(carg, cres, NULL, w, 0)) return 3;
+        mu_f_prev[0] = mu_f[0];
+        mu_f_prev[1] = mu_f[1];
+#endif
         if (PVS_LIMITS[0] > 0.0) {
             mu_r[0] = clip(mu_r[0], PVS_LIMITS[1]);
             mu_r[1] = clip(mu_r[1], PVS_LIMITS[2]);
