@@ -187,6 +187,21 @@ def test_the_reachable_box_is_kept_and_a_small_one_is_not():
     assert not reachable_speeds(THETA, (b.v, b.omega), (0.5, 1.0))
 
 
+def test_the_dynamic_closed_loop_holds_with_mu_f_and_fails_with_another_difference():
+    """(33) is derived for any reference as free symbols, so for mu_f too; T fed another
+    difference than mu - (the reference tracked) is caught."""
+    from derivations import dynamics, paper
+    from derivations.symbols import mu_t1
+
+    assert dynamics.check_dynamic_closed_loop().status == "pass"
+    shifted = paper.T_32.subs(mu_t1, mu_t1 + sp.Rational(1, 10))
+
+    def wrong(ref, rate):
+        return dynamics.compensation_law(ref, rate, T=shifted)
+
+    assert dynamics.check_dynamic_closed_loop(law=wrong).status == "fail"
+
+
 # -------------------------------------------------------------------------- the claim
 
 def test_the_claim_fails_for_the_radial_controller_without_the_prefilter():

@@ -287,6 +287,10 @@ def format_repair(result: Any, paths: Mapping[str, str]) -> str:
              + ("MET" if result.met else "NOT met"),
              *(f"structure {name:<11}{outcome}" for name, outcome in result.structures),
              f"searched gains       {gains} ({result.candidates} candidates)",
+             *([f"prefilter            |v_f| <= {c.prefilter_v:g} m/s, |omega_f| <= "
+                f"{c.prefilter_omega:g} rad/s, rates <= {c.prefilter_a_v:g} m/s^2, "
+                f"{c.prefilter_a_omega:g} rad/s^2 (between (23) and (30), sampled loop)"]
+               if (c := result.scenario.controller).prefiltered else []),
              "proof obligations    " + ", ".join(f"{v.id} {v.status}" for v in result.proof),
              f"performance          {p.camera_fps:g} fps, {p.control_hz:g} Hz, "
              f"{p.noise_px:g} px noise: |xi~| <= {p.error_px:g} px from "
@@ -300,10 +304,14 @@ def format_repair(result: Any, paths: Mapping[str, str]) -> str:
     if result.robustness:
         rb, n = result.robustness, spec.robustness.n
         fails = ", ".join(f"{c} {k}" for c, k in rb.fails.items())
-        lines.append(f"robustness           {n} scenarios, gains fixed: fails {fails}; "
+        lines.append(f"robustness           {n} scenarios, gains fixed: fails {fails}"
+                     + (" (continuous, without the prefilter)"
+                        if result.scenario.controller.prefiltered else "") + "; "
                      + rb.describe())
     if result.ceiling:
         lines.append(f"ceiling              {result.ceiling.describe()}")
+    # The continuous loop of the numeric claims has no prefilter (docs/repair.md).
+    unfiltered = (", without the prefilter" if result.scenario.controller.prefiltered else "")
     by_scenario: dict[str, list[Verdict]] = {}
     for v in result.verdicts:
         by_scenario.setdefault(v.scenario, []).append(v)
@@ -311,7 +319,7 @@ def format_repair(result: Any, paths: Mapping[str, str]) -> str:
         statuses = [v.status for v in verdicts]
         counts = ", ".join(f"{statuses.count(st)} {st}" for st in dict.fromkeys(statuses))
         lines.append(f"check {name:<15}{counted(verdicts)}: {counts} "
-                     "(continuous mode; all in repair.json)")
+                     f"(continuous mode{unfiltered}; all in repair.json)")
     for number, r in result.c_closed_loop.items():
         verdict = {True: "reproduced", False: "NOT reproduced", None: "not decided"}[r["agree"]]
         lines.append(f"{f'C closed loop exp{number}':<21}{verdict}: {r['message']}")
