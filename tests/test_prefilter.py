@@ -112,6 +112,12 @@ def test_without_the_prefilter_mu_f_is_mu_ref_in_both_loops():
         assert np.array_equal(run.signals["mu_f"], run.signals["mu_ref"])
 
 
+def test_a_continuous_run_says_it_has_no_prefilter():
+    s = experiment(1).with_(duration=2.0, controller=ON)
+    assert "sampled mode only" in (simulate(s).note or "")
+    assert "prefilter" not in (simulate(experiment(1).with_(duration=2.0)).note or "")
+
+
 def test_prefiltered_runs_command_within_the_claimed_bound():
     """On scenarios of the family at camera rate the commands stay within the exact bound,
     mu_f within the prefilter's bounds and steps; the unfiltered controller exceeds the same

@@ -97,7 +97,7 @@ def _corners(s, theta, box):
     fn, c = functions(), s.controller
     numbers = parameters(s)
     best = np.zeros(2)
-    point: list[list[float]] = [[], []]
+    point = [[], []]
     sides = [box[0], box[1], *prefilter.speed_bounds(c), *prefilter.rate_bounds(c)]
     for signs in itertools.product((-1.0, 1.0), repeat=6):
         v, w, vf, wf, ad, wd = (b * g for b, g in zip(sides, signs))

@@ -7,6 +7,7 @@ failure) ends with a non-zero status and never counts as a success.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Mapping, Sequence
@@ -492,7 +493,12 @@ def simulate(s: Scenario, controller: ca.Function | None = None,
         return simulate_sampled(s, controller, compiled)
     if controller is not None:
         raise ValueError("a replacement controller runs in the sampled mode only")
-    return simulate_continuous(s)
+    result = simulate_continuous(s)
+    if s.controller.prefiltered:              # said, not hidden: the prefilter is sampled-only
+        said = "the reference prefilter runs in the sampled mode only: none in this run"
+        result = dataclasses.replace(result, note=f"{result.note}; {said}" if result.note
+                                     else said)
+    return result
 
 
 def exit_code_of_run(result: Result) -> int:
