@@ -298,9 +298,9 @@ def test_the_obligations_are_decided_again_for_the_gains_found(monkeypatch):
     real = repair_module.obligations
     calls = []
 
-    def second_fails(s, sp):
+    def second_fails(s, sp, performance=None):
         calls.append(s)
-        verdicts = real(s, sp)
+        verdicts = real(s, sp, performance)
         if len(calls) == 2:
             import dataclasses
             verdicts[0] = dataclasses.replace(verdicts[0], status="fail", summary="broken")
