@@ -167,9 +167,11 @@ display(verdict_table(repair.obligations(radial, with_commands.proof, p)))
 # $\mu_r = H\dot\mu_{ref} + C(\mu)\mu_{ref} + F(\mu)\mu_{ref} - T(\tilde\mu)$, adds the
 # acceleration term $H\dot\mu_{ref}$ to the reference of (23), and $\mu_{ref}$ holds the whole
 # feed-forward $J^{-1}J_T v_T$: neither is bounded by construction, and the counterexample
-# above is a point of the stated ranges where $|v_r|$ exceeds the limit. On the family it
-# happens at the start of a run. The first scenario of the repair's confirmation sweep
-# (`pv.random_scenario` with the gains held fixed, seed 0) whose run misses $|v|$:
+# above is a point of the stated ranges where $|v_r|$ exceeds the limit. On the family the
+# repair finds it at the start of the runs (docs/repair.md: 65 of its 1,000 scenarios exceed
+# $|v|$, in the first second). Here the first scenario of the repair's confirmation sweep
+# (`pv.random_scenario` with the gains held fixed, seed 0) whose run misses $|v|$ with these
+# gains, and at the largest $|v_r|$ the two parts of it, $v_{ref}$ and the acceleration term:
 
 # %%
 def family(s, n):
@@ -394,11 +396,19 @@ display(Markdown(f"{ceiling.describe()} (in {time.perf_counter() - t:.1f} s; kep
 # scenarios, the gains of `examples/repaired_prefiltered.toml`): the performance holds on
 # **97.3 %** of the family (95 % interval 96.1-98.2 %), **below the 99 %** the specification
 # asks. What binds there is the settling: 27 scenarios have $|\tilde\xi_1|$ above 5 px after
-# 15 s, far or fast targets, where a single peak of the noisy error passes the bound; none
-# exceeds the command limits. The limits do not rule 99 % out: the repair's own ceiling, on its
-# sample of 100 scenarios, finds all 100 feasible (95 % interval 96.4-100 %; the `ceiling` line
-# of the default run in docs/repair.md). The sample of this notebook is smaller, so its interval
-# is wider; it is a picture of the repair's measurement, not a replacement for it.
+# 15 s, and none exceeds the command limits. The two misses of the sample above are of that
+# kind: not a slow convergence (the error is below 1 px at the settling time) but a later peak
+# past the bound (the table above), both with a target on a sinusoid of period 15.5 s, the
+# short end of the family's 15-40 s. The repair's own look at eight of its 27 found the error
+# below 1 px at 15 s and a single peak of 5.0-6.6 px near $t = 34.7$ s, where every scenario
+# sees the same pixel noise, and it found the same 27 with these gains and no prefilter at all:
+# the gains' sensitivity to the noise, not the prefilter's doing.
+#
+# The limits do not rule 99 % out: the repair's own ceiling, on its sample of the first 100
+# scenarios of the confirmation sweep, finds all 100 feasible (95 % interval 96.4-100 %; the
+# `ceiling` line of the default run in docs/repair.md). The samples of this notebook are
+# smaller, so their intervals are wider: they show the repair's measurement on a part of the
+# family, they do not replace it.
 
 # %%
 display(Markdown(f"This notebook's computations took {time.perf_counter() - started:.0f} s."))

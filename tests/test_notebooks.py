@@ -30,9 +30,9 @@ NAMES = sorted(p.stem for p in NOTEBOOKS.glob("*.py"))
 MATHJAX = Path("/usr/share/javascript/mathjax/MathJax.js")
 
 
-def test_there_are_five_notebooks():
+def test_there_are_six_notebooks():
     assert NAMES == ["01_vision_model", "02_kinematic_passivity", "03_dynamic_compensation",
-                     "04_robustness_l2", "05_experiments"]
+                     "04_robustness_l2", "05_experiments", "06_repair"]
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -104,6 +104,37 @@ def cells_not_left_aligned(outputs):
     return cells
 
 
+def claim_rows(outputs, claim):
+    """(status, visible text) of each row of a verdict table in ``outputs`` for ``claim``."""
+    rows = []
+    for o in outputs:
+        markup = o.get("data", {}).get("text/html", "")
+        for row in re.findall(r"<tr\b.*?</tr>", markup, flags=re.S):
+            cells = [_visible_text(c)
+                     for c in re.findall(r"<td\b[^>]*>(.*?)</td>", row, flags=re.S)]
+            if len(cells) == 6 and cells[0] == claim:
+                rows.append((cells[4], cells[5]))
+    return rows
+
+
+#: The exact bound of kinematic.commands_bounded as its verdict's ``bound`` detail shows it.
+_BOUND = re.compile(r"bound: \|vr\| ≤ ([0-9.]+) m/s, \|ωr\| ≤ ([0-9.]+) rad/s")
+
+
+def bound_within(text, max_v, max_omega):
+    """Whether the bound a commands_bounded row shows is within the limits (None: no bound)."""
+    found = _BOUND.search(text)
+    return None if found is None else (float(found[1]) <= max_v and float(found[2]) <= max_omega)
+
+
+def quoted_share(text):
+    """(share, low, high) [%] of the first "**97.3 %** ... (95 % interval 96.1-98.2 %)" or
+    "**97.3%** (95% interval 96.1%-98.2%)" in ``text``, or None."""
+    found = re.search(r"\*\*([0-9.]+) ?%\*\*[^(]*\(95 ?% interval ([0-9.]+) ?%?-([0-9.]+) ?%\)",
+                      text)
+    return None if found is None else tuple(float(x) for x in found.groups())
+
+
 def test_the_output_checks_fail_on_wrong_outputs():
     """raw sympy (printed, plain, and in today's verdict tables), an unlabelled axis, a figure
     without alt text, a right-aligned cell."""
@@ -133,6 +164,19 @@ def test_the_output_checks_fail_on_wrong_outputs():
     png = new("display_data", data={"image/png": "iVBO"})
     alt = new("display_data", data={"image/png": "iVBO"}, metadata={"image/png": {"alt": "x"}})
     assert figures_without_alt([png, alt]) == [0]
+    row = ('<table><tr><th>claim</th></tr><tr><td>kinematic.commands_bounded</td><td>(30)</td>'
+           '<td></td><td></td><td><b>{}</b></td><td>bounded<br><i>bound</i>: |v<sub>r</sub>| '
+           '&le; {} m/s, |&omega;<sub>r</sub>| &le; 1.47 rad/s</td></tr></table>')
+    shown = [new("display_data", data={"text/html": row.format(s, b)})
+             for s, b in (("fail", "2.4"), ("pass", "0.69"))]
+    rows = claim_rows(shown, "kinematic.commands_bounded")
+    assert [s for s, _ in rows] == ["fail", "pass"] and claim_rows(shown, "kinematic.storage") == []
+    assert [bound_within(text, 0.7, 1.5) for _, text in rows] == [False, True]
+    assert bound_within("no bound here", 0.7, 1.5) is None
+    assert quoted_share("on **97.3 %** of the family (95 % interval 96.1-98.2 %)") == \
+        quoted_share("| **97.3%** (95% interval 96.1%-98.2%) |") == (97.3, 96.1, 98.2)
+    assert quoted_share("**97.3 %** (95 % interval 96.1-98.3 %)") != (97.3, 96.1, 98.2)
+    assert quoted_share("97.3 % of the family") is None
 
 
 def test_verdict_tables_typeset_the_sympy_in_details():
@@ -314,6 +358,24 @@ def test_notebook_5_shows_each_experiment_in_its_own_cell():
     images = [sum("image/png" in o.get("data", {}) for o in c.outputs)
               for c in cells if c.cell_type == "code"]
     assert max(images) <= 4, images
+
+
+def test_notebook_6_proves_the_commands_bounded_and_quotes_the_repair():
+    """Notebook 6 shows kinematic.commands_bounded failing for radial alone and passing for
+    radial_prefiltered with the gains found, the bound shown within the spec's limits; the
+    full-family measurement it quotes is the one docs/repair.md shows."""
+    from pvs_verify.model.repair_spec import PerformanceSpec
+
+    cells, _ = execute(str(NOTEBOOKS / "06_repair.ipynb"))
+    rows = claim_rows(outputs_of(cells), "kinematic.commands_bounded")
+    assert [s for s, _ in rows] == ["fail", "pass"], rows
+    limits = PerformanceSpec()
+    assert bound_within(rows[1][1], limits.max_v, limits.max_omega) is True, rows[1][1]
+    markdown = "\n".join(c.source for c in cells if c.cell_type == "markdown")
+    docs = (NOTEBOOKS.parent / "docs" / "repair.md").read_text(encoding="utf-8")
+    section = docs[docs.index("## Commands bounded by construction"):]
+    assert quoted_share(markdown) is not None
+    assert quoted_share(markdown) == quoted_share(section)
 
 
 # --- every formula typeset by MathJax in a browser, in one page load ---------------------------
