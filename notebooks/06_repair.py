@@ -17,7 +17,7 @@
 # # 6. The repair, in order: specification, structure, proof, result
 #
 # Notebooks 2-5 found that the paper's controller does not reach its objective with the gains
-# it prints, and `pvs-verify repair` ([docs/repair.md](../docs/repair.md)) searches a controller
+# it prints, and `pvs-verify repair` (`docs/repair.md`) searches a controller
 # that does, under a stated specification. This notebook tells that repair step by step, each
 # step computed here with the package's API:
 #
@@ -287,7 +287,7 @@ display(verdict_table(bounded, details=("bound", "spec", "prefilter", "speeds"))
 # the repair's confirmation are judged on the continuous loop without the prefilter (it is a
 # part of the sampled loop only), so they say nothing of $e_f$; the prefiltered loop is judged
 # by the sampled runs below and by the bound on its commands above
-# ([robustness claims](../docs/claims/robustness.md)).
+# (`docs/claims/robustness.md`).
 
 # %% [markdown]
 # ## Step 4: the result on the family, against the ceiling
