@@ -58,6 +58,16 @@ def table(header, rows):
     return Markdown("\n".join(lines + [cells(r) for r in rows]))
 
 
+#: The performance requirements (``repair.REQUIREMENTS``) as a table shows them.
+SHOWN = {"in view": "in view", "|xi~| settled": r"$\lvert\tilde\xi_i\rvert$ settled",
+         "|v|": r"$\lvert v\rvert$", "|omega|": r"$\lvert\omega\rvert$"}
+
+
+def missed_names(names):
+    """Requirements missed, as a table cell."""
+    return ", ".join(SHOWN[n] for n in names)
+
+
 def interval(k, n):
     """k of n as a percentage with its 95 % Clopper-Pearson interval, in words."""
     low, high = clopper_pearson(k, n)
@@ -104,7 +114,7 @@ def performance_rows(s):
         missed = run.missed(p)
         rows.append((n, f"{run.message} at t = {run.t_end:.1f} s", f"{run.settle_error:.1f}",
                      f"{run.max_v:.3f}", f"{run.max_omega:.3f}",
-                     "met" if run.met else "**missed**: " + ", ".join(missed)))
+                     "met" if run.met else "**missed**: " + missed_names(missed)))
     return rows
 
 
@@ -315,7 +325,8 @@ for label, rs in runs.items():
     held = sum(x.met for x in rs)
     missed = {name: sum(name in x.missed(p) for x in rs) for name in repair.REQUIREMENTS}
     rows.append((label, interval(held, SAMPLE),
-                 ", ".join(f"{name} on {k}" for name, k in missed.items() if k) or "none"))
+                 ", ".join(f"{SHOWN[name]} on {k}" for name, k in missed.items() if k)
+                 or "none"))
 display(table(("structure", "performance met", "missed"), rows))
 display(Markdown(f"{2 * SAMPLE} sampled runs in {elapsed:.1f} s."))
 
@@ -338,7 +349,7 @@ for i, x in enumerate(runs["radial_prefiltered"]):
     missed_rows.append((s.name, f"{np.hypot(*tg.position):.2f}",
                         f"{np.hypot(*tg.velocity):.3f}", f"{tg.amplitude:.2f}, {tg.period:.1f}",
                         f"{err[np.flatnonzero(late)[0]]:.2f}", f"{err[worst]:.2f}",
-                        f"{one.t[worst]:.2f}", ", ".join(x.missed(p))))
+                        f"{one.t[worst]:.2f}", missed_names(x.missed(p))))
 display(table(("scenario", "target distance [m]", "target speed [m/s]",
                "sinusoid amplitude [m], period [s]", f"error at {p.settle_s:g} s [px]",
                "largest error after it [px]", "at t [s]", "missed"), missed_rows))
@@ -356,8 +367,8 @@ for k, (label, rs) in enumerate(runs.items()):
     ax[k].set_title(label)
     ax[k].set_xlabel(rf"largest $|\tilde\xi_i|$ after {p.settle_s:g} s [px]")
     ax[k].legend(fontsize=8)
-ax[0].set_ylabel("largest |v| [m/s]")
-ax[1].set_ylabel("largest |v| [m/s]")
+ax[0].set_ylabel(r"largest $|v|$ [m/s]")
+ax[1].set_ylabel(r"largest $|v|$ [m/s]")
 counts = {label: (sum(x.max_v > p.max_v for x in rs), sum(x.settle_error > p.error_px for x in rs))
           for label, rs in runs.items()}
 show_figure(fig, alt=f"Per scenario of the first {SAMPLE} of the confirmation sweep, the largest "
