@@ -384,7 +384,7 @@ show_figure(fig, alt=f"Per scenario of the first {SAMPLE} of the confirmation sw
 # optimal-control problem asks whether *any* sequence of commands, held over each control
 # period and within the limits, meets the specification with the target's whole motion known
 # in advance (a clairvoyant bound; `ceiling_of`, IPOPT, the solution re-run with cvodes). The
-# repair decides it on the first 100 scenarios of its confirmation sweep, about 10 s each;
+# repair decides it on the first 100 scenarios of its confirmation sweep, 3-10 s each by the load;
 # here, to keep the notebook short, on the first few:
 
 # %%

@@ -306,7 +306,7 @@ class Controller:
         [rad/s] of the reference mu_f the compensation tracks, |v_f| <= prefilter_v,
         |omega_f| <= prefilter_omega (sampled mode; choice: off, all four 0).
     prefilter_a_v, prefilter_a_omega : float
-        The prefilter's rate bounds [m/s^2], [rad/s^2]: |mu_f| changes by at most these
+        The prefilter's rate bounds [m/s²], [rad/s²]: |mu_f| changes by at most these
         times the control period per control step (on: all four > 0).
     """
 
@@ -331,8 +331,8 @@ class Controller:
     prefilter_v: float = _ruled(0.0, range=Range(0.0, 100.0, "m/s"), omitted_empty=True,
                                 rule=_prefilter)
     prefilter_omega: float = _ruled(0.0, range=Range(0.0, 100.0, "rad/s"), omitted_empty=True)
-    prefilter_a_v: float = _ruled(0.0, range=Range(0.0, 1e4, "m/s^2"), omitted_empty=True)
-    prefilter_a_omega: float = _ruled(0.0, range=Range(0.0, 1e4, "rad/s^2"),
+    prefilter_a_v: float = _ruled(0.0, range=Range(0.0, 1e4, "m/s²"), omitted_empty=True)
+    prefilter_a_omega: float = _ruled(0.0, range=Range(0.0, 1e4, "rad/s²"),
                                       omitted_empty=True)
 
     def __post_init__(self) -> None:
