@@ -40,10 +40,10 @@ from IPython.display import Markdown, Math, display
 
 import pvs_verify as pv
 from pvs_verify import show_figure, verdict_table
-from derivations.controllers import matrices
-from pvs_verify.model.repair_spec import spec_from, structure_base
-from pvs_verify.studies import repair
-from pvs_verify.studies.ceiling import ceiling_of, clopper_pearson
+
+repair = pv.repair_steps                # the repair's steps (performance, obligations, ...)
+spec_from, structure_base = pv.repair_spec.spec_from, pv.repair_spec.structure_base
+ceiling_of, clopper_pearson = pv.ceiling.ceiling_of, pv.ceiling.clopper_pearson
 
 started = time.perf_counter()
 ROOT = Path(pv.__file__).resolve().parents[1]        # the repository: examples/ beside the package
@@ -137,7 +137,7 @@ display(table(HEADER, performance_rows(paper)))
 
 # %%
 radial_structure = pv.from_dict({"controller": pv.STRUCTURES["radial"]})
-K, nu = matrices(radial_structure.controller.law)     # the structure's K, its gains as symbols
+K = pv.controller_matrices(radial_structure).K       # the structure's K, its gains as symbols
 display(Math(r"K(\tilde\xi) = " + sp.latex(K)))
 
 # %% [markdown]

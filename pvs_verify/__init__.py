@@ -21,7 +21,9 @@ as sympy),
 :func:`default_verdicts`, :func:`storage_at_start`, :func:`trajectory_sides`,
 :data:`NUMERIC_CLAIMS`, :data:`CLAIM_IDS`, :data:`NUMERIC_IDS`; sweeps :func:`run_sweep`,
 :func:`search`, :func:`random_scenario`; the repair :func:`repair`, :func:`load_spec`,
-:data:`STRUCTURES` (its named structures); linear analysis :func:`feature_loop`,
+:data:`STRUCTURES` (its named structures), and its parts as modules: :mod:`repair_spec` (the
+specification and the structures), :mod:`repair_steps` (performance at camera rate, the proof
+obligations, the confirmation) and :mod:`ceiling` (the clairvoyant bound); linear analysis :func:`feature_loop`,
 :func:`state_space` (python-control), :func:`hinf_norm`, :func:`closed_loop_hinf_norm`. Output: :func:`render`, :func:`write_report`, :func:`make_report`,
 :func:`generate_c`, :func:`plot_run`, :func:`inequality_figure`, :func:`show_figure` (a figure in a
 notebook, with its alt text), :func:`guide_markdown` (how to read a verdict). The sympy derivations, one module
@@ -65,6 +67,9 @@ if TYPE_CHECKING:
     from .studies.repair import repair
     from .model.repair_spec import load_spec
     from .model.repair_spec import STRUCTURES
+    from .model import repair_spec
+    from .studies import repair as repair_steps
+    from .studies import ceiling
     from derivations.checks import CLAIM_IDS
     from .numeric.checker import check_scenario
     from .numeric.checker import run_checks
@@ -131,6 +136,8 @@ _API = {
     "controller_matrices": ("derivations.controller_claims", "controller"),
     "repair": (".studies.repair", "repair"), "load_spec": (".model.repair_spec", "load_spec"),
     "STRUCTURES": (".model.repair_spec", "STRUCTURES"),
+    "repair_spec": (".model.repair_spec", None), "repair_steps": (".studies.repair", None),
+    "ceiling": (".studies.ceiling", None),
     "CLAIM_IDS": ("derivations.checks", "CLAIM_IDS"),
     "check_scenario": (".numeric.checker", "check_scenario"),
     "run_checks": (".numeric.checker", "run_checks"),
