@@ -5,14 +5,14 @@ For each scenario of a seeded sample of the repair's confirmation family (the fi
 whether *some* sequence of commands meets the performance part of the specification:
 
 - the commands are piecewise constant at the control period and within the spec's and the
-  robot's bounds (|v| <= min(max_v, robot max_v), |omega| likewise);
+  robot's bounds (``|v| <= min(max_v, robot max_v)``, ``|omega|`` likewise);
 - the robot follows the unicycle (1) and the Pioneer 3-DX dynamics (29) from its initial pose
   and velocity (the casadi Functions of :mod:`pvs_verify.model.casadi_functions`, through
   :func:`pvs_verify.model.closed_loop.plant`), integrated by classical Runge-Kutta over each
   camera frame;
 - at every camera frame the target stays in view, in front of the camera and apart from the
   robot (the complement of :func:`pvs_verify.model.geometry.stop_conditions`, on the true
-  features (4)), and from ``settle_s`` on every |xi~_i| <= ``error_px``;
+  features (4)), and from ``settle_s`` on every ``|xi~_i| <= error_px``;
 - the target's motion is known exactly, from t = 0 to the end: no noise, no estimate, no
   causality. It is a **clairvoyant bound**: a scenario that no command sequence meets cannot
   be met by any controller, however it is built.

@@ -11,7 +11,7 @@ A specification (:mod:`pvs_verify.model.repair_spec`: TOML, every key with a def
 - the performance at camera rate: experiments 1-3 in the sampled mode (camera fps, control
   rate with zero-order hold, pixel noise, alpha-beta estimate, Pioneer 3-DX dynamics, the
   robot's command limits), judged on the true features: the target stays in view, every
-  |xi~_i| <= error_px from settle_s on, |v| <= max_v and |omega| <= max_omega;
+  ``|xi~_i| <= error_px`` from ``settle_s`` on, ``|v| <= max_v`` and ``|omega| <= max_omega``;
 - the robustness: a seeded sweep of n random scenarios of the sweep's family with the gains
   held fixed, where every listed numeric inequality is ``pass`` or ``inconclusive`` and the
   performance holds on at least ``share`` of them (``share_of = "family"``), or of those the
