@@ -90,7 +90,8 @@ spec = pv.load_spec(None)
 p, r = spec.performance, spec.robustness
 display(table(("requirement", "value"), [
     ("camera, control", f"{p.camera_fps:g} fps, {p.control_hz:g} Hz (zero-order hold)"),
-    ("pixel noise", f"{p.noise_px:g} px (Gaussian, seed {p.seed})"),
+    ("pixel noise", f"{p.noise_px:g} px (Gaussian; seed {p.seed} on the experiments, a stream "
+                    "of its own for each scenario of the family)"),
     ("feature error", f"every $\\lvert\\tilde\\xi_i\\rvert \\le$ {p.error_px:g} px "
                       f"from t = {p.settle_s:g} s"),
     ("commands", f"$\\lvert v\\rvert \\le$ {p.max_v:g} m/s, "
@@ -189,9 +190,10 @@ def family(s, n):
     return [pv.random_scenario(s, r.seed, i, fixed_gains=True) for i in range(n)]
 
 
-first_miss = next(i for i, s in enumerate(family(radial, 200))
-                  if "|v|" in repair.performance(repair.at_camera_rate(s, p), p).missed(p))
-scene = repair.at_camera_rate(pv.random_scenario(radial, r.seed, first_miss, fixed_gains=True), p)
+first_miss = next(i for i, s in enumerate(family(radial, 200)) if "|v|" in repair.performance(
+    repair.at_camera_rate(s, p, draw=(r.seed, i)), p).missed(p))
+scene = repair.at_camera_rate(pv.random_scenario(radial, r.seed, first_miss, fixed_gains=True), p,
+                              draw=(r.seed, first_miss))
 run = pv.simulate(scene, compiled=True)
 theta = pv.numbers.PIONEER_PARAMETERS[scene.robot.parameters]
 H = sp.Matrix(pv.paper.H_29).subs(dict(zip(pv.symbols.th, theta)))
@@ -317,7 +319,8 @@ display(table(HEADER, performance_rows(found)))
 # %%
 SAMPLE = 200
 t = time.perf_counter()
-runs = {label: [repair.performance(repair.at_camera_rate(s, p), p) for s in family(c, SAMPLE)]
+runs = {label: [repair.performance(repair.at_camera_rate(s, p, draw=(r.seed, i)), p)
+                for i, s in enumerate(family(c, SAMPLE))]
         for label, c in (("radial", radial), ("radial_prefiltered", found))}
 elapsed = time.perf_counter() - t
 rows = []
@@ -340,7 +343,8 @@ missed_rows = []
 for i, x in enumerate(runs["radial_prefiltered"]):
     if x.met:
         continue
-    s = repair.at_camera_rate(pv.random_scenario(found, r.seed, i, fixed_gains=True), p)
+    s = repair.at_camera_rate(pv.random_scenario(found, r.seed, i, fixed_gains=True), p,
+                              draw=(r.seed, i))
     one = pv.simulate(s, compiled=True)
     err = np.abs(one.signals["xi_tilde"]).max(axis=1)
     late = one.t >= p.settle_s

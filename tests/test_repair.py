@@ -309,3 +309,34 @@ def test_the_obligations_are_decided_again_for_the_gains_found(monkeypatch):
     monkeypatch.setattr(repair_module, "obligations", second_fails)
     result = repair(spec)
     assert "kinematic.storage: fail with the gains found: broken" in result.binding
+
+
+def test_each_scenario_of_the_family_sees_its_own_pixel_noise():
+    """The family's runs at camera rate draw independent noise (one stream per scenario, from
+    the spec's seed, the sweep's seed and the index), the experiments the spec's seed; the
+    confirmation judges each scenario on its own stream. One sequence shared by every run made
+    them all meet, or all miss, on the same bursts of it."""
+    import numpy as np
+
+    from pvs_verify.numeric.simulation import simulate
+    from pvs_verify.studies import repair as repair_module
+    from pvs_verify.studies.sweep import SweepPlan
+
+    p = spec_from({}).performance
+    seeds = {repair_module.noise_seed(p, (0, i)) for i in range(50)}
+    assert len(seeds) == 50 and p.seed not in seeds
+    assert repair_module.noise_seed(p, (0, 7)) == repair_module.noise_seed(p, (0, 7))
+    assert repair_module.noise_seed(p, (1, 7)) != repair_module.noise_seed(p, (0, 7))
+    other = spec_from({"performance": {"seed": 5}}).performance
+    assert repair_module.noise_seed(other, (0, 7)) != repair_module.noise_seed(p, (0, 7))
+    base = load_scenario("examples/repaired_prefiltered.toml")
+    assert repair_module.at_camera_rate(base, p, 1).camera.seed == p.seed   # an experiment
+    plan = SweepPlan(2, 0, base.with_(duration=3.0), fixed_gains=True)
+    runs = [repair_module.at_camera_rate(plan.scenario(i), p, draw=(0, i)) for i in range(2)]
+    noise = [simulate(s).signals["xi_meas"] - simulate(s).signals["xi"] for s in runs]
+    assert not np.allclose(noise[0][:20], noise[1][:20])      # not the same sequence
+    same = runs[0].with_(camera={"seed": runs[1].camera.seed})
+    assert np.allclose(simulate(same).signals["xi_meas"] - simulate(same).signals["xi"],
+                       noise[1])                              # the stream is the seed's
+    judged = repair_module._missed_in(plan, p, [0, 1])
+    assert judged == [(i, repair_module.performance(runs[i], p).missed(p)) for i in range(2)]

@@ -61,24 +61,43 @@ if TYPE_CHECKING:
 
 __all__ = ["performance", "obligations", "candidate", "search_gains", "confirm", "repair",
            "RepairResult", "RunPerformance", "Robustness", "reproduce_in_c", "write_outputs",
-           "at_camera_rate", "on_experiment", "experiments_performance", "REQUIREMENTS",
+           "at_camera_rate", "noise_seed", "on_experiment", "experiments_performance", "REQUIREMENTS",
            "JournalError", "family_ranges"]
 
 #: Seed offset of the random scenarios in the search's objective (apart from any confirmation
 #: sweep's seed, so that the confirmation tests scenarios the search did not see).
 _TRAINING_SEED = 1_000_003
 
+#: How the family's runs draw their pixel noise (:func:`noise_seed`), in the journals' meta:
+#: a journal of runs that drew it otherwise is other work, never resumed.
+_FAMILY_NOISE = "a stream per scenario"
+
 #: The performance requirements of a run, by the name a report counts their misses under.
 REQUIREMENTS = ("in view", "|xi~| settled", "|v|", "|omega|")
 
 
-def at_camera_rate(s: Scenario, p: PerformanceSpec, number: int | None = None) -> Scenario:
+def noise_seed(p: PerformanceSpec, draw: tuple[int, int] | None = None) -> int:
+    """The pixel noise's seed of a run at camera rate: ``p.seed`` for the experiments
+    (``draw`` None), and for scenario ``index`` of the family drawn with ``seed`` (``draw`` =
+    ``(seed, index)``) a stream of its own, numpy's ``SeedSequence([p.seed, seed, index])``:
+    the family's runs see independent noise, as they would on a robot (one sequence shared
+    by every run makes them all meet, or all miss, on the same bursts of it)."""
+    if draw is None:
+        return p.seed
+    state = np.random.SeedSequence([p.seed, *draw]).generate_state(1, np.uint64)
+    return int(state[0]) % 10 ** 18
+
+
+def at_camera_rate(s: Scenario, p: PerformanceSpec, number: int | None = None,
+                   draw: tuple[int, int] | None = None) -> Scenario:
     """Scenario ``s`` (or experiment ``number`` with ``s``'s controller) in the sampled mode of
-    the performance spec ``p``."""
+    the performance spec ``p``; ``draw`` = ``(seed, index)`` where ``s`` is scenario ``index``
+    of the family drawn with ``seed``, whose pixel noise is then its own (:func:`noise_seed`)."""
     if number is not None:
         s = on_experiment(s, number)
     return s.with_(simulation={"mode": "sampled"},
-                   camera={"period": 1.0 / p.camera_fps, "noise": p.noise_px, "seed": p.seed},
+                   camera={"period": 1.0 / p.camera_fps, "noise": p.noise_px,
+                           "seed": noise_seed(p, draw)},
                    controller={"period": 1.0 / p.control_hz},
                    estimator={"kind": "alpha-beta"},
                    robot={"dynamics": "pioneer3dx", "limits": True})
@@ -218,8 +237,8 @@ def candidate(base: Scenario, spec: RepairSpec,
     family = 0.0
     training = SweepPlan(sp.scenarios, _TRAINING_SEED + sp.seed, s, fixed_gains=True)
     for i in range(sp.scenarios):                 # the family, seeded apart from the sweep's
-        family += performance(at_camera_rate(training.scenario(i), p), p).violation(
-            p, sp.margin)
+        family += performance(at_camera_rate(training.scenario(i), p, draw=(training.seed, i)),
+                              p).violation(p, sp.margin)
     return on_experiments, family / max(1, sp.scenarios), all(r.met for r in records)
 
 
@@ -329,7 +348,8 @@ def _missed_in(plan: SweepPlan, p: PerformanceSpec,
                indices: list[int]) -> list[tuple[int, list[str]]]:
     """(index, the requirements its run misses) of scenarios ``indices`` of ``plan`` at
     camera rate (a pool's task)."""
-    return [(i, performance(at_camera_rate(plan.scenario(i), p), p).missed(p)) for i in indices]
+    return [(i, performance(at_camera_rate(plan.scenario(i), p, draw=(plan.seed, i)),
+                            p).missed(p)) for i in indices]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -409,7 +429,8 @@ def confirm(s: Scenario, spec: RepairSpec,
             os.path.join(sweep_dir, "journal.jsonl"))))
     journal = open_journal(os.path.join(out_dir, "performance") if out_dir else None,
                            {"kind": "pvs-verify repair performance", "n": r.n,
-                            "seed": r.seed, "base": to_toml(s)}, resume, "repair",
+                            "seed": r.seed, "base": to_toml(s), "noise": _FAMILY_NOISE},
+                           resume, "repair",
                            lambda record: record["index"] < r.n and isinstance(
                                record.get("missed"), list) and set(record["missed"]) <= set(
                                REQUIREMENTS))
@@ -591,7 +612,8 @@ def _searched(spec: RepairSpec, scenario: Scenario | None,
                        f"feasible ones ({ceiling.describe()})")
     journal = open_journal(os.path.join(out_dir, "search") if out_dir else None,
                            {"kind": "pvs-verify repair search", "seed": spec.search.seed,
-                            "base": to_toml(base), "spec": spec.to_dict()}, resume, "repair",
+                            "base": to_toml(base), "spec": spec.to_dict(),
+                            "noise": _FAMILY_NOISE}, resume, "repair",
                            _candidate_record)
     try:
         best, value, n = search_gains(base, spec, stage("search"), journal, workers)
