@@ -109,14 +109,17 @@ def test_an_interrupted_repair_keeps_its_work_and_resumes_to_the_same_result(tmp
                                                                             monkeypatch):
     from pvs_verify.studies import repair as repair_module
 
-    spec = spec_from(_spec(robustness={"n": 4}))
+    # Two gains and one experiment: a search of a few generations, interrupted in its first.
+    spec = spec_from(_spec(robustness={"n": 4}, search={"gains": ["k1", "Kc_1"]},
+                           performance={"experiments": [1]}))
     whole = repair(spec)
+    assert whole.candidates > 8                            # more than the first generation
     calls = {"n": 0}
     real = repair_module.performance
 
     def interrupting(s, sp):
         calls["n"] += 1
-        if calls["n"] == 40:
+        if calls["n"] == 23:
             raise KeyboardInterrupt
         return real(s, sp)
 
@@ -136,7 +139,8 @@ def test_an_interrupted_repair_keeps_its_work_and_resumes_to_the_same_result(tmp
     runs_after = calls["n"] + 10**9
     per_candidate = len(spec.performance.experiments) + spec.search.scenarios
     assert runs_after < whole.candidates * per_candidate      # the kept ones were not rerun
-    other = spec_from(_spec(robustness={"n": 4}, search={"seed": 1}))
+    other = spec_from(_spec(robustness={"n": 4}, search={"gains": ["k1", "Kc_1"], "seed": 1},
+                            performance={"experiments": [1]}))
     with pytest.raises(repair_module.JournalError, match="other work"):
         repair(other, out_dir=str(out), resume=True)
 
@@ -149,8 +153,9 @@ def test_sigterm_stops_the_command_with_exit_130_and_resume_finishes_it(tmp_path
     from conftest import sigterm_after
 
     spec = tmp_path / "spec.toml"
-    spec.write_text("[search]\nmaxiter = 4\npopsize = 4\nscenarios = 4\n[robustness]\nn = 4\n"
-                    "share = 0.5\n[proof]\nclaims = ['kinematic.storage']\n")
+    spec.write_text("[search]\nmaxiter = 4\npopsize = 4\nscenarios = 4\ngains = ['k1', 'Kc_1']\n"
+                    "[robustness]\nn = 4\nshare = 0.5\n[proof]\nclaims = ['kinematic.storage']\n"
+                    "[performance]\nexperiments = [1]\n")
     out = tmp_path / "r"
     cmd = [sys.executable, "-m", "pvs_verify.cli", "repair", "--spec", str(spec), "--out",
            str(out)]

@@ -231,7 +231,8 @@ class PerformanceSpec(_Section):
     max_omega : float
         Bound of the angular command |omega| [rad/s].
     seed : int
-        Seed of the pixel noise.
+        Seed of the pixel noise: of the experiments' runs, and with the sweep's seed and the
+        index, of each family scenario's own stream (:func:`pvs_verify.studies.repair.noise_seed`).
     """
 
     NAME = "performance"
