@@ -454,7 +454,7 @@ def _with_variant(s: "Scenario", variant: str) -> "Scenario":
 
 
 def _symbolic(args, out):
-    from derivations.checks import CLAIM_IDS, run_all
+    from derivations.checks import CLAIM_IDS
 
     if args.list:
         out.write("\n".join(CLAIM_IDS) + "\n")
@@ -482,7 +482,9 @@ def _symbolic(args, out):
     else:
         _known(args.id, CLAIM_IDS, "--id", "claim id", "see pvs-verify symbolic --list")
         progress = Progress()
-        verdicts = run_all(args.id, progress=progress)
+        from .studies.commands import symbolic_verdicts
+
+        verdicts = symbolic_verdicts(args.id, progress=progress)
     progress.done()
     out.write(render(verdicts, args.format, args.verbose))
     return exit_code(verdicts)

@@ -272,6 +272,48 @@ def test_a_decided_controller_verdict_is_kept_checked_and_used_again(fresh_cache
     assert controller_verdicts(s, ids) == first and len(decided) == 2
 
 
+def test_a_decided_paper_verdict_is_kept_checked_and_used_again(fresh_cache, monkeypatch):
+    """The paper's symbolic verdicts are kept once decided and used again without running the
+    check; a kept entry changed (a fail turned into a pass) or another claim's (resealed under
+    its key) is not used; a check put in place at run time, outside ``derivations``, always
+    runs and is never kept; an ``error`` verdict is not kept."""
+    from derivations import checks
+    from derivations.checks import run_all
+    from pvs_verify.studies.commands import symbolic_verdicts
+
+    ids = ["vision.features", "kinematic.v_printed"]
+    first = symbolic_verdicts(ids)
+    assert first == run_all(ids) and [v.status for v in first] == ["conditional", "fail"]
+    kept = sorted((fresh_cache / "verdicts").glob("*.json"))
+    assert len(kept) == 2
+    ran = []
+    real = checks.run_one
+    monkeypatch.setattr(checks, "run_one", lambda i, fn: ran.append(i) or real(i, fn))
+    assert symbolic_verdicts(ids) == first and ran == []
+    printed = next(p for p in kept if p.name.startswith("kinematic.v_printed"))
+    doc = json.loads(printed.read_text())
+    doc["verdict"]["status"] = "pass"
+    printed.write_text(json.dumps(doc))
+    assert symbolic_verdicts(ids) == first and ran == ["kinematic.v_printed"]
+    other = next(p for p in kept if p.name.startswith("vision.features"))
+    shutil.copy(other, printed)
+    cache.seal(printed, printed.name.split("_", 1)[1][:-len(".json")])
+    assert symbolic_verdicts(ids) == first and ran == ["kinematic.v_printed"] * 2
+
+    def replaced():
+        raise TypeError("a check replaced at run time")
+    monkeypatch.setitem(checks.CHECKS, "vision.features", replaced)
+    for _ in range(2):
+        verdict, = symbolic_verdicts(["vision.features"])
+        assert verdict.status == "error" and "replaced at run time" in verdict.detail["reason"]
+    assert len(list((fresh_cache / "verdicts").glob("*.json"))) == 2
+    monkeypatch.setattr(checks, "run_one", lambda i, fn: real(i, replaced))  # ours, erring
+    for _ in range(2):
+        verdict, = symbolic_verdicts(["vision.J1"])
+        assert verdict.status == "error"
+    assert len(list((fresh_cache / "verdicts").glob("*.json"))) == 2
+
+
 def test_a_verdict_the_budget_left_undecided_is_not_kept(fresh_cache):
     from pvs_verify.model.scenario import load_scenario
     from pvs_verify.studies.commands import controller_verdicts

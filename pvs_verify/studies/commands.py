@@ -5,14 +5,15 @@ notebook or script calls them the same way (``pvs_verify.default_verdicts`` and 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Callable, Iterable, Mapping
 from typing import TYPE_CHECKING, Any
 
 import sympy as sp
 
-from derivations import controller_claims
-from derivations.checks import CLAIM_IDS, run_all
+from derivations import checks, controller_claims
+from derivations.checks import CLAIM_IDS
 from derivations.verdict import STATUSES, Verdict
 from derivations.controller_choices import Variant
 from ..model.experiments import EXPERIMENTS
@@ -26,7 +27,7 @@ if TYPE_CHECKING:
     from .sweep import SweepResult
 
 __all__ = ["check_scenarios", "controller_verdicts", "default_verdicts", "DEFAULT_VARIANTS",
-           "sweep_document", "sweep_statuses"]
+           "sweep_document", "sweep_statuses", "symbolic_verdicts"]
 
 #: The controllers the default run checks on every experiment.
 DEFAULT_VARIANTS = (Variant.PROOF, Variant.PRINTED)
@@ -92,41 +93,95 @@ def controller_verdicts(s: Scenario, ids: Iterable[str] | None = None,
     if unknown:
         raise ValueError(f"unknown check id(s): {', '.join(unknown)}")
     uc = controller_claims.controller(s)
+    values = None if uc.values is None else sorted((k, repr(v)) for k, v in uc.values.items())
     out = []
     for n, claim in enumerate(wanted):
         if progress:
             progress(n, len(wanted), claim)
-        path, entry_key = _verdict_entry(claim, uc)
-        verdict = _kept_verdict(path, entry_key, uc.label)
+        path, entry_key = _verdict_entry("controller-verdict", claim, uc.label, sp.srepr(uc.K),
+                                         sp.srepr(uc.v_xi), values, uc.what)
+        verdict = _kept_verdict(path, entry_key)
         if verdict is None:
             verdict, = controller_claims.verdicts(s, [claim], budget=budget, within=within)
             if verdict.status != "error" and verdict.detail.get(
                     "condition") != controller_claims.MORE_TIME:
-                write_text(str(path), json.dumps({"key": entry_key,
-                                                  "verdict": verdict.to_dict()}))
-                cache.seal(path, entry_key)
+                _keep_verdict(path, entry_key, verdict)
+        out.append(dataclasses.replace(verdict, variant=uc.label))
+    return out
+
+
+def symbolic_verdicts(ids: Iterable[str] | None = None,
+                      progress: Callable[[int, int, str], object] | None = None
+                      ) -> list[Verdict]:
+    """The paper's symbolic verdicts, each decided as :func:`derivations.checks.run_all`
+    decides it (``pvs-verify symbolic``, the default run's first part, the report's symbolic
+    steps), a decided one kept in the cache.
+
+    Parameters
+    ----------
+    ids : iterable of str, optional
+        Claim ids of :data:`derivations.checks.CLAIM_IDS`; default all of them, in report
+        order.
+    progress : callable, optional
+        ``progress(i, n, claim_id)``, called before each check.
+
+    Returns
+    -------
+    list of Verdict
+        One per claim; a check that raises is an ``error`` verdict.
+
+    Notes
+    -----
+    A verdict is kept in ``<cache>/verdicts``, keyed by its claim, its check function and every
+    file of the packages with the versions of Python, sympy and the rest
+    (:func:`pvs_verify.runtime.cache.key`), and used again only if its content matches the
+    digest sealed beside it. An ``error`` verdict is not kept, nor the verdict of a check
+    defined outside ``derivations`` (one put in place at run time: its source is not in the
+    key, so it is always run).
+    """
+    wanted = list(CLAIM_IDS) if ids is None else list(ids)
+    unknown = [i for i in wanted if i not in checks.CHECKS]
+    if unknown:
+        raise ValueError(f"unknown check id(s): {', '.join(unknown)}")
+    out = []
+    for n, claim in enumerate(wanted):
+        if progress:
+            progress(n, len(wanted), claim)
+        fn = checks.CHECKS[claim]
+        where = f"{fn.__module__}.{fn.__qualname__}"
+        ours = fn.__module__.partition(".")[0] == "derivations" and "<locals>" not in where
+        path, entry_key = _verdict_entry("paper-verdict", claim, where)
+        verdict = _kept_verdict(path, entry_key) if ours else None
+        if verdict is None:
+            verdict = checks.run_one(claim, fn)
+            if ours and verdict.status != "error":
+                _keep_verdict(path, entry_key, verdict)
         out.append(verdict)
     return out
 
 
-def _verdict_entry(claim, uc):
-    """(path, key) of the cache entry of ``claim``'s verdict on the controller ``uc``."""
-    values = None if uc.values is None else sorted((k, repr(v)) for k, v in uc.values.items())
-    entry_key = cache.key("controller-verdict", claim, uc.label, sp.srepr(uc.K),
-                          sp.srepr(uc.v_xi), values, uc.what)
+def _verdict_entry(kind, claim, *parts):
+    """(path, key) of the cache entry of ``claim``'s verdict of ``kind`` on ``parts``."""
+    entry_key = cache.key(kind, claim, *parts)
     return cache.folder("verdicts") / f"{claim}_{entry_key}.json", entry_key
 
 
-def _kept_verdict(path, entry_key, label):
-    """The verdict kept at ``path`` under ``entry_key`` (its variant ``label``), or None where
-    there is none, or it does not match its sealed digest or its key, or does not read."""
+def _keep_verdict(path, entry_key, verdict):
+    """Keep ``verdict`` at ``path`` under ``entry_key``, sealed."""
+    write_text(str(path), json.dumps({"key": entry_key, "verdict": verdict.to_dict()}))
+    cache.seal(path, entry_key)
+
+
+def _kept_verdict(path, entry_key):
+    """The verdict kept at ``path`` under ``entry_key``, or None where there is none, or it
+    does not match its sealed digest or its key, or does not read."""
     if not path.exists() or cache.sealed(path, entry_key) is not None:
         return None
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
         if doc["key"] != entry_key:
             return None
-        return Verdict(**{**doc["verdict"], "variant": label})
+        return Verdict(**doc["verdict"])
     except (OSError, ValueError, KeyError, TypeError):
         return None
 
@@ -154,7 +209,7 @@ def default_verdicts(progress: Callable[[int, int, str], object] | None = None,
         return None if progress is None else (
             lambda i, _n, label: progress(offset + i, n, label))
 
-    verdicts = run_all(progress=report(0))
+    verdicts = symbolic_verdicts(progress=report(0))
     verdicts += run_checks(scenarios, progress=report(len(CLAIM_IDS)))
     return verdicts, scenarios, len(CLAIM_IDS) + len(scenarios), n
 

@@ -836,8 +836,8 @@ def make_report(out_dir: str | os.PathLike[str], sweep_dir: str | os.PathLike[st
     (str, list of Verdict)
         The report's path and its verdicts.
     """
-    from derivations.checks import run_all
     from ..numeric.checker import check_scenario
+    from .commands import symbolic_verdicts
     from ..numeric.simulation import simulate
     from ..runtime.journal import Journal, open_journal
     from ..runtime import stopping
@@ -864,7 +864,7 @@ def make_report(out_dir: str | os.PathLike[str], sweep_dir: str | os.PathLike[st
             folder = os.path.join(work, f"figures-{index}")
             record: dict[str, Any]
             if kind == "symbolic":
-                record = {"verdicts": [v.to_dict() for v in run_all([item])]}
+                record = {"verdicts": [v.to_dict() for v in symbolic_verdicts([item])]}
             elif kind == "check":
                 record = {"verdicts": [v.to_dict() for v in check_scenario(item)]}
             elif kind == "figures":
