@@ -30,10 +30,12 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.fixture(scope="session")
 def symbolic_verdicts():
-    """Every symbolic verdict on the paper's printed forms, computed once per session."""
-    from derivations.checks import run_all
+    """Every symbolic verdict on the paper's printed forms, once per session, as the commands
+    decide them (kept in the cache once decided: tests/test_cache_trust.py shows a kept verdict
+    is the derived one)."""
+    from pvs_verify.studies.commands import symbolic_verdicts as decided
 
-    return {v.id: v for v in run_all()}
+    return {v.id: v for v in decided()}
 
 
 @pytest.fixture(scope="session")

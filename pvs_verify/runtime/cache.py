@@ -51,7 +51,7 @@ __all__ = ["root", "folder", "digest", "key", "source_digest", "source_files", "
 #: The top-level packages whose every file keys the cache, each wherever it is installed.
 SOURCE_PACKAGES = ("pvs_verify", "derivations")
 #: Libraries whose version changes what is generated or stored.
-_VERSIONED = ("casadi", "sympy", "numpy", "scipy")
+_VERSIONED = ("casadi", "sympy", "mpmath", "numpy", "scipy")
 #: The folders of the cache root that hold entries (what ``pvs-verify cache --clear`` empties).
 KINDS = ("native", "sampled", "functions", "verdicts", "ceiling", "linear")
 
@@ -176,8 +176,8 @@ def _versions():
 
 def source_digest(roots: Iterable[Path] | None = None) -> str:
     """Hash of every file of the packages (:func:`source_files`), their names, and the versions
-    of Python, casadi, sympy, numpy and scipy: what every cache key starts from. Computed once
-    per process for the installed packages."""
+    of Python, casadi, sympy, mpmath, numpy and scipy: what every cache key starts from.
+    Computed once per process for the installed packages."""
     if roots is None:
         return _installed_digest()
     h = hashlib.sha256()
