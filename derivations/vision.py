@@ -15,6 +15,7 @@ from .equality import PHYSICAL, compare, sign_definite
 from .symbols import D, d, d_m, f, omega, phi, v, vTx, vTz, x_m
 from .claims import Check, check, from_comparison, show, symbolic
 from .verdict import Verdict
+from .kept import kept
 
 __all__ = [
     "unicycle", "world_to_camera", "camera_to_world", "polar_posture", "features_in_camera", "features_from_projection", "silhouette_features",
@@ -160,7 +161,7 @@ def to_polar(expr: Any) -> Any:
     return sp.sympify(expr).subs({x_m: xi[0], d_m: xi[1]})
 
 
-@functools.cache
+@kept
 def image_jacobian() -> sp.Matrix:
     """(12), (16): J = J1 J2 in the image features."""
     return to_features(image_jacobian_polar() * robot_polar_jacobian())

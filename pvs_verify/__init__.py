@@ -37,6 +37,11 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from .version import __version__
+from .runtime.derived import install as _install_keeper
+
+# The derivation's costly expressions (the image Jacobian) are kept in the cache folder, checked
+# when read, rather than derived again in every process (pvs_verify.runtime.derived).
+_install_keeper()
 
 if TYPE_CHECKING:
     # What a type checker sees of the table below (the package ships py.typed): each name

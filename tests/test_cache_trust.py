@@ -314,6 +314,57 @@ def test_a_decided_paper_verdict_is_kept_checked_and_used_again(fresh_cache, mon
     assert len(list((fresh_cache / "verdicts").glob("*.json"))) == 2
 
 
+def test_the_image_jacobian_is_kept_checked_and_derived_again_when_damaged(fresh_cache,
+                                                                            capfd):
+    """The derivation's image Jacobian is kept once derived and read again without sympy
+    work; a truncated entry, or a foreign one resealed under its key (a pickled number), is
+    derived again with a note, and what is read is the derived J itself."""
+    import inspect
+    import pickle
+
+    from derivations import vision
+    from pvs_verify.runtime import derived
+
+    name = "derivations.vision.image_jacobian"
+    derived_j = inspect.unwrap(vision.image_jacobian)()          # the derivation itself
+    calls = []
+
+    def derive():
+        calls.append(1)
+        return derived_j
+    assert derived.keep(name, derive) == derived_j and len(calls) == 1
+    (entry,) = (fresh_cache / "derived").glob("*.pickle")
+    again = derived.keep(name, derive)
+    assert again == derived_j and again is not derived_j and len(calls) == 1   # read, not derived
+    entry.write_bytes(entry.read_bytes()[:100])                               # truncated
+    assert derived.keep(name, derive) == derived_j and len(calls) == 2
+    assert "was not used: its content does not match its digest" in capfd.readouterr().err
+    entry.write_bytes(pickle.dumps(42))                                       # foreign, resealed
+    cache.seal(entry, entry.name.split("_", 2)[-1][:-len(".pickle")])
+    assert derived.keep(name, derive) == derived_j and len(calls) == 3
+    assert "not a sympy expression" in capfd.readouterr().err
+
+
+def test_a_kept_function_asks_the_keeper_once_and_derives_without_one():
+    from derivations import kept as kept_module
+
+    asked = []
+    previous = kept_module.install_keeper(lambda name, fn: asked.append(name) or fn() + 1)
+    try:
+        @kept_module.kept
+        def two():
+            return 2
+        assert two() == 3 and two() == 3 and asked == [f"{__name__}.{two.__qualname__}"]
+        kept_module.install_keeper(None)
+
+        @kept_module.kept
+        def three():
+            return 3
+        assert three() == 3 and len(asked) == 1
+    finally:
+        kept_module.install_keeper(previous)
+
+
 def test_a_verdict_the_budget_left_undecided_is_not_kept(fresh_cache):
     from pvs_verify.model.scenario import load_scenario
     from pvs_verify.studies.commands import controller_verdicts

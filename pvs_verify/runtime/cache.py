@@ -53,7 +53,7 @@ SOURCE_PACKAGES = ("pvs_verify", "derivations")
 #: Libraries whose version changes what is generated or stored.
 _VERSIONED = ("casadi", "sympy", "mpmath", "numpy", "scipy")
 #: The folders of the cache root that hold entries (what ``pvs-verify cache --clear`` empties).
-KINDS = ("native", "sampled", "functions", "verdicts", "ceiling", "linear")
+KINDS = ("native", "sampled", "functions", "derived", "verdicts", "ceiling", "linear")
 
 
 class EntryError(RuntimeError):
