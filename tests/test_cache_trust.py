@@ -277,8 +277,9 @@ def test_a_decided_paper_verdict_is_kept_checked_and_used_again(fresh_cache, mon
     check; a kept entry changed (a fail turned into a pass) or another claim's (resealed under
     its key) is not used; a check put in place at run time, outside ``derivations``, always
     runs and is never kept; an ``error`` verdict is not kept."""
-    from derivations import checks
+    from derivations import checks, vision
     from derivations.checks import run_all
+    from pvs_verify.studies import commands
     from pvs_verify.studies.commands import symbolic_verdicts
 
     ids = ["vision.features", "kinematic.v_printed"]
@@ -286,32 +287,38 @@ def test_a_decided_paper_verdict_is_kept_checked_and_used_again(fresh_cache, mon
     assert first == run_all(ids) and [v.status for v in first] == ["conditional", "fail"]
     kept = sorted((fresh_cache / "verdicts").glob("*.json"))
     assert len(kept) == 2
-    ran = []
-    real = checks.run_one
-    monkeypatch.setattr(checks, "run_one", lambda i, fn: ran.append(i) or real(i, fn))
-    assert symbolic_verdicts(ids) == first and ran == []
+    decided = []                                     # each verdict decided (and so kept) again
+    real = commands._keep_verdict
+    monkeypatch.setattr(commands, "_keep_verdict",
+                        lambda path, key, v: decided.append(v.id) or real(path, key, v))
+    assert symbolic_verdicts(ids) == first and decided == []
     printed = next(p for p in kept if p.name.startswith("kinematic.v_printed"))
     doc = json.loads(printed.read_text())
     doc["verdict"]["status"] = "pass"
     printed.write_text(json.dumps(doc))
-    assert symbolic_verdicts(ids) == first and ran == ["kinematic.v_printed"]
+    assert symbolic_verdicts(ids) == first and decided == ["kinematic.v_printed"]
     other = next(p for p in kept if p.name.startswith("vision.features"))
     shutil.copy(other, printed)
     cache.seal(printed, printed.name.split("_", 1)[1][:-len(".json")])
-    assert symbolic_verdicts(ids) == first and ran == ["kinematic.v_printed"] * 2
+    assert symbolic_verdicts(ids) == first and decided == ["kinematic.v_printed"] * 2
 
     def replaced():
         raise TypeError("a check replaced at run time")
-    monkeypatch.setitem(checks.CHECKS, "vision.features", replaced)
-    for _ in range(2):
-        verdict, = symbolic_verdicts(["vision.features"])
-        assert verdict.status == "error" and "replaced at run time" in verdict.detail["reason"]
+    with monkeypatch.context() as m:
+        m.setitem(checks.CHECKS, "vision.features", replaced)
+        for _ in range(2):
+            verdict, = symbolic_verdicts(["vision.features"])
+            assert verdict.status == "error" and "replaced" in verdict.detail["reason"]
     assert len(list((fresh_cache / "verdicts").glob("*.json"))) == 2
-    monkeypatch.setattr(checks, "run_one", lambda i, fn: real(i, replaced))  # ours, erring
-    for _ in range(2):
-        verdict, = symbolic_verdicts(["vision.J1"])
-        assert verdict.status == "error"
-    assert len(list((fresh_cache / "verdicts").glob("*.json"))) == 2
+
+    def broken():
+        raise TypeError("the derivation broke")
+    for entry in (fresh_cache / "verdicts").glob("vision.features_*"):
+        entry.unlink()                               # decided again, by our own check
+    monkeypatch.setattr(vision, "features_from_projection", broken)
+    verdict, = symbolic_verdicts(["vision.features"])
+    assert verdict.status == "error" and "the derivation broke" in verdict.detail["reason"]
+    assert not list((fresh_cache / "verdicts").glob("vision.features_*.json"))
 
 
 def test_the_image_jacobian_is_kept_checked_and_derived_again_when_damaged(fresh_cache,

@@ -139,25 +139,26 @@ def symbolic_verdicts(ids: Iterable[str] | None = None,
     defined outside ``derivations`` (one put in place at run time: its source is not in the
     key, so it is always run).
     """
-    wanted = list(CLAIM_IDS) if ids is None else list(ids)
-    unknown = [i for i in wanted if i not in checks.CHECKS]
-    if unknown:
-        raise ValueError(f"unknown check id(s): {', '.join(unknown)}")
-    out = []
-    for n, claim in enumerate(wanted):
-        if progress:
-            progress(n, len(wanted), claim)
-        fn = checks.CHECKS[claim]
-        where = f"{fn.__module__}.{fn.__qualname__}"
-        ours = fn.__module__.partition(".")[0] == "derivations" and "<locals>" not in where
+    return checks.run_all(ids, progress, checks={claim: _kept_check(claim, fn)
+                                                 for claim, fn in checks.CHECKS.items()})
+
+
+def _kept_check(claim: str, fn: Callable[[], Verdict]) -> Callable[[], Verdict]:
+    """Check ``fn`` of ``claim``, its verdict kept once decided (:func:`symbolic_verdicts`)."""
+    where = f"{fn.__module__}.{fn.__qualname__}"
+    if fn.__module__.partition(".")[0] != "derivations" or "<locals>" in where:
+        return fn                             # put in place at run time: not in the key
+
+    def kept_or_decided() -> Verdict:
         path, entry_key = _verdict_entry("paper-verdict", claim, where)
-        verdict = _kept_verdict(path, entry_key) if ours else None
+        verdict = _kept_verdict(path, entry_key)
         if verdict is None:
-            verdict = checks.run_one(claim, fn)
-            if ours and verdict.status != "error":
+            verdict = fn()                    # what raises is run_all's error verdict
+            if verdict.status != "error":
                 _keep_verdict(path, entry_key, verdict)
-        out.append(verdict)
-    return out
+        return verdict
+
+    return kept_or_decided
 
 
 def _verdict_entry(kind, claim, *parts):
