@@ -157,8 +157,8 @@ display(Math(r"K(\tilde\xi) = " + sp.latex(K)))
 #   input passive.
 #
 # With the gains the default repair of `radial` finds (docs/repair.md:
-# $k_1 = 0.2485$, $a_1 = 0.6056$, $s_1 = 432.4$ px, $s_2 = 347.7$ px, $K_{c,1} = 7.406$,
-# $l_v = 0.002041$, $k_v = 0.1853$), the four pass; the fifth row asks, as the prefiltered
+# $k_1 = 8.062$, $a_1 = 284.8$, $s_1 = 26.69$ px, $s_2 = 17.23$ px, $K_{c,1} = 5.457$,
+# $l_v = 0.01142$, $k_v = 0.003858$), the four pass; the fifth row asks, as the prefiltered
 # structure will, whether the commands of (30) stay within the limits over the family's stated
 # ranges:
 
@@ -166,9 +166,9 @@ display(Math(r"K(\tilde\xi) = " + sp.latex(K)))
 base = structure_base(spec)                            # radial on the paper's defaults
 c0 = base.controller
 radial = base.with_(name="radial, the default repair's gains", controller={
-    "gains": {**c0.gains, "k1": 0.2485, "a1": 0.6056, "s1": 432.4, "s2": 347.7},
-    "Kc": (7.406, c0.Kc[1]), "compensation": {**c0.compensation, "l_v": 0.002041,
-                                              "k_v": 0.1853}})
+    "gains": {**c0.gains, "k1": 8.062, "a1": 284.8, "s1": 26.69, "s2": 17.23},
+    "Kc": (5.457, c0.Kc[1]), "compensation": {**c0.compensation, "l_v": 0.01142,
+                                              "k_v": 0.003858}})
 with_commands = spec.with_(proof={"claims": (*spec.proof.claims, "kinematic.commands_bounded")})
 display(verdict_table(repair.obligations(radial, with_commands.proof, p)))
 
@@ -179,7 +179,7 @@ display(verdict_table(repair.obligations(radial, with_commands.proof, p)))
 # acceleration term $H\dot\mu_{ref}$ to the reference of (23), and $\mu_{ref}$ holds the whole
 # feed-forward $J^{-1}J_T v_T$: neither is bounded by construction, and the counterexample
 # above is a point of the stated ranges where $|v_r|$ exceeds the limit. On the family the
-# repair finds it at the start of the runs (docs/repair.md: 65 of its 1,000 scenarios exceed
+# repair finds it at the start of the runs (docs/repair.md: 55 of its 1,000 scenarios exceed
 # $|v|$, in the first second). Here the first scenario of the repair's confirmation sweep
 # (`pv.random_scenario` with the gains held fixed, seed 0) whose run misses $|v|$ with these
 # gains, and at the largest $|v_r|$ the two parts of it, $v_{ref}$ and the acceleration term:
