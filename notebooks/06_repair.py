@@ -357,6 +357,9 @@ for i, x in enumerate(runs["radial_prefiltered"]):
 display(table(("scenario", "target distance [m]", "target speed [m/s]",
                "sinusoid amplitude [m], period [s]", f"error at {p.settle_s:g} s [px]",
                "largest error after it [px]", "at t [s]", "missed"), missed_rows))
+slow = sum(float(row[4]) > p.error_px for row in missed_rows)
+display(Markdown(f"{len(missed_rows) - slow} of the {len(missed_rows)} misses peak past "
+                 f"{p.error_px:g} px after settling; {slow} are not settled at {p.settle_s:g} s."))
 
 # %%
 fig, ax = plt.subplots(1, 2, figsize=(9, 3.8), sharey=True, layout="constrained")
@@ -408,16 +411,17 @@ display(Markdown(f"{ceiling.describe()} (in {time.perf_counter() - t:.1f} s; kep
 # limits), and on the sample above no run of `radial_prefiltered` exceeds $|v|$ or $|\omega|$.
 #
 # Not met, as the repair measures it on the whole confirmation sweep (docs/repair.md, 1,000
-# scenarios, the gains of `examples/repaired_prefiltered.toml`): the performance holds on
-# **97.3 %** of the family (95 % interval 96.1-98.2 %), **below the 99 %** the specification
-# asks. What binds there is the settling: 27 scenarios have $|\tilde\xi_1|$ above 5 px after
-# 15 s, and none exceeds the command limits. The two misses of the sample above are of that
-# kind: not a slow convergence (the error is below 1 px at the settling time) but a later peak
-# past the bound (the table above), both with a target on a sinusoid of period 15.5 s, the
-# short end of the family's 15-40 s. The repair's own look at eight of its 27 found the error
-# below 1 px at 15 s and a single peak of 5.0-6.6 px near $t = 34.7$ s, where every scenario
-# sees the same pixel noise, and it found the same 27 with these gains and no prefilter at all:
-# the gains' sensitivity to the noise, not the prefilter's doing.
+# scenarios, the gains of `examples/repaired_prefiltered.toml`, each scenario with its own
+# pixel-noise stream): the performance holds on **94.0 %** of the family
+# (95 % interval 92.3-95.4 %), **below the 99 %** the specification asks. What binds there is the settling:
+# 60 scenarios have $|\tilde\xi|$ above 5 px after 15 s, and none exceeds the command limits.
+# The misses of the sample above are listed in the table: the error at the settling time and
+# the largest after it show whether a run is slow (not settled at 15 s) or peaks later, past
+# the bound, after settling. Looked at while one noise sequence still served every run of the
+# family, with the earlier gains, the misses were all late peaks, and the same without the
+# prefilter: the gains' sensitivity to the noise and to the target's motion, not the
+# prefilter's doing. That one sequence was a lucky one (the earlier gains met 97.3 % with it,
+# 93.4 % with a stream per scenario).
 #
 # The limits do not rule 99 % out: the repair's own ceiling, on its sample of the first 100
 # scenarios of the confirmation sweep, finds all 100 feasible (95 % interval 96.4-100 %; the
