@@ -11,13 +11,12 @@ it reads in milliseconds.
 
 from __future__ import annotations
 
-import os
 import pickle
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 from . import cache
+from .atomic import atomic_path
 
 __all__ = ["keep", "install"]
 
@@ -29,14 +28,8 @@ def keep(name: str, derive: Callable[[], object]) -> object:
 
     def build(target: Path) -> None:
         data = pickle.dumps(derive(), protocol=pickle.HIGHEST_PROTOCOL)
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            os.replace(tmp, target)
-        except BaseException:
-            os.unlink(tmp)
-            raise
+        with atomic_path(target) as tmp, open(tmp, "wb") as fh:
+            fh.write(data)
 
     def load(source: Path, fresh: bool) -> object:
         import sympy as sp

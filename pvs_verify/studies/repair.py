@@ -61,8 +61,8 @@ if TYPE_CHECKING:
 
 __all__ = ["performance", "obligations", "candidate", "search_gains", "confirm", "repair",
            "RepairResult", "RunPerformance", "Robustness", "reproduce_in_c", "write_outputs",
-           "at_camera_rate", "noise_seed", "on_experiment", "experiments_performance", "REQUIREMENTS",
-           "JournalError", "family_ranges"]
+           "at_camera_rate", "family_at_camera_rate", "noise_seed", "on_experiment",
+           "experiments_performance", "REQUIREMENTS", "JournalError", "family_ranges"]
 
 #: Seed offset of the random scenarios in the search's objective (apart from any confirmation
 #: sweep's seed, so that the confirmation tests scenarios the search did not see).
@@ -101,6 +101,11 @@ def at_camera_rate(s: Scenario, p: PerformanceSpec, number: int | None = None,
                    controller={"period": 1.0 / p.control_hz},
                    estimator={"kind": "alpha-beta"},
                    robot={"dynamics": "pioneer3dx", "limits": True})
+
+
+def family_at_camera_rate(plan: SweepPlan, index: int, p: PerformanceSpec) -> Scenario:
+    """Scenario ``index`` of the family ``plan`` at camera rate, with its own noise stream."""
+    return at_camera_rate(plan.scenario(index), p, draw=(plan.seed, index))
 
 
 def on_experiment(s: Scenario, number: int) -> Scenario:
@@ -237,8 +242,7 @@ def candidate(base: Scenario, spec: RepairSpec,
     family = 0.0
     training = SweepPlan(sp.scenarios, _TRAINING_SEED + sp.seed, s, fixed_gains=True)
     for i in range(sp.scenarios):                 # the family, seeded apart from the sweep's
-        family += performance(at_camera_rate(training.scenario(i), p, draw=(training.seed, i)),
-                              p).violation(p, sp.margin)
+        family += performance(family_at_camera_rate(training, i, p), p).violation(p, sp.margin)
     return on_experiments, family / max(1, sp.scenarios), all(r.met for r in records)
 
 
@@ -348,8 +352,7 @@ def _missed_in(plan: SweepPlan, p: PerformanceSpec,
                indices: list[int]) -> list[tuple[int, list[str]]]:
     """(index, the requirements its run misses) of scenarios ``indices`` of ``plan`` at
     camera rate (a pool's task)."""
-    return [(i, performance(at_camera_rate(plan.scenario(i), p, draw=(plan.seed, i)),
-                            p).missed(p)) for i in indices]
+    return [(i, performance(family_at_camera_rate(plan, i, p), p).missed(p)) for i in indices]
 
 
 @dataclasses.dataclass(frozen=True)
