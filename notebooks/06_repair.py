@@ -362,7 +362,7 @@ display(Markdown(f"{len(missed_rows) - slow} of the {len(missed_rows)} misses pe
                  f"{p.error_px:g} px after settling; {slow} are not settled at {p.settle_s:g} s."))
 
 # %%
-fig, ax = plt.subplots(1, 2, figsize=(9, 3.8), sharey=True, layout="constrained")
+fig, ax = plt.subplots(1, 2, figsize=(9, 3.8), sharex=True, sharey=True, layout="constrained")
 for k, (label, rs) in enumerate(runs.items()):
     v = np.array([x.max_v for x in rs])
     e = np.array([x.settle_error if np.isfinite(x.settle_error) else np.nan for x in rs])
@@ -371,8 +371,11 @@ for k, (label, rs) in enumerate(runs.items()):
     ax[k].scatter(e[bad], v[bad], s=18, marker="x", color="C3", label="missed")
     ax[k].axhline(p.max_v, color="k", lw=0.8)
     ax[k].axvline(p.error_px, color="k", lw=0.8)
+    ax[k].set_xscale("log")           # an unsettled run lies decades past the bound
+    ax[k].set_xticks([2, 5, 10, 20, 50, 100], ["2", "5", "10", "20", "50", "100"])
+    ax[k].minorticks_off()
     ax[k].set_title(label)
-    ax[k].set_xlabel(rf"largest $|\tilde\xi_i|$ after {p.settle_s:g} s [px]")
+    ax[k].set_xlabel(rf"largest $|\tilde\xi_i|$ after {p.settle_s:g} s [px, log scale]")
     ax[k].legend(fontsize=8)
 ax[0].set_ylabel(r"largest $|v|$ [m/s]")
 ax[1].set_ylabel(r"largest $|v|$ [m/s]")
