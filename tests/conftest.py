@@ -80,7 +80,10 @@ def debian_tool(commands, packages):
     if os.geteuid() != 0 or not shutil.which("apt-get"):
         pytest.skip(f"no {commands[0]}, and apt-get as root is not available to install it")
     try:
-        proc = subprocess.run(["apt-get", "install", "-y", "--no-install-recommends", *packages],
+        # Two test workers may install at once (chromium on one, the ARM compiler on the
+        # other): apt-get waits for the other's dpkg lock instead of failing at once.
+        proc = subprocess.run(["apt-get", "-o", "DPkg::Lock::Timeout=600", "install", "-y",
+                               "--no-install-recommends", *packages],
                               capture_output=True, text=True, timeout=900,
                               env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"})
     except (OSError, subprocess.TimeoutExpired) as exc:
