@@ -18,6 +18,7 @@ from pathlib import Path
 import jupytext
 import nbformat
 import pytest
+from jupyter_client.manager import AsyncKernelManager
 from nbclient import NotebookClient
 
 from conftest import debian_tool
@@ -248,7 +249,12 @@ def execute(path):
     nb.cells = ([nbformat.v4.new_code_cell(_SETUP.format(source=source))] + nb.cells
                 + [nbformat.v4.new_code_cell(_REPORT)])
     with tempfile.TemporaryDirectory() as cwd:
-        NotebookClient(nb, timeout=600, kernel_name="python3",
+        # The kernel talks over Unix sockets in its own folder: over TCP, two test workers
+        # starting kernels at once can be handed the same free port, and one kernel dies with
+        # "Address already in use" before it runs a cell.
+        km = AsyncKernelManager(kernel_name="python3", transport="ipc",
+                                ip=str(Path(cwd) / "kernel"))
+        NotebookClient(nb, km=km, timeout=600, kernel_name="python3",
                        resources={"metadata": {"path": cwd}}).execute(env=env)
     package, record = json.loads(nb.cells[-1].outputs[0]["text"])
     assert Path(package).parent.parent == NOTEBOOKS.parent, f"the kernel imported {package}"
