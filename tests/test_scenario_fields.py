@@ -271,3 +271,37 @@ def test_a_variant_flag_that_a_users_controller_refuses_is_one_line_exit_2(comma
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1, err
     assert "--variant printed: controller.variant: must be 'proof' with a user's K" in err
+
+
+def test_with_gives_the_copy_replace_gives_checking_only_what_it_changes(monkeypatch):
+    """``with_`` checks the fields it changes and every rule, not the ones it keeps (checked
+    when the scenario was made): the copy equals the one ``dataclasses.replace`` makes, field
+    by field and in type, a kept table is the scenario's own copy, and an unknown field is
+    the TypeError ``replace`` raises."""
+    s = Scenario()
+    for args in [{"target": {"position": (2, -0.5), "amplitude": 0.2}},
+                 {"controller": {"gains": {**s.controller.gains, "k1": 2}, "Kc": (3, 4)}},
+                 {"robot": {"dynamics": "ideal"}, "estimator": {"kind": "alpha-beta"}},
+                 {"name": "x", "duration": 12}]:
+        fast = s.with_(**args)
+        slow = dataclasses.replace(s, **{
+            k: dataclasses.replace(getattr(s, k), **v) if isinstance(v, dict) else v
+            for k, v in args.items()})
+        assert fast == slow
+        for section in scenario.SECTIONS:
+            for f in dataclasses.fields(getattr(s, section)):
+                a, b = getattr(getattr(fast, section), f.name), getattr(getattr(slow, section),
+                                                                        f.name)
+                assert type(a) is type(b), (section, f.name)
+    kept = s.with_(controller={"Kc": (3, 4)})
+    assert kept.controller.gains == s.controller.gains
+    assert kept.controller.gains is not s.controller.gains
+    with pytest.raises(TypeError, match="no field 'gain'"):
+        s.with_(controller={"gain": 1})
+    # Only the changed fields are checked (and every rule): the kept ones are not looked at.
+    seen = []
+    original = scenario._field_value
+    monkeypatch.setattr(scenario, "_field_value",
+                        lambda key, f, value: seen.append(key) or original(key, f, value))
+    s.with_(target={"period": 30})
+    assert seen == ["target.period", "target"]

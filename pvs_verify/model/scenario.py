@@ -35,6 +35,7 @@ import math
 import os
 import sys
 from dataclasses import MISSING, asdict, dataclass, field, fields, is_dataclass, replace
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -475,8 +476,9 @@ class Scenario:
         updates = {}
         for name, values in sections.items():
             current = getattr(self, name)
-            updates[name] = replace(current, **values) if isinstance(values, dict) else values
-        return replace(self, **updates)
+            updates[name] = (_replaced(current, values) if isinstance(values, dict)
+                             else values)
+        return _replaced(self, updates)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -495,13 +497,25 @@ _PREFIXES = {cls: f"{name}." for name, cls in SECTIONS.items()}
 
 def _matching(table, name):
     """The entry of ``table`` for ``name``: its own, else the longest pattern (``*``) matching
-    it (``KeyError`` for none)."""
+    it (``KeyError`` for none). The pattern found is kept per (table, name): the tables are the
+    fields' own, fixed when the module is read, and a sweep asks for the same gains in every
+    scenario it draws."""
     if name in table:
         return table[name]
+    kept = _MATCHED.get((id(table), name))
+    if kept is not None and kept[0] is table:
+        return table[kept[1]]
     patterns = [p for p in table if "*" in p and fnmatch.fnmatchcase(name, p)]
     if not patterns:
         raise KeyError(name)
-    return table[max(patterns, key=len)]
+    best = max(patterns, key=len)
+    if len(_MATCHED) < 4096:
+        _MATCHED[id(table), name] = (table, best)
+    return table[best]
+
+
+#: {(id of a table, name): (the table, its pattern matching name)} of :func:`_matching`.
+_MATCHED: dict[tuple[int, str], tuple[Mapping[str, Any], str]] = {}
 
 
 def _number(key, value, r):
@@ -568,8 +582,36 @@ def _field_value(key, f, value):
     raise TypeError(f"{key}: the field carries no rule (range, entries, table or choices)")
 
 
-def validate(obj: "Scenario | Camera | Robot | Target | Controller | Estimator | Simulation"
-             ) -> None:
+def _replaced(obj, changes):
+    """``dataclasses.replace(obj, **changes)`` validated as every constructor is, without
+    checking again the fields it keeps: those of ``obj`` were checked and typed when it was
+    made and cannot have changed since (frozen). The changed fields are checked and typed, and
+    every rule runs (a rule reads other fields), so the copy is the one ``replace`` makes, the
+    same error for a bad value included; a kept table is copied, as ``replace`` would. A
+    sweep makes three copies of every scenario it draws (its settings): checking each copy
+    whole was about a sixth of the Python time of a scenario."""
+    known = _field_table(type(obj))
+    unknown = [k for k in changes if k not in known]
+    if unknown:
+        raise TypeError(f"{type(obj).__name__} has no field {unknown[0]!r}")
+    new = object.__new__(type(obj))
+    for name, f in known.items():
+        if name in changes:
+            continue
+        value = getattr(obj, name)
+        object.__setattr__(new, name, dict(value) if isinstance(value, dict) else value)
+    validate(new, changes)
+    return new
+
+
+@functools.cache
+def _field_table(cls):
+    """{name: field} of a scenario class, in order."""
+    return {f.name: f for f in fields(cls)}
+
+
+def validate(obj: "Scenario | Camera | Robot | Target | Controller | Estimator | Simulation",
+             changes: Mapping[str, Any] | None = None) -> None:
     """Check a scenario or one of its sections by the rules its fields carry, and keep every
     value as its rule types it (:func:`_field_value`): each field in its order, then each
     field's ``rule`` (which reads the others). Every constructor calls it, ``Scenario.with_``
@@ -578,6 +620,10 @@ def validate(obj: "Scenario | Camera | Robot | Target | Controller | Estimator |
     Parameters
     ----------
     obj : Scenario or a section (Camera, Robot, Target, Controller, Estimator, Simulation)
+    changes : mapping, optional
+        {field: new value} of a copy of a checked object (``Scenario.with_``): only these
+        fields are checked (and set, typed), the others being the checked ones it kept; every
+        rule runs. None (a constructor): every field.
 
     Raises
     ------
@@ -585,9 +631,17 @@ def validate(obj: "Scenario | Camera | Robot | Target | Controller | Estimator |
         Naming the first bad key (dotted: ``camera.f``, ``robot.pose[2]``).
     """
     prefix = _PREFIXES.get(type(obj), "")
-    for f in fields(obj):
-        object.__setattr__(obj, f.name, _field_value(prefix + f.name, f, getattr(obj, f.name)))
-    for f in fields(obj):
+    table = _field_table(type(obj))
+    if changes is None:
+        for f in table.values():
+            object.__setattr__(obj, f.name, _field_value(prefix + f.name, f,
+                                                         getattr(obj, f.name)))
+    else:
+        for f in table.values():         # in the fields' order, as a whole check finds them
+            if f.name in changes:
+                object.__setattr__(obj, f.name, _field_value(prefix + f.name, f,
+                                                             changes[f.name]))
+    for f in table.values():
         if "rule" in f.metadata:
             f.metadata["rule"](obj, prefix)
 
