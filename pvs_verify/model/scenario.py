@@ -349,9 +349,10 @@ class Controller:
         """{key: formula} of the user's K and v_xi entries that are given."""
         return {k: getattr(self, k) for k in (*GAIN_KEYS, *OUTPUT_KEYS) if getattr(self, k)}
 
-    @property
+    @functools.cached_property
     def custom(self) -> bool:
-        """Whether the controller is a user's (a K formula is given)."""
+        """Whether the controller is a user's (a K formula is given). Kept once asked (the
+        controller is frozen; a check of a scenario asks some twenty times)."""
         return any(getattr(self, k) for k in GAIN_KEYS)
 
     @property

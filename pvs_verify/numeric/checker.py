@@ -706,9 +706,14 @@ def _batch_verdicts(loops, claims, coarses, fines, stores, eps, dense, details):
 def _stacked(runs):
     """The running integrals (one run a row) and the running infimum of lambda_min(M) of runs
     of one length."""
-    q = Integrals(*(np.stack([_integrals(r)[name] for r in runs]) for name in INTEGRAL_NAMES))
-    lam = np.minimum.accumulate(np.stack([lambda_min_M(r) for r in runs]), axis=1)
-    return q, lam
+    # One copy of every column of every run (the integrals, then lambda_min(M)) in one call:
+    # stacking each of the eight apart was most of the Python time of this step.
+    integrals = [_integrals(r) for r in runs]
+    rows = np.stack([column for name in INTEGRAL_NAMES for column in
+                     (q[name] for q in integrals)]
+                    + [lambda_min_M(r) for r in runs]).reshape(len(INTEGRAL_NAMES) + 1,
+                                                                len(runs), -1)
+    return Integrals(*rows[:-1]), np.minimum.accumulate(rows[-1], axis=1)
 
 
 def _grid_stage(members, claims, coarses, fines, stores, eps, dense, found, bounds, lams,
