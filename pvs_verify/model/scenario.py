@@ -34,7 +34,7 @@ import functools
 import math
 import os
 import sys
-from dataclasses import MISSING, asdict, dataclass, field, fields, is_dataclass, replace
+from dataclasses import MISSING, Field, asdict, dataclass, field, fields, is_dataclass, replace
 from collections.abc import Mapping
 from typing import Any
 
@@ -605,10 +605,15 @@ def _replaced(obj, changes):
     return new
 
 
-@functools.cache
-def _field_table(cls):
-    """{name: field} of a scenario class, in order."""
-    return {f.name: f for f in fields(cls)}
+def _field_table(cls: type) -> dict[str, Field[Any]]:
+    """{name: field} of a scenario class, in order (read once per class)."""
+    table = _FIELD_TABLES.get(cls)
+    if table is None:
+        table = _FIELD_TABLES[cls] = {f.name: f for f in fields(cls)}
+    return table
+
+
+_FIELD_TABLES: dict[type, dict[str, Field[Any]]] = {}
 
 
 def validate(obj: "Scenario | Camera | Robot | Target | Controller | Estimator | Simulation",
