@@ -88,6 +88,26 @@ def test_the_ceiling_is_computed_once_and_kept(tmp_path, monkeypatch):
     assert calls
 
 
+def test_a_larger_sample_takes_the_scenarios_a_smaller_one_decided(tmp_path, monkeypatch):
+    """Scenario i of the sample is the same whatever its size: a ceiling of 3 after one of 2
+    decides only the third, gives what a ceiling of 3 computed alone gives, and a ceiling of
+    2 after it decides nothing."""
+    kind = SPEC.robustness.__class__
+    monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path / "alone"))
+    alone = ceiling_of(SHORT, SPEC.performance, kind(n=3, seed=3), _at_rate(SPEC), workers=1)
+    monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path / "grown"))
+    small = ceiling_of(SHORT, SPEC.performance, kind(n=2, seed=3), _at_rate(SPEC), workers=1)
+    decided = []
+    original = ceiling_module.decide_scenario
+    monkeypatch.setattr(ceiling_module, "decide_scenario",
+                        lambda s, *a, **k: decided.append(s.name) or original(s, *a, **k))
+    grown = ceiling_of(SHORT, SPEC.performance, kind(n=3, seed=3), _at_rate(SPEC), workers=1)
+    assert decided == ["sweep-3-2"]
+    assert grown == alone and grown.n == 3
+    again = ceiling_of(SHORT, SPEC.performance, kind(n=2, seed=3), _at_rate(SPEC), workers=1)
+    assert again == small and decided == ["sweep-3-2"]
+
+
 @pytest.mark.parametrize("value, says", [
     ("all", "robustness.share_of: must be one of 'family', 'feasible', got"),
     (1, "robustness.share_of: must be one of 'family', 'feasible', got 1"),

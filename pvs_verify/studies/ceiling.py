@@ -36,10 +36,12 @@ clairvoyant limit; the clairvoyant limit bounds any causal controller from above
 asks for more of the family than the interval's upper end is reported above the ceiling.
 
 It is computed once per family and limits and kept in the cache folder (``ceiling/``, one
-journal per key: the key hashes every package file, the sample, the scene, the limits and the
-solver's settings, and the journal's first line must equal it when it is read), one line per
+journal per key: the key hashes every package file, the sweep's seed, the scene, the limits and
+the solver's settings, and the journal's first line must equal it when it is read), one line per
 scenario as it is decided: an interrupted ceiling keeps what it decided and the next repair
-continues it.
+continues it. The sample's size is not in the key: scenario i of the sample is the same whatever
+its size, so a ceiling of n scenarios takes those a smaller or a larger one decided and decides
+only the others.
 """
 
 from __future__ import annotations
@@ -399,18 +401,19 @@ def ceiling_of(base: Scenario, p: PerformanceSpec, r: RobustnessSpec,
     first = at_rate(plan.scenario(0))
     # As JSON reads it back (tuples as lists), so that a journal's first line can equal it.
     meta = json.loads(json.dumps({
-        "kind": "pvs-verify ceiling", "n": plan.n, "seed": plan.seed,
+        "kind": "pvs-verify ceiling", "sample": CEILING_SAMPLE, "seed": plan.seed,
         "scene": _scene(at_rate(base)), "limits": _limits(p), "ipopt": IPOPT_OPTIONS,
         "margin_px": MARGIN_PX}, default=str))
     key = cache.key("ceiling", json.dumps(meta, sort_keys=True))
     folder = os.path.join(cache.folder("ceiling"), f"ceiling_{key}")
     with _held(folder):
         journal = open_journal(folder, {**meta, "key": key}, True, "ceiling",
-                               _accepts(plan.n))
+                               _accepts(CEILING_SAMPLE))
+        # Those of this sample's scenarios the journal holds (it may hold more: a larger one's).
+        bounds = {i: ScenarioBound(**{f.name: rec[f.name]
+                                      for f in dataclasses.fields(ScenarioBound)})
+                  for i, rec in journal.records.items() if i < plan.n}
         try:
-            bounds = {i: ScenarioBound(**{f.name: rec[f.name]
-                                          for f in dataclasses.fields(ScenarioBound)})
-                      for i, rec in journal.records.items()}
             todo = [i for i in range(plan.n) if i not in bounds]
             if progress:
                 progress(len(bounds), plan.n)
@@ -435,7 +438,7 @@ def ceiling_of(base: Scenario, p: PerformanceSpec, r: RobustnessSpec,
                         stop_if_requested(len(bounds), plan.n, journal.path,
                                           "scenarios of the ceiling")
         except KeyboardInterrupt:
-            raise Stopped(len(journal.records), plan.n, journal.path,
+            raise Stopped(len(bounds), plan.n, journal.path,
                           "scenarios of the ceiling") from None
         finally:
             journal.close()
