@@ -7,7 +7,9 @@ interrupted.
 """
 
 import argparse
+import atexit
 import contextlib
+import gc
 import io
 import os
 import sys
@@ -913,6 +915,11 @@ def run() -> NoReturn:
         for stream in (sys.stdout, sys.stderr):
             stream.flush()
         os._exit(code)
+    # The process ends with this command: when it shuts down, what it holds (after a sweep some
+    # 100,000 objects) is frozen first, so that the collections of Python's shutdown do not
+    # scan it again (0.3 s of a short sweep's process). At exit only: a caller that catches
+    # the SystemExit keeps a collector as it was.
+    atexit.register(gc.freeze)
     sys.exit(code)
 
 
