@@ -64,8 +64,29 @@ def both_paths(sweep_scenarios):
     return single, _batched(sweep_scenarios, **SWEEP)
 
 
-def test_the_batched_check_gives_every_verdict_of_the_check_of_one_scenario(both_paths):
+@pytest.fixture(scope="module")
+def mixed_lengths(sweep_scenarios):
+    """How many of the batched check's arrays held runs that stopped early beside runs that
+    reached the end (a short run padded after its last grid point)."""
+    real, seen = checker._stacked, []
+
+    def spying(runs, width):
+        seen.append(len({len(r.t) for r in runs}) > 1)
+        return real(runs, width)
+
+    checker._stacked = spying
+    try:
+        _batched(sweep_scenarios[:checker.BATCH], **SWEEP)
+    finally:
+        checker._stacked = real
+    return sum(seen)
+
+
+def test_the_batched_check_gives_every_verdict_of_the_check_of_one_scenario(both_paths,
+                                                                          mixed_lengths):
     single, batched = both_paths
+    # Runs of different lengths are checked in one array (padded), not apart.
+    assert mixed_lengths > 0
     assert disagreements(single, batched) == []
     # Not vacuous: every status a sweep sees, runs that stopped early among them, and finite
     # margins throughout.

@@ -175,4 +175,5 @@ def test_a_pools_chunks_keep_every_item_once_in_order():
     assert WorkerPool(2).chunks(list(range(3))) == [[0], [1], [2]]
     assert sum(WorkerPool(1).chunks(list(range(1000))), []) == list(range(1000))
     assert max(map(len, WorkerPool(1).chunks(list(range(1000))))) == 16
+    assert max(map(len, WorkerPool(1).chunks(list(range(1000)), 64))) == 64
     assert WorkerPool(2).chunks([]) == []

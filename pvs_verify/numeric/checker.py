@@ -245,12 +245,33 @@ def trajectory_sides(s: Scenario, setting: str
 def _in_setting(s, setting):
     """Scenario ``s`` in the setting ``setting`` of :data:`SETTINGS`: ``s`` itself where it is
     in that setting already (the copy would equal it; validating it again is a share of a
-    sweep's time), else the copy with the setting's sections."""
+    sweep's time), else the copy with the setting's sections (:func:`_setting_section`)."""
     overrides = SETTINGS[setting].overrides
     if all(getattr(getattr(s, section), key) == value
            for section, values in overrides.items() for key, value in values.items()):
         return s
-    return s.with_(**overrides)
+    return s.with_(**{section: _setting_section(getattr(s, section), setting, values)
+                      for section, values in overrides.items()})
+
+
+def _setting_section(section, setting, values):
+    """``section`` (a frozen section of a scenario) with the values of ``setting``: made and
+    checked once per section object and setting. The scenarios of a sweep share their base's
+    robot and estimator sections, so each setting's copies of them are made once, not once per
+    scenario (two of the three copies a setting's scenario took)."""
+    key = (id(section), setting)
+    kept = _SETTING_SECTIONS.get(key)
+    if kept is None or kept[0] is not section:
+        if len(_SETTING_SECTIONS) >= 256:
+            _SETTING_SECTIONS.clear()
+        replaced = dataclasses.replace(section, **values)
+        kept = _SETTING_SECTIONS[key] = (section, replaced)
+    return kept[1]
+
+
+#: {(id of a section, setting): (that section, its copy in the setting)}; the section is held,
+#: so that its id is not reused while the entry lives.
+_SETTING_SECTIONS: dict[tuple[int, str], tuple[Any, Any]] = {}
 
 
 def decide(margin: float, bound: float, run: Result, failed: str, passed: str,
@@ -405,20 +426,26 @@ def _hidden_dips(curves):
     return np.maximum(0.0, np.nanmin(curves, axis=-1) - np.nanmin(_lower_bounds(curves), axis=-1))
 
 
-def _dips_that_matter(curves, margin, tolerance):
+def _dips_that_matter(curves, margin, tolerance, lengths=None):
     """Of margin curves without NaN (rows) whose grid minima are ``margin`` with error bounds
     ``tolerance``: (fail, dense, dip) per row: ``fail``, the minimum is a fail that a dip
     between the grid points can only deepen; ``dense``, a dip could change the status, so the
     minimum between the grid points must be found; ``dip``, how deep a dip can be (where
     neither). The deepest possible dip anywhere, h^2 max|m''| / 8 (twice, for safety), is a
     cheap bound on :func:`hidden_dip`; the interval-by-interval one only where that does not
-    suffice."""
+    suffice. ``lengths``: each row's grid points (a row padded after them), default all."""
     fail = margin < -tolerance
-    dip = (np.max(np.abs(np.diff(curves, 2, axis=-1)), axis=-1) / 4 if curves.shape[-1] > 2
-           else np.zeros(len(curves)))
+    width = curves.shape[-1]
+    lengths = np.full(len(curves), width) if lengths is None else np.asarray(lengths)
+    dip = np.zeros(len(curves))
+    if width > 2:
+        second = np.arange(width - 2)[None, :] < lengths[:, None] - 2
+        dip = np.max(np.abs(np.diff(curves, 2, axis=-1)), axis=-1, where=second,
+                     initial=0.0) / 4
     close = ~fail & (margin - dip <= tolerance)
-    if close.any():
-        dip[close] = _hidden_dips(curves[close])
+    for n in np.unique(lengths[close]):
+        at = np.flatnonzero(close & (lengths == n))
+        dip[at] = _hidden_dips(curves[at, :n])
     return fail, ~fail & ~(margin - dip > tolerance), dip
 
 
@@ -624,9 +651,10 @@ def _settled(loop, claims, coarse, fine, verdicts, storage, eps, certify, dense,
 
 
 #: Scenarios checked together by :func:`run_checks` and a sweep's workers (each batch's runs of
-#: one setting in one compiled call: 16 scenarios take some 0.1-0.3 s, so a stop waits for no
-#: more); 1: one at a time by :func:`check_scenario`.
-BATCH = 16
+#: one setting in one compiled call: 64 scenarios take some 0.2-0.45 s on one core, so a stop
+#: waits for no more; a batch of 64 spends about a sixth less Python time per scenario than one
+#: of 16); 1: one at a time by :func:`check_scenario`.
+BATCH = 64
 
 
 def check_batch(scenarios: Sequence[Scenario], ids: Iterable[str] | None = None,
@@ -667,18 +695,15 @@ def check_batch(scenarios: Sequence[Scenario], ids: Iterable[str] | None = None,
 
 def _batch_verdicts(loops, claims, coarses, fines, stores, eps, dense, details):
     """:func:`_setting_verdicts` of each scenario (its loop, runs, V(0) and eps), on arrays:
-    the scenarios whose runs have the same lengths (those that reached the end of the grid, or
-    stopped at the same point) in one array a claim, one row a scenario (:func:`_grid_stage`),
+    every scenario with dense output in one array a claim, one row a scenario, a run that
+    stopped early padded after its last grid point (:func:`_grid_stage`),
     the minima between grid points of them all from one compiled call of the pieces
     (:func:`_dense_minima`); a scenario with a NaN in a margin, or a run without dense output,
     alone (the ladder says what the NaN is)."""
     out = [None] * len(loops)
-    groups = {}
-    for j, (coarse, fine) in enumerate(zip(coarses, fines)):
-        if _has_dense_output(fine):
-            groups.setdefault((len(fine.t), len(coarse.t)), []).append(j)
+    members = [j for j, fine in enumerate(fines) if _has_dense_output(fine)]
     found, bounds, lams, wanted = {}, {}, {}, []
-    for members in groups.values():
+    if members:
         _grid_stage(members, claims, coarses, fines, stores, eps, dense, found, bounds, lams,
                     wanted)
     found.update(_dense_minima(loops, fines, stores, eps, wanted))
@@ -703,29 +728,41 @@ def _batch_verdicts(loops, claims, coarses, fines, stores, eps, dense, details):
     return out
 
 
-def _stacked(runs):
-    """The running integrals (one run a row) and the running infimum of lambda_min(M) of runs
-    of one length."""
-    # One copy of every column of every run (the integrals, then lambda_min(M)) in one call:
-    # stacking each of the eight apart was most of the Python time of this step.
+def _stacked(runs, width):
+    """The running integrals (one run a row) and the running infimum of lambda_min(M) of
+    runs of any lengths, each row ``width`` long: NaN after a run's last grid point."""
     integrals = [_integrals(r) for r in runs]
-    rows = np.stack([column for name in INTEGRAL_NAMES for column in
-                     (q[name] for q in integrals)]
-                    + [lambda_min_M(r) for r in runs]).reshape(len(INTEGRAL_NAMES) + 1,
-                                                                len(runs), -1)
+    if all(len(r.t) == width for r in runs):
+        # One copy of every column of every run (the integrals, then lambda_min(M)) in one
+        # call: stacking each of the eight apart took about half the time of this step.
+        rows = np.stack([column for name in INTEGRAL_NAMES for column in
+                         (q[name] for q in integrals)]
+                        + [lambda_min_M(r) for r in runs]).reshape(len(INTEGRAL_NAMES) + 1,
+                                                                    len(runs), width)
+    else:
+        rows = np.full((len(INTEGRAL_NAMES) + 1, len(runs), width), np.nan)
+        for r, (q, run) in enumerate(zip(integrals, runs)):
+            n = len(run.t)
+            rows[:-1, r, :n] = [q[name] for name in INTEGRAL_NAMES]
+            rows[-1, r, :n] = lambda_min_M(run)
     return Integrals(*rows[:-1]), np.minimum.accumulate(rows[-1], axis=1)
 
 
 def _grid_stage(members, claims, coarses, fines, stores, eps, dense, found, bounds, lams,
                 wanted):
-    """The margins of the scenarios ``members``, whose runs have the same lengths, one array a
-    claim (one row a scenario): their grid minima and error bounds (``bounds``, by (scenario,
-    claim id)), and either their minimum (``found``: the grid's, where no dip between grid
-    points can change the status) or a request for the one between grid points (``wanted``:
-    scenario, claim, curve, bound); ``lams``: each scenario's running infimum of
-    lambda_min(M). A scenario with a NaN in a margin is left out (decided alone)."""
-    q_f, lam_f = _stacked([fines[j] for j in members])
-    q_c, lam_c = _stacked([coarses[j] for j in members])
+    """The margins of the scenarios ``members`` one array a claim (one row a scenario, a run
+    that stopped early padded with NaN after its last grid point): their grid minima and error
+    bounds (``bounds``, by (scenario, claim id)), and either their minimum (``found``: the
+    grid's, where no dip between grid points can change the status) or a request for the one
+    between grid points (``wanted``: scenario, claim, curve, bound); ``lams``: each scenario's
+    running infimum of lambda_min(M). A scenario with a NaN in a margin is left out (decided
+    alone)."""
+    n_f = np.array([len(fines[j].t) for j in members])
+    n_c = np.array([len(coarses[j].t) for j in members])
+    width = int(max(n_f.max(), n_c.max()))
+    q_f, lam_f = _stacked([fines[j] for j in members], width)
+    q_c, lam_c = _stacked([coarses[j] for j in members], width)
+    pad_f, pad_c = (np.arange(width)[None, :] >= n[:, None] for n in (n_f, n_c))
     V0 = np.array([stores[j][0] for j in members])[:, None]
     e = np.array([eps[j] for j in members])[:, None]
     curves = {}
@@ -736,27 +773,29 @@ def _grid_stage(members, claims, coarses, fines, stores, eps, dense, found, boun
         lhs, rhs = claim.sides(q_f, V0, e, lam_f)
         lhs_c, rhs_c = claim.sides(q_c, V0, e, lam_c)
         f, c = rhs - lhs, rhs_c - lhs_c
-        nan |= np.isnan(f).any(axis=1) | np.isnan(c).any(axis=1)
+        nan |= (np.isnan(f) & ~pad_f).any(axis=1) | (np.isnan(c) & ~pad_c).any(axis=1)
         curves[claim.id] = (f, c, np.maximum(np.abs(lhs), np.abs(rhs)))
     keep = np.flatnonzero(~nan)
     rows = [members[r] for r in keep]
-    lams.update((j, lam_f[r]) for r, j in zip(keep, rows))
+    n_f = n_f[keep]
+    lams.update((j, lam_f[r, :n]) for r, j, n in zip(keep, rows, n_f))
+    lam_end = lam_f[keep, n_f - 1]
     for claim in claims:
         if claim.sides is None:
             continue
         f, c, scale = (a[keep] for a in curves[claim.id])
-        extra = np.array([claim.coefficient(eps[j], lam_f[r, -1]) * stores[j][1]
-                          for r, j in zip(keep, rows)])
+        extra = np.array([claim.coefficient(eps[j], lam) * stores[j][1]
+                          for j, lam in zip(rows, lam_end)])
         i, margin, bound = _grid_minima(f, c, extra, scale)
         if dense:                        # every minimum between grid points is found
             fail, due = np.zeros(len(rows), dtype=bool), np.ones(len(rows), dtype=bool)
             dip = np.zeros(len(rows))
         else:
-            fail, due, dip = _dips_that_matter(f, margin, bound)
+            fail, due, dip = _dips_that_matter(f, margin, bound, n_f)
         for r, j in enumerate(rows):
             bounds[j, claim.id] = float(bound[r])
             if due[r]:
-                wanted.append((j, claim, f[r], float(bound[r])))
+                wanted.append((j, claim, f[r, :n_f[r]], float(bound[r])))
             else:
                 found[j, claim.id] = (float(margin[r]), float(fines[j].t[i[r]]),
                                       _grid_how(fail[r], dip[r]), 0.0)

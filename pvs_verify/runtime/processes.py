@@ -189,10 +189,10 @@ class WorkerPool:
         for k in sorted(lost):
             yield tasks[k], _LOST
 
-    def chunks(self, items: list[Any]) -> list[list[Any]]:
-        """``items`` in chunks for the workers: about eight per worker, at most 16 items each
-        (fewer calls across processes, and a stop or a dead worker loses little)."""
-        size = max(1, min(16, len(items) // (8 * self.workers)))
+    def chunks(self, items: list[Any], most: int = 16) -> list[list[Any]]:
+        """``items`` in chunks for the workers: about eight per worker, at most ``most`` items
+        each (fewer calls across processes, and a stop or a dead worker loses little)."""
+        size = max(1, min(most, len(items) // (8 * self.workers)))
         return [items[k:k + size] for k in range(0, len(items), size)]
 
     def each(self, fn: Callable[[Any], Any], tasks: Iterable[Any],

@@ -417,7 +417,9 @@ def _run(plan: SweepPlan, todo: list[int], workers: int | None, dask_address: st
     # scenarios not finished are checked again one at a time, and one whose worker dies again
     # is recorded as an error, never dropped and never a pass.
     with WorkerPool(workers) as pool:
-        for chunk, outcome in pool.each(plan.check_all, pool.chunks(todo),
+        # A chunk is at least one batch (checker.BATCH scenarios checked together).
+        chunks = pool.chunks(todo, max(16, checker.BATCH))
+        for chunk, outcome in pool.each(plan.check_all, chunks,
                                         split=lambda c: [[i] for i in c], what="scenarios"):
             if isinstance(outcome, WorkerDied):
                 (index,) = chunk
