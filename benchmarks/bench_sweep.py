@@ -23,7 +23,8 @@ rate. On one core, a sample of ``--sample`` scenarios of each path is checked wi
 into the compiled library timed (its CPU time, the ctypes argument conversion included; what
 the process holds frozen from the garbage collector, as in the sweep's workers): the
 compiled share of a scenario, the Python time outside it, and the integrator's floor (10,000
-scenarios' compiled time alone, spread over the cores). The machine's CPU steal (time the
+scenarios' compiled time alone, spread over the cores); the process's allocator keeps freed
+memory there, as a worker's does. The machine's CPU steal (time the
 hypervisor gave to other guests, from /proc/stat) and its load average over the measured sweeps
 are printed with the result: they slow every figure here (the goal is judged on the measured
 rate; the steal-corrected time is printed as an estimate). ``--compare``: the sweeps journal
@@ -56,6 +57,7 @@ from pvs_verify.model.scenario import Scenario
 from pvs_verify.numeric import checker
 from pvs_verify.numeric.scipy_reference import numpy_rhs, solve_reference
 from pvs_verify.runtime.journal import Journal
+from pvs_verify.runtime.processes import keep_freed_memory
 from pvs_verify.studies import sweep
 from pvs_verify.studies.sweep import SweepPlan, prepare, random_scenario, run_sweep
 
@@ -115,8 +117,11 @@ def compiled_time(plan, indices, batch):
         plan.check_all(indices[:batch])                  # libraries loaded, caches warm
         # What this process holds by now (the Functions, the derivations, the loops) frozen,
         # as every sweep worker freezes what it inherits (runtime.processes.worker_setup):
-        # otherwise each full collection scans it again, Python time no worker spends.
+        # otherwise each full collection scans it again, Python time no worker spends. And
+        # its allocator keeps freed memory, as a worker's does (keep_freed_memory): from here
+        # on, for the rest of this process.
         gc.freeze()
+        keep_freed_memory()
         spent[0] = 0.0
         start = time.process_time()
         for k in range(0, len(indices), batch):

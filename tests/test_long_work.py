@@ -7,6 +7,8 @@ import gc
 import multiprocessing
 import os
 import signal
+import subprocess
+import sys
 import time
 
 import pytest
@@ -177,3 +179,35 @@ def test_a_pools_chunks_keep_every_item_once_in_order():
     assert max(map(len, WorkerPool(1).chunks(list(range(1000))))) == 16
     assert max(map(len, WorkerPool(1).chunks(list(range(1000)), 64))) == 64
     assert WorkerPool(2).chunks([]) == []
+
+
+_FAULTS = """
+import resource, sys
+import numpy as np
+from pvs_verify.runtime.processes import keep_freed_memory
+
+def faults():
+    start = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(10):
+        # 40 MB, freed at once: beyond the 32 MB up to which glibc learns to keep blocks
+        block = np.ones(5 << 20)
+        del block
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - start
+
+before = faults()
+took = keep_freed_memory()
+faults()                                          # the heap grows once
+print(took, before, faults())
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator only")
+def test_a_worker_keeps_freed_memory_for_its_next_arrays():
+    """A worker's allocator keeps what a batch frees (no page faulted in and zeroed again for
+    the next batch's arrays); run in a process of its own, which the setting then belongs to."""
+    out = subprocess.run([sys.executable, "-c", _FAULTS], capture_output=True, text=True,
+                         check=True).stdout.split()
+    took, before, after = out[0] == "True", int(out[1]), int(out[2])
+    assert took
+    assert before >= 10 * 100              # every block mapped and faulted in afresh
+    assert after < 50, (before, after)

@@ -4,8 +4,8 @@ and the repair's search), and work run under a time budget (:func:`within`).
 Each worker leaves Ctrl-C to its parent, ends quietly on SIGTERM, and never outlives its
 parent: on Linux the kernel kills a worker when its parent dies, however it dies
 (``prctl(PR_SET_PDEATHSIG, SIGKILL)``); elsewhere a thread in each worker ends it within a
-second of its parent's death. What the workers are set up with (signals, the collector) is
-theirs: nothing here changes the process that makes the pool.
+second of its parent's death. What the workers are set up with (signals, the collector, the
+allocator) is theirs: nothing here changes the process that makes the pool.
 """
 
 import ctypes
@@ -22,10 +22,37 @@ from concurrent.futures.process import BrokenProcessPool
 from types import TracebackType
 from typing import Any
 
-__all__ = ["worker_setup", "pool_options", "within", "WorkerPool", "WorkerDied"]
+__all__ = ["worker_setup", "keep_freed_memory", "KEPT_BLOCK", "KEPT_TOP", "pool_options", "within",
+           "WorkerPool", "WorkerDied"]
 
 #: prctl's option that names the signal a process gets when its parent dies (linux/prctl.h).
 _PR_SET_PDEATHSIG = 1
+#: mallopt's parameters (glibc's malloc.h): the size from which a block is mapped on its own,
+#: and the free memory at the heap's top beyond which it is given back.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+#: What :func:`keep_freed_memory` sets them to [bytes].
+KEPT_BLOCK, KEPT_TOP = 64 << 20, 128 << 20
+
+
+def keep_freed_memory() -> bool:
+    """Ask glibc's allocator to keep freed memory for this process's next allocations: blocks
+    up to :data:`KEPT_BLOCK` from the heap (not mapped on their own and unmapped when freed),
+    and up to :data:`KEPT_TOP` of free memory at the heap's top kept. A sweep's worker
+    allocates and frees the same few megabytes of run arrays in every batch; given back each
+    time, every page is faulted in and zeroed by the kernel again on its first touch (measured:
+    some 90 page faults and 0.3 ms of system time per scenario, against none). For pool
+    workers (:func:`worker_setup`), and for a process that owns itself (the command line).
+    Returns whether the allocator took both (False off glibc: nothing is changed)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return bool(mallopt(_M_MMAP_THRESHOLD, KEPT_BLOCK)) & bool(mallopt(_M_TRIM_THRESHOLD,
+                                                                        KEPT_TOP))
 
 
 def _end_when_orphaned(parent):
@@ -49,6 +76,7 @@ def worker_setup(parent: int) -> None:
     # derivations are built) lives as long as it does: frozen, the collector does not scan it
     # again in every full collection (measured: 0.66 -> 0.05 ms of collection per scenario).
     gc.freeze()
+    keep_freed_memory()
 
 
 def pool_options() -> dict[str, Any]:
