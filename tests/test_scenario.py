@@ -102,3 +102,35 @@ def test_toml_round_trip_of_a_name_with_newline_and_quotes(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text(to_toml(s))
     assert load_scenario(path) == s
+
+
+def test_the_start_out_of_view_is_refused_and_many_scenarios_are_checked_together():
+    """The stop rule at t = 0: each way it ends a run named with its number; of many
+    scenarios (both camera models), the first bad one in their order, as alone."""
+    from pvs_verify.model.scenario import validate_initial_geometry
+    from pvs_verify.studies.sweep import random_scenario, random_scenarios
+
+    ok = Scenario()
+    bad = {"behind": ((-2.0, 0.0), "target behind the camera at t = 0 (z_Tmc = -2 m)"),
+           "near": ((0.3, 0.0), "robot reached the target at t = 0 (distance 0.3 m)"),
+           "out": ((0.5, 0.2), "target left the field of view at t = 0 (x_m = -340 px, "
+                               "image half-width 320 px)")}
+    made = {}
+    for name, (position, message) in bad.items():
+        made[name] = ok.with_(name=name, target={"position": position})
+        with pytest.raises(ScenarioError) as info:
+            validate_initial_geometry(made[name])
+        assert (info.value.key, str(info.value)) == ("target.position",
+                                                     f"target.position: {message}")
+    validate_initial_geometry(ok)
+    validate_initial_geometry()
+    silhouette = ok.with_(camera={"model": "silhouette"})
+    validate_initial_geometry(ok, silhouette, ok)
+    with pytest.raises(ScenarioError, match="reached the target"):
+        validate_initial_geometry(ok, silhouette, made["near"], made["behind"])
+    with pytest.raises(ScenarioError, match="x_m = -354.2 px"):
+        validate_initial_geometry(ok, silhouette.with_(target={"position": (0.5, 0.2)}),
+                                  made["behind"])
+    # A sweep's batch drawn together: the very scenarios drawn one at a time.
+    assert random_scenarios(ok, 3, range(40, 60)) == [random_scenario(ok, 3, i)
+                                                      for i in range(40, 60)]

@@ -52,7 +52,7 @@ from derivations.controller_choices import UserLaw, Variant
 from derivations.quoting import number
 from . import choices
 from .choices import CameraModel, Dynamics, Integrator, Mode
-from .geometry import STOP_MESSAGES, first_stop
+from .geometry import STOP_MESSAGES, stop_conditions
 from ..runtime.inputs import InputError, read_toml
 from .ranges import (DURATION, GAIN, PERIOD, PIXELS, POSITION, SEED, SIGNED_GAIN, SPEED,
                      TURN_RATE, Range, RangeError, check_range, shown)
@@ -761,24 +761,39 @@ def _decide_formulas(c):
             raise ScenarioError(f"controller.{key}", str(exc)) from None
 
 
-def validate_initial_geometry(s: Scenario) -> None:
+def validate_initial_geometry(*scenarios: Scenario) -> None:
     """The target in front of the camera, inside the field of view, not touching the robot at
-    t = 0: the simulator's stop rule (:func:`pvs_verify.model.geometry.first_stop`) on the features
-    the scenario's camera model measures (casadi, loaded here so that importing this module stays
-    light)."""
+    t = 0: the simulator's stop rule (:func:`pvs_verify.model.geometry.stop_conditions`, in the
+    order of :func:`~pvs_verify.model.geometry.first_stop`) on the features the scenario's camera
+    model measures (casadi, loaded here so that importing this module stays light). Of many
+    scenarios (a sweep's batch), those of one camera model are measured in one call; the first
+    of them that fails, in their order, raises."""
     from .casadi_functions import functions
 
     fn = functions()
-    measure = fn.features if s.camera.model is CameraModel.PAPER else fn.silhouette
-    xi, camera_xz = (np.asarray(a, dtype=float).ravel() for a in measure(
-        s.robot.pose, s.target.position, [s.camera.f, s.camera.D]))
-    row, code = first_stop(camera_xz, xi, s.camera.D, s.camera.image_width)
-    if row is None:
+    models = {s.camera.model for s in scenarios}
+    xi, camera_xz = np.empty((len(scenarios), 2)), np.empty((len(scenarios), 2))
+    for model in models:
+        rows = [k for k, s in enumerate(scenarios) if s.camera.model is model]
+        group = [scenarios[k] for k in rows]
+        measure = fn.features if model is CameraModel.PAPER else fn.silhouette
+        found = measure(np.array([s.robot.pose for s in group], dtype=float).T,
+                        np.array([s.target.position for s in group], dtype=float).T,
+                        np.array([[s.camera.f, s.camera.D] for s in group], dtype=float).T)
+        xi[rows], camera_xz[rows] = (np.asarray(a, dtype=float).reshape(2, len(rows)).T
+                                     for a in found)
+    D = np.array([s.camera.D for s in scenarios])
+    width = np.array([s.camera.image_width for s in scenarios])
+    behind, near, out = stop_conditions(camera_xz[:, 0], camera_xz[:, 1], xi[:, 0], D, width)
+    bad = np.flatnonzero(behind | near | out)
+    if not len(bad):
         return
-    dist = float(np.hypot(*camera_xz))
-    reason = {2: f"z_Tmc = {number(round(camera_xz[1], 3))} m",
+    k = int(bad[0])
+    s, code = scenarios[k], 2 if behind[k] else 3 if near[k] else 1
+    dist = float(np.hypot(*camera_xz[k]))
+    reason = {2: f"z_Tmc = {number(round(camera_xz[k, 1], 3))} m",
               3: f"distance {number(round(dist, 3))} m",
-              1: f"x_m = {number(round(xi[0], 1))} px, image half-width "
+              1: f"x_m = {number(round(xi[k, 0], 1))} px, image half-width "
                  f"{number(s.camera.image_width / 2)} px"}[code]
     raise ScenarioError("target.position", f"{STOP_MESSAGES[code]} at t = 0 ({reason})")
 

@@ -27,7 +27,7 @@ from ..runtime.progress import Progress
 from ..runtime.stopping import Stopped
 from ..model.scenario import Scenario, ScenarioError, from_dict, to_toml, validate_initial_geometry
 
-__all__ = ["random_scenario", "run_sweep", "prepare", "SweepResult", "SweepPlan", "WorstCase",
+__all__ = ["random_scenario", "random_scenarios", "run_sweep", "prepare", "SweepResult", "SweepPlan", "WorstCase",
            "Certified", "check_index", "accepts", "sweep_result", "resume_settings", "falsify",
            "finalize", "CERTIFY_SAMPLE", "SEARCH_SPACE"]
 
@@ -74,6 +74,20 @@ def random_scenario(base: Scenario, seed: int, index: int, fixed_gains: bool = F
     Scenario
         Named ``sweep-<seed>-<index>``, target in view at t = 0.
     """
+    return random_scenarios(base, seed, [index], fixed_gains)[0]
+
+
+def random_scenarios(base: Scenario, seed: int, indices: Iterable[int],
+                     fixed_gains: bool = False) -> list[Scenario]:
+    """:func:`random_scenario` of each of ``indices``, in their order: the same scenarios, their
+    geometry at t = 0 checked together (one casadi call; the first out of view raises)."""
+    scenarios = [_drawn(base, seed, index, fixed_gains) for index in indices]
+    validate_initial_geometry(*scenarios)
+    return scenarios
+
+
+def _drawn(base, seed, index, fixed_gains):
+    """Scenario ``index`` of the sweep with ``seed``, its geometry at t = 0 not yet checked."""
     rng = np.random.default_rng([seed, index])
     u = {k: rng.uniform(*v) for k, v in SPACE.items() if k != "gain_scale"}
     lo, hi = SPACE["gain_scale"]
@@ -86,10 +100,9 @@ def random_scenario(base: Scenario, seed: int, index: int, fixed_gains: bool = F
         scales = np.concatenate([scales, np.exp(rng.uniform(math.log(lo), math.log(hi), own))])
     if fixed_gains:
         scales = kc_scales = None
-    s = _scenario_from(base, f"sweep-{seed}-{index}", u["distance"], u["bearing"], u["speed"],
-                       u["direction"], u["amplitude"], u["period"], scales, kc_scales)
-    validate_initial_geometry(s)
-    return s
+    return _scenario_from(base, f"sweep-{seed}-{index}", u["distance"], u["bearing"],
+                          u["speed"], u["direction"], u["amplitude"], u["period"], scales,
+                          kc_scales)
 
 
 class WorstCase(NamedTuple):
@@ -148,6 +161,10 @@ class SweepPlan:
         """Scenario ``index`` of the sweep."""
         return random_scenario(self.base, self.seed, index, self.fixed_gains)
 
+    def scenarios(self, indices: Iterable[int]) -> list[Scenario]:
+        """Scenarios ``indices`` of the sweep (:func:`random_scenarios`)."""
+        return random_scenarios(self.base, self.seed, indices, self.fixed_gains)
+
     def check(self, index: int) -> dict[str, Any]:
         """Scenario ``index`` checked: a journal record ``{"index", "verdicts", "error"}``,
         each verdict as [id, status, margin, error_bound]. A scenario that cannot be checked
@@ -174,7 +191,7 @@ class SweepPlan:
             return [self.check(i) for i in indices]
         out: list[dict[str, Any]] = []
         for part in _batches(indices, size):
-            scenarios = [self.scenario(i) for i in part]
+            scenarios = self.scenarios(part)
             try:
                 verdicts = check_batch(scenarios, self.ids, certify=False, dense=False,
                                            details=False)
