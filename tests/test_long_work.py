@@ -182,16 +182,22 @@ def test_a_pools_chunks_keep_every_item_once_in_order():
 
 
 _FAULTS = """
-import resource, sys
-import numpy as np
+import ctypes, resource
 from pvs_verify.runtime.processes import keep_freed_memory
+
+libc = ctypes.CDLL(None)
+libc.malloc.restype, libc.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
+libc.free.argtypes = [ctypes.c_void_p]
 
 def faults():
     start = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     for _ in range(10):
-        # 40 MB, freed at once: beyond the 32 MB up to which glibc learns to keep blocks
-        block = np.ones(5 << 20)
-        del block
+        # 40 MB written and freed (beyond the 32 MB up to which glibc learns to keep blocks);
+        # plain malloc, which asks for no huge pages (numpy does, and is then faulted in by
+        # 2 MB where the kernel has them)
+        block = libc.malloc(40 << 20)
+        ctypes.memset(block, 1, 40 << 20)
+        libc.free(block)
     return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - start
 
 before = faults()
@@ -209,5 +215,5 @@ def test_a_worker_keeps_freed_memory_for_its_next_arrays():
                          check=True).stdout.split()
     took, before, after = out[0] == "True", int(out[1]), int(out[2])
     assert took
-    assert before >= 10 * 100              # every block mapped and faulted in afresh
-    assert after < 50, (before, after)
+    assert before >= 10 * 5000             # every block mapped and faulted in afresh
+    assert after < 100, (before, after)

@@ -232,3 +232,32 @@ def test_a_sweep_scales_a_users_own_gains_too_and_the_papers_draws_stay():
         assert 50.0 <= b.controller.gains["s1"] <= 200.0 and b.controller.gains["s1"] != 100.0
     record = check_index(mine.with_(duration=5.0), 5, 0, ["ineq.26"])
     assert record["error"] is None and record["verdicts"][0][1] == "pass"
+
+
+def test_the_final_checks_on_two_processes_give_the_result_of_one(tmp_path, monkeypatch):
+    """The worst cases and sampled fails checked in full on forked workers: the same counts,
+    worst cases and certified fails as checked here one after the other."""
+    from pvs_verify.runtime import processes
+    from pvs_verify.runtime.journal import Journal
+    from pvs_verify.studies import sweep
+
+    ids = ["conv.error", "ineq.22"]
+    run_sweep(8, 1, BASE, ids, workers=1, out_dir=tmp_path, progress=None)
+    journal = Journal.read(tmp_path)
+    records = journal.records
+    journal.close()
+    plan = sweep.SweepPlan(8, 1, BASE, tuple(ids))
+    pools = []
+    real = processes.WorkerPool.__enter__
+
+    def counted(self):
+        pools.append(self.workers)
+        return real(self)
+
+    monkeypatch.setattr(processes.WorkerPool, "__enter__", counted)
+    here = sweep.finalize(sweep.sweep_result(records, plan), records, plan, workers=1)
+    assert pools == []
+    forked = sweep.finalize(sweep.sweep_result(records, plan), records, plan, workers=2)
+    assert pools == [2]
+    assert forked == here
+    assert sum(c.checked for c in here.certified.values()) >= 2      # several full checks

@@ -7,6 +7,7 @@ finished scenario is journaled as it finishes (``journal.jsonl``), so an interru
 loses nothing and ``resume`` continues it.
 """
 
+import functools
 import math
 import os
 import tomllib
@@ -363,22 +364,25 @@ def run_sweep(n: int, seed: int, base: Scenario | None = None, ids: Iterable[str
             journal.close()
         if bar is not None:
             bar.done()
-    result = finalize(sweep_result(records, plan), records, plan)
+    local = 1 if dask_address else workers or os.cpu_count() or 1
+    result = finalize(sweep_result(records, plan), records, plan, workers=local)
     if out_dir:
         write_worst_cases(result, out_dir)
     return result
 
 
 def finalize(result: SweepResult, records: Mapping[int, dict[str, Any]], plan: SweepPlan,
-             sample: int = CERTIFY_SAMPLE) -> SweepResult:
+             sample: int = CERTIFY_SAMPLE, workers: int = 1) -> SweepResult:
     """The final result: each claim's worst case and a seeded sample of up to ``sample`` of
     its other fails checked in full (the minimum between grid points and the certification of
     a fail by an independent run, ``checker.check_scenario``). Their statuses replace the
     sweep's (a fail not confirmed is counted ``inconclusive``), the worst cases carry the full
-    margins, and ``certified`` holds each claim's :class:`Certified`."""
+    margins, and ``certified`` holds each claim's :class:`Certified`. ``workers``: local
+    processes the full checks run on (1: here, one after the other); the result is the same."""
     counts = {claim: dict(c) for claim, c in result.counts.items()}
     worst, certified = dict(result.worst), {}
-    for claim, claim_counts in counts.items():
+    chosen_of, tasks = {}, []
+    for claim in counts:
         status_of = {index: status for index, record in records.items()
                      for cid, status, _, _ in record["verdicts"] if cid == claim}
         fails = sorted(index for index, status in status_of.items() if status == "fail")
@@ -387,12 +391,18 @@ def finalize(result: SweepResult, records: Mapping[int, dict[str, Any]], plan: S
             rng = np.random.default_rng([plan.seed, len(fails), CERTIFY_SAMPLE])
             chosen = set(rng.choice(fails, size=min(sample, len(fails)),
                                     replace=False).tolist())
-        case, at = worst.get(claim), result.worst_index.get(claim)
+        at = result.worst_index.get(claim)
         if at is not None and status_of.get(at) == "fail":
             chosen.add(at)
+        chosen_of[claim] = (status_of, chosen, len(fails))
+        tasks += [(claim, index) for index in sorted(chosen | ({at} if at is not None else set()))]
+    full = dict(_full_checks(plan, tasks, workers))
+    for claim, claim_counts in counts.items():
+        status_of, chosen, n_fails = chosen_of[claim]
+        case, at = worst.get(claim), result.worst_index.get(claim)
         confirmed = 0
-        for index in sorted(chosen | ({at} if at is not None else set())):
-            (v,) = check_scenario(plan.scenario(index), [claim])
+        for task in (task for task in tasks if task[0] == claim):
+            index, v = task[1], full[task]
             claim_counts[status_of[index]] -= 1
             claim_counts[v.status] += 1
             confirmed += index in chosen and v.status == "fail"
@@ -400,8 +410,34 @@ def finalize(result: SweepResult, records: Mapping[int, dict[str, Any]], plan: S
                 worst[claim] = case._replace(margin=v.margin, error_bound=v.error_bound,
                                              status=v.status)
         if chosen:
-            certified[claim] = Certified(confirmed, len(chosen), len(fails))
+            certified[claim] = Certified(confirmed, len(chosen), n_fails)
     return replace(result, counts=counts, worst=worst, certified=certified)
+
+
+def _full_check(plan, task):
+    """The verdict of claim ``task[0]`` for scenario ``task[1]`` of ``plan``, checked in full."""
+    claim, index = task
+    (v,) = check_scenario(plan.scenario(index), [claim])
+    return v
+
+
+def _full_checks(plan, tasks, workers):
+    """(task, :func:`_full_check`) of each of ``tasks`` (claim, index), on ``workers`` local
+    processes where there are several tasks (the sweep's workers are gone by then: these
+    are forked anew from this process, which holds what they need)."""
+    if workers <= 1 or len(tasks) < 2:
+        return [(task, _full_check(plan, task)) for task in tasks]
+    out = []
+    with WorkerPool(min(workers, len(tasks))) as pool:
+        for task, outcome in pool.each(functools.partial(_full_check, plan), tasks,
+                                       what="final checks"):
+            if isinstance(outcome, WorkerDied):
+                claim, index = task
+                raise RuntimeError(f"the worker process checking {claim} of "
+                                   f"sweep-{plan.seed}-{index} in full died, also when it "
+                                   "ran alone")
+            out.append((task, outcome))
+    return out
 
 
 def _run(plan: SweepPlan, todo: list[int], workers: int | None, dask_address: str | None,
