@@ -133,7 +133,13 @@ def _quadratic_form(e0):
 
 def _gauss_nodes(breaks, orders=(40, 80)):
     """(nodes, weights, owner) of the composite Gauss-Legendre rules of every order on the
-    pieces between ``breaks``; ``owner``: the order of each node."""
+    pieces between ``breaks``; ``owner``: the order of each node. Read-only arrays, made once
+    for each set of breaks (most scenarios share theirs: r = 0, 1 and the graded pieces)."""
+    return _gauss_rule(tuple(float(b) for b in breaks), tuple(orders))
+
+
+@functools.lru_cache(maxsize=256)
+def _gauss_rule(breaks, orders):
     nodes, weights, owner = [], [], []
     for k, n in enumerate(orders):
         x, w = _legendre(n)
@@ -141,7 +147,10 @@ def _gauss_nodes(breaks, orders=(40, 80)):
             nodes.append((b - a) / 2 * x + (a + b) / 2)
             weights.append((b - a) / 2 * w)
             owner.append(np.full(n, k))
-    return np.concatenate(nodes), np.concatenate(weights), np.concatenate(owner)
+    out = np.concatenate(nodes), np.concatenate(weights), np.concatenate(owner)
+    for a in out:
+        a.setflags(write=False)
+    return out
 
 
 def _gauss_storage(values, owner):
@@ -552,7 +561,7 @@ def _refined_minimum(loop, run, claim, V0, eps, curve, tolerance, piece):
     t = run.t
     i = int(np.nanargmin(curve))
     best = (float(curve[i]), float(t[i]))
-    Q = _integrals(run).columns()
+    integrals = _integrals(run)
     lam_grid = np.minimum.accumulate(lambda_min_M(run))
     sub_t = _sub_steps(run)
     lower, threshold, order = _refinement_order(curve, tolerance)
@@ -564,7 +573,8 @@ def _refined_minimum(loop, run, claim, V0, eps, curve, tolerance, piece):
         rows, status, geo = piece(k)
         if status != 0:
             continue
-        q = Integrals.of_columns(Q[k] + rows[:, loop.n_state:])
+        start = np.array([integrals[name][k] for name in INTEGRAL_NAMES])
+        q = Integrals.of_columns(start + rows[:, loop.n_state:])
         lam = lam_grid[k]
         if claim.uses_lambda_M:
             lam = np.minimum(lam, np.minimum.accumulate(geo["lambda_M"].ravel()))
