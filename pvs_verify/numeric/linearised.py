@@ -132,11 +132,7 @@ def kept_hinf_norm(A: ArrayLike, B: ArrayLike, rtol: float = 1e-10) -> float:
     """
     A = np.ascontiguousarray(A, dtype=float)
     B = np.ascontiguousarray(B, dtype=float)
-    try:
-        version = importlib.metadata.version("control")
-    except importlib.metadata.PackageNotFoundError:
-        version = "absent"
-    entry_key = cache.key("hinf-norm", version, A.shape, A.tobytes().hex(), B.shape,
+    entry_key = cache.key("hinf-norm", _control_version(), A.shape, A.tobytes().hex(), B.shape,
                           B.tobytes().hex(), repr(float(rtol)))
 
     def build(path: Path) -> None:
@@ -150,6 +146,15 @@ def kept_hinf_norm(A: ArrayLike, B: ArrayLike, rtol: float = 1e-10) -> float:
 
     return cache.load_entry(cache.folder("linear") / f"hinf_{entry_key}.json", entry_key,
                             build, load)
+
+
+@functools.cache
+def _control_version():
+    """python-control's installed version, or "absent" (read once: about 1 ms a reading)."""
+    try:
+        return importlib.metadata.version("control")
+    except importlib.metadata.PackageNotFoundError:
+        return "absent"
 
 
 def closed_loop_hinf_norm(s: Scenario | ClosedLoop, compiled: bool = True) -> float:
