@@ -256,8 +256,8 @@ def test_the_final_checks_on_two_processes_give_the_result_of_one(tmp_path, monk
 
     monkeypatch.setattr(processes.WorkerPool, "__enter__", counted)
     here = sweep.finalize(sweep.sweep_result(records, plan), records, plan, workers=1)
-    assert pools == []
+    assert pools == [1]                                    # a pool of one forks nothing
     forked = sweep.finalize(sweep.sweep_result(records, plan), records, plan, workers=2)
-    assert pools == [2]
+    assert pools == [1, 2]
     assert forked == here
     assert sum(c.checked for c in here.certified.values()) >= 2      # several full checks

@@ -259,28 +259,17 @@ def _in_setting(s, setting):
     if all(getattr(getattr(s, section), key) == value
            for section, values in overrides.items() for key, value in values.items()):
         return s
-    return s.with_(**{section: _setting_section(getattr(s, section), setting, values)
-                      for section, values in overrides.items()})
+    return s.with_(**{section: _setting_section(getattr(s, section), setting, section)
+                      for section in overrides})
 
 
-def _setting_section(section, setting, values):
-    """``section`` (a frozen section of a scenario) with the values of ``setting``: made and
-    checked once per section object and setting. The scenarios of a sweep share their base's
+@functools.lru_cache(maxsize=64)
+def _setting_section(section, setting, name):
+    """``section`` (the frozen section ``name`` of a scenario) with the values of ``setting``:
+    made and checked once per section and setting. The scenarios of a sweep share their base's
     robot and estimator sections, so each setting's copies of them are made once, not once per
     scenario (two of the three copies a setting's scenario took)."""
-    key = (id(section), setting)
-    kept = _SETTING_SECTIONS.get(key)
-    if kept is None or kept[0] is not section:
-        if len(_SETTING_SECTIONS) >= 256:
-            _SETTING_SECTIONS.clear()
-        replaced = dataclasses.replace(section, **values)
-        kept = _SETTING_SECTIONS[key] = (section, replaced)
-    return kept[1]
-
-
-#: {(id of a section, setting): (that section, its copy in the setting)}; the section is held,
-#: so that its id is not reused while the entry lives.
-_SETTING_SECTIONS: dict[tuple[int, str], tuple[Any, Any]] = {}
+    return dataclasses.replace(section, **SETTINGS[setting].overrides[name])
 
 
 def decide(margin: float, bound: float, run: Result, failed: str, passed: str,
@@ -741,20 +730,11 @@ def _batch_verdicts(loops, claims, coarses, fines, stores, eps, dense, details):
 def _stacked(runs, width):
     """The running integrals (one run a row) and the running infimum of lambda_min(M) of
     runs of any lengths, each row ``width`` long: NaN after a run's last grid point."""
-    integrals = [_integrals(r) for r in runs]
-    if all(len(r.t) == width for r in runs):
-        # One copy of every column of every run (the integrals, then lambda_min(M)) in one
-        # call: stacking each of the eight apart took about half the time of this step.
-        rows = np.stack([column for name in INTEGRAL_NAMES for column in
-                         (q[name] for q in integrals)]
-                        + [lambda_min_M(r) for r in runs]).reshape(len(INTEGRAL_NAMES) + 1,
-                                                                    len(runs), width)
-    else:
-        rows = np.full((len(INTEGRAL_NAMES) + 1, len(runs), width), np.nan)
-        for r, (q, run) in enumerate(zip(integrals, runs)):
-            n = len(run.t)
-            rows[:-1, r, :n] = [q[name] for name in INTEGRAL_NAMES]
-            rows[-1, r, :n] = lambda_min_M(run)
+    rows = np.full((len(INTEGRAL_NAMES) + 1, len(runs), width), np.nan)
+    for r, run in enumerate(runs):
+        n, q = len(run.t), _integrals(run)
+        rows[:-1, r, :n] = [q[name] for name in INTEGRAL_NAMES]
+        rows[-1, r, :n] = lambda_min_M(run)
     return Integrals(*rows[:-1]), np.minimum.accumulate(rows[-1], axis=1)
 
 

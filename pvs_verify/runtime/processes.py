@@ -41,7 +41,7 @@ def keep_freed_memory() -> bool:
     allocates and frees the same few megabytes of run arrays in every batch; given back each
     time, every page is faulted in and zeroed by the kernel again on its first touch (measured:
     some 90 page faults and 0.3 ms of system time per scenario, against none). For pool
-    workers (:func:`worker_setup`), and for a process that owns itself (the command line).
+    workers (:func:`worker_setup`) and processes that are the caller's own (a benchmark's).
     Returns whether the allocator took both (False off glibc: nothing is changed)."""
     if not sys.platform.startswith("linux"):
         return False

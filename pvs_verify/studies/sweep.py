@@ -28,8 +28,8 @@ from ..runtime.progress import Progress
 from ..runtime.stopping import Stopped
 from ..model.scenario import Scenario, ScenarioError, from_dict, to_toml, validate_initial_geometry
 
-__all__ = ["random_scenario", "random_scenarios", "run_sweep", "prepare", "SweepResult", "SweepPlan", "WorstCase",
-           "Certified", "check_index", "accepts", "sweep_result", "resume_settings", "falsify",
+__all__ = ["random_scenario", "random_scenarios", "run_sweep", "prepare", "SweepResult",
+           "SweepPlan", "WorstCase", "Certified", "check_index", "accepts", "sweep_result", "resume_settings", "falsify",
            "finalize", "CERTIFY_SAMPLE", "SEARCH_SPACE"]
 
 #: Ranges of the random scenarios (robot at the origin, heading along x).
@@ -394,15 +394,16 @@ def finalize(result: SweepResult, records: Mapping[int, dict[str, Any]], plan: S
         at = result.worst_index.get(claim)
         if at is not None and status_of.get(at) == "fail":
             chosen.add(at)
-        chosen_of[claim] = (status_of, chosen, len(fails))
-        tasks += [(claim, index) for index in sorted(chosen | ({at} if at is not None else set()))]
+        checked = sorted(chosen | ({at} if at is not None else set()))
+        chosen_of[claim] = (status_of, chosen, len(fails), checked)
+        tasks += [(claim, index) for index in checked]
     full = dict(_full_checks(plan, tasks, workers))
     for claim, claim_counts in counts.items():
-        status_of, chosen, n_fails = chosen_of[claim]
+        status_of, chosen, n_fails, checked = chosen_of[claim]
         case, at = worst.get(claim), result.worst_index.get(claim)
         confirmed = 0
-        for task in (task for task in tasks if task[0] == claim):
-            index, v = task[1], full[task]
+        for index in checked:
+            v = full[claim, index]
             claim_counts[status_of[index]] -= 1
             claim_counts[v.status] += 1
             confirmed += index in chosen and v.status == "fail"
@@ -422,11 +423,9 @@ def _full_check(plan, task):
 
 
 def _full_checks(plan, tasks, workers):
-    """(task, :func:`_full_check`) of each of ``tasks`` (claim, index), on ``workers`` local
-    processes where there are several tasks (the sweep's workers are gone by then: these
-    are forked anew from this process, which holds what they need)."""
-    if workers <= 1 or len(tasks) < 2:
-        return [(task, _full_check(plan, task)) for task in tasks]
+    """(task, :func:`_full_check`) of each of ``tasks`` (claim, index), on up to ``workers``
+    local processes, one per task at most (one: here; the sweep's workers are gone by then, so
+    these are forked anew from this process, which holds what they need)."""
     out = []
     with WorkerPool(min(workers, len(tasks))) as pool:
         for task, outcome in pool.each(functools.partial(_full_check, plan), tasks,
