@@ -394,7 +394,8 @@ class IntegratorStats(Mapping[str, int]):
     counts: tuple[int, ...]
 
     def __init__(self, method: Integrator, names: Iterable[str], counts: Iterable[int]) -> None:
-        names, counts = tuple(names), tuple(int(c) for c in counts)
+        names = tuple(names)
+        counts = tuple(counts.tolist() if isinstance(counts, np.ndarray) else map(int, counts))
         if len(names) != len(counts):
             raise ValueError(f"{len(names)} counter names, {len(counts)} values")
         for name, value in (("method", method), ("names", names), ("counts", counts)):
@@ -454,6 +455,8 @@ class LoadedLibrary(NamedTuple):
         The outputs of ``pvs_geometry_rows``, in order.
     geometry_split : ndarray
         Where each of them starts in a row of its output (and the row width last).
+    geometry_columns : tuple of (str, int, int)
+        Each of them with its first column and the column after its last.
     method : Integrator
     stats : tuple of str
         The names of the driver's counters (its record's ``stats``).
@@ -474,6 +477,7 @@ class LoadedLibrary(NamedTuple):
     stats: tuple[str, ...]
     integrate_batch: Any
     gain_each_rows: Any
+    geometry_columns: tuple[tuple[str, int, int], ...]
 
 
 def library(key: tuple[Any, ...], method: Integrator | str = Integrator.BDF) -> LoadedLibrary:
@@ -525,7 +529,9 @@ def _library(key, method, compiler, cache_root, csrc):
                          n=sys_.n_state + sys_.quad.numel(),
                          geometry_names=tuple(g.name_out()), geometry_split=split,
                          method=method, stats=tuple(COMPILED_METHODS[method].stats),
-                         integrate_batch=batch, gain_each_rows=gain_each)
+                         integrate_batch=batch, gain_each_rows=gain_each,
+                         geometry_columns=tuple(zip(g.name_out(), (int(a) for a in split[:-1]),
+                                                    (int(b) for b in split[1:]))))
 
 
 def available(method: Integrator | str = Integrator.BDF) -> bool:
@@ -631,9 +637,8 @@ class BatchRuns(NamedTuple):
         """Run ``j``'s geometry signals as :func:`geometry` returns them."""
         if self.geometry is None:
             raise ValueError("these runs were integrated without their geometry signals")
-        out, split = self.geometry[j, :self.reached[j]], lib.geometry_split
-        return {name: out[:, a:b]
-                for name, a, b in zip(lib.geometry_names, split[:-1], split[1:])}
+        out = self.geometry[j, :self.reached[j]]
+        return {name: out[:, a:b] for name, a, b in lib.geometry_columns}
 
 
 def integrate_batch(x0: ArrayLike, p: ArrayLike, grid: ArrayLike, rtol: ArrayLike,
@@ -678,8 +683,7 @@ def geometry(loop: ClosedLoop, t: ArrayLike, rows: ArrayLike,
     out = np.empty((len(rows), split[-1]))
     lib.geometry_rows(len(rows), np.ascontiguousarray(t, dtype=float), 1, rows, rows.shape[1],
                       np.ascontiguousarray(loop.p, dtype=float), out)
-    return {name: out[:, a:b]
-            for name, a, b in zip(lib.geometry_names, split[:-1], split[1:])}
+    return {name: out[:, a:b] for name, a, b in lib.geometry_columns}
 
 
 def gain_matrices(loop: ClosedLoop, xi: ArrayLike,

@@ -269,7 +269,7 @@ class Integrals(Mapping[str, NDArray[np.float64]]):
         if Q.ndim != 2 or Q.shape[1] != len(INTEGRAL_NAMES):
             raise ValueError(f"integrals: {len(INTEGRAL_NAMES)} columns expected, got shape "
                              f"{Q.shape}")
-        return cls(*(Q[:, i] for i in range(Q.shape[1])))
+        return cls(*Q.T)
 
     def columns(self) -> NDArray[np.float64]:
         """The integrals as columns, in :data:`INTEGRAL_NAMES` order."""
@@ -314,15 +314,31 @@ def parameters(s: Scenario, t0: float = 0.0) -> dict[str, NDArray[np.float64]]:
         (55), Kc of (23), theta of (29), compensation of (32), target motion, the continuous
         alpha-beta observer gains (alpha / T, beta / T^2) and t0.
     """
-    c, e, T = s.controller, s.estimator, s.camera.period
-    parts: dict[str, Any] = {"camera": [s.camera.f, s.camera.D], "xi_d": c.xi_d,
-             "gains": [c.gains[k] for k in gain_names(c.law)], "Kc": c.Kc,
-             "theta": PIONEER_PARAMETERS[s.robot.parameters],
-             "compensation": [c.compensation[k] for k in COMPENSATION_NAMES],
-             "target": target_motion.motion_parameters(s.target),
-             "observer": [e.alpha / T, e.beta / T ** 2], "t0": [t0]}
-    return {name: np.asarray(parts[name], dtype=float).reshape(n)
-            for name, n in layout(c.law)}
+    return dict(_numbers(s, t0)[0])
+
+
+def _numbers(s, t0=0.0):
+    """(:func:`parameters`, the vector p packed from them) of a scenario: read-only arrays,
+    made once for each set of the numbers they are made of (a scenario's three settings share
+    theirs, so do the loops of a sweep's scenario)."""
+    c, e, cam = s.controller, s.estimator, s.camera
+    return _numbers_of(cam.f, cam.D, cam.period, c.law, c.xi_d,
+                       tuple(c.gains[k] for k in gain_names(c.law)), c.Kc,
+                       tuple(c.compensation[k] for k in COMPENSATION_NAMES), s.robot.parameters,
+                       s.target, e.alpha, e.beta, t0)
+
+
+@functools.lru_cache(maxsize=256)
+def _numbers_of(f, D, T, law, xi_d, gains, Kc, compensation, robot, target, alpha, beta, t0):
+    parts: dict[str, Any] = {"camera": [f, D], "xi_d": xi_d, "gains": gains, "Kc": Kc,
+                             "theta": PIONEER_PARAMETERS[robot], "compensation": compensation,
+                             "target": target_motion.motion_parameters(target),
+                             "observer": [alpha / T, beta / T ** 2], "t0": [t0]}
+    out = {name: np.asarray(parts[name], dtype=float).reshape(n) for name, n in layout(law)}
+    p = layout(law).pack(out)
+    for a in (*out.values(), p):
+        a.setflags(write=False)
+    return MappingProxyType(out), p
 
 
 def parameter_vector(s: Scenario, t0: float = 0.0) -> NDArray[np.float64]:
@@ -590,8 +606,15 @@ def build_loop(s: Scenario) -> ClosedLoop:
     key = structure(s)
     dt = s.simulation.output_step
     n_total = int(round(s.duration / dt))
-    parts = parameters(s)
+    parts, p = _numbers(s)
     return ClosedLoop(scenario=s, structure=key, system=system(key), x0=initial_state(s),
-                      parts=parts, p=layout(s.controller.law).pack(parts),
-                      grid=np.arange(n_total + 1) * dt, rtol=s.simulation.rtol,
+                      parts=dict(parts), p=p, grid=_grid(n_total, dt), rtol=s.simulation.rtol,
                       atol=s.simulation.atol)
+
+
+@functools.lru_cache(maxsize=64)
+def _grid(n_total, dt):
+    """The output grid of ``n_total`` steps of ``dt`` [s] (read-only: loops share it)."""
+    grid = np.arange(n_total + 1) * dt
+    grid.setflags(write=False)
+    return grid

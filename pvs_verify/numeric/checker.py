@@ -515,8 +515,15 @@ def _has_dense_output(run):
 
 def _sub_steps(run):
     """The grid of a piece re-integrated from a grid point: :data:`REFINED_SUBSTEPS` sub-steps
-    of one output interval."""
-    return np.linspace(0.0, run.t[1] - run.t[0], REFINED_SUBSTEPS + 1)
+    of one output interval (read-only)."""
+    return _sub_grid(float(run.t[1] - run.t[0]))
+
+
+@functools.lru_cache(maxsize=64)
+def _sub_grid(step):
+    grid = np.linspace(0.0, step, REFINED_SUBSTEPS + 1)
+    grid.setflags(write=False)
+    return grid
 
 
 def _refinement_order(curve, tolerance):
@@ -531,29 +538,28 @@ def _refinement_order(curve, tolerance):
 
 
 def _refinement_candidates(curve, tolerance):
-    """The intervals :func:`_refined_minimum` can integrate again (those that could hide a dip
-    below the grid minimum: the minimum found only falls, so it needs at most these)."""
-    lower, threshold, order = _refinement_order(curve, tolerance)
+    """(the intervals :func:`_refined_minimum` can integrate again: those that could hide a dip
+    below the grid minimum (the minimum found only falls, so it needs at most these), and
+    :func:`_refinement_order`, which it takes)."""
+    lower, threshold, order = found = _refinement_order(curve, tolerance)
     best = float(np.nanmin(curve))
-    out = []
-    for k in order:
-        if not lower[k] < best - threshold:
-            break
-        out.append(int(k))
-    return out
+    return [int(k) for k in order[:np.count_nonzero(lower[order] < best - threshold)]], found
 
 
-def _refined_minimum(loop, run, claim, V0, eps, curve, tolerance, piece):
+def _refined_minimum(loop, run, claim, V0, eps, curve, tolerance, piece, lam_grid=None,
+                     order=None):
     """:func:`minimum_between_grid_points` with ``piece(k)``: (rows, status, geometry or
     None) of the output interval k integrated again from its left end point on
-    :func:`_sub_steps` (geometry where the claim uses lambda_min(M))."""
+    :func:`_sub_steps` (geometry where the claim uses lambda_min(M)); ``lam_grid``, the run's
+    running infimum of lambda_min(M), and ``order``, :func:`_refinement_order`, where known."""
     t = run.t
     i = int(np.nanargmin(curve))
     best = (float(curve[i]), float(t[i]))
     integrals = _integrals(run)
-    lam_grid = np.minimum.accumulate(lambda_min_M(run))
+    if lam_grid is None:
+        lam_grid = np.minimum.accumulate(lambda_min_M(run))
     sub_t = _sub_steps(run)
-    lower, threshold, order = _refinement_order(curve, tolerance)
+    lower, threshold, order = order or _refinement_order(curve, tolerance)
     refined, done = 0, np.zeros(len(lower), dtype=bool)
     for k in order:
         if not lower[k] < best[0] - threshold:
@@ -685,14 +691,14 @@ def check_batch(scenarios: Sequence[Scenario], ids: Iterable[str] | None = None,
                                                     [starts[j] for j in due])):
             storage[j][starts[j]] = found
         stores = [storage[j][e0] for j, e0 in enumerate(starts)]
-        verdicts = _batch_verdicts(loops, claims, coarses, fines, stores, eps, dense, details)
+        verdicts = _batch_verdicts(runs, loops, claims, stores, eps, dense, details)
         for j, loop in enumerate(loops):
             out[j].extend(_settled(loop, claims, coarses[j], fines[j], verdicts[j], stores[j],
                                    eps[j], certify, dense, details))
     return out
 
 
-def _batch_verdicts(loops, claims, coarses, fines, stores, eps, dense, details):
+def _batch_verdicts(runs, loops, claims, stores, eps, dense, details):
     """:func:`_setting_verdicts` of each scenario (its loop, runs, V(0) and eps), on arrays:
     every scenario with dense output in one array a claim, one row a scenario, a run that
     stopped early padded after its last grid point (:func:`_grid_stage`),
@@ -700,12 +706,13 @@ def _batch_verdicts(loops, claims, coarses, fines, stores, eps, dense, details):
     (:func:`_dense_minima`); a scenario with a NaN in a margin, or a run without dense output,
     alone (the ladder says what the NaN is)."""
     out = [None] * len(loops)
+    fines, coarses = runs[:len(loops)], runs[len(loops):]
     members = [j for j, fine in enumerate(fines) if _has_dense_output(fine)]
     found, bounds, lams, wanted = {}, {}, {}, []
     if members:
-        _grid_stage(members, claims, coarses, fines, stores, eps, dense, found, bounds, lams,
+        _grid_stage(runs, members, claims, coarses, fines, stores, eps, dense, found, bounds, lams,
                     wanted)
-    found.update(_dense_minima(loops, fines, stores, eps, wanted))
+    found.update(_dense_minima(loops, fines, stores, eps, wanted, lams))
     for j, lam in lams.items():
         fine, coarse, loop = fines[j], coarses[j], loops[j]
         detail = _setting_detail(coarse, fine, stores[j], eps[j], lam, False)
@@ -727,18 +734,7 @@ def _batch_verdicts(loops, claims, coarses, fines, stores, eps, dense, details):
     return out
 
 
-def _stacked(runs, width):
-    """The running integrals (one run a row) and the running infimum of lambda_min(M) of
-    runs of any lengths, each row ``width`` long: NaN after a run's last grid point."""
-    rows = np.full((len(INTEGRAL_NAMES) + 1, len(runs), width), np.nan)
-    for r, run in enumerate(runs):
-        n, q = len(run.t), _integrals(run)
-        rows[:-1, r, :n] = [q[name] for name in INTEGRAL_NAMES]
-        rows[-1, r, :n] = lambda_min_M(run)
-    return Integrals(*rows[:-1]), np.minimum.accumulate(rows[-1], axis=1)
-
-
-def _grid_stage(members, claims, coarses, fines, stores, eps, dense, found, bounds, lams,
+def _grid_stage(runs, members, claims, coarses, fines, stores, eps, dense, found, bounds, lams,
                 wanted):
     """The margins of the scenarios ``members`` one array a claim (one row a scenario, a run
     that stopped early padded with NaN after its last grid point): their grid minima and error
@@ -750,8 +746,9 @@ def _grid_stage(members, claims, coarses, fines, stores, eps, dense, found, boun
     n_f = np.array([len(fines[j].t) for j in members])
     n_c = np.array([len(coarses[j].t) for j in members])
     width = int(max(n_f.max(), n_c.max()))
-    q_f, lam_f = _stacked([fines[j] for j in members], width)
-    q_c, lam_c = _stacked([coarses[j] for j in members], width)
+    m = len(fines)
+    q_f, lam_f = runs.stacked(members, width)
+    q_c, lam_c = runs.stacked([m + j for j in members], width)
     pad_f, pad_c = (np.arange(width)[None, :] >= n[:, None] for n in (n_f, n_c))
     V0 = np.array([stores[j][0] for j in members])[:, None]
     e = np.array([eps[j] for j in members])[:, None]
@@ -791,14 +788,16 @@ def _grid_stage(members, claims, coarses, fines, stores, eps, dense, found, boun
                                       _grid_how(fail[r], dip[r]), 0.0)
 
 
-def _dense_minima(loops, fines, stores, eps, wanted):
+def _dense_minima(loops, fines, stores, eps, wanted, lams):
     """{(row, claim id): (margin, time, how, unresolved)} of :func:`minimum_between_grid_points`
     for each of ``wanted`` (row, claim, margin curve, error bound), with every piece it can
     re-integrate integrated first, all in one compiled call of :data:`PIECES` for each
     structure."""
-    pieces = {}
+    pieces, orders = {}, []
     for j, claim, curve, bound in wanted:
-        for k in _refinement_candidates(curve, bound):
+        candidates, order = _refinement_candidates(curve, bound)
+        orders.append(order)
+        for k in candidates:
             pieces.setdefault((j, k), None)
     by_structure = {}
     for j, k in pieces:
@@ -814,10 +813,10 @@ def _dense_minima(loops, fines, stores, eps, wanted):
             rows, status, _ = runs.run(n)
             pieces[key] = (rows, status, runs.signals(n, lib) if status == 0 else None)
     out = {}
-    for j, claim, curve, bound in wanted:
+    for (j, claim, curve, bound), order in zip(wanted, orders):
         out[j, claim.id] = _refined_minimum(loops[j], fines[j], claim, stores[j][0], eps[j],
-                                            curve, bound,
-                                            lambda k, j=j: pieces[j, k])
+                                            curve, bound, lambda k, j=j: pieces[j, k],
+                                            lams.get(j), order)
     return out
 
 

@@ -34,7 +34,7 @@ from .linearised import feature_loop_eigenvalues
 if TYPE_CHECKING:
     from ..model.scenario import Scenario
 
-__all__ = ["simulate", "simulate_continuous", "simulate_batch", "simulate_sampled", "signals", "resolve_method",
+__all__ = ["simulate", "simulate_continuous", "simulate_batch", "BatchResults", "simulate_sampled", "signals", "resolve_method",
            "Result", "STATUS", "summary", "convergence_time", "alpha_beta_arrays",
            "exit_code_of_run"]
 
@@ -213,14 +213,16 @@ def simulate_continuous(loop: ClosedLoop | Scenario, full: bool = True) -> Resul
     return _cut(loop, method, note, t, X, Q, status, None, sig, None)
 
 
-def simulate_batch(loops: Sequence[ClosedLoop]) -> list[Result]:
+def simulate_batch(loops: Sequence[ClosedLoop]) -> BatchResults:
     """:func:`simulate_continuous` with ``full=False`` of each of ``loops``, in their order:
     the loops of one structure, output grid and compiled method are integrated together, in
     one compiled call (:func:`pvs_verify.compiled.integrators.integrate_batch`), each the very
     run :func:`simulate_continuous` makes of it and the same :class:`Result`; a loop of
-    cvodes, or whose library cannot be loaded, runs alone as it would there."""
+    cvodes, or whose library cannot be loaded, runs alone as it would there. The Results come
+    as a :class:`BatchResults`, which also gives their integrals as arrays."""
     out: list[Result | None] = [None] * len(loops)
     groups: dict[tuple[Any, ...], list[int]] = {}
+    blocks = []
     methods = []
     for j, loop in enumerate(loops):
         method, resolved = loop.resolved or resolve_method(loop.scenario.simulation.integrator)
@@ -240,11 +242,82 @@ def simulate_batch(loops: Sequence[ClosedLoop]) -> list[Result]:
             [loops[j].x0 for j in members], [loops[j].p for j in members], loops[members[0]].grid,
             [loops[j].rtol for j in members], [loops[j].atol for j in members], lib)
         stops = _first_stops([loops[j].scenario for j in members], runs, lib)
+        n_out = runs.rows.shape[1]
         for k, j in enumerate(members):
             rows, code, stats = runs.run(k)
-            out[j] = _compiled_run(loops[j], method, methods[j][1], rows, code, stats,
-                                   runs.signals(k, lib), stops[k])
-    return [r for r in out if r is not None]
+            out[j] = run = _compiled_run(loops[j], method, methods[j][1], rows, code, stats,
+                                         runs.signals(k, lib), stops[k])
+            if len(run.t) < n_out:     # NaN after its last grid point (no Result holds them)
+                runs.rows[k, len(run.t):] = np.nan
+                runs.geometry[k, len(run.t):] = np.nan
+        lam_col = next(a for name, a, _ in lib.geometry_columns if name == "lambda_M")
+        blocks.append((members, runs, loops[members[0]].n_state, lam_col))
+    return BatchResults([r for r in out if r is not None], blocks)
+
+
+class BatchResults(list):  # type: ignore[type-arg]
+    """The :class:`Result` of each loop of :func:`simulate_batch`, in their order (a list),
+    with the arrays the compiled calls wrote them in, so that :meth:`stacked` gives the
+    integrals of many runs without copying them run by run."""
+
+    def __init__(self, results: list[Result], blocks: list[tuple[Any, ...]]) -> None:
+        super().__init__(results)
+        # Each block: (the indices of its runs, their BatchRuns (each run NaN after its last
+        # grid point), the loops' state size, the column of lambda_min(M) in the geometry).
+        self._blocks = blocks
+        self._where = {j: (b, k) for b, (members, *_) in enumerate(blocks)
+                       for k, j in enumerate(members)}
+
+    def stacked(self, which: Sequence[int], width: int
+                ) -> tuple[Mapping[str, NDArray[Any]], NDArray[Any]]:
+        """The running integrals (one run a row) and the running infimum of lambda_min(M) of
+        the runs ``which``, each row ``width`` long (at least each run's length): NaN after a
+        run's last grid point. From the compiled call's arrays where the runs are those of one
+        call, each integral copied out when first read (a claim reads two or three of the
+        seven); else copied run by run."""
+        places = [self._where.get(j) for j in which]
+        block = places[0][0] if places and places[0] is not None else None
+        if block is None or any(p is None or p[0] != block for p in places):
+            return _stacked([self[j] for j in which], width)
+        _, runs, n_state, lam_col = self._blocks[block]
+        ks = [k for _, k in places]
+        at: Any = (slice(ks[0], ks[-1] + 1) if ks == list(range(ks[0], ks[-1] + 1))
+                   else np.array(ks))
+        return (_Columns(runs.rows[at, :width, n_state:n_state + len(INTEGRAL_NAMES)]),
+                np.minimum.accumulate(runs.geometry[at, :width, lam_col], axis=1))
+
+
+class _Columns(Mapping):  # type: ignore[type-arg]
+    """The integrals of :meth:`BatchResults.stacked` by name, from an array (runs, grid
+    points, integrals): each one copied out, contiguous, when first read."""
+
+    def __init__(self, q: NDArray[Any]) -> None:
+        self._q: NDArray[Any] = q
+        self._read: dict[str, NDArray[Any]] = {}
+
+    def __getitem__(self, name: str) -> NDArray[Any]:
+        out = self._read.get(name)
+        if out is None:
+            out = self._read[name] = np.ascontiguousarray(self._q[..., INTEGRAL_NAMES.index(name)])
+        return out
+
+    def __iter__(self) -> Any:
+        return iter(INTEGRAL_NAMES)
+
+    def __len__(self) -> int:
+        return len(INTEGRAL_NAMES)
+
+
+def _stacked(runs, width):
+    """:meth:`BatchResults.stacked` of runs from anywhere: copied run by run."""
+    rows = np.full((len(INTEGRAL_NAMES) + 1, len(runs), width), np.nan)
+    for r, run in enumerate(runs):
+        n, q = len(run.t), run.integrals
+        if q is None:
+            raise ValueError("the inequalities need a continuous run's integrals")
+        rows[:-1, r, :n] = [q[name] for name in INTEGRAL_NAMES]
+        rows[-1, r, :n] = np.asarray(run.signals["lambda_M"], dtype=float).ravel()
+    return Integrals(*rows[:-1]), np.minimum.accumulate(rows[-1], axis=1)
 
 
 def _first_stops(scenarios, runs, lib):
