@@ -13,6 +13,7 @@ from pvs_verify.model.numeric_claims import SETTINGS
 from pvs_verify.model.scenario import Scenario
 from pvs_verify.numeric import checker
 from pvs_verify.numeric.checker import check_batch, check_scenario, run_checks
+from pvs_verify.numeric.simulation import BatchResults, simulate_batch
 from pvs_verify.studies.sweep import SweepPlan, random_scenario
 
 BASE = Scenario()
@@ -68,17 +69,17 @@ def both_paths(sweep_scenarios):
 def mixed_lengths(sweep_scenarios):
     """How many of the batched check's arrays held runs that stopped early beside runs that
     reached the end (a short run padded after its last grid point)."""
-    real, seen = checker._stacked, []
+    real, seen = BatchResults.stacked, []
 
-    def spying(runs, width):
-        seen.append(len({len(r.t) for r in runs}) > 1)
-        return real(runs, width)
+    def spying(self, which, width):
+        seen.append(len({len(self[j].t) for j in which}) > 1)
+        return real(self, which, width)
 
-    checker._stacked = spying
+    BatchResults.stacked = spying
     try:
         _batched(sweep_scenarios[:checker.BATCH], **SWEEP)
     finally:
-        checker._stacked = real
+        BatchResults.stacked = real
     return sum(seen)
 
 
@@ -163,6 +164,38 @@ def test_batched_runs_are_the_runs_of_one_scenario():
         assert np.array_equal(each[0], integrators.gain_matrices(loops[0], xi[:1])[0])
         assert np.array_equal(each[1], integrators.gain_matrices(loops[2], xi[1:])[0])
         assert not np.array_equal(each[1], integrators.gain_matrices(loops[0], xi[1:])[0])
+
+
+def test_stacked_runs_are_each_runs_own_numbers_nan_after_its_end():
+    """The integrals and lambda_min(M) of many runs as arrays, read from the compiled call's
+    arrays (consecutive runs, or any) or copied run by run (runs of two calls): each row the
+    run's own numbers up to its last grid point, NaN after it."""
+    scenarios = [random_scenario(BASE, 3, i) for i in range(12)]
+    loops = [build_loop(s) for s in scenarios]
+    dop = [build_loop(s.with_(simulation={"integrator": "dop853"})) for s in scenarios[:2]]
+    runs = simulate_batch(loops + dop)
+    lengths = [len(r.t) for r in runs]
+    assert len(set(lengths)) > 1                        # some runs stopped early
+    width = max(lengths)
+
+    def expected(j):
+        q = np.full((len(checker.INTEGRAL_NAMES), width), np.nan)
+        lam = np.full(width, np.nan)
+        n = lengths[j]
+        q[:, :n] = [runs[j].integrals[name] for name in checker.INTEGRAL_NAMES]
+        lam[:n] = np.minimum.accumulate(checker.lambda_min_M(runs[j]))
+        return q, lam
+
+    for which in ([0, 1, 2, 3], [5, 2, 9], list(range(12)), [3, 12, 13], [12]):
+        q, lam = runs.stacked(which, width)
+        for r, j in enumerate(which):
+            want_q, want_lam = expected(j)
+            got_q = np.array([q[name][r] for name in checker.INTEGRAL_NAMES])
+            assert np.array_equal(got_q, want_q, equal_nan=True), (which, j)
+            assert np.array_equal(lam[r], want_lam, equal_nan=True), (which, j)
+    # Not vacuous: a row that is another run's is caught.
+    q, _ = runs.stacked([0, 1], width)
+    assert not np.array_equal(q["supply"][0], expected(1)[0][0], equal_nan=True)
 
 
 def test_a_sweeps_batched_records_are_its_records_of_one_scenario_at_a_time(monkeypatch):

@@ -169,3 +169,36 @@ def test_a_run_s_records_are_typed_fields_and_a_read_only_view():
     assert "note" not in r.extra and "loop" not in r.extra
     with pytest.raises(TypeError):
         r.extra["integrator"] = "cvodes"                 # type: ignore[index]
+
+
+def test_a_loops_numbers_are_made_once_read_only_and_follow_every_field_they_come_from():
+    """The parameter vector and the output grid are shared by the loops made of the same
+    numbers (a scenario's three settings), read-only, and a change of any number they are made
+    of gives other numbers (the memo is keyed by all of them)."""
+    from pvs_verify.model.numeric_claims import SETTINGS
+    from pvs_verify.model.scenario import Scenario
+
+    s = Scenario()
+    loops = [closed_loop.build_loop(s.with_(**setting.overrides))
+             for setting in SETTINGS.values()]
+    assert loops[0].p is loops[1].p is loops[2].p and loops[0].grid is loops[2].grid
+    for a in (loops[0].p, loops[0].grid, *loops[0].parts.values()):
+        with pytest.raises(ValueError, match="read-only"):
+            a[0] = 1.0
+    parts = closed_loop.parameters(s)
+    parts["camera"] = None                      # the caller's own dict: the memo is untouched
+    assert closed_loop.parameters(s)["camera"] is not None
+    changes = [{"camera": {"f": 500.0}}, {"camera": {"D": 0.3}}, {"camera": {"period": 0.05}},
+               {"controller": {"xi_d": (10.0, 260.0)}}, {"controller": {"Kc": (60.0, 5.0)}},
+               {"controller": {"gains": {**s.controller.gains,
+                                         "k1": 1.5 * s.controller.gains["k1"]}}},
+               {"controller": {"compensation": {**s.controller.compensation,
+                                                next(iter(s.controller.compensation)): 0.5}}},
+               {"target": {"velocity": (0.1, 0.2)}}, {"target": {"amplitude": 0.3}},
+               {"estimator": {"alpha": 0.4}}, {"estimator": {"beta": 0.2}}]
+    base = closed_loop.build_loop(s).p
+    for change in changes:
+        other = closed_loop.build_loop(s.with_(**change))
+        assert not np.array_equal(other.p, base), change
+        assert np.array_equal(other.p, closed_loop.layout(other.scenario.controller.law).pack(
+            closed_loop.parameters(other.scenario))), change

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -562,7 +562,11 @@ class ClosedLoop:
         ClosedLoop
             The tightened copy.
         """
-        return replace(self, rtol=self.rtol / factor, atol=self.atol / factor)
+        # The fields copied as they are (a ClosedLoop checks nothing when made): replace()
+        # would run __init__, a share of a sweep's time (two loops a setting and scenario).
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__, rtol=self.rtol / factor, atol=self.atol / factor)
+        return new
 
     def starting_at(self, t0: float) -> NDArray[np.float64]:
         """The parameter vector of the loop restarted at time ``t0`` [s].
@@ -588,13 +592,16 @@ def loop_of(s: Scenario | ClosedLoop) -> ClosedLoop:
     return s if isinstance(s, ClosedLoop) else build_loop(s)
 
 
-def build_loop(s: Scenario) -> ClosedLoop:
+def build_loop(s: Scenario, resolved: tuple[Integrator, dict[str, Any]] | None = None
+               ) -> ClosedLoop:
 
     """The :class:`ClosedLoop` of a scenario in the continuous mode, built once.
 
     Parameters
     ----------
     s : Scenario
+    resolved : (Integrator, dict), optional
+        ``simulation.integrator`` resolved already (``ClosedLoop.resolved``).
 
     Returns
     -------
@@ -609,7 +616,7 @@ def build_loop(s: Scenario) -> ClosedLoop:
     parts, p = _numbers(s)
     return ClosedLoop(scenario=s, structure=key, system=system(key), x0=initial_state(s),
                       parts=dict(parts), p=p, grid=_grid(n_total, dt), rtol=s.simulation.rtol,
-                      atol=s.simulation.atol)
+                      atol=s.simulation.atol, resolved=resolved)
 
 
 @functools.lru_cache(maxsize=64)

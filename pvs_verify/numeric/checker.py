@@ -342,7 +342,7 @@ def inequality_verdict(claim_id: str, s: Scenario, coarse_curve: NDArray[Any],
     fine_curve = np.asarray(fine_curve)
     (i,), (grid_margin,), (bound,) = _grid_minima(
         fine_curve[None], np.asarray(coarse_curve)[None], np.array([bound_extra]),
-        None if scale is None else np.asarray(scale)[None])
+        () if scale is None else (np.asarray(scale)[None],))
     i, grid_margin, bound = int(i), float(grid_margin), float(bound)
     margin, worst, how = (grid_margin, float(result.t[i]), "at the grid points")
     if between is not None and not fine_nan:
@@ -360,16 +360,19 @@ def inequality_verdict(claim_id: str, s: Scenario, coarse_curve: NDArray[Any],
     return _minimum_verdict(claim, s, result, detail, margin, worst, how, bound)
 
 
-def _grid_minima(fine, coarse, extra, scale=None):
+def _grid_minima(fine, coarse, extra, scale=()):
     """Of margin curves, one run a row (``fine``: the verdict's runs; ``coarse``: the runs of
     the bound): each row's index and value of its lowest grid point, and its error bound: how
     much the minimum moved between the two tolerances, plus ``extra`` (per row), never below
-    :data:`ROUNDING` times the larger of |margin| and ``scale`` there (None: 0)."""
+    :data:`ROUNDING` times the largest of |margin| and of the magnitudes of the arrays
+    ``scale`` (the sides the margin is the difference of) there."""
     rows = np.arange(len(fine))
     i = np.nanargmin(fine, axis=-1)
     margin = fine[rows, i]
     bound = np.abs(margin - np.nanmin(coarse, axis=-1)) + extra
-    size = np.abs(margin) if scale is None else np.maximum(np.abs(margin), scale[rows, i])
+    size = np.abs(margin)
+    for a in scale:
+        size = np.maximum(size, np.abs(a[rows, i]))
     return i, margin, np.maximum(bound, ROUNDING * size)
 
 
@@ -621,8 +624,7 @@ def check_scenario(s: Scenario, ids: Iterable[str] | None = None, certify: bool 
     storage = {}                      # V(0) depends only on xi~(0) and K: shared by the settings
     resolved = resolve_method(s.simulation.integrator)
     for setting, claims in by_setting(ids).items():
-        loop = dataclasses.replace(build_loop(_in_setting(s, setting)),
-                                   resolved=resolved)
+        loop = build_loop(_in_setting(s, setting), resolved)
         # The verdict comes from the run at the scenario's tolerances; its error bound from a
         # rerun at TIGHTEN x looser ones, which bounds the error of that looser run and so, more
         # than amply, of the verdict's run. Where a verdict stays undecided (its margin inside
@@ -681,8 +683,7 @@ def check_batch(scenarios: Sequence[Scenario], ids: Iterable[str] | None = None,
     eps = [min(s.controller.Kc) for s in scenarios]
     resolved = [resolve_method(s.simulation.integrator) for s in scenarios]
     for setting, claims in by_setting(ids).items():
-        loops = [dataclasses.replace(build_loop(_in_setting(s, setting)),
-                                     resolved=r) for s, r in zip(scenarios, resolved)]
+        loops = [build_loop(_in_setting(s, setting), r) for s, r in zip(scenarios, resolved)]
         runs = simulate_batch(loops + [loop.tightened(1 / TIGHTEN) for loop in loops])
         fines, coarses = runs[:m], runs[m:]
         starts = [tuple(fine.signals["xi_tilde"][0]) for fine in fines]
@@ -761,8 +762,9 @@ def _grid_stage(runs, members, claims, coarses, fines, stores, eps, dense, found
         lhs_c, rhs_c = claim.sides(q_c, V0, e, lam_c)
         f, c = rhs - lhs, rhs_c - lhs_c
         nan |= (np.isnan(f) & ~pad_f).any(axis=1) | (np.isnan(c) & ~pad_c).any(axis=1)
-        curves[claim.id] = (f, c, np.maximum(np.abs(lhs), np.abs(rhs)))
+        curves[claim.id] = (f, c, lhs, rhs)
     keep = np.flatnonzero(~nan)
+    kept = keep if nan.any() else slice(None)      # every row: views, not copies
     rows = [members[r] for r in keep]
     n_f = n_f[keep]
     lams.update((j, lam_f[r, :n]) for r, j, n in zip(keep, rows, n_f))
@@ -770,10 +772,10 @@ def _grid_stage(runs, members, claims, coarses, fines, stores, eps, dense, found
     for claim in claims:
         if claim.sides is None:
             continue
-        f, c, scale = (a[keep] for a in curves[claim.id])
+        f, c, lhs, rhs = (a[kept] for a in curves[claim.id])
         extra = np.array([claim.coefficient(eps[j], lam) * stores[j][1]
                           for j, lam in zip(rows, lam_end)])
-        i, margin, bound = _grid_minima(f, c, extra, scale)
+        i, margin, bound = _grid_minima(f, c, extra, (lhs, rhs))
         if dense:                        # every minimum between grid points is found
             fail, due = np.zeros(len(rows), dtype=bool), np.ones(len(rows), dtype=bool)
             dip = np.zeros(len(rows))

@@ -29,13 +29,16 @@ from ..runtime.stopping import Stopped
 from ..model.scenario import Scenario, ScenarioError, from_dict, to_toml, validate_initial_geometry
 
 __all__ = ["random_scenario", "random_scenarios", "run_sweep", "prepare", "SweepResult",
-           "SweepPlan", "WorstCase", "Certified", "check_index", "accepts", "sweep_result", "resume_settings", "falsify",
-           "finalize", "CERTIFY_SAMPLE", "SEARCH_SPACE"]
+           "SweepPlan", "WorstCase", "Certified", "check_index", "accepts", "sweep_result",
+           "resume_settings", "falsify", "finalize", "CERTIFY_SAMPLE", "SEARCH_SPACE"]
 
 #: Ranges of the random scenarios (robot at the origin, heading along x).
 SPACE = {"distance": (0.8, 2.5), "bearing": (-0.3, 0.3), "speed": (0.0, 0.15),
          "direction": (-0.6, 0.6), "amplitude": (0.0, 0.3), "period": (15.0, 40.0),
          "gain_scale": (0.5, 2.0)}
+
+_DRAWN = tuple(k for k in SPACE if k != "gain_scale")
+_LOW, _HIGH = (np.array([SPACE[k][i] for k in _DRAWN]) for i in (0, 1))
 
 
 def _scenario_from(base, name, distance, bearing, speed, direction, amplitude, period,
@@ -90,10 +93,13 @@ def random_scenarios(base: Scenario, seed: int, indices: Iterable[int],
 def _drawn(base, seed, index, fixed_gains):
     """Scenario ``index`` of the sweep with ``seed``, its geometry at t = 0 not yet checked."""
     rng = np.random.default_rng([seed, index])
-    u = {k: rng.uniform(*v) for k, v in SPACE.items() if k != "gain_scale"}
+    # One draw of each range in SPACE's order, then the eight gains' scales and Kc's two: the
+    # numbers that one call of uniform() per range and per scale would draw.
+    u = dict(zip(_DRAWN, rng.uniform(_LOW, _HIGH).tolist()))
     lo, hi = SPACE["gain_scale"]
-    scales: NDArray[Any] | None = np.exp(rng.uniform(math.log(lo), math.log(hi), 8))
-    kc_scales: NDArray[Any] | None = np.exp(rng.uniform(math.log(lo), math.log(hi), 2))
+    drawn = np.exp(rng.uniform(math.log(lo), math.log(hi), 10))
+    scales: NDArray[Any] | None = drawn[:8]
+    kc_scales: NDArray[Any] | None = drawn[8:]
     # A user's own gains (declared after the paper's eight) drawn last, so that the paper's
     # draws are the same with or without them.
     own = len(base.controller.gains) - 8
