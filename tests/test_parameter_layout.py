@@ -132,6 +132,11 @@ def test_the_integrals_are_a_record_and_a_mapping():
     np.testing.assert_array_equal(q.w_sq, Q[:, 5])
     np.testing.assert_array_equal(q["w_sq"], Q[:, 5])
     np.testing.assert_array_equal(q.columns(), Q)
+    # The columns are views of the table, made once: the same array however it is read.
+    assert q.w_sq is q["w_sq"] and np.shares_memory(q.w_sq, Q)
+    assert Integrals(*Q.T).columns().tolist() == Q.tolist()
+    with pytest.raises(TypeError, match="7 arrays"):
+        Integrals(*Q.T[:6])
     with pytest.raises(KeyError):
         q["supplied"]
     with pytest.raises(ValueError, match="7 columns"):
@@ -144,6 +149,7 @@ def test_the_counters_are_a_read_only_mapping():
 
     stats = IntegratorStats(Integrator.DOP853, ("nsteps", "stiff"), (12, 1))
     assert stats["nsteps"] == 12 and stats.get("stiff") == 1 and stats.get("njev") is None
+    assert stats.get("njev", 0) == 0 and stats.get("stiff", 0) == 1
     assert stats.as_dict() == {"nsteps": 12, "stiff": 1}
     with pytest.raises(ValueError):
         IntegratorStats(Integrator.DOP853, ("nsteps",), (1, 2))

@@ -416,6 +416,11 @@ class IntegratorStats(Mapping[str, int]):
         except ValueError:
             raise KeyError(name) from None
 
+    def get(self, name: str, default: Any = None) -> Any:
+        # Mapping.get goes through a KeyError for a counter the method has not (bdf has no
+        # "stiff"): asked once a run, that was a share of a sweep's Python time.
+        return self.counts[self.names.index(name)] if name in self.names else default
+
     def __iter__(self) -> Iterator[str]:
         return iter(self.names)
 

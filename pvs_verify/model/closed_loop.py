@@ -239,7 +239,11 @@ class Integrals(Mapping[str, NDArray[np.float64]]):
         int v_xi^T w dt.
     """
 
-    __slots__ = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde", "xi_tilde_sq", "w_sq", "v_w")
+    # The seven arrays are made when first read (a run made of the compiled call's array
+    # holds that array; a sweep reads most runs' integrals from the batch's arrays instead).
+    __slots__ = ("_columns", "_table")
+    _columns: tuple[NDArray[np.float64], ...] | None
+    _table: NDArray[np.float64] | None
     supply: NDArray[np.float64]
     v_sq: NDArray[np.float64]
     mu_tilde_sq: NDArray[np.float64]
@@ -249,17 +253,26 @@ class Integrals(Mapping[str, NDArray[np.float64]]):
     v_w: NDArray[np.float64]
 
     def __init__(self, *columns: NDArray[np.float64]) -> None:
-        if len(columns) != len(self.__slots__):
-            raise TypeError(f"Integrals takes {len(self.__slots__)} arrays "
-                            f"({', '.join(self.__slots__)}), got {len(columns)}")
-        for name, column in zip(self.__slots__, columns):
-            object.__setattr__(self, name, column)
+        if len(columns) != len(INTEGRAL_NAMES):
+            raise TypeError(f"Integrals takes {len(INTEGRAL_NAMES)} arrays "
+                            f"({', '.join(INTEGRAL_NAMES)}), got {len(columns)}")
+        object.__setattr__(self, "_columns", columns)
+        object.__setattr__(self, "_table", None)
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"Integrals are read-only ({name})")
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return Integrals, tuple(getattr(self, name) for name in self.__slots__)
+        return Integrals, self._all()
+
+    def _all(self) -> tuple[NDArray[np.float64], ...]:
+        """The seven arrays (the columns of the table it was made of, made on first read)."""
+        columns = self._columns
+        if columns is None:
+            assert self._table is not None
+            columns = tuple(self._table.T)
+            object.__setattr__(self, "_columns", columns)
+        return columns
 
     @classmethod
     def of_columns(cls, Q: ArrayLike) -> Integrals:
@@ -269,16 +282,20 @@ class Integrals(Mapping[str, NDArray[np.float64]]):
         if Q.ndim != 2 or Q.shape[1] != len(INTEGRAL_NAMES):
             raise ValueError(f"integrals: {len(INTEGRAL_NAMES)} columns expected, got shape "
                              f"{Q.shape}")
-        return cls(*Q.T)
+        new = object.__new__(cls)
+        object.__setattr__(new, "_columns", None)
+        object.__setattr__(new, "_table", Q)
+        return new
 
     def columns(self) -> NDArray[np.float64]:
         """The integrals as columns, in :data:`INTEGRAL_NAMES` order."""
-        return np.column_stack([self[name] for name in INTEGRAL_NAMES])
+        return np.column_stack(self._all())
 
     def __getitem__(self, name: str) -> NDArray[np.float64]:
-        if name not in INTEGRAL_NAMES:
+        i = _INTEGRAL_INDEX.get(name)
+        if i is None:
             raise KeyError(name)
-        return getattr(self, name)  # type: ignore[no-any-return]
+        return self._all()[i]
 
     def __iter__(self) -> Iterator[str]:
         return iter(INTEGRAL_NAMES)
@@ -288,7 +305,21 @@ class Integrals(Mapping[str, NDArray[np.float64]]):
 
 
 #: The names of :class:`Integrals`, in the order of ``quad`` of :func:`system`.
-INTEGRAL_NAMES: tuple[str, ...] = Integrals.__slots__
+INTEGRAL_NAMES: tuple[str, ...] = ("supply", "v_sq", "mu_tilde_sq", "v_mu_tilde",
+                                   "xi_tilde_sq", "w_sq", "v_w")
+_INTEGRAL_INDEX = {name: i for i, name in enumerate(INTEGRAL_NAMES)}
+
+
+def _integral(i: int) -> property:
+    """The read-only attribute of the integral ``INTEGRAL_NAMES[i]``."""
+    def read(self: Integrals) -> NDArray[np.float64]:
+        return self._all()[i]
+    return property(read, doc=f"``{INTEGRAL_NAMES[i]}``")
+
+
+for _i, _name in enumerate(INTEGRAL_NAMES):
+    setattr(Integrals, _name, _integral(_i))
+del _i, _name
 
 
 def structure(s: Scenario) -> Structure:

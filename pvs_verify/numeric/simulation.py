@@ -224,11 +224,15 @@ def simulate_batch(loops: Sequence[ClosedLoop]) -> BatchResults:
     groups: dict[tuple[Any, ...], list[int]] = {}
     blocks = []
     methods = []
+    grids: dict[int, bytes] = {}       # a grid's bytes by id: the loops share a few grids
     for j, loop in enumerate(loops):
         method, resolved = loop.resolved or resolve_method(loop.scenario.simulation.integrator)
         methods.append((method, resolved.get("note")))
         if method.compiled:
-            groups.setdefault((loop.structure, method, loop.grid.tobytes()), []).append(j)
+            grid = grids.get(id(loop.grid))
+            if grid is None:
+                grid = grids[id(loop.grid)] = loop.grid.tobytes()
+            groups.setdefault((loop.structure, method, grid), []).append(j)
         else:
             out[j] = simulate_continuous(loop, full=False)
     for (structure, method, _), members in groups.items():
@@ -242,14 +246,15 @@ def simulate_batch(loops: Sequence[ClosedLoop]) -> BatchResults:
             [loops[j].x0 for j in members], [loops[j].p for j in members], loops[members[0]].grid,
             [loops[j].rtol for j in members], [loops[j].atol for j in members], lib)
         stops = _first_stops([loops[j].scenario for j in members], runs, lib)
-        n_out = runs.rows.shape[1]
+        n_out, geometry = runs.rows.shape[1], runs.geometry
+        assert geometry is not None
         for k, j in enumerate(members):
             rows, code, stats = runs.run(k)
             out[j] = run = _compiled_run(loops[j], method, methods[j][1], rows, code, stats,
                                          runs.signals(k, lib), stops[k])
             if len(run.t) < n_out:     # NaN after its last grid point (no Result holds them)
                 runs.rows[k, len(run.t):] = np.nan
-                runs.geometry[k, len(run.t):] = np.nan
+                geometry[k, len(run.t):] = np.nan
         lam_col = next(a for name, a, _ in lib.geometry_columns if name == "lambda_M")
         blocks.append((members, runs, loops[members[0]].n_state, lam_col))
     return BatchResults([r for r in out if r is not None], blocks)
@@ -280,7 +285,7 @@ class BatchResults(list):  # type: ignore[type-arg]
         if block is None or any(p is None or p[0] != block for p in places):
             return _stacked([self[j] for j in which], width)
         _, runs, n_state, lam_col = self._blocks[block]
-        ks = [k for _, k in places]
+        ks = [p[1] for p in places if p is not None]
         at: Any = (slice(ks[0], ks[-1] + 1) if ks == list(range(ks[0], ks[-1] + 1))
                    else np.array(ks))
         return (_Columns(runs.rows[at, :width, n_state:n_state + len(INTEGRAL_NAMES)]),
