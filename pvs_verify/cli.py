@@ -703,13 +703,15 @@ def _workspace(out_dir, resume, overwrite, resume_command, command):
         yield
 
 
-def _stop_on_signal(signum: int, frame: FrameType | None) -> NoReturn:
+def _stop_on_signal(signum: int, frame: FrameType | None) -> None:
     """The handler of SIGTERM and SIGINT while long work runs: a stop request
-    (:mod:`pvs_verify.runtime.stopping`), arriving in the work as Ctrl-C does."""
+    (:mod:`pvs_verify.runtime.stopping`), arriving in the work as Ctrl-C does, at once or, in
+    a step that must not be cut in two (a journal line written and counted), when it ends."""
     from .runtime import stopping
 
     stopping.request_stop()
-    raise KeyboardInterrupt
+    if not stopping.deferred():
+        raise KeyboardInterrupt
 
 
 @contextlib.contextmanager

@@ -162,6 +162,42 @@ def test_a_failed_append_leaves_the_journal_whole_to_its_last_line(tmp_path, mon
     assert again.records == {0: {"index": 0, "x": 1}} and again.skipped == 0
 
 
+@pytest.mark.parametrize("when", ["before", "after"])
+def test_a_stop_while_a_scenario_is_journaled_waits_for_its_line_and_counts_it(
+        tmp_path, monkeypatch, when):
+    """SIGTERM (the command line's handler) just before or just after a record's line is
+    written: the line is written whole and counted, then the sweep stops, and the count it
+    gives is the journal's (it once said one more than the journal held)."""
+    from pvs_verify import cli
+    from pvs_verify.model.scenario import Scenario
+    from pvs_verify.runtime import stopping
+
+    real = os.write
+
+    def write(fd, data):
+        hit = b'"index": 1,' in bytes(data)
+        if hit and when == "before":
+            os.kill(os.getpid(), signal.SIGTERM)
+        n = real(fd, data)
+        if hit and when == "after":
+            os.kill(os.getpid(), signal.SIGTERM)
+        return n
+
+    monkeypatch.setattr(jmod.os, "write", write)
+    previous = signal.signal(signal.SIGTERM, cli._stop_on_signal)
+    try:
+        with pytest.raises(stopping.Stopped) as stop:
+            run_sweep(3, 2, Scenario().with_(duration=3.0), ["ineq.22"], workers=1,
+                      out_dir=str(tmp_path), progress=None)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        stopping.clear_stop()
+    monkeypatch.undo()
+    kept = Journal.read(str(tmp_path))
+    assert stop.value.done == len(kept.records) == 2 and kept.skipped == 0
+    assert sorted(kept.records) == [0, 1]
+
+
 def test_a_full_disk_during_a_sweep_is_one_line_and_exit_4(tmp_path, monkeypatch, capsys):
     real = os.write
     calls = {"n": 0}

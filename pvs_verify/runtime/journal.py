@@ -28,6 +28,8 @@ import sys
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, overload
 
+from .stopping import held
+
 __all__ = ["Journal", "JournalError", "JournalExists", "JournalWriteError", "FolderBusy",
            "JOURNAL", "LOCK", "WHERE", "open_journal", "workspace", "journals_in", "is_number"]
 
@@ -165,7 +167,12 @@ class Journal:
 
     def append(self, record: dict[str, Any]) -> None:
         """Add one finished step: one line written whole to the system, so that it survives
-        the process being stopped or killed at any moment."""
+        the process being stopped or killed at any moment, and counted in :attr:`records`
+        with it (a stop waits for both: :func:`pvs_verify.runtime.stopping.held`)."""
+        with held():
+            self._append(record)
+
+    def _append(self, record):
         if self._fd is None:
             self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
             if self._cut:                  # the cut line goes, so the next one starts whole

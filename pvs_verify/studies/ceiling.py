@@ -61,7 +61,7 @@ import numpy as np
 from ..runtime import cache
 from ..runtime.journal import FolderBusy, open_journal, workspace
 from ..runtime.processes import WorkerDied, WorkerPool
-from ..runtime.stopping import Stopped, stop_if_requested
+from ..runtime.stopping import Stopped, held, stop_if_requested
 from .sweep import SweepPlan
 
 if TYPE_CHECKING:
@@ -431,8 +431,10 @@ def ceiling_of(base: Scenario, p: PerformanceSpec, r: RobustnessSpec,
                                                f"{plan.scenario(chunk[0]).name} of the ceiling "
                                                "died, also when it ran alone")
                         for one in outcome:
-                            bounds[one.index] = one
-                            journal.append(dataclasses.asdict(one))
+                            index, line = one.index, dataclasses.asdict(one)
+                            with held():     # a stop counts what the journal holds
+                                journal.append(line)
+                                bounds[index] = one
                         if progress:
                             progress(len(bounds), plan.n)
                         stop_if_requested(len(bounds), plan.n, journal.path,

@@ -51,7 +51,7 @@ from ..numeric.commands_bounded import StatedRanges, commands_bounded
 from ..numeric.simulation import Result, simulate
 from ..runtime.journal import JournalError, is_number, open_journal
 from ..runtime.processes import WorkerDied, WorkerPool
-from ..runtime.stopping import Stopped
+from ..runtime.stopping import Stopped, held
 from .ceiling import Ceiling, ceiling_of, clopper_pearson
 from .sweep import SPACE, SweepPlan, SweepResult, run_sweep
 
@@ -449,9 +449,10 @@ def confirm(s: Scenario, spec: RepairSpec,
                     raise RuntimeError(f"the worker process running {plan.scenario(chunk[0]).name}"
                                        " of the confirmation died, also when it ran alone")
                 for i, names in outcome:          # journaled as each chunk is done
-                    missed[i] = names
-                    if journal:
-                        journal.append({"index": i, "missed": names})
+                    with held():                  # a stop counts what the journal holds
+                        if journal:
+                            journal.append({"index": i, "missed": names})
+                        missed[i] = names
     except KeyboardInterrupt:
         raise Stopped(len(missed), r.n, journal.path if journal else None,
                       "scenarios of the confirmation") from None
@@ -470,12 +471,12 @@ def confirm(s: Scenario, spec: RepairSpec,
         judged = list(ceiling.feasible)
     else:
         judged = list(range(r.n))
-    held = sum(not missed[i] for i in judged)
-    judged_share = held / len(judged) if judged else math.nan
+    kept = sum(not missed[i] for i in judged)
+    judged_share = kept / len(judged) if judged else math.nan
     return Robustness(result.counts, fails, share, tuple(failures), missing,
                       all(v == 0 for v in fails.values()) and bool(judged)
                       and judged_share >= r.share, r.share_of, judged_share, len(judged),
-                      clopper_pearson(held, len(judged)))
+                      clopper_pearson(kept, len(judged)))
 
 
 @dataclasses.dataclass(frozen=True)

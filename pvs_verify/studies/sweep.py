@@ -25,7 +25,7 @@ from ..numeric import checker
 from ..numeric.checker import NUMERIC_IDS, check_batch, check_scenario
 from ..runtime.processes import WorkerDied, WorkerPool
 from ..runtime.progress import Progress
-from ..runtime.stopping import Stopped
+from ..runtime.stopping import Stopped, held
 from ..model.scenario import Scenario, ScenarioError, from_dict, to_toml, validate_initial_geometry
 
 __all__ = ["random_scenario", "random_scenarios", "run_sweep", "prepare", "SweepResult",
@@ -354,9 +354,10 @@ def run_sweep(n: int, seed: int, base: Scenario | None = None, ids: Iterable[str
     progress = bar if bar is not None else progress
 
     def finished(record):
-        records[record["index"]] = record
-        if journal:
-            journal.append(record)
+        with held():                   # a stop counts what the journal holds, no more, no less
+            if journal:
+                journal.append(record)
+            records[record["index"]] = record
         if progress:
             progress(len(records), n)
 
