@@ -167,7 +167,8 @@ def test_a_stop_while_a_scenario_is_journaled_waits_for_its_line_and_counts_it(
         tmp_path, monkeypatch, when):
     """SIGTERM (the command line's handler) just before or just after a record's line is
     written: the line is written whole and counted, then the sweep stops, and the count it
-    gives is the journal's (it once said one more than the journal held)."""
+    gives is the journal's. "before" is the case that once said one more than the journal held
+    (the record counted before its line); "after" keeps the order: line first, then count."""
     from pvs_verify import cli
     from pvs_verify.model.scenario import Scenario
     from pvs_verify.runtime import stopping
