@@ -1,15 +1,23 @@
 """The clairvoyant ceiling of a repair: the Clopper-Pearson interval against known values; a
 scenario a command sequence can meet is found feasible, one whose target no reachable view
 holds is found infeasible; commands that miss the spec are caught when re-run; the ceiling is
-kept in the cache; and a spec above the ceiling is reported not met, naming it."""
+kept in the cache; a stop counts what its journal holds; and a spec above the ceiling is
+reported not met, naming it."""
 
 import functools
+import glob
 import json
 import math
+import os
+import signal
 
 import numpy as np
 import pytest
 
+from pvs_verify import cli
+from pvs_verify.runtime import journal as jmod
+from pvs_verify.runtime import stopping
+from pvs_verify.runtime.journal import Journal
 from pvs_verify.model.repair_spec import RepairSpec, SpecError, spec_from
 from pvs_verify.model.scenario import Scenario
 from pvs_verify.studies import ceiling as ceiling_module
@@ -172,3 +180,36 @@ def test_a_ceiling_another_process_is_computing_is_waited_for(tmp_path):
         order.append("first done")
     other.join()
     assert order == ["first done", "second"]
+
+
+@pytest.mark.parametrize("when", ["before", "after"])
+def test_a_stop_while_a_bound_is_journaled_counts_what_the_journal_holds(
+        tmp_path, monkeypatch, when):
+    """SIGTERM (the command line's handler) just before or just after the ceiling's second
+    scenario is written to its journal: the line is written whole and counted, the ceiling
+    stops, and the count it gives is the journal's ("before" once said one more)."""
+    monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path / "cache"))
+    real = os.write
+
+    def write(fd, data):
+        hit = b'"index": 1,' in bytes(data)
+        if hit and when == "before":
+            os.kill(os.getpid(), signal.SIGTERM)
+        n = real(fd, data)
+        if hit and when == "after":
+            os.kill(os.getpid(), signal.SIGTERM)
+        return n
+
+    monkeypatch.setattr(jmod.os, "write", write)
+    previous = signal.signal(signal.SIGTERM, cli._stop_on_signal)
+    try:
+        with pytest.raises(stopping.Stopped) as stop:
+            ceiling_of(SHORT, SPEC.performance, SPEC.robustness.__class__(n=3, seed=3),
+                       _at_rate(SPEC), workers=1)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        stopping.clear_stop()
+    monkeypatch.undo()
+    [folder] = glob.glob(str(tmp_path / "cache" / "**" / "ceiling_*"), recursive=True)
+    kept = Journal.read(folder)
+    assert stop.value.done == len(kept.records) == 2 and sorted(kept.records) == [0, 1]

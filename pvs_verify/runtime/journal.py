@@ -28,7 +28,7 @@ import sys
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, overload
 
-from .stopping import held
+from . import stopping
 
 __all__ = ["Journal", "JournalError", "JournalExists", "JournalWriteError", "FolderBusy",
            "JOURNAL", "LOCK", "WHERE", "open_journal", "workspace", "journals_in", "is_number"]
@@ -169,7 +169,7 @@ class Journal:
         """Add one finished step: one line written whole to the system, so that it survives
         the process being stopped or killed at any moment, and counted in :attr:`records`
         with it (a stop waits for both: :func:`pvs_verify.runtime.stopping.held`)."""
-        with held():
+        with stopping.held():
             self._append(record)
 
     def _append(self, record):

@@ -61,7 +61,8 @@ import numpy as np
 from ..runtime import cache
 from ..runtime.journal import FolderBusy, open_journal, workspace
 from ..runtime.processes import WorkerDied, WorkerPool
-from ..runtime.stopping import Stopped, held, stop_if_requested
+from ..runtime import stopping
+from ..runtime.stopping import Stopped, stop_if_requested
 from .sweep import SweepPlan
 
 if TYPE_CHECKING:
@@ -432,7 +433,7 @@ def ceiling_of(base: Scenario, p: PerformanceSpec, r: RobustnessSpec,
                                                "died, also when it ran alone")
                         for one in outcome:
                             index, line = one.index, dataclasses.asdict(one)
-                            with held():     # a stop counts what the journal holds
+                            with stopping.held():   # a stop counts what the journal holds
                                 journal.append(line)
                                 bounds[index] = one
                         if progress:
