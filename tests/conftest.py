@@ -1,3 +1,5 @@
+import contextlib
+
 import pytest
 
 #: Markers a test gets from the fixtures it uses (the fixture is what needs the tool, or what
@@ -112,3 +114,36 @@ def sigterm_after(cmd, journal, lines, timeout=120):
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=timeout)
     return proc.returncode, err
+
+
+@contextlib.contextmanager
+def sigterm_in_write(marker, when):
+    """While it is open: the command line's SIGTERM handler installed, and a real SIGTERM sent
+    to this process just ``"before"`` or just ``"after"`` ``os.write`` writes bytes holding
+    ``marker`` (a journal's line); on leaving, the handler, ``os.write`` and the stop request
+    are as they were."""
+    import os
+    import signal
+
+    from pvs_verify import cli
+    from pvs_verify.runtime import stopping
+
+    real = os.write
+
+    def write(fd, data):
+        hit = marker in bytes(data)
+        if hit and when == "before":
+            os.kill(os.getpid(), signal.SIGTERM)
+        n = real(fd, data)
+        if hit and when == "after":
+            os.kill(os.getpid(), signal.SIGTERM)
+        return n
+
+    os.write = write
+    previous = signal.signal(signal.SIGTERM, cli._stop_on_signal)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        os.write = real
+        stopping.clear_stop()

@@ -8,14 +8,10 @@ import functools
 import glob
 import json
 import math
-import os
-import signal
 
 import numpy as np
 import pytest
 
-from pvs_verify import cli
-from pvs_verify.runtime import journal as jmod
 from pvs_verify.runtime import stopping
 from pvs_verify.runtime.journal import Journal
 from pvs_verify.model.repair_spec import RepairSpec, SpecError, spec_from
@@ -188,28 +184,13 @@ def test_a_stop_while_a_bound_is_journaled_counts_what_the_journal_holds(
     """SIGTERM (the command line's handler) just before or just after the ceiling's second
     scenario is written to its journal: the line is written whole and counted, the ceiling
     stops, and the count it gives is the journal's ("before" once said one more)."""
+    from conftest import sigterm_in_write
+
     monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path / "cache"))
-    real = os.write
-
-    def write(fd, data):
-        hit = b'"index": 1,' in bytes(data)
-        if hit and when == "before":
-            os.kill(os.getpid(), signal.SIGTERM)
-        n = real(fd, data)
-        if hit and when == "after":
-            os.kill(os.getpid(), signal.SIGTERM)
-        return n
-
-    monkeypatch.setattr(jmod.os, "write", write)
-    previous = signal.signal(signal.SIGTERM, cli._stop_on_signal)
-    try:
+    with sigterm_in_write(b'"index": 1,', when):
         with pytest.raises(stopping.Stopped) as stop:
             ceiling_of(SHORT, SPEC.performance, SPEC.robustness.__class__(n=3, seed=3),
                        _at_rate(SPEC), workers=1)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        stopping.clear_stop()
-    monkeypatch.undo()
     [folder] = glob.glob(str(tmp_path / "cache" / "**" / "ceiling_*"), recursive=True)
     kept = Journal.read(folder)
     assert stop.value.done == len(kept.records) == 2 and sorted(kept.records) == [0, 1]

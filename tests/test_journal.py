@@ -164,36 +164,19 @@ def test_a_failed_append_leaves_the_journal_whole_to_its_last_line(tmp_path, mon
 
 @pytest.mark.parametrize("when", ["before", "after"])
 def test_a_stop_while_a_scenario_is_journaled_waits_for_its_line_and_counts_it(
-        tmp_path, monkeypatch, when):
+        tmp_path, when):
     """SIGTERM (the command line's handler) just before or just after a record's line is
     written: the line is written whole and counted, then the sweep stops, and the count it
     gives is the journal's. "before" is the case that once said one more than the journal held
     (the record counted before its line); "after" keeps the order: line first, then count."""
-    from pvs_verify import cli
+    from conftest import sigterm_in_write
     from pvs_verify.model.scenario import Scenario
     from pvs_verify.runtime import stopping
 
-    real = os.write
-
-    def write(fd, data):
-        hit = b'"index": 1,' in bytes(data)
-        if hit and when == "before":
-            os.kill(os.getpid(), signal.SIGTERM)
-        n = real(fd, data)
-        if hit and when == "after":
-            os.kill(os.getpid(), signal.SIGTERM)
-        return n
-
-    monkeypatch.setattr(jmod.os, "write", write)
-    previous = signal.signal(signal.SIGTERM, cli._stop_on_signal)
-    try:
+    with sigterm_in_write(b'"index": 1,', when):
         with pytest.raises(stopping.Stopped) as stop:
             run_sweep(3, 2, Scenario().with_(duration=3.0), ["ineq.22"], workers=1,
                       out_dir=str(tmp_path), progress=None)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        stopping.clear_stop()
-    monkeypatch.undo()
     kept = Journal.read(str(tmp_path))
     assert stop.value.done == len(kept.records) == 2 and kept.skipped == 0
     assert sorted(kept.records) == [0, 1]
