@@ -1,8 +1,8 @@
 """The clairvoyant ceiling of a repair: the Clopper-Pearson interval against known values; a
 scenario a command sequence can meet is found feasible, one whose target no reachable view
 holds is found infeasible; commands that miss the spec are caught when re-run; the ceiling is
-kept in the cache; a stop counts what its journal holds; and a spec above the ceiling is
-reported not met, naming it."""
+kept in the cache; a stop counts what its journal (and the confirmation's) holds; and a spec
+above the ceiling is reported not met, naming it."""
 
 import functools
 import glob
@@ -135,6 +135,23 @@ def test_the_share_of_the_feasible_counts_only_the_feasible_scenarios(tmp_path):
     held = 2 - sum(f"sweep-3-{i}" in rb.performance_failures for i in (0, 2))
     assert rb.share == pytest.approx(held / 2)
     assert rb.interval == clopper_pearson(held, 2)
+
+
+@pytest.mark.parametrize("when", ["before", "after"])
+def test_a_stop_while_the_confirmation_journals_a_scenario_counts_what_the_journal_holds(
+        tmp_path, when):
+    """SIGTERM (the command line's handler) just before or just after the confirmation's
+    performance journal writes its second scenario: the count the stop gives is the number
+    of lines that journal holds ("before" once said one more)."""
+    from conftest import sigterm_in_write
+
+    spec = SPEC.with_(robustness={"n": 3, "seed": 3, "claims": ["ineq.22"],
+                                  "share_of": "family"})
+    with sigterm_in_write(b'"index": 1, "missed"', when):
+        with pytest.raises(stopping.Stopped) as stop:
+            confirm(SHORT, spec, workers=1, out_dir=str(tmp_path))
+    kept = Journal.read(str(tmp_path / "performance"))
+    assert stop.value.done == len(kept.records) == 2 and sorted(kept.records) == [0, 1]
 
 
 @pytest.mark.slow
