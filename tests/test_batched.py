@@ -193,8 +193,11 @@ def test_stacked_runs_are_each_runs_own_numbers_nan_after_its_end():
             got_q = np.array([q[name][r] for name in checker.INTEGRAL_NAMES])
             assert np.array_equal(got_q, want_q, equal_nan=True), (which, j)
             assert np.array_equal(lam[r], want_lam, equal_nan=True), (which, j)
-    # Not vacuous: a row that is another run's is caught.
+    # A mapping of the seven names only, as Integrals is.
     q, _ = runs.stacked([0, 1], width)
+    assert "lambda_M" not in q and q.get("lambda_M") is None and list(q) == list(
+        checker.INTEGRAL_NAMES)
+    # Not vacuous: a row that is another run's is caught.
     assert not np.array_equal(q["supply"][0], expected(1)[0][0], equal_nan=True)
 
 

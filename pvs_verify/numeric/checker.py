@@ -550,11 +550,12 @@ def _refinement_candidates(curve, tolerance):
 
 
 def _refined_minimum(loop, run, claim, V0, eps, curve, tolerance, piece, lam_grid=None,
-                     order=None):
+                     refinement=None):
     """:func:`minimum_between_grid_points` with ``piece(k)``: (rows, status, geometry or
     None) of the output interval k integrated again from its left end point on
     :func:`_sub_steps` (geometry where the claim uses lambda_min(M)); ``lam_grid``, the run's
-    running infimum of lambda_min(M), and ``order``, :func:`_refinement_order`, where known."""
+    running infimum of lambda_min(M), and ``refinement``, :func:`_refinement_order`, where
+    known."""
     t = run.t
     i = int(np.nanargmin(curve))
     best = (float(curve[i]), float(t[i]))
@@ -562,7 +563,7 @@ def _refined_minimum(loop, run, claim, V0, eps, curve, tolerance, piece, lam_gri
     if lam_grid is None:
         lam_grid = np.minimum.accumulate(lambda_min_M(run))
     sub_t = _sub_steps(run)
-    lower, threshold, order = order or _refinement_order(curve, tolerance)
+    lower, threshold, order = refinement or _refinement_order(curve, tolerance)
     refined, done = 0, np.zeros(len(lower), dtype=bool)
     for k in order:
         if not lower[k] < best[0] - threshold:
@@ -795,10 +796,10 @@ def _dense_minima(loops, fines, stores, eps, wanted, lams):
     for each of ``wanted`` (row, claim, margin curve, error bound), with every piece it can
     re-integrate integrated first, all in one compiled call of :data:`PIECES` for each
     structure."""
-    pieces, orders = {}, []
+    pieces, refinements = {}, []
     for j, claim, curve, bound in wanted:
-        candidates, order = _refinement_candidates(curve, bound)
-        orders.append(order)
+        candidates, refinement = _refinement_candidates(curve, bound)
+        refinements.append(refinement)
         for k in candidates:
             pieces.setdefault((j, k), None)
     by_structure = {}
@@ -815,10 +816,10 @@ def _dense_minima(loops, fines, stores, eps, wanted, lams):
             rows, status, _ = runs.run(n)
             pieces[key] = (rows, status, runs.signals(n, lib) if status == 0 else None)
     out = {}
-    for (j, claim, curve, bound), order in zip(wanted, orders):
+    for (j, claim, curve, bound), refinement in zip(wanted, refinements):
         out[j, claim.id] = _refined_minimum(loops[j], fines[j], claim, stores[j][0], eps[j],
                                             curve, bound, lambda k, j=j: pieces[j, k],
-                                            lams.get(j), order)
+                                            lams.get(j), refinement)
     return out
 
 

@@ -303,6 +303,8 @@ class _Columns(Mapping):  # type: ignore[type-arg]
     def __getitem__(self, name: str) -> NDArray[Any]:
         out = self._read.get(name)
         if out is None:
+            if name not in INTEGRAL_NAMES:
+                raise KeyError(name)            # a Mapping's `in` and get() expect it
             out = self._read[name] = np.ascontiguousarray(self._q[..., INTEGRAL_NAMES.index(name)])
         return out
 
