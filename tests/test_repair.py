@@ -345,3 +345,21 @@ def test_each_scenario_of_the_family_sees_its_own_pixel_noise():
                        noise[1])                              # the stream is the seed's
     judged = repair_module._missed_in(plan, p, [0, 1])
     assert judged == [(i, repair_module.performance(runs[i], p).missed(p)) for i in range(2)]
+
+
+def test_the_family_drawn_together_is_the_family_drawn_one_by_one():
+    """``families_at_camera_rate`` (the search's and the confirmation's draw: the family's
+    geometry at t = 0 checked in one call) gives each scenario that ``family_at_camera_rate``
+    gives alone, its own noise stream included; a different plan gives other scenarios."""
+    from pvs_verify.studies import repair as repair_module
+    from pvs_verify.studies.sweep import SweepPlan
+
+    p = spec_from({}).performance
+    plan = SweepPlan(40, 0, load_scenario("examples/repaired_prefiltered.toml"), fixed_gains=True)
+    indices = [5, 0, 33, 2]
+    together = repair_module.families_at_camera_rate(plan, indices, p)
+    alone = [repair_module.family_at_camera_rate(plan, i, p) for i in indices]
+    assert together == alone
+    assert len({s.camera.seed for s in together}) == len(indices)
+    other = SweepPlan(40, 1, plan.base, fixed_gains=True)
+    assert repair_module.families_at_camera_rate(other, indices, p) != together

@@ -56,3 +56,43 @@ def test_the_comparison_fails_on_a_wrong_loop():
 def test_a_replacement_controller_needs_the_python_loop():
     with pytest.raises(ValueError, match="Python sampled loop"):
         simulate(CASES["exp3 repaired"], controller=object(), compiled=True)
+
+
+def _inputs(s):
+    """The compiled run of ``s`` and its four inputs, one row a frame (as ``run_sampled`` makes
+    them)."""
+    from pvs_verify.compiled import sampled_loop
+    from pvs_verify.model.closed_loop import initial_state
+
+    frames = sampled_loop._frames(s)
+    lib = sampled_loop._library(s, frames)
+    rng = np.random.default_rng(7)
+    carry0 = np.zeros(lib.nnz_in(0))
+    carry0[:3] = initial_state(s)[:3]
+    p = sampled_loop._frame_parameters(s)
+    return lib, (carry0, np.arange(frames + 1, dtype=float), rng.normal(0, 1, (frames + 1, 2)),
+                 np.broadcast_to(p, (frames + 1, len(p))))
+
+
+@pytest.mark.parametrize("name", ["exp2 proof, alpha-beta, noise, limits",
+                                  "exp2 ideal robot, silhouette camera"])
+def test_the_buffer_call_gives_the_ordinary_calls_rows_bit_for_bit(name):
+    from pvs_verify.compiled import sampled_loop
+
+    lib, (carry0, k, noise, p) = _inputs(CASES[name])
+    _, rows = lib(carry0, k[None, :], noise.T, np.asarray(p).T)
+    called = sampled_loop._called(lib, carry0, k, noise, p)
+    assert called.shape == (len(k), lib.size1_out(1))
+    assert np.array_equal(called, np.asarray(rows).T)
+    # A row out of place is seen: the frames' order matters (the filter carries state).
+    swapped = noise.copy()
+    swapped[[3, 4]] = swapped[[4, 3]]
+    assert not np.array_equal(sampled_loop._called(lib, carry0, k, swapped, p), called)
+
+
+def test_the_buffer_call_refuses_an_input_of_the_wrong_size():
+    from pvs_verify.compiled import sampled_loop
+
+    lib, (carry0, k, noise, p) = _inputs(CASES["exp3 repaired"])
+    with pytest.raises(ValueError, match="input noise has"):
+        sampled_loop._called(lib, carry0, k, noise[:-1], p)

@@ -214,6 +214,29 @@ def _structure_text(s):
                               *(("prefiltered",) if s.controller.prefiltered else ()))))
 
 
+def _called(lib, carry0, k, noise, p):
+    """The rows (one a frame) of the compiled run ``lib`` from ``carry0``, frames ``k``, pixel
+    noise ``noise`` and parameters ``p`` (one row a frame each): the Function evaluated on
+    numpy's memory through casadi's buffer interface (``Function.buffer``). A frame's
+    column of casadi's (column-major) matrices is a row of numpy's (row-major) arrays, so
+    nothing is transposed or copied element by element: the ordinary call converts each
+    array to a DM and the rows back through Python lists, which took as long as the run."""
+    buf, run = lib.buffer()
+    args = [np.ascontiguousarray(a, dtype=float) for a in (carry0, k, noise, p)]
+    res = [np.empty((lib.size2_out(i), lib.size1_out(i))) for i in range(lib.n_out())]
+    for i, a in enumerate(args):
+        if a.size != lib.nnz_in(i):
+            raise ValueError(f"sampled run: input {lib.name_in(i)} has {a.size} numbers, "
+                             f"the compiled run takes {lib.nnz_in(i)}")
+        buf.set_arg(i, memoryview(a))
+    for i, a in enumerate(res):
+        buf.set_res(i, memoryview(a))
+    run()
+    if buf.ret() != 0:
+        raise RuntimeError(f"sampled run: the compiled run returned {buf.ret()}")
+    return res[1]
+
+
 def run_sampled(s: Scenario) -> dict[str, Any]:
     """Scenario ``s`` in the sampled mode through the compiled loop.
 
@@ -241,8 +264,8 @@ def run_sampled(s: Scenario) -> dict[str, Any]:
     carry0 = np.zeros(nx + _CARRIED)
     carry0[:nx] = initial_state(s)[:nx]
     p = _frame_parameters(s)
-    _, rows = lib(carry0, np.arange(frames + 1)[None, :], noise.T, np.tile(p, (frames + 1, 1)).T)
-    rows = np.asarray(rows).T
+    rows = _called(lib, carry0, np.arange(frames + 1, dtype=float), noise,
+                   np.broadcast_to(p, (frames + 1, len(p))))
     stops = np.flatnonzero(rows[:, -1] > 0)
     end = int(stops[0]) if stops.size else frames + 1
     status = int(rows[stops[0], -1]) if stops.size else 0

@@ -61,7 +61,8 @@ if TYPE_CHECKING:
 
 __all__ = ["performance", "obligations", "candidate", "search_gains", "confirm", "repair",
            "RepairResult", "RunPerformance", "Robustness", "reproduce_in_c", "write_outputs",
-           "at_camera_rate", "family_at_camera_rate", "noise_seed", "on_experiment",
+           "at_camera_rate", "family_at_camera_rate", "families_at_camera_rate",
+           "noise_seed", "on_experiment",
            "experiments_performance", "REQUIREMENTS", "JournalError", "family_ranges"]
 
 #: Seed offset of the random scenarios in the search's objective (apart from any confirmation
@@ -105,7 +106,17 @@ def at_camera_rate(s: Scenario, p: PerformanceSpec, number: int | None = None,
 
 def family_at_camera_rate(plan: SweepPlan, index: int, p: PerformanceSpec) -> Scenario:
     """Scenario ``index`` of the family ``plan`` at camera rate, with its own noise stream."""
-    return at_camera_rate(plan.scenario(index), p, draw=(plan.seed, index))
+    return families_at_camera_rate(plan, [index], p)[0]
+
+
+def families_at_camera_rate(plan: SweepPlan, indices: Iterable[int],
+                            p: PerformanceSpec) -> list[Scenario]:
+    """:func:`family_at_camera_rate` of each of ``indices``, in their order: the same
+    scenarios, drawn together (:meth:`SweepPlan.scenarios`: their geometry at t = 0 checked in
+    one call)."""
+    indices = list(indices)
+    return [at_camera_rate(s, p, draw=(plan.seed, i))
+            for i, s in zip(indices, plan.scenarios(indices))]
 
 
 def on_experiment(s: Scenario, number: int) -> Scenario:
@@ -241,8 +252,9 @@ def candidate(base: Scenario, spec: RepairSpec,
     on_experiments = sum(r.violation(p, sp.margin) for r in records)
     family = 0.0
     training = SweepPlan(sp.scenarios, _TRAINING_SEED + sp.seed, s, fixed_gains=True)
-    for i in range(sp.scenarios):                 # the family, seeded apart from the sweep's
-        family += performance(family_at_camera_rate(training, i, p), p).violation(p, sp.margin)
+    # The family, seeded apart from the confirmation sweep's.
+    for f in families_at_camera_rate(training, range(sp.scenarios), p):
+        family += performance(f, p).violation(p, sp.margin)
     return on_experiments, family / max(1, sp.scenarios), all(r.met for r in records)
 
 
@@ -352,7 +364,8 @@ def _missed_in(plan: SweepPlan, p: PerformanceSpec,
                indices: list[int]) -> list[tuple[int, list[str]]]:
     """(index, the requirements its run misses) of scenarios ``indices`` of ``plan`` at
     camera rate (a pool's task)."""
-    return [(i, performance(family_at_camera_rate(plan, i, p), p).missed(p)) for i in indices]
+    return [(i, performance(f, p).missed(p))
+            for i, f in zip(indices, families_at_camera_rate(plan, indices, p))]
 
 
 @dataclasses.dataclass(frozen=True)
