@@ -682,7 +682,9 @@ def check_batch(scenarios: Sequence[Scenario], ids: Iterable[str] | None = None,
     out: list[list[Verdict]] = [[] for _ in range(m)]
     storage: list[dict[tuple[float, ...], tuple[float, float]]] = [{} for _ in range(m)]
     eps = [min(s.controller.Kc) for s in scenarios]
-    resolved = [resolve_method(s.simulation.integrator) for s in scenarios]
+    methods = {s.simulation.integrator for s in scenarios}    # resolved once each (read only)
+    once = {method: resolve_method(method) for method in methods}
+    resolved = [once[s.simulation.integrator] for s in scenarios]
     for setting, claims in by_setting(ids).items():
         loops = [build_loop(_in_setting(s, setting), r) for s, r in zip(scenarios, resolved)]
         runs = simulate_batch(loops + [loop.tightened(1 / TIGHTEN) for loop in loops])
