@@ -363,3 +363,27 @@ def test_the_family_drawn_together_is_the_family_drawn_one_by_one():
     assert len({s.camera.seed for s in together}) == len(indices)
     other = SweepPlan(40, 1, plan.base, fixed_gains=True)
     assert repair_module.families_at_camera_rate(other, indices, p) != together
+
+
+def test_the_searchs_progress_counts_up_to_the_candidates_it_runs():
+    """The search's progress total is the most candidates it can run: the population's size
+    (for a Sobol population scipy rounds popsize x gains up to a power of two) times the
+    generations. It was popsize x gains x generations, which the count then passed."""
+    import math
+
+    from pvs_verify.model.repair_spec import structure_base
+    from pvs_verify.studies import repair as repair_module
+
+    spec = spec_from({"structure": {"controller": "repaired"},
+                      "search": {"maxiter": 1, "popsize": 3, "scenarios": 0},
+                      "performance": {"experiments": [2]}})
+    seen = []
+    _, _, n = repair_module.search_gains(structure_base(spec), spec,
+                                         progress=lambda done, total: seen.append((done, total)),
+                                         workers=1)
+    assert seen and all(done <= total for done, total in seen), seen
+    gains = len(spec.search.gains)
+    population = 2 ** math.ceil(math.log2(3 * gains))
+    assert population != 3 * gains                      # the case the old total got wrong
+    assert {total for _, total in seen} == {2 * population}
+    assert seen[-1][0] == n

@@ -291,8 +291,11 @@ def search_gains(base: Scenario, spec: RepairSpec,
     unknown_gains(spec, base)
     sp = spec.search
     bounds = [(-sp.decades, sp.decades)] * len(sp.gains)
-    seen: dict[str, Any] = {"n": 0, "best": (math.inf, math.inf, None), "met": (math.inf, None)}
-    total = (sp.maxiter + 1) * sp.popsize * len(bounds)
+    seen: dict[str, Any] = {"n": 0, "best": (math.inf, math.inf, None), "met": (math.inf, None),
+                            # The most candidates: the population's size, known from the first
+                            # generation (a Sobol population is scipy's, rounded up to a power
+                            # of two), times the generations.
+                            "total": (sp.maxiter + 1) * sp.popsize * len(bounds)}
     workers = workers or os.cpu_count() or 1
     candidate(base, spec, np.zeros(len(bounds)))    # builds what the forked workers inherit
     run = functools.partial(_candidate_at, base, spec)
@@ -302,6 +305,8 @@ def search_gains(base: Scenario, spec: RepairSpec,
         candidates itself, from the journal or in the pool)."""
         xs = [[float(v) for v in x] for x in xs]
         first = seen["n"]
+        if first == 0:
+            seen["total"] = (sp.maxiter + 1) * len(xs)
         kept = {i: journal.records.get(first + i) if journal else None
                 for i in range(len(xs))}
         todo = [(i, x) for i, x in enumerate(xs) if not (kept[i] and kept[i]["x"] == x)]
@@ -325,7 +330,7 @@ def search_gains(base: Scenario, spec: RepairSpec,
                 seen["met"] = (on_experiments + family, np.array(x))
             values.append(on_experiments + family)
         if progress:
-            progress(seen["n"], total)
+            progress(seen["n"], seen["total"])
         return values
 
     def done(*args, **kwargs):           # scipy >= 1.12: (intermediate_result); older: (xk,
@@ -345,7 +350,7 @@ def search_gains(base: Scenario, spec: RepairSpec,
                                    updating="deferred",
                                    workers=lambda _func, xs: generation(pool, list(xs)))
     except KeyboardInterrupt:
-        raise Stopped(len(journal.records) if journal else seen["n"], total,
+        raise Stopped(len(journal.records) if journal else seen["n"], seen["total"],
                       journal.path if journal else None, "candidates") from None
     if seen["met"][1] is not None:
         return with_gains(base, spec, seen["met"][1]), 0.0, seen["n"]
