@@ -22,8 +22,8 @@ import numpy as np
 from ..runtime import cache
 from ..model import target_motion
 from ..model.choices import CameraModel, Dynamics, EstimatorKind
-from ..model.closed_loop import (PLANT_LAYOUT, ParameterLayout, initial_state, layout,
-                                 layout_problems, parameters, plant, structure)
+from ..model.closed_loop import (PLANT_LAYOUT, ParameterLayout, gain_names, initial_state,
+                                 layout, layout_problems, parameters, plant, structure)
 from ..model.casadi_functions import functions
 from ..model.geometry import stop_conditions
 from ..model.prefilter import prefilter_step
@@ -210,7 +210,7 @@ def _library(s, frames):
 def _structure_text(s):
     """What the compiled run's graph depends on besides its numbers: the structure (controller,
     dynamics, estimator, camera model) and the length of the gains input."""
-    return "/".join(map(str, (*structure(s), len(parameters(s)["gains"]),
+    return "/".join(map(str, (*structure(s), len(gain_names(s.controller.law)),
                               *(("prefiltered",) if s.controller.prefiltered else ()))))
 
 
