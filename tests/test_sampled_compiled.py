@@ -96,3 +96,26 @@ def test_the_buffer_call_refuses_an_input_of_the_wrong_size():
     lib, (carry0, k, noise, p) = _inputs(CASES["exp3 repaired"])
     with pytest.raises(ValueError, match="input noise has"):
         sampled_loop._called(lib, carry0, k, noise[:-1], p)
+
+
+def test_a_run_with_a_structural_zero_is_called_the_ordinary_way():
+    """The buffers hold a matrix's nonzeros only: rows with a structural zero (here a whole
+    row of them, between two rows of numbers) come out dense, as the ordinary call gives them,
+    not packed."""
+    import casadi as ca
+
+    from pvs_verify.compiled import sampled_loop
+
+    frames = 5
+    carry, k = ca.MX.sym("carry", 2), ca.MX.sym("k", 1, frames)
+    noise, p = ca.MX.sym("noise", 2, frames), ca.MX.sym("p", 3, frames)
+    rows = ca.vertcat(k + carry[0], ca.MX(1, frames), noise[0, :] * p[1, :])
+    lib = ca.Function("f", [carry, k, noise, p], [ca.repmat(carry, 1, frames), rows])
+    assert not lib.sparsity_out(1).is_dense()
+    rng = np.random.default_rng(0)
+    args = (np.array([1.5, 2.0]), np.arange(frames, dtype=float),
+            rng.normal(size=(frames, 2)), rng.normal(size=(frames, 3)))
+    called = sampled_loop._called(lib, *args)
+    expected = np.column_stack([args[1] + 1.5, np.zeros(frames), args[2][:, 0] * args[3][:, 1]])
+    assert called.shape == (frames, 3)
+    assert np.array_equal(called, expected)

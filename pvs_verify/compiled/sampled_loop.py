@@ -220,14 +220,21 @@ def _called(lib, carry0, k, noise, p):
     numpy's memory through casadi's buffer interface (``Function.buffer``). A frame's
     column of casadi's (column-major) matrices is a row of numpy's (row-major) arrays, so
     nothing is transposed or copied element by element: the ordinary call converts each
-    array to a DM and the rows back through Python lists, which took as long as the run."""
-    buf, run = lib.buffer()
+    array to a DM and the rows back through Python lists, which took as long as the run. The
+    buffers hold a matrix's nonzeros only, so a Function with a structural zero in an input or
+    output is called the ordinary way (which fills it in)."""
     args = [np.ascontiguousarray(a, dtype=float) for a in (carry0, k, noise, p)]
+    for i, a in enumerate(args):
+        if a.size != lib.numel_in(i):
+            raise ValueError(f"sampled run: input {lib.name_in(i)} has {a.size} numbers, "
+                             f"the compiled run takes {lib.numel_in(i)}")
+    if not (all(lib.sparsity_in(i).is_dense() for i in range(lib.n_in()))
+            and all(lib.sparsity_out(i).is_dense() for i in range(lib.n_out()))):
+        out = lib(*(a.reshape(lib.size2_in(i), lib.size1_in(i)).T for i, a in enumerate(args)))
+        return np.asarray(out[1]).T
+    buf, run = lib.buffer()
     res = [np.empty((lib.size2_out(i), lib.size1_out(i))) for i in range(lib.n_out())]
     for i, a in enumerate(args):
-        if a.size != lib.nnz_in(i):
-            raise ValueError(f"sampled run: input {lib.name_in(i)} has {a.size} numbers, "
-                             f"the compiled run takes {lib.nnz_in(i)}")
         buf.set_arg(i, memoryview(a))
     for i, a in enumerate(res):
         buf.set_res(i, memoryview(a))
