@@ -355,11 +355,13 @@ class Controller:
         controller is frozen; a check of a scenario asks some twenty times)."""
         return any(getattr(self, k) for k in GAIN_KEYS)
 
-    @property
+    @functools.cached_property
     def law(self) -> Variant | UserLaw:
         """The structural choice of the controller: its
         :class:`~derivations.controller_choices.Variant`,
-        or for a user's controller its :class:`~derivations.controller_choices.UserLaw`."""
+        or for a user's controller its :class:`~derivations.controller_choices.UserLaw`. Kept
+        once asked (the controller is frozen; a run of a repair's search asks five times, and
+        a user's law is named by a hash of its formulas)."""
         if not self.custom:
             return self.variant
         return UserLaw(self.formulas, tuple(k for k in self.gains
