@@ -66,6 +66,9 @@ def _inputs(s):
 
     frames = sampled_loop._frames(s)
     lib = sampled_loop._library(s, frames)
+    # Dense, so that run_sampled takes the buffer call (not its fallback).
+    assert all(lib.sparsity_in(i).is_dense() for i in range(lib.n_in()))
+    assert all(lib.sparsity_out(i).is_dense() for i in range(lib.n_out()))
     rng = np.random.default_rng(7)
     carry0 = np.zeros(lib.nnz_in(0))
     carry0[:3] = initial_state(s)[:3]
@@ -90,12 +93,14 @@ def test_the_buffer_call_gives_the_ordinary_calls_rows_bit_for_bit(name):
     assert not np.array_equal(sampled_loop._called(lib, carry0, k, swapped, p), called)
 
 
-def test_the_buffer_call_refuses_an_input_of_the_wrong_size():
+def test_the_buffer_call_refuses_an_input_of_the_wrong_shape():
     from pvs_verify.compiled import sampled_loop
 
     lib, (carry0, k, noise, p) = _inputs(CASES["exp3 repaired"])
-    with pytest.raises(ValueError, match="input noise has"):
+    with pytest.raises(ValueError, match="input noise has shape"):
         sampled_loop._called(lib, carry0, k, noise[:-1], p)
+    with pytest.raises(ValueError, match=r"input noise has shape \(2, \d+\).*one row a frame"):
+        sampled_loop._called(lib, carry0, k, noise.T, p)        # casadi's layout, transposed
 
 
 def test_a_run_with_a_structural_zero_is_called_the_ordinary_way():

@@ -134,3 +134,18 @@ def test_the_start_out_of_view_is_refused_and_many_scenarios_are_checked_togethe
     # A sweep's batch drawn together: the very scenarios drawn one at a time.
     assert random_scenarios(ok, 3, range(40, 60)) == [random_scenario(ok, 3, i)
                                                       for i in range(40, 60)]
+
+
+def test_a_copy_of_a_controller_does_not_keep_its_law():
+    """``Controller.law`` is kept once asked; a copy with other fields is a new controller
+    whose law is its own (its name is the law's label, its formulas the law's name)."""
+    from pvs_verify.model.scenario import load_scenario
+
+    s = load_scenario("examples/repaired_prefiltered.toml")
+    law = s.controller.law
+    assert s.controller.law is law                         # kept
+    renamed = s.with_(controller={"name": "mine"})
+    assert renamed.controller.law.label == "mine" and law.label == "radial_prefiltered"
+    other = s.with_(controller={"K11": s.controller.formulas["K11"] + " + 2*k1"})
+    assert other.controller.law != law and other.controller.law.formulas["K11"].endswith("2*k1")
+    assert s.controller.law is law

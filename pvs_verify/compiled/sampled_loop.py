@@ -225,9 +225,10 @@ def _called(lib, carry0, k, noise, p):
     output is called the ordinary way (which fills it in)."""
     args = [np.ascontiguousarray(a, dtype=float) for a in (carry0, k, noise, p)]
     for i, a in enumerate(args):
-        if a.size != lib.numel_in(i):
-            raise ValueError(f"sampled run: input {lib.name_in(i)} has {a.size} numbers, "
-                             f"the compiled run takes {lib.numel_in(i)}")
+        rows = (lib.size2_in(i), lib.size1_in(i))        # one row a frame
+        if a.shape != rows and not (a.ndim == 1 and 1 in rows and a.size == lib.numel_in(i)):
+            raise ValueError(f"sampled run: input {lib.name_in(i)} has shape {a.shape}, "
+                             f"the compiled run takes {rows} (one row a frame)")
     if not (all(lib.sparsity_in(i).is_dense() for i in range(lib.n_in()))
             and all(lib.sparsity_out(i).is_dense() for i in range(lib.n_out()))):
         out = lib(*(a.reshape(lib.size2_in(i), lib.size1_in(i)).T for i, a in enumerate(args)))
