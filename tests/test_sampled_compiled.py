@@ -59,22 +59,15 @@ def test_a_replacement_controller_needs_the_python_loop():
 
 
 def _inputs(s):
-    """The compiled run of ``s`` and its four inputs, one row a frame (as ``run_sampled`` makes
-    them)."""
+    """The compiled run of ``s`` and the inputs ``run_sampled`` gives it, the pixel noise
+    drawn anew (so that every frame's noise is a number, whatever the scenario's)."""
     from pvs_verify.compiled import sampled_loop
-    from pvs_verify.model.closed_loop import initial_state
 
-    frames = sampled_loop._frames(s)
-    lib = sampled_loop._library(s, frames)
+    lib, (carry0, k, _, p) = sampled_loop._run_inputs(s)
     # Dense, so that run_sampled takes the buffer call (not its fallback).
     assert all(lib.sparsity_in(i).is_dense() for i in range(lib.n_in()))
     assert all(lib.sparsity_out(i).is_dense() for i in range(lib.n_out()))
-    rng = np.random.default_rng(7)
-    carry0 = np.zeros(lib.nnz_in(0))
-    carry0[:3] = initial_state(s)[:3]
-    p = sampled_loop._frame_parameters(s)
-    return lib, (carry0, np.arange(frames + 1, dtype=float), rng.normal(0, 1, (frames + 1, 2)),
-                 np.broadcast_to(p, (frames + 1, len(p))))
+    return lib, (carry0, k, np.random.default_rng(7).normal(0, 1, (len(k), 2)), p)
 
 
 @pytest.mark.parametrize("name", ["exp2 proof, alpha-beta, noise, limits",

@@ -245,6 +245,22 @@ def _called(lib, carry0, k, noise, p):
     return res[1]
 
 
+def _run_inputs(s):
+    """(the compiled run of scenario ``s``, its inputs for :func:`_called`): the first carry
+    (the state at t = 0, the filter and held commands at 0), the frames, the pixel noise
+    drawn from ``camera.seed`` (zeros without noise) and the parameters, one row a frame."""
+    frames = _frames(s)
+    rng = np.random.default_rng(s.camera.seed)
+    noise = (rng.normal(0.0, s.camera.noise, (frames + 1, 2)) if s.camera.noise > 0
+             else np.zeros((frames + 1, 2)))
+    nx = 3 + s.robot.dynamics.n_states
+    carry0 = np.zeros(nx + _CARRIED)
+    carry0[:nx] = initial_state(s)[:nx]
+    p = _frame_parameters(s)
+    return _library(s, frames), (carry0, np.arange(frames + 1, dtype=float), noise,
+                                 np.broadcast_to(p, (frames + 1, len(p))))
+
+
 def run_sampled(s: Scenario) -> dict[str, Any]:
     """Scenario ``s`` in the sampled mode through the compiled loop.
 
@@ -263,19 +279,11 @@ def run_sampled(s: Scenario) -> dict[str, Any]:
     pvs_verify.compiled.integrators.NativeError
         Without a working C compiler.
     """
-    frames = _frames(s)
-    lib = _library(s, frames)
-    rng = np.random.default_rng(s.camera.seed)
-    noise = (rng.normal(0.0, s.camera.noise, (frames + 1, 2)) if s.camera.noise > 0
-             else np.zeros((frames + 1, 2)))
+    lib, inputs = _run_inputs(s)
+    rows = _called(lib, *inputs)
     nx = 3 + s.robot.dynamics.n_states
-    carry0 = np.zeros(nx + _CARRIED)
-    carry0[:nx] = initial_state(s)[:nx]
-    p = _frame_parameters(s)
-    rows = _called(lib, carry0, np.arange(frames + 1, dtype=float), noise,
-                   np.broadcast_to(p, (frames + 1, len(p))))
     stops = np.flatnonzero(rows[:, -1] > 0)
-    end = int(stops[0]) if stops.size else frames + 1
+    end = int(stops[0]) if stops.size else len(rows)
     status = int(rows[stops[0], -1]) if stops.size else 0
     sizes = (nx, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 1)
     split = np.cumsum([0, *sizes])
