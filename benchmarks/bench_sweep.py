@@ -24,7 +24,9 @@ into the compiled library timed (its CPU time, the ctypes argument conversion in
 the process holds frozen from the garbage collector, as in the sweep's workers): the
 compiled share of a scenario, the Python time outside it, and the integrator's floor (10,000
 scenarios' compiled time alone, spread over the cores); the process's allocator keeps freed
-memory there, as a worker's does. The machine's CPU steal (time the
+memory there, as a worker's does. The batched path's sample is then checked once more with each
+stage of its Python time timed too (:data:`STAGES`, :func:`stage_budget`): where the Python time
+goes, in µs per scenario, beside the most it may be for the goal's 15 % share. The machine's CPU steal (time the
 hypervisor gave to other guests, from /proc/stat) and its load average over the measured sweeps
 are printed with the result: they slow every figure here (the goal is judged on the measured
 rate; the steal-corrected time is printed as an estimate). ``--compare``: the sweeps journal
@@ -88,30 +90,74 @@ def steal_fraction(before, after):
     return (after[1] - before[1]) / (after[0] - before[0])
 
 
+#: The stages of a batched check's Python time, each ``(module, function, what it does)``:
+#: :func:`stage_budget` times each one's own CPU time (the stages and compiled calls it makes
+#: left out). The inequality rules of their own (``checker._OWN_RULES``) are timed too.
+STAGES = (
+    (sweep, "random_scenarios", "drawing the scenarios (each validated, its view at t = 0 "
+                                "checked)"),
+    (checker, "_in_setting", "each setting's copy of a scenario"),
+    (checker, "build_loop", "building the closed loops"),
+    (checker, "simulate_batch", "around the compiled runs (stop rule, run objects)"),
+    (checker, "_storages_at_start", "V(0): the storage integral's nodes and sums"),
+    (checker, "_grid_stage", "margins, grid minima, error bounds and dips on arrays"),
+    (checker, "_dense_minima", "minima between grid points (around their compiled pieces)"),
+    (checker, "_setting_detail", "the details a setting's verdicts share"),
+    (checker, "_minimum_verdict", "the inequalities' verdicts (ladder, text, records)"),
+    (checker, "_settled", "settling: reruns where a verdict is undecided"),
+    (checker, "_batch_verdicts", "the verdict stage's own code"),
+    (sweep, "check_batch", "check_batch's own code"),
+    (sweep, "_record", "journal records"),
+)
+
+
 def compiled_time(plan, indices, batch):
     """(CPU seconds per scenario, compiled CPU seconds per scenario) of checking ``indices`` of
     ``plan`` on this core with ``batch`` scenarios per batch, every call into a compiled
-    library timed."""
-    spent = [0.0]
+    library timed (and nothing else: the fewest timers)."""
+    budget = stage_budget(plan, indices, batch, stages=())
+    return sum(budget.values()), budget.get("compiled calls", 0.0)
 
-    def timing(fn):
-        def call(*args):
+
+def stage_budget(plan, indices, batch, stages=STAGES):
+    """{what: CPU seconds per scenario} of checking ``indices`` of ``plan`` on this core,
+    ``batch`` at a time, every call into a compiled library timed (``"compiled calls"``, the
+    ctypes argument conversion included), split by ``stages`` (:data:`STAGES`; with them, the
+    rules of their own too), and what no stage holds (``"the rest"``: the sweep's loop, the
+    garbage collector, the timers' own cost); each stage's time its own, the stages and
+    compiled calls it makes left out."""
+    spent = {}
+    inner = []
+
+    def timing(fn, label):
+        def call(*args, **kwargs):
             start = time.process_time()
+            inner.append(0.0)
             try:
-                return fn(*args)
+                return fn(*args, **kwargs)
             finally:
-                spent[0] += time.process_time() - start
+                took = time.process_time() - start
+                spent[label] = spent.get(label, 0.0) + took - inner.pop()
+                if inner:
+                    inner[-1] += took
         return call
 
+    saved = [(module, name, getattr(module, name)) for module, name, _ in stages]
+    rules = dict(checker._OWN_RULES) if stages else {}
     original, wrapped = integrators.library, {}
 
     def library(key, method=integrators.Integrator.BDF):
         lib = original(key, method)
         if id(lib) not in wrapped:
-            wrapped[id(lib)] = lib._replace(**{name: timing(getattr(lib, name))
+            wrapped[id(lib)] = lib._replace(**{name: timing(getattr(lib, name),
+                                                            "compiled calls")
                                                for name in COMPILED})
         return wrapped[id(lib)]
 
+    for module, name, what in stages:
+        setattr(module, name, timing(getattr(module, name), what))
+    for cid, rule in rules.items():
+        checker._OWN_RULES[cid] = timing(rule, f"the verdicts of {cid} (its own rule)")
     integrators.library, checker.BATCH = library, batch
     try:
         plan.check_all(indices[:batch])                  # libraries loaded, caches warm
@@ -122,15 +168,33 @@ def compiled_time(plan, indices, batch):
         # on, for the rest of this process.
         gc.freeze()
         keep_freed_memory()
-        spent[0] = 0.0
+        spent.clear()
         start = time.process_time()
         for k in range(0, len(indices), batch):
             plan.check_all(indices[k:k + batch])
         total = time.process_time() - start
     finally:
+        for module, name, fn in saved:
+            setattr(module, name, fn)
+        checker._OWN_RULES.update(rules)
         integrators.library, checker.BATCH = original, PATHS["batched"]
         gc.unfreeze()
-    return total / len(indices), spent[0] / len(indices)
+    spent["the rest"] = total - sum(spent.values())      # without stages: all but compiled
+    return {label: value / len(indices) for label, value in spent.items()}
+
+
+def budget_lines(budget, share=0.15):
+    """The lines that print :func:`stage_budget`'s split: µs per scenario, largest first, and
+    the Python time a scenario may spend for Python to be ``share`` of it."""
+    compiled = budget.get("compiled calls", 0.0)
+    python = sum(v for k, v in budget.items() if k != "compiled calls")
+    lines = [f"  where the batched path's Python time goes (one core, µs per scenario): "
+             f"{1e6 * python:.0f} µs of Python beside {1e6 * compiled:.0f} µs compiled "
+             f"({100 * python / (python + compiled):.1f} %; for {100 * share:g} %, at most "
+             f"{1e6 * compiled * share / (1 - share):.0f} µs)"]
+    lines += [f"    {1e6 * v:7.1f} µs  {k}" for k, v in
+              sorted(budget.items(), key=lambda kv: -kv[1]) if k != "compiled calls"]
+    return lines
 
 
 def compare(first, second):
@@ -219,6 +283,7 @@ def main():
     sample = list(range(args.n, args.n + args.sample))
     plan = SweepPlan(args.n + args.sample, args.seed, base)
     cpu = {name: compiled_time(plan, sample, batch) for name, batch in PATHS.items()}
+    budget = stage_budget(plan, sample, PATHS["batched"])
     cores = os.cpu_count() or 1
     floor = GOAL[0] * cpu["batched"][1] / cores
 
@@ -248,6 +313,7 @@ def main():
     print(f"  batched / one at a time: {rate['batched'] / rate['one at a time']:.2f}x; goal "
           f"{GOAL[1]:g} s for 10,000: {'met' if projected['batched'] <= GOAL[1] else 'NOT met'}; "
           f"the integrator's floor (compiled time alone, {cores} cores) {floor:.1f} s")
+    print("\n".join(budget_lines(budget)))
     print(f"  CPU steal during the sweeps {100 * steal:.1f}%, load average {load0[0]:.2f} at the "
           f"start, {load[0]:.2f} at the end")
     if steal == steal and steal > 0.02:               # an estimate, never the verdict above
@@ -259,6 +325,8 @@ def main():
                     for name in PATHS})
     figures.update({f"{name}: Python outside compiled calls [%]":
                     100 * (1 - cpu[name][1] / cpu[name][0]) for name in PATHS})
+    figures.update({f"batched, one core, µs per scenario: {what}": 1e6 * value
+                    for what, value in budget.items()})
     figures.update({"integrator's floor, 10,000 scenarios [s]": floor,
                     "fixed cost [s]": fixed, "CPU steal [%]": 100 * steal})
     if records:

@@ -238,3 +238,35 @@ def test_a_stop_keeps_the_batches_done_and_resume_finishes_the_sweep(tmp_path, m
     assert resumed.counts == whole.counts and sum(whole.counts["ineq.22"].values()) == n
     assert {k: v.margin for k, v in resumed.worst.items()} == {
         k: v.margin for k, v in whole.worst.items()}
+
+
+def _bench_sweep():
+    """benchmarks/bench_sweep.py as a module (the benchmarks are scripts beside the package)."""
+    import importlib
+    import sys
+    from pathlib import Path
+    folder = str(Path(__file__).resolve().parents[1] / "benchmarks")
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
+    return importlib.import_module("bench_sweep")
+
+
+def test_the_sweep_benchmarks_stage_budget_splits_a_batched_check_and_puts_it_back():
+    bench = _bench_sweep()
+    plan = SweepPlan(12, 3, BASE)
+    kept = [(module, name, getattr(module, name)) for module, name, _ in bench.STAGES]
+    rules = dict(checker._OWN_RULES)
+    budget = bench.stage_budget(plan, list(range(8, 12)), 2)
+    # Every stage ran and was timed, beside the compiled calls and the rest.
+    assert set(budget) == {what for *_, what in bench.STAGES} | {
+        "compiled calls", "the rest"} | {f"the verdicts of {cid} (its own rule)" for cid in rules}
+    assert all(value >= 0 for what, value in budget.items() if what != "the rest")
+    assert budget["compiled calls"] > budget["building the closed loops"] > 0
+    # Everything it wrapped is the original again, the checker's batch size too.
+    assert all(getattr(module, name) is fn for module, name, fn in kept)
+    assert checker._OWN_RULES == rules and checker.BATCH == bench.PATHS["batched"]
+    # Without stages: the compiled share alone, the total and the compiled time per scenario.
+    total, compiled = bench.compiled_time(plan, list(range(8, 12)), 2)
+    assert total > compiled > 0
+    lines = bench.budget_lines(budget)
+    assert "for 15 %, at most" in lines[0] and len(lines) == len(budget)
