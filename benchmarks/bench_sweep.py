@@ -119,6 +119,10 @@ def compiled_time(plan, indices, batch):
     return sum(budget.values()), budget.get("compiled calls", 0.0)
 
 
+#: The name of :func:`stage_budget`'s split in the result file's breakdown.
+BUDGET = "batched path, one core: CPU per scenario by stage [µs]"
+
+
 def stage_budget(plan, indices, batch, stages=STAGES):
     """{what: CPU seconds per scenario} of checking ``indices`` of ``plan`` on this core,
     ``batch`` at a time, every call into a compiled library timed (``"compiled calls"``, the
@@ -325,8 +329,6 @@ def main():
                     for name in PATHS})
     figures.update({f"{name}: Python outside compiled calls [%]":
                     100 * (1 - cpu[name][1] / cpu[name][0]) for name in PATHS})
-    figures.update({f"batched, one core, µs per scenario: {what}": 1e6 * value
-                    for what, value in budget.items()})
     figures.update({"integrator's floor, 10,000 scenarios [s]": floor,
                     "fixed cost [s]": fixed, "CPU steal [%]": 100 * steal})
     if records:
@@ -344,7 +346,8 @@ def main():
         figures["scipy baseline, one core: scenarios per s"] = 1 / baseline
     tmp.cleanup()
     write_result("bench_sweep", f"{args.n} scenarios per sweep, {args.repeat} sweeps per path, "
-                 f"seeds from {args.seed}", figures, unit="as labelled")
+                 f"seeds from {args.seed}", figures, unit="as labelled",
+                 breakdown={BUDGET: {what: 1e6 * value for what, value in budget.items()}})
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """A benchmark's result as JSON in ``benchmarks/results/NAME.json``: what was timed, the date,
 the machine (processor, cores, system, Python), its load average when the run ended (other
-work slows every figure) and the figures ({label: value} in ``unit``).
+work slows every figure) and the figures ({label: value} in ``unit``); and, where a benchmark
+splits a figure into parts, the breakdown ({what: {part: value}}, each with its unit in its name).
 The docs build draws its plots from these committed files and never runs a benchmark."""
 
 import datetime
@@ -27,13 +28,18 @@ def machine() -> str:
             f"Python {platform.python_version()}")
 
 
-def write_result(name: str, what: str, figures: dict, unit: str = "time [s]") -> Path:
-    """Write (replace) the result of benchmark ``name`` and return its path."""
+def write_result(name: str, what: str, figures: dict, unit: str = "time [s]",
+                 breakdown: dict | None = None) -> Path:
+    """Write (replace) the result of benchmark ``name`` and return its path. ``breakdown``:
+    {what: {part: value}}, kept beside the figures (the docs draw the figures only)."""
     RESULTS.mkdir(exist_ok=True)
     doc = {"benchmark": name, "what": what, "date": datetime.date.today().isoformat(),
            "machine": machine(), "load_average": round(os.getloadavg()[0], 2), "command": " ".join(["benchmarks/" + Path(sys.argv[0]).name,
                                                       *sys.argv[1:]]),
            "unit": unit, "figures": {k: float(v) for k, v in figures.items()}}
+    if breakdown:
+        doc["breakdown"] = {what: {k: float(v) for k, v in parts.items()}
+                            for what, parts in breakdown.items()}
     path = RESULTS / f"{name}.json"
     path.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     print(f"wrote {path.relative_to(RESULTS.parent.parent)}")
