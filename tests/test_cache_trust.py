@@ -68,10 +68,11 @@ def test_every_module_of_the_project_that_builds_an_entry_is_a_file_the_key_cove
     covered = {path.resolve() for _, path in cache.source_files()}
     loaded = {Path(m.__file__).resolve() for m in list(sys.modules.values())
               if getattr(m, "__file__", None)}
-    # Not ours: the tests and the docs build's own extensions (the notebook test loads
-    # docs/_ext; the package never imports them), and venvs inside the repository.
+    # Not ours: the tests, the docs build's own extensions (the notebook test loads
+    # docs/_ext) and the benchmark scripts (a test loads bench_sweep's stage budget): the
+    # package never imports them; and venvs inside the repository.
     ours = {p for p in loaded if repo in p.parents
-            and not {"tests", "docs"} & set(p.relative_to(repo).parts)
+            and not {"tests", "docs", "benchmarks"} & set(p.relative_to(repo).parts)
             and not {"site-packages", "dist-packages"} & set(p.parts)}
     assert ours and ours <= covered, sorted(map(str, ours - covered))
 
