@@ -26,8 +26,9 @@ compiled share of a scenario, the Python time outside it, and the integrator's f
 scenarios' compiled time alone, spread over the cores); the process's allocator keeps freed
 memory there, as a worker's does. The batched path's sample is then checked once more with each
 stage of its Python time timed too (:data:`STAGES`, :func:`stage_budget`): where the Python time
-goes, in µs per scenario, beside the most it may be for the goal's 15 % share. The machine's CPU steal (time the
-hypervisor gave to other guests, from /proc/stat) and its load average over the measured sweeps
+goes, in µs per scenario, beside the most it may be for the goal's 15 % share (kept in the result
+file's ``breakdown``). The machine's CPU steal (time the hypervisor gave to other guests, from
+/proc/stat) and its load average over the measured sweeps
 are printed with the result: they slow every figure here (the goal is judged on the measured
 rate; the steal-corrected time is printed as an estimate). ``--compare``: the sweeps journal
 their records, and the two paths' records of the first seed are compared (statuses identical;
