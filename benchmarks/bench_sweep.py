@@ -99,7 +99,7 @@ STAGES = (
                                 "checked)"),
     (checker, "_in_setting", "each setting's copy of a scenario"),
     (checker, "build_loop", "building the closed loops"),
-    (checker, "simulate_batch", "around the compiled runs (stop rule, run objects)"),
+    (checker, "simulate_batch", "around the compiled runs (grouping them, run objects)"),
     (checker, "_storages_at_start", "V(0): the storage integral's nodes and sums"),
     (checker, "_grid_stage", "margins, grid minima, error bounds and dips on arrays"),
     (checker, "_dense_minima", "minima between grid points (around their compiled pieces)"),

@@ -104,12 +104,13 @@ def facts_spelled_out(source, facts):
 
 def test_no_other_module_spells_out_a_fact_of_the_table():
     """Outside choices.py no module names a record's C file, entry point or coefficient
-    header, or lists its counters: they are read from the record. (The header every driver
-    includes, pvs_status.h, is the status table's, read by integrators.)"""
+    header, or lists its counters: they are read from the record. (The headers every driver
+    includes are no record's own: pvs_status.h, the status table, read by integrators, and
+    pvs_hook.h, the row hook the batch loop hands each driver.)"""
     shared = set.intersection(*(set(r.sources) for r in COMPILED_METHODS.values()))
     facts = {fact for r in COMPILED_METHODS.values()
              for fact in (*r.sources, r.entry, r.coefficients, r.stats) if fact} - shared
-    assert shared == {"pvs_status.h"} and "bdf.c" in facts
+    assert shared == {"pvs_status.h", "pvs_hook.h"} and "bdf.c" in facts
     found = {}
     for path in sorted(PACKAGE.rglob("*.py")):
         if path != PACKAGE / "model" / "choices.py":

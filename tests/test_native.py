@@ -14,9 +14,11 @@ from pvs_verify.compiled import integrators
 from pvs_verify.model.closed_loop import build_loop
 from pvs_verify.model.experiments import experiment
 from pvs_verify.model.casadi_functions import functions
+from pvs_verify.model.geometry import first_stop, stop_conditions
 from pvs_verify.model.numeric_claims import SETTINGS
-from pvs_verify.model.scenario import ScenarioError, from_dict
+from pvs_verify.model.scenario import Scenario, ScenarioError, from_dict
 from pvs_verify.numeric.simulation import signals, simulate_continuous
+from pvs_verify.studies.sweep import random_scenario
 
 pytestmark = [pytest.mark.needs_cc, pytest.mark.skipif(not integrators.available(),
                                                       reason="no working C compiler")]
@@ -125,6 +127,76 @@ def test_geometry_rows_match_the_casadi_signals(method):
     ref = signals(build_loop(s), r.t, r.state, full=False)
     for name, value in ref.items():
         np.testing.assert_allclose(r.signals[name], value, rtol=1e-12, atol=1e-12)
+
+
+def test_the_compiled_stop_rule_is_the_geometry_rule_at_its_boundaries():
+    """pvs_stop_code, the stop rule the compiled runs apply row by row, is
+    geometry.first_stop's at one row: each code, their order, and the boundaries (z = 0, the
+    reaching distance, the image's edge) on both sides."""
+    D, width = 0.2, 640.0
+    reach = D / 2 + 0.25
+    rows = [((0.0, 2.0), 0.0), ((0.0, 0.0), 0.0), ((0.3, -1e-12), 0.0), ((0.3, 1e-12), 0.0),
+            ((0.0, reach), 0.0), ((0.0, np.nextafter(reach, 1.0)), 0.0), ((0.0, 2.0), 320.0),
+            ((0.0, 2.0), np.nextafter(320.0, 400.0)), ((0.0, 2.0), -400.0),
+            ((0.0, 0.1), 500.0), ((0.0, -0.1), 500.0), ((np.nan, 2.0), 0.0)]
+    stop = integrators.stop_function()
+    codes = []
+    for xz, x_m in rows:
+        got = int(stop(xz, [x_m, 50.0], [D, width]))
+        want = first_stop(np.array([xz]), np.array([[x_m, 50.0]]), D, width)[1]
+        assert got == want, (xz, x_m)
+        codes.append(got)
+    assert sorted(set(codes)) == [0, 1, 2, 3]
+    behind, near, out = stop_conditions(np.array([0.0]), np.array([-0.1]), np.array([500.0]), D,
+                                        width)
+    assert behind[0] and near[0] and out[0]          # all three: behind wins, as in first_stop
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_run_ends_in_c_at_the_first_grid_point_where_the_geometry_ends_it(method):
+    """With ``limits``, each run ends at the first row where the geometry's rule ends it:
+    its rows and signals up to there are the whole run's bit for bit, its stop is the one
+    first_stop finds in the whole run's geometry (its row and code), its counters count fewer
+    steps; a run the geometry does not end is the whole run. Runs that leave the view midway
+    (sweep scenarios), one that does not, and runs ended at t = 0 by each of the other codes
+    (the robot placed right before the target, or facing away from it)."""
+    kinematic = SETTINGS["kinematic"].overrides
+    scenarios = [random_scenario(Scenario(), 3, i).with_(**kinematic,
+                                                         simulation={"integrator": method})
+                 for i in (5, 6, 0)]
+    loops = [build_loop(s) for s in scenarios]
+    tx, ty = scenarios[2].target.position
+    loops += [loop_of(scenarios[2], x0=np.array([tx - 0.2, ty, 0.0])),     # reached: code 3
+              loop_of(scenarios[2], x0=np.array([tx + 1.0, ty, 0.0]))]     # behind: code 2
+    lib = integrators.library(loops[0].structure, method)
+    limits = [(s.camera.D, s.camera.image_width) for s in scenarios] + [
+        (scenarios[2].camera.D, scenarios[2].camera.image_width)] * 2
+
+    def batch(limits):
+        return integrators.integrate_batch([lp.x0 for lp in loops], [lp.p for lp in loops],
+                                           loops[0].grid, [lp.rtol for lp in loops],
+                                           [lp.atol for lp in loops], lib, limits=limits)
+
+    runs, stops = batch(limits), []
+    for j, loop in enumerate(loops):
+        rows, status, stats = integrators.integrate(loop, method, lib=lib)
+        whole = integrators.geometry(loop, loop.grid[:len(rows)], rows, lib=lib)
+        want = first_stop(whole["camera_xz"], whole["xi"], *limits[j])
+        got_rows, got_status, got_stats = runs.run(j)
+        assert runs.stop(j) == want and got_status == status == 0
+        n = len(got_rows)
+        assert np.array_equal(got_rows, rows[:n])
+        assert all(np.array_equal(runs.signals(j, lib)[k], whole[k][:n]) for k in whole)
+        if want[0] is None:
+            assert n == len(loop.grid) and got_stats == stats
+        else:
+            assert n == want[0] + 1 and got_stats["nsteps"] < stats["nsteps"] + (n == 1)
+        stops.append(want)
+    assert [code for _, code in stops] == [1, 1, 0, 3, 2]
+    assert 0 < stops[0][0] < len(loops[0].grid) - 1
+    # The limits are each run's own: a narrower image ends the first run sooner.
+    narrow = batch([(D, w / 2) for D, w in limits])
+    assert narrow.stop(0)[1] == 1 and narrow.stop(0)[0] < stops[0][0]
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -25,7 +25,7 @@ from ..model.choices import CameraModel, Dynamics, EstimatorKind
 from ..model.closed_loop import (PLANT_LAYOUT, ParameterLayout, gain_names, initial_state,
                                  layout, layout_problems, parameters, plant, structure)
 from ..model.casadi_functions import functions
-from ..model.geometry import stop_conditions
+from ..model.geometry import stop_code
 from ..model.prefilter import prefilter_step
 from .integrators import compile_files, c_compiler, compiler_identity, identity_source
 from .integrators import load_checked
@@ -107,9 +107,7 @@ def frame_function(s: Scenario) -> ca.Function:
     t = k * Tc
     pos, vel = target_motion.function()(t, tp)
     xi_true, cxz = measure(x[0:3], pos, camera)
-    behind, near, out = stop_conditions(cxz[0], cxz[1], xi_true[0], camera[1],
-                                        frame["image_width"])
-    stop = ca.if_else(behind, 2, ca.if_else(near, 3, ca.if_else(out, 1, 0)))
+    stop = stop_code(cxz[0], cxz[1], xi_true[0], camera[1], frame["image_width"])
     xi = xi_true + noise
     v_T = fn.world_to_camera(x[0:3], vel)
     if s.estimator.kind is EstimatorKind.ALPHA_BETA:

@@ -111,10 +111,10 @@ class CompiledMethod:
 #: The table of our compiled integrators: one record each, in the order ``auto`` prefers them.
 #: Adding an integrator is one member of :class:`Integrator`, one record here and its C.
 COMPILED_METHODS = {record.method: record for record in (
-    CompiledMethod(Integrator.BDF, ("bdf.c", "pvs_status.h"), "pvs_integrate_bdf",
+    CompiledMethod(Integrator.BDF, ("bdf.c", "pvs_hook.h", "pvs_status.h"), "pvs_integrate_bdf",
                    ("nsteps", "nfev", "njev", "nlu", "nreject", "order"), needs_jacobian=True,
                    independent=Integrator.DOP853),
-    CompiledMethod(Integrator.DOP853, ("dop853.c", "pvs_status.h"), "pvs_integrate",
+    CompiledMethod(Integrator.DOP853, ("dop853.c", "pvs_hook.h", "pvs_status.h"), "pvs_integrate",
                    ("nsteps", "nfev", "nreject", "stiff"), needs_jacobian=False,
                    independent=Integrator.BDF, coefficients="dop853_tables.h"),
 )}

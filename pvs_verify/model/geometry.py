@@ -1,8 +1,9 @@
-"""The geometry stop rule: where a run ends because of what the camera sees (numpy only).
+"""The geometry stop rule: where a run ends because of what the camera sees.
 
-One rule for the simulator (every grid point or camera frame) and for the scenario check at
-t = 0: the target behind the camera (status 2), the robot reaching the target (3), the target
-outside the image (1); at one index, in that order.
+One rule for the simulator (every grid point or camera frame, in numpy or, as casadi
+expressions, in the compiled C) and for the scenario check at t = 0: the target behind the
+camera (status 2), the robot reaching the target (3), the target outside the image (1); at one
+index, in that order.
 """
 
 from typing import Any
@@ -10,7 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["ROBOT_RADIUS", "STOP_MESSAGES", "first_stop", "stop_conditions"]
+__all__ = ["ROBOT_RADIUS", "STOP_MESSAGES", "first_stop", "stop_conditions", "stop_code"]
 
 #: Pioneer 3-DX half length [m] (choice): the robot "reaches" the target when d < D/2 + this.
 ROBOT_RADIUS = 0.25
@@ -27,6 +28,16 @@ def stop_conditions(xc: Any, zc: Any, x_m: Any, D: Any, image_width: Any) -> tup
     arrays, or as casadi expressions (the compiled sampled loop); a row's code is 2 if behind,
     else 3 if near, else 1 if out (:data:`STOP_MESSAGES`)."""
     return zc <= 0, (xc ** 2 + zc ** 2) ** 0.5 <= D / 2 + ROBOT_RADIUS, abs(x_m) > image_width / 2
+
+
+def stop_code(xc: Any, zc: Any, x_m: Any, D: Any, image_width: Any) -> Any:
+    """The code of :data:`STOP_MESSAGES` with which the geometry ends a run at one point (0:
+    it does not), as a casadi expression of the arguments of :func:`stop_conditions`: 2 if
+    behind, else 3 if near, else 1 if out, the order of :func:`first_stop`."""
+    import casadi as ca        # here: a scenario's module, which imports this one, loads none
+
+    behind, near, out = stop_conditions(xc, zc, x_m, D, image_width)
+    return ca.if_else(behind, 2, ca.if_else(near, 3, ca.if_else(out, 1, 0)))
 
 
 def first_stop(camera_xz: ArrayLike, xi: ArrayLike, D: float,

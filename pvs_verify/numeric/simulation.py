@@ -28,7 +28,7 @@ from ..model.closed_loop import (GEOMETRY_NAMES, INTEGRAL_NAMES, OUTPUT_NAMES, P
                                  ClosedLoop, Integrals, initial_state, loop_of, parameters,
                                  system)
 from ..model.casadi_functions import functions, mapped
-from ..model.geometry import STOP_MESSAGES, first_stop, stop_conditions
+from ..model.geometry import STOP_MESSAGES, first_stop
 from .linearised import feature_loop_eigenvalues
 
 if TYPE_CHECKING:
@@ -185,10 +185,12 @@ def simulate_continuous(loop: ClosedLoop | Scenario, full: bool = True) -> Resul
     -----
     ``simulation.integrator`` chooses the method: ``bdf`` (variable-order NDF/BDF) or ``dop853``
     (explicit Runge-Kutta), both compiled C (:mod:`pvs_verify.compiled.integrators`), ``cvodes``
-    (casadi's BDF), or ``auto``. One call covers the whole grid and the geometry is checked
-    afterwards: the run is cut at the first grid point where it ends the run. A run whose
-    integration fails keeps the grid points reached before (cvodes: integrated again in chunks of
-    :data:`CHUNK` seconds, checking the geometry between them, to find where it stops).
+    (casadi's BDF), or ``auto``. A compiled run checks the geometry at each grid point as it
+    writes it and ends at the first where the geometry ends the run (its counters count the
+    steps up to there); cvodes covers the whole grid in one call, and the run is cut at that
+    grid point afterwards. A run whose integration fails keeps the grid points reached before
+    (cvodes: integrated again in chunks of :data:`CHUNK` seconds, checking the geometry between
+    them, to find where it stops).
     """
     loop = loop_of(loop)
     s = loop.scenario
@@ -204,10 +206,12 @@ def simulate_continuous(loop: ClosedLoop | Scenario, full: bool = True) -> Resul
             method = Integrator.CVODES          # auto: this loop's library cannot be used
             note = f"{str(exc).splitlines()[0]}: cvodes instead"
     if lib is not None:
-        rows, code, stats = integrators.integrate(loop, method, lib=lib)
+        runs = integrators.integrate_batch([loop.x0], [loop.p], loop.grid, [loop.rtol],
+                                           [loop.atol], lib, limits=_limits([s]))
+        rows, code, stats = runs.run(0)
         t, X = loop.grid[:len(rows)], rows[:, :loop.n_state]
-        sig = integrators.geometry(loop, t, rows, method, lib) if not full else signals(loop, t, X)
-        return _compiled_run(loop, method, note, rows, code, stats, sig)
+        sig = runs.signals(0, lib) if not full else signals(loop, t, X)
+        return _compiled_run(loop, method, note, rows, code, stats, sig, runs.stop(0))
     t, X, Q, status = _cvodes(loop)
     sig = signals(loop, t, X, full)
     return _cut(loop, method, note, t, X, Q, status, None, sig, None)
@@ -244,14 +248,14 @@ def simulate_batch(loops: Sequence[ClosedLoop]) -> BatchResults:
             continue
         runs = integrators.integrate_batch(
             [loops[j].x0 for j in members], [loops[j].p for j in members], loops[members[0]].grid,
-            [loops[j].rtol for j in members], [loops[j].atol for j in members], lib)
-        stops = _first_stops([loops[j].scenario for j in members], runs, lib)
+            [loops[j].rtol for j in members], [loops[j].atol for j in members], lib,
+            limits=_limits([loops[j].scenario for j in members]))
         n_out, geometry = runs.rows.shape[1], runs.geometry
         assert geometry is not None
         for k, j in enumerate(members):
             rows, code, stats = runs.run(k)
             out[j] = run = _compiled_run(loops[j], method, methods[j][1], rows, code, stats,
-                                         runs.signals(k, lib), stops[k])
+                                         runs.signals(k, lib), runs.stop(k))
             if len(run.t) < n_out:     # NaN after its last grid point (no Result holds them)
                 runs.rows[k, len(run.t):] = np.nan
                 geometry[k, len(run.t):] = np.nan
@@ -327,22 +331,10 @@ def _stacked(runs, width):
     return Integrals(*rows[:-1]), np.minimum.accumulate(rows[-1], axis=1)
 
 
-def _first_stops(scenarios, runs, lib):
-    """:func:`_stop` of each of ``runs`` (those of ``scenarios``), on the arrays of them all:
-    the rule of :func:`pvs_verify.model.geometry.first_stop` on the rows each run reached."""
-    assert runs.geometry is not None
-    names, split = lib.geometry_names, lib.geometry_split
-    at = {name: (a, b) for name, a, b in zip(names, split[:-1], split[1:])}
-    cxz = runs.geometry[:, :, at["camera_xz"][0]:at["camera_xz"][1]]
-    xi = runs.geometry[:, :, at["xi"][0]:at["xi"][1]]
-    D = np.array([s.camera.D for s in scenarios])[:, None]
-    width = np.array([s.camera.image_width for s in scenarios])[:, None]
-    with np.errstate(all="ignore"):            # the rows a run did not reach hold anything
-        behind, near, out = stop_conditions(cxz[..., 0], cxz[..., 1], xi[..., 0], D, width)
-    bad = (behind | near | out) & (np.arange(cxz.shape[1])[None, :] < runs.reached[:, None])
-    first = np.argmax(bad, axis=1)
-    return [(int(k), 2 if behind[j, k] else 3 if near[j, k] else 1) if bad[j, k] else (None, 0)
-            for j, k in enumerate(first)]
+def _limits(scenarios):
+    """Each scenario's target diameter D [m] and image width [px]: what the compiled stop rule
+    reads besides a run's geometry signals (``integrate_batch``'s ``limits``)."""
+    return [(s.camera.D, s.camera.image_width) for s in scenarios]
 
 
 def _compiled_run(loop, method, note, rows, code, stats, sig, stop=None):

@@ -25,6 +25,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "pvs_hook.h"
 #include "pvs_status.h"
 
 #define N (PVS_NX + PVS_NQ)
@@ -181,10 +182,11 @@ static double initial_step(Solver *s, double t, const double *y, const double *f
 
 /* Integrate from t_out[0] with state x0 (length N) to every t_out[k], k < n_out (increasing).
  * out receives n_out rows of N values. stats: nsteps, nfev, njev, nlu, nreject, order at the
- * end. Returns the number of rows written; *status is one of pvs_status.h. */
+ * end. Returns the number of rows written; *status is one of pvs_status.h. hook (or NULL) may
+ * end the run at a row (pvs_hook.h). */
 int pvs_integrate_bdf(const double *x0, const double *p, int n_out, const double *t_out,
                       double rtol, double atol, long max_steps, double *out, long *stats,
-                      int *status) {
+                      int *status, const pvs_row_hook *hook) {
     Solver s = {.p = p};
     double D[MAX_ORDER + 3][N], f[N], y[N], y_pred[N], psi[N], d[N], dy[N], scale[N];
     double t = t_out[0], t_end = t_out[n_out - 1];
@@ -196,7 +198,7 @@ int pvs_integrate_bdf(const double *x0, const double *p, int n_out, const double
         s.alpha[j] = (1.0 - KAPPA[j < MAX_ORDER ? j : MAX_ORDER]) * s.gamma[j];
         s.errconst[j] = KAPPA[j < MAX_ORDER ? j : MAX_ORDER] * s.gamma[j] + 1.0 / (j + 1);
     }
-    if (n_out == 1) goto done;
+    if (PVS_ROW_ENDS(hook, 0, out) || n_out == 1) goto done;
     memcpy(y, x0, sizeof y);
     rhs(&s, t, y, f);
     if (!finite(f, N)) { *status = PVS_NONFINITE; goto done; }
@@ -333,6 +335,7 @@ int pvs_integrate_bdf(const double *x0, const double *p, int n_out, const double
                 }
             }
             ++k;
+            if (PVS_ROW_ENDS(hook, k - 1, row)) goto done;
         }
         t = t_new;
         if (k >= n_out) break;

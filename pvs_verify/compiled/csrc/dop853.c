@@ -17,6 +17,7 @@
 #include <string.h>
 
 #include "dop853_tables.h"
+#include "pvs_hook.h"
 #include "pvs_status.h"
 
 #define N (PVS_NX + PVS_NQ)
@@ -64,10 +65,11 @@ static int finite(const double *v) {
  * stiffness test found h |lambda| > 6.1 on 15 accepted steps with fewer than 6 in a row below
  * it: a stiff method would need far fewer steps). Returns the number of rows written; *status
  * is one of pvs_status.h: PVS_NONFINITE when the start is not finite, or when the step size
- * fell below the rounding limit while retrying non-finite stages, else PVS_STEP_UNDERFLOW. */
+ * fell below the rounding limit while retrying non-finite stages, else PVS_STEP_UNDERFLOW.
+ * hook (or NULL) may end the run at a row (pvs_hook.h). */
 int pvs_integrate(const double *x0, const double *p, int n_out, const double *t_out,
                   double rtol, double atol, long max_steps, double *out,
-                  long *stats, int *status) {
+                  long *stats, int *status, const pvs_row_hook *hook) {
     double y[N], y_new[N], f[N], f_new[N], K[DOP_STAGES_EXTENDED][N], tmp[N], scale[N];
     double e5[N], e3[N], F[DOP_POWER][N];
     long nsteps = 0, nfev = 0, nreject = 0;
@@ -77,7 +79,7 @@ int pvs_integrate(const double *x0, const double *p, int n_out, const double *t_
     *status = 0;
     memcpy(y, x0, sizeof y);
     memcpy(out, y, sizeof y);
-    if (n_out == 1) goto done;
+    if (PVS_ROW_ENDS(hook, 0, out) || n_out == 1) goto done;
 
     rhs(t, y, p, f, &nfev);
     if (!finite(f)) { *status = PVS_NONFINITE; goto done; }
@@ -199,6 +201,7 @@ int pvs_integrate(const double *x0, const double *p, int n_out, const double *t_
                 }
                 if (t_out[k] == t_new) memcpy(row, y_new, sizeof y_new);
                 ++k;
+                if (PVS_ROW_ENDS(hook, k - 1, row)) goto done;
             }
         }
         t = t_new;
