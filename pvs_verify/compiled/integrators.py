@@ -701,8 +701,7 @@ def integrate_batch(x0: ArrayLike, p: ArrayLike, grid: ArrayLike, rtol: ArrayLik
     y0[:, :x0.shape[1]] = x0
     t = np.ascontiguousarray(grid, dtype=float)
     n_out = t.shape[-1]
-    rt = np.ascontiguousarray(np.broadcast_to(rtol, (m,)), dtype=float)
-    at = np.ascontiguousarray(np.broadcast_to(atol, (m,)), dtype=float)
+    rt, at = _per_run(rtol, (m,)), _per_run(atol, (m,))
     rows = np.empty((m, n_out, lib.n))
     counts = np.zeros((m, len(lib.stats)), dtype=_LONG)
     status = np.zeros(m, dtype=np.intc)
@@ -711,13 +710,20 @@ def integrate_batch(x0: ArrayLike, p: ArrayLike, grid: ArrayLike, rtol: ArrayLik
     if limits is not None:
         if geo is None:
             raise ValueError("the stop rule reads the geometry signals: with_geometry=True")
-        limits = np.ascontiguousarray(np.broadcast_to(limits, (m, 2)), dtype=float)
+        limits = _per_run(limits, (m, 2))
     stopped = np.zeros(m, dtype=np.intc)
     lib.integrate_batch(m, y0, p, p.shape[1] if m else 0, n_out, t,
                         n_out if t.ndim == 2 else 0, rt, at, max_steps, rows, counts, status,
                         reached, None if geo is None else geo.ctypes.data,
                         None if limits is None else limits.ctypes.data, stopped)
     return BatchRuns(rows, reached, status, counts, geo, lib.method, lib.stats, stopped)
+
+
+def _per_run(values, shape):
+    """``values`` (one per run, or one for all) as a contiguous float array of ``shape``
+    (``np.broadcast_to`` only where it is not one already: it costs some µs a call)."""
+    a = np.array(values, dtype=float)
+    return a if a.shape == shape else np.ascontiguousarray(np.broadcast_to(a, shape))
 
 
 def geometry(loop: ClosedLoop, t: ArrayLike, rows: ArrayLike,
