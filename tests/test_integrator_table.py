@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from pvs_verify.compiled import integrators
-from pvs_verify.model.choices import COMPILED_METHODS, CompiledMethod, Integrator
+from pvs_verify.model.choices import COMPILED_METHODS, CompiledMethod, Integrator, Structure
 
 PACKAGE = Path(__file__).resolve().parents[1] / "pvs_verify"
 CSRC = PACKAGE / "compiled" / "csrc"
@@ -72,6 +72,28 @@ def test_a_driver_that_drops_the_jacobian_or_a_header_is_reported(tmp_path):
     bdf = dataclasses.replace(COMPILED_METHODS[Integrator.BDF], sources=("dop853.c",),
                               entry="pvs_integrate", stats=dop.stats)
     assert integrators.record_problems(bdf, csrc) == ["bdf: dop853.c calls no pvs_jacobian"]
+
+
+def test_a_driver_or_batch_loop_without_the_row_hook_is_reported(tmp_path, monkeypatch):
+    """A copy of the sources from before the row hook: a driver whose entry takes no hook is a
+    problem of its record; a batch loop that hands none is refused before anything compiles
+    (it would call the drivers with one argument short)."""
+    csrc = tmp_path / "csrc"
+    shutil.copytree(CSRC, csrc)
+    bdf = COMPILED_METHODS[Integrator.BDF]
+    text = (csrc / "bdf.c").read_text()
+    assert ", const pvs_row_hook *hook)" in text
+    (csrc / "bdf.c").write_text(text.replace(", const pvs_row_hook *hook)", ")"))
+    assert integrators.record_problems(bdf, csrc) == [
+        "bdf: pvs_integrate_bdf takes no row hook (const pvs_row_hook *, csrc/pvs_hook.h), "
+        "which the batch loop hands every driver"]
+    (csrc / "bdf.c").write_text(text)
+    batch = (csrc / "batch.c.in").read_text()
+    (csrc / "batch.c.in").write_text(batch.replace("pvs_row_hook", "pvs_hook_t"))
+    monkeypatch.setenv("PVS_VERIFY_CSRC", str(csrc))
+    monkeypatch.setenv("PVS_VERIFY_CACHE", str(tmp_path / "cache"))
+    with pytest.raises(integrators.NativeError, match="predates the drivers' row hook"):
+        integrators.library(Structure(), Integrator.BDF)
 
 
 def test_a_wrong_record_is_refused_before_its_library_is_loaded(monkeypatch):

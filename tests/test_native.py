@@ -3,6 +3,7 @@ with cvodes on every setting, their error falls with the tolerance, a perturbed 
 breaks that agreement, every status code is produced with its own message, they are compiled
 once into the cache; auto is BDF, else (no C compiler) cvodes, and says why."""
 
+import ctypes
 import dataclasses
 import shutil
 
@@ -129,20 +130,40 @@ def test_geometry_rows_match_the_casadi_signals(method):
         np.testing.assert_allclose(r.signals[name], value, rtol=1e-12, atol=1e-12)
 
 
-def test_the_compiled_stop_rule_is_the_geometry_rule_at_its_boundaries():
-    """pvs_stop_code, the stop rule the compiled runs apply row by row, is
+def _compiled_stop_code(method):
+    """pvs_stop_code of a compiled library, called as the batch loop calls it (casadi's calling
+    convention): (camera_xz, xi, limits) -> code."""
+    lib = ctypes.CDLL(str(integrators.build_library(build_loop(Scenario()).structure, method)))
+    fn = lib.pvs_stop_code
+    stop = integrators.stop_function()
+    w = (ctypes.c_double * (stop.sz_w() + 1))()
+    iw = (ctypes.c_longlong * (stop.sz_iw() + 1))()
+
+    def code(xz, xi, limits):
+        args = [(ctypes.c_double * len(a))(*a) for a in (xz, xi, limits)]
+        out = ctypes.c_double(-1.0)
+        arg = (ctypes.POINTER(ctypes.c_double) * 3)(*args)
+        res = (ctypes.POINTER(ctypes.c_double) * 1)(ctypes.pointer(out))
+        assert fn(arg, res, iw, w, 0) == 0
+        return out.value
+    return code
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_the_compiled_stop_rule_is_the_geometry_rule_at_its_boundaries(method):
+    """pvs_stop_code, the stop rule compiled into each library and applied row by row, is
     geometry.first_stop's at one row: each code, their order, and the boundaries (z = 0, the
     reaching distance, the image's edge) on both sides."""
+    compiled = _compiled_stop_code(method)
     D, width = 0.2, 640.0
     reach = D / 2 + 0.25
     rows = [((0.0, 2.0), 0.0), ((0.0, 0.0), 0.0), ((0.3, -1e-12), 0.0), ((0.3, 1e-12), 0.0),
             ((0.0, reach), 0.0), ((0.0, np.nextafter(reach, 1.0)), 0.0), ((0.0, 2.0), 320.0),
             ((0.0, 2.0), np.nextafter(320.0, 400.0)), ((0.0, 2.0), -400.0),
             ((0.0, 0.1), 500.0), ((0.0, -0.1), 500.0), ((np.nan, 2.0), 0.0)]
-    stop = integrators.stop_function()
     codes = []
     for xz, x_m in rows:
-        got = int(stop(xz, [x_m, 50.0], [D, width]))
+        got = compiled(xz, [x_m, 50.0], [D, width])
         want = first_stop(np.array([xz]), np.array([[x_m, 50.0]]), D, width)[1]
         assert got == want, (xz, x_m)
         codes.append(got)

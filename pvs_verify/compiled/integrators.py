@@ -71,7 +71,8 @@ _PACKAGE_CSRC = Path(__file__).parent / "csrc"
 # helpers the generated system calls (in the right-hand side, its Jacobian, the geometry)
 # external names, and nothing replaces them at load time: -fno-semantic-interposition lets the
 # compiler inline and specialise those calls (some 7 % less time in the compiled calls, the
-# same numbers bit for bit: no floating-point flag changes).
+# same numbers bit for bit: no floating-point flag changes). gcc takes it from version 5, clang
+# from version 10 (which ignores it: it does so anyway).
 _FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-semantic-interposition", "-shared",
           "-fPIC", "-std=c99")
 #: The C long of the drivers' counters.
@@ -179,7 +180,12 @@ def _batch_loop(record, g, stop, width):
     """C source of ``pvs_integrate_batch`` (template ``csrc/batch.c.in``): many runs of the
     driver ``record.entry``, each with the geometry signals ``g`` at its rows, and ended at the
     first row where the stop rule ``stop`` (:func:`stop_function`) ends it, where asked."""
-    template = string.Template((sources_folder() / "batch.c.in").read_text(encoding="utf-8"))
+    path = sources_folder() / "batch.c.in"
+    text = path.read_text(encoding="utf-8")
+    if "pvs_row_hook" not in text:           # it would call the drivers without their hook
+        raise NativeError(f"{path} predates the drivers' row hook: copy it and pvs_hook.h "
+                          "anew from the package's csrc/")
+    template = string.Template(text)
     split = np.cumsum([0] + [g.numel_out(i) for i in range(g.n_out())])
     at = dict(zip(g.name_out(), (int(a) for a in split[:-1])))
     return template.substitute(entry=record.entry, n_stats=len(record.stats), width=width,
@@ -320,7 +326,8 @@ def _cpu():
 def record_problems(record: CompiledMethod, folder: Path | None = None) -> list[str]:
     """What contradicts ``record`` (one line each; empty: nothing) in the C sources of
     ``folder`` (default :func:`sources_folder`): a file of ``record.sources`` missing, a driver
-    (its first file) that does not define ``int <entry>(``, does not include its headers or its
+    (its first file) that does not define ``int <entry>(`` with a row hook as its last
+    parameter (``csrc/pvs_hook.h``), does not include its headers or its
     coefficients, writes another number of counters than ``record.stats`` names, calls
     ``pvs_jacobian`` where ``needs_jacobian`` is false or not where it is true; or an
     ``independent`` partner that is the method itself or has no record of its own."""
@@ -334,8 +341,12 @@ def record_problems(record: CompiledMethod, folder: Path | None = None) -> list[
     if problems:
         return problems
     driver = (folder / record.sources[0]).read_text(encoding="utf-8")
-    if not re.search(rf"\bint\s+{re.escape(record.entry)}\s*\(", driver):
+    defined = re.search(rf"\bint\s+{re.escape(record.entry)}\s*\(([^)]*)\)", driver)
+    if not defined:
         problems.append(f"{name}: {record.sources[0]} defines no int {record.entry}(...)")
+    elif "pvs_row_hook" not in defined.group(1):
+        problems.append(f"{name}: {record.entry} takes no row hook (const pvs_row_hook *, "
+                        "csrc/pvs_hook.h), which the batch loop hands every driver")
     for header in (*record.sources[1:], *([record.coefficients] if record.coefficients else [])):
         if f'#include "{header}"' not in driver:
             problems.append(f"{name}: {record.sources[0]} does not include {header}")
@@ -643,9 +654,10 @@ class BatchRuns(NamedTuple):
     method : Integrator
     stats : tuple of str
         The names of the counters.
-    stopped : ndarray (m,)
-        Where the runs were ended by the geometry's stop rule (``limits``): the rule's code of
-        ``geometry.STOP_MESSAGES`` at run j's last row, else 0.
+    stopped : ndarray (m,) or None
+        Where the runs were ended by the geometry's stop rule: the rule's code of
+        ``geometry.STOP_MESSAGES`` at run j's last row, else 0; None where the runs were
+        integrated without the rule (no ``limits``).
     """
 
     rows: NDArray[np.float64]
@@ -655,10 +667,11 @@ class BatchRuns(NamedTuple):
     geometry: NDArray[np.float64] | None
     method: Integrator
     stats: tuple[str, ...]
-    stopped: NDArray[np.intc]
+    stopped: NDArray[np.intc] | None
 
     def run(self, j: int) -> tuple[NDArray[np.float64], int, IntegratorStats]:
-        """Run ``j`` as :func:`integrate` returns it: (rows reached, status, counters)."""
+        """Run ``j`` as :func:`integrate` returns it: (rows reached, status, counters); a run
+        the stop rule ended, as far as it went (its counters count its steps up to there)."""
         return (self.rows[j, :self.reached[j]], int(self.status[j]),
                 IntegratorStats(self.method, self.stats, self.counts[j]))
 
@@ -672,7 +685,9 @@ class BatchRuns(NamedTuple):
     def stop(self, j: int) -> tuple[int | None, int]:
         """Where the geometry ended run ``j``, as
         :func:`pvs_verify.model.geometry.first_stop` says it: (its last row, the rule's code),
-        or (None, 0)."""
+        or (None, 0). ``ValueError`` for runs integrated without the rule."""
+        if self.stopped is None:
+            raise ValueError("these runs were integrated without the stop rule (no limits)")
         code = int(self.stopped[j])
         return (int(self.reached[j]) - 1, code) if code else (None, 0)
 
@@ -683,8 +698,9 @@ def integrate_batch(x0: ArrayLike, p: ArrayLike, grid: ArrayLike, rtol: ArrayLik
     """Many runs of one closed-loop structure in one compiled call: run j from the state
     ``x0[j]`` (its integrals start at 0) with the parameter vector ``p[j]``, on ``grid``
     (shared, 1-D; or one grid per run, 2-D), at ``rtol[j]``, ``atol[j]``, each the very run
-    :func:`integrate` makes of the same numbers (the same driver, the same inputs); and, with
-    ``with_geometry``, the signals :func:`geometry` gives at its rows.
+    :func:`integrate` makes of the same numbers (the same driver, the same inputs; with
+    ``limits``, the same rows as far as it goes); and, with ``with_geometry``, the signals
+    :func:`geometry` gives at its rows.
 
     ``limits`` (with ``with_geometry``): run j's target diameter D [m] and image width [px]
     (``limits[j]``): each run ends at the first row where the geometry's stop rule
@@ -707,19 +723,21 @@ def integrate_batch(x0: ArrayLike, p: ArrayLike, grid: ArrayLike, rtol: ArrayLik
     status = np.zeros(m, dtype=np.intc)
     reached = np.zeros(m, dtype=np.intc)
     geo = np.empty((m, n_out, int(lib.geometry_split[-1]))) if with_geometry else None
+    lim: NDArray[np.float64] | None = None
     if limits is not None:
         if geo is None:
             raise ValueError("the stop rule reads the geometry signals: with_geometry=True")
-        limits = _per_run(limits, (m, 2))
-    stopped = np.zeros(m, dtype=np.intc)
+        lim = _per_run(limits, (m, 2))
+    stopped = np.zeros(m, dtype=np.intc)                  # written where limits are given
     lib.integrate_batch(m, y0, p, p.shape[1] if m else 0, n_out, t,
                         n_out if t.ndim == 2 else 0, rt, at, max_steps, rows, counts, status,
                         reached, None if geo is None else geo.ctypes.data,
-                        None if limits is None else limits.ctypes.data, stopped)
-    return BatchRuns(rows, reached, status, counts, geo, lib.method, lib.stats, stopped)
+                        None if lim is None else lim.ctypes.data, stopped)
+    return BatchRuns(rows, reached, status, counts, geo, lib.method, lib.stats,
+                     None if lim is None else stopped)
 
 
-def _per_run(values, shape):
+def _per_run(values: ArrayLike, shape: tuple[int, ...]) -> NDArray[np.float64]:
     """``values`` (one per run, or one for all) as a contiguous float array of ``shape``
     (``np.broadcast_to`` only where it is not one already: it costs some µs a call)."""
     a = np.array(values, dtype=float)

@@ -186,9 +186,11 @@ def simulate_continuous(loop: ClosedLoop | Scenario, full: bool = True) -> Resul
     ``simulation.integrator`` chooses the method: ``bdf`` (variable-order NDF/BDF) or ``dop853``
     (explicit Runge-Kutta), both compiled C (:mod:`pvs_verify.compiled.integrators`), ``cvodes``
     (casadi's BDF), or ``auto``. A compiled run checks the geometry at each grid point as it
-    writes it and ends at the first where the geometry ends the run (its counters count the
-    steps up to there); cvodes covers the whole grid in one call, and the run is cut at that
-    grid point afterwards. A run whose integration fails keeps the grid points reached before
+    writes it (on the checker's signals there, computed in C: with ``full``, the signals
+    returned agree with them to about 1e-12) and ends at the first where the geometry ends the
+    run (its counters, its order at the end and the stiffness note count the steps up to
+    there); cvodes covers the whole grid in one call, and the run is cut at that grid point
+    afterwards. A run whose integration fails keeps the grid points reached before
     (cvodes: integrated again in chunks of :data:`CHUNK` seconds, checking the geometry between
     them, to find where it stops).
     """
@@ -339,7 +341,7 @@ def _limits(scenarios):
 
 def _compiled_run(loop, method, note, rows, code, stats, sig, stop=None):
     """The :class:`Result` of a compiled run: its rows, status code, counters and signals
-    (``stop``: where the geometry ends it, found already)."""
+    (``stop``: where the geometry ended it, :func:`_cut`)."""
     if stats.get("stiff"):
         note = "the loop is stiff: bdf takes far fewer steps here"
     n = loop.n_state
@@ -351,10 +353,11 @@ def _compiled_run(loop, method, note, rows, code, stats, sig, stop=None):
 
 
 def _cut(loop, method, note, t, X, Q, status, message, sig, stats, stop=None):
-    """The :class:`Result` of a run, cut at the first grid point where the geometry ends it
-    (``stop``: that point and its code, :func:`_stop`, found already)."""
+    """The :class:`Result` of a run, cut at the first grid point where the geometry ends it:
+    ``stop``, that point and its code as the compiled run found them (``BatchRuns.stop``), or
+    where None, as :func:`_stop` finds them in ``sig``."""
     s = loop.scenario
-    first, code = stop or _stop(s, sig)
+    first, code = stop if stop is not None else _stop(s, sig)
     if first is not None:
         status, message = code, None
         t, X, Q = t[:first + 1], X[:first + 1], Q[:first + 1]
