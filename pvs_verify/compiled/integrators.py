@@ -151,6 +151,12 @@ def right_hand_side(sys_: LoopSystem) -> ca.Function:
                        ca.cse([sys_.ode, sys_.quad]), ["t", "x", "p"], ["x_dot", "q_dot"])
 
 
+def _output_offsets(fn: ca.Function) -> NDArray[np.int64]:
+    """Where each output of ``fn`` starts in a row of its outputs one after another, and the
+    row's width last."""
+    return np.cumsum([0] + [fn.numel_out(i) for i in range(fn.n_out())])
+
+
 def _rows_loop(fn, strided, rows=None):
     """C source of ``<fn>_rows(n, args..., out)`` (or ``<rows>(...)``; template
     ``csrc/rows.c.in``): casadi Function ``fn`` at n points; input i is strided per row when
@@ -159,7 +165,7 @@ def _rows_loop(fn, strided, rows=None):
     for i, per_row in enumerate(strided):
         params.append(f"const casadi_real *a{i}" + (f", int s{i}" if per_row else ""))
         args.append(f"arg[{i}] = a{i}" + (f" + (long)k * s{i};" if per_row else ";"))
-    offsets = np.cumsum([0] + [fn.numel_out(i) for i in range(fn.n_out())])
+    offsets = _output_offsets(fn)
     template = string.Template((sources_folder() / "rows.c.in").read_text(encoding="utf-8"))
     return template.substitute(
         name=fn.name(), rows=rows or f"{fn.name()}_rows", params=", ".join(params), args=" ".join(args),
@@ -186,7 +192,7 @@ def _batch_loop(record, g, stop, width):
         raise NativeError(f"{path} predates the drivers' row hook: copy it and pvs_hook.h "
                           "anew from the package's csrc/")
     template = string.Template(text)
-    split = np.cumsum([0] + [g.numel_out(i) for i in range(g.n_out())])
+    split = _output_offsets(g)
     at = dict(zip(g.name_out(), (int(a) for a in split[:-1])))
     return template.substitute(entry=record.entry, n_stats=len(record.stats), width=width,
                                g_width=int(split[-1]), xz_at=at["camera_xz"], xi_at=at["xi"],
@@ -560,7 +566,7 @@ def _library(key, method, compiler, cache_root, csrc):
     batch.restype = None
     sys_ = system(key)
     g = sys_.geometry
-    split = np.cumsum([0] + [g.numel_out(i) for i in range(g.n_out())])
+    split = _output_offsets(g)
     return LoadedLibrary(integrate=fn, geometry_rows=rows, gain_rows=gain, feature_loop=loop,
                          n=sys_.n_state + sys_.quad.numel(),
                          geometry_names=tuple(g.name_out()), geometry_split=split,
