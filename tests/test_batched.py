@@ -304,19 +304,19 @@ def test_a_stop_keeps_the_batches_done_and_resume_finishes_the_sweep(tmp_path, m
         k: v.margin for k, v in whole.worst.items()}
 
 
-def _bench_sweep():
-    """benchmarks/bench_sweep.py as a module (the benchmarks are scripts beside the package)."""
+def _benchmark(name="bench_sweep"):
+    """benchmarks/NAME.py as a module (the benchmarks are scripts beside the package)."""
     import importlib
     import sys
     from pathlib import Path
     folder = str(Path(__file__).resolve().parents[1] / "benchmarks")
     if folder not in sys.path:
         sys.path.insert(0, folder)
-    return importlib.import_module("bench_sweep")
+    return importlib.import_module(name)
 
 
 def test_the_sweep_benchmarks_stage_budget_splits_a_batched_check_and_puts_it_back():
-    bench = _bench_sweep()
+    bench = _benchmark()
     plan = SweepPlan(12, 3, BASE)
     kept = [(module, name, getattr(module, name)) for module, name, _ in bench.STAGES]
     rules = dict(checker._OWN_OUTCOMES)
@@ -334,6 +334,40 @@ def test_the_sweep_benchmarks_stage_budget_splits_a_batched_check_and_puts_it_ba
     assert total > compiled > 0
     lines = bench.budget_lines(budget)
     assert "for 15 %, at most" in lines[0] and len(lines) == len(budget)
+
+
+@pytest.mark.skipif(not integrators.available(), reason="no C compiler for the C pass")
+def test_the_fused_margins_benchmark_agrees_with_numpy_and_reports_any_difference(tmp_path):
+    # bench_fused_margins times a C pass of the grid stage's margins beside numpy's: on real
+    # batches every output is numpy's bit for bit, and a difference of one ulp in any output,
+    # or one NaN flag, is counted (its figures are then not written).
+    bench = _benchmark("bench_fused_margins")
+    fn = bench.build(tmp_path)
+    plan = SweepPlan(4, 3, BASE)
+    kept, seen = checker._grid_stage, []
+
+    def keeping(ours, fine, coarse):
+        seen.append((ours, fine, coarse))
+        return bench.differences(ours, fine, coarse)
+
+    us, compared, bad = bench.measure(fn, plan, list(range(4)), keeping)
+    assert checker._grid_stage is kept and compared == 3 and bad == 0
+    assert set(us) == {"numpy", "C", "numpy, warm", "C, warm"} and min(us.values()) > 0
+    ours, fine, coarse = seen[-1]                  # the estimated setting: four claims
+    assert len(ours) == 4 and bench.differences(ours, fine, coarse) == 0
+    for name, side in (("at", fine), ("lhs", fine), ("rhs", fine), ("dip", fine),
+                       ("at", coarse)):
+        wrong = {**side, name: side[name].copy()}
+        wrong[name][2, 1] = np.nextafter(wrong[name][2, 1], np.inf)
+        pair = (wrong, coarse) if side is fine else (fine, wrong)
+        assert bench.differences(ours, *pair) == 1, name
+    for name in ("i", "nan"):
+        wrong = {**fine, name: fine[name].copy()}
+        wrong[name][0, 3] ^= 1
+        assert bench.differences(ours, wrong, coarse) == 1, name
+    wrong = {**fine, "f": fine["f"].copy()}
+    wrong["f"][1, 0, 5] += 1e-12
+    assert bench.differences(ours, wrong, coarse) == 1
 
 
 def test_the_reductions_of_padded_rows_are_those_of_each_row_alone():
