@@ -7,7 +7,8 @@ breakdown). Of it, this times the part a compiled pass can take over: for each s
 batch, the claims' two sides on the fine and the coarse runs' integrals, the margin curves,
 where each is lowest, its value and the sides there, the coarse curves' lowest values and the
 largest |second difference| (what ``_lowest``, ``np.diff`` and ``_dips_that_matter`` read);
-on numpy exactly as ``_grid_stage`` does it, and in C (``fused_margins.c`` appended to the
+on numpy by the package's own functions (``checker._margin_curves``,
+``checker._largest_second``), and in C (``fused_margins.c`` appended to the
 casadi code of the claims' own ``sides`` formulas, built with the compiled integrators' flags
 in a temporary folder). The rest of the stage (error bounds, the dips and refinement orders of
 the curves near a status change, the per-claim bookkeeping) would stay as it is.
@@ -15,14 +16,18 @@ the curves near a status change, the per-claim bookkeeping) would stay as it is.
 Both run inside a real sweep of ``--n`` scenarios (seed ``--seed``, ``checker.BATCH`` a batch)
 on one core, on the very arrays each batch's compiled calls have just written, in alternating
 order (whichever goes first finds the arrays colder), and once more each at once after (warm).
-Every output of the C pass is compared with numpy's, bit for bit; a difference is counted and
-printed (the figures of a run with one are not written). The same run first measures its own
-baseline with ``bench_sweep``'s functions: the batched check of the same scenarios on this core
-with only its compiled calls timed (the Python time of a scenario and its compiled time), then
-with the grid stage alone timed. Printed and written to
-``benchmarks/results/bench_fused_margins.json``: µs per scenario of each, and (in its
-breakdown) the Python share now, with the C pass's saving, and with the whole grid stage
-gone.
+Every output of the C pass is compared with numpy's bit for bit (the bits of each double; a
+run with a NaN by its flag alone, since the check decides such a run alone); a difference, or
+a batch whose C pass could not run, is counted and printed, and the figures of such a run are
+not written. Each round first measures its own baseline with ``bench_sweep``'s functions: the
+batched check of the same scenarios on this core with only its compiled calls timed (the
+Python time of a scenario and its compiled time), then with the grid stage alone timed. Every
+time here is CPU time (``time.process_time``). Printed and written to
+``benchmarks/results/bench_fused_margins.json``: the medians of the rounds in µs per scenario,
+and in its breakdown each round's figures, the Python share of each round now, with the C
+pass's saving, with the whole stage taking what the C pass takes (a lower bound: the rest of
+the stage, its bookkeeping included, counted as nothing) and with the whole stage gone, and
+the setting-batches compared and differing.
 
     .venv/bin/python benchmarks/bench_fused_margins.py [--n 1280] [--seed 3] [--repeat 3]
 """
@@ -30,6 +35,7 @@ gone.
 import argparse
 import ctypes
 import gc
+import math
 import statistics
 import subprocess
 import sys
@@ -45,7 +51,7 @@ from results import write_result
 
 from pvs_verify.compiled import integrators
 from pvs_verify.model.closed_loop import INTEGRAL_NAMES
-from pvs_verify.model.numeric_claims import NUMERIC_CLAIMS
+from pvs_verify.model.numeric_claims import NUMERIC_CLAIMS, by_setting
 from pvs_verify.model.scenario import Scenario
 from pvs_verify.numeric import checker
 from pvs_verify.runtime.processes import keep_freed_memory
@@ -64,32 +70,32 @@ OUTPUTS = (("i", np.intc), ("at", float), ("lhs", float), ("rhs", float), ("nan"
 
 
 def claims_source():
-    """C source of the claims' sides as casadi Functions ``casadi_f<k>`` (k: the index in
-    :data:`SIDED`), from each claim's own ``sides`` called on symbols, and ``pvs_reads``."""
+    """C source of the claims' sides as casadi Functions ``pvs_claim_<k>`` (k: the index in
+    :data:`SIDED`), from each claim's own ``sides`` called on symbols, and ``pvs_reads`` (per
+    claim: bit c set where it reads integral c, bit ``PVS_NQ`` where it reads lam)."""
+    mode = ca.GlobalOptions.getNumpyMode()
+    ca.GlobalOptions.setNumpyMode(-1)         # numpy's sqrt and maximum on symbols, quietly
     try:
-        ca.GlobalOptions.setNumpyMode(-1)       # numpy's sqrt and maximum on symbols, quietly
-    except AttributeError:
-        pass
-    qs = ca.SX.sym("q", len(INTEGRAL_NAMES))
-    V0, eps, lam = (ca.SX.sym(name) for name in ("V0", "eps", "lam"))
-    q = {name: qs[k] for k, name in enumerate(INTEGRAL_NAMES)}
-    cg = ca.CodeGenerator("pvs_fused.c", {"with_header": False})
-    reads = []
-    for k, claim in enumerate(SIDED):
-        lhs, rhs = (ca.SX(side) for side in claim.sides(q, V0, eps, lam))
-        fn = ca.Function(f"pvs_claim_{k}", [qs, V0, eps, lam], [lhs, rhs])
-        if fn.sz_w() > 64 or fn.sz_iw() > 1:
-            raise ValueError(f"{claim.id}: its work arrays outgrow fused_margins.c's")
-        cg.add(fn)
-        both = ca.vertcat(lhs, rhs)
-        reads.append(sum(int(ca.depends_on(both, qs[c])) << c for c in range(len(INTEGRAL_NAMES)))
-                     + (int(ca.depends_on(both, lam)) << 7))
-    code = cg.dump()
-    for k in range(len(SIDED)):
-        if f"static int casadi_f{k}(" not in code:
-            raise ValueError(f"casadi named the function of {SIDED[k].id} otherwise")
-    return (code + f"#include <math.h>\n#define PVS_MAX_WIDTH {MAX_WIDTH}\n"
-            f"static const int pvs_reads[] = {{{', '.join(map(str, reads))}}};\n")
+        nq = len(INTEGRAL_NAMES)
+        qs = ca.SX.sym("q", nq)
+        V0, eps, lam = (ca.SX.sym(name) for name in ("V0", "eps", "lam"))
+        q = {name: qs[k] for k, name in enumerate(INTEGRAL_NAMES)}
+        cg = ca.CodeGenerator("pvs_fused.c", {"with_header": False})
+        reads = []
+        for k, claim in enumerate(SIDED):
+            lhs, rhs = (ca.SX(side) for side in claim.sides(q, V0, eps, lam))
+            fn = ca.Function(f"pvs_claim_{k}", [qs, V0, eps, lam], [lhs, rhs])
+            if fn.sz_w() > 64 or fn.sz_iw() > 1 or fn.sz_arg() > 4 or fn.sz_res() > 2:
+                raise ValueError(f"{claim.id}: its work arrays outgrow fused_margins.c's")
+            cg.add(fn)
+            both = ca.vertcat(lhs, rhs)
+            reads.append(sum(int(ca.depends_on(both, qs[c])) << c for c in range(nq))
+                         + (int(ca.depends_on(both, lam)) << nq))
+        return (cg.dump() + f"#include <math.h>\n#include <stdint.h>\n#define PVS_NQ {nq}\n"
+                f"#define PVS_MAX_WIDTH {MAX_WIDTH}\n"
+                f"static const int pvs_reads[] = {{{', '.join(map(str, reads))}}};\n")
+    finally:
+        ca.GlobalOptions.setNumpyMode(mode)
 
 
 def build(folder):
@@ -107,33 +113,34 @@ def build(folder):
     fn = ctypes.CDLL(str(lib)).pvs_fused_margins
     dbl = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
     ints = np.ctypeslib.ndpointer(dtype=np.intc, flags="C_CONTIGUOUS")
-    longs = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")
-    fn.argtypes = [ctypes.c_int, ints, ctypes.c_int, ctypes.c_int, ctypes.c_void_p, longs,
-                   ctypes.c_int, ints, dbl, dbl, ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p,
+    offsets = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")
+    fn.argtypes = [ctypes.c_int, ints, ctypes.c_int, ctypes.c_int, ctypes.c_void_p, offsets,
+                   ctypes.c_int, ints, dbl, dbl, ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p,
                    ints, dbl, dbl, dbl, ints, dbl]
     fn.restype = ctypes.c_int
     return fn
 
 
-def in_c(fn, runs, which, claims, V0, eps, lam, width, curves):
-    """The C pass over the runs ``which`` of ``runs`` (a ``BatchResults``; they are rows
-    of one compiled call's arrays): {output: array (claims, runs)}, and
-    ``"f"``, the margin curves (claims, runs, ``width``: at least each run's length), where
-    ``curves``."""
+def in_c(fn, runs, which, claims, V0, eps, lam, lengths, width, curves):
+    """The C pass over the runs ``which`` of ``runs`` (a ``BatchResults``; they are runs of one
+    compiled call's arrays), each over its first ``lengths`` grid points: {output: array
+    (claims, runs)}, and ``"f"``, the margin curves (claims, runs, ``width``: at least each
+    run's length), where ``curves``."""
     places = [runs._where[j] for j in which]
     blocks = {b for b, _ in places}
     if len(blocks) != 1:
         raise ValueError("the runs are not all of one compiled call")
     _, batch, n_state, _ = runs._blocks[blocks.pop()]
-    ks = np.array([k for _, k in places])
     rows = batch.rows
+    if rows.dtype != np.float64 or rows.strides[2] != 8:
+        raise ValueError("the rows are not doubles, one after another in a row")
+    ks = np.array([k for _, k in places], dtype=np.int64)
     m, nk = len(which), len(claims)
     out = {name: np.empty(nk * m, dtype=dtype) for name, dtype in OUTPUTS}
     f = np.empty((nk, m, width)) if curves else None
     status = fn(nk, np.array([SIDED.index(c) for c in claims], dtype=np.intc), m, width,
-                rows.ctypes.data + n_state * rows.strides[2],
-                np.ascontiguousarray(ks * (rows.strides[0] // 8), dtype=np.int64),
-                rows.strides[1] // 8, np.ascontiguousarray(batch.reached[ks], dtype=np.intc),
+                rows.ctypes.data + n_state * rows.strides[2], ks * (rows.strides[0] // 8),
+                rows.strides[1] // 8, np.ascontiguousarray(lengths, dtype=np.intc),
                 np.ascontiguousarray(V0, dtype=float), np.ascontiguousarray(eps, dtype=float),
                 None if lam is None else lam.ctypes.data, 0 if lam is None else lam.shape[1],
                 None if f is None else f.ctypes.data, *out.values())
@@ -145,59 +152,68 @@ def in_c(fn, runs, which, claims, V0, eps, lam, width, curves):
 
 
 def on_numpy(runs, members, claims, V0, eps, lengths, width, m, lam_read):
-    """The same numbers as ``_grid_stage`` computes them: per claim (lhs, rhs, f, i, low, the
-    largest |second difference|)."""
-    q_f, lam_f = runs.stacked(members, width, lam_read)
-    q_c, lam_c = runs.stacked([m + j for j in members], width, lam_read)
+    """The same numbers as ``_grid_stage`` computes them, by its own functions: per claim
+    (lhs, rhs, f, i, low, the largest |second difference|)."""
+    q = runs.stacked(members, width, lam_read), runs.stacked([m + j for j in members], width,
+                                                             lam_read)
     out = []
     for claim in claims:
-        lhs, rhs = claim.sides(q_f, V0, eps, lam_f)
-        lhs_c, rhs_c = claim.sides(q_c, V0, eps, lam_c)
-        f, c = rhs - lhs, rhs_c - lhs_c
-        i, low = checker._lowest(f, c, lengths)
-        second = np.abs(np.diff(f, 2, axis=-1))
-        dip = checker._each_row(np.max, second, np.maximum(lengths[0] - 2, 0), initial=0.0)
-        out.append((lhs, rhs, f, i, low, dip))
+        f, _, lhs, rhs, i, low = checker._margin_curves(claim, (q[0][0], q[1][0]), V0, eps,
+                                                        (q[0][1], q[1][1]), lengths)
+        largest = checker._largest_second(np.abs(np.diff(f, 2, axis=-1)), lengths[0])
+        out.append((lhs, rhs, f, i, low, largest))
     return out
 
 
-def fused(fn, runs, members, claims, V0, eps, m, width):
+def fused(fn, runs, members, claims, V0, eps, m, lengths, width):
     """The C pass over the fine and the coarse runs of ``members`` (the running infimum of
     lambda_min(M) on numpy, where a claim reads it)."""
     lam_f = lam_c = None
     if any(c.uses_lambda_M for c in claims):
         lam_f = np.ascontiguousarray(runs.stacked(members, width, True)[1])
         lam_c = np.ascontiguousarray(runs.stacked([m + j for j in members], width, True)[1])
-    return (in_c(fn, runs, members, claims, V0, eps, lam_f, width, True),
-            in_c(fn, runs, [m + j for j in members], claims, V0, eps, lam_c, width, False))
+    return (in_c(fn, runs, members, claims, V0, eps, lam_f, lengths[0], width, True),
+            in_c(fn, runs, [m + j for j in members], claims, V0, eps, lam_c, lengths[1], width,
+                 False))
+
+
+def _bits(a):
+    """The bits of an array of doubles or ints, to compare exactly (-0.0 is not 0.0)."""
+    a = np.ascontiguousarray(a)
+    return a.view(np.uint64) if a.dtype == np.float64 else a.astype(np.int64)
 
 
 def differences(numpy_out, fine, coarse):
     """How many claims' outputs of the C pass differ from numpy's in any bit (a run with a
     NaN compared by its flag alone: the check decides such a run alone)."""
     bad = 0
-    for h, (lhs, rhs, f, i, low, dip) in enumerate(numpy_out):
+    for h, (lhs, rhs, f, i, low, largest) in enumerate(numpy_out):
         rows = np.arange(len(i))
         nan = np.isnan(f[rows, i]) | np.isnan(low)
         ok = np.array_equal(nan, (fine["nan"][h] | coarse["nan"][h]).astype(bool))
         g = ~nan
         pairs = ((i, fine["i"][h]), (f[rows, i], fine["at"][h]), (low, coarse["at"][h]),
                  (lhs[rows, i], fine["lhs"][h]), (rhs[rows, i], fine["rhs"][h]),
-                 (dip, fine["dip"][h]))
-        ok = ok and all(np.array_equal(a[g], b[g]) for a, b in pairs)
-        ok = ok and np.array_equal(f[g], fine["f"][h][g], equal_nan=True)
+                 (largest, fine["dip"][h]))
+        ok = ok and all(np.array_equal(_bits(a[g]), _bits(b[g])) for a, b in pairs)
+        ours, theirs = f[g], fine["f"][h][g]
+        padded = np.isnan(ours)                    # after each run's end: NaN, any NaN
+        ok = ok and np.array_equal(padded, np.isnan(theirs)) and np.array_equal(
+            _bits(ours[~padded]), _bits(theirs[~padded]))
         bad += not ok
     return bad
 
 
 def measure(fn, plan, indices, compare=differences):
     """Check ``indices`` of ``plan`` (batched, on this core) with both passes beside each grid
-    stage: (µs per scenario by pass, setting-batches compared, claims' outputs that differ)."""
+    stage: (CPU µs per scenario by pass, setting-batches compared, setting-batches that
+    differ or whose C pass failed)."""
     spent = {"numpy": 0.0, "C": 0.0, "numpy, warm": 0.0, "C, warm": 0.0}
-    counts = [0, 0]
+    compared = differ = 0
     original = checker._grid_stage
 
     def beside(runs, members, claims, coarses, fines, stores, eps, *rest, **options):
+        nonlocal compared, differ
         m = len(fines)
         lengths = (np.array([len(fines[j].t) for j in members]),
                    np.array([len(coarses[j].t) for j in members]))
@@ -206,33 +222,39 @@ def measure(fn, plan, indices, compare=differences):
         e = np.array([eps[j] for j in members])[:, None]
         sided = [c for c in claims if c.sides is not None]
         lam_read = any(c.uses_lambda_M for c in claims)
-        order = ("numpy", "C") if counts[0] % 2 == 0 else ("C", "numpy")
-        for which in order + tuple(f"{w}, warm" for w in order):
-            start = time.perf_counter()
-            if which.startswith("numpy"):
-                ours = on_numpy(runs, members, sided, V0, e, lengths, width, m, lam_read)
-            else:
-                theirs = fused(fn, runs, members, sided, V0.ravel(), e.ravel(), m, width)
-            spent[which] += time.perf_counter() - start
-        counts[0] += 1
-        counts[1] += compare(ours, *theirs)
+        order = ("numpy", "C") if compared % 2 == 0 else ("C", "numpy")
+        compared += 1
+        try:
+            for which in order + tuple(f"{w}, warm" for w in order):
+                start = time.process_time()
+                if which.startswith("numpy"):
+                    on_arrays = on_numpy(runs, members, sided, V0, e, lengths, width, m,
+                                         lam_read)
+                else:
+                    in_pass = fused(fn, runs, members, sided, V0.ravel(), e.ravel(), m,
+                                    lengths, width)
+                spent[which] += time.process_time() - start
+            differ += compare(on_arrays, *in_pass) > 0
+        except Exception as exc:               # the sweep would recheck the batch: count it
+            print(f"  the C pass failed on a batch: {exc}")
+            differ += 1
         return original(runs, members, claims, coarses, fines, stores, eps, *rest, **options)
 
     plan.check_all(indices[:checker.BATCH])                  # libraries loaded, caches warm
-    gc.freeze()
-    keep_freed_memory()
     checker._grid_stage = beside
     try:
+        gc.freeze()
+        keep_freed_memory()
         for k in range(0, len(indices), checker.BATCH):
             plan.check_all(indices[k:k + checker.BATCH])
     finally:
         checker._grid_stage = original
         gc.unfreeze()
-    return {k: 1e6 * v / len(indices) for k, v in spent.items()}, counts[0], counts[1]
+    return {k: 1e6 * v / len(indices) for k, v in spent.items()}, compared, differ
 
 
 #: The grid stage, as bench_sweep's stage budget names it.
-STAGE = "margins, grid minima, error bounds and dips on arrays"
+STAGE = next(what for _, name, what in bench_sweep.STAGES if name == "_grid_stage")
 
 
 def one_round(fn, plan, indices):
@@ -242,7 +264,7 @@ def one_round(fn, plan, indices):
     {case: Python share}, setting-batches compared, claims' outputs that differ)."""
     total, compiled = bench_sweep.compiled_time(plan, indices, checker.BATCH)
     stage = bench_sweep.stage_budget(plan, indices, checker.BATCH,
-                                     [s for s in bench_sweep.STAGES if s[1] == "_grid_stage"])
+                                     [s for s in bench_sweep.STAGES if s[2] == STAGE])
     us, compared, bad = measure(fn, plan, indices)
     python, compiled, margins = 1e6 * (total - compiled), 1e6 * compiled, 1e6 * stage[STAGE]
     figures = {f"sides and reductions, {k}": v for k, v in us.items()}
@@ -271,9 +293,10 @@ def main():
         for _ in range(args.repeat):
             rounds.append(one_round(fn, plan, indices))
     compared, bad = sum(r[2] for r in rounds), sum(r[3] for r in rounds)
+    expected = args.repeat * math.ceil(args.n / checker.BATCH) * len(by_setting())
     print(f"the batched check of {args.n} scenarios (seed {args.seed}) on one core, "
-          f"{args.repeat} rounds, µs per scenario (median, and each round); {compared} "
-          f"setting-batches compared, {bad} claims' outputs differ")
+          f"{args.repeat} rounds, CPU µs per scenario (median, and each round); {compared} of "
+          f"{expected} setting-batches compared, {bad} differ or failed")
     figures = {}
     for name in rounds[0][0]:
         values = [r[0][name] for r in rounds]
@@ -285,14 +308,18 @@ def main():
         values = [100 * r[1][name] for r in rounds]
         shares[name] = statistics.median(values)
         print(f"    {name:<50}{shares[name]:5.1f} %  ({', '.join(f'{v:.1f}' for v in values)})")
-    if bad:
-        print("  the C pass differs from numpy: figures not written")
+    if bad or compared != expected:
+        print("  the C pass differs from numpy, failed, or missed batches: figures not written")
         sys.exit(1)
+    breakdown = {"Python share of a scenario, median of rounds [%]": shares,
+                 "setting-batches [count]": {"compared": compared, "expected": expected,
+                                             "differing or failed": bad}}
+    for r, (us, share, _, _) in enumerate(rounds, 1):
+        breakdown[f"round {r}: CPU per scenario [µs]"] = us
+        breakdown[f"round {r}: Python share [%]"] = {k: 100 * v for k, v in share.items()}
     write_result("bench_fused_margins", "the grid stage's margins of a batched sweep in one C "
                  "pass a run and claim, beside numpy, on one core (medians of rounds)", figures,
-                 unit="time per scenario [µs]",
-                 breakdown={"Python share of a scenario, median of rounds [%]": shares})
-
+                 unit="CPU time per scenario [µs]", breakdown=breakdown)
 
 if __name__ == "__main__":
     main()

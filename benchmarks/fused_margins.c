@@ -17,19 +17,16 @@ static void pvs_run_##K(int n, int width, const double *r, int row_stride, const
   double scratch[PVS_MAX_WIDTH], *f = fo ? fo : scratch, best, d_prev = 0, dip = 0, lhs, rhs; \
   casadi_real w[64]; \
   casadi_int iw[1]; \
-  int at = 0, nan = 0, i; \
+  int at = 0, nan = 0, i, c; \
   for (i = 0; i < n; ++i) { \
-    const double *row = r + (long)i * row_stride; \
+    const double *row = r + (int64_t)i * row_stride; \
     double lam_i = lam ? lam[i] : 0; \
     const double *arg[4] = {row, V0, eps, &lam_i}; \
     double *res[2] = {&lhs, &rhs}; \
-    casadi_f##K(arg, res, iw, w, 0); \
+    pvs_claim_##K(arg, res, iw, w, 0); \
     f[i] = rhs - lhs; \
-    nan |= ((pvs_reads[K] & 1) && isnan(row[0])) | ((pvs_reads[K] & 2) && isnan(row[1])) \
-         | ((pvs_reads[K] & 4) && isnan(row[2])) | ((pvs_reads[K] & 8) && isnan(row[3])) \
-         | ((pvs_reads[K] & 16) && isnan(row[4])) | ((pvs_reads[K] & 32) && isnan(row[5])) \
-         | ((pvs_reads[K] & 64) && isnan(row[6])) | ((pvs_reads[K] & 128) && isnan(lam_i)) \
-         | isnan(f[i]); \
+    for (c = 0; c < PVS_NQ; ++c) nan |= ((pvs_reads[K] >> c) & 1) && isnan(row[c]); \
+    nan |= (((pvs_reads[K] >> PVS_NQ) & 1) && isnan(lam_i)) || isnan(f[i]); \
   } \
   best = n ? f[0] : NAN; \
   for (i = 1; i < n; ++i) \
@@ -37,16 +34,16 @@ static void pvs_run_##K(int n, int width, const double *r, int row_stride, const
   if (n > 1) d_prev = f[1] - f[0]; \
   for (i = 2; i < n; ++i) { \
     double d = f[i] - f[i - 1], s = fabs(d - d_prev); \
-    dip = s > dip ? s : dip; \
+    if (!(s <= dip)) dip = s;       /* numpy's max: a NaN stays */ \
     d_prev = d; \
   } \
   if (fo) \
     for (i = n; i < width; ++i) fo[i] = NAN; \
   { \
     double lam_i = lam ? lam[at] : 0; \
-    const double *arg[4] = {r + (long)at * row_stride, V0, eps, &lam_i}; \
+    const double *arg[4] = {r + (int64_t)at * row_stride, V0, eps, &lam_i}; \
     double *res[2] = {&lhs, &rhs}; \
-    casadi_f##K(arg, res, iw, w, 0); \
+    pvs_claim_##K(arg, res, iw, w, 0); \
   } \
   *i_o = at; *at_o = best; *lhs_o = lhs; *rhs_o = rhs; *nan_o = nan; *dip_o = dip; \
 }
@@ -62,14 +59,14 @@ static const pvs_run_fn pvs_runs[] = {PVS_CLAIMS_TABLE};
  * integrals from there, lam at lam + j * lam_stride + i where not NULL): the outputs of claim
  * h and run j at [h * m + j] (fo at [(h * m + j) * width]). */
 CASADI_SYMBOL_EXPORT int pvs_fused_margins(int nk, const int *ks, int m, int width,
-    const double *rows, const long *run_at, int row_stride, const int *n, const double *V0,
-    const double *eps, const double *lam, long lam_stride, double *fo, int *i_o, double *at_o,
+    const double *rows, const int64_t *run_at, int row_stride, const int *n, const double *V0,
+    const double *eps, const double *lam, int64_t lam_stride, double *fo, int *i_o, double *at_o,
     double *lhs_o, double *rhs_o, int *nan_o, double *dip_o) {
   int j, h;
   if (width > PVS_MAX_WIDTH) return 1;
   for (j = 0; j < m; ++j)
     for (h = 0; h < nk; ++h) {
-      long o = (long)h * m + j;
+      int64_t o = (int64_t)h * m + j;
       pvs_runs[ks[h]](n[j], width, rows + run_at[j], row_stride, V0 + j, eps + j,
                       lam ? lam + j * lam_stride : 0, fo ? fo + o * width : 0, i_o + o,
                       at_o + o, lhs_o + o, rhs_o + o, nan_o + o, dip_o + o);

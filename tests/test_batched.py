@@ -365,9 +365,19 @@ def test_the_fused_margins_benchmark_agrees_with_numpy_and_reports_any_differenc
         wrong = {**fine, name: fine[name].copy()}
         wrong[name][0, 3] ^= 1
         assert bench.differences(ours, wrong, coarse) == 1, name
+    wrong = {**coarse, "nan": coarse["nan"].copy()}
+    wrong["nan"][1, 2] ^= 1
+    assert bench.differences(ours, fine, wrong) == 1
     wrong = {**fine, "f": fine["f"].copy()}
-    wrong["f"][1, 0, 5] += 1e-12
+    wrong["f"][1, 0, 5] = np.nextafter(wrong["f"][1, 0, 5], np.inf)
     assert bench.differences(ours, wrong, coarse) == 1
+    low, at = ours[0][4].copy(), coarse["at"].copy()     # -0.0 is not 0.0
+    low[0], at[0, 0] = -0.0, 0.0
+    assert bench.differences([(*ours[0][:4], low, ours[0][5])], fine, {**coarse, "at": at}) == 1
+    # A batch whose C pass cannot run is counted, not left out.
+    def failing(*args):
+        raise ValueError("the runs are not all of one compiled call")
+    assert bench.measure(fn, plan, list(range(4)), failing)[1:] == (3, 3)
 
 
 def test_the_reductions_of_padded_rows_are_those_of_each_row_alone():

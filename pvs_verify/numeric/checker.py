@@ -498,12 +498,18 @@ def _dips_that_matter(curves, margin, tolerance, lengths=None, second=None):
     if width > 2:
         if second is None:
             second = np.abs(np.diff(curves, 2, axis=-1))
-        dip = _each_row(np.max, second, np.maximum(lengths - 2, 0), initial=0.0) / 4
+        dip = _largest_second(second, lengths) / 4
     close = ~fail & (margin - dip <= tolerance)
     for n in np.unique(lengths[close]):
         at = np.flatnonzero(close & (lengths == n))
         dip[at] = _hidden_dips(curves[at, :n], None if second is None else second[at, :n - 2])
     return fail, ~fail & ~(margin - dip > tolerance), dip
+
+
+def _largest_second(second, lengths):
+    """The largest of each row's |second differences| ``second``, 0 where it has none, over
+    the row's ``lengths`` grid points (:func:`_each_row`)."""
+    return _each_row(np.max, second, np.maximum(lengths - 2, 0), initial=0.0)
 
 
 def _grid_how(fail, dip):
@@ -890,12 +896,9 @@ def _grid_stage(runs, members, claims, coarses, fines, stores, eps, dense, found
     for claim in claims:
         if claim.sides is None:
             continue
-        lhs, rhs = claim.sides(q_f, V0, e, lam_f)
-        lhs_c, rhs_c = claim.sides(q_c, V0, e, lam_c)
-        f, c = rhs - lhs, rhs_c - lhs_c
-        i, low = _lowest(f, c, (n_f, n_c))         # a NaN before a row's end shows in them
-        nan |= np.isnan(f[every, i]) | np.isnan(low)
-        curves[claim.id] = (f, c, lhs, rhs, i, low)
+        f, c, lhs, rhs, i, low = curves[claim.id] = _margin_curves(
+            claim, (q_f, q_c), V0, e, (lam_f, lam_c), (n_f, n_c))
+        nan |= np.isnan(f[every, i]) | np.isnan(low)   # a NaN before a row's end shows in them
     keep = np.flatnonzero(~nan)
     kept = keep if nan.any() else slice(None)      # every row: views, not copies
     rows = [members[r] for r in keep]
@@ -929,6 +932,17 @@ def _grid_stage(runs, members, claims, coarses, fines, stores, eps, dense, found
             else:
                 found[j, claim.id] = (margin_r[r], float(fines[j].t[i_r[r]]),
                                       None if records else _grid_how(fail[r], dip[r]), 0.0)
+
+
+def _margin_curves(claim, q, V0, eps, lam, lengths):
+    """Of one claim, on the runs of :func:`_grid_stage` (``q``, ``lam``, ``lengths``: the fine
+    runs', then the coarse runs'; ``V0``, ``eps``: one row a scenario): (the margin curves of
+    the fine runs and of the coarse ones, the fine runs' two sides, and :func:`_lowest` of the
+    curves)."""
+    lhs, rhs = claim.sides(q[0], V0, eps, lam[0])
+    lhs_c, rhs_c = claim.sides(q[1], V0, eps, lam[1])
+    f, c = rhs - lhs, rhs_c - lhs_c
+    return (f, c, lhs, rhs, *_lowest(f, c, lengths))
 
 
 def _dense_minima(loops, fines, stores, eps, wanted, lams):
