@@ -34,7 +34,7 @@ static void pvs_run_##K(int n, int width, const double *r, int row_stride, const
   if (n > 1) d_prev = f[1] - f[0]; \
   for (i = 2; i < n; ++i) { \
     double d = f[i] - f[i - 1], s = fabs(d - d_prev); \
-    if (!(s <= dip)) dip = s;       /* numpy's max: a NaN stays */ \
+    if (!(s <= dip) && !isnan(dip)) dip = s;    /* numpy's max: a NaN stays */ \
     d_prev = d; \
   } \
   if (fo) \

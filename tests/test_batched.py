@@ -380,6 +380,61 @@ def test_the_fused_margins_benchmark_agrees_with_numpy_and_reports_any_differenc
     assert bench.measure(fn, plan, list(range(4)), failing)[1:] == (3, 3)
 
 
+@pytest.mark.skipif(not integrators.available(), reason="no C compiler for the C pass")
+def test_the_fused_margins_pass_keeps_numpys_nan_and_infinity(tmp_path):
+    # A NaN in an integral a claim reads flags that claim's run (and no other claim's), as
+    # numpy's NaN in the margin does; two infinite points in a row leave a NaN in the second
+    # differences, which numpy's max keeps, and so does the pass.
+    from pvs_verify.model.closed_loop import INTEGRAL_NAMES
+    from pvs_verify.model.numeric_claims import BY_ID
+    bench = _benchmark("bench_fused_margins")
+    fn = bench.build(tmp_path)
+    loops = [build_loop(checker._in_setting(random_scenario(BASE, 3, i), "kinematic"))
+             for i in range(4)]
+    runs = simulate_batch(loops + [loop.tightened(1 / checker.TIGHTEN) for loop in loops])
+    members, m = [0, 1, 2, 3], 4
+    lengths = (np.array([len(runs[j].t) for j in members]),
+               np.array([len(runs[m + j].t) for j in members]))
+    width = int(max(lengths[0].max(), lengths[1].max()))
+    (_, batch, n_state, _), = runs._blocks
+    column = {name: n_state + k for k, name in enumerate(INTEGRAL_NAMES)}
+    batch.rows[0, 100:102, column["v_sq"]] = np.inf       # fine run 0: ineq.26's margin -inf
+    batch.rows[1, 200, column["supply"]] = np.nan         # fine run 1: ineq.22 reads it
+    batch.rows[m + 2, 50, column["v_sq"]] = np.nan        # coarse run 2: ineq.26 reads it
+    claims = [BY_ID["ineq.22"], BY_ID["ineq.26"]]
+    V0, e = np.ones((4, 1)), np.full((4, 1), 0.5)
+    with np.errstate(invalid="ignore"):                   # inf - inf, on purpose
+        ours = bench.on_numpy(runs, members, claims, V0, e, lengths, width, m, False)
+    fine, coarse = bench.fused(fn, runs, members, claims, V0.ravel(), e.ravel(), m, lengths,
+                               width)
+    assert bench.differences(ours, fine, coarse) == 0
+    assert fine["nan"].tolist() == [[0, 1, 0, 0], [0, 0, 0, 0]]
+    assert coarse["nan"].tolist() == [[0, 0, 0, 0], [0, 0, 1, 0]]
+    assert np.isnan(ours[1][5][0]) and np.isnan(fine["dip"][1, 0])
+    assert fine["i"][1, 0] == 100 and fine["at"][1, 0] == -np.inf
+    # A maximum that drops the NaN, as C's comparison would, is a difference.
+    dropped = {**fine, "dip": fine["dip"].copy()}
+    with np.errstate(invalid="ignore"):
+        dropped["dip"][1, 0] = np.nanmax(np.abs(np.diff(ours[1][2][0], 2)))
+    assert bench.differences(ours, dropped, coarse) == 1
+    # (43)'s sqrt(max(v_sq mu_tilde_sq, 0)): C's fmax drops a NaN of mu_tilde_sq that numpy's
+    # maximum passes on to the margin; the pass flags the NaN it read.
+    loops = [build_loop(checker._in_setting(random_scenario(BASE, 3, i), "dynamic"))
+             for i in range(2)]
+    runs = simulate_batch(loops + [loop.tightened(1 / checker.TIGHTEN) for loop in loops])
+    (_, batch, n_state, _), = runs._blocks
+    batch.rows[1, 300, n_state + INTEGRAL_NAMES.index("mu_tilde_sq")] = np.nan
+    lengths = (np.array([len(runs[j].t) for j in (0, 1)]),
+               np.array([len(runs[2 + j].t) for j in (0, 1)]))
+    width = int(max(lengths[0].max(), lengths[1].max()))
+    claims, V0, e = [BY_ID["ineq.43"]], np.ones((2, 1)), np.full((2, 1), 0.5)
+    ours = bench.on_numpy(runs, [0, 1], claims, V0, e, lengths, width, 2, False)
+    fine, coarse = bench.fused(fn, runs, [0, 1], claims, V0.ravel(), e.ravel(), 2, lengths,
+                               width)
+    assert np.isnan(ours[0][2][1, 300]) and not np.isnan(fine["f"][0, 1, 300])
+    assert fine["nan"].tolist() == [[0, 1]] and bench.differences(ours, fine, coarse) == 0
+
+
 def test_the_reductions_of_padded_rows_are_those_of_each_row_alone():
     # Rows that stopped early hold NaN after their last grid point: the grid minima, their
     # bounds and the dips are each row's own numbers, as the row alone gives them.
