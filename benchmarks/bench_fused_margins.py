@@ -215,11 +215,7 @@ def measure(fn, plan, indices, compare=differences):
     def beside(runs, members, claims, coarses, fines, stores, eps, *rest, **options):
         nonlocal compared, differ
         m = len(fines)
-        lengths = (np.array([len(fines[j].t) for j in members]),
-                   np.array([len(coarses[j].t) for j in members]))
-        width = int(max(lengths[0].max(), lengths[1].max()))
-        V0 = np.array([stores[j][0] for j in members])[:, None]
-        e = np.array([eps[j] for j in members])[:, None]
+        lengths, width, V0, e = checker._stage_inputs(members, coarses, fines, stores, eps)
         sided = [c for c in claims if c.sides is not None]
         lam_read = any(c.uses_lambda_M for c in claims)
         order = ("numpy", "C") if compared % 2 == 0 else ("C", "numpy")

@@ -879,17 +879,13 @@ def _grid_stage(runs, members, claims, coarses, fines, stores, eps, dense, found
     :func:`_refinement_order`); ``lams``: each scenario's
     running infimum of lambda_min(M). A scenario with a NaN in a margin is left out (decided
     alone). ``records``: without how a minimum was found (no :class:`Outcome` says it)."""
-    n_f = np.array([len(fines[j].t) for j in members])
-    n_c = np.array([len(coarses[j].t) for j in members])
-    width = int(max(n_f.max(), n_c.max()))
+    (n_f, n_c), width, V0, e = _stage_inputs(members, coarses, fines, stores, eps)
     m = len(fines)
     # The running infimum of lambda_min(M) where a claim or a verdict's detail reads it; else
     # None (a claim that read it anyway would fail loudly, not silently).
     lam_read = not records or any(claim.uses_lambda_M for claim in claims)
     q_f, lam_f = runs.stacked(members, width, lam_read)
     q_c, lam_c = runs.stacked([m + j for j in members], width, lam_read)
-    V0 = np.array([stores[j][0] for j in members])[:, None]
-    e = np.array([eps[j] for j in members])[:, None]
     curves = {}
     nan = np.zeros(len(members), dtype=bool)
     every = np.arange(len(members))
@@ -932,6 +928,17 @@ def _grid_stage(runs, members, claims, coarses, fines, stores, eps, dense, found
             else:
                 found[j, claim.id] = (margin_r[r], float(fines[j].t[i_r[r]]),
                                       None if records else _grid_how(fail[r], dip[r]), 0.0)
+
+
+def _stage_inputs(members, coarses, fines, stores, eps):
+    """Of the scenarios ``members`` of :func:`_grid_stage`: (the grid points of their fine and
+    of their coarse runs, the width of the arrays that hold them, V(0) and eps as columns:
+    one row a scenario)."""
+    n_f = np.array([len(fines[j].t) for j in members])
+    n_c = np.array([len(coarses[j].t) for j in members])
+    return ((n_f, n_c), int(max(n_f.max(), n_c.max())),
+            np.array([stores[j][0] for j in members])[:, None],
+            np.array([eps[j] for j in members])[:, None])
 
 
 def _margin_curves(claim, q, V0, eps, lam, lengths):
